@@ -1,0 +1,84 @@
+//! The progress bar on stderr (indicatif): bytes/s, points/s, ETA.
+
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use ivga::pipeline::Progress;
+
+/// Passes under this many bytes get no bar: they end before it would draw.
+const MIN_BAR_BYTES: u64 = 4 << 20;
+
+/// A bar over the total bytes of a list of files (the members of one run).
+pub struct Bar {
+    bar: Option<ProgressBar>,
+    /// Bytes of the members before the current one.
+    base: Vec<u64>,
+    points_before: AtomicU64,
+}
+
+impl Bar {
+    /// `member_bytes`: the size of each input in the order they are read.
+    pub fn new(member_bytes: &[u64], quiet: bool, label: &str) -> Self {
+        let total: u64 = member_bytes.iter().sum();
+        let mut base = Vec::with_capacity(member_bytes.len());
+        let mut acc = 0;
+        for b in member_bytes {
+            base.push(acc);
+            acc += b;
+        }
+        let bar = (!quiet && total >= MIN_BAR_BYTES).then(|| {
+            let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr_with_hz(4));
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{prefix} [{bar:30}] {bytes}/{total_bytes} {bytes_per_sec} {msg} ETA {eta}",
+                )
+                .unwrap_or_else(|_| ProgressStyle::default_bar())
+                .progress_chars("=> "),
+            );
+            bar.set_prefix(label.to_string());
+            bar
+        });
+        Bar {
+            bar,
+            base,
+            points_before: AtomicU64::new(0),
+        }
+    }
+
+    /// Adds points delivered by an earlier run (multi-file inputs).
+    pub fn add_points(&self, n: u64) {
+        self.points_before.fetch_add(n, Ordering::Relaxed);
+    }
+
+    pub fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+
+    /// Progress for the `index`-th input of the list given to [`Bar::new`].
+    pub fn for_input(&self, index: usize) -> InputProgress<'_> {
+        InputProgress { bar: self, index }
+    }
+}
+
+/// The [`Progress`] of one input of a [`Bar`]. The pipeline reports
+/// offsets per member of a source; a single file is member 0, a `.conf`
+/// set's members are its scans and must be listed in [`Bar::new`] in order.
+pub struct InputProgress<'a> {
+    bar: &'a Bar,
+    index: usize,
+}
+
+impl Progress for InputProgress<'_> {
+    fn update(&self, member: usize, bytes: u64, points: u64) {
+        let Some(b) = &self.bar.bar else { return };
+        let i = (self.index + member).min(self.bar.base.len().saturating_sub(1));
+        let pos = self.bar.base.get(i).copied().unwrap_or(0) + bytes;
+        b.set_position(pos);
+        let pts = self.bar.points_before.load(Ordering::Relaxed) + points;
+        let secs = b.elapsed().as_secs_f64().max(1e-3);
+        b.set_message(format!("{:.1} Mpts {:.1} Mpts/s", pts as f64 / 1e6, pts as f64 / 1e6 / secs));
+    }
+}

@@ -1,0 +1,126 @@
+//! The one error type of the library, split by cause.
+//!
+//! Every variant that comes from reading a file carries the file's path and
+//! a [`Location`] (byte offset or line), and says what was expected and what
+//! was found, so that the CLI can print a one- or two-line message a user can
+//! act on. `thiserror` here, `anyhow` only in `main.rs`.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// Where in a file a problem was found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Location {
+    /// A byte offset from the start of the file.
+    Byte(u64),
+    /// A 1-based line number (text formats and text headers).
+    Line(u64),
+    /// A 1-based line number together with the byte offset of that line.
+    LineAt { line: u64, byte: u64 },
+    /// The whole file (e.g. its length).
+    File,
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match *self {
+            Location::Byte(b) => write!(f, "byte {b}"),
+            Location::Line(l) => write!(f, "line {l}"),
+            Location::LineAt { line, byte } => write!(f, "line {line} (byte {byte})"),
+            Location::File => write!(f, "file"),
+        }
+    }
+}
+
+/// Errors of the `ivga` library.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The operating system refused an operation on a file.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    /// A file's bytes do not match its format.
+    #[error("{}: {at}: expected {expected}, found {found}", path.display())]
+    Parse {
+        path: PathBuf,
+        at: Location,
+        expected: String,
+        found: String,
+    },
+
+    /// The file is well-formed but uses a feature ivga does not read.
+    #[error("{}: {at}: unsupported: {what}", path.display())]
+    Unsupported {
+        path: PathBuf,
+        at: Location,
+        what: String,
+    },
+
+    /// A size or count exceeds what the file can hold or what ivga accepts;
+    /// raised before anything of that size is allocated.
+    #[error("{}: {at}: {what}: {claimed} exceeds the limit of {limit}", path.display())]
+    TooLarge {
+        path: PathBuf,
+        at: Location,
+        what: String,
+        claimed: u64,
+        limit: u64,
+    },
+
+    /// The caller asked for something inconsistent (bad option values, an
+    /// output that exists without `--force`, ...).
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl Error {
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.into(),
+            source,
+        }
+    }
+
+    pub fn parse(
+        path: impl Into<PathBuf>,
+        at: Location,
+        expected: impl Into<String>,
+        found: impl Into<String>,
+    ) -> Self {
+        Error::Parse {
+            path: path.into(),
+            at,
+            expected: expected.into(),
+            found: found.into(),
+        }
+    }
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Shows at most `max` bytes of `bytes` for an error message, escaping
+/// anything that is not printable ASCII, so that binary garbage in a header
+/// never reaches the terminal raw.
+pub fn show_bytes(bytes: &[u8], max: usize) -> String {
+    let mut s = String::from("\"");
+    for &b in bytes.iter().take(max) {
+        match b {
+            b'"' => s.push_str("\\\""),
+            b'\\' => s.push_str("\\\\"),
+            0x20..=0x7e => s.push(b as char),
+            b'\n' => s.push_str("\\n"),
+            b'\r' => s.push_str("\\r"),
+            b'\t' => s.push_str("\\t"),
+            _ => s.push_str(&format!("\\x{b:02x}")),
+        }
+    }
+    s.push('"');
+    if bytes.len() > max {
+        s.push_str("...");
+    }
+    s
+}

@@ -1,0 +1,1 @@
+//! The `.ivga` container (placeholder until the container lands).

@@ -1,0 +1,19 @@
+//! ivga turns raw 3D scans of cultural-heritage objects into compact assets
+//! that render with global illumination, after Granier, Pacanowski and
+//! Schlick, "Managing Geometry Complexity for Illumination Computation of
+//! Cultural Heritage Scenes".
+//!
+//! The library is cut by where the data is in its journey:
+//!
+//! - [`scan`]: bytes on disk -> point and face batches (PLY, XYZ, `.conf`);
+//! - [`pipeline`]: bounded parallel streaming of those batches, memory maps;
+//! - [`synth`]: procedural scans with exact geometry, for tests and benchmarks;
+//! - [`format`]: the `.ivga` container (raw layer and checked layer).
+
+pub mod error;
+pub mod format;
+pub mod pipeline;
+pub mod scan;
+pub mod synth;
+
+pub use error::{Error, Location, Result};

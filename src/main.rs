@@ -1,0 +1,63 @@
+//! The `ivga` command line: parse arguments, call the library, report.
+//!
+//! Exit codes: 0 on success, 1 on a failure the user can fix (bad input, a
+//! damaged file, an output that already exists), 2 on usage errors (clap's
+//! own code for bad arguments).
+
+mod cli;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Turns raw 3D scans into compact assets that render with global
+/// illumination (Irradiance Vector Grids).
+#[derive(Parser)]
+#[command(name = "ivga", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(flatten)]
+    global: cli::Global,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Read scans through the streaming pipeline and report what they hold.
+    Inspect(cli::inspect::Args),
+    /// Convert scans (PLY, XYZ/PTS/TXT, a .conf set) into one binary PLY.
+    Convert(cli::convert::Args),
+    /// Write a procedural scan (statue, bas-relief) of any size, streaming.
+    Generate(cli::generate::Args),
+    /// Describe an .ivga asset: version, chunks, sizes.
+    Info(cli::container::InfoArgs),
+    /// Check an .ivga asset's structure and every checksum.
+    Verify(cli::container::VerifyArgs),
+    /// Extract the parts of an .ivga asset as PLY, PNG and EXR files.
+    Extract(cli::container::ExtractArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let g = &cli.global;
+    let result = match cli.command {
+        Command::Inspect(a) => cli::inspect::run(a, g),
+        Command::Convert(a) => cli::convert::run(a, g),
+        Command::Generate(a) => cli::generate::run(a, g),
+        Command::Info(a) => cli::container::info(a, g),
+        Command::Verify(a) => cli::container::verify(a, g),
+        Command::Extract(a) => cli::container::extract(a, g),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("ivga: error: {e}");
+            let mut cause = e.source();
+            while let Some(c) = cause {
+                eprintln!("  caused by: {c}");
+                cause = c.source();
+            }
+            ExitCode::from(1)
+        }
+    }
+}

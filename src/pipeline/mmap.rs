@@ -1,0 +1,120 @@
+//! The one place that maps files into memory.
+//!
+//! A [`MappedFile`] is a read-only shared mapping of a whole file plus a
+//! high-water mark of bytes already consumed. [`MappedFile::release`] tells
+//! the kernel, with `madvise(MADV_DONTNEED)`, that the pages behind the
+//! read cursor will not be needed again, so that the process's resident set
+//! stays at the size of the chunks in flight however large the file is. The
+//! pages stay in the page cache (the mapping is of a file, not anonymous),
+//! so a second pass over the same file is still served from memory.
+
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use memmap2::{Advice, Mmap, MmapOptions};
+
+use crate::error::{Error, Result};
+
+/// A read-only memory map of a whole file.
+pub struct MappedFile {
+    path: PathBuf,
+    /// `None` for an empty file: mapping zero bytes is an error on Linux.
+    map: Option<Mmap>,
+    /// Bytes before this offset (page aligned) have been released.
+    released: AtomicU64,
+}
+
+impl MappedFile {
+    pub fn open(path: &Path) -> Result<Self> {
+        let file = File::open(path).map_err(|e| Error::io(path, e))?;
+        let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+        let map = if len == 0 {
+            None
+        } else {
+            // SAFETY: the mapping is read-only and private to this process.
+            // If another process truncates the file while it is mapped,
+            // reading the lost pages raises SIGBUS; like ripgrep (whose
+            // `MmapChoice::auto` carries the same caveat) we accept that for
+            // scan files, which are not edited while being converted.
+            let map = unsafe { MmapOptions::new().map(&file) }.map_err(|e| Error::io(path, e))?;
+            // Sequential read-ahead: the data is streamed front to back.
+            let _ = map.advise(Advice::Sequential);
+            Some(map)
+        };
+        Ok(MappedFile {
+            path: path.to_path_buf(),
+            map,
+            released: AtomicU64::new(0),
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    pub fn bytes(&self) -> &[u8] {
+        self.map.as_deref().unwrap_or(&[])
+    }
+
+    pub fn len(&self) -> u64 {
+        self.bytes().len() as u64
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.bytes().is_empty()
+    }
+
+    /// Releases the pages that lie wholly before `offset`. Safe to call from
+    /// any thread and with offsets that go backwards (those are ignored).
+    pub fn release(&self, offset: u64) {
+        let Some(map) = &self.map else { return };
+        let page = page_size();
+        let end = (offset.min(map.len() as u64) / page) * page;
+        let start = self.released.fetch_max(end, Ordering::AcqRel);
+        if end <= start {
+            return;
+        }
+        // SAFETY: MADV_DONTNEED on a read-only, file-backed, shared-clean
+        // mapping only drops this process's page-table entries; a later read
+        // of those bytes faults the same file contents back in from the page
+        // cache. No Rust reference observes different bytes, so no slice that
+        // may still be alive elsewhere is invalidated.
+        unsafe {
+            let _ = map.unchecked_advise_range(
+                memmap2::UncheckedAdvice::DontNeed,
+                start as usize,
+                (end - start) as usize,
+            );
+        }
+    }
+}
+
+fn page_size() -> u64 {
+    // SAFETY: sysconf has no preconditions.
+    let p = unsafe { libc::sysconf(libc::_SC_PAGESIZE) };
+    if p > 0 {
+        p as u64
+    } else {
+        4096
+    }
+}
+
+/// Reads at most `n` bytes from the start of a file, for sniffing formats.
+pub fn read_prefix(path: &Path, n: usize) -> Result<Vec<u8>> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut buf = Vec::with_capacity(n);
+    file.take(n as u64)
+        .read_to_end(&mut buf)
+        .map_err(|e| Error::io(path, e))?;
+    Ok(buf)
+}
+
+/// Peak resident set size of this process in bytes (`VmHWM`), if known.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
