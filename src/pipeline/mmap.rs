@@ -17,11 +17,19 @@ use memmap2::{Advice, Mmap, MmapOptions};
 
 use crate::error::{Error, Result};
 
-/// A read-only memory map of a whole file.
+/// The bytes behind a [`MappedFile`].
+enum Backing {
+    /// An empty file: mapping zero bytes is an error on Linux.
+    Empty,
+    Map(Mmap),
+    /// Bytes already in memory (tests, fuzzing, small generated inputs).
+    Owned(Vec<u8>),
+}
+
+/// A read-only memory map of a whole file (or an in-memory stand-in).
 pub struct MappedFile {
     path: PathBuf,
-    /// `None` for an empty file: mapping zero bytes is an error on Linux.
-    map: Option<Mmap>,
+    map: Backing,
     /// Bytes before this offset (page aligned) have been released.
     released: AtomicU64,
 }
@@ -31,7 +39,7 @@ impl MappedFile {
         let file = File::open(path).map_err(|e| Error::io(path, e))?;
         let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
         let map = if len == 0 {
-            None
+            Backing::Empty
         } else {
             // SAFETY: the mapping is read-only and private to this process.
             // If another process truncates the file while it is mapped,
@@ -41,7 +49,7 @@ impl MappedFile {
             let map = unsafe { MmapOptions::new().map(&file) }.map_err(|e| Error::io(path, e))?;
             // Sequential read-ahead: the data is streamed front to back.
             let _ = map.advise(Advice::Sequential);
-            Some(map)
+            Backing::Map(map)
         };
         Ok(MappedFile {
             path: path.to_path_buf(),
@@ -50,12 +58,25 @@ impl MappedFile {
         })
     }
 
+    /// Wraps bytes already in memory; `path` is only used in messages.
+    pub fn from_vec(path: impl Into<PathBuf>, bytes: Vec<u8>) -> Self {
+        MappedFile {
+            path: path.into(),
+            map: Backing::Owned(bytes),
+            released: AtomicU64::new(0),
+        }
+    }
+
     pub fn path(&self) -> &Path {
         &self.path
     }
 
     pub fn bytes(&self) -> &[u8] {
-        self.map.as_deref().unwrap_or(&[])
+        match &self.map {
+            Backing::Empty => &[],
+            Backing::Map(m) => m,
+            Backing::Owned(v) => v,
+        }
     }
 
     pub fn len(&self) -> u64 {
@@ -69,7 +90,7 @@ impl MappedFile {
     /// Releases the pages that lie wholly before `offset`. Safe to call from
     /// any thread and with offsets that go backwards (those are ignored).
     pub fn release(&self, offset: u64) {
-        let Some(map) = &self.map else { return };
+        let Backing::Map(map) = &self.map else { return };
         let page = page_size();
         let end = (offset.min(map.len() as u64) / page) * page;
         let start = self.released.fetch_max(end, Ordering::AcqRel);
