@@ -1,9 +1,226 @@
-//! `ivga inspect` (placeholder).
+//! `ivga inspect FILE...`: reads every input through the streaming pipeline
+//! and reports what it holds, how fast it was read and the peak memory.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use ivga::pipeline::{self, mmap::peak_rss_bytes};
+use ivga::scan::stats::ScanStats;
+use ivga::scan::{self, OpenOptions, ScanInfo};
+
+use super::progress::Bar;
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+pub struct Args {
+    /// Scans to read: .ply, .xyz/.pts/.txt/.csv, or a Stanford .conf set.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// Column layout for text inputs, overriding detection
+    /// (e.g. x,y,z,nx,ny,nz,r,g,b; `_` skips a column).
+    #[arg(long)]
+    pub columns: Option<String>,
+    #[command(flatten)]
+    pub tuning: PipelineArgs,
+}
 
-pub fn run(_a: Args, _g: &Global) -> CmdResult {
-    anyhow::bail!("not built yet")
+/// Pipeline knobs shared by the streaming subcommands.
+#[derive(clap::Args, Debug, Clone)]
+pub struct PipelineArgs {
+    /// Size of one parallel work unit, in MiB.
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub chunk_mib: u64,
+    /// Work units in flight at most (memory bound: see `ivga::pipeline`);
+    /// default 2 x threads + 2.
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=4096))]
+    pub window: Option<u64>,
+}
+
+impl PipelineArgs {
+    pub fn config(&self) -> pipeline::Config {
+        let mut cfg = pipeline::Config {
+            chunk_bytes: (self.chunk_mib << 20) as usize,
+            ..pipeline::Config::default()
+        };
+        if let Some(w) = self.window {
+            cfg.window = w as usize;
+        }
+        cfg
+    }
+}
+
+#[derive(Serialize)]
+struct InputReport {
+    info: ScanInfo,
+    stats: ScanStats,
+    seconds: f64,
+    data_bytes: u64,
+}
+
+#[derive(Serialize)]
+struct Report {
+    inputs: Vec<InputReport>,
+    total: ScanStats,
+    seconds: f64,
+    file_bytes: u64,
+    mb_per_s: f64,
+    mpoints_per_s: f64,
+    peak_rss_bytes: Option<u64>,
+    threads: usize,
+    chunk_bytes: usize,
+    window: usize,
+}
+
+pub fn run(a: Args, g: &Global) -> CmdResult {
+    let opts = OpenOptions {
+        columns: a.columns.clone(),
+    };
+    let cfg = a.tuning.config();
+    let start = Instant::now();
+
+    let sources = a
+        .inputs
+        .iter()
+        .map(|p| scan::open(p, &opts))
+        .collect::<Result<Vec<_>, _>>()?;
+    let member_bytes: Vec<u64> = sources
+        .iter()
+        .flat_map(|s| {
+            let info = s.info();
+            if info.members.is_empty() {
+                vec![info.file_bytes]
+            } else {
+                info.members.iter().map(|m| m.file_bytes).collect()
+            }
+        })
+        .collect();
+    let bar = Bar::new(&member_bytes, g.quiet || g.json, "inspect");
+
+    let mut inputs = Vec::with_capacity(sources.len());
+    let mut total = ScanStats::default();
+    let mut member_index = 0;
+    for source in &sources {
+        let t0 = Instant::now();
+        let mut stats = ScanStats::default();
+        let progress = bar.for_input(member_index);
+        let run = pipeline::run(source.as_ref(), &cfg, &progress, |_, batch| {
+            stats.add(&batch);
+            Ok(())
+        });
+        let run = match run {
+            Ok(r) => r,
+            Err(e) => {
+                bar.finish();
+                return Err(e.into());
+            }
+        };
+        bar.add_points(stats.points);
+        member_index += source.info().members.len().max(1);
+        total.merge(&stats);
+        inputs.push(InputReport {
+            info: source.info().clone(),
+            stats,
+            seconds: t0.elapsed().as_secs_f64(),
+            data_bytes: run.data_bytes,
+        });
+    }
+    bar.finish();
+
+    let seconds = start.elapsed().as_secs_f64();
+    let file_bytes: u64 = member_bytes.iter().sum();
+    let report = Report {
+        inputs,
+        mb_per_s: file_bytes as f64 / 1e6 / seconds.max(1e-9),
+        mpoints_per_s: total.points as f64 / 1e6 / seconds.max(1e-9),
+        total,
+        seconds,
+        file_bytes,
+        peak_rss_bytes: peak_rss_bytes(),
+        threads: rayon::current_num_threads(),
+        chunk_bytes: cfg.chunk_bytes,
+        window: cfg.window,
+    };
+    if g.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else if !g.quiet {
+        print_report(&report);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_report(r: &Report) {
+    for input in &r.inputs {
+        let i = &input.info;
+        println!("{}", i.path.display());
+        println!("  format      {:?}, {} bytes", i.encoding, i.file_bytes);
+        for m in &i.members {
+            println!("  member      {} ({:?}, {} bytes)", m.path.display(), m.encoding, m.file_bytes);
+        }
+        for e in &i.elements {
+            println!("  element     {} x {}: {}", e.name, e.count, e.properties.join(", "));
+        }
+        if !i.layout.is_empty() {
+            println!("  layout      {}", i.layout);
+        }
+        print_stats(&input.stats, "  ");
+        println!(
+            "  read        {:.3} s, {:.1} MB/s",
+            input.seconds,
+            i.file_bytes as f64 / 1e6 / input.seconds.max(1e-9)
+        );
+    }
+    if r.inputs.len() > 1 {
+        println!("total");
+        print_stats(&r.total, "  ");
+    }
+    println!(
+        "throughput  {:.1} MB/s, {:.2} Mpoints/s ({} bytes in {:.3} s, {} threads, {} MiB spans, window {})",
+        r.mb_per_s,
+        r.mpoints_per_s,
+        r.file_bytes,
+        r.seconds,
+        r.threads,
+        r.chunk_bytes >> 20,
+        r.window
+    );
+    if let Some(rss) = r.peak_rss_bytes {
+        println!("peak memory {:.1} MiB resident", rss as f64 / (1u64 << 20) as f64);
+    }
+}
+
+fn print_stats(s: &ScanStats, pad: &str) {
+    println!("{pad}points      {}", s.points);
+    if s.triangles > 0 || s.rejected_faces > 0 {
+        println!("{pad}triangles   {} ({} faces rejected)", s.triangles, s.rejected_faces);
+    }
+    println!(
+        "{pad}normals     {} measured, {} estimated, {} none",
+        s.normals_measured, s.normals_estimated, s.normals_none
+    );
+    println!("{pad}colours     {}", s.colored);
+    if let Some(b) = &s.bounds {
+        println!("{pad}bbox min    {:.9} {:.9} {:.9}", b.min[0], b.min[1], b.min[2]);
+        println!("{pad}bbox max    {:.9} {:.9} {:.9}", b.max[0], b.max[1], b.max[2]);
+        let e = b.extent();
+        println!("{pad}extent      {:.9} {:.9} {:.9}", e[0], e[1], e[2]);
+    }
+    let rj = &s.rejects;
+    if rj.rows_dropped() > 0 || rj.bad_normals > 0 {
+        println!(
+            "{pad}rejected    {} rows ({} NaN, {} Inf, {} short, {} not a number); {} bad normals{}",
+            rj.rows_dropped(),
+            rj.nan,
+            rj.inf,
+            rj.short_rows,
+            rj.bad_numbers,
+            rj.bad_normals,
+            s.first_reject
+                .as_ref()
+                .map(|l| format!("; first at {l}"))
+                .unwrap_or_default()
+        );
+    }
 }

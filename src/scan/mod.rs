@@ -16,6 +16,7 @@
 
 pub mod conf;
 pub mod ply;
+pub mod stats;
 pub mod write;
 pub mod xyz;
 
