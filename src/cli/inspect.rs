@@ -157,10 +157,20 @@ fn print_report(r: &Report) {
         println!("{}", i.path.display());
         println!("  format      {:?}, {} bytes", i.encoding, i.file_bytes);
         for m in &i.members {
-            println!("  member      {} ({:?}, {} bytes)", m.path.display(), m.encoding, m.file_bytes);
+            println!(
+                "  member      {} ({:?}, {} bytes)",
+                m.path.display(),
+                m.encoding,
+                m.file_bytes
+            );
         }
         for e in &i.elements {
-            println!("  element     {} x {}: {}", e.name, e.count, e.properties.join(", "));
+            println!(
+                "  element     {} x {}: {}",
+                e.name,
+                e.count,
+                e.properties.join(", ")
+            );
         }
         if !i.layout.is_empty() {
             println!("  layout      {}", i.layout);
@@ -187,14 +197,20 @@ fn print_report(r: &Report) {
         r.window
     );
     if let Some(rss) = r.peak_rss_bytes {
-        println!("peak memory {:.1} MiB resident", rss as f64 / (1u64 << 20) as f64);
+        println!(
+            "peak memory {:.1} MiB resident",
+            rss as f64 / (1u64 << 20) as f64
+        );
     }
 }
 
 fn print_stats(s: &ScanStats, pad: &str) {
     println!("{pad}points      {}", s.points);
     if s.triangles > 0 || s.rejected_faces > 0 {
-        println!("{pad}triangles   {} ({} faces rejected)", s.triangles, s.rejected_faces);
+        println!(
+            "{pad}triangles   {} ({} faces rejected)",
+            s.triangles, s.rejected_faces
+        );
     }
     println!(
         "{pad}normals     {} measured, {} estimated, {} none",
@@ -202,8 +218,14 @@ fn print_stats(s: &ScanStats, pad: &str) {
     );
     println!("{pad}colours     {}", s.colored);
     if let Some(b) = &s.bounds {
-        println!("{pad}bbox min    {:.9} {:.9} {:.9}", b.min[0], b.min[1], b.min[2]);
-        println!("{pad}bbox max    {:.9} {:.9} {:.9}", b.max[0], b.max[1], b.max[2]);
+        println!(
+            "{pad}bbox min    {:.9} {:.9} {:.9}",
+            b.min[0], b.min[1], b.min[2]
+        );
+        println!(
+            "{pad}bbox max    {:.9} {:.9} {:.9}",
+            b.max[0], b.max[1], b.max[2]
+        );
         let e = b.extent();
         println!("{pad}extent      {:.9} {:.9} {:.9}", e[0], e[1], e[2]);
     }

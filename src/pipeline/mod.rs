@@ -85,7 +85,12 @@ pub struct RunStats {
 ///
 /// The first error (from the source's cutting, a parse, or the sink) in file
 /// order stops the run and is returned; spans after it are not delivered.
-pub fn run<F>(source: &dyn ScanSource, cfg: &Config, progress: &dyn Progress, mut sink: F) -> Result<RunStats>
+pub fn run<F>(
+    source: &dyn ScanSource,
+    cfg: &Config,
+    progress: &dyn Progress,
+    mut sink: F,
+) -> Result<RunStats>
 where
     F: FnMut(&ChunkSpan, Batch) -> Result<()>,
 {
@@ -173,4 +178,183 @@ where
     });
     stats.elapsed = start.elapsed();
     result.map(|()| stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::{Error, Location};
+    use crate::scan::{PointBatch, ScanInfo};
+    use std::sync::atomic::AtomicUsize;
+    use std::sync::Mutex;
+
+    /// A source of `n` one-record spans whose parse takes a pseudo-random
+    /// time, so that spans finish out of order.
+    struct Fake {
+        info: ScanInfo,
+        n: u64,
+        fail_cut_at: Option<u64>,
+        fail_parse_at: Option<u64>,
+        in_flight: AtomicUsize,
+        max_in_flight: AtomicUsize,
+        released: Mutex<Vec<u64>>,
+    }
+
+    impl Fake {
+        fn new(n: u64) -> Self {
+            Fake {
+                info: ScanInfo {
+                    path: "fake".into(),
+                    encoding: crate::scan::Encoding::Text,
+                    file_bytes: n * 10,
+                    elements: vec![],
+                    declared_points: Some(n),
+                    declared_faces: None,
+                    has_normals: false,
+                    has_colors: false,
+                    layout: String::new(),
+                    comments: vec![],
+                    members: vec![],
+                },
+                n,
+                fail_cut_at: None,
+                fail_parse_at: None,
+                in_flight: AtomicUsize::new(0),
+                max_in_flight: AtomicUsize::new(0),
+                released: Mutex::new(vec![]),
+            }
+        }
+    }
+
+    impl ScanSource for Fake {
+        fn info(&self) -> &ScanInfo {
+            &self.info
+        }
+        fn chunks(&self, _: usize) -> Box<dyn Iterator<Item = Result<ChunkSpan>> + Send + '_> {
+            Box::new((0..self.n).map(move |i| {
+                if Some(i) == self.fail_cut_at {
+                    return Err(Error::parse(
+                        "fake",
+                        Location::Byte(i * 10),
+                        "a record",
+                        "garbage",
+                    ));
+                }
+                Ok(ChunkSpan {
+                    member: 0,
+                    element: 0,
+                    first_record: i,
+                    records: 1,
+                    bytes: i * 10..(i + 1) * 10,
+                    first_line: 0,
+                })
+            }))
+        }
+        fn parse(&self, span: &ChunkSpan) -> Result<Batch> {
+            let now = self.in_flight.fetch_add(1, Ordering::SeqCst) + 1;
+            self.max_in_flight.fetch_max(now, Ordering::SeqCst);
+            let i = span.first_record;
+            // xorshift of the index: 0..2 ms, so later spans often finish first.
+            let mut x = i.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ 0x5555;
+            x ^= x >> 29;
+            std::thread::sleep(Duration::from_micros(x % 2000));
+            if Some(i) == self.fail_parse_at {
+                return Err(Error::parse(
+                    "fake",
+                    Location::Byte(i * 10),
+                    "a number",
+                    "x",
+                ));
+            }
+            Ok(Batch::Points(PointBatch {
+                first_row: i,
+                positions: vec![[i as f64, 0.0, 0.0]],
+                ..PointBatch::default()
+            }))
+        }
+        fn release(&self, _: usize, offset: u64) {
+            self.released.lock().unwrap().push(offset);
+        }
+    }
+
+    fn collect(src: &Fake, window: usize) -> (Result<RunStats>, Vec<u64>) {
+        let mut seen = vec![];
+        let cfg = Config {
+            chunk_bytes: 4096,
+            window,
+        };
+        let r = run(src, &cfg, &NoProgress, |_, b| {
+            // The sink counts as "in flight" until it returns.
+            if let Batch::Points(p) = b {
+                seen.push(p.first_row);
+            }
+            src.in_flight.fetch_sub(1, Ordering::SeqCst);
+            Ok(())
+        });
+        (r, seen)
+    }
+
+    #[test]
+    fn delivers_every_span_in_file_order() {
+        let src = Fake::new(200);
+        let (r, seen) = collect(&src, 5);
+        let stats = r.unwrap();
+        assert_eq!(seen, (0..200).collect::<Vec<_>>());
+        assert_eq!(stats.points, 200);
+        assert_eq!(stats.data_bytes, 2000);
+        // Pages are released in order, up to the end of the last span.
+        let rel = src.released.lock().unwrap();
+        assert!(rel.windows(2).all(|w| w[0] < w[1]));
+        assert_eq!(rel.last(), Some(&2000));
+    }
+
+    #[test]
+    fn never_has_more_than_window_spans_in_flight() {
+        for window in [1, 2, 3, 8] {
+            let src = Fake::new(100);
+            let (r, _) = collect(&src, window);
+            r.unwrap();
+            let max = src.max_in_flight.load(Ordering::SeqCst);
+            assert!(max <= window, "window {window}: {max} spans in flight");
+        }
+    }
+
+    #[test]
+    fn a_cut_error_arrives_after_the_spans_before_it() {
+        let mut src = Fake::new(50);
+        src.fail_cut_at = Some(20);
+        let (r, seen) = collect(&src, 4);
+        let e = r.unwrap_err();
+        assert!(e.to_string().contains("byte 200"), "{e}");
+        assert_eq!(seen, (0..20).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_parse_error_stops_the_run_in_file_order() {
+        let mut src = Fake::new(50);
+        src.fail_parse_at = Some(7);
+        let (r, seen) = collect(&src, 6);
+        assert!(r.unwrap_err().to_string().contains("byte 70"));
+        assert_eq!(seen, (0..7).collect::<Vec<_>>());
+    }
+
+    #[test]
+    fn a_sink_error_stops_the_run() {
+        let src = Fake::new(1000);
+        let cfg = Config {
+            chunk_bytes: 4096,
+            window: 4,
+        };
+        let mut n = 0;
+        let r = run(&src, &cfg, &NoProgress, |_, _| {
+            n += 1;
+            if n == 3 {
+                Err(Error::Invalid("sink full".into()))
+            } else {
+                Ok(())
+            }
+        });
+        assert!(matches!(r, Err(Error::Invalid(_))));
+        assert_eq!(n, 3);
+    }
 }

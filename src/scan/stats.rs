@@ -153,7 +153,10 @@ mod tests {
 
     #[test]
     fn bounds_are_exact_for_map_coordinates() {
-        let p = vec![[665187.123456789, 5648349.5, 101.25], [665190.0, 5648340.25, 99.0]];
+        let p = vec![
+            [665187.123456789, 5648349.5, 101.25],
+            [665190.0, 5648340.25, 99.0],
+        ];
         let b = bounds_of(&p).unwrap();
         assert_eq!(b.min, [665187.123456789, 5648340.25, 99.0]);
         assert_eq!(b.max, [665190.0, 5648349.5, 101.25]);
@@ -163,7 +166,12 @@ mod tests {
         // Half an ulp of f32 at the half-extent (about 4.6 m) bounds the error.
         let bound = 4.7 * f32::EPSILON as f64;
         for k in 0..3 {
-            assert!((back[k] - p[0][k]).abs() <= bound, "{k}: {} vs {}", back[k], p[0][k]);
+            assert!(
+                (back[k] - p[0][k]).abs() <= bound,
+                "{k}: {} vs {}",
+                back[k],
+                p[0][k]
+            );
         }
     }
 
@@ -174,7 +182,11 @@ mod tests {
             first_row: 0,
             positions: vec![[0.0; 3], [1.0; 3], [2.0; 3]],
             normals: vec![[0.0, 0.0, 1.0], [0.0; 3], [1.0, 0.0, 0.0]],
-            normal_source: vec![NormalSource::Measured, NormalSource::None, NormalSource::Estimated],
+            normal_source: vec![
+                NormalSource::Measured,
+                NormalSource::None,
+                NormalSource::Estimated,
+            ],
             colors: vec![],
             rejects: Rejects {
                 nan: 2,
@@ -184,7 +196,10 @@ mod tests {
         };
         s.add(&Batch::Points(batch));
         assert_eq!(s.points, 3);
-        assert_eq!((s.normals_measured, s.normals_estimated, s.normals_none), (1, 1, 1));
+        assert_eq!(
+            (s.normals_measured, s.normals_estimated, s.normals_none),
+            (1, 1, 1)
+        );
         assert_eq!(s.rejects.rows_dropped(), 2);
         assert_eq!(s.first_reject.as_deref(), Some("line 7"));
         assert_eq!(s.bounds.unwrap().max, [2.0; 3]);
