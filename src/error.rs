@@ -71,6 +71,15 @@ pub enum Error {
         limit: u64,
     },
 
+    /// An `.ivga` container is damaged, hostile or from a newer major
+    /// version; the source says which chunk, which byte, expected vs found.
+    #[error("{}: {source}", path.display())]
+    Format {
+        path: PathBuf,
+        #[source]
+        source: crate::format::FormatError,
+    },
+
     /// The caller asked for something inconsistent (bad option values, an
     /// output that exists without `--force`, ...).
     #[error("{0}")]

@@ -1,0 +1,95 @@
+//! Octahedral encoding of unit vectors in two 16-bit unsigned integers
+//! (Cigolle, Donow, Evangelakos, Mara, McGuire, Meyer, "A Survey of
+//! Efficient Representations for Independent Unit Vectors", JCGT 3(2), 2014,
+//! listings 1 and 2, with the `oct_wrap` fold for the lower hemisphere).
+//!
+//! Input: a unit vector (any non-zero vector is normalised first; zero maps
+//! to +Z); output: `[u16; 2]` and back. The worst-case angular error of the
+//! 16-bit form is below 4e-5 rad (the octahedron's grid step, 2 / 65535 in
+//! each coordinate, times at most sqrt(2) of stretch). No memory, no threads.
+//!
+//! The rounding is part of the format: `q = round((p * 0.5 + 0.5) * 65535)`
+//! with round-half-away-from-zero, clamped to 0..=65535, so that any
+//! implementation produces the same bytes for the same f32 input.
+
+fn sign_not_zero(x: f32) -> f32 {
+    if x >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
+/// Encodes a direction; `[32768, 32768]`-ish values for +Z.
+pub fn encode(n: [f32; 3]) -> [u16; 2] {
+    let l1 = n[0].abs() + n[1].abs() + n[2].abs();
+    if !(l1 > 0.0 && l1.is_finite()) {
+        return encode([0.0, 0.0, 1.0]);
+    }
+    let (mut px, mut py) = (n[0] / l1, n[1] / l1);
+    if n[2] < 0.0 {
+        let (ax, ay) = (px.abs(), py.abs());
+        px = (1.0 - ay) * sign_not_zero(px);
+        py = (1.0 - ax) * sign_not_zero(py);
+    }
+    [quantise(px), quantise(py)]
+}
+
+fn quantise(p: f32) -> u16 {
+    let q = ((p * 0.5 + 0.5) * 65535.0).round();
+    q.clamp(0.0, 65535.0) as u16
+}
+
+/// Decodes to a unit vector.
+pub fn decode(q: [u16; 2]) -> [f32; 3] {
+    let px = f32::from(q[0]) / 65535.0 * 2.0 - 1.0;
+    let py = f32::from(q[1]) / 65535.0 * 2.0 - 1.0;
+    let z = 1.0 - px.abs() - py.abs();
+    let (mut x, mut y) = (px, py);
+    if z < 0.0 {
+        x = (1.0 - py.abs()) * sign_not_zero(px);
+        y = (1.0 - px.abs()) * sign_not_zero(py);
+    }
+    let len = (x * x + y * y + z * z).sqrt();
+    [x / len, y / len, z / len]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Round trip over a Fibonacci sphere: the angle between a direction and
+    /// its decoded code stays below the bound of the module comment.
+    #[test]
+    fn round_trip_error_below_bound() {
+        let n = 20_000;
+        let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+        let mut worst = 0f64;
+        for i in 0..n {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let r = (1.0 - z * z).sqrt();
+            let t = golden * i as f64;
+            let v = [(r * t.cos()) as f32, (r * t.sin()) as f32, z as f32];
+            let d = decode(encode(v));
+            let dot: f64 = (0..3).map(|k| f64::from(v[k]) * f64::from(d[k])).sum();
+            worst = worst.max(dot.clamp(-1.0, 1.0).acos());
+        }
+        assert!(worst < 4e-5, "worst angular error {worst} rad");
+    }
+
+    #[test]
+    fn poles_and_zero() {
+        for v in [
+            [0.0, 0.0, 1.0],
+            [0.0, 0.0, -1.0],
+            [1.0, 0.0, 0.0],
+            [0.0, -1.0, 0.0],
+        ] {
+            let d = decode(encode(v));
+            for k in 0..3 {
+                assert!((d[k] - v[k]).abs() < 1e-4, "{v:?} -> {d:?}");
+            }
+        }
+        assert_eq!(encode([0.0; 3]), encode([0.0, 0.0, 1.0]));
+    }
+}
