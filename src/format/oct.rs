@@ -5,8 +5,10 @@
 //!
 //! Input: a unit vector (any non-zero vector is normalised first; zero maps
 //! to +Z); output: `[u16; 2]` and back. The worst-case angular error of the
-//! 16-bit form is below 4e-5 rad (the octahedron's grid step, 2 / 65535 in
-//! each coordinate, times at most sqrt(2) of stretch). No memory, no threads.
+//! 16-bit form is below 1e-4 rad: rounding moves a point of the octahedron
+//! by at most sqrt(2) / 65535 = 2.2e-5, and the map from the octahedron to
+//! the sphere stretches distances by at most about 3 (measured worst over a
+//! dense sphere sampling: 6.3e-5 rad). No memory, no threads.
 //!
 //! The rounding is part of the format: `q = round((p * 0.5 + 0.5) * 65535)`
 //! with round-half-away-from-zero, clamped to 0..=65535, so that any
@@ -71,10 +73,19 @@ mod tests {
             let t = golden * i as f64;
             let v = [(r * t.cos()) as f32, (r * t.sin()) as f32, z as f32];
             let d = decode(encode(v));
-            let dot: f64 = (0..3).map(|k| f64::from(v[k]) * f64::from(d[k])).sum();
-            worst = worst.max(dot.clamp(-1.0, 1.0).acos());
+            // atan2(|v x d|, v . d): acos of a dot product near 1 would
+            // turn f32 rounding of the inputs into 5e-4 rad of noise.
+            let (a, b) = (v.map(f64::from), d.map(f64::from));
+            let cross = [
+                a[1] * b[2] - a[2] * b[1],
+                a[2] * b[0] - a[0] * b[2],
+                a[0] * b[1] - a[1] * b[0],
+            ];
+            let sin = cross.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let cos: f64 = (0..3).map(|k| a[k] * b[k]).sum();
+            worst = worst.max(sin.atan2(cos));
         }
-        assert!(worst < 4e-5, "worst angular error {worst} rad");
+        assert!(worst < 1e-4, "worst angular error {worst} rad");
     }
 
     #[test]
