@@ -1,0 +1,49 @@
+//! Golden bytes of `.ivga` 1.0: the writer must reproduce
+//! `fixtures/golden/v1.0.ivga` exactly, and the reader must read it back to
+//! the analytic example values. A change that alters these bytes changes
+//! the format and must come with a new version and change-log entry in
+//! `format-spec/ivga.md`; regenerate with `tools/make-golden.sh` only then.
+
+use ivga::format::example::{self, ExampleParams};
+use ivga::format::{Asset, ChunkKind};
+
+const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0.ivga");
+/// The golden file uses zstd level 19 for every chunk that shrinks.
+const LEVEL: Option<i32> = Some(19);
+
+#[test]
+fn writer_reproduces_golden_bytes() {
+    let made = example::bytes(&ExampleParams::GOLDEN, LEVEL).unwrap();
+    if std::env::var_os("IVGA_BLESS").is_some() {
+        std::fs::write(GOLDEN, &made).unwrap();
+    }
+    let golden = std::fs::read(GOLDEN)
+        .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; generate it with tools/make-golden.sh"));
+    if let Some(i) = made.iter().zip(&golden).position(|(a, b)| a != b) {
+        panic!("writer output differs from {GOLDEN} at byte {i}: a format change needs a new version");
+    }
+    assert_eq!(made.len(), golden.len(), "writer output length differs from {GOLDEN}");
+}
+
+#[test]
+fn golden_reads_back_to_example_values() {
+    let golden = std::fs::read(GOLDEN).unwrap_or_else(|e| panic!("{GOLDEN}: {e}"));
+    let p = ExampleParams::GOLDEN;
+    let a = Asset::open(golden.as_slice()).unwrap();
+    assert_eq!((a.header().version_major, a.header().version_minor), (1, 0));
+    assert!(a.verify().is_empty(), "{:?}", a.verify());
+    assert_eq!(a.metadata().unwrap(), example::metadata(&p));
+    let mesh = example::mesh(&p);
+    assert_eq!(a.mesh().unwrap(), mesh);
+    let pages = example::tile_pages(&p, &mesh);
+    assert_eq!(a.tile_pages(), vec![0, 1]);
+    for page in &pages {
+        assert_eq!(&a.tile_page(page.page).unwrap(), page);
+    }
+    assert_eq!(a.grid3(0).unwrap(), example::grid3(&p));
+    assert_eq!(a.grid2(0).unwrap(), example::grid2(&p));
+    assert_eq!(a.preview().unwrap().unwrap().png, example::PREVIEW_PNG);
+    let kinds: Vec<ChunkKind> = a.toc().iter().map(|e| e.kind).collect();
+    use ChunkKind::*;
+    assert_eq!(kinds, [Metadata, Mesh, TilePage, TilePage, Grid3, Grid2, Preview]);
+}
