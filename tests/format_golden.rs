@@ -20,9 +20,15 @@ fn writer_reproduces_golden_bytes() {
     let golden = std::fs::read(GOLDEN)
         .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; generate it with tools/make-golden.sh"));
     if let Some(i) = made.iter().zip(&golden).position(|(a, b)| a != b) {
-        panic!("writer output differs from {GOLDEN} at byte {i}: a format change needs a new version");
+        panic!(
+            "writer output differs from {GOLDEN} at byte {i}: a format change needs a new version"
+        );
     }
-    assert_eq!(made.len(), golden.len(), "writer output length differs from {GOLDEN}");
+    assert_eq!(
+        made.len(),
+        golden.len(),
+        "writer output length differs from {GOLDEN}"
+    );
 }
 
 #[test]
@@ -45,5 +51,8 @@ fn golden_reads_back_to_example_values() {
     assert_eq!(a.preview().unwrap().unwrap().png, example::PREVIEW_PNG);
     let kinds: Vec<ChunkKind> = a.toc().iter().map(|e| e.kind).collect();
     use ChunkKind::*;
-    assert_eq!(kinds, [Metadata, Mesh, TilePage, TilePage, Grid3, Grid2, Preview]);
+    assert_eq!(
+        kinds,
+        [Metadata, Mesh, TilePage, TilePage, Grid3, Grid2, Preview]
+    );
 }

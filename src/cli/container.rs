@@ -119,11 +119,24 @@ pub fn info(a: InfoArgs, g: &Global) -> CmdResult {
     if g.quiet {
         return Ok(ExitCode::SUCCESS);
     }
-    println!("{}: .ivga {}.{}, {} bytes, {} chunks", a.file.display(), h.version_major, h.version_minor, file_len, h.chunk_count);
+    println!(
+        "{}: .ivga {}.{}, {} bytes, {} chunks",
+        a.file.display(),
+        h.version_major,
+        h.version_minor,
+        file_len,
+        h.chunk_count
+    );
     if let Ok(m) = asset.metadata() {
-        println!("  written by {}, units {}, origin {:?}", m.tool_version, m.units, m.origin);
+        println!(
+            "  written by {}, units {}, origin {:?}",
+            m.tool_version, m.units, m.origin
+        );
     }
-    println!("  {:<22} {:>6} {:>12} {:>12} {:>7} {:>7}", "part", "chunks", "stored", "raw", "ratio", "share");
+    println!(
+        "  {:<22} {:>6} {:>12} {:>12} {:>7} {:>7}",
+        "part", "chunks", "stored", "raw", "ratio", "share"
+    );
     for (k, p) in &parts {
         println!(
             "  {:<22} {:>6} {:>12} {:>12} {:>6.2}x {:>6.1}%",
@@ -135,7 +148,15 @@ pub fn info(a: InfoArgs, g: &Global) -> CmdResult {
             100.0 * frac(p.stored)
         );
     }
-    println!("  {:<22} {:>6} {:>12} {:>12} {:>7} {:>6.1}%", "header + toc", "", overhead, overhead, "", 100.0 * frac(overhead));
+    println!(
+        "  {:<22} {:>6} {:>12} {:>12} {:>7} {:>6.1}%",
+        "header + toc",
+        "",
+        overhead,
+        overhead,
+        "",
+        100.0 * frac(overhead)
+    );
     Ok(ExitCode::SUCCESS)
 }
 
@@ -147,9 +168,17 @@ pub fn verify(a: VerifyArgs, g: &Global) -> CmdResult {
             return Ok(ExitCode::from(1));
         }
     };
-    let faults: Vec<String> = asset.verify().iter().map(|f| format!("{}: {f}", a.file.display())).collect();
+    let faults: Vec<String> = asset
+        .verify()
+        .iter()
+        .map(|f| format!("{}: {f}", a.file.display()))
+        .collect();
     report_faults(&a.file, &faults, asset.toc().len(), g);
-    Ok(if faults.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(1) })
+    Ok(if faults.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
+    })
 }
 
 fn report_faults(file: &Path, faults: &[String], chunks: usize, g: &Global) {
@@ -162,7 +191,10 @@ fn report_faults(file: &Path, faults: &[String], chunks: usize, g: &Global) {
         eprintln!("ivga: fault: {f}");
     }
     if faults.is_empty() && !g.quiet {
-        println!("{}: ok ({chunks} chunks, structure and every CRC-32C checked)", file.display());
+        println!(
+            "{}: ok ({chunks} chunks, structure and every CRC-32C checked)",
+            file.display()
+        );
     }
 }
 
@@ -191,13 +223,23 @@ pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
             for z in 0..nz {
                 let base = (z as usize) * (nx as usize) * (ny as usize);
                 let stem = format!("grid3-{id}-z{z:03}");
-                written.extend(write_grid_slice(dir, &stem, &grid.data, base, nx, ny, a.force)?);
+                written.extend(write_grid_slice(
+                    dir, &stem, &grid.data, base, nx, ny, a.force,
+                )?);
             }
         }
         for id in asset.grids2() {
             let grid = asset.grid2(id)?;
             let stem = format!("grid2-{id}");
-            written.extend(write_grid_slice(dir, &stem, &grid.data, 0, grid.dims[0], grid.dims[1], a.force)?);
+            written.extend(write_grid_slice(
+                dir,
+                &stem,
+                &grid.data,
+                0,
+                grid.dims[0],
+                grid.dims[1],
+                a.force,
+            )?);
         }
     }
     if g.json {
@@ -227,7 +269,11 @@ fn create(path: &Path, force: bool) -> anyhow::Result<BufWriter<File>> {
 /// with their tile page and slot.
 fn write_ply(mut f: BufWriter<File>, m: &Mesh, origin: [f64; 3]) -> std::io::Result<()> {
     writeln!(f, "ply\nformat binary_little_endian 1.0")?;
-    writeln!(f, "comment ivga origin {} {} {} (positions are relative to it)", origin[0], origin[1], origin[2])?;
+    writeln!(
+        f,
+        "comment ivga origin {} {} {} (positions are relative to it)",
+        origin[0], origin[1], origin[2]
+    )?;
     writeln!(f, "element vertex {}", m.positions.len())?;
     for p in ["x", "y", "z", "nx", "ny", "nz"] {
         writeln!(f, "property float {p}")?;
@@ -307,7 +353,12 @@ fn save_exr(path: &Path, w: usize, h: usize, chans: Vec<(String, Vec<f32>)>) -> 
         .into_iter()
         .map(|(name, v)| AnyChannel::new(name.as_str(), FlatSamples::F32(v)))
         .collect();
-    let layer = Layer::new((w, h), LayerAttributes::named("ivga"), Encoding::FAST_LOSSLESS, AnyChannels::sort(list.into()));
+    let layer = Layer::new(
+        (w, h),
+        LayerAttributes::named("ivga"),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(list.into()),
+    );
     Image::from_layer(layer)
         .write()
         .to_file(path)
@@ -318,7 +369,15 @@ fn save_exr(path: &Path, w: usize, h: usize, chans: Vec<(String, Vec<f32>)>) -> 
 /// `d<dir>.<R|G|B>.<x|y|z>` for the full vectors, `c<dir>.<R|G|B>` and
 /// `c<dir>.dir.<x|y|z>` for the compact form, and `valid`; PNG: the
 /// magnitude of the +Z RGB vectors, scaled by the slice maximum.
-fn write_grid_slice(dir: &Path, stem: &str, g: &GridData, base: usize, nx: u32, ny: u32, force: bool) -> anyhow::Result<Vec<PathBuf>> {
+fn write_grid_slice(
+    dir: &Path,
+    stem: &str,
+    g: &GridData,
+    base: usize,
+    nx: u32,
+    ny: u32,
+    force: bool,
+) -> anyhow::Result<Vec<PathBuf>> {
     let (w, h) = (nx as usize, ny as usize);
     let n = w * h;
     let exr = dir.join(format!("{stem}.exr"));
@@ -327,16 +386,26 @@ fn write_grid_slice(dir: &Path, stem: &str, g: &GridData, base: usize, nx: u32, 
     check_new(&png, force)?;
     // Image row 0 is the top; grid row j = ny - 1 goes there so that +y is up.
     let vertex = |px: usize| base + (h - 1 - px / w) * w + px % w;
-    let mut chans = vec![("valid".to_string(), (0..n).map(|p| f32::from(u8::from(g.valid.get(vertex(p)) == Some(&true)))).collect())];
+    let mut chans = vec![(
+        "valid".to_string(),
+        (0..n)
+            .map(|p| f32::from(u8::from(g.valid.get(vertex(p)) == Some(&true))))
+            .collect(),
+    )];
     const RGB: [&str; 3] = ["R", "G", "B"];
     const XYZ: [&str; 3] = ["x", "y", "z"];
     let mut mags = vec![[0f32; 3]; n];
     for d in 0..6 {
         if g.full.is_some() {
-            let vs: Vec<[[f32; 3]; 3]> = (0..n).map(|p| g.full_vectors(vertex(p), d).unwrap_or_default()).collect();
+            let vs: Vec<[[f32; 3]; 3]> = (0..n)
+                .map(|p| g.full_vectors(vertex(p), d).unwrap_or_default())
+                .collect();
             for (c, cn) in RGB.iter().enumerate() {
                 for (k, kn) in XYZ.iter().enumerate() {
-                    chans.push((format!("d{d}.{cn}.{kn}"), vs.iter().map(|v| v[c][k]).collect()));
+                    chans.push((
+                        format!("d{d}.{cn}.{kn}"),
+                        vs.iter().map(|v| v[c][k]).collect(),
+                    ));
                 }
             }
             if d == 4 {
@@ -348,11 +417,20 @@ fn write_grid_slice(dir: &Path, stem: &str, g: &GridData, base: usize, nx: u32, 
         if let Some(cv) = &g.compact {
             let vs: Vec<_> = (0..n).map(|p| cv.get(vertex(p) * 6 + d).copied()).collect();
             for (c, cn) in RGB.iter().enumerate() {
-                chans.push((format!("c{d}.{cn}"), vs.iter().map(|v| v.map_or(0.0, |v| v.colour[c])).collect()));
+                chans.push((
+                    format!("c{d}.{cn}"),
+                    vs.iter().map(|v| v.map_or(0.0, |v| v.colour[c])).collect(),
+                ));
             }
-            let dirs: Vec<[f32; 3]> = vs.iter().map(|v| v.map_or([0.0; 3], |v| oct::decode(v.direction))).collect();
+            let dirs: Vec<[f32; 3]> = vs
+                .iter()
+                .map(|v| v.map_or([0.0; 3], |v| oct::decode(v.direction)))
+                .collect();
             for (k, kn) in XYZ.iter().enumerate() {
-                chans.push((format!("c{d}.dir.{kn}"), dirs.iter().map(|v| v[k]).collect()));
+                chans.push((
+                    format!("c{d}.dir.{kn}"),
+                    dirs.iter().map(|v| v[k]).collect(),
+                ));
             }
             if d == 4 && g.full.is_none() {
                 for (m, v) in mags.iter_mut().zip(&vs) {
@@ -362,8 +440,15 @@ fn write_grid_slice(dir: &Path, stem: &str, g: &GridData, base: usize, nx: u32, 
         }
     }
     save_exr(&exr, w, h, chans)?;
-    let max = mags.iter().flatten().fold(0f32, |a, &b| a.max(b)).max(f32::MIN_POSITIVE);
-    let px = mags.iter().flat_map(|m| m.map(|x| (x / max * 65535.0).round() as u16)).collect();
+    let max = mags
+        .iter()
+        .flatten()
+        .fold(0f32, |a, &b| a.max(b))
+        .max(f32::MIN_POSITIVE);
+    let px = mags
+        .iter()
+        .flat_map(|m| m.map(|x| (x / max * 65535.0).round() as u16))
+        .collect();
     save_png16(&png, w, h, px)?;
     Ok(vec![exr, png])
 }
