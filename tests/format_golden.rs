@@ -8,6 +8,10 @@ use ivga::format::example::{self, ExampleParams};
 use ivga::format::{Asset, ChunkKind};
 
 const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0.ivga");
+/// The smallest valid file: the spec's worked example (section 9.1).
+const MINIMAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0-minimal.ivga");
+const MINIMAL_JSON: &[u8] =
+    br#"{"tool_version":"t","units":"m","origin":[0,0,0],"bounds":{"min":[0,0,0],"max":[1,1,1]}}"#;
 /// The golden file uses zstd level 19 for every chunk that shrinks.
 const LEVEL: Option<i32> = Some(19);
 
@@ -29,6 +33,22 @@ fn writer_reproduces_golden_bytes() {
         golden.len(),
         "writer output length differs from {GOLDEN}"
     );
+}
+
+#[test]
+fn minimal_file_matches_spec_example() {
+    use ivga::format::{AssetWriter, WriteOptions};
+    let mut w = AssetWriter::in_memory(WriteOptions { overwrite: false, zstd_level: None });
+    w.add_chunk(*b"META", 0, true, MINIMAL_JSON).unwrap();
+    let made = w.finish_to_vec().unwrap();
+    if std::env::var_os("IVGA_BLESS").is_some() {
+        std::fs::write(MINIMAL, &made).unwrap();
+    }
+    let golden = std::fs::read(MINIMAL).unwrap_or_else(|e| panic!("{MINIMAL}: {e}"));
+    assert_eq!(made, golden, "writer output differs from {MINIMAL}");
+    assert_eq!(made.len(), 64 + MINIMAL_JSON.len() + 40);
+    let a = Asset::open(golden.as_slice()).unwrap();
+    assert_eq!(a.metadata().unwrap().bounds.max, [1.0; 3]);
 }
 
 #[test]

@@ -5,5 +5,5 @@
 # reproduce the committed bytes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-IVGA_BLESS=1 cargo test --test format_golden writer_reproduces_golden_bytes
-ls -l fixtures/golden/v1.0.ivga
+IVGA_BLESS=1 cargo test --test format_golden
+ls -l fixtures/golden/
