@@ -9,7 +9,10 @@ use ivga::format::{Asset, ChunkKind};
 
 const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0.ivga");
 /// The smallest valid file: the spec's worked example (section 9.1).
-const MINIMAL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0-minimal.ivga");
+const MINIMAL: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/fixtures/golden/v1.0-minimal.ivga"
+);
 const MINIMAL_JSON: &[u8] =
     br#"{"tool_version":"t","units":"m","origin":[0,0,0],"bounds":{"min":[0,0,0],"max":[1,1,1]}}"#;
 /// The golden file uses zstd level 19 for every chunk that shrinks.
@@ -38,7 +41,10 @@ fn writer_reproduces_golden_bytes() {
 #[test]
 fn minimal_file_matches_spec_example() {
     use ivga::format::{AssetWriter, WriteOptions};
-    let mut w = AssetWriter::in_memory(WriteOptions { overwrite: false, zstd_level: None });
+    let mut w = AssetWriter::in_memory(WriteOptions {
+        overwrite: false,
+        zstd_level: None,
+    });
     w.add_chunk(*b"META", 0, true, MINIMAL_JSON).unwrap();
     let made = w.finish_to_vec().unwrap();
     if std::env::var_os("IVGA_BLESS").is_some() {

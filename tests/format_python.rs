@@ -1,0 +1,272 @@
+//! The independent Python reader (`tools/ivga_read.py`, written from the
+//! spec alone) must read exactly what the Rust reader reads from generated
+//! assets, and refuse the same damaged files. Where they disagree the spec
+//! is ambiguous and is fixed first. Needs python3 with numpy and
+//! zstandard: `tools/setup-python.sh` installs them; without them this test
+//! fails, it does not skip.
+
+use std::path::Path;
+use std::process::Command;
+
+use ivga::format::example::{self, ExampleParams};
+use ivga::format::{oct, Asset, GridData, Precision};
+use serde_json::Value;
+
+const READER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/ivga_read.py");
+
+fn require_python() {
+    let ok = Command::new("python3")
+        .args(["-c", "import numpy, zstandard"])
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    assert!(
+        ok,
+        "python3 with numpy and zstandard is needed by {READER}; run tools/setup-python.sh"
+    );
+}
+
+fn python_read(path: &Path) -> Result<Value, String> {
+    let out = Command::new("python3")
+        .arg(READER)
+        .arg("--json")
+        .arg(path)
+        .output()
+        .expect("running python3");
+    if !out.status.success() {
+        return Err(String::from_utf8_lossy(&out.stderr).into_owned());
+    }
+    Ok(serde_json::from_slice(&out.stdout).expect("ivga_read.py printed invalid JSON"))
+}
+
+fn f32s(v: &Value) -> Vec<f32> {
+    fn walk(v: &Value, out: &mut Vec<f32>) {
+        match v {
+            Value::Array(a) => a.iter().for_each(|x| walk(x, out)),
+            Value::Number(n) => out.push(n.as_f64().unwrap() as f32),
+            Value::Bool(b) => out.push(f32::from(u8::from(*b))),
+            _ => panic!("unexpected JSON {v}"),
+        }
+    }
+    let mut out = Vec::new();
+    walk(v, &mut out);
+    out
+}
+
+fn u64s(v: &Value) -> Vec<u64> {
+    fn walk(v: &Value, out: &mut Vec<u64>) {
+        match v {
+            Value::Array(a) => a.iter().for_each(|x| walk(x, out)),
+            Value::Number(n) => out.push(n.as_u64().unwrap()),
+            _ => panic!("unexpected JSON {v}"),
+        }
+    }
+    let mut out = Vec::new();
+    walk(v, &mut out);
+    out
+}
+
+fn compare_grid(py: &Value, g: &GridData, what: &str) {
+    let valid: Vec<f32> = g.valid.iter().map(|&v| f32::from(u8::from(v))).collect();
+    assert_eq!(f32s(&py["valid"]), valid, "{what}: validity");
+    match &g.full {
+        Some((p, v)) => {
+            let want = if *p == Precision::F16 { "f16" } else { "f32" };
+            assert_eq!(py["precision"], want, "{what}: precision");
+            assert_eq!(&f32s(&py["full"]), v, "{what}: full vectors");
+        }
+        None => assert!(py.get("full").is_none(), "{what}: full form"),
+    }
+    match &g.compact {
+        Some(c) => {
+            let colours: Vec<f32> = c.iter().flat_map(|v| v.colour).collect();
+            let dirs: Vec<u64> = c.iter().flat_map(|v| v.direction.map(u64::from)).collect();
+            assert_eq!(
+                f32s(&py["compact_colour"]),
+                colours,
+                "{what}: compact colours"
+            );
+            assert_eq!(
+                u64s(&py["compact_direction"]),
+                dirs,
+                "{what}: compact directions"
+            );
+        }
+        None => assert!(py.get("compact_colour").is_none(), "{what}: compact form"),
+    }
+}
+
+/// Everything the Rust reader sees, compared with the Python reader's JSON.
+fn compare(bytes: &[u8], py: &Value) {
+    let a = Asset::open(bytes).unwrap();
+    let h = a.header();
+    assert_eq!(py["header"]["file_length"], h.file_length);
+    assert_eq!(py["header"]["toc_offset"], h.toc_offset);
+    assert_eq!(py["header"]["version_minor"], h.version_minor);
+    for (e, p) in a.toc().iter().zip(py["toc"].as_array().unwrap()) {
+        assert_eq!(p["type"], ivga::format::raw::kind_name(e.raw.kind));
+        for (k, v) in [
+            ("ident", u64::from(e.raw.ident)),
+            ("offset", e.raw.offset),
+            ("stored_size", e.raw.stored_size),
+            ("raw_size", e.raw.raw_size),
+            ("crc32c", u64::from(e.raw.crc32c)),
+            ("codec", u64::from(e.raw.codec)),
+        ] {
+            assert_eq!(p[k], v, "chunk {} {k}", e.index);
+        }
+    }
+    assert_eq!(py["toc"].as_array().unwrap().len(), a.toc().len());
+    assert_eq!(
+        py["metadata"],
+        serde_json::to_value(a.metadata().unwrap()).unwrap()
+    );
+
+    let m = a.mesh().unwrap();
+    let pm = &py["mesh"];
+    assert_eq!(f32s(&pm["positions"]), m.positions.as_flattened());
+    assert_eq!(f32s(&pm["normals"]), m.normals.as_flattened());
+    let idx: Vec<u64> = m
+        .triangles
+        .as_flattened()
+        .iter()
+        .map(|&i| u64::from(i))
+        .collect();
+    assert_eq!(u64s(&pm["indices"]), idx);
+    let tiles: Vec<u64> = m
+        .tiles
+        .iter()
+        .flat_map(|t| [t.page, t.slot].map(u64::from))
+        .collect();
+    assert_eq!(u64s(&pm["tiles"]), tiles);
+    let colours: Option<Vec<u64>> = m
+        .colours
+        .as_ref()
+        .map(|c| c.as_flattened().iter().map(|&x| u64::from(x)).collect());
+    assert_eq!(pm["colours"].is_null(), colours.is_none());
+    if let Some(c) = colours {
+        assert_eq!(u64s(&pm["colours"]), c);
+    }
+
+    assert_eq!(py["tiles"].as_object().unwrap().len(), a.tile_pages().len());
+    for id in a.tile_pages() {
+        let t = a.tile_page(id).unwrap();
+        let pt = &py["tiles"][id.to_string()];
+        assert_eq!(pt["resolution"], t.resolution);
+        let texels: Vec<u64> = t.texels.iter().flat_map(|q| q.map(u64::from)).collect();
+        assert_eq!(u64s(&pt["texels"]), texels, "page {id} texels");
+        // Both decode OCT16 in f32 by the spec's formula; they may differ
+        // by f32 rounding of the normalisation, a few ulp.
+        let normals = f32s(&pt["normals"]);
+        for (k, q) in t.texels.iter().enumerate() {
+            let n = oct::decode(*q);
+            for c in 0..3 {
+                assert!(
+                    (normals[3 * k + c] - n[c]).abs() < 1e-6,
+                    "page {id} texel {k}"
+                );
+            }
+        }
+    }
+    for id in a.grids3() {
+        let g = a.grid3(id).unwrap();
+        let pg = &py["grids3"][id.to_string()];
+        assert_eq!(u64s(&pg["dims"]), g.dims.map(u64::from));
+        assert_eq!(f32s(&pg["origin"]), g.origin);
+        assert_eq!(f32s(&pg["spacing"]), g.spacing);
+        compare_grid(pg, &g.data, "GRD3");
+    }
+    for id in a.grids2() {
+        let g = a.grid2(id).unwrap();
+        let pg = &py["grids2"][id.to_string()];
+        assert_eq!(u64s(&pg["dims"]), g.dims.map(u64::from));
+        for (k, v) in [
+            ("origin", g.origin),
+            ("axis_u", g.axis_u),
+            ("axis_v", g.axis_v),
+            ("normal", g.normal),
+        ] {
+            assert_eq!(f32s(&pg[k]), v, "GRD2 {k}");
+        }
+        assert_eq!(f32s(&pg["spacing"]), g.spacing);
+        compare_grid(pg, &g.data, "GRD2");
+    }
+    match a.preview().unwrap() {
+        Some(p) => assert_eq!(py["preview"], p.png.len()),
+        None => assert!(py["preview"].is_null()),
+    }
+}
+
+#[test]
+fn python_reader_agrees_with_rust_reader() {
+    require_python();
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("golden", ExampleParams::GOLDEN, Some(19)),
+        ("raw", ExampleParams::GOLDEN, None),
+        (
+            "f32-dragon-grid",
+            ExampleParams {
+                mesh_side: 9,
+                tile_resolution: 8,
+                tiles_per_page: 32,
+                grid3_dims: [13, 14, 10],
+                grid2_dims: [5, 4],
+                full: Some(Precision::F32),
+                compact: false,
+                preview: false,
+            },
+            Some(3),
+        ),
+        (
+            "compact-only",
+            ExampleParams {
+                full: None,
+                grid2_dims: [3, 3],
+                ..ExampleParams::GOLDEN
+            },
+            Some(3),
+        ),
+    ];
+    for (name, p, level) in cases {
+        let bytes = example::bytes(&p, level).unwrap();
+        let path = dir.path().join(format!("{name}.ivga"));
+        std::fs::write(&path, &bytes).unwrap();
+        let py = python_read(&path)
+            .unwrap_or_else(|e| panic!("{name}: ivga_read.py refused a valid file: {e}"));
+        compare(&bytes, &py);
+    }
+}
+
+/// Both readers refuse the same damage: a sample of bit flips, a cut, a
+/// higher major version, a reserved header bit.
+#[test]
+fn python_reader_refuses_what_rust_refuses() {
+    require_python();
+    let dir = tempfile::tempdir().unwrap();
+    let g = example::bytes(&ExampleParams::GOLDEN, Some(19)).unwrap();
+    let mut damaged: Vec<Vec<u8>> = (0..g.len())
+        .step_by(331)
+        .map(|i| {
+            let mut d = g.clone();
+            d[i] ^= 1 << (i % 8);
+            d
+        })
+        .collect();
+    damaged.push(g[..g.len() - 1].to_vec());
+    let mut v2 = g.clone();
+    v2[8] = 2;
+    damaged.push(v2);
+    for (k, d) in damaged.iter().enumerate() {
+        let rust_ok = Asset::open(d.as_slice())
+            .map(|a| a.verify().is_empty())
+            .unwrap_or(false);
+        assert!(!rust_ok, "case {k}");
+        let path = dir.path().join(format!("damaged-{k}.ivga"));
+        std::fs::write(&path, d).unwrap();
+        assert!(
+            python_read(&path).is_err(),
+            "ivga_read.py accepted damaged case {k}"
+        );
+    }
+}

@@ -1,0 +1,340 @@
+#!/usr/bin/env python3
+"""Independent reader of .ivga 1.x files, written from format-spec/ivga.md.
+
+It shares no code with the Rust implementation: only the spec. Section
+numbers in comments refer to the spec. Needs numpy and zstandard
+(tools/setup-python.sh installs them).
+
+    python3 tools/ivga_read.py ASSET            # summary
+    python3 tools/ivga_read.py --json ASSET     # everything, as JSON
+
+Exit status: 0 if the file is sound, 1 with a message on the first fault.
+"""
+
+import json
+import struct
+import sys
+
+import numpy as np
+import zstandard
+
+MAGIC = bytes([0x89, 0x49, 0x56, 0x47, 0x41, 0x0D, 0x0A, 0x1A])  # section 4
+SUPPORTED_MAJOR, SUPPORTED_MINOR = 1, 0
+REQUIRED = 1  # section 5, flag bit 0
+KNOWN_TYPES = {b"META", b"MESH", b"TILE", b"GRD3", b"GRD2", b"PREV"}
+DIRECTIONS = 6
+MAX_CHUNK_RAW = 1 << 32  # this reader's limit (section 1 allows one)
+FULL_PER_VERTEX = DIRECTIONS * 3 * 3  # section 7.4
+
+
+class Fault(Exception):
+    pass
+
+
+def _crc_table():
+    # Section 6: reflected Castagnoli polynomial.
+    table = []
+    for i in range(256):
+        c = i
+        for _ in range(8):
+            c = (c >> 1) ^ 0x82F63B78 if c & 1 else c >> 1
+        table.append(c)
+    return table
+
+
+_TABLE = _crc_table()
+
+
+def crc32c(data):
+    crc = 0xFFFFFFFF
+    t = _TABLE
+    for b in data:
+        crc = (crc >> 8) ^ t[(crc ^ b) & 0xFF]
+    return crc ^ 0xFFFFFFFF
+
+
+assert crc32c(b"123456789") == 0xE3069283
+
+
+def read_header(f, file_len):
+    """Section 4 and 9.1 step 1."""
+    if file_len < 64:
+        raise Fault(f"file of {file_len} bytes is shorter than the 64-byte header")
+    f.seek(0)
+    h = f.read(64)
+    if h[0:8] != MAGIC:
+        raise Fault(f"byte 0: bad magic {h[0:8].hex()}")
+    major, minor, flags, file_length, toc_offset, chunk_count, toc_crc = struct.unpack_from("<HHIQQII", h, 8)
+    if major != SUPPORTED_MAJOR:
+        raise Fault(f"version {major}.{minor}: this reader reads {SUPPORTED_MAJOR}.x")
+    header_crc = struct.unpack_from("<I", h, 60)[0]
+    if crc32c(h[0:60]) != header_crc:
+        raise Fault("header: CRC-32C mismatch")
+    if flags != 0:
+        raise Fault(f"byte 12: reserved header flags 0x{flags:x}")
+    if any(h[40:60]):
+        raise Fault("bytes 40..60: reserved header bytes not zero")
+    if file_length != file_len:
+        raise Fault(f"header says {file_length} bytes, file has {file_len}")
+    if toc_offset < 64 or toc_offset + 40 * chunk_count != file_length:
+        raise Fault("table of contents does not end the file")
+    return dict(version_major=major, version_minor=minor, file_length=file_length,
+                toc_offset=toc_offset, chunk_count=chunk_count, toc_crc32c=toc_crc)
+
+
+def read_toc(f, hdr):
+    """Section 5 and 9.1 step 2."""
+    f.seek(hdr["toc_offset"])
+    raw = f.read(40 * hdr["chunk_count"])
+    if crc32c(raw) != hdr["toc_crc32c"]:
+        raise Fault("table of contents: CRC-32C mismatch")
+    toc = []
+    for i in range(hdr["chunk_count"]):
+        kind, flags, codec, _unused, ident, crc, offset, stored, rawsize = struct.unpack_from("<4sHBBIIQQQ", raw, 40 * i)
+        e = dict(index=i, type=kind.decode("latin-1"), kind=kind, flags=flags, codec=codec, ident=ident,
+                 crc32c=crc, offset=offset, stored_size=stored, raw_size=rawsize)
+        if flags & ~REQUIRED:
+            raise Fault(f"chunk {i}: reserved flag bits 0x{flags:x}")
+        required = bool(flags & REQUIRED)
+        if required and (kind not in KNOWN_TYPES or codec not in (0, 1)):
+            raise Fault(f"chunk {i}: required chunk of unknown type {kind!r} or codec {codec}")
+        if offset < 64 or offset + stored > hdr["toc_offset"]:
+            raise Fault(f"chunk {i}: bytes {offset}..{offset + stored} outside the chunk area")
+        if codec == 0 and stored != rawsize:
+            raise Fault(f"chunk {i}: raw codec with stored {stored} != raw {rawsize}")
+        toc.append(e)
+    spans = sorted((e["offset"], e["offset"] + e["stored_size"], e["index"]) for e in toc if e["stored_size"] > 0)
+    for a, b in zip(spans, spans[1:]):
+        if a[1] > b[0]:
+            raise Fault(f"chunks {a[2]} and {b[2]} overlap")
+    seen = set()
+    for e in toc:
+        if e["kind"] not in KNOWN_TYPES:
+            continue
+        key = (e["kind"], 0 if e["kind"] in (b"META", b"MESH", b"PREV") else e["ident"])
+        if key in seen:
+            raise Fault(f"chunk {e['index']}: duplicate {e['type']} {e['ident']}")
+        seen.add(key)
+    if (b"META", 0) not in seen:
+        raise Fault("no META chunk")
+    return toc
+
+
+def payload(f, e):
+    """Section 6 and 9.2."""
+    f.seek(e["offset"])
+    stored = f.read(e["stored_size"])
+    if crc32c(stored) != e["crc32c"]:
+        raise Fault(f"chunk {e['index']} ({e['type']}): CRC-32C mismatch")
+    if e["codec"] == 0:
+        return stored
+    if e["codec"] != 1:
+        raise Fault(f"chunk {e['index']}: unknown codec {e['codec']}")
+    params = zstandard.get_frame_parameters(stored)
+    if params.content_size not in (zstandard.CONTENTSIZE_UNKNOWN, e["raw_size"]):
+        raise Fault(f"chunk {e['index']}: frame content size {params.content_size} != {e['raw_size']}")
+    if e["raw_size"] > MAX_CHUNK_RAW:
+        raise Fault(f"chunk {e['index']}: raw size {e['raw_size']} above this reader's limit {MAX_CHUNK_RAW}")
+    # Section 9.2: bounded. The stream reader stops at the end of the first
+    # frame and we ask for one byte more than declared, so a lying frame
+    # costs at most raw_size + 1 bytes.
+    out = zstandard.ZstdDecompressor().stream_reader(stored).read(e["raw_size"] + 1)
+    if len(out) == e["raw_size"]:
+        # Now known to decode to raw_size bytes: safe to decode again to
+        # learn whether anything follows the frame.
+        d = zstandard.ZstdDecompressor().decompressobj()
+        d.decompress(stored)
+        if d.unused_data:
+            raise Fault(f"chunk {e['index']}: bytes after the zstd frame")
+    if len(out) != e["raw_size"]:
+        raise Fault(f"chunk {e['index']}: decoded {len(out)} bytes, TOC says {e['raw_size']}")
+    return out
+
+
+def need_len(e, p, n):
+    if len(p) != n:
+        raise Fault(f"chunk {e['index']} ({e['type']}): payload of {len(p)} bytes, its counts need {n}")
+
+
+def finite(e, a):
+    if not np.all(np.isfinite(a)):
+        raise Fault(f"chunk {e['index']} ({e['type']}): non-finite value")
+    return a
+
+
+def decode_mesh(e, p):
+    """Section 7.2."""
+    if len(p) < 16:
+        raise Fault("mesh header truncated")
+    v, t, flags, reserved = struct.unpack_from("<IIII", p, 0)
+    if flags & ~1 or reserved:
+        raise Fault("mesh: reserved bits set")
+    colours = bool(flags & 1)
+    need_len(e, p, 16 + 24 * v + (4 * v if colours else 0) + 20 * t)
+    at = 16
+    pos = finite(e, np.frombuffer(p, "<f4", 3 * v, at).reshape(v, 3)); at += 12 * v
+    nrm = finite(e, np.frombuffer(p, "<f4", 3 * v, at).reshape(v, 3)); at += 12 * v
+    col = None
+    if colours:
+        col = np.frombuffer(p, "u1", 4 * v, at).reshape(v, 4); at += 4 * v
+    idx = np.frombuffer(p, "<u4", 3 * t, at).reshape(t, 3); at += 12 * t
+    if t and idx.max() >= v:
+        raise Fault("mesh: vertex index out of range")
+    tiles = np.frombuffer(p, "<u4", 2 * t, at).reshape(t, 2)
+    return dict(positions=pos, normals=nrm, colours=col, indices=idx, tiles=tiles)
+
+
+def oct_decode(q):
+    """Section 7.3, OCT16."""
+    p = q.astype(np.float32) / np.float32(65535.0) * np.float32(2.0) - np.float32(1.0)
+    px, py = p[..., 0], p[..., 1]
+    z = np.float32(1.0) - np.abs(px) - np.abs(py)
+    sx = np.where(px >= 0, np.float32(1.0), np.float32(-1.0))
+    sy = np.where(py >= 0, np.float32(1.0), np.float32(-1.0))
+    x = np.where(z < 0, (np.float32(1.0) - np.abs(py)) * sx, px)
+    y = np.where(z < 0, (np.float32(1.0) - np.abs(px)) * sy, py)
+    v = np.stack([x, y, z], axis=-1)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def decode_tile(e, p):
+    """Section 7.3."""
+    if len(p) < 16:
+        raise Fault("tile header truncated")
+    page, r, fmt, n, reserved = struct.unpack_from("<IHHII", p, 0)
+    if page != e["ident"] or r == 0 or fmt != 1 or reserved:
+        raise Fault(f"tile page {e['ident']}: bad header")
+    need_len(e, p, 16 + 4 * n * r * r)
+    texels = np.frombuffer(p, "<u2", 2 * n * r * r, 16).reshape(n, r, r, 2)
+    return dict(page=page, resolution=r, tile_count=n, texels=texels)
+
+
+def decode_body(e, p, at, n, forms):
+    """Section 7.4."""
+    if forms & ~7 or forms == 0 or forms & 3 == 3:
+        raise Fault(f"chunk {e['index']}: bad forms 0x{forms:x}")
+    size = (n + 7) // 8 + (108 * n if forms & 1 else 0) + (216 * n if forms & 2 else 0) + (60 * n if forms & 4 else 0)
+    need_len(e, p, at + size)
+    vb = np.frombuffer(p, "u1", (n + 7) // 8, at)
+    valid = np.unpackbits(vb, bitorder="little")
+    if valid[n:].any():
+        raise Fault("grid validity padding bits set")
+    out = dict(forms=forms, valid=valid[:n].astype(bool))
+    at += (n + 7) // 8
+    if forms & 1:
+        out["full"] = finite(e, np.frombuffer(p, "<f2", FULL_PER_VERTEX * n, at).astype(np.float32))
+        out["precision"] = "f16"
+        at += 108 * n
+    elif forms & 2:
+        out["full"] = finite(e, np.frombuffer(p, "<f4", FULL_PER_VERTEX * n, at))
+        out["precision"] = "f32"
+        at += 216 * n
+    if forms & 4:
+        rec = np.dtype([("colour", "<f2", 3), ("direction", "<u2", 2)])
+        c = np.frombuffer(p, rec, 6 * n, at)
+        out["compact_colour"] = finite(e, c["colour"].astype(np.float32)).reshape(n * 6, 3)
+        out["compact_direction"] = c["direction"].reshape(n * 6, 2)
+    return out
+
+
+def decode_grid3(e, p):
+    """Section 7.5."""
+    if len(p) < 48:
+        raise Fault("GRD3 header truncated")
+    gid, nx, ny, nz, forms, reserved = struct.unpack_from("<IIIIII", p, 0)
+    if gid != e["ident"] or reserved:
+        raise Fault("GRD3: bad id or reserved field")
+    origin = finite(e, np.frombuffer(p, "<f4", 3, 24))
+    spacing = finite(e, np.frombuffer(p, "<f4", 3, 36))
+    g = dict(id=gid, dims=[nx, ny, nz], origin=origin, spacing=spacing)
+    g.update(decode_body(e, p, 48, nx * ny * nz, forms))
+    return g
+
+
+def decode_grid2(e, p):
+    """Section 7.6."""
+    if len(p) < 72:
+        raise Fault("GRD2 header truncated")
+    gid, nu, nv, forms = struct.unpack_from("<IIII", p, 0)
+    if gid != e["ident"]:
+        raise Fault("GRD2: bad id")
+    frame = finite(e, np.frombuffer(p, "<f4", 14, 16))
+    g = dict(id=gid, dims=[nu, nv], origin=frame[0:3], axis_u=frame[3:6], axis_v=frame[6:9],
+             normal=frame[9:12], spacing=frame[12:14])
+    g.update(decode_body(e, p, 72, nu * nv, forms))
+    return g
+
+
+def read(path):
+    with open(path, "rb") as f:
+        f.seek(0, 2)
+        hdr = read_header(f, f.tell())
+        toc = read_toc(f, hdr)
+        asset = dict(header=hdr, toc=toc, mesh=None, tiles={}, grids3={}, grids2={}, preview=None, skipped=[])
+        for e in toc:
+            k = e["kind"]
+            if k not in KNOWN_TYPES:
+                asset["skipped"].append(e["index"])  # section 8: optional, unknown
+                continue
+            p = payload(f, e)
+            if k == b"META":
+                asset["metadata"] = json.loads(p.decode("utf-8"))
+            elif k == b"MESH":
+                asset["mesh"] = decode_mesh(e, p)
+            elif k == b"TILE":
+                asset["tiles"][e["ident"]] = decode_tile(e, p)
+            elif k == b"GRD3":
+                asset["grids3"][e["ident"]] = decode_grid3(e, p)
+            elif k == b"GRD2":
+                asset["grids2"][e["ident"]] = decode_grid2(e, p)
+            elif k == b"PREV":
+                if p[:8] != b"\x89PNG\r\n\x1a\n":
+                    raise Fault("preview is not a PNG")
+                asset["preview"] = len(p)
+        m = asset["mesh"]
+        if m is not None:
+            for t, (page, slot) in enumerate(m["tiles"].tolist()):
+                if page == 0xFFFFFFFF and slot == 0xFFFFFFFF:
+                    continue
+                tp = asset["tiles"].get(page)
+                if tp is None or slot >= tp["tile_count"]:
+                    raise Fault(f"triangle {t}: tile address page {page} slot {slot} names no tile")
+        return asset
+
+
+def to_json(x):
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    if isinstance(x, bytes):
+        return x.decode("latin-1")
+    if isinstance(x, dict):
+        return {str(k): to_json(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [to_json(v) for v in x]
+    return x
+
+
+def main(argv):
+    args = [a for a in argv if not a.startswith("--")]
+    if len(args) != 1:
+        print(__doc__, file=sys.stderr)
+        return 2
+    try:
+        asset = read(args[0])
+    except Fault as e:
+        print(f"ivga_read: {args[0]}: {e}", file=sys.stderr)
+        return 1
+    if "--json" in argv:
+        for t in asset["tiles"].values():
+            t["normals"] = oct_decode(t["texels"])
+        json.dump(to_json(asset), sys.stdout)
+    else:
+        h = asset["header"]
+        print(f"{args[0]}: .ivga {h['version_major']}.{h['version_minor']}, {h['file_length']} bytes, {h['chunk_count']} chunks")
+        for e in asset["toc"]:
+            print(f"  {e['index']:3} {e['type']} {e['ident']:6} codec {e['codec']} stored {e['stored_size']:10} raw {e['raw_size']:10}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
