@@ -82,3 +82,38 @@ fn golden_reads_back_to_example_values() {
         [Metadata, Mesh, TilePage, TilePage, Grid3, Grid2, Preview]
     );
 }
+
+/// With `IVGA_SEEDS=DIR` (tools/make-fuzz-seeds.sh), writes small seed
+/// assets there; without it, checks that they are valid and small.
+#[test]
+fn write_fuzz_seeds() {
+    use ivga::format::Precision;
+    let seeds = [
+        (
+            "raw.ivga",
+            ExampleParams {
+                preview: false,
+                ..ExampleParams::GOLDEN
+            },
+            None,
+        ),
+        (
+            "compact-f32.ivga",
+            ExampleParams {
+                full: Some(Precision::F32),
+                grid3_dims: [3, 2, 1],
+                grid2_dims: [1, 1],
+                ..ExampleParams::GOLDEN
+            },
+            Some(1),
+        ),
+    ];
+    for (name, p, level) in seeds {
+        let b = example::bytes(&p, level).unwrap();
+        assert!(b.len() < 8192, "{name}: {} bytes", b.len());
+        assert!(Asset::open(b.as_slice()).unwrap().verify().is_empty());
+        if let Some(dir) = std::env::var_os("IVGA_SEEDS") {
+            std::fs::write(std::path::Path::new(&dir).join(name), &b).unwrap();
+        }
+    }
+}
