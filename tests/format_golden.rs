@@ -116,4 +116,25 @@ fn write_fuzz_seeds() {
             std::fs::write(std::path::Path::new(&dir).join(name), &b).unwrap();
         }
     }
+    // Payload seeds for the fuzz target's direct-decoder mode: one byte
+    // choosing the decoder (0 mesh, 1 tile, 2 GRD3, 3 GRD2, 4 META), then
+    // the golden file's payload of that type.
+    let golden = example::bytes(&ExampleParams::GOLDEN, Some(19)).unwrap();
+    let a = Asset::open(golden.as_slice()).unwrap();
+    for e in a.toc() {
+        let pick = match e.kind {
+            ChunkKind::Mesh => 0u8,
+            ChunkKind::TilePage if e.raw.ident == 0 => 1,
+            ChunkKind::Grid3 => 2,
+            ChunkKind::Grid2 => 3,
+            ChunkKind::Metadata => 4,
+            _ => continue,
+        };
+        let mut seed = vec![pick];
+        seed.extend(a.payload(e).unwrap());
+        if let Some(dir) = std::env::var_os("IVGA_SEEDS") {
+            let name = format!("payload-{}.bin", ivga::format::raw::kind_name(e.raw.kind));
+            std::fs::write(std::path::Path::new(&dir).join(name), &seed).unwrap();
+        }
+    }
 }

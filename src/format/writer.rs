@@ -180,8 +180,7 @@ impl AssetWriter {
             stored_size: stored.len() as u64,
             raw_size: payload.len() as u64,
         };
-        let stored = stored.to_vec();
-        self.put(&stored)?;
+        self.put(stored)?;
         self.toc.push(entry);
         Ok(WrittenChunk { entry })
     }
@@ -222,8 +221,7 @@ impl AssetWriter {
         if !p.png.starts_with(&PNG_SIGNATURE) {
             return Err(Error::Invalid("preview is not a PNG file".into()));
         }
-        let png = p.png.clone();
-        self.add_chunk(KIND_PREV, 0, false, &png)
+        self.add_chunk(KIND_PREV, 0, false, &p.png)
     }
 
     fn finish_layout(&mut self) -> Result<RawHeader, Error> {
