@@ -380,6 +380,9 @@ fn write_grid_slice(
 ) -> anyhow::Result<Vec<PathBuf>> {
     let (w, h) = (nx as usize, ny as usize);
     let n = w * h;
+    if n == 0 {
+        return Ok(Vec::new());
+    }
     let exr = dir.join(format!("{stem}.exr"));
     let png = dir.join(format!("{stem}.png"));
     check_new(&exr, force)?;

@@ -110,7 +110,8 @@ impl TilePage {
     /// The `R * R` texels of one tile, row by row.
     pub fn tile(&self, slot: usize) -> Option<&[[u16; 2]]> {
         let r2 = usize::from(self.resolution).pow(2);
-        self.texels.get(slot * r2..(slot + 1) * r2)
+        let start = slot.checked_mul(r2)?;
+        self.texels.get(start..start.checked_add(r2)?)
     }
 
     /// The decoded normal at texel `(s, t)` of a tile.
@@ -194,8 +195,11 @@ impl GridData {
     /// The full vectors of one vertex and direction, `[channel][axis]`.
     pub fn full_vectors(&self, vertex: usize, direction: usize) -> Option<[[f32; 3]; 3]> {
         let (_, v) = self.full.as_ref()?;
-        let base = vertex * FULL_SCALARS_PER_VERTEX + direction * 9;
-        let s = v.get(base..base + 9)?;
+        if direction >= 6 {
+            return None;
+        }
+        let base = vertex.checked_mul(FULL_SCALARS_PER_VERTEX)? + direction * 9;
+        let s = v.get(base..base.checked_add(9)?)?;
         Some([[s[0], s[1], s[2]], [s[3], s[4], s[5]], [s[6], s[7], s[8]]])
     }
 
@@ -437,21 +441,12 @@ fn body_size(n: u64, forms: u32) -> Option<u64> {
     Some(s)
 }
 
-/// Bytes of a grid payload of `vertices` vertices for each stored form, as
-/// `(validity, full f16, full f32, compact)`; used by `ivga info` and the
-/// size report.
-pub fn grid_form_sizes(vertices: u64) -> [u64; 4] {
-    [
-        vertices.div_ceil(8),
-        vertices * FULL_SCALARS_PER_VERTEX as u64 * 2,
-        vertices * FULL_SCALARS_PER_VERTEX as u64 * 4,
-        vertices * 6 * COMPACT_VECTOR_SIZE as u64,
-    ]
-}
-
 impl IrradianceGrid3 {
+    /// `nx ny nz`, saturating at `u64::MAX` (which no payload can hold).
     pub fn vertex_count(&self) -> u64 {
-        self.dims.iter().map(|&d| u64::from(d)).product()
+        self.dims
+            .iter()
+            .fold(1u64, |a, &d| a.saturating_mul(u64::from(d)))
     }
 
     pub fn encode(&self) -> Result<Vec<u8>, FormatError> {
