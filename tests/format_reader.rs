@@ -357,3 +357,14 @@ fn open_takes_two_reads_and_a_tile_page_one() {
         assert_eq!(src.reads.get(), 3 + k as u32);
     }
 }
+
+#[test]
+fn reads_through_a_memory_map() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("g.ivga");
+    std::fs::write(&path, golden()).unwrap();
+    let map = ivga::pipeline::mmap::MappedFile::open(&path).unwrap();
+    let a = Asset::open(&map).unwrap();
+    assert!(a.verify().is_empty());
+    assert_eq!(a.tile_page(1).unwrap().tile_count(), 4);
+}

@@ -97,7 +97,7 @@ fn compact_form_reconstructs_vectors() {
 }
 
 /// Every header byte, every TOC entry, and 24 evenly spread positions of
-/// every chunk, each with a pseudo-random bit.
+/// every chunk, each with a pseudo-random bit; and 256 evenly spread cuts.
 #[test]
 fn dense_bit_flips_in_a_larger_file_are_detected() {
     let b = example::bytes(&larger(), Some(3)).unwrap();
@@ -120,6 +120,10 @@ fn dense_bit_flips_in_a_larger_file_are_detected() {
             .map(|a| a.verify().is_empty())
             .unwrap_or(false);
         assert!(!ok, "flip at byte {byte} undetected");
+    }
+    for k in 0..256 {
+        let len = k * b.len() / 256;
+        assert!(Asset::open(&b[..len]).is_err(), "cut at {len} opened");
     }
 }
 
