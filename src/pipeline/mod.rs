@@ -110,7 +110,10 @@ where
     let result = std::thread::scope(|scope| {
         let cancel = &cancel;
         scope.spawn(move || {
-            rayon::scope(|pool| {
+            // In place: the producer loop blocks on tokens, and must not
+            // occupy a pool thread that the parse jobs need (with several
+            // runs at once on a small pool, that deadlocked).
+            rayon::in_place_scope(|pool| {
                 for (seq, span) in source.chunks(chunk_bytes).enumerate() {
                     if token_rx.recv().is_err() || cancel.load(Ordering::Relaxed) {
                         return;
