@@ -189,7 +189,7 @@ fn normals_are_unit_and_colours_scale() {
 #[test]
 fn every_type_spelling_reads_the_same_value() {
     let names = [
-        ("char", "int8", -7.0),
+        ("char", "int8", -7.0f64),
         ("uchar", "uint8", 200.0),
         ("short", "int16", -30000.0),
         ("ushort", "uint16", 60000.0),
@@ -222,8 +222,8 @@ fn every_type_spelling_reads_the_same_value() {
                     ("uint", _) => (v as u32).to_be_bytes().repeat(3),
                     ("float", Enc::Le) => (v as f32).to_le_bytes().repeat(3),
                     ("float", _) => (v as f32).to_be_bytes().repeat(3),
-                    (_, Enc::Le) => v.to_le_bytes().repeat(3),
-                    (_, _) => v.to_be_bytes().repeat(3),
+                    (_, Enc::Le) => (v as f64).to_le_bytes().repeat(3),
+                    (_, _) => (v as f64).to_be_bytes().repeat(3),
                 };
                 f.extend_from_slice(&bytes);
                 files.push(run(&from_bytes(&f).unwrap(), 4096).unwrap());

@@ -161,8 +161,21 @@ impl PlySource {
         }
         let vertex_count_declared = vertex_count.unwrap_or(0);
 
+        let has_faces = roles.iter().any(|r| matches!(r, Role::Faces { .. }));
+        if has_faces && vertex_count_declared > u32::MAX as u64 {
+            return Err(Error::Unsupported {
+                path,
+                at: Location::File,
+                what: format!(
+                    "{vertex_count_declared} vertices with faces (triangle indices are 32-bit)"
+                ),
+            });
+        }
+
         // Before anything is allocated: can the data hold what is declared?
         let available = bytes.len() as u64 - header.data_start;
+        // The last ASCII line may lack its newline.
+        let slack = (header.format == Format::Ascii) as u64;
         let mut needed: u64 = 0;
         for e in &header.elements {
             let min = e.min_record_bytes(header.format);
@@ -175,7 +188,7 @@ impl PlySource {
                 .count
                 .checked_mul(min)
                 .and_then(|n| n.checked_add(needed))
-                .filter(|&n| n <= available)
+                .filter(|&n| n <= available + slack)
                 .ok_or_else(|| Error::TooLarge {
                     path: path.clone(),
                     at: e.at,
@@ -187,17 +200,6 @@ impl PlySource {
                     limit: available,
                 })?;
         }
-        let has_faces = roles.iter().any(|r| matches!(r, Role::Faces { .. }));
-        if has_faces && vertex_count_declared > u32::MAX as u64 {
-            return Err(Error::Unsupported {
-                path,
-                at: Location::File,
-                what: format!(
-                    "{vertex_count_declared} vertices with faces (triangle indices are 32-bit)"
-                ),
-            });
-        }
-
         let emit: Vec<bool> = roles
             .iter()
             .map(|r| matches!(r, Role::Vertex(_) | Role::Faces { .. }))
