@@ -222,8 +222,8 @@ fn every_type_spelling_reads_the_same_value() {
                     ("uint", _) => (v as u32).to_be_bytes().repeat(3),
                     ("float", Enc::Le) => (v as f32).to_le_bytes().repeat(3),
                     ("float", _) => (v as f32).to_be_bytes().repeat(3),
-                    (_, Enc::Le) => (v as f64).to_le_bytes().repeat(3),
-                    (_, _) => (v as f64).to_be_bytes().repeat(3),
+                    (_, Enc::Le) => v.to_le_bytes().repeat(3),
+                    (_, _) => v.to_be_bytes().repeat(3),
                 };
                 f.extend_from_slice(&bytes);
                 files.push(run(&from_bytes(&f).unwrap(), 4096).unwrap());

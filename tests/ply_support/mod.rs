@@ -133,12 +133,11 @@ pub enum Val {
     List(&'static str, &'static str, Vec<i64>),
 }
 
-/// A PLY writer for tests: `elements` are (name, [(type, name)], rows).
-pub fn write(
-    enc: Enc,
-    comments: &[&str],
-    elements: &[(&str, Vec<(&str, &str)>, Vec<Vec<Val>>)],
-) -> Vec<u8> {
+/// An element to write: name, [(type, property name)], rows.
+pub type ElementData<'a> = (&'a str, Vec<(&'a str, &'a str)>, Vec<Vec<Val>>);
+
+/// A PLY writer for tests.
+pub fn write(enc: Enc, comments: &[&str], elements: &[ElementData]) -> Vec<u8> {
     let mut out = Vec::new();
     let fmt = match enc {
         Enc::Ascii => "ascii",

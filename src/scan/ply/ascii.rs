@@ -129,10 +129,11 @@ pub fn vertices(
     rows: &mut Rows,
 ) -> Result<(), Fault> {
     let mut vals = [0.0f64; SLOTS];
-    let mut row = rows.batch.first_row;
+    let first = rows.batch.first_row;
     let mut line_no = first_line;
     let mut seen = 0u64;
     for (line, off) in lines(b) {
+        let row = first + seen;
         let at = || Location::LineAt {
             line: line_no,
             byte: base + off as u64,
@@ -214,7 +215,6 @@ pub fn vertices(
             }
             Some(why) => rows.drop_row(why, row, at()),
         }
-        row += 1;
         line_no += 1;
         seen += 1;
     }

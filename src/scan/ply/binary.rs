@@ -133,11 +133,10 @@ pub fn record_end<const BE: bool>(
 pub fn vertices_fixed<const BE: bool>(data: &[u8], base: u64, fl: &FixedLayout, rows: &mut Rows) {
     let field =
         |f: &super::vertex::Field, rec: &[u8]| read::<BE>(f.ty, rec, f.offset).unwrap_or(0.0);
-    let mut row = rows.batch.first_row;
-    let mut at = base;
+    let first = rows.batch.first_row;
     // Fields were placed inside the record when the layout was built, so
     // `field` never falls back to 0.
-    for rec in data.chunks_exact(fl.size) {
+    for (k, rec) in data.chunks_exact(fl.size).enumerate() {
         let p = [
             field(&fl.pos[0], rec),
             field(&fl.pos[1], rec),
@@ -159,9 +158,9 @@ pub fn vertices_fixed<const BE: bool>(data: &[u8], base: u64, fl: &FixedLayout, 
             }
             None => [0; 4],
         };
-        rows.push(p, n, c, row, || Location::Byte(at));
-        row += 1;
-        at += fl.size as u64;
+        rows.push(p, n, c, first + k as u64, || {
+            Location::Byte(base + (k * fl.size) as u64)
+        });
     }
 }
 

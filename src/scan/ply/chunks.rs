@@ -88,11 +88,9 @@ impl<'a> Walker<'a> {
         match (self.data.format, e.fixed_size()) {
             (Format::Ascii, _) => self.step_ascii(e, left, target),
             (_, Some(size)) => {
-                let n = if size == 0 {
-                    left
-                } else {
-                    left.min((target / size).max(1) as u64)
-                };
+                let n = target
+                    .checked_div(size)
+                    .map_or(left, |per| left.min(per.max(1) as u64));
                 let end = n as u128 * size as u128 + self.pos as u128;
                 if end > bytes.len() as u128 {
                     return Err(self.binary_error(

@@ -135,7 +135,7 @@ pub(super) fn load(src: &PlySource) -> Result<(RangeScan, String)> {
             })
     };
     let (rows, cols) = (dim("num_rows")?, dim("num_cols")?);
-    let cells = rows.checked_mul(cols).unwrap_or(u64::MAX);
+    let cells = rows.saturating_mul(cols);
     if cells != grid_element.count {
         return Err(Error::parse(
             path,
