@@ -205,11 +205,6 @@ impl<'a> Walker<'a> {
         }
         Ok(())
     }
-
-    /// Where the data ended, once the walker has returned `None`.
-    pub fn end(&self) -> usize {
-        self.pos
-    }
 }
 
 impl Iterator for Walker<'_> {
