@@ -350,3 +350,80 @@ fn bunny_range_scans_get_outward_normals_from_their_grids() {
         assert_eq!(walk(&src, 64).unwrap().merged(), got.merged(), "{file}");
     }
 }
+
+/// bun000 is in the frame of Stanford's reconstructed bunny (its `.conf`
+/// transform is the identity), so the reconstruction's outward normals are
+/// a reference: each estimated normal should agree in sign with the normal
+/// of the nearest reconstruction vertex.
+#[test]
+fn bun000_normals_agree_with_the_reconstructed_surface() {
+    let scan = run(&open("scans/bunny-range/bun000.ply"), 1 << 20).unwrap();
+    let mesh = run(&open("scans/meshes/bun_zipper.ply"), 1 << 20).unwrap();
+    let p = &mesh.positions;
+    let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    // Area-weighted vertex normals; the positive signed volume proves the
+    // reconstruction's faces wind outwards.
+    let mut vn = vec![[0.0f64; 3]; p.len()];
+    let mut volume = 0.0;
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| p[i as usize]);
+        let n = cross(sub(b, a), sub(c, a));
+        volume += dot(a, cross(b, c)) / 6.0;
+        for &i in t {
+            for k in 0..3 {
+                vn[i as usize][k] += n[k];
+            }
+        }
+    }
+    assert!(volume > 0.0, "signed volume {volume}");
+    // Nearest reconstruction vertex through a hash grid of 4 mm cells.
+    let cell = 0.004;
+    let key = |q: [f64; 3]| q.map(|v| (v / cell).floor() as i64);
+    let mut grid: std::collections::HashMap<[i64; 3], Vec<usize>> = Default::default();
+    for (i, &q) in p.iter().enumerate() {
+        grid.entry(key(q)).or_default().push(i);
+    }
+    let (mut agree, mut total) = (0, 0);
+    for (i, &q) in scan.positions.iter().enumerate() {
+        if scan.sources[i] != NormalSource::Estimated {
+            continue;
+        }
+        let k = key(q);
+        let mut best = (f64::MAX, usize::MAX);
+        for d in 0..27i64 {
+            let c = [k[0] + d % 3 - 1, k[1] + d / 3 % 3 - 1, k[2] + d / 9 - 1];
+            for &j in grid.get(&c).map(Vec::as_slice).unwrap_or_default() {
+                let e = sub(p[j], q);
+                if dot(e, e) < best.0 {
+                    best = (dot(e, e), j);
+                }
+            }
+        }
+        if best.1 == usize::MAX {
+            continue;
+        }
+        total += 1;
+        if dot(vn[best.1], scan.normals[i].map(f64::from)) > 0.0 {
+            agree += 1;
+        }
+    }
+    assert!(
+        total * 10 >= scan.positions.len() * 9,
+        "{total} points matched"
+    );
+    // Measured: 38,948 of 40,031 (97.3%); the rest sit on silhouettes and
+    // thin parts (ears), where the nearest reconstruction vertex can lie on
+    // the far side.
+    assert!(
+        agree * 100 >= total * 95,
+        "{agree} of {total} agree with the reconstruction"
+    );
+}
