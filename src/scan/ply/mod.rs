@@ -21,10 +21,17 @@
 //! `obj_info num_rows` / `num_cols`) are loaded whole at open, because their
 //! normals are estimated from grid neighbours ([`range_grid`]); a range
 //! image is bounded by the scanner's resolution, and such a source holds
-//! about `rows x cols x 4 + points x 45` bytes (grid, batch arrays, and a
-//! transient list of neighbour distances), e.g. 0.8 MiB + 1.8 MiB for a
-//! 400 x 512 Cyberware scan of 40,000 points. Its vertex spans are served
-//! from those arrays.
+//! `rows x cols x 4 + points x 41` bytes (grid and point arrays; `points x
+//! 16` more while opening, for neighbour distances), e.g. 0.8 MB + 1.7 MB
+//! for a 400 x 512 Cyberware scan of 40,000 points. Its vertex spans are
+//! served from those arrays.
+//!
+//! Rejected rows (NaN or Inf coordinates, damaged ASCII rows) are left out
+//! of their batch and counted, as [`PointBatch`] documents; their row
+//! numbers still count in [`PointBatch::first_row`]. A batch does not say
+//! which of its rows were left out, so in a mesh with rejected rows the face
+//! indices after them are off by the number dropped; the reader reports the
+//! count and the first location so that a caller can refuse such meshes.
 //!
 //! Stray bytes rule: header lines end in LF or CRLF. If a binary file's
 //! data is exactly one or two bytes longer than its header declares and
@@ -48,6 +55,8 @@ use std::path::Path;
 use crate::error::{Error, Location, Result};
 use crate::pipeline::mmap::MappedFile;
 use crate::scan::{Batch, ChunkSpan, ElementInfo, Encoding, FaceBatch, ScanInfo, ScanSource};
+#[cfg(doc)]
+use crate::scan::{NormalSource, PointBatch};
 
 use chunks::{Data, Walker};
 use header::{Format, Header, PropertyKind};
