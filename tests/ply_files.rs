@@ -427,3 +427,25 @@ fn bun000_normals_agree_with_the_reconstructed_surface() {
         "{agree} of {total} agree with the reconstruction"
     );
 }
+
+#[test]
+fn spans_stay_inside_elements_and_know_their_lines() {
+    let z = open("scans/meshes/bun_zipper.ply");
+    let spans: Vec<_> = z.chunks(64 << 10).map(|s| s.unwrap()).collect();
+    let mut per_element = [0u64; 2];
+    let mut next_byte = spans[0].bytes.start;
+    for s in &spans {
+        assert_eq!(s.bytes.start, next_byte, "spans tile the data");
+        next_byte = s.bytes.end;
+        assert_eq!(s.first_record, per_element[s.element]);
+        // 12 header lines; one record per line.
+        let before = if s.element == 0 { 0 } else { 35_947 };
+        assert_eq!(s.first_line, 13 + before + s.first_record);
+        per_element[s.element] += s.records;
+    }
+    assert_eq!(per_element, [35_947, 69_451]);
+    assert_eq!(next_byte, z.info().file_bytes);
+    assert!(spans
+        .iter()
+        .all(|s| s.bytes.end - s.bytes.start <= (64 << 10) + 100));
+}

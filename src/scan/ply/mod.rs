@@ -462,7 +462,7 @@ impl PlySource {
         &self,
         span: &ChunkSpan,
         list: usize,
-        each: impl FnMut(u64, Location, &[i64]),
+        mut each: impl FnMut(u64, Location, &[i64]),
     ) -> Result<()> {
         let (b, start) = self.span_bytes(span)?;
         let element = self.header.elements.get(span.element).ok_or_else(|| {
@@ -472,7 +472,6 @@ impl PlySource {
                 self.file.path().display()
             ))
         })?;
-        let mut each = each;
         match self.header.format {
             Format::Ascii => ascii::lists(
                 b,
