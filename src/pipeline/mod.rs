@@ -105,7 +105,11 @@ where
     let result = std::thread::scope(|scope| {
         let cancel = &cancel;
         scope.spawn(move || {
-            rayon::scope(|pool| {
+            // `in_place_scope` runs this loop on the producer thread itself:
+            // `rayon::scope` would run it on a pool worker, which then blocks
+            // in `token_rx.recv()`, leaving one worker fewer for parsing (and
+            // none, a deadlock, on a one-thread pool).
+            rayon::in_place_scope(|pool| {
                 for (seq, span) in source.chunks(chunk_bytes).enumerate() {
                     if token_rx.recv().is_err() || cancel.load(Ordering::Relaxed) {
                         return;
