@@ -8,10 +8,12 @@
 //! - [`scan`]: bytes on disk -> point and face batches (PLY, XYZ, `.conf`);
 //! - [`pipeline`]: bounded parallel streaming of those batches, memory maps;
 //! - [`synth`]: procedural scans with exact geometry, for tests and benchmarks;
-//! - [`format`]: the `.ivga` container (raw layer and checked layer).
+//! - [`format`]: the `.ivga` container (raw layer and checked layer);
+//! - [`geom`]: small geometric queries shared by stages (nearest neighbours).
 
 pub mod error;
 pub mod format;
+pub mod geom;
 pub mod pipeline;
 pub mod scan;
 pub mod synth;
