@@ -10,10 +10,10 @@
 //! member order, with positions (f64) and normals moved by that member's
 //! transform; faces pass through (their indices refer to the member's rows).
 //!
-//! The transform convention is [`Convention::STANFORD`], found empirically on
-//! the bunny range scans (see its docs and the `bunny_alignment` test): of
-//! the eight readings of the seven numbers, it is the one under which the
-//! scans overlap best.
+//! The transform convention is [`Convention::STANFORD`], `p' = R(q)^T p + t`
+//! with `q = (qx, qy, qz, qw)`, found empirically on the bunny range scans
+//! (see its docs and the `bunny_alignment` test): of the eight readings of
+//! the seven numbers, it is the one under which the scans overlap best.
 //!
 //! Memory bound: the `.conf` text (at most [`MAX_CONF_BYTES`]) while
 //! opening, then one [`Rigid`] (96 bytes) per member on top of what each
@@ -52,15 +52,16 @@ pub struct Convention {
 }
 
 impl Convention {
-    /// The reading of Stanford's `.conf` files: scalar-last quaternion,
-    /// `p' = R(q) p + t`. Chosen empirically: on `bun000/045/090` it gives
-    /// the smallest scan-to-scan residual of all eight conventions (see the
-    /// `bunny_alignment` test, which asserts this), and it matches
-    /// Scanalyze, which applies `glTranslate(t)` then `glRotate(q)` to the
-    /// member's vertices.
+    /// The reading of Stanford's `.conf` files: scalar-last quaternion
+    /// `qx qy qz qw`, and `p' = R(q)^T p + t`, i.e. the member is rotated by
+    /// the quaternion's inverse, then translated. Chosen empirically: on
+    /// `bun000/045/090` it is the one of the eight readings under which the
+    /// scans overlap (67% of points within three spacings of another scan,
+    /// against at most 15% for any other reading); the `bunny_alignment`
+    /// test asserts that it stays the best.
     pub const STANFORD: Convention = Convention {
         scalar_last: true,
-        inverse: false,
+        inverse: true,
         translate_after: true,
     };
 

@@ -86,7 +86,7 @@ fn conventions_are_eight_distinct_rigid_motions() {
     let q = [0.1, -0.3, 0.2, 0.9].map(|x: f64| x / (0.01f64 + 0.09 + 0.04 + 0.81).sqrt());
     let t = [1.0, 2.0, 3.0];
     let all = Convention::all();
-    assert_eq!(all[0], Convention::STANFORD);
+    assert!(all.contains(&Convention::STANFORD));
     let motions: Vec<Rigid> = all.iter().map(|&c| Rigid::from_conf(t, q, c)).collect();
     for (k, m) in motions.iter().enumerate() {
         assert!(orthonormality_error(&m.rotation) < 1e-15);
@@ -95,14 +95,22 @@ fn conventions_are_eight_distinct_rigid_motions() {
         }
     }
     // The brief's two readings: p' = R p + t and its inverse R^T (p - t).
-    let fwd = Rigid::from_conf(t, q, Convention::STANFORD);
+    let fwd = Rigid::from_conf(
+        t,
+        q,
+        Convention {
+            scalar_last: true,
+            inverse: false,
+            translate_after: true,
+        },
+    );
     let inv = Rigid::from_conf(
         t,
         q,
         Convention {
+            scalar_last: true,
             inverse: true,
             translate_after: false,
-            ..Convention::STANFORD
         },
     );
     let p = [0.3, -0.7, 2.5];
