@@ -266,7 +266,7 @@ struct Sample {
     rows: Vec<Vec<f64>>,
     /// ... how many tokens each row had in full ...
     widths: Vec<usize>,
-    /// ... and whether all of them were finite numbers.
+    /// ... and whether all its values were finite numbers.
     numeric: Vec<bool>,
     /// Bytes spanned by the sampled lines, for capacity estimates.
     bytes: u64,
@@ -389,6 +389,8 @@ impl XyzSource {
             file_bytes: bytes.len() as u64,
             elements: vec![ElementInfo {
                 name: "vertex".into(),
+                // Text rows are not counted before reading: 0 unless a
+                // PTS count line declared them.
                 count: declared_points.unwrap_or(0),
                 properties: layout
                     .columns
@@ -601,10 +603,12 @@ fn parse_row(s: &[u8], p: &mut usize, slots: &[usize], vals: &mut [f64; 12]) -> 
 }
 
 /// Splits one line (no '\n') into tokens, stopping at a comment.
+/// At most `MAX_SAMPLE_TOKENS + 1` tokens are returned, so that a hostile
+/// megabyte-long line costs no more memory than a normal one.
 fn tokens(line: &[u8]) -> Vec<&[u8]> {
     let mut out = Vec::new();
     let mut p = 0;
-    loop {
+    while out.len() <= MAX_SAMPLE_TOKENS {
         while p < line.len() && is_sep(line[p]) {
             p += 1;
         }
@@ -617,6 +621,7 @@ fn tokens(line: &[u8]) -> Vec<&[u8]> {
         }
         out.push(line.get(start..p).unwrap_or_default());
     }
+    out
 }
 
 /// Iterates `(line_number, byte_offset, line)` from `start`, lines without
@@ -715,9 +720,7 @@ fn take_sample(bytes: &[u8], pre: &Preamble) -> Sample {
                     .unwrap_or(f64::NAN)
             })
             .collect();
-        sample
-            .numeric
-            .push(toks.len() <= MAX_SAMPLE_TOKENS && vals.iter().all(|v| v.is_finite()));
+        sample.numeric.push(vals.iter().all(|v| v.is_finite()));
         sample.widths.push(toks.len());
         sample.rows.push(vals);
         if data_rows >= SAMPLE_ROWS {
@@ -827,6 +830,9 @@ fn detect_layout(sample: &Sample, width: usize, pts: bool) -> std::result::Resul
             &["x", "y", "z", "nx", "ny", "nz", "r", "g", "b"]
         }
         9 => return Err("9 columns, but they are neither xyz+rgb+normal nor xyz+normal+rgb in every sampled row".into()),
+        w if w > MAX_SAMPLE_TOKENS => {
+            return Err(format!("rows of more than {MAX_SAMPLE_TOKENS} columns have no default layout"))
+        }
         w => return Err(format!("rows of {w} columns have no default layout (detected: 3, 4, 6, 7, 9)")),
     };
     Ok(Layout::from_names(names))

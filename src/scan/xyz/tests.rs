@@ -305,6 +305,17 @@ fn hostile_inputs_error_clearly() {
         .expect("count only")
         .to_string();
     assert!(err.contains("only comments"), "{err}");
+    // A count no file of this size could hold is not reported.
+    let s = open_text("big.pts", "99999999999\n1 2 3\n").expect("open");
+    assert_eq!(s.info().declared_points, None);
+    assert_eq!(read_all(&s, 4096).len(), 1);
+    // A 2-million-token first row: detection looks at 65 tokens of it.
+    let wide = "1 ".repeat(2_000_000);
+    let err = open_text("w.xyz", &wide)
+        .err()
+        .expect("too wide")
+        .to_string();
+    assert!(err.contains("more than 64 columns"), "{err}");
     let mut garbage = Vec::new();
     let mut rng = XorShift(0x9e37_79b9_7f4a_7c15);
     for _ in 0..100_000 {
