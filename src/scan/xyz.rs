@@ -48,6 +48,8 @@ pub const SAMPLE_ROWS: usize = 1000;
 /// the time, so a sample of many rows is never mistaken for normals.
 pub const UNIT_TOLERANCE: f64 = 0.01;
 
+const UTF8_BOM: &[u8] = b"\xef\xbb\xbf";
+
 /// The shortest possible data row, `0 0 0\n`, in bytes.
 const MIN_ROW_BYTES: u64 = 6;
 
@@ -658,7 +660,14 @@ fn read_preamble(bytes: &[u8]) -> Preamble {
         data_line: 1,
         ..Preamble::default()
     };
-    for (line, at, text) in lines_from(bytes, 0, 1) {
+    // A UTF-8 byte order mark (Windows editors, Excel's CSV) would make
+    // the first number unreadable.
+    let start = if bytes.starts_with(UTF8_BOM) {
+        UTF8_BOM.len() as u64
+    } else {
+        0
+    };
+    for (line, at, text) in lines_from(bytes, start, 1) {
         let toks = tokens(text);
         if toks.is_empty() {
             if pre.comments.len() < 100 {

@@ -243,6 +243,16 @@ fn syntax_comments_pts_count_commas_crlf_no_final_newline() {
 }
 
 #[test]
+fn utf8_byte_order_mark_is_skipped() {
+    let s = open_text("bom.csv", "\u{feff}x,y,z\r\n1,2,3\r\n").expect("open");
+    assert_eq!(s.info().layout, "x,y,z");
+    let b = read_all(&s, 4096);
+    assert_eq!(b.positions, vec![[1.0, 2.0, 3.0]]);
+    let s = open_text("bom.xyz", "\u{feff}4 5 6\n").expect("open");
+    assert_eq!(read_all(&s, 4096).positions, vec![[4.0, 5.0, 6.0]]);
+}
+
+#[test]
 fn csv_header_names_the_columns() {
     let s = open_text("a.csv", "X,Y,Z,R,G,B\n1,2,3,0.5,0.5,0.5\n").expect("open");
     assert_eq!(s.info().layout, "x,y,z,r,g,b");
