@@ -11,10 +11,54 @@
 //! where the layout has them, RGBA8 colours where it has them.
 //!
 //! The column layout is detected from the first [`SAMPLE_ROWS`] data rows
-//! (see [`detect_layout`] for the exact rules) unless
+//! (see "Detection" below for the exact rules) unless
 //! [`OpenOptions::columns`] names it. Rows that are short, hold a token that
 //! is not a number, or a NaN/Inf coordinate are dropped and counted in
-//! [`Rejects`](crate::scan::Rejects) with the line of the first one; they are never an error.
+//! [`Rejects`](crate::scan::Rejects) with the line of the first one; they
+//! are never an error. A file with no readable row at all (empty, only
+//! comments, binary) is an error at open.
+//!
+//! # Rows
+//!
+//! Tokens after the layout's last column are ignored. A UTF-8 byte order
+//! mark is skipped. Colours are rounded and saturate to 0..=255 (a NaN
+//! colour gives 0); a missing alpha is 255. A zero or non-finite normal
+//! keeps its point, flagged [`NormalSource::None`] and counted in
+//! `bad_normals`. Intensities (`i`) must be numbers but are not kept. A
+//! later single-integer line (a second scan's count in a multi-scan PTS) is
+//! a short row.
+//!
+//! # Detection
+//!
+//! The *width* is the most common token count among the sampled rows in
+//! which every token is a finite number; the range tests below look at
+//! those rows of that width ("every sampled row"), so a few damaged rows do
+//! not change the decision.
+//!
+//! - 3 columns: `x,y,z`.
+//! - 4: `x,y,z,i` (PTS without colour).
+//! - 6: `x,y,z,nx,ny,nz` if columns 4-6 are unit vectors in every sampled
+//!   row (length within [`UNIT_TOLERANCE`] of 1, or exactly zero, at least
+//!   one of unit length); otherwise `x,y,z,r,g,b` if they are colours in
+//!   every row (all integers 0..=255, or all numbers in 0..=1); otherwise
+//!   ambiguous. Unit vectors win a tie: integer unit vectors with no negative
+//!   component are only the pure primaries, more likely an axis-aligned
+//!   normal than a cloud of pure red, green and blue points.
+//! - 7: `x,y,z,i,r,g,b` for a `.pts` file (Leica PTS); otherwise
+//!   `x,y,z,r,g,b,a` if columns 4-7 are colours, `x,y,z,i,r,g,b` if only
+//!   columns 5-7 are (the 4th then is an intensity: negative, fractional or
+//!   beyond 255, as Leica's -2048..2047); otherwise ambiguous. A PTS-style
+//!   file named `.xyz` whose intensities all fall in 0..=255 therefore reads
+//!   as RGBA: name it `.pts` or pass `--columns`.
+//! - 9: `x,y,z,r,g,b,nx,ny,nz` if columns 4-6 are colours and 7-9 unit
+//!   vectors; else `x,y,z,nx,ny,nz,r,g,b` if 4-6 are unit vectors and 7-9
+//!   colours; otherwise ambiguous.
+//! - any other width (including more than 64 tokens): not detected.
+//!
+//! Colour scale ([`ColorScale`]): `Unit` if every sampled colour value lies
+//! in 0..=1 and at least one is fractional, `Byte` otherwise. (A 0..1 file
+//! whose sampled colours are all exactly 0 or 1 thus reads as 0..255, i.e.
+//! near black: the sample cannot tell.)
 //!
 //! Memory bound: opening reads at most the first `SAMPLE_ROWS` rows (plus
 //! one line, whatever its length) and keeps `O(columns)` bytes of state; the
@@ -428,7 +472,7 @@ impl XyzSource {
         &self.layout
     }
 
-    /// The colour scale detected from the sample (see [`detect_scale`]).
+    /// The colour scale detected from the sample (see the module docs).
     pub fn color_scale(&self) -> ColorScale {
         self.scale
     }
@@ -798,27 +842,7 @@ fn color_columns(sample: &Sample, width: usize, cols: std::ops::Range<usize>) ->
     bytes || unit
 }
 
-/// Chooses the layout from the sampled rows' common width.
-///
-/// - 3 columns: `x,y,z`.
-/// - 4: `x,y,z,i` (PTS without colour).
-/// - 6: `x,y,z,nx,ny,nz` if columns 4-6 are unit vectors in every sampled
-///   row (length within [`UNIT_TOLERANCE`] of 1, or exactly zero, at least
-///   one of unit length); otherwise `x,y,z,r,g,b` if they are colours in
-///   every row (all integers 0..=255, or all numbers in 0..=1); otherwise
-///   ambiguous. Unit vectors win a tie: integer unit vectors with no negative
-///   component are only the pure primaries, more likely an axis-aligned
-///   normal than a cloud of pure red, green and blue points.
-/// - 7: `x,y,z,i,r,g,b` for a `.pts` file (Leica PTS); otherwise
-///   `x,y,z,r,g,b,a` if columns 4-7 are colours, `x,y,z,i,r,g,b` if only
-///   columns 5-7 are (the 4th then is an intensity: negative, fractional or
-///   beyond 255, as Leica's -2048..2047); otherwise ambiguous. A PTS-style
-///   file named `.xyz` whose intensities all fall in 0..=255 therefore reads
-///   as RGBA: name it `.pts` or pass `--columns`.
-/// - 9: `x,y,z,r,g,b,nx,ny,nz` if columns 4-6 are colours and 7-9 unit
-///   vectors; else `x,y,z,nx,ny,nz,r,g,b` if 4-6 are unit vectors and 7-9
-///   colours; otherwise ambiguous.
-/// - any other width: not detected.
+/// Chooses the layout by the rules of the module docs ("Detection").
 ///
 /// Errors are the reason in words; the caller adds the location.
 fn detect_layout(sample: &Sample, width: usize, pts: bool) -> std::result::Result<Layout, String> {
@@ -847,10 +871,7 @@ fn detect_layout(sample: &Sample, width: usize, pts: bool) -> std::result::Resul
     Ok(Layout::from_names(names))
 }
 
-/// [`ColorScale::Unit`] if every sampled colour value lies in 0..=1 and at
-/// least one is fractional; [`ColorScale::Byte`] otherwise. (A 0..1 file
-/// whose sampled colours are all exactly 0 or 1 thus reads as 0..255, i.e.
-/// near black: the sample cannot tell.)
+/// The colour scale by the rule of the module docs ("Detection").
 fn detect_scale(sample: &Sample, layout: &Layout) -> ColorScale {
     let cols = layout.color_columns();
     let mut all_unit = true;
