@@ -3,8 +3,8 @@
 //! Input: a Stanford 3D Scanning Repository / Scanalyze `.conf` file, one
 //! directive per line: `bmesh FILE tx ty tz qx qy qz qw` (a member scan and
 //! the rigid motion that takes it into the common frame), `mesh FILE ...`
-//! with the same fields (Scanalyze's unbounded-mesh variant; read the same
-//! way), `camera tx ty tz qx qy qz qw` (a viewpoint: accepted and ignored),
+//! (read exactly like `bmesh`: ivga assumes Scanalyze gives it the same
+//! fields), `camera tx ty tz qx qy qz qw` (a viewpoint: accepted, ignored),
 //! blank lines and `#` comments. Members are opened with [`crate::scan::open`]
 //! relative to the `.conf`'s directory. Output: every member's batches, in
 //! member order, with positions (f64) and normals moved by that member's
@@ -34,7 +34,7 @@ pub const MAX_MEMBERS: usize = 4096;
 
 /// A quaternion whose norm is within this of 1 is renormalised; beyond it
 /// the line is rejected. The Stanford files print 6 significant digits, so
-/// their norms are off by about `4 x 5e-7`; 1e-3 leaves room for hand-edited
+/// their norms are off by at most about `1e-6`; 1e-3 leaves room for hand-edited
 /// files while catching a mistyped digit.
 pub const QUATERNION_TOLERANCE: f64 = 1e-3;
 
