@@ -3,8 +3,9 @@
 //! Input: a set of `n` points and a cell size `h`. Output: for a query point
 //! and a radius `r`, the nearest point within `r` (or none). The points are
 //! sorted by cell once; a query visits the `(2 ceil(r / h) + 1)^3` cells
-//! around it, so it costs a constant when `r` is a small multiple of `h` and
-//! the points are about `h` apart (surface samples: `O(1)` points per cell).
+//! around it (or every point, when that is fewer), so it costs a constant
+//! when `r` is a small multiple of `h` and the points are about `h` apart
+//! (surface samples: `O(1)` points per cell).
 //!
 //! Memory bound: `28 n` bytes (24 for the point, 4 for its index) plus
 //! about `48` bytes per occupied cell for the hash table. Threads: building
@@ -89,27 +90,39 @@ impl PointGrid {
             return None;
         }
         let reach = (radius / self.cell).ceil().min(1e6) as i64;
-        let centre = key(q, self.cell);
         let mut best: Option<(usize, f64)> = None;
         let mut best_d2 = radius * radius;
-        for dx in -reach..=reach {
-            for dy in -reach..=reach {
-                for dz in -reach..=reach {
-                    let cell = [centre[0] + dx, centre[1] + dy, centre[2] + dz];
-                    let Some(&(a, b)) = self.cells.get(&cell) else {
-                        continue;
-                    };
-                    let pts = self.points.get(a as usize..b as usize).unwrap_or_default();
-                    let ids = self.index.get(a as usize..b as usize).unwrap_or_default();
-                    for (p, &id) in pts.iter().zip(ids) {
-                        if exclude == Some(id as usize) {
-                            continue;
-                        }
-                        let d2 =
-                            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
-                        if d2 <= best_d2 {
-                            best_d2 = d2;
-                            best = Some((id as usize, d2));
+        let mut visit = |a: u32, b: u32| {
+            let pts = self.points.get(a as usize..b as usize).unwrap_or_default();
+            let ids = self.index.get(a as usize..b as usize).unwrap_or_default();
+            for (p, &id) in pts.iter().zip(ids) {
+                if exclude == Some(id as usize) {
+                    continue;
+                }
+                let d2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+                if d2 <= best_d2 {
+                    best_d2 = d2;
+                    best = Some((id as usize, d2));
+                }
+            }
+        };
+        let side = 2 * reach + 1;
+        if side.saturating_mul(side).saturating_mul(side) >= self.cells.len() as i64 {
+            // A radius this large relative to the cells: scanning every
+            // point is cheaper than visiting the empty cells.
+            visit(0, self.points.len() as u32);
+        } else {
+            let c = key(q, self.cell);
+            for dx in -reach..=reach {
+                for dy in -reach..=reach {
+                    for dz in -reach..=reach {
+                        let cell = [
+                            c[0].saturating_add(dx),
+                            c[1].saturating_add(dy),
+                            c[2].saturating_add(dz),
+                        ];
+                        if let Some(&(a, b)) = self.cells.get(&cell) {
+                            visit(a, b);
                         }
                     }
                 }
@@ -179,5 +192,13 @@ mod tests {
         assert_eq!(grid.nearest(pts[0], 1.0, None).map(|h| h.0), Some(0));
         assert_eq!(grid.nearest(pts[2], 1.0, Some(2)), None);
         assert_eq!(grid.nearest([f64::NAN, 0.0, 0.0], 1.0, None), None);
+        // Far beyond the grid, and with a huge radius: no overflow, a
+        // linear scan.
+        assert_eq!(grid.nearest([1e300, 0.0, 0.0], 1.0, None), None);
+        assert_eq!(
+            grid.nearest([1e10, 0.0, 0.0], f64::INFINITY, None)
+                .map(|h| h.0),
+            Some(2)
+        );
     }
 }
