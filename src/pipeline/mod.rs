@@ -110,10 +110,9 @@ where
     let result = std::thread::scope(|scope| {
         let cancel = &cancel;
         scope.spawn(move || {
-            // `in_place_scope` runs this loop on the producer thread itself:
-            // `rayon::scope` would run it on a pool worker, which then blocks
-            // in `token_rx.recv()`, leaving one worker fewer for parsing (and
-            // none, a deadlock, on a one-thread pool).
+            // In place: the producer loop blocks on tokens, and must not
+            // occupy a pool thread that the parse jobs need (with several
+            // runs at once on a small pool, that deadlocked).
             rayon::in_place_scope(|pool| {
                 for (seq, span) in source.chunks(chunk_bytes).enumerate() {
                     if token_rx.recv().is_err() || cancel.load(Ordering::Relaxed) {
