@@ -1,9 +1,221 @@
-//! `ivga generate` (placeholder).
+//! `ivga generate`: write a procedural scan ([`ivga::synth`]) of any size.
+//!
+//! Input: the shape, the point count, the seed, the noise and sampling
+//! options. Output: one PLY or XYZ file, written atomically. Chunks of
+//! samples are generated and encoded on the rayon pool and streamed to the
+//! writer in order ([`ivga::synth::write_scan`]), so memory is
+//! `(2 x window + 1) x chunk x ~80` bytes (about 90 MiB with the defaults on
+//! 16 threads) whatever `--points` is.
+//!
+//! Normals written to the file are the exact normals of the noise-free
+//! surface, tilted by `--normal-noise` (default 0, i.e. exact to f32
+//! rounding), whatever the position noise: a scanner's normals come from a
+//! fit over many points, which averages the per-point range noise away.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Context;
+use serde::Serialize;
+
+use ivga::scan::write::{
+    Counts, PlyEncoding, PlyLayout, PlyWriter, ScanWriter, XyzLayout, XyzPrecision, XyzWriter,
+};
+use ivga::synth::{self, Generator, Noise, Options, Sampling, ShapeKind, WritePlan};
+
+use super::progress::Bar;
 use super::{CmdResult, Global};
 
-#[derive(clap::Args, Debug)]
-pub struct Args {}
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum ShapeArg {
+    Statue,
+    BasRelief,
+}
 
-pub fn run(_a: Args, _g: &Global) -> CmdResult {
-    anyhow::bail!("not built yet")
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FormatArg {
+    PlyBinaryLe,
+    PlyBinaryBe,
+    PlyAscii,
+    Xyz,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The surface: a statue (closed, 2 m tall) or a bas-relief (1 m x 0.7 m
+    /// slab).
+    #[arg(long, value_enum, default_value = "statue")]
+    shape: ShapeArg,
+    /// Number of points.
+    #[arg(long, default_value_t = 1_000_000)]
+    points: u64,
+    /// Seed of the random streams; the same arguments give the same bytes.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Standard deviation of the position noise along the normal, metres.
+    #[arg(long, default_value_t = 0.0)]
+    noise: f64,
+    /// Standard deviation of the tangential position noise, metres
+    /// (default: a fifth of --noise).
+    #[arg(long)]
+    tangential_noise: Option<f64>,
+    /// Standard deviation of the normals' tilt, radians.
+    #[arg(long, default_value_t = 0.0)]
+    normal_noise: f64,
+    /// Contrast in [0, 1) of scanner-sweep density stripes.
+    #[arg(long, default_value_t = 0.0)]
+    stripes: f64,
+    /// Period of the density stripes, metres.
+    #[arg(long, default_value_t = 0.1)]
+    stripe_period: f64,
+    /// Number of unscanned holes.
+    #[arg(long, default_value_t = 0)]
+    holes: u32,
+    /// Write a per-point colour (a procedural marble albedo).
+    #[arg(long)]
+    colors: bool,
+    /// Write normals (the default).
+    #[arg(long, overrides_with = "no_normals")]
+    normals: bool,
+    /// Do not write normals.
+    #[arg(long)]
+    no_normals: bool,
+    /// Output encoding.
+    #[arg(long, value_enum, default_value = "ply-binary-le")]
+    format: FormatArg,
+    /// Output file.
+    #[arg(short, long)]
+    output: PathBuf,
+    /// Replace the output if it exists.
+    #[arg(long)]
+    force: bool,
+    /// Points per parallel chunk.
+    #[arg(long, default_value_t = 1 << 16, hide = true)]
+    chunk_points: u64,
+}
+
+#[derive(Serialize)]
+struct Summary {
+    output: PathBuf,
+    points: u64,
+    file_bytes: u64,
+    seconds: f64,
+    mb_per_s: f64,
+    points_per_s: f64,
+}
+
+pub fn run(a: Args, g: &Global) -> CmdResult {
+    let opts = Options {
+        shape: match a.shape {
+            ShapeArg::Statue => ShapeKind::Statue,
+            ShapeArg::BasRelief => ShapeKind::BasRelief,
+        },
+        seed: a.seed,
+        noise: Noise {
+            sigma_normal: a.noise,
+            sigma_tangent: a.tangential_noise.unwrap_or(0.2 * a.noise),
+            normal_angle: a.normal_noise,
+        },
+        sampling: Sampling {
+            stripes: a.stripes,
+            stripe_period: a.stripe_period,
+            holes: a.holes,
+        },
+    };
+    let generator = Generator::new(opts)?;
+    let normals = !a.no_normals;
+    let shape = match a.shape {
+        ShapeArg::Statue => "statue",
+        ShapeArg::BasRelief => "bas-relief",
+    };
+    let writer = match a.format {
+        FormatArg::Xyz => ScanWriter::Xyz(XyzWriter::create(
+            &a.output,
+            XyzLayout {
+                normals,
+                colors: a.colors,
+                precision: XyzPrecision::RoundTrip,
+            },
+            a.force,
+        )?),
+        f => {
+            let encoding = match f {
+                FormatArg::PlyBinaryBe => PlyEncoding::BinaryBigEndian,
+                FormatArg::PlyAscii => PlyEncoding::Ascii,
+                _ => PlyEncoding::BinaryLittleEndian,
+            };
+            let layout = PlyLayout {
+                normals,
+                colors: a.colors,
+                comments: vec![format!(
+                    "ivga generate --shape {shape} --points {} --seed {} --noise {:?} --tangential-noise {:?} \
+                     --normal-noise {:?} --stripes {:?} --stripe-period {:?} --holes {}",
+                    a.points,
+                    a.seed,
+                    opts.noise.sigma_normal,
+                    opts.noise.sigma_tangent,
+                    opts.noise.normal_angle,
+                    a.stripes,
+                    a.stripe_period,
+                    a.holes
+                )],
+                ..PlyLayout::positions_only(encoding)
+            };
+            let counts = Counts {
+                vertices: Some(a.points),
+                faces: None,
+            };
+            ScanWriter::Ply(PlyWriter::create(&a.output, layout, counts, a.force)?)
+        }
+    };
+
+    let plan = WritePlan {
+        points: a.points,
+        normals,
+        colors: a.colors,
+        chunk_points: a.chunk_points.max(1),
+        window: 2 * rayon::current_num_threads().max(1),
+    };
+    let start = Instant::now();
+    // The bar's total is in bytes; text rows vary in length, so it is
+    // estimated from the first chunk and fixed thereafter.
+    let mut bar: Option<Bar> = None;
+    let stats = synth::write_scan(&generator, &plan, writer, &mut |points, bytes| {
+        let b = bar.get_or_insert_with(|| {
+            let total = (bytes as f64 / points.max(1) as f64 * a.points as f64) as u64;
+            Bar::new(&[total], g.quiet || g.json, "generate")
+        });
+        ivga::pipeline::Progress::update(&b.for_input(0), 0, bytes, points);
+    })
+    .with_context(|| format!("generating {}", a.output.display()))?;
+    if let Some(b) = &bar {
+        b.finish();
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let file_bytes = std::fs::metadata(&a.output)
+        .map(|m| m.len())
+        .unwrap_or(stats.data_bytes);
+    let summary = Summary {
+        output: a.output.clone(),
+        points: stats.points,
+        file_bytes,
+        seconds,
+        mb_per_s: file_bytes as f64 / 1e6 / seconds.max(1e-9),
+        points_per_s: stats.points as f64 / seconds.max(1e-9),
+    };
+    if g.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else if !g.quiet {
+        eprintln!(
+            "wrote {} points ({:.1} MB) to {} in {:.2} s: {:.1} MB/s, {:.2} Mpts/s",
+            summary.points,
+            file_bytes as f64 / 1e6,
+            a.output.display(),
+            seconds,
+            summary.mb_per_s,
+            summary.points_per_s / 1e6
+        );
+    }
+    Ok(ExitCode::SUCCESS)
 }

@@ -85,7 +85,12 @@ pub struct RunStats {
 ///
 /// The first error (from the source's cutting, a parse, or the sink) in file
 /// order stops the run and is returned; spans after it are not delivered.
-pub fn run<F>(source: &dyn ScanSource, cfg: &Config, progress: &dyn Progress, mut sink: F) -> Result<RunStats>
+pub fn run<F>(
+    source: &dyn ScanSource,
+    cfg: &Config,
+    progress: &dyn Progress,
+    mut sink: F,
+) -> Result<RunStats>
 where
     F: FnMut(&ChunkSpan, Batch) -> Result<()>,
 {

@@ -15,6 +15,7 @@
 //! none. Points without a normal are never given a fake one.
 
 pub mod conf;
+pub mod convert;
 pub mod ply;
 pub mod write;
 pub mod xyz;
@@ -217,7 +218,10 @@ pub trait ScanSource: Send + Sync {
     /// Cuts the data into spans of about `target_bytes` each, in file order.
     /// Structural errors (e.g. a list that runs past the end of the file) are
     /// reported by the iterator when it reaches them.
-    fn chunks(&self, target_bytes: usize) -> Box<dyn Iterator<Item = Result<ChunkSpan>> + Send + '_>;
+    fn chunks(
+        &self,
+        target_bytes: usize,
+    ) -> Box<dyn Iterator<Item = Result<ChunkSpan>> + Send + '_>;
 
     /// Parses one span.
     fn parse(&self, span: &ChunkSpan) -> Result<Batch>;

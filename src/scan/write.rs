@@ -1,1 +1,854 @@
-//! Scan writers (placeholder).
+//! Scan writers: point (and face) batches -> PLY or XYZ files, streaming and
+//! atomic.
+//!
+//! Input: [`PointBatch`]es (and, for PLY, triangle lists) in file order.
+//! Output: one file at a final path, which appears only when [`PlyWriter::finish`]
+//! or [`XyzWriter::finish`] succeeds: bytes go to a temporary file in the
+//! same directory, which is flushed, `fsync`ed and renamed (or hard-linked,
+//! when overwriting is not allowed, so that a file created meanwhile is never
+//! clobbered). A writer dropped without `finish` (an error upstream, a
+//! panic) deletes its temporary file; a killed process may leave a
+//! `.NAME.PID.N.tmp` file behind, never a partial file at the final path.
+//!
+//! PLY follows Turk's specification (<http://paulbourke.net/dataformats/ply/>):
+//! the header must give each element's count before the data, which a
+//! streaming writer does not know. When the caller cannot give the counts
+//! up front, the header reserves a fixed-width count field of
+//! [`COUNT_WIDTH`] zero-padded decimal digits (`element vertex
+//! 00000000000000001234`) that `finish` overwrites in place. The
+//! specification gives the count as an integer in ASCII; readers parse it
+//! with `strtol`/`atoi`-like routines (rply, plyfile's `int()`, Rust's
+//! `u64::from_str`), for which leading zeros are harmless. Faces written
+//! before the vertex element is known to be complete go to a second
+//! temporary file (the face spool) and are appended at `finish`.
+//!
+//! Memory bound: one `BufWriter` of [`BUF_BYTES`] per open file (two with a
+//! face spool) plus the encoding buffer of one batch,
+//! `batch_points x record_bytes` bytes (at most 45 bytes per binary record,
+//! about 130 per ASCII line). Nothing grows with the number of points.
+//!
+//! Threads: a writer is used from one thread. Encoding a batch into bytes is
+//! a pure function ([`PlyEncoder`], [`XyzEncoder`]), so callers may encode
+//! batches on many threads and hand the bytes to the writer in order
+//! ([`PlyWriter::write_encoded`]).
+
+use std::fs::{File, OpenOptions};
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use crate::error::{Error, Result};
+use crate::scan::{NormalSource, Origin, PointBatch};
+
+/// Size of each file's write buffer.
+pub const BUF_BYTES: usize = 1 << 20;
+
+/// Digits of a count field reserved in a PLY header when the count is not
+/// known up front: enough for any `u64` (20 digits).
+pub const COUNT_WIDTH: usize = 20;
+
+/// The colour written for points of a batch without colours, when the file
+/// has a colour property (e.g. one of several converted inputs had colours):
+/// opaque white, the neutral albedo for rendering.
+pub const DEFAULT_COLOR: [u8; 4] = [255, 255, 255, 255];
+
+/// Distinguishes temporary files of one process.
+static TEMP_SEQ: AtomicU64 = AtomicU64::new(0);
+
+/// A file written under a temporary name and moved to its final path on
+/// [`AtomicFile::commit`]; removed on drop otherwise.
+pub struct AtomicFile {
+    final_path: PathBuf,
+    temp_path: PathBuf,
+    out: Option<BufWriter<File>>,
+    overwrite: bool,
+}
+
+impl AtomicFile {
+    /// Creates the temporary file next to `path`. Fails at once if `path`
+    /// exists and `overwrite` is false.
+    pub fn create(path: &Path, overwrite: bool) -> Result<Self> {
+        if !overwrite && path.exists() {
+            return Err(exists_error(path));
+        }
+        let temp_path = temp_name(path, "tmp");
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&temp_path)
+            .map_err(|e| Error::io(&temp_path, e))?;
+        Ok(AtomicFile {
+            final_path: path.to_path_buf(),
+            temp_path,
+            out: Some(BufWriter::with_capacity(BUF_BYTES, file)),
+            overwrite,
+        })
+    }
+
+    pub fn final_path(&self) -> &Path {
+        &self.final_path
+    }
+
+    /// The buffered writer. Errors name the temporary file.
+    fn out(&mut self) -> Result<&mut BufWriter<File>> {
+        match self.out.as_mut() {
+            Some(o) => Ok(o),
+            None => Err(Error::Invalid(format!(
+                "{}: written after it was committed",
+                self.final_path.display()
+            ))),
+        }
+    }
+
+    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
+        let path = self.temp_path.clone();
+        self.out()?.write_all(bytes).map_err(|e| Error::io(path, e))
+    }
+
+    /// Overwrites `bytes.len()` bytes at `offset` (already written), then
+    /// returns to the end of the file.
+    fn patch(&mut self, offset: u64, bytes: &[u8]) -> Result<()> {
+        let path = self.temp_path.clone();
+        let io = |e| Error::io(&path, e);
+        let out = self.out()?;
+        out.flush().map_err(io)?;
+        let f = out.get_mut();
+        f.seek(SeekFrom::Start(offset)).map_err(io)?;
+        f.write_all(bytes).map_err(io)?;
+        f.seek(SeekFrom::End(0)).map_err(io)?;
+        Ok(())
+    }
+
+    /// Flushes, `fsync`s and moves the file to its final path.
+    pub fn commit(mut self) -> Result<()> {
+        let temp = self.temp_path.clone();
+        let io = |e| Error::io(&temp, e);
+        let out = self
+            .out
+            .take()
+            .ok_or_else(|| Error::Invalid("committed twice".into()))?;
+        let file = out
+            .into_inner()
+            .map_err(|e| Error::io(&temp, e.into_error()))?;
+        file.sync_all().map_err(io)?;
+        drop(file);
+        if self.overwrite {
+            std::fs::rename(&self.temp_path, &self.final_path)
+                .map_err(|e| Error::io(&self.final_path, e))?;
+        } else {
+            // A hard link fails if the final path exists, so a file that
+            // appeared while we wrote is never replaced. Where links are not
+            // supported, fall back to check-then-rename.
+            match std::fs::hard_link(&self.temp_path, &self.final_path) {
+                Ok(()) => {
+                    std::fs::remove_file(&self.temp_path).map_err(io)?;
+                }
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                    return Err(exists_error(&self.final_path));
+                }
+                Err(_) => {
+                    if self.final_path.exists() {
+                        return Err(exists_error(&self.final_path));
+                    }
+                    std::fs::rename(&self.temp_path, &self.final_path)
+                        .map_err(|e| Error::io(&self.final_path, e))?;
+                }
+            }
+        }
+        sync_parent(&self.final_path);
+        // Nothing is left to remove on drop.
+        self.temp_path = PathBuf::new();
+        Ok(())
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if !self.temp_path.as_os_str().is_empty() {
+            drop(self.out.take());
+            // Best effort: the temporary name is hidden and unique, and the
+            // error that brought us here is the one worth reporting.
+            let _ = std::fs::remove_file(&self.temp_path);
+        }
+    }
+}
+
+fn exists_error(path: &Path) -> Error {
+    Error::Invalid(format!(
+        "{} already exists; not overwriting it (pass --force to replace it)",
+        path.display()
+    ))
+}
+
+/// `DIR/.NAME.PID.SEQ.SUFFIX` next to `path`: same directory, hence same
+/// file system, so that the final rename is atomic.
+fn temp_name(path: &Path, suffix: &str) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let seq = TEMP_SEQ.fetch_add(1, Ordering::Relaxed);
+    let file = format!(".{name}.{}.{seq}.{suffix}", std::process::id());
+    match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.join(file),
+        _ => PathBuf::from(file),
+    }
+}
+
+/// Makes the rename durable (POSIX: the directory entry lives in the parent
+/// directory). Best effort: some file systems refuse to open directories.
+fn sync_parent(path: &Path) {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+}
+
+/// PLY data encodings (the `format` line).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlyEncoding {
+    Ascii,
+    BinaryLittleEndian,
+    BinaryBigEndian,
+}
+
+impl PlyEncoding {
+    /// The keyword of the header's `format` line.
+    pub fn keyword(self) -> &'static str {
+        match self {
+            PlyEncoding::Ascii => "ascii",
+            PlyEncoding::BinaryLittleEndian => "binary_little_endian",
+            PlyEncoding::BinaryBigEndian => "binary_big_endian",
+        }
+    }
+}
+
+/// Scalar type of the position properties.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PositionType {
+    /// `property float x`: written relative to [`PlyLayout::origin`].
+    Float,
+    /// `property double x`: absolute.
+    Double,
+}
+
+/// What a PLY file holds per vertex, and whether it has faces.
+#[derive(Debug, Clone)]
+pub struct PlyLayout {
+    pub encoding: PlyEncoding,
+    pub position: PositionType,
+    /// With [`PositionType::Float`], positions are written as
+    /// `(p - origin) as f32` and the origin is recorded in a
+    /// `comment ivga origin X Y Z` header line (f64, shortest round-trip).
+    pub origin: Option<Origin>,
+    /// `property float nx ny nz`.
+    pub normals: bool,
+    /// `property uchar red green blue alpha`.
+    pub colors: bool,
+    /// `property uchar normal_source` (the [`NormalSource`] code).
+    pub normal_source: bool,
+    /// `element face` with `property list uchar int vertex_indices`.
+    pub faces: bool,
+    /// Extra `comment` lines (one line each, no newlines).
+    pub comments: Vec<String>,
+}
+
+impl PlyLayout {
+    /// Binary little-endian, double positions, nothing else.
+    pub fn positions_only(encoding: PlyEncoding) -> Self {
+        PlyLayout {
+            encoding,
+            position: PositionType::Double,
+            origin: None,
+            normals: false,
+            colors: false,
+            normal_source: false,
+            faces: false,
+            comments: Vec::new(),
+        }
+    }
+
+    /// Bytes of one binary vertex record.
+    pub fn record_bytes(&self) -> usize {
+        let pos = match self.position {
+            PositionType::Float => 12,
+            PositionType::Double => 24,
+        };
+        pos + 12 * self.normals as usize + 4 * self.colors as usize + self.normal_source as usize
+    }
+
+    /// The header text; a `None` count is written as [`COUNT_WIDTH`] zeros.
+    /// Returns the header and the byte offsets of the vertex and face count
+    /// fields.
+    fn header(&self, vertices: Option<u64>, faces: Option<u64>) -> (String, usize, usize) {
+        let count = |c: Option<u64>| match c {
+            Some(c) => c.to_string(),
+            None => format!("{:0w$}", 0, w = COUNT_WIDTH),
+        };
+        let mut h = String::new();
+        h.push_str("ply\n");
+        h.push_str(&format!("format {} 1.0\n", self.encoding.keyword()));
+        for c in &self.comments {
+            h.push_str(&format!("comment {}\n", c.replace(['\n', '\r'], " ")));
+        }
+        if let (PositionType::Float, Some(o)) = (self.position, self.origin) {
+            h.push_str(&format!(
+                "comment ivga origin {:?} {:?} {:?}\n",
+                o.0[0], o.0[1], o.0[2]
+            ));
+        }
+        h.push_str("element vertex ");
+        let vertex_at = h.len();
+        h.push_str(&count(vertices));
+        h.push('\n');
+        let ty = match self.position {
+            PositionType::Float => "float",
+            PositionType::Double => "double",
+        };
+        for c in ["x", "y", "z"] {
+            h.push_str(&format!("property {ty} {c}\n"));
+        }
+        if self.normals {
+            for c in ["nx", "ny", "nz"] {
+                h.push_str(&format!("property float {c}\n"));
+            }
+        }
+        if self.colors {
+            for c in ["red", "green", "blue", "alpha"] {
+                h.push_str(&format!("property uchar {c}\n"));
+            }
+        }
+        if self.normal_source {
+            h.push_str("property uchar normal_source\n");
+        }
+        let mut face_at = 0;
+        if self.faces {
+            h.push_str("element face ");
+            face_at = h.len();
+            h.push_str(&count(faces));
+            h.push('\n');
+            h.push_str("property list uchar int vertex_indices\n");
+        }
+        h.push_str("end_header\n");
+        (h, vertex_at, face_at)
+    }
+}
+
+/// Encodes vertex batches into a [`PlyLayout`]'s record bytes; pure, so that
+/// batches can be encoded on many threads.
+#[derive(Debug, Clone)]
+pub struct PlyEncoder {
+    layout: PlyLayout,
+}
+
+impl PlyEncoder {
+    pub fn new(layout: PlyLayout) -> Self {
+        PlyEncoder { layout }
+    }
+
+    /// Appends the records of `batch` to `out`.
+    ///
+    /// A batch without normals gets zero normals (and `normal_source` 0); a
+    /// batch without colours gets [`DEFAULT_COLOR`].
+    pub fn encode(&self, batch: &PointBatch, out: &mut Vec<u8>) {
+        let l = &self.layout;
+        let origin = l.origin.unwrap_or_default();
+        match l.encoding {
+            PlyEncoding::Ascii => {
+                out.reserve(batch.len() * 96);
+                for i in 0..batch.len() {
+                    let r = Record::of(batch, i);
+                    ascii_record(l, &origin, &r, out);
+                }
+            }
+            PlyEncoding::BinaryLittleEndian => {
+                out.reserve(batch.len() * l.record_bytes());
+                for i in 0..batch.len() {
+                    binary_record::<false>(l, &origin, &Record::of(batch, i), out);
+                }
+            }
+            PlyEncoding::BinaryBigEndian => {
+                out.reserve(batch.len() * l.record_bytes());
+                for i in 0..batch.len() {
+                    binary_record::<true>(l, &origin, &Record::of(batch, i), out);
+                }
+            }
+        }
+    }
+
+    /// Appends triangles, adding `offset` to each index. Fails if an index
+    /// does not fit the `int` of `list uchar int vertex_indices`.
+    pub fn encode_faces(
+        &self,
+        triangles: &[[u32; 3]],
+        offset: u64,
+        out: &mut Vec<u8>,
+    ) -> Result<()> {
+        for t in triangles {
+            let mut idx = [0i32; 3];
+            for (d, &s) in idx.iter_mut().zip(t) {
+                let v = s as u64 + offset;
+                *d = i32::try_from(v).map_err(|_| {
+                    Error::Invalid(format!(
+                        "vertex index {v} does not fit the PLY face list's int (at most {})",
+                        i32::MAX
+                    ))
+                })?;
+            }
+            match self.layout.encoding {
+                PlyEncoding::Ascii => {
+                    out.extend_from_slice(
+                        format!("3 {} {} {}\n", idx[0], idx[1], idx[2]).as_bytes(),
+                    );
+                }
+                PlyEncoding::BinaryLittleEndian => {
+                    out.push(3);
+                    for v in idx {
+                        out.extend_from_slice(&v.to_le_bytes());
+                    }
+                }
+                PlyEncoding::BinaryBigEndian => {
+                    out.push(3);
+                    for v in idx {
+                        out.extend_from_slice(&v.to_be_bytes());
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One row of a batch, with defaults filled in.
+struct Record {
+    p: [f64; 3],
+    n: [f32; 3],
+    c: [u8; 4],
+    s: u8,
+}
+
+impl Record {
+    fn of(b: &PointBatch, i: usize) -> Record {
+        Record {
+            p: b.positions.get(i).copied().unwrap_or_default(),
+            n: b.normals.get(i).copied().unwrap_or_default(),
+            c: b.colors.get(i).copied().unwrap_or(DEFAULT_COLOR),
+            s: b.normal_source
+                .get(i)
+                .map_or(NormalSource::None as u8, |s| *s as u8),
+        }
+    }
+}
+
+fn binary_record<const BE: bool>(l: &PlyLayout, origin: &Origin, r: &Record, out: &mut Vec<u8>) {
+    macro_rules! put {
+        ($v:expr) => {
+            if BE {
+                out.extend_from_slice(&$v.to_be_bytes())
+            } else {
+                out.extend_from_slice(&$v.to_le_bytes())
+            }
+        };
+    }
+    match l.position {
+        PositionType::Double => {
+            for v in r.p {
+                put!(v);
+            }
+        }
+        PositionType::Float => {
+            for v in origin.to_local(r.p) {
+                put!(v);
+            }
+        }
+    }
+    if l.normals {
+        for v in r.n {
+            put!(v);
+        }
+    }
+    if l.colors {
+        out.extend_from_slice(&r.c);
+    }
+    if l.normal_source {
+        out.push(r.s);
+    }
+}
+
+/// ASCII rows use Rust's `{:?}` float formatting: the shortest decimal that
+/// reads back to the same binary value (exponent form for very large or
+/// small magnitudes), so ASCII files round-trip exactly.
+fn ascii_record(l: &PlyLayout, origin: &Origin, r: &Record, out: &mut Vec<u8>) {
+    let mut s = String::with_capacity(128);
+    match l.position {
+        PositionType::Double => {
+            s.push_str(&format!("{:?} {:?} {:?}", r.p[0], r.p[1], r.p[2]));
+        }
+        PositionType::Float => {
+            let q = origin.to_local(r.p);
+            s.push_str(&format!("{:?} {:?} {:?}", q[0], q[1], q[2]));
+        }
+    }
+    if l.normals {
+        s.push_str(&format!(" {:?} {:?} {:?}", r.n[0], r.n[1], r.n[2]));
+    }
+    if l.colors {
+        s.push_str(&format!(" {} {} {} {}", r.c[0], r.c[1], r.c[2], r.c[3]));
+    }
+    if l.normal_source {
+        s.push_str(&format!(" {}", r.s));
+    }
+    s.push('\n');
+    out.extend_from_slice(s.as_bytes());
+}
+
+/// Counts given to [`PlyWriter::create`]; `None` means "patch at finish".
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Counts {
+    pub vertices: Option<u64>,
+    pub faces: Option<u64>,
+}
+
+/// A streaming, atomic PLY writer.
+pub struct PlyWriter {
+    file: AtomicFile,
+    encoder: PlyEncoder,
+    declared: Counts,
+    vertex_at: u64,
+    face_at: u64,
+    vertices: u64,
+    faces: u64,
+    /// Faces written while the vertex element may still grow.
+    spool: Option<AtomicFile>,
+    buf: Vec<u8>,
+}
+
+impl PlyWriter {
+    /// Starts a PLY file at `path` (see the module docs for atomicity and
+    /// the count fields).
+    pub fn create(path: &Path, layout: PlyLayout, counts: Counts, overwrite: bool) -> Result<Self> {
+        let mut file = AtomicFile::create(path, overwrite)?;
+        let (header, vertex_at, face_at) = layout.header(counts.vertices, counts.faces);
+        file.write_all(header.as_bytes())?;
+        Ok(PlyWriter {
+            file,
+            encoder: PlyEncoder::new(layout),
+            declared: counts,
+            vertex_at: vertex_at as u64,
+            face_at: face_at as u64,
+            vertices: 0,
+            faces: 0,
+            spool: None,
+            buf: Vec::new(),
+        })
+    }
+
+    /// The encoder for this file's records, for encoding on other threads.
+    pub fn encoder(&self) -> &PlyEncoder {
+        &self.encoder
+    }
+
+    pub fn layout(&self) -> &PlyLayout {
+        &self.encoder.layout
+    }
+
+    pub fn vertices_written(&self) -> u64 {
+        self.vertices
+    }
+
+    /// Appends a batch of vertices.
+    pub fn write_points(&mut self, batch: &PointBatch) -> Result<()> {
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        self.encoder.encode(batch, &mut buf);
+        let r = self.write_encoded(&buf, batch.len() as u64);
+        self.buf = buf;
+        r
+    }
+
+    /// Appends `points` vertex records already encoded by [`Self::encoder`].
+    pub fn write_encoded(&mut self, bytes: &[u8], points: u64) -> Result<()> {
+        if self.faces > 0 && self.spool.is_none() {
+            return Err(Error::Invalid(format!(
+                "{}: vertices written after the face element began",
+                self.file.final_path().display()
+            )));
+        }
+        if let Some(n) = self.declared.vertices {
+            if self.vertices + points > n {
+                return Err(self.count_error("vertices", n, self.vertices + points));
+            }
+        }
+        self.file.write_all(bytes)?;
+        self.vertices += points;
+        Ok(())
+    }
+
+    /// Appends triangles; `offset` is added to every index (for appending
+    /// the faces of a second input after its vertices).
+    pub fn write_faces(&mut self, triangles: &[[u32; 3]], offset: u64) -> Result<()> {
+        if !self.encoder.layout.faces {
+            return Err(Error::Invalid(format!(
+                "{}: faces written to a layout without a face element",
+                self.file.final_path().display()
+            )));
+        }
+        if let Some(n) = self.declared.faces {
+            if self.faces + triangles.len() as u64 > n {
+                return Err(self.count_error("faces", n, self.faces + triangles.len() as u64));
+            }
+        }
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        let r = self
+            .encoder
+            .encode_faces(triangles, offset, &mut buf)
+            .and_then(|()| {
+                // Faces may go straight to the file only once the vertex element
+                // is known to be complete.
+                let vertices_done = self.declared.vertices == Some(self.vertices);
+                if vertices_done && self.spool.is_none() {
+                    self.file.write_all(&buf)
+                } else {
+                    if self.spool.is_none() {
+                        self.spool = Some(AtomicFile::create(
+                            &temp_name(self.file.final_path(), "faces"),
+                            false,
+                        )?);
+                    }
+                    match self.spool.as_mut() {
+                        Some(s) => s.write_all(&buf),
+                        None => Ok(()),
+                    }
+                }
+            });
+        self.buf = buf;
+        r?;
+        self.faces += triangles.len() as u64;
+        Ok(())
+    }
+
+    fn count_error(&self, what: &str, declared: u64, got: u64) -> Error {
+        Error::Invalid(format!(
+            "{}: the header declares {declared} {what}, but {got} were written",
+            self.file.final_path().display()
+        ))
+    }
+
+    /// Appends spooled faces, patches the count fields, and moves the file
+    /// into place. Returns the vertex and face counts.
+    pub fn finish(mut self) -> Result<(u64, u64)> {
+        if let Some(n) = self.declared.vertices {
+            if n != self.vertices {
+                return Err(self.count_error("vertices", n, self.vertices));
+            }
+        }
+        if let Some(n) = self.declared.faces {
+            if n != self.faces {
+                return Err(self.count_error("faces", n, self.faces));
+            }
+        }
+        if let Some(mut spool) = self.spool.take() {
+            let spool_path = spool.temp_path.clone();
+            let io = |e| Error::io(&spool_path, e);
+            let out = spool
+                .out
+                .take()
+                .ok_or_else(|| Error::Invalid("face spool closed".into()))?;
+            let mut f = out
+                .into_inner()
+                .map_err(|e| Error::io(&spool_path, e.into_error()))?;
+            f.seek(SeekFrom::Start(0)).map_err(io)?;
+            let dest_path = self.file.temp_path.clone();
+            let dest = self.file.out()?;
+            std::io::copy(&mut f, dest).map_err(|e| Error::io(dest_path, e))?;
+            // `spool` drops here and deletes its temporary file.
+        }
+        if self.declared.vertices.is_none() {
+            let digits = format!("{:0w$}", self.vertices, w = COUNT_WIDTH);
+            self.file.patch(self.vertex_at, digits.as_bytes())?;
+        }
+        if self.encoder.layout.faces && self.declared.faces.is_none() {
+            let digits = format!("{:0w$}", self.faces, w = COUNT_WIDTH);
+            self.file.patch(self.face_at, digits.as_bytes())?;
+        }
+        let counts = (self.vertices, self.faces);
+        self.file.commit()?;
+        Ok(counts)
+    }
+}
+
+/// How XYZ numbers are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum XyzPrecision {
+    /// Shortest decimal that round-trips the f64 (or f32 normal) exactly.
+    RoundTrip,
+    /// A fixed number of decimals (smaller files, lossy).
+    Fixed(u8),
+}
+
+/// Columns of an XYZ row: always `x y z`, then optionally `nx ny nz`, then
+/// optionally `r g b` (0..255 integers, alpha dropped).
+#[derive(Debug, Clone, Copy)]
+pub struct XyzLayout {
+    pub normals: bool,
+    pub colors: bool,
+    pub precision: XyzPrecision,
+}
+
+impl XyzLayout {
+    /// The column names, as `ivga::scan::OpenOptions::columns` spells them.
+    pub fn columns(&self) -> String {
+        let mut c = String::from("x,y,z");
+        if self.normals {
+            c.push_str(",nx,ny,nz");
+        }
+        if self.colors {
+            c.push_str(",r,g,b");
+        }
+        c
+    }
+}
+
+/// Encodes batches into XYZ rows; pure, like [`PlyEncoder`].
+#[derive(Debug, Clone)]
+pub struct XyzEncoder {
+    layout: XyzLayout,
+}
+
+impl XyzEncoder {
+    pub fn new(layout: XyzLayout) -> Self {
+        XyzEncoder { layout }
+    }
+
+    pub fn encode(&self, batch: &PointBatch, out: &mut Vec<u8>) {
+        let l = &self.layout;
+        let mut s = String::with_capacity(128);
+        for i in 0..batch.len() {
+            let r = Record::of(batch, i);
+            s.clear();
+            match l.precision {
+                XyzPrecision::RoundTrip => {
+                    s.push_str(&format!("{:?} {:?} {:?}", r.p[0], r.p[1], r.p[2]))
+                }
+                XyzPrecision::Fixed(d) => {
+                    let d = d as usize;
+                    s.push_str(&format!("{:.d$} {:.d$} {:.d$}", r.p[0], r.p[1], r.p[2]))
+                }
+            }
+            if l.normals {
+                match l.precision {
+                    XyzPrecision::RoundTrip => {
+                        s.push_str(&format!(" {:?} {:?} {:?}", r.n[0], r.n[1], r.n[2]))
+                    }
+                    XyzPrecision::Fixed(_) => {
+                        s.push_str(&format!(" {:.6} {:.6} {:.6}", r.n[0], r.n[1], r.n[2]))
+                    }
+                }
+            }
+            if l.colors {
+                s.push_str(&format!(" {} {} {}", r.c[0], r.c[1], r.c[2]));
+            }
+            s.push('\n');
+            out.extend_from_slice(s.as_bytes());
+        }
+    }
+}
+
+/// A streaming, atomic XYZ writer (space-separated text, no header).
+pub struct XyzWriter {
+    file: AtomicFile,
+    encoder: XyzEncoder,
+    points: u64,
+    buf: Vec<u8>,
+}
+
+impl XyzWriter {
+    pub fn create(path: &Path, layout: XyzLayout, overwrite: bool) -> Result<Self> {
+        Ok(XyzWriter {
+            file: AtomicFile::create(path, overwrite)?,
+            encoder: XyzEncoder::new(layout),
+            points: 0,
+            buf: Vec::new(),
+        })
+    }
+
+    pub fn encoder(&self) -> &XyzEncoder {
+        &self.encoder
+    }
+
+    pub fn write_points(&mut self, batch: &PointBatch) -> Result<()> {
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        self.encoder.encode(batch, &mut buf);
+        let r = self.write_encoded(&buf, batch.len() as u64);
+        self.buf = buf;
+        r
+    }
+
+    pub fn write_encoded(&mut self, bytes: &[u8], points: u64) -> Result<()> {
+        self.file.write_all(bytes)?;
+        self.points += points;
+        Ok(())
+    }
+
+    /// Moves the file into place; returns the number of rows.
+    pub fn finish(self) -> Result<u64> {
+        let n = self.points;
+        self.file.commit()?;
+        Ok(n)
+    }
+}
+
+/// Either writer, for code that streams to a format chosen at run time.
+pub enum ScanWriter {
+    Ply(PlyWriter),
+    Xyz(XyzWriter),
+}
+
+/// Either encoder (see [`ScanWriter::encoder`]).
+#[derive(Debug, Clone)]
+pub enum Encoder {
+    Ply(PlyEncoder),
+    Xyz(XyzEncoder),
+}
+
+impl Encoder {
+    pub fn encode(&self, batch: &PointBatch, out: &mut Vec<u8>) {
+        match self {
+            Encoder::Ply(e) => e.encode(batch, out),
+            Encoder::Xyz(e) => e.encode(batch, out),
+        }
+    }
+}
+
+impl ScanWriter {
+    pub fn encoder(&self) -> Encoder {
+        match self {
+            ScanWriter::Ply(w) => Encoder::Ply(w.encoder().clone()),
+            ScanWriter::Xyz(w) => Encoder::Xyz(w.encoder().clone()),
+        }
+    }
+    pub fn write_encoded(&mut self, bytes: &[u8], points: u64) -> Result<()> {
+        match self {
+            ScanWriter::Ply(w) => w.write_encoded(bytes, points),
+            ScanWriter::Xyz(w) => w.write_encoded(bytes, points),
+        }
+    }
+    pub fn write_points(&mut self, batch: &PointBatch) -> Result<()> {
+        match self {
+            ScanWriter::Ply(w) => w.write_points(batch),
+            ScanWriter::Xyz(w) => w.write_points(batch),
+        }
+    }
+    /// Finishes the file; returns the number of points.
+    pub fn finish(self) -> Result<u64> {
+        match self {
+            ScanWriter::Ply(w) => w.finish().map(|(v, _)| v),
+            ScanWriter::Xyz(w) => w.finish(),
+        }
+    }
+}

@@ -10,7 +10,11 @@ pub struct XyzSource {
 
 impl XyzSource {
     pub fn open(path: &Path, _o: &crate::scan::OpenOptions) -> Result<Self> {
-        Err(Error::Unsupported { path: path.into(), at: Location::File, what: "XYZ reader not built yet".into() })
+        Err(Error::Unsupported {
+            path: path.into(),
+            at: Location::File,
+            what: "XYZ reader not built yet".into(),
+        })
     }
 }
 

@@ -10,7 +10,11 @@ pub struct PlySource {
 
 impl PlySource {
     pub fn open(path: &Path) -> Result<Self> {
-        Err(Error::Unsupported { path: path.into(), at: Location::File, what: "PLY reader not built yet".into() })
+        Err(Error::Unsupported {
+            path: path.into(),
+            at: Location::File,
+            what: "PLY reader not built yet".into(),
+        })
     }
 }
 
