@@ -593,3 +593,6 @@ pub fn write_scan(
     writer.finish()?;
     Ok(stats)
 }
+
+#[cfg(test)]
+mod tests;
