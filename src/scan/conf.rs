@@ -10,11 +10,7 @@ pub struct ConfSet {
 
 impl ConfSet {
     pub fn open(path: &Path, _o: &crate::scan::OpenOptions) -> Result<Self> {
-        Err(Error::Unsupported {
-            path: path.into(),
-            at: Location::File,
-            what: "conf reader not built yet".into(),
-        })
+        Err(Error::Unsupported { path: path.into(), at: Location::File, what: "conf reader not built yet".into() })
     }
 }
 
