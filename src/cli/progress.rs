@@ -28,8 +28,7 @@ impl Bar {
             acc += b;
         }
         let bar = (!quiet && total >= MIN_BAR_BYTES).then(|| {
-            let bar =
-                ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr_with_hz(4));
+            let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr_with_hz(4));
             bar.set_style(
                 ProgressStyle::with_template(
                     "{prefix} [{bar:30}] {bytes}/{total_bytes} {bytes_per_sec} {msg} ETA {eta}",
@@ -80,10 +79,6 @@ impl Progress for InputProgress<'_> {
         b.set_position(pos);
         let pts = self.bar.points_before.load(Ordering::Relaxed) + points;
         let secs = b.elapsed().as_secs_f64().max(1e-3);
-        b.set_message(format!(
-            "{:.1} Mpts {:.1} Mpts/s",
-            pts as f64 / 1e6,
-            pts as f64 / 1e6 / secs
-        ));
+        b.set_message(format!("{:.1} Mpts {:.1} Mpts/s", pts as f64 / 1e6, pts as f64 / 1e6 / secs));
     }
 }
