@@ -1,0 +1,435 @@
+//! `ivga::scan::convert` end to end: generated scans in every encoding
+//! converted and read back through the real readers, atomic failure, no
+//! clobbering, face index mapping.
+
+use std::path::{Path, PathBuf};
+
+use ivga::error::{Error, Location, Result};
+use ivga::pipeline::{self, Config, NoProgress};
+use ivga::scan::convert::{convert, convert_sources, ConvertOptions, ConvertProgress};
+use ivga::scan::write::{
+    Counts, PlyEncoding, PlyLayout, PlyWriter, ScanWriter, XyzLayout, XyzPrecision, XyzWriter,
+};
+use ivga::scan::{
+    Batch, ChunkSpan, Encoding, FaceBatch, PointBatch, Rejects, ScanInfo, ScanSource,
+};
+use ivga::synth::{write_scan, Generator, Noise, Options, Sampling, ShapeKind, WritePlan};
+
+fn tempdir() -> tempfile::TempDir {
+    tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"))
+}
+
+fn names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.filter_map(|e| e.ok())
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .collect()
+        })
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn generator() -> Generator {
+    let noise = Noise {
+        sigma_normal: 1e-3,
+        sigma_tangent: 2e-4,
+        normal_angle: 0.0,
+    };
+    Generator::new(Options {
+        shape: ShapeKind::Statue,
+        seed: 9,
+        noise,
+        sampling: Sampling::UNIFORM,
+    })
+    .unwrap()
+}
+
+/// Writes `n` samples of [`generator`] to `path` in `format`.
+fn generate(path: &Path, format: &str, n: u64, colors: bool) {
+    let writer = if format == "xyz" {
+        let layout = XyzLayout {
+            normals: true,
+            colors,
+            precision: XyzPrecision::RoundTrip,
+        };
+        ScanWriter::Xyz(XyzWriter::create(path, layout, false).unwrap())
+    } else {
+        let encoding = match format {
+            "ascii" => PlyEncoding::Ascii,
+            "be" => PlyEncoding::BinaryBigEndian,
+            _ => PlyEncoding::BinaryLittleEndian,
+        };
+        let layout = PlyLayout {
+            normals: true,
+            colors,
+            ..PlyLayout::positions_only(encoding)
+        };
+        let counts = Counts {
+            vertices: Some(n),
+            faces: None,
+        };
+        ScanWriter::Ply(PlyWriter::create(path, layout, counts, false).unwrap())
+    };
+    let plan = WritePlan {
+        points: n,
+        normals: true,
+        colors,
+        chunk_points: 777,
+        window: 3,
+    };
+    write_scan(&generator(), &plan, writer, &mut |_, _| ()).unwrap();
+}
+
+/// Every point of a file, through the real reader and the pipeline, with
+/// a small span size so that several spans are exercised.
+fn read_all(path: &Path) -> (ScanInfo, PointBatch, Vec<[u32; 3]>) {
+    let src = ivga::scan::open(path, &Default::default()).unwrap_or_else(|e| panic!("{e}"));
+    let mut all = PointBatch::default();
+    let mut tris = Vec::new();
+    let cfg = Config {
+        chunk_bytes: 4096,
+        window: 4,
+    };
+    pipeline::run(src.as_ref(), &cfg, &NoProgress, |_, b| {
+        match b {
+            Batch::Points(p) => {
+                all.positions.extend(p.positions);
+                all.normals.extend(p.normals);
+                all.normal_source.extend(p.normal_source);
+                all.colors.extend(p.colors);
+            }
+            Batch::Faces(f) => tris.extend(f.triangles),
+        }
+        Ok(())
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    (src.info().clone(), all, tris)
+}
+
+/// Generated files in the four encodings, converted together, read back
+/// equal to the generator's own samples: positions bit for bit (binary
+/// doubles and shortest round-trip text both preserve f64), normals to
+/// within the readers' renormalisation of an f32 unit vector (a few ulps,
+/// `4 x 2^-24` per component), colours exactly.
+#[test]
+fn generated_scans_round_trip_through_convert() {
+    let dir = tempdir();
+    let n = 2000u64;
+    let formats = ["le", "be", "ascii", "xyz"];
+    let inputs: Vec<PathBuf> = formats
+        .iter()
+        .map(|f| {
+            let p = dir.path().join(format!(
+                "in-{f}.{}",
+                if *f == "xyz" { "xyz" } else { "ply" }
+            ));
+            generate(&p, f, n, *f != "xyz");
+            p
+        })
+        .collect();
+    let out = dir.path().join("out.ply");
+    let report = convert(
+        &inputs,
+        &out,
+        &ConvertOptions::default(),
+        &ConvertProgress::default(),
+    )
+    .unwrap();
+    assert_eq!(report.points, 4 * n);
+    assert!(report.normals && report.colors);
+    let (info, back, tris) = read_all(&out);
+    assert_eq!(info.encoding, Encoding::PlyBinaryLittleEndian);
+    assert!(tris.is_empty());
+    let expected = generator().batch(0..n, true, true);
+    assert_eq!(back.len() as u64, 4 * n);
+    for k in 0..4 {
+        let part = k * n as usize..(k + 1) * n as usize;
+        assert!(
+            back.positions[part.clone()] == expected.positions[..],
+            "input {}: positions differ",
+            formats[k]
+        );
+        for (i, (m, e)) in back.normals[part.clone()]
+            .iter()
+            .zip(&expected.normals)
+            .enumerate()
+        {
+            let err = (0..3).map(|a| (m[a] - e[a]).abs()).fold(0f32, f32::max);
+            assert!(
+                err <= 4.0 * f32::EPSILON / 2.0,
+                "input {} row {i}: {m:?} vs {e:?}",
+                formats[k]
+            );
+        }
+        if formats[k] == "xyz" {
+            // No colours in this input: the documented default.
+            assert!(back.colors[part]
+                .iter()
+                .all(|c| *c == ivga::scan::write::DEFAULT_COLOR));
+        } else {
+            assert!(
+                back.colors[part] == expected.colors[..],
+                "input {}: colours differ",
+                formats[k]
+            );
+        }
+    }
+    assert_eq!(names(dir.path()).len(), 5, "{:?}", names(dir.path()));
+}
+
+/// `--f32`: positions relative to the bounding-box centre, rounded once, so
+/// each is within half an f32 ulp of its distance to the origin (the
+/// [`ivga::scan::Origin`] bound, `|p - o| x 2^-24`).
+#[test]
+fn f32_output_is_within_half_an_ulp_of_the_input() {
+    let dir = tempdir();
+    let input = dir.path().join("in.ply");
+    generate(&input, "le", 3000, false);
+    let out = dir.path().join("f32.ply");
+    let opts = ConvertOptions {
+        f32_positions: true,
+        ..ConvertOptions::default()
+    };
+    let report = convert(&[input], &out, &opts, &ConvertProgress::default()).unwrap();
+    let origin = ivga::scan::Origin(report.origin.unwrap());
+    let (info, back, _) = read_all(&out);
+    let line = format!(
+        "ivga origin {:?} {:?} {:?}",
+        origin.0[0], origin.0[1], origin.0[2]
+    );
+    assert!(
+        info.comments.iter().any(|c| c.contains(&line)),
+        "{:?}",
+        info.comments
+    );
+    let expected = generator().batch(0..3000, true, false);
+    for (local, p) in back.positions.iter().zip(&expected.positions) {
+        let world = origin.to_world([local[0] as f32, local[1] as f32, local[2] as f32]);
+        for a in 0..3 {
+            let d = (p[a] - origin.0[a]).abs();
+            assert!(
+                (world[a] - p[a]).abs() <= d * f64::powi(2.0, -24) + 1e-300,
+                "{world:?} vs {p:?}"
+            );
+        }
+    }
+}
+
+#[test]
+fn existing_output_is_not_overwritten_without_force() {
+    let dir = tempdir();
+    let input = dir.path().join("in.ply");
+    generate(&input, "le", 100, false);
+    let out = dir.path().join("out.ply");
+    std::fs::write(&out, b"keep me").unwrap();
+    let e = convert(
+        &[input.clone()],
+        &out,
+        &ConvertOptions::default(),
+        &ConvertProgress::default(),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("--force"), "{e}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"keep me");
+    let force = ConvertOptions {
+        overwrite: true,
+        ..ConvertOptions::default()
+    };
+    convert(&[input], &out, &force, &ConvertProgress::default()).unwrap();
+    assert!(std::fs::read(&out).unwrap().starts_with(b"ply\n"));
+    assert_eq!(names(dir.path()), ["in.ply", "out.ply"]);
+}
+
+/// The binary refuses too: exit code 1, and the message names the flag.
+#[test]
+fn cli_refuses_to_overwrite_and_exits_1() {
+    let dir = tempdir();
+    let input = dir.path().join("in.ply");
+    generate(&input, "le", 100, false);
+    let out = dir.path().join("out.ply");
+    std::fs::write(&out, b"keep me").unwrap();
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_ivga"))
+        .arg("convert")
+        .arg(&input)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        stderr.contains("already exists") && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), b"keep me");
+}
+
+/// A source of prepared batches; `None` is a parse error at that span.
+struct Mock {
+    info: ScanInfo,
+    batches: Vec<Option<Batch>>,
+}
+
+impl Mock {
+    fn new(name: &str, batches: Vec<Option<Batch>>, faces: bool) -> Mock {
+        let points: u64 = batches
+            .iter()
+            .map(|b| match b {
+                Some(Batch::Points(p)) => p.len() as u64 + p.rejects.rows_dropped(),
+                _ => 0,
+            })
+            .sum();
+        Mock {
+            info: ScanInfo {
+                path: PathBuf::from(name),
+                encoding: Encoding::PlyBinaryLittleEndian,
+                file_bytes: 1000,
+                elements: Vec::new(),
+                declared_points: Some(points),
+                declared_faces: faces.then_some(1),
+                has_normals: false,
+                has_colors: false,
+                layout: "x,y,z".into(),
+                comments: Vec::new(),
+                members: Vec::new(),
+            },
+            batches,
+        }
+    }
+}
+
+impl ScanSource for Mock {
+    fn info(&self) -> &ScanInfo {
+        &self.info
+    }
+    fn chunks(&self, _: usize) -> Box<dyn Iterator<Item = Result<ChunkSpan>> + Send + '_> {
+        Box::new((0..self.batches.len() as u64).map(|i| {
+            Ok(ChunkSpan {
+                member: 0,
+                element: 0,
+                first_record: i,
+                records: 1,
+                bytes: i * 10..(i + 1) * 10,
+                first_line: 0,
+            })
+        }))
+    }
+    fn parse(&self, span: &ChunkSpan) -> Result<Batch> {
+        match self.batches.get(span.first_record as usize) {
+            Some(Some(b)) => Ok(b.clone()),
+            _ => Err(Error::parse(
+                &self.info.path,
+                Location::Byte(span.bytes.start),
+                "a record",
+                "garbage",
+            )),
+        }
+    }
+    fn release(&self, _: usize, _: u64) {}
+}
+
+fn points(first_row: u64, n: usize, dropped: u64) -> Option<Batch> {
+    Some(Batch::Points(PointBatch {
+        first_row,
+        positions: (0..n)
+            .map(|i| [first_row as f64 + i as f64, 0.0, 0.0])
+            .collect(),
+        rejects: Rejects {
+            nan: dropped,
+            ..Rejects::default()
+        },
+        ..PointBatch::default()
+    }))
+}
+
+fn faces(triangles: Vec<[u32; 3]>) -> Option<Batch> {
+    Some(Batch::Faces(FaceBatch {
+        triangles,
+        ..FaceBatch::default()
+    }))
+}
+
+/// A source that fails after several batches were written: the error comes
+/// back, and neither the output nor a temporary file exists.
+#[test]
+fn failing_input_mid_stream_leaves_no_file() {
+    let dir = tempdir();
+    let out = dir.path().join("never.ply");
+    let batches = (0..50)
+        .map(|i| {
+            if i == 40 {
+                None
+            } else {
+                points(i * 1000, 1000, 0)
+            }
+        })
+        .collect();
+    let bad = Mock::new("bad.ply", batches, false);
+    let cfg = ConvertOptions {
+        pipeline: Config {
+            chunk_bytes: 4096,
+            window: 2,
+        },
+        ..ConvertOptions::default()
+    };
+    let e = convert_sources(&[&bad], &out, &cfg, &ConvertProgress::default()).unwrap_err();
+    assert!(
+        e.to_string().contains("bad.ply") && e.to_string().contains("byte 400"),
+        "{e}"
+    );
+    assert!(
+        names(dir.path()).is_empty(),
+        "left behind: {:?}",
+        names(dir.path())
+    );
+}
+
+/// Faces of two inputs: the second's indices move past the first's
+/// vertices; with rows dropped, indices are shifted past the drop, and a
+/// face using a row of a batch with drops is dropped and counted.
+#[test]
+fn face_indices_follow_offsets_and_dropped_rows() {
+    let dir = tempdir();
+    let out = dir.path().join("faces.ply");
+    let a = Mock::new(
+        "a.ply",
+        vec![points(0, 4, 0), faces(vec![[0, 1, 2], [1, 2, 3]])],
+        true,
+    );
+    // Rows 0..3 exact, rows 3..6 with one drop (2 kept), rows 6..9 exact.
+    let b = Mock::new(
+        "b.ply",
+        vec![
+            points(0, 3, 0),
+            points(3, 2, 1),
+            points(6, 3, 0),
+            faces(vec![[0, 1, 2], [6, 7, 8], [2, 3, 6]]),
+        ],
+        true,
+    );
+    let report = convert_sources(
+        &[&a, &b],
+        &out,
+        &ConvertOptions::default(),
+        &ConvertProgress::default(),
+    )
+    .unwrap();
+    assert_eq!(
+        (report.points, report.triangles, report.dropped_faces),
+        (12, 4, 1)
+    );
+    assert_eq!(report.rejects.nan, 1);
+    let (_, back, tris) = read_all(&out);
+    assert_eq!(back.len(), 12);
+    // b's rows 6, 7, 8 are its output vertices 5, 6, 7, after a's 4.
+    assert_eq!(tris, [[0, 1, 2], [1, 2, 3], [4, 5, 6], [9, 10, 11]]);
+    assert_eq!(back.positions[9][0], 6.0);
+    assert!(
+        back.normal_source
+            .iter()
+            .all(|s| *s == ivga::scan::NormalSource::None)
+            || back.normal_source.is_empty()
+    );
+}
