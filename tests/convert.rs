@@ -144,12 +144,12 @@ fn generated_scans_round_trip_through_convert() {
     assert!(tris.is_empty());
     let expected = generator().batch(0..n, true, true);
     assert_eq!(back.len() as u64, 4 * n);
-    for k in 0..4 {
+    for (k, format) in formats.iter().enumerate() {
         let part = k * n as usize..(k + 1) * n as usize;
         assert!(
             back.positions[part.clone()] == expected.positions[..],
             "input {}: positions differ",
-            formats[k]
+            format
         );
         for (i, (m, e)) in back.normals[part.clone()]
             .iter()
@@ -160,10 +160,10 @@ fn generated_scans_round_trip_through_convert() {
             assert!(
                 err <= 4.0 * f32::EPSILON / 2.0,
                 "input {} row {i}: {m:?} vs {e:?}",
-                formats[k]
+                format
             );
         }
-        if formats[k] == "xyz" {
+        if *format == "xyz" {
             // No colours in this input: the documented default.
             assert!(back.colors[part]
                 .iter()
@@ -172,7 +172,7 @@ fn generated_scans_round_trip_through_convert() {
             assert!(
                 back.colors[part] == expected.colors[..],
                 "input {}: colours differ",
-                formats[k]
+                format
             );
         }
     }
@@ -225,7 +225,7 @@ fn existing_output_is_not_overwritten_without_force() {
     let out = dir.path().join("out.ply");
     std::fs::write(&out, b"keep me").unwrap();
     let e = convert(
-        &[input.clone()],
+        std::slice::from_ref(&input),
         &out,
         &ConvertOptions::default(),
         &ConvertProgress::default(),

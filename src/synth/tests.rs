@@ -104,6 +104,9 @@ fn bas_relief_normal_matches_finite_differences() {
     }
 }
 
+/// A region of the surface, by exact position.
+type Region = Box<dyn Fn([f64; 3]) -> bool>;
+
 /// Area-uniform sampling: the fraction of samples in a region equals the
 /// region's share of the surface area, computed independently by
 /// quadrature over a Fibonacci grid (uniform in the parameter) weighted by
@@ -117,7 +120,7 @@ fn sampling_is_uniform_in_area() {
         // The regions are where the area element is largest (grooves,
         // steep figure flanks), so a sampler uniform in the parameter
         // instead of in area would fail by far more than the tolerance.
-        let (inside, grid): (Box<dyn Fn([f64; 3]) -> bool>, Vec<Exact>) = match shape {
+        let (inside, grid): (Region, Vec<Exact>) = match shape {
             ShapeKind::Statue => (
                 Box::new(|p: [f64; 3]| p[2] > 0.4),
                 (0..100_000)
