@@ -16,19 +16,24 @@
 //!
 //! # Sampling
 //!
-//! Each sample proposes a parameter uniformly (a direction uniform on the
-//! unit sphere for the [`Statue`], a point uniform in the rectangle for the
-//! [`BasRelief`]) and accepts it with probability
-//! `min(1, dA / (k dA_max)) x density`, where `dA` is the surface's area
-//! element at the proposal, `dA_max` its maximum over a 4096-point
-//! Fibonacci grid of parameters, `k = 1.25` a margin for peaks between grid
-//! points, and `density` the scanner-like modulation (see [`Sampling`]).
-//! Rejection makes the accepted points uniform in *area* wherever
-//! `dA <= k dA_max` (everywhere but possibly the steepest groove walls,
-//! which are then slightly under-sampled), and distributed as `density`
-//! otherwise. A sample gives up after [`MAX_TRIES`] proposals and keeps its
-//! last one (probability below `(1 - p_accept)^256`, about 1e-20 for the
-//! default options).
+//! Each sample draws a parameter from a proposal whose density is known in
+//! closed form (for the [`Statue`], a direction with density proportional
+//! to the body ellipsoid's area element, drawn exactly, see
+//! `Shape::draw_param`; for the [`BasRelief`], a point uniform in the
+//! rectangle), evaluates the surface there, and accepts it with probability
+//! `min(1, (dA / q) / ratio_max) x density`, where `dA` is the surface's
+//! area element, `q` the proposal density, `density` the scanner-like
+//! modulation (see [`Sampling`]) and `ratio_max` the maximum of `dA / q`
+//! over a 16384-point Fibonacci grid of parameters times a margin of 1.25.
+//! The accepted density is `q x dA / q = dA`: uniform in *area* wherever
+//! the bound holds (everywhere but possibly the steepest groove walls,
+//! then slightly under-sampled), modulated by `density`. Proposing on the
+//! ellipsoid rather than uniformly in direction keeps the elongated statue
+//! cheap: `dA / q` varies by a factor of about 2 (the relief), where
+//! `dA` alone varies by 5 (the body). A sample gives up after [`MAX_TRIES`]
+//! proposals and keeps its last one (the acceptance per proposal is above
+//! 0.3 for the default options, so giving up has probability below
+//! `0.7^1024`, about 1e-158).
 //!
 //! # Noise and normals
 //!
@@ -46,6 +51,7 @@
 
 pub mod relief;
 pub mod statue;
+pub mod trig;
 
 use std::ops::Range;
 
@@ -58,9 +64,13 @@ pub use relief::BasRelief;
 pub use statue::{Exact, Statue};
 
 /// Proposals a sample may draw before it keeps its last one.
-pub const MAX_TRIES: u32 = 256;
+pub const MAX_TRIES: u32 = 1024;
 
-/// Margin over the grid maximum of the area element (see the module docs).
+/// Parameters of the grid on which the rejection bounds are measured.
+const BOUND_GRID: u32 = 16384;
+
+/// Margin over the grid maximum of area element / envelope, for relief
+/// peaks between grid points (see the module docs).
 const AREA_MARGIN: f64 = 1.25;
 
 /// Which surface.
@@ -170,7 +180,7 @@ impl SplitMix64 {
     pub fn gaussian_pair(&mut self) -> (f64, f64) {
         // 1 - u lies in (0, 1], so the logarithm is finite.
         let r = (-2.0 * (1.0 - self.uniform()).ln()).sqrt();
-        let (s, c) = (std::f64::consts::TAU * self.uniform()).sin_cos();
+        let (s, c) = trig::sin_cos(std::f64::consts::TAU * self.uniform());
         (r * c, r * s)
     }
 }
@@ -190,22 +200,82 @@ impl Shape {
         }
     }
 
-    /// Maps two uniforms in `[0, 1)` to a parameter, uniform in the
-    /// parameter measure, and evaluates the surface there.
-    fn propose(&self, a: f64, b: f64) -> Exact {
+    /// Draws a parameter: for the statue, a direction whose solid-angle
+    /// density is proportional to the body ellipsoid's area element (a
+    /// point uniform in area on the ellipsoid, seen from the centre); for
+    /// the bas-relief, a point uniform in the rectangle (`(x, y, 0)`).
+    ///
+    /// The ellipsoid point: `u` uniform on the unit sphere (Archimedes: `z`
+    /// uniform in `[-1, 1]`, azimuth uniform) is mapped by
+    /// `A = diag(a, b, c)`, which scales area by
+    /// `g(u) = |det A| |A^-T u| = sqrt((b c u_x)^2 + (a c u_y)^2 + (a b u_z)^2)`;
+    /// accepting with probability `g / g_max`, `g_max = max(bc, ac, ab)`,
+    /// makes `A u` uniform in area (Williamson 1987, "Random selection of
+    /// points distributed on curved surfaces"). Acceptance is at least
+    /// `min / max` of the products, 0.3 for [`statue::SEMI_AXES`].
+    fn draw_param(&self, rng: &mut SplitMix64) -> [f64; 3] {
         match self {
-            Shape::Statue(s) => {
-                // Archimedes: z uniform in [-1, 1] and an angle uniform in
-                // [0, 2 pi) give a direction uniform on the sphere.
+            Shape::Statue(_) => {
+                let [a, b, c] = statue::SEMI_AXES;
+                let (bc, ac, ab) = (b * c, a * c, a * b);
+                let g_max = bc.max(ac).max(ab);
+                let mut u = [0.0, 0.0, 1.0];
+                for _ in 0..MAX_TRIES {
+                    let z = 1.0 - 2.0 * rng.uniform();
+                    let rho = (1.0 - z * z).max(0.0).sqrt();
+                    let (sp, cp) = trig::sin_cos(std::f64::consts::TAU * rng.uniform());
+                    u = [rho * cp, rho * sp, z];
+                    let g =
+                        ((bc * u[0]).powi(2) + (ac * u[1]).powi(2) + (ab * u[2]).powi(2)).sqrt();
+                    if rng.uniform() * g_max < g {
+                        break;
+                    }
+                }
+                let x = [a * u[0], b * u[1], c * u[2]];
+                let len = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+                [x[0] / len, x[1] / len, x[2] / len]
+            }
+            Shape::BasRelief(_) => {
+                let [w, h] = relief::SIZE;
+                [(rng.uniform() - 0.5) * w, (rng.uniform() - 0.5) * h, 0.0]
+            }
+        }
+    }
+
+    /// The density (up to a constant) of [`Shape::draw_param`]'s parameters
+    /// in the parameter measure: the body ellipsoid's area element for the
+    /// statue, 1 for the bas-relief.
+    fn proposal_density(&self, p: &[f64; 3]) -> f64 {
+        match self {
+            Shape::Statue(s) => s.body_area_element(*p),
+            Shape::BasRelief(_) => 1.0,
+        }
+    }
+
+    /// The `k`-th of `n` parameters of a Fibonacci grid, uniform in the
+    /// parameter measure (for bounds and placing holes).
+    fn grid_param(&self, k: u32, n: u32) -> [f64; 3] {
+        let a = (k as f64 + 0.5) / n as f64;
+        let b = (k as f64 * 0.5 * (5f64.sqrt() - 1.0)).fract();
+        match self {
+            Shape::Statue(_) => {
                 let z = 1.0 - 2.0 * a;
                 let rho = (1.0 - z * z).max(0.0).sqrt();
-                let (sp, cp) = (std::f64::consts::TAU * b).sin_cos();
-                s.at_direction([rho * cp, rho * sp, z])
+                let (sp, cp) = trig::sin_cos(std::f64::consts::TAU * b);
+                [rho * cp, rho * sp, z]
             }
-            Shape::BasRelief(r) => {
+            Shape::BasRelief(_) => {
                 let [w, h] = relief::SIZE;
-                r.at((a - 0.5) * w, (b - 0.5) * h)
+                [(a - 0.5) * w, (b - 0.5) * h, 0.0]
             }
+        }
+    }
+
+    /// The surface at a parameter.
+    fn eval(&self, p: &[f64; 3]) -> Exact {
+        match self {
+            Shape::Statue(s) => s.at_direction(*p),
+            Shape::BasRelief(r) => r.at(p[0], p[1]),
         }
     }
 
@@ -252,8 +322,8 @@ const HOLE_RADIUS: f64 = 0.03;
 pub struct Generator {
     opts: Options,
     shape: Shape,
-    /// `AREA_MARGIN x` the grid maximum of the area element.
-    area_bound: f64,
+    /// `AREA_MARGIN x` the grid maximum of area element / proposal density.
+    ratio_bound: f64,
     holes: Vec<Hole>,
     seed_mix: u64,
 }
@@ -294,32 +364,23 @@ impl Generator {
             )));
         }
         let shape = Shape::new(opts.shape);
-        // Fibonacci grid in the unit square (Roberts' R2-like golden
-        // sequence): even coverage without a tensor grid's alignment with
-        // the shapes' axis-aligned waves.
-        let grid = 4096u32;
-        let phi = 0.5 * (5f64.sqrt() - 1.0);
-        let mut max_area = 0f64;
-        for k in 0..grid {
-            let a = (k as f64 + 0.5) / grid as f64;
-            let b = (k as f64 * phi).fract();
-            max_area = max_area.max(shape.propose(a, b).area_element);
-        }
+        let max_ratio = (0..BOUND_GRID)
+            .map(|k| {
+                let p = shape.grid_param(k, BOUND_GRID);
+                shape.eval(&p).area_element / shape.proposal_density(&p)
+            })
+            .fold(0f64, f64::max);
         let mut rng = SplitMix64::new(SplitMix64::mix(opts.seed ^ 0x686f_6c65_7321));
         let holes = (0..s.holes)
             .map(|_| {
-                let e = shape.propose(rng.uniform(), rng.uniform());
+                let p = shape.draw_param(&mut rng);
                 match shape {
-                    Shape::Statue(_) => {
-                        let p = e.position;
-                        let len = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
-                        Hole {
-                            centre: [p[0] / len, p[1] / len, p[2] / len],
-                            size: HOLE_ANGLE.cos(),
-                        }
-                    }
+                    Shape::Statue(_) => Hole {
+                        centre: p,
+                        size: trig::sin_cos(HOLE_ANGLE).1,
+                    },
                     Shape::BasRelief(_) => Hole {
-                        centre: e.position,
+                        centre: p,
                         size: HOLE_RADIUS * HOLE_RADIUS,
                     },
                 }
@@ -328,7 +389,7 @@ impl Generator {
         Ok(Generator {
             opts,
             shape,
-            area_bound: AREA_MARGIN * max_area,
+            ratio_bound: AREA_MARGIN * max_ratio,
             holes,
             seed_mix: SplitMix64::mix(opts.seed),
         })
@@ -365,21 +426,28 @@ impl Generator {
                 return 0.0;
             }
         }
-        let wave = (std::f64::consts::TAU * along / s.stripe_period).sin();
+        let wave = trig::sin_cos(std::f64::consts::TAU * along / s.stripe_period).0;
         1.0 - s.stripes * 0.5 * (1.0 + wave)
     }
 
     /// Sample `i`.
     pub fn sample(&self, i: u64) -> Sample {
         let mut rng = SplitMix64::new(self.seed_mix ^ SplitMix64::mix(i.wrapping_add(0x5eed)));
-        let mut e = self.shape.propose(rng.uniform(), rng.uniform());
-        for _ in 1..MAX_TRIES {
-            let accept = (e.area_element / self.area_bound).min(1.0) * self.density(e.position);
-            if rng.uniform() < accept {
+        let mut e = None;
+        for _ in 0..MAX_TRIES {
+            let p = self.shape.draw_param(&mut rng);
+            let exact = self.shape.eval(&p);
+            let ratio = exact.area_element / self.shape.proposal_density(&p);
+            let accept = (ratio / self.ratio_bound).min(1.0) * self.density(exact.position);
+            let keep = rng.uniform() < accept;
+            e = Some(exact);
+            if keep {
                 break;
             }
-            e = self.shape.propose(rng.uniform(), rng.uniform());
         }
+        // `e` is the last proposal when none was accepted in MAX_TRIES
+        // (see the module docs); MAX_TRIES > 0, so it is always set.
+        let e = e.unwrap_or_else(|| self.shape.eval(&[0.0, 0.0, 1.0]));
         let n = e.normal;
         let (t1, t2) = tangent_basis(n);
         let noise = &self.opts.noise;
@@ -466,7 +534,8 @@ pub fn tangent_basis(n: [f64; 3]) -> ([f64; 3], [f64; 3]) {
 /// alpha is opaque.
 pub fn albedo(p: [f64; 3]) -> [u8; 4] {
     let [x, y, z] = p;
-    let v = (0.5 + 0.5 * (12.0 * x + 5.0 * z + 4.0 * (7.0 * y + 3.0 * z).sin()).sin()).powi(8);
+    let sin = |t: f64| trig::sin_cos(t).0;
+    let v = (0.5 + 0.5 * sin(12.0 * x + 5.0 * z + 4.0 * sin(7.0 * y + 3.0 * z))).powi(8);
     let mix = |stone: f64, vein: f64| {
         (255.0 * (stone + (vein - stone) * v))
             .round()

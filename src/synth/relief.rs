@@ -24,6 +24,7 @@
 //! `dA = sqrt(1 + h_x^2 + h_y^2) dx dy`.
 
 use super::statue::Exact;
+use super::trig::sin_cos;
 
 /// Width and height of the slab, metres.
 pub const SIZE: [f64; 2] = [1.0, 0.7];
@@ -69,13 +70,13 @@ impl BasRelief {
             g[1] -= e * 2.0 * dy / (t * t);
         }
         for &(a, f, dx, dy, phi) in &WAVES {
-            let (s, c) = (f * (dx * x + dy * y) + phi).sin_cos();
+            let (s, c) = sin_cos(f * (dx * x + dy * y) + phi);
             h += a * s;
             g[0] += a * f * c * dx;
             g[1] += a * f * c * dy;
         }
         for &(depth, f, dx, dy, w) in &GROOVES {
-            let (s, c) = (f * (dx * x + dy * y)).sin_cos();
+            let (s, c) = sin_cos(f * (dx * x + dy * y));
             let q = s / w;
             let e = (-q * q).exp();
             h -= depth * e;

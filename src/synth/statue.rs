@@ -42,6 +42,8 @@
 //! `dA = r^2 / (n . u) dOmega` (`n . u > 0` always: the surface is star-shaped
 //! by construction, whatever the slopes).
 
+use super::trig::sin_cos;
+
 /// Semi-axes of the body ellipsoid, metres (x, y, z).
 pub const SEMI_AXES: [f64; 3] = [0.35, 0.3, 1.0];
 
@@ -234,7 +236,7 @@ impl Statue {
         let mut grad_d = [0.0; 3];
         for w in &WAVES {
             let t = w.freq * dot(w.dir, u) + w.phase;
-            let (s, co) = t.sin_cos();
+            let (s, co) = sin_cos(t);
             d += w.amp * s;
             let k = w.amp * w.freq * co;
             for (gd, di) in grad_d.iter_mut().zip(w.dir) {
@@ -242,7 +244,7 @@ impl Statue {
             }
         }
         for g in &GROOVES {
-            let (s, co) = (g.freq * dot(g.dir, u)).sin_cos();
+            let (s, co) = sin_cos(g.freq * dot(g.dir, u));
             let x = s / g.width;
             let ex = (-x * x).exp();
             d -= g.depth * ex;
@@ -288,6 +290,26 @@ impl Statue {
             normal,
             area_element: r * r * mlen,
         }
+    }
+
+    /// The area element `E^2 / (n_E . u)` of the body ellipsoid alone (no
+    /// relief), by the same formulas with `D = 0`: a cheap, smooth envelope
+    /// of [`Exact::area_element`] that the sampler uses as a first
+    /// rejection stage.
+    pub fn body_area_element(&self, u: [f64; 3]) -> f64 {
+        let [a, b, c] = SEMI_AXES;
+        let inv = [1.0 / (a * a), 1.0 / (b * b), 1.0 / (c * c)];
+        let q = u[0] * u[0] * inv[0] + u[1] * u[1] * inv[1] + u[2] * u[2] * inv[2];
+        let e = 1.0 / q.sqrt();
+        // grad E / E = -E^2 (x/a^2, y/b^2, z/c^2); its tangential part.
+        let g = [
+            -e * e * u[0] * inv[0],
+            -e * e * u[1] * inv[1],
+            -e * e * u[2] * inv[2],
+        ];
+        let gu = dot(g, u);
+        let t = [g[0] - gu * u[0], g[1] - gu * u[1], g[2] - gu * u[2]];
+        e * e * (1.0 + dot(t, t)).sqrt()
     }
 
     /// The exact normal of the surface point in direction `u`.
