@@ -11,12 +11,15 @@
 //! platform, which keeps generated fixtures reproducible. Pure functions,
 //! any thread.
 
+// The constants keep fdlibm's published digits (more than f64 holds), so
+// that they can be checked against the source character by character.
+#![allow(clippy::excessive_precision)]
+
 /// Largest `|x|` reduced here: `n = round(x 2/pi)` then has at most 20
 /// bits, so `n x PIO2_1` (33 bits) is exact in f64.
 pub const MAX_ARG: f64 = 1.0e6;
 
 const ROUNDER: f64 = 6_755_399_441_055_744.0;
-const INV_PIO2: f64 = 6.366_197_723_675_813_4e-1;
 /// `pi/2` in three parts, each the next 33 bits.
 const PIO2_1: f64 = 1.570_796_326_734_125_614_17e0;
 const PIO2_2: f64 = 6.077_100_506_303_965_976_6e-11;
@@ -41,13 +44,13 @@ const C6: f64 = -1.135_964_755_778_819_482_65e-11;
 /// `(sin x, cos x)`.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() <= MAX_ARG) {
+    if x.is_nan() || x.abs() > MAX_ARG {
         return x.sin_cos();
     }
     // Round to nearest by the 1.5 x 2^52 trick: adding it leaves no
     // fraction bits, subtracting it back is exact. `f64::round` is a libm
     // call on baseline x86-64 (no SSE4.1) and cost a tenth of the run.
-    let n = (x * INV_PIO2 + ROUNDER) - ROUNDER;
+    let n = (x * std::f64::consts::FRAC_2_PI + ROUNDER) - ROUNDER;
     // Each product is exact (n has <= 20 bits, the parts <= 33), so the
     // reduction loses only the tail, |n| x 8.5e-32.
     let r = ((x - n * PIO2_1) - n * PIO2_2) - n * PIO2_3 - n * PIO2_3T;
