@@ -3,9 +3,11 @@
 //! Input: the shape, the point count, the seed, the noise and sampling
 //! options. Output: one PLY or XYZ file, written atomically. Chunks of
 //! samples are generated and encoded on the rayon pool and streamed to the
-//! writer in order ([`ivga::synth::write_scan`]), so memory is
-//! `(2 x window + 1) x chunk x ~80` bytes (about 90 MiB with the defaults on
-//! 16 threads) whatever `--points` is.
+//! writer in order ([`ivga::synth::write_scan`]), so memory is at most
+//! `(2 x window + 1) x chunk x (45 + record)` bytes whatever `--points` is:
+//! `window` = 2 x threads chunks of `chunk` = 32768 points, 45 bytes per
+//! point of batch and `record` bytes of encoded output (36 for binary with
+//! normals). That bounds 2 threads to 23 MiB and 16 to 165 MiB.
 //!
 //! Normals written to the file are the exact normals of the noise-free
 //! surface, tilted by `--normal-noise` (default 0, i.e. exact to f32
@@ -91,7 +93,7 @@ pub struct Args {
     #[arg(long)]
     force: bool,
     /// Points per parallel chunk.
-    #[arg(long, default_value_t = 1 << 16, hide = true)]
+    #[arg(long, default_value_t = 1 << 15, hide = true)]
     chunk_points: u64,
 }
 
