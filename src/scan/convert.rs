@@ -17,7 +17,7 @@
 //! written: that costs a first full streaming pass over the inputs.
 //!
 //! Face indices refer to the input's rows, and dropped rows shift the rows
-//! after them. The converter keeps one [`Segment`] per vertex batch (about
+//! after them. The converter keeps one `Segment` per vertex batch (about
 //! `file_bytes / chunk_bytes` of them, a few hundred bytes per GiB) and maps
 //! each index through it; a face that uses a row of a batch where rows were
 //! dropped cannot be mapped exactly (batches count drops but do not say
