@@ -81,7 +81,7 @@ pub struct Args {
     #[arg(long, overrides_with = "no_normals")]
     normals: bool,
     /// Do not write normals.
-    #[arg(long)]
+    #[arg(long, overrides_with = "normals")]
     no_normals: bool,
     /// Output encoding.
     #[arg(long, value_enum, default_value = "ply-binary-le")]
