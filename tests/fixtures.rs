@@ -96,3 +96,38 @@ fn fixture_encodings_agree() {
     }
     assert_eq!(read("bas-relief-1k-binary-le.ply").len(), 1000);
 }
+
+/// `ivga generate` refuses an existing output (exit 1, the message names
+/// `--force`), leaves it as it was, and replaces it with `--force`.
+#[test]
+fn generate_refuses_to_overwrite_without_force() {
+    let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
+    let out = dir.path().join("taken.ply");
+    std::fs::write(&out, b"keep").unwrap_or_else(|e| panic!("{e}"));
+    let run = |force: bool| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ivga"));
+        c.args(["--quiet", "generate", "--points", "10", "-o"])
+            .arg(&out);
+        if force {
+            c.arg("--force");
+        }
+        c.output().unwrap_or_else(|e| panic!("running ivga: {e}"))
+    };
+    let refused = run(false);
+    assert_eq!(refused.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(
+        stderr.contains("already exists") && stderr.contains("--force"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap_or_default(), b"keep");
+    assert!(run(true).status.success());
+    assert!(std::fs::read(&out)
+        .unwrap_or_default()
+        .starts_with(b"ply\n"));
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .map(|d| d.count())
+        .into_iter()
+        .collect();
+    assert_eq!(names, [1], "a temporary file was left behind");
+}

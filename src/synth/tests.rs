@@ -393,3 +393,39 @@ fn bad_options_are_rejected() {
         assert!(matches!(Generator::new(o), Err(Error::Invalid(_))));
     }
 }
+
+/// The memory bound of `par_ordered`: results alive at once (made, not yet
+/// dropped by the sink) never exceed `2 x window + 1`, however many chunks.
+#[test]
+fn par_ordered_holds_at_most_two_waves_and_one() {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    struct Live<'a>(&'a AtomicUsize);
+    impl Drop for Live<'_> {
+        fn drop(&mut self) {
+            self.0.fetch_sub(1, Ordering::SeqCst);
+        }
+    }
+    let live = AtomicUsize::new(0);
+    let peak = AtomicUsize::new(0);
+    let window = 3;
+    let r = par_ordered(
+        10_000,
+        10,
+        window,
+        |_| {
+            let now = live.fetch_add(1, Ordering::SeqCst) + 1;
+            peak.fetch_max(now, Ordering::SeqCst);
+            Live(&live)
+        },
+        |_, item| {
+            // A slow sink, so that the producer runs ahead as far as it can.
+            std::thread::sleep(std::time::Duration::from_micros(50));
+            drop(item);
+            Ok(())
+        },
+    );
+    assert!(r.is_ok());
+    let peak = peak.load(Ordering::SeqCst);
+    assert!(peak <= 2 * window + 1, "{peak} results alive at once");
+    assert_eq!(live.load(Ordering::SeqCst), 0);
+}
