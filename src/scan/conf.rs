@@ -3,17 +3,17 @@
 //! Input: a Stanford 3D Scanning Repository / Scanalyze `.conf` file, one
 //! directive per line: `bmesh FILE tx ty tz qx qy qz qw` (a member scan and
 //! the rigid motion that takes it into the common frame), `mesh FILE ...`
-//! with the same fields (Scanalyze's unbounded-mesh variant; read the same
-//! way), `camera tx ty tz qx qy qz qw` (a viewpoint: accepted and ignored),
+//! (read exactly like `bmesh`: ivga assumes Scanalyze gives it the same
+//! fields), `camera tx ty tz qx qy qz qw` (a viewpoint: accepted, ignored),
 //! blank lines and `#` comments. Members are opened with [`crate::scan::open`]
 //! relative to the `.conf`'s directory. Output: every member's batches, in
 //! member order, with positions (f64) and normals moved by that member's
 //! transform; faces pass through (their indices refer to the member's rows).
 //!
-//! The transform convention is [`Convention::STANFORD`], found empirically on
-//! the bunny range scans (see its docs and the `bunny_alignment` test): of
-//! the eight readings of the seven numbers, it is the one under which the
-//! scans overlap best.
+//! The transform convention is [`Convention::STANFORD`], `p' = R(q)^T p + t`
+//! with `q = (qx, qy, qz, qw)`, found empirically on the bunny range scans
+//! (see its docs and the `bunny_alignment` test): of the eight readings of
+//! the seven numbers, it is the one under which the scans overlap best.
 //!
 //! Memory bound: the `.conf` text (at most [`MAX_CONF_BYTES`]) while
 //! opening, then one [`Rigid`] (96 bytes) per member on top of what each
@@ -34,7 +34,7 @@ pub const MAX_MEMBERS: usize = 4096;
 
 /// A quaternion whose norm is within this of 1 is renormalised; beyond it
 /// the line is rejected. The Stanford files print 6 significant digits, so
-/// their norms are off by about `4 x 5e-7`; 1e-3 leaves room for hand-edited
+/// their norms are off by at most about `1e-6`; 1e-3 leaves room for hand-edited
 /// files while catching a mistyped digit.
 pub const QUATERNION_TOLERANCE: f64 = 1e-3;
 
@@ -52,15 +52,16 @@ pub struct Convention {
 }
 
 impl Convention {
-    /// The reading of Stanford's `.conf` files: scalar-last quaternion,
-    /// `p' = R(q) p + t`. Chosen empirically: on `bun000/045/090` it gives
-    /// the smallest scan-to-scan residual of all eight conventions (see the
-    /// `bunny_alignment` test, which asserts this), and it matches
-    /// Scanalyze, which applies `glTranslate(t)` then `glRotate(q)` to the
-    /// member's vertices.
+    /// The reading of Stanford's `.conf` files: scalar-last quaternion
+    /// `qx qy qz qw`, and `p' = R(q)^T p + t`, i.e. the member is rotated by
+    /// the quaternion's inverse, then translated. Chosen empirically: on
+    /// `bun000/045/090` it is the one of the eight readings under which the
+    /// scans overlap (67% of points within three spacings of another scan,
+    /// against at most 15% for any other reading); the `bunny_alignment`
+    /// test asserts that it stays the best.
     pub const STANFORD: Convention = Convention {
         scalar_last: true,
-        inverse: false,
+        inverse: true,
         translate_after: true,
     };
 

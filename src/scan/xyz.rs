@@ -11,10 +11,54 @@
 //! where the layout has them, RGBA8 colours where it has them.
 //!
 //! The column layout is detected from the first [`SAMPLE_ROWS`] data rows
-//! (see [`detect_layout`] for the exact rules) unless
+//! (see "Detection" below for the exact rules) unless
 //! [`OpenOptions::columns`] names it. Rows that are short, hold a token that
 //! is not a number, or a NaN/Inf coordinate are dropped and counted in
-//! [`Rejects`](crate::scan::Rejects) with the line of the first one; they are never an error.
+//! [`Rejects`](crate::scan::Rejects) with the line of the first one; they
+//! are never an error. A file with no readable row at all (empty, only
+//! comments, binary) is an error at open.
+//!
+//! # Rows
+//!
+//! Tokens after the layout's last column are ignored. A UTF-8 byte order
+//! mark is skipped. Colours are rounded and saturate to 0..=255 (a NaN
+//! colour gives 0); a missing alpha is 255. A zero or non-finite normal
+//! keeps its point, flagged [`NormalSource::None`] and counted in
+//! `bad_normals`. Intensities (`i`) must be numbers but are not kept. A
+//! later single-integer line (a second scan's count in a multi-scan PTS) is
+//! a short row.
+//!
+//! # Detection
+//!
+//! The *width* is the most common token count among the sampled rows in
+//! which every token is a finite number; the range tests below look at
+//! those rows of that width ("every sampled row"), so a few damaged rows do
+//! not change the decision.
+//!
+//! - 3 columns: `x,y,z`.
+//! - 4: `x,y,z,i` (PTS without colour).
+//! - 6: `x,y,z,nx,ny,nz` if columns 4-6 are unit vectors in every sampled
+//!   row (length within [`UNIT_TOLERANCE`] of 1, or exactly zero, at least
+//!   one of unit length); otherwise `x,y,z,r,g,b` if they are colours in
+//!   every row (all integers 0..=255, or all numbers in 0..=1); otherwise
+//!   ambiguous. Unit vectors win a tie: integer unit vectors with no negative
+//!   component are only the pure primaries, more likely an axis-aligned
+//!   normal than a cloud of pure red, green and blue points.
+//! - 7: `x,y,z,i,r,g,b` for a `.pts` file (Leica PTS); otherwise
+//!   `x,y,z,r,g,b,a` if columns 4-7 are colours, `x,y,z,i,r,g,b` if only
+//!   columns 5-7 are (the 4th then is an intensity: negative, fractional or
+//!   beyond 255, as Leica's -2048..2047); otherwise ambiguous. A PTS-style
+//!   file named `.xyz` whose intensities all fall in 0..=255 therefore reads
+//!   as RGBA: name it `.pts` or pass `--columns`.
+//! - 9: `x,y,z,r,g,b,nx,ny,nz` if columns 4-6 are colours and 7-9 unit
+//!   vectors; else `x,y,z,nx,ny,nz,r,g,b` if 4-6 are unit vectors and 7-9
+//!   colours; otherwise ambiguous.
+//! - any other width (including more than 64 tokens): not detected.
+//!
+//! Colour scale ([`ColorScale`]): `Unit` if every sampled colour value lies
+//! in 0..=1 and at least one is fractional, `Byte` otherwise. (A 0..1 file
+//! whose sampled colours are all exactly 0 or 1 thus reads as 0..255, i.e.
+//! near black: the sample cannot tell.)
 //!
 //! Memory bound: opening reads at most the first `SAMPLE_ROWS` rows (plus
 //! one line, whatever its length) and keeps `O(columns)` bytes of state; the
@@ -47,6 +91,8 @@ pub const SAMPLE_ROWS: usize = 1000;
 /// random colour triple in 0..1 has unit length within 0.01 only about 1% of
 /// the time, so a sample of many rows is never mistaken for normals.
 pub const UNIT_TOLERANCE: f64 = 0.01;
+
+const UTF8_BOM: &[u8] = b"\xef\xbb\xbf";
 
 /// The shortest possible data row, `0 0 0\n`, in bytes.
 const MIN_ROW_BYTES: u64 = 6;
@@ -266,7 +312,7 @@ struct Sample {
     rows: Vec<Vec<f64>>,
     /// ... how many tokens each row had in full ...
     widths: Vec<usize>,
-    /// ... and whether all of them were finite numbers.
+    /// ... and whether all its values were finite numbers.
     numeric: Vec<bool>,
     /// Bytes spanned by the sampled lines, for capacity estimates.
     bytes: u64,
@@ -389,6 +435,8 @@ impl XyzSource {
             file_bytes: bytes.len() as u64,
             elements: vec![ElementInfo {
                 name: "vertex".into(),
+                // Text rows are not counted before reading: 0 unless a
+                // PTS count line declared them.
                 count: declared_points.unwrap_or(0),
                 properties: layout
                     .columns
@@ -424,7 +472,7 @@ impl XyzSource {
         &self.layout
     }
 
-    /// The colour scale detected from the sample (see [`detect_scale`]).
+    /// The colour scale detected from the sample (see the module docs).
     pub fn color_scale(&self) -> ColorScale {
         self.scale
     }
@@ -601,10 +649,12 @@ fn parse_row(s: &[u8], p: &mut usize, slots: &[usize], vals: &mut [f64; 12]) -> 
 }
 
 /// Splits one line (no '\n') into tokens, stopping at a comment.
+/// At most `MAX_SAMPLE_TOKENS + 1` tokens are returned, so that a hostile
+/// megabyte-long line costs no more memory than a normal one.
 fn tokens(line: &[u8]) -> Vec<&[u8]> {
     let mut out = Vec::new();
     let mut p = 0;
-    loop {
+    while out.len() <= MAX_SAMPLE_TOKENS {
         while p < line.len() && is_sep(line[p]) {
             p += 1;
         }
@@ -617,6 +667,7 @@ fn tokens(line: &[u8]) -> Vec<&[u8]> {
         }
         out.push(line.get(start..p).unwrap_or_default());
     }
+    out
 }
 
 /// Iterates `(line_number, byte_offset, line)` from `start`, lines without
@@ -653,7 +704,14 @@ fn read_preamble(bytes: &[u8]) -> Preamble {
         data_line: 1,
         ..Preamble::default()
     };
-    for (line, at, text) in lines_from(bytes, 0, 1) {
+    // A UTF-8 byte order mark (Windows editors, Excel's CSV) would make
+    // the first number unreadable.
+    let start = if bytes.starts_with(UTF8_BOM) {
+        UTF8_BOM.len() as u64
+    } else {
+        0
+    };
+    for (line, at, text) in lines_from(bytes, start, 1) {
         let toks = tokens(text);
         if toks.is_empty() {
             if pre.comments.len() < 100 {
@@ -715,9 +773,7 @@ fn take_sample(bytes: &[u8], pre: &Preamble) -> Sample {
                     .unwrap_or(f64::NAN)
             })
             .collect();
-        sample
-            .numeric
-            .push(toks.len() <= MAX_SAMPLE_TOKENS && vals.iter().all(|v| v.is_finite()));
+        sample.numeric.push(vals.iter().all(|v| v.is_finite()));
         sample.widths.push(toks.len());
         sample.rows.push(vals);
         if data_rows >= SAMPLE_ROWS {
@@ -786,27 +842,7 @@ fn color_columns(sample: &Sample, width: usize, cols: std::ops::Range<usize>) ->
     bytes || unit
 }
 
-/// Chooses the layout from the sampled rows' common width.
-///
-/// - 3 columns: `x,y,z`.
-/// - 4: `x,y,z,i` (PTS without colour).
-/// - 6: `x,y,z,nx,ny,nz` if columns 4-6 are unit vectors in every sampled
-///   row (length within [`UNIT_TOLERANCE`] of 1, or exactly zero, at least
-///   one of unit length); otherwise `x,y,z,r,g,b` if they are colours in
-///   every row (all integers 0..=255, or all numbers in 0..=1); otherwise
-///   ambiguous. Unit vectors win a tie: integer unit vectors with no negative
-///   component are only the pure primaries, more likely an axis-aligned
-///   normal than a cloud of pure red, green and blue points.
-/// - 7: `x,y,z,i,r,g,b` for a `.pts` file (Leica PTS); otherwise
-///   `x,y,z,r,g,b,a` if columns 4-7 are colours, `x,y,z,i,r,g,b` if only
-///   columns 5-7 are (the 4th then is an intensity: negative, fractional or
-///   beyond 255, as Leica's -2048..2047); otherwise ambiguous. A PTS-style
-///   file named `.xyz` whose intensities all fall in 0..=255 therefore reads
-///   as RGBA: name it `.pts` or pass `--columns`.
-/// - 9: `x,y,z,r,g,b,nx,ny,nz` if columns 4-6 are colours and 7-9 unit
-///   vectors; else `x,y,z,nx,ny,nz,r,g,b` if 4-6 are unit vectors and 7-9
-///   colours; otherwise ambiguous.
-/// - any other width: not detected.
+/// Chooses the layout by the rules of the module docs ("Detection").
 ///
 /// Errors are the reason in words; the caller adds the location.
 fn detect_layout(sample: &Sample, width: usize, pts: bool) -> std::result::Result<Layout, String> {
@@ -827,15 +863,15 @@ fn detect_layout(sample: &Sample, width: usize, pts: bool) -> std::result::Resul
             &["x", "y", "z", "nx", "ny", "nz", "r", "g", "b"]
         }
         9 => return Err("9 columns, but they are neither xyz+rgb+normal nor xyz+normal+rgb in every sampled row".into()),
+        w if w > MAX_SAMPLE_TOKENS => {
+            return Err(format!("rows of more than {MAX_SAMPLE_TOKENS} columns have no default layout"))
+        }
         w => return Err(format!("rows of {w} columns have no default layout (detected: 3, 4, 6, 7, 9)")),
     };
     Ok(Layout::from_names(names))
 }
 
-/// [`ColorScale::Unit`] if every sampled colour value lies in 0..=1 and at
-/// least one is fractional; [`ColorScale::Byte`] otherwise. (A 0..1 file
-/// whose sampled colours are all exactly 0 or 1 thus reads as 0..255, i.e.
-/// near black: the sample cannot tell.)
+/// The colour scale by the rule of the module docs ("Detection").
 fn detect_scale(sample: &Sample, layout: &Layout) -> ColorScale {
     let cols = layout.color_columns();
     let mut all_unit = true;
