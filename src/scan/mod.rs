@@ -15,6 +15,7 @@
 //! none. Points without a normal are never given a fake one.
 
 pub mod conf;
+pub mod convert;
 pub mod ply;
 pub mod stats;
 pub mod write;
