@@ -22,8 +22,10 @@ use anyhow::Context;
 use serde::Serialize;
 
 use ivga::scan::write::{
-    Counts, PlyEncoding, PlyLayout, PlyWriter, ScanWriter, XyzLayout, XyzPrecision, XyzWriter,
+    Counts, PlyEncoding, PlyLayout, PlyWriter, PositionType, ScanWriter, XyzLayout, XyzPrecision,
+    XyzWriter,
 };
+use ivga::scan::Origin;
 use ivga::synth::{self, Generator, Noise, Options, Sampling, ShapeKind, WritePlan};
 
 use super::progress::Bar;
@@ -83,6 +85,11 @@ pub struct Args {
     /// Do not write normals.
     #[arg(long, overrides_with = "normals")]
     no_normals: bool,
+    /// PLY: store positions as `float` (as most scanners do) instead of
+    /// `double`; the shapes are centred on the origin, so nothing is lost
+    /// beyond f32 rounding.
+    #[arg(long)]
+    float: bool,
     /// Output encoding.
     #[arg(long, value_enum, default_value = "ply-binary-le")]
     format: FormatArg,
@@ -163,6 +170,15 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
                     a.holes
                 )],
                 ..PlyLayout::positions_only(encoding)
+            };
+            let layout = if a.float {
+                PlyLayout {
+                    position: PositionType::Float,
+                    origin: Some(Origin::default()),
+                    ..layout
+                }
+            } else {
+                layout
             };
             let counts = Counts {
                 vertices: Some(a.points),
