@@ -51,10 +51,17 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("ivga: error: {e}");
+            let mut shown = e.to_string();
+            eprintln!("ivga: error: {shown}");
+            // Library errors already include their cause in their message
+            // (`path: os error`); print only causes that add something.
             let mut cause = e.source();
             while let Some(c) = cause {
-                eprintln!("  caused by: {c}");
+                let text = c.to_string();
+                if !shown.contains(&text) {
+                    eprintln!("  caused by: {text}");
+                    shown = text;
+                }
                 cause = c.source();
             }
             ExitCode::from(1)

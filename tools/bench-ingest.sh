@@ -49,7 +49,7 @@ for n in "${sizes[@]}"; do
             xyz) f=$data/statue-$n.xyz ;;
         esac
         if [ ! -f "$f" ]; then
-            $ivga --quiet generate --shape statue --points "$n" --seed 1 --noise 0.0005 --format "$fmt" -o "$f"
+            $ivga --quiet generate --shape statue --points "$n" --seed 1 --noise 0.0005 --float --format "$fmt" -o "$f"
         fi
         bytes=$(stat -c %s "$f")
         cat "$f" >/dev/null
