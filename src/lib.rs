@@ -8,12 +8,14 @@
 //! - [`scan`]: bytes on disk -> point and face batches (PLY, XYZ, `.conf`);
 //! - [`pipeline`]: bounded parallel streaming of those batches, memory maps;
 //! - [`synth`]: procedural scans with exact geometry, for tests and benchmarks;
+//! - [`simplify`]: vertex clustering, triangulation, the triangle tree, quality;
 //! - [`format`]: the `.ivga` container (raw layer and checked layer).
 
 pub mod error;
 pub mod format;
 pub mod pipeline;
 pub mod scan;
+pub mod simplify;
 pub mod synth;
 
 pub use error::{Error, Location, Result};

@@ -1,0 +1,613 @@
+//! Uniform vertex clustering with error quadrics, streaming (Lindstrom
+//! 2000, "Out-of-core simplification of large polygonal models").
+//!
+//! Input: [`PointBatch`]es (and, for mesh inputs, [`FaceBatch`]es after the
+//! vertices), fed in file order by one thread. Output: a [`Clustering`]:
+//! one representative per occupied grid cell (the minimiser of the cell's
+//! quadric, kept inside the cell), its normal, colour and point count, and
+//! for mesh inputs the faces whose three vertices fell in three different
+//! cells (Lindstrom's topology rule).
+//!
+//! Memory: `cells x (CELL_BYTES + 8 + ~15)` bytes (cell record, key, hash
+//! slot at 7/8 load), at most twice that while the table grows, independent
+//! of the number of points: [`BYTES_PER_CELL`] = 207. Mesh inputs add 16
+//! bytes per input vertex (its cell index and its `f32` position, needed by
+//! the face quadrics because faces arrive after all vertices) and 16 bytes
+//! per surviving face (the de-duplication set). Threads: the caller's one;
+//! [`Clusterer::merge`] joins clusterers filled on other threads over the
+//! same [`Grid`] (point inputs only).
+//!
+//! Precision: a cell is named by integer coordinates relative to an `f64`
+//! grid origin, and each cell's sums are kept relative to the cell's own
+//! centre, so map coordinates (1e6 m offsets) cost nothing: the only rounding
+//! is `p - origin` in f64 (`|p| * 2^-53`).
+
+use std::collections::{HashMap, HashSet};
+use std::hash::{BuildHasherDefault, Hasher};
+
+use crate::error::{Error, Result};
+use crate::scan::{FaceBatch, NormalSource, PointBatch};
+use crate::simplify::quadric::{dot, Quadric};
+
+/// Bits per axis of a packed cell key.
+pub const AXIS_BITS: u32 = 21;
+/// Cells per axis on either side of the grid origin: `2^20`.
+pub const AXIS_HALF_RANGE: i64 = 1 << (AXIS_BITS - 1);
+
+/// A cell's name: its integer coordinates relative to the grid origin,
+/// offset by [`AXIS_HALF_RANGE`] and packed 21 bits per axis (x high).
+pub type CellKey = u64;
+
+/// The size of a [`Cell`] record in bytes.
+pub const CELL_BYTES: usize = std::mem::size_of::<Cell>();
+/// Bytes per occupied cell once the table is built: the record, its key in
+/// the key list and a hash slot (`(8 + 4) / 0.875` rounded up plus one
+/// control byte).
+pub const BYTES_PER_CELL: usize = CELL_BYTES + 8 + 15;
+
+/// A uniform grid: cell `k` spans `origin + [k, k+1) * cell` on each axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Grid {
+    pub origin: [f64; 3],
+    pub cell: f64,
+}
+
+impl Grid {
+    /// Checks that `cell` is a positive finite size and that it is not
+    /// below the f64 resolution of coordinates near `origin` (a cell must
+    /// span at least 2^20 ulps of the origin's magnitude, so that the
+    /// rounding of `p - origin` moves a point by at most 2^-20 cell).
+    pub fn new(origin: [f64; 3], cell: f64) -> Result<Grid> {
+        if !(cell.is_finite() && cell > 0.0) {
+            return Err(Error::Invalid(format!(
+                "cell size must be a positive finite number, found {cell}"
+            )));
+        }
+        if origin.iter().any(|c| !c.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "grid origin must be finite, found {origin:?}"
+            )));
+        }
+        let mag = origin.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+        let ulp = mag * f64::EPSILON;
+        if cell < ulp * (1u64 << 20) as f64 {
+            return Err(Error::Invalid(format!(
+                "cell size {cell} is too small for coordinates of magnitude {mag:e}: \
+                 it must be at least {:e} (2^20 f64 ulps) so that cells are resolvable",
+                ulp * (1u64 << 20) as f64
+            )));
+        }
+        Ok(Grid { origin, cell })
+    }
+
+    /// Integer cell coordinates of `p`, or an error naming the point when it
+    /// lies outside the `2^21` cells per axis a key can hold.
+    #[inline]
+    pub fn coords(&self, p: [f64; 3]) -> Result<[i64; 3]> {
+        let mut k = [0i64; 3];
+        for a in 0..3 {
+            let f = ((p[a] - self.origin[a]) / self.cell).floor();
+            if !(f >= -(AXIS_HALF_RANGE as f64) && f < AXIS_HALF_RANGE as f64) {
+                return Err(Error::Invalid(format!(
+                    "point {p:?} lies {f} cells from the grid origin {:?} along axis {a}; \
+                     a grid holds {AXIS_HALF_RANGE} cells either side: use a larger cell than {}",
+                    self.origin, self.cell
+                )));
+            }
+            k[a] = f as i64;
+        }
+        Ok(k)
+    }
+
+    #[inline]
+    pub fn pack(k: [i64; 3]) -> CellKey {
+        let m = (1u64 << AXIS_BITS) - 1;
+        let f = |v: i64| ((v + AXIS_HALF_RANGE) as u64) & m;
+        (f(k[0]) << (2 * AXIS_BITS)) | (f(k[1]) << AXIS_BITS) | f(k[2])
+    }
+
+    #[inline]
+    pub fn unpack(key: CellKey) -> [i64; 3] {
+        let m = (1u64 << AXIS_BITS) - 1;
+        [
+            ((key >> (2 * AXIS_BITS)) & m) as i64 - AXIS_HALF_RANGE,
+            ((key >> AXIS_BITS) & m) as i64 - AXIS_HALF_RANGE,
+            (key & m) as i64 - AXIS_HALF_RANGE,
+        ]
+    }
+
+    /// The centre of cell `k`, relative to the origin.
+    #[inline]
+    pub fn centre_local(&self, k: [i64; 3]) -> [f64; 3] {
+        [
+            (k[0] as f64 + 0.5) * self.cell,
+            (k[1] as f64 + 0.5) * self.cell,
+            (k[2] as f64 + 0.5) * self.cell,
+        ]
+    }
+}
+
+/// A multiply-xorshift hasher for packed cell keys (the murmur3 64-bit
+/// finaliser): one multiply pair per key, and every key bit reaches the top
+/// bits that the hash table uses for its control bytes.
+#[derive(Default, Clone, Copy)]
+pub struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = self.0.rotate_left(8) ^ b as u64;
+        }
+    }
+    #[inline]
+    fn write_u64(&mut self, x: u64) {
+        self.0 = self.0.rotate_left(29) ^ x;
+    }
+    #[inline]
+    fn write_u32(&mut self, x: u32) {
+        self.0 = self.0.rotate_left(21) ^ x as u64;
+    }
+    #[inline]
+    fn finish(&self) -> u64 {
+        let mut x = self.0;
+        x ^= x >> 33;
+        x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        x ^= x >> 33;
+        x = x.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+        x ^ (x >> 33)
+    }
+}
+
+pub type CellMap<V> = HashMap<CellKey, V, BuildHasherDefault<CellHasher>>;
+
+/// What one occupied cell accumulates; all positions relative to the cell
+/// centre.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Cell {
+    pub quadric: Quadric,
+    pub pos_sum: [f64; 3],
+    pub normal_sum: [f64; 3],
+    pub color_sum: [u64; 4],
+    pub count: u64,
+    pub normal_count: u64,
+    pub color_count: u64,
+}
+
+/// Whether the input is a point cloud (plane quadric per point with a
+/// normal) or a mesh (area-weighted face quadrics, Lindstrom's topology).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputKind {
+    Points,
+    Mesh,
+}
+
+/// Counts of what a clustering saw, for reports.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ClusterStats {
+    pub points: u64,
+    pub points_with_normals: u64,
+    pub cells: u64,
+    pub faces_in: u64,
+    /// Faces whose three vertices fall in three different cells, before
+    /// de-duplication.
+    pub faces_surviving: u64,
+    /// Faces that referred to a vertex row that was never delivered.
+    pub faces_rejected: u64,
+}
+
+/// Streams batches into a cell table.
+pub struct Clusterer {
+    kind: InputKind,
+    cell: f64,
+    grid: Option<Grid>,
+    map: CellMap<u32>,
+    cells: Vec<Cell>,
+    keys: Vec<CellKey>,
+    last: Option<(CellKey, u32)>,
+    max_cells: u64,
+    /// Mesh inputs: per vertex row, its cell index (`u32::MAX` for rows that
+    /// were rejected) and its position relative to the grid origin.
+    vertex_cell: Vec<u32>,
+    vertex_pos: Vec<[f32; 3]>,
+    faces: HashSet<[u32; 3], BuildHasherDefault<CellHasher>>,
+    face_list: Vec<[u32; 3]>,
+    stats: ClusterStats,
+}
+
+const NO_CELL: u32 = u32::MAX;
+
+impl Clusterer {
+    /// A clusterer with cells of `cell` world units. The grid origin is
+    /// `origin` or, when `None`, the first point delivered.
+    pub fn new(kind: InputKind, cell: f64, origin: Option<[f64; 3]>) -> Result<Self> {
+        let grid = match origin {
+            Some(o) => Some(Grid::new(o, cell)?),
+            None => {
+                Grid::new([0.0; 3], cell)?;
+                None
+            }
+        };
+        Ok(Clusterer {
+            kind,
+            cell,
+            grid,
+            map: CellMap::default(),
+            cells: Vec::new(),
+            keys: Vec::new(),
+            last: None,
+            max_cells: NO_CELL as u64 - 1,
+            vertex_cell: Vec::new(),
+            vertex_pos: Vec::new(),
+            faces: HashSet::default(),
+            face_list: Vec::new(),
+            stats: ClusterStats::default(),
+        })
+    }
+
+    /// Refuses to grow past `max` cells (a memory budget:
+    /// `max x BYTES_PER_CELL` bytes).
+    pub fn with_max_cells(mut self, max: u64) -> Self {
+        self.max_cells = max.min(NO_CELL as u64 - 1);
+        self
+    }
+
+    pub fn grid(&self) -> Option<Grid> {
+        self.grid
+    }
+
+    pub fn cells(&self) -> usize {
+        self.cells.len()
+    }
+
+    fn cell_index(&mut self, key: CellKey) -> Result<u32> {
+        if let Some((k, i)) = self.last {
+            if k == key {
+                return Ok(i);
+            }
+        }
+        let next = self.cells.len() as u32;
+        let i = *self.map.entry(key).or_insert(next);
+        if i == next {
+            if self.cells.len() as u64 >= self.max_cells {
+                return Err(Error::TooLarge {
+                    path: Default::default(),
+                    at: crate::error::Location::File,
+                    what: format!("occupied cells at cell size {}", self.cell),
+                    claimed: self.cells.len() as u64 + 1,
+                    limit: self.max_cells,
+                });
+            }
+            self.cells.push(Cell::default());
+            self.keys.push(key);
+        }
+        self.last = Some((key, i));
+        Ok(i)
+    }
+
+    /// Accumulates one batch of points (or, for mesh inputs, vertices; their
+    /// rows must arrive in order, `first_row` continuing the previous batch).
+    pub fn add_points(&mut self, batch: &PointBatch) -> Result<()> {
+        let Some(first) = batch.positions.first() else {
+            return Ok(());
+        };
+        let grid = *self.grid.get_or_insert(Grid::new(*first, self.cell)?);
+        let has_n = batch.has_normals() && batch.normal_source.len() == batch.len();
+        let has_c = batch.has_colors() && batch.colors.len() == batch.len();
+        if self.kind == InputKind::Mesh {
+            let seen = self.vertex_cell.len() as u64;
+            if batch.first_row < seen {
+                return Err(Error::Invalid(format!(
+                    "vertex batches out of order: batch starts at row {}, but {seen} rows were already seen",
+                    batch.first_row
+                )));
+            }
+            let rows = batch.first_row as usize;
+            self.vertex_cell.resize(rows, NO_CELL);
+            self.vertex_pos.resize(rows, [0.0; 3]);
+            self.vertex_cell.reserve(batch.len());
+            self.vertex_pos.reserve(batch.len());
+        }
+        let point_quadrics = self.kind == InputKind::Points;
+        let half = 0.5 * grid.cell;
+        for (i, &p) in batch.positions.iter().enumerate() {
+            let k = grid.coords(p)?;
+            let idx = self.cell_index(Grid::pack(k))?;
+            let rel = [
+                p[0] - grid.origin[0],
+                p[1] - grid.origin[1],
+                p[2] - grid.origin[2],
+            ];
+            let c = grid.centre_local(k);
+            let d = [rel[0] - c[0], rel[1] - c[1], rel[2] - c[2]];
+            // `d` is within the cell by construction, up to the rounding of
+            // the division; clamp so that later sums stay cell-bounded.
+            let d = [
+                d[0].clamp(-half, half),
+                d[1].clamp(-half, half),
+                d[2].clamp(-half, half),
+            ];
+            let cell = &mut self.cells[idx as usize];
+            cell.count += 1;
+            for a in 0..3 {
+                cell.pos_sum[a] += d[a];
+            }
+            if has_n && batch.normal_source[i] != NormalSource::None {
+                let n = batch.normals[i];
+                let n = [n[0] as f64, n[1] as f64, n[2] as f64];
+                if point_quadrics {
+                    cell.quadric.add_plane(n, dot(n, d), 1.0);
+                }
+                for a in 0..3 {
+                    cell.normal_sum[a] += n[a];
+                }
+                cell.normal_count += 1;
+                self.stats.points_with_normals += 1;
+            }
+            if has_c {
+                let col = batch.colors[i];
+                for a in 0..4 {
+                    cell.color_sum[a] += col[a] as u64;
+                }
+                cell.color_count += 1;
+            }
+            if self.kind == InputKind::Mesh {
+                self.vertex_cell.push(idx);
+                self.vertex_pos
+                    .push([rel[0] as f32, rel[1] as f32, rel[2] as f32]);
+            }
+        }
+        self.stats.points += batch.len() as u64;
+        Ok(())
+    }
+
+    /// Accumulates the area-weighted plane quadric of each face into the
+    /// cells of its vertices and keeps the face when its vertices lie in
+    /// three different cells (Lindstrom 2000, section 3). Faces must follow
+    /// all vertex batches.
+    pub fn add_faces(&mut self, batch: &FaceBatch) -> Result<()> {
+        if self.kind != InputKind::Mesh {
+            return Err(Error::Invalid(
+                "faces delivered to a point-cloud clusterer; open it with InputKind::Mesh".into(),
+            ));
+        }
+        let Some(grid) = self.grid else {
+            self.stats.faces_rejected += batch.triangles.len() as u64;
+            self.stats.faces_in += batch.triangles.len() as u64;
+            return Ok(());
+        };
+        for t in &batch.triangles {
+            self.stats.faces_in += 1;
+            let cells = [0, 1, 2].map(|j| {
+                self.vertex_cell
+                    .get(t[j] as usize)
+                    .copied()
+                    .unwrap_or(NO_CELL)
+            });
+            if cells.contains(&NO_CELL) {
+                self.stats.faces_rejected += 1;
+                continue;
+            }
+            let v = [0, 1, 2].map(|j| {
+                let p = self.vertex_pos[t[j] as usize];
+                [p[0] as f64, p[1] as f64, p[2] as f64]
+            });
+            let e1 = sub(v[1], v[0]);
+            let e2 = sub(v[2], v[0]);
+            let cr = cross(e1, e2);
+            let len = dot(cr, cr).sqrt();
+            if len > 0.0 && len.is_finite() {
+                let n = [cr[0] / len, cr[1] / len, cr[2] / len];
+                let area = 0.5 * len;
+                for (j, &ci) in cells.iter().enumerate() {
+                    if cells[..j].contains(&ci) {
+                        continue;
+                    }
+                    let c = grid.centre_local(Grid::unpack(self.keys[ci as usize]));
+                    // Plane n . x = n . v0, written relative to the cell centre.
+                    let d = dot(n, sub(v[0], c));
+                    let cell = &mut self.cells[ci as usize];
+                    cell.quadric.add_plane(n, d, area);
+                    for a in 0..3 {
+                        cell.normal_sum[a] += area * n[a];
+                    }
+                    cell.normal_count += 1;
+                }
+            }
+            if cells[0] != cells[1] && cells[1] != cells[2] && cells[0] != cells[2] {
+                self.stats.faces_surviving += 1;
+                let mut sorted = cells;
+                sorted.sort_unstable();
+                if self.faces.insert(sorted) {
+                    self.face_list.push(cells);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Joins a clusterer filled on another thread over the same grid.
+    pub fn merge(&mut self, other: Clusterer) -> Result<()> {
+        if self.kind != InputKind::Points || other.kind != InputKind::Points {
+            return Err(Error::Invalid(
+                "only point-cloud clusterers can be merged".into(),
+            ));
+        }
+        match (self.grid, other.grid) {
+            (_, None) => return Ok(()),
+            (None, Some(g)) => self.grid = Some(g),
+            (Some(a), Some(b)) if a != b => {
+                return Err(Error::Invalid(format!(
+                    "cannot merge clusterers over different grids: {a:?} vs {b:?}"
+                )))
+            }
+            _ => {}
+        }
+        self.last = None;
+        for (key, cell) in other.keys.into_iter().zip(other.cells) {
+            let i = self.cell_index(key)? as usize;
+            let c = &mut self.cells[i];
+            c.quadric.add(&cell.quadric);
+            for a in 0..3 {
+                c.pos_sum[a] += cell.pos_sum[a];
+                c.normal_sum[a] += cell.normal_sum[a];
+            }
+            for a in 0..4 {
+                c.color_sum[a] += cell.color_sum[a];
+            }
+            c.count += cell.count;
+            c.normal_count += cell.normal_count;
+            c.color_count += cell.color_count;
+        }
+        self.stats.points += other.stats.points;
+        self.stats.points_with_normals += other.stats.points_with_normals;
+        Ok(())
+    }
+
+    /// Computes the representatives. Fails when no point was delivered.
+    pub fn finish(self) -> Result<Clustering> {
+        let Some(grid) = self.grid else {
+            return Err(Error::Invalid(
+                "the scan holds no points to simplify".into(),
+            ));
+        };
+        let n = self.cells.len();
+        let mut positions = Vec::with_capacity(n);
+        let mut normals = Vec::with_capacity(n);
+        let any_color = self.cells.iter().any(|c| c.color_count > 0);
+        let mut colors = Vec::with_capacity(if any_color { n } else { 0 });
+        let half = 0.5 * grid.cell;
+        for (cell, &key) in self.cells.iter().zip(&self.keys) {
+            let inv = 1.0 / cell.count.max(1) as f64;
+            let mean = [
+                cell.pos_sum[0] * inv,
+                cell.pos_sum[1] * inv,
+                cell.pos_sum[2] * inv,
+            ];
+            let x = cell.quadric.minimise_near(mean, half);
+            let c = grid.centre_local(Grid::unpack(key));
+            positions.push([
+                (c[0] + x[0]) as f32,
+                (c[1] + x[1]) as f32,
+                (c[2] + x[2]) as f32,
+            ]);
+            let ns = cell.normal_sum;
+            let len = dot(ns, ns).sqrt();
+            // A normal sum shorter than a tenth of its count means the
+            // cell's normals cancel (two sides of a thin wall): no normal.
+            let w = if self.kind == InputKind::Points {
+                cell.normal_count as f64
+            } else {
+                0.0
+            };
+            normals.push(if len > 0.0 && len >= 0.1 * w && len.is_finite() {
+                [
+                    (ns[0] / len) as f32,
+                    (ns[1] / len) as f32,
+                    (ns[2] / len) as f32,
+                ]
+            } else {
+                [0.0; 3]
+            });
+            if any_color {
+                let cc = cell.color_count.max(1);
+                colors.push(cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8));
+            }
+        }
+        let counts = self.cells.iter().map(|c| c.count).collect();
+        let mut stats = self.stats;
+        stats.cells = n as u64;
+        Ok(Clustering {
+            grid,
+            kind: self.kind,
+            keys: self.keys,
+            positions,
+            normals,
+            colors,
+            counts,
+            faces: self.face_list,
+            stats,
+        })
+    }
+}
+
+/// The representatives of a finished clustering, indexed like its cells.
+#[derive(Debug, Clone)]
+pub struct Clustering {
+    pub grid: Grid,
+    pub kind: InputKind,
+    pub keys: Vec<CellKey>,
+    /// Representative positions relative to `grid.origin` (f32: see
+    /// [`crate::scan::Origin`] for the precision bound).
+    pub positions: Vec<[f32; 3]>,
+    /// Unit mean normal of the cell's points (or faces); zero when none.
+    pub normals: Vec<[f32; 3]>,
+    /// Mean colour; empty when no point had a colour.
+    pub colors: Vec<[u8; 4]>,
+    pub counts: Vec<u64>,
+    /// Mesh inputs: surviving faces, as cell indices, de-duplicated.
+    pub faces: Vec<[u32; 3]>,
+    pub stats: ClusterStats,
+}
+
+/// A cell size that should give about `target` triangles for the surface
+/// sampled by `sample` (points drawn evenly from the whole scan).
+///
+/// A surface of area `S` occupies about `k S / h^2` cells of size `h`, and
+/// a closed triangulated surface has two triangles per vertex (Euler), so
+/// the count scales as `h^-2`. The occupancy is measured on the sample at a
+/// probe size fine enough to see the surface's area but coarse enough that
+/// the sample fills its cells (at least 8 sample points per cell), then
+/// scaled to `h = h_probe sqrt(2 cells_probe / target)`.
+pub fn cell_for_triangles(sample: &[[f64; 3]], target: u64) -> Result<f64> {
+    if target == 0 {
+        return Err(Error::Invalid("--triangles must be at least 1".into()));
+    }
+    let Some(&first) = sample.first() else {
+        return Err(Error::Invalid(
+            "no points to estimate a cell size from".into(),
+        ));
+    };
+    let (mut lo, mut hi) = (first, first);
+    for p in sample {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let diag = dot(sub(hi, lo), sub(hi, lo)).sqrt();
+    if !(diag > 0.0 && diag.is_finite()) {
+        return Err(Error::Invalid(
+            "all points coincide: a cell size cannot be derived from a triangle count; give --cell"
+                .into(),
+        ));
+    }
+    let mut h = diag / 4.0;
+    let mut cells;
+    loop {
+        let grid = Grid::new(lo, h)?;
+        let mut set: HashSet<CellKey, BuildHasherDefault<CellHasher>> = HashSet::default();
+        for &p in sample {
+            set.insert(Grid::pack(grid.coords(p)?));
+        }
+        cells = set.len() as f64;
+        if sample.len() as f64 / cells < 16.0 || h < diag / 4096.0 {
+            break;
+        }
+        h *= 0.5;
+    }
+    Ok(h * (2.0 * cells / target as f64).sqrt())
+}
+
+#[inline]
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}

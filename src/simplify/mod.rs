@@ -1,0 +1,87 @@
+//! Out-of-core simplification: uniform resampling, the low-resolution
+//! mesh, and the triangle tree.
+//!
+//! Input: the point (and face) batches of one streaming pass over a scan.
+//! Output: a low-resolution [`Mesh`] whose size depends on the cell size,
+//! not on the input; a [`bvh::Bvh`] over its triangles; and a
+//! [`quality::QualityReport`] measured by streaming the original points
+//! against that tree.
+//!
+//! - [`cluster`]: vertex clustering with error quadrics (Lindstrom 2000);
+//!   memory `cells x cluster::BYTES_PER_CELL` (+16 bytes per input vertex
+//!   for meshes).
+//! - [`quadric`]: the quadric and its truncated pseudo-inverse minimiser.
+//! - [`triangulate`]: representatives of a point cloud -> one surface, by
+//!   voting over 2D Delaunay umbrellas of local height-field patches.
+//! - [`bvh`]: binned-SAH bounding-volume hierarchy, nearest point and rays.
+//! - [`quality`]: distances, normal agreement, topology, overlap measure.
+//!
+//! Threads: clustering runs on the caller's thread (the pipeline's
+//! consumer); triangulation and quality use the rayon pool.
+
+pub mod bvh;
+pub mod cluster;
+pub mod quadric;
+pub mod quality;
+pub mod triangulate;
+
+/// A low-resolution triangle mesh, positions relative to an `f64` origin.
+#[derive(Debug, Clone, Default)]
+pub struct Mesh {
+    pub origin: [f64; 3],
+    /// The clustering cell size, in world units (the unit of the quality
+    /// figures).
+    pub cell: f64,
+    pub positions: Vec<[f32; 3]>,
+    /// Unit vertex normals (zero where unknown).
+    pub normals: Vec<[f32; 3]>,
+    /// Vertex colours; empty when the scan had none.
+    pub colors: Vec<[u8; 4]>,
+    /// Counter-clockwise seen from outside (along the normals).
+    pub triangles: Vec<[u32; 3]>,
+}
+
+impl Mesh {
+    /// The mesh of a mesh-input clustering: its surviving faces, over its
+    /// representatives, with unreferenced representatives dropped.
+    pub fn from_mesh_clustering(c: &cluster::Clustering) -> Mesh {
+        let mut remap = vec![u32::MAX; c.positions.len()];
+        let mut m = Mesh {
+            origin: c.grid.origin,
+            cell: c.grid.cell,
+            ..Default::default()
+        };
+        for f in &c.faces {
+            let mut t = [0u32; 3];
+            for j in 0..3 {
+                let v = f[j] as usize;
+                if remap[v] == u32::MAX {
+                    remap[v] = m.positions.len() as u32;
+                    m.positions.push(c.positions[v]);
+                    m.normals.push(c.normals[v]);
+                    if !c.colors.is_empty() {
+                        m.colors.push(c.colors[v]);
+                    }
+                }
+                t[j] = remap[v];
+            }
+            m.triangles.push(t);
+        }
+        m
+    }
+
+    /// The unit normal of triangle `t` (zero when degenerate).
+    pub fn triangle_normal(&self, t: usize) -> [f32; 3] {
+        let Some(tri) = self.triangles.get(t) else {
+            return [0.0; 3];
+        };
+        let p = tri.map(|i| self.positions.get(i as usize).copied().unwrap_or_default());
+        let c = bvh::cross3(bvh::sub3(p[1], p[0]), bvh::sub3(p[2], p[0]));
+        let l = bvh::dot3(c, c).sqrt();
+        if l > 0.0 {
+            c.map(|x| x / l)
+        } else {
+            [0.0; 3]
+        }
+    }
+}

@@ -1,0 +1,192 @@
+//! Error quadrics and their robust minimiser (Lindstrom 2000, section 3;
+//! Garland and Heckbert 1997 for the plane quadric).
+//!
+//! Input: planes `n . x = d` added with weights; output: the point that
+//! minimises the sum of squared distances to them. A quadric is ten `f64`
+//! (80 bytes). Each is kept relative to its cell's centre, so that every
+//! coordinate it sees is at most one cell long: `b` and `c` then carry no
+//! absolute coordinates whose squares would cancel catastrophically (a map
+//! coordinate of 1e6 m squared leaves no digits for a millimetre cell).
+//! Single-threaded, no allocation.
+
+/// `E(x) = x^T A x + 2 b^T x + c`, with `A` symmetric stored as
+/// `[a00, a01, a02, a11, a12, a22]`.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Quadric {
+    pub a: [f64; 6],
+    pub b: [f64; 3],
+    pub c: f64,
+}
+
+/// Eigenvalues below `PSEUDO_INVERSE_EPS * largest` are treated as zero.
+/// Lindstrom (2000, section 3.2) drops singular values that are small
+/// relative to the largest; 1e-3 keeps the minimiser within about a
+/// thousand cell widths of the mean along a direction before the clamp, and
+/// discards directions along which the planes barely vary (flat and
+/// line-like cells), where the mean is the better answer.
+pub const PSEUDO_INVERSE_EPS: f64 = 1e-3;
+
+impl Quadric {
+    /// Adds `w * (n . x - d)^2` for a unit normal `n`.
+    #[inline]
+    pub fn add_plane(&mut self, n: [f64; 3], d: f64, w: f64) {
+        let [x, y, z] = n;
+        self.a[0] += w * x * x;
+        self.a[1] += w * x * y;
+        self.a[2] += w * x * z;
+        self.a[3] += w * y * y;
+        self.a[4] += w * y * z;
+        self.a[5] += w * z * z;
+        self.b[0] -= w * d * x;
+        self.b[1] -= w * d * y;
+        self.b[2] -= w * d * z;
+        self.c += w * d * d;
+    }
+
+    pub fn add(&mut self, o: &Quadric) {
+        for i in 0..6 {
+            self.a[i] += o.a[i];
+        }
+        for i in 0..3 {
+            self.b[i] += o.b[i];
+        }
+        self.c += o.c;
+    }
+
+    /// `E(x)`.
+    pub fn eval(&self, x: [f64; 3]) -> f64 {
+        let ax = self.mul_a(x);
+        dot(x, ax) + 2.0 * dot(self.b, x) + self.c
+    }
+
+    fn mul_a(&self, x: [f64; 3]) -> [f64; 3] {
+        let a = &self.a;
+        [
+            a[0] * x[0] + a[1] * x[1] + a[2] * x[2],
+            a[1] * x[0] + a[3] * x[1] + a[4] * x[2],
+            a[2] * x[0] + a[4] * x[1] + a[5] * x[2],
+        ]
+    }
+
+    /// The minimiser of `E` nearest to `mean` in the sense of the truncated
+    /// pseudo-inverse: `x = m + A^+ (-b - A m)`, where `A^+` keeps only the
+    /// eigen-directions whose eigenvalue is at least
+    /// [`PSEUDO_INVERSE_EPS`] times the largest. Along the dropped
+    /// directions `x` stays at `mean` (Lindstrom 2000, eq. 4). A quadric
+    /// with no planes returns `mean`. The result is then clamped to the box
+    /// `[-half, half]^3` (the cell, since the quadric is cell-relative).
+    pub fn minimise_near(&self, mean: [f64; 3], half: f64) -> [f64; 3] {
+        let (vals, vecs) = sym_eigen(self.a);
+        let largest = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let mut x = mean;
+        if largest > 0.0 && largest.is_finite() {
+            let am = self.mul_a(mean);
+            let r = [-self.b[0] - am[0], -self.b[1] - am[1], -self.b[2] - am[2]];
+            for k in 0..3 {
+                if vals[k] >= PSEUDO_INVERSE_EPS * largest {
+                    let v = vecs[k];
+                    let s = dot(v, r) / vals[k];
+                    for i in 0..3 {
+                        x[i] += s * v[i];
+                    }
+                }
+            }
+        }
+        [
+            x[0].clamp(-half, half),
+            x[1].clamp(-half, half),
+            x[2].clamp(-half, half),
+        ]
+    }
+}
+
+#[inline]
+pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Eigen-decomposition of a symmetric 3x3 matrix (packed as in
+/// [`Quadric::a`]) by cyclic Jacobi rotations (Golub and Van Loan,
+/// section 8.5): unconditionally stable, converges quadratically; eight
+/// sweeps reach f64 round-off for any 3x3 input. Returns the eigenvalues and
+/// the unit eigenvectors (rows), in no particular order.
+pub fn sym_eigen(p: [f64; 6]) -> ([f64; 3], [[f64; 3]; 3]) {
+    let mut m = [[p[0], p[1], p[2]], [p[1], p[3], p[4]], [p[2], p[4], p[5]]];
+    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    for _sweep in 0..8 {
+        let off = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
+        let diag = m[0][0] * m[0][0] + m[1][1] * m[1][1] + m[2][2] * m[2][2];
+        if off <= 1e-30 * diag || off == 0.0 {
+            break;
+        }
+        for (pi, qi) in [(0usize, 1usize), (0, 2), (1, 2)] {
+            let apq = m[pi][qi];
+            if apq == 0.0 {
+                continue;
+            }
+            let theta = (m[qi][qi] - m[pi][pi]) / (2.0 * apq);
+            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+            let t = if theta == 0.0 { 1.0 } else { t };
+            let c = 1.0 / (t * t + 1.0).sqrt();
+            let s = t * c;
+            for row in m.iter_mut() {
+                let (mp, mq) = (row[pi], row[qi]);
+                row[pi] = c * mp - s * mq;
+                row[qi] = s * mp + c * mq;
+            }
+            for k in 0..3 {
+                let (mp, mq) = (m[pi][k], m[qi][k]);
+                m[pi][k] = c * mp - s * mq;
+                m[qi][k] = s * mp + c * mq;
+            }
+            for row in v.iter_mut() {
+                let (vp, vq) = (row[pi], row[qi]);
+                row[pi] = c * vp - s * vq;
+                row[qi] = s * vp + c * vq;
+            }
+        }
+    }
+    let vals = [m[0][0], m[1][1], m[2][2]];
+    // Columns of `v` are the eigenvectors; return them as rows.
+    let vecs = [
+        [v[0][0], v[1][0], v[2][0]],
+        [v[0][1], v[1][1], v[2][1]],
+        [v[0][2], v[1][2], v[2][2]],
+    ];
+    (vals, vecs)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eigen_reconstructs_matrix() {
+        let p = [4.0, 1.0, -2.0, 3.0, 0.5, 5.0];
+        let (vals, vecs) = sym_eigen(p);
+        let full = [[p[0], p[1], p[2]], [p[1], p[3], p[4]], [p[2], p[4], p[5]]];
+        for i in 0..3 {
+            for j in 0..3 {
+                let r: f64 = (0..3).map(|k| vals[k] * vecs[k][i] * vecs[k][j]).sum();
+                assert!(
+                    (r - full[i][j]).abs() < 1e-12,
+                    "{i}{j}: {r} vs {}",
+                    full[i][j]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn three_planes_meet_at_their_corner() {
+        let mut q = Quadric::default();
+        q.add_plane([1.0, 0.0, 0.0], 0.1, 1.0);
+        q.add_plane([0.0, 1.0, 0.0], -0.2, 1.0);
+        q.add_plane([0.0, 0.0, 1.0], 0.3, 1.0);
+        let x = q.minimise_near([0.0; 3], 1.0);
+        for (a, b) in x.iter().zip([0.1, -0.2, 0.3]) {
+            assert!((a - b).abs() < 1e-12);
+        }
+        assert!(q.eval(x).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,343 @@
+//! Quality of a low-resolution mesh against the original points.
+//!
+//! Input: the [`Mesh`], its [`Bvh`] and the original points, streamed as
+//! [`PointBatch`]es (a second pass over the scan). Output: a
+//! [`QualityReport`]. Memory: 8 bytes per triangle (normal agreement
+//! counters) plus the topology pass's edge map (`~24` bytes per edge,
+//! `36 t` bytes for `t` triangles); nothing per point. Threads: each batch
+//! is split over the rayon pool.
+//!
+//! Definitions (all distances in cells of size [`Mesh::cell`] and in world
+//! units):
+//! - *distance*: from each original point to the nearest point of the mesh;
+//! - *normal disagreement*: a triangle disagrees when most of the original
+//!   points whose nearest triangle it is, within one cell, have a normal
+//!   more than 90 degrees from the triangle's (a flipped triangle);
+//! - *overlapping layers*: from each original point within one cell of the
+//!   mesh, a segment through the point along the nearest triangle's normal,
+//!   one cell either side, is intersected with the mesh; hits on triangles
+//!   facing the same way as the nearest one are counted once per distinct
+//!   depth (hits closer than 1e-3 cell are one crossing, e.g. through a
+//!   shared edge). Two or more such crossings are two layers of the same
+//!   sheet of surface stacked within a cell: the overlap fraction is the
+//!   fraction of points that see them. (A thin wall's far side faces the
+//!   other way and is not counted.)
+
+use std::collections::HashMap;
+use std::hash::BuildHasherDefault;
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::scan::{NormalSource, PointBatch};
+use crate::simplify::bvh::{dot3, Bvh, Ray};
+use crate::simplify::cluster::CellHasher;
+use crate::simplify::Mesh;
+
+/// Topology of a triangle mesh.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Topology {
+    /// Edges used by exactly one triangle.
+    pub boundary_edges: u64,
+    /// Closed loops formed by the boundary edges.
+    pub boundary_loops: u64,
+    /// Edges used by three or more triangles.
+    pub non_manifold_edges: u64,
+    /// Edges used twice in the same direction (neighbours disagree on
+    /// orientation).
+    pub misoriented_edges: u64,
+}
+
+/// Undirected edge -> (uses a->b with a<b, uses b->a).
+fn edge_uses(triangles: &[[u32; 3]]) -> HashMap<u64, (u32, u32), BuildHasherDefault<CellHasher>> {
+    let mut m: HashMap<u64, (u32, u32), BuildHasherDefault<CellHasher>> = HashMap::default();
+    m.reserve(triangles.len() * 3 / 2);
+    for t in triangles {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            let e = m
+                .entry(((a.min(b) as u64) << 32) | a.max(b) as u64)
+                .or_insert((0, 0));
+            if a < b {
+                e.0 += 1;
+            } else {
+                e.1 += 1;
+            }
+        }
+    }
+    m
+}
+
+/// Counts boundary and non-manifold edges and the boundary loops.
+pub fn topology(triangles: &[[u32; 3]]) -> Topology {
+    let uses = edge_uses(triangles);
+    let mut t = Topology::default();
+    for &(f, b) in uses.values() {
+        let n = f + b;
+        if n == 1 {
+            t.boundary_edges += 1;
+        } else if n > 2 {
+            t.non_manifold_edges += 1;
+        }
+        if f > 1 || b > 1 {
+            t.misoriented_edges += 1;
+        }
+    }
+    t.boundary_loops = boundary_loops(triangles).len() as u64;
+    t
+}
+
+/// The boundary loops: chains of directed edges `a -> b` whose reverse no
+/// triangle uses, followed head to tail. At a vertex where several loops
+/// touch, the outgoing edges are taken in order of discovery, so the loop
+/// count is exact and the split of touching loops arbitrary.
+pub fn boundary_loops(triangles: &[[u32; 3]]) -> Vec<Vec<u32>> {
+    let uses = edge_uses(triangles);
+    let mut next: HashMap<u32, Vec<u32>, BuildHasherDefault<CellHasher>> = HashMap::default();
+    let mut edges = 0usize;
+    for t in triangles {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            let key = ((a.min(b) as u64) << 32) | a.max(b) as u64;
+            if let Some(&(f, r)) = uses.get(&key) {
+                if f + r == 1 {
+                    next.entry(a).or_default().push(b);
+                    edges += 1;
+                }
+            }
+        }
+    }
+    let mut loops = Vec::new();
+    let mut starts: Vec<u32> = next.keys().copied().collect();
+    starts.sort_unstable();
+    for s in starts {
+        while let Some(b) = next.get_mut(&s).and_then(|v| v.pop()) {
+            let mut lp = vec![s];
+            let mut cur = b;
+            // A chain can run at most `edges` steps.
+            let mut steps = 0;
+            while cur != s && steps <= edges {
+                lp.push(cur);
+                match next.get_mut(&cur).and_then(|v| v.pop()) {
+                    Some(n) => cur = n,
+                    None => break,
+                }
+                steps += 1;
+            }
+            loops.push(lp);
+        }
+    }
+    loops
+}
+
+/// The figures `ivga build` prints and stores with the asset.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct QualityReport {
+    pub vertices: u64,
+    pub triangles: u64,
+    pub cell: f64,
+    pub points: u64,
+    pub mean_distance_cells: f64,
+    pub max_distance_cells: f64,
+    pub mean_distance_world: f64,
+    pub max_distance_world: f64,
+    /// Fraction of original points farther than one cell from the mesh.
+    pub beyond_one_cell: f64,
+    /// Fraction of triangles with nearby point normals that disagree with
+    /// them (see the module documentation).
+    pub normal_disagreement: f64,
+    /// Triangles that no original point with a normal had as its nearest
+    /// within one cell (not counted in `normal_disagreement`).
+    pub triangles_without_points: u64,
+    /// Fraction of points within one cell that see overlapping layers.
+    pub overlap_fraction: f64,
+    pub topology: Topology,
+}
+
+/// Streams original points against a mesh.
+pub struct QualityAccumulator<'a> {
+    mesh: &'a Mesh,
+    bvh: &'a Bvh,
+    tri_normals: Vec<[f32; 3]>,
+    agree: Vec<AtomicU32>,
+    disagree: Vec<AtomicU32>,
+    sums: Sums,
+}
+
+#[derive(Default, Clone, Copy)]
+struct Sums {
+    points: u64,
+    dist_sum: f64,
+    dist_max: f64,
+    beyond: u64,
+    overlap_tested: u64,
+    overlap: u64,
+}
+
+impl Sums {
+    fn add(mut self, o: Sums) -> Sums {
+        self.points += o.points;
+        self.dist_sum += o.dist_sum;
+        self.dist_max = self.dist_max.max(o.dist_max);
+        self.beyond += o.beyond;
+        self.overlap_tested += o.overlap_tested;
+        self.overlap += o.overlap;
+        self
+    }
+}
+
+impl<'a> QualityAccumulator<'a> {
+    pub fn new(mesh: &'a Mesh, bvh: &'a Bvh) -> Self {
+        let t = mesh.triangles.len();
+        QualityAccumulator {
+            mesh,
+            bvh,
+            tri_normals: (0..t).map(|i| mesh.triangle_normal(i)).collect(),
+            agree: (0..t).map(|_| AtomicU32::new(0)).collect(),
+            disagree: (0..t).map(|_| AtomicU32::new(0)).collect(),
+            sums: Sums::default(),
+        }
+    }
+
+    pub fn add(&mut self, batch: &PointBatch) {
+        let h = self.mesh.cell as f32;
+        let o = self.mesh.origin;
+        let has_n = batch.has_normals() && batch.normal_source.len() == batch.len();
+        let this = &*self;
+        let s = batch
+            .positions
+            .par_iter()
+            .enumerate()
+            .with_min_len(4096)
+            .fold(
+                || (Sums::default(), Vec::new()),
+                |(mut s, mut hits), (i, p)| {
+                    let q = [
+                        (p[0] - o[0]) as f32,
+                        (p[1] - o[1]) as f32,
+                        (p[2] - o[2]) as f32,
+                    ];
+                    s.points += 1;
+                    let Some(hit) = this.bvh.nearest(q, f32::INFINITY) else {
+                        s.beyond += 1;
+                        return (s, hits);
+                    };
+                    let d = (hit.dist2 as f64).sqrt();
+                    s.dist_sum += d;
+                    s.dist_max = s.dist_max.max(d);
+                    if d > h as f64 {
+                        s.beyond += 1;
+                        return (s, hits);
+                    }
+                    let tn = this
+                        .tri_normals
+                        .get(hit.tri as usize)
+                        .copied()
+                        .unwrap_or_default();
+                    if has_n && batch.normal_source[i] != NormalSource::None {
+                        let agree = dot3(batch.normals[i], tn) >= 0.0;
+                        let c = if agree { &this.agree } else { &this.disagree };
+                        if let Some(c) = c.get(hit.tri as usize) {
+                            c.fetch_add(1, Ordering::Relaxed);
+                        }
+                    }
+                    if tn != [0.0; 3] {
+                        s.overlap_tested += 1;
+                        if this.layers(q, tn, h, &mut hits) >= 2 {
+                            s.overlap += 1;
+                        }
+                    }
+                    (s, hits)
+                },
+            )
+            .map(|(s, _)| s)
+            .reduce(Sums::default, Sums::add);
+        self.sums = self.sums.add(s);
+    }
+
+    /// Distinct same-facing crossings of the segment `q +- h n`.
+    fn layers(
+        &self,
+        q: [f32; 3],
+        n: [f32; 3],
+        h: f32,
+        hits: &mut Vec<crate::simplify::bvh::RayHit>,
+    ) -> usize {
+        let ray = Ray {
+            origin: [q[0] - h * n[0], q[1] - h * n[1], q[2] - h * n[2]],
+            dir: n,
+        };
+        self.bvh.all_hits(&ray, 2.0 * h, hits);
+        let mut ts: Vec<f32> = hits
+            .iter()
+            .filter(|r| {
+                dot3(
+                    self.tri_normals
+                        .get(r.tri as usize)
+                        .copied()
+                        .unwrap_or_default(),
+                    n,
+                ) > 0.0
+            })
+            .map(|r| r.t)
+            .collect();
+        ts.sort_by(f32::total_cmp);
+        let mut layers = 0;
+        let mut last = f32::NEG_INFINITY;
+        for t in ts {
+            if t - last > 1e-3 * h {
+                layers += 1;
+                last = t;
+            }
+        }
+        layers
+    }
+
+    pub fn finish(self) -> QualityReport {
+        let s = self.sums;
+        let h = self.mesh.cell;
+        let mut with_points = 0u64;
+        let mut disagreeing = 0u64;
+        for (a, d) in self.agree.iter().zip(&self.disagree) {
+            let (a, d) = (a.load(Ordering::Relaxed), d.load(Ordering::Relaxed));
+            if a + d > 0 {
+                with_points += 1;
+                if d > a {
+                    disagreeing += 1;
+                }
+            }
+        }
+        let t = self.mesh.triangles.len() as u64;
+        let mean = if s.points > 0 {
+            s.dist_sum / s.points as f64
+        } else {
+            0.0
+        };
+        QualityReport {
+            vertices: self.mesh.positions.len() as u64,
+            triangles: t,
+            cell: h,
+            points: s.points,
+            mean_distance_cells: mean / h,
+            max_distance_cells: s.dist_max / h,
+            mean_distance_world: mean,
+            max_distance_world: s.dist_max,
+            beyond_one_cell: if s.points > 0 {
+                s.beyond as f64 / s.points as f64
+            } else {
+                0.0
+            },
+            normal_disagreement: if with_points > 0 {
+                disagreeing as f64 / with_points as f64
+            } else {
+                0.0
+            },
+            triangles_without_points: t - with_points,
+            overlap_fraction: if s.overlap_tested > 0 {
+                s.overlap as f64 / s.overlap_tested as f64
+            } else {
+                0.0
+            },
+            topology: topology(&self.mesh.triangles),
+        }
+    }
+}

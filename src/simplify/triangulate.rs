@@ -1,0 +1,557 @@
+//! Triangulation of point-cloud representatives into one surface.
+//!
+//! Input: a [`Clustering`] of a point cloud (one representative per
+//! occupied cell, with a normal where the points had one). Output: a
+//! [`Mesh`] over those representatives. Memory: the cell index
+//! (`~24 n` bytes), estimated normals (`12 n`), candidate triangles (about
+//! six per vertex, `~40` bytes each) and the accepted ones: about `300 n`
+//! bytes for `n` representatives. Threads: the umbrellas run on the rayon
+//! pool; everything else on the caller's thread.
+//!
+//! How it works. Every representative is the centre of its own small
+//! height-field patch (the Volume-Surface Tree criterion of Boubekeur et
+//! al. 2006 applied to the cells at most [`Params::radius_cells`] away):
+//! neighbours whose normals lie within [`Params::cone_deg`] of the centre's
+//! normal and that lie within 45 degrees of its tangent plane are projected
+//! onto that plane and triangulated with spade's 2D Delaunay
+//! triangulation; the triangles incident to the centre, lifted back to 3D,
+//! are its *umbrella* (Gopi, Krishnan and Silva 2000, "Surface
+//! reconstruction based on lower dimensional localized Delaunay
+//! triangulation"). Patches are joined by voting rather than stitching:
+//! a triangle is proposed by each of its three vertices' umbrellas, and the
+//! triangles are accepted greedily, most votes first, as long as every
+//! directed edge is used once (so edges stay manifold and orientations
+//! agree). Where two patches meet, the vote picks one of their two
+//! triangulations of the seam instead of keeping both (no overlapping
+//! layers), and where they disagree, a triangle proposed by a single
+//! umbrella closes the notch when two of its edges are already open.
+//! Remaining holes of three or four boundary edges are filled. Holes larger
+//! than that stay, and they are where the scan has holes (no umbrella
+//! proposes a triangle across a gap wider than [`Params::max_edge_cells`]).
+//!
+//! Normals: points without normals get the normal of the local covariance
+//! of the neighbouring representatives (principal component analysis),
+//! oriented by propagation along a minimum spanning tree of the neighbour
+//! graph weighted `1 - |n_i . n_j|` (Hoppe et al. 1992), rooted at
+//! vertices with measured normals or, in components without any, at the
+//! highest vertex with its normal pointing up.
+
+use std::cmp::Reverse;
+use std::collections::{BinaryHeap, HashMap, HashSet};
+use std::hash::BuildHasherDefault;
+
+use rayon::prelude::*;
+use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
+
+use crate::error::{Error, Result};
+use crate::simplify::bvh::{cross3, dot3, sub3};
+use crate::simplify::cluster::{CellHasher, CellMap, Clustering, Grid, AXIS_HALF_RANGE};
+use crate::simplify::quadric::sym_eigen;
+use crate::simplify::Mesh;
+
+/// Tuning of the umbrella construction, in cell units.
+#[derive(Debug, Clone, Copy)]
+pub struct Params {
+    /// Neighbours are looked up in the cells at most this many cells away
+    /// on each axis.
+    pub radius_cells: i64,
+    /// Longest triangle edge, in cells. Neighbouring representatives on a
+    /// continuous surface are at most `2 sqrt 3 = 3.46` cells apart (two
+    /// face-adjacent cells, representatives at opposite corners); 2.5
+    /// keeps all but the worst-placed pairs and closes no real gap wider
+    /// than 2.5 cells.
+    pub max_edge_cells: f32,
+    /// Half-angle of the normal cone of a height-field patch.
+    pub cone_deg: f32,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Params {
+            radius_cells: 2,
+            max_edge_cells: 2.5,
+            cone_deg: 60.0,
+        }
+    }
+}
+
+/// What the triangulation did, for reports.
+#[derive(Debug, Clone, Copy, Default, serde::Serialize)]
+pub struct TriangulationStats {
+    pub vertices: u64,
+    /// Vertices whose normal was estimated (PCA) rather than averaged.
+    pub estimated_normals: u64,
+    /// Vertices that got no normal (too few or collinear neighbours) and so
+    /// no umbrella.
+    pub without_normal: u64,
+    pub candidates: u64,
+    pub accepted_by_vote: [u64; 3],
+    pub holes_filled: u64,
+}
+
+#[derive(Clone, Copy)]
+struct Vert2 {
+    pos: Point2<f64>,
+    id: u32,
+}
+
+impl HasPosition for Vert2 {
+    type Scalar = f64;
+    fn position(&self) -> Point2<f64> {
+        self.pos
+    }
+}
+
+struct Neighbourhood<'a> {
+    index: CellMap<u32>,
+    keys: &'a [u64],
+    radius: i64,
+}
+
+impl Neighbourhood<'_> {
+    fn around(&self, i: usize, out: &mut Vec<u32>) {
+        out.clear();
+        let Some(&key) = self.keys.get(i) else {
+            return;
+        };
+        let k = Grid::unpack(key);
+        let r = self.radius;
+        for dx in -r..=r {
+            for dy in -r..=r {
+                for dz in -r..=r {
+                    if dx == 0 && dy == 0 && dz == 0 {
+                        continue;
+                    }
+                    let q = [k[0] + dx, k[1] + dy, k[2] + dz];
+                    if q.iter()
+                        .any(|&c| !(-AXIS_HALF_RANGE..AXIS_HALF_RANGE).contains(&c))
+                    {
+                        continue;
+                    }
+                    if let Some(&j) = self.index.get(&Grid::pack(q)) {
+                        out.push(j);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Triangulates the representatives of a point-cloud clustering. Fails with
+/// a message naming the cause when they span no surface (all on one line,
+/// a single cell, a single point).
+pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, TriangulationStats)> {
+    let n = c.positions.len();
+    let mut stats = TriangulationStats {
+        vertices: n as u64,
+        ..Default::default()
+    };
+    if n < 3 {
+        return Err(Error::Invalid(format!(
+            "{} points fall into {n} cell(s) of size {}: no surface to triangulate; choose a smaller cell",
+            c.stats.points, c.grid.cell
+        )));
+    }
+    let mut index = CellMap::with_capacity_and_hasher(n, Default::default());
+    for (i, &k) in c.keys.iter().enumerate() {
+        index.insert(k, i as u32);
+    }
+    let nb = Neighbourhood {
+        index,
+        keys: &c.keys,
+        radius: params.radius_cells.max(1),
+    };
+    let h = c.grid.cell as f32;
+    let pos = &c.positions;
+
+    let normals = estimate_normals(c, &nb, &mut stats);
+
+    let cos_cone = params.cone_deg.to_radians().cos();
+    let max_edge = params.max_edge_cells * h;
+    let umbrellas: Vec<Vec<[u32; 3]>> = (0..n)
+        .into_par_iter()
+        .map_init(Vec::new, |scratch, i| {
+            umbrella(i, pos, &normals, &nb, scratch, cos_cone, max_edge)
+        })
+        .collect();
+
+    // Votes per unordered triangle; the orientation is the first proposer's
+    // (all proposers agree once the normals are consistently oriented).
+    let mut votes: HashMap<[u32; 3], (u8, [u32; 3]), BuildHasherDefault<CellHasher>> =
+        HashMap::default();
+    for t in umbrellas.iter().flatten() {
+        let mut s = *t;
+        s.sort_unstable();
+        votes
+            .entry(s)
+            .and_modify(|v| v.0 = v.0.saturating_add(1))
+            .or_insert((1, *t));
+    }
+    drop(umbrellas);
+    stats.candidates = votes.len() as u64;
+    let mut cands: Vec<(u8, f32, [u32; 3])> = votes
+        .into_values()
+        .map(|(v, t)| (v, min_angle_quality(pos, t), t))
+        .collect();
+    // Most votes first, then the best-shaped; ties by index for determinism.
+    cands.sort_unstable_by(|a, b| b.0.cmp(&a.0).then(b.1.total_cmp(&a.1)).then(a.2.cmp(&b.2)));
+
+    let mut directed: HashSet<u64, BuildHasherDefault<CellHasher>> = HashSet::default();
+    let mut undirected: HashMap<u64, u8, BuildHasherDefault<CellHasher>> = HashMap::default();
+    let mut triangles = Vec::new();
+    let edges = |t: &[u32; 3]| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])];
+    let mut deferred = Vec::new();
+    for &(v, _, t) in &cands {
+        if v < 2 {
+            deferred.push(t);
+            continue;
+        }
+        if edges(&t)
+            .iter()
+            .any(|&(a, b)| directed.contains(&dkey(a, b)))
+        {
+            continue;
+        }
+        accept(&t, &mut directed, &mut undirected, &mut triangles);
+        stats.accepted_by_vote[(v.min(3) - 1) as usize] += 1;
+    }
+    // Single-vote triangles close notches: accepted only where two of their
+    // edges are already open boundary edges.
+    for t in deferred {
+        let es = edges(&t);
+        if es.iter().any(|&(a, b)| directed.contains(&dkey(a, b))) {
+            continue;
+        }
+        let open = es
+            .iter()
+            .filter(|&&(a, b)| undirected.get(&ukey(a, b)) == Some(&1))
+            .count();
+        if open >= 2 {
+            accept(&t, &mut directed, &mut undirected, &mut triangles);
+            stats.accepted_by_vote[0] += 1;
+        }
+    }
+    stats.holes_filled = fill_small_holes(pos, &mut triangles, &mut directed, max_edge * 1.5);
+
+    if triangles.is_empty() {
+        return Err(Error::Invalid(format!(
+            "the {n} representatives (cell size {}) span no surface: the points lie on a line \
+             or are too sparse for cells of this size",
+            c.grid.cell
+        )));
+    }
+    Ok((
+        Mesh {
+            origin: c.grid.origin,
+            cell: c.grid.cell,
+            positions: c.positions.clone(),
+            normals,
+            colors: c.colors.clone(),
+            triangles,
+        },
+        stats,
+    ))
+}
+
+fn accept(
+    t: &[u32; 3],
+    directed: &mut HashSet<u64, BuildHasherDefault<CellHasher>>,
+    undirected: &mut HashMap<u64, u8, BuildHasherDefault<CellHasher>>,
+    triangles: &mut Vec<[u32; 3]>,
+) {
+    for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+        directed.insert(dkey(a, b));
+        *undirected.entry(ukey(a, b)).or_insert(0) += 1;
+    }
+    triangles.push(*t);
+}
+
+#[inline]
+fn dkey(a: u32, b: u32) -> u64 {
+    ((a as u64) << 32) | b as u64
+}
+
+#[inline]
+fn ukey(a: u32, b: u32) -> u64 {
+    dkey(a.min(b), a.max(b))
+}
+
+/// Smallest angle's sine-like measure: `2 area / longest edge^2`, 0 for
+/// slivers, `sqrt(3)/2` for equilateral triangles.
+fn min_angle_quality(pos: &[[f32; 3]], t: [u32; 3]) -> f32 {
+    let [a, b, c] = t.map(|i| pos.get(i as usize).copied().unwrap_or_default());
+    let cr = cross3(sub3(b, a), sub3(c, a));
+    let area2 = dot3(cr, cr).sqrt();
+    let l = [sub3(b, a), sub3(c, b), sub3(a, c)].map(|e| dot3(e, e));
+    let longest = l[0].max(l[1]).max(l[2]);
+    if longest > 0.0 {
+        area2 / longest
+    } else {
+        0.0
+    }
+}
+
+fn normalize(v: [f32; 3]) -> Option<[f32; 3]> {
+    let l = dot3(v, v).sqrt();
+    (l > 0.0 && l.is_finite()).then(|| [v[0] / l, v[1] / l, v[2] / l])
+}
+
+/// Cell normals where the points had them; PCA normals, oriented along a
+/// minimum spanning tree (Hoppe 1992), elsewhere.
+fn estimate_normals(
+    c: &Clustering,
+    nb: &Neighbourhood,
+    stats: &mut TriangulationStats,
+) -> Vec<[f32; 3]> {
+    let n = c.positions.len();
+    let pos = &c.positions;
+    let known: Vec<bool> = c.normals.iter().map(|v| *v != [0.0; 3]).collect();
+    let mut normals = c.normals.clone();
+    if known.iter().all(|&k| k) {
+        return normals;
+    }
+    let pca: Vec<Option<[f32; 3]>> = (0..n)
+        .into_par_iter()
+        .map_init(Vec::new, |scratch, i| {
+            if known[i] {
+                return None;
+            }
+            nb.around(i, scratch);
+            if scratch.len() < 2 {
+                return None;
+            }
+            let p = pos[i];
+            let mut m = [0.0f64; 6];
+            let mut mean = [0.0f64; 3];
+            let pts: Vec<[f64; 3]> = std::iter::once(p)
+                .chain(scratch.iter().map(|&j| pos[j as usize]))
+                .map(|q| {
+                    [
+                        (q[0] - p[0]) as f64,
+                        (q[1] - p[1]) as f64,
+                        (q[2] - p[2]) as f64,
+                    ]
+                })
+                .collect();
+            for q in &pts {
+                for a in 0..3 {
+                    mean[a] += q[a] / pts.len() as f64;
+                }
+            }
+            for q in &pts {
+                let d = [q[0] - mean[0], q[1] - mean[1], q[2] - mean[2]];
+                m[0] += d[0] * d[0];
+                m[1] += d[0] * d[1];
+                m[2] += d[0] * d[2];
+                m[3] += d[1] * d[1];
+                m[4] += d[1] * d[2];
+                m[5] += d[2] * d[2];
+            }
+            let (vals, vecs) = sym_eigen(m);
+            let mut order = [0usize, 1, 2];
+            order.sort_by(|&a, &b| vals[a].total_cmp(&vals[b]));
+            // A line-like neighbourhood (second eigenvalue ~ 0) has no
+            // normal; 1e-4 of the largest is a 1% aspect ratio.
+            if vals[order[1]] <= 1e-4 * vals[order[2]] {
+                return None;
+            }
+            let v = vecs[order[0]];
+            normalize([v[0] as f32, v[1] as f32, v[2] as f32])
+        })
+        .collect();
+    for (i, p) in pca.into_iter().enumerate() {
+        if let Some(v) = p {
+            normals[i] = v;
+            stats.estimated_normals += 1;
+        }
+    }
+    // Orientation by Prim's algorithm over the neighbour graph.
+    let mut visited: Vec<bool> = (0..n).map(|i| known[i] || normals[i] == [0.0; 3]).collect();
+    let mut heap: BinaryHeap<Reverse<(u32, u32, u32)>> = BinaryHeap::new();
+    let mut scratch = Vec::new();
+    let push_from = |i: usize,
+                     heap: &mut BinaryHeap<Reverse<(u32, u32, u32)>>,
+                     scratch: &mut Vec<u32>,
+                     visited: &[bool],
+                     normals: &[[f32; 3]]| {
+        nb.around(i, scratch);
+        for &j in scratch.iter() {
+            if !visited[j as usize] {
+                let w = 1.0 - dot3(normals[i], normals[j as usize]).abs();
+                heap.push(Reverse((w.max(0.0).to_bits(), j, i as u32)));
+            }
+        }
+    };
+    for i in 0..n {
+        if known[i] {
+            push_from(i, &mut heap, &mut scratch, &visited, &normals);
+        }
+    }
+    let mut by_height: Vec<u32> = (0..n as u32).collect();
+    by_height.sort_unstable_by(|&a, &b| pos[b as usize][2].total_cmp(&pos[a as usize][2]));
+    let mut next_root = 0usize;
+    loop {
+        while let Some(Reverse((_, j, from))) = heap.pop() {
+            let (j, from) = (j as usize, from as usize);
+            if visited[j] {
+                continue;
+            }
+            if dot3(normals[j], normals[from]) < 0.0 {
+                normals[j] = normals[j].map(|x| -x);
+            }
+            visited[j] = true;
+            push_from(j, &mut heap, &mut scratch, &visited, &normals);
+        }
+        while next_root < n && visited[by_height[next_root] as usize] {
+            next_root += 1;
+        }
+        let Some(&root) = by_height.get(next_root) else {
+            break;
+        };
+        let root = root as usize;
+        if normals[root][2] < 0.0 {
+            normals[root] = normals[root].map(|x| -x);
+        }
+        visited[root] = true;
+        push_from(root, &mut heap, &mut scratch, &visited, &normals);
+    }
+    stats.without_normal = normals.iter().filter(|v| **v == [0.0; 3]).count() as u64;
+    normals
+}
+
+/// The triangles around representative `i` in the 2D Delaunay
+/// triangulation of its height-field neighbourhood, oriented along its
+/// normal.
+fn umbrella(
+    i: usize,
+    pos: &[[f32; 3]],
+    normals: &[[f32; 3]],
+    nb: &Neighbourhood,
+    scratch: &mut Vec<u32>,
+    cos_cone: f32,
+    max_edge: f32,
+) -> Vec<[u32; 3]> {
+    let n = normals[i];
+    if n == [0.0; 3] {
+        return Vec::new();
+    }
+    let p = pos[i];
+    // A tangent frame (t1, t2, n), right-handed, so that counter-clockwise
+    // in (t1, t2) is counter-clockwise seen from the normal's side.
+    let helper = if n[0].abs() < 0.6 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let Some(t1) = normalize(cross3(helper, n)) else {
+        return Vec::new();
+    };
+    let t2 = cross3(n, t1);
+    nb.around(i, scratch);
+    let inv_scale = 1.0 / max_edge as f64;
+    let mut verts = Vec::with_capacity(scratch.len() + 1);
+    verts.push(Vert2 {
+        pos: Point2::new(0.0, 0.0),
+        id: i as u32,
+    });
+    for &j in scratch.iter() {
+        let d = sub3(pos[j as usize], p);
+        let dist2 = dot3(d, d);
+        if dist2 > max_edge * max_edge || dist2 == 0.0 {
+            continue;
+        }
+        let nj = normals[j as usize];
+        if nj != [0.0; 3] && dot3(nj, n) < cos_cone {
+            continue;
+        }
+        let height = dot3(d, n);
+        if height * height > 0.5 * dist2 {
+            continue;
+        }
+        verts.push(Vert2 {
+            pos: Point2::new(
+                dot3(d, t1) as f64 * inv_scale,
+                dot3(d, t2) as f64 * inv_scale,
+            ),
+            id: j,
+        });
+    }
+    if verts.len() < 3 {
+        return Vec::new();
+    }
+    let Ok(dt) = DelaunayTriangulation::<Vert2>::bulk_load(verts) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for f in dt.inner_faces() {
+        let ids = f.vertices().map(|v| v.data().id);
+        if !ids.contains(&(i as u32)) {
+            continue;
+        }
+        let [a, b, c] = ids.map(|k| pos[k as usize]);
+        let long = [sub3(b, a), sub3(c, b), sub3(a, c)]
+            .iter()
+            .any(|e| dot3(*e, *e) > max_edge * max_edge);
+        if long {
+            continue;
+        }
+        let Some(fnrm) = normalize(cross3(sub3(b, a), sub3(c, a))) else {
+            continue;
+        };
+        if dot3(fnrm, n) < cos_cone {
+            continue;
+        }
+        out.push(ids);
+    }
+    out
+}
+
+/// Fills boundary loops of three or four edges whose edges are all
+/// shorter than `max_edge`; returns the number of loops filled.
+fn fill_small_holes(
+    pos: &[[f32; 3]],
+    triangles: &mut Vec<[u32; 3]>,
+    directed: &mut HashSet<u64, BuildHasherDefault<CellHasher>>,
+    max_edge: f32,
+) -> u64 {
+    let loops = crate::simplify::quality::boundary_loops(triangles);
+    let mut filled = 0;
+    let len2 = |a: u32, b: u32| {
+        let d = sub3(pos[a as usize], pos[b as usize]);
+        dot3(d, d)
+    };
+    for lp in loops {
+        // A boundary loop runs along existing triangles' edges; the patch
+        // must run the other way.
+        let tris: Vec<[u32; 3]> = match lp.as_slice() {
+            &[a, b, c] => vec![[a, c, b]],
+            &[a, b, c, d] => {
+                if len2(a, c) <= len2(b, d) {
+                    vec![[a, c, b], [a, d, c]]
+                } else {
+                    vec![[b, d, c], [b, a, d]]
+                }
+            }
+            _ => continue,
+        };
+        let ok = lp
+            .iter()
+            .zip(lp.iter().cycle().skip(1))
+            .all(|(&a, &b)| len2(a, b) <= max_edge * max_edge)
+            && tris.iter().all(|t| {
+                [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])]
+                    .iter()
+                    .all(|&(a, b)| !directed.contains(&dkey(a, b)))
+            });
+        if ok {
+            for t in tris {
+                for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                    directed.insert(dkey(a, b));
+                }
+                triangles.push(t);
+            }
+            filled += 1;
+        }
+    }
+    filled
+}
