@@ -1,0 +1,106 @@
+//! The point-cloud path on a densely sampled closed analytic surface: the
+//! issue's acceptance figures (>= 99% of points within one cell, no
+//! overlapping layers) and the topology achieved.
+
+mod simplify_support;
+
+use simplify_support::*;
+
+/// Torus R = 1, r = 0.4, 200k points, cells of 0.05: the tube's radius of
+/// curvature is 8 cells, so every umbrella (2 cells) is a height field.
+#[test]
+fn torus_with_normals_meets_the_acceptance_figures() {
+    let pts = torus(200_000, 1.0, 0.4, [0.0; 3], 1);
+    let run = run_points(&[pts], 0.05).unwrap();
+    let q = &run.quality;
+    eprintln!("{q:#?}\n{:#?}", run.stats);
+    assert!(
+        q.beyond_one_cell <= 0.01,
+        "{} of points beyond one cell",
+        q.beyond_one_cell
+    );
+    assert!(q.overlap_fraction <= 1e-3, "overlap {}", q.overlap_fraction);
+    assert_eq!(q.topology.non_manifold_edges, 0);
+    assert_eq!(q.topology.misoriented_edges, 0);
+    // Closed: no boundary, and Euler's formula for genus one (V - E + F = 0
+    // with E = 3F/2) gives F = 2V.
+    assert_eq!(q.topology.boundary_loops, 0);
+    assert_eq!(q.triangles, 2 * q.vertices);
+    assert!(q.normal_disagreement <= 1e-3, "{}", q.normal_disagreement);
+    // The representatives minimise point-plane quadrics: on a surface whose
+    // curvature radius is 8 cells the chord error of a triangle 1-2 cells
+    // wide is below 2^2 / (8 * 8) = 0.06 cell; the mean distance stays well
+    // inside a quarter cell.
+    assert!(q.mean_distance_cells < 0.25, "{}", q.mean_distance_cells);
+}
+
+/// The same torus without normals: normals come from PCA and MST
+/// orientation (Hoppe 1992), the representatives are cell means.
+#[test]
+fn torus_without_normals_gets_one_oriented_surface() {
+    let mut pts = torus(200_000, 1.0, 0.4, [0.0; 3], 2);
+    let exact = std::mem::take(&mut pts.normals);
+    pts.normal_source.clear();
+    let run = run_points(std::slice::from_ref(&pts), 0.05).unwrap();
+    let q = &run.quality;
+    eprintln!("{q:#?}\n{:#?}", run.stats);
+    assert_eq!(run.stats.estimated_normals, run.mesh.positions.len() as u64);
+    assert!(q.beyond_one_cell <= 0.01, "{}", q.beyond_one_cell);
+    assert!(q.overlap_fraction <= 1e-3, "overlap {}", q.overlap_fraction);
+    assert_eq!(q.topology.non_manifold_edges, 0);
+    assert_eq!(q.topology.misoriented_edges, 0);
+    // Orientation: the estimated normals agree in sign with the exact
+    // normal of the nearest sample, everywhere (one consistent orientation,
+    // the outward one since the root normal points up at the top).
+    let mut flipped = 0;
+    for (p, n) in run.mesh.positions.iter().zip(&run.mesh.normals) {
+        let w = [
+            p[0] as f64 + run.mesh.origin[0],
+            p[1] as f64 + run.mesh.origin[1],
+            p[2] as f64 + run.mesh.origin[2],
+        ];
+        let (i, _) = pts
+            .positions
+            .iter()
+            .enumerate()
+            .step_by(7)
+            .map(|(i, q)| {
+                (
+                    i,
+                    (q[0] - w[0]).powi(2) + (q[1] - w[1]).powi(2) + (q[2] - w[2]).powi(2),
+                )
+            })
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        let e = exact[i];
+        if n[0] * e[0] + n[1] * e[1] + n[2] * e[2] < 0.0 {
+            flipped += 1;
+        }
+    }
+    assert_eq!(
+        flipped,
+        0,
+        "{flipped} of {} normals point inwards",
+        run.mesh.positions.len()
+    );
+}
+
+/// `cell_for_triangles` lands within 20% of the target on the torus: the
+/// estimate assumes `2 S k / h^2` triangles with the occupancy factor `k`
+/// measured at a finer probe, so the error is the sampling noise of that
+/// probe plus the `O(h)` change of `k` between the two sizes.
+#[test]
+fn triangle_target_lands_near_the_request() {
+    let pts = torus(200_000, 1.0, 0.4, [0.0; 3], 3);
+    let sample: Vec<[f64; 3]> = pts.positions.iter().step_by(10).copied().collect();
+    for target in [5_000u64, 20_000] {
+        let h = ivga::simplify::cluster::cell_for_triangles(&sample, target).unwrap();
+        let run = run_points(std::slice::from_ref(&pts), h).unwrap();
+        let got = run.mesh.triangles.len() as f64;
+        eprintln!("target {target}: cell {h}, {got} triangles");
+        assert!(
+            (got / target as f64 - 1.0).abs() < 0.2,
+            "target {target}, got {got}"
+        );
+    }
+}
