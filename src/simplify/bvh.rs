@@ -4,31 +4,37 @@
 //!
 //! Input: triangle vertex positions as `f32` relative to an origin (see
 //! [`crate::scan::Origin`]). Output: a flattened node array in depth-first
-//! order, children allocated in pairs, with leaves of at most
+//! order whose siblings share one 64-byte cache line, and leaves of at most
 //! [`MAX_LEAF`] triangles stored contiguously as `v0, e1, e2` (the form
-//! Möller–Trumbore wants). Memory: `36 + 4` bytes per triangle plus at most
-//! `2 n / 1 - 1` nodes of 32 bytes, i.e. at most `104 n` bytes. Built by one
-//! thread; queries take `&self` and run on any number of threads. Traversal
-//! is iterative with a fixed 64-entry stack (a binned-SAH tree over `n`
-//! triangles is far shallower than 64 for any `n` that fits in memory; the
-//! builder caps the depth at 60 by making a leaf).
+//! Möller–Trumbore wants). Memory: 40 bytes per triangle plus at most `2 n`
+//! nodes of 32 bytes, i.e. at most `104 n` bytes. Built by one thread;
+//! queries take `&self` and run on any number of threads. Traversal is
+//! iterative with a fixed 64-entry stack; the builder caps the depth at 60
+//! by making a leaf, so the stack cannot overflow.
 //!
 //! Why binned SAH (Wald 2007, "On fast construction of SAH-based bounding
-//! volume hierarchies") rather than a Morton-ordered (LBVH) build: the
-//! lighting stage casts many incoherent rays per triangle, and SAH trees
-//! trace such rays 20-40% faster than LBVH trees (Karras 2012 reports the
-//! gap); the build is `O(n log n)` with 16 bins and takes a small fraction
-//! of the time the rays take, so the better tree wins.
+//! volume hierarchies") rather than a Morton-ordered build (LBVH, Karras
+//! 2012): the lighting stage casts many incoherent rays per triangle, and
+//! the SAH places splits by the probability that a random ray visits a
+//! child, while a Morton order splits at spatial-median bits whatever the
+//! triangles' sizes; LBVH buys build speed that this pipeline does not
+//! need (a 100k-triangle build takes ~70 ms, see `benches/bvh.rs`, against
+//! seconds of ray casting).
 
 use crate::error::{Error, Result};
 
 /// Largest number of triangles in a leaf.
-pub const MAX_LEAF: usize = 4;
+pub const MAX_LEAF: usize = 8;
+/// Nodes of at most this many triangles are always leaves.
+const MIN_SPLIT: usize = 5;
 const BINS: usize = 16;
+/// Cost of a traversal step relative to a triangle test, for the SAH.
+const TRAVERSAL_COST: f32 = 2.0;
 const MAX_DEPTH: usize = 60;
 const STACK: usize = 64;
 
 #[derive(Debug, Clone, Copy)]
+#[repr(C, align(32))]
 struct Node {
     min: [f32; 3],
     /// Interior: index of the left child (the right one follows it).
@@ -38,6 +44,12 @@ struct Node {
     /// Number of triangles; zero for interior nodes.
     count: u32,
 }
+
+/// Two sibling nodes in one 64-byte cache line: a traversal step tests
+/// both children, so it touches one line instead of two.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Pair([Node; 2]);
 
 /// A ray, relative to the same origin as the triangles.
 #[derive(Debug, Clone, Copy)]
@@ -69,7 +81,9 @@ pub struct RayHit {
 /// See the module documentation.
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    nodes: Vec<Node>,
+    /// Node `i` is `pairs[i / 2].0[i % 2]`; the root is node 0, node 1 is
+    /// unused, so that siblings (allocated together) share a pair.
+    pairs: Vec<Pair>,
     /// Per stored triangle: v0, e1 = v1 - v0, e2 = v2 - v0.
     tris: Vec<[[f32; 3]; 3]>,
     ids: Vec<u32>,
@@ -111,12 +125,14 @@ impl Bvh {
         let bounds: Vec<Aabb> = tri_pos.iter().map(|v| Aabb::of(v)).collect();
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut nodes = Vec::with_capacity(2 * n.max(1));
-        nodes.push(Node {
-            min: [0.0; 3],
-            first: 0,
-            max: [0.0; 3],
-            count: 0,
-        });
+        for _ in 0..2 {
+            nodes.push(Node {
+                min: [0.0; 3],
+                first: 0,
+                max: [0.0; 3],
+                count: 0,
+            });
+        }
         // Work items: (node, start, end, depth).
         let mut work = vec![(0usize, 0usize, n, 0usize)];
         while let Some((node, start, end, depth)) = work.pop() {
@@ -127,7 +143,7 @@ impl Bvh {
                 cb.grow(centroids[t as usize]);
             }
             let count = end - start;
-            let split = if count <= MAX_LEAF || depth >= MAX_DEPTH {
+            let split = if count < MIN_SPLIT || depth >= MAX_DEPTH {
                 None
             } else {
                 sah_split(&mut order[start..end], &centroids, &bounds, &cb).or(
@@ -182,7 +198,10 @@ impl Bvh {
             })
             .collect();
         Ok(Bvh {
-            nodes,
+            pairs: nodes
+                .chunks(2)
+                .map(|c| Pair([c[0], c.get(1).copied().unwrap_or(c[0])]))
+                .collect(),
             tris,
             ids: order,
         })
@@ -193,7 +212,12 @@ impl Bvh {
     }
 
     pub fn nodes(&self) -> usize {
-        self.nodes.len()
+        2 * self.pairs.len() - 1
+    }
+
+    #[inline(always)]
+    fn node(&self, i: usize) -> Node {
+        self.pairs[i >> 1].0[i & 1]
     }
 
     /// The nearest point of the mesh to `p` within `max_dist`.
@@ -207,7 +231,7 @@ impl Bvh {
         let mut sp = 0usize;
         let mut node = 0usize;
         loop {
-            let nd = self.nodes[node];
+            let nd = self.node(node);
             if nd.count > 0 {
                 let first = nd.first as usize;
                 for (k, t) in self.tris[first..first + nd.count as usize]
@@ -229,7 +253,7 @@ impl Bvh {
                 }
             } else {
                 let l = nd.first as usize;
-                let (dl, dr) = (self.nodes[l].box_dist2(p), self.nodes[l + 1].box_dist2(p));
+                let (dl, dr) = (self.node(l).box_dist2(p), self.node(l + 1).box_dist2(p));
                 let (near, far, dn, df) = if dl <= dr {
                     (l, l + 1, dl, dr)
                 } else {
@@ -251,7 +275,7 @@ impl Bvh {
                 }
                 sp -= 1;
                 let n = stack[sp] as usize;
-                if self.nodes[n].box_dist2(p) <= best_d2 {
+                if self.node(n).box_dist2(p) <= best_d2 {
                     node = n;
                     break;
                 }
@@ -292,7 +316,7 @@ impl Bvh {
             return;
         }
         loop {
-            let nd = self.nodes[node];
+            let nd = self.node(node);
             if nd.slab(ray.origin, inv, tmax) {
                 if nd.count > 0 {
                     let first = nd.first as usize;
@@ -333,14 +357,16 @@ impl Bvh {
             return;
         }
         let inv = inv_dir(ray.dir);
-        let mut stack = [0u32; STACK];
+        // Far children with their entry distance, so that a pop is skipped
+        // by one comparison once a closer hit has shrunk `tmax`.
+        let mut stack = [(0u32, 0.0f32); STACK];
         let mut sp = 0usize;
         let mut node = 0usize;
-        if !self.nodes[0].slab(ray.origin, inv, *tmax) {
+        if !self.node(0).slab(ray.origin, inv, *tmax) {
             return;
         }
         loop {
-            let nd = self.nodes[node];
+            let nd = self.node(node);
             if nd.count > 0 {
                 let first = nd.first as usize;
                 for (k, t) in self.tris[first..first + nd.count as usize]
@@ -361,27 +387,22 @@ impl Bvh {
                 }
             } else {
                 let l = nd.first as usize;
-                let tl = self.nodes[l].slab_t(ray.origin, inv, *tmax);
-                let tr = self.nodes[l + 1].slab_t(ray.origin, inv, *tmax);
-                match (tl, tr) {
-                    (Some(a), Some(b)) => {
-                        let (near, far) = if a <= b { (l, l + 1) } else { (l + 1, l) };
-                        if sp < STACK {
-                            stack[sp] = far as u32;
-                            sp += 1;
-                        }
-                        node = near;
-                        continue;
+                let [cl, cr] = self.pairs[l >> 1].0;
+                let tl = cl.slab_entry(ray.origin, inv, *tmax);
+                let tr = cr.slab_entry(ray.origin, inv, *tmax);
+                // A miss is +inf, so the order puts misses last.
+                let (near, far, tn, tf) = if tl <= tr {
+                    (l, l + 1, tl, tr)
+                } else {
+                    (l + 1, l, tr, tl)
+                };
+                if tn < f32::INFINITY {
+                    if tf < f32::INFINITY && sp < STACK {
+                        stack[sp] = (far as u32, tf);
+                        sp += 1;
                     }
-                    (Some(_), None) => {
-                        node = l;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        node = l + 1;
-                        continue;
-                    }
-                    (None, None) => {}
+                    node = near;
+                    continue;
                 }
             }
             loop {
@@ -389,10 +410,9 @@ impl Bvh {
                     return;
                 }
                 sp -= 1;
-                let n = stack[sp] as usize;
-                // The far child may now lie beyond the shrunk `tmax`.
-                if self.nodes[n].slab(ray.origin, inv, *tmax) {
-                    node = n;
+                let (n, t) = stack[sp];
+                if t <= *tmax {
+                    node = n as usize;
                     break;
                 }
             }
@@ -412,18 +432,45 @@ impl Node {
     }
 
     /// Entry distance of the ray into the box, if it enters before `tmax`.
-    #[inline]
+    /// Written with plain comparisons rather than `f32::min`/`max` (whose
+    /// NaN rules cost extra instructions): a NaN slab bound (`0 * inf`, a
+    /// ray in a box face's plane) compares false and leaves `t0`/`t1` as
+    /// they were, i.e. that axis does not clip.
+    #[inline(always)]
     fn slab_t(&self, o: [f32; 3], inv: [f32; 3], tmax: f32) -> Option<f32> {
         let mut t0 = 0.0f32;
         let mut t1 = tmax;
         for a in 0..3 {
             let ta = (self.min[a] - o[a]) * inv[a];
             let tb = (self.max[a] - o[a]) * inv[a];
-            // min/max written so that a NaN (0 * inf on a box face) loses.
-            t0 = t0.max(ta.min(tb));
-            t1 = t1.min(ta.max(tb));
+            let (lo, hi) = if ta < tb { (ta, tb) } else { (tb, ta) };
+            if lo > t0 {
+                t0 = lo;
+            }
+            if hi < t1 {
+                t1 = hi;
+            }
         }
         (t0 <= t1).then_some(t0)
+    }
+
+    /// [`Node::slab_t`] with a miss as `+inf`.
+    #[inline(always)]
+    fn slab_entry(&self, o: [f32; 3], inv: [f32; 3], tmax: f32) -> f32 {
+        let mut t0 = 0.0f32;
+        let mut t1 = tmax;
+        for a in 0..3 {
+            let ta = (self.min[a] - o[a]) * inv[a];
+            let tb = (self.max[a] - o[a]) * inv[a];
+            let (lo, hi) = if ta < tb { (ta, tb) } else { (tb, ta) };
+            t0 = if lo > t0 { lo } else { t0 };
+            t1 = if hi < t1 { hi } else { t1 };
+        }
+        if t0 <= t1 {
+            t0
+        } else {
+            f32::INFINITY
+        }
     }
 
     #[inline]
@@ -439,7 +486,7 @@ fn inv_dir(d: [f32; 3]) -> [f32; 3] {
 
 /// Möller and Trumbore 1997, "Fast, minimum storage ray/triangle
 /// intersection"; two-sided. Returns `(t, u, v)` for `0 < t < tmax`.
-#[inline]
+#[inline(always)]
 fn moller_trumbore(ray: &Ray, t: &[[f32; 3]; 3], tmax: f32) -> Option<(f32, f32, f32)> {
     let [v0, e1, e2] = *t;
     let p = cross3(ray.dir, e2);
@@ -575,8 +622,8 @@ fn sah_split(
         whole.grow_box(&bounds[t as usize]);
     }
     let leaf_cost = n as f32;
-    let split_cost = 1.0 + cost / whole.area().max(f32::MIN_POSITIVE);
-    if n <= 2 * MAX_LEAF && split_cost >= leaf_cost {
+    let split_cost = TRAVERSAL_COST + cost / whole.area().max(f32::MIN_POSITIVE);
+    if n <= MAX_LEAF && split_cost >= leaf_cost {
         return None;
     }
     let lo = cb.min[axis];

@@ -1,0 +1,142 @@
+//! The triangle tree against brute force: nearest points and ray hits on a
+//! random triangle soup (overlapping, intersecting, degenerate triangles).
+
+mod simplify_support;
+
+use ivga::simplify::bvh::{Bvh, Ray};
+use simplify_support::Rng;
+
+fn soup(n: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+    let mut rng = Rng(seed);
+    let mut pos = Vec::new();
+    let mut tris = Vec::new();
+    for i in 0..n {
+        let c = [rng.f64(), rng.f64(), rng.f64()].map(|x| (x * 10.0) as f32);
+        for _ in 0..3 {
+            pos.push([0, 1, 2].map(|a| c[a] + (rng.f64() as f32 - 0.5)));
+        }
+        let b = 3 * i as u32;
+        tris.push([b, b + 1, b + 2]);
+    }
+    // A zero-area triangle and an exact duplicate.
+    pos.extend([[1.0, 1.0, 1.0], [2.0, 2.0, 2.0], [3.0, 3.0, 3.0]]);
+    let b = pos.len() as u32 - 3;
+    tris.push([b, b + 1, b + 2]);
+    tris.push(tris[0]);
+    (pos, tris)
+}
+
+fn closest_brute(pos: &[[f32; 3]], tris: &[[u32; 3]], p: [f32; 3]) -> f32 {
+    tris.iter()
+        .map(|t| {
+            let v = t.map(|i| pos[i as usize]);
+            let tri = [v[0], sub(v[1], v[0]), sub(v[2], v[0])];
+            let (q, _) = ivga::simplify::bvh::closest_on_triangle(p, &tri);
+            let d = sub(q, p);
+            d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
+        })
+        .fold(f32::INFINITY, f32::min)
+}
+
+fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[test]
+fn nearest_matches_brute_force() {
+    let (pos, tris) = soup(3000, 11);
+    let bvh = Bvh::build(&pos, &tris).unwrap();
+    let mut rng = Rng(12);
+    for _ in 0..300 {
+        let p = [rng.f64(), rng.f64(), rng.f64()].map(|x| (x * 12.0 - 1.0) as f32);
+        let want = closest_brute(&pos, &tris, p);
+        let hit = bvh.nearest(p, f32::INFINITY).unwrap();
+        assert!(
+            (hit.dist2 - want).abs() <= 1e-5 * want.max(1.0),
+            "{} vs {want}",
+            hit.dist2
+        );
+        // The hit point is the barycentric combination of the triangle.
+        let v = tris[hit.tri as usize].map(|i| pos[i as usize]);
+        for a in 0..3 {
+            let x = hit.bary[0] * v[0][a] + hit.bary[1] * v[1][a] + hit.bary[2] * v[2][a];
+            assert!((x - hit.point[a]).abs() < 1e-4);
+        }
+        // A radius just below the true distance finds nothing.
+        if want > 1e-6 {
+            assert!(bvh.nearest(p, want.sqrt() * 0.999).is_none());
+        }
+    }
+}
+
+#[test]
+fn rays_match_brute_force() {
+    let (pos, tris) = soup(3000, 13);
+    let bvh = Bvh::build(&pos, &tris).unwrap();
+    // Brute force: one single-triangle tree per input triangle.
+    let singles: Vec<Bvh> = tris
+        .iter()
+        .map(|t| Bvh::build(&pos, std::slice::from_ref(t)).unwrap())
+        .collect();
+    let mut rng = Rng(14);
+    let mut hits_seen = 0;
+    let mut all = Vec::new();
+    for _ in 0..500 {
+        let o = [rng.f64(), rng.f64(), rng.f64()].map(|x| (x * 10.0) as f32);
+        let d = [rng.f64() - 0.5, rng.f64() - 0.5, rng.f64() - 0.5].map(|x| x as f32);
+        let ray = Ray { origin: o, dir: d };
+        let tmax = 30.0;
+        bvh.all_hits(&ray, tmax, &mut all);
+        let want = all.iter().map(|h| h.t).fold(f32::INFINITY, f32::min);
+        let mut brute = Vec::new();
+        for (i, one) in singles.iter().enumerate() {
+            if let Some(h) = one.intersect(&ray, tmax) {
+                brute.push((i, h.t));
+            }
+        }
+        assert_eq!(brute.len(), all.len(), "all_hits misses some");
+        let bmin = brute.iter().map(|h| h.1).fold(f32::INFINITY, f32::min);
+        assert_eq!(bmin.to_bits(), want.to_bits());
+        match bvh.intersect(&ray, tmax) {
+            Some(h) => {
+                hits_seen += 1;
+                assert_eq!(h.t, bmin);
+                assert!(bvh.occluded(&ray, tmax));
+                assert!(
+                    !bvh.occluded(&ray, h.t * 0.999) || brute.iter().any(|b| b.1 < h.t * 0.999)
+                );
+            }
+            None => {
+                assert!(brute.is_empty());
+                assert!(!bvh.occluded(&ray, tmax));
+            }
+        }
+    }
+    assert!(
+        hits_seen > 50,
+        "test rays should hit something: {hits_seen}"
+    );
+}
+
+#[test]
+fn bad_indices_and_empty_input() {
+    let err = Bvh::build(&[[0.0; 3]], &[[0, 1, 2]])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("refers to vertex 1"), "{err}");
+    let empty = Bvh::build(&[], &[]).unwrap();
+    assert!(empty.nearest([0.0; 3], 1.0).is_none());
+    assert!(empty
+        .intersect(
+            &Ray {
+                origin: [0.0; 3],
+                dir: [1.0, 0.0, 0.0]
+            },
+            1.0
+        )
+        .is_none());
+    let err = Bvh::build(&[[f32::NAN, 0.0, 0.0]], &[])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("non-finite"), "{err}");
+}
