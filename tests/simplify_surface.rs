@@ -104,3 +104,34 @@ fn triangle_target_lands_near_the_request() {
         );
     }
 }
+
+/// Pass 1 split over shards gives the same cells and representatives as
+/// one clusterer (the shards own disjoint cells, so every cell sees the
+/// same points in the same order).
+#[test]
+fn sharded_pass_one_equals_the_sequential_one() {
+    use ivga::simplify::cluster::{Clusterer, InputKind, ParallelClusterer};
+    let pts = torus(100_000, 1.0, 0.4, [0.0; 3], 9);
+    let batches: Vec<_> = pts
+        .positions
+        .chunks(7_000)
+        .zip(pts.normals.chunks(7_000))
+        .map(|(p, n)| batch(p.to_vec(), Some(n.to_vec())))
+        .collect();
+    let mut one = Clusterer::new(InputKind::Points, 0.05, None).unwrap();
+    let mut par = ParallelClusterer::new(0.05, None, 3).unwrap();
+    for b in &batches {
+        one.add_points(b).unwrap();
+        par.add_points(b).unwrap();
+    }
+    let (a, b) = (one.finish().unwrap(), par.finish().unwrap());
+    assert_eq!(a.stats.points, b.stats.points);
+    assert_eq!(a.positions.len(), b.positions.len());
+    let map: std::collections::HashMap<u64, usize> =
+        b.keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
+    for (i, k) in a.keys.iter().enumerate() {
+        let j = map[k];
+        assert_eq!(a.positions[i], b.positions[j]);
+        assert_eq!(a.counts[i], b.counts[j]);
+    }
+}

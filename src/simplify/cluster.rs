@@ -85,8 +85,11 @@ impl Grid {
     #[inline]
     pub fn coords(&self, p: [f64; 3]) -> Result<[i64; 3]> {
         let mut k = [0i64; 3];
+        // The clusterer's hot loop multiplies by the same reciprocal, so
+        // both name the same cell for every point.
+        let inv = 1.0 / self.cell;
         for a in 0..3 {
-            let f = ((p[a] - self.origin[a]) / self.cell).floor();
+            let f = ((p[a] - self.origin[a]) * inv).floor();
             if !(f >= -(AXIS_HALF_RANGE as f64) && f < AXIS_HALF_RANGE as f64) {
                 return Err(Error::Invalid(format!(
                     "point {p:?} lies {f} cells from the grid origin {:?} along axis {a}; \
@@ -203,7 +206,10 @@ pub struct Clusterer {
     map: CellMap<u32>,
     cells: Vec<Cell>,
     keys: Vec<CellKey>,
-    last: Option<(CellKey, u32)>,
+    /// A direct-mapped cache of recently used cells: scanner rows revisit
+    /// the cells of the previous rows, and 1024 entries (16 KiB, in L1)
+    /// catch those visits before the hash table's cache misses.
+    recent: Box<[(CellKey, u32); RECENT]>,
     max_cells: u64,
     /// Mesh inputs: per vertex row, its cell index (`u32::MAX` for rows that
     /// were rejected) and its position relative to the grid origin.
@@ -215,6 +221,16 @@ pub struct Clusterer {
 }
 
 const NO_CELL: u32 = u32::MAX;
+const RECENT: usize = 1024;
+/// Packed keys use 63 bits, so this key names no cell.
+const NO_KEY: CellKey = u64::MAX;
+
+#[inline(always)]
+fn recent_slot(key: CellKey) -> usize {
+    // The low 10 bits of each axis, folded: neighbouring cells land in
+    // different slots.
+    ((key ^ (key >> AXIS_BITS) ^ (key >> (2 * AXIS_BITS))) as usize) & (RECENT - 1)
+}
 
 impl Clusterer {
     /// A clusterer with cells of `cell` world units. The grid origin is
@@ -234,7 +250,7 @@ impl Clusterer {
             map: CellMap::default(),
             cells: Vec::new(),
             keys: Vec::new(),
-            last: None,
+            recent: Box::new([(NO_KEY, 0); RECENT]),
             max_cells: NO_CELL as u64 - 1,
             vertex_cell: Vec::new(),
             vertex_pos: Vec::new(),
@@ -259,11 +275,12 @@ impl Clusterer {
         self.cells.len()
     }
 
+    #[inline]
     fn cell_index(&mut self, key: CellKey) -> Result<u32> {
-        if let Some((k, i)) = self.last {
-            if k == key {
-                return Ok(i);
-            }
+        let slot = recent_slot(key);
+        let (k, i) = self.recent[slot];
+        if k == key {
+            return Ok(i);
         }
         let next = self.cells.len() as u32;
         let i = *self.map.entry(key).or_insert(next);
@@ -280,13 +297,19 @@ impl Clusterer {
             self.cells.push(Cell::default());
             self.keys.push(key);
         }
-        self.last = Some((key, i));
+        self.recent[slot] = (key, i);
         Ok(i)
     }
 
     /// Accumulates one batch of points (or, for mesh inputs, vertices; their
     /// rows must arrive in order, `first_row` continuing the previous batch).
     pub fn add_points(&mut self, batch: &PointBatch) -> Result<()> {
+        self.accumulate(batch, None)
+    }
+
+    /// [`Clusterer::add_points`] restricted to the cells of shard `shard.0`
+    /// of `shard.1` (see [`ParallelClusterer`]).
+    fn accumulate(&mut self, batch: &PointBatch, shard: Option<(u64, u64)>) -> Result<()> {
         let Some(first) = batch.positions.first() else {
             return Ok(());
         };
@@ -309,24 +332,47 @@ impl Clusterer {
         }
         let point_quadrics = self.kind == InputKind::Points;
         let half = 0.5 * grid.cell;
+        let inv = 1.0 / grid.cell;
+        let range = AXIS_HALF_RANGE as f64;
+        let mut accepted = 0u64;
         for (i, &p) in batch.positions.iter().enumerate() {
-            let k = grid.coords(p)?;
-            let idx = self.cell_index(Grid::pack(k))?;
             let rel = [
                 p[0] - grid.origin[0],
                 p[1] - grid.origin[1],
                 p[2] - grid.origin[2],
             ];
-            let c = grid.centre_local(k);
-            let d = [rel[0] - c[0], rel[1] - c[1], rel[2] - c[2]];
-            // `d` is within the cell by construction, up to the rounding of
-            // the division; clamp so that later sums stay cell-bounded.
-            let d = [
-                d[0].clamp(-half, half),
-                d[1].clamp(-half, half),
-                d[2].clamp(-half, half),
+            let f = [
+                (rel[0] * inv).floor(),
+                (rel[1] * inv).floor(),
+                (rel[2] * inv).floor(),
             ];
-            let cell = &mut self.cells[idx as usize];
+            if !f.iter().all(|&x| x >= -range && x < range) {
+                // Not finite or outside the key range: let `coords` word it.
+                grid.coords(p)?;
+            }
+            let k = [f[0] as i64, f[1] as i64, f[2] as i64];
+            if let Some((mine, of)) = shard {
+                if shard_of(k, of) != mine {
+                    continue;
+                }
+            }
+            accepted += 1;
+            let idx = self.cell_index(Grid::pack(k))?;
+            let c = [
+                (f[0] + 0.5) * grid.cell,
+                (f[1] + 0.5) * grid.cell,
+                (f[2] + 0.5) * grid.cell,
+            ];
+            // Within the cell by construction, up to the rounding of the
+            // product; clamp so that every sum stays cell-bounded.
+            let d = [
+                (rel[0] - c[0]).clamp(-half, half),
+                (rel[1] - c[1]).clamp(-half, half),
+                (rel[2] - c[2]).clamp(-half, half),
+            ];
+            let Some(cell) = self.cells.get_mut(idx as usize) else {
+                continue;
+            };
             cell.count += 1;
             for a in 0..3 {
                 cell.pos_sum[a] += d[a];
@@ -356,7 +402,7 @@ impl Clusterer {
                     .push([rel[0] as f32, rel[1] as f32, rel[2] as f32]);
             }
         }
-        self.stats.points += batch.len() as u64;
+        self.stats.points += accepted;
         Ok(())
     }
 
@@ -442,7 +488,6 @@ impl Clusterer {
             }
             _ => {}
         }
-        self.last = None;
         for (key, cell) in other.keys.into_iter().zip(other.cells) {
             let i = self.cell_index(key)? as usize;
             let c = &mut self.cells[i];
@@ -527,6 +572,98 @@ impl Clusterer {
             faces: self.face_list,
             stats,
         })
+    }
+}
+
+/// Which of `n` shards owns cell `k`: diagonal slabs of 4-cell blocks, so
+/// that a surface spreads evenly over the shards and each shard still sees
+/// runs of neighbouring cells (for its recent-cell cache).
+#[inline(always)]
+fn shard_of(k: [i64; 3], n: u64) -> u64 {
+    ((k[0] >> 2) + (k[1] >> 2) + (k[2] >> 2)).rem_euclid(n as i64) as u64
+}
+
+/// Pass 1 on several threads for point inputs: every thread reads every
+/// batch, but accumulates only the cells of its own shard, so no two
+/// threads touch one cell and nothing needs merging (the shards' cells are
+/// disjoint). Computing a point's cell is a few flops; the hash look-up and
+/// the quadric update, the expensive part, are split `threads` ways. Memory
+/// as for one [`Clusterer`] (the cells are split, not copied) plus
+/// `threads x 16 KiB` of recent-cell caches.
+pub struct ParallelClusterer {
+    shards: Vec<Clusterer>,
+}
+
+impl ParallelClusterer {
+    pub fn new(cell: f64, origin: Option<[f64; 3]>, threads: usize) -> Result<Self> {
+        let shards = (0..threads.max(1))
+            .map(|_| Clusterer::new(InputKind::Points, cell, origin))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(ParallelClusterer { shards })
+    }
+
+    pub fn cells(&self) -> usize {
+        self.shards.iter().map(|s| s.cells()).sum()
+    }
+
+    /// Accumulates one batch on the rayon pool, one task per shard.
+    pub fn add_points(&mut self, batch: &PointBatch) -> Result<()> {
+        use rayon::prelude::*;
+        let n = self.shards.len() as u64;
+        if n == 1 {
+            return self.shards[0].add_points(batch);
+        }
+        self.shards
+            .par_iter_mut()
+            .enumerate()
+            .map(|(i, s)| s.accumulate(batch, Some((i as u64, n))))
+            .collect::<Result<Vec<()>>>()?;
+        let cells = self.cells() as u64;
+        let max = self.shards.first().map_or(0, |s| s.max_cells);
+        if cells > max {
+            return Err(Error::TooLarge {
+                path: Default::default(),
+                at: crate::error::Location::File,
+                what: format!("occupied cells at cell size {}", self.shards[0].cell),
+                claimed: cells,
+                limit: max,
+            });
+        }
+        Ok(())
+    }
+
+    /// The representatives of all shards, as one clustering.
+    pub fn finish(self) -> Result<Clustering> {
+        let mut out: Option<Clustering> = None;
+        for s in self.shards {
+            if s.grid.is_none() {
+                continue;
+            }
+            let c = s.finish()?;
+            match out.as_mut() {
+                None => out = Some(c),
+                Some(o) => {
+                    // Colourless cells read as zero, as in one clusterer.
+                    let (on, cn) = (o.positions.len(), c.positions.len());
+                    let mut cc = c.colors;
+                    if o.colors.is_empty() && !cc.is_empty() {
+                        o.colors.resize(on, [0; 4]);
+                    }
+                    if !o.colors.is_empty() && cc.is_empty() {
+                        cc.resize(cn, [0; 4]);
+                    }
+                    o.colors.extend(cc);
+                    o.keys.extend(c.keys);
+                    o.positions.extend(c.positions);
+                    o.normals.extend(c.normals);
+                    o.counts.extend(c.counts);
+                    o.stats.points += c.stats.points;
+                    o.stats.points_with_normals += c.stats.points_with_normals;
+                    o.stats.cells += c.stats.cells;
+                }
+            }
+        }
+        out.ok_or_else(|| Error::Invalid("the scan holds no points to simplify".into()))
     }
 }
 
