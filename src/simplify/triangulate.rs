@@ -21,7 +21,9 @@
 //! a triangle is proposed by each of its three vertices' umbrellas, and the
 //! triangles are accepted greedily, most votes first, as long as every
 //! directed edge is used once (so edges stay manifold and orientations
-//! agree). Where two patches meet, the vote picks one of their two
+//! agree) and the triangle's wedge at each of its vertices, seen in that
+//! vertex's tangent plane, overlaps no wedge already accepted there (so
+//! triangles that share no edge cannot stack either). Where two patches meet, the vote picks one of their two
 //! triangulations of the seam instead of keeping both (no overlapping
 //! layers), and where they disagree, a triangle proposed by a single
 //! umbrella closes the notch when two of its edges are already open.
@@ -198,6 +200,7 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
 
     let mut directed: HashSet<u64, BuildHasherDefault<CellHasher>> = HashSet::default();
     let mut undirected: HashMap<u64, u8, BuildHasherDefault<CellHasher>> = HashMap::default();
+    let mut fans = Fans::new(pos, &normals);
     let mut triangles = Vec::new();
     let edges = |t: &[u32; 3]| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])];
     let mut deferred = Vec::new();
@@ -209,10 +212,12 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
         if edges(&t)
             .iter()
             .any(|&(a, b)| directed.contains(&dkey(a, b)))
+            || !fans.fits(&t)
         {
             continue;
         }
         accept(&t, &mut directed, &mut undirected, &mut triangles);
+        fans.add(&t, triangles.len() as u32 - 1);
         stats.accepted_by_vote[(v.min(3) - 1) as usize] += 1;
     }
     // Single-vote triangles close notches: accepted only where two of their
@@ -226,8 +231,9 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
             .iter()
             .filter(|&&(a, b)| undirected.get(&ukey(a, b)) == Some(&1))
             .count();
-        if open >= 2 {
+        if open >= 2 && fans.fits(&t) {
             accept(&t, &mut directed, &mut undirected, &mut triangles);
+            fans.add(&t, triangles.len() as u32 - 1);
             stats.accepted_by_vote[0] += 1;
         }
     }
@@ -251,6 +257,91 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
         },
         stats,
     ))
+}
+
+/// The triangles accepted around each vertex, as angular wedges in the
+/// vertex's tangent plane. A new triangle must not overlap, at any of its
+/// vertices, a wedge already there: the umbrella of a manifold vertex is a
+/// set of disjoint wedges (two triangles can overlap in space without
+/// sharing an edge, which the directed-edge rule alone does not see).
+struct Fans<'a> {
+    pos: &'a [[f32; 3]],
+    normals: &'a [[f32; 3]],
+    /// Per vertex: (start angle, angular width) of each incident triangle.
+    wedges: Vec<Vec<(f32, f32)>>,
+}
+
+impl<'a> Fans<'a> {
+    fn new(pos: &'a [[f32; 3]], normals: &'a [[f32; 3]]) -> Self {
+        Fans {
+            pos,
+            normals,
+            wedges: vec![Vec::new(); pos.len()],
+        }
+    }
+
+    /// The wedge of triangle `t` at its `k`-th vertex; `None` when the
+    /// vertex has no normal; width >= pi means the triangle is seen from
+    /// behind (a fold).
+    fn wedge(&self, t: &[u32; 3], k: usize) -> Option<(f32, f32)> {
+        let v = t[k] as usize;
+        let n = *self.normals.get(v)?;
+        if n == [0.0; 3] {
+            return None;
+        }
+        let (t1, t2) = frame(n)?;
+        let p = self.pos[v];
+        let ang = |j: usize| {
+            let d = sub3(self.pos[t[j] as usize], p);
+            dot3(d, t2).atan2(dot3(d, t1))
+        };
+        let a = ang((k + 1) % 3);
+        let b = ang((k + 2) % 3);
+        let w = (b - a).rem_euclid(std::f32::consts::TAU);
+        Some((a, w))
+    }
+
+    fn fits(&self, t: &[u32; 3]) -> bool {
+        // Wedges may touch (shared edges): overlaps below ~0.06 degrees are
+        // rounding.
+        const EPS: f32 = 1e-3;
+        (0..3).all(|k| {
+            let Some((a, w)) = self.wedge(t, k) else {
+                return true;
+            };
+            if w >= std::f32::consts::PI {
+                return false;
+            }
+            self.wedges[t[k] as usize].iter().all(|&(b, x)| {
+                let inside = |s: f32, start: f32, width: f32| {
+                    let r = (s - start).rem_euclid(std::f32::consts::TAU);
+                    r > EPS && r < width - EPS
+                };
+                // Two arcs overlap iff one starts strictly inside the other,
+                // or they start together.
+                !(inside(a, b, x) || inside(b, a, w) || ((a - b).abs() < EPS && w > EPS && x > EPS))
+            })
+        })
+    }
+
+    fn add(&mut self, t: &[u32; 3], _id: u32) {
+        for k in 0..3 {
+            if let Some(wd) = self.wedge(t, k) {
+                self.wedges[t[k] as usize].push(wd);
+            }
+        }
+    }
+}
+
+/// A right-handed tangent frame `(t1, t2)` with `t1 x t2 = n`.
+fn frame(n: [f32; 3]) -> Option<([f32; 3], [f32; 3])> {
+    let helper = if n[0].abs() < 0.6 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let t1 = normalize(cross3(helper, n))?;
+    Some((t1, cross3(n, t1)))
 }
 
 fn accept(
