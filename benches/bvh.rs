@@ -170,5 +170,51 @@ fn bench_cluster(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_bvh, bench_cluster);
+/// Triangulation and tree building of a low-resolution mesh, timed
+/// separately (the issue asks for both): a torus sampled by 1M points with
+/// normals, cells of 0.01 (about 210k representatives).
+fn bench_lowres(c: &mut Criterion) {
+    let mut rng = Rng(3);
+    let tau = std::f32::consts::TAU;
+    let mut pos = Vec::new();
+    let mut nrm = Vec::new();
+    while pos.len() < 1_000_000 {
+        let (u, v) = (rng.f32() * tau, rng.f32() * tau);
+        if rng.f32() * 1.4 > 1.0 + 0.4 * v.cos() {
+            continue;
+        }
+        let r = 1.0 + 0.4 * v.cos();
+        pos.push([
+            (r * u.cos()) as f64,
+            (r * u.sin()) as f64,
+            (0.4 * v.sin()) as f64,
+        ]);
+        nrm.push([v.cos() * u.cos(), v.cos() * u.sin(), v.sin()]);
+    }
+    let n = pos.len();
+    let batch = PointBatch {
+        positions: pos,
+        normals: nrm,
+        normal_source: vec![NormalSource::Measured; n],
+        ..Default::default()
+    };
+    let mut cl = Clusterer::new(InputKind::Points, 0.01, None).unwrap();
+    cl.add_points(&batch).unwrap();
+    let clustering = cl.finish().unwrap();
+    let params = ivga::simplify::triangulate::Params::default();
+    let (mesh, _) = ivga::simplify::triangulate::triangulate(&clustering, &params).unwrap();
+    let mut g = c.benchmark_group("lowres_torus_210k_vertices");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(clustering.positions.len() as u64));
+    g.bench_function("triangulate", |b| {
+        b.iter(|| ivga::simplify::triangulate::triangulate(&clustering, &params).unwrap())
+    });
+    g.throughput(Throughput::Elements(mesh.triangles.len() as u64));
+    g.bench_function("bvh_build", |b| {
+        b.iter(|| Bvh::build(&mesh.positions, &mesh.triangles).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench_bvh, bench_cluster, bench_lowres);
 criterion_main!(benches);

@@ -55,7 +55,7 @@ use crate::simplify::Mesh;
 #[derive(Debug, Clone, Copy)]
 pub struct Params {
     /// Neighbours are looked up in the cells at most this many cells away
-    /// on each axis.
+    /// on each axis (1 to 4).
     pub radius_cells: i64,
     /// Longest triangle edge, in cells. Neighbouring representatives on a
     /// continuous surface are at most `2 sqrt 3 = 3.46` cells apart (two
@@ -104,13 +104,45 @@ impl HasPosition for Vert2 {
     }
 }
 
+/// Cells grouped in blocks of `BLOCK^3`, so that the cells within
+/// `radius <= BLOCK` of a cell are found with at most eight hash look-ups
+/// (the blocks its neighbourhood overlaps) instead of `(2 radius + 1)^3`.
+const BLOCK_SHIFT: u32 = 2;
+
 struct Neighbourhood<'a> {
-    index: CellMap<u32>,
+    /// Block key -> range in `members`.
+    blocks: CellMap<(u32, u32)>,
+    /// Vertex indices grouped by block.
+    members: Vec<u32>,
     keys: &'a [u64],
     radius: i64,
 }
 
-impl Neighbourhood<'_> {
+impl<'a> Neighbourhood<'a> {
+    fn new(keys: &'a [u64], radius: i64) -> Self {
+        let radius = radius.clamp(1, 1 << BLOCK_SHIFT);
+        let block = |k: u64| {
+            let c = Grid::unpack(k);
+            Grid::pack(c.map(|x| x >> BLOCK_SHIFT))
+        };
+        let mut members: Vec<u32> = (0..keys.len() as u32).collect();
+        members.sort_unstable_by_key(|&i| block(keys[i as usize]));
+        let mut blocks = CellMap::default();
+        let mut start = 0usize;
+        while start < members.len() {
+            let b = block(keys[members[start] as usize]);
+            let mut end = start + 1;
+            while end < members.len() && block(keys[members[end] as usize]) == b {
+                end += 1;
+            }
+            blocks.insert(b, (start as u32, (end - start) as u32));
+            start = end;
+        }
+        Neighbourhood { blocks, members, keys, radius }
+    }
+
+    /// The representatives in the cells at most `radius` cells from cell
+    /// `i`'s on every axis, `i` excluded.
     fn around(&self, i: usize, out: &mut Vec<u32>) {
         out.clear();
         let Some(&key) = self.keys.get(i) else {
@@ -118,20 +150,25 @@ impl Neighbourhood<'_> {
         };
         let k = Grid::unpack(key);
         let r = self.radius;
-        for dx in -r..=r {
-            for dy in -r..=r {
-                for dz in -r..=r {
-                    if dx == 0 && dy == 0 && dz == 0 {
+        let lo = k.map(|c| (c - r) >> BLOCK_SHIFT);
+        let hi = k.map(|c| (c + r) >> BLOCK_SHIFT);
+        for bx in lo[0]..=hi[0] {
+            for by in lo[1]..=hi[1] {
+                for bz in lo[2]..=hi[2] {
+                    let b = [bx, by, bz];
+                    if b.iter().any(|&c| !(-AXIS_HALF_RANGE..AXIS_HALF_RANGE).contains(&c)) {
                         continue;
                     }
-                    let q = [k[0] + dx, k[1] + dy, k[2] + dz];
-                    if q.iter()
-                        .any(|&c| !(-AXIS_HALF_RANGE..AXIS_HALF_RANGE).contains(&c))
-                    {
+                    let Some(&(start, len)) = self.blocks.get(&Grid::pack(b)) else {
                         continue;
-                    }
-                    if let Some(&j) = self.index.get(&Grid::pack(q)) {
-                        out.push(j);
+                    };
+                    let range = start as usize..(start + len) as usize;
+                    for &j in self.members.get(range).unwrap_or(&[]) {
+                        let q = Grid::unpack(self.keys[j as usize]);
+                        let near = (0..3).all(|a| (q[a] - k[a]).abs() <= r);
+                        if near && j as usize != i {
+                            out.push(j);
+                        }
                     }
                 }
             }
@@ -154,15 +191,7 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
             c.stats.points, c.grid.cell
         )));
     }
-    let mut index = CellMap::with_capacity_and_hasher(n, Default::default());
-    for (i, &k) in c.keys.iter().enumerate() {
-        index.insert(k, i as u32);
-    }
-    let nb = Neighbourhood {
-        index,
-        keys: &c.keys,
-        radius: params.radius_cells.max(1),
-    };
+    let nb = Neighbourhood::new(&c.keys, params.radius_cells);
     let h = c.grid.cell as f32;
     let pos = &c.positions;
 
