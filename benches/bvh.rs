@@ -23,7 +23,10 @@ impl Rng {
 
 /// A torus (R = 1, r = 0.4) as a `nu x nv` quad grid, two triangles per
 /// quad: 250 x 200 gives 100,000 triangles.
-fn torus_mesh(nu: u32, nv: u32) -> (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[u32; 3]>) {
+/// Positions, normals, triangles.
+type TriMesh = (Vec<[f32; 3]>, Vec<[f32; 3]>, Vec<[u32; 3]>);
+
+fn torus_mesh(nu: u32, nv: u32) -> TriMesh {
     let mut pos = Vec::new();
     let mut nrm = Vec::new();
     for i in 0..nu {

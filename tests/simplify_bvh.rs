@@ -1,6 +1,9 @@
 //! The triangle tree against brute force: nearest points and ray hits on a
 //! random triangle soup (overlapping, intersecting, degenerate triangles).
 
+// Three-component vector arithmetic reads clearest indexed by axis.
+#![allow(clippy::needless_range_loop)]
+
 mod simplify_support;
 
 use ivga::simplify::bvh::{Bvh, Ray};

@@ -1,6 +1,9 @@
 //! Numerical extremes of the issue: each case either works, with the
 //! property checked, or fails with a message that says why.
 
+// Three-component vector arithmetic reads clearest indexed by axis.
+#![allow(clippy::needless_range_loop)]
+
 mod simplify_support;
 
 use ivga::simplify::cluster::{Clusterer, Grid, InputKind};

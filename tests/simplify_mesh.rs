@@ -8,7 +8,6 @@ use std::collections::HashSet;
 use ivga::scan::{FaceBatch, NormalSource, PointBatch};
 use ivga::simplify::cluster::{Clusterer, Grid, InputKind};
 use ivga::simplify::Mesh;
-use simplify_support::*;
 
 /// A UV sphere of radius 1: `rings x segments` quads split in two, poles
 /// fanned. Counter-clockwise seen from outside.

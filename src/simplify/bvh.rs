@@ -21,6 +21,9 @@
 //! need (a 100k-triangle build takes ~70 ms, see `benches/bvh.rs`, against
 //! seconds of ray casting).
 
+// Three-component vector arithmetic reads clearest indexed by axis.
+#![allow(clippy::needless_range_loop)]
+
 use crate::error::{Error, Result};
 
 /// Largest number of triangles in a leaf.
@@ -122,7 +125,7 @@ impl Bvh {
             .iter()
             .map(|v| [0, 1, 2].map(|a| (v[0][a] + v[1][a] + v[2][a]) * (1.0 / 3.0)))
             .collect();
-        let bounds: Vec<Aabb> = tri_pos.iter().map(|v| Aabb::of(v)).collect();
+        let bounds: Vec<Aabb> = tri_pos.iter().map(Aabb::of).collect();
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut nodes = Vec::with_capacity(2 * n.max(1));
         for _ in 0..2 {
@@ -579,7 +582,8 @@ fn sah_split(
     for axis in 0..3 {
         let lo = cb.min[axis];
         let ext = cb.max[axis] - lo;
-        if !(ext > 0.0) {
+        // Also skips a NaN extent (never produced: inputs are checked finite).
+        if ext.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
             continue;
         }
         let scale = BINS as f32 / ext;

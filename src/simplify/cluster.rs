@@ -22,6 +22,9 @@
 //! centre, so map coordinates (1e6 m offsets) cost nothing: the only rounding
 //! is `p - origin` in f64 (`|p| * 2^-53`).
 
+// Three-component vector arithmetic reads clearest indexed by axis.
+#![allow(clippy::needless_range_loop)]
+
 use std::collections::{HashMap, HashSet};
 use std::hash::{BuildHasherDefault, Hasher};
 

@@ -9,6 +9,9 @@
 //! coordinate of 1e6 m squared leaves no digits for a millimetre cell).
 //! Single-threaded, no allocation.
 
+// Three-component vector arithmetic reads clearest indexed by axis.
+#![allow(clippy::needless_range_loop)]
+
 /// `E(x) = x^T A x + 2 b^T x + c`, with `A` symmetric stored as
 /// `[a00, a01, a02, a11, a12, a22]`.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

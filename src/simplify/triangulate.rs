@@ -38,6 +38,9 @@
 //! vertices with measured normals or, in components without any, at the
 //! highest vertex with its normal pointing up.
 
+// Three-component vector arithmetic reads clearest indexed by axis.
+#![allow(clippy::needless_range_loop)]
+
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::hash::BuildHasherDefault;
@@ -138,7 +141,12 @@ impl<'a> Neighbourhood<'a> {
             blocks.insert(b, (start as u32, (end - start) as u32));
             start = end;
         }
-        Neighbourhood { blocks, members, keys, radius }
+        Neighbourhood {
+            blocks,
+            members,
+            keys,
+            radius,
+        }
     }
 
     /// The representatives in the cells at most `radius` cells from cell
@@ -156,7 +164,9 @@ impl<'a> Neighbourhood<'a> {
             for by in lo[1]..=hi[1] {
                 for bz in lo[2]..=hi[2] {
                     let b = [bx, by, bz];
-                    if b.iter().any(|&c| !(-AXIS_HALF_RANGE..AXIS_HALF_RANGE).contains(&c)) {
+                    if b.iter()
+                        .any(|&c| !(-AXIS_HALF_RANGE..AXIS_HALF_RANGE).contains(&c))
+                    {
                         continue;
                     }
                     let Some(&(start, len)) = self.blocks.get(&Grid::pack(b)) else {
@@ -643,9 +653,9 @@ fn fill_small_holes(
     for lp in loops {
         // A boundary loop runs along existing triangles' edges; the patch
         // must run the other way.
-        let tris: Vec<[u32; 3]> = match lp.as_slice() {
-            &[a, b, c] => vec![[a, c, b]],
-            &[a, b, c, d] => {
+        let tris: Vec<[u32; 3]> = match *lp.as_slice() {
+            [a, b, c] => vec![[a, c, b]],
+            [a, b, c, d] => {
                 if len2(a, c) <= len2(b, d) {
                     vec![[a, c, b], [a, d, c]]
                 } else {
