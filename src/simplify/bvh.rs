@@ -3,14 +3,18 @@
 //! original point) and ray casting (lighting).
 //!
 //! Input: triangle vertex positions as `f32` relative to an origin (see
-//! [`crate::scan::Origin`]). Output: a flattened node array in depth-first
-//! order whose siblings share one 64-byte cache line, and leaves of at most
-//! [`MAX_LEAF`] triangles stored contiguously as `v0, e1, e2` (the form
-//! Möller–Trumbore wants). Memory: 40 bytes per triangle plus at most `2 n`
-//! nodes of 32 bytes, i.e. at most `104 n` bytes. Built by one thread;
-//! queries take `&self` and run on any number of threads. Traversal is
-//! iterative with a fixed 64-entry stack; the builder caps the depth at 60
-//! by making a leaf, so the stack cannot overflow.
+//! [`crate::scan::Origin`]). Output: a binary SAH tree, built and then
+//! collapsed into a flattened four-wide tree (child bounds stored axis by
+//! axis so that one node's four slab tests run side by side), with leaves
+//! of at most [`MAX_LEAF`] triangles stored contiguously as `v0, e1, e2`
+//! (the form Möller–Trumbore wants). Memory: 40 bytes per triangle plus
+//! fewer wide nodes than leaves, 128 bytes each (about 15 bytes per
+//! triangle in practice, `128 n` at worst); the binary tree (32 bytes a
+//! node) exists only during the build. Built by one thread; queries take
+//! `&self` and run on any number of threads. Traversal is iterative with a
+//! fixed 96-entry stack; the builder caps the binary depth at 60, so the
+//! wide depth is at most 30 and the stack (three siblings per level)
+//! cannot overflow.
 //!
 //! Why binned SAH (Wald 2007, "On fast construction of SAH-based bounding
 //! volume hierarchies") rather than a Morton-ordered build (LBVH, Karras
@@ -34,10 +38,8 @@ const BINS: usize = 16;
 /// Cost of a traversal step relative to a triangle test, for the SAH.
 const TRAVERSAL_COST: f32 = 2.0;
 const MAX_DEPTH: usize = 60;
-const STACK: usize = 64;
 
 #[derive(Debug, Clone, Copy)]
-#[repr(C, align(32))]
 struct Node {
     min: [f32; 3],
     /// Interior: index of the left child (the right one follows it).
@@ -47,12 +49,6 @@ struct Node {
     /// Number of triangles; zero for interior nodes.
     count: u32,
 }
-
-/// Two sibling nodes in one 64-byte cache line: a traversal step tests
-/// both children, so it touches one line instead of two.
-#[derive(Debug, Clone, Copy)]
-#[repr(C, align(64))]
-struct Pair([Node; 2]);
 
 /// A ray, relative to the same origin as the triangles.
 #[derive(Debug, Clone, Copy)]
@@ -84,9 +80,8 @@ pub struct RayHit {
 /// See the module documentation.
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    /// Node `i` is `pairs[i / 2].0[i % 2]`; the root is node 0, node 1 is
-    /// unused, so that siblings (allocated together) share a pair.
-    pairs: Vec<Pair>,
+    /// The binary SAH tree collapsed to four children per node.
+    wide: Vec<Wide>,
     /// Per stored triangle: v0, e1 = v1 - v0, e2 = v2 - v0.
     tris: Vec<[[f32; 3]; 3]>,
     ids: Vec<u32>,
@@ -128,14 +123,12 @@ impl Bvh {
         let bounds: Vec<Aabb> = tri_pos.iter().map(Aabb::of).collect();
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut nodes = Vec::with_capacity(2 * n.max(1));
-        for _ in 0..2 {
-            nodes.push(Node {
-                min: [0.0; 3],
-                first: 0,
-                max: [0.0; 3],
-                count: 0,
-            });
-        }
+        nodes.push(Node {
+            min: [0.0; 3],
+            first: 0,
+            max: [0.0; 3],
+            count: 0,
+        });
         // Work items: (node, start, end, depth).
         let mut work = vec![(0usize, 0usize, n, 0usize)];
         while let Some((node, start, end, depth)) = work.pop() {
@@ -200,11 +193,9 @@ impl Bvh {
                 [v[0], sub3(v[1], v[0]), sub3(v[2], v[0])]
             })
             .collect();
+        let wide = if n == 0 { Vec::new() } else { collapse(&nodes) };
         Ok(Bvh {
-            pairs: nodes
-                .chunks(2)
-                .map(|c| Pair([c[0], c.get(1).copied().unwrap_or(c[0])]))
-                .collect(),
+            wide,
             tris,
             ids: order,
         })
@@ -214,33 +205,53 @@ impl Bvh {
         self.tris.len()
     }
 
+    /// Nodes of the four-wide tree.
     pub fn nodes(&self) -> usize {
-        2 * self.pairs.len() - 1
-    }
-
-    #[inline(always)]
-    fn node(&self, i: usize) -> Node {
-        self.pairs[i >> 1].0[i & 1]
+        self.wide.len()
     }
 
     /// The nearest point of the mesh to `p` within `max_dist`.
     pub fn nearest(&self, p: [f32; 3], max_dist: f32) -> Option<Hit> {
-        if self.tris.is_empty() {
+        if self.tris.is_empty() || self.wide.is_empty() {
             return None;
         }
         let mut best_d2 = max_dist * max_dist;
         let mut best: Option<Hit> = None;
-        let mut stack = [0u32; STACK];
-        let mut sp = 0usize;
-        let mut node = 0usize;
-        loop {
-            let nd = self.node(node);
-            if nd.count > 0 {
-                let first = nd.first as usize;
-                for (k, t) in self.tris[first..first + nd.count as usize]
-                    .iter()
-                    .enumerate()
-                {
+        let mut stack = [(0u32, 0.0f32); WIDE_STACK];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (ni, d2) = stack[sp];
+            if d2 > best_d2 {
+                continue;
+            }
+            let Some(w) = self.wide.get(ni as usize) else {
+                continue;
+            };
+            let mut dist = [0.0f32; 4];
+            for a in 0..3 {
+                for l in 0..4 {
+                    let below = w.min[a][l] - p[a];
+                    let above = p[a] - w.max[a][l];
+                    let d = if below > above { below } else { above };
+                    let d = if d > 0.0 { d } else { 0.0 };
+                    dist[l] += d * d;
+                }
+            }
+            let mut inner = [(0u32, 0.0f32); 4];
+            let mut ninner = 0;
+            for l in 0..4 {
+                if w.count[l] == EMPTY || dist[l] > best_d2 {
+                    continue;
+                }
+                if w.count[l] == 0 {
+                    inner[ninner] = (w.child[l], dist[l]);
+                    ninner += 1;
+                    continue;
+                }
+                let first = w.child[l] as usize;
+                let last = first + w.count[l] as usize;
+                for (k, t) in self.tris.get(first..last).unwrap_or(&[]).iter().enumerate() {
                     let (q, bary) = closest_on_triangle(p, t);
                     let d = sub3(q, p);
                     let d2 = dot3(d, d);
@@ -254,43 +265,24 @@ impl Bvh {
                         });
                     }
                 }
-            } else {
-                let l = nd.first as usize;
-                let (dl, dr) = (self.node(l).box_dist2(p), self.node(l + 1).box_dist2(p));
-                let (near, far, dn, df) = if dl <= dr {
-                    (l, l + 1, dl, dr)
-                } else {
-                    (l + 1, l, dr, dl)
-                };
-                if dn <= best_d2 {
-                    if df <= best_d2 && sp < STACK {
-                        stack[sp] = far as u32;
-                        sp += 1;
-                    }
-                    node = near;
-                    continue;
-                }
             }
-            // Pop the next node still closer than the best hit.
-            loop {
-                if sp == 0 {
-                    return best;
-                }
-                sp -= 1;
-                let n = stack[sp] as usize;
-                if self.node(n).box_dist2(p) <= best_d2 {
-                    node = n;
-                    break;
+            let inner = &mut inner[..ninner];
+            inner.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
+            for &(c, d) in inner.iter() {
+                if sp < WIDE_STACK {
+                    stack[sp] = (c, d);
+                    sp += 1;
                 }
             }
         }
+        best
     }
 
     /// The first hit along `ray` with `0 < t < tmax`.
     pub fn intersect(&self, ray: &Ray, tmax: f32) -> Option<RayHit> {
         let mut best = None;
         let mut tmax = tmax;
-        self.traverse(ray, &mut tmax, |hit| {
+        self.traverse(ray, &mut tmax, true, |hit| {
             best = Some(hit);
             false
         });
@@ -301,7 +293,7 @@ impl Bvh {
     pub fn occluded(&self, ray: &Ray, tmax: f32) -> bool {
         let mut tmax = tmax;
         let mut any = false;
-        self.traverse(ray, &mut tmax, |_| {
+        self.traverse(ray, &mut tmax, true, |_| {
             any = true;
             true
         });
@@ -311,73 +303,74 @@ impl Bvh {
     /// Every hit along `ray` with `0 < t < tmax`, in no particular order.
     pub fn all_hits(&self, ray: &Ray, tmax: f32, out: &mut Vec<RayHit>) {
         out.clear();
-        let mut stack = [0u32; STACK];
-        let mut sp = 0usize;
-        let inv = inv_dir(ray.dir);
-        let mut node = 0usize;
-        if self.tris.is_empty() {
-            return;
-        }
-        loop {
-            let nd = self.node(node);
-            if nd.slab(ray.origin, inv, tmax) {
-                if nd.count > 0 {
-                    let first = nd.first as usize;
-                    for (k, t) in self.tris[first..first + nd.count as usize]
-                        .iter()
-                        .enumerate()
-                    {
-                        if let Some((tt, u, v)) = moller_trumbore(ray, t, tmax) {
-                            out.push(RayHit {
-                                tri: self.ids[first + k],
-                                t: tt,
-                                u,
-                                v,
-                            });
-                        }
-                    }
-                } else if sp + 1 < STACK {
-                    stack[sp] = nd.first + 1;
-                    sp += 1;
-                    node = nd.first as usize;
-                    continue;
-                }
-            }
-            if sp == 0 {
-                return;
-            }
-            sp -= 1;
-            node = stack[sp] as usize;
-        }
+        let mut tmax = tmax;
+        self.traverse(ray, &mut tmax, false, |hit| {
+            out.push(hit);
+            false
+        });
     }
 
-    /// Front-to-back traversal; `on_hit` is called with each hit closer than
-    /// the current `tmax` (which then shrinks to it) and stops the traversal
-    /// by returning true.
+    /// Front-to-back traversal of the four-wide tree; `on_hit` is called
+    /// with each hit closer than the current `tmax` (which then shrinks to
+    /// it) and stops the traversal by returning true.
     #[inline]
-    fn traverse(&self, ray: &Ray, tmax: &mut f32, mut on_hit: impl FnMut(RayHit) -> bool) {
-        if self.tris.is_empty() {
+    /// With `shrink` false, `tmax` stays put and every hit is reported.
+    fn traverse(
+        &self,
+        ray: &Ray,
+        tmax: &mut f32,
+        shrink: bool,
+        mut on_hit: impl FnMut(RayHit) -> bool,
+    ) {
+        if self.tris.is_empty() || self.wide.is_empty() {
             return;
         }
         let inv = inv_dir(ray.dir);
-        // Far children with their entry distance, so that a pop is skipped
-        // by one comparison once a closer hit has shrunk `tmax`.
-        let mut stack = [(0u32, 0.0f32); STACK];
-        let mut sp = 0usize;
-        let mut node = 0usize;
-        if !self.node(0).slab(ray.origin, inv, *tmax) {
-            return;
-        }
-        loop {
-            let nd = self.node(node);
-            if nd.count > 0 {
-                let first = nd.first as usize;
-                for (k, t) in self.tris[first..first + nd.count as usize]
-                    .iter()
-                    .enumerate()
-                {
+        let o = ray.origin;
+        let mut stack = [(0u32, 0.0f32); WIDE_STACK];
+        let mut sp = 1usize;
+        while sp > 0 {
+            sp -= 1;
+            let (ni, tn) = stack[sp];
+            if tn > *tmax {
+                continue;
+            }
+            let Some(w) = self.wide.get(ni as usize) else {
+                continue;
+            };
+            // Four slab tests side by side; written lane-wise so that the
+            // compiler keeps them in one vector register per quantity.
+            let mut t0 = [0.0f32; 4];
+            let mut t1 = [*tmax; 4];
+            for a in 0..3 {
+                for l in 0..4 {
+                    let ta = (w.min[a][l] - o[a]) * inv[a];
+                    let tb = (w.max[a][l] - o[a]) * inv[a];
+                    let (lo, hi) = if ta < tb { (ta, tb) } else { (tb, ta) };
+                    t0[l] = if lo > t0[l] { lo } else { t0[l] };
+                    t1[l] = if hi < t1[l] { hi } else { t1[l] };
+                }
+            }
+            // Leaves are intersected at once; interior children are pushed
+            // far to near so that the nearest is popped first.
+            let mut inner = [(0u32, 0.0f32); 4];
+            let mut ninner = 0;
+            for l in 0..4 {
+                if !(t0[l] <= t1[l]) || w.count[l] == EMPTY {
+                    continue;
+                }
+                if w.count[l] == 0 {
+                    inner[ninner] = (w.child[l], t0[l]);
+                    ninner += 1;
+                    continue;
+                }
+                let first = w.child[l] as usize;
+                let last = first + w.count[l] as usize;
+                for (k, t) in self.tris.get(first..last).unwrap_or(&[]).iter().enumerate() {
                     if let Some((tt, u, v)) = moller_trumbore(ray, t, *tmax) {
-                        *tmax = tt;
+                        if shrink {
+                            *tmax = tt;
+                        }
                         if on_hit(RayHit {
                             tri: self.ids[first + k],
                             t: tt,
@@ -388,98 +381,110 @@ impl Bvh {
                         }
                     }
                 }
-            } else {
-                let l = nd.first as usize;
-                let [cl, cr] = self.pairs[l >> 1].0;
-                let tl = cl.slab_entry(ray.origin, inv, *tmax);
-                let tr = cr.slab_entry(ray.origin, inv, *tmax);
-                // A miss is +inf, so the order puts misses last.
-                let (near, far, tn, tf) = if tl <= tr {
-                    (l, l + 1, tl, tr)
-                } else {
-                    (l + 1, l, tr, tl)
-                };
-                if tn < f32::INFINITY {
-                    if tf < f32::INFINITY && sp < STACK {
-                        stack[sp] = (far as u32, tf);
-                        sp += 1;
-                    }
-                    node = near;
-                    continue;
-                }
             }
-            loop {
-                if sp == 0 {
-                    return;
-                }
-                sp -= 1;
-                let (n, t) = stack[sp];
-                if t <= *tmax {
-                    node = n as usize;
-                    break;
+            let inner = &mut inner[..ninner];
+            inner.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
+            for &(c, t) in inner.iter() {
+                if sp < WIDE_STACK {
+                    stack[sp] = (c, t);
+                    sp += 1;
                 }
             }
         }
     }
 }
 
-impl Node {
-    #[inline]
-    fn box_dist2(&self, p: [f32; 3]) -> f32 {
-        let mut d2 = 0.0;
-        for a in 0..3 {
-            let d = (self.min[a] - p[a]).max(0.0).max(p[a] - self.max[a]);
-            d2 += d * d;
-        }
-        d2
-    }
+/// Marks an unused child slot of a [`Wide`] node.
+const EMPTY: u32 = u32::MAX;
+/// A four-wide tree over at most 60 binary levels has at most 30 levels,
+/// each leaving at most three siblings on the stack.
+const WIDE_STACK: usize = 96;
 
-    /// Entry distance of the ray into the box, if it enters before `tmax`.
-    /// Written with plain comparisons rather than `f32::min`/`max` (whose
-    /// NaN rules cost extra instructions): a NaN slab bound (`0 * inf`, a
-    /// ray in a box face's plane) compares false and leaves `t0`/`t1` as
-    /// they were, i.e. that axis does not clip.
-    #[inline(always)]
-    fn slab_t(&self, o: [f32; 3], inv: [f32; 3], tmax: f32) -> Option<f32> {
-        let mut t0 = 0.0f32;
-        let mut t1 = tmax;
+/// A node of the four-wide tree: the bounds of its four children, axis by
+/// axis, in structure-of-arrays form (two cache lines).
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(64))]
+struct Wide {
+    min: [[f32; 4]; 3],
+    max: [[f32; 4]; 3],
+    /// Interior child: its node index; leaf child: its first triangle.
+    child: [u32; 4],
+    /// 0 for an interior child, the triangle count for a leaf, [`EMPTY`].
+    count: [u32; 4],
+}
+
+/// Collapses the binary tree into a four-wide one (Wald et al. 2008,
+/// "Getting rid of packets"): each wide node takes a binary node's
+/// children and keeps opening the largest interior one until it holds four.
+/// Halving the depth halves the dependent node fetches of a ray, which
+/// dominate its cost once the tree outgrows the caches.
+fn collapse(nodes: &[Node]) -> Vec<Wide> {
+    let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
+    let empty = Wide {
+        min: [[0.0; 4]; 3],
+        max: [[0.0; 4]; 3],
+        child: [0; 4],
+        count: [EMPTY; 4],
+    };
+    let Some(root) = nodes.first() else {
+        return wide;
+    };
+    wide.push(empty);
+    let area = |n: &Node| {
+        let d = sub3(n.max, n.min);
+        d[0] * d[1] + d[1] * d[2] + d[2] * d[0]
+    };
+    let mut work = vec![(0usize, 0usize)];
+    if root.count > 0 {
+        // A single-leaf tree: one wide node with one leaf slot.
+        work.clear();
+        let w = &mut wide[0];
         for a in 0..3 {
-            let ta = (self.min[a] - o[a]) * inv[a];
-            let tb = (self.max[a] - o[a]) * inv[a];
-            let (lo, hi) = if ta < tb { (ta, tb) } else { (tb, ta) };
-            if lo > t0 {
-                t0 = lo;
+            w.min[a][0] = root.min[a];
+            w.max[a][0] = root.max[a];
+        }
+        w.child[0] = root.first;
+        w.count[0] = root.count;
+    }
+    while let Some((bin, wi)) = work.pop() {
+        let l = nodes[bin].first as usize;
+        let mut kids: Vec<usize> = vec![l, l + 1];
+        while kids.len() < 4 {
+            let best = kids
+                .iter()
+                .enumerate()
+                .filter(|(_, &k)| nodes[k].count == 0)
+                .max_by(|a, b| area(&nodes[*a.1]).total_cmp(&area(&nodes[*b.1])))
+                .map(|(i, _)| i);
+            let Some(i) = best else {
+                break;
+            };
+            let k = kids.swap_remove(i);
+            let f = nodes[k].first as usize;
+            kids.push(f);
+            kids.push(f + 1);
+        }
+        let mut w = empty;
+        for (slot, &k) in kids.iter().enumerate() {
+            let n = nodes[k];
+            for a in 0..3 {
+                w.min[a][slot] = n.min[a];
+                w.max[a][slot] = n.max[a];
             }
-            if hi < t1 {
-                t1 = hi;
+            if n.count > 0 {
+                w.child[slot] = n.first;
+                w.count[slot] = n.count;
+            } else {
+                let id = wide.len();
+                wide.push(empty);
+                w.child[slot] = id as u32;
+                w.count[slot] = 0;
+                work.push((k, id));
             }
         }
-        (t0 <= t1).then_some(t0)
+        wide[wi] = w;
     }
-
-    /// [`Node::slab_t`] with a miss as `+inf`.
-    #[inline(always)]
-    fn slab_entry(&self, o: [f32; 3], inv: [f32; 3], tmax: f32) -> f32 {
-        let mut t0 = 0.0f32;
-        let mut t1 = tmax;
-        for a in 0..3 {
-            let ta = (self.min[a] - o[a]) * inv[a];
-            let tb = (self.max[a] - o[a]) * inv[a];
-            let (lo, hi) = if ta < tb { (ta, tb) } else { (tb, ta) };
-            t0 = if lo > t0 { lo } else { t0 };
-            t1 = if hi < t1 { hi } else { t1 };
-        }
-        if t0 <= t1 {
-            t0
-        } else {
-            f32::INFINITY
-        }
-    }
-
-    #[inline]
-    fn slab(&self, o: [f32; 3], inv: [f32; 3], tmax: f32) -> bool {
-        self.slab_t(o, inv, tmax).is_some()
-    }
+    wide
 }
 
 #[inline]
