@@ -356,7 +356,9 @@ impl Bvh {
             let mut inner = [(0u32, 0.0f32); 4];
             let mut ninner = 0;
             for l in 0..4 {
-                if !(t0[l] <= t1[l]) || w.count[l] == EMPTY {
+                // `t0 > t1` is a miss; t0/t1 are never NaN here (see the
+                // comparisons above), so this is `!(t0 <= t1)`.
+                if t0[l] > t1[l] || w.count[l] == EMPTY {
                     continue;
                 }
                 if w.count[l] == 0 {
