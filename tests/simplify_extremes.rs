@@ -150,6 +150,9 @@ fn ten_million_occupied_cells() {
         c.add_points(&b).unwrap();
     }
     assert_eq!(c.cells(), side * side);
+    // The documented memory figure: a 184-byte record, its 8-byte key and
+    // a 15-byte hash slot per occupied cell.
+    assert_eq!(ivga::simplify::cluster::BYTES_PER_CELL, 207);
     let cl = c.finish().unwrap();
     assert_eq!(cl.stats.cells, (side * side) as u64);
     // Spot-check: each representative sits at its point (one point per

@@ -696,7 +696,8 @@ pub struct Clustering {
 /// a closed triangulated surface has two triangles per vertex (Euler), so
 /// the count scales as `h^-2`. The occupancy is measured on the sample at a
 /// probe size fine enough to see the surface's area but coarse enough that
-/// the sample fills its cells (at least 8 sample points per cell), then
+/// the sample fills its cells (halving from a quarter of the diagonal while
+/// the sample has at least 16 points per occupied cell), then
 /// scaled to `h = h_probe sqrt(2 cells_probe / target)`.
 pub fn cell_for_triangles(sample: &[[f64; 3]], target: u64) -> Result<f64> {
     if target == 0 {
