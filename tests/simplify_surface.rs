@@ -44,7 +44,10 @@ fn torus_without_normals_gets_one_oriented_surface() {
     let run = run_points(std::slice::from_ref(&pts), 0.05).unwrap();
     let q = &run.quality;
     eprintln!("{q:#?}\n{:#?}", run.stats);
-    assert_eq!(run.stats.estimated_normals, run.mesh.positions.len() as u64);
+    assert_eq!(
+        run.stats.estimated_normals,
+        run.clustering.positions.len() as u64
+    );
     assert!(q.beyond_one_cell <= 0.01, "{}", q.beyond_one_cell);
     assert!(q.overlap_fraction <= 1e-3, "overlap {}", q.overlap_fraction);
     assert_eq!(q.topology.non_manifold_edges, 0);
@@ -134,4 +137,36 @@ fn sharded_pass_one_equals_the_sequential_one() {
         assert_eq!(a.positions[i], b.positions[j]);
         assert_eq!(a.counts[i], b.counts[j]);
     }
+}
+
+/// Scanner-like noise: every point moved along its normal by up to +-0.2
+/// cell and its normal tilted by up to ~6 degrees. The surface stays one
+/// closed layer: noise below a cell averages out in the quadrics, and the
+/// umbrellas see the same height fields.
+#[test]
+fn noisy_torus_stays_one_closed_layer() {
+    let mut pts = torus(200_000, 1.0, 0.4, [0.0; 3], 10);
+    let mut rng = Rng(11);
+    let h = 0.05;
+    for (p, n) in pts.positions.iter_mut().zip(pts.normals.iter_mut()) {
+        let s = (rng.f64() - 0.5) * 0.4 * h;
+        for a in 0..3 {
+            p[a] += s * n[a] as f64;
+        }
+        let tilt = [rng.f64() - 0.5, rng.f64() - 0.5, rng.f64() - 0.5].map(|x| (x * 0.2) as f32);
+        let m = [n[0] + tilt[0], n[1] + tilt[1], n[2] + tilt[2]];
+        let l = (m[0] * m[0] + m[1] * m[1] + m[2] * m[2]).sqrt();
+        *n = m.map(|x| x / l);
+    }
+    let run = run_points(std::slice::from_ref(&pts), h).unwrap();
+    let q = &run.quality;
+    eprintln!("{q:#?}");
+    assert!(q.beyond_one_cell <= 0.01, "{}", q.beyond_one_cell);
+    assert!(q.overlap_fraction <= 1e-3, "overlap {}", q.overlap_fraction);
+    assert_eq!(q.topology.non_manifold_edges, 0);
+    assert!(q.normal_disagreement <= 1e-3, "{}", q.normal_disagreement);
+    assert_eq!(q.topology.boundary_loops, 0);
+    assert_eq!(q.triangles, 2 * q.vertices);
+    // The noise is uniform on +-0.2 cell: its mean absolute value is 0.1.
+    assert!(q.mean_distance_cells < 0.15, "{}", q.mean_distance_cells);
 }

@@ -23,11 +23,17 @@ pub struct Quadric {
 
 /// Eigenvalues below `PSEUDO_INVERSE_EPS * largest` are treated as zero.
 /// Lindstrom (2000, section 3.2) drops singular values that are small
-/// relative to the largest; 1e-3 keeps the minimiser within about a
-/// thousand cell widths of the mean along a direction before the clamp, and
-/// discards directions along which the planes barely vary (flat and
-/// line-like cells), where the mean is the better answer.
-pub const PSEUDO_INVERSE_EPS: f64 = 1e-3;
+/// relative to the largest, keeping the mean along those directions. The
+/// threshold separates features from noise. A crease (equal point counts on
+/// two planes whose normals differ by `theta`) has eigenvalues
+/// `1 +- cos theta`, a ratio of `tan^2(theta / 2)`: 0.05 keeps every crease
+/// sharper than 25 degrees. A flat cell whose normals scatter by about `s`
+/// radians (scan noise) has tangential eigenvalues of order `s^2 / 4` of the
+/// largest: 1e-3 already "constrains" the tangent directions at 4 degrees
+/// of scatter and throws the representative about the cell (measured: a
+/// torus with ~6 degrees of normal noise got 68 boundary loops and 0.15%
+/// overlap at 1e-3, none at 0.05; see `tests/simplify_surface.rs`).
+pub const PSEUDO_INVERSE_EPS: f64 = 0.05;
 
 impl Quadric {
     /// Adds `w * (n . x - d)^2` for a unit normal `n`.

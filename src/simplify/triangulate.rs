@@ -31,6 +31,11 @@
 //! than that stay, and they are where the scan has holes (no umbrella
 //! proposes a triangle across a gap wider than [`Params::max_edge_cells`]).
 //!
+//! Before the umbrellas, representatives closer than
+//! [`Params::weld_cells`] with agreeing normals are welded: a noisy scan
+//! fills a slab of cells around its surface, and the representatives of
+//! cells stacked across it land almost on top of each other.
+//!
 //! Normals: points without normals get the normal of the local covariance
 //! of the neighbouring representatives (principal component analysis),
 //! oriented by propagation along a minimum spanning tree of the neighbour
@@ -68,6 +73,12 @@ pub struct Params {
     pub max_edge_cells: f32,
     /// Half-angle of the normal cone of a height-field patch.
     pub cone_deg: f32,
+    /// Representatives closer than this (in cells) with agreeing normals
+    /// are welded into one before triangulating. A noisy scan fills a slab
+    /// of cells around its surface, and the quadrics pull the
+    /// representatives of cells stacked across the slab onto nearly the
+    /// same point: left apart, they make slivers and stacked umbrellas.
+    pub weld_cells: f32,
 }
 
 impl Default for Params {
@@ -76,6 +87,7 @@ impl Default for Params {
             radius_cells: 2,
             max_edge_cells: 2.5,
             cone_deg: 60.0,
+            weld_cells: 0.5,
         }
     }
 }
@@ -92,6 +104,8 @@ pub struct TriangulationStats {
     pub candidates: u64,
     pub accepted_by_vote: [u64; 3],
     pub holes_filled: u64,
+    /// Representatives welded into a neighbour.
+    pub welded: u64,
 }
 
 #[derive(Clone, Copy)]
@@ -203,16 +217,30 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
     }
     let nb = Neighbourhood::new(&c.keys, params.radius_cells);
     let h = c.grid.cell as f32;
-    let pos = &c.positions;
 
     let normals = estimate_normals(c, &nb, &mut stats);
+    let (alive, welded_pos) = weld(c, &nb, &normals, params.weld_cells * h);
+    stats.welded = alive.iter().filter(|a| !**a).count() as u64;
+    let pos = &welded_pos;
 
     let cos_cone = params.cone_deg.to_radians().cos();
     let max_edge = params.max_edge_cells * h;
     let umbrellas: Vec<Vec<[u32; 3]>> = (0..n)
         .into_par_iter()
         .map_init(Vec::new, |scratch, i| {
-            umbrella(i, pos, &normals, &nb, scratch, cos_cone, max_edge)
+            if alive[i] {
+                let ctx = Umbrellas {
+                    pos,
+                    normals: &normals,
+                    alive: &alive,
+                    nb: &nb,
+                    cos_cone,
+                    max_edge,
+                };
+                umbrella(i, &ctx, scratch)
+            } else {
+                Vec::new()
+            }
         })
         .collect();
 
@@ -285,17 +313,33 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
             c.grid.cell
         )));
     }
-    Ok((
-        Mesh {
-            origin: c.grid.origin,
-            cell: c.grid.cell,
-            positions: c.positions.clone(),
-            normals,
-            colors: c.colors.clone(),
-            triangles,
-        },
-        stats,
-    ))
+    // Keep the vertices the triangles use, in their original order.
+    let mut remap = vec![u32::MAX; n];
+    for t in &triangles {
+        for &v in t {
+            remap[v as usize] = 0;
+        }
+    }
+    let mut mesh = Mesh {
+        origin: c.grid.origin,
+        cell: c.grid.cell,
+        ..Default::default()
+    };
+    for (i, r) in remap.iter_mut().enumerate() {
+        if *r == 0 {
+            *r = mesh.positions.len() as u32;
+            mesh.positions.push(pos[i]);
+            mesh.normals.push(normals[i]);
+            if let Some(col) = c.colors.get(i) {
+                mesh.colors.push(*col);
+            }
+        }
+    }
+    mesh.triangles = triangles
+        .iter()
+        .map(|t| t.map(|v| remap[v as usize]))
+        .collect();
+    Ok((mesh, stats))
 }
 
 /// The triangles accepted around each vertex, as angular wedges in the
@@ -404,6 +448,65 @@ fn dkey(a: u32, b: u32) -> u64 {
 #[inline]
 fn ukey(a: u32, b: u32) -> u64 {
     dkey(a.min(b), a.max(b))
+}
+
+/// Welds representatives closer than `radius` whose normals agree within
+/// 60 degrees (or that lack one), heaviest cell first: the survivor moves
+/// to the count-weighted mean of what it absorbed. Returns which vertices
+/// survive and the positions (absorbed ones keep theirs, unused).
+fn weld(
+    c: &Clustering,
+    nb: &Neighbourhood,
+    normals: &[[f32; 3]],
+    radius: f32,
+) -> (Vec<bool>, Vec<[f32; 3]>) {
+    let n = c.positions.len();
+    let mut alive = vec![true; n];
+    let mut pos = c.positions.clone();
+    if radius <= 0.0 {
+        return (alive, pos);
+    }
+    let mut done = vec![false; n];
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.sort_by(|&a, &b| {
+        c.counts[b as usize]
+            .cmp(&c.counts[a as usize])
+            .then(a.cmp(&b))
+    });
+    let mut scratch = Vec::new();
+    for &i in &order {
+        let i = i as usize;
+        done[i] = true;
+        if !alive[i] {
+            continue;
+        }
+        nb.around(i, &mut scratch);
+        let p = c.positions[i];
+        let ni = normals[i];
+        let mut w = c.counts[i] as f64;
+        let mut acc = p.map(|x| x as f64 * w);
+        for &j in &scratch {
+            let j = j as usize;
+            if done[j] || !alive[j] {
+                continue;
+            }
+            let d = sub3(c.positions[j], p);
+            let nj = normals[j];
+            let agree = ni == [0.0; 3] || nj == [0.0; 3] || dot3(ni, nj) >= 0.5;
+            if dot3(d, d) < radius * radius && agree {
+                alive[j] = false;
+                let wj = c.counts[j] as f64;
+                for a in 0..3 {
+                    acc[a] += c.positions[j][a] as f64 * wj;
+                }
+                w += wj;
+            }
+        }
+        if w > 0.0 {
+            pos[i] = acc.map(|x| (x / w) as f32);
+        }
+    }
+    (alive, pos)
 }
 
 /// Smallest angle's sine-like measure: `2 area / longest edge^2`, 0 for
@@ -552,15 +655,24 @@ fn estimate_normals(
 /// The triangles around representative `i` in the 2D Delaunay
 /// triangulation of its height-field neighbourhood, oriented along its
 /// normal.
-fn umbrella(
-    i: usize,
-    pos: &[[f32; 3]],
-    normals: &[[f32; 3]],
-    nb: &Neighbourhood,
-    scratch: &mut Vec<u32>,
+struct Umbrellas<'a> {
+    pos: &'a [[f32; 3]],
+    normals: &'a [[f32; 3]],
+    alive: &'a [bool],
+    nb: &'a Neighbourhood<'a>,
     cos_cone: f32,
     max_edge: f32,
-) -> Vec<[u32; 3]> {
+}
+
+fn umbrella(i: usize, ctx: &Umbrellas, scratch: &mut Vec<u32>) -> Vec<[u32; 3]> {
+    let Umbrellas {
+        pos,
+        normals,
+        alive,
+        nb,
+        cos_cone,
+        max_edge,
+    } = *ctx;
     let n = normals[i];
     if n == [0.0; 3] {
         return Vec::new();
@@ -585,6 +697,9 @@ fn umbrella(
         id: i as u32,
     });
     for &j in scratch.iter() {
+        if !alive[j as usize] {
+            continue;
+        }
         let d = sub3(pos[j as usize], p);
         let dist2 = dot3(d, d);
         if dist2 > max_edge * max_edge || dist2 == 0.0 {
