@@ -175,7 +175,7 @@ fn bench_cluster(c: &mut Criterion) {
 
 /// Triangulation and tree building of a low-resolution mesh, timed
 /// separately (the issue asks for both): a torus sampled by 1M points with
-/// normals, cells of 0.01 (about 210k representatives).
+/// normals, cells of 0.01 (about 190k representatives, 380k triangles).
 fn bench_lowres(c: &mut Criterion) {
     let mut rng = Rng(3);
     let tau = std::f32::consts::TAU;
@@ -206,7 +206,7 @@ fn bench_lowres(c: &mut Criterion) {
     let clustering = cl.finish().unwrap();
     let params = ivga::simplify::triangulate::Params::default();
     let (mesh, _) = ivga::simplify::triangulate::triangulate(&clustering, &params).unwrap();
-    let mut g = c.benchmark_group("lowres_torus_210k_vertices");
+    let mut g = c.benchmark_group("lowres_torus_1m_points");
     g.sample_size(10);
     g.throughput(Throughput::Elements(clustering.positions.len() as u64));
     g.bench_function("triangulate", |b| {
