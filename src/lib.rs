@@ -8,6 +8,7 @@
 //! - [`scan`]: bytes on disk -> point and face batches (PLY, XYZ, `.conf`);
 //! - [`pipeline`]: bounded parallel streaming of those batches, memory maps;
 //! - [`synth`]: procedural scans with exact geometry, for tests and benchmarks;
+//! - [`simplify`]: vertex clustering, triangulation, the triangle tree, quality;
 //! - [`format`]: the `.ivga` container (raw layer and checked layer);
 //! - [`geom`]: small geometric queries shared by stages (nearest neighbours).
 
@@ -16,6 +17,7 @@ pub mod format;
 pub mod geom;
 pub mod pipeline;
 pub mod scan;
+pub mod simplify;
 pub mod synth;
 
 pub use error::{Error, Location, Result};
