@@ -31,7 +31,7 @@ pub struct Args {
 #[derive(clap::Args, Debug, Clone)]
 pub struct PipelineArgs {
     /// Size of one parallel work unit, in MiB.
-    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u64).range(1..=1024))]
     pub chunk_mib: u64,
     /// Work units in flight at most (memory bound: see `ivga::pipeline`);
     /// default 2 x threads + 2.

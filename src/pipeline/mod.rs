@@ -17,11 +17,16 @@
 //! where `batch_bytes` is the size of a span's parsed batch: at most 45 bytes
 //! per point (24 of f64 position, 12 of normal, 1 of flag, 4 of colour,
 //! plus vector slack), i.e. `batch_bytes(c) <= 45 * c / record_bytes`, and
-//! for faces 12 bytes per triangle. With the defaults (8 MiB spans,
-//! `window = 2 x workers + 2`) on 2 workers that is 6 spans, about 48 MiB of
+//! for faces 12 bytes per triangle. With the defaults (4 MiB spans,
+//! `window = 2 x workers + 2`) on 2 workers that is 6 spans, about 24 MiB of
 //! mapped pages plus, for a binary PLY with normals (24-byte records), about
-//! 90 MiB of batches. Header state and per-source tables (e.g. a range grid)
+//! 45 MiB of batches. Header state and per-source tables (e.g. a range grid)
 //! come on top and are documented by each source.
+//!
+//! Why 4 MiB: measured on a 2-core VM (docs/bench/), 2-4 MiB spans read a
+//! binary PLY fastest; 8 MiB and more spend the difference in page faults
+//! of freshly allocated batch vectors and in cache misses, 1 MiB in
+//! per-span overhead.
 //!
 //! Threads: one producer (spawned here), `workers` rayon threads (the global
 //! pool), and the caller's thread as the consumer.
@@ -50,7 +55,7 @@ impl Default for Config {
     fn default() -> Self {
         let workers = rayon::current_num_threads().max(1);
         Config {
-            chunk_bytes: 8 << 20,
+            chunk_bytes: 4 << 20,
             window: 2 * workers + 2,
         }
     }
