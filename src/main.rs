@@ -38,6 +38,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    ivga::pipeline::mmap::tune_allocator();
     let cli = Cli::parse();
     let g = &cli.global;
     let result = match cli.command {

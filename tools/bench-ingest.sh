@@ -10,7 +10,8 @@
 # (skipped with a note if .venv-open3d is missing), and disk space in
 # bench-data/ (about 30 bytes per point per binary file, 60 per text file).
 # Open3D is only run where its resident memory (about 105 bytes per point,
-# measured) fits in 60% of RAM.
+# measured) fits in 60% of RAM. IVGA_BENCH_NO_GENERATE=1 skips the files
+# that are missing instead of generating them.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 sizes=("${@:-20000000 200000000}")
@@ -35,6 +36,7 @@ echo "# Ingestion benchmark, $day"
 echo
 echo "Machine: $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)), $((mem_kb / 1024 / 1024)) GiB RAM, $(uname -sr)."
 echo "Command: \`tools/bench-ingest.sh ${sizes[*]}\`. Warm page cache (each file is read by \`cat\` first)."
+echo "Load average at start: $(cut -d' ' -f1-3 /proc/loadavg) (other jobs on the machine lower every figure below)."
 echo "\`ivga\` figures are from \`ivga inspect --json\`; peak memory is the process's VmHWM."
 echo
 echo "| file | points | bytes | cat GB/s | ivga s | ivga MB/s | ivga Mpts/s | ivga / cat | peak RSS MiB | Open3D Mpts/s | Open3D MB/s | Open3D RSS MiB | ivga / Open3D |"
@@ -48,6 +50,10 @@ for n in "${sizes[@]}"; do
             ply-ascii) f=$data/statue-$n-ascii.ply ;;
             xyz) f=$data/statue-$n.xyz ;;
         esac
+        if [ ! -f "$f" ] && [ -n "${IVGA_BENCH_NO_GENERATE:-}" ]; then
+            echo "| $(basename "$f") | not generated (IVGA_BENCH_NO_GENERATE) |" >>"$out"
+            continue
+        fi
         if [ ! -f "$f" ]; then
             $ivga --quiet generate --shape statue --points "$n" --seed 1 --noise 0.0005 --float --format "$fmt" -o "$f"
         fi

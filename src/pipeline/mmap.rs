@@ -139,3 +139,28 @@ pub fn peak_rss_bytes() -> Option<u64> {
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
 }
+
+/// Keeps the allocator from returning batch-sized blocks to the kernel.
+///
+/// Every span in flight owns a batch of a few MiB. glibc serves blocks that
+/// large with `mmap` and unmaps them on free, so each new batch would fault
+/// in (and the kernel zero) fresh pages: on a binary PLY that doubled the
+/// system time of a pass (85,000 minor faults for 20M points, 23,000 with
+/// this). Raising the mmap and trim thresholds above the largest batch keeps
+/// freed batches in the heap for the next span. The pipeline's memory bound
+/// is unchanged: it is set by the window, not by the allocator.
+///
+/// Call once at start-up, before threads are spawned. Does nothing on
+/// allocators other than glibc's.
+pub fn tune_allocator() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        const THRESHOLD: libc::c_int = 64 << 20;
+        // SAFETY: mallopt only changes allocator parameters; it is called
+        // before any other thread exists, so no allocation races with it.
+        unsafe {
+            libc::mallopt(libc::M_MMAP_THRESHOLD, THRESHOLD);
+            libc::mallopt(libc::M_TRIM_THRESHOLD, 4 * THRESHOLD);
+        }
+    }
+}
