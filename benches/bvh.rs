@@ -3,8 +3,15 @@
 //! and of pass 1 (quadric clustering) over in-memory point batches.
 //!
 //! Run: `cargo bench --bench bvh -- --quick`. Throughput is reported per
-//! element (query, ray or point), on one thread.
+//! element (query, ray or point). The tree runs on one thread and is
+//! timed by that thread's CPU time (throughput per CPU second), not wall
+//! time: the benchmark machines are shared, and wall time there measures
+//! the neighbours as much as the code; clustering and triangulation use
+//! the rayon pool and are timed by wall time. Query
+//! sets are generated before timing; the fraction of rays that hit is
+//! printed with them.
 
+use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
 use ivga::scan::{NormalSource, PointBatch};
 use ivga::simplify::bvh::{Bvh, Ray};
@@ -63,12 +70,90 @@ fn unit(rng: &mut Rng) -> [f32; 3] {
     }
 }
 
-fn bench_bvh(c: &mut Criterion) {
+/// CPU time of the calling thread (`CLOCK_THREAD_CPUTIME_ID`), in ns.
+struct ThreadCpu;
+
+fn thread_cpu_ns() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec for the call's duration,
+    // and this clock id is supported by Linux since 2.6.12.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    assert_eq!(rc, 0, "clock_gettime(CLOCK_THREAD_CPUTIME_ID) failed");
+    ts.tv_sec as f64 * 1e9 + ts.tv_nsec as f64
+}
+
+impl Measurement for ThreadCpu {
+    type Intermediate = f64;
+    type Value = f64;
+    fn start(&self) -> f64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, start: f64) -> f64 {
+        thread_cpu_ns() - start
+    }
+    fn add(&self, a: &f64, b: &f64) -> f64 {
+        a + b
+    }
+    fn zero(&self) -> f64 {
+        0.0
+    }
+    fn to_f64(&self, v: &f64) -> f64 {
+        *v
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &CpuFormatter
+    }
+}
+
+/// Prints CPU nanoseconds as `cpu-ms` and throughputs per CPU second.
+struct CpuFormatter;
+
+impl ValueFormatter for CpuFormatter {
+    fn scale_values(&self, _typical: f64, values: &mut [f64]) -> &'static str {
+        values.iter_mut().for_each(|v| *v *= 1e-6);
+        "cpu-ms"
+    }
+    fn scale_throughputs(&self, _typical: f64, t: &Throughput, values: &mut [f64]) -> &'static str {
+        let n = match *t {
+            Throughput::Bytes(n) | Throughput::BytesDecimal(n) | Throughput::Elements(n) => n,
+        };
+        // ns per iteration -> millions of elements per CPU second.
+        values.iter_mut().for_each(|v| *v = n as f64 * 1e3 / *v);
+        match t {
+            Throughput::Elements(_) => "M/cpu-s",
+            _ => "MB/cpu-s",
+        }
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns"
+    }
+}
+
+fn hit_fraction(bvh: &Bvh, rays: &[Ray]) -> f64 {
+    let hits = rays
+        .iter()
+        .filter(|r| bvh.intersect(r, f32::INFINITY).is_some())
+        .count();
+    hits as f64 / rays.len() as f64
+}
+
+fn bench_bvh(c: &mut Criterion<ThreadCpu>) {
     let (pos, nrm, tris) = torus_mesh(250, 200);
     let mut g = c.benchmark_group("bvh_100k");
     g.throughput(Throughput::Elements(tris.len() as u64));
     g.bench_function("build_binned_sah", |b| b.iter(|| Bvh::build(&pos, &tris)));
     let bvh = Bvh::build(&pos, &tris).unwrap();
+    eprintln!(
+        "tree: {} triangles, {} wide nodes, depth {}, {} bytes ({:.1} per triangle)",
+        bvh.triangles(),
+        bvh.nodes(),
+        bvh.depth(),
+        bvh.bytes(),
+        bvh.bytes() as f64 / bvh.triangles() as f64
+    );
 
     // Points near the surface: a vertex moved off the surface by up to
     // 0.01 (about half a triangle edge) along a random direction.
@@ -103,7 +188,32 @@ fn bench_bvh(c: &mut Criterion) {
             }
         })
         .collect();
+    // Fully incoherent rays: uniform origins in the torus's bounding box
+    // (2.8 x 2.8 x 0.8), uniform directions.
+    let rays_box: Vec<Ray> = (0..100_000)
+        .map(|_| Ray {
+            origin: [
+                rng.f32() * 2.8 - 1.4,
+                rng.f32() * 2.8 - 1.4,
+                rng.f32() * 0.8 - 0.4,
+            ],
+            dir: unit(&mut rng),
+        })
+        .collect();
+    eprintln!(
+        "hit fraction: surface hemisphere rays {:.3}, bounding-box rays {:.3}",
+        hit_fraction(&bvh, &rays),
+        hit_fraction(&bvh, &rays_box)
+    );
     g.throughput(Throughput::Elements(rays.len() as u64));
+    g.bench_function("rays_bbox_closest_hit", |b| {
+        b.iter(|| {
+            rays_box
+                .iter()
+                .filter_map(|r| bvh.intersect(r, f32::INFINITY))
+                .count()
+        })
+    });
     g.bench_function("rays_incoherent_closest_hit", |b| {
         b.iter(|| {
             rays.iter()
@@ -219,5 +329,11 @@ fn bench_lowres(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench_bvh, bench_cluster, bench_lowres);
-criterion_main!(benches);
+criterion_group! {
+    name = single_thread;
+    config = Criterion::default().with_measurement(ThreadCpu);
+    targets = bench_bvh
+}
+// Clustering and triangulation run on the rayon pool: wall time.
+criterion_group!(multi_thread, bench_cluster, bench_lowres);
+criterion_main!(single_thread, multi_thread);

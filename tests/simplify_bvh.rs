@@ -143,3 +143,51 @@ fn bad_indices_and_empty_input() {
         .to_string();
     assert!(err.contains("non-finite"), "{err}");
 }
+
+/// Triangles in the planes `x = 1.08^i`: the SAH peels a few off the far
+/// end at each split, so the tree is far deeper than usual (past the depth
+/// cap, where halving by index takes over), and queries take the large
+/// stack.
+/// Ray and nearest answers must still be those of brute force.
+#[test]
+fn deep_tree_matches_brute_force() {
+    let n = 1000;
+    let mut pos = Vec::new();
+    let mut tris = Vec::new();
+    for i in 0..n {
+        let x = 1.08f32.powi(i);
+        let b = pos.len() as u32;
+        pos.extend([[x, -1.0, -1.0], [x, 2.0, -1.0], [x, -1.0, 2.0]]);
+        tris.push([b, b + 1, b + 2]);
+    }
+    let bvh = Bvh::build(&pos, &tris).unwrap();
+    assert!(bvh.depth() > 21, "tree not deep: {}", bvh.depth());
+    let singles: Vec<Bvh> = tris
+        .iter()
+        .map(|t| Bvh::build(&pos, std::slice::from_ref(t)).unwrap())
+        .collect();
+    let mut all = Vec::new();
+    for k in 0..n - 1 {
+        // From between planes k and k + 1, along +x: the first hit is
+        // plane k + 1, and every plane beyond is hit too.
+        let ray = Ray {
+            origin: [1.08f32.powi(k) * 1.04, 0.1, 0.2],
+            dir: [1.0, 0.0, 0.0],
+        };
+        let hit = bvh.intersect(&ray, f32::INFINITY).unwrap();
+        assert_eq!(hit.tri, k as u32 + 1);
+        let want = singles[k as usize + 1]
+            .intersect(&ray, f32::INFINITY)
+            .unwrap();
+        assert_eq!(hit.t.to_bits(), want.t.to_bits());
+        bvh.all_hits(&ray, f32::INFINITY, &mut all);
+        assert_eq!(all.len(), (n - 1 - k) as usize);
+        // The point just behind plane k + 1 is nearest to it, while the
+        // squared distances (up to (0.08 x)^2) stay finite in f32.
+        let p = [1.08f32.powi(k + 1) * 0.999, 0.0, 0.0];
+        if p[0] < 1e17 {
+            let near = bvh.nearest(p, f32::INFINITY).unwrap();
+            assert_eq!(near.tri, k as u32 + 1, "nearest from {p:?}");
+        }
+    }
+}

@@ -5,16 +5,24 @@
 //! Input: triangle vertex positions as `f32` relative to an origin (see
 //! [`crate::scan::Origin`]). Output: a binary SAH tree, built and then
 //! collapsed into a flattened four-wide tree (child bounds stored axis by
-//! axis so that one node's four slab tests run side by side), with leaves
-//! of at most [`MAX_LEAF`] triangles stored contiguously as `v0, e1, e2`
-//! (the form Möller–Trumbore wants). Memory: 40 bytes per triangle plus
-//! fewer wide nodes than leaves, 128 bytes each (about 15 bytes per
-//! triangle in practice, `128 n` at worst); the binary tree (32 bytes a
-//! node) exists only during the build. Built by one thread; queries take
-//! `&self` and run on any number of threads. Traversal is iterative with a
-//! fixed 96-entry stack; the builder caps the binary depth at 60, so the
-//! wide depth is at most 30 and the stack (three siblings per level)
-//! cannot overflow.
+//! axis so that one node's four slab tests run as one SSE operation each,
+//! see `bvh_simd.rs`), whose leaves are blocks of at most [`MAX_LEAF`] = 4
+//! triangles stored lane by lane as `v0, e1, e2` (the form
+//! Möller–Trumbore wants), tested four at once. Memory: a 144-byte block
+//! plus 16 bytes of input indices per leaf (at most `n` leaves, about
+//! `n / 3.7` in practice), and fewer wide nodes than leaves, 128 bytes
+//! each: about 60 bytes per triangle in practice, `288 n` at worst; the
+//! binary tree (32 bytes a node) exists only during the build. Built by
+//! one thread; queries take `&self` and run on any number of threads.
+//! Traversal is iterative with a fixed stack sized from the tree's depth
+//! (see [`stack_fits`]), so it cannot overflow.
+//!
+//! Rays visit children nearest first (sorted by slab entry distance),
+//! choose each axis's entry plane once per ray from the direction's sign,
+//! and prefetch every child they will visit as soon as its box is hit:
+//! on incoherent rays the tree outgrows the L2 cache and the cost is the
+//! cache misses, which prefetching overlaps. Figures:
+//! `docs/bench/bvh-2026-12-13.md`.
 //!
 //! Why binned SAH (Wald 2007, "On fast construction of SAH-based bounding
 //! volume hierarchies") rather than a Morton-ordered build (LBVH, Karras
@@ -22,21 +30,21 @@
 //! the SAH places splits by the probability that a random ray visits a
 //! child, while a Morton order splits at spatial-median bits whatever the
 //! triangles' sizes; LBVH buys build speed that this pipeline does not
-//! need (a 100k-triangle build takes ~70 ms, see `benches/bvh.rs`, against
-//! seconds of ray casting).
+//! need (a 100k-triangle build takes ~80 ms of CPU, see `benches/bvh.rs`,
+//! against seconds of ray casting).
 
 // Three-component vector arithmetic reads clearest indexed by axis.
 #![allow(clippy::needless_range_loop)]
 
 use crate::error::{Error, Result};
 
-/// Largest number of triangles in a leaf.
-pub const MAX_LEAF: usize = 8;
-/// Nodes of at most this many triangles are always leaves.
-const MIN_SPLIT: usize = 5;
-const BINS: usize = 16;
-/// Cost of a traversal step relative to a triangle test, for the SAH.
-const TRAVERSAL_COST: f32 = 2.0;
+#[path = "bvh_simd.rs"]
+mod simd;
+use simd::{prefetch, F4};
+
+/// Largest number of triangles in a leaf: one [`Tri4`] block.
+pub const MAX_LEAF: usize = 4;
+const BINS: usize = 32;
 const MAX_DEPTH: usize = 60;
 
 #[derive(Debug, Clone, Copy)]
@@ -80,22 +88,29 @@ pub struct RayHit {
 /// See the module documentation.
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    /// The binary SAH tree collapsed to four children per node.
+    /// The binary SAH tree collapsed to four children per node; node 0 is
+    /// the root.
     wide: Vec<Wide>,
-    /// Per stored triangle: v0, e1 = v1 - v0, e2 = v2 - v0.
-    tris: Vec<[[f32; 3]; 3]>,
-    ids: Vec<u32>,
+    /// One block per leaf, in the order the collapse reaches the leaves.
+    blocks: Vec<Tri4>,
+    /// Per block, the input index of each lane's triangle, or [`PAD`].
+    ids: Vec<[u32; 4]>,
+    triangles: usize,
+    /// Wide nodes on the longest root-to-leaf path.
+    depth: usize,
 }
 
 impl Bvh {
     /// Builds the tree over `triangles` (indices into `positions`). Fails
     /// when an index is out of range or a coordinate is not finite.
     pub fn build(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Result<Bvh> {
-        if triangles.len() >= u32::MAX as usize / 2 {
+        // Child references spend their top bit on the leaf flag, and a
+        // leaf holds at least one triangle, so this also bounds the blocks.
+        if triangles.len() >= LEAF as usize {
             return Err(Error::Invalid(format!(
                 "{} triangles exceed the tree's limit of {}",
                 triangles.len(),
-                u32::MAX / 2
+                LEAF - 1
             )));
         }
         if let Some(p) = positions.iter().find(|p| p.iter().any(|c| !c.is_finite())) {
@@ -123,12 +138,13 @@ impl Bvh {
         let bounds: Vec<Aabb> = tri_pos.iter().map(Aabb::of).collect();
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut nodes = Vec::with_capacity(2 * n.max(1));
-        nodes.push(Node {
+        let blank = Node {
             min: [0.0; 3],
             first: 0,
             max: [0.0; 3],
             count: 0,
-        });
+        };
+        nodes.push(blank);
         // Work items: (node, start, end, depth).
         let mut work = vec![(0usize, 0usize, n, 0usize)];
         while let Some((node, start, end, depth)) = work.pop() {
@@ -139,34 +155,24 @@ impl Bvh {
                 cb.grow(centroids[t as usize]);
             }
             let count = end - start;
-            let split = if count < MIN_SPLIT || depth >= MAX_DEPTH {
+            // A block tests up to four triangles for the price of one, so
+            // a node that fits one is always a leaf and a larger one is
+            // always split. Past the depth cap (adversarial input only),
+            // halving by index adds at most 31 levels.
+            let split = if count <= MAX_LEAF {
                 None
+            } else if depth >= MAX_DEPTH {
+                Some(count / 2)
             } else {
-                sah_split(&mut order[start..end], &centroids, &bounds, &cb).or(
-                    // All centroids equal (duplicated triangles): halve by
-                    // index so that leaves stay small.
-                    if count > MAX_LEAF {
-                        Some(count / 2)
-                    } else {
-                        None
-                    },
-                )
+                // All centroids equal (duplicated triangles): halve by
+                // index so that leaves stay small.
+                sah_split(&mut order[start..end], &centroids, &bounds, &cb).or(Some(count / 2))
             };
             match split {
                 Some(mid) => {
                     let left = nodes.len();
-                    nodes.push(Node {
-                        min: [0.0; 3],
-                        first: 0,
-                        max: [0.0; 3],
-                        count: 0,
-                    });
-                    nodes.push(Node {
-                        min: [0.0; 3],
-                        first: 0,
-                        max: [0.0; 3],
-                        count: 0,
-                    });
+                    nodes.push(blank);
+                    nodes.push(blank);
                     nodes[node] = Node {
                         min: bb.min,
                         first: left as u32,
@@ -186,23 +192,22 @@ impl Bvh {
                 }
             }
         }
-        let tris = order
-            .iter()
-            .map(|&t| {
-                let v = tri_pos[t as usize];
-                [v[0], sub3(v[1], v[0]), sub3(v[2], v[0])]
-            })
-            .collect();
-        let wide = if n == 0 { Vec::new() } else { collapse(&nodes) };
+        let (wide, blocks, ids, depth) = if n == 0 {
+            (Vec::new(), Vec::new(), Vec::new(), 0)
+        } else {
+            collapse(&nodes, &order, &tri_pos)
+        };
         Ok(Bvh {
             wide,
-            tris,
-            ids: order,
+            blocks,
+            ids,
+            triangles: n,
+            depth,
         })
     }
 
     pub fn triangles(&self) -> usize {
-        self.tris.len()
+        self.triangles
     }
 
     /// Nodes of the four-wide tree.
@@ -210,70 +215,90 @@ impl Bvh {
         self.wide.len()
     }
 
+    /// Wide nodes on the longest root-to-leaf path.
+    pub fn depth(&self) -> usize {
+        self.depth
+    }
+
+    /// Bytes held by the tree (nodes and triangle blocks).
+    pub fn bytes(&self) -> usize {
+        self.wide.len() * std::mem::size_of::<Wide>()
+            + self.blocks.len() * std::mem::size_of::<(Tri4, [u32; 4])>()
+    }
+
     /// The nearest point of the mesh to `p` within `max_dist`.
     pub fn nearest(&self, p: [f32; 3], max_dist: f32) -> Option<Hit> {
-        if self.tris.is_empty() || self.wide.is_empty() {
+        if stack_fits(SHALLOW, self.depth) {
+            self.nearest_with::<SHALLOW>(p, max_dist)
+        } else {
+            self.nearest_with::<DEEP>(p, max_dist)
+        }
+    }
+
+    /// [`Bvh::nearest`] with a stack of `N` entries, which must hold
+    /// `3 depth + 1` (see [`stack_fits`]).
+    fn nearest_with<const N: usize>(&self, p: [f32; 3], max_dist: f32) -> Option<Hit> {
+        if self.wide.is_empty() {
             return None;
         }
         let mut best_d2 = max_dist * max_dist;
         let mut best: Option<Hit> = None;
-        let mut stack = [(0u32, 0.0f32); WIDE_STACK];
+        let mut stack = [(0u32, 0.0f32); N];
         let mut sp = 1usize;
         while sp > 0 {
             sp -= 1;
-            let (ni, d2) = stack[sp];
+            let (r, d2) = stack[sp];
             if d2 > best_d2 {
                 continue;
             }
-            let Some(w) = self.wide.get(ni as usize) else {
-                continue;
-            };
-            let mut dist = [0.0f32; 4];
-            for a in 0..3 {
+            if r & LEAF != 0 {
+                let bi = (r & !LEAF) as usize;
+                let (Some(b), Some(ids)) = (self.blocks.get(bi), self.ids.get(bi)) else {
+                    continue;
+                };
                 for l in 0..4 {
-                    let below = w.min[a][l] - p[a];
-                    let above = p[a] - w.max[a][l];
-                    let d = if below > above { below } else { above };
-                    let d = if d > 0.0 { d } else { 0.0 };
-                    dist[l] += d * d;
-                }
-            }
-            let mut inner = [(0u32, 0.0f32); 4];
-            let mut ninner = 0;
-            for l in 0..4 {
-                if w.count[l] == EMPTY || dist[l] > best_d2 {
-                    continue;
-                }
-                if w.count[l] == 0 {
-                    inner[ninner] = (w.child[l], dist[l]);
-                    ninner += 1;
-                    continue;
-                }
-                let first = w.child[l] as usize;
-                let last = first + w.count[l] as usize;
-                for (k, t) in self.tris.get(first..last).unwrap_or(&[]).iter().enumerate() {
-                    let (q, bary) = closest_on_triangle(p, t);
+                    if ids[l] == PAD {
+                        continue;
+                    }
+                    let t = b.lane(l);
+                    let (q, bary) = closest_on_triangle(p, &t);
                     let d = sub3(q, p);
                     let d2 = dot3(d, d);
                     if d2 <= best_d2 {
                         best_d2 = d2;
                         best = Some(Hit {
-                            tri: self.ids[first + k],
+                            tri: ids[l],
                             point: q,
                             dist2: d2,
                             bary,
                         });
                     }
                 }
+                continue;
             }
-            let inner = &mut inner[..ninner];
-            inner.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
-            for &(c, d) in inner.iter() {
-                if sp < WIDE_STACK {
-                    stack[sp] = (c, d);
-                    sp += 1;
+            let Some(w) = self.wide.get(r as usize) else {
+                continue;
+            };
+            let mut d2 = F4::splat(0.0);
+            for a in 0..3 {
+                let pa = F4::splat(p[a]);
+                let below = F4::load(&w.bounds[0][a]).sub(pa);
+                let above = pa.sub(F4::load(&w.bounds[1][a]));
+                let d = below.max(above).max(F4::splat(0.0));
+                d2 = d2.add(d.mul(d));
+            }
+            let mut dist = [0.0f32; 4];
+            d2.store(&mut dist);
+            let mut kids = [(0u32, 0.0f32); 4];
+            let mut nk = 0;
+            for l in 0..4 {
+                if w.child[l] != EMPTY && dist[l] <= best_d2 {
+                    kids[nk] = (w.child[l], dist[l]);
+                    nk += 1;
+                    self.prefetch(w.child[l]);
                 }
             }
+            sp = push_far_to_near(&mut stack, sp, &mut kids[..nk]);
         }
         best
     }
@@ -312,143 +337,358 @@ impl Bvh {
 
     /// Front-to-back traversal of the four-wide tree; `on_hit` is called
     /// with each hit closer than the current `tmax` (which then shrinks to
-    /// it) and stops the traversal by returning true.
+    /// it, unless `shrink` is false: then every hit is reported) and stops
+    /// the traversal by returning true.
     #[inline]
-    /// With `shrink` false, `tmax` stays put and every hit is reported.
     fn traverse(
+        &self,
+        ray: &Ray,
+        tmax: &mut f32,
+        shrink: bool,
+        on_hit: impl FnMut(RayHit) -> bool,
+    ) {
+        if stack_fits(SHALLOW, self.depth) {
+            self.traverse_with::<SHALLOW>(ray, tmax, shrink, on_hit);
+        } else {
+            self.traverse_with::<DEEP>(ray, tmax, shrink, on_hit);
+        }
+    }
+
+    /// [`Bvh::traverse`] with a stack of `N` entries, which must hold
+    /// `3 depth + 1` (see [`stack_fits`]).
+    #[inline]
+    fn traverse_with<const N: usize>(
         &self,
         ray: &Ray,
         tmax: &mut f32,
         shrink: bool,
         mut on_hit: impl FnMut(RayHit) -> bool,
     ) {
-        if self.tris.is_empty() || self.wide.is_empty() {
+        if self.wide.is_empty() {
             return;
         }
-        let inv = inv_dir(ray.dir);
         let o = ray.origin;
-        let mut stack = [(0u32, 0.0f32); WIDE_STACK];
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (ni, tn) = stack[sp];
-            if tn > *tmax {
-                continue;
-            }
-            let Some(w) = self.wide.get(ni as usize) else {
-                continue;
-            };
-            // Four slab tests side by side; written lane-wise so that the
-            // compiler keeps them in one vector register per quantity.
-            let mut t0 = [0.0f32; 4];
-            let mut t1 = [*tmax; 4];
-            for a in 0..3 {
-                for l in 0..4 {
-                    let ta = (w.min[a][l] - o[a]) * inv[a];
-                    let tb = (w.max[a][l] - o[a]) * inv[a];
-                    let (lo, hi) = if ta < tb { (ta, tb) } else { (tb, ta) };
-                    t0[l] = if lo > t0[l] { lo } else { t0[l] };
-                    t1[l] = if hi < t1[l] { hi } else { t1[l] };
-                }
-            }
-            // Leaves are intersected at once; interior children are pushed
-            // far to near so that the nearest is popped first.
-            let mut inner = [(0u32, 0.0f32); 4];
-            let mut ninner = 0;
-            for l in 0..4 {
-                // `t0 > t1` is a miss; t0/t1 are never NaN here (see the
-                // comparisons above), so this is `!(t0 <= t1)`.
-                if t0[l] > t1[l] || w.count[l] == EMPTY {
-                    continue;
-                }
-                if w.count[l] == 0 {
-                    inner[ninner] = (w.child[l], t0[l]);
-                    ninner += 1;
-                    continue;
-                }
-                let first = w.child[l] as usize;
-                let last = first + w.count[l] as usize;
-                for (k, t) in self.tris.get(first..last).unwrap_or(&[]).iter().enumerate() {
-                    if let Some((tt, u, v)) = moller_trumbore(ray, t, *tmax) {
+        let inv = ray.dir.map(|c| 1.0 / c);
+        // Per axis, which of `bounds[0]` (min) and `bounds[1]` (max) the
+        // ray enters a slab through: the planes are picked once per ray
+        // instead of ordering each pair of slab distances per node.
+        let near = inv.map(|c| usize::from(c.is_sign_negative()));
+        let org = o.map(F4::splat);
+        let rcp = inv.map(F4::splat);
+        let mut stack = [(0u32, 0.0f32); N];
+        let mut sp = 0usize;
+        let mut cur = 0u32;
+        loop {
+            if cur & LEAF != 0 {
+                let bi = (cur & !LEAF) as usize;
+                if let Some(b) = self.blocks.get(bi) {
+                    let (mask, h) = b.intersect(ray, *tmax);
+                    let ids = self.ids.get(bi).unwrap_or(&[PAD; 4]);
+                    if mask != 0 {
                         if shrink {
-                            *tmax = tt;
-                        }
-                        if on_hit(RayHit {
-                            tri: self.ids[first + k],
-                            t: tt,
-                            u,
-                            v,
-                        }) {
-                            return;
+                            // Report only the nearest lane: the others
+                            // are beyond it, and so beyond the new tmax.
+                            let mut k = mask.trailing_zeros() as usize;
+                            for l in k + 1..4 {
+                                if mask & (1 << l) != 0 && h.t[l] < h.t[k] {
+                                    k = l;
+                                }
+                            }
+                            *tmax = h.t[k];
+                            if on_hit(h.hit(ids, k)) {
+                                return;
+                            }
+                        } else {
+                            for l in 0..4 {
+                                if mask & (1 << l) != 0 && on_hit(h.hit(ids, l)) {
+                                    return;
+                                }
+                            }
                         }
                     }
                 }
+            } else if let Some(w) = self.wide.get(cur as usize) {
+                // Four slab tests side by side (Kay and Kajiya 1986). `max`
+                // and `min` return their second operand for a NaN (a ray
+                // lying in a slab plane, `0 * inf`), so NaN never culls.
+                let mut tn = F4::splat(0.0);
+                let mut tf = F4::splat(*tmax);
+                for a in 0..3 {
+                    let lo = F4::load(&w.bounds[near[a] & 1][a]);
+                    let hi = F4::load(&w.bounds[(near[a] & 1) ^ 1][a]);
+                    tn = lo.sub(org[a]).mul(rcp[a]).max(tn);
+                    tf = hi.sub(org[a]).mul(rcp[a]).min(tf);
+                }
+                // Empty slots have inverted bounds and never pass.
+                let mask = tn.le(tf);
+                let mut tns = [0.0f32; 4];
+                tn.store(&mut tns);
+                let mut kids = [(0u32, 0.0f32); 4];
+                let mut nk = 0;
+                for l in 0..4 {
+                    if mask & (1 << l) != 0 {
+                        kids[nk] = (w.child[l], tns[l]);
+                        nk += 1;
+                        // Incoherent rays are bound by cache misses (the
+                        // tree outgrows L2 at ~70k triangles): start every
+                        // line of every child now rather than one by one
+                        // when each is reached.
+                        self.prefetch(w.child[l]);
+                    }
+                }
+                if nk > 0 {
+                    sp = push_far_to_near(&mut stack, sp, &mut kids[..nk]);
+                }
             }
-            let inner = &mut inner[..ninner];
-            inner.sort_unstable_by(|a, b| b.1.total_cmp(&a.1));
-            for &(c, t) in inner.iter() {
-                if sp < WIDE_STACK {
-                    stack[sp] = (c, t);
-                    sp += 1;
+            // Pop the nearest pending child still in front of tmax.
+            loop {
+                if sp == 0 {
+                    return;
+                }
+                sp -= 1;
+                let (r, t) = stack[sp];
+                if t <= *tmax {
+                    cur = r;
+                    break;
                 }
             }
         }
     }
 }
 
+impl Bvh {
+    #[inline(always)]
+    fn prefetch(&self, r: u32) {
+        if r & LEAF != 0 {
+            if let Some(b) = self.blocks.get((r & !LEAF) as usize) {
+                prefetch(b);
+            }
+        } else if let Some(w) = self.wide.get(r as usize) {
+            prefetch(w);
+        }
+    }
+}
+
+/// Sorts `kids` by distance (insertion sort: at most four) and pushes them
+/// far to near, so that the nearest is popped first; returns the new
+/// stack length.
+#[inline(always)]
+fn push_far_to_near(stack: &mut [(u32, f32)], sp: usize, kids: &mut [(u32, f32)]) -> usize {
+    for i in 1..kids.len() {
+        let mut j = i;
+        while j > 0 && kids[j - 1].1 < kids[j].1 {
+            kids.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    let mut sp = sp;
+    for &k in kids.iter() {
+        if let Some(s) = stack.get_mut(sp) {
+            *s = k;
+            sp += 1;
+        }
+    }
+    sp
+}
+
 /// Marks an unused child slot of a [`Wide`] node.
 const EMPTY: u32 = u32::MAX;
-/// A four-wide tree over at most 60 binary levels has at most 30 levels,
-/// each leaving at most three siblings on the stack.
-const WIDE_STACK: usize = 96;
+/// Top bit of a child reference: the rest indexes `blocks`, not `wide`.
+const LEAF: u32 = 1 << 31;
+/// The id of a padding lane of a [`Tri4`].
+const PAD: u32 = u32::MAX;
+/// Traversal stack entries for the usual tree (a wide depth up to 21; a
+/// 100k-triangle SAH tree has about 12): the stack is initialised once per
+/// query, and a deep tree's would cost more than some whole rays.
+const SHALLOW: usize = 64;
+/// Entries for any tree: a wide level descends at least one binary level,
+/// and the binary depth is at most `MAX_DEPTH + 31` (the SAH cap, then
+/// halving by index).
+const DEEP: usize = 3 * (MAX_DEPTH + 31) + 1;
 
-/// A node of the four-wide tree: the bounds of its four children, axis by
-/// axis, in structure-of-arrays form (two cache lines).
+/// Whether a stack of `n` entries serves a tree of wide depth `depth`: a
+/// query visits one node per level, popping one entry and pushing at most
+/// four, so it holds at most `3 depth + 1` entries.
+const fn stack_fits(n: usize, depth: usize) -> bool {
+    3 * depth < n
+}
+
+/// A node of the four-wide tree: the bounds of its four children
+/// (`bounds[0]` the minima, `bounds[1]` the maxima), axis by axis, in
+/// structure-of-arrays form, so one node is two cache lines.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(64))]
 struct Wide {
-    min: [[f32; 4]; 3],
-    max: [[f32; 4]; 3],
-    /// Interior child: its node index; leaf child: its first triangle.
+    bounds: [[[f32; 4]; 3]; 2],
+    /// A node index, `LEAF | block index`, or [`EMPTY`].
     child: [u32; 4],
-    /// 0 for an interior child, the triangle count for a leaf, [`EMPTY`].
-    count: [u32; 4],
+}
+
+/// Up to four triangles of a leaf, lane by lane in the form
+/// Möller–Trumbore wants (`v0`, `e1 = v1 - v0`, `e2 = v2 - v0`); padding
+/// lanes have zero edges, so their determinant is zero and they never hit.
+/// 144 bytes (three cache lines); the lanes' input indices live apart, in
+/// `Bvh::ids`, since only a hit needs them.
+#[derive(Debug, Clone, Copy)]
+#[repr(C, align(16))]
+struct Tri4 {
+    v0: [[f32; 4]; 3],
+    e1: [[f32; 4]; 3],
+    e2: [[f32; 4]; 3],
+}
+
+/// Lane-wise results of [`Tri4::intersect`].
+struct Hits4 {
+    t: [f32; 4],
+    u: [f32; 4],
+    v: [f32; 4],
+}
+
+impl Hits4 {
+    fn hit(&self, ids: &[u32; 4], l: usize) -> RayHit {
+        RayHit {
+            tri: ids[l],
+            t: self.t[l],
+            u: self.u[l],
+            v: self.v[l],
+        }
+    }
+}
+
+impl Tri4 {
+    /// The block of up to four triangles and their lanes' input indices
+    /// ([`PAD`] for unused lanes).
+    fn new(tris: &[[[f32; 3]; 3]], ids: &[u32]) -> (Tri4, [u32; 4]) {
+        let mut b = Tri4 {
+            v0: [[0.0; 4]; 3],
+            e1: [[0.0; 4]; 3],
+            e2: [[0.0; 4]; 3],
+        };
+        let mut lane_ids = [PAD; 4];
+        for (l, (v, &id)) in tris.iter().zip(ids).take(4).enumerate() {
+            for a in 0..3 {
+                b.v0[a][l] = v[0][a];
+                b.e1[a][l] = v[1][a] - v[0][a];
+                b.e2[a][l] = v[2][a] - v[0][a];
+            }
+            lane_ids[l] = id;
+        }
+        (b, lane_ids)
+    }
+
+    /// Lane `l` as `v0, e1, e2`.
+    fn lane(&self, l: usize) -> [[f32; 3]; 3] {
+        [
+            [0, 1, 2].map(|a| self.v0[a][l]),
+            [0, 1, 2].map(|a| self.e1[a][l]),
+            [0, 1, 2].map(|a| self.e2[a][l]),
+        ]
+    }
+
+    /// Möller and Trumbore 1997, "Fast, minimum storage ray/triangle
+    /// intersection", two-sided, on four triangles at once: the bit `l`
+    /// of the mask is set when lane `l` is hit with `0 < t < tmax`. Every
+    /// lane evaluates the same expressions in the same order, so a
+    /// triangle's `t, u, v` do not depend on its lane or its neighbours
+    /// (no fused multiply-add: Rust never contracts without being asked).
+    #[inline(always)]
+    fn intersect(&self, ray: &Ray, tmax: f32) -> (u32, Hits4) {
+        let [dx, dy, dz] = ray.dir.map(F4::splat);
+        let [ox, oy, oz] = ray.origin.map(F4::splat);
+        let [e1x, e1y, e1z] = self.e1.each_ref().map(F4::load);
+        let [e2x, e2y, e2z] = self.e2.each_ref().map(F4::load);
+        let [v0x, v0y, v0z] = self.v0.each_ref().map(F4::load);
+        let zero = F4::splat(0.0);
+        let one = F4::splat(1.0);
+        let mut h = Hits4 {
+            t: [0.0; 4],
+            u: [0.0; 4],
+            v: [0.0; 4],
+        };
+        // p = d x e2, det = e1 . p
+        let px = dy.mul(e2z).sub(dz.mul(e2y));
+        let py = dz.mul(e2x).sub(dx.mul(e2z));
+        let pz = dx.mul(e2y).sub(dy.mul(e2x));
+        let det = e1x.mul(px).add(e1y.mul(py)).add(e1z.mul(pz));
+        let inv = one.div(det);
+        // s = o - v0, u = (s . p) / det
+        let sx = ox.sub(v0x);
+        let sy = oy.sub(v0y);
+        let sz = oz.sub(v0z);
+        let u = sx.mul(px).add(sy.mul(py)).add(sz.mul(pz)).mul(inv);
+        // The comparisons are false for NaN, so a zero determinant
+        // (0 * inf) never passes. Most blocks a ray reaches miss on u
+        // already: stop there.
+        let mut mask = F4::splat(1e-20).le(det.abs()) & zero.le(u) & u.le(one);
+        if mask == 0 {
+            return (0, h);
+        }
+        // q = s x e1, v = (d . q) / det, t = (e2 . q) / det
+        let qx = sy.mul(e1z).sub(sz.mul(e1y));
+        let qy = sz.mul(e1x).sub(sx.mul(e1z));
+        let qz = sx.mul(e1y).sub(sy.mul(e1x));
+        let v = dx.mul(qx).add(dy.mul(qy)).add(dz.mul(qz)).mul(inv);
+        let t = e2x.mul(qx).add(e2y.mul(qy)).add(e2z.mul(qz)).mul(inv);
+        mask &= zero.le(v) & u.add(v).le(one) & zero.lt(t) & t.lt(F4::splat(tmax));
+        t.store(&mut h.t);
+        u.store(&mut h.u);
+        v.store(&mut h.v);
+        (mask, h)
+    }
 }
 
 /// Collapses the binary tree into a four-wide one (Wald et al. 2008,
 /// "Getting rid of packets"): each wide node takes a binary node's
 /// children and keeps opening the largest interior one until it holds four.
 /// Halving the depth halves the dependent node fetches of a ray, which
-/// dominate its cost once the tree outgrows the caches.
-fn collapse(nodes: &[Node]) -> Vec<Wide> {
+/// dominate its cost once the tree outgrows the caches. Each leaf becomes
+/// one [`Tri4`] block (a leaf larger than a block, only possible past the
+/// depth cap, is cut into a small binary tree of blocks first).
+fn collapse(
+    nodes: &[Node],
+    order: &[u32],
+    tri_pos: &[[[f32; 3]; 3]],
+) -> (Vec<Wide>, Vec<Tri4>, Vec<[u32; 4]>, usize) {
     let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
+    let mut blocks = Vec::with_capacity(nodes.len() / 2 + 1);
+    let mut ids = Vec::with_capacity(nodes.len() / 2 + 1);
     let empty = Wide {
-        min: [[0.0; 4]; 3],
-        max: [[0.0; 4]; 3],
-        child: [0; 4],
-        count: [EMPTY; 4],
+        bounds: [[[f32::INFINITY; 4]; 3], [[f32::NEG_INFINITY; 4]; 3]],
+        child: [EMPTY; 4],
     };
     let Some(root) = nodes.first() else {
-        return wide;
+        return (wide, blocks, ids, 0);
+    };
+    let leaf = |n: &Node, blocks: &mut Vec<Tri4>, block_ids: &mut Vec<[u32; 4]>| {
+        let first = n.first as usize;
+        let last = first + n.count as usize;
+        let ids = order.get(first..last).unwrap_or(&[]);
+        let tris: Vec<[[f32; 3]; 3]> = ids.iter().map(|&i| tri_pos[i as usize]).collect();
+        let (b, lane_ids) = Tri4::new(&tris, ids);
+        blocks.push(b);
+        block_ids.push(lane_ids);
+        LEAF | (blocks.len() - 1) as u32
     };
     wide.push(empty);
     let area = |n: &Node| {
         let d = sub3(n.max, n.min);
         d[0] * d[1] + d[1] * d[2] + d[2] * d[0]
     };
-    let mut work = vec![(0usize, 0usize)];
+    // Work items: (binary node, wide node, its wide depth).
+    let mut work = vec![(0usize, 0usize, 1usize)];
+    let mut depth = 1;
     if root.count > 0 {
         // A single-leaf tree: one wide node with one leaf slot.
         work.clear();
         let w = &mut wide[0];
         for a in 0..3 {
-            w.min[a][0] = root.min[a];
-            w.max[a][0] = root.max[a];
+            w.bounds[0][a][0] = root.min[a];
+            w.bounds[1][a][0] = root.max[a];
         }
-        w.child[0] = root.first;
-        w.count[0] = root.count;
+        w.child[0] = leaf(root, &mut blocks, &mut ids);
     }
-    while let Some((bin, wi)) = work.pop() {
+    while let Some((bin, wi, d)) = work.pop() {
+        depth = depth.max(d);
         let l = nodes[bin].first as usize;
         let mut kids: Vec<usize> = vec![l, l + 1];
         while kids.len() < 4 {
@@ -470,53 +710,21 @@ fn collapse(nodes: &[Node]) -> Vec<Wide> {
         for (slot, &k) in kids.iter().enumerate() {
             let n = nodes[k];
             for a in 0..3 {
-                w.min[a][slot] = n.min[a];
-                w.max[a][slot] = n.max[a];
+                w.bounds[0][a][slot] = n.min[a];
+                w.bounds[1][a][slot] = n.max[a];
             }
             if n.count > 0 {
-                w.child[slot] = n.first;
-                w.count[slot] = n.count;
+                w.child[slot] = leaf(&n, &mut blocks, &mut ids);
             } else {
                 let id = wide.len();
                 wide.push(empty);
                 w.child[slot] = id as u32;
-                w.count[slot] = 0;
-                work.push((k, id));
+                work.push((k, id, d + 1));
             }
         }
         wide[wi] = w;
     }
-    wide
-}
-
-#[inline]
-fn inv_dir(d: [f32; 3]) -> [f32; 3] {
-    d.map(|c| 1.0 / c)
-}
-
-/// Möller and Trumbore 1997, "Fast, minimum storage ray/triangle
-/// intersection"; two-sided. Returns `(t, u, v)` for `0 < t < tmax`.
-#[inline(always)]
-fn moller_trumbore(ray: &Ray, t: &[[f32; 3]; 3], tmax: f32) -> Option<(f32, f32, f32)> {
-    let [v0, e1, e2] = *t;
-    let p = cross3(ray.dir, e2);
-    let det = dot3(e1, p);
-    if det.abs() < 1e-20 {
-        return None;
-    }
-    let inv = 1.0 / det;
-    let s = sub3(ray.origin, v0);
-    let u = dot3(s, p) * inv;
-    if !(0.0..=1.0).contains(&u) {
-        return None;
-    }
-    let q = cross3(s, e1);
-    let v = dot3(ray.dir, q) * inv;
-    if v < 0.0 || u + v > 1.0 {
-        return None;
-    }
-    let tt = dot3(e2, q) * inv;
-    (tt > 0.0 && tt < tmax).then_some((tt, u, v))
+    (wide, blocks, ids, depth)
 }
 
 /// The closest point of a triangle (`v0, e1, e2`) to `p` and its
@@ -576,8 +784,11 @@ pub fn closest_on_triangle(p: [f32; 3], t: &[[f32; 3]; 3]) -> ([f32; 3], [f32; 3
 }
 
 /// Binned SAH split of `order` (Wald 2007): partitions it in place and
-/// returns the size of the left part, or `None` when no split beats a leaf
-/// or the centroids do not spread.
+/// returns the size of the left part, or `None` when the centroids do not
+/// spread. A child costs its area times its number of [`Tri4`] blocks
+/// rather than of triangles, since a block is tested as one (as Embree's
+/// builders weigh multi-triangle leaves, Wald et al. 2014), which
+/// favours children that fill their blocks.
 fn sah_split(
     order: &mut [u32],
     centroids: &[[f32; 3]],
@@ -618,25 +829,16 @@ fn sah_split(
             if cnt == 0 || right_count[i + 1] == 0 {
                 continue;
             }
-            let cost = acc.area() * cnt as f32 + right_area[i + 1] * right_count[i + 1] as f32;
+            let cost = acc.area() * blocks(cnt) + right_area[i + 1] * blocks(right_count[i + 1]);
             match best {
                 Some(b) if b.0 <= cost => {}
                 _ => best = Some((cost, axis, lo + (i + 1) as f32 / scale)),
             }
         }
     }
-    let (cost, axis, pos) = best?;
-    // A leaf costs n intersections; a split costs a traversal step (taken
-    // as one intersection) plus the area-weighted children.
-    let mut whole = Aabb::empty();
-    for &t in order.iter() {
-        whole.grow_box(&bounds[t as usize]);
-    }
-    let leaf_cost = n as f32;
-    let split_cost = TRAVERSAL_COST + cost / whole.area().max(f32::MIN_POSITIVE);
-    if n <= MAX_LEAF && split_cost >= leaf_cost {
-        return None;
-    }
+    // Only nodes too big for one leaf get here, so the split is taken
+    // whatever its cost; the cost only chooses among splits.
+    let (_, axis, pos) = best?;
     let lo = cb.min[axis];
     let scale = BINS as f32 / (cb.max[axis] - lo);
     let bin_of = |t: u32| (((centroids[t as usize][axis] - lo) * scale) as usize).min(BINS - 1);
@@ -652,6 +854,11 @@ fn sah_split(
         }
     }
     (i > 0 && i < n).then_some(i)
+}
+
+/// Blocks of [`MAX_LEAF`] that `n` triangles fill, as the SAH weight.
+fn blocks(n: u32) -> f32 {
+    n.div_ceil(MAX_LEAF as u32) as f32
 }
 
 #[derive(Debug, Clone, Copy)]
