@@ -44,7 +44,9 @@ use simd::{prefetch, F4};
 
 /// Largest number of triangles in a leaf: one [`Tri4`] block.
 pub const MAX_LEAF: usize = 4;
-const BINS: usize = 32;
+/// Bins per axis: 32 built 7% slower and traced no faster on the torus
+/// benchmark (docs/bench/bvh-2026-12-13.md).
+const BINS: usize = 16;
 const MAX_DEPTH: usize = 60;
 
 #[derive(Debug, Clone, Copy)]
