@@ -29,6 +29,8 @@ enum Command {
     Convert(cli::convert::Args),
     /// Write a procedural scan (statue, bas-relief) of any size, streaming.
     Generate(cli::generate::Args),
+    /// Simplify scans into an .ivga asset holding the low-resolution mesh.
+    Simplify(cli::simplify::Args),
     /// Describe an .ivga asset: version, chunks, sizes.
     Info(cli::container::InfoArgs),
     /// Check an .ivga asset's structure and every checksum.
@@ -44,6 +46,7 @@ fn main() -> ExitCode {
         Command::Inspect(a) => cli::inspect::run(a, g),
         Command::Convert(a) => cli::convert::run(a, g),
         Command::Generate(a) => cli::generate::run(a, g),
+        Command::Simplify(a) => cli::simplify::run(a, g),
         Command::Info(a) => cli::container::info(a, g),
         Command::Verify(a) => cli::container::verify(a, g),
         Command::Extract(a) => cli::container::extract(a, g),

@@ -605,6 +605,17 @@ impl ParallelClusterer {
         Ok(ParallelClusterer { shards })
     }
 
+    /// Refuses to grow past `max` cells in all shards together (see
+    /// [`Clusterer::with_max_cells`]).
+    pub fn with_max_cells(mut self, max: u64) -> Self {
+        self.shards = self
+            .shards
+            .into_iter()
+            .map(|s| s.with_max_cells(max))
+            .collect();
+        self
+    }
+
     pub fn cells(&self) -> usize {
         self.shards.iter().map(|s| s.cells()).sum()
     }

@@ -15,10 +15,13 @@
 //!   voting over 2D Delaunay umbrellas of local height-field patches.
 //! - [`bvh`]: binned-SAH bounding-volume hierarchy, nearest point and rays.
 //! - [`quality`]: distances, normal agreement, topology, overlap measure.
+//! - [`build`]: the whole streamed build (sample, pass 1, surface, tree,
+//!   pass 2, hashes) that `ivga simplify` runs.
 //!
 //! Threads: clustering runs on the caller's thread (the pipeline's
 //! consumer); triangulation and quality use the rayon pool.
 
+pub mod build;
 pub mod bvh;
 pub mod cluster;
 pub mod quadric;

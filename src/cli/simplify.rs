@@ -1,0 +1,228 @@
+//! `ivga simplify IN... -o OUT.ivga (--cell SIZE | --triangles N)`: the
+//! streamed simplification ([`ivga::simplify::build`]) written as an asset
+//! holding the metadata and the low-resolution mesh, with a report of its
+//! quality, the time of each phase and the peak memory.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use ivga::format::WriteOptions;
+use ivga::pipeline::mmap::peak_rss_bytes;
+use ivga::scan::{self, OpenOptions};
+use ivga::simplify::build::{self, Pass, Resolution, SimplifyReport};
+
+use super::inspect::PipelineArgs;
+use super::progress::Bar;
+use super::{CmdResult, Global};
+
+#[derive(clap::Args, Debug)]
+#[command(group(clap::ArgGroup::new("resolution").required(true).args(["cell", "triangles"])))]
+pub struct Args {
+    /// Scans to simplify: .ply, .xyz/.pts/.txt/.csv, or a Stanford .conf
+    /// set. A mesh (a PLY with faces) is simplified on its own.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// The asset to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Cell size of the clustering grid, in the scan's units.
+    #[arg(long)]
+    pub cell: Option<f64>,
+    /// About this many triangles (the cell size is estimated from a sample
+    /// drawn evenly over the whole scan, in one extra streaming pass).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub triangles: Option<u64>,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+    /// Column layout for text inputs, overriding detection.
+    #[arg(long)]
+    pub columns: Option<String>,
+    /// Length unit of the scan's coordinates, recorded in the asset.
+    #[arg(long, default_value = "m")]
+    pub units: String,
+    #[command(flatten)]
+    pub tuning: PipelineArgs,
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    output: &'a std::path::Path,
+    asset_bytes: u64,
+    write_s: f64,
+    total_s: f64,
+    peak_rss_bytes: Option<u64>,
+    threads: usize,
+    #[serde(flatten)]
+    build: &'a SimplifyReport,
+}
+
+pub fn run(a: Args, g: &Global) -> CmdResult {
+    let start = Instant::now();
+    if !a.force && a.output.exists() {
+        anyhow::bail!(
+            "{} exists; pass --force to overwrite it",
+            a.output.display()
+        );
+    }
+    let resolution = match (a.cell, a.triangles) {
+        (Some(h), _) => Resolution::Cell(h),
+        (None, Some(n)) => Resolution::Triangles(n),
+        // clap's group makes one of them required.
+        (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
+    };
+    let opts = OpenOptions {
+        columns: a.columns.clone(),
+    };
+    let sources = a
+        .inputs
+        .iter()
+        .map(|p| scan::open(p, &opts))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut params = build::Params::new(resolution);
+    params.pipeline = a.tuning.config();
+    params.units = a.units.clone();
+
+    let bars = Bars {
+        member_bytes: build::member_bytes(&sources),
+        quiet: g.quiet || g.json,
+        current: Mutex::new(None),
+    };
+    let result = build::simplify_scan(&sources, &params, &bars)?;
+
+    let t = Instant::now();
+    result.write(
+        &a.output,
+        WriteOptions {
+            overwrite: a.force,
+            ..WriteOptions::default()
+        },
+    )?;
+    let write_s = t.elapsed().as_secs_f64();
+    let asset_bytes = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
+    let report = Report {
+        output: &a.output,
+        asset_bytes,
+        write_s,
+        total_s: start.elapsed().as_secs_f64(),
+        peak_rss_bytes: peak_rss_bytes(),
+        threads: rayon::current_num_threads(),
+        build: &result.report,
+    };
+    if g.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else if !g.quiet {
+        print_report(&report);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One progress bar per streaming pass.
+struct Bars {
+    member_bytes: Vec<u64>,
+    quiet: bool,
+    current: Mutex<Option<Bar>>,
+}
+
+impl build::Progress for Bars {
+    fn begin(&self, pass: Pass) {
+        let label = match pass {
+            Pass::Sample => "sample",
+            Pass::Cluster => "pass 1",
+            Pass::Quality => "pass 2",
+        };
+        if let Ok(mut c) = self.current.lock() {
+            *c = Some(Bar::new(&self.member_bytes, self.quiet, label));
+        }
+    }
+
+    fn update(&self, _: Pass, member: usize, bytes: u64, points: u64) {
+        use ivga::pipeline::Progress;
+        if let Ok(c) = self.current.lock() {
+            if let Some(bar) = c.as_ref() {
+                bar.for_input(0).update(member, bytes, points);
+            }
+        }
+    }
+
+    fn end(&self, _: Pass) {
+        if let Ok(mut c) = self.current.lock() {
+            if let Some(bar) = c.take() {
+                bar.finish();
+            }
+        }
+    }
+}
+
+fn print_report(r: &Report) {
+    let b = r.build;
+    let q = &b.quality;
+    let t = &b.timings;
+    let mib = |x: u64| x as f64 / (1u64 << 20) as f64;
+    println!("{} ({} bytes)", r.output.display(), r.asset_bytes);
+    println!("  input       {} ({} points)", b.input, b.clustering.points);
+    match (b.target_triangles, b.sample) {
+        (Some(n), Some((s, k))) => println!(
+            "  cell        {:.6} (for {n} triangles, from {s} points, every {k}th)",
+            b.cell
+        ),
+        _ => println!("  cell        {:.6}", b.cell),
+    }
+    println!(
+        "  cells       {} ({:.1} MiB at {} bytes/cell)",
+        b.cells,
+        mib(b.cells * b.bytes_per_cell as u64),
+        b.bytes_per_cell
+    );
+    println!(
+        "  mesh        {} triangles, {} vertices",
+        q.triangles, q.vertices
+    );
+    println!(
+        "  distance    mean {:.4} cells ({:.6} units), max {:.3} cells ({:.6} units)",
+        q.mean_distance_cells, q.mean_distance_world, q.max_distance_cells, q.max_distance_world
+    );
+    println!(
+        "  beyond 1 cell {:.4}% of points",
+        100.0 * q.beyond_one_cell
+    );
+    println!(
+        "  normals     {:.4}% of triangles disagree with nearby points ({} triangles without points)",
+        100.0 * q.normal_disagreement,
+        q.triangles_without_points
+    );
+    println!(
+        "  topology    {} boundary loops ({} edges), {} non-manifold edges, {} misoriented",
+        q.topology.boundary_loops,
+        q.topology.boundary_edges,
+        q.topology.non_manifold_edges,
+        q.topology.misoriented_edges
+    );
+    println!(
+        "  overlap     {:.4}% of points see stacked layers",
+        100.0 * q.overlap_fraction
+    );
+    if let Some(s) = t.sample_s {
+        println!("  sample      {s:.3} s");
+    }
+    println!(
+        "  pass 1      {:.3} s, {:.2} Mpoints/s",
+        t.pass1_s, t.pass1_mpoints_per_s
+    );
+    println!("  surface     {:.3} s", t.triangulation_s);
+    println!("  tree        {:.3} s ({} nodes)", t.tree_s, b.tree_nodes);
+    println!(
+        "  pass 2      {:.3} s, {:.2} Mpoints/s",
+        t.pass2_s, t.pass2_mpoints_per_s
+    );
+    println!("  hash        {:.3} s", t.hash_s);
+    println!("  write       {:.3} s", r.write_s);
+    println!("  total       {:.3} s, {} threads", r.total_s, r.threads);
+    if let Some(rss) = r.peak_rss_bytes {
+        println!("  peak memory {:.1} MiB resident", mib(rss));
+    }
+}

@@ -1,0 +1,597 @@
+//! The whole simplification of one scan, streamed: scan files -> the
+//! low-resolution mesh, its quality report and the asset metadata.
+//!
+//! Input: one or more [`ScanSource`]s (a point cloud may span several files
+//! or a `.conf` set; a mesh is simplified on its own, because its face
+//! indices refer to its own vertex rows). Output: a [`SimplifyResult`]: the
+//! [`Mesh`], the [`format::Metadata`] that describes it, and a
+//! [`SimplifyReport`] (counts, quality, timings of each phase).
+//!
+//! Phases, each timed: (0, only for [`Resolution::Triangles`]) a streaming
+//! pass that keeps every `k`-th point, `k` doubling whenever the sample
+//! reaches `2 x` [`Params::sample_points`], so the sample is spread evenly
+//! over the whole scan whatever its length; [`cluster::cell_for_triangles`]
+//! turns it into a cell size. (1) Pass 1 through [`pipeline::run`] into a
+//! [`ParallelClusterer`] (points) or a [`Clusterer`] (a mesh: vertices,
+//! then faces). (2) The surface: [`triangulate::triangulate`] for points,
+//! Lindstrom's surviving faces for a mesh. (3) The [`Bvh`]. (4) Pass 2:
+//! every original point against the tree in a [`QualityAccumulator`], and
+//! the exact bounds. (5) The xxh3-64 hash of every source file, streamed
+//! through its mapping with pages released behind the cursor.
+//!
+//! Memory: the pipeline's bound (`window x (chunk_bytes + batch bytes)`,
+//! see [`pipeline`]) plus, in pass 1, `cells x` [`cluster::BYTES_PER_CELL`]
+//! (+16 bytes per vertex and per surviving face for a mesh); then the
+//! triangulation's `~300` bytes per representative; then the mesh (`28`
+//! bytes per vertex, `12` per triangle), the tree and the quality counters
+//! (see [`crate::simplify::bvh`] and [`crate::simplify::quality`]). The sample holds at most
+//! `2 x sample_points x 24` bytes. Nothing grows with the number of points.
+//!
+//! Threads: the pipeline's producer and the rayon pool parse; the caller's
+//! thread consumes, and fans each batch out to the pool in the parallel
+//! clusterer and the quality pass; the triangulation runs on the pool.
+
+use std::path::Path;
+use std::time::Instant;
+
+use serde::Serialize;
+use serde_json::json;
+
+use crate::error::{Error, Location, Result};
+use crate::format::{self, Bounds, Metadata, SourceFile, TileAddress};
+use crate::pipeline::{self, mmap::MappedFile};
+use crate::scan::{Batch, PointBatch, ScanSource};
+use crate::simplify::bvh::Bvh;
+use crate::simplify::cluster::{
+    self, ClusterStats, Clusterer, Clustering, InputKind, ParallelClusterer,
+};
+use crate::simplify::quality::{QualityAccumulator, QualityReport};
+use crate::simplify::triangulate::{self, TriangulationStats};
+use crate::simplify::Mesh;
+
+/// How fine the mesh is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Resolution {
+    /// Cells of this size, in world units.
+    Cell(f64),
+    /// About this many triangles (the cell size is estimated from a sample).
+    Triangles(u64),
+}
+
+/// Every parameter of a build; all of them are recorded in the metadata.
+#[derive(Debug, Clone)]
+pub struct Params {
+    pub resolution: Resolution,
+    pub pipeline: pipeline::Config,
+    pub triangulation: triangulate::Params,
+    /// Shards of the parallel clusterer (point inputs).
+    pub threads: usize,
+    /// Refuse to grow past this many cells (memory:
+    /// `max_cells x BYTES_PER_CELL` bytes).
+    pub max_cells: u64,
+    /// Target size of the sample drawn for [`Resolution::Triangles`].
+    pub sample_points: usize,
+    /// The length unit of the scan's coordinates, for the metadata.
+    pub units: String,
+}
+
+impl Params {
+    pub fn new(resolution: Resolution) -> Self {
+        Params {
+            resolution,
+            pipeline: pipeline::Config::default(),
+            triangulation: triangulate::Params::default(),
+            threads: rayon::current_num_threads().max(1),
+            // 4 GiB of cell table at 207 bytes per cell.
+            max_cells: 20_000_000,
+            sample_points: 1 << 20,
+            units: "m".into(),
+        }
+    }
+}
+
+/// The streaming passes, for progress reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Pass {
+    /// Drawing the sample for a triangle-count target.
+    Sample,
+    /// Pass 1: clustering.
+    Cluster,
+    /// Pass 2: quality against the original points.
+    Quality,
+}
+
+/// Receives progress of the streaming passes. `member` indexes the inputs'
+/// files flattened in order (a `.conf` set counts each of its scans; see
+/// [`member_bytes`]); `bytes` is the offset reached in that file; `points`
+/// counts every point of the pass so far, all inputs together.
+pub trait Progress: Sync {
+    fn begin(&self, pass: Pass);
+    fn update(&self, pass: Pass, member: usize, bytes: u64, points: u64);
+    fn end(&self, pass: Pass);
+}
+
+/// A [`Progress`] that ignores everything.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn begin(&self, _: Pass) {}
+    fn update(&self, _: Pass, _: usize, _: u64, _: u64) {}
+    fn end(&self, _: Pass) {}
+}
+
+/// The size of each file read by a pass, in the order [`Progress`] numbers
+/// them.
+pub fn member_bytes(sources: &[Box<dyn ScanSource>]) -> Vec<u64> {
+    sources
+        .iter()
+        .flat_map(|s| {
+            let info = s.info();
+            if info.members.is_empty() {
+                vec![info.file_bytes]
+            } else {
+                info.members.iter().map(|m| m.file_bytes).collect()
+            }
+        })
+        .collect()
+}
+
+/// Seconds spent in each phase, and pass throughputs.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Timings {
+    /// The sampling pass (triangle-count targets only).
+    pub sample_s: Option<f64>,
+    pub pass1_s: f64,
+    pub pass1_mpoints_per_s: f64,
+    /// Triangulation (point inputs) or face collection (meshes).
+    pub triangulation_s: f64,
+    pub tree_s: f64,
+    pub pass2_s: f64,
+    pub pass2_mpoints_per_s: f64,
+    pub hash_s: f64,
+}
+
+/// Everything a build measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimplifyReport {
+    /// `"points"` or `"mesh"`.
+    pub input: &'static str,
+    pub cell: f64,
+    pub target_triangles: Option<u64>,
+    /// Points in the sample, and the stride it was drawn at.
+    pub sample: Option<(u64, u64)>,
+    pub cells: u64,
+    pub bytes_per_cell: usize,
+    pub clustering: ClusterStats,
+    pub triangulation: Option<TriangulationStats>,
+    pub tree_nodes: u64,
+    pub quality: QualityReport,
+    pub timings: Timings,
+}
+
+/// The output of [`simplify_scan`].
+#[derive(Debug, Clone)]
+pub struct SimplifyResult {
+    pub mesh: Mesh,
+    pub metadata: Metadata,
+    pub report: SimplifyReport,
+}
+
+impl SimplifyResult {
+    /// The mesh as the container stores it: no tiles yet (the bake stage
+    /// assigns them; `TileAddress::NONE` is the spec's "no tile").
+    pub fn asset_mesh(&self) -> format::Mesh {
+        let m = &self.mesh;
+        format::Mesh {
+            positions: m.positions.clone(),
+            normals: m.normals.clone(),
+            colours: (!m.colors.is_empty()).then(|| m.colors.clone()),
+            triangles: m.triangles.clone(),
+            tiles: vec![TileAddress::NONE; m.triangles.len()],
+        }
+    }
+
+    /// Writes the asset (metadata, then mesh) to `path`.
+    pub fn write(&self, path: &Path, options: format::WriteOptions) -> Result<()> {
+        let mut w = format::AssetWriter::create(path, options)?;
+        w.write_metadata(&self.metadata)?;
+        w.write_mesh(&self.asset_mesh())?;
+        w.finish()?;
+        Ok(())
+    }
+}
+
+/// Simplifies `sources` (see the module documentation).
+pub fn simplify_scan(
+    sources: &[Box<dyn ScanSource>],
+    params: &Params,
+    progress: &dyn Progress,
+) -> Result<SimplifyResult> {
+    let kind = input_kind(sources)?;
+    let mut timings = Timings::default();
+
+    let (cell, origin, sample) = match params.resolution {
+        Resolution::Cell(h) => (h, None, None),
+        Resolution::Triangles(n) => {
+            let t = Instant::now();
+            let (pts, stride) = draw_sample(sources, params, progress)?;
+            let h = cluster::cell_for_triangles(&pts, n)?;
+            timings.sample_s = Some(t.elapsed().as_secs_f64());
+            (h, sample_centre(&pts), Some((pts.len() as u64, stride)))
+        }
+    };
+
+    let t = Instant::now();
+    let clustering = cluster_pass(sources, params, kind, cell, origin, progress)?;
+    timings.pass1_s = t.elapsed().as_secs_f64();
+    timings.pass1_mpoints_per_s = mpts(clustering.stats.points, timings.pass1_s);
+    if clustering.stats.points == 0 {
+        return Err(Error::Invalid(format!(
+            "{}: no points to simplify",
+            source_names(sources)
+        )));
+    }
+
+    let t = Instant::now();
+    let (mesh, triangulation) = match kind {
+        InputKind::Mesh => (Mesh::from_mesh_clustering(&clustering), None),
+        InputKind::Points => {
+            let (m, s) = triangulate::triangulate(&clustering, &params.triangulation)?;
+            (m, Some(s))
+        }
+    };
+    timings.triangulation_s = t.elapsed().as_secs_f64();
+    if mesh.triangles.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{}: {} points in {} cells of size {cell} make no triangle: the input spans no \
+             surface at this cell size (all points on a line, or at one point?){}",
+            source_names(sources),
+            clustering.stats.points,
+            clustering.stats.cells,
+            if kind == InputKind::Mesh {
+                "; a smaller --cell keeps more faces"
+            } else {
+                ""
+            }
+        )));
+    }
+    let cells = clustering.stats.cells;
+    let cstats = clustering.stats;
+    drop(clustering);
+
+    let t = Instant::now();
+    let tree = Bvh::build(&mesh.positions, &mesh.triangles)?;
+    timings.tree_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let (quality, bounds) = quality_pass(sources, params, &mesh, &tree, progress)?;
+    timings.pass2_s = t.elapsed().as_secs_f64();
+    timings.pass2_mpoints_per_s = mpts(quality.points, timings.pass2_s);
+
+    let t = Instant::now();
+    let files = hash_sources(sources)?;
+    timings.hash_s = t.elapsed().as_secs_f64();
+
+    let report = SimplifyReport {
+        input: match kind {
+            InputKind::Points => "points",
+            InputKind::Mesh => "mesh",
+        },
+        cell,
+        target_triangles: match params.resolution {
+            Resolution::Triangles(n) => Some(n),
+            Resolution::Cell(_) => None,
+        },
+        sample,
+        cells,
+        bytes_per_cell: cluster::BYTES_PER_CELL,
+        clustering: cstats,
+        triangulation,
+        tree_nodes: tree.nodes() as u64,
+        quality,
+        timings,
+    };
+    let metadata = Metadata {
+        tool_version: format!("ivga {}", env!("CARGO_PKG_VERSION")),
+        units: params.units.clone(),
+        origin: mesh.origin,
+        bounds,
+        sources: files,
+        params: json!({ "simplify": build_params(params, &report)? }),
+    };
+    Ok(SimplifyResult {
+        mesh,
+        metadata,
+        report,
+    })
+}
+
+/// Every build parameter and the report, as the metadata records them.
+fn build_params(p: &Params, report: &SimplifyReport) -> Result<serde_json::Value> {
+    let t = &p.triangulation;
+    let report = serde_json::to_value(report)
+        .map_err(|e| Error::Invalid(format!("the build report is not JSON: {e}")))?;
+    Ok(json!({
+        "resolution": match p.resolution {
+            Resolution::Cell(h) => json!({ "cell": h }),
+            Resolution::Triangles(n) => json!({ "triangles": n }),
+        },
+        "chunk_bytes": p.pipeline.chunk_bytes,
+        "window": p.pipeline.window,
+        "threads": p.threads,
+        "max_cells": p.max_cells,
+        "sample_points": p.sample_points,
+        "triangulation": {
+            "radius_cells": t.radius_cells,
+            "max_edge_cells": t.max_edge_cells,
+            "cone_deg": t.cone_deg,
+            "weld_cells": t.weld_cells,
+        },
+        "report": report,
+    }))
+}
+
+fn mpts(points: u64, seconds: f64) -> f64 {
+    points as f64 / 1e6 / seconds.max(1e-9)
+}
+
+fn source_names(sources: &[Box<dyn ScanSource>]) -> String {
+    sources
+        .iter()
+        .map(|s| s.info().path.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// A single file with faces is a mesh; anything else is a point cloud (a
+/// `.conf` set's faces index each member's rows and are not joined).
+fn input_kind(sources: &[Box<dyn ScanSource>]) -> Result<InputKind> {
+    let is_mesh = |s: &Box<dyn ScanSource>| {
+        let i = s.info();
+        i.members.is_empty() && i.declared_faces.unwrap_or(0) > 0
+    };
+    match sources {
+        [] => Err(Error::Invalid("no input to simplify".into())),
+        [s] if is_mesh(s) => Ok(InputKind::Mesh),
+        _ => match sources.iter().find(|s| is_mesh(s)) {
+            Some(s) => Err(Error::Unsupported {
+                path: s.info().path.clone(),
+                at: Location::File,
+                what: "a mesh together with other inputs (its face indices refer to its own \
+                       vertex rows); simplify it on its own"
+                    .into(),
+            }),
+            None => Ok(InputKind::Points),
+        },
+    }
+}
+
+/// Runs `sink` over every batch of every source, reporting `pass`.
+fn stream(
+    sources: &[Box<dyn ScanSource>],
+    cfg: &pipeline::Config,
+    pass: Pass,
+    progress: &dyn Progress,
+    mut sink: impl FnMut(Batch) -> Result<()>,
+) -> Result<()> {
+    progress.begin(pass);
+    let mut first_member = 0;
+    let mut points_before = 0;
+    let result = (|| {
+        for s in sources {
+            let p = Offset {
+                inner: progress,
+                pass,
+                first_member,
+                points_before,
+            };
+            let run = pipeline::run(s.as_ref(), cfg, &p, |_, b| sink(b))?;
+            first_member += s.info().members.len().max(1);
+            points_before += run.points;
+        }
+        Ok(())
+    })();
+    progress.end(pass);
+    result
+}
+
+/// Numbers a pipeline run's progress within all the inputs of a pass.
+struct Offset<'a> {
+    inner: &'a dyn Progress,
+    pass: Pass,
+    first_member: usize,
+    points_before: u64,
+}
+
+impl pipeline::Progress for Offset<'_> {
+    fn update(&self, member: usize, bytes: u64, points: u64) {
+        self.inner.update(
+            self.pass,
+            self.first_member + member,
+            bytes,
+            self.points_before + points,
+        );
+    }
+}
+
+/// Every `stride`-th point of the scan, the stride starting at
+/// `declared / sample_points` and doubling (every other kept point
+/// dropped) whenever the sample reaches twice its target, so that the
+/// sample stays evenly spread however many points the scan really holds.
+fn draw_sample(
+    sources: &[Box<dyn ScanSource>],
+    params: &Params,
+    progress: &dyn Progress,
+) -> Result<(Vec<[f64; 3]>, u64)> {
+    let target = params.sample_points.max(1024) as u64;
+    let declared: u64 = sources
+        .iter()
+        .map(|s| {
+            let i = s.info();
+            if i.members.is_empty() {
+                i.declared_points.unwrap_or(0)
+            } else {
+                i.members.iter().filter_map(|m| m.declared_points).sum()
+            }
+        })
+        .sum();
+    let mut stride = (declared / target).max(1);
+    let mut sample: Vec<[f64; 3]> = Vec::new();
+    let mut seen = 0u64;
+    stream(sources, &params.pipeline, Pass::Sample, progress, |b| {
+        let Batch::Points(p) = b else { return Ok(()) };
+        for &q in &p.positions {
+            if seen % stride == 0 {
+                sample.push(q);
+                if sample.len() as u64 >= 2 * target {
+                    // Kept points are the multiples of `stride`; keeping
+                    // every other one leaves the multiples of `2 stride`.
+                    let mut i = 0;
+                    sample.retain(|_| {
+                        i += 1;
+                        i % 2 == 1
+                    });
+                    stride *= 2;
+                }
+            }
+            seen += 1;
+        }
+        Ok(())
+    })?;
+    Ok((sample, stride))
+}
+
+/// The centre of the sample's bounding box (the grid origin: positions
+/// relative to it lose the least precision; see [`crate::scan::Origin`]).
+fn sample_centre(pts: &[[f64; 3]]) -> Option<[f64; 3]> {
+    let b = bounds_of(pts)?;
+    Some(crate::scan::Origin::centre_of(b.min, b.max).0)
+}
+
+fn bounds_of(pts: &[[f64; 3]]) -> Option<Bounds> {
+    let first = *pts.first()?;
+    let mut b = Bounds {
+        min: first,
+        max: first,
+    };
+    for p in pts {
+        for a in 0..3 {
+            b.min[a] = b.min[a].min(p[a]);
+            b.max[a] = b.max[a].max(p[a]);
+        }
+    }
+    Some(b)
+}
+
+fn cluster_pass(
+    sources: &[Box<dyn ScanSource>],
+    params: &Params,
+    kind: InputKind,
+    cell: f64,
+    origin: Option<[f64; 3]>,
+    progress: &dyn Progress,
+) -> Result<Clustering> {
+    match kind {
+        InputKind::Mesh => {
+            let mut c = Clusterer::new(kind, cell, origin)?.with_max_cells(params.max_cells);
+            stream(
+                sources,
+                &params.pipeline,
+                Pass::Cluster,
+                progress,
+                |b| match b {
+                    Batch::Points(p) => c.add_points(&p),
+                    Batch::Faces(f) => c.add_faces(&f),
+                },
+            )?;
+            c.finish()
+        }
+        InputKind::Points => {
+            let mut c = ParallelClusterer::new(cell, origin, params.threads)?
+                .with_max_cells(params.max_cells);
+            stream(
+                sources,
+                &params.pipeline,
+                Pass::Cluster,
+                progress,
+                |b| match b {
+                    Batch::Points(p) => c.add_points(&p),
+                    Batch::Faces(_) => Ok(()),
+                },
+            )?;
+            c.finish()
+        }
+    }
+}
+
+/// Pass 2: the quality report and the exact bounds of the points.
+fn quality_pass(
+    sources: &[Box<dyn ScanSource>],
+    params: &Params,
+    mesh: &Mesh,
+    tree: &Bvh,
+    progress: &dyn Progress,
+) -> Result<(QualityReport, Bounds)> {
+    let mut q = QualityAccumulator::new(mesh, tree);
+    let mut bounds: Option<Bounds> = None;
+    stream(sources, &params.pipeline, Pass::Quality, progress, |b| {
+        if let Batch::Points(p) = b {
+            q.add(&p);
+            merge_bounds(&mut bounds, &p);
+        }
+        Ok(())
+    })?;
+    let report = q.finish();
+    let bounds = bounds.ok_or_else(|| Error::Invalid("the scan holds no points".into()))?;
+    Ok((report, bounds))
+}
+
+fn merge_bounds(acc: &mut Option<Bounds>, p: &PointBatch) {
+    let Some(b) = bounds_of(&p.positions) else {
+        return;
+    };
+    match acc {
+        None => *acc = Some(b),
+        Some(a) => {
+            for i in 0..3 {
+                a.min[i] = a.min[i].min(b.min[i]);
+                a.max[i] = a.max[i].max(b.max[i]);
+            }
+        }
+    }
+}
+
+/// Sizes and xxh3-64 hashes of every file the sources read (a `.conf` set:
+/// the `.conf` and each member).
+fn hash_sources(sources: &[Box<dyn ScanSource>]) -> Result<Vec<SourceFile>> {
+    let mut out = Vec::new();
+    for s in sources {
+        let info = s.info();
+        out.push(hash_file(&info.path)?);
+        for m in &info.members {
+            out.push(hash_file(&m.path)?);
+        }
+    }
+    Ok(out)
+}
+
+/// Hashes `path` through its mapping, 16 MiB at a time, releasing the pages
+/// behind (memory: 16 MiB of mapped pages, whatever the file's size).
+pub fn hash_file(path: &Path) -> Result<SourceFile> {
+    const STEP: usize = 16 << 20;
+    let map = MappedFile::open(path)?;
+    let mut h = xxhash_rust::xxh3::Xxh3::new();
+    let bytes = map.bytes();
+    let mut at = 0;
+    for piece in bytes.chunks(STEP) {
+        h.update(piece);
+        at += piece.len();
+        map.release(at as u64);
+    }
+    Ok(SourceFile {
+        path: path.display().to_string(),
+        bytes: map.len(),
+        hash: format!("xxh3-64:{:016x}", h.digest()),
+    })
+}
