@@ -216,7 +216,7 @@ pub fn simplify_scan(
         Resolution::Triangles(n) => {
             let t = Instant::now();
             let (pts, stride) = draw_sample(sources, params, progress)?;
-            let h = cluster::cell_for_triangles(&pts, n)?;
+            let h = cluster::cell_for_triangles(&pts, n).map_err(|e| naming(sources, e))?;
             timings.sample_s = Some(t.elapsed().as_secs_f64());
             (h, sample_centre(&pts), Some((pts.len() as u64, stride)))
         }
@@ -237,14 +237,15 @@ pub fn simplify_scan(
     let (mesh, triangulation) = match kind {
         InputKind::Mesh => (Mesh::from_mesh_clustering(&clustering), None),
         InputKind::Points => {
-            let (m, s) = triangulate::triangulate(&clustering, &params.triangulation)?;
+            let (m, s) = triangulate::triangulate(&clustering, &params.triangulation)
+                .map_err(|e| naming(sources, e))?;
             (m, Some(s))
         }
     };
     timings.triangulation_s = t.elapsed().as_secs_f64();
     if mesh.triangles.is_empty() {
         return Err(Error::Invalid(format!(
-            "{}: {} points in {} cells of size {cell} make no triangle: the input spans no \
+            "{}: {} points in {} cells of size {cell} make no triangle: they span no \
              surface at this cell size (all points on a line, or at one point?){}",
             source_names(sources),
             clustering.stats.points,
@@ -336,6 +337,14 @@ fn mpts(points: u64, seconds: f64) -> f64 {
     points as f64 / 1e6 / seconds.max(1e-9)
 }
 
+/// Puts the inputs' names in front of a message that has no path.
+fn naming(sources: &[Box<dyn ScanSource>], e: Error) -> Error {
+    match e {
+        Error::Invalid(m) => Error::Invalid(format!("{}: {m}", source_names(sources))),
+        e => e,
+    }
+}
+
 fn source_names(sources: &[Box<dyn ScanSource>]) -> String {
     sources
         .iter()
@@ -347,14 +356,14 @@ fn source_names(sources: &[Box<dyn ScanSource>]) -> String {
 /// A single file with faces is a mesh; anything else is a point cloud (a
 /// `.conf` set's faces index each member's rows and are not joined).
 fn input_kind(sources: &[Box<dyn ScanSource>]) -> Result<InputKind> {
-    let is_mesh = |s: &Box<dyn ScanSource>| {
+    let is_mesh = |s: &dyn ScanSource| {
         let i = s.info();
         i.members.is_empty() && i.declared_faces.unwrap_or(0) > 0
     };
     match sources {
         [] => Err(Error::Invalid("no input to simplify".into())),
-        [s] if is_mesh(s) => Ok(InputKind::Mesh),
-        _ => match sources.iter().find(|s| is_mesh(s)) {
+        [s] if is_mesh(s.as_ref()) => Ok(InputKind::Mesh),
+        _ => match sources.iter().find(|s| is_mesh(s.as_ref())) {
             Some(s) => Err(Error::Unsupported {
                 path: s.info().path.clone(),
                 at: Location::File,
@@ -476,9 +485,9 @@ fn bounds_of(pts: &[[f64; 3]]) -> Option<Bounds> {
         max: first,
     };
     for p in pts {
-        for a in 0..3 {
-            b.min[a] = b.min[a].min(p[a]);
-            b.max[a] = b.max[a].max(p[a]);
+        for ((lo, hi), x) in b.min.iter_mut().zip(&mut b.max).zip(p) {
+            *lo = lo.min(*x);
+            *hi = hi.max(*x);
         }
     }
     Some(b)
