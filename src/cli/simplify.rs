@@ -12,7 +12,7 @@ use serde::Serialize;
 
 use ivga::format::WriteOptions;
 use ivga::pipeline::mmap::peak_rss_bytes;
-use ivga::scan::{self, OpenOptions};
+use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, Pass, Resolution, SimplifyReport};
 
 use super::inspect::PipelineArgs;
@@ -75,24 +75,22 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         // clap's group makes one of them required.
         (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
     };
-    let opts = OpenOptions {
-        columns: a.columns.clone(),
+    let inputs = build::Inputs {
+        paths: a.inputs.clone(),
+        options: OpenOptions {
+            columns: a.columns.clone(),
+        },
     };
-    let sources = a
-        .inputs
-        .iter()
-        .map(|p| scan::open(p, &opts))
-        .collect::<Result<Vec<_>, _>>()?;
     let mut params = build::Params::new(resolution);
     params.pipeline = a.tuning.config();
     params.units = a.units.clone();
 
     let bars = Bars {
-        member_bytes: build::member_bytes(&sources),
+        member_bytes: build::member_bytes(&inputs.open()?),
         quiet: g.quiet || g.json,
         current: Mutex::new(None),
     };
-    let result = build::simplify_scan(&sources, &params, &bars)?;
+    let result = build::simplify_scan(&inputs, &params, &bars)?;
 
     let t = Instant::now();
     result.write(

@@ -1,9 +1,12 @@
 //! The whole simplification of one scan, streamed: scan files -> the
 //! low-resolution mesh, its quality report and the asset metadata.
 //!
-//! Input: one or more [`ScanSource`]s (a point cloud may span several files
-//! or a `.conf` set; a mesh is simplified on its own, because its face
-//! indices refer to its own vertex rows). Output: a [`SimplifyResult`]: the
+//! Input: [`Inputs`], one or more scan files (a point cloud may span several
+//! files or a `.conf` set; a mesh is simplified on its own, because its face
+//! indices refer to its own vertex rows). Each pass opens them afresh: a
+//! mapping releases each page once (`MappedFile::release` ignores offsets
+//! that go backwards), so a second pass over the same open source would
+//! keep every page it reads resident. Output: a [`SimplifyResult`]: the
 //! [`Mesh`], the [`format::Metadata`] that describes it, and a
 //! [`SimplifyReport`] (counts, quality, timings of each phase).
 //!
@@ -31,7 +34,7 @@
 //! thread consumes, and fans each batch out to the pool in the parallel
 //! clusterer and the quality pass; the triangulation runs on the pool.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::Serialize;
@@ -40,7 +43,7 @@ use serde_json::json;
 use crate::error::{Error, Location, Result};
 use crate::format::{self, Bounds, Metadata, SourceFile, TileAddress};
 use crate::pipeline::{self, mmap::MappedFile};
-use crate::scan::{Batch, PointBatch, ScanSource};
+use crate::scan::{self, Batch, OpenOptions, PointBatch, ScanSource};
 use crate::simplify::bvh::Bvh;
 use crate::simplify::cluster::{
     self, ClusterStats, Clusterer, Clustering, InputKind, ParallelClusterer,
@@ -48,6 +51,23 @@ use crate::simplify::cluster::{
 use crate::simplify::quality::{QualityAccumulator, QualityReport};
 use crate::simplify::triangulate::{self, TriangulationStats};
 use crate::simplify::Mesh;
+
+/// The scan files of one build.
+#[derive(Debug, Clone, Default)]
+pub struct Inputs {
+    pub paths: Vec<PathBuf>,
+    pub options: OpenOptions,
+}
+
+impl Inputs {
+    /// Opens every file (headers only; the data is mapped, not read).
+    pub fn open(&self) -> Result<Vec<Box<dyn ScanSource>>> {
+        self.paths
+            .iter()
+            .map(|p| scan::open(p, &self.options))
+            .collect()
+    }
+}
 
 /// How fine the mesh is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -204,10 +224,11 @@ impl SimplifyResult {
 
 /// Simplifies `sources` (see the module documentation).
 pub fn simplify_scan(
-    sources: &[Box<dyn ScanSource>],
+    inputs: &Inputs,
     params: &Params,
     progress: &dyn Progress,
 ) -> Result<SimplifyResult> {
+    let sources = &inputs.open()?;
     let kind = input_kind(sources)?;
     let mut timings = Timings::default();
 
@@ -223,7 +244,7 @@ pub fn simplify_scan(
     };
 
     let t = Instant::now();
-    let clustering = cluster_pass(sources, params, kind, cell, origin, progress)?;
+    let clustering = cluster_pass(&inputs.open()?, params, kind, cell, origin, progress)?;
     timings.pass1_s = t.elapsed().as_secs_f64();
     timings.pass1_mpoints_per_s = mpts(clustering.stats.points, timings.pass1_s);
     if clustering.stats.points == 0 {
@@ -266,7 +287,7 @@ pub fn simplify_scan(
     timings.tree_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let (quality, bounds) = quality_pass(sources, params, &mesh, &tree, progress)?;
+    let (quality, bounds) = quality_pass(&inputs.open()?, params, &mesh, &tree, progress)?;
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_mpoints_per_s = mpts(quality.points, timings.pass2_s);
 
