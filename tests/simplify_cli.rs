@@ -87,9 +87,14 @@ fn simplify(inputs: &[&str], out: &Path, args: &[&str]) -> serde_json::Value {
         let h = xxhash_rust::xxh3::xxh3_64(&bytes);
         assert_eq!(s.hash, format!("xxh3-64:{h:016x}"), "{}", s.path);
     }
-    // The points lie inside the stored bounds, and so does the mesh (its
-    // vertices minimise quadrics inside their cells: at most one cell out).
-    let cell = r["cell"].as_f64().unwrap();
+    // The points lie inside the stored bounds, and so does the mesh, up to
+    // how far a representative may leave its cell (a point cloud's stays in
+    // it: one cell; a mesh's within MESH_BOUND_CELLS of its centre).
+    let out_cells = match r["input"].as_str() {
+        Some("mesh") => ivga::simplify::cluster::MESH_BOUND_CELLS + 0.5,
+        _ => 1.0,
+    };
+    let cell = r["cell"].as_f64().unwrap() * out_cells;
     for p in &mesh.positions {
         for (a, x) in p.iter().enumerate() {
             let w = *x as f64 + meta.origin[a];

@@ -50,7 +50,7 @@ use crate::simplify::cluster::{
 };
 use crate::simplify::quality::{QualityAccumulator, QualityReport};
 use crate::simplify::triangulate::{self, TriangulationStats};
-use crate::simplify::Mesh;
+use crate::simplify::{quadric, Mesh};
 
 /// The scan files of one build.
 #[derive(Debug, Clone, Default)]
@@ -344,6 +344,10 @@ fn build_params(p: &Params, report: &SimplifyReport) -> Result<serde_json::Value
         "threads": p.threads,
         "max_cells": p.max_cells,
         "sample_points": p.sample_points,
+        "pseudo_inverse_eps": {
+            "points": quadric::PSEUDO_INVERSE_EPS,
+            "mesh": quadric::MESH_PSEUDO_INVERSE_EPS,
+        },
         "triangulation": {
             "radius_cells": t.radius_cells,
             "max_edge_cells": t.max_edge_cells,

@@ -4,7 +4,8 @@
 //! Input: [`PointBatch`]es (and, for mesh inputs, [`FaceBatch`]es after the
 //! vertices), fed in file order by one thread. Output: a [`Clustering`]:
 //! one representative per occupied grid cell (the minimiser of the cell's
-//! quadric, kept inside the cell), its normal, colour and point count, and
+//! quadric, kept inside the cell for point clouds, within
+//! [`MESH_BOUND_CELLS`] of its centre for meshes), its normal, colour and point count, and
 //! for mesh inputs the faces whose three vertices fell in three different
 //! cells (Lindstrom's topology rule).
 //!
@@ -30,7 +31,17 @@ use std::hash::{BuildHasherDefault, Hasher};
 
 use crate::error::{Error, Result};
 use crate::scan::{FaceBatch, NormalSource, PointBatch};
-use crate::simplify::quadric::{dot, Quadric};
+use crate::simplify::quadric::{dot, Quadric, MESH_PSEUDO_INVERSE_EPS, PSEUDO_INVERSE_EPS};
+
+/// How far (in cells, on each axis, from its cell's centre) a mesh cell's
+/// representative may lie. A point cloud's stays inside its cell (noise
+/// must not move it into a neighbour's); a mesh's quadric minimiser is
+/// Lindstrom's point on the surface, which for a cell that a feature only
+/// grazes lies outside the cell: clamping it to the cell cost 15-25% of
+/// the mean error on Lucy (measured: 0.165 -> 0.145 units at 8-unit cells,
+/// 1.04 -> 0.85 at 20). The bound only guards against a badly conditioned
+/// quadric.
+pub const MESH_BOUND_CELLS: f64 = 2.0;
 
 /// Bits per axis of a packed cell key.
 pub const AXIS_BITS: u32 = 21;
@@ -524,6 +535,10 @@ impl Clusterer {
         let any_color = self.cells.iter().any(|c| c.color_count > 0);
         let mut colors = Vec::with_capacity(if any_color { n } else { 0 });
         let half = 0.5 * grid.cell;
+        let (eps, bound) = match self.kind {
+            InputKind::Points => (PSEUDO_INVERSE_EPS, half),
+            InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
+        };
         for (cell, &key) in self.cells.iter().zip(&self.keys) {
             let inv = 1.0 / cell.count.max(1) as f64;
             let mean = [
@@ -531,7 +546,7 @@ impl Clusterer {
                 cell.pos_sum[1] * inv,
                 cell.pos_sum[2] * inv,
             ];
-            let x = cell.quadric.minimise_near(mean, half);
+            let x = cell.quadric.minimise_near_eps(mean, bound, eps);
             let c = grid.centre_local(Grid::unpack(key));
             positions.push([
                 (c[0] + x[0]) as f32,

@@ -35,6 +35,14 @@ pub struct Quadric {
 /// overlap at 1e-3, none at 0.05; see `tests/simplify_surface.rs`).
 pub const PSEUDO_INVERSE_EPS: f64 = 0.05;
 
+/// The threshold for mesh inputs. A mesh's vertices lie on its surface and
+/// its faces' normals carry no scan noise, so small eigenvalues are real
+/// curvature, not scatter: dropping them leaves the representative at the
+/// chord (the mean of the cell's vertices) instead of on the surface.
+/// 1e-3 keeps creases down to `2 atan(sqrt(1e-3))` = 3.6 degrees (Lindstrom
+/// 2000 uses a relative threshold of this order for meshes).
+pub const MESH_PSEUDO_INVERSE_EPS: f64 = 1e-3;
+
 impl Quadric {
     /// Adds `w * (n . x - d)^2` for a unit normal `n`.
     #[inline]
@@ -85,6 +93,12 @@ impl Quadric {
     /// with no planes returns `mean`. The result is then clamped to the box
     /// `[-half, half]^3` (the cell, since the quadric is cell-relative).
     pub fn minimise_near(&self, mean: [f64; 3], half: f64) -> [f64; 3] {
+        self.minimise_near_eps(mean, half, PSEUDO_INVERSE_EPS)
+    }
+
+    /// [`Quadric::minimise_near`] with eigenvalues below `eps` times the
+    /// largest dropped.
+    pub fn minimise_near_eps(&self, mean: [f64; 3], half: f64, eps: f64) -> [f64; 3] {
         let (vals, vecs) = sym_eigen(self.a);
         let largest = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let mut x = mean;
@@ -92,7 +106,7 @@ impl Quadric {
             let am = self.mul_a(mean);
             let r = [-self.b[0] - am[0], -self.b[1] - am[1], -self.b[2] - am[2]];
             for k in 0..3 {
-                if vals[k] >= PSEUDO_INVERSE_EPS * largest {
+                if vals[k] >= eps * largest {
                     let v = vecs[k];
                     let s = dot(v, r) / vals[k];
                     for i in 0..3 {
