@@ -8,7 +8,7 @@ use crate::error::Location;
 use crate::scan::{Batch, NormalSource, Origin, Rejects};
 
 /// Accumulated statistics of one or more passes.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Default, Serialize)]
 pub struct ScanStats {
     pub points: u64,
     pub triangles: u64,
@@ -48,23 +48,6 @@ impl Bounds {
             b.max[k] = b.max[k].max(o.max[k]);
         }
         b
-    }
-}
-
-impl Default for ScanStats {
-    fn default() -> Self {
-        ScanStats {
-            points: 0,
-            triangles: 0,
-            normals_measured: 0,
-            normals_estimated: 0,
-            normals_none: 0,
-            colored: 0,
-            bounds: None,
-            rejects: Rejects::default(),
-            rejected_faces: 0,
-            first_reject: None,
-        }
     }
 }
 
