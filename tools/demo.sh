@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The main job on the embedded default: generates a procedural statue scan
 # (2 million points, binary PLY with exact normals, scanner-like noise) and
-# runs it through ivga. Until the later stages land the job is `inspect`
-# (the streaming ingestion pass); it grows into the full build.
+# runs it through the stages that exist: the streaming ingestion pass
+# (`inspect`), the out-of-core simplification into an .ivga asset
+# (`simplify`: clustering, triangulation, triangle tree, quality pass), and
+# a look inside the asset (`info`, `verify`). It grows into the full build.
 #
 #   tools/demo.sh [POINTS]        default 2000000; output in target/demo/
 set -euo pipefail
@@ -14,3 +16,6 @@ mkdir -p target/demo
 scan=target/demo/statue-$n.ply
 [ -f "$scan" ] || $ivga generate --shape statue --points "$n" --seed 1 --noise 0.0005 --format ply-binary-le -o "$scan"
 $ivga inspect "$scan"
+$ivga simplify "$scan" --triangles 50000 -o target/demo/statue.ivga --force
+$ivga info target/demo/statue.ivga
+$ivga verify target/demo/statue.ivga
