@@ -317,3 +317,32 @@ fn existing_output_kept_without_force() {
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     assert!(ivga::format::open_file(&out).unwrap().has_mesh());
 }
+
+#[test]
+fn a_mesh_with_rejected_vertex_rows_is_refused_not_misjoined() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = dir.path().join("nan-vertex.ply");
+    std::fs::write(
+        &mesh,
+        "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n\
+         element face 2\nproperty list uchar int vertex_indices\nend_header\n\
+         0 0 0\nnan 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 2 3\n3 2 4 3\n",
+    )
+    .unwrap();
+    let out_path = dir.path().join("out.ivga");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ivga"))
+        .args([
+            "simplify",
+            mesh.to_str().unwrap(),
+            "--cell",
+            "0.1",
+            "-o",
+            out_path.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("rejected") && err.contains("line"), "{err}");
+    assert!(!out_path.exists(), "no asset is written");
+}

@@ -331,6 +331,21 @@ impl Clusterer {
         let has_n = batch.has_normals() && batch.normal_source.len() == batch.len();
         let has_c = batch.has_colors() && batch.colors.len() == batch.len();
         if self.kind == InputKind::Mesh {
+            // A batch does not say which of its rows the reader dropped, so
+            // the rows after a dropped one would take the wrong index and
+            // faces would join the wrong cells: refuse rather than guess.
+            let dropped = batch.rejects.rows_dropped();
+            if dropped > 0 {
+                return Err(Error::Invalid(format!(
+                    "mesh input: {dropped} vertex rows were rejected (NaN, Inf or damaged){}; \
+                     faces refer to vertex rows, so the mesh cannot be clustered as is \
+                     (convert it with `ivga convert`, which drops the faces that use those rows)",
+                    batch
+                        .first_reject
+                        .map(|l| format!(", the first at {l}"))
+                        .unwrap_or_default()
+                )));
+            }
             let seen = self.vertex_cell.len() as u64;
             if batch.first_row < seen {
                 return Err(Error::Invalid(format!(
