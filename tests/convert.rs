@@ -99,6 +99,7 @@ fn read_all(path: &Path) -> (ScanInfo, PointBatch, Vec<[u32; 3]>) {
                 all.normals.extend(p.normals);
                 all.normal_source.extend(p.normal_source);
                 all.colors.extend(p.colors);
+                all.rejects.add(&p.rejects);
             }
             Batch::Faces(f) => tris.extend(f.triangles),
         }
@@ -179,11 +180,21 @@ fn generated_scans_round_trip_through_convert() {
     assert_eq!(names(dir.path()).len(), 5, "{:?}", names(dir.path()));
 }
 
-/// `--f32`: positions relative to the bounding-box centre, rounded once, so
-/// each is within half an f32 ulp of its distance to the origin (the
-/// [`ivga::scan::Origin`] bound, `|p - o| x 2^-24`).
+/// The read-back bound of a `float` position written relative to `o`:
+/// `(p - o)` rounded to f64 then to f32 is within `d x (2^-24 + 2^-53)` of
+/// `p - o` (`d = |p - o|`), and the reader's f64 sum `local + o` adds half
+/// an ulp of the result, at most `(|p| + error) x 2^-53`; twice that covers
+/// both f64 terms.
+fn f32_bound(p: f64, o: f64) -> f64 {
+    let d = (p - o).abs();
+    d * f64::powi(2.0, -24) + (d + p.abs()) * f64::powi(2.0, -52)
+}
+
+/// `--f32`: positions relative to the bounding-box centre, rounded once,
+/// and the reader adds the recorded origin back: what comes back is the
+/// absolute input within [`f32_bound`] (the [`ivga::scan::Origin`] bound).
 #[test]
-fn f32_output_is_within_half_an_ulp_of_the_input() {
+fn f32_output_reads_back_absolute_within_the_origin_bound() {
     let dir = tempdir();
     let input = dir.path().join("in.ply");
     generate(&input, "le", 3000, false);
@@ -205,14 +216,117 @@ fn f32_output_is_within_half_an_ulp_of_the_input() {
         info.comments
     );
     let expected = generator().batch(0..3000, true, false);
-    for (local, p) in back.positions.iter().zip(&expected.positions) {
-        let world = origin.to_world([local[0] as f32, local[1] as f32, local[2] as f32]);
+    assert_eq!(back.len(), expected.len());
+    for (got, p) in back.positions.iter().zip(&expected.positions) {
         for a in 0..3 {
-            let d = (p[a] - origin.0[a]).abs();
             assert!(
-                (world[a] - p[a]).abs() <= d * f64::powi(2.0, -24) + 1e-300,
-                "{world:?} vs {p:?}"
+                (got[a] - p[a]).abs() <= f32_bound(p[a], origin.0[a]),
+                "{got:?} vs {p:?}"
             );
+        }
+    }
+}
+
+/// A site in map coordinates (UTM metres, where an f32 ulp is 0.5 m): after
+/// `--f32` the reader returns absolute positions within [`f32_bound`] of
+/// the input, i.e. micrometres over a 20 m extent, which only holds if the
+/// origin was added back.
+#[test]
+fn f32_output_far_from_zero_reads_back_absolute() {
+    let dir = tempdir();
+    let n = 3000usize;
+    let corner = [452_123.25, 5_411_987.5, 312.125];
+    let batch = PointBatch {
+        positions: (0..n)
+            .map(|i| {
+                let t = i as f64 / n as f64;
+                [
+                    corner[0] + 20.0 * t,
+                    corner[1] + 7.0 * (31.0 * t).sin(),
+                    corner[2] + 0.1 * i as f64 % 3.0,
+                ]
+            })
+            .collect(),
+        ..PointBatch::default()
+    };
+    let input = Mock::new("utm.ply", vec![Some(Batch::Points(batch.clone()))], false);
+    let out = dir.path().join("utm-f32.ply");
+    let opts = ConvertOptions {
+        f32_positions: true,
+        ..ConvertOptions::default()
+    };
+    let report = convert_sources(&[&input], &out, &opts, &ConvertProgress::default()).unwrap();
+    let origin = report.origin.unwrap();
+    let (info, back, _) = read_all(&out);
+    assert!(
+        info.comments
+            .iter()
+            .any(|c| c.starts_with("ivga: positions are stored relative to origin")),
+        "{:?}",
+        info.comments
+    );
+    assert_eq!(back.len(), n);
+    let mut worst = 0f64;
+    for (got, p) in back.positions.iter().zip(&batch.positions) {
+        for a in 0..3 {
+            let err = (got[a] - p[a]).abs();
+            assert!(err <= f32_bound(p[a], origin[a]), "{got:?} vs {p:?}");
+            worst = worst.max(err);
+        }
+    }
+    // Half the 20 m extent x 2^-24 (0.6 um) plus the f64 terms (< 2 nm).
+    assert!(worst < 1e-6, "worst error {worst} m");
+}
+
+/// The `normal_source` property written by convert carries each point's
+/// flag back: measured and estimated normals keep their flag and value
+/// (within the reader's renormalisation, `4 x 2^-24` per component), and a
+/// point without a normal reads back as having none, without being counted
+/// as a bad normal; in both position encodings.
+#[test]
+fn normal_source_flags_survive_a_convert_round_trip() {
+    use ivga::scan::NormalSource;
+    let dir = tempdir();
+    let n = 999usize;
+    let kinds = [
+        NormalSource::Measured,
+        NormalSource::Estimated,
+        NormalSource::None,
+    ];
+    let mut batch = PointBatch::default();
+    for i in 0..n {
+        let t = i as f32 * 0.01;
+        let s = kinds[i % 3];
+        batch.positions.push([i as f64, 0.5 * i as f64, 2.0]);
+        batch.normal_source.push(s);
+        batch.normals.push(if s == NormalSource::None {
+            [0.0; 3]
+        } else {
+            [0.6 * t.cos(), 0.6 * t.sin(), 0.8]
+        });
+    }
+    for f32_positions in [false, true] {
+        let mut input = Mock::new("flags.ply", vec![Some(Batch::Points(batch.clone()))], false);
+        input.info.has_normals = true;
+        let out = dir.path().join(format!("flags-{f32_positions}.ply"));
+        let opts = ConvertOptions {
+            f32_positions,
+            ..ConvertOptions::default()
+        };
+        convert_sources(&[&input], &out, &opts, &ConvertProgress::default()).unwrap();
+        let (info, back, _) = read_all(&out);
+        assert!(
+            info.comments
+                .iter()
+                .any(|c| c.starts_with("ivga: normal flags read from property normal_source")),
+            "{:?}",
+            info.comments
+        );
+        assert_eq!(back.normal_source, batch.normal_source);
+        assert_eq!(back.rejects.bad_normals, 0);
+        for (i, (m, e)) in back.normals.iter().zip(&batch.normals).enumerate() {
+            let err = (0..3).map(|a| (m[a] - e[a]).abs()).fold(0f32, f32::max);
+            assert!(err <= 4.0 * f32::EPSILON / 2.0, "row {i}: {m:?} vs {e:?}");
         }
     }
 }

@@ -18,7 +18,7 @@
 //! describe the data.
 
 use super::header::{Property, PropertyKind};
-use super::vertex::{as_declared, color_of, Drop, Rows, VertexLayout, SLOTS};
+use super::vertex::{as_declared, color_of, Drop, Rows, VertexLayout, MEASURED, SLOTS, SOURCE};
 use crate::error::{show_bytes, Location};
 
 /// A structural fault in ASCII data, located by line and byte.
@@ -129,6 +129,7 @@ pub fn vertices(
     rows: &mut Rows,
 ) -> Result<(), Fault> {
     let mut vals = [0.0f64; SLOTS];
+    vals[SOURCE] = MEASURED;
     let first = rows.batch.first_row;
     let mut line_no = first_line;
     let mut seen = 0u64;
@@ -208,6 +209,7 @@ pub fn vertices(
                 rows.push(
                     [vals[0], vals[1], vals[2]],
                     [vals[3], vals[4], vals[5]],
+                    vals[SOURCE],
                     color_of(&vals, layout),
                     row,
                     at,

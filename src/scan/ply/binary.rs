@@ -14,7 +14,7 @@
 //! before it is skipped or read.
 
 use super::header::{Property, PropertyKind, ScalarType};
-use super::vertex::{color_of, FixedLayout, Rows, VertexLayout, SLOTS};
+use super::vertex::{color_of, FixedLayout, Rows, VertexLayout, MEASURED, SLOTS, SOURCE};
 use crate::error::Location;
 
 #[inline(always)]
@@ -158,7 +158,8 @@ pub fn vertices_fixed<const BE: bool>(data: &[u8], base: u64, fl: &FixedLayout, 
             }
             None => [0; 4],
         };
-        rows.push(p, n, c, first + k as u64, || {
+        let code = fl.source.as_ref().map_or(MEASURED, |f| field(f, rec));
+        rows.push(p, n, code, c, first + k as u64, || {
             Location::Byte(base + (k * fl.size) as u64)
         });
     }
@@ -174,6 +175,7 @@ pub fn vertices_walked<const BE: bool>(
     rows: &mut Rows,
 ) -> Result<usize, Fault> {
     let mut vals = [0.0f64; SLOTS];
+    vals[SOURCE] = MEASURED;
     for r in 0..records {
         let start = pos;
         for &(kind, slot) in &layout.props {
@@ -196,6 +198,7 @@ pub fn vertices_walked<const BE: bool>(
         rows.push(
             [vals[0], vals[1], vals[2]],
             [vals[3], vals[4], vals[5]],
+            vals[SOURCE],
             color_of(&vals, layout),
             row,
             || Location::Byte(start as u64),

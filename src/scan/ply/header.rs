@@ -11,6 +11,14 @@
 //! or tabs, and leading or trailing blanks are ignored. Every byte of the
 //! header must be printable ASCII, a tab, CR or LF (the spec's header is
 //! ASCII text); anything else is an error naming its byte offset.
+//!
+//! One comment has a meaning: `comment ivga origin X Y Z`, which ivga's own
+//! writers put in files whose positions are stored relative to an f64
+//! origin ([`crate::scan::write::PlyLayout::origin`]). It is parsed here,
+//! where its line is known, into [`Header::origin`]: three finite numbers,
+//! then optional free words (the `.ivga` mesh export adds a note); a
+//! malformed or second origin line is an error, since guessing would move
+//! every point.
 
 use std::path::Path;
 
@@ -159,6 +167,8 @@ pub struct Header {
     /// `comment` and `obj_info` lines from their keyword to the end of the
     /// line, without the line terminator.
     pub comments: Vec<String>,
+    /// The origin of a `comment ivga origin X Y Z` line, if any.
+    pub origin: Option<[f64; 3]>,
     /// Offset of the first byte after the `end_header` line.
     pub data_start: u64,
     /// Number of header lines, `end_header` included; the data's first line
@@ -186,6 +196,7 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Header> {
     let mut format = None;
     let mut elements: Vec<Element> = Vec::new();
     let mut comments = Vec::new();
+    let mut origin: Option<[f64; 3]> = None;
     let err = |line: u64, byte: usize, expected: &str, found: String| {
         Error::parse(
             path,
@@ -258,7 +269,35 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Header> {
         }
         match keyword {
             "" => {}
-            "comment" | "obj_info" => comments.push(text.to_string()),
+            "comment" | "obj_info" => {
+                let mut rest = words.clone();
+                if keyword == "comment"
+                    && rest.next() == Some("ivga")
+                    && rest.next() == Some("origin")
+                {
+                    let expected = "comment ivga origin X Y Z (three finite numbers)";
+                    if origin.is_some() {
+                        return Err(err(
+                            line_no,
+                            line_start,
+                            "one ivga origin line",
+                            "a second one".into(),
+                        ));
+                    }
+                    let mut o = [0.0f64; 3];
+                    for v in &mut o {
+                        *v = rest
+                            .next()
+                            .and_then(|w| w.parse::<f64>().ok())
+                            .filter(|v| v.is_finite())
+                            .ok_or_else(|| {
+                                err(line_no, line_start, expected, show_bytes(raw, 64))
+                            })?;
+                    }
+                    origin = Some(o);
+                }
+                comments.push(text.to_string());
+            }
             "format" => {
                 if format.is_some() {
                     return Err(err(
@@ -385,6 +424,7 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Header> {
                     format: format.unwrap_or(Format::Ascii),
                     elements,
                     comments,
+                    origin,
                     data_start: pos as u64,
                     lines: line_no,
                 });

@@ -10,6 +10,25 @@
 //! `tristrips` elements. Every other element and property is walked past
 //! and listed in [`ScanInfo::elements`].
 //!
+//! What ivga's own writer ([`crate::scan::write`], `ivga convert`) puts in
+//! files is honoured, so that its output reads back as the points that
+//! went in:
+//! - `comment ivga origin X Y Z`: positions are stored relative to that
+//!   f64 origin (as `float`, rounded once, [`crate::scan::Origin`]). The
+//!   reader adds it back in f64, whatever the position type, so batches
+//!   hold absolute positions; a `float` position at distance `d` from the
+//!   origin reads back within `d x 2^-24` (the f32 rounding) plus
+//!   `|p| x 2^-53` (the f64 addition) of the point written. The origin is
+//!   added to every row unconditionally (`-0.0`, the additive identity, when
+//!   there is none), so no branch is taken per record.
+//! - `property uchar normal_source` (read only alongside nx ny nz): each
+//!   point's [`NormalSource`] code replaces the default `Measured` flag;
+//!   code 0 means the point has no normal (its normal slot is zeroed and
+//!   not counted as bad), a value that is no code counts as a bad normal
+//!   and is flagged `None`.
+//!
+//! Both are reported as `ivga:` notes in [`ScanInfo::comments`].
+//!
 //! Opening reads the header (at most 1 MiB, [`header::MAX_HEADER_BYTES`])
 //! and checks, before anything is allocated, that the data can hold what
 //! the header declares (`count x smallest record` per element). Spans are
@@ -300,13 +319,31 @@ impl PlySource {
             header,
             file,
         };
-        if let Some((n, c, d)) = source
-            .vertex_layout()
-            .map(|l| (l.has_normals, l.has_colors, l.description.clone()))
-        {
+        if let Some((n, c, d, s)) = source.vertex_layout().map(|l| {
+            (
+                l.has_normals,
+                l.has_colors,
+                l.description.clone(),
+                l.has_source,
+            )
+        }) {
             source.info.has_normals = n;
             source.info.has_colors = c;
             source.info.layout = d;
+            if s {
+                source.info.comments.push(
+                    "ivga: normal flags read from property normal_source \
+                     (0 none, 1 measured, 2 estimated)"
+                        .into(),
+                );
+            }
+        }
+        if let Some(o) = source.header.origin {
+            source.info.comments.push(format!(
+                "ivga: positions are stored relative to origin {:?} {:?} {:?} \
+                 (comment ivga origin); it was added back in f64",
+                o[0], o[1], o[2]
+            ));
         }
         if source
             .roles
@@ -407,6 +444,7 @@ impl PlySource {
             capacity,
             layout.has_normals,
             layout.has_colors,
+            self.header.origin,
         );
         if dropped {
             rows.dropped = Some(Vec::new());

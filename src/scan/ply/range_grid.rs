@@ -177,7 +177,13 @@ pub(super) fn load(src: &PlySource) -> Result<(RangeScan, String)> {
 
     let read = match &vspan {
         Some(span) => src.read_vertices(span, layout, true)?,
-        None => super::vertex::Rows::new(0, 0, layout.has_normals, layout.has_colors),
+        None => super::vertex::Rows::new(
+            0,
+            0,
+            layout.has_normals,
+            layout.has_colors,
+            src.header.origin,
+        ),
     };
     let dropped = read.dropped.unwrap_or_default();
     let mut batch = read.batch;

@@ -2,10 +2,12 @@
 //!
 //! Input: the `vertex` element of a header. Output: a [`VertexLayout`]
 //! naming, for each property, the value it feeds (x y z, nx ny nz, red green
-//! blue alpha) or that it is skipped, and a [`Rows`] accumulator that turns
-//! decoded values into a [`PointBatch`]: positions checked finite (NaN or Inf
-//! rows are dropped and counted), normals made unit length (zero or
-//! non-finite ones flagged [`NormalSource::None`]), colours brought to 8 bits.
+//! blue alpha, normal_source) or that it is skipped, and a [`Rows`]
+//! accumulator that turns decoded values into a [`PointBatch`]: positions
+//! moved by the file's origin (`comment ivga origin`) and checked finite (NaN
+//! or Inf rows are dropped and counted), normals made unit length (zero or
+//! non-finite ones flagged [`NormalSource::None`]) and flagged by the
+//! `normal_source` code where the file has one, colours brought to 8 bits.
 //! Memory: the batch, `<= 41` bytes per row plus vector slack. Runs on the
 //! thread that parses the span.
 
@@ -19,7 +21,14 @@ pub const X: usize = 0;
 pub const NX: usize = 3;
 pub const RED: usize = 6;
 pub const ALPHA: usize = 9;
-pub const SLOTS: usize = 10;
+/// ivga's `property uchar normal_source` ([`NormalSource`] codes), read only
+/// alongside normals.
+pub const SOURCE: usize = 10;
+pub const SLOTS: usize = 11;
+
+/// The `normal_source` code of a file without that property: its normals
+/// are measured.
+pub const MEASURED: f64 = NormalSource::Measured as u8 as f64;
 
 /// Property names for each slot; the first spelling is the one reported.
 const NAMES: [&[&str]; SLOTS] = [
@@ -33,6 +42,7 @@ const NAMES: [&[&str]; SLOTS] = [
     &["green", "diffuse_green"],
     &["blue", "diffuse_blue"],
     &["alpha", "diffuse_alpha"],
+    &["normal_source"],
 ];
 
 /// One property of a fixed-size binary record that ivga reads.
@@ -53,6 +63,8 @@ pub struct VertexLayout {
     pub has_normals: bool,
     pub has_colors: bool,
     pub has_alpha: bool,
+    /// Normals are flagged by a `normal_source` property.
+    pub has_source: bool,
     /// Binary records without lists: record size and the fields read.
     pub fixed: Option<FixedLayout>,
     /// `x,y,z,...` as read, then the skipped names, for reports.
@@ -66,6 +78,8 @@ pub struct FixedLayout {
     pub normal: Option<[Field; 3]>,
     /// red green blue, and alpha if present.
     pub color: Option<([Field; 3], Option<Field>)>,
+    /// `normal_source` (only with `normal`).
+    pub source: Option<Field>,
 }
 
 impl VertexLayout {
@@ -91,11 +105,13 @@ impl VertexLayout {
         let has_normals = (NX..NX + 3).all(is_scalar);
         let has_colors = (RED..RED + 3).all(is_scalar);
         let has_alpha = has_colors && is_scalar(ALPHA);
+        let has_source = has_normals && is_scalar(SOURCE);
         let used = |slot: usize| match slot {
             0..=2 => true,
             3..=5 => has_normals,
             6..=8 => has_colors,
-            _ => has_alpha,
+            ALPHA => has_alpha,
+            _ => has_source,
         };
 
         let mut props: Vec<(PropertyKind, Option<usize>)> =
@@ -152,6 +168,7 @@ impl VertexLayout {
                         has_alpha.then(|| field(ALPHA)),
                     )
                 }),
+                source: has_source.then(|| field(SOURCE)),
             }
         });
 
@@ -161,6 +178,7 @@ impl VertexLayout {
             has_normals,
             has_colors,
             has_alpha,
+            has_source,
             fixed,
             description,
         })
@@ -226,9 +244,28 @@ pub struct Dropped {
     pub at: Location,
 }
 
+/// The flag a `normal_source` code gives a normal: `Some(None)` for code 0
+/// (the point has no normal), `None` for a value that is no code.
+#[inline]
+fn flag(code: f64) -> Option<NormalSource> {
+    if code == MEASURED {
+        return Some(NormalSource::Measured);
+    }
+    // `as` would saturate: only exact small integers are codes.
+    if (0.0..=255.0).contains(&code) && code.fract() == 0.0 {
+        NormalSource::from_u8(code as u8)
+    } else {
+        None
+    }
+}
+
 /// Builds a [`PointBatch`] row by row.
 pub struct Rows {
     pub batch: PointBatch,
+    /// Added to every position. `-0.0` is the identity of IEEE addition
+    /// (`x + -0.0 == x` bit for bit, `-0.0` included; `+0.0` would turn
+    /// `-0.0` into `+0.0`), so a file without an origin needs no branch.
+    origin: [f64; 3],
     normals: bool,
     colors: bool,
     /// Filled only when asked for (`Some`).
@@ -236,7 +273,14 @@ pub struct Rows {
 }
 
 impl Rows {
-    pub fn new(first_row: u64, capacity: usize, normals: bool, colors: bool) -> Self {
+    /// `origin`: the file's `ivga origin`, added to each position in f64.
+    pub fn new(
+        first_row: u64,
+        capacity: usize,
+        normals: bool,
+        colors: bool,
+        origin: Option<[f64; 3]>,
+    ) -> Self {
         let mut batch = PointBatch {
             first_row,
             positions: Vec::with_capacity(capacity),
@@ -251,23 +295,31 @@ impl Rows {
         }
         Rows {
             batch,
+            origin: origin.unwrap_or([-0.0; 3]),
             normals,
             colors,
             dropped: None,
         }
     }
 
-    /// Adds a row; `at` locates it should it be rejected. Returns whether it
-    /// was kept.
+    /// Adds a row; `code` is its `normal_source` value ([`MEASURED`] for
+    /// files without one); `at` locates it should it be rejected. Returns
+    /// whether it was kept.
+    ///
+    /// The origin is added before the finiteness test, so a sum that
+    /// overflows (only possible for `double` positions) is an Inf row.
     #[inline]
     pub fn push(
         &mut self,
         p: [f64; 3],
         n: [f64; 3],
+        code: f64,
         c: [u8; 4],
         row: u64,
         at: impl FnOnce() -> Location,
     ) -> bool {
+        let o = self.origin;
+        let p = [p[0] + o[0], p[1] + o[1], p[2] + o[2]];
         if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
             let why = if p.iter().any(|v| v.is_nan()) {
                 Drop::Nan
@@ -279,12 +331,17 @@ impl Rows {
         }
         self.batch.positions.push(p);
         if self.normals {
-            match unit(n) {
-                Some(u) => {
-                    self.batch.normals.push(u);
-                    self.batch.normal_source.push(NormalSource::Measured);
+            match (flag(code), unit(n)) {
+                // The file says the point has no normal: not a bad one.
+                (Some(NormalSource::None), _) => {
+                    self.batch.normals.push([0.0; 3]);
+                    self.batch.normal_source.push(NormalSource::None);
                 }
-                None => {
+                (Some(s), Some(u)) => {
+                    self.batch.normals.push(u);
+                    self.batch.normal_source.push(s);
+                }
+                _ => {
                     self.batch.rejects.bad_normals += 1;
                     self.batch.normals.push([0.0; 3]);
                     self.batch.normal_source.push(NormalSource::None);
