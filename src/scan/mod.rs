@@ -182,7 +182,10 @@ pub struct ScanInfo {
     /// The column layout in use, e.g. `x,y,z,nx,ny,nz` (text formats), or
     /// the vertex properties read (PLY).
     pub layout: String,
-    /// Header comments and obj_info lines, verbatim.
+    /// Header comments and obj_info lines, verbatim, then the reader's
+    /// `ivga:` notes on how it read the file (e.g. a PLY's `comment ivga
+    /// origin` added back to every position, or normal flags taken from a
+    /// `normal_source` property; see [`ply`]).
     pub comments: Vec<String>,
     /// The members of a registered set.
     pub members: Vec<ScanInfo>,
