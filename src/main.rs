@@ -39,7 +39,22 @@ enum Command {
     Extract(cli::container::ExtractArgs),
 }
 
+/// Lets a closed stdout end the process quietly, as it ends `cat`.
+///
+/// Rust ignores SIGPIPE, so `ivga inspect --json | head -1` would make the
+/// next `println!` panic with "Broken pipe"; a report nobody reads is not
+/// an error, so restore the default action (termination by the signal).
+fn restore_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any thread exists;
+    // SIG_DFL is a valid disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    restore_sigpipe();
     ivga::pipeline::mmap::tune_allocator();
     let cli = Cli::parse();
     let g = &cli.global;

@@ -201,3 +201,23 @@ fn nan_rows_are_counted_not_fatal() {
     assert_eq!(r["total"]["rejects"]["inf"], 1);
     assert_eq!(r["total"]["first_reject"], "line 2 (byte 6)");
 }
+
+#[test]
+fn a_closed_stdout_ends_quietly_not_in_a_panic() {
+    // Regression: `ivga inspect --json | head -c 1` panicked with "failed
+    // printing to stdout: Broken pipe" once the reader had gone.
+    let f = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/statue-1k-binary-le.ply"
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_ivga"))
+        .args(["--json", "inspect", f])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run ivga");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+}
