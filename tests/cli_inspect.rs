@@ -1,27 +1,10 @@
 //! `ivga inspect` end to end: what a user sees, the exit codes, and the
 //! figures against values computed independently of the pipeline.
 
-use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-fn ivga(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ivga"))
-        .args(args)
-        .output()
-        .expect("run ivga")
-}
-
-fn shared(rel: &str) -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(rel);
-    assert!(
-        p.exists(),
-        "test data missing: {} (CI puts ../shared beside the checkout)",
-        p.display()
-    );
-    p
-}
+mod common;
+use common::{ivga, shared};
 
 fn json(out: &Output) -> serde_json::Value {
     assert!(

@@ -4,27 +4,11 @@
 //! the quality figures the issue asks for on a generated statue and on the
 //! Stanford bunny (mesh and registered range scans); exit codes.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
+use std::process::Output;
 
-fn ivga(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_ivga"))
-        .args(args)
-        .output()
-        .expect("run ivga")
-}
-
-fn shared(rel: &str) -> PathBuf {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/data")
-        .join(rel);
-    assert!(
-        p.exists(),
-        "test data missing: {} (CI puts ../shared beside the checkout)",
-        p.display()
-    );
-    p
-}
+mod common;
+use common::{ivga, shared};
 
 fn fixture(name: &str) -> String {
     format!("{}/fixtures/{name}", env!("CARGO_MANIFEST_DIR"))

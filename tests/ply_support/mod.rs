@@ -2,8 +2,6 @@
 //! the shared data, writing small PLY files in all three encodings.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
-
 use ivga::pipeline::{self, Config, NoProgress};
 use ivga::scan::ply::PlySource;
 use ivga::scan::{Batch, NormalSource, Rejects, ScanSource};
@@ -78,11 +76,9 @@ pub fn walk(src: &dyn ScanSource, target: usize) -> Result<Collected> {
     Ok(out)
 }
 
-pub fn shared(rel: &str) -> PathBuf {
-    let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/")).join(rel);
-    assert!(p.exists(), "shared test data is missing: {}", p.display());
-    p
-}
+#[path = "../common/mod.rs"]
+mod common;
+pub use common::shared;
 
 pub fn open(rel: &str) -> PlySource {
     let p = shared(rel);
