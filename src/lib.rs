@@ -9,9 +9,11 @@
 //! - [`pipeline`]: bounded parallel streaming of those batches, memory maps;
 //! - [`synth`]: procedural scans with exact geometry, for tests and benchmarks;
 //! - [`simplify`]: vertex clustering, triangulation, the triangle tree, quality;
+//! - [`bake`]: original points -> per-triangle normal-map tiles;
 //! - [`format`]: the `.ivga` container (raw layer and checked layer);
 //! - [`geom`]: small geometric queries shared by stages (nearest neighbours).
 
+pub mod bake;
 pub mod error;
 pub mod format;
 pub mod geom;
