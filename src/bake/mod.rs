@@ -2,6 +2,24 @@
 //! low-resolution triangle, its normal splatted into that triangle's tile,
 //! holes filled by diffusion, texels encoded as OCT16 object-space normals.
 //!
+//! - [`layout`]: tile resolutions, pages, the memory budget;
+//! - [`locate`]: a point's triangle (nearest facing triangle within a
+//!   distance) and the seam neighbours its footprint reaches;
+//! - [`tiles`]: splat accumulation, pull-push diffusion, OCT16 encoding;
+//! - [`build`]: the streamed bake that `ivga build` runs;
 //! - [`sample`]: reading a baked normal back (tile space, bilinear).
+//!
+//! Object space, not tangent space: the format stores unit normals in the
+//! asset frame (format spec 7.3). The renderer then needs no tangent frame
+//! at all, so no tangent basis can disagree between baker, renderer and
+//! exporter (the classic source of baked-normal seams), and a texel is
+//! right whichever triangle samples it. A glTF exporter, whose
+//! `normalTexture` is tangent space, converts each texel with the MikkTSpace
+//! frame it writes: `t = T . n, b = B . n, n' = N . n`, per texel, from the
+//! frames interpolated at that texel, the frames the glTF viewer rebuilds.
 
+pub mod build;
+pub mod layout;
+pub mod locate;
 pub mod sample;
+pub mod tiles;

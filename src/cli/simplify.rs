@@ -132,6 +132,8 @@ impl build::Progress for Bars {
             Pass::Sample => "sample",
             Pass::Cluster => "pass 1",
             Pass::Quality => "pass 2",
+            Pass::Bake => "bake",
+            Pass::Measure => "measure",
         };
         if let Ok(mut c) = self.current.lock() {
             *c = Some(Bar::new(&self.member_bytes, self.quiet, label));

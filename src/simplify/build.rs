@@ -120,6 +120,10 @@ pub enum Pass {
     Cluster,
     /// Pass 2: quality against the original points.
     Quality,
+    /// The bake's pass: every point splatted into its triangle's tile.
+    Bake,
+    /// Measuring baked normals against the points' own.
+    Measure,
 }
 
 /// Receives progress of the streaming passes. `member` indexes the inputs'
@@ -402,7 +406,7 @@ fn input_kind(sources: &[Box<dyn ScanSource>]) -> Result<InputKind> {
 }
 
 /// Runs `sink` over every batch of every source, reporting `pass`.
-fn stream(
+pub(crate) fn stream(
     sources: &[Box<dyn ScanSource>],
     cfg: &pipeline::Config,
     pass: Pass,

@@ -1,0 +1,544 @@
+//! The bake, streamed: scan files + low-resolution mesh -> the mesh in tile
+//! order, its tile pages, and a report.
+//!
+//! Phases: (1) the triangles are put in Morton order of their centroids
+//! (pages then cover regions, and the splats of one region touch one stretch
+//! of memory) and each triangle's indices are rotated, keeping its
+//! orientation, so that its longest edge is the tile's diagonal (the two
+//! legs, the tile's axes, are then the shortest: the least stretched
+//! texels). (2) The [`Layout`]; the build stops here if the tiles exceed the
+//! memory budget. (3) The [`Locator`]. (4) Pass 2: every original point
+//! located and splatted ([`Tiles::apply`]). (5) Each page filled and encoded.
+//! (6) The seams measured: the angle between the normals the two tiles of
+//! every shared edge give at four points along it.
+//!
+//! Memory: the pipeline's bound (see [`crate::pipeline`]), the tiles
+//! ([`super::layout::ACCUMULATOR_BYTES`] per texel), the locator (see
+//! [`super::locate`]), the splats of one batch in flight (`24` bytes per
+//! point and seam target) and one finished page at a time (`4 R^2` bytes
+//! per tile) plus the pages kept for the writer (`4` bytes per texel):
+//! nothing grows with the number of points. Threads: the pipeline parses on
+//! the rayon pool; the caller's thread receives batches and fans location
+//! and splatting out to the pool.
+
+use std::time::Instant;
+
+use glam::Vec3;
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::format::{self, TilePage};
+use crate::scan::{Batch, NormalSource, PointBatch, ScanSource};
+use crate::simplify::build::{stream, Inputs, Pass, Progress};
+use crate::simplify::Mesh;
+
+use super::layout::{Layout, Resolution};
+use super::locate::{Locator, Miss};
+use super::tiles::{Channel, FillStats, Splat, Tiles};
+
+/// Every parameter of a bake; all are recorded in the asset's metadata.
+#[derive(Debug, Clone)]
+pub struct Params {
+    pub resolution: Resolution,
+    /// Bytes the tiles may take while baking (see [`Layout::bytes`]).
+    pub memory_budget: u64,
+    /// A point farther than this from every triangle (in cells of the mesh)
+    /// is not splatted.
+    pub max_distance_cells: f64,
+    /// Texels per page at most (a page holds at least one tile).
+    pub page_texels: u64,
+    pub pipeline: crate::pipeline::Config,
+    /// Splat normals or heights; `None`: normals when every input declares
+    /// them.
+    pub channel: Option<Channel>,
+}
+
+impl Params {
+    pub fn new(resolution: Resolution) -> Params {
+        Params {
+            resolution,
+            memory_budget: 2 << 30,
+            max_distance_cells: 1.0,
+            page_texels: 1 << 18,
+            pipeline: crate::pipeline::Config::default(),
+            channel: None,
+        }
+    }
+}
+
+/// What pass 2 saw.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SplatStats {
+    pub points: u64,
+    /// Points splatted into their triangle's tile.
+    pub splatted: u64,
+    /// Extra splats into neighbouring tiles near shared edges.
+    pub seam_splats: u64,
+    /// Points with no triangle within the maximum distance.
+    pub too_far: u64,
+    /// Points near triangles none of which faces their way.
+    pub facing_away: u64,
+    /// Points skipped for lack of a normal while splatting normals.
+    pub without_normal: u64,
+}
+
+impl SplatStats {
+    fn add(mut self, o: SplatStats) -> SplatStats {
+        self.points += o.points;
+        self.splatted += o.splatted;
+        self.seam_splats += o.seam_splats;
+        self.too_far += o.too_far;
+        self.facing_away += o.facing_away;
+        self.without_normal += o.without_normal;
+        self
+    }
+}
+
+/// Agreement of the two tiles along shared edges.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct SeamStats {
+    pub edges: u64,
+    pub mean_deg: f64,
+    pub p95_deg: f64,
+    pub max_deg: f64,
+}
+
+/// Seconds of each phase.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct BakeTimings {
+    pub layout_s: f64,
+    pub locator_s: f64,
+    pub pass2_s: f64,
+    pub pass2_mpoints_per_s: f64,
+    pub fill_s: f64,
+    pub seams_s: f64,
+}
+
+/// Everything the bake measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct BakeReport {
+    pub channel: Channel,
+    pub tiles: u64,
+    pub pages: u64,
+    /// Tile edge lengths: least, most, and texel-weighted mean.
+    pub res_min: u16,
+    pub res_max: u16,
+    pub texels: u64,
+    pub tile_bytes: u64,
+    pub locator_bytes: u64,
+    pub locator_mean_list: f64,
+    pub splat: SplatStats,
+    pub fill: FillStats,
+    pub seams: SeamStats,
+    pub timings: BakeTimings,
+}
+
+/// The output of [`bake`].
+#[derive(Debug, Clone)]
+pub struct Baked {
+    /// The mesh in tile order (triangles reordered and rotated).
+    pub mesh: Mesh,
+    pub tiles: Vec<format::TileAddress>,
+    pub pages: Vec<TilePage>,
+    pub report: BakeReport,
+}
+
+impl Baked {
+    /// The mesh as the container stores it, with its tile addresses.
+    pub fn asset_mesh(&self) -> format::Mesh {
+        let m = &self.mesh;
+        format::Mesh {
+            positions: m.positions.clone(),
+            normals: m.normals.clone(),
+            colours: (!m.colors.is_empty()).then(|| m.colors.clone()),
+            triangles: m.triangles.clone(),
+            tiles: self.tiles.clone(),
+        }
+    }
+}
+
+/// Bakes the tiles of `mesh` from the points of `inputs` (see the module
+/// documentation).
+pub fn bake(
+    inputs: &Inputs,
+    mesh: &Mesh,
+    params: &Params,
+    progress: &dyn Progress,
+) -> Result<Baked> {
+    let mut timings = BakeTimings::default();
+    let t = Instant::now();
+    let mesh = tile_order(mesh);
+    let legs = legs(&mesh);
+    let layout = Layout::new(&legs, params.resolution, params.page_texels)?;
+    layout.check_budget(&legs, params.resolution, params.memory_budget)?;
+    timings.layout_s = t.elapsed().as_secs_f64();
+
+    let sources = inputs.open()?;
+    let channel = params.channel.unwrap_or_else(|| channel_of(&sources));
+
+    let t = Instant::now();
+    let cell = mesh.cell as f32;
+    let max_dist = (params.max_distance_cells * mesh.cell) as f32;
+    let locator = Locator::new(
+        &mesh.positions,
+        &mesh.triangles,
+        &layout.res,
+        cell,
+        max_dist,
+    )?;
+    timings.locator_s = t.elapsed().as_secs_f64();
+
+    let mut tiles = Tiles::new(layout, channel);
+    let shards = rayon::current_num_threads().max(1) * 8;
+    let bounds = tiles.shard_bounds(shards);
+    let shard_of = shard_table(&bounds, mesh.triangles.len());
+
+    let t = Instant::now();
+    let mut stats = SplatStats::default();
+    stream(&sources, &params.pipeline, Pass::Bake, progress, |b| {
+        let Batch::Points(p) = b else { return Ok(()) };
+        let (buckets, s) = locate_batch(&p, &mesh, &locator, channel, &shard_of, bounds.len() - 1);
+        tiles.apply(&bounds, &buckets);
+        stats = stats.add(s);
+        Ok(())
+    })?;
+    drop(sources);
+    timings.pass2_s = t.elapsed().as_secs_f64();
+    timings.pass2_mpoints_per_s = stats.points as f64 / 1e6 / timings.pass2_s.max(1e-9);
+    if stats.points == 0 {
+        return Err(Error::Invalid("the scan holds no points to bake".into()));
+    }
+    let (locator_bytes, locator_mean_list) = (locator.bytes() as u64, locator.mean_list());
+    drop(locator);
+
+    let t = Instant::now();
+    let frames: Vec<[Vec3; 3]> = (0..mesh.triangles.len()).map(|t| frame(&mesh, t)).collect();
+    let vertex_normal = |t: u32, u: f32, v: f32| interpolated_normal(&mesh, t as usize, u, v);
+    let frame_of = |t: u32| {
+        frames
+            .get(t as usize)
+            .copied()
+            .unwrap_or([Vec3::X, Vec3::Y, Vec3::Z])
+    };
+    let mut fill = FillStats::default();
+    let mut pages = Vec::with_capacity(tiles.layout.pages.len());
+    for spec in &tiles.layout.pages {
+        let (texels, s) = tiles.finish_page(&spec.triangles, &vertex_normal, &frame_of);
+        fill.tiles += s.tiles;
+        fill.empty_tiles += s.empty_tiles;
+        fill.texels += s.texels;
+        fill.texels_hit += s.texels_hit;
+        fill.texels_triangle += s.texels_triangle;
+        pages.push(TilePage {
+            page: spec.id,
+            resolution: spec.resolution,
+            texels,
+        });
+    }
+    timings.fill_s = t.elapsed().as_secs_f64();
+    let layout = &tiles.layout;
+    let addresses = layout.addresses.clone();
+    let res_min = layout.res.iter().copied().min().unwrap_or(0);
+    let res_max = layout.res.iter().copied().max().unwrap_or(0);
+    let (texels, tile_bytes, npages) = (layout.texels(), layout.bytes(), layout.pages.len());
+    drop(tiles);
+
+    let t = Instant::now();
+    let asset_mesh = format::Mesh {
+        positions: mesh.positions.clone(),
+        normals: mesh.normals.clone(),
+        colours: None,
+        triangles: mesh.triangles.clone(),
+        tiles: addresses.clone(),
+    };
+    let seams = seam_stats(&asset_mesh, &pages);
+    timings.seams_s = t.elapsed().as_secs_f64();
+
+    let report = BakeReport {
+        channel,
+        tiles: mesh.triangles.len() as u64,
+        pages: npages as u64,
+        res_min,
+        res_max,
+        texels,
+        tile_bytes,
+        locator_bytes,
+        locator_mean_list,
+        splat: stats,
+        fill,
+        seams,
+        timings,
+    };
+    Ok(Baked {
+        mesh,
+        tiles: addresses,
+        pages,
+        report,
+    })
+}
+
+/// Normals when every input (and every member of a set) declares them.
+fn channel_of(sources: &[Box<dyn ScanSource>]) -> Channel {
+    let all = sources.iter().all(|s| {
+        let i = s.info();
+        if i.members.is_empty() {
+            i.has_normals
+        } else {
+            i.members.iter().all(|m| m.has_normals)
+        }
+    });
+    if all {
+        Channel::Normal
+    } else {
+        Channel::Height
+    }
+}
+
+/// Per triangle, its shard in `bounds`.
+fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
+    let mut out = vec![0u16; triangles];
+    for (s, w) in bounds.windows(2).enumerate() {
+        for t in w[0]..w[1] {
+            if let Some(x) = out.get_mut(t as usize) {
+                *x = s as u16;
+            }
+        }
+    }
+    out
+}
+
+/// Locates every point of a batch on the pool; returns its splats, per
+/// chunk of points and per shard, and the counts.
+fn locate_batch(
+    p: &PointBatch,
+    mesh: &Mesh,
+    locator: &Locator,
+    channel: Channel,
+    shard_of: &[u16],
+    shards: usize,
+) -> (Vec<Vec<Vec<Splat>>>, SplatStats) {
+    use rayon::prelude::*;
+    const CHUNK: usize = 8192;
+    let o = mesh.origin;
+    let has_n = p.has_normals() && p.normal_source.len() == p.len() && p.normals.len() == p.len();
+    let out: Vec<(Vec<Vec<Splat>>, SplatStats)> = (0..p.len().div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut buckets: Vec<Vec<Splat>> = vec![Vec::new(); shards];
+            let mut s = SplatStats::default();
+            let range = c * CHUNK..((c + 1) * CHUNK).min(p.len());
+            for i in range {
+                s.points += 1;
+                let q = p.positions[i];
+                let q = [
+                    (q[0] - o[0]) as f32,
+                    (q[1] - o[1]) as f32,
+                    (q[2] - o[2]) as f32,
+                ];
+                let normal = if has_n && p.normal_source[i] != NormalSource::None {
+                    Some(p.normals[i])
+                } else {
+                    None
+                };
+                if channel == Channel::Normal && normal.is_none() {
+                    s.without_normal += 1;
+                    continue;
+                }
+                let targets = match locator.locate(q, normal) {
+                    Ok(t) => t,
+                    Err(Miss::Far) => {
+                        s.too_far += 1;
+                        continue;
+                    }
+                    Err(Miss::Facing) => {
+                        s.facing_away += 1;
+                        continue;
+                    }
+                };
+                s.splatted += 1;
+                s.seam_splats += targets.seam_count as u64;
+                for l in std::iter::once(&targets.own).chain(&targets.seams[..targets.seam_count]) {
+                    let value = match channel {
+                        Channel::Normal => normal.unwrap_or([0.0, 0.0, 1.0]),
+                        Channel::Height => [l.height, 0.0, 0.0],
+                    };
+                    let shard = shard_of.get(l.tri as usize).copied().unwrap_or(0) as usize;
+                    if let Some(b) = buckets.get_mut(shard) {
+                        b.push(Splat {
+                            tri: l.tri,
+                            u: l.u,
+                            v: l.v,
+                            value,
+                        });
+                    }
+                }
+            }
+            (buckets, s)
+        })
+        .collect();
+    let mut stats = SplatStats::default();
+    let mut all = Vec::with_capacity(out.len());
+    for (b, s) in out {
+        stats = stats.add(s);
+        all.push(b);
+    }
+    (all, stats)
+}
+
+/// `mesh` with its triangles in Morton order of their centroids, each
+/// rotated so that its longest edge runs from its second vertex to its
+/// third (the tile's diagonal).
+pub fn tile_order(mesh: &Mesh) -> Mesh {
+    let pos = |i: u32| Vec3::from(mesh.positions.get(i as usize).copied().unwrap_or_default());
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    for p in &mesh.positions {
+        lo = lo.min(Vec3::from(*p));
+        hi = hi.max(Vec3::from(*p));
+    }
+    let scale = ((1u32 << 21) - 1) as f32 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
+    let mut keyed: Vec<(u64, [u32; 3])> = mesh
+        .triangles
+        .iter()
+        .map(|&t| {
+            let c = (pos(t[0]) + pos(t[1]) + pos(t[2])) / 3.0;
+            let q = ((c - lo) * scale).max(Vec3::ZERO);
+            let key = morton3(q.x as u32, q.y as u32, q.z as u32);
+            let e = [
+                (pos(t[2]) - pos(t[1])).length_squared(),
+                (pos(t[0]) - pos(t[2])).length_squared(),
+                (pos(t[1]) - pos(t[0])).length_squared(),
+            ];
+            // Edge k is opposite vertex k; the longest edge's opposite
+            // vertex becomes the first.
+            let k = (0..3).fold(0, |b, i| if e[i] > e[b] { i } else { b });
+            (key, [t[k], t[(k + 1) % 3], t[(k + 2) % 3]])
+        })
+        .collect();
+    keyed.sort_by_key(|&(k, _)| k);
+    Mesh {
+        triangles: keyed.into_iter().map(|(_, t)| t).collect(),
+        ..mesh.clone()
+    }
+}
+
+/// Interleaves the low 21 bits of three coordinates.
+fn morton3(x: u32, y: u32, z: u32) -> u64 {
+    fn spread(v: u32) -> u64 {
+        let mut x = u64::from(v) & 0x1f_ffff;
+        x = (x | x << 32) & 0x1f_0000_0000_ffff;
+        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
+        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+        x = (x | x << 2) & 0x1249_2492_4924_9249;
+        x
+    }
+    spread(x) << 2 | spread(y) << 1 | spread(z)
+}
+
+/// Per triangle, the lengths of its legs `p1 - p0` and `p2 - p0`.
+fn legs(mesh: &Mesh) -> Vec<[f32; 2]> {
+    (0..mesh.triangles.len())
+        .map(|t| {
+            let [e1, e2, _] = frame(mesh, t);
+            [e1.length(), e2.length()]
+        })
+        .collect()
+}
+
+/// Triangle `t`'s legs and unit normal (zero normal when degenerate).
+fn frame(mesh: &Mesh, t: usize) -> [Vec3; 3] {
+    let Some(tri) = mesh.triangles.get(t) else {
+        return [Vec3::ZERO; 3];
+    };
+    let p = tri.map(|i| Vec3::from(mesh.positions.get(i as usize).copied().unwrap_or_default()));
+    let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
+    [e1, e2, e1.cross(e2).normalize_or_zero()]
+}
+
+/// The interpolated vertex normal of triangle `t` at `(u, v)`, or its
+/// geometric normal where the vertex normals are missing or cancel.
+fn interpolated_normal(mesh: &Mesh, t: usize, u: f32, v: f32) -> [f32; 3] {
+    let fallback = frame(mesh, t)[2];
+    let Some(tri) = mesh.triangles.get(t) else {
+        return [0.0, 0.0, 1.0];
+    };
+    let w = [1.0 - u - v, u, v];
+    let mut n = Vec3::ZERO;
+    for (k, &i) in tri.iter().enumerate() {
+        n += w[k] * Vec3::from(mesh.normals.get(i as usize).copied().unwrap_or_default());
+    }
+    let n = n.normalize_or(fallback);
+    if n == Vec3::ZERO {
+        [0.0, 0.0, 1.0]
+    } else {
+        n.into()
+    }
+}
+
+/// The angle between the two tiles' normals at four points along every
+/// edge shared by exactly two triangles.
+pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
+    use std::collections::HashMap;
+    let sampler = super::sample::TileSampler::new(mesh, pages);
+    let mut edges: HashMap<(u32, u32), Vec<(u32, usize)>> = HashMap::new();
+    for (t, tri) in mesh.triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            edges
+                .entry((a.min(b), a.max(b)))
+                .or_default()
+                .push((t as u32, k));
+        }
+    }
+    // Tile coordinates of a triangle's corners, by index position.
+    const CORNER: [[f32; 2]; 3] = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
+    let mut angles: Vec<f64> = Vec::new();
+    for (&(a, _), users) in &edges {
+        let [(t1, k1), (t2, k2)] = users[..] else {
+            continue;
+        };
+        // The edge runs from corner k to corner k+1 of each triangle; make
+        // both parameterisations start at vertex `a`.
+        let ends = |t: u32, k: usize| {
+            let tri = mesh.triangles[t as usize];
+            let (c0, c1) = (CORNER[k], CORNER[(k + 1) % 3]);
+            if tri[k] == a {
+                (c0, c1)
+            } else {
+                (c1, c0)
+            }
+        };
+        let (e1, e2) = (ends(t1, k1), ends(t2, k2));
+        for s in [0.125f32, 0.375, 0.625, 0.875] {
+            let at = |e: ([f32; 2], [f32; 2])| {
+                [
+                    e.0[0] + s * (e.1[0] - e.0[0]),
+                    e.0[1] + s * (e.1[1] - e.0[1]),
+                ]
+            };
+            let (p1, p2) = (at(e1), at(e2));
+            let (Some(n1), Some(n2)) = (
+                sampler.normal(t1 as usize, p1[0], p1[1]),
+                sampler.normal(t2 as usize, p2[0], p2[1]),
+            ) else {
+                continue;
+            };
+            let d = Vec3::from(n1).dot(Vec3::from(n2)).clamp(-1.0, 1.0);
+            angles.push(f64::from(d.acos()).to_degrees());
+        }
+    }
+    if angles.is_empty() {
+        return SeamStats::default();
+    }
+    let edges = (angles.len() / 4) as u64;
+    let mean = angles.iter().sum::<f64>() / angles.len() as f64;
+    angles.sort_by(f64::total_cmp);
+    let p95 = angles[((angles.len() - 1) as f64 * 0.95).round() as usize];
+    SeamStats {
+        edges,
+        mean_deg: mean,
+        p95_deg: p95,
+        max_deg: angles.last().copied().unwrap_or(0.0),
+    }
+}

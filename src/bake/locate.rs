@@ -1,0 +1,495 @@
+//! Which low-resolution triangle an original point belongs to, and where on
+//! it: the nearest triangle within a maximum distance whose normal faces the
+//! same way as the point's.
+//!
+//! Input: the mesh (positions relative to its origin, f32) and a maximum
+//! distance `d`. Output: a [`Locator`], queried per point with its position
+//! and, when the scan has one, its normal; the answer is the triangle, the
+//! distance and the point's projection onto the triangle's plane in tile
+//! coordinates `(u, v)`, plus the other triangles whose tiles the point's
+//! footprint reaches (for seams).
+//!
+//! The rule, and why: among the triangles within `d` whose geometric normal
+//! makes an acute angle with the point's normal, the nearest. On thin parts
+//! (a finger, a fold of drapery thinner than `d`) the plain nearest triangle
+//! is often the one on the far side; its tile would receive normals that
+//! point the other way, which the diffusion then averages into nonsense. The
+//! facing test sends each point to its own sheet. Projecting along the
+//! point's normal instead (a ray) is unstable where normals are noisy or
+//! grazing and misses near silhouettes; the nearest-point rule keeps the
+//! projection orthogonal, so a detail lands on the texel under it. Points
+//! without a normal take the plain nearest triangle (their heights are
+//! splatted; a far-side triangle gives a height of the wrong sign that the
+//! distance test bounds).
+//!
+//! Structure: a uniform grid of cell `g` (the mesh's cell size), hashed;
+//! each occupied cell lists every triangle whose box grown by `d` overlaps
+//! it and whose plane passes within `d + g sqrt(3) / 2` of its centre. A
+//! query reads one cell, so it sees every triangle within `d` of the point.
+//! Memory: `76 T` bytes of triangle records, `4` bytes per (cell, triangle)
+//! entry (about `30 T` entries when `d = g` and edges are about `g`), and
+//! `16` bytes per hash slot (`2x` the occupied cells). Built on the calling
+//! thread; queries are read-only and run on any number of threads.
+
+use glam::Vec3;
+
+use crate::error::{Error, Result};
+
+/// One triangle, ready for point queries.
+#[derive(Debug, Clone, Copy)]
+struct Tri {
+    v0: Vec3,
+    /// Unit geometric normal (`(p1 - p0) x (p2 - p0)`, normalised).
+    n: Vec3,
+    /// Dual basis of the edges in the plane: `u = a1 . (q - v0)`,
+    /// `v = a2 . (q - v0)` for `q` in the plane.
+    a1: Vec3,
+    a2: Vec3,
+    e1: Vec3,
+    e2: Vec3,
+    /// Tile resolution, for the seam margin (1.5 texels).
+    margin: f32,
+}
+
+/// The answer for one point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Location {
+    pub tri: u32,
+    /// Squared distance from the point to the triangle.
+    pub dist2: f32,
+    /// Tile coordinates of the point's projection onto the triangle's plane
+    /// (not clamped into the triangle).
+    pub u: f32,
+    pub v: f32,
+    /// Signed height of the point above the triangle's plane.
+    pub height: f32,
+}
+
+/// Why a point has no triangle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Miss {
+    /// No triangle within the maximum distance.
+    Far,
+    /// Triangles within the distance, none facing the point's way.
+    Facing,
+}
+
+/// Most seam targets one point can have besides its own triangle.
+pub const MAX_SEAMS: usize = 6;
+
+/// A point's own triangle and the neighbours its footprint reaches.
+#[derive(Debug, Clone, Copy)]
+pub struct Targets {
+    pub own: Location,
+    pub seams: [Location; MAX_SEAMS],
+    pub seam_count: usize,
+}
+
+/// See the module documentation.
+#[derive(Debug, Clone)]
+pub struct Locator {
+    tris: Vec<Tri>,
+    /// Grid origin (cell `0` starts here) and cell size.
+    origin: Vec3,
+    inv_cell: f32,
+    max_dist2: f32,
+    /// Open-addressed hash of occupied cells: key, and the range of the
+    /// cell's list in `entries`.
+    slots: Vec<(u64, u32, u32)>,
+    mask: usize,
+    entries: Vec<u32>,
+}
+
+/// Bits per axis of a packed grid key.
+const AXIS_BITS: u32 = 21;
+const AXIS_CELLS: i64 = 1 << AXIS_BITS;
+const EMPTY: u64 = u64::MAX;
+
+impl Locator {
+    /// Builds the grid over `triangles` with cells of `cell` and maximum
+    /// distance `max_dist` (both in the units of `positions`). `res[t]` is
+    /// triangle `t`'s tile resolution (the seam margin is 1.5 of its texels).
+    pub fn new(
+        positions: &[[f32; 3]],
+        triangles: &[[u32; 3]],
+        res: &[u16],
+        cell: f32,
+        max_dist: f32,
+    ) -> Result<Locator> {
+        if !(cell > 0.0 && cell.is_finite() && max_dist >= 0.0 && max_dist.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "locator: cell {cell} and distance {max_dist} must be positive and finite"
+            )));
+        }
+        let pos = |i: u32| -> Result<Vec3> {
+            positions
+                .get(i as usize)
+                .map(|&p| Vec3::from(p))
+                .filter(|p| p.is_finite())
+                .ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "locator: vertex {i} is missing or not finite ({} vertices)",
+                        positions.len()
+                    ))
+                })
+        };
+        let mut tris = Vec::with_capacity(triangles.len());
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for (t, tri) in triangles.iter().enumerate() {
+            let [p0, p1, p2] = [pos(tri[0])?, pos(tri[1])?, pos(tri[2])?];
+            lo = lo.min(p0.min(p1).min(p2));
+            hi = hi.max(p0.max(p1).max(p2));
+            let r = f32::from(res.get(t).copied().unwrap_or(1).max(1));
+            tris.push(Tri::new(p0, p1, p2, 1.5 / r));
+        }
+        let origin = lo - Vec3::splat(max_dist + cell);
+        let span = ((hi - origin) / cell).max_element();
+        if !(span < (AXIS_CELLS - 2) as f32) {
+            return Err(Error::Invalid(format!(
+                "locator: the mesh spans {span:.0} cells of {cell} on one axis, more than {}",
+                AXIS_CELLS - 2
+            )));
+        }
+        let mut loc = Locator {
+            tris,
+            origin,
+            inv_cell: 1.0 / cell,
+            max_dist2: max_dist * max_dist,
+            slots: Vec::new(),
+            mask: 0,
+            entries: Vec::new(),
+        };
+        loc.fill(cell, max_dist);
+        Ok(loc)
+    }
+
+    /// Counts, then fills, the cell lists (two passes over the same cells,
+    /// so that the lists are one flat array without a sort).
+    fn fill(&mut self, cell: f32, max_dist: f32) {
+        let reach = max_dist + cell * 0.5 * 3f32.sqrt();
+        let mut counts: Vec<(u64, u32)> = Vec::new();
+        let mut index: std::collections::HashMap<u64, u32> = Default::default();
+        for pass in 0..2 {
+            let mut cursor: Vec<u32> = Vec::new();
+            if pass == 1 {
+                let cells = counts.len();
+                let cap = (cells * 2).next_power_of_two().max(16);
+                self.slots = vec![(EMPTY, 0, 0); cap];
+                self.mask = cap - 1;
+                let mut start = 0u32;
+                cursor.reserve(cells);
+                for &(key, n) in &counts {
+                    self.insert(key, start, n);
+                    cursor.push(start);
+                    start += n;
+                }
+                self.entries = vec![0; start as usize];
+            }
+            for (t, tri) in self.tris.iter().enumerate() {
+                if tri.n == Vec3::ZERO {
+                    continue;
+                }
+                let p1 = tri.v0 + tri.e1;
+                let p2 = tri.v0 + tri.e2;
+                let lo = tri.v0.min(p1).min(p2) - Vec3::splat(max_dist);
+                let hi = tri.v0.max(p1).max(p2) + Vec3::splat(max_dist);
+                let c0 = ((lo - self.origin) * self.inv_cell).floor();
+                let c1 = ((hi - self.origin) * self.inv_cell).floor();
+                for z in c0.z as i64..=c1.z as i64 {
+                    for y in c0.y as i64..=c1.y as i64 {
+                        for x in c0.x as i64..=c1.x as i64 {
+                            let centre = self.origin
+                                + (Vec3::new(x as f32, y as f32, z as f32) + 0.5) * cell;
+                            if tri.n.dot(centre - tri.v0).abs() > reach {
+                                continue;
+                            }
+                            let key = pack(x, y, z);
+                            if pass == 0 {
+                                let next = counts.len() as u32;
+                                let i = *index.entry(key).or_insert(next);
+                                if i == next {
+                                    counts.push((key, 0));
+                                }
+                                counts[i as usize].1 += 1;
+                            } else if let Some(&i) = index.get(&key) {
+                                let at = cursor[i as usize] as usize;
+                                self.entries[at] = t as u32;
+                                cursor[i as usize] += 1;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    fn insert(&mut self, key: u64, start: u32, len: u32) {
+        let mut i = hash(key) & self.mask;
+        while self.slots[i].0 != EMPTY {
+            i = (i + 1) & self.mask;
+        }
+        self.slots[i] = (key, start, len);
+    }
+
+    /// The triangles listed for the cell holding `p`.
+    #[inline]
+    fn candidates(&self, p: Vec3) -> &[u32] {
+        let c = ((p - self.origin) * self.inv_cell).floor();
+        if !(c.min_element() >= 0.0 && c.max_element() < (AXIS_CELLS - 1) as f32) {
+            return &[];
+        }
+        let key = pack(c.x as i64, c.y as i64, c.z as i64);
+        let mut i = hash(key) & self.mask;
+        loop {
+            let Some(&(k, start, len)) = self.slots.get(i) else {
+                return &[];
+            };
+            if k == key {
+                return self
+                    .entries
+                    .get(start as usize..(start + len) as usize)
+                    .unwrap_or(&[]);
+            }
+            if k == EMPTY {
+                return &[];
+            }
+            i = (i + 1) & self.mask;
+        }
+    }
+
+    /// The point's triangle (see the module documentation) and the seam
+    /// neighbours whose tiles its footprint reaches: other triangles within
+    /// the distance, facing the same way, whose tile square (grown by 1.5
+    /// texels) holds the point's projection.
+    pub fn locate(&self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
+        let p = Vec3::from(p);
+        let m = normal.map(Vec3::from);
+        let mut best: Option<Location> = None;
+        let mut best_d2 = self.max_dist2;
+        let mut near_any = false;
+        let mut seams = [EMPTY_LOCATION; MAX_SEAMS + 1];
+        let mut n_seams = 0;
+        for &t in self.candidates(p) {
+            let Some(tri) = self.tris.get(t as usize) else {
+                continue;
+            };
+            let d = p - tri.v0;
+            let h = tri.n.dot(d);
+            if h * h > self.max_dist2 {
+                continue;
+            }
+            near_any = true;
+            if let Some(m) = m {
+                if tri.n.dot(m) <= 0.0 {
+                    continue;
+                }
+            }
+            let u = tri.a1.dot(d);
+            let v = tri.a2.dot(d);
+            let inside = u >= 0.0 && v >= 0.0 && u + v <= 1.0;
+            let d2 = if inside { h * h } else { tri.dist2(p) };
+            let here = Location {
+                tri: t,
+                dist2: d2,
+                u,
+                v,
+                height: h,
+            };
+            if d2 <= best_d2 {
+                if let Some(b) = best.replace(here) {
+                    push_seam(&mut seams, &mut n_seams, b, &self.tris);
+                }
+                best_d2 = d2;
+            } else if d2 <= self.max_dist2 {
+                push_seam(&mut seams, &mut n_seams, here, &self.tris);
+            }
+        }
+        let Some(own) = best else {
+            return Err(if near_any && m.is_some() {
+                Miss::Facing
+            } else {
+                Miss::Far
+            });
+        };
+        let mut out = Targets {
+            own,
+            seams: [EMPTY_LOCATION; MAX_SEAMS],
+            seam_count: 0,
+        };
+        for s in &seams[..n_seams] {
+            if s.tri != own.tri && out.seam_count < MAX_SEAMS {
+                out.seams[out.seam_count] = *s;
+                out.seam_count += 1;
+            }
+        }
+        Ok(out)
+    }
+
+    /// Triangles in the grid.
+    pub fn triangles(&self) -> usize {
+        self.tris.len()
+    }
+
+    /// Bytes held (triangle records, hash slots, cell lists).
+    pub fn bytes(&self) -> usize {
+        self.tris.len() * std::mem::size_of::<Tri>()
+            + self.slots.len() * std::mem::size_of::<(u64, u32, u32)>()
+            + self.entries.len() * 4
+    }
+
+    /// Mean number of triangles listed per occupied cell.
+    pub fn mean_list(&self) -> f64 {
+        let cells = self.slots.iter().filter(|s| s.0 != EMPTY).count();
+        self.entries.len() as f64 / cells.max(1) as f64
+    }
+}
+
+const EMPTY_LOCATION: Location = Location {
+    tri: u32::MAX,
+    dist2: 0.0,
+    u: 0.0,
+    v: 0.0,
+    height: 0.0,
+};
+
+/// Keeps a candidate as a seam target when its tile square, grown by its
+/// margin, holds the projection.
+#[inline]
+fn push_seam(seams: &mut [Location], n: &mut usize, l: Location, tris: &[Tri]) {
+    let Some(tri) = tris.get(l.tri as usize) else {
+        return;
+    };
+    let m = tri.margin;
+    let in_square = l.u >= -m && l.v >= -m && l.u <= 1.0 + m && l.v <= 1.0 + m;
+    if in_square && l.u + l.v <= 1.0 + 2.0 * m && *n < seams.len() {
+        seams[*n] = l;
+        *n += 1;
+    }
+}
+
+impl Tri {
+    fn new(p0: Vec3, p1: Vec3, p2: Vec3, margin: f32) -> Tri {
+        let e1 = p1 - p0;
+        let e2 = p2 - p0;
+        let c = e1.cross(e2);
+        let len = c.length();
+        let (e11, e12, e22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+        let den = e11 * e22 - e12 * e12;
+        // Zero-area (or sub-f32) triangles get a zero normal: the grid
+        // skips them, and their tiles fall back to vertex normals.
+        if !(len > 0.0 && den > f32::MIN_POSITIVE && len.is_finite()) {
+            return Tri {
+                v0: p0,
+                n: Vec3::ZERO,
+                a1: Vec3::ZERO,
+                a2: Vec3::ZERO,
+                e1,
+                e2,
+                margin,
+            };
+        }
+        Tri {
+            v0: p0,
+            n: c / len,
+            a1: (e1 * e22 - e2 * e12) / den,
+            a2: (e2 * e11 - e1 * e12) / den,
+            e1,
+            e2,
+            margin,
+        }
+    }
+
+    fn dist2(&self, p: Vec3) -> f32 {
+        let (q, _) = crate::simplify::bvh::closest_on_triangle(
+            p.into(),
+            &[self.v0.into(), self.e1.into(), self.e2.into()],
+        );
+        (Vec3::from(q) - p).length_squared()
+    }
+}
+
+#[inline]
+fn pack(x: i64, y: i64, z: i64) -> u64 {
+    ((x as u64) << (2 * AXIS_BITS)) | ((y as u64) << AXIS_BITS) | z as u64
+}
+
+#[inline]
+fn hash(key: u64) -> usize {
+    // Fibonacci hashing of the packed key; the high bits are the best mixed.
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 24) as usize
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Two parallel unit squares (z = 0 facing +z, z = 0.02 facing -z): a
+    /// thin part. Each triangle pair is CCW seen along its normal.
+    fn sheets() -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+        let p = vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [1.0, 1.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 0.02],
+            [1.0, 0.0, 0.02],
+            [1.0, 1.0, 0.02],
+            [0.0, 1.0, 0.02],
+        ];
+        let t = vec![[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6]];
+        (p, t)
+    }
+
+    #[test]
+    fn facing_rule_picks_the_points_own_sheet() {
+        let (p, t) = sheets();
+        let l = Locator::new(&p, &t, &[8; 4], 0.25, 0.1).unwrap();
+        // Nearer the top sheet, but facing down: belongs to the bottom one.
+        let q = [0.7, 0.2, 0.015];
+        let own = l.locate(q, Some([0.0, 0.0, 1.0])).unwrap().own;
+        assert!(own.tri < 2, "{own:?}");
+        assert!((own.height - 0.015).abs() < 1e-6);
+        let plain = l.locate(q, None).unwrap().own;
+        assert!(
+            plain.tri >= 2,
+            "without a normal the nearest wins: {plain:?}"
+        );
+        // Sideways normal: no sheet faces it.
+        assert_eq!(
+            l.locate(q, Some([1.0, 0.0, 0.0])).unwrap_err(),
+            Miss::Facing
+        );
+        assert_eq!(l.locate([0.5, 0.5, 0.5], None).unwrap_err(), Miss::Far);
+        assert_eq!(l.locate([50.0, 0.5, 0.0], None).unwrap_err(), Miss::Far);
+    }
+
+    /// The projection's tile coordinates satisfy `q = v0 + u e1 + v e2`, and
+    /// a point on the diagonal shared by two triangles reaches both tiles.
+    #[test]
+    fn tile_coordinates_and_seams() {
+        let (p, t) = sheets();
+        let l = Locator::new(&p, &t, &[8; 4], 0.25, 0.1).unwrap();
+        let q = [0.6, 0.3, 0.01];
+        let r = l.locate(q, Some([0.0, 0.0, 1.0])).unwrap();
+        // Triangle 0 = (0,0,0) (1,0,0) (1,1,0): q = u (1,0) + v (1,1).
+        assert_eq!(r.own.tri, 0);
+        assert!((r.own.u - 0.3).abs() < 1e-6 && (r.own.v - 0.3).abs() < 1e-6);
+        assert_eq!(r.seam_count, 0, "far from any edge");
+        let r = l.locate([0.5, 0.505, 0.0], Some([0.0, 0.0, 1.0])).unwrap();
+        assert_eq!(r.seam_count, 1);
+        let tris = [r.own.tri, r.seams[0].tri];
+        assert!(tris.contains(&0) && tris.contains(&1), "{tris:?}");
+    }
+
+    #[test]
+    fn degenerate_and_bad_input() {
+        let p = vec![[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
+        let l = Locator::new(&p, &[[0, 1, 2]], &[4], 0.5, 0.5).unwrap();
+        assert_eq!(l.locate([1.0, 0.0, 0.0], None).unwrap_err(), Miss::Far);
+        assert!(Locator::new(&p, &[[0, 1, 7]], &[4], 0.5, 0.5).is_err());
+        assert!(Locator::new(&p, &[[0, 1, 2]], &[4], 0.0, 0.5).is_err());
+        let far = vec![[0.0; 3], [1e9, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        assert!(Locator::new(&far, &[[0, 1, 2]], &[4], 1e-3, 1e-3).is_err());
+    }
+}
