@@ -542,3 +542,28 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
         max_deg: angles.last().copied().unwrap_or(0.0),
     }
 }
+
+/// A [`Locator`] over an asset's mesh, as the bake built it: cells of
+/// `cell`, points within `max_distance_cells` cells; each triangle's seam
+/// margin from its tile's resolution in `pages`.
+pub fn locator_for(
+    mesh: &format::Mesh,
+    pages: &[TilePage],
+    cell: f64,
+    max_distance_cells: f64,
+) -> Result<Locator> {
+    let res_of: std::collections::HashMap<u32, u16> =
+        pages.iter().map(|p| (p.page, p.resolution)).collect();
+    let res: Vec<u16> = mesh
+        .tiles
+        .iter()
+        .map(|a| res_of.get(&a.page).copied().unwrap_or(1))
+        .collect();
+    Locator::new(
+        &mesh.positions,
+        &mesh.triangles,
+        &res,
+        cell as f32,
+        (cell * max_distance_cells) as f32,
+    )
+}

@@ -47,6 +47,10 @@ struct Tri {
     a2: Vec3,
     e1: Vec3,
     e2: Vec3,
+    /// Altitudes of the vertices over their opposite edges: a barycentric
+    /// weight `-w` (outside that edge) puts the point `w h` from the edge's
+    /// line, a lower bound of its distance to the triangle in the plane.
+    alt: [f32; 3],
     /// Tile resolution, for the seam margin (1.5 texels).
     margin: f32,
 }
@@ -97,6 +101,8 @@ pub struct Locator {
     /// cell's list in `entries`.
     slots: Vec<(u64, u32, u32)>,
     mask: usize,
+    /// `64 - log2(slots)`: the hash keeps the product's top bits.
+    shift: u32,
     entries: Vec<u32>,
 }
 
@@ -158,6 +164,7 @@ impl Locator {
             max_dist2: max_dist * max_dist,
             slots: Vec::new(),
             mask: 0,
+            shift: 63,
             entries: Vec::new(),
         };
         loc.fill(cell, max_dist);
@@ -177,6 +184,7 @@ impl Locator {
                 let cap = (cells * 2).next_power_of_two().max(16);
                 self.slots = vec![(EMPTY, 0, 0); cap];
                 self.mask = cap - 1;
+                self.shift = 64 - cap.trailing_zeros();
                 let mut start = 0u32;
                 cursor.reserve(cells);
                 for &(key, n) in &counts {
@@ -225,7 +233,7 @@ impl Locator {
     }
 
     fn insert(&mut self, key: u64, start: u32, len: u32) {
-        let mut i = hash(key) & self.mask;
+        let mut i = hash(key, self.shift) & self.mask;
         while self.slots[i].0 != EMPTY {
             i = (i + 1) & self.mask;
         }
@@ -240,7 +248,7 @@ impl Locator {
             return &[];
         }
         let key = pack(c.x as i64, c.y as i64, c.z as i64);
-        let mut i = hash(key) & self.mask;
+        let mut i = hash(key, self.shift) & self.mask;
         loop {
             let Some(&(k, start, len)) = self.slots.get(i) else {
                 return &[];
@@ -265,18 +273,22 @@ impl Locator {
     pub fn locate(&self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
         let p = Vec3::from(p);
         let m = normal.map(Vec3::from);
-        let mut best: Option<Location> = None;
-        let mut best_d2 = self.max_dist2;
         let mut near_any = false;
-        let mut seams = [EMPTY_LOCATION; MAX_SEAMS + 1];
-        let mut n_seams = 0;
+        // Stage 1: plane distance, tile coordinates and a lower bound of the
+        // distance for every candidate in reach that faces the point; the
+        // exact distance (Ericson's closest point) only in stage 2, for
+        // those whose bound beats the best exact distance so far.
+        let mut kept = [(EMPTY_LOCATION, 0f32, false); MAX_KEPT];
+        let mut n_kept = 0;
+        let mut best_d2 = self.max_dist2;
         for &t in self.candidates(p) {
             let Some(tri) = self.tris.get(t as usize) else {
                 continue;
             };
             let d = p - tri.v0;
             let h = tri.n.dot(d);
-            if h * h > self.max_dist2 {
+            let h2 = h * h;
+            if h2 > self.max_dist2 {
                 continue;
             }
             near_any = true;
@@ -287,22 +299,38 @@ impl Locator {
             }
             let u = tri.a1.dot(d);
             let v = tri.a2.dot(d);
-            let inside = u >= 0.0 && v >= 0.0 && u + v <= 1.0;
-            let d2 = if inside { h * h } else { tri.dist2(p) };
-            let here = Location {
-                tri: t,
-                dist2: d2,
-                u,
-                v,
-                height: h,
-            };
-            if d2 <= best_d2 {
-                if let Some(b) = best.replace(here) {
-                    push_seam(&mut seams, &mut n_seams, b, &self.tris);
+            let w = 1.0 - u - v;
+            let out = (-w * tri.alt[0]).max(-u * tri.alt[1]).max(-v * tri.alt[2]);
+            let inside = out <= 0.0;
+            let bound = if inside { h2 } else { h2 + out * out };
+            if bound > self.max_dist2 {
+                continue;
+            }
+            if inside {
+                best_d2 = best_d2.min(h2);
+            }
+            if n_kept < MAX_KEPT {
+                let l = Location {
+                    tri: t,
+                    dist2: bound,
+                    u,
+                    v,
+                    height: h,
+                };
+                kept[n_kept] = (l, bound, inside);
+                n_kept += 1;
+            }
+        }
+        let mut best: Option<Location> = None;
+        for (l, bound, inside) in &mut kept[..n_kept] {
+            if !*inside && *bound <= best_d2 {
+                if let Some(tri) = self.tris.get(l.tri as usize) {
+                    l.dist2 = tri.dist2(p);
                 }
-                best_d2 = d2;
-            } else if d2 <= self.max_dist2 {
-                push_seam(&mut seams, &mut n_seams, here, &self.tris);
+            }
+            if l.dist2 <= best_d2 && best.is_none_or(|b| l.dist2 < b.dist2) {
+                best_d2 = l.dist2;
+                best = Some(*l);
             }
         }
         let Some(own) = best else {
@@ -317,9 +345,9 @@ impl Locator {
             seams: [EMPTY_LOCATION; MAX_SEAMS],
             seam_count: 0,
         };
-        for s in &seams[..n_seams] {
-            if s.tri != own.tri && out.seam_count < MAX_SEAMS {
-                out.seams[out.seam_count] = *s;
+        for (l, _, _) in &kept[..n_kept] {
+            if l.tri != own.tri && out.seam_count < MAX_SEAMS && in_seam_reach(l, &self.tris) {
+                out.seams[out.seam_count] = *l;
                 out.seam_count += 1;
             }
         }
@@ -353,19 +381,20 @@ const EMPTY_LOCATION: Location = Location {
     height: 0.0,
 };
 
-/// Keeps a candidate as a seam target when its tile square, grown by its
-/// margin, holds the projection.
+/// Candidates kept per query (a cell lists about 30 triangles; those in
+/// reach of one point are far fewer).
+const MAX_KEPT: usize = 64;
+
+/// Whether a candidate's tile square, grown by its margin, holds the
+/// projection (then the point's footprint reaches that tile).
 #[inline]
-fn push_seam(seams: &mut [Location], n: &mut usize, l: Location, tris: &[Tri]) {
+fn in_seam_reach(l: &Location, tris: &[Tri]) -> bool {
     let Some(tri) = tris.get(l.tri as usize) else {
-        return;
+        return false;
     };
     let m = tri.margin;
     let in_square = l.u >= -m && l.v >= -m && l.u <= 1.0 + m && l.v <= 1.0 + m;
-    if in_square && l.u + l.v <= 1.0 + 2.0 * m && *n < seams.len() {
-        seams[*n] = l;
-        *n += 1;
-    }
+    in_square && l.u + l.v <= 1.0 + 2.0 * m
 }
 
 impl Tri {
@@ -386,9 +415,12 @@ impl Tri {
                 a2: Vec3::ZERO,
                 e1,
                 e2,
+                alt: [0.0; 3],
                 margin,
             };
         }
+        // Twice the area over each edge's length.
+        let alt = [len / (e2 - e1).length(), len / e2.length(), len / e1.length()];
         Tri {
             v0: p0,
             n: c / len,
@@ -396,6 +428,7 @@ impl Tri {
             a2: (e2 * e11 - e1 * e12) / den,
             e1,
             e2,
+            alt,
             margin,
         }
     }
@@ -414,10 +447,12 @@ fn pack(x: i64, y: i64, z: i64) -> u64 {
     ((x as u64) << (2 * AXIS_BITS)) | ((y as u64) << AXIS_BITS) | z as u64
 }
 
+/// Fibonacci hashing (Knuth, TAOCP 6.4): the top `64 - shift` bits of the
+/// product depend on every bit of the key; lower bits would ignore the
+/// high (x) part of the packed key.
 #[inline]
-fn hash(key: u64) -> usize {
-    // Fibonacci hashing of the packed key; the high bits are the best mixed.
-    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 24) as usize
+fn hash(key: u64, shift: u32) -> usize {
+    (key.wrapping_mul(0x9E37_79B9_7F4A_7C15) >> shift) as usize
 }
 
 #[cfg(test)]

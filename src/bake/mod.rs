@@ -6,6 +6,7 @@
 //! - [`locate`]: a point's triangle (nearest facing triangle within a
 //!   distance) and the seam neighbours its footprint reaches;
 //! - [`tiles`]: splat accumulation, pull-push diffusion, OCT16 encoding;
+//! - [`accuracy`]: baked normals against the points' own, streamed;
 //! - [`build`]: the streamed bake that `ivga build` runs;
 //! - [`sample`]: reading a baked normal back (tile space, bilinear).
 //!
@@ -18,6 +19,7 @@
 //! frame it writes: `t = T . n, b = B . n, n' = N . n`, per texel, from the
 //! frames interpolated at that texel, the frames the glTF viewer rebuilds.
 
+pub mod accuracy;
 pub mod build;
 pub mod layout;
 pub mod locate;

@@ -1,6 +1,7 @@
 //! Subcommands. Each file parses its own arguments and calls the library.
 
 pub mod container;
+pub mod build;
 pub mod convert;
 pub mod generate;
 pub mod inspect;

@@ -50,15 +50,15 @@ pub struct Args {
 }
 
 #[derive(Serialize)]
-struct Report<'a> {
-    output: &'a std::path::Path,
-    asset_bytes: u64,
-    write_s: f64,
-    total_s: f64,
-    peak_rss_bytes: Option<u64>,
-    threads: usize,
+pub(super) struct Report<'a> {
+    pub output: &'a std::path::Path,
+    pub asset_bytes: u64,
+    pub write_s: f64,
+    pub total_s: f64,
+    pub peak_rss_bytes: Option<u64>,
+    pub threads: usize,
     #[serde(flatten)]
-    build: &'a SimplifyReport,
+    pub build: &'a SimplifyReport,
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
@@ -120,10 +120,10 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 }
 
 /// One progress bar per streaming pass.
-struct Bars {
-    member_bytes: Vec<u64>,
-    quiet: bool,
-    current: Mutex<Option<Bar>>,
+pub(super) struct Bars {
+    pub member_bytes: Vec<u64>,
+    pub quiet: bool,
+    pub current: Mutex<Option<Bar>>,
 }
 
 impl build::Progress for Bars {
@@ -158,7 +158,7 @@ impl build::Progress for Bars {
     }
 }
 
-fn print_report(r: &Report) {
+pub(super) fn print_report(r: &Report) {
     let b = r.build;
     let q = &b.quality;
     let t = &b.timings;

@@ -406,7 +406,7 @@ fn input_kind(sources: &[Box<dyn ScanSource>]) -> Result<InputKind> {
 }
 
 /// Runs `sink` over every batch of every source, reporting `pass`.
-pub(crate) fn stream(
+pub fn stream(
     sources: &[Box<dyn ScanSource>],
     cfg: &pipeline::Config,
     pass: Pass,
