@@ -33,6 +33,8 @@ enum Command {
     Simplify(cli::simplify::Args),
     /// Build a whole asset: simplify, then bake the normal-map tiles.
     Build(cli::build::Args),
+    /// Query an asset: projections onto its mesh and the baked normals there.
+    Query(cli::query::Args),
     /// Describe an .ivga asset: version, chunks, sizes.
     Info(cli::container::InfoArgs),
     /// Check an .ivga asset's structure and every checksum.
@@ -66,6 +68,7 @@ fn main() -> ExitCode {
         Command::Generate(a) => cli::generate::run(a, g),
         Command::Simplify(a) => cli::simplify::run(a, g),
         Command::Build(a) => cli::build::run(a, g),
+        Command::Query(a) => cli::query::run(a, g),
         Command::Info(a) => cli::container::info(a, g),
         Command::Verify(a) => cli::container::verify(a, g),
         Command::Extract(a) => cli::container::extract(a, g),

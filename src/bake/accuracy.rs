@@ -173,7 +173,11 @@ impl<'a> AccuracyMeter<'a> {
                         return (b, v, f, skipped + 1);
                     }
                     let q = p.positions[i];
-                    let q = [(q[0] - o[0]) as f32, (q[1] - o[1]) as f32, (q[2] - o[2]) as f32];
+                    let q = [
+                        (q[0] - o[0]) as f32,
+                        (q[1] - o[1]) as f32,
+                        (q[2] - o[2]) as f32,
+                    ];
                     let n = Vec3::from(p.normals[i]);
                     let Ok(t) = this.locator.locate(q, Some(p.normals[i])) else {
                         skipped += 1;
@@ -214,7 +218,10 @@ fn flat_normal(mesh: &format::Mesh, t: usize) -> [f32; 3] {
         return [0.0, 0.0, 1.0];
     };
     let p = tri.map(|i| Vec3::from(mesh.positions.get(i as usize).copied().unwrap_or_default()));
-    (p[1] - p[0]).cross(p[2] - p[0]).normalize_or(Vec3::Z).into()
+    (p[1] - p[0])
+        .cross(p[2] - p[0])
+        .normalize_or(Vec3::Z)
+        .into()
 }
 
 #[cfg(test)]

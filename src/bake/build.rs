@@ -28,12 +28,13 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::format::{self, TilePage};
-use crate::scan::{Batch, NormalSource, PointBatch, ScanSource};
+use crate::scan::{Batch, NormalSource, ScanSource};
 use crate::simplify::build::{stream, Inputs, Pass, Progress};
 use crate::simplify::Mesh;
 
 use super::layout::{Layout, Resolution};
 use super::locate::{Locator, Miss};
+use super::route::{self, Pending, Router};
 use super::tiles::{Channel, FillStats, Splat, Tiles};
 
 /// Every parameter of a bake; all are recorded in the asset's metadata.
@@ -94,13 +95,19 @@ impl SplatStats {
     }
 }
 
-/// Agreement of the two tiles along shared edges.
+/// Agreement of the two tiles along shared edges. The baseline is what the
+/// same measure gives inside one tile: the angle between the normal at the
+/// edge point and the normal one texel inwards. Bilinear lookups clamp to
+/// texel centres, so the two sides of an edge read texels about one texel
+/// apart; a seam is invisible when its angles are no larger than that.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct SeamStats {
     pub edges: u64,
     pub mean_deg: f64,
     pub p95_deg: f64,
     pub max_deg: f64,
+    pub baseline_mean_deg: f64,
+    pub baseline_p95_deg: f64,
 }
 
 /// Seconds of each phase.
@@ -167,7 +174,7 @@ pub fn bake(
 ) -> Result<Baked> {
     let mut timings = BakeTimings::default();
     let t = Instant::now();
-    let mesh = tile_order(mesh);
+    let (mesh, order) = tile_order(mesh);
     let legs = legs(&mesh);
     let layout = Layout::new(&legs, params.resolution, params.page_texels)?;
     layout.check_budget(&legs, params.resolution, params.memory_budget)?;
@@ -195,13 +202,61 @@ pub fn bake(
 
     let t = Instant::now();
     let mut stats = SplatStats::default();
+    let mut router = Router::new(
+        order.lo,
+        order.scale,
+        &order.keys,
+        BUCKET_TRIANGLES,
+        BUCKET_POINTS,
+    );
+    let o = mesh.origin;
+    let nshards = bounds.len() - 1;
+    let locate_and_apply = |ready: Vec<Vec<Pending>>, tiles: &mut Tiles, stats: &mut SplatStats| {
+        use rayon::prelude::*;
+        let out: Vec<(Vec<Vec<Splat>>, SplatStats)> = ready
+            .par_iter()
+            .flat_map_iter(|b| b.chunks(CHUNK))
+            .map(|pts| locate_points(pts, &locator, channel, &shard_of, nshards))
+            .collect();
+        let mut buckets = Vec::with_capacity(out.len());
+        for (b, s) in out {
+            *stats = stats.add(s);
+            buckets.push(b);
+        }
+        tiles.apply(&bounds, &buckets);
+    };
     stream(&sources, &params.pipeline, Pass::Bake, progress, |b| {
         let Batch::Points(p) = b else { return Ok(()) };
-        let (buckets, s) = locate_batch(&p, &mesh, &locator, channel, &shard_of, bounds.len() - 1);
-        tiles.apply(&bounds, &buckets);
-        stats = stats.add(s);
+        let has_n =
+            p.has_normals() && p.normal_source.len() == p.len() && p.normals.len() == p.len();
+        let mut ready = Vec::new();
+        for (i, q) in p.positions.iter().enumerate() {
+            let has_normal = has_n && p.normal_source[i] != NormalSource::None;
+            if channel == Channel::Normal && !has_normal {
+                stats.points += 1;
+                stats.without_normal += 1;
+                continue;
+            }
+            let pt = Pending {
+                p: [
+                    (q[0] - o[0]) as f32,
+                    (q[1] - o[1]) as f32,
+                    (q[2] - o[2]) as f32,
+                ],
+                n: if has_normal { p.normals[i] } else { [0.0; 3] },
+                has_normal,
+            };
+            if let Some(full) = router.push(pt) {
+                ready.push(full);
+            }
+        }
+        if !ready.is_empty() {
+            locate_and_apply(ready, &mut tiles, &mut stats);
+        }
         Ok(())
     })?;
+    let rest = router.drain();
+    locate_and_apply(rest, &mut tiles, &mut stats);
     drop(sources);
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_mpoints_per_s = stats.points as f64 / 1e6 / timings.pass2_s.max(1e-9);
@@ -307,88 +362,72 @@ fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
     out
 }
 
-/// Locates every point of a batch on the pool; returns its splats, per
-/// chunk of points and per shard, and the counts.
-fn locate_batch(
-    p: &PointBatch,
-    mesh: &Mesh,
+/// Triangles per routing bucket: their records and cell lists (about 200
+/// bytes a triangle) then fit in a core's L2 cache.
+const BUCKET_TRIANGLES: usize = 2048;
+/// Points a bucket gathers before it is located (28 bytes each).
+const BUCKET_POINTS: usize = 8192;
+/// Points per rayon task.
+const CHUNK: usize = 4096;
+
+/// Locates `pts`; returns their splats per shard, and the counts.
+fn locate_points(
+    pts: &[Pending],
     locator: &Locator,
     channel: Channel,
     shard_of: &[u16],
     shards: usize,
-) -> (Vec<Vec<Vec<Splat>>>, SplatStats) {
-    use rayon::prelude::*;
-    const CHUNK: usize = 8192;
-    let o = mesh.origin;
-    let has_n = p.has_normals() && p.normal_source.len() == p.len() && p.normals.len() == p.len();
-    let out: Vec<(Vec<Vec<Splat>>, SplatStats)> = (0..p.len().div_ceil(CHUNK))
-        .into_par_iter()
-        .map(|c| {
-            let mut buckets: Vec<Vec<Splat>> = vec![Vec::new(); shards];
-            let mut s = SplatStats::default();
-            let range = c * CHUNK..((c + 1) * CHUNK).min(p.len());
-            for i in range {
-                s.points += 1;
-                let q = p.positions[i];
-                let q = [
-                    (q[0] - o[0]) as f32,
-                    (q[1] - o[1]) as f32,
-                    (q[2] - o[2]) as f32,
-                ];
-                let normal = if has_n && p.normal_source[i] != NormalSource::None {
-                    Some(p.normals[i])
-                } else {
-                    None
-                };
-                if channel == Channel::Normal && normal.is_none() {
-                    s.without_normal += 1;
-                    continue;
-                }
-                let targets = match locator.locate(q, normal) {
-                    Ok(t) => t,
-                    Err(Miss::Far) => {
-                        s.too_far += 1;
-                        continue;
-                    }
-                    Err(Miss::Facing) => {
-                        s.facing_away += 1;
-                        continue;
-                    }
-                };
-                s.splatted += 1;
-                s.seam_splats += targets.seam_count as u64;
-                for l in std::iter::once(&targets.own).chain(&targets.seams[..targets.seam_count]) {
-                    let value = match channel {
-                        Channel::Normal => normal.unwrap_or([0.0, 0.0, 1.0]),
-                        Channel::Height => [l.height, 0.0, 0.0],
-                    };
-                    let shard = shard_of.get(l.tri as usize).copied().unwrap_or(0) as usize;
-                    if let Some(b) = buckets.get_mut(shard) {
-                        b.push(Splat {
-                            tri: l.tri,
-                            u: l.u,
-                            v: l.v,
-                            value,
-                        });
-                    }
-                }
+) -> (Vec<Vec<Splat>>, SplatStats) {
+    let mut buckets: Vec<Vec<Splat>> = vec![Vec::new(); shards];
+    let mut s = SplatStats::default();
+    for pt in pts {
+        s.points += 1;
+        let normal = pt.has_normal.then_some(pt.n);
+        let targets = match locator.locate(pt.p, normal) {
+            Ok(t) => t,
+            Err(Miss::Far) => {
+                s.too_far += 1;
+                continue;
             }
-            (buckets, s)
-        })
-        .collect();
-    let mut stats = SplatStats::default();
-    let mut all = Vec::with_capacity(out.len());
-    for (b, s) in out {
-        stats = stats.add(s);
-        all.push(b);
+            Err(Miss::Facing) => {
+                s.facing_away += 1;
+                continue;
+            }
+        };
+        s.splatted += 1;
+        s.seam_splats += targets.seam_count as u64;
+        for l in std::iter::once(&targets.own).chain(&targets.seams[..targets.seam_count]) {
+            let value = match channel {
+                Channel::Normal => pt.n,
+                Channel::Height => [l.height, 0.0, 0.0],
+            };
+            let shard = shard_of.get(l.tri as usize).copied().unwrap_or(0) as usize;
+            if let Some(b) = buckets.get_mut(shard) {
+                b.push(Splat {
+                    tri: l.tri,
+                    u: l.u,
+                    v: l.v,
+                    value,
+                });
+            }
+        }
     }
-    (all, stats)
+    (buckets, s)
+}
+
+/// The triangles' Morton order: the grid the keys are on and each sorted
+/// triangle's key (see [`route::morton_key`]).
+#[derive(Debug, Clone)]
+pub struct TileOrder {
+    pub lo: Vec3,
+    pub scale: f32,
+    pub keys: Vec<u64>,
 }
 
 /// `mesh` with its triangles in Morton order of their centroids, each
 /// rotated so that its longest edge runs from its second vertex to its
 /// third (the tile's diagonal).
-pub fn tile_order(mesh: &Mesh) -> Mesh {
+pub fn tile_order(mesh: &Mesh) -> (Mesh, TileOrder) {
     let pos = |i: u32| Vec3::from(mesh.positions.get(i as usize).copied().unwrap_or_default());
     let mut lo = Vec3::splat(f32::INFINITY);
     let mut hi = Vec3::splat(f32::NEG_INFINITY);
@@ -396,14 +435,17 @@ pub fn tile_order(mesh: &Mesh) -> Mesh {
         lo = lo.min(Vec3::from(*p));
         hi = hi.max(Vec3::from(*p));
     }
+    if !lo.is_finite() {
+        lo = Vec3::ZERO;
+        hi = Vec3::ONE;
+    }
     let scale = ((1u32 << 21) - 1) as f32 / (hi - lo).max_element().max(f32::MIN_POSITIVE);
     let mut keyed: Vec<(u64, [u32; 3])> = mesh
         .triangles
         .iter()
         .map(|&t| {
             let c = (pos(t[0]) + pos(t[1]) + pos(t[2])) / 3.0;
-            let q = ((c - lo) * scale).max(Vec3::ZERO);
-            let key = morton3(q.x as u32, q.y as u32, q.z as u32);
+            let key = route::morton_key(c, lo, scale);
             let e = [
                 (pos(t[2]) - pos(t[1])).length_squared(),
                 (pos(t[0]) - pos(t[2])).length_squared(),
@@ -416,24 +458,16 @@ pub fn tile_order(mesh: &Mesh) -> Mesh {
         })
         .collect();
     keyed.sort_by_key(|&(k, _)| k);
-    Mesh {
+    let order = TileOrder {
+        lo,
+        scale,
+        keys: keyed.iter().map(|&(k, _)| k).collect(),
+    };
+    let mesh = Mesh {
         triangles: keyed.into_iter().map(|(_, t)| t).collect(),
         ..mesh.clone()
-    }
-}
-
-/// Interleaves the low 21 bits of three coordinates.
-fn morton3(x: u32, y: u32, z: u32) -> u64 {
-    fn spread(v: u32) -> u64 {
-        let mut x = u64::from(v) & 0x1f_ffff;
-        x = (x | x << 32) & 0x1f_0000_0000_ffff;
-        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
-        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
-        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
-        x = (x | x << 2) & 0x1249_2492_4924_9249;
-        x
-    }
-    spread(x) << 2 | spread(y) << 1 | spread(z)
+    };
+    (mesh, order)
 }
 
 /// Per triangle, the lengths of its legs `p1 - p0` and `p2 - p0`.
@@ -494,6 +528,10 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
     // Tile coordinates of a triangle's corners, by index position.
     const CORNER: [[f32; 2]; 3] = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
     let mut angles: Vec<f64> = Vec::new();
+    let mut inner: Vec<f64> = Vec::new();
+    let angle = |a: [f32; 3], b: [f32; 3]| {
+        f64::from(Vec3::from(a).dot(Vec3::from(b)).clamp(-1.0, 1.0).acos()).to_degrees()
+    };
     for (&(a, _), users) in &edges {
         let [(t1, k1), (t2, k2)] = users[..] else {
             continue;
@@ -524,8 +562,15 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
             ) else {
                 continue;
             };
-            let d = Vec3::from(n1).dot(Vec3::from(n2)).clamp(-1.0, 1.0);
-            angles.push(f64::from(d.acos()).to_degrees());
+            angles.push(angle(n1, n2));
+            // One texel towards the corner opposite the edge.
+            let opposite = CORNER[(k1 + 2) % 3];
+            let r = f32::from(sampler.resolution(t1 as usize).unwrap_or(1));
+            let dir = Vec3::new(opposite[0] - p1[0], opposite[1] - p1[1], 0.0).normalize_or_zero();
+            let q = [p1[0] + dir.x / r, p1[1] + dir.y / r];
+            if let Some(m) = sampler.normal(t1 as usize, q[0], q[1]) {
+                inner.push(angle(n1, m));
+            }
         }
     }
     if angles.is_empty() {
@@ -535,11 +580,18 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
     let mean = angles.iter().sum::<f64>() / angles.len() as f64;
     angles.sort_by(f64::total_cmp);
     let p95 = angles[((angles.len() - 1) as f64 * 0.95).round() as usize];
+    inner.sort_by(f64::total_cmp);
+    let q95 = |v: &[f64]| {
+        v.get(((v.len().max(1) - 1) as f64 * 0.95).round() as usize)
+            .copied()
+    };
     SeamStats {
         edges,
         mean_deg: mean,
         p95_deg: p95,
         max_deg: angles.last().copied().unwrap_or(0.0),
+        baseline_mean_deg: inner.iter().sum::<f64>() / inner.len().max(1) as f64,
+        baseline_p95_deg: q95(&inner).unwrap_or(0.0),
     }
 }
 

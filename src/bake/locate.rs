@@ -420,7 +420,11 @@ impl Tri {
             };
         }
         // Twice the area over each edge's length.
-        let alt = [len / (e2 - e1).length(), len / e2.length(), len / e1.length()];
+        let alt = [
+            len / (e2 - e1).length(),
+            len / e2.length(),
+            len / e1.length(),
+        ];
         Tri {
             v0: p0,
             n: c / len,

@@ -5,6 +5,7 @@
 //! - [`layout`]: tile resolutions, pages, the memory budget;
 //! - [`locate`]: a point's triangle (nearest facing triangle within a
 //!   distance) and the seam neighbours its footprint reaches;
+//! - [`route`]: spatial buckets of points, so that queries stay in cache;
 //! - [`tiles`]: splat accumulation, pull-push diffusion, OCT16 encoding;
 //! - [`accuracy`]: baked normals against the points' own, streamed;
 //! - [`build`]: the streamed bake that `ivga build` runs;
@@ -23,5 +24,6 @@ pub mod accuracy;
 pub mod build;
 pub mod layout;
 pub mod locate;
+pub mod route;
 pub mod sample;
 pub mod tiles;

@@ -50,6 +50,12 @@ impl<'a> TileSampler<'a> {
         self.vertex_normal(tri, u, v)
     }
 
+    /// The resolution of triangle `tri`'s tile, when it has a loaded one.
+    pub fn resolution(&self, tri: usize) -> Option<u16> {
+        let a = self.mesh.tiles.get(tri)?;
+        self.pages.get(&a.page).map(|p| p.resolution)
+    }
+
     /// The interpolated vertex normal of `tri` at `(u, v)`.
     pub fn vertex_normal(&self, tri: usize, u: f32, v: f32) -> Option<[f32; 3]> {
         let t = self.mesh.triangles.get(tri)?;

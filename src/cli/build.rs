@@ -79,7 +79,10 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
     let s = &a.simplify;
     if !s.force && s.output.exists() {
-        anyhow::bail!("{} exists; pass --force to overwrite it", s.output.display());
+        anyhow::bail!(
+            "{} exists; pass --force to overwrite it",
+            s.output.display()
+        );
     }
     let resolution = match (s.cell, s.triangles) {
         (Some(h), _) => Resolution::Cell(h),
@@ -108,7 +111,10 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         bparams.channel = Some(Channel::Height);
     }
     if !(a.max_distance > 0.0 && a.max_distance.is_finite()) {
-        anyhow::bail!("--max-distance {}: expected a positive number of cells", a.max_distance);
+        anyhow::bail!(
+            "--max-distance {}: expected a positive number of cells",
+            a.max_distance
+        );
     }
 
     let bars = Bars {
@@ -196,7 +202,12 @@ fn measure(
     mesh: &format::Mesh,
     progress: &dyn build::Progress,
 ) -> anyhow::Result<AngleReport> {
-    let locator = bake::locator_for(mesh, &baked.pages, baked.mesh.cell, params.max_distance_cells)?;
+    let locator = bake::locator_for(
+        mesh,
+        &baked.pages,
+        baked.mesh.cell,
+        params.max_distance_cells,
+    )?;
     let mut meter = AccuracyMeter::new(mesh, baked.mesh.origin, &baked.pages, &locator);
     let sources = inputs.open()?;
     build::stream(&sources, &params.pipeline, Pass::Measure, progress, |b| {
@@ -238,8 +249,13 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
         b.fill.empty_tiles
     );
     println!(
-        "  seams       {} edges: mean {:.2} deg, p95 {:.2} deg between the two tiles",
-        b.seams.edges, b.seams.mean_deg, b.seams.p95_deg
+        "  seams       {} edges: mean {:.2} deg, p95 {:.2} deg between the two tiles \
+         (one texel inside a tile: mean {:.2}, p95 {:.2})",
+        b.seams.edges,
+        b.seams.mean_deg,
+        b.seams.p95_deg,
+        b.seams.baseline_mean_deg,
+        b.seams.baseline_p95_deg
     );
     println!(
         "  time        layout {:.3} s, locator {:.3} s ({:.1} MiB, {:.1} per cell), pass {:.3} s ({:.2} Mpoints/s), fill {:.3} s",

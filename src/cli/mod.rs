@@ -1,11 +1,12 @@
 //! Subcommands. Each file parses its own arguments and calls the library.
 
-pub mod container;
 pub mod build;
+pub mod container;
 pub mod convert;
 pub mod generate;
 pub mod inspect;
 pub mod progress;
+pub mod query;
 pub mod simplify;
 
 /// Flags shared by every subcommand.
