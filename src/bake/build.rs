@@ -52,6 +52,9 @@ pub struct Params {
     /// Splat normals or heights; `None`: normals when every input declares
     /// them.
     pub channel: Option<Channel>,
+    /// Average the texels along shared edges with the neighbouring tile
+    /// ([`Tiles::stitch`]).
+    pub stitch: bool,
 }
 
 impl Params {
@@ -63,6 +66,7 @@ impl Params {
             page_texels: 1 << 18,
             pipeline: crate::pipeline::Config::default(),
             channel: None,
+            stitch: true,
         }
     }
 }
@@ -125,6 +129,8 @@ pub struct BakeTimings {
 #[derive(Debug, Clone, Serialize)]
 pub struct BakeReport {
     pub channel: Channel,
+    /// The texel size the tiles were sized for (`None` for a fixed R).
+    pub texel_size: Option<f64>,
     pub tiles: u64,
     pub pages: u64,
     /// Tile edge lengths: least, most, and texel-weighted mean.
@@ -136,6 +142,8 @@ pub struct BakeReport {
     pub locator_mean_list: f64,
     pub splat: SplatStats,
     pub fill: FillStats,
+    /// Texels averaged with the neighbouring tile along shared edges.
+    pub stitched_texels: u64,
     pub seams: SeamStats,
     pub timings: BakeTimings,
 }
@@ -176,8 +184,28 @@ pub fn bake(
     let t = Instant::now();
     let (mesh, order) = tile_order(mesh);
     let legs = legs(&mesh);
-    let layout = Layout::new(&legs, params.resolution, params.page_texels)?;
-    layout.check_budget(&legs, params.resolution, params.memory_budget)?;
+    let rule = match params.resolution {
+        Resolution::Auto(points) => {
+            let area: f64 = legs_area(&mesh);
+            let t = super::layout::auto_texel(&legs, area, points, params.memory_budget)
+                .ok_or_else(|| {
+                    Error::Invalid(format!(
+                        "not even 1 x 1 normal-map tiles for {} triangles fit the memory budget \
+                         of {} bytes: use a coarser mesh or raise --memory-budget",
+                        mesh.triangles.len(),
+                        params.memory_budget
+                    ))
+                })?;
+            Resolution::TexelSize(t)
+        }
+        r => r,
+    };
+    let layout = Layout::new(&legs, rule, params.page_texels)?;
+    layout.check_budget(&legs, rule, params.memory_budget)?;
+    let texel_size = match rule {
+        Resolution::TexelSize(t) => Some(t),
+        _ => None,
+    };
     timings.layout_s = t.elapsed().as_secs_f64();
 
     let sources = inputs.open()?;
@@ -275,21 +303,22 @@ pub fn bake(
             .copied()
             .unwrap_or([Vec3::X, Vec3::Y, Vec3::Z])
     };
-    let mut fill = FillStats::default();
-    let mut pages = Vec::with_capacity(tiles.layout.pages.len());
-    for spec in &tiles.layout.pages {
-        let (texels, s) = tiles.finish_page(&spec.triangles, &vertex_normal, &frame_of);
-        fill.tiles += s.tiles;
-        fill.empty_tiles += s.empty_tiles;
-        fill.texels += s.texels;
-        fill.texels_hit += s.texels_hit;
-        fill.texels_triangle += s.texels_triangle;
-        pages.push(TilePage {
+    let fill = tiles.fill(&vertex_normal, &frame_of);
+    let stitched = if params.stitch {
+        tiles.stitch(&mesh.positions, &mesh.triangles, &frames)
+    } else {
+        0
+    };
+    let pages: Vec<TilePage> = tiles
+        .layout
+        .pages
+        .iter()
+        .map(|spec| TilePage {
             page: spec.id,
             resolution: spec.resolution,
-            texels,
-        });
-    }
+            texels: tiles.encode_page(&spec.triangles),
+        })
+        .collect();
     timings.fill_s = t.elapsed().as_secs_f64();
     let layout = &tiles.layout;
     let addresses = layout.addresses.clone();
@@ -311,6 +340,7 @@ pub fn bake(
 
     let report = BakeReport {
         channel,
+        texel_size,
         tiles: mesh.triangles.len() as u64,
         pages: npages as u64,
         res_min,
@@ -321,6 +351,7 @@ pub fn bake(
         locator_mean_list,
         splat: stats,
         fill,
+        stitched_texels: stitched,
         seams,
         timings,
     };
@@ -478,6 +509,16 @@ fn legs(mesh: &Mesh) -> Vec<[f32; 2]> {
             [e1.length(), e2.length()]
         })
         .collect()
+}
+
+/// The mesh's surface area.
+fn legs_area(mesh: &Mesh) -> f64 {
+    (0..mesh.triangles.len())
+        .map(|t| {
+            let [e1, e2, _] = frame(mesh, t);
+            0.5 * f64::from(e1.cross(e2).length())
+        })
+        .sum()
 }
 
 /// Triangle `t`'s legs and unit normal (zero normal when degenerate).

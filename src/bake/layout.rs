@@ -42,6 +42,9 @@ pub enum Resolution {
     /// (world units) along both legs of the triangle, clamped to
     /// `1..=MAX_TILE_RES`.
     TexelSize(f64),
+    /// [`auto_texel`] for a scan of this many points, resolved by the bake
+    /// into a [`Resolution::TexelSize`] before the layout is made.
+    Auto(u64),
 }
 
 /// One page: tiles of one resolution.
@@ -86,6 +89,11 @@ impl Layout {
                     )));
                 }
                 legs.iter().map(|l| res_for(*l, s)).collect()
+            }
+            Resolution::Auto(_) => {
+                return Err(Error::Invalid(
+                    "automatic tile resolution must be resolved to a texel size first".into(),
+                ))
             }
         };
         let mut offset = Vec::with_capacity(res.len() + 1);
@@ -157,25 +165,11 @@ impl Layout {
                 Some(x) => format!("--tile-res {x} fits"),
                 None => "not even 1 x 1 tiles fit: use a coarser mesh".into(),
             },
-            Resolution::TexelSize(s) => {
-                // The byte count falls monotonically as texels grow: bisect
-                // on a log scale between `s` and a size that gives 1 x 1.
-                let longest = legs.iter().flat_map(|l| *l).fold(0f32, f32::max) as f64;
-                if !fits(Resolution::TexelSize(longest.max(s))) {
-                    "not even 1 x 1 tiles fit: use a coarser mesh".into()
-                } else {
-                    let (mut lo, mut hi) = (s, longest.max(s));
-                    for _ in 0..60 {
-                        let mid = (lo * hi).sqrt();
-                        if fits(Resolution::TexelSize(mid)) {
-                            hi = mid;
-                        } else {
-                            lo = mid;
-                        }
-                    }
-                    format!("--texel-size {:.6e} fits", hi * (1.0 + 1e-9))
-                }
-            }
+            Resolution::Auto(_) => "a larger --texel-size".into(),
+            Resolution::TexelSize(s) => match smallest_fitting_texel(legs, budget, s) {
+                Some(t) => format!("--texel-size {t:.6e} fits"),
+                None => "not even 1 x 1 tiles fit: use a coarser mesh".into(),
+            },
         };
         Err(Error::Invalid(format!(
             "the normal-map tiles need {need} bytes ({} triangles, {} texels of {} bytes), \
@@ -186,6 +180,47 @@ impl Layout {
             ACCUMULATOR_BYTES
         )))
     }
+}
+
+/// The smallest texel size of at least `from` whose tiles fit `budget`
+/// bytes, or `None` when not even 1 x 1 tiles fit. The byte count falls
+/// monotonically as texels grow: bisection on a log scale.
+pub fn smallest_fitting_texel(legs: &[[f32; 2]], budget: u64, from: f64) -> Option<f64> {
+    let fits = |t: f64| {
+        Layout::new(legs, Resolution::TexelSize(t), u64::MAX).is_ok_and(|l| l.bytes() <= budget)
+    };
+    if fits(from) {
+        return Some(from);
+    }
+    let longest = legs.iter().flat_map(|l| *l).fold(0f32, f32::max) as f64;
+    let top = longest.max(from) * (1.0 + 1e-6);
+    if !fits(top) {
+        return None;
+    }
+    let (mut lo, mut hi) = (from, top);
+    for _ in 0..60 {
+        let mid = (lo * hi).sqrt();
+        if fits(mid) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    Some(hi * (1.0 + 1e-9))
+}
+
+/// The default texel size: half the mean spacing of `points` spread over
+/// `area` (`0.5 sqrt(area / points)`), so that about four texels share
+/// each point's area and the tiles resolve what the scan resolves, made
+/// coarser if needed to fit `budget`. `None` when nothing fits.
+pub fn auto_texel(legs: &[[f32; 2]], area: f64, points: u64, budget: u64) -> Option<f64> {
+    let spacing = (area / points.max(1) as f64).sqrt();
+    let t = if spacing > 0.0 && spacing.is_finite() {
+        0.5 * spacing
+    } else {
+        f64::from(legs.iter().flat_map(|l| *l).fold(0f32, f32::max)).max(f64::MIN_POSITIVE)
+    };
+    smallest_fitting_texel(legs, budget, t)
 }
 
 /// The tile edge for legs `l` at texel size `s`.

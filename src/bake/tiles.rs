@@ -138,110 +138,270 @@ impl Tiles {
             });
     }
 
-    /// Fills and encodes the tiles of one page, in slot order. `vertex_normal`
-    /// gives a triangle's interpolated vertex normal at `(u, v)` (for empty
-    /// tiles); `frame` its `(e1, e2, n)` (for heights).
-    pub fn finish_page(
-        &self,
-        triangles: &[u32],
+    /// Fills every tile in place: afterwards each texel holds its unit
+    /// normal (and weight 1). `vertex_normal` gives a triangle's
+    /// interpolated vertex normal at `(u, v)` (for empty tiles); `frame` its
+    /// `(e1, e2, n)` (for heights). One rayon task per tile.
+    pub fn fill(
+        &mut self,
         vertex_normal: &(dyn Fn(u32, f32, f32) -> [f32; 3] + Sync),
         frame: &(dyn Fn(u32) -> [Vec3; 3] + Sync),
-    ) -> (Vec<[u16; 2]>, FillStats) {
+    ) -> FillStats {
         use rayon::prelude::*;
-        let per_tile: Vec<(Vec<[u16; 2]>, FillStats)> = triangles
-            .par_iter()
-            .map(|&t| self.finish_tile(t, vertex_normal, frame))
-            .collect();
-        let mut out = Vec::new();
-        let mut stats = FillStats::default();
-        for (texels, s) in per_tile {
-            out.extend(texels);
-            stats.tiles += s.tiles;
-            stats.empty_tiles += s.empty_tiles;
-            stats.texels += s.texels;
-            stats.texels_hit += s.texels_hit;
-            stats.texels_triangle += s.texels_triangle;
+        let channel = self.channel;
+        let res = &self.layout.res;
+        let mut rest: &mut [[f32; 4]] = &mut self.acc;
+        let mut parts = Vec::with_capacity(res.len());
+        for &r in res {
+            let n = usize::from(r) * usize::from(r);
+            let (a, b) = rest.split_at_mut(n.min(rest.len()));
+            parts.push(a);
+            rest = b;
         }
-        (out, stats)
+        parts
+            .par_iter_mut()
+            .enumerate()
+            .map(|(t, acc)| {
+                let r = usize::from(res[t]);
+                let (field, stats) = fill_tile(acc, r, t as u32, channel, vertex_normal, frame);
+                for (a, n) in acc.iter_mut().zip(field) {
+                    *a = [n[0], n[1], n[2], 1.0];
+                }
+                stats
+            })
+            .reduce(FillStats::default, |a, b| FillStats {
+                tiles: a.tiles + b.tiles,
+                empty_tiles: a.empty_tiles + b.empty_tiles,
+                texels: a.texels + b.texels,
+                texels_hit: a.texels_hit + b.texels_hit,
+                texels_triangle: a.texels_triangle + b.texels_triangle,
+            })
     }
 
-    fn finish_tile(
-        &self,
-        t: u32,
-        vertex_normal: &(dyn Fn(u32, f32, f32) -> [f32; 3] + Sync),
-        frame: &(dyn Fn(u32) -> [Vec3; 3] + Sync),
-    ) -> (Vec<[u16; 2]>, FillStats) {
-        let ti = t as usize;
-        let r = usize::from(self.layout.res[ti]);
-        let start = self.layout.offset[ti] as usize;
-        let acc = self.acc.get(start..start + r * r).unwrap_or(&[]);
-        let mut stats = FillStats {
-            tiles: 1,
-            texels: (r * r) as u64,
-            ..Default::default()
+    /// Stitches filled tiles along shared edges: every texel within one
+    /// texel of an edge shared with exactly one other triangle is averaged
+    /// with the other tile's bilinear value at the same point of the
+    /// surface (projected into the other triangle's tile space). Both sides
+    /// then read nearly the same normal at the edge. Updates are gathered
+    /// from the unstitched field and applied after, so the result does not
+    /// depend on the order of the edges. `frames[t]` = `(e1, e2, n)`;
+    /// `positions` and `triangles` are the mesh's.
+    pub fn stitch(
+        &mut self,
+        positions: &[[f32; 3]],
+        triangles: &[[u32; 3]],
+        frames: &[[Vec3; 3]],
+    ) -> u64 {
+        use std::collections::HashMap;
+        let mut edges: HashMap<(u32, u32), Vec<(u32, usize)>> = HashMap::new();
+        for (t, tri) in triangles.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (tri[k], tri[(k + 1) % 3]);
+                edges
+                    .entry((a.min(b), a.max(b)))
+                    .or_default()
+                    .push((t as u32, k));
+            }
+        }
+        let v0 = |t: u32| {
+            triangles
+                .get(t as usize)
+                .and_then(|tri| positions.get(tri[0] as usize))
+                .map_or(Vec3::ZERO, |&p| Vec3::from(p))
         };
-        for y in 0..r {
-            for x in 0..r {
-                if (x + y + 1) as f32 <= r as f32 {
-                    stats.texels_triangle += 1;
-                    if acc.get(y * r + x).is_some_and(|a| a[3] > 0.0) {
-                        stats.texels_hit += 1;
-                    }
+        let mut updates: Vec<(usize, [f32; 3])> = Vec::new();
+        for users in edges.values() {
+            let [(t1, k1), (t2, _)] = users[..] else {
+                continue;
+            };
+            for (a, k, b) in [(t1, k1, t2), (t2, users[1].1, t1)] {
+                let (Some(fa), Some(fb)) = (frames.get(a as usize), frames.get(b as usize)) else {
+                    continue;
+                };
+                if fa[2] == Vec3::ZERO || fb[2] == Vec3::ZERO {
+                    continue;
+                }
+                let (oa, ob) = (v0(a), v0(b));
+                let ra = usize::from(self.layout.res[a as usize]);
+                let rb = usize::from(self.layout.res[b as usize]);
+                let base_a = self.layout.offset[a as usize] as usize;
+                let base_b = self.layout.offset[b as usize] as usize;
+                let Some(tile_b) = self.acc.get(base_b..base_b + rb * rb) else {
+                    continue;
+                };
+                let dual_b = dual(fb);
+                for (s, t) in edge_texels(ra, k) {
+                    let (u, v) = ((s as f32 + 0.5) / ra as f32, (t as f32 + 0.5) / ra as f32);
+                    let p = oa + u * fa[0] + v * fa[1];
+                    let d = p - ob;
+                    let (ub, vb) = (dual_b.0.dot(d), dual_b.1.dot(d));
+                    let other = bilinear_field(tile_b, rb, ub, vb);
+                    let i = base_a + t * ra + s;
+                    let own = self.acc.get(i).map_or([0.0; 3], |x| [x[0], x[1], x[2]]);
+                    let mean = [own[0] + other[0], own[1] + other[1], own[2] + other[2]];
+                    updates.push((i, normalize_or(mean, own)));
                 }
             }
         }
-        let centre = |i: usize| (i as f32 + 0.5) / r as f32;
-        let filled = if acc.len() == r * r {
-            pull_push(acc, r)
-        } else {
-            None
-        };
-        let Some(field) = filled else {
-            stats.empty_tiles = 1;
-            let texels = (0..r * r)
-                .map(|i| {
-                    let (u, v) = (centre(i % r), centre(i / r));
-                    // Padding texels take the normal of the nearest point of
-                    // the diagonal, which continues the field across it.
-                    let s = (u + v).max(1.0);
-                    oct::encode(vertex_normal(t, u / s, v / s))
-                })
-                .collect();
-            return (texels, stats);
-        };
-        let texels = match self.channel {
-            Channel::Normal => field
-                .iter()
-                .map(|n| oct::encode(normalize_or(*n, [0.0, 0.0, 1.0])))
-                .collect(),
-            Channel::Height => {
-                let [e1, e2, n] = frame(t);
-                let h = |x: usize, y: usize| field[y.min(r - 1) * r + x.min(r - 1)][0];
-                let rf = r as f32;
-                (0..r * r)
-                    .map(|i| {
-                        let (x, y) = (i % r, i / r);
-                        let (xl, xh) = (x.saturating_sub(1), (x + 1).min(r - 1));
-                        let (yl, yh) = (y.saturating_sub(1), (y + 1).min(r - 1));
-                        let hu = if xh > xl {
-                            (h(xh, y) - h(xl, y)) * rf / (xh - xl) as f32
-                        } else {
-                            0.0
-                        };
-                        let hv = if yh > yl {
-                            (h(x, yh) - h(x, yl)) * rf / (yh - yl) as f32
-                        } else {
-                            0.0
-                        };
-                        let du = e1 + n * hu;
-                        let dv = e2 + n * hv;
-                        oct::encode(normalize_or(du.cross(dv).into(), n.into()))
-                    })
-                    .collect()
+        let n = updates.len() as u64;
+        for (i, v) in updates {
+            if let Some(x) = self.acc.get_mut(i) {
+                *x = [v[0], v[1], v[2], 1.0];
             }
-        };
-        (texels, stats)
+        }
+        n
     }
+
+    /// The OCT16 texels of one page's tiles (after [`Tiles::fill`]), in
+    /// slot order.
+    pub fn encode_page(&self, triangles: &[u32]) -> Vec<[u16; 2]> {
+        use rayon::prelude::*;
+        let layout = &self.layout;
+        let per_tile: Vec<Vec<[u16; 2]>> = triangles
+            .par_iter()
+            .map(|&t| {
+                let r = usize::from(layout.res[t as usize]);
+                let start = layout.offset[t as usize] as usize;
+                self.acc
+                    .get(start..start + r * r)
+                    .unwrap_or(&[])
+                    .iter()
+                    .map(|a| oct::encode(normalize_or([a[0], a[1], a[2]], [0.0, 0.0, 1.0])))
+                    .collect()
+            })
+            .collect();
+        per_tile.concat()
+    }
+}
+
+/// The dual basis of a triangle's legs: `u = a1 . d`, `v = a2 . d` for `d`
+/// in its plane.
+fn dual(f: &[Vec3; 3]) -> (Vec3, Vec3) {
+    let (e1, e2) = (f[0], f[1]);
+    let (e11, e12, e22) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let den = e11 * e22 - e12 * e12;
+    if den <= f32::MIN_POSITIVE {
+        return (Vec3::ZERO, Vec3::ZERO);
+    }
+    ((e1 * e22 - e2 * e12) / den, (e2 * e11 - e1 * e12) / den)
+}
+
+/// Texels of an `r x r` tile whose centres lie within one texel of edge `k`
+/// (`0`: corners 0-1, `v = 0`; `1`: corners 1-2, the diagonal; `2`:
+/// corners 2-0, `u = 0`).
+fn edge_texels(r: usize, k: usize) -> Vec<(usize, usize)> {
+    match k {
+        0 => (0..r).map(|s| (s, 0)).collect(),
+        2 => (0..r).map(|t| (0, t)).collect(),
+        _ => {
+            // Centres with |u + v - 1| < 1 / r: s + t + 1 = r (on the
+            // diagonal's near side, distance 0) and s + t = r, s + t + 2 = r.
+            let mut out = Vec::new();
+            for t in 0..r {
+                for s in 0..r {
+                    let d = (s + t + 1) as i64 - r as i64;
+                    if d.abs() <= 1 {
+                        out.push((s, t));
+                    }
+                }
+            }
+            out
+        }
+    }
+}
+
+/// Bilinear value of a filled tile (normals in `acc[..][0..3]`), clamped to
+/// the texel centres, renormalised.
+fn bilinear_field(tile: &[[f32; 4]], r: usize, u: f32, v: f32) -> [f32; 3] {
+    let (s0, s1, fs) = super::sample::taps(u, r);
+    let (t0, t1, ft) = super::sample::taps(v, r);
+    let at = |s: usize, t: usize| tile.get(t * r + s).map_or([0.0; 3], |a| [a[0], a[1], a[2]]);
+    let (a, b, c, d) = (at(s0, t0), at(s1, t0), at(s0, t1), at(s1, t1));
+    let mut n = [0.0f32; 3];
+    for k in 0..3 {
+        let bottom = a[k] + (b[k] - a[k]) * fs;
+        let top = c[k] + (d[k] - c[k]) * fs;
+        n[k] = bottom + (top - bottom) * ft;
+    }
+    normalize_or(n, a)
+}
+
+/// One tile's unit normals after pull-push (or from the vertex normals when
+/// no splat reached it), and its counts.
+fn fill_tile(
+    acc: &[[f32; 4]],
+    r: usize,
+    t: u32,
+    channel: Channel,
+    vertex_normal: &(dyn Fn(u32, f32, f32) -> [f32; 3] + Sync),
+    frame: &(dyn Fn(u32) -> [Vec3; 3] + Sync),
+) -> (Vec<[f32; 3]>, FillStats) {
+    let mut stats = FillStats {
+        tiles: 1,
+        texels: (r * r) as u64,
+        ..Default::default()
+    };
+    for y in 0..r {
+        for x in 0..r {
+            if x + y < r {
+                stats.texels_triangle += 1;
+                if acc.get(y * r + x).is_some_and(|a| a[3] > 0.0) {
+                    stats.texels_hit += 1;
+                }
+            }
+        }
+    }
+    let centre = |i: usize| (i as f32 + 0.5) / r as f32;
+    let filled = if acc.len() == r * r {
+        pull_push(acc, r)
+    } else {
+        None
+    };
+    let Some(field) = filled else {
+        stats.empty_tiles = 1;
+        let normals = (0..r * r)
+            .map(|i| {
+                let (u, v) = (centre(i % r), centre(i / r));
+                // Padding texels take the normal of the nearest point of
+                // the diagonal, which continues the field across it.
+                let s = (u + v).max(1.0);
+                vertex_normal(t, u / s, v / s)
+            })
+            .collect();
+        return (normals, stats);
+    };
+    let normals = match channel {
+        Channel::Normal => field
+            .iter()
+            .map(|n| normalize_or(*n, [0.0, 0.0, 1.0]))
+            .collect(),
+        Channel::Height => {
+            let [e1, e2, n] = frame(t);
+            let h = |x: usize, y: usize| field[y.min(r - 1) * r + x.min(r - 1)][0];
+            let rf = r as f32;
+            (0..r * r)
+                .map(|i| {
+                    let (x, y) = (i % r, i / r);
+                    let (xl, xh) = (x.saturating_sub(1), (x + 1).min(r - 1));
+                    let (yl, yh) = (y.saturating_sub(1), (y + 1).min(r - 1));
+                    let hu = if xh > xl {
+                        (h(xh, y) - h(xl, y)) * rf / (xh - xl) as f32
+                    } else {
+                        0.0
+                    };
+                    let hv = if yh > yl {
+                        (h(x, yh) - h(x, yl)) * rf / (yh - yl) as f32
+                    } else {
+                        0.0
+                    };
+                    let du = e1 + n * hu;
+                    let dv = e2 + n * hv;
+                    normalize_or(du.cross(dv).into(), n.into())
+                })
+                .collect()
+        }
+    };
+    (normals, stats)
 }
 
 /// Bilinear splat of `sp` into an `r x r` tile.
@@ -252,6 +412,7 @@ fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
     if !(x.is_finite() && y.is_finite()) {
         return;
     }
+
     let (x0, y0) = (x.floor(), y.floor());
     let (fx, fy) = (x - x0, y - y0);
     let (x0, y0) = (x0 as i64, y0 as i64);
@@ -419,7 +580,8 @@ mod tests {
         assert_eq!(t.acc[64 + 4 * 8 + 2], [n[0], n[1], n[2], 1.0]);
         let vn = |_: u32, _: f32, _: f32| [0.0, 0.0, 1.0];
         let fr = |_: u32| [Vec3::X, Vec3::Y, Vec3::Z];
-        let (texels, stats) = t.finish_page(&[0, 1], &vn, &fr);
+        let stats = t.fill(&vn, &fr);
+        let texels = t.encode_page(&[0, 1]);
         assert_eq!(stats.tiles, 2);
         assert_eq!(stats.empty_tiles, 1);
         assert_eq!(stats.texels_hit, 1);
@@ -496,7 +658,8 @@ mod tests {
         t.apply(&bounds, &[vec![list]]);
         let vn = |_: u32, _: f32, _: f32| [0.0, 0.0, 1.0];
         let fr = |_: u32| [Vec3::X, Vec3::Y, Vec3::Z];
-        let (texels, _) = t.finish_page(&[0], &vn, &fr);
+        t.fill(&vn, &fr);
+        let texels = t.encode_page(&[0]);
         let want = Vec3::new(-0.5, 0.0, 1.0).normalize();
         for n in decode_all(&texels) {
             assert!(Vec3::from(n).dot(want) > 1.0 - 1e-5, "{n:?}");

@@ -24,6 +24,7 @@ use super::simplify::{print_report, Bars, Report as SimplifyPrint};
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
+#[group(id = "bake_args")]
 pub struct Args {
     #[command(flatten)]
     pub simplify: super::simplify::Args,
@@ -31,7 +32,9 @@ pub struct Args {
     #[arg(long, conflicts_with = "texel_size", value_parser = clap::value_parser!(u16).range(1..=256))]
     pub tile_res: Option<u16>,
     /// Per triangle, the tile resolution that gives texels of this size
-    /// (scan units) along the triangle's legs. Default: R = 16.
+    /// (scan units) along the triangle's legs. Default: half the scan's
+    /// mean point spacing over the mesh (`0.5 sqrt(area / points)`), made
+    /// coarser if needed to fit --memory-budget.
     #[arg(long)]
     pub texel_size: Option<f64>,
     /// Bytes the tiles may take while baking (16 per texel); suffixes K, M, G.
@@ -43,6 +46,10 @@ pub struct Args {
     /// Splat heights instead of normals even when the scan has normals.
     #[arg(long)]
     pub heights: bool,
+    /// Do not average the texels along shared edges with the neighbouring
+    /// tile (seams then differ by about a texel's worth of detail).
+    #[arg(long)]
+    pub no_stitch: bool,
     /// Measure the baked normals against the points' normals (one more pass).
     #[arg(long)]
     pub measure: bool,
@@ -101,12 +108,13 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let tiles = match (a.tile_res, a.texel_size) {
         (_, Some(t)) => TileResolution::TexelSize(t),
         (Some(r), None) => TileResolution::Fixed(r),
-        (None, None) => TileResolution::Fixed(16),
+        (None, None) => TileResolution::Auto(0),
     };
     let mut bparams = bake::Params::new(tiles);
     bparams.pipeline = s.tuning.config();
     bparams.memory_budget = a.memory_budget;
     bparams.max_distance_cells = a.max_distance;
+    bparams.stitch = !a.no_stitch;
     if a.heights {
         bparams.channel = Some(Channel::Height);
     }
@@ -123,6 +131,15 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         current: Mutex::new(None),
     };
     let mut result = build::simplify_scan(&inputs, &sparams, &bars)?;
+    if let TileResolution::Auto(_) = bparams.resolution {
+        let c = &result.report.clustering;
+        let points = if c.points_with_normals > 0 {
+            c.points_with_normals
+        } else {
+            c.points
+        };
+        bparams.resolution = TileResolution::Auto(points);
+    }
     let baked = bake::bake(&inputs, &result.mesh, &bparams, &bars)?;
     let asset_mesh = baked.asset_mesh();
 
@@ -138,15 +155,21 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         p.insert(
             "bake".into(),
             json!({
-                "tiles": match tiles {
+                "tiles": match bparams.resolution {
                     TileResolution::Fixed(r) => json!({ "tile_res": r }),
                     TileResolution::TexelSize(t) => json!({ "texel_size": t }),
+                    TileResolution::Auto(points) => json!({
+                        "texel_size": "auto",
+                        "points": points,
+                        "resolved": baked.report.texel_size,
+                    }),
                 },
                 "memory_budget": bparams.memory_budget,
                 "max_distance_cells": bparams.max_distance_cells,
                 "locator_cell": baked.mesh.cell,
                 "max_distance": bparams.max_distance_cells * baked.mesh.cell,
                 "page_texels": bparams.page_texels,
+                "stitch": bparams.stitch,
                 "report": serde_json::to_value(&baked.report)?,
                 "accuracy": serde_json::to_value(&accuracy)?,
             }),
@@ -224,6 +247,9 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
     let pct = |a: u64, b: u64| 100.0 * a as f64 / b.max(1) as f64;
     let t = &b.timings;
     println!("bake");
+    if let Some(t) = b.texel_size {
+        println!("  texel size  {t:.6}");
+    }
     println!(
         "  tiles       {} in {} pages, R {}..{}, {} texels ({:.1} MiB while baking)",
         b.tiles,

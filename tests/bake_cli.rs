@@ -1,0 +1,239 @@
+//! `ivga build` end to end on generated statues with exact normals: the
+//! baked normals' accuracy, the asset's integrity, `ivga query`, the memory
+//! budget's refusal, height splatting for scans without normals.
+
+mod common;
+
+use std::path::Path;
+use std::process::Output;
+
+use common::ivga;
+
+fn ok_json(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "ivga failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON report")
+}
+
+fn f(v: &serde_json::Value) -> f64 {
+    v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
+}
+
+/// A statue of `points` points, exact normals, no noise.
+fn statue(dir: &Path, points: u32, extra: &[&str]) -> String {
+    let p = dir.join(format!("statue-{points}.ply"));
+    let n = points.to_string();
+    let mut args = vec![
+        "-q", "generate", "--shape", "statue", "--points", &n, "--seed", "3", "--float",
+    ];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["-o", p.to_str().unwrap()]);
+    let out = ivga(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    p.to_str().unwrap().to_owned()
+}
+
+/// The baked normals, sampled where each original point projects, stay
+/// close to the points' exact normals and far better than the vertex
+/// normals; the seams between tiles differ less than two points one texel
+/// apart inside one tile do; the asset verifies, and `query` gives back the
+/// normal the bake measured. (300k points undersample the statue's
+/// grooves, so the bounds are those measured for this scan, 0.36 and 4.97
+/// degrees, with a margin; the figures at the default settings come
+/// from denser statues, `tools/bench-bake.sh`.)
+#[test]
+fn statue_bake_accuracy_query_and_verify() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 300_000, &[]);
+    let asset = dir.path().join("s.ivga");
+    let a = asset.to_str().unwrap();
+    let r = ok_json(&ivga(&[
+        "--json",
+        "build",
+        &scan,
+        "-o",
+        a,
+        "--cell",
+        "0.03",
+        "--tile-res",
+        "32",
+        "--measure",
+    ]));
+    let acc = &r["accuracy"];
+    let (median, p95) = (f(&acc["baked"]["median_deg"]), f(&acc["baked"]["p95_deg"]));
+    assert!(median <= 0.6 && p95 <= 6.0, "baked: {}", acc["baked"]);
+    assert!(
+        f(&acc["vertex_normals"]["median_deg"]) > 2.0 * median,
+        "the tiles add detail: {acc}"
+    );
+    let b = &r["bake"];
+    assert_eq!(f(&b["splat"]["points"]), 300_000.0);
+    assert!(
+        f(&b["splat"]["splatted"]) >= 0.999 * 300_000.0,
+        "{}",
+        b["splat"]
+    );
+    assert!(
+        f(&b["seams"]["mean_deg"]) < f(&b["seams"]["baseline_mean_deg"]),
+        "{}",
+        b["seams"]
+    );
+    assert_eq!(b["channel"], "normal");
+
+    let v = ivga(&["verify", a]);
+    assert!(v.status.success(), "{}", String::from_utf8_lossy(&v.stdout));
+
+    // Query a few original points: the baked normal agrees with their own.
+    let pts = read_some_points(Path::new(&scan), 50);
+    let csv = dir.path().join("q.csv");
+    let rows: Vec<String> = pts
+        .iter()
+        .map(|p| format!("{},{},{}", p[0], p[1], p[2]))
+        .collect();
+    std::fs::write(&csv, format!("x,y,z\n{}\n", rows.join("\n"))).unwrap();
+    let out = ivga(&["query", a, "--normals", "--points", csv.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut close = 0;
+    for (line, p) in text.lines().skip(1).zip(&pts) {
+        let v: Vec<f64> = line.split(',').map(|x| x.parse().unwrap()).collect();
+        assert_eq!(v.len(), 13);
+        assert!(v[6] < 0.03, "within a cell of the mesh: {line}");
+        let dot = v[10] * p[3] + v[11] * p[4] + v[12] * p[5];
+        if dot > 5f64.to_radians().cos() {
+            close += 1;
+        }
+    }
+    assert!(close >= 45, "{close} of 50 within 5 deg");
+
+    // A malformed row names its line; nothing is written.
+    std::fs::write(&csv, "x,y,z\n1,2,3\n1,2\n").unwrap();
+    let dst = dir.path().join("answer.csv");
+    let out = ivga(&[
+        "query",
+        a,
+        "--normals",
+        "--points",
+        csv.to_str().unwrap(),
+        "-o",
+        dst.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("line 3"));
+    assert!(!dst.exists());
+}
+
+/// Every `stride`-th record of a binary float PLY with normals.
+fn read_some_points(ply: &Path, count: usize) -> Vec<[f64; 6]> {
+    let data = std::fs::read(ply).unwrap();
+    let h = data.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let n = (data.len() - h) / 24;
+    (0..count)
+        .map(|i| {
+            let at = h + 24 * (i * n / count);
+            let mut v = [0f64; 6];
+            for (k, x) in v.iter_mut().enumerate() {
+                let b = &data[at + 4 * k..at + 4 * k + 4];
+                *x = f64::from(f32::from_le_bytes(b.try_into().unwrap()));
+            }
+            v
+        })
+        .collect()
+}
+
+/// Tiles over the memory budget stop the build before pass 2, with what
+/// would fit; no output appears. An existing output is not replaced.
+#[test]
+fn budget_and_existing_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 20_000, &[]);
+    let asset = dir.path().join("s.ivga");
+    let a = asset.to_str().unwrap();
+    let out = ivga(&[
+        "build",
+        &scan,
+        "-o",
+        a,
+        "--cell",
+        "0.05",
+        "--tile-res",
+        "64",
+        "--memory-budget",
+        "1M",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("memory budget") && err.contains("--tile-res"),
+        "{err}"
+    );
+    assert!(!asset.exists());
+
+    std::fs::write(&asset, b"mine").unwrap();
+    let out = ivga(&["build", &scan, "-o", a, "--cell", "0.05", "--tile-res", "4"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(std::fs::read(&asset).unwrap(), b"mine");
+}
+
+/// A scan without normals (XYZ, positions only) splats heights; the
+/// gradient normals of the filled height field still beat the vertex
+/// normals. Forcing heights on a scan with normals works too.
+#[test]
+fn heights_for_scans_without_normals() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 200_000, &[]);
+    let xyz = dir.path().join("s.xyz");
+    let pts = read_some_points(Path::new(&scan), 200_000);
+    let text: Vec<String> = pts
+        .iter()
+        .map(|p| format!("{} {} {}", p[0], p[1], p[2]))
+        .collect();
+    std::fs::write(&xyz, text.join("\n")).unwrap();
+    let asset = dir.path().join("h.ivga");
+    let r = ok_json(&ivga(&[
+        "--json",
+        "build",
+        xyz.to_str().unwrap(),
+        "-o",
+        asset.to_str().unwrap(),
+        "--cell",
+        "0.03",
+        "--tile-res",
+        "8",
+    ]));
+    assert_eq!(r["bake"]["channel"], "height");
+    assert!(f(&r["bake"]["splat"]["splatted"]) >= 0.99 * 200_000.0);
+
+    // Accuracy of heights, measured against the exact normals of the PLY.
+    let asset2 = dir.path().join("h2.ivga");
+    let r = ok_json(&ivga(&[
+        "--json",
+        "build",
+        &scan,
+        "-o",
+        asset2.to_str().unwrap(),
+        "--cell",
+        "0.03",
+        "--tile-res",
+        "8",
+        "--heights",
+        "--measure",
+    ]));
+    assert_eq!(r["bake"]["channel"], "height");
+    let acc = &r["accuracy"];
+    assert!(
+        f(&acc["baked"]["median_deg"]) < f(&acc["vertex_normals"]["median_deg"]),
+        "{acc}"
+    );
+}
