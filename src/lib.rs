@@ -11,6 +11,7 @@
 //! - [`simplify`]: vertex clustering, triangulation, the triangle tree, quality;
 //! - [`bake`]: original points -> per-triangle normal-map tiles;
 //! - [`format`]: the `.ivga` container (raw layer and checked layer);
+//! - [`render`]: the CPU reference renderer and the appearance comparison;
 //! - [`geom`]: small geometric queries shared by stages (nearest neighbours).
 
 pub mod bake;
@@ -18,6 +19,7 @@ pub mod error;
 pub mod format;
 pub mod geom;
 pub mod pipeline;
+pub mod render;
 pub mod scan;
 pub mod simplify;
 pub mod synth;

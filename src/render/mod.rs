@@ -1,0 +1,25 @@
+//! The CPU reference renderer: images of the low-resolution mesh (with its
+//! normal maps) and of the full-resolution scan under the same camera and
+//! direct lighting, and their CIE Lab difference.
+//!
+//! - [`camera`]: the pinhole camera both images share;
+//! - [`raster`]: the z-buffered triangle rasteriser (mesh -> per-pixel
+//!   triangle and barycentrics -> normal);
+//! - [`splat`]: the streamed point splatter (scan points -> front-most
+//!   surface's mean normal per pixel, memory O(pixels));
+//! - [`shade`]: Lambertian direct lighting of a normal image;
+//! - [`color`]: sRGB, CIE Lab, ΔE 1976, the heat map;
+//! - [`compare`]: per-pixel ΔE, its statistics, the difference image.
+//!
+//! Both renderers produce a [`NormalImage`]; the same [`Lighting`] shades
+//! both, so the comparison isolates what the normals do.
+
+pub mod camera;
+pub mod color;
+pub mod compare;
+pub mod raster;
+pub mod shade;
+pub mod splat;
+
+pub use camera::Camera;
+pub use shade::{Light, Lighting, NormalImage, RgbImage};

@@ -1,0 +1,200 @@
+//! Direct lighting of a normal image: a few directional lights and an
+//! ambient term on a constant Lambertian albedo, in linear RGB.
+//!
+//! Input: a [`NormalImage`] (one unit normal per covered pixel, from the
+//! rasteriser or the splatter); output: an [`RgbImage`] of linear
+//! radiances. Memory: `16 x width x height` bytes for the output. Threads:
+//! rows are shaded on the rayon pool.
+//!
+//! The reflected radiance of a Lambertian surface of albedo `rho` lit by
+//! directional lights of irradiance `E_i` (on a surface facing the light)
+//! from directions `l_i` is `rho / pi x sum_i E_i max(0, n . l_i)`; the
+//! ambient term adds `rho x A` for a uniform surrounding radiance `A`. No
+//! shadows and no interreflection: both images of a comparison get the same
+//! direct lighting, so every difference between them comes from the
+//! normals (and from coverage, which is reported apart).
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::camera::{normalize, Camera};
+
+/// One unit normal per pixel, `None` where nothing covers the pixel; row
+/// major, row 0 at the top.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NormalImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Option<[f32; 3]>>,
+}
+
+impl NormalImage {
+    /// An image with no pixel covered.
+    pub fn empty(width: u32, height: u32) -> Self {
+        NormalImage {
+            width,
+            height,
+            pixels: vec![None; width as usize * height as usize],
+        }
+    }
+
+    pub fn covered(&self) -> usize {
+        self.pixels.iter().filter(|p| p.is_some()).count()
+    }
+}
+
+/// Linear RGB radiance per pixel, `None` where nothing covers the pixel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RgbImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<Option<[f32; 3]>>,
+}
+
+impl RgbImage {
+    /// Display bytes (8-bit sRGB, RGB row-major), `background` where
+    /// nothing covers a pixel.
+    pub fn to_srgb8(&self, background: [u8; 3]) -> Vec<u8> {
+        self.pixels
+            .iter()
+            .flat_map(|p| p.map_or(background, super::color::linear_to_srgb8))
+            .collect()
+    }
+}
+
+/// A directional light.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Light {
+    /// Unit vector from the surface towards the light.
+    pub direction: [f32; 3],
+    /// Irradiance on a surface facing the light, linear RGB.
+    pub irradiance: [f32; 3],
+}
+
+/// Lights, ambient and albedo of a rendering.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Lighting {
+    pub lights: Vec<Light>,
+    /// Uniform surrounding radiance, linear RGB.
+    pub ambient: [f32; 3],
+    /// Lambertian albedo, linear RGB in `[0, 1]`.
+    pub albedo: [f32; 3],
+}
+
+impl Lighting {
+    /// A three-light studio set fixed to the camera, so that any view is
+    /// lit the same way: a warm key light from the upper left in front, a
+    /// cool fill light from the right, a rim light from behind and above;
+    /// a dim ambient; a light grey albedo. The strengths keep the
+    /// brightest radiance (key and fill on one normal) below 1, so nothing
+    /// clips on the display and every normal difference stays visible.
+    pub fn studio(camera: &Camera) -> Self {
+        let (r, u, f) = (camera.right(), camera.up(), camera.forward());
+        let dir = |a: f32, b: f32, c: f32| {
+            normalize([0, 1, 2].map(|k| a * r[k] + b * u[k] + c * f[k])).unwrap_or([0.0, 0.0, 1.0])
+        };
+        Lighting {
+            lights: vec![
+                Light {
+                    direction: dir(-0.5, 0.6, -0.65),
+                    irradiance: [2.2, 2.1, 1.9],
+                },
+                Light {
+                    direction: dir(0.75, -0.1, -0.5),
+                    irradiance: [0.5, 0.55, 0.65],
+                },
+                Light {
+                    direction: dir(0.2, 0.55, 0.8),
+                    irradiance: [0.6, 0.6, 0.6],
+                },
+            ],
+            ambient: [0.03; 3],
+            albedo: [0.75; 3],
+        }
+    }
+
+    /// The reflected radiance of a surface with unit normal `n`.
+    pub fn radiance(&self, n: [f32; 3]) -> [f32; 3] {
+        let mut e = [0.0f32; 3];
+        for light in &self.lights {
+            let l = light.direction;
+            let cos = (n[0] * l[0] + n[1] * l[1] + n[2] * l[2]).max(0.0);
+            for (e, i) in e.iter_mut().zip(light.irradiance) {
+                *e += i * cos;
+            }
+        }
+        [0, 1, 2].map(|k| self.albedo[k] * (e[k] / std::f32::consts::PI + self.ambient[k]))
+    }
+
+    /// Shades every covered pixel of `normals`.
+    pub fn shade(&self, normals: &NormalImage) -> RgbImage {
+        let pixels = normals
+            .pixels
+            .par_iter()
+            .map(|p| p.map(|n| self.radiance(n)))
+            .collect();
+        RgbImage {
+            width: normals.width,
+            height: normals.height,
+            pixels,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A normal facing a light gets `albedo / pi x E` from it, plus the
+    /// ambient; a normal facing away from every light gets the ambient
+    /// alone.
+    #[test]
+    fn lambert_terms() {
+        let lighting = Lighting {
+            lights: vec![Light {
+                direction: [0.0, 0.0, 1.0],
+                irradiance: [3.0, 2.0, 1.0],
+            }],
+            ambient: [0.1; 3],
+            albedo: [0.5; 3],
+        };
+        let pi = std::f32::consts::PI;
+        let facing = lighting.radiance([0.0, 0.0, 1.0]);
+        let oblique = lighting.radiance([0.6, 0.0, 0.8]);
+        let away = lighting.radiance([0.0, 0.0, -1.0]);
+        for k in 0..3 {
+            let e = [3.0, 2.0, 1.0][k];
+            assert!((facing[k] - 0.5 * (e / pi + 0.1)).abs() < 1e-6);
+            assert!((oblique[k] - 0.5 * (0.8 * e / pi + 0.1)).abs() < 1e-6);
+            assert!((away[k] - 0.05).abs() < 1e-7);
+        }
+    }
+
+    /// The studio set never clips: the largest radiance over a dense set
+    /// of normals (a Fibonacci sphere) stays below the display's 1.
+    #[test]
+    fn studio_lighting_stays_in_display_range() {
+        let c = Camera::look_at(
+            [0.0, -3.0, 0.0],
+            [0.0; 3],
+            [0.0, 0.0, 1.0],
+            0.5,
+            64,
+            64,
+            0.1,
+        )
+        .unwrap();
+        let lighting = Lighting::studio(&c);
+        let n = 20000;
+        let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
+        let mut brightest = 0.0f32;
+        for i in 0..n {
+            let z = 1.0 - 2.0 * (i as f32 + 0.5) / n as f32;
+            let r = (1.0 - z * z).sqrt();
+            let a = golden * i as f32;
+            let l = lighting.radiance([r * a.cos(), r * a.sin(), z]);
+            brightest = brightest.max(l[0].max(l[1]).max(l[2]));
+        }
+        assert!(brightest < 1.0, "brightest radiance {brightest}");
+    }
+}

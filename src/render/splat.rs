@@ -1,0 +1,498 @@
+//! The point splatter: a full-resolution scan, streamed, -> the mean
+//! normal of the front-most surface at every pixel.
+//!
+//! Input: [`PointBatch`]es (absolute `f64` positions, unit `f32` normals)
+//! in any number and any order, twice; a [`Camera`] and the asset's
+//! [`Origin`]. Output: a [`NormalImage`] and [`SplatStats`]. Memory:
+//! `4 x width x height` bytes in the depth pass, `36 x width x height` in
+//! the normal pass (a depth, three `i64` sums and a `u64` count per pixel),
+//! whatever the number of points: a 200-million-point scan, larger than
+//! RAM, splats in a few MiB. Threads: the splatting runs on the thread that
+//! feeds the batches ([`splat_scans`] feeds them from the pipeline's
+//! consumer, with parsing on the rayon pool).
+//!
+//! How it works: a point lands in the pixel containing its projection and,
+//! with a footprint radius `r > 0`, in every pixel whose centre is within
+//! `r` pixels of it. The depth pass keeps the smallest depth per pixel
+//! (the front surface). The normal pass sums the normals of the points
+//! whose depth is within the relative tolerance `tau` of that front depth,
+//! `depth <= front x (1 + tau)`; the pixel's normal is their normalised sum.
+//! Two passes make the result exact: a one-pass running front would have
+//! to throw away sums when a nearer point arrives late. The tolerance has
+//! to cover the depth spread of one surface inside one pixel, `s x tan(theta)`
+//! for a pixel footprint `s = depth x pixel_angle` seen at angle `theta`,
+//! plus the scan's noise; the default is 4 pixel footprints
+//! ([`SplatOptions::for_camera`]), a surface at 76 degrees to the view, and
+//! far less than the gap to a surface behind it on a closed object.
+//!
+//! The result does not depend on the order of the points, bit for bit: the
+//! minimum is exact, and the normals are summed in 2^-20 fixed point in
+//! `i64` (exactly associative; 2^43 unit normals per pixel before the sum
+//! could overflow). Points without a normal (flag [`NormalSource::None`])
+//! are counted and left out of both passes; pixels that no point reaches
+//! stay uncovered, so holes in the scan show as holes in the image.
+
+use serde::Serialize;
+
+use super::camera::Camera;
+use super::shade::NormalImage;
+use crate::error::{Error, Result};
+use crate::pipeline::{self, Config};
+use crate::scan::{Batch, NormalSource, Origin, PointBatch, ScanSource};
+
+/// Scale of the fixed-point normal sums.
+const FIXED: f64 = (1u64 << 20) as f64;
+
+/// The largest footprint radius accepted, in pixels.
+pub const MAX_RADIUS_PX: u32 = 16;
+
+/// How points cover pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SplatOptions {
+    /// Footprint radius in pixels; 0 puts each point in its own pixel only.
+    pub radius_px: u32,
+    /// Relative depth tolerance `tau` of the front surface.
+    pub depth_tolerance: f32,
+}
+
+impl SplatOptions {
+    /// Own pixel only, and a tolerance of 4 pixel footprints (see the
+    /// module docs).
+    pub fn for_camera(camera: &Camera) -> Self {
+        SplatOptions {
+            radius_px: 0,
+            depth_tolerance: 4.0 * camera.pixel_angle(),
+        }
+    }
+}
+
+/// What a splat did with the points.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct SplatStats {
+    /// Points fed to the normal pass.
+    pub points: u64,
+    /// Points left out because they have no normal.
+    pub without_normals: u64,
+    /// Points with a normal that fell outside the image or before the
+    /// near plane.
+    pub outside: u64,
+    /// Points that landed in at least one pixel but behind its front
+    /// surface (beyond the depth tolerance) everywhere they landed.
+    pub hidden: u64,
+    /// Pixels with a normal.
+    pub covered_pixels: u64,
+}
+
+/// Visits the pixel index of every pixel a point at `(px, py)` covers with
+/// footprint radius `r`; `false` when the point is outside the image.
+fn footprint(px: f32, py: f32, r: u32, w: u32, h: u32, mut visit: impl FnMut(usize)) -> bool {
+    if !(px >= 0.0 && py >= 0.0 && px < w as f32 && py < h as f32) {
+        // The own pixel is outside; with a footprint, neighbours inside
+        // the image could still be reached, but a point outside the image
+        // is outside the object's framing: leave it.
+        return false;
+    }
+    let (ix, iy) = (px as u32, py as u32);
+    if r == 0 {
+        visit((iy * w + ix) as usize);
+        return true;
+    }
+    let r2 = (r * r) as f32;
+    let (x0, x1) = (ix.saturating_sub(r), (ix + r).min(w - 1));
+    let (y0, y1) = (iy.saturating_sub(r), (iy + r).min(h - 1));
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let (dx, dy) = (x as f32 + 0.5 - px, y as f32 + 0.5 - py);
+            if (x == ix && y == iy) || dx * dx + dy * dy <= r2 {
+                visit((y * w + x) as usize);
+            }
+        }
+    }
+    true
+}
+
+/// The first pass: the front depth per pixel.
+#[derive(Debug, Clone)]
+pub struct DepthPass {
+    camera: Camera,
+    origin: Origin,
+    options: SplatOptions,
+    depth: Vec<f32>,
+}
+
+impl DepthPass {
+    pub fn new(camera: Camera, origin: Origin, options: SplatOptions) -> Result<Self> {
+        if options.radius_px > MAX_RADIUS_PX {
+            return Err(Error::Invalid(format!(
+                "splat footprint radius {} px; expected at most {MAX_RADIUS_PX}",
+                options.radius_px
+            )));
+        }
+        if !(options.depth_tolerance >= 0.0 && options.depth_tolerance.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "splat depth tolerance {}; expected a non-negative number",
+                options.depth_tolerance
+            )));
+        }
+        let n = camera.width() as usize * camera.height() as usize;
+        Ok(DepthPass {
+            camera,
+            origin,
+            options,
+            depth: vec![f32::INFINITY; n],
+        })
+    }
+
+    /// Lowers the front depth of every pixel the batch's points reach.
+    pub fn add(&mut self, batch: &PointBatch) {
+        let c = &self.camera;
+        let (w, h, r) = (c.width(), c.height(), self.options.radius_px);
+        for_each_projected(c, &self.origin, batch, |p, _| {
+            footprint(p[0], p[1], r, w, h, |i| {
+                if let Some(d) = self.depth.get_mut(i) {
+                    *d = d.min(p[2]);
+                }
+            });
+        });
+    }
+
+    /// Ends the depth pass; the batches must now be fed again.
+    pub fn into_normal_pass(self) -> NormalPass {
+        let n = self.depth.len();
+        let tol = 1.0 + self.options.depth_tolerance;
+        NormalPass {
+            limit: self.depth.iter().map(|&d| d * tol).collect(),
+            camera: self.camera,
+            origin: self.origin,
+            options: self.options,
+            sums: vec![[0; 3]; n],
+            counts: vec![0; n],
+            stats: SplatStats::default(),
+        }
+    }
+}
+
+/// The second pass: normal sums of the points near the front depth.
+#[derive(Debug, Clone)]
+pub struct NormalPass {
+    camera: Camera,
+    origin: Origin,
+    options: SplatOptions,
+    /// `front depth x (1 + tau)` per pixel (infinite where nothing landed).
+    limit: Vec<f32>,
+    sums: Vec<[i64; 3]>,
+    counts: Vec<u64>,
+    stats: SplatStats,
+}
+
+impl NormalPass {
+    /// Adds the normals of the batch's points that lie on a front surface.
+    pub fn add(&mut self, batch: &PointBatch) {
+        let c = &self.camera;
+        let (w, h, r) = (c.width(), c.height(), self.options.radius_px);
+        let (limit, sums, counts) = (&self.limit, &mut self.sums, &mut self.counts);
+        let stats = &mut self.stats;
+        let (fed, without) = for_each_projected(c, &self.origin, batch, |p, n| {
+            let q = n.map(|x| (f64::from(x) * FIXED).round() as i64);
+            let mut used = false;
+            let inside = footprint(p[0], p[1], r, w, h, |i| {
+                if limit.get(i).is_some_and(|&l| p[2] <= l) {
+                    if let (Some(s), Some(k)) = (sums.get_mut(i), counts.get_mut(i)) {
+                        for a in 0..3 {
+                            s[a] += q[a];
+                        }
+                        *k += 1;
+                        used = true;
+                    }
+                }
+            });
+            if !inside {
+                stats.outside += 1;
+            } else if !used {
+                stats.hidden += 1;
+            }
+        });
+        stats.points += fed;
+        stats.without_normals += without;
+    }
+
+    /// The normal image and what happened to the points.
+    pub fn finish(self) -> (NormalImage, SplatStats) {
+        let mut stats = self.stats;
+        let pixels: Vec<Option<[f32; 3]>> = self
+            .sums
+            .iter()
+            .zip(&self.counts)
+            .map(|(s, &k)| {
+                if k == 0 {
+                    return None;
+                }
+                let v = s.map(|x| x as f64);
+                let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+                // Opposed normals that cancel exactly leave no direction;
+                // such a pixel is a hole, not a made-up normal.
+                (l > 0.0).then(|| v.map(|x| (x / l) as f32))
+            })
+            .collect();
+        stats.covered_pixels = pixels.iter().filter(|p| p.is_some()).count() as u64;
+        let image = NormalImage {
+            width: self.camera.width(),
+            height: self.camera.height(),
+            pixels,
+        };
+        (image, stats)
+    }
+}
+
+/// Projects every point of `batch` that has a normal; returns how many
+/// had one and how many did not. `visit(pixel x, y, depth; normal)` gets
+/// points in front of the near plane (others count as outside through
+/// `footprint`'s `false`, so they are passed with an off-image position).
+fn for_each_projected(
+    camera: &Camera,
+    origin: &Origin,
+    batch: &PointBatch,
+    mut visit: impl FnMut([f32; 3], [f32; 3]),
+) -> (u64, u64) {
+    if !batch.has_normals() {
+        return (0, batch.len() as u64);
+    }
+    let (mut fed, mut without) = (0, 0);
+    for ((p, n), s) in batch
+        .positions
+        .iter()
+        .zip(&batch.normals)
+        .zip(&batch.normal_source)
+    {
+        if *s == NormalSource::None {
+            without += 1;
+            continue;
+        }
+        fed += 1;
+        let local = origin.to_local(*p);
+        let projected = camera.project(local).unwrap_or([-1.0, -1.0, f32::INFINITY]);
+        visit(projected, *n);
+    }
+    (fed, without)
+}
+
+/// Which pass of [`splat_scans`] is running.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SplatPass {
+    Depth,
+    Normals,
+}
+
+/// Receives progress of [`splat_scans`].
+pub trait SplatProgress: Sync {
+    fn begin(&self, pass: SplatPass);
+    /// As [`pipeline::Progress::update`], for source `source` of the list.
+    fn update(&self, source: usize, member: usize, bytes: u64, points: u64);
+    fn end(&self, pass: SplatPass);
+}
+
+/// A [`SplatProgress`] that ignores everything.
+pub struct NoSplatProgress;
+
+impl SplatProgress for NoSplatProgress {
+    fn begin(&self, _: SplatPass) {}
+    fn update(&self, _: usize, _: usize, _: u64, _: u64) {}
+    fn end(&self, _: SplatPass) {}
+}
+
+struct SourceProgress<'a> {
+    inner: &'a dyn SplatProgress,
+    source: usize,
+}
+
+impl pipeline::Progress for SourceProgress<'_> {
+    fn update(&self, member: usize, bytes: u64, points: u64) {
+        self.inner.update(self.source, member, bytes, points);
+    }
+}
+
+/// Splats every point of `sources`: streams them all through the depth
+/// pass, then all again through the normal pass. Face batches (a mesh
+/// given as the full-resolution input) are skipped: its vertices are its
+/// points.
+pub fn splat_scans(
+    sources: &[&dyn ScanSource],
+    camera: &Camera,
+    origin: Origin,
+    options: SplatOptions,
+    cfg: &Config,
+    progress: &dyn SplatProgress,
+) -> Result<(NormalImage, SplatStats)> {
+    let mut depth = DepthPass::new(*camera, origin, options)?;
+    progress.begin(SplatPass::Depth);
+    for (i, source) in sources.iter().enumerate() {
+        let p = SourceProgress {
+            inner: progress,
+            source: i,
+        };
+        pipeline::run(*source, cfg, &p, |_, batch| {
+            if let Batch::Points(b) = batch {
+                depth.add(&b);
+            }
+            Ok(())
+        })?;
+    }
+    progress.end(SplatPass::Depth);
+    let mut normals = depth.into_normal_pass();
+    progress.begin(SplatPass::Normals);
+    for (i, source) in sources.iter().enumerate() {
+        let p = SourceProgress {
+            inner: progress,
+            source: i,
+        };
+        pipeline::run(*source, cfg, &p, |_, batch| {
+            if let Batch::Points(b) = batch {
+                normals.add(&b);
+            }
+            Ok(())
+        })?;
+    }
+    progress.end(SplatPass::Normals);
+    Ok(normals.finish())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn camera() -> Camera {
+        Camera::look_at(
+            [0.0, -4.0, 0.0],
+            [0.0; 3],
+            [0.0, 0.0, 1.0],
+            0.6,
+            40,
+            30,
+            0.1,
+        )
+        .unwrap()
+    }
+
+    fn batch(points: &[([f64; 3], [f32; 3])]) -> PointBatch {
+        PointBatch {
+            positions: points.iter().map(|p| p.0).collect(),
+            normals: points.iter().map(|p| p.1).collect(),
+            normal_source: vec![NormalSource::Measured; points.len()],
+            ..PointBatch::default()
+        }
+    }
+
+    fn splat(c: &Camera, o: SplatOptions, batches: &[PointBatch]) -> (NormalImage, SplatStats) {
+        let mut d = DepthPass::new(*c, Origin::default(), o).unwrap();
+        for b in batches {
+            d.add(b);
+        }
+        let mut n = d.into_normal_pass();
+        for b in batches {
+            n.add(b);
+        }
+        n.finish()
+    }
+
+    /// Two points in one pixel, one in front: only the front one's normal
+    /// shows; a third point within the tolerance averages in.
+    #[test]
+    fn front_surface_wins_and_near_points_average() {
+        let c = camera();
+        let o = SplatOptions {
+            radius_px: 0,
+            depth_tolerance: 0.01,
+        };
+        let front = ([0.0, 0.0, 0.0], [0.0, -1.0, 0.0]);
+        let back = ([0.0, 1.0, 0.0], [0.0, 1.0, 0.0]);
+        let close = ([0.0, 0.02, 0.0], [1.0, 0.0, 0.0]);
+        let (img, stats) = splat(&c, o, &[batch(&[back, front])]);
+        let centre = (15 * 40 + 20) as usize;
+        assert_eq!(img.pixels[centre], Some([0.0, -1.0, 0.0]));
+        assert_eq!(stats.hidden, 1);
+        assert_eq!(img.covered(), 1);
+        let (img, _) = splat(&c, o, &[batch(&[back, front, close])]);
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        let n = img.pixels[centre].unwrap();
+        assert!((n[0] - h).abs() < 1e-6 && (n[1] + h).abs() < 1e-6);
+    }
+
+    /// Shuffling the points, and cutting them into batches differently,
+    /// gives the same image bit for bit.
+    #[test]
+    fn splat_is_order_independent() {
+        let c = camera();
+        let o = SplatOptions {
+            radius_px: 1,
+            depth_tolerance: 0.02,
+        };
+        let mut rng = crate::synth::SplitMix64::new(7);
+        let mut pts: Vec<([f64; 3], [f32; 3])> = (0..5000)
+            .map(|_| {
+                let p = [
+                    rng.uniform() * 2.0 - 1.0,
+                    rng.uniform() * 0.3,
+                    rng.uniform() * 1.5 - 0.75,
+                ];
+                let n = [rng.uniform() - 0.5, -1.0, rng.uniform() - 0.5];
+                let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+                (p, n.map(|x| (x / l) as f32))
+            })
+            .collect();
+        let (a, sa) = splat(&c, o, &[batch(&pts)]);
+        // Fisher-Yates with the same generator.
+        for i in (1..pts.len()).rev() {
+            let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+            pts.swap(i, j);
+        }
+        let parts: Vec<PointBatch> = pts.chunks(333).map(batch).collect();
+        let (b, sb) = splat(&c, o, &parts);
+        assert_eq!(a, b);
+        assert_eq!(sa, sb);
+        assert!(a.covered() > 500);
+    }
+
+    /// Points without normals and points outside the view are counted,
+    /// not drawn.
+    #[test]
+    fn counts_points_it_cannot_use() {
+        let c = camera();
+        let mut b = batch(&[
+            ([0.0, 0.0, 0.0], [0.0, -1.0, 0.0]),
+            ([50.0, 0.0, 0.0], [0.0, -1.0, 0.0]),
+            ([0.0, -5.0, 0.0], [0.0, -1.0, 0.0]),
+            ([0.1, 0.0, 0.0], [0.0; 3]),
+        ]);
+        b.normal_source[3] = NormalSource::None;
+        let no_normals = PointBatch {
+            positions: vec![[0.0; 3]; 2],
+            ..PointBatch::default()
+        };
+        let (img, s) = splat(&c, SplatOptions::for_camera(&c), &[b, no_normals]);
+        assert_eq!(
+            s,
+            SplatStats {
+                points: 3,
+                without_normals: 3,
+                outside: 2,
+                hidden: 0,
+                covered_pixels: 1,
+            }
+        );
+        assert_eq!(img.covered(), 1);
+    }
+
+    /// A footprint of radius r covers the pixels whose centres lie within
+    /// r of the point: 13 pixels (integer offsets with dx^2 + dy^2 <= 4) for
+    /// r = 2 at a pixel centre.
+    #[test]
+    fn footprint_is_a_disc() {
+        let mut n = 0;
+        assert!(footprint(10.5, 10.5, 2, 40, 30, |_| n += 1));
+        assert_eq!(n, 13);
+        let mut m = 0;
+        footprint(10.5, 10.5, 0, 40, 30, |_| m += 1);
+        assert_eq!(m, 1);
+        assert!(!footprint(-0.1, 3.0, 2, 40, 30, |_| {}));
+    }
+}
