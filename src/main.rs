@@ -31,6 +31,8 @@ enum Command {
     Generate(cli::generate::Args),
     /// Simplify scans into an .ivga asset holding the low-resolution mesh.
     Simplify(cli::simplify::Args),
+    /// Render an asset's mesh and its scans alike and compare them (CIE ΔE).
+    Appearance(cli::render::Args),
     /// Describe an .ivga asset: version, chunks, sizes.
     Info(cli::container::InfoArgs),
     /// Check an .ivga asset's structure and every checksum.
@@ -63,6 +65,7 @@ fn main() -> ExitCode {
         Command::Convert(a) => cli::convert::run(a, g),
         Command::Generate(a) => cli::generate::run(a, g),
         Command::Simplify(a) => cli::simplify::run(a, g),
+        Command::Appearance(a) => cli::render::run(a, g),
         Command::Info(a) => cli::container::info(a, g),
         Command::Verify(a) => cli::container::verify(a, g),
         Command::Extract(a) => cli::container::extract(a, g),

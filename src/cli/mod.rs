@@ -5,6 +5,7 @@ pub mod convert;
 pub mod generate;
 pub mod inspect;
 pub mod progress;
+pub mod render;
 pub mod simplify;
 
 /// Flags shared by every subcommand.

@@ -210,6 +210,11 @@ impl Camera {
         [dot(d, self.right), dot(d, self.up), dot(d, self.forward)]
     }
 
+    /// View-space components `(x right, y up, z forward)` of a direction.
+    pub fn direction_to_view(&self, d: [f32; 3]) -> [f32; 3] {
+        [dot(d, self.right), dot(d, self.up), dot(d, self.forward)]
+    }
+
     /// Clip coordinates `(X, Y, W)` of `p` (see the module docs).
     pub fn to_clip(&self, p: [f32; 3]) -> [f32; 3] {
         let [x, y, z] = self.to_view(p);

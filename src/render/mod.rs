@@ -9,11 +9,13 @@
 //!   surface's mean normal per pixel, memory O(pixels));
 //! - [`shade`]: Lambertian direct lighting of a normal image;
 //! - [`color`]: sRGB, CIE Lab, ΔE 1976, the heat map;
-//! - [`compare`]: per-pixel ΔE, its statistics, the difference image.
+//! - [`compare`]: per-pixel ΔE, its statistics, the difference image;
+//! - [`appearance`]: all of it for an asset and its scans.
 //!
 //! Both renderers produce a [`NormalImage`]; the same [`Lighting`] shades
 //! both, so the comparison isolates what the normals do.
 
+pub mod appearance;
 pub mod camera;
 pub mod color;
 pub mod compare;

@@ -11,17 +11,40 @@
 //! feeds the batches ([`splat_scans`] feeds them from the pipeline's
 //! consumer, with parsing on the rayon pool).
 //!
-//! How it works: a point lands in the pixel containing its projection and,
-//! with a footprint radius `r > 0`, in every pixel whose centre is within
-//! `r` pixels of it. The depth pass keeps the smallest depth per pixel
-//! (the front surface). The normal pass sums the normals of the points
-//! whose depth is within the relative tolerance `tau` of that front depth,
-//! `depth <= front x (1 + tau)`; the pixel's normal is their normalised sum.
-//! Two passes make the result exact: a one-pass running front would have
-//! to throw away sums when a nearer point arrives late. The tolerance has
-//! to cover the depth spread of one surface inside one pixel, `s x tan(theta)`
-//! for a pixel footprint `s = depth x pixel_angle` seen at angle `theta`,
-//! plus the scan's noise; the default is 4 pixel footprints
+//! How it works: a point is a small disc on its tangent plane. The depth
+//! pass is a visibility pass (as in Zwicker, Pfister, van Baar and Gross,
+//! "Surface Splatting", SIGGRAPH 2001): every point writes, into every
+//! pixel whose centre lies within the visibility radius `R` (default 1
+//! pixel) of its projection, the depth of its tangent plane along that
+//! pixel's ray, and each pixel keeps the smallest (the front surface). The
+//! normal pass then sums, over the pixels within the footprint radius `r`
+//! (default 0: the pixel containing the projection), the normals of the
+//! points whose own depth is within the relative tolerance `tau` of that
+//! front depth, `depth <= front x (1 + tau)`; the pixel's normal is their
+//! normalised sum.
+//!
+//! Why the visibility radius: with a few points per pixel, some pixels get
+//! no point of the front surface by chance (Poisson: a fraction `e^-k` at
+//! `k` points per pixel) but do get one from the surface behind; with
+//! `R = 0` such a pixel would show the back of the object, a large and
+//! false ΔE. Spread over `R`, the front surface occludes the pixel, which
+//! becomes an honest hole (reported, see [`SplatStats`]) when no front
+//! point lands in it. A point occludes a neighbouring pixel only where its
+//! plane's depth there differs from its own by a slope of at most 2 (63
+//! degrees to the view): near a silhouette a convex surface curves away
+//! from its tangent plane (on a sphere of radius `rho`, by `z'' D^2 / 2`
+//! with `z'' = 5^1.5 / rho` at slope 2, `D` the pixel offset), and a
+//! steeper plane would claim an occlusion the surface does not make. At
+//! `R = 1` (5 pixels) a pixel keeps no front point with probability
+//! `e^-5k`; measured on the 2-million-point statue at 512 x 512 (about 20
+//! points per pixel), `R = 1` leaves 0.2% of the mesh's pixels empty and
+//! `R = 2` 1.8%, from that curvature, hence the default.
+//!
+//! Why two passes: a one-pass running front would have to throw away sums
+//! when a nearer point arrives late; two passes are exact. The tolerance
+//! has to cover the depth spread of one surface inside one pixel,
+//! `s x tan(theta)` for a pixel footprint `s = depth x pixel_angle` seen at
+//! angle `theta`, plus the scan's noise; the default is 4 pixel footprints
 //! ([`SplatOptions::for_camera`]), a surface at 76 degrees to the view, and
 //! far less than the gap to a surface behind it on a closed object.
 //!
@@ -46,21 +69,29 @@ const FIXED: f64 = (1u64 << 20) as f64;
 /// The largest footprint radius accepted, in pixels.
 pub const MAX_RADIUS_PX: u32 = 16;
 
+/// Largest depth slope of a tangent-plane extrapolation, in pixel
+/// footprints per pixel (tan 76 degrees).
+const MAX_SLOPE: f32 = 2.0;
+
 /// How points cover pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct SplatOptions {
-    /// Footprint radius in pixels; 0 puts each point in its own pixel only.
+    /// Footprint radius in pixels of the normal pass; 0 puts each point's
+    /// normal in its own pixel only.
     pub radius_px: u32,
+    /// Radius in pixels over which a point occludes in the depth pass.
+    pub visibility_radius_px: u32,
     /// Relative depth tolerance `tau` of the front surface.
     pub depth_tolerance: f32,
 }
 
 impl SplatOptions {
-    /// Own pixel only, and a tolerance of 4 pixel footprints (see the
-    /// module docs).
+    /// Normals in their own pixel only, occlusion over 1 pixel, and a
+    /// tolerance of 4 pixel footprints (see the module docs).
     pub fn for_camera(camera: &Camera) -> Self {
         SplatOptions {
             radius_px: 0,
+            visibility_radius_px: 1,
             depth_tolerance: 4.0 * camera.pixel_angle(),
         }
     }
@@ -83,9 +114,16 @@ pub struct SplatStats {
     pub covered_pixels: u64,
 }
 
-/// Visits the pixel index of every pixel a point at `(px, py)` covers with
+/// Visits `(index, x, y)` of every pixel a point at `(px, py)` covers with
 /// footprint radius `r`; `false` when the point is outside the image.
-fn footprint(px: f32, py: f32, r: u32, w: u32, h: u32, mut visit: impl FnMut(usize)) -> bool {
+fn footprint(
+    px: f32,
+    py: f32,
+    r: u32,
+    w: u32,
+    h: u32,
+    mut visit: impl FnMut(usize, u32, u32),
+) -> bool {
     if !(px >= 0.0 && py >= 0.0 && px < w as f32 && py < h as f32) {
         // The own pixel is outside; with a footprint, neighbours inside
         // the image could still be reached, but a point outside the image
@@ -94,7 +132,7 @@ fn footprint(px: f32, py: f32, r: u32, w: u32, h: u32, mut visit: impl FnMut(usi
     }
     let (ix, iy) = (px as u32, py as u32);
     if r == 0 {
-        visit((iy * w + ix) as usize);
+        visit((iy * w + ix) as usize, ix, iy);
         return true;
     }
     let r2 = (r * r) as f32;
@@ -104,7 +142,7 @@ fn footprint(px: f32, py: f32, r: u32, w: u32, h: u32, mut visit: impl FnMut(usi
         for x in x0..=x1 {
             let (dx, dy) = (x as f32 + 0.5 - px, y as f32 + 0.5 - py);
             if (x == ix && y == iy) || dx * dx + dy * dy <= r2 {
-                visit((y * w + x) as usize);
+                visit((y * w + x) as usize, x, y);
             }
         }
     }
@@ -122,11 +160,15 @@ pub struct DepthPass {
 
 impl DepthPass {
     pub fn new(camera: Camera, origin: Origin, options: SplatOptions) -> Result<Self> {
-        if options.radius_px > MAX_RADIUS_PX {
-            return Err(Error::Invalid(format!(
-                "splat footprint radius {} px; expected at most {MAX_RADIUS_PX}",
-                options.radius_px
-            )));
+        for (what, r) in [
+            ("footprint", options.radius_px),
+            ("visibility", options.visibility_radius_px),
+        ] {
+            if r > MAX_RADIUS_PX {
+                return Err(Error::Invalid(format!(
+                    "splat {what} radius {r} px; expected at most {MAX_RADIUS_PX}"
+                )));
+            }
         }
         if !(options.depth_tolerance >= 0.0 && options.depth_tolerance.is_finite()) {
             return Err(Error::Invalid(format!(
@@ -143,14 +185,38 @@ impl DepthPass {
         })
     }
 
-    /// Lowers the front depth of every pixel the batch's points reach.
+    /// Lowers the front depth of every pixel the batch's points occlude.
     pub fn add(&mut self, batch: &PointBatch) {
         let c = &self.camera;
-        let (w, h, r) = (c.width(), c.height(), self.options.radius_px);
-        for_each_projected(c, &self.origin, batch, |p, _| {
-            footprint(p[0], p[1], r, w, h, |i| {
-                if let Some(d) = self.depth.get_mut(i) {
-                    *d = d.min(p[2]);
+        let (w, h, r) = (c.width(), c.height(), self.options.visibility_radius_px);
+        let (f, cx, cy) = (c.focal(), 0.5 * w as f32, 0.5 * h as f32);
+        let depth = &mut self.depth;
+        for_each_projected(c, &self.origin, batch, |p, n| {
+            let z = p[2];
+            let own = (p[0] as u32, p[1] as u32);
+            // The tangent plane n . (X - P) = 0 in view space; along the
+            // ray t (dx, dy, 1) of a pixel centre it lies at depth
+            // t = (n . P) / (n . d).
+            let nv = c.direction_to_view(n);
+            let pv = [(p[0] - cx) * z / f, -(p[1] - cy) * z / f, z];
+            let np = nv[0] * pv[0] + nv[1] * pv[1] + nv[2] * pv[2];
+            let slack = MAX_SLOPE * (r as f32 + 1.0) * z / f;
+            footprint(p[0], p[1], r, w, h, |i, x, y| {
+                let t = if (x, y) == own {
+                    z
+                } else {
+                    let d = [(x as f32 + 0.5 - cx) / f, -(y as f32 + 0.5 - cy) / f, 1.0];
+                    let nd = nv[0] * d[0] + nv[1] * d[1] + nv[2] * d[2];
+                    let t = np / nd;
+                    // Steeper than the bound (or grazing, `nd` near 0):
+                    // the plane says nothing reliable about this pixel.
+                    if !((t - z).abs() <= slack) {
+                        return;
+                    }
+                    t
+                };
+                if let Some(d) = depth.get_mut(i) {
+                    *d = d.min(t);
                 }
             });
         });
@@ -195,7 +261,7 @@ impl NormalPass {
         let (fed, without) = for_each_projected(c, &self.origin, batch, |p, n| {
             let q = n.map(|x| (f64::from(x) * FIXED).round() as i64);
             let mut used = false;
-            let inside = footprint(p[0], p[1], r, w, h, |i| {
+            let inside = footprint(p[0], p[1], r, w, h, |i, _, _| {
                 if limit.get(i).is_some_and(|&l| p[2] <= l) {
                     if let (Some(s), Some(k)) = (sums.get_mut(i), counts.get_mut(i)) {
                         for a in 0..3 {
@@ -401,6 +467,7 @@ mod tests {
         let c = camera();
         let o = SplatOptions {
             radius_px: 0,
+            visibility_radius_px: 0,
             depth_tolerance: 0.01,
         };
         let front = ([0.0, 0.0, 0.0], [0.0, -1.0, 0.0]);
@@ -424,6 +491,7 @@ mod tests {
         let c = camera();
         let o = SplatOptions {
             radius_px: 1,
+            visibility_radius_px: 2,
             depth_tolerance: 0.02,
         };
         let mut rng = crate::synth::SplitMix64::new(7);
@@ -488,11 +556,53 @@ mod tests {
     #[test]
     fn footprint_is_a_disc() {
         let mut n = 0;
-        assert!(footprint(10.5, 10.5, 2, 40, 30, |_| n += 1));
+        assert!(footprint(10.5, 10.5, 2, 40, 30, |_, _, _| n += 1));
         assert_eq!(n, 13);
         let mut m = 0;
-        footprint(10.5, 10.5, 0, 40, 30, |_| m += 1);
+        footprint(10.5, 10.5, 0, 40, 30, |_, _, _| m += 1);
         assert_eq!(m, 1);
-        assert!(!footprint(-0.1, 3.0, 2, 40, 30, |_| {}));
+        assert!(!footprint(-0.1, 3.0, 2, 40, 30, |_, _, _| {}));
+    }
+}
+#[cfg(test)]
+mod plane_tests {
+    use super::*;
+
+    /// Points of a plane tilted 60 degrees away from the view (slope
+    /// tan 60 = 1.73, under the bound of 2), dozens per pixel: the
+    /// visibility pass's tangent planes agree with the points,
+    /// so no point of the (only) surface is hidden and every pixel the
+    /// plane covers gets its normal.
+    #[test]
+    fn a_tilted_plane_hides_none_of_its_points() {
+        let c = Camera::look_at(
+            [0.0, -4.0, 0.0],
+            [0.0; 3],
+            [0.0, 0.0, 1.0],
+            0.6,
+            40,
+            30,
+            0.1,
+        )
+        .unwrap();
+        let (s, co) = (60f64.to_radians().sin(), 60f64.to_radians().cos());
+        let normal = [0.0, -co as f32, s as f32];
+        let mut rng = crate::synth::SplitMix64::new(3);
+        let n = 20000;
+        let mut b = PointBatch::default();
+        for _ in 0..n {
+            let (a, t) = (2.0 * rng.uniform() - 1.0, 2.0 * rng.uniform() - 1.0);
+            b.positions.push([a, t * s, t * co]);
+            b.normals.push(normal);
+            b.normal_source.push(NormalSource::Measured);
+        }
+        let o = SplatOptions::for_camera(&c);
+        let mut d = DepthPass::new(c, Origin::default(), o).unwrap();
+        d.add(&b);
+        let mut p = d.into_normal_pass();
+        p.add(&b);
+        let (img, stats) = p.finish();
+        assert_eq!(stats.hidden, 0, "{stats:?}");
+        assert!(img.covered() > 100);
     }
 }

@@ -1,0 +1,310 @@
+//! `ivga appearance ASSET.ivga --scan SCAN... --out DIR`: renders the
+//! asset's mesh (with its normal maps) and the scans' points under the same
+//! camera and lights ([`ivga::render::appearance`]), writes `mesh.png`,
+//! `scan.png`, `diff.png` and `appearance.json` into DIR, and reports the
+//! CIE ΔE 1976 statistics.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use serde::Serialize;
+
+use ivga::render::appearance::{appearance, Appearance, AppearanceOptions, MeshStats};
+use ivga::render::compare::{
+    write_png, DiffStats, BACKGROUND_COLOUR, HEAT_FULL_SCALE, ONLY_MESH_COLOUR, ONLY_SCAN_COLOUR,
+};
+use ivga::render::splat::{SplatOptions, SplatPass, SplatProgress, SplatStats};
+use ivga::render::{Camera, Lighting};
+use ivga::scan::{self, OpenOptions};
+
+use super::inspect::PipelineArgs;
+use super::progress::Bar;
+use super::{CmdResult, Global};
+
+/// Background of the two renderings (a dark grey, apart from black shadows).
+const RENDER_BACKGROUND: [u8; 3] = [24, 24, 28];
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The asset (an .ivga file with a mesh).
+    pub asset: PathBuf,
+    /// A full-resolution scan the asset was built from (repeat for several).
+    #[arg(long = "scan", required = true)]
+    pub scans: Vec<PathBuf>,
+    /// Directory for mesh.png, scan.png, diff.png and appearance.json
+    /// (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub width: u32,
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
+    pub height: u32,
+    /// Viewing direction, from the camera towards the object, as x,y,z.
+    #[arg(long, default_value = "0,1,0", value_parser = parse_vec3)]
+    pub view: [f32; 3],
+    /// Image up direction as x,y,z (default +z, or +y when looking along z).
+    #[arg(long, value_parser = parse_vec3)]
+    pub up: Option<[f32; 3]>,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = 30.0)]
+    pub fov: f32,
+    /// Shade the mesh with its vertex normals instead of its tiles.
+    #[arg(long)]
+    pub no_tiles: bool,
+    /// Footprint radius of a point, pixels (0: its own pixel only).
+    #[arg(long, default_value_t = 0)]
+    pub radius: u32,
+    /// Radius, pixels, over which a point hides what lies behind it
+    /// (default 1).
+    #[arg(long)]
+    pub visibility_radius: Option<u32>,
+    /// Relative depth tolerance of the front surface (default: 4 pixel
+    /// footprints, 4 x the pixel's angle).
+    #[arg(long)]
+    pub depth_tolerance: Option<f32>,
+    /// Exit with status 1 when the mean ΔE exceeds this.
+    #[arg(long)]
+    pub max_mean_delta_e: Option<f64>,
+    /// Replace an existing appearance.json (and its images) in DIR.
+    #[arg(long)]
+    pub force: bool,
+    /// Column layout for text scans, overriding detection.
+    #[arg(long)]
+    pub columns: Option<String>,
+    #[command(flatten)]
+    pub tuning: PipelineArgs,
+}
+
+fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
+    let parts: Vec<&str> = s.split(',').map(str::trim).collect();
+    let [x, y, z] = parts.as_slice() else {
+        return Err(format!("expected x,y,z, found {s:?}"));
+    };
+    let num = |t: &str| {
+        t.parse::<f32>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| format!("expected a number, found {t:?} in {s:?}"))
+    };
+    Ok([num(x)?, num(y)?, num(z)?])
+}
+
+#[derive(Serialize)]
+struct Report<'a> {
+    asset: &'a Path,
+    scans: &'a [PathBuf],
+    out: &'a Path,
+    delta_e: DiffStats,
+    /// Heat-map scale of diff.png: ΔE 0 (dark purple) to this (yellow).
+    heat_full_scale: f32,
+    only_mesh_colour: [u8; 3],
+    only_scan_colour: [u8; 3],
+    background_colour: [u8; 3],
+    mesh: MeshStats,
+    splat: SplatStats,
+    splat_options: SplatOptions,
+    camera: &'a Camera,
+    lighting: &'a Lighting,
+    seconds: f64,
+}
+
+pub fn run(a: Args, g: &Global) -> CmdResult {
+    let start = Instant::now();
+    let json_path = a.out.join("appearance.json");
+    if !a.force && json_path.exists() {
+        anyhow::bail!(
+            "{} exists; pass --force to overwrite it",
+            json_path.display()
+        );
+    }
+    let opts = OpenOptions {
+        columns: a.columns.clone(),
+    };
+    let sources = a
+        .scans
+        .iter()
+        .map(|p| scan::open(p, &opts))
+        .collect::<Result<Vec<_>, _>>()?;
+    let refs: Vec<&dyn scan::ScanSource> = sources.iter().map(|s| s.as_ref()).collect();
+    let member_bytes: Vec<u64> = sources
+        .iter()
+        .flat_map(|s| {
+            let info = s.info();
+            if info.members.is_empty() {
+                vec![info.file_bytes]
+            } else {
+                info.members.iter().map(|m| m.file_bytes).collect()
+            }
+        })
+        .collect();
+    let first_member: Vec<usize> = sources
+        .iter()
+        .scan(0, |acc, s| {
+            let first = *acc;
+            *acc += s.info().members.len().max(1);
+            Some(first)
+        })
+        .collect();
+    let options = AppearanceOptions {
+        width: a.width,
+        height: a.height,
+        view_dir: a.view,
+        up: a.up,
+        fov_y: a.fov.to_radians(),
+        tiles: !a.no_tiles,
+        radius_px: a.radius,
+        visibility_radius_px: a.visibility_radius,
+        depth_tolerance: a.depth_tolerance,
+        pipeline: a.tuning.config(),
+    };
+    let bars = Bars {
+        member_bytes,
+        first_member,
+        quiet: g.quiet || g.json,
+        current: Mutex::new(None),
+    };
+    let result = appearance(&a.asset, &refs, &options, &bars)?;
+
+    std::fs::create_dir_all(&a.out).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
+    write_outputs(&a.out, &result)?;
+    let report = Report {
+        asset: &a.asset,
+        scans: &a.scans,
+        out: &a.out,
+        delta_e: result.diff.stats,
+        heat_full_scale: HEAT_FULL_SCALE,
+        only_mesh_colour: ONLY_MESH_COLOUR,
+        only_scan_colour: ONLY_SCAN_COLOUR,
+        background_colour: BACKGROUND_COLOUR,
+        mesh: result.mesh,
+        splat: result.splat,
+        splat_options: result.splat_options,
+        camera: &result.camera,
+        lighting: &result.lighting,
+        seconds: start.elapsed().as_secs_f64(),
+    };
+    let text = serde_json::to_string_pretty(&report)?;
+    std::fs::write(&json_path, format!("{text}\n"))
+        .map_err(|e| anyhow::anyhow!("{}: {e}", json_path.display()))?;
+    if g.json {
+        println!("{text}");
+    } else if !g.quiet {
+        print_report(&report);
+    }
+    let mean = result.diff.stats.mean;
+    match a.max_mean_delta_e {
+        Some(limit) if !(mean <= limit) => {
+            eprintln!("ivga: mean ΔE {mean:.3} exceeds --max-mean-delta-e {limit}");
+            Ok(ExitCode::from(1))
+        }
+        _ => Ok(ExitCode::SUCCESS),
+    }
+}
+
+fn write_outputs(dir: &Path, r: &Appearance) -> anyhow::Result<()> {
+    let (w, h) = (r.camera.width(), r.camera.height());
+    write_png(
+        &dir.join("mesh.png"),
+        w,
+        h,
+        r.mesh_image.to_srgb8(RENDER_BACKGROUND),
+    )?;
+    write_png(
+        &dir.join("scan.png"),
+        w,
+        h,
+        r.scan_image.to_srgb8(RENDER_BACKGROUND),
+    )?;
+    write_png(
+        &dir.join("diff.png"),
+        w,
+        h,
+        r.diff.heat_map(HEAT_FULL_SCALE),
+    )?;
+    Ok(())
+}
+
+/// One progress bar per pass over the scans.
+struct Bars {
+    member_bytes: Vec<u64>,
+    first_member: Vec<usize>,
+    quiet: bool,
+    current: Mutex<Option<Bar>>,
+}
+
+impl SplatProgress for Bars {
+    fn begin(&self, pass: SplatPass) {
+        let label = match pass {
+            SplatPass::Depth => "depth",
+            SplatPass::Normals => "normals",
+        };
+        if let Ok(mut c) = self.current.lock() {
+            *c = Some(Bar::new(&self.member_bytes, self.quiet, label));
+        }
+    }
+
+    fn update(&self, source: usize, member: usize, bytes: u64, points: u64) {
+        use ivga::pipeline::Progress;
+        let first = self.first_member.get(source).copied().unwrap_or(0);
+        if let Ok(c) = self.current.lock() {
+            if let Some(bar) = c.as_ref() {
+                bar.for_input(first).update(member, bytes, points);
+            }
+        }
+    }
+
+    fn end(&self, _: SplatPass) {
+        if let Ok(mut c) = self.current.lock() {
+            if let Some(bar) = c.take() {
+                bar.finish();
+            }
+        }
+    }
+}
+
+fn print_report(r: &Report) {
+    let d = &r.delta_e;
+    let m = &r.mesh;
+    let s = &r.splat;
+    println!("{}", r.out.display());
+    println!(
+        "  delta E     mean {:.3}, median {:.3}, p95 {:.3}, max {:.3} (CIE 1976, over {} pixels)",
+        d.mean, d.median, d.p95, d.max, d.both
+    );
+    println!(
+        "  coverage    mesh {} px, scan {} px; only mesh {} ({:.3}% of the mesh's: holes), only scan {}",
+        d.mesh_covered,
+        d.scan_covered,
+        d.only_mesh,
+        100.0 * d.hole_fraction,
+        d.only_scan
+    );
+    println!(
+        "  mesh        {} triangles, {} with tiles, {} tile pages, shaded with {}",
+        m.triangles,
+        m.triangles_with_tiles,
+        m.tile_pages,
+        if m.tiles_used {
+            "tiles (vertex normals where a triangle has none)"
+        } else {
+            "vertex normals"
+        }
+    );
+    println!(
+        "  points      {} splatted ({} hidden, {} outside), {} without normals; radius {} px, visibility radius {} px, depth tolerance {:.5}",
+        s.points,
+        s.hidden,
+        s.outside,
+        s.without_normals,
+        r.splat_options.radius_px,
+        r.splat_options.visibility_radius_px,
+        r.splat_options.depth_tolerance
+    );
+    println!(
+        "  images      mesh.png scan.png diff.png (ΔE 0..{} viridis; red: only mesh, grey: only scan)",
+        r.heat_full_scale
+    );
+    println!("  time        {:.3} s", r.seconds);
+}
