@@ -14,7 +14,7 @@ use ivga::synth::SplitMix64;
 
 const SIZE: u32 = 160;
 const DISTANCE: f32 = 3.5;
-const FOV: f32 = 0.523_598_8; // 30 degrees
+const FOV: f32 = std::f32::consts::FRAC_PI_6;
 const POINTS: usize = 800_000;
 
 fn camera() -> Camera {

@@ -195,7 +195,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     }
     let mean = result.diff.stats.mean;
     match a.max_mean_delta_e {
-        Some(limit) if !(mean <= limit) => {
+        Some(limit) if mean.is_nan() || mean > limit => {
             eprintln!("ivga: mean ΔE {mean:.3} exceeds --max-mean-delta-e {limit}");
             Ok(ExitCode::from(1))
         }

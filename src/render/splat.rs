@@ -210,7 +210,7 @@ impl DepthPass {
                     let t = np / nd;
                     // Steeper than the bound (or grazing, `nd` near 0):
                     // the plane says nothing reliable about this pixel.
-                    if !((t - z).abs() <= slack) {
+                    if t.is_nan() || (t - z).abs() > slack {
                         return;
                     }
                     t
