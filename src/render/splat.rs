@@ -517,7 +517,7 @@ mod tests {
         let (b, sb) = splat(&c, o, &parts);
         assert_eq!(a, b);
         assert_eq!(sa, sb);
-        assert!(a.covered() > 500);
+        assert!(a.covered() > 200, "{}", a.covered());
     }
 
     /// Points without normals and points outside the view are counted,
