@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use ivga::render::appearance::{appearance, Appearance, AppearanceOptions, MeshStats};
+use ivga::render::appearance::{appearance, Appearance, AppearanceOptions, LightSet, MeshStats};
 use ivga::render::compare::{
     write_png, DiffStats, BACKGROUND_COLOUR, HEAT_FULL_SCALE, ONLY_MESH_COLOUR, ONLY_SCAN_COLOUR,
 };
@@ -50,6 +50,10 @@ pub struct Args {
     /// Vertical field of view, degrees.
     #[arg(long, default_value_t = 30.0)]
     pub fov: f32,
+    /// Light set, fixed to the camera: studio (key, fill, rim) or raking
+    /// (one light 75 degrees off the view; stricter on fine relief).
+    #[arg(long, value_enum, default_value = "studio")]
+    pub lighting: Lights,
     /// Shade the mesh with its vertex normals instead of its tiles.
     #[arg(long)]
     pub no_tiles: bool,
@@ -75,6 +79,12 @@ pub struct Args {
     pub columns: Option<String>,
     #[command(flatten)]
     pub tuning: PipelineArgs,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+pub enum Lights {
+    Studio,
+    Raking,
 }
 
 fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
@@ -153,6 +163,10 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         view_dir: a.view,
         up: a.up,
         fov_y: a.fov.to_radians(),
+        lights: match a.lighting {
+            Lights::Studio => LightSet::Studio,
+            Lights::Raking => LightSet::Raking,
+        },
         tiles: !a.no_tiles,
         radius_px: a.radius,
         visibility_radius_px: a.visibility_radius,

@@ -37,6 +37,8 @@ pub struct AppearanceOptions {
     pub up: Option<[f32; 3]>,
     /// Vertical field of view, radians.
     pub fov_y: f32,
+    /// Which light set ([`LightSet`]).
+    pub lights: LightSet,
     /// Shade the mesh with its tiles (`false`: vertex normals only).
     pub tiles: bool,
     /// Footprint radius of a point in pixels ([`SplatOptions::radius_px`]).
@@ -58,6 +60,7 @@ impl Default for AppearanceOptions {
             view_dir: [0.0, 1.0, 0.0],
             up: None,
             fov_y: 30f32.to_radians(),
+            lights: LightSet::Studio,
             tiles: true,
             radius_px: 0,
             visibility_radius_px: None,
@@ -65,6 +68,17 @@ impl Default for AppearanceOptions {
             pipeline: Config::default(),
         }
     }
+}
+
+/// The light sets of [`Lighting`], fixed to the camera.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LightSet {
+    /// [`Lighting::studio`]: key, fill and rim.
+    #[default]
+    Studio,
+    /// [`Lighting::raking`]: one light 75 degrees off the view.
+    Raking,
 }
 
 /// What the mesh side of a rendering used.
@@ -136,7 +150,10 @@ pub fn appearance(
         opts.width,
         opts.height,
     )?;
-    let lighting = Lighting::studio(&camera);
+    let lighting = match opts.lights {
+        LightSet::Studio => Lighting::studio(&camera),
+        LightSet::Raking => Lighting::raking(&camera),
+    };
 
     let fragments = rasterize(&mesh, &camera)?;
     let sampler = TileSampler::new(&mesh, &pages);

@@ -113,6 +113,36 @@ impl Lighting {
         }
     }
 
+    /// Raking light, as conservators light a relief to read it: one light
+    /// 75 degrees off the viewing axis from the upper left, a dim fill
+    /// from the opposite side and a dim ambient. Shading then changes
+    /// fastest with the normal where the surface faces the viewer, so the
+    /// comparison is stricter on fine relief than under [`Lighting::studio`].
+    pub fn raking(camera: &Camera) -> Self {
+        let (r, u, f) = (camera.right(), camera.up(), camera.forward());
+        let dir = |a: f32, b: f32, c: f32| {
+            normalize([0, 1, 2].map(|k| a * r[k] + b * u[k] + c * f[k])).unwrap_or([0.0, 0.0, 1.0])
+        };
+        // 75 degrees off the axis: cos 75 = 0.259 towards the camera, the
+        // rest (0.966) across the image, split 0.8 : 0.54 left : up.
+        let key = dir(-0.8, 0.54, -0.259);
+        let fill = dir(0.8, -0.3, -0.5);
+        Lighting {
+            lights: vec![
+                Light {
+                    direction: key,
+                    irradiance: [2.6, 2.5, 2.3],
+                },
+                Light {
+                    direction: fill,
+                    irradiance: [0.3, 0.32, 0.38],
+                },
+            ],
+            ambient: [0.03; 3],
+            albedo: [0.75; 3],
+        }
+    }
+
     /// The reflected radiance of a surface with unit normal `n`.
     pub fn radiance(&self, n: [f32; 3]) -> [f32; 3] {
         let mut e = [0.0f32; 3];
@@ -170,8 +200,8 @@ mod tests {
         }
     }
 
-    /// The studio set never clips: the largest radiance over a dense set
-    /// of normals (a Fibonacci sphere) stays below the display's 1.
+    /// Neither set clips: the largest radiance over a dense set of normals
+    /// (a Fibonacci sphere) stays below the display's 1.
     #[test]
     fn studio_lighting_stays_in_display_range() {
         let c = Camera::look_at(
@@ -184,7 +214,13 @@ mod tests {
             0.1,
         )
         .unwrap();
-        let lighting = Lighting::studio(&c);
+        for lighting in [Lighting::studio(&c), Lighting::raking(&c)] {
+            assert!(brightest(&lighting) < 1.0, "{lighting:?}");
+        }
+    }
+
+    /// The largest radiance channel over a Fibonacci sphere of normals.
+    fn brightest(lighting: &Lighting) -> f32 {
         let n = 20000;
         let golden = std::f32::consts::PI * (3.0 - 5f32.sqrt());
         let mut brightest = 0.0f32;
@@ -195,6 +231,6 @@ mod tests {
             let l = lighting.radiance([r * a.cos(), r * a.sin(), z]);
             brightest = brightest.max(l[0].max(l[1]).max(l[2]));
         }
-        assert!(brightest < 1.0, "brightest radiance {brightest}");
+        brightest
     }
 }
