@@ -166,8 +166,9 @@ fn tiles_beat_vertex_normals_on_the_analytic_field() {
     assert_eq!(ivga(&args).status.code(), Some(1));
 }
 
-/// An asset without a mesh, a missing asset and a bad --view are refused
-/// with a message that names the problem.
+/// An asset without a mesh, a missing asset, a bad --view and a scan
+/// without normals are refused
+/// with a message that names the problem, before any output is written.
 #[test]
 fn errors_name_the_problem() {
     let dir = tempfile::tempdir().unwrap();
@@ -198,6 +199,29 @@ fn errors_name_the_problem() {
     assert!(String::from_utf8_lossy(&r.stderr).contains("none.ivga"));
     let r = ivga(&["appearance", a, "--scan", s, "--out", o, "--view", "1,2"]);
     assert_eq!(r.status.code(), Some(2));
-    let r = ivga(&["appearance", a, "--scan", s, "--out", o, "--view", "0,0,0"]);
+    let field = dir.path().join("field.ivga");
+    write_asset(&field, true);
+    let f = field.to_str().unwrap();
+    let r = ivga(&["appearance", f, "--scan", s, "--out", o, "--view", "0,0,0"]);
     assert_eq!(r.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("view direction"), "{e}");
+    let bare = dir.path().join("bare.xyz");
+    std::fs::write(
+        &bare,
+        "651235.0 6862111.0 120.1\n651235.5 6862111.5 120.0\n",
+    )
+    .unwrap();
+    let r = ivga(&[
+        "appearance",
+        f,
+        "--scan",
+        bare.to_str().unwrap(),
+        "--out",
+        o,
+    ]);
+    assert_eq!(r.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("no point with a normal"), "{e}");
+    assert!(!out.exists(), "nothing is written on an error");
 }

@@ -207,8 +207,13 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     } else if !g.quiet {
         print_report(&report);
     }
-    let mean = result.diff.stats.mean;
+    let stats = &result.diff.stats;
+    let mean = stats.mean;
     match a.max_mean_delta_e {
+        Some(_) if stats.both == 0 => {
+            eprintln!("ivga: no pixel is covered by both images; nothing was compared");
+            Ok(ExitCode::from(1))
+        }
         Some(limit) if mean.is_nan() || mean > limit => {
             eprintln!("ivga: mean ΔE {mean:.3} exceeds --max-mean-delta-e {limit}");
             Ok(ExitCode::from(1))

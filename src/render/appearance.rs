@@ -191,6 +191,15 @@ pub fn appearance(
         &opts.pipeline,
         progress,
     )?;
+    if splat.points == 0 {
+        // An empty scan image would compare as "no pixel differs".
+        return Err(Error::Invalid(format!(
+            "the scans hold no point with a normal ({} points without one); the appearance \
+             check shades normals, so the scans need them (measured, or estimated as for \
+             range scans)",
+            splat.without_normals
+        )));
+    }
     let scan_image = lighting.shade(&scan_normals);
     let diff = compare(&mesh_image, &scan_image)?;
     Ok(Appearance {
