@@ -22,7 +22,7 @@ use super::shade::{Lighting, RgbImage};
 use super::splat::{splat_scans, SplatOptions, SplatProgress, SplatStats};
 use crate::bake::sample::TileSampler;
 use crate::error::{Error, Result};
-use crate::format::{self, TileAddress};
+use crate::format::{self, Mesh, Metadata, TileAddress, TilePage};
 use crate::pipeline::Config;
 use crate::scan::{Origin, ScanSource};
 
@@ -136,7 +136,23 @@ pub fn appearance(
     } else {
         Vec::new()
     };
+    let page_count = asset.tile_pages().len() as u64;
+    appearance_of(&meta, &mesh, &pages, page_count, scans, opts, progress)
+}
 
+/// [`appearance`] for a mesh and tile pages already in memory (a bake's
+/// output before it is written, say): `meta` gives the origin and the
+/// bounds the camera frames; `page_count` is only reported. With
+/// `opts.tiles` false the pages are ignored.
+pub fn appearance_of(
+    meta: &Metadata,
+    mesh: &Mesh,
+    pages: &[TilePage],
+    page_count: u64,
+    scans: &[&dyn ScanSource],
+    opts: &AppearanceOptions,
+    progress: &dyn SplatProgress,
+) -> Result<Appearance> {
     let origin = Origin(meta.origin);
     let local = |p: [f64; 3]| origin.to_local(p);
     let (min, max) = (local(meta.bounds.min), local(meta.bounds.max));
@@ -155,8 +171,9 @@ pub fn appearance(
         LightSet::Raking => Lighting::raking(&camera),
     };
 
-    let fragments = rasterize(&mesh, &camera)?;
-    let sampler = TileSampler::new(&mesh, &pages);
+    let fragments = rasterize(mesh, &camera)?;
+    let no_pages: &[TilePage] = &[];
+    let sampler = TileSampler::new(mesh, if opts.tiles { pages } else { no_pages });
     let normals = if opts.tiles {
         fragments.normals(|t, u, v| sampler.normal(t, u, v).unwrap_or_default())
     } else {
@@ -170,7 +187,7 @@ pub fn appearance(
             .iter()
             .filter(|&&a| a != TileAddress::NONE)
             .count() as u64,
-        tile_pages: asset.tile_pages().len() as u64,
+        tile_pages: page_count,
         tiles_used: opts.tiles,
         covered_pixels: fragments.covered() as u64,
     };
