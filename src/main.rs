@@ -35,6 +35,8 @@ enum Command {
     Build(cli::build::Args),
     /// Query an asset: projections onto its mesh and the baked normals there.
     Query(cli::query::Args),
+    /// Render an asset's mesh and its scans alike and compare them (CIE ΔE).
+    Appearance(cli::render::Args),
     /// Describe an .ivga asset: version, chunks, sizes.
     Info(cli::container::InfoArgs),
     /// Check an .ivga asset's structure and every checksum.
@@ -69,6 +71,7 @@ fn main() -> ExitCode {
         Command::Simplify(a) => cli::simplify::run(a, g),
         Command::Build(a) => cli::build::run(a, g),
         Command::Query(a) => cli::query::run(a, g),
+        Command::Appearance(a) => cli::render::run(a, g),
         Command::Info(a) => cli::container::info(a, g),
         Command::Verify(a) => cli::container::verify(a, g),
         Command::Extract(a) => cli::container::extract(a, g),
