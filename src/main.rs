@@ -33,6 +33,8 @@ enum Command {
     Simplify(cli::simplify::Args),
     /// Build a whole asset: simplify, then bake the normal-map tiles.
     Build(cli::build::Args),
+    /// Bake the normal-map tiles of an asset's mesh from its scans again.
+    Bake(cli::build::RebakeArgs),
     /// Query an asset: projections onto its mesh and the baked normals there.
     Query(cli::query::Args),
     /// Render an asset's mesh and its scans alike and compare them (CIE ΔE).
@@ -70,6 +72,7 @@ fn main() -> ExitCode {
         Command::Generate(a) => cli::generate::run(a, g),
         Command::Simplify(a) => cli::simplify::run(a, g),
         Command::Build(a) => cli::build::run(a, g),
+        Command::Bake(a) => cli::build::rebake(a, g),
         Command::Query(a) => cli::query::run(a, g),
         Command::Appearance(a) => cli::render::run(a, g),
         Command::Info(a) => cli::container::info(a, g),

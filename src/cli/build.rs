@@ -4,6 +4,7 @@
 //! tile addresses, tile pages), with both reports; `--measure` adds a pass
 //! that measures the baked normals against the points' own.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Mutex;
 use std::time::Instant;
@@ -20,14 +21,48 @@ use ivga::pipeline::mmap::peak_rss_bytes;
 use ivga::scan::{Batch, OpenOptions};
 use ivga::simplify::build::{self, Pass, Resolution};
 
+use super::inspect::PipelineArgs;
 use super::simplify::{print_report, Bars, Report as SimplifyPrint};
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
-#[group(id = "bake_args")]
+#[group(id = "build_args")]
 pub struct Args {
     #[command(flatten)]
     pub simplify: super::simplify::Args,
+    #[command(flatten)]
+    pub bake: BakeArgs,
+}
+
+/// `ivga bake ASSET --scan S... -o OUT`: the tiles of an asset that
+/// `ivga simplify` wrote, from the scans it was made of.
+#[derive(clap::Args, Debug)]
+#[group(id = "rebake_args")]
+pub struct RebakeArgs {
+    /// The asset whose mesh to bake (its metadata gives the cell size).
+    pub asset: PathBuf,
+    /// The scans to splat (normally those the mesh was made from).
+    #[arg(long = "scan", required = true)]
+    pub scans: Vec<PathBuf>,
+    /// The asset to write.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+    /// Column layout for text inputs, overriding detection.
+    #[arg(long)]
+    pub columns: Option<String>,
+    #[command(flatten)]
+    pub tuning: PipelineArgs,
+    #[command(flatten)]
+    pub bake: BakeArgs,
+}
+
+/// The bake's own settings, shared by `build` and `bake`.
+#[derive(clap::Args, Debug)]
+#[group(id = "bake_args")]
+pub struct BakeArgs {
     /// Every tile R x R texels.
     #[arg(long, conflicts_with = "texel_size", value_parser = clap::value_parser!(u16).range(1..=256))]
     pub tile_res: Option<u16>,
@@ -75,8 +110,14 @@ pub fn parse_bytes(s: &str) -> Result<u64, String> {
 
 #[derive(Serialize)]
 struct Report<'a> {
-    #[serde(flatten)]
-    simplify: &'a SimplifyPrint<'a>,
+    /// The simplification (`build` only).
+    simplify: Option<&'a ivga::simplify::build::SimplifyReport>,
+    threads: usize,
+    output: &'a Path,
+    asset_bytes: u64,
+    write_s: f64,
+    total_s: f64,
+    peak_rss_bytes: Option<u64>,
     bake: &'a BakeReport,
     accuracy: Option<&'a AngleReport>,
     measure_s: Option<f64>,
@@ -105,53 +146,167 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let mut sparams = build::Params::new(resolution);
     sparams.pipeline = s.tuning.config();
     sparams.units = s.units.clone();
-    let tiles = match (a.tile_res, a.texel_size) {
-        (_, Some(t)) => TileResolution::TexelSize(t),
-        (Some(r), None) => TileResolution::Fixed(r),
-        (None, None) => TileResolution::Auto(0),
-    };
-    let mut bparams = bake::Params::new(tiles);
-    bparams.pipeline = s.tuning.config();
-    bparams.memory_budget = a.memory_budget;
-    bparams.max_distance_cells = a.max_distance;
-    bparams.stitch = !a.no_stitch;
-    if a.heights {
-        bparams.channel = Some(Channel::Height);
-    }
-    if !(a.max_distance > 0.0 && a.max_distance.is_finite()) {
-        anyhow::bail!(
-            "--max-distance {}: expected a positive number of cells",
-            a.max_distance
-        );
-    }
+    let mut bparams = bake_params(&a.bake, &s.tuning)?;
 
     let bars = Bars {
         member_bytes: build::member_bytes(&inputs.open()?),
         quiet: g.quiet || g.json,
         current: Mutex::new(None),
     };
-    let mut result = build::simplify_scan(&inputs, &sparams, &bars)?;
+    let result = build::simplify_scan(&inputs, &sparams, &bars)?;
+    let c = &result.report.clustering;
+    let points = if c.points_with_normals > 0 {
+        c.points_with_normals
+    } else {
+        c.points
+    };
+    let out = Output {
+        path: &s.output,
+        force: s.force,
+    };
+    bake_and_write(
+        &inputs,
+        &result.mesh,
+        result.metadata.clone(),
+        Some(&result.report),
+        points,
+        &mut bparams,
+        &a.bake,
+        out,
+        start,
+        &bars,
+        g,
+    )
+}
+
+/// `ivga bake`: re-bakes the mesh of an asset.
+pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
+    let start = Instant::now();
+    if !a.force && a.output.exists() {
+        anyhow::bail!(
+            "{} exists; pass --force to overwrite it",
+            a.output.display()
+        );
+    }
+    let asset = format::open_file(&a.asset)?;
+    if !asset.has_mesh() {
+        anyhow::bail!("{}: the asset holds no mesh to bake", a.asset.display());
+    }
+    let metadata = asset.metadata()?;
+    let m = asset.mesh()?;
+    let simplify = &metadata.params["simplify"];
+    let cell = simplify["report"]["cell"].as_f64().ok_or_else(|| {
+        anyhow::anyhow!(
+            "{}: its metadata has no params.simplify.report.cell (the clustering cell size), \
+             which the bake's reach is measured in; was it written by `ivga simplify`?",
+            a.asset.display()
+        )
+    })?;
+    let points = simplify["report"]["clustering"]["points"]
+        .as_u64()
+        .unwrap_or(0);
+    let mesh = ivga::simplify::Mesh {
+        origin: metadata.origin,
+        cell,
+        positions: m.positions,
+        normals: m.normals,
+        colors: m.colours.unwrap_or_default(),
+        triangles: m.triangles,
+    };
+    let inputs = build::Inputs {
+        paths: a.scans.clone(),
+        options: OpenOptions {
+            columns: a.columns.clone(),
+        },
+    };
+    let mut bparams = bake_params(&a.bake, &a.tuning)?;
+    let bars = Bars {
+        member_bytes: build::member_bytes(&inputs.open()?),
+        quiet: g.quiet || g.json,
+        current: Mutex::new(None),
+    };
+    let out = Output {
+        path: &a.output,
+        force: a.force,
+    };
+    bake_and_write(
+        &inputs,
+        &mesh,
+        metadata,
+        None,
+        points,
+        &mut bparams,
+        &a.bake,
+        out,
+        start,
+        &bars,
+        g,
+    )
+}
+
+/// Where the asset goes.
+#[derive(Clone, Copy)]
+struct Output<'a> {
+    path: &'a Path,
+    force: bool,
+}
+
+fn bake_params(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<bake::Params> {
+    let tiles = match (a.tile_res, a.texel_size) {
+        (_, Some(t)) => TileResolution::TexelSize(t),
+        (Some(r), None) => TileResolution::Fixed(r),
+        (None, None) => TileResolution::Auto(0),
+    };
+    if !(a.max_distance > 0.0 && a.max_distance.is_finite()) {
+        anyhow::bail!(
+            "--max-distance {}: expected a positive number of cells",
+            a.max_distance
+        );
+    }
+    let mut p = bake::Params::new(tiles);
+    p.pipeline = tuning.config();
+    p.memory_budget = a.memory_budget;
+    p.max_distance_cells = a.max_distance;
+    p.stitch = !a.no_stitch;
+    if a.heights {
+        p.channel = Some(Channel::Height);
+    }
+    Ok(p)
+}
+
+/// Bakes `mesh`, measures if asked, writes the asset, reports.
+#[allow(clippy::too_many_arguments)]
+fn bake_and_write(
+    inputs: &build::Inputs,
+    mesh: &ivga::simplify::Mesh,
+    mut metadata: format::Metadata,
+    simplify_report: Option<&ivga::simplify::build::SimplifyReport>,
+    points: u64,
+    bparams: &mut bake::Params,
+    a: &BakeArgs,
+    out: Output,
+    start: Instant,
+    bars: &Bars,
+    g: &Global,
+) -> CmdResult {
     if let TileResolution::Auto(_) = bparams.resolution {
-        let c = &result.report.clustering;
-        let points = if c.points_with_normals > 0 {
-            c.points_with_normals
-        } else {
-            c.points
-        };
         bparams.resolution = TileResolution::Auto(points);
     }
-    let baked = bake::bake(&inputs, &result.mesh, &bparams, &bars)?;
+    let baked = bake::bake(inputs, mesh, bparams, bars)?;
     let asset_mesh = baked.asset_mesh();
 
     let (accuracy, measure_s) = if a.measure {
         let t = Instant::now();
-        let r = measure(&inputs, &bparams, &baked, &asset_mesh, &bars)?;
+        let r = measure(inputs, bparams, &baked, &asset_mesh, bars)?;
         (Some(r), Some(t.elapsed().as_secs_f64()))
     } else {
         (None, None)
     };
 
-    if let Some(p) = result.metadata.params.as_object_mut() {
+    if !metadata.params.is_object() {
+        metadata.params = json!({});
+    }
+    if let Some(p) = metadata.params.as_object_mut() {
         p.insert(
             "bake".into(),
             json!({
@@ -178,13 +333,13 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 
     let t = Instant::now();
     let mut w = format::AssetWriter::create(
-        &s.output,
+        out.path,
         WriteOptions {
-            overwrite: s.force,
+            overwrite: out.force,
             ..WriteOptions::default()
         },
     )?;
-    w.write_metadata(&result.metadata)?;
+    w.write_metadata(&metadata)?;
     w.write_mesh(&asset_mesh)?;
     for p in &baked.pages {
         w.write_tile_page(p)?;
@@ -192,18 +347,25 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     w.finish()?;
     let write_s = t.elapsed().as_secs_f64();
 
-    let asset_bytes = std::fs::metadata(&s.output).map(|m| m.len()).unwrap_or(0);
-    let simplify = SimplifyPrint {
-        output: &s.output,
+    let asset_bytes = std::fs::metadata(out.path).map(|m| m.len()).unwrap_or(0);
+    let total_s = start.elapsed().as_secs_f64();
+    let simplify = simplify_report.map(|r| SimplifyPrint {
+        output: out.path,
         asset_bytes,
         write_s,
-        total_s: start.elapsed().as_secs_f64(),
+        total_s,
         peak_rss_bytes: peak_rss_bytes(),
         threads: rayon::current_num_threads(),
-        build: &result.report,
-    };
+        build: r,
+    });
     let report = Report {
-        simplify: &simplify,
+        simplify: simplify_report,
+        threads: rayon::current_num_threads(),
+        output: out.path,
+        asset_bytes,
+        write_s,
+        total_s,
+        peak_rss_bytes: peak_rss_bytes(),
         bake: &baked.report,
         accuracy: accuracy.as_ref(),
         measure_s,
@@ -211,8 +373,20 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     if g.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else if !g.quiet {
-        print_report(&simplify);
+        match &simplify {
+            Some(s) => print_report(s),
+            None => println!("{} ({asset_bytes} bytes)", out.path.display()),
+        }
         print_bake(&baked.report, accuracy.as_ref(), measure_s);
+        if simplify.is_none() {
+            println!("  write       {write_s:.3} s, total {total_s:.3} s");
+            if let Some(rss) = peak_rss_bytes() {
+                println!(
+                    "  peak memory {:.1} MiB resident",
+                    rss as f64 / (1u64 << 20) as f64
+                );
+            }
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
