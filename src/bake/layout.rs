@@ -209,14 +209,22 @@ pub fn smallest_fitting_texel(legs: &[[f32; 2]], budget: u64, from: f64) -> Opti
     Some(hi * (1.0 + 1e-9))
 }
 
-/// The default texel size: half the mean spacing of `points` spread over
-/// `area` (`0.5 sqrt(area / points)`), so that about four texels share
-/// each point's area and the tiles resolve what the scan resolves, made
-/// coarser if needed to fit `budget`. `None` when nothing fits.
+/// The default texel size, as a fraction of the mean point spacing
+/// `sqrt(area / points)`. Measured on the 2M-point generated statue (cells
+/// of 0.02, `docs/bake.md`): 0.5 gives a median error of 0.15 deg and a 95th
+/// percentile of 3.1 deg for 80 MB of asset, 0.75 gives 0.21 / 4.4 deg for
+/// 37 MB, 1.0 gives 0.27 / 5.8 deg for 22 MB; 0.7 keeps the 95th
+/// percentile under 5 deg with a margin.
+pub const AUTO_TEXEL_SPACINGS: f64 = 0.7;
+
+/// The default texel size: [`AUTO_TEXEL_SPACINGS`] times the mean spacing
+/// of `points` spread over `area`, so that the tiles resolve what the scan
+/// resolves, made coarser if needed to fit `budget`. `None` when nothing
+/// fits.
 pub fn auto_texel(legs: &[[f32; 2]], area: f64, points: u64, budget: u64) -> Option<f64> {
     let spacing = (area / points.max(1) as f64).sqrt();
     let t = if spacing > 0.0 && spacing.is_finite() {
-        0.5 * spacing
+        AUTO_TEXEL_SPACINGS * spacing
     } else {
         f64::from(legs.iter().flat_map(|l| *l).fold(0f32, f32::max)).max(f64::MIN_POSITIVE)
     };

@@ -67,8 +67,8 @@ pub struct BakeArgs {
     #[arg(long, conflicts_with = "texel_size", value_parser = clap::value_parser!(u16).range(1..=256))]
     pub tile_res: Option<u16>,
     /// Per triangle, the tile resolution that gives texels of this size
-    /// (scan units) along the triangle's legs. Default: half the scan's
-    /// mean point spacing over the mesh (`0.5 sqrt(area / points)`), made
+    /// (scan units) along the triangle's legs. Default: 0.7 of the scan's
+    /// mean point spacing over the mesh (`0.7 sqrt(area / points)`), made
     /// coarser if needed to fit --memory-budget.
     #[arg(long)]
     pub texel_size: Option<f64>,
@@ -88,6 +88,9 @@ pub struct BakeArgs {
     /// Measure the baked normals against the points' normals (one more pass).
     #[arg(long)]
     pub measure: bool,
+    /// zstd level of the asset's chunks (1..=22; 0 stores them raw).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(i32).range(0..=22))]
+    pub zstd_level: i32,
 }
 
 /// Parses `123`, `64K`, `512M`, `2G` (powers of 1024).
@@ -336,7 +339,7 @@ fn bake_and_write(
         out.path,
         WriteOptions {
             overwrite: out.force,
-            ..WriteOptions::default()
+            zstd_level: (a.zstd_level > 0).then_some(a.zstd_level),
         },
     )?;
     w.write_metadata(&metadata)?;
