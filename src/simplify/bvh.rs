@@ -90,7 +90,7 @@ pub struct RayHit {
 /// See the module documentation.
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    /// The binary SAH tree collapsed to four children per node; node 0 is
+    /// The binary SAH tree collapsed to eight children per node; node 0 is
     /// the root.
     wide: Vec<Wide>,
     /// One block per leaf, in the order the collapse reaches the leaves.
@@ -100,6 +100,10 @@ pub struct Bvh {
     triangles: usize,
     /// Wide nodes on the longest root-to-leaf path.
     depth: usize,
+    /// Whether this CPU runs AVX2 and FMA (checked once, at build): then
+    /// queries take the eight-lane node test of `bvh_simd.rs`, else two
+    /// four-lane SSE halves. Both give the same answers, bit for bit.
+    avx2: bool,
 }
 
 impl Bvh {
@@ -140,6 +144,9 @@ impl Bvh {
         let bounds: Vec<Aabb> = tri_pos.iter().map(Aabb::of).collect();
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut nodes = Vec::with_capacity(2 * n.max(1));
+        // Per node, the axis its split orders its children along (left
+        // child lower): the wide nodes' visiting orders are read off it.
+        let mut axes: Vec<u8> = Vec::with_capacity(2 * n.max(1));
         let blank = Node {
             min: [0.0; 3],
             first: 0,
@@ -147,6 +154,7 @@ impl Bvh {
             count: 0,
         };
         nodes.push(blank);
+        axes.push(0);
         // Work items: (node, start, end, depth).
         let mut work = vec![(0usize, 0usize, n, 0usize)];
         while let Some((node, start, end, depth)) = work.pop() {
@@ -161,20 +169,28 @@ impl Bvh {
             // a node that fits one is always a leaf and a larger one is
             // always split. Past the depth cap (adversarial input only),
             // halving by index adds at most 31 levels.
+            // Halving by index keeps the order along the centroids'
+            // widest axis only roughly; the axis then only steers the
+            // visiting order, never the answers.
+            let halve = || (count / 2, cb.widest_axis());
             let split = if count <= MAX_LEAF {
                 None
             } else if depth >= MAX_DEPTH {
-                Some(count / 2)
+                Some(halve())
             } else {
                 // All centroids equal (duplicated triangles): halve by
                 // index so that leaves stay small.
-                sah_split(&mut order[start..end], &centroids, &bounds, &cb).or(Some(count / 2))
+                sah_split(&mut order[start..end], &centroids, &bounds, &cb)
+                    .or_else(|| Some(halve()))
             };
             match split {
-                Some(mid) => {
+                Some((mid, axis)) => {
                     let left = nodes.len();
                     nodes.push(blank);
                     nodes.push(blank);
+                    axes.push(0);
+                    axes.push(0);
+                    axes[node] = axis as u8;
                     nodes[node] = Node {
                         min: bb.min,
                         first: left as u32,
@@ -197,7 +213,7 @@ impl Bvh {
         let (wide, blocks, ids, depth) = if n == 0 {
             (Vec::new(), Vec::new(), Vec::new(), 0)
         } else {
-            collapse(&nodes, &order, &tri_pos)
+            collapse(&nodes, &axes, &order, &tri_pos)
         };
         Ok(Bvh {
             wide,
@@ -205,6 +221,7 @@ impl Bvh {
             ids,
             triangles: n,
             depth,
+            avx2: simd::avx2_available(),
         })
     }
 
@@ -212,7 +229,7 @@ impl Bvh {
         self.triangles
     }
 
-    /// Nodes of the four-wide tree.
+    /// Nodes of the eight-wide tree.
     pub fn nodes(&self) -> usize {
         self.wide.len()
     }
@@ -238,7 +255,7 @@ impl Bvh {
     }
 
     /// [`Bvh::nearest`] with a stack of `N` entries, which must hold
-    /// `3 depth + 1` (see [`stack_fits`]).
+    /// `7 depth + 1` (see [`stack_fits`]).
     fn nearest_with<const N: usize>(&self, p: [f32; 3], max_dist: f32) -> Option<Hit> {
         if self.wide.is_empty() {
             return None;
@@ -281,19 +298,11 @@ impl Bvh {
             let Some(w) = self.wide.get(r as usize) else {
                 continue;
             };
-            let mut d2 = F4::splat(0.0);
-            for a in 0..3 {
-                let pa = F4::splat(p[a]);
-                let below = F4::load(&w.bounds[0][a]).sub(pa);
-                let above = pa.sub(F4::load(&w.bounds[1][a]));
-                let d = below.max(above).max(F4::splat(0.0));
-                d2 = d2.add(d.mul(d));
-            }
-            let mut dist = [0.0f32; 4];
-            d2.store(&mut dist);
-            let mut kids = [(0u32, 0.0f32); 4];
+            let mut dist = [0.0f32; 8];
+            simd::box_dist2(w, p, &mut dist);
+            let mut kids = [(0u32, 0.0f32); 8];
             let mut nk = 0;
-            for l in 0..4 {
+            for l in 0..8 {
                 if w.child[l] != EMPTY && dist[l] <= best_d2 {
                     kids[nk] = (w.child[l], dist[l]);
                     nk += 1;
@@ -337,7 +346,7 @@ impl Bvh {
         });
     }
 
-    /// Front-to-back traversal of the four-wide tree; `on_hit` is called
+    /// Front-to-back traversal of the eight-wide tree; `on_hit` is called
     /// with each hit closer than the current `tmax` (which then shrinks to
     /// it, unless `shrink` is false: then every hit is reported) and stops
     /// the traversal by returning true.
@@ -349,17 +358,30 @@ impl Bvh {
         shrink: bool,
         on_hit: impl FnMut(RayHit) -> bool,
     ) {
-        if stack_fits(SHALLOW, self.depth) {
-            self.traverse_with::<SHALLOW>(ray, tmax, shrink, on_hit);
+        let shallow = stack_fits(SHALLOW, self.depth);
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where `simd::avx2_available`
+            // found AVX2 and FMA on this CPU.
+            unsafe {
+                if shallow {
+                    simd::traverse_avx2::<SHALLOW>(self, ray, tmax, shrink, on_hit);
+                } else {
+                    simd::traverse_avx2::<DEEP>(self, ray, tmax, shrink, on_hit);
+                }
+            }
+        } else if shallow {
+            self.traverse_with::<false, SHALLOW>(ray, tmax, shrink, on_hit);
         } else {
-            self.traverse_with::<DEEP>(ray, tmax, shrink, on_hit);
+            self.traverse_with::<false, DEEP>(ray, tmax, shrink, on_hit);
         }
     }
 
     /// [`Bvh::traverse`] with a stack of `N` entries, which must hold
-    /// `3 depth + 1` (see [`stack_fits`]).
-    #[inline]
-    fn traverse_with<const N: usize>(
+    /// `7 depth + 1` (see [`stack_fits`]); `AVX` picks the node test, and
+    /// is true only inside `simd::traverse_avx2`, which enables the
+    /// instructions it needs.
+    #[inline(always)]
+    fn traverse_with<const AVX: bool, const N: usize>(
         &self,
         ray: &Ray,
         tmax: &mut f32,
@@ -369,14 +391,22 @@ impl Bvh {
         if self.wide.is_empty() {
             return;
         }
-        let o = ray.origin;
-        let inv = ray.dir.map(|c| 1.0 / c);
+        // A zero direction component gives an infinite inverse: the slab
+        // distances are then infinite (culling only when the origin lies
+        // outside that slab, as it should) or NaN where the origin lies on
+        // a slab plane, which the node test never lets cull.
+        let rcp = ray.dir.map(|c| 1.0 / c);
         // Per axis, which of `bounds[0]` (min) and `bounds[1]` (max) the
         // ray enters a slab through: the planes are picked once per ray
-        // instead of ordering each pair of slab distances per node.
-        let near = inv.map(|c| usize::from(c.is_sign_negative()));
-        let org = o.map(F4::splat);
-        let rcp = inv.map(F4::splat);
+        // instead of ordering each pair of slab distances per node, and
+        // the same signs pick the node's visiting order.
+        let near = rcp.map(|c| usize::from(c.is_sign_negative()));
+        let octant = near[0] | near[1] << 1 | near[2] << 2;
+        let slab = simd::Slab {
+            org: ray.origin,
+            rcp,
+            near,
+        };
         let mut stack = [(0u32, 0.0f32); N];
         let mut sp = 0usize;
         let mut cur = 0u32;
@@ -410,36 +440,34 @@ impl Bvh {
                     }
                 }
             } else if let Some(w) = self.wide.get(cur as usize) {
-                // Four slab tests side by side (Kay and Kajiya 1986). `max`
-                // and `min` return their second operand for a NaN (a ray
-                // lying in a slab plane, `0 * inf`), so NaN never culls.
-                let mut tn = F4::splat(0.0);
-                let mut tf = F4::splat(*tmax);
-                for a in 0..3 {
-                    let lo = F4::load(&w.bounds[near[a] & 1][a]);
-                    let hi = F4::load(&w.bounds[(near[a] & 1) ^ 1][a]);
-                    tn = lo.sub(org[a]).mul(rcp[a]).max(tn);
-                    tf = hi.sub(org[a]).mul(rcp[a]).min(tf);
+                let mut tn = [0.0f32; 8];
+                let mask = if AVX {
+                    // SAFETY: `AVX` is true only when called from
+                    // `simd::traverse_avx2`, whose caller checked the CPU.
+                    unsafe { simd::slab8_avx2(w, &slab, *tmax, &mut tn) }
+                } else {
+                    simd::slab8_sse(w, &slab, *tmax, &mut tn)
+                };
+                // Incoherent rays are bound by cache misses (the tree
+                // outgrows L2 at ~70k triangles): start every line of
+                // every child now rather than one by one when each is
+                // reached.
+                let mut m = mask;
+                while m != 0 {
+                    self.prefetch(w.child[m.trailing_zeros() as usize & 7]);
+                    m &= m - 1;
                 }
-                // Empty slots have inverted bounds and never pass.
-                let mask = tn.le(tf);
-                let mut tns = [0.0f32; 4];
-                tn.store(&mut tns);
-                let mut kids = [(0u32, 0.0f32); 4];
-                let mut nk = 0;
-                for l in 0..4 {
-                    if mask & (1 << l) != 0 {
-                        kids[nk] = (w.child[l], tns[l]);
-                        nk += 1;
-                        // Incoherent rays are bound by cache misses (the
-                        // tree outgrows L2 at ~70k triangles): start every
-                        // line of every child now rather than one by one
-                        // when each is reached.
-                        self.prefetch(w.child[l]);
+                // Push the children that were hit, far to near in the
+                // order the collapse recorded for this direction octant,
+                // so the nearest is popped first. Every slot is written
+                // and only a hit one kept (no branch on the mask).
+                let ord = w.order[octant];
+                for k in (0..8).rev() {
+                    let s = (ord >> (4 * k)) as usize & 7;
+                    if let Some(e) = stack.get_mut(sp) {
+                        *e = (w.child[s], tn[s]);
                     }
-                }
-                if nk > 0 {
-                    sp = push_far_to_near(&mut stack, sp, &mut kids[..nk]);
+                    sp += (mask >> s) as usize & 1;
                 }
             }
             // Pop the nearest pending child still in front of tmax.
@@ -448,7 +476,9 @@ impl Bvh {
                     return;
                 }
                 sp -= 1;
-                let (r, t) = stack[sp];
+                let Some(&(r, t)) = stack.get(sp) else {
+                    return;
+                };
                 if t <= *tmax {
                     cur = r;
                     break;
@@ -471,8 +501,8 @@ impl Bvh {
     }
 }
 
-/// Sorts `kids` by distance (insertion sort: at most four) and pushes them
-/// far to near, so that the nearest is popped first; returns the new
+/// Sorts `kids` by distance (insertion sort: at most eight) and pushes
+/// them far to near, so that the nearest is popped first; returns the new
 /// stack length.
 #[inline(always)]
 fn push_far_to_near(stack: &mut [(u32, f32)], sp: usize, kids: &mut [(u32, f32)]) -> usize {
@@ -499,31 +529,41 @@ const EMPTY: u32 = u32::MAX;
 const LEAF: u32 = 1 << 31;
 /// The id of a padding lane of a [`Tri4`].
 const PAD: u32 = u32::MAX;
-/// Traversal stack entries for the usual tree (a wide depth up to 21; a
-/// 100k-triangle SAH tree has about 12): the stack is initialised once per
+/// Traversal stack entries for the usual tree (a wide depth up to 13; a
+/// 100k-triangle SAH tree has about 7): the stack is initialised once per
 /// query, and a deep tree's would cost more than some whole rays.
-const SHALLOW: usize = 64;
+const SHALLOW: usize = 96;
 /// Entries for any tree: a wide level descends at least one binary level,
 /// and the binary depth is at most `MAX_DEPTH + 31` (the SAH cap, then
 /// halving by index).
-const DEEP: usize = 3 * (MAX_DEPTH + 31) + 1;
+const DEEP: usize = 7 * (MAX_DEPTH + 31) + 1;
 
 /// Whether a stack of `n` entries serves a tree of wide depth `depth`: a
 /// query visits one node per level, popping one entry and pushing at most
-/// four, so it holds at most `3 depth + 1` entries.
+/// eight, so it holds at most `7 depth + 1` entries.
 const fn stack_fits(n: usize, depth: usize) -> bool {
-    3 * depth < n
+    7 * depth < n
 }
 
-/// A node of the four-wide tree: the bounds of its four children
+/// A node of the eight-wide tree: the bounds of its eight children
 /// (`bounds[0]` the minima, `bounds[1]` the maxima), axis by axis, in
-/// structure-of-arrays form, so one node is two cache lines.
+/// structure-of-arrays form so that one AVX operation (or two SSE ones)
+/// tests all eight slabs of an axis; then the children and, per octant
+/// of ray directions, the order to visit them in. 256 bytes, four whole
+/// cache lines.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(64))]
 struct Wide {
-    bounds: [[[f32; 4]; 3]; 2],
+    bounds: [[[f32; 8]; 3]; 2],
     /// A node index, `LEAF | block index`, or [`EMPTY`].
-    child: [u32; 4],
+    child: [u32; 8],
+    /// Indexed by the octant `s0 | s1 << 1 | s2 << 2` (`sa` set where the
+    /// direction's component `a` is negative): eight 4-bit slot numbers,
+    /// the first to visit in the low bits. The order is that of the
+    /// collapsed binary subtree, each split visited lower child first when
+    /// the ray goes up its axis (Embree's BVH8 does the same instead of
+    /// sorting by distance); slots past the last child name an empty one.
+    order: [u32; 8],
 }
 
 /// Up to four triangles of a leaf, lane by lane in the form
@@ -639,24 +679,27 @@ impl Tri4 {
     }
 }
 
-/// Collapses the binary tree into a four-wide one (Wald et al. 2008,
-/// "Getting rid of packets"): each wide node takes a binary node's
-/// children and keeps opening the largest interior one until it holds four.
-/// Halving the depth halves the dependent node fetches of a ray, which
-/// dominate its cost once the tree outgrows the caches. Each leaf becomes
-/// one [`Tri4`] block (a leaf larger than a block, only possible past the
-/// depth cap, is cut into a small binary tree of blocks first).
+/// Collapses the binary tree into an eight-wide one (Wald et al. 2008,
+/// "Getting rid of packets"; eight wide as in Embree's BVH8, Wald et al.
+/// 2014): each wide node takes a binary node's children and keeps opening
+/// the largest interior one until it holds eight. Cutting the depth cuts
+/// the dependent node fetches of a ray, which dominate its cost once the
+/// tree outgrows the caches. Each leaf becomes one [`Tri4`] block (a leaf
+/// larger than a block, only possible past the depth cap, is cut into a
+/// small binary tree of blocks first).
 fn collapse(
     nodes: &[Node],
+    axes: &[u8],
     order: &[u32],
     tri_pos: &[[[f32; 3]; 3]],
 ) -> (Vec<Wide>, Vec<Tri4>, Vec<[u32; 4]>, usize) {
-    let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
+    let mut wide = Vec::with_capacity(nodes.len() / 4 + 1);
     let mut blocks = Vec::with_capacity(nodes.len() / 2 + 1);
     let mut ids = Vec::with_capacity(nodes.len() / 2 + 1);
     let empty = Wide {
-        bounds: [[[f32::INFINITY; 4]; 3], [[f32::NEG_INFINITY; 4]; 3]],
-        child: [EMPTY; 4],
+        bounds: [[[f32::INFINITY; 8]; 3], [[f32::NEG_INFINITY; 8]; 3]],
+        child: [EMPTY; 8],
+        order: [visit_order(&[0]); 8],
     };
     let Some(root) = nodes.first() else {
         return (wide, blocks, ids, 0);
@@ -693,7 +736,7 @@ fn collapse(
         depth = depth.max(d);
         let l = nodes[bin].first as usize;
         let mut kids: Vec<usize> = vec![l, l + 1];
-        while kids.len() < 4 {
+        while kids.len() < 8 {
             let best = kids
                 .iter()
                 .enumerate()
@@ -709,6 +752,9 @@ fn collapse(
             kids.push(f + 1);
         }
         let mut w = empty;
+        for (octant, o) in w.order.iter_mut().enumerate() {
+            *o = visit_order(&subtree_order(nodes, axes, bin, &kids, octant));
+        }
         for (slot, &k) in kids.iter().enumerate() {
             let n = nodes[k];
             for a in 0..3 {
@@ -727,6 +773,45 @@ fn collapse(
         wide[wi] = w;
     }
     (wide, blocks, ids, depth)
+}
+
+/// The slots of `kids` (binary nodes under `bin`, covering it) in the
+/// order a ray of direction `octant` (see [`Wide::order`]) meets them
+/// first-to-last when each split's lower child comes first along its axis
+/// when the ray goes up that axis.
+fn subtree_order(
+    nodes: &[Node],
+    axes: &[u8],
+    bin: usize,
+    kids: &[usize],
+    octant: usize,
+) -> Vec<usize> {
+    let mut seq = Vec::with_capacity(kids.len());
+    let mut todo = vec![bin];
+    while let Some(b) = todo.pop() {
+        if let Some(slot) = kids.iter().position(|&k| k == b) {
+            seq.push(slot);
+            continue;
+        }
+        let f = nodes[b].first as usize;
+        let down = (octant >> axes.get(b).copied().unwrap_or(0)) & 1 != 0;
+        // Last pushed, first visited.
+        if down {
+            todo.extend([f, f + 1]);
+        } else {
+            todo.extend([f + 1, f]);
+        }
+    }
+    seq
+}
+
+/// Packs slot numbers, first to visit in the low bits (see
+/// [`Wide::order`]); positions past `seq` name slot 7, which is empty
+/// whenever `seq` holds fewer than eight.
+fn visit_order(seq: &[usize]) -> u32 {
+    (0..8).fold(0, |o, k| {
+        o | (seq.get(k).copied().unwrap_or(7) as u32 & 7) << (4 * k)
+    })
 }
 
 /// The closest point of a triangle (`v0, e1, e2`) to `p` and its
@@ -786,8 +871,8 @@ pub fn closest_on_triangle(p: [f32; 3], t: &[[f32; 3]; 3]) -> ([f32; 3], [f32; 3
 }
 
 /// Binned SAH split of `order` (Wald 2007): partitions it in place and
-/// returns the size of the left part, or `None` when the centroids do not
-/// spread. A child costs its area times its number of [`Tri4`] blocks
+/// returns the size of the left part and the split axis, or `None` when
+/// the centroids do not spread. A child costs its area times its number of [`Tri4`] blocks
 /// rather than of triangles, since a block is tested as one (as Embree's
 /// builders weigh multi-triangle leaves, Wald et al. 2014), which
 /// favours children that fill their blocks.
@@ -796,7 +881,7 @@ fn sah_split(
     centroids: &[[f32; 3]],
     bounds: &[Aabb],
     cb: &Aabb,
-) -> Option<usize> {
+) -> Option<(usize, usize)> {
     let n = order.len();
     let mut best: Option<(f32, usize, f32)> = None; // (cost, axis, split position)
     for axis in 0..3 {
@@ -841,6 +926,7 @@ fn sah_split(
     // Only nodes too big for one leaf get here, so the split is taken
     // whatever its cost; the cost only chooses among splits.
     let (_, axis, pos) = best?;
+    let found = axis;
     let lo = cb.min[axis];
     let scale = BINS as f32 / (cb.max[axis] - lo);
     let bin_of = |t: u32| (((centroids[t as usize][axis] - lo) * scale) as usize).min(BINS - 1);
@@ -855,7 +941,7 @@ fn sah_split(
             order.swap(i, j);
         }
     }
-    (i > 0 && i < n).then_some(i)
+    (i > 0 && i < n).then_some((i, found))
 }
 
 /// Blocks of [`MAX_LEAF`] that `n` triangles fill, as the SAH weight.
@@ -893,6 +979,17 @@ impl Aabb {
         for a in 0..3 {
             self.min[a] = self.min[a].min(b.min[a]);
             self.max[a] = self.max[a].max(b.max[a]);
+        }
+    }
+    /// The axis of the largest extent (0 for an empty box).
+    fn widest_axis(&self) -> usize {
+        let d = sub3(self.max, self.min);
+        if d[1] > d[0] && d[1] >= d[2] {
+            1
+        } else if d[2] > d[0] && d[2] > d[1] {
+            2
+        } else {
+            0
         }
     }
     fn area(&self) -> f32 {

@@ -55,6 +55,18 @@ mod imp {
             // SAFETY: `a` is 16 readable bytes; loadu has no alignment need.
             F4(unsafe { _mm_loadu_ps(a.as_ptr()) })
         }
+        /// Lanes `4 h .. 4 h + 4` of `a` (`h` taken modulo 2).
+        #[inline(always)]
+        pub fn load_half(a: &[f32; 8], h: usize) -> F4 {
+            // SAFETY: `4 (h & 1) + 4 <= 8`, so the 16 bytes lie in `a`.
+            F4(unsafe { _mm_loadu_ps(a.as_ptr().add(4 * (h & 1))) })
+        }
+        /// Writes lanes `4 h .. 4 h + 4` of `out` (`h` taken modulo 2).
+        #[inline(always)]
+        pub fn store_half(self, out: &mut [f32; 8], h: usize) {
+            // SAFETY: as in `load_half`, the 16 bytes lie in `out`.
+            unsafe { _mm_storeu_ps(out.as_mut_ptr().add(4 * (h & 1)), self.0) }
+        }
         #[inline(always)]
         pub fn splat(x: f32) -> F4 {
             F4(unsafe { _mm_set1_ps(x) })
@@ -131,6 +143,16 @@ mod imp {
             F4(*a)
         }
         #[inline(always)]
+        pub fn load_half(a: &[f32; 8], h: usize) -> F4 {
+            let o = 4 * (h & 1);
+            F4([a[o], a[o + 1], a[o + 2], a[o + 3]])
+        }
+        #[inline(always)]
+        pub fn store_half(self, out: &mut [f32; 8], h: usize) {
+            let o = 4 * (h & 1);
+            out[o..o + 4].copy_from_slice(&self.0);
+        }
+        #[inline(always)]
         pub fn splat(x: f32) -> F4 {
             F4([x; 4])
         }
@@ -178,3 +200,143 @@ mod imp {
 }
 
 pub use imp::{prefetch, F4};
+
+use super::{Bvh, Ray, RayHit, Wide};
+
+/// What the slab test needs of a ray: its origin, the inverse of its
+/// direction, and per axis the index (0 min, 1 max) of the plane it
+/// enters a slab through.
+pub struct Slab {
+    pub org: [f32; 3],
+    pub rcp: [f32; 3],
+    pub near: [usize; 3],
+}
+
+/// The slab test of a node's eight children (Kay and Kajiya 1986) as two
+/// four-lane halves: bit `l` is set when the ray's segment `[0, tmax]`
+/// meets child `l`'s box, and `tn[l]` is where it enters. `max` and `min`
+/// return their second operand for a NaN (a ray lying in a slab plane,
+/// `0 * inf`), so NaN never culls; empty slots have inverted bounds and
+/// never pass.
+#[inline(always)]
+pub fn slab8_sse(w: &Wide, r: &Slab, tmax: f32, tn_out: &mut [f32; 8]) -> u32 {
+    let mut mask = 0;
+    for h in 0..2 {
+        let mut tn = F4::splat(0.0);
+        let mut tf = F4::splat(tmax);
+        for a in 0..3 {
+            let o = F4::splat(r.org[a]);
+            let i = F4::splat(r.rcp[a]);
+            let lo = F4::load_half(&w.bounds[r.near[a] & 1][a], h);
+            let hi = F4::load_half(&w.bounds[(r.near[a] & 1) ^ 1][a], h);
+            tn = lo.sub(o).mul(i).max(tn);
+            tf = hi.sub(o).mul(i).min(tf);
+        }
+        mask |= tn.le(tf) << (4 * h);
+        tn.store_half(tn_out, h);
+    }
+    mask
+}
+
+/// Squared distances from `p` to the eight child boxes of `w` (zero
+/// inside; infinite for empty slots).
+#[inline(always)]
+pub fn box_dist2(w: &Wide, p: [f32; 3], out: &mut [f32; 8]) {
+    for h in 0..2 {
+        let mut d2 = F4::splat(0.0);
+        for a in 0..3 {
+            let pa = F4::splat(p[a]);
+            let below = F4::load_half(&w.bounds[0][a], h).sub(pa);
+            let above = pa.sub(F4::load_half(&w.bounds[1][a], h));
+            let d = below.max(above).max(F4::splat(0.0));
+            d2 = d2.add(d.mul(d));
+        }
+        d2.store_half(out, h);
+    }
+}
+
+/// Whether this CPU runs the eight-lane kernels below (AVX2 and FMA).
+pub fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`slab8_sse`] in one pass of eight AVX lanes: the same IEEE operations
+/// in the same order, so the same bits.
+///
+/// # Safety
+///
+/// The CPU must support AVX2 and FMA ([`avx2_available`]). The loads and
+/// the store go through `&[f32; 8]` / `&mut [f32; 8]`, 32 valid bytes
+/// each, with the unaligned forms.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+pub unsafe fn slab8_avx2(w: &Wide, r: &Slab, tmax: f32, tn_out: &mut [f32; 8]) -> u32 {
+    use std::arch::x86_64::*;
+    let mut tn = _mm256_setzero_ps();
+    let mut tf = _mm256_set1_ps(tmax);
+    for a in 0..3 {
+        let o = _mm256_set1_ps(r.org[a]);
+        let i = _mm256_set1_ps(r.rcp[a]);
+        let lo = _mm256_loadu_ps(w.bounds[r.near[a] & 1][a].as_ptr());
+        let hi = _mm256_loadu_ps(w.bounds[(r.near[a] & 1) ^ 1][a].as_ptr());
+        tn = _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(lo, o), i), tn);
+        tf = _mm256_min_ps(_mm256_mul_ps(_mm256_sub_ps(hi, o), i), tf);
+    }
+    _mm256_storeu_ps(tn_out.as_mut_ptr(), tn);
+    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
+}
+
+/// Elsewhere the flag that selects it is never set; this keeps the
+/// caller's code the same on every target.
+///
+/// # Safety
+///
+/// None needed: it is [`slab8_sse`].
+#[cfg(not(target_arch = "x86_64"))]
+#[inline(always)]
+pub unsafe fn slab8_avx2(w: &Wide, r: &Slab, tmax: f32, tn_out: &mut [f32; 8]) -> u32 {
+    slab8_sse(w, r, tmax, tn_out)
+}
+
+/// The whole ray traversal compiled with AVX2 and FMA enabled, so that
+/// [`slab8_avx2`] and every four-lane operation inline into it (the
+/// latter as VEX-encoded SSE).
+///
+/// # Safety
+///
+/// The CPU must support AVX2 and FMA ([`avx2_available`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub unsafe fn traverse_avx2<const N: usize>(
+    bvh: &Bvh,
+    ray: &Ray,
+    tmax: &mut f32,
+    shrink: bool,
+    on_hit: impl FnMut(RayHit) -> bool,
+) {
+    bvh.traverse_with::<true, N>(ray, tmax, shrink, on_hit)
+}
+
+/// See the `x86_64` form; never called elsewhere.
+///
+/// # Safety
+///
+/// None needed.
+#[cfg(not(target_arch = "x86_64"))]
+pub unsafe fn traverse_avx2<const N: usize>(
+    bvh: &Bvh,
+    ray: &Ray,
+    tmax: &mut f32,
+    shrink: bool,
+    on_hit: impl FnMut(RayHit) -> bool,
+) {
+    bvh.traverse_with::<false, N>(ray, tmax, shrink, on_hit)
+}
