@@ -407,8 +407,7 @@ impl Bvh {
             rcp,
             near,
         };
-        let mut stack = [(0u32, 0.0f32); N];
-        let mut sp = 0usize;
+        let mut stack = simd::Stack::<N>::new();
         let mut cur = 0u32;
         loop {
             if cur & LEAF != 0 {
@@ -440,43 +439,26 @@ impl Bvh {
                     }
                 }
             } else if let Some(w) = self.wide.get(cur as usize) {
-                let mut tn = [0.0f32; 8];
-                let mask = if AVX {
+                let pushed = if AVX {
                     // SAFETY: `AVX` is true only when called from
                     // `simd::traverse_avx2`, whose caller checked the CPU.
-                    unsafe { simd::slab8_avx2(w, &slab, *tmax, &mut tn) }
+                    unsafe { simd::visit8_avx2(w, &slab, *tmax, octant, &mut stack) }
                 } else {
-                    simd::slab8_sse(w, &slab, *tmax, &mut tn)
+                    simd::visit8_sse(w, &slab, *tmax, octant, &mut stack)
                 };
                 // Incoherent rays are bound by cache misses (the tree
                 // outgrows L2 at ~70k triangles): start every line of
                 // every child now rather than one by one when each is
                 // reached.
-                let mut m = mask;
-                while m != 0 {
-                    self.prefetch(w.child[m.trailing_zeros() as usize & 7]);
-                    m &= m - 1;
-                }
-                // Push the children that were hit, far to near in the
-                // order the collapse recorded for this direction octant,
-                // so the nearest is popped first. Every slot is written
-                // and only a hit one kept (no branch on the mask).
-                let ord = w.order[octant];
-                for k in (0..8).rev() {
-                    let s = (ord >> (4 * k)) as usize & 7;
-                    if let Some(e) = stack.get_mut(sp) {
-                        *e = (w.child[s], tn[s]);
+                for k in 0..pushed {
+                    if let Some(r) = stack.peek(k) {
+                        self.prefetch(r);
                     }
-                    sp += (mask >> s) as usize & 1;
                 }
             }
             // Pop the nearest pending child still in front of tmax.
             loop {
-                if sp == 0 {
-                    return;
-                }
-                sp -= 1;
-                let Some(&(r, t)) = stack.get(sp) else {
+                let Some((r, t)) = stack.pop() else {
                     return;
                 };
                 if t <= *tmax {

@@ -201,6 +201,8 @@ mod imp {
 
 pub use imp::{prefetch, F4};
 
+use std::mem::MaybeUninit;
+
 use super::{Bvh, Ray, RayHit, Wide};
 
 /// What the slab test needs of a ray: its origin, the inverse of its
@@ -267,18 +269,164 @@ pub fn avx2_available() -> bool {
     }
 }
 
-/// [`slab8_sse`] in one pass of eight AVX lanes: the same IEEE operations
-/// in the same order, so the same bits.
+/// A traversal stack of up to `N` (child reference, entry distance)
+/// pairs, kept as two arrays so that eight can be stored at once, and left
+/// uninitialised: zeroing the usual 96 entries cost 4 % of a ray.
+pub struct Stack<const N: usize> {
+    refs: [MaybeUninit<u32>; N],
+    ts: [MaybeUninit<f32>; N],
+    /// Entries below `len` have all been written (the invariant the reads
+    /// rely on); `len <= N`.
+    len: usize,
+}
+
+impl<const N: usize> Stack<N> {
+    #[inline(always)]
+    pub fn new() -> Self {
+        Stack {
+            refs: [MaybeUninit::uninit(); N],
+            ts: [MaybeUninit::uninit(); N],
+            len: 0,
+        }
+    }
+
+    /// Writes a pair above the top and keeps it when `keep` (so that a
+    /// caller can write every candidate and keep the right ones without a
+    /// branch). A full stack drops it; callers size `N` from the tree's
+    /// depth so that this never happens.
+    #[inline(always)]
+    pub fn put(&mut self, r: u32, t: f32, keep: bool) {
+        if let (Some(a), Some(b)) = (self.refs.get_mut(self.len), self.ts.get_mut(self.len)) {
+            a.write(r);
+            b.write(t);
+            self.len += usize::from(keep);
+        }
+    }
+
+    #[inline(always)]
+    pub fn pop(&mut self) -> Option<(u32, f32)> {
+        self.len = self.len.checked_sub(1)?;
+        // SAFETY: the new `len` is below the old one, which is at most
+        // `N`, so the index is in bounds, and every entry below the old
+        // `len` was written (the invariant).
+        unsafe {
+            Some((
+                self.refs.get_unchecked(self.len).assume_init_read(),
+                self.ts.get_unchecked(self.len).assume_init_read(),
+            ))
+        }
+    }
+
+    /// The reference `k` entries below the top.
+    #[inline(always)]
+    pub fn peek(&self, k: usize) -> Option<u32> {
+        let i = self.len.checked_sub(k + 1)?;
+        // SAFETY: `i < len`, so the entry was written (the invariant).
+        self.refs.get(i).map(|r| unsafe { r.assume_init_read() })
+    }
+
+    /// Stores all eight lanes above the top and keeps the first `n`.
+    ///
+    /// # Safety
+    ///
+    /// The CPU must support AVX2 ([`avx2_available`]); `n <= 8`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    unsafe fn put8_avx2(
+        &mut self,
+        refs: std::arch::x86_64::__m256i,
+        ts: std::arch::x86_64::__m256,
+        n: usize,
+    ) {
+        use std::arch::x86_64::*;
+        if self.len + 8 <= N {
+            // SAFETY: `len + 8 <= N`, so the 32 bytes written lie in each
+            // array (`MaybeUninit<u32>` and `<f32>` have the layout of
+            // `u32` and `f32`; the stores are unaligned); the entries up
+            // to `len + n <= len + 8` are then written, as the invariant
+            // asks.
+            _mm256_storeu_si256(self.refs.as_mut_ptr().add(self.len).cast(), refs);
+            _mm256_storeu_ps(self.ts.as_mut_ptr().add(self.len).cast(), ts);
+            self.len += n.min(8);
+        } else {
+            let mut r = [0u32; 8];
+            let mut t = [0.0f32; 8];
+            _mm256_storeu_si256(r.as_mut_ptr().cast(), refs);
+            _mm256_storeu_ps(t.as_mut_ptr(), ts);
+            for k in 0..n.min(8) {
+                self.put(r[k], t[k], true);
+            }
+        }
+    }
+}
+
+/// Visits a node: pushes the children the ray's segment `[0, tmax]` meets
+/// with their entry distances, far to near in the node's order for
+/// `octant` (see `Wide::order`), so the nearest is popped first; returns
+/// how many were pushed.
+#[inline(always)]
+pub fn visit8_sse<const N: usize>(
+    w: &Wide,
+    r: &Slab,
+    tmax: f32,
+    octant: usize,
+    stack: &mut Stack<N>,
+) -> usize {
+    let mut tn = [0.0f32; 8];
+    let mask = slab8_sse(w, r, tmax, &mut tn);
+    let ord = w.order[octant & 7];
+    let before = stack.len;
+    for k in (0..8).rev() {
+        let s = (ord >> (4 * k)) as usize & 7;
+        stack.put(w.child[s], tn[s], (mask >> s) & 1 != 0);
+    }
+    stack.len - before
+}
+
+/// Per 8-bit mask, the positions of its set bits in increasing order,
+/// three bits each: the shuffle that packs the kept lanes of a vector to
+/// its low end (AVX2 has no compress instruction; AVX-512's `vpcompressd`
+/// would do this).
+const COMPRESS: [u32; 256] = {
+    let mut table = [0u32; 256];
+    let mut m = 0;
+    while m < 256 {
+        let (mut k, mut pos, mut v) = (0, 0, 0u32);
+        while pos < 8 {
+            if (m >> pos) & 1 != 0 {
+                v |= (pos as u32) << (3 * k);
+                k += 1;
+            }
+            pos += 1;
+        }
+        table[m] = v;
+        m += 1;
+    }
+    table
+};
+
+/// [`visit8_sse`] in eight AVX lanes and without a loop: the slab test
+/// (the same IEEE operations in the same order as [`slab8_sse`], so the
+/// same bits), then one permutation into the octant's far-to-near order,
+/// one that packs the hit lanes down ([`COMPRESS`]), and one store of
+/// eight references and eight distances.
 ///
 /// # Safety
 ///
-/// The CPU must support AVX2 and FMA ([`avx2_available`]). The loads and
-/// the store go through `&[f32; 8]` / `&mut [f32; 8]`, 32 valid bytes
-/// each, with the unaligned forms.
+/// The CPU must support AVX2 and FMA ([`avx2_available`]). The loads go
+/// through `&[f32; 8]` / `&[u32; 8]`, 32 valid bytes each, with the
+/// unaligned forms.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-pub unsafe fn slab8_avx2(w: &Wide, r: &Slab, tmax: f32, tn_out: &mut [f32; 8]) -> u32 {
+pub unsafe fn visit8_avx2<const N: usize>(
+    w: &Wide,
+    r: &Slab,
+    tmax: f32,
+    octant: usize,
+    stack: &mut Stack<N>,
+) -> usize {
     use std::arch::x86_64::*;
     let mut tn = _mm256_setzero_ps();
     let mut tf = _mm256_set1_ps(tmax);
@@ -290,8 +438,34 @@ pub unsafe fn slab8_avx2(w: &Wide, r: &Slab, tmax: f32, tn_out: &mut [f32; 8]) -
         tn = _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(lo, o), i), tn);
         tf = _mm256_min_ps(_mm256_mul_ps(_mm256_sub_ps(hi, o), i), tf);
     }
-    _mm256_storeu_ps(tn_out.as_mut_ptr(), tn);
-    _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf)) as u32
+    let hit = _mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf);
+    if _mm256_movemask_ps(hit) == 0 {
+        return 0;
+    }
+    let seven = _mm256_set1_epi32(7);
+    // Lane j: the slot visited (7 - j)-th, farthest first.
+    let ord = _mm256_set1_epi32(w.order[octant & 7] as i32);
+    let by_order = _mm256_and_si256(
+        _mm256_srlv_epi32(ord, _mm256_setr_epi32(28, 24, 20, 16, 12, 8, 4, 0)),
+        seven,
+    );
+    let m = _mm256_movemask_ps(_mm256_permutevar8x32_ps(hit, by_order)) as usize;
+    let pack = _mm256_and_si256(
+        _mm256_srlv_epi32(
+            _mm256_set1_epi32(COMPRESS[m & 255] as i32),
+            _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21),
+        ),
+        seven,
+    );
+    let idx = _mm256_permutevar8x32_epi32(by_order, pack);
+    let child = _mm256_loadu_si256(w.child.as_ptr().cast());
+    let n = (m & 255).count_ones() as usize;
+    stack.put8_avx2(
+        _mm256_permutevar8x32_epi32(child, idx),
+        _mm256_permutevar8x32_ps(tn, idx),
+        n,
+    );
+    n
 }
 
 /// Elsewhere the flag that selects it is never set; this keeps the
@@ -299,15 +473,21 @@ pub unsafe fn slab8_avx2(w: &Wide, r: &Slab, tmax: f32, tn_out: &mut [f32; 8]) -
 ///
 /// # Safety
 ///
-/// None needed: it is [`slab8_sse`].
+/// None needed: it is [`visit8_sse`].
 #[cfg(not(target_arch = "x86_64"))]
 #[inline(always)]
-pub unsafe fn slab8_avx2(w: &Wide, r: &Slab, tmax: f32, tn_out: &mut [f32; 8]) -> u32 {
-    slab8_sse(w, r, tmax, tn_out)
+pub unsafe fn visit8_avx2<const N: usize>(
+    w: &Wide,
+    r: &Slab,
+    tmax: f32,
+    octant: usize,
+    stack: &mut Stack<N>,
+) -> usize {
+    visit8_sse(w, r, tmax, octant, stack)
 }
 
 /// The whole ray traversal compiled with AVX2 and FMA enabled, so that
-/// [`slab8_avx2`] and every four-lane operation inline into it (the
+/// [`visit8_avx2`] and every four-lane operation inline into it (the
 /// latter as VEX-encoded SSE).
 ///
 /// # Safety
