@@ -439,7 +439,8 @@ impl Bvh {
                     }
                 }
             } else if let Some(w) = self.wide.get(cur as usize) {
-                let pushed = if AVX {
+                let before = stack.len();
+                let next = if AVX {
                     // SAFETY: `AVX` is true only when called from
                     // `simd::traverse_avx2`, whose caller checked the CPU.
                     unsafe { simd::visit8_avx2(w, &slab, *tmax, octant, &mut stack) }
@@ -448,12 +449,16 @@ impl Bvh {
                 };
                 // Incoherent rays are bound by cache misses (the tree
                 // outgrows L2 at ~70k triangles): start every line of
-                // every child now rather than one by one when each is
-                // reached.
-                for k in 0..pushed {
+                // every child pushed now rather than one by one when each
+                // is reached.
+                for k in 0..stack.len() - before {
                     if let Some(r) = stack.peek(k) {
                         self.prefetch(r);
                     }
+                }
+                if let Some(next) = next {
+                    cur = next;
+                    continue;
                 }
             }
             // Pop the nearest pending child still in front of tmax.

@@ -317,6 +317,11 @@ impl<const N: usize> Stack<N> {
         }
     }
 
+    #[inline(always)]
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
     /// The reference `k` entries below the top.
     #[inline(always)]
     pub fn peek(&self, k: usize) -> Option<u32> {
@@ -361,10 +366,13 @@ impl<const N: usize> Stack<N> {
     }
 }
 
-/// Visits a node: pushes the children the ray's segment `[0, tmax]` meets
-/// with their entry distances, far to near in the node's order for
-/// `octant` (see `Wide::order`), so the nearest is popped first; returns
-/// how many were pushed.
+/// Visits a node: returns the nearest child that the ray's segment
+/// `[0, tmax]` meets, in the node's visiting order for `octant` (see
+/// `Wide::order`), to go on with at once, and pushes the other children
+/// met with their entry distances, far to near, so that the nearest of
+/// them is popped first. Going on without a round trip through the stack
+/// keeps the stack's store and load off the path from one node to the
+/// next, which bounds a ray's speed even when the tree is in cache.
 #[inline(always)]
 pub fn visit8_sse<const N: usize>(
     w: &Wide,
@@ -372,33 +380,37 @@ pub fn visit8_sse<const N: usize>(
     tmax: f32,
     octant: usize,
     stack: &mut Stack<N>,
-) -> usize {
+) -> Option<u32> {
     let mut tn = [0.0f32; 8];
     let mask = slab8_sse(w, r, tmax, &mut tn);
+    if mask == 0 {
+        return None;
+    }
     let ord = w.order[octant & 7];
-    let before = stack.len;
-    for k in (0..8).rev() {
-        let s = (ord >> (4 * k)) as usize & 7;
+    let slot = |k: usize| (ord >> (4 * k)) as usize & 7;
+    let first = (0..8).find(|&k| (mask >> slot(k)) & 1 != 0)?;
+    for k in (first + 1..8).rev() {
+        let s = slot(k);
         stack.put(w.child[s], tn[s], (mask >> s) & 1 != 0);
     }
-    stack.len - before
+    Some(w.child[slot(first)])
 }
 
-/// Per 8-bit mask, the positions of its set bits in increasing order,
+/// Per 8-bit mask, the positions of its set bits in decreasing order,
 /// three bits each: the shuffle that packs the kept lanes of a vector to
-/// its low end (AVX2 has no compress instruction; AVX-512's `vpcompressd`
-/// would do this).
-const COMPRESS: [u32; 256] = {
+/// its low end, last first (AVX2 has no compress instruction; AVX-512's
+/// `vpcompressd` would do this).
+const PACK_DOWN: [u32; 256] = {
     let mut table = [0u32; 256];
     let mut m = 0;
     while m < 256 {
-        let (mut k, mut pos, mut v) = (0, 0, 0u32);
-        while pos < 8 {
+        let (mut k, mut pos, mut v) = (0, 8, 0u32);
+        while pos > 0 {
+            pos -= 1;
             if (m >> pos) & 1 != 0 {
                 v |= (pos as u32) << (3 * k);
                 k += 1;
             }
-            pos += 1;
         }
         table[m] = v;
         m += 1;
@@ -408,9 +420,9 @@ const COMPRESS: [u32; 256] = {
 
 /// [`visit8_sse`] in eight AVX lanes and without a loop: the slab test
 /// (the same IEEE operations in the same order as [`slab8_sse`], so the
-/// same bits), then one permutation into the octant's far-to-near order,
-/// one that packs the hit lanes down ([`COMPRESS`]), and one store of
-/// eight references and eight distances.
+/// same bits), one permutation into the octant's order to find the first
+/// child met, and for the others one that packs them down far to near
+/// ([`PACK_DOWN`]) and one store of eight references and eight distances.
 ///
 /// # Safety
 ///
@@ -426,7 +438,7 @@ pub unsafe fn visit8_avx2<const N: usize>(
     tmax: f32,
     octant: usize,
     stack: &mut Stack<N>,
-) -> usize {
+) -> Option<u32> {
     use std::arch::x86_64::*;
     let mut tn = _mm256_setzero_ps();
     let mut tf = _mm256_set1_ps(tmax);
@@ -440,32 +452,39 @@ pub unsafe fn visit8_avx2<const N: usize>(
     }
     let hit = _mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf);
     if _mm256_movemask_ps(hit) == 0 {
-        return 0;
+        return None;
     }
     let seven = _mm256_set1_epi32(7);
-    // Lane j: the slot visited (7 - j)-th, farthest first.
-    let ord = _mm256_set1_epi32(w.order[octant & 7] as i32);
+    let ord = w.order[octant & 7];
+    // Lane k: the slot visited k-th.
     let by_order = _mm256_and_si256(
-        _mm256_srlv_epi32(ord, _mm256_setr_epi32(28, 24, 20, 16, 12, 8, 4, 0)),
-        seven,
-    );
-    let m = _mm256_movemask_ps(_mm256_permutevar8x32_ps(hit, by_order)) as usize;
-    let pack = _mm256_and_si256(
         _mm256_srlv_epi32(
-            _mm256_set1_epi32(COMPRESS[m & 255] as i32),
-            _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21),
+            _mm256_set1_epi32(ord as i32),
+            _mm256_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28),
         ),
         seven,
     );
-    let idx = _mm256_permutevar8x32_epi32(by_order, pack);
-    let child = _mm256_loadu_si256(w.child.as_ptr().cast());
-    let n = (m & 255).count_ones() as usize;
-    stack.put8_avx2(
-        _mm256_permutevar8x32_epi32(child, idx),
-        _mm256_permutevar8x32_ps(tn, idx),
-        n,
-    );
-    n
+    // Bit k: the slot visited k-th is met (not zero: some slot is).
+    let m = _mm256_movemask_ps(_mm256_permutevar8x32_ps(hit, by_order)) as u32 & 255;
+    let first = (ord >> (4 * m.trailing_zeros())) as usize & 7;
+    let rest = m & m.wrapping_sub(1);
+    if rest != 0 {
+        let pack = _mm256_and_si256(
+            _mm256_srlv_epi32(
+                _mm256_set1_epi32(PACK_DOWN[rest as usize & 255] as i32),
+                _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21),
+            ),
+            seven,
+        );
+        let idx = _mm256_permutevar8x32_epi32(by_order, pack);
+        let child = _mm256_loadu_si256(w.child.as_ptr().cast());
+        stack.put8_avx2(
+            _mm256_permutevar8x32_epi32(child, idx),
+            _mm256_permutevar8x32_ps(tn, idx),
+            rest.count_ones() as usize,
+        );
+    }
+    Some(w.child[first])
 }
 
 /// Elsewhere the flag that selects it is never set; this keeps the
@@ -482,7 +501,7 @@ pub unsafe fn visit8_avx2<const N: usize>(
     tmax: f32,
     octant: usize,
     stack: &mut Stack<N>,
-) -> usize {
+) -> Option<u32> {
     visit8_sse(w, r, tmax, octant, stack)
 }
 
