@@ -646,12 +646,11 @@ impl Tri4 {
         let sz = oz.sub(v0z);
         let u = sx.mul(px).add(sy.mul(py)).add(sz.mul(pz)).mul(inv);
         // The comparisons are false for NaN, so a zero determinant
-        // (0 * inf) never passes. Most blocks a ray reaches miss on u
-        // already: stop there.
+        // (0 * inf) never passes. No early exit on u: whether a block
+        // passes it is a coin toss that the branch predictor loses, and
+        // the mispredictions cost more than finishing the test (10 % of
+        // a ray on the 10k-triangle torus).
         let mut mask = F4::splat(1e-20).le(det.abs()) & zero.le(u) & u.le(one);
-        if mask == 0 {
-            return (0, h);
-        }
         // q = s x e1, v = (d . q) / det, t = (e2 . q) / det
         let qx = sy.mul(e1z).sub(sz.mul(e1y));
         let qy = sz.mul(e1x).sub(sx.mul(e1z));
