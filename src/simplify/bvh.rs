@@ -739,7 +739,7 @@ fn collapse(
         }
         let mut w = empty;
         for (octant, o) in w.order.iter_mut().enumerate() {
-            *o = visit_order(&subtree_order(nodes, axes, bin, &kids, octant));
+            *o = subtree_order(nodes, axes, bin, &kids, octant);
         }
         for (slot, &k) in kids.iter().enumerate() {
             let n = nodes[k];
@@ -763,32 +763,39 @@ fn collapse(
 
 /// The slots of `kids` (binary nodes under `bin`, covering it) in the
 /// order a ray of direction `octant` (see [`Wide::order`]) meets them
-/// first-to-last when each split's lower child comes first along its axis
-/// when the ray goes up that axis.
-fn subtree_order(
-    nodes: &[Node],
-    axes: &[u8],
-    bin: usize,
-    kids: &[usize],
-    octant: usize,
-) -> Vec<usize> {
-    let mut seq = Vec::with_capacity(kids.len());
-    let mut todo = vec![bin];
-    while let Some(b) = todo.pop() {
+/// when each split's lower child comes first along its axis when the ray
+/// goes up that axis, packed as [`Wide::order`] wants.
+fn subtree_order(nodes: &[Node], axes: &[u8], bin: usize, kids: &[usize], octant: usize) -> u32 {
+    let mut seq = [7usize; 8];
+    let mut len = 0;
+    // A binary subtree with at most eight leaves holds at most 15 nodes,
+    // and this depth-first walk keeps at most one pending sibling per
+    // level.
+    let mut todo = [0usize; 16];
+    todo[0] = bin;
+    let mut sp = 1;
+    while sp > 0 {
+        sp -= 1;
+        let b = todo[sp];
         if let Some(slot) = kids.iter().position(|&k| k == b) {
-            seq.push(slot);
+            if let Some(s) = seq.get_mut(len) {
+                *s = slot;
+                len += 1;
+            }
             continue;
         }
         let f = nodes[b].first as usize;
         let down = (octant >> axes.get(b).copied().unwrap_or(0)) & 1 != 0;
         // Last pushed, first visited.
-        if down {
-            todo.extend([f, f + 1]);
-        } else {
-            todo.extend([f + 1, f]);
+        let pair = if down { [f, f + 1] } else { [f + 1, f] };
+        for c in pair {
+            if let Some(t) = todo.get_mut(sp) {
+                *t = c;
+                sp += 1;
+            }
         }
     }
-    seq
+    visit_order(&seq[..len])
 }
 
 /// Packs slot numbers, first to visit in the low bits (see
