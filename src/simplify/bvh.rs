@@ -4,25 +4,51 @@
 //!
 //! Input: triangle vertex positions as `f32` relative to an origin (see
 //! [`crate::scan::Origin`]). Output: a binary SAH tree, built and then
-//! collapsed into a flattened four-wide tree (child bounds stored axis by
-//! axis so that one node's four slab tests run as one SSE operation each,
-//! see `bvh_simd.rs`), whose leaves are blocks of at most [`MAX_LEAF`] = 4
-//! triangles stored lane by lane as `v0, e1, e2` (the form
-//! Möller–Trumbore wants), tested four at once. Memory: a 144-byte block
-//! plus 16 bytes of input indices per leaf (at most `n` leaves, about
-//! `n / 3.7` in practice), and fewer wide nodes than leaves, 128 bytes
-//! each: about 60 bytes per triangle in practice, `288 n` at worst; the
-//! binary tree (32 bytes a node) exists only during the build. Built by
-//! one thread; queries take `&self` and run on any number of threads.
-//! Traversal is iterative with a fixed stack sized from the tree's depth
-//! (see [`stack_fits`]), so it cannot overflow.
+//! collapsed into a flattened eight-wide tree, whose leaves are blocks of
+//! at most [`MAX_LEAF`] = 4 triangles stored lane by lane as `v0, e1, e2`
+//! (the form Möller–Trumbore wants), tested four at once.
 //!
-//! Rays visit children nearest first (sorted by slab entry distance),
-//! choose each axis's entry plane once per ray from the direction's sign,
-//! and prefetch every child they will visit as soon as its box is hit:
-//! on incoherent rays the tree outgrows the L2 cache and the cost is the
-//! cache misses, which prefetching overlaps. Figures:
+//! Memory, for `n` triangles in `L` leaves (`L <= n`; `n / 3.84` on the
+//! 100k-triangle torus of `benches/bvh.rs`) and `W` wide nodes (`W < L`,
+//! since every node has at least two children; `L / 3.85` on the torus):
+//! `160 L + 256 W` bytes, a 144-byte block and 16 bytes of input indices
+//! per leaf and 256 bytes per node; 59 bytes per triangle on the torus,
+//! `416 n` at worst. The binary tree (33 bytes a node, `2 n` nodes) exists
+//! only during the build. Built by one thread; queries take `&self` and
+//! run on any number of threads, each with a traversal stack of
+//! `SHALLOW` entries (768 bytes) on its own stack, `DEEP` for
+//! degenerate trees: sized from the tree's depth (see `stack_fits`), so
+//! it cannot overflow.
+//!
+//! Why this layout. On incoherent rays the cost is the chain of dependent
+//! loads from the root to the leaves (the tree outgrows the L2 cache at
+//! ~70k triangles), and even in cache a node's test is a chain of
+//! dependent operations (load, slab, compare, pick the next child) of
+//! some 50 cycles. Eight children a node (as Embree's BVH8, Wald et al.
+//! 2014) make the chain a third shorter than four did (depth 6 instead of
+//! 9 on the torus), and a node is exactly four cache lines: the children's
+//! bounds axis by axis (192 bytes, so that one AVX2 operation, or two SSE
+//! ones, does one plane of all eight slab tests), the eight child
+//! references, and per octant of ray directions the order to visit the
+//! children in. That order is the collapsed binary subtree's, each split
+//! visited lower child first when the ray goes up its axis, so a ray
+//! needs no sort: it goes on at once with the first child met and pushes
+//! the others met (AVX2: two permutations and one store, no loop; see
+//! `bvh_simd.rs`). The AVX2 kernels are chosen at run time
+//! (`is_x86_feature_detected!`, once per tree); the build targets the
+//! x86_64 baseline, where the same arithmetic runs as SSE, and gives the
+//! same answers bit for bit (the tests compare both paths). Each axis's
+//! entry plane is chosen once per ray from the direction's sign, and every
+//! child pushed is prefetched at once, so that its cache misses overlap
+//! the work on its siblings. A leaf of four triangles is tested in one
+//! pass without an early exit (the branch would be mispredicted). What
+//! was measured and rejected (two-block leaves, SAH-chosen smaller
+//! leaves, no prefetch, and, earlier, quantised nodes):
 //! `docs/bench/bvh-2026-12-13.md`.
+//!
+//! On exact ties (two triangles hit at the same `t`), which one
+//! [`Bvh::intersect`] reports depends on the visiting order and is
+//! unspecified, as it always was.
 //!
 //! Why binned SAH (Wald 2007, "On fast construction of SAH-based bounding
 //! volume hierarchies") rather than a Morton-ordered build (LBVH, Karras
@@ -30,7 +56,7 @@
 //! the SAH places splits by the probability that a random ray visits a
 //! child, while a Morton order splits at spatial-median bits whatever the
 //! triangles' sizes; LBVH buys build speed that this pipeline does not
-//! need (a 100k-triangle build takes ~80 ms of CPU, see `benches/bvh.rs`,
+//! need (a 100k-triangle build takes ~90 ms of CPU, see `benches/bvh.rs`,
 //! against seconds of ray casting).
 
 // Three-component vector arithmetic reads clearest indexed by axis.
@@ -42,7 +68,7 @@ use crate::error::{Error, Result};
 mod simd;
 use simd::{prefetch, F4};
 
-/// Largest number of triangles in a leaf: one [`Tri4`] block.
+/// Largest number of triangles in a leaf: one block of four.
 pub const MAX_LEAF: usize = 4;
 /// Bins per axis: 32 built 7% slower and traced no faster on the torus
 /// benchmark (docs/bench/bvh-2026-12-13.md).

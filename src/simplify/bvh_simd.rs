@@ -1,28 +1,39 @@
-//! Four `f32` lanes for the triangle tree's node and triangle tests: SSE
-//! registers on x86_64 (SSE2 is part of that architecture's baseline, so
-//! no CPU check is needed and no `-C target-cpu` either), plain arrays
-//! elsewhere. Both forms give bit-identical results: every operation is
-//! one IEEE-754 single-precision operation per lane, and `min`/`max`
-//! follow the SSE rule (the second operand when either is NaN), which the
-//! fallback spells out.
+//! The triangle tree's lane-parallel kernels. Four `f32` lanes ([`F4`])
+//! for the triangle tests and the portable node test: SSE registers on
+//! x86_64 (SSE2 is part of that architecture's baseline, so no CPU check
+//! is needed and no `-C target-cpu` either), plain arrays elsewhere. Eight
+//! AVX2 lanes for the node visit ([`visit8_avx2`]) and the whole ray
+//! traversal compiled with AVX2 ([`traverse_avx2`]), used only where
+//! [`avx2_available`] found AVX2 and FMA at run time (the tree asks once,
+//! when built). All forms give bit-identical results: every operation is
+//! one IEEE-754 single-precision operation per lane, in the same order in
+//! each form (no fused multiply-add, although FMA is enabled: Rust never
+//! contracts without being asked), and `min`/`max` follow the SSE rule
+//! (the second operand when either is NaN), which the fallback spells
+//! out and AVX shares. Also a cache prefetch hint, and the traversal
+//! stack ([`Stack`]).
 //!
-//! Also a cache prefetch hint, for the children a ray will visit next.
-//!
-//! Input and output: values only, no memory beyond the registers; any
+//! Input and output: values only, no memory beyond the registers and the
+//! caller's stack (`8 N + 8` bytes for a [`Stack`] of `N` entries); any
 //! thread.
 //!
 //! # Safety
 //!
 //! The only unsafe code of the tree lives here. Loads and stores go
-//! through `&[f32; 4]` / `&mut [f32; 4]`, so the 16 bytes they touch are
-//! valid, and the unaligned forms (`loadu`/`storeu`) need no alignment.
-//! A prefetch is a hint that never faults, and its addresses lie inside a
-//! live `&T` anyway.
-//! The arithmetic intrinsics need only SSE and SSE2, which every x86_64
+//! through `&[f32; 4]`, `&[f32; 8]` and the like, so the bytes they touch
+//! are valid, and the unaligned forms (`loadu`/`storeu`) need no
+//! alignment. A prefetch is a hint that never faults, and its addresses
+//! lie inside a live `&T` anyway.
+//! The four-lane intrinsics need only SSE and SSE2, which every x86_64
 //! CPU has (`target_feature = "sse2"` is on for every x86_64 target); the
 //! `cfg` below selects this path only there. Rust 1.87 made those
 //! arithmetic intrinsics safe to call; the crate's minimum (1.80) still
-//! needs the `unsafe` blocks, hence `allow(unused_unsafe)`.
+//! needs the `unsafe` blocks, hence `allow(unused_unsafe)`. The AVX2
+//! functions are `unsafe fn`s with `#[target_feature(enable =
+//! "avx2,fma")]`: their callers must have checked the CPU, which the tree
+//! does through the flag it sets from [`avx2_available`]. [`Stack`] keeps
+//! its entries uninitialised and reads only those below its length, all
+//! of which were written.
 
 #![allow(unused_unsafe)]
 
