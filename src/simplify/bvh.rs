@@ -126,6 +126,9 @@ pub struct Bvh {
     triangles: usize,
     /// Wide nodes on the longest root-to-leaf path.
     depth: usize,
+    /// The largest vertex coordinate magnitude, for the rounding
+    /// tolerance of [`Bvh::nearest`].
+    scale: f32,
     /// Whether this CPU runs AVX2 and FMA (checked once, at build): then
     /// queries take the eight-lane node test of `bvh_simd.rs`, else two
     /// four-lane SSE halves. Both give the same answers, bit for bit.
@@ -247,6 +250,10 @@ impl Bvh {
             ids,
             triangles: n,
             depth,
+            scale: positions
+                .iter()
+                .flatten()
+                .fold(0.0f32, |m, c| m.max(c.abs())),
             avx2: simd::avx2_available(),
         })
     }
@@ -288,11 +295,21 @@ impl Bvh {
         }
         let mut best_d2 = max_dist * max_dist;
         let mut best: Option<Hit> = None;
-        let mut stack = [(0u32, 0.0f32); N];
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (r, d2) = stack[sp];
+        // A triangle is skipped, before its exact (scalar, branchy)
+        // closest point, when the distance to its bounding box exceeds the
+        // best distance by more than `tol`: both that distance and the
+        // exact one are computed within a few ulps of the coordinates
+        // (`2^-20 scale` is eight of them), so a skipped triangle could
+        // not have been nearer, and the answer is unchanged.
+        let tol = self.scale.max(p.iter().fold(0.0f32, |m, c| m.max(c.abs()))) * (1.0 / 1048576.0);
+        let skip_above = |best_d2: f32| {
+            let r = best_d2.sqrt() + tol;
+            r * r
+        };
+        let mut skip = skip_above(best_d2);
+        let mut stack = simd::Stack::<N>::new();
+        stack.put(0, 0.0, true);
+        while let Some((r, d2)) = stack.pop() {
             if d2 > best_d2 {
                 continue;
             }
@@ -301,8 +318,10 @@ impl Bvh {
                 let (Some(b), Some(ids)) = (self.blocks.get(bi), self.ids.get(bi)) else {
                     continue;
                 };
+                let mut lower = [0.0f32; 4];
+                simd::tri_box_dist2(b, p, &mut lower);
                 for l in 0..4 {
-                    if ids[l] == PAD {
+                    if ids[l] == PAD || lower[l] > skip {
                         continue;
                     }
                     let t = b.lane(l);
@@ -311,6 +330,7 @@ impl Bvh {
                     let d2 = dot3(d, d);
                     if d2 <= best_d2 {
                         best_d2 = d2;
+                        skip = skip_above(d2);
                         best = Some(Hit {
                             tri: ids[l],
                             point: q,
@@ -335,7 +355,7 @@ impl Bvh {
                     self.prefetch(w.child[l]);
                 }
             }
-            sp = push_far_to_near(&mut stack, sp, &mut kids[..nk]);
+            push_far_to_near(&mut stack, &mut kids[..nk]);
         }
         best
     }
@@ -515,10 +535,9 @@ impl Bvh {
 }
 
 /// Sorts `kids` by distance (insertion sort: at most eight) and pushes
-/// them far to near, so that the nearest is popped first; returns the new
-/// stack length.
+/// them far to near, so that the nearest is popped first.
 #[inline(always)]
-fn push_far_to_near(stack: &mut [(u32, f32)], sp: usize, kids: &mut [(u32, f32)]) -> usize {
+fn push_far_to_near<const N: usize>(stack: &mut simd::Stack<N>, kids: &mut [(u32, f32)]) {
     for i in 1..kids.len() {
         let mut j = i;
         while j > 0 && kids[j - 1].1 < kids[j].1 {
@@ -526,14 +545,9 @@ fn push_far_to_near(stack: &mut [(u32, f32)], sp: usize, kids: &mut [(u32, f32)]
             j -= 1;
         }
     }
-    let mut sp = sp;
-    for &k in kids.iter() {
-        if let Some(s) = stack.get_mut(sp) {
-            *s = k;
-            sp += 1;
-        }
+    for &(r, d) in kids.iter() {
+        stack.put(r, d, true);
     }
-    sp
 }
 
 /// Marks an unused child slot of a [`Wide`] node.

@@ -214,7 +214,7 @@ pub use imp::{prefetch, F4};
 
 use std::mem::MaybeUninit;
 
-use super::{Bvh, Ray, RayHit, Wide};
+use super::{Bvh, Ray, RayHit, Tri4, Wide};
 
 /// What the slab test needs of a ray: its origin, the inverse of its
 /// direction, and per axis the index (0 min, 1 max) of the plane it
@@ -549,4 +549,25 @@ pub unsafe fn traverse_avx2<const N: usize>(
     on_hit: impl FnMut(RayHit) -> bool,
 ) {
     bvh.traverse_with::<false, N>(ray, tmax, shrink, on_hit)
+}
+
+/// Squared distances from `p` to the bounding boxes of a block's four
+/// triangles (`v0`, `v0 + e1`, `v0 + e2`): lower bounds of the squared
+/// distances to the triangles, up to rounding (see `Bvh::nearest`).
+/// Padding lanes give the distance to `v0` (zero edges).
+#[inline(always)]
+pub fn tri_box_dist2(b: &Tri4, p: [f32; 3], out: &mut [f32; 4]) {
+    let zero = F4::splat(0.0);
+    let mut d2 = zero;
+    for a in 0..3 {
+        let pa = F4::splat(p[a]);
+        let v0 = F4::load(&b.v0[a]);
+        let v1 = v0.add(F4::load(&b.e1[a]));
+        let v2 = v0.add(F4::load(&b.e2[a]));
+        let lo = v0.min(v1).min(v2);
+        let hi = v0.max(v1).max(v2);
+        let d = lo.sub(pa).max(pa.sub(hi)).max(zero);
+        d2 = d2.add(d.mul(d));
+    }
+    d2.store(out);
 }
