@@ -460,8 +460,9 @@ impl Bvh {
                 let bi = (cur & !LEAF) as usize;
                 if let Some(b) = self.blocks.get(bi) {
                     let (mask, h) = b.intersect(ray, *tmax);
-                    let ids = self.ids.get(bi).unwrap_or(&[PAD; 4]);
                     if mask != 0 {
+                        // Only a hit reads the ids, which live apart.
+                        let ids = self.ids.get(bi).unwrap_or(&[PAD; 4]);
                         if shrink {
                             // Report only the nearest lane: the others
                             // are beyond it, and so beyond the new tmax.
