@@ -558,7 +558,7 @@ const LEAF: u32 = 1 << 31;
 /// The id of a padding lane of a [`Tri4`].
 const PAD: u32 = u32::MAX;
 /// Traversal stack entries for the usual tree (a wide depth up to 13; a
-/// 100k-triangle SAH tree has about 7): the stack is initialised once per
+/// 100k-triangle SAH tree has 6): the stack is initialised once per
 /// query, and a deep tree's would cost more than some whole rays.
 const SHALLOW: usize = 96;
 /// Entries for any tree: a wide level descends at least one binary level,
