@@ -558,8 +558,8 @@ const LEAF: u32 = 1 << 31;
 /// The id of a padding lane of a [`Tri4`].
 const PAD: u32 = u32::MAX;
 /// Traversal stack entries for the usual tree (a wide depth up to 13; a
-/// 100k-triangle SAH tree has 6): the stack is initialised once per
-/// query, and a deep tree's would cost more than some whole rays.
+/// 100k-triangle SAH tree has 6), kept small so that a query's stack
+/// frame stays in a few cache lines; `DEEP` serves the rest.
 const SHALLOW: usize = 96;
 /// Entries for any tree: a wide level descends at least one binary level,
 /// and the binary depth is at most `MAX_DEPTH + 31` (the SAH cap, then
