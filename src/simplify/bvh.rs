@@ -4,25 +4,51 @@
 //!
 //! Input: triangle vertex positions as `f32` relative to an origin (see
 //! [`crate::scan::Origin`]). Output: a binary SAH tree, built and then
-//! collapsed into a flattened four-wide tree (child bounds stored axis by
-//! axis so that one node's four slab tests run as one SSE operation each,
-//! see `bvh_simd.rs`), whose leaves are blocks of at most [`MAX_LEAF`] = 4
-//! triangles stored lane by lane as `v0, e1, e2` (the form
-//! Möller–Trumbore wants), tested four at once. Memory: a 144-byte block
-//! plus 16 bytes of input indices per leaf (at most `n` leaves, about
-//! `n / 3.7` in practice), and fewer wide nodes than leaves, 128 bytes
-//! each: about 60 bytes per triangle in practice, `288 n` at worst; the
-//! binary tree (32 bytes a node) exists only during the build. Built by
-//! one thread; queries take `&self` and run on any number of threads.
-//! Traversal is iterative with a fixed stack sized from the tree's depth
-//! (see [`stack_fits`]), so it cannot overflow.
+//! collapsed into a flattened eight-wide tree, whose leaves are blocks of
+//! at most [`MAX_LEAF`] = 4 triangles stored lane by lane as `v0, e1, e2`
+//! (the form Möller–Trumbore wants), tested four at once.
 //!
-//! Rays visit children nearest first (sorted by slab entry distance),
-//! choose each axis's entry plane once per ray from the direction's sign,
-//! and prefetch every child they will visit as soon as its box is hit:
-//! on incoherent rays the tree outgrows the L2 cache and the cost is the
-//! cache misses, which prefetching overlaps. Figures:
+//! Memory, for `n` triangles in `L` leaves (`L <= n`; `n / 3.84` on the
+//! 100k-triangle torus of `benches/bvh.rs`) and `W` wide nodes (`W < L`,
+//! since every node has at least two children; `L / 3.85` on the torus):
+//! `160 L + 256 W` bytes, a 144-byte block and 16 bytes of input indices
+//! per leaf and 256 bytes per node; 59 bytes per triangle on the torus,
+//! `416 n` at worst. The binary tree (33 bytes a node, `2 n` nodes) exists
+//! only during the build. Built by one thread; queries take `&self` and
+//! run on any number of threads, each with a traversal stack of
+//! `SHALLOW` entries (768 bytes) on its own stack, `DEEP` for
+//! degenerate trees: sized from the tree's depth (see `stack_fits`), so
+//! it cannot overflow.
+//!
+//! Why this layout. On incoherent rays the cost is the chain of dependent
+//! loads from the root to the leaves (the tree outgrows the L2 cache at
+//! ~70k triangles), and even in cache a node's test is a chain of
+//! dependent operations (load, slab, compare, pick the next child) of
+//! some 50 cycles. Eight children a node (as Embree's BVH8, Wald et al.
+//! 2014) make the chain a third shorter than four did (depth 6 instead of
+//! 9 on the torus), and a node is exactly four cache lines: the children's
+//! bounds axis by axis (192 bytes, so that one AVX2 operation, or two SSE
+//! ones, does one plane of all eight slab tests), the eight child
+//! references, and per octant of ray directions the order to visit the
+//! children in. That order is the collapsed binary subtree's, each split
+//! visited lower child first when the ray goes up its axis, so a ray
+//! needs no sort: it goes on at once with the first child met and pushes
+//! the others met (AVX2: two permutations and one store, no loop; see
+//! `bvh_simd.rs`). The AVX2 kernels are chosen at run time
+//! (`is_x86_feature_detected!`, once per tree); the build targets the
+//! x86_64 baseline, where the same arithmetic runs as SSE, and gives the
+//! same answers bit for bit (the tests compare both paths). Each axis's
+//! entry plane is chosen once per ray from the direction's sign, and every
+//! child pushed is prefetched at once, so that its cache misses overlap
+//! the work on its siblings. A leaf of four triangles is tested in one
+//! pass without an early exit (the branch would be mispredicted). What
+//! was measured and rejected (two-block leaves, SAH-chosen smaller
+//! leaves, no prefetch, and, earlier, quantised nodes):
 //! `docs/bench/bvh-2026-12-13.md`.
+//!
+//! On exact ties (two triangles hit at the same `t`), which one
+//! [`Bvh::intersect`] reports depends on the visiting order and is
+//! unspecified, as it always was.
 //!
 //! Why binned SAH (Wald 2007, "On fast construction of SAH-based bounding
 //! volume hierarchies") rather than a Morton-ordered build (LBVH, Karras
@@ -30,7 +56,7 @@
 //! the SAH places splits by the probability that a random ray visits a
 //! child, while a Morton order splits at spatial-median bits whatever the
 //! triangles' sizes; LBVH buys build speed that this pipeline does not
-//! need (a 100k-triangle build takes ~80 ms of CPU, see `benches/bvh.rs`,
+//! need (a 100k-triangle build takes ~90 ms of CPU, see `benches/bvh.rs`,
 //! against seconds of ray casting).
 
 // Three-component vector arithmetic reads clearest indexed by axis.
@@ -42,7 +68,7 @@ use crate::error::{Error, Result};
 mod simd;
 use simd::{prefetch, F4};
 
-/// Largest number of triangles in a leaf: one [`Tri4`] block.
+/// Largest number of triangles in a leaf: one block of four.
 pub const MAX_LEAF: usize = 4;
 /// Bins per axis: 32 built 7% slower and traced no faster on the torus
 /// benchmark (docs/bench/bvh-2026-12-13.md).
@@ -90,7 +116,7 @@ pub struct RayHit {
 /// See the module documentation.
 #[derive(Debug, Clone)]
 pub struct Bvh {
-    /// The binary SAH tree collapsed to four children per node; node 0 is
+    /// The binary SAH tree collapsed to eight children per node; node 0 is
     /// the root.
     wide: Vec<Wide>,
     /// One block per leaf, in the order the collapse reaches the leaves.
@@ -100,6 +126,13 @@ pub struct Bvh {
     triangles: usize,
     /// Wide nodes on the longest root-to-leaf path.
     depth: usize,
+    /// The largest vertex coordinate magnitude, for the rounding
+    /// tolerance of [`Bvh::nearest`].
+    scale: f32,
+    /// Whether this CPU runs AVX2 and FMA (checked once, at build): then
+    /// queries take the eight-lane node test of `bvh_simd.rs`, else two
+    /// four-lane SSE halves. Both give the same answers, bit for bit.
+    avx2: bool,
 }
 
 impl Bvh {
@@ -140,6 +173,9 @@ impl Bvh {
         let bounds: Vec<Aabb> = tri_pos.iter().map(Aabb::of).collect();
         let mut order: Vec<u32> = (0..n as u32).collect();
         let mut nodes = Vec::with_capacity(2 * n.max(1));
+        // Per node, the axis its split orders its children along (left
+        // child lower): the wide nodes' visiting orders are read off it.
+        let mut axes: Vec<u8> = Vec::with_capacity(2 * n.max(1));
         let blank = Node {
             min: [0.0; 3],
             first: 0,
@@ -147,6 +183,7 @@ impl Bvh {
             count: 0,
         };
         nodes.push(blank);
+        axes.push(0);
         // Work items: (node, start, end, depth).
         let mut work = vec![(0usize, 0usize, n, 0usize)];
         while let Some((node, start, end, depth)) = work.pop() {
@@ -161,20 +198,28 @@ impl Bvh {
             // a node that fits one is always a leaf and a larger one is
             // always split. Past the depth cap (adversarial input only),
             // halving by index adds at most 31 levels.
+            // Halving by index keeps the order along the centroids'
+            // widest axis only roughly; the axis then only steers the
+            // visiting order, never the answers.
+            let halve = || (count / 2, cb.widest_axis());
             let split = if count <= MAX_LEAF {
                 None
             } else if depth >= MAX_DEPTH {
-                Some(count / 2)
+                Some(halve())
             } else {
                 // All centroids equal (duplicated triangles): halve by
                 // index so that leaves stay small.
-                sah_split(&mut order[start..end], &centroids, &bounds, &cb).or(Some(count / 2))
+                sah_split(&mut order[start..end], &centroids, &bounds, &cb)
+                    .or_else(|| Some(halve()))
             };
             match split {
-                Some(mid) => {
+                Some((mid, axis)) => {
                     let left = nodes.len();
                     nodes.push(blank);
                     nodes.push(blank);
+                    axes.push(0);
+                    axes.push(0);
+                    axes[node] = axis as u8;
                     nodes[node] = Node {
                         min: bb.min,
                         first: left as u32,
@@ -197,7 +242,7 @@ impl Bvh {
         let (wide, blocks, ids, depth) = if n == 0 {
             (Vec::new(), Vec::new(), Vec::new(), 0)
         } else {
-            collapse(&nodes, &order, &tri_pos)
+            collapse(&nodes, &axes, &order, &tri_pos)
         };
         Ok(Bvh {
             wide,
@@ -205,6 +250,11 @@ impl Bvh {
             ids,
             triangles: n,
             depth,
+            scale: positions
+                .iter()
+                .flatten()
+                .fold(0.0f32, |m, c| m.max(c.abs())),
+            avx2: simd::avx2_available(),
         })
     }
 
@@ -212,7 +262,7 @@ impl Bvh {
         self.triangles
     }
 
-    /// Nodes of the four-wide tree.
+    /// Nodes of the eight-wide tree.
     pub fn nodes(&self) -> usize {
         self.wide.len()
     }
@@ -238,18 +288,28 @@ impl Bvh {
     }
 
     /// [`Bvh::nearest`] with a stack of `N` entries, which must hold
-    /// `3 depth + 1` (see [`stack_fits`]).
+    /// `7 depth + 1` (see [`stack_fits`]).
     fn nearest_with<const N: usize>(&self, p: [f32; 3], max_dist: f32) -> Option<Hit> {
         if self.wide.is_empty() {
             return None;
         }
         let mut best_d2 = max_dist * max_dist;
         let mut best: Option<Hit> = None;
-        let mut stack = [(0u32, 0.0f32); N];
-        let mut sp = 1usize;
-        while sp > 0 {
-            sp -= 1;
-            let (r, d2) = stack[sp];
+        // A triangle is skipped, before its exact (scalar, branchy)
+        // closest point, when the distance to its bounding box exceeds the
+        // best distance by more than `tol`: both that distance and the
+        // exact one are computed within a few ulps of the coordinates
+        // (`2^-20 scale` is eight of them), so a skipped triangle could
+        // not have been nearer, and the answer is unchanged.
+        let tol = self.scale.max(p.iter().fold(0.0f32, |m, c| m.max(c.abs()))) * (1.0 / 1048576.0);
+        let skip_above = |best_d2: f32| {
+            let r = best_d2.sqrt() + tol;
+            r * r
+        };
+        let mut skip = skip_above(best_d2);
+        let mut stack = simd::Stack::<N>::new();
+        stack.put(0, 0.0, true);
+        while let Some((r, d2)) = stack.pop() {
             if d2 > best_d2 {
                 continue;
             }
@@ -258,8 +318,10 @@ impl Bvh {
                 let (Some(b), Some(ids)) = (self.blocks.get(bi), self.ids.get(bi)) else {
                     continue;
                 };
+                let mut lower = [0.0f32; 4];
+                simd::tri_box_dist2(b, p, &mut lower);
                 for l in 0..4 {
-                    if ids[l] == PAD {
+                    if ids[l] == PAD || lower[l] > skip {
                         continue;
                     }
                     let t = b.lane(l);
@@ -268,6 +330,7 @@ impl Bvh {
                     let d2 = dot3(d, d);
                     if d2 <= best_d2 {
                         best_d2 = d2;
+                        skip = skip_above(d2);
                         best = Some(Hit {
                             tri: ids[l],
                             point: q,
@@ -281,26 +344,18 @@ impl Bvh {
             let Some(w) = self.wide.get(r as usize) else {
                 continue;
             };
-            let mut d2 = F4::splat(0.0);
-            for a in 0..3 {
-                let pa = F4::splat(p[a]);
-                let below = F4::load(&w.bounds[0][a]).sub(pa);
-                let above = pa.sub(F4::load(&w.bounds[1][a]));
-                let d = below.max(above).max(F4::splat(0.0));
-                d2 = d2.add(d.mul(d));
-            }
-            let mut dist = [0.0f32; 4];
-            d2.store(&mut dist);
-            let mut kids = [(0u32, 0.0f32); 4];
+            let mut dist = [0.0f32; 8];
+            simd::box_dist2(w, p, &mut dist);
+            let mut kids = [(0u32, 0.0f32); 8];
             let mut nk = 0;
-            for l in 0..4 {
+            for l in 0..8 {
                 if w.child[l] != EMPTY && dist[l] <= best_d2 {
                     kids[nk] = (w.child[l], dist[l]);
                     nk += 1;
                     self.prefetch(w.child[l]);
                 }
             }
-            sp = push_far_to_near(&mut stack, sp, &mut kids[..nk]);
+            push_far_to_near(&mut stack, &mut kids[..nk]);
         }
         best
     }
@@ -337,7 +392,7 @@ impl Bvh {
         });
     }
 
-    /// Front-to-back traversal of the four-wide tree; `on_hit` is called
+    /// Front-to-back traversal of the eight-wide tree; `on_hit` is called
     /// with each hit closer than the current `tmax` (which then shrinks to
     /// it, unless `shrink` is false: then every hit is reported) and stops
     /// the traversal by returning true.
@@ -349,17 +404,30 @@ impl Bvh {
         shrink: bool,
         on_hit: impl FnMut(RayHit) -> bool,
     ) {
-        if stack_fits(SHALLOW, self.depth) {
-            self.traverse_with::<SHALLOW>(ray, tmax, shrink, on_hit);
+        let shallow = stack_fits(SHALLOW, self.depth);
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where `simd::avx2_available`
+            // found AVX2 and FMA on this CPU.
+            unsafe {
+                if shallow {
+                    simd::traverse_avx2::<SHALLOW>(self, ray, tmax, shrink, on_hit);
+                } else {
+                    simd::traverse_avx2::<DEEP>(self, ray, tmax, shrink, on_hit);
+                }
+            }
+        } else if shallow {
+            self.traverse_with::<false, SHALLOW>(ray, tmax, shrink, on_hit);
         } else {
-            self.traverse_with::<DEEP>(ray, tmax, shrink, on_hit);
+            self.traverse_with::<false, DEEP>(ray, tmax, shrink, on_hit);
         }
     }
 
     /// [`Bvh::traverse`] with a stack of `N` entries, which must hold
-    /// `3 depth + 1` (see [`stack_fits`]).
-    #[inline]
-    fn traverse_with<const N: usize>(
+    /// `7 depth + 1` (see [`stack_fits`]); `AVX` picks the node test, and
+    /// is true only inside `simd::traverse_avx2`, which enables the
+    /// instructions it needs.
+    #[inline(always)]
+    fn traverse_with<const AVX: bool, const N: usize>(
         &self,
         ray: &Ray,
         tmax: &mut f32,
@@ -369,24 +437,32 @@ impl Bvh {
         if self.wide.is_empty() {
             return;
         }
-        let o = ray.origin;
-        let inv = ray.dir.map(|c| 1.0 / c);
+        // A zero direction component gives an infinite inverse: the slab
+        // distances are then infinite (culling only when the origin lies
+        // outside that slab, as it should) or NaN where the origin lies on
+        // a slab plane, which the node test never lets cull.
+        let rcp = ray.dir.map(|c| 1.0 / c);
         // Per axis, which of `bounds[0]` (min) and `bounds[1]` (max) the
         // ray enters a slab through: the planes are picked once per ray
-        // instead of ordering each pair of slab distances per node.
-        let near = inv.map(|c| usize::from(c.is_sign_negative()));
-        let org = o.map(F4::splat);
-        let rcp = inv.map(F4::splat);
-        let mut stack = [(0u32, 0.0f32); N];
-        let mut sp = 0usize;
+        // instead of ordering each pair of slab distances per node, and
+        // the same signs pick the node's visiting order.
+        let near = rcp.map(|c| usize::from(c.is_sign_negative()));
+        let octant = near[0] | near[1] << 1 | near[2] << 2;
+        let slab = simd::Slab {
+            org: ray.origin,
+            rcp,
+            near,
+        };
+        let mut stack = simd::Stack::<N>::new();
         let mut cur = 0u32;
         loop {
             if cur & LEAF != 0 {
                 let bi = (cur & !LEAF) as usize;
                 if let Some(b) = self.blocks.get(bi) {
                     let (mask, h) = b.intersect(ray, *tmax);
-                    let ids = self.ids.get(bi).unwrap_or(&[PAD; 4]);
                     if mask != 0 {
+                        // Only a hit reads the ids, which live apart.
+                        let ids = self.ids.get(bi).unwrap_or(&[PAD; 4]);
                         if shrink {
                             // Report only the nearest lane: the others
                             // are beyond it, and so beyond the new tmax.
@@ -410,45 +486,33 @@ impl Bvh {
                     }
                 }
             } else if let Some(w) = self.wide.get(cur as usize) {
-                // Four slab tests side by side (Kay and Kajiya 1986). `max`
-                // and `min` return their second operand for a NaN (a ray
-                // lying in a slab plane, `0 * inf`), so NaN never culls.
-                let mut tn = F4::splat(0.0);
-                let mut tf = F4::splat(*tmax);
-                for a in 0..3 {
-                    let lo = F4::load(&w.bounds[near[a] & 1][a]);
-                    let hi = F4::load(&w.bounds[(near[a] & 1) ^ 1][a]);
-                    tn = lo.sub(org[a]).mul(rcp[a]).max(tn);
-                    tf = hi.sub(org[a]).mul(rcp[a]).min(tf);
-                }
-                // Empty slots have inverted bounds and never pass.
-                let mask = tn.le(tf);
-                let mut tns = [0.0f32; 4];
-                tn.store(&mut tns);
-                let mut kids = [(0u32, 0.0f32); 4];
-                let mut nk = 0;
-                for l in 0..4 {
-                    if mask & (1 << l) != 0 {
-                        kids[nk] = (w.child[l], tns[l]);
-                        nk += 1;
-                        // Incoherent rays are bound by cache misses (the
-                        // tree outgrows L2 at ~70k triangles): start every
-                        // line of every child now rather than one by one
-                        // when each is reached.
-                        self.prefetch(w.child[l]);
+                let before = stack.len();
+                let next = if AVX {
+                    // SAFETY: `AVX` is true only when called from
+                    // `simd::traverse_avx2`, whose caller checked the CPU.
+                    unsafe { simd::visit8_avx2(w, &slab, *tmax, octant, &mut stack) }
+                } else {
+                    simd::visit8_sse(w, &slab, *tmax, octant, &mut stack)
+                };
+                // Incoherent rays are bound by cache misses (the tree
+                // outgrows L2 at ~70k triangles): start every line of
+                // every child pushed now rather than one by one when each
+                // is reached.
+                for k in 0..stack.len() - before {
+                    if let Some(r) = stack.peek(k) {
+                        self.prefetch(r);
                     }
                 }
-                if nk > 0 {
-                    sp = push_far_to_near(&mut stack, sp, &mut kids[..nk]);
+                if let Some(next) = next {
+                    cur = next;
+                    continue;
                 }
             }
             // Pop the nearest pending child still in front of tmax.
             loop {
-                if sp == 0 {
+                let Some((r, t)) = stack.pop() else {
                     return;
-                }
-                sp -= 1;
-                let (r, t) = stack[sp];
+                };
                 if t <= *tmax {
                     cur = r;
                     break;
@@ -471,11 +535,10 @@ impl Bvh {
     }
 }
 
-/// Sorts `kids` by distance (insertion sort: at most four) and pushes them
-/// far to near, so that the nearest is popped first; returns the new
-/// stack length.
+/// Sorts `kids` by distance (insertion sort: at most eight) and pushes
+/// them far to near, so that the nearest is popped first.
 #[inline(always)]
-fn push_far_to_near(stack: &mut [(u32, f32)], sp: usize, kids: &mut [(u32, f32)]) -> usize {
+fn push_far_to_near<const N: usize>(stack: &mut simd::Stack<N>, kids: &mut [(u32, f32)]) {
     for i in 1..kids.len() {
         let mut j = i;
         while j > 0 && kids[j - 1].1 < kids[j].1 {
@@ -483,14 +546,9 @@ fn push_far_to_near(stack: &mut [(u32, f32)], sp: usize, kids: &mut [(u32, f32)]
             j -= 1;
         }
     }
-    let mut sp = sp;
-    for &k in kids.iter() {
-        if let Some(s) = stack.get_mut(sp) {
-            *s = k;
-            sp += 1;
-        }
+    for &(r, d) in kids.iter() {
+        stack.put(r, d, true);
     }
-    sp
 }
 
 /// Marks an unused child slot of a [`Wide`] node.
@@ -499,31 +557,41 @@ const EMPTY: u32 = u32::MAX;
 const LEAF: u32 = 1 << 31;
 /// The id of a padding lane of a [`Tri4`].
 const PAD: u32 = u32::MAX;
-/// Traversal stack entries for the usual tree (a wide depth up to 21; a
-/// 100k-triangle SAH tree has about 12): the stack is initialised once per
-/// query, and a deep tree's would cost more than some whole rays.
-const SHALLOW: usize = 64;
+/// Traversal stack entries for the usual tree (a wide depth up to 13; a
+/// 100k-triangle SAH tree has 6), kept small so that a query's stack
+/// frame stays in a few cache lines; `DEEP` serves the rest.
+const SHALLOW: usize = 96;
 /// Entries for any tree: a wide level descends at least one binary level,
 /// and the binary depth is at most `MAX_DEPTH + 31` (the SAH cap, then
 /// halving by index).
-const DEEP: usize = 3 * (MAX_DEPTH + 31) + 1;
+const DEEP: usize = 7 * (MAX_DEPTH + 31) + 1;
 
 /// Whether a stack of `n` entries serves a tree of wide depth `depth`: a
 /// query visits one node per level, popping one entry and pushing at most
-/// four, so it holds at most `3 depth + 1` entries.
+/// eight, so it holds at most `7 depth + 1` entries.
 const fn stack_fits(n: usize, depth: usize) -> bool {
-    3 * depth < n
+    7 * depth < n
 }
 
-/// A node of the four-wide tree: the bounds of its four children
+/// A node of the eight-wide tree: the bounds of its eight children
 /// (`bounds[0]` the minima, `bounds[1]` the maxima), axis by axis, in
-/// structure-of-arrays form, so one node is two cache lines.
+/// structure-of-arrays form so that one AVX operation (or two SSE ones)
+/// tests all eight slabs of an axis; then the children and, per octant
+/// of ray directions, the order to visit them in. 256 bytes, four whole
+/// cache lines.
 #[derive(Debug, Clone, Copy)]
 #[repr(C, align(64))]
 struct Wide {
-    bounds: [[[f32; 4]; 3]; 2],
+    bounds: [[[f32; 8]; 3]; 2],
     /// A node index, `LEAF | block index`, or [`EMPTY`].
-    child: [u32; 4],
+    child: [u32; 8],
+    /// Indexed by the octant `s0 | s1 << 1 | s2 << 2` (`sa` set where the
+    /// direction's component `a` is negative): eight 4-bit slot numbers,
+    /// the first to visit in the low bits. The order is that of the
+    /// collapsed binary subtree, each split visited lower child first when
+    /// the ray goes up its axis (Embree's BVH8 does the same instead of
+    /// sorting by distance); slots past the last child name an empty one.
+    order: [u32; 8],
 }
 
 /// Up to four triangles of a leaf, lane by lane in the form
@@ -619,12 +687,11 @@ impl Tri4 {
         let sz = oz.sub(v0z);
         let u = sx.mul(px).add(sy.mul(py)).add(sz.mul(pz)).mul(inv);
         // The comparisons are false for NaN, so a zero determinant
-        // (0 * inf) never passes. Most blocks a ray reaches miss on u
-        // already: stop there.
+        // (0 * inf) never passes. No early exit on u: whether a block
+        // passes it is a coin toss that the branch predictor loses, and
+        // the mispredictions cost more than finishing the test (10 % of
+        // a ray on the 10k-triangle torus).
         let mut mask = F4::splat(1e-20).le(det.abs()) & zero.le(u) & u.le(one);
-        if mask == 0 {
-            return (0, h);
-        }
         // q = s x e1, v = (d . q) / det, t = (e2 . q) / det
         let qx = sy.mul(e1z).sub(sz.mul(e1y));
         let qy = sz.mul(e1x).sub(sx.mul(e1z));
@@ -639,24 +706,27 @@ impl Tri4 {
     }
 }
 
-/// Collapses the binary tree into a four-wide one (Wald et al. 2008,
-/// "Getting rid of packets"): each wide node takes a binary node's
-/// children and keeps opening the largest interior one until it holds four.
-/// Halving the depth halves the dependent node fetches of a ray, which
-/// dominate its cost once the tree outgrows the caches. Each leaf becomes
-/// one [`Tri4`] block (a leaf larger than a block, only possible past the
-/// depth cap, is cut into a small binary tree of blocks first).
+/// Collapses the binary tree into an eight-wide one (Wald et al. 2008,
+/// "Getting rid of packets"; eight wide as in Embree's BVH8, Wald et al.
+/// 2014): each wide node takes a binary node's children and keeps opening
+/// the largest interior one until it holds eight. Cutting the depth cuts
+/// the dependent node fetches of a ray, which dominate its cost once the
+/// tree outgrows the caches. Each leaf becomes one [`Tri4`] block (a leaf
+/// larger than a block, only possible past the depth cap, is cut into a
+/// small binary tree of blocks first).
 fn collapse(
     nodes: &[Node],
+    axes: &[u8],
     order: &[u32],
     tri_pos: &[[[f32; 3]; 3]],
 ) -> (Vec<Wide>, Vec<Tri4>, Vec<[u32; 4]>, usize) {
-    let mut wide = Vec::with_capacity(nodes.len() / 2 + 1);
+    let mut wide = Vec::with_capacity(nodes.len() / 4 + 1);
     let mut blocks = Vec::with_capacity(nodes.len() / 2 + 1);
     let mut ids = Vec::with_capacity(nodes.len() / 2 + 1);
     let empty = Wide {
-        bounds: [[[f32::INFINITY; 4]; 3], [[f32::NEG_INFINITY; 4]; 3]],
-        child: [EMPTY; 4],
+        bounds: [[[f32::INFINITY; 8]; 3], [[f32::NEG_INFINITY; 8]; 3]],
+        child: [EMPTY; 8],
+        order: [visit_order(&[0]); 8],
     };
     let Some(root) = nodes.first() else {
         return (wide, blocks, ids, 0);
@@ -693,7 +763,7 @@ fn collapse(
         depth = depth.max(d);
         let l = nodes[bin].first as usize;
         let mut kids: Vec<usize> = vec![l, l + 1];
-        while kids.len() < 4 {
+        while kids.len() < 8 {
             let best = kids
                 .iter()
                 .enumerate()
@@ -709,6 +779,9 @@ fn collapse(
             kids.push(f + 1);
         }
         let mut w = empty;
+        for (octant, o) in w.order.iter_mut().enumerate() {
+            *o = subtree_order(nodes, axes, bin, &kids, octant);
+        }
         for (slot, &k) in kids.iter().enumerate() {
             let n = nodes[k];
             for a in 0..3 {
@@ -727,6 +800,52 @@ fn collapse(
         wide[wi] = w;
     }
     (wide, blocks, ids, depth)
+}
+
+/// The slots of `kids` (binary nodes under `bin`, covering it) in the
+/// order a ray of direction `octant` (see [`Wide::order`]) meets them
+/// when each split's lower child comes first along its axis when the ray
+/// goes up that axis, packed as [`Wide::order`] wants.
+fn subtree_order(nodes: &[Node], axes: &[u8], bin: usize, kids: &[usize], octant: usize) -> u32 {
+    let mut seq = [7usize; 8];
+    let mut len = 0;
+    // A binary subtree with at most eight leaves holds at most 15 nodes,
+    // and this depth-first walk keeps at most one pending sibling per
+    // level.
+    let mut todo = [0usize; 16];
+    todo[0] = bin;
+    let mut sp = 1;
+    while sp > 0 {
+        sp -= 1;
+        let b = todo[sp];
+        if let Some(slot) = kids.iter().position(|&k| k == b) {
+            if let Some(s) = seq.get_mut(len) {
+                *s = slot;
+                len += 1;
+            }
+            continue;
+        }
+        let f = nodes[b].first as usize;
+        let down = (octant >> axes.get(b).copied().unwrap_or(0)) & 1 != 0;
+        // Last pushed, first visited.
+        let pair = if down { [f, f + 1] } else { [f + 1, f] };
+        for c in pair {
+            if let Some(t) = todo.get_mut(sp) {
+                *t = c;
+                sp += 1;
+            }
+        }
+    }
+    visit_order(&seq[..len])
+}
+
+/// Packs slot numbers, first to visit in the low bits (see
+/// [`Wide::order`]); positions past `seq` name slot 7, which is empty
+/// whenever `seq` holds fewer than eight.
+fn visit_order(seq: &[usize]) -> u32 {
+    (0..8).fold(0, |o, k| {
+        o | (seq.get(k).copied().unwrap_or(7) as u32 & 7) << (4 * k)
+    })
 }
 
 /// The closest point of a triangle (`v0, e1, e2`) to `p` and its
@@ -786,8 +905,8 @@ pub fn closest_on_triangle(p: [f32; 3], t: &[[f32; 3]; 3]) -> ([f32; 3], [f32; 3
 }
 
 /// Binned SAH split of `order` (Wald 2007): partitions it in place and
-/// returns the size of the left part, or `None` when the centroids do not
-/// spread. A child costs its area times its number of [`Tri4`] blocks
+/// returns the size of the left part and the split axis, or `None` when
+/// the centroids do not spread. A child costs its area times its number of [`Tri4`] blocks
 /// rather than of triangles, since a block is tested as one (as Embree's
 /// builders weigh multi-triangle leaves, Wald et al. 2014), which
 /// favours children that fill their blocks.
@@ -796,7 +915,7 @@ fn sah_split(
     centroids: &[[f32; 3]],
     bounds: &[Aabb],
     cb: &Aabb,
-) -> Option<usize> {
+) -> Option<(usize, usize)> {
     let n = order.len();
     let mut best: Option<(f32, usize, f32)> = None; // (cost, axis, split position)
     for axis in 0..3 {
@@ -841,6 +960,7 @@ fn sah_split(
     // Only nodes too big for one leaf get here, so the split is taken
     // whatever its cost; the cost only chooses among splits.
     let (_, axis, pos) = best?;
+    let found = axis;
     let lo = cb.min[axis];
     let scale = BINS as f32 / (cb.max[axis] - lo);
     let bin_of = |t: u32| (((centroids[t as usize][axis] - lo) * scale) as usize).min(BINS - 1);
@@ -855,7 +975,7 @@ fn sah_split(
             order.swap(i, j);
         }
     }
-    (i > 0 && i < n).then_some(i)
+    (i > 0 && i < n).then_some((i, found))
 }
 
 /// Blocks of [`MAX_LEAF`] that `n` triangles fill, as the SAH weight.
@@ -895,6 +1015,17 @@ impl Aabb {
             self.max[a] = self.max[a].max(b.max[a]);
         }
     }
+    /// The axis of the largest extent (0 for an empty box).
+    fn widest_axis(&self) -> usize {
+        let d = sub3(self.max, self.min);
+        if d[1] > d[0] && d[1] >= d[2] {
+            1
+        } else if d[2] > d[0] && d[2] > d[1] {
+            2
+        } else {
+            0
+        }
+    }
     fn area(&self) -> f32 {
         let d = sub3(self.max, self.min);
         if d[0] < 0.0 {
@@ -927,4 +1058,163 @@ pub(crate) fn cross3(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
         a[2] * b[0] - a[0] * b[2],
         a[0] * b[1] - a[1] * b[0],
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// splitmix64, uniform in [0, 1).
+    struct Rng(u64);
+    impl Rng {
+        fn f32(&mut self) -> f32 {
+            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            ((z ^ (z >> 31)) >> 40) as f32 / (1u64 << 24) as f32
+        }
+    }
+
+    /// Small random triangles in a 10-unit cube, overlapping and
+    /// intersecting; every vertex coordinate is a multiple of 1/64 so that
+    /// rays can start exactly on box planes.
+    fn soup(n: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
+        let mut rng = Rng(seed);
+        let snap = |x: f32| (x * 64.0).round() / 64.0;
+        let mut pos = Vec::new();
+        let mut tris = Vec::new();
+        for i in 0..n {
+            let c = [0, 1, 2].map(|_| rng.f32() * 10.0);
+            for _ in 0..3 {
+                pos.push([0, 1, 2].map(|a| snap(c[a] + rng.f32() - 0.5)));
+            }
+            let b = 3 * i as u32;
+            tris.push([b, b + 1, b + 2]);
+        }
+        (pos, tris)
+    }
+
+    /// Copies of `bvh` forced onto the four-lane SSE (or portable) path.
+    fn portable(bvh: &Bvh) -> Bvh {
+        let mut b = bvh.clone();
+        b.avx2 = false;
+        b
+    }
+
+    /// Rays of every kind the traversal special-cases: general ones,
+    /// directions with one or two zero components (infinite inverses),
+    /// negative zeros, and origins lying exactly on vertex coordinates
+    /// (hence on box planes, where a zero component gives `0 * inf`).
+    fn rays(pos: &[[f32; 3]], count: usize, seed: u64) -> Vec<Ray> {
+        let mut rng = Rng(seed);
+        (0..count)
+            .map(|i| {
+                let mut o = [0, 1, 2].map(|_| rng.f32() * 10.0);
+                let mut d = [0, 1, 2].map(|_| rng.f32() - 0.5);
+                match i % 5 {
+                    1 => d[i % 3] = 0.0,
+                    2 => {
+                        d[i % 3] = -0.0;
+                        d[(i + 1) % 3] = 0.0;
+                    }
+                    3 => o = pos[(i * 7) % pos.len()],
+                    4 => {
+                        o[i % 3] = pos[(i * 11) % pos.len()][i % 3];
+                        d[i % 3] = 0.0;
+                    }
+                    _ => {}
+                }
+                Ray { origin: o, dir: d }
+            })
+            .collect()
+    }
+
+    fn sorted(hits: &[RayHit]) -> Vec<(u32, u32, u32, u32)> {
+        let mut v: Vec<_> = hits
+            .iter()
+            .map(|h| (h.tri, h.t.to_bits(), h.u.to_bits(), h.v.to_bits()))
+            .collect();
+        v.sort_unstable();
+        v
+    }
+
+    /// The portable path on its own against brute force (one
+    /// single-triangle tree per triangle, also portable), and, where this
+    /// CPU has AVX2, the AVX2 path against the portable one bit for bit:
+    /// the AVX2 kernels must be the same arithmetic in wider registers.
+    #[test]
+    fn portable_and_avx2_paths_agree_with_brute_force() {
+        let (pos, tris) = soup(1500, 3);
+        let bvh = Bvh::build(&pos, &tris).unwrap();
+        let sse = portable(&bvh);
+        let singles: Vec<Bvh> = tris
+            .iter()
+            .map(|t| portable(&Bvh::build(&pos, std::slice::from_ref(t)).unwrap()))
+            .collect();
+        let (mut all_sse, mut all_avx) = (Vec::new(), Vec::new());
+        let mut hit_rays = 0;
+        for ray in rays(&pos, 400, 4) {
+            let tmax = 20.0;
+            let brute: Vec<RayHit> = singles
+                .iter()
+                .filter_map(|one| one.intersect(&ray, tmax))
+                .collect();
+            let bmin = brute.iter().map(|h| h.t).fold(f32::INFINITY, f32::min);
+            sse.all_hits(&ray, tmax, &mut all_sse);
+            assert_eq!(all_sse.len(), brute.len(), "all_hits {ray:?}");
+            match sse.intersect(&ray, tmax) {
+                Some(h) => {
+                    hit_rays += 1;
+                    assert_eq!(h.t.to_bits(), bmin.to_bits(), "{ray:?}");
+                    assert!(sse.occluded(&ray, tmax));
+                }
+                None => {
+                    assert!(brute.is_empty(), "{ray:?}");
+                    assert!(!sse.occluded(&ray, tmax));
+                }
+            }
+            if bvh.avx2 {
+                assert_eq!(bvh.intersect(&ray, tmax), sse.intersect(&ray, tmax));
+                assert_eq!(bvh.occluded(&ray, tmax), sse.occluded(&ray, tmax));
+                bvh.all_hits(&ray, tmax, &mut all_avx);
+                assert_eq!(sorted(&all_avx), sorted(&all_sse));
+            }
+        }
+        assert!(hit_rays > 50, "test rays should hit: {hit_rays}");
+    }
+
+    /// The deep-tree stack (see [`stack_fits`]) on the portable path:
+    /// triangles in the planes `x = 1.08^i` give a tree past the depth
+    /// cap; from between planes `k` and `k + 1` along +x the first hit is
+    /// plane `k + 1` and every plane beyond is hit.
+    #[test]
+    fn portable_path_deep_tree() {
+        let n = 1000;
+        let mut pos = Vec::new();
+        let mut tris = Vec::new();
+        for i in 0..n {
+            let x = 1.08f32.powi(i);
+            let b = pos.len() as u32;
+            pos.extend([[x, -1.0, -1.0], [x, 2.0, -1.0], [x, -1.0, 2.0]]);
+            tris.push([b, b + 1, b + 2]);
+        }
+        let bvh = Bvh::build(&pos, &tris).unwrap();
+        assert!(!stack_fits(SHALLOW, bvh.depth()), "depth {}", bvh.depth());
+        let sse = portable(&bvh);
+        let mut all = Vec::new();
+        for k in (0..n - 1).step_by(7) {
+            let ray = Ray {
+                origin: [1.08f32.powi(k) * 1.04, 0.1, 0.2],
+                dir: [1.0, 0.0, 0.0],
+            };
+            let hit = sse.intersect(&ray, f32::INFINITY).unwrap();
+            assert_eq!(hit.tri, k as u32 + 1);
+            sse.all_hits(&ray, f32::INFINITY, &mut all);
+            assert_eq!(all.len(), (n - 1 - k) as usize);
+            if bvh.avx2 {
+                assert_eq!(bvh.intersect(&ray, f32::INFINITY), Some(hit));
+            }
+        }
+    }
 }
