@@ -13,11 +13,12 @@
 //! every shared edge give at four points along it.
 //!
 //! Memory: the pipeline's bound (see [`crate::pipeline`]), the tiles
-//! ([`super::layout::ACCUMULATOR_BYTES`] per texel), the locator (see
-//! [`super::locate`]), the splats of one batch in flight (`24` bytes per
-//! point and seam target) and one finished page at a time (`4 R^2` bytes
-//! per tile) plus the pages kept for the writer (`4` bytes per texel):
-//! nothing grows with the number of points. Threads: the pipeline parses on
+//! ([`super::layout::ACCUMULATOR_BYTES`] = 20 bytes per texel: 16 while
+//! accumulating, 4 for the encoded pages kept for the writer), the locator
+//! (see [`super::locate`]), the routing buckets ([`super::route`]: 28
+//! bytes x 8192 points per 2048 triangles) and the splats of the buckets in
+//! flight (`24` bytes per point and seam target): nothing grows with the
+//! number of points. Threads: the pipeline parses on
 //! the rayon pool; the caller's thread receives batches and fans location
 //! and splatting out to the pool.
 

@@ -29,9 +29,9 @@ use crate::format::TileAddress;
 pub const MAX_TILE_RES: u16 = 256;
 
 /// Bytes of bake memory per texel: the accumulated normal (or height) and
-/// weight, four `f32`. The encoded OCT16 texel (4 bytes) is written page by
-/// page into the output as each page is finished.
-pub const ACCUMULATOR_BYTES: u64 = 16;
+/// weight, four `f32` (16), and the encoded OCT16 texel the pages hold
+/// until they are written (4).
+pub const ACCUMULATOR_BYTES: u64 = 20;
 
 /// How tiles are sized.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -309,16 +309,22 @@ impl Locator {
             if inside {
                 best_d2 = best_d2.min(h2);
             }
+            let l = Location {
+                tri: t,
+                dist2: bound,
+                u,
+                v,
+                height: h,
+            };
             if n_kept < MAX_KEPT {
-                let l = Location {
-                    tri: t,
-                    dist2: bound,
-                    u,
-                    v,
-                    height: h,
-                };
                 kept[n_kept] = (l, bound, inside);
                 n_kept += 1;
+            } else if let Some(worst) = kept
+                .iter_mut()
+                .max_by(|a, b| a.1.total_cmp(&b.1))
+                .filter(|w| w.1 > bound)
+            {
+                *worst = (l, bound, inside);
             }
         }
         let mut best: Option<Location> = None;
@@ -381,9 +387,10 @@ const EMPTY_LOCATION: Location = Location {
     height: 0.0,
 };
 
-/// Candidates kept per query (a cell lists about 30 triangles; those in
-/// reach of one point are far fewer).
-const MAX_KEPT: usize = 64;
+/// Candidates kept per query (a cell lists about 30 triangles). When more
+/// are in reach, the one with the largest bound makes room, so the nearest
+/// is never lost; only seam targets beyond the first 32 can be.
+const MAX_KEPT: usize = 32;
 
 /// Whether a candidate's tile square, grown by its margin, holds the
 /// projection (then the point's footprint reaches that tile).

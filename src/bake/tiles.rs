@@ -4,7 +4,7 @@
 //! Input: [`Splat`]s (a triangle, continuous texel coordinates and a value:
 //! a normal, or a height above the triangle's plane). Output: per tile,
 //! `R x R` unit object-space normals, OCT16-encoded as the format stores
-//! them. Memory: [`super::layout::ACCUMULATOR_BYTES`] (16) per texel, plus
+//! them. Memory: 16 bytes per texel (four `f32`), plus
 //! per filling thread one pull-push pyramid of `16 x 4/3 R^2` bytes.
 //! Threads: splats are applied by shards (disjoint triangle ranges, so
 //! disjoint texels) on the rayon pool; filling runs tile by tile on the pool.

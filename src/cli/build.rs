@@ -72,7 +72,7 @@ pub struct BakeArgs {
     /// coarser if needed to fit --memory-budget.
     #[arg(long)]
     pub texel_size: Option<f64>,
-    /// Bytes the tiles may take while baking (16 per texel); suffixes K, M, G.
+    /// Bytes the tiles may take while baking (20 per texel); suffixes K, M, G.
     #[arg(long, default_value = "2G", value_parser = parse_bytes)]
     pub memory_budget: u64,
     /// Points farther than this from the mesh, in cells, are not splatted.
