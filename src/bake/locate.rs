@@ -23,9 +23,10 @@
 //! distance test bounds).
 //!
 //! Structure: a uniform grid of cell `g` (the mesh's cell size), hashed;
-//! each occupied cell lists every triangle whose box grown by `d` overlaps
-//! it and whose plane passes within `d + g sqrt(3) / 2` of its centre. A
-//! query reads one cell, so it sees every triangle within `d` of the point.
+//! each occupied cell lists every triangle within `d + g sqrt(3) / 2` of
+//! its centre (the reach plus the farthest a point of the cell can be from
+//! the centre). A query reads one cell, so it sees every triangle within
+//! `d` of the point.
 //! Memory: `76 T` bytes of triangle records, `4` bytes per (cell, triangle)
 //! entry (about `30 T` entries when `d = g` and edges are about `g`), and
 //! `16` bytes per hash slot (`2x` the occupied cells). Built on the calling
@@ -209,7 +210,12 @@ impl Locator {
                         for x in c0.x as i64..=c1.x as i64 {
                             let centre = self.origin
                                 + (Vec3::new(x as f32, y as f32, z as f32) + 0.5) * cell;
-                            if tri.n.dot(centre - tri.v0).abs() > reach {
+                            // The plane test is the cheap reject; the exact
+                            // distance also drops the cells near the plane
+                            // but beside the triangle (the box's corners).
+                            if tri.n.dot(centre - tri.v0).abs() > reach
+                                || tri.dist2(centre) > reach * reach
+                            {
                                 continue;
                             }
                             let key = pack(x, y, z);
@@ -526,6 +532,62 @@ mod tests {
         assert_eq!(r.seam_count, 1);
         let tris = [r.own.tri, r.seams[0].tri];
         assert!(tris.contains(&0) && tris.contains(&1), "{tris:?}");
+    }
+
+    /// Against brute force on a bumpy height field: the located triangle
+    /// is at the least distance of all triangles (within rounding), and a
+    /// point is missed only when nothing is in reach.
+    #[test]
+    fn matches_brute_force() {
+        let n = 24;
+        let h = |x: f32, y: f32| 0.05 * (7.0 * x).sin() * (5.0 * y).cos();
+        let mut p = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                let (x, y) = (i as f32 / n as f32, j as f32 / n as f32);
+                p.push([x, y, h(x, y)]);
+            }
+        }
+        let mut t = Vec::new();
+        let at = |i: u32, j: u32| j * (n + 1) + i;
+        for j in 0..n {
+            for i in 0..n {
+                t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        let cell = 1.0 / n as f32;
+        let reach = 0.5 * cell;
+        let l = Locator::new(&p, &t, &vec![8; t.len()], cell, reach).unwrap();
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for _ in 0..5000 {
+            let (x, y) = (rnd() * 1.2 - 0.1, rnd() * 1.2 - 0.1);
+            let q = [x, y, h(x, y) + (rnd() - 0.5) * 2.0 * cell];
+            let brute = t
+                .iter()
+                .map(|tri| {
+                    let v = tri.map(|i| Vec3::from(p[i as usize]));
+                    Tri::new(v[0], v[1], v[2], 0.0).dist2(Vec3::from(q))
+                })
+                .fold(f32::INFINITY, f32::min);
+            match l.locate(q, None) {
+                Ok(r) => assert!(
+                    (r.own.dist2 - brute).abs() <= 1e-6 * cell * cell + 1e-5 * brute,
+                    "{q:?}: {} vs brute {brute}",
+                    r.own.dist2
+                ),
+                Err(_) => assert!(
+                    brute > reach * reach * (1.0 - 1e-4),
+                    "{q:?}: missed at {brute}"
+                ),
+            }
+        }
     }
 
     #[test]
