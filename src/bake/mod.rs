@@ -9,6 +9,7 @@
 //! - [`tiles`]: splat accumulation, pull-push diffusion, OCT16 encoding;
 //! - [`accuracy`]: baked normals against the points' own, streamed;
 //! - [`build`]: the streamed bake that `ivga build` runs;
+//! - [`atlas`]: pages packed as images with clamp-to-edge gutters;
 //! - [`sample`]: reading a baked normal back (tile space, bilinear).
 //!
 //! Object space, not tangent space: the format stores unit normals in the
@@ -21,6 +22,7 @@
 //! frames interpolated at that texel, the frames the glTF viewer rebuilds.
 
 pub mod accuracy;
+pub mod atlas;
 pub mod build;
 pub mod layout;
 pub mod locate;

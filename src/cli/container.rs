@@ -40,6 +40,10 @@ pub struct ExtractArgs {
     /// and float EXR (the unit normal).
     #[arg(long)]
     pub tiles: Option<PathBuf>,
+    /// Texels of clamp-to-edge gutter around each tile in the atlases (1
+    /// is what a GPU's bilinear filter needs; 0 packs tiles edge to edge).
+    #[arg(long, default_value_t = 1)]
+    pub gutter: usize,
     /// Write each grid slice as EXR (every vector component, and validity)
     /// and a 16-bit PNG of the +Z irradiance magnitudes.
     #[arg(long)]
@@ -212,7 +216,7 @@ pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         for id in asset.tile_pages() {
             let page = asset.tile_page(id)?;
-            written.extend(write_tile_page(dir, &page, a.force)?);
+            written.extend(write_tile_page(dir, &page, a.gutter, a.force)?);
         }
     }
     if let Some(dir) = &a.grid {
@@ -303,24 +307,15 @@ fn write_ply(mut f: BufWriter<File>, m: &Mesh, origin: [f64; 3]) -> std::io::Res
 }
 
 /// One page as a square-ish atlas: `cols = ceil(sqrt(count))` tiles per row.
-fn write_tile_page(dir: &Path, page: &TilePage, force: bool) -> anyhow::Result<Vec<PathBuf>> {
-    let r = usize::from(page.resolution);
-    let count = page.tile_count().max(1);
-    let cols = (count as f64).sqrt().ceil() as usize;
-    let rows = count.div_ceil(cols);
-    let (w, h) = (cols * r, rows * r);
-    let mut normals = vec![[0f32; 3]; w * h];
-    for slot in 0..page.tile_count() {
-        let (ox, oy) = ((slot % cols) * r, (slot / cols) * r);
-        for t in 0..r {
-            for s in 0..r {
-                if let Some(n) = page.normal(slot, s, t) {
-                    // Row t = 0 at the bottom of the tile, as tile space's v.
-                    normals[(oy + r - 1 - t) * w + ox + s] = n;
-                }
-            }
-        }
-    }
+fn write_tile_page(
+    dir: &Path,
+    page: &TilePage,
+    gutter: usize,
+    force: bool,
+) -> anyhow::Result<Vec<PathBuf>> {
+    let atlas = ivga::bake::atlas::Atlas::pack(page, gutter);
+    let (w, h) = (atlas.width, atlas.height);
+    let normals: Vec<[f32; 3]> = atlas.texels.iter().map(|&q| oct::decode(q)).collect();
     let stem = format!("page-{:05}", page.page);
     let png = dir.join(format!("{stem}.png"));
     let exr = dir.join(format!("{stem}.exr"));
