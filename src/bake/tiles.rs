@@ -182,74 +182,102 @@ impl Tiles {
     /// texel of an edge shared with exactly one other triangle is averaged
     /// with the other tile's bilinear value at the same point of the
     /// surface (projected into the other triangle's tile space). Both sides
-    /// then read nearly the same normal at the edge. Updates are gathered
-    /// from the unstitched field and applied after, so the result does not
-    /// depend on the order of the edges. `frames[t]` = `(e1, e2, n)`;
-    /// `positions` and `triangles` are the mesh's.
+    /// then read nearly the same normal at the edge. The blended values are
+    /// computed from the unstitched field first (kept OCT16-encoded, 4 bytes
+    /// per edge texel), then written, so the result does not depend on the
+    /// order of the work; both phases run one rayon task per tile.
+    /// `frames[t]` = `(e1, e2, n)`; `positions` and `triangles` are the
+    /// mesh's. Returns the number of texels changed.
     pub fn stitch(
         &mut self,
         positions: &[[f32; 3]],
         triangles: &[[u32; 3]],
         frames: &[[Vec3; 3]],
     ) -> u64 {
-        use std::collections::HashMap;
-        let mut edges: HashMap<(u32, u32), Vec<(u32, usize)>> = HashMap::new();
-        for (t, tri) in triangles.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (tri[k], tri[(k + 1) % 3]);
-                edges
-                    .entry((a.min(b), a.max(b)))
-                    .or_default()
-                    .push((t as u32, k));
-            }
-        }
+        use rayon::prelude::*;
+        let adj = adjacency(triangles);
         let v0 = |t: u32| {
             triangles
                 .get(t as usize)
                 .and_then(|tri| positions.get(tri[0] as usize))
                 .map_or(Vec3::ZERO, |&p| Vec3::from(p))
         };
-        let mut updates: Vec<(usize, [f32; 3])> = Vec::new();
-        for users in edges.values() {
-            let [(t1, k1), (t2, _)] = users[..] else {
-                continue;
-            };
-            for (a, k, b) in [(t1, k1, t2), (t2, users[1].1, t1)] {
-                let (Some(fa), Some(fb)) = (frames.get(a as usize), frames.get(b as usize)) else {
-                    continue;
+        let layout = &self.layout;
+        let acc = &self.acc;
+        let tile_of = |t: u32| {
+            let r = usize::from(layout.res[t as usize]);
+            let base = layout.offset[t as usize] as usize;
+            (r, acc.get(base..base + r * r).unwrap_or(&[]))
+        };
+        // Phase 1: per tile, the blended value of each edge texel, in the
+        // order of `edge_texels` over the tile's shared edges.
+        let blended: Vec<Vec<[u16; 2]>> = (0..triangles.len() as u32)
+            .into_par_iter()
+            .map(|a| {
+                let mut out = Vec::new();
+                let Some(fa) = frames.get(a as usize).filter(|f| f[2] != Vec3::ZERO) else {
+                    return out;
                 };
-                if fa[2] == Vec3::ZERO || fb[2] == Vec3::ZERO {
-                    continue;
+                let (ra, tile_a) = tile_of(a);
+                let oa = v0(a);
+                for (k, &b) in adj[a as usize].iter().enumerate() {
+                    let Some(fb) = frames.get(b as usize).filter(|f| f[2] != Vec3::ZERO) else {
+                        continue;
+                    };
+                    let (rb, tile_b) = tile_of(b);
+                    let (ob, dual_b) = (v0(b), dual(fb));
+                    for (s, t) in edge_texels(ra, k) {
+                        let (u, v) = ((s as f32 + 0.5) / ra as f32, (t as f32 + 0.5) / ra as f32);
+                        let d = oa + u * fa[0] + v * fa[1] - ob;
+                        let other = bilinear_field(tile_b, rb, dual_b.0.dot(d), dual_b.1.dot(d));
+                        let own = tile_a
+                            .get(t * ra + s)
+                            .map_or([0.0; 3], |x| [x[0], x[1], x[2]]);
+                        let mean = [own[0] + other[0], own[1] + other[1], own[2] + other[2]];
+                        out.push(oct::encode(normalize_or(mean, own)));
+                    }
                 }
-                let (oa, ob) = (v0(a), v0(b));
-                let ra = usize::from(self.layout.res[a as usize]);
-                let rb = usize::from(self.layout.res[b as usize]);
-                let base_a = self.layout.offset[a as usize] as usize;
-                let base_b = self.layout.offset[b as usize] as usize;
-                let Some(tile_b) = self.acc.get(base_b..base_b + rb * rb) else {
-                    continue;
-                };
-                let dual_b = dual(fb);
-                for (s, t) in edge_texels(ra, k) {
-                    let (u, v) = ((s as f32 + 0.5) / ra as f32, (t as f32 + 0.5) / ra as f32);
-                    let p = oa + u * fa[0] + v * fa[1];
-                    let d = p - ob;
-                    let (ub, vb) = (dual_b.0.dot(d), dual_b.1.dot(d));
-                    let other = bilinear_field(tile_b, rb, ub, vb);
-                    let i = base_a + t * ra + s;
-                    let own = self.acc.get(i).map_or([0.0; 3], |x| [x[0], x[1], x[2]]);
-                    let mean = [own[0] + other[0], own[1] + other[1], own[2] + other[2]];
-                    updates.push((i, normalize_or(mean, own)));
+                out
+            })
+            .collect();
+        // Phase 2: each tile writes its own texels.
+        let res = &self.layout.res;
+        let mut rest: &mut [[f32; 4]] = &mut self.acc;
+        let mut parts = Vec::with_capacity(res.len());
+        for &r in res {
+            let n = usize::from(r) * usize::from(r);
+            let (x, y) = rest.split_at_mut(n.min(rest.len()));
+            parts.push(x);
+            rest = y;
+        }
+        parts
+            .par_iter_mut()
+            .zip(blended)
+            .enumerate()
+            .map(|(a, (tile, values))| {
+                let Some(fa) = frames.get(a) else { return 0 };
+                if fa[2] == Vec3::ZERO {
+                    return 0;
                 }
-            }
-        }
-        let n = updates.len() as u64;
-        for (i, v) in updates {
-            if let Some(x) = self.acc.get_mut(i) {
-                *x = [v[0], v[1], v[2], 1.0];
-            }
-        }
-        n
+                let ra = usize::from(res[a]);
+                let mut values = values.into_iter();
+                let mut n = 0u64;
+                for (k, &b) in adj[a].iter().enumerate() {
+                    if frames.get(b as usize).is_none_or(|f| f[2] == Vec3::ZERO) {
+                        continue;
+                    }
+                    for (s, t) in edge_texels(ra, k) {
+                        let Some(q) = values.next() else { return n };
+                        if let Some(x) = tile.get_mut(t * ra + s) {
+                            let m = oct::decode(q);
+                            *x = [m[0], m[1], m[2], 1.0];
+                            n += 1;
+                        }
+                    }
+                }
+                n
+            })
+            .sum()
     }
 
     /// The OCT16 texels of one page's tiles (after [`Tiles::fill`]), in
@@ -272,6 +300,36 @@ impl Tiles {
             .collect();
         per_tile.concat()
     }
+}
+
+/// Per triangle and edge `k` (corners `k` to `k + 1`), the triangle across
+/// it when exactly two share that edge, else `u32::MAX` (the iterator in
+/// [`Tiles::stitch`] skips those: `frames.get(u32::MAX)` is `None`). Found
+/// by sorting the edges: 16 bytes per edge, no hash map, deterministic.
+fn adjacency(triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
+    let mut edges: Vec<(u32, u32, u32, u8)> = Vec::with_capacity(3 * triangles.len());
+    for (t, tri) in triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (tri[k], tri[(k + 1) % 3]);
+            edges.push((a.min(b), a.max(b), t as u32, k as u8));
+        }
+    }
+    edges.sort_unstable();
+    let mut adj = vec![[u32::MAX; 3]; triangles.len()];
+    let mut i = 0;
+    while i < edges.len() {
+        let mut j = i + 1;
+        while j < edges.len() && edges[j].0 == edges[i].0 && edges[j].1 == edges[i].1 {
+            j += 1;
+        }
+        if j - i == 2 {
+            let (x, y) = (edges[i], edges[i + 1]);
+            adj[x.2 as usize][x.3 as usize] = y.2;
+            adj[y.2 as usize][y.3 as usize] = x.2;
+        }
+        i = j;
+    }
+    adj
 }
 
 /// The dual basis of a triangle's legs: `u = a1 . d`, `v = a2 . d` for `d`
@@ -437,6 +495,14 @@ fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
 /// value of every texel, holes filled (see the module documentation).
 /// `None` when no texel has any weight.
 fn pull_push(acc: &[[f32; 4]], r: usize) -> Option<Vec<[f32; 3]>> {
+    // Every texel fully measured: nothing to fill.
+    if acc.iter().all(|a| a[3] >= 1.0) {
+        return Some(
+            acc.iter()
+                .map(|a| [a[0] / a[3], a[1] / a[3], a[2] / a[3]])
+                .collect(),
+        );
+    }
     // Level 0: means and confidences.
     let mut levels: Vec<(usize, Vec<([f32; 3], f32)>)> = vec![(
         r,
@@ -485,12 +551,9 @@ fn pull_push(acc: &[[f32; 4]], r: usize) -> Option<Vec<[f32; 3]>> {
     }
     // Push.
     for l in (0..levels.len() - 1).rev() {
-        let (coarse_n, coarse) = {
-            let (n, c) = &levels[l + 1];
-            (*n, c.clone())
-        };
-        let (n, fine) = &mut levels[l];
-        let n = *n;
+        let (finer, coarser) = levels.split_at_mut(l + 1);
+        let (coarse_n, coarse) = (coarser[0].0, &coarser[0].1);
+        let (n, fine) = (finer[l].0, &mut finer[l].1);
         for y in 0..n {
             for x in 0..n {
                 let (v, w) = fine[y * n + x];
@@ -499,7 +562,7 @@ fn pull_push(acc: &[[f32; 4]], r: usize) -> Option<Vec<[f32; 3]>> {
                 }
                 // Fine texel centre in coarse texel units.
                 let up = upsample(
-                    &coarse,
+                    coarse,
                     coarse_n,
                     (x as f32 + 0.5) / 2.0 - 0.5,
                     (y as f32 + 0.5) / 2.0 - 0.5,
