@@ -104,9 +104,10 @@ fn extract_writes_ply_png_and_exr() {
     );
     // 9 vertices x (24 + 4) bytes, 8 faces x (1 + 12 + 8) bytes.
     assert_eq!(p.len() - end, 9 * 28 + 8 * 21);
-    // Page 0 holds 4 tiles of 4 x 4: a 2 x 2 atlas of 8 x 8 texels.
+    // Page 0 holds 4 tiles of 4 x 4, each with a one-texel gutter: a 2 x 2
+    // atlas of 6 x 6 cells.
     let img = image::open(tiles.join("page-00000.png")).unwrap();
-    assert_eq!((img.width(), img.height()), (8, 8));
+    assert_eq!((img.width(), img.height()), (12, 12));
     assert!(matches!(img, image::DynamicImage::ImageRgb16(_)));
     assert!(tiles.join("page-00001.exr").exists());
     // The 2 x 2 x 2 grid gives two z slices; the 2 x 3 plane grid one image.
