@@ -152,7 +152,7 @@ impl Locator {
         }
         let origin = lo - Vec3::splat(max_dist + cell);
         let span = ((hi - origin) / cell).max_element();
-        if !(span < (AXIS_CELLS - 2) as f32) {
+        if span.is_nan() || span >= (AXIS_CELLS - 2) as f32 {
             return Err(Error::Invalid(format!(
                 "locator: the mesh spans {span:.0} cells of {cell} on one axis, more than {}",
                 AXIS_CELLS - 2
@@ -340,7 +340,7 @@ impl Locator {
                     l.dist2 = tri.dist2(p);
                 }
             }
-            if l.dist2 <= best_d2 && best.is_none_or(|b| l.dist2 < b.dist2) {
+            if l.dist2 <= best_d2 && best.map_or(true, |b| l.dist2 < b.dist2) {
                 best_d2 = l.dist2;
                 best = Some(*l);
             }

@@ -263,7 +263,7 @@ impl Tiles {
                 let mut values = values.into_iter();
                 let mut n = 0u64;
                 for (k, &b) in adj[a].iter().enumerate() {
-                    if frames.get(b as usize).is_none_or(|f| f[2] == Vec3::ZERO) {
+                    if frames.get(b as usize).map_or(true, |f| f[2] == Vec3::ZERO) {
                         continue;
                     }
                     for (s, t) in edge_texels(ra, k) {
@@ -491,6 +491,9 @@ fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
     }
 }
 
+/// One pull-push level: mean value and confidence per texel.
+type Level = Vec<([f32; 3], f32)>;
+
 /// Pull-push over one tile's accumulated `(sum, weight)` texels: the mean
 /// value of every texel, holes filled (see the module documentation).
 /// `None` when no texel has any weight.
@@ -504,7 +507,7 @@ fn pull_push(acc: &[[f32; 4]], r: usize) -> Option<Vec<[f32; 3]>> {
         );
     }
     // Level 0: means and confidences.
-    let mut levels: Vec<(usize, Vec<([f32; 3], f32)>)> = vec![(
+    let mut levels: Vec<(usize, Level)> = vec![(
         r,
         acc.iter()
             .map(|a| {
@@ -586,6 +589,7 @@ fn pull_push(acc: &[[f32; 4]], r: usize) -> Option<Vec<[f32; 3]>> {
 }
 
 /// Bilinear sample of a filled level at texel coordinates `(x, y)`, clamped.
+#[allow(clippy::needless_range_loop)]
 fn upsample(level: &[([f32; 3], f32)], n: usize, x: f32, y: f32) -> [f32; 3] {
     let last = (n - 1) as f32;
     let (x, y) = (x.clamp(0.0, last), y.clamp(0.0, last));
@@ -686,7 +690,7 @@ mod tests {
                 "monotone across the hole"
             );
         }
-        assert!(pull_push(&vec![[0.0; 4]; 9], 3).is_none());
+        assert!(pull_push(&[[0.0; 4]; 9], 3).is_none());
         // Odd sizes and 1 x 1.
         let mut acc = vec![[0.0f32; 4]; 25];
         acc[24] = [1.0, 2.0, 3.0, 0.5];
