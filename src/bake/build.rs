@@ -412,7 +412,15 @@ fn locate_points(
 ) -> (Vec<Vec<Splat>>, SplatStats) {
     let mut buckets: Vec<Vec<Splat>> = vec![Vec::new(); shards];
     let mut s = SplatStats::default();
-    for pt in pts {
+    // In grid-cell order, consecutive queries read the same cell's list and
+    // triangle records from L1.
+    let mut order: Vec<(u64, u32)> = pts
+        .iter()
+        .enumerate()
+        .map(|(i, pt)| (locator.cell_key(pt.p), i as u32))
+        .collect();
+    order.sort_unstable();
+    for pt in order.iter().filter_map(|&(_, i)| pts.get(i as usize)) {
         s.points += 1;
         let normal = pt.has_normal.then_some(pt.n);
         let targets = match locator.locate(pt.p, normal) {

@@ -246,6 +246,17 @@ impl Locator {
         self.slots[i] = (key, start, len);
     }
 
+    /// The packed key of the grid cell holding `p` (`u64::MAX` outside the
+    /// grid): queries sorted by it reuse one cell's triangles from cache.
+    #[inline]
+    pub fn cell_key(&self, p: [f32; 3]) -> u64 {
+        let c = ((Vec3::from(p) - self.origin) * self.inv_cell).floor();
+        if !(c.min_element() >= 0.0 && c.max_element() < (AXIS_CELLS - 1) as f32) {
+            return EMPTY;
+        }
+        pack(c.x as i64, c.y as i64, c.z as i64)
+    }
+
     /// The triangles listed for the cell holding `p`.
     #[inline]
     fn candidates(&self, p: Vec3) -> &[u32] {
