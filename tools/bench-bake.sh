@@ -6,7 +6,9 @@
 #      issue's model (tile memory + 256 MiB), the same at every size;
 #  (b) the accuracy of the baked normals (angle to the points' exact
 #      normals at their projections) against the texel size, with the bake
-#      time and asset size of each setting, on one mesh of a statue.
+#      time and asset size of each setting, on one mesh of a statue;
+#  (c) the same angles on real scans: the bunny range scans (bun.conf) and
+#      lucy_vtk.ply (normals from its own faces), from ../shared/data.
 #
 #   tools/bench-bake.sh [FILE ...]
 #       default: bench-data/statue-20000000-bin.ply and, when present,
@@ -115,6 +117,34 @@ with open(sys.argv[4], "a") as f:
 EOF
 done
 python3 tools/plot_curve.py "$tmp/curve.tsv" "docs/bench/bake-curve-$day-$host.svg"
+
+# (c) Real scans: the bunny range scans through bun.conf (normals estimated
+# from the range grids) and Lucy's vertices with the normals of its own
+# faces (tools/mesh_normals.py: the mesh has none), default settings.
+data=../shared/data/scans
+python3 tools/mesh_normals.py "$data/meshes/lucy_vtk.ply" "$tmp/lucy-n.ply" >/dev/null
+{
+echo
+echo "## Real scans (default texel size)"
+echo
+echo "\`ivga --json build INPUT -o OUT --cell C --measure\`. Angle between the baked normal at each point's projection and the point's own normal; beside it, the same for the interpolated vertex normals and the flat triangle normals of the same mesh."
+echo
+echo "| input | cell | triangles | R min..max | baked median / p95 deg | vertex normals median / p95 | flat median / p95 | points measured | asset MB | load |"
+echo "|---|---|---|---|---|---|---|---|---|---|"
+} >>"$out"
+for row in "$data/bunny-range/bun.conf 0.002" "$data/bunny-range/bun.conf 0.004" "$tmp/lucy-n.ply 20" "$tmp/lucy-n.ply 40"; do
+    set -- $row
+    l=$(load)
+    "$ivga" --json build "$1" -o "$tmp/real.ivga" --cell "$2" --measure --force >"$tmp/r.json"
+    python3 - "$tmp/r.json" "$1" "$2" "$l" >>"$out" <<'EOF'
+import json, sys
+r = json.load(open(sys.argv[1])); b = r["bake"]; a = r["accuracy"]
+name = sys.argv[2].split("/")[-1].replace("lucy-n.ply", "lucy_vtk.ply (face normals)")
+f = lambda s: f"{s['median_deg']:.2f} / {s['p95_deg']:.2f}"
+print(f"| {name} | {sys.argv[3]} | {b['tiles']} | {b['res_min']}..{b['res_max']} | {f(a['baked'])} | "
+      f"{f(a['vertex_normals'])} | {f(a['flat'])} | {a['baked']['points']} | {r['asset_bytes'] / 1e6:.2f} | {sys.argv[4]} |")
+EOF
+done
 echo >>"$out"
 echo "Plot: [bake-curve-$day-$host.svg](bake-curve-$day-$host.svg) (error against texels per point; asset size beside)." >>"$out"
 echo "wrote $out"
