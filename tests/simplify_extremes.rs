@@ -151,8 +151,8 @@ fn ten_million_occupied_cells() {
     }
     assert_eq!(c.cells(), side * side);
     // The documented memory figure: a 184-byte record, its 8-byte key and
-    // a 15-byte hash slot per occupied cell.
-    assert_eq!(ivga::simplify::cluster::BYTES_PER_CELL, 207);
+    // at most 16 bytes of index per occupied cell.
+    assert_eq!(ivga::simplify::cluster::BYTES_PER_CELL, 208);
     let cl = c.finish().unwrap();
     assert_eq!(cl.stats.cells, (side * side) as u64);
     // Spot-check: each representative sits at its point (one point per

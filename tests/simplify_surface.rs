@@ -139,6 +139,82 @@ fn sharded_pass_one_equals_the_sequential_one() {
     }
 }
 
+/// The partitioned pass 1 with enough points that regions flush while
+/// batches still arrive (1.2M points over 32 regions: ~37k records per
+/// region, past the 32k threshold), batches with and without colours,
+/// points without normals: every thread count gives the cells in the same
+/// order with bit-identical sums (every cell sees its points in input
+/// order), and one sequential clusterer the same cells and values.
+#[test]
+fn partitioned_pass_one_is_the_same_for_any_thread_count() {
+    use ivga::scan::NormalSource;
+    use ivga::simplify::cluster::{Clusterer, InputKind, ParallelClusterer};
+    let pts = torus(1_200_000, 1.0, 0.4, [0.0; 3], 12);
+    let batches: Vec<_> = pts
+        .positions
+        .chunks(50_000)
+        .zip(pts.normals.chunks(50_000))
+        .enumerate()
+        .map(|(k, (p, n))| {
+            let mut b = batch(p.to_vec(), Some(n.to_vec()));
+            for (i, s) in b.normal_source.iter_mut().enumerate() {
+                if i % 7 == 3 {
+                    *s = NormalSource::None;
+                }
+            }
+            if k % 2 == 0 {
+                b.colors = (0..p.len())
+                    .map(|i| [(i % 251) as u8, (k * 9) as u8, 200, 255])
+                    .collect();
+            }
+            b
+        })
+        .collect();
+    let run = |threads: usize| {
+        let mut c = ParallelClusterer::new(0.02, None, threads).unwrap();
+        for b in &batches {
+            c.add_points(b).unwrap();
+        }
+        c.finish().unwrap()
+    };
+    let one = run(1);
+    for threads in [2, 3] {
+        let other = run(threads);
+        assert_eq!(one.keys, other.keys, "{threads} threads: cell order");
+        assert_eq!(one.positions, other.positions, "{threads} threads");
+        assert_eq!(one.normals, other.normals, "{threads} threads");
+        assert_eq!(one.colors, other.colors, "{threads} threads");
+        assert_eq!(one.counts, other.counts, "{threads} threads");
+        assert_eq!(one.stats, other.stats, "{threads} threads");
+    }
+    let mut seq = Clusterer::new(InputKind::Points, 0.02, None).unwrap();
+    for b in &batches {
+        seq.add_points(b).unwrap();
+    }
+    let seq = seq.finish().unwrap();
+    assert_eq!(seq.stats, one.stats);
+    let without: usize = batches
+        .iter()
+        .map(|b| {
+            b.normal_source
+                .iter()
+                .filter(|&&s| s == NormalSource::None)
+                .count()
+        })
+        .sum();
+    assert_eq!(one.stats.points_with_normals, (1_200_000 - without) as u64);
+    let at: std::collections::HashMap<u64, usize> =
+        seq.keys.iter().enumerate().map(|(i, &k)| (k, i)).collect();
+    assert_eq!(at.len(), one.keys.len());
+    for (j, k) in one.keys.iter().enumerate() {
+        let i = at[k];
+        assert_eq!(seq.positions[i], one.positions[j]);
+        assert_eq!(seq.normals[i], one.normals[j]);
+        assert_eq!(seq.colors[i], one.colors[j]);
+        assert_eq!(seq.counts[i], one.counts[j]);
+    }
+}
+
 /// Scanner-like noise: every point moved along its normal by up to +-0.2
 /// cell and its normal tilted by up to ~6 degrees. The surface stays one
 /// closed layer: noise below a cell averages out in the quadrics, and the

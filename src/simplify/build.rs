@@ -24,7 +24,9 @@
 //!
 //! Memory: the pipeline's bound (`window x (chunk_bytes + batch bytes)`,
 //! see [`pipeline`]) plus, in pass 1, `cells x` [`cluster::BYTES_PER_CELL`]
-//! (+16 bytes per vertex and per surviving face for a mesh); then the
+//! (+16 bytes per vertex and per surviving face for a mesh; for points, the
+//! fixed [`cluster::pending_bytes`]`(threads)` of records waiting for their
+//! cells, 53 MiB on 2 threads); then the
 //! triangulation's `~300` bytes per representative; then the mesh (`28`
 //! bytes per vertex, `12` per triangle), the tree and the quality counters
 //! (see [`crate::simplify::bvh`] and [`crate::simplify::quality`]). The sample holds at most
@@ -84,7 +86,7 @@ pub struct Params {
     pub resolution: Resolution,
     pub pipeline: pipeline::Config,
     pub triangulation: triangulate::Params,
-    /// Shards of the parallel clusterer (point inputs).
+    /// Tasks of the parallel clusterer (point inputs).
     pub threads: usize,
     /// Refuse to grow past this many cells (memory:
     /// `max_cells x BYTES_PER_CELL` bytes).
@@ -102,7 +104,7 @@ impl Params {
             pipeline: pipeline::Config::default(),
             triangulation: triangulate::Params::default(),
             threads: rayon::current_num_threads().max(1),
-            // 4 GiB of cell table at 207 bytes per cell.
+            // 4 GiB of cell table at 208 bytes per cell.
             max_cells: 20_000_000,
             sample_points: 1 << 20,
             units: "m".into(),

@@ -9,19 +9,32 @@
 //! for mesh inputs the faces whose three vertices fell in three different
 //! cells (Lindstrom's topology rule).
 //!
-//! Memory: `cells x (CELL_BYTES + 8 + ~15)` bytes (cell record, key, hash
-//! slot at 7/8 load), at most twice that while the table grows, independent
-//! of the number of points: [`BYTES_PER_CELL`] = 207. Mesh inputs add 16
-//! bytes per input vertex (its cell index and its `f32` position, needed by
-//! the face quadrics because faces arrive after all vertices) and 16 bytes
-//! per surviving face (the de-duplication set). Threads: the caller's one;
-//! [`Clusterer::merge`] joins clusterers filled on other threads over the
-//! same [`Grid`] (point inputs only).
+//! Memory: `cells x` [`BYTES_PER_CELL`] (208: the 184-byte cell record, its
+//! 8-byte key and at most 16 bytes of index), at most twice that while the
+//! table grows, independent of the number of points. The partitioned
+//! [`ParallelClusterer`] (point inputs) adds a fixed
+//! [`pending_bytes`]`(threads)` of points waiting for their cells (53 MiB on
+//! 2 threads) and at most `1024 x 31` unused records in partly filled
+//! blocks (5.6 MiB). Mesh inputs add 16 bytes per input vertex (its cell
+//! index and its `f32` position, needed by the face quadrics because faces
+//! arrive after all vertices) and 16 bytes per surviving face (the
+//! de-duplication set).
+//!
+//! Threads: [`Clusterer`] runs on the caller's thread; [`Clusterer::merge`]
+//! joins clusterers filled on other threads over the same [`Grid`] (point
+//! inputs only). [`ParallelClusterer`] fans each batch out to `threads`
+//! rayon tasks that share no cell.
 //!
 //! Precision: a cell is named by integer coordinates relative to an `f64`
-//! grid origin, and each cell's sums are kept relative to the cell's own
-//! centre, so map coordinates (1e6 m offsets) cost nothing: the only rounding
-//! is `p - origin` in f64 (`|p| * 2^-53`).
+//! grid origin, and each cell's sums are kept in `f64` relative to the
+//! cell's own centre, so map coordinates (1e6 m offsets) cost nothing: the
+//! roundings are `p - origin` in f64 (`|p| * 2^-53`) and the point's offset
+//! from its cell centre, stored in `f32` on its way to the cell (at most
+//! half a cell long: `2^-25` cell, below the `f32` rounding of the
+//! representative itself, which is stored relative to the origin). The
+//! sums stay `f64`: a cell may hold millions of points (a scan's dense
+//! spot, or a whole scan at a coarse cell), and an `f32` sum of `n` terms
+//! loses `n 2^-24` relative, a visible fraction of a cell at `n = 10^5`.
 
 // Three-component vector arithmetic reads clearest indexed by axis.
 #![allow(clippy::needless_range_loop)]
@@ -55,9 +68,11 @@ pub type CellKey = u64;
 /// The size of a [`Cell`] record in bytes.
 pub const CELL_BYTES: usize = std::mem::size_of::<Cell>();
 /// Bytes per occupied cell once the table is built: the record, its key in
-/// the key list and a hash slot (`(8 + 4) / 0.875` rounded up plus one
-/// control byte).
-pub const BYTES_PER_CELL: usize = CELL_BYTES + 8 + 15;
+/// the key list and its index: a hash slot of [`Clusterer`]
+/// (`(8 + 4) / 0.875` rounded up plus one control byte: 15), or the
+/// `u32` slots of a [`ParallelClusterer`] table, between a quarter and half
+/// full (at most 16).
+pub const BYTES_PER_CELL: usize = CELL_BYTES + 8 + 16;
 
 /// A uniform grid: cell `k` spans `origin + [k, k+1) * cell` on each axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -190,6 +205,36 @@ pub struct Cell {
     pub color_count: u64,
 }
 
+impl Cell {
+    /// Adds one point: its plane quadric (when `plane` and it has a normal;
+    /// Lindstrom 2000 for points with normals), and its position, normal and
+    /// colour to the sums.
+    #[inline(always)]
+    fn add_point(&mut self, p: &Pending, plane: bool) {
+        let d = p.d.map(f64::from);
+        self.count += 1;
+        for a in 0..3 {
+            self.pos_sum[a] += d[a];
+        }
+        if p.normal != [0.0; 3] {
+            let n = p.normal.map(f64::from);
+            if plane {
+                self.quadric.add_plane(n, dot(n, d), 1.0);
+            }
+            for a in 0..3 {
+                self.normal_sum[a] += n[a];
+            }
+            self.normal_count += 1;
+        }
+        if p.key & COLOR_BIT != 0 {
+            for a in 0..4 {
+                self.color_sum[a] += p.color[a] as u64;
+            }
+            self.color_count += 1;
+        }
+    }
+}
+
 /// Whether the input is a point cloud (plane quadric per point with a
 /// normal) or a mesh (area-weighted face quadrics, Lindstrom's topology).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -318,18 +363,12 @@ impl Clusterer {
     /// Accumulates one batch of points (or, for mesh inputs, vertices; their
     /// rows must arrive in order, `first_row` continuing the previous batch).
     pub fn add_points(&mut self, batch: &PointBatch) -> Result<()> {
-        self.accumulate(batch, None)
-    }
-
-    /// [`Clusterer::add_points`] restricted to the cells of shard `shard.0`
-    /// of `shard.1` (see [`ParallelClusterer`]).
-    fn accumulate(&mut self, batch: &PointBatch, shard: Option<(u64, u64)>) -> Result<()> {
         let Some(first) = batch.positions.first() else {
             return Ok(());
         };
         let grid = *self.grid.get_or_insert(Grid::new(*first, self.cell)?);
-        let has_n = batch.has_normals() && batch.normal_source.len() == batch.len();
-        let has_c = batch.has_colors() && batch.colors.len() == batch.len();
+        let has_n = batch.normals.len() == batch.len() && batch.normal_source.len() == batch.len();
+        let has_c = batch.colors.len() == batch.len();
         if self.kind == InputKind::Mesh {
             // A batch does not say which of its rows the reader dropped, so
             // the rows after a dropped one would take the wrong index and
@@ -360,70 +399,26 @@ impl Clusterer {
             self.vertex_pos.reserve(batch.len());
         }
         let point_quadrics = self.kind == InputKind::Points;
-        let half = 0.5 * grid.cell;
-        let inv = 1.0 / grid.cell;
-        let range = AXIS_HALF_RANGE as f64;
-        let mut accepted = 0u64;
+        let loc = Locator::new(grid);
         for (i, &p) in batch.positions.iter().enumerate() {
-            let rel = [
-                p[0] - grid.origin[0],
-                p[1] - grid.origin[1],
-                p[2] - grid.origin[2],
-            ];
-            let f = [
-                (rel[0] * inv).floor(),
-                (rel[1] * inv).floor(),
-                (rel[2] * inv).floor(),
-            ];
-            if !f.iter().all(|&x| x >= -range && x < range) {
-                // Not finite or outside the key range: let `coords` word it.
-                grid.coords(p)?;
-            }
-            let k = [f[0] as i64, f[1] as i64, f[2] as i64];
-            if let Some((mine, of)) = shard {
-                if shard_of(k, of) != mine {
-                    continue;
-                }
-            }
-            accepted += 1;
-            let idx = self.cell_index(Grid::pack(k))?;
-            let c = [
-                (f[0] + 0.5) * grid.cell,
-                (f[1] + 0.5) * grid.cell,
-                (f[2] + 0.5) * grid.cell,
-            ];
-            // Within the cell by construction, up to the rounding of the
-            // product; clamp so that every sum stays cell-bounded.
-            let d = [
-                (rel[0] - c[0]).clamp(-half, half),
-                (rel[1] - c[1]).clamp(-half, half),
-                (rel[2] - c[2]).clamp(-half, half),
-            ];
+            let (f, rel) = loc.locate(p)?;
+            let key = Grid::pack(f.map(|x| x as i64));
+            let idx = self.cell_index(key)?;
+            let normal = point_normal(batch, i, has_n);
+            let color = if has_c {
+                batch.colors.get(i).copied()
+            } else {
+                None
+            };
             let Some(cell) = self.cells.get_mut(idx as usize) else {
                 continue;
             };
-            cell.count += 1;
-            for a in 0..3 {
-                cell.pos_sum[a] += d[a];
-            }
-            if has_n && batch.normal_source[i] != NormalSource::None {
-                let n = batch.normals[i];
-                let n = [n[0] as f64, n[1] as f64, n[2] as f64];
-                if point_quadrics {
-                    cell.quadric.add_plane(n, dot(n, d), 1.0);
-                }
-                for a in 0..3 {
-                    cell.normal_sum[a] += n[a];
-                }
-                cell.normal_count += 1;
+            cell.add_point(
+                &Pending::new(key, loc.offset(f, rel), normal, color),
+                point_quadrics,
+            );
+            if normal.is_some() {
                 self.stats.points_with_normals += 1;
-            }
-            if has_c {
-                let col = batch.colors[i];
-                for a in 0..4 {
-                    cell.color_sum[a] += col[a] as u64;
-                }
-                cell.color_count += 1;
             }
             if self.kind == InputKind::Mesh {
                 self.vertex_cell.push(idx);
@@ -431,7 +426,7 @@ impl Clusterer {
                     .push([rel[0] as f32, rel[1] as f32, rel[2] as f32]);
             }
         }
-        self.stats.points += accepted;
+        self.stats.points += batch.len() as u64;
         Ok(())
     }
 
@@ -544,171 +539,733 @@ impl Clusterer {
                 "the scan holds no points to simplify".into(),
             ));
         };
-        let n = self.cells.len();
-        let mut positions = Vec::with_capacity(n);
-        let mut normals = Vec::with_capacity(n);
         let any_color = self.cells.iter().any(|c| c.color_count > 0);
-        let mut colors = Vec::with_capacity(if any_color { n } else { 0 });
-        let half = 0.5 * grid.cell;
-        let (eps, bound) = match self.kind {
-            InputKind::Points => (PSEUDO_INVERSE_EPS, half),
-            InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
+        let mut out = representatives(self.kind, grid, &self.cells, self.keys, any_color);
+        out.faces = self.face_list;
+        out.stats = ClusterStats {
+            cells: out.stats.cells,
+            ..self.stats
         };
-        for (cell, &key) in self.cells.iter().zip(&self.keys) {
-            let inv = 1.0 / cell.count.max(1) as f64;
-            let mean = [
-                cell.pos_sum[0] * inv,
-                cell.pos_sum[1] * inv,
-                cell.pos_sum[2] * inv,
-            ];
-            let x = cell.quadric.minimise_near_eps(mean, bound, eps);
-            let c = grid.centre_local(Grid::unpack(key));
-            positions.push([
-                (c[0] + x[0]) as f32,
-                (c[1] + x[1]) as f32,
-                (c[2] + x[2]) as f32,
-            ]);
-            let ns = cell.normal_sum;
-            let len = dot(ns, ns).sqrt();
-            // A normal sum shorter than a tenth of its count means the
-            // cell's normals cancel (two sides of a thin wall): no normal.
-            let w = if self.kind == InputKind::Points {
-                cell.normal_count as f64
-            } else {
-                0.0
-            };
-            normals.push(if len > 0.0 && len >= 0.1 * w && len.is_finite() {
-                [
-                    (ns[0] / len) as f32,
-                    (ns[1] / len) as f32,
-                    (ns[2] / len) as f32,
-                ]
-            } else {
-                [0.0; 3]
-            });
-            if any_color {
-                let cc = cell.color_count.max(1);
-                colors.push(cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8));
-            }
-        }
-        let counts = self.cells.iter().map(|c| c.count).collect();
-        let mut stats = self.stats;
-        stats.cells = n as u64;
-        Ok(Clustering {
-            grid,
-            kind: self.kind,
-            keys: self.keys,
-            positions,
-            normals,
-            colors,
-            counts,
-            faces: self.face_list,
-            stats,
-        })
+        Ok(out)
     }
 }
 
-/// Which of `n` shards owns cell `k`: diagonal slabs of 4-cell blocks, so
-/// that a surface spreads evenly over the shards and each shard still sees
-/// runs of neighbouring cells (for its recent-cell cache).
-#[inline(always)]
-fn shard_of(k: [i64; 3], n: u64) -> u64 {
-    ((k[0] >> 2) + (k[1] >> 2) + (k[2] >> 2)).rem_euclid(n as i64) as u64
+/// The representative, normal, colour and count of each of `cells` (named
+/// by `keys`), in their order; `colors` is filled only when `any_color`
+/// (colourless cells then read as zero). Stats other than `cells` are zero.
+fn representatives(
+    kind: InputKind,
+    grid: Grid,
+    cells: &[Cell],
+    keys: Vec<CellKey>,
+    any_color: bool,
+) -> Clustering {
+    let n = cells.len();
+    let mut positions = Vec::with_capacity(n);
+    let mut normals = Vec::with_capacity(n);
+    let mut colors = Vec::with_capacity(if any_color { n } else { 0 });
+    let half = 0.5 * grid.cell;
+    let (eps, bound) = match kind {
+        InputKind::Points => (PSEUDO_INVERSE_EPS, half),
+        InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
+    };
+    for (cell, &key) in cells.iter().zip(&keys) {
+        let inv = 1.0 / cell.count.max(1) as f64;
+        let mean = [
+            cell.pos_sum[0] * inv,
+            cell.pos_sum[1] * inv,
+            cell.pos_sum[2] * inv,
+        ];
+        let x = cell.quadric.minimise_near_eps(mean, bound, eps);
+        let c = grid.centre_local(Grid::unpack(key));
+        positions.push([
+            (c[0] + x[0]) as f32,
+            (c[1] + x[1]) as f32,
+            (c[2] + x[2]) as f32,
+        ]);
+        let ns = cell.normal_sum;
+        let len = dot(ns, ns).sqrt();
+        // A normal sum shorter than a tenth of its count means the
+        // cell's normals cancel (two sides of a thin wall): no normal.
+        let w = if kind == InputKind::Points {
+            cell.normal_count as f64
+        } else {
+            0.0
+        };
+        normals.push(if len > 0.0 && len >= 0.1 * w && len.is_finite() {
+            [
+                (ns[0] / len) as f32,
+                (ns[1] / len) as f32,
+                (ns[2] / len) as f32,
+            ]
+        } else {
+            [0.0; 3]
+        });
+        if any_color {
+            let cc = cell.color_count.max(1);
+            colors.push(cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8));
+        }
+    }
+    Clustering {
+        grid,
+        kind,
+        keys,
+        positions,
+        normals,
+        colors,
+        counts: cells.iter().map(|c| c.count).collect(),
+        faces: Vec::new(),
+        stats: ClusterStats {
+            cells: n as u64,
+            ..Default::default()
+        },
+    }
 }
 
-/// Pass 1 on several threads for point inputs: every thread reads every
-/// batch, but accumulates only the cells of its own shard, so no two
-/// threads touch one cell and nothing needs merging (the shards' cells are
-/// disjoint). Computing a point's cell is a few flops; the hash look-up and
-/// the quadric update, the expensive part, are split `threads` ways. Memory
-/// as for one [`Clusterer`] (the cells are split, not copied) plus
-/// `threads x 16 KiB` of recent-cell caches.
+/// Regions of the partitioned clusterer (the first partition).
+pub const REGIONS: usize = 32;
+/// Tables per region (the second partition): `REGIONS x TABLES` = 1024
+/// tables, so that a table stays in L2 up to about 10 million occupied
+/// cells (`10^7 / 1024 x 208` bytes ~ 2 MiB).
+pub const TABLES: usize = 32;
+const REGION_BITS: u32 = REGIONS.trailing_zeros();
+const TABLE_BITS: u32 = TABLES.trailing_zeros();
+
+/// Points a region collects before it adds them to its tables. Each table
+/// run then adds `REGIONS x REGION_PENDING / cells` points per cell on
+/// average; 32k gives 4.6 at the statue's 225k cells.
+pub const REGION_PENDING: usize = 32 << 10;
+
+/// The size of a [`Pending`] record in bytes.
+pub const PENDING_BYTES: usize = std::mem::size_of::<Pending>();
+
+/// The capacity of one task's counting-sort buffer: a region's records at
+/// its flush, [`REGION_PENDING`] plus the batch that crossed it.
+const SORTED_RECORDS: usize = REGION_PENDING + REGION_PENDING / 4;
+
+/// Bytes of [`ParallelClusterer`] that do not depend on the number of
+/// cells, on `tasks` tasks: every task's inbox for every region and one
+/// counting-sort buffer per task (53 MiB on 2 tasks). Independent of the
+/// number of points.
+pub const fn pending_bytes(tasks: usize) -> usize {
+    (REGIONS * tasks * inbox_records(tasks) + tasks * SORTED_RECORDS) * PENDING_BYTES
+}
+
+/// The capacity of one inbox with `tasks` tasks: its share of a region's
+/// [`REGION_PENDING`] plus an eighth for the batch that crosses the
+/// threshold (a 4 MiB span of a binary PLY with normals adds about
+/// `175k / REGIONS / tasks` records to each; more grows the inbox).
+pub const fn inbox_records(tasks: usize) -> usize {
+    REGION_PENDING / tasks + REGION_PENDING / 8
+}
+
+/// The Fibonacci hash of a key (Knuth, TAOCP 6.4): its top bits name the
+/// region, the next ones the table, the next ones the slot in the table's
+/// index, so that the cells of a surface spread evenly whatever its
+/// orientation (a product's top bits depend on every bit of the key).
+#[inline(always)]
+fn spread(key: CellKey) -> u64 {
+    key.wrapping_mul(0x9e37_79b9_7f4a_7c15)
+}
+
+#[inline(always)]
+fn region_of(key: CellKey, bits: u32) -> usize {
+    (spread(key) >> (64 - bits)) as usize
+}
+
+#[inline(always)]
+fn table_of(key: CellKey, bits: u32) -> usize {
+    ((spread(key) << bits) >> (64 - TABLE_BITS)) as usize
+}
+
+/// One point on its way to its cell: exactly what [`Cell::add_point`]
+/// reads, so that a point adds the same numbers whether it is added at once
+/// ([`Clusterer`]) or later from a region's pending records. 40 bytes.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Pending {
+    /// The cell's key; bit 63 (unused by keys) set when `color` is valid.
+    key: CellKey,
+    /// Position relative to the cell's centre, in `f32`: at most half a
+    /// cell long, so its rounding is below `2^-25` cell, less than that of
+    /// the `f32` representative it contributes to (see [`Clustering`]).
+    d: [f32; 3],
+    /// The unit normal, or zero when the point has none (the readers flag
+    /// zero normals [`NormalSource::None`], so no unit normal reads as zero).
+    normal: [f32; 3],
+    color: [u8; 4],
+}
+
+const COLOR_BIT: u64 = 1 << 63;
+
+impl Pending {
+    #[inline(always)]
+    fn new(key: CellKey, d: [f64; 3], normal: Option<[f32; 3]>, color: Option<[u8; 4]>) -> Self {
+        Pending {
+            key: key | if color.is_some() { COLOR_BIT } else { 0 },
+            d: d.map(|x| x as f32),
+            normal: normal.unwrap_or_default(),
+            color: color.unwrap_or_default(),
+        }
+    }
+
+    #[inline(always)]
+    fn key(&self) -> CellKey {
+        self.key & !COLOR_BIT
+    }
+}
+
+/// Cells a table takes from its task's arena at a time.
+const BLOCK: usize = 32;
+
+/// One table of cells: their keys in order of first sight, the arena
+/// blocks that hold their records, and an open-addressing index over them.
+///
+/// The records live in one arena per task (a `Vec<Cell>` cut into blocks
+/// of [`BLOCK`]), not in a vector per table: a thousand small vectors,
+/// grown by doubling on the pool threads, left their old copies in those
+/// threads' malloc arenas, resident through the later phases (measured:
+/// +30 MiB of peak RSS at 225k cells), where one large vector per task
+/// grows in place (mremap) and goes back to the system when dropped.
+#[derive(Default)]
+struct Table {
+    /// Linear probing on the hash bits below the region and table bits:
+    /// `slots[h]` is a cell number plus one, zero when empty; at most half
+    /// full, so a look-up probes two slots on average (Knuth, TAOCP 6.4).
+    slots: Vec<u32>,
+    /// `log2(slots.len())`.
+    slot_bits: u32,
+    keys: Vec<CellKey>,
+    /// Arena block of cells `BLOCK k .. BLOCK (k + 1)`.
+    blocks: Vec<u32>,
+}
+
+impl Table {
+    fn len(&self) -> usize {
+        self.keys.len()
+    }
+
+    /// The home slot of `key`: the hash bits just below those that chose
+    /// the region and the table (the top bits of a Fibonacci hash depend on
+    /// every key bit).
+    #[inline(always)]
+    fn home(&self, key: CellKey) -> usize {
+        ((spread(key) << (REGION_BITS + TABLE_BITS)) >> (64 - self.slot_bits)) as usize
+    }
+
+    /// Where cell number `i` of this table sits in the arena.
+    #[inline(always)]
+    fn at(&self, i: usize) -> usize {
+        self.blocks
+            .get(i / BLOCK)
+            .map_or(usize::MAX, |&b| b as usize * BLOCK + i % BLOCK)
+    }
+
+    /// The arena position of `key`'s cell, a new cell when it has none.
+    #[inline(always)]
+    fn index(&mut self, key: CellKey, arena: &mut Vec<Cell>) -> usize {
+        if 2 * (self.len() + 1) > self.slots.len() {
+            self.grow();
+        }
+        let mask = self.slots.len() - 1;
+        let mut h = self.home(key);
+        loop {
+            match self.slots.get(h).copied() {
+                Some(0) | None => break,
+                Some(i) => {
+                    let i = i as usize - 1;
+                    if self.keys.get(i) == Some(&key) {
+                        return self.at(i);
+                    }
+                }
+            }
+            h = (h + 1) & mask;
+        }
+        let i = self.len();
+        if i % BLOCK == 0 {
+            self.blocks.push((arena.len() / BLOCK) as u32);
+            arena.resize(arena.len() + BLOCK, Cell::default());
+        }
+        self.keys.push(key);
+        if let Some(s) = self.slots.get_mut(h) {
+            *s = i as u32 + 1;
+        }
+        self.at(i)
+    }
+
+    /// Doubles the index and re-inserts every key.
+    fn grow(&mut self) {
+        self.slot_bits = (self.slot_bits + 1).max(4);
+        self.slots = vec![0; 1 << self.slot_bits];
+        let mask = self.slots.len() - 1;
+        for (i, &key) in self.keys.iter().enumerate() {
+            let mut h = self.home(key);
+            while self.slots.get(h).is_some_and(|&s| s != 0) {
+                h = (h + 1) & mask;
+            }
+            if let Some(s) = self.slots.get_mut(h) {
+                *s = i as u32 + 1;
+            }
+        }
+    }
+
+    /// The table's cells, in order of first sight.
+    fn cells<'a>(&'a self, arena: &'a [Cell]) -> impl Iterator<Item = &'a Cell> + 'a {
+        (0..self.len()).filter_map(move |i| arena.get(self.at(i)))
+    }
+
+    /// Adds `points` to their cells, in order.
+    fn add(&mut self, points: &[Pending], arena: &mut Vec<Cell>) {
+        // Read the records front to back first: a walk that the hardware
+        // prefetcher streams, where the points below visit them in random
+        // order, one cache miss at a time (measured: 6-10% of pass 1 less).
+        // Every field read is within 64 bytes of the last, so every cache
+        // line of the records is touched.
+        let touch = self.blocks.iter().fold(0u64, |s, &b| {
+            let block = arena.get(b as usize * BLOCK..(b as usize + 1) * BLOCK);
+            block.unwrap_or_default().iter().fold(s, |s, c| {
+                s ^ c.quadric.a[0].to_bits()
+                    ^ c.quadric.b[1].to_bits()
+                    ^ c.normal_sum[1].to_bits()
+                    ^ c.normal_count
+                    ^ c.color_count
+            })
+        });
+        std::hint::black_box(touch);
+        std::hint::black_box(self.slots.iter().step_by(16).fold(0u32, |s, &i| s ^ i));
+        std::hint::black_box(self.keys.iter().step_by(8).fold(0u64, |s, &k| s ^ k));
+        for p in points {
+            let i = self.index(p.key(), arena);
+            if let Some(cell) = arena.get_mut(i) {
+                cell.add_point(p, true);
+            }
+        }
+    }
+}
+
+/// The records one task partitioned into one region since the region's
+/// last flush: the records, how many go to each table, and where each
+/// batch's records end.
+#[derive(Default)]
+struct Inbox {
+    recs: Vec<Pending>,
+    counts: Vec<usize>,
+    ends: Vec<usize>,
+}
+
+/// The second partition: one region's tables.
+struct Region {
+    tables: Vec<Table>,
+}
+
+/// Adds the records of one region's inboxes (one per task) to its tables:
+/// a stable counting sort by table into `sorted` (which stays in L2; each
+/// record is read once, sequentially), visiting the inboxes batch by batch
+/// and, within a batch, in task order, which is input order; then each
+/// table adds its run.
+fn flush_region(
+    region: &mut Region,
+    inboxes: &mut [&mut Inbox],
+    bits: u32,
+    sorted: &mut Vec<Pending>,
+    arena: &mut Vec<Cell>,
+) {
+    let mut at = Vec::with_capacity(TABLES);
+    let mut sum = 0;
+    for t in 0..TABLES {
+        at.push(sum);
+        sum += inboxes
+            .iter()
+            .map(|b| b.counts.get(t).copied().unwrap_or(0))
+            .sum::<usize>();
+    }
+    sorted.clear();
+    sorted.resize(sum, Pending::default());
+    let batches = inboxes.iter().map(|b| b.ends.len()).max().unwrap_or(0);
+    let mut starts = vec![0; inboxes.len()];
+    for k in 0..batches {
+        for (b, start) in inboxes.iter().zip(&mut starts) {
+            let end = b.ends.get(k).copied().unwrap_or(*start);
+            for p in b.recs.get(*start..end).unwrap_or_default() {
+                if let Some(i) = at.get_mut(table_of(p.key(), bits)) {
+                    if let Some(slot) = sorted.get_mut(*i) {
+                        *slot = *p;
+                    }
+                    *i += 1;
+                }
+            }
+            *start = end;
+        }
+    }
+    let mut start = 0;
+    for (table, &end) in region.tables.iter_mut().zip(&at) {
+        table.add(sorted.get(start..end).unwrap_or_default(), arena);
+        start = end;
+    }
+    for b in inboxes.iter_mut() {
+        b.recs.clear();
+        b.counts.iter_mut().for_each(|c| *c = 0);
+        b.ends.clear();
+    }
+}
+
+/// Pass 1 for point inputs, partitioned so that cell records are updated
+/// while they sit in cache.
+///
+/// How it works: the key space is split by the top bits of a key hash into
+/// [`REGIONS`] regions of [`TABLES`] small cell tables each. A point is not
+/// added to its cell at once: its [`Pending`] record is appended to its
+/// region's inbox (a sequential write to one of a few dozen streams, which
+/// the hardware write-combines). When a region holds [`REGION_PENDING`]
+/// records, a counting sort groups them by table in a buffer that stays in
+/// L2, and each table adds its run while its few hundred cells are in
+/// cache. Adding each point at once instead touches a random record of a
+/// table far larger than the cache: on the generated 20M-point statue
+/// (points in random surface order, 225k cells, 46 MB of records) every
+/// point missed cache, and sorting each pipeline batch by cell did not help,
+/// because a batch of ~170k points touches each cell less than once
+/// (docs/bench). Buffering across batches is what gathers several points
+/// per cell: each table run adds about `REGIONS x REGION_PENDING / cells`
+/// points per cell (4.6 at 225k cells). Two partitions of 32 instead of one
+/// of 1024: writing to 1024 streams at once cost more than the whole second
+/// partition (measured; the hardware tracks a few dozen write streams).
+///
+/// Threads: each batch takes two steps of `threads` rayon tasks. First,
+/// task `t` partitions the `t`-th slice of the batch into its own inboxes,
+/// one per region. Then task `t` flushes the regions it owns (a contiguous
+/// range) that hold [`REGION_PENDING`] records, reading every task's inbox
+/// for them batch by batch, slice by slice. No two tasks touch one inbox or
+/// one table, nothing is locked or merged, and every cell sees its points
+/// in input order: its sums, and the representatives, are bit-identical to
+/// one [`Clusterer`]'s, for any number of threads. The output lists the
+/// cells table by table, in first-sight order within a table, also
+/// independent of the number of threads.
+///
+/// Memory: `cells x` [`BYTES_PER_CELL`] (the tables) plus
+/// [`pending_bytes`]`(threads)` of waiting records (53 MiB on 2 threads,
+/// allocated up front: after each batch a region holds fewer than
+/// `REGION_PENDING` records, so an inbox outgrows its capacity only when
+/// one batch's slice brings it more than `REGION_PENDING / 8`), plus the
+/// partly filled arena blocks (`REGIONS x TABLES x (BLOCK - 1) x 184`
+/// bytes = 5.6 MiB at most); independent of the number of points.
 pub struct ParallelClusterer {
-    shards: Vec<Clusterer>,
+    cell: f64,
+    grid: Option<Grid>,
+    regions: Vec<Region>,
+    /// `inboxes[task][region]`.
+    inboxes: Vec<Vec<Inbox>>,
+    /// One counting-sort buffer per task.
+    sorted: Vec<Vec<Pending>>,
+    /// The cell records of each task's tables (see [`Table`]).
+    arenas: Vec<Vec<Cell>>,
+    max_cells: u64,
+    stats: ClusterStats,
 }
 
 impl ParallelClusterer {
     pub fn new(cell: f64, origin: Option<[f64; 3]>, threads: usize) -> Result<Self> {
-        let shards = (0..threads.max(1))
-            .map(|_| Clusterer::new(InputKind::Points, cell, origin))
-            .collect::<Result<Vec<_>>>()?;
-        Ok(ParallelClusterer { shards })
+        let grid = match origin {
+            Some(o) => Some(Grid::new(o, cell)?),
+            None => {
+                Grid::new([0.0; 3], cell)?;
+                None
+            }
+        };
+        let regions = REGIONS;
+        let tasks = threads.clamp(1, regions);
+        Ok(ParallelClusterer {
+            cell,
+            grid,
+            regions: (0..regions)
+                .map(|_| Region {
+                    tables: (0..TABLES).map(|_| Table::default()).collect(),
+                })
+                .collect(),
+            // Allocated here, on the caller's thread, before any batch: a
+            // buffer that a pool thread allocates mid-pass comes from that
+            // thread's malloc arena and stays resident after the pass
+            // (measured: +63 MiB of peak RSS in the later phases), where
+            // these, allocated before the first large free, are mappings
+            // of their own that go back to the system when dropped.
+            inboxes: (0..tasks)
+                .map(|_| {
+                    (0..regions)
+                        .map(|_| Inbox {
+                            recs: Vec::with_capacity(inbox_records(tasks)),
+                            counts: vec![0; TABLES],
+                            ends: Vec::new(),
+                        })
+                        .collect()
+                })
+                .collect(),
+            sorted: (0..tasks)
+                .map(|_| Vec::with_capacity(SORTED_RECORDS))
+                .collect(),
+            arenas: (0..tasks).map(|_| Vec::new()).collect(),
+            max_cells: NO_CELL as u64 - 1,
+            stats: ClusterStats::default(),
+        })
     }
 
-    /// Refuses to grow past `max` cells in all shards together (see
-    /// [`Clusterer::with_max_cells`]).
+    /// Refuses to grow past `max` cells (see [`Clusterer::with_max_cells`]).
     pub fn with_max_cells(mut self, max: u64) -> Self {
-        self.shards = self
-            .shards
-            .into_iter()
-            .map(|s| s.with_max_cells(max))
-            .collect();
+        self.max_cells = max.min(NO_CELL as u64 - 1);
         self
     }
 
+    /// Occupied cells so far (points still pending may add more).
     pub fn cells(&self) -> usize {
-        self.shards.iter().map(|s| s.cells()).sum()
+        self.tables().map(Table::len).sum()
     }
 
-    /// Accumulates one batch on the rayon pool, one task per shard.
-    pub fn add_points(&mut self, batch: &PointBatch) -> Result<()> {
-        use rayon::prelude::*;
-        let n = self.shards.len() as u64;
-        if n == 1 {
-            return self.shards[0].add_points(batch);
-        }
-        self.shards
-            .par_iter_mut()
-            .enumerate()
-            .map(|(i, s)| s.accumulate(batch, Some((i as u64, n))))
-            .collect::<Result<Vec<()>>>()?;
+    fn tables(&self) -> impl Iterator<Item = &Table> {
+        self.regions.iter().flat_map(|r| &r.tables)
+    }
+
+    fn check_cells(&self) -> Result<()> {
         let cells = self.cells() as u64;
-        let max = self.shards.first().map_or(0, |s| s.max_cells);
-        if cells > max {
+        if cells > self.max_cells {
             return Err(Error::TooLarge {
                 path: Default::default(),
                 at: crate::error::Location::File,
-                what: format!("occupied cells at cell size {}", self.shards[0].cell),
+                what: format!("occupied cells at cell size {}", self.cell),
                 claimed: cells,
-                limit: max,
+                limit: self.max_cells,
             });
         }
         Ok(())
     }
 
-    /// The representatives of all shards, as one clustering.
-    pub fn finish(self) -> Result<Clustering> {
-        let mut out: Option<Clustering> = None;
-        for s in self.shards {
-            if s.grid.is_none() {
-                continue;
-            }
-            let c = s.finish()?;
-            match out.as_mut() {
-                None => out = Some(c),
-                Some(o) => {
-                    // Colourless cells read as zero, as in one clusterer.
-                    let (on, cn) = (o.positions.len(), c.positions.len());
-                    let mut cc = c.colors;
-                    if o.colors.is_empty() && !cc.is_empty() {
-                        o.colors.resize(on, [0; 4]);
+    /// Partitions one batch, then flushes the full regions (see the type's
+    /// documentation), on the rayon pool.
+    pub fn add_points(&mut self, batch: &PointBatch) -> Result<()> {
+        use rayon::prelude::*;
+        let Some(first) = batch.positions.first() else {
+            return Ok(());
+        };
+        let grid = *self.grid.get_or_insert(Grid::new(*first, self.cell)?);
+        let loc = Locator::new(grid);
+        let has_n = batch.normals.len() == batch.len() && batch.normal_source.len() == batch.len();
+        let has_c = batch.colors.len() == batch.len();
+        let bits = self.regions.len().trailing_zeros();
+        let tasks = self.inboxes.len();
+        let len = batch.len();
+        let with_normals = self
+            .inboxes
+            .par_iter_mut()
+            .enumerate()
+            .map(|(t, inboxes)| -> Result<u64> {
+                let mut with_normals = 0;
+                let range = t * len / tasks..(t + 1) * len / tasks;
+                let points = batch.positions.get(range.clone()).unwrap_or_default();
+                for (i, &p) in range.zip(points) {
+                    let (f, rel) = loc.locate(p)?;
+                    let key = Grid::pack(f.map(|x| x as i64));
+                    let Some(inbox) = inboxes.get_mut(region_of(key, bits)) else {
+                        continue;
+                    };
+                    let normal = point_normal(batch, i, has_n);
+                    let color = if has_c {
+                        batch.colors.get(i).copied()
+                    } else {
+                        None
+                    };
+                    with_normals += normal.is_some() as u64;
+                    inbox
+                        .recs
+                        .push(Pending::new(key, loc.offset(f, rel), normal, color));
+                    if let Some(c) = inbox.counts.get_mut(table_of(key, bits)) {
+                        *c += 1;
                     }
-                    if !o.colors.is_empty() && cc.is_empty() {
-                        cc.resize(cn, [0; 4]);
-                    }
-                    o.colors.extend(cc);
-                    o.keys.extend(c.keys);
-                    o.positions.extend(c.positions);
-                    o.normals.extend(c.normals);
-                    o.counts.extend(c.counts);
-                    o.stats.points += c.stats.points;
-                    o.stats.points_with_normals += c.stats.points_with_normals;
-                    o.stats.cells += c.stats.cells;
                 }
-            }
-        }
-        out.ok_or_else(|| Error::Invalid("the scan holds no points to simplify".into()))
+                for inbox in inboxes.iter_mut() {
+                    inbox.ends.push(inbox.recs.len());
+                }
+                Ok(with_normals)
+            })
+            .collect::<Result<Vec<u64>>>()?;
+        self.stats.points += len as u64;
+        self.stats.points_with_normals += with_normals.iter().sum::<u64>();
+        self.flush(false);
+        self.check_cells()
     }
+
+    /// Flushes every region that holds `pending` records, or, when `all`,
+    /// every region, each by its owning task.
+    fn flush(&mut self, all: bool) {
+        use rayon::prelude::*;
+        let n = self.regions.len();
+        let bits = n.trailing_zeros();
+        let tasks = self.inboxes.len();
+        let cap = REGION_PENDING;
+        // Owner `t` gets regions `t n / tasks ..`, and from every task's
+        // inboxes the same range.
+        #[allow(clippy::type_complexity)]
+        let mut owned: Vec<(
+            &mut [Region],
+            Vec<&mut [Inbox]>,
+            &mut Vec<Pending>,
+            &mut Vec<Cell>,
+        )> = Vec::with_capacity(tasks);
+        let mut regions = &mut self.regions[..];
+        let mut inboxes: Vec<&mut [Inbox]> = self.inboxes.iter_mut().map(|v| &mut v[..]).collect();
+        for (t, (sorted, arena)) in self.sorted.iter_mut().zip(&mut self.arenas).enumerate() {
+            let size = (t + 1) * n / tasks - t * n / tasks;
+            let (mine, rest) = std::mem::take(&mut regions).split_at_mut(size);
+            regions = rest;
+            let mut boxes = Vec::with_capacity(tasks);
+            for b in inboxes.iter_mut() {
+                let (m, r) = std::mem::take(b).split_at_mut(size);
+                *b = r;
+                boxes.push(m);
+            }
+            owned.push((mine, boxes, sorted, arena));
+        }
+        owned
+            .into_par_iter()
+            .for_each(|(mine, mut boxes, sorted, arena)| {
+                for (j, region) in mine.iter_mut().enumerate() {
+                    let mut ins: Vec<&mut Inbox> =
+                        boxes.iter_mut().filter_map(|b| b.get_mut(j)).collect();
+                    let total: usize = ins.iter().map(|b| b.recs.len()).sum();
+                    if total > 0 && (all || total >= cap) {
+                        flush_region(region, &mut ins, bits, sorted, arena);
+                    }
+                }
+            });
+    }
+
+    /// Adds the pending points and computes the representatives, table by
+    /// table on the rayon pool.
+    pub fn finish(mut self) -> Result<Clustering> {
+        use rayon::prelude::*;
+        let Some(grid) = self.grid else {
+            return Err(Error::Invalid(
+                "the scan holds no points to simplify".into(),
+            ));
+        };
+        self.flush(true);
+        self.check_cells()?;
+        drop(std::mem::take(&mut self.inboxes));
+        drop(std::mem::take(&mut self.sorted));
+        let any_color = self
+            .arenas
+            .iter()
+            .any(|a| a.iter().any(|c| c.color_count > 0));
+        // Region `r` belongs to task `r tasks / n` (see `flush`).
+        let (n, tasks) = (self.regions.len(), self.arenas.len());
+        let tables: Vec<(usize, Table)> = self
+            .regions
+            .into_iter()
+            .enumerate()
+            .flat_map(|(r, region)| {
+                let owner = (0..tasks).rfind(|&t| t * n / tasks <= r).unwrap_or(0);
+                region.tables.into_iter().map(move |t| (owner, t))
+            })
+            .collect();
+        let arenas = &self.arenas;
+        let parts: Vec<Clustering> = tables
+            .into_par_iter()
+            .map(|(owner, t)| {
+                let arena = arenas.get(owner).map_or(&[][..], |a| &a[..]);
+                let cells: Vec<Cell> = t.cells(arena).copied().collect();
+                representatives(InputKind::Points, grid, &cells, t.keys, any_color)
+            })
+            .collect();
+        let mut out = representatives(InputKind::Points, grid, &[], Vec::new(), any_color);
+        let n: usize = parts.iter().map(|p| p.positions.len()).sum();
+        out.keys.reserve_exact(n);
+        out.positions.reserve_exact(n);
+        out.normals.reserve_exact(n);
+        out.counts.reserve_exact(n);
+        if any_color {
+            out.colors.reserve_exact(n);
+        }
+        for p in parts {
+            out.keys.extend(p.keys);
+            out.positions.extend(p.positions);
+            out.normals.extend(p.normals);
+            out.colors.extend(p.colors);
+            out.counts.extend(p.counts);
+        }
+        out.stats = ClusterStats {
+            cells: n as u64,
+            ..self.stats
+        };
+        Ok(out)
+    }
+}
+
+/// The hot-loop form of a [`Grid`]: the cell's reciprocal and half size
+/// computed once.
+#[derive(Debug, Clone, Copy)]
+struct Locator {
+    grid: Grid,
+    inv: f64,
+    half: f64,
+}
+
+impl Locator {
+    fn new(grid: Grid) -> Self {
+        Locator {
+            grid,
+            inv: 1.0 / grid.cell,
+            half: 0.5 * grid.cell,
+        }
+    }
+
+    /// The integer cell coordinates of `p` (as floats) and `p` relative to
+    /// the origin; an error naming the point when it is not finite or
+    /// outside the key range.
+    #[inline(always)]
+    fn locate(&self, p: [f64; 3]) -> Result<([f64; 3], [f64; 3])> {
+        let o = self.grid.origin;
+        let rel = [p[0] - o[0], p[1] - o[1], p[2] - o[2]];
+        let s = [rel[0] * self.inv, rel[1] * self.inv, rel[2] * self.inv];
+        // `floor(x)` lies in `[-range, range)` exactly when `x` does, the
+        // bounds being integers.
+        let range = AXIS_HALF_RANGE as f64;
+        if !s.iter().all(|&x| x >= -range && x < range) {
+            // Not finite or outside the key range: let `coords` word it.
+            self.grid.coords(p)?;
+        }
+        Ok((s.map(floor_in_range), rel))
+    }
+
+    /// `rel` relative to the centre of cell `f`. Within the cell by
+    /// construction, up to the rounding of the product; clamped so that
+    /// every sum stays cell-bounded.
+    #[inline(always)]
+    fn offset(&self, f: [f64; 3], rel: [f64; 3]) -> [f64; 3] {
+        let (h, half) = (self.grid.cell, self.half);
+        [
+            (rel[0] - (f[0] + 0.5) * h).clamp(-half, half),
+            (rel[1] - (f[1] + 0.5) * h).clamp(-half, half),
+            (rel[2] - (f[2] + 0.5) * h).clamp(-half, half),
+        ]
+    }
+}
+
+/// `x.floor()` for `|x| <= 2^52`, by truncation: the x86-64 baseline has
+/// no rounding instruction (SSE4.1), so `f64::floor` is a libm call, and
+/// it was 12% of pass 1 (perf, 20M-point statue).
+#[inline(always)]
+fn floor_in_range(x: f64) -> f64 {
+    let t = x as i64 as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        t
+    }
+}
+
+/// Point `i`'s normal, when the batch has normals and this point has a
+/// non-zero one (a [`Pending`] record writes "none" as zero).
+#[inline(always)]
+fn point_normal(batch: &PointBatch, i: usize, has_n: bool) -> Option<[f32; 3]> {
+    if !has_n || batch.normal_source.get(i) == Some(&NormalSource::None) {
+        return None;
+    }
+    batch.normals.get(i).copied().filter(|n| *n != [0.0; 3])
 }
 
 /// The representatives of a finished clustering, indexed like its cells.

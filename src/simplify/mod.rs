@@ -9,7 +9,7 @@
 //!
 //! - [`cluster`]: vertex clustering with error quadrics (Lindstrom 2000);
 //!   memory `cells x cluster::BYTES_PER_CELL` (+16 bytes per input vertex
-//!   for meshes).
+//!   for meshes; + a fixed `cluster::pending_bytes(threads)` for points).
 //! - [`quadric`]: the quadric and its truncated pseudo-inverse minimiser.
 //! - [`triangulate`]: representatives of a point cloud -> one surface, by
 //!   voting over 2D Delaunay umbrellas of local height-field patches.
@@ -18,8 +18,9 @@
 //! - [`build`]: the whole streamed build (sample, pass 1, surface, tree,
 //!   pass 2, hashes) that `ivga simplify` runs.
 //!
-//! Threads: clustering runs on the caller's thread (the pipeline's
-//! consumer); triangulation and quality use the rayon pool.
+//! Threads: mesh clustering runs on the caller's thread (the pipeline's
+//! consumer); point clustering, triangulation and quality use the rayon
+//! pool.
 
 pub mod build;
 pub mod bvh;
