@@ -153,6 +153,14 @@ fn ten_million_occupied_cells() {
     // The documented memory figure: a 184-byte record, its 8-byte key and
     // at most 16 bytes of index per occupied cell.
     assert_eq!(ivga::simplify::cluster::BYTES_PER_CELL, 208);
+    // And the partitioned clusterer's fixed part on two threads: 32
+    // regions x 2 inboxes x 20k records, two 40k-record sorting buffers,
+    // 36 bytes a record.
+    assert_eq!(ivga::simplify::cluster::PENDING_BYTES, 36);
+    assert_eq!(
+        ivga::simplify::cluster::pending_bytes(2),
+        (32 * 2 * 20_480 + 2 * 40_960) * 36
+    );
     let cl = c.finish().unwrap();
     assert_eq!(cl.stats.cells, (side * side) as u64);
     // Spot-check: each representative sits at its point (one point per

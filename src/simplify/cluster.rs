@@ -13,7 +13,7 @@
 //! 8-byte key and at most 16 bytes of index), at most twice that while the
 //! table grows, independent of the number of points. The partitioned
 //! [`ParallelClusterer`] (point inputs) adds a fixed
-//! [`pending_bytes`]`(threads)` of points waiting for their cells (53 MiB on
+//! [`pending_bytes`]`(threads)` of points waiting for their cells (48 MiB on
 //! 2 threads) and at most `1024 x 31` unused records in partly filled
 //! blocks (5.6 MiB). Mesh inputs add 16 bytes per input vertex (its cell
 //! index and its `f32` position, needed by the face quadrics because faces
@@ -226,7 +226,7 @@ impl Cell {
             }
             self.normal_count += 1;
         }
-        if p.key & COLOR_BIT != 0 {
+        if p.has_color() {
             for a in 0..4 {
                 self.color_sum[a] += p.color[a] as u64;
             }
@@ -645,7 +645,7 @@ const SORTED_RECORDS: usize = REGION_PENDING + REGION_PENDING / 4;
 
 /// Bytes of [`ParallelClusterer`] that do not depend on the number of
 /// cells, on `tasks` tasks: every task's inbox for every region and one
-/// counting-sort buffer per task (53 MiB on 2 tasks). Independent of the
+/// counting-sort buffer per task (48 MiB on 2 tasks). Independent of the
 /// number of points.
 pub const fn pending_bytes(tasks: usize) -> usize {
     (REGIONS * tasks * inbox_records(tasks) + tasks * SORTED_RECORDS) * PENDING_BYTES
@@ -680,11 +680,13 @@ fn table_of(key: CellKey, bits: u32) -> usize {
 
 /// One point on its way to its cell: exactly what [`Cell::add_point`]
 /// reads, so that a point adds the same numbers whether it is added at once
-/// ([`Clusterer`]) or later from a region's pending records. 40 bytes.
+/// ([`Clusterer`]) or later from a region's pending records. 36 bytes.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Pending {
-    /// The cell's key; bit 63 (unused by keys) set when `color` is valid.
-    key: CellKey,
+    /// The cell's key, low and high halves (two `u32`, so that the record
+    /// packs to 36 bytes, not 40: it is written to memory and read back
+    /// once per point); bit 63 (unused by keys) set when `color` is valid.
+    key: [u32; 2],
     /// Position relative to the cell's centre, in `f32`: at most half a
     /// cell long, so its rounding is below `2^-25` cell, less than that of
     /// the `f32` representative it contributes to (see [`Clustering`]).
@@ -701,7 +703,10 @@ impl Pending {
     #[inline(always)]
     fn new(key: CellKey, d: [f64; 3], normal: Option<[f32; 3]>, color: Option<[u8; 4]>) -> Self {
         Pending {
-            key: key | if color.is_some() { COLOR_BIT } else { 0 },
+            key: {
+                let k = key | if color.is_some() { COLOR_BIT } else { 0 };
+                [k as u32, (k >> 32) as u32]
+            },
             d: d.map(|x| x as f32),
             normal: normal.unwrap_or_default(),
             color: color.unwrap_or_default(),
@@ -710,7 +715,12 @@ impl Pending {
 
     #[inline(always)]
     fn key(&self) -> CellKey {
-        self.key & !COLOR_BIT
+        (self.key[0] as u64 | (self.key[1] as u64) << 32) & !COLOR_BIT
+    }
+
+    #[inline(always)]
+    fn has_color(&self) -> bool {
+        self.key[1] as u64 & (COLOR_BIT >> 32) != 0
     }
 }
 
@@ -878,8 +888,11 @@ fn flush_region(
             .map(|b| b.counts.get(t).copied().unwrap_or(0))
             .sum::<usize>();
     }
-    sorted.clear();
-    sorted.resize(sum, Pending::default());
+    // Every slot below `sum` is written below; stale records above it are
+    // never read.
+    if sorted.len() < sum {
+        sorted.resize(sum, Pending::default());
+    }
     let batches = inboxes.iter().map(|b| b.ends.len()).max().unwrap_or(0);
     let mut starts = vec![0; inboxes.len()];
     for k in 0..batches {
@@ -941,7 +954,7 @@ fn flush_region(
 /// independent of the number of threads.
 ///
 /// Memory: `cells x` [`BYTES_PER_CELL`] (the tables) plus
-/// [`pending_bytes`]`(threads)` of waiting records (53 MiB on 2 threads,
+/// [`pending_bytes`]`(threads)` of waiting records (48 MiB on 2 threads,
 /// allocated up front: after each batch a region holds fewer than
 /// `REGION_PENDING` records, so an inbox outgrows its capacity only when
 /// one batch's slice brings it more than `REGION_PENDING / 8`), plus the
