@@ -727,6 +727,9 @@ impl Pending {
 /// Cells a table takes from its task's arena at a time.
 const BLOCK: usize = 32;
 
+/// Cells each task's arena reserves up front (12 MiB of address space).
+const ARENA_RESERVE: usize = 1 << 16;
+
 /// One table of cells: their keys in order of first sight, the arena
 /// blocks that hold their records, and an open-addressing index over them.
 ///
@@ -1013,7 +1016,14 @@ impl ParallelClusterer {
             sorted: (0..tasks)
                 .map(|_| Vec::with_capacity(SORTED_RECORDS))
                 .collect(),
-            arenas: (0..tasks).map(|_| Vec::new()).collect(),
+            // Reserved (not touched: no resident pages until used) for the
+            // same reason as the inboxes: a mapping from the start grows by
+            // mremap, where growing from empty leaves the copies below the
+            // malloc mmap threshold (several MiB by then) in the pool
+            // threads' arenas.
+            arenas: (0..tasks)
+                .map(|_| Vec::with_capacity(ARENA_RESERVE))
+                .collect(),
             max_cells: NO_CELL as u64 - 1,
             stats: ClusterStats::default(),
         })
