@@ -155,11 +155,11 @@ fn ten_million_occupied_cells() {
     assert_eq!(ivga::simplify::cluster::BYTES_PER_CELL, 208);
     // And the partitioned clusterer's fixed part on two threads: 32
     // regions x 2 inboxes x 20k records, two 40k-record sorting buffers,
-    // 36 bytes a record.
-    assert_eq!(ivga::simplify::cluster::PENDING_BYTES, 36);
+    // 48 bytes a record.
+    assert_eq!(ivga::simplify::cluster::PENDING_BYTES, 48);
     assert_eq!(
         ivga::simplify::cluster::pending_bytes(2),
-        (32 * 2 * 20_480 + 2 * 40_960) * 36
+        (32 * 2 * 20_480 + 2 * 40_960) * 48
     );
     let cl = c.finish().unwrap();
     assert_eq!(cl.stats.cells, (side * side) as u64);

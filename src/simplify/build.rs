@@ -26,7 +26,7 @@
 //! see [`pipeline`]) plus, in pass 1, `cells x` [`cluster::BYTES_PER_CELL`]
 //! (+16 bytes per vertex and per surviving face for a mesh; for points, the
 //! fixed [`cluster::pending_bytes`]`(threads)` of records waiting for their
-//! cells, 48 MiB on 2 threads); then the
+//! cells, 64 MiB on 2 threads); then the
 //! triangulation's `~300` bytes per representative; then the mesh (`28`
 //! bytes per vertex, `12` per triangle), the tree and the quality counters
 //! (see [`crate::simplify::bvh`] and [`crate::simplify::quality`]). The sample holds at most

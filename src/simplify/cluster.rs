@@ -13,7 +13,7 @@
 //! 8-byte key and at most 16 bytes of index), at most twice that while the
 //! table grows, independent of the number of points. The partitioned
 //! [`ParallelClusterer`] (point inputs) adds a fixed
-//! [`pending_bytes`]`(threads)` of points waiting for their cells (48 MiB on
+//! [`pending_bytes`]`(threads)` of points waiting for their cells (64 MiB on
 //! 2 threads) and at most `1024 x 31` unused records in partly filled
 //! blocks (5.6 MiB). Mesh inputs add 16 bytes per input vertex (its cell
 //! index and its `f32` position, needed by the face quadrics because faces
@@ -28,13 +28,10 @@
 //! Precision: a cell is named by integer coordinates relative to an `f64`
 //! grid origin, and each cell's sums are kept in `f64` relative to the
 //! cell's own centre, so map coordinates (1e6 m offsets) cost nothing: the
-//! roundings are `p - origin` in f64 (`|p| * 2^-53`) and the point's offset
-//! from its cell centre, stored in `f32` on its way to the cell (at most
-//! half a cell long: `2^-25` cell, below the `f32` rounding of the
-//! representative itself, which is stored relative to the origin). The
-//! sums stay `f64`: a cell may hold millions of points (a scan's dense
-//! spot, or a whole scan at a coarse cell), and an `f32` sum of `n` terms
-//! loses `n 2^-24` relative, a visible fraction of a cell at `n = 10^5`.
+//! only rounding is `p - origin` in f64 (`|p| * 2^-53`). The sums stay
+//! `f64`: a cell may hold millions of points (a scan's dense spot, or a
+//! whole scan at a coarse cell), and an `f32` sum of `n` terms loses
+//! `n 2^-24` relative, a visible fraction of a cell at `n = 10^5`.
 
 // Three-component vector arithmetic reads clearest indexed by axis.
 #![allow(clippy::needless_range_loop)]
@@ -211,7 +208,7 @@ impl Cell {
     /// colour to the sums.
     #[inline(always)]
     fn add_point(&mut self, p: &Pending, plane: bool) {
-        let d = p.d.map(f64::from);
+        let d = p.d;
         self.count += 1;
         for a in 0..3 {
             self.pos_sum[a] += d[a];
@@ -645,7 +642,7 @@ const SORTED_RECORDS: usize = REGION_PENDING + REGION_PENDING / 4;
 
 /// Bytes of [`ParallelClusterer`] that do not depend on the number of
 /// cells, on `tasks` tasks: every task's inbox for every region and one
-/// counting-sort buffer per task (48 MiB on 2 tasks). Independent of the
+/// counting-sort buffer per task (64 MiB on 2 tasks). Independent of the
 /// number of points.
 pub const fn pending_bytes(tasks: usize) -> usize {
     (REGIONS * tasks * inbox_records(tasks) + tasks * SORTED_RECORDS) * PENDING_BYTES
@@ -680,17 +677,20 @@ fn table_of(key: CellKey, bits: u32) -> usize {
 
 /// One point on its way to its cell: exactly what [`Cell::add_point`]
 /// reads, so that a point adds the same numbers whether it is added at once
-/// ([`Clusterer`]) or later from a region's pending records. 36 bytes.
+/// ([`Clusterer`]) or later from a region's pending records. 48 bytes.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Pending {
-    /// The cell's key, low and high halves (two `u32`, so that the record
-    /// packs to 36 bytes, not 40: it is written to memory and read back
-    /// once per point); bit 63 (unused by keys) set when `color` is valid.
+    /// The cell's key, low and high halves (two `u32`: with an `f32` offset
+    /// the record packed to 36 bytes, not 40); bit 63 (unused by keys) set
+    /// when `color` is valid.
     key: [u32; 2],
-    /// Position relative to the cell's centre, in `f32`: at most half a
-    /// cell long, so its rounding is below `2^-25` cell, less than that of
-    /// the `f32` representative it contributes to (see [`Clustering`]).
-    d: [f32; 3],
+    /// Position relative to the cell's centre, in `f64` as the sums: in
+    /// `f32` (4 bytes less traffic per coordinate) its `2^-25` cell of
+    /// rounding moved 11 of the statue's 182k representatives by more than
+    /// 1e-3 cell (max 0.46), cells whose quadric sits at the eigenvalue
+    /// threshold ([`PSEUDO_INVERSE_EPS`]), where any rounding flips its
+    /// rank.
+    d: [f64; 3],
     /// The unit normal, or zero when the point has none (the readers flag
     /// zero normals [`NormalSource::None`], so no unit normal reads as zero).
     normal: [f32; 3],
@@ -707,7 +707,7 @@ impl Pending {
                 let k = key | if color.is_some() { COLOR_BIT } else { 0 };
                 [k as u32, (k >> 32) as u32]
             },
-            d: d.map(|x| x as f32),
+            d,
             normal: normal.unwrap_or_default(),
             color: color.unwrap_or_default(),
         }
@@ -957,7 +957,7 @@ fn flush_region(
 /// independent of the number of threads.
 ///
 /// Memory: `cells x` [`BYTES_PER_CELL`] (the tables) plus
-/// [`pending_bytes`]`(threads)` of waiting records (48 MiB on 2 threads,
+/// [`pending_bytes`]`(threads)` of waiting records (64 MiB on 2 threads,
 /// allocated up front: after each batch a region holds fewer than
 /// `REGION_PENDING` records, so an inbox outgrows its capacity only when
 /// one batch's slice brings it more than `REGION_PENDING / 8`), plus the
