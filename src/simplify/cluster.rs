@@ -680,16 +680,14 @@ fn table_of(key: CellKey, bits: u32) -> usize {
 /// ([`Clusterer`]) or later from a region's pending records. 48 bytes.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Pending {
-    /// The cell's key, low and high halves (two `u32`: with an `f32` offset
-    /// the record packed to 36 bytes, not 40); bit 63 (unused by keys) set
+    /// The cell's key, low and high halves; bit 63 (unused by keys) set
     /// when `color` is valid.
     key: [u32; 2],
-    /// Position relative to the cell's centre, in `f64` as the sums: in
-    /// `f32` (4 bytes less traffic per coordinate) its `2^-25` cell of
-    /// rounding moved 11 of the statue's 182k representatives by more than
-    /// 1e-3 cell (max 0.46), cells whose quadric sits at the eigenvalue
-    /// threshold ([`PSEUDO_INVERSE_EPS`]), where any rounding flips its
-    /// rank.
+    /// Position relative to the cell's centre, in `f64` as the sums, so
+    /// that pass 1 is bit-identical to the sequential [`Clusterer`]. In
+    /// `f32` (36-byte records, no faster within the measurement's noise)
+    /// its `2^-25` cell of rounding changed 262 of the statue's 182k mesh
+    /// vertices by 1e-5 to 1e-3 cell (docs/bench).
     d: [f64; 3],
     /// The unit normal, or zero when the point has none (the readers flag
     /// zero normals [`NormalSource::None`], so no unit normal reads as zero).
