@@ -162,14 +162,7 @@ pub struct Baked {
 impl Baked {
     /// The mesh as the container stores it, with its tile addresses.
     pub fn asset_mesh(&self) -> format::Mesh {
-        let m = &self.mesh;
-        format::Mesh {
-            positions: m.positions.clone(),
-            normals: m.normals.clone(),
-            colours: (!m.colors.is_empty()).then(|| m.colors.clone()),
-            triangles: m.triangles.clone(),
-            tiles: self.tiles.clone(),
-        }
+        self.mesh.to_asset(self.tiles.clone())
     }
 }
 

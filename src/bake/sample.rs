@@ -85,14 +85,19 @@ impl<'a> TileSampler<'a> {
 /// Bilinear filtering of an `r x r` OCT16 tile at tile coordinates `(u, v)`,
 /// clamped to the texel centres; the result is renormalised.
 pub fn bilinear(tile: &[[u16; 2]], r: usize, u: f32, v: f32) -> [f32; 3] {
-    let (s0, s1, fs) = taps(u, r);
-    let (t0, t1, ft) = taps(v, r);
-    let texel = |s: usize, t: usize| {
+    bilinear_with(r, u, v, |s, t| {
         tile.get(t * r + s)
             .map(|&q| oct::decode(q))
             .unwrap_or([0.0, 0.0, 1.0])
-    };
-    let (a, b, c, d) = (texel(s0, t0), texel(s1, t0), texel(s0, t1), texel(s1, t1));
+    })
+}
+
+/// Bilinear filtering of the normals `at(s, t)` of an `r x r` tile at
+/// `(u, v)`, clamped to the texel centres, renormalised.
+pub fn bilinear_with(r: usize, u: f32, v: f32, at: impl Fn(usize, usize) -> [f32; 3]) -> [f32; 3] {
+    let (s0, s1, fs) = taps(u, r);
+    let (t0, t1, ft) = taps(v, r);
+    let (a, b, c, d) = (at(s0, t0), at(s1, t0), at(s0, t1), at(s1, t1));
     let mut n = [0.0f32; 3];
     for k in 0..3 {
         let bottom = a[k] + (b[k] - a[k]) * fs;

@@ -150,14 +150,7 @@ impl Tiles {
         use rayon::prelude::*;
         let channel = self.channel;
         let res = &self.layout.res;
-        let mut rest: &mut [[f32; 4]] = &mut self.acc;
-        let mut parts = Vec::with_capacity(res.len());
-        for &r in res {
-            let n = usize::from(r) * usize::from(r);
-            let (a, b) = rest.split_at_mut(n.min(rest.len()));
-            parts.push(a);
-            rest = b;
-        }
+        let mut parts = split_tiles(&mut self.acc, res);
         parts
             .par_iter_mut()
             .enumerate()
@@ -242,14 +235,7 @@ impl Tiles {
             .collect();
         // Phase 2: each tile writes its own texels.
         let res = &self.layout.res;
-        let mut rest: &mut [[f32; 4]] = &mut self.acc;
-        let mut parts = Vec::with_capacity(res.len());
-        for &r in res {
-            let n = usize::from(r) * usize::from(r);
-            let (x, y) = rest.split_at_mut(n.min(rest.len()));
-            parts.push(x);
-            rest = y;
-        }
+        let mut parts = split_tiles(&mut self.acc, res);
         parts
             .par_iter_mut()
             .zip(blended)
@@ -300,6 +286,20 @@ impl Tiles {
             .collect();
         per_tile.concat()
     }
+}
+
+/// The accumulation buffer cut into one slice per tile (tiles are laid out
+/// back to back in triangle order).
+fn split_tiles<'a>(acc: &'a mut [[f32; 4]], res: &[u16]) -> Vec<&'a mut [[f32; 4]]> {
+    let mut rest = acc;
+    let mut parts = Vec::with_capacity(res.len());
+    for &r in res {
+        let n = (usize::from(r) * usize::from(r)).min(rest.len());
+        let (a, b) = std::mem::take(&mut rest).split_at_mut(n);
+        parts.push(a);
+        rest = b;
+    }
+    parts
 }
 
 /// Per triangle and edge `k` (corners `k` to `k + 1`), the triangle across
@@ -371,17 +371,9 @@ fn edge_texels(r: usize, k: usize) -> Vec<(usize, usize)> {
 /// Bilinear value of a filled tile (normals in `acc[..][0..3]`), clamped to
 /// the texel centres, renormalised.
 fn bilinear_field(tile: &[[f32; 4]], r: usize, u: f32, v: f32) -> [f32; 3] {
-    let (s0, s1, fs) = super::sample::taps(u, r);
-    let (t0, t1, ft) = super::sample::taps(v, r);
-    let at = |s: usize, t: usize| tile.get(t * r + s).map_or([0.0; 3], |a| [a[0], a[1], a[2]]);
-    let (a, b, c, d) = (at(s0, t0), at(s1, t0), at(s0, t1), at(s1, t1));
-    let mut n = [0.0f32; 3];
-    for k in 0..3 {
-        let bottom = a[k] + (b[k] - a[k]) * fs;
-        let top = c[k] + (d[k] - c[k]) * fs;
-        n[k] = bottom + (top - bottom) * ft;
-    }
-    normalize_or(n, a)
+    super::sample::bilinear_with(r, u, v, |s, t| {
+        tile.get(t * r + s).map_or([0.0; 3], |a| [a[0], a[1], a[2]])
+    })
 }
 
 /// One tile's unit normals after pull-push (or from the vertex normals when

@@ -208,14 +208,8 @@ impl SimplifyResult {
     /// The mesh as the container stores it: no tiles yet (the bake stage
     /// assigns them; `TileAddress::NONE` is the spec's "no tile").
     pub fn asset_mesh(&self) -> format::Mesh {
-        let m = &self.mesh;
-        format::Mesh {
-            positions: m.positions.clone(),
-            normals: m.normals.clone(),
-            colours: (!m.colors.is_empty()).then(|| m.colors.clone()),
-            triangles: m.triangles.clone(),
-            tiles: vec![TileAddress::NONE; m.triangles.len()],
-        }
+        self.mesh
+            .to_asset(vec![TileAddress::NONE; self.mesh.triangles.len()])
     }
 
     /// Writes the asset (metadata, then mesh) to `path`.

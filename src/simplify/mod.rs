@@ -74,6 +74,18 @@ impl Mesh {
         m
     }
 
+    /// The mesh as the container stores it, with one tile address per
+    /// triangle.
+    pub fn to_asset(&self, tiles: Vec<crate::format::TileAddress>) -> crate::format::Mesh {
+        crate::format::Mesh {
+            positions: self.positions.clone(),
+            normals: self.normals.clone(),
+            colours: (!self.colors.is_empty()).then(|| self.colors.clone()),
+            triangles: self.triangles.clone(),
+            tiles,
+        }
+    }
+
     /// The unit normal of triangle `t` (zero when degenerate).
     pub fn triangle_normal(&self, t: usize) -> [f32; 3] {
         let Some(tri) = self.triangles.get(t) else {

@@ -23,3 +23,13 @@ pub fn shared(rel: &str) -> PathBuf {
     );
     p
 }
+
+/// The JSON report of a run that must have succeeded.
+pub fn ok_json(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "ivga failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("JSON report")
+}
