@@ -117,6 +117,8 @@ with open(sys.argv[4], "a") as f:
 EOF
 done
 python3 tools/plot_curve.py "$tmp/curve.tsv" "docs/bench/bake-curve-$day-$host.svg"
+echo >>"$out"
+echo "Plot: [bake-curve-$day-$host.svg](bake-curve-$day-$host.svg) (error against texels per point; asset size beside)." >>"$out"
 
 # (c) Real scans: the bunny range scans through bun.conf (normals estimated
 # from the range grids) and Lucy's vertices with the normals of its own
@@ -145,6 +147,4 @@ print(f"| {name} | {sys.argv[3]} | {b['tiles']} | {b['res_min']}..{b['res_max']}
       f"{f(a['vertex_normals'])} | {f(a['flat'])} | {a['baked']['points']} | {r['asset_bytes'] / 1e6:.2f} | {sys.argv[4]} |")
 EOF
 done
-echo >>"$out"
-echo "Plot: [bake-curve-$day-$host.svg](bake-curve-$day-$host.svg) (error against texels per point; asset size beside)." >>"$out"
 echo "wrote $out"
