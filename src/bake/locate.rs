@@ -105,7 +105,12 @@ pub struct Locator {
     /// `64 - log2(slots)`: the hash keeps the product's top bits.
     shift: u32,
     entries: Vec<u32>,
+    /// See [`Locator::id`].
+    serial: u64,
 }
+
+/// Serial numbers of locators (see [`Locator::id`]); 0 is never given.
+static SERIAL: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 /// Bits per axis of a packed grid key.
 const AXIS_BITS: u32 = 21;
@@ -167,6 +172,7 @@ impl Locator {
             mask: 0,
             shift: 63,
             entries: Vec::new(),
+            serial: SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         };
         loc.fill(cell, max_dist);
         Ok(loc)
@@ -257,14 +263,12 @@ impl Locator {
         pack(c.x as i64, c.y as i64, c.z as i64)
     }
 
-    /// The triangles listed for the cell holding `p`.
+    /// The triangles listed for the cell `key` (see [`Locator::cell_key`]).
     #[inline]
-    fn candidates(&self, p: Vec3) -> &[u32] {
-        let c = ((p - self.origin) * self.inv_cell).floor();
-        if !(c.min_element() >= 0.0 && c.max_element() < (AXIS_CELLS - 1) as f32) {
+    fn candidates_of(&self, key: u64) -> &[u32] {
+        if key == EMPTY {
             return &[];
         }
-        let key = pack(c.x as i64, c.y as i64, c.z as i64);
         let mut i = hash(key, self.shift) & self.mask;
         loop {
             let Some(&(k, start, len)) = self.slots.get(i) else {
@@ -287,9 +291,50 @@ impl Locator {
     /// neighbours whose tiles its footprint reaches: other triangles within
     /// the distance, facing the same way, whose tile square (grown by 1.5
     /// texels) holds the point's projection.
+    ///
+    /// The cell's candidates are loaded once into a thread's
+    /// [`CellBatch`] (structure of arrays) and reused while the queries
+    /// stay in that cell, so that callers that sort their points by
+    /// [`Locator::cell_key`] read each cell's triangles once, and the
+    /// first stage runs as a vectorised loop over plain arrays.
     pub fn locate(&self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
-        let p = Vec3::from(p);
-        let m = normal.map(Vec3::from);
+        let key = self.cell_key(p);
+        BATCH.with(|b| {
+            let mut b = b.borrow_mut();
+            if b.key != key || b.owner != self.id() {
+                self.load_cell(key, &mut b);
+            }
+            self.locate_in(&b, p, normal)
+        })
+    }
+
+    /// An identity for the thread-local cache, unique per locator built in
+    /// this process (an address could be reused by a later locator).
+    fn id(&self) -> u64 {
+        self.serial
+    }
+
+    /// Loads the candidates of the cell `key` into `b`.
+    fn load_cell(&self, key: u64, b: &mut CellBatch) {
+        b.clear();
+        b.key = key;
+        b.owner = self.id();
+        for &t in self.candidates_of(key) {
+            if let Some(tri) = self.tris.get(t as usize) {
+                b.push(t, tri);
+            }
+        }
+    }
+
+    fn locate_in(
+        &self,
+        b: &CellBatch,
+        p: [f32; 3],
+        normal: Option<[f32; 3]>,
+    ) -> Result<Targets, Miss> {
+        let pv = Vec3::from(p);
+        let m = normal.map(Vec3::from).unwrap_or(Vec3::ZERO);
+        let check_facing = normal.is_some();
         let mut near_any = false;
         // Stage 1: plane distance, tile coordinates and a lower bound of the
         // distance for every candidate in reach that faces the point; the
@@ -298,57 +343,111 @@ impl Locator {
         let mut kept = [(EMPTY_LOCATION, 0f32, false); MAX_KEPT];
         let mut n_kept = 0;
         let mut best_d2 = self.max_dist2;
-        for &t in self.candidates(p) {
-            let Some(tri) = self.tris.get(t as usize) else {
-                continue;
-            };
-            let d = p - tri.v0;
-            let h = tri.n.dot(d);
-            let h2 = h * h;
-            if h2 > self.max_dist2 {
-                continue;
+        let n = b.ids.len();
+        let mut base = 0;
+        while base < n {
+            let len = (n - base).min(LANES);
+            let r = base..base + len;
+            let (v0x, v0y, v0z) = (
+                &b.v0[0][r.clone()],
+                &b.v0[1][r.clone()],
+                &b.v0[2][r.clone()],
+            );
+            let (nx, ny, nz) = (&b.n[0][r.clone()], &b.n[1][r.clone()], &b.n[2][r.clone()]);
+            let (ax, ay, az) = (
+                &b.a1[0][r.clone()],
+                &b.a1[1][r.clone()],
+                &b.a1[2][r.clone()],
+            );
+            let (bx, by, bz) = (
+                &b.a2[0][r.clone()],
+                &b.a2[1][r.clone()],
+                &b.a2[2][r.clone()],
+            );
+            let (h0, h1, h2a) = (
+                &b.alt[0][r.clone()],
+                &b.alt[1][r.clone()],
+                &b.alt[2][r.clone()],
+            );
+            let mut hh = [0f32; LANES];
+            let mut uu = [0f32; LANES];
+            let mut vv = [0f32; LANES];
+            let mut ff = [0f32; LANES];
+            let mut oo = [0f32; LANES];
+            let (hh, uu, vv, ff, oo) = (
+                &mut hh[..len],
+                &mut uu[..len],
+                &mut vv[..len],
+                &mut ff[..len],
+                &mut oo[..len],
+            );
+            for i in 0..len {
+                let (dx, dy, dz) = (pv.x - v0x[i], pv.y - v0y[i], pv.z - v0z[i]);
+                hh[i] = nx[i] * dx + ny[i] * dy + nz[i] * dz;
+                ff[i] = nx[i] * m.x + ny[i] * m.y + nz[i] * m.z;
+                let u = ax[i] * dx + ay[i] * dy + az[i] * dz;
+                let v = bx[i] * dx + by[i] * dy + bz[i] * dz;
+                let w = 1.0 - u - v;
+                oo[i] = maxf(maxf(-w * h0[i], -u * h1[i]), -v * h2a[i]);
+                uu[i] = u;
+                vv[i] = v;
             }
-            near_any = true;
-            if let Some(m) = m {
-                if tri.n.dot(m) <= 0.0 {
+            for i in 0..len {
+                let h = hh[i];
+                let h2 = h * h;
+                if h2 > self.max_dist2 {
                     continue;
                 }
+                near_any = true;
+                if check_facing && ff[i] <= 0.0 {
+                    continue;
+                }
+                let out = oo[i];
+                let inside = out <= 0.0;
+                let bound = if inside { h2 } else { h2 + out * out };
+                if bound > self.max_dist2 {
+                    continue;
+                }
+                // Keep only what can matter: a candidate for the nearest
+                // (the best only shrinks, so one beyond it now stays
+                // beyond) or a seam target.
+                let (u, v, mg) = (uu[i], vv[i], b.margin[base + i]);
+                let seam = u >= -mg
+                    && v >= -mg
+                    && u <= 1.0 + mg
+                    && v <= 1.0 + mg
+                    && u + v <= 1.0 + 2.0 * mg;
+                if bound > best_d2 && !seam {
+                    continue;
+                }
+                if inside {
+                    best_d2 = best_d2.min(h2);
+                }
+                let l = Location {
+                    tri: b.ids[base + i],
+                    dist2: bound,
+                    u: uu[i],
+                    v: vv[i],
+                    height: h,
+                };
+                if n_kept < MAX_KEPT {
+                    kept[n_kept] = (l, bound, inside);
+                    n_kept += 1;
+                } else if let Some(worst) = kept
+                    .iter_mut()
+                    .max_by(|a, b| a.1.total_cmp(&b.1))
+                    .filter(|w| w.1 > bound)
+                {
+                    *worst = (l, bound, inside);
+                }
             }
-            let u = tri.a1.dot(d);
-            let v = tri.a2.dot(d);
-            let w = 1.0 - u - v;
-            let out = (-w * tri.alt[0]).max(-u * tri.alt[1]).max(-v * tri.alt[2]);
-            let inside = out <= 0.0;
-            let bound = if inside { h2 } else { h2 + out * out };
-            if bound > self.max_dist2 {
-                continue;
-            }
-            if inside {
-                best_d2 = best_d2.min(h2);
-            }
-            let l = Location {
-                tri: t,
-                dist2: bound,
-                u,
-                v,
-                height: h,
-            };
-            if n_kept < MAX_KEPT {
-                kept[n_kept] = (l, bound, inside);
-                n_kept += 1;
-            } else if let Some(worst) = kept
-                .iter_mut()
-                .max_by(|a, b| a.1.total_cmp(&b.1))
-                .filter(|w| w.1 > bound)
-            {
-                *worst = (l, bound, inside);
-            }
+            base += len;
         }
         let mut best: Option<Location> = None;
         for (l, bound, inside) in &mut kept[..n_kept] {
             if !*inside && *bound <= best_d2 {
                 if let Some(tri) = self.tris.get(l.tri as usize) {
-                    l.dist2 = tri.dist2(p);
+                    l.dist2 = tri.dist2(pv);
                 }
             }
             if l.dist2 <= best_d2 && best.map_or(true, |b| l.dist2 < b.dist2) {
@@ -357,7 +456,7 @@ impl Locator {
             }
         }
         let Some(own) = best else {
-            return Err(if near_any && m.is_some() {
+            return Err(if near_any && check_facing {
                 Miss::Facing
             } else {
                 Miss::Far
@@ -394,6 +493,68 @@ impl Locator {
         let cells = self.slots.iter().filter(|s| s.0 != EMPTY).count();
         self.entries.len() as f64 / cells.max(1) as f64
     }
+}
+
+/// Candidates evaluated per vectorised step.
+const LANES: usize = 16;
+
+fn maxf(a: f32, b: f32) -> f32 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// One grid cell's candidate triangles, structure of arrays.
+#[derive(Debug, Default)]
+struct CellBatch {
+    key: u64,
+    owner: u64,
+    ids: Vec<u32>,
+    v0: [Vec<f32>; 3],
+    n: [Vec<f32>; 3],
+    a1: [Vec<f32>; 3],
+    a2: [Vec<f32>; 3],
+    alt: [Vec<f32>; 3],
+    margin: Vec<f32>,
+}
+
+impl CellBatch {
+    fn clear(&mut self) {
+        self.ids.clear();
+        self.margin.clear();
+        for v in self
+            .v0
+            .iter_mut()
+            .chain(&mut self.n)
+            .chain(&mut self.a1)
+            .chain(&mut self.a2)
+            .chain(&mut self.alt)
+        {
+            v.clear();
+        }
+    }
+
+    fn push(&mut self, id: u32, t: &Tri) {
+        self.ids.push(id);
+        self.margin.push(t.margin);
+        for k in 0..3 {
+            self.v0[k].push(t.v0[k]);
+            self.n[k].push(t.n[k]);
+            self.a1[k].push(t.a1[k]);
+            self.a2[k].push(t.a2[k]);
+            self.alt[k].push(t.alt[k]);
+        }
+    }
+}
+
+thread_local! {
+    /// Each thread's last cell (see [`Locator::locate`]).
+    static BATCH: std::cell::RefCell<CellBatch> = std::cell::RefCell::new(CellBatch {
+        key: EMPTY,
+        ..Default::default()
+    });
 }
 
 const EMPTY_LOCATION: Location = Location {
