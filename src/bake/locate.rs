@@ -27,9 +27,11 @@
 //! its centre (the reach plus the farthest a point of the cell can be from
 //! the centre). A query reads one cell, so it sees every triangle within
 //! `d` of the point.
-//! Memory: `76 T` bytes of triangle records, `4` bytes per (cell, triangle)
-//! entry (about `30 T` entries when `d = g` and edges are about `g`), and
-//! `16` bytes per hash slot (`2x` the occupied cells). Built on the calling
+//! Memory: `88 T` bytes of triangle records, `4` bytes per (cell, triangle)
+//! entry (about 29 triangles per occupied cell when `d = g` and edges are
+//! about `g`: some `300 T` bytes in all, measured), `16` bytes per hash
+//! slot (`2x` the occupied cells), and per querying thread one cell's
+//! candidates as arrays (`64` bytes a candidate). Built on the calling
 //! thread; queries are read-only and run on any number of threads.
 
 use glam::Vec3;
