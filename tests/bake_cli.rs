@@ -122,6 +122,11 @@ fn statue_bake_accuracy_query_and_verify() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("line 3"));
     assert!(!dst.exists());
+    // A first row with numbers in it is not a header, even when malformed.
+    std::fs::write(&csv, "1;2;3\n").unwrap();
+    let out = ivga(&["query", a, "--normals", "--points", csv.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("line 1"));
 }
 
 /// Every `stride`-th record of a binary float PLY with normals.

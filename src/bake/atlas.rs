@@ -27,7 +27,8 @@ pub struct Atlas {
 impl Atlas {
     /// Packs `page` in a near-square grid of cells.
     pub fn pack(page: &TilePage, gutter: usize) -> Atlas {
-        let r = usize::from(page.resolution);
+        // The format refuses R = 0; a page built in code gets 1 x 1.
+        let r = usize::from(page.resolution).max(1);
         let count = page.tile_count().max(1);
         let cols = (count as f64).sqrt().ceil() as usize;
         let rows = count.div_ceil(cols);

@@ -277,13 +277,26 @@ pub fn bake(
         }
         Ok(())
     })?;
-    let rest = router.drain();
-    locate_and_apply(rest, &mut tiles, &mut stats);
+    // The remainders in groups, so that their splats in flight stay
+    // bounded like those of the buckets handed over during the pass.
+    let mut rest = router.drain();
+    while !rest.is_empty() {
+        let group: Vec<Vec<Pending>> = rest.drain(..rest.len().min(DRAIN_GROUP)).collect();
+        locate_and_apply(group, &mut tiles, &mut stats);
+    }
     drop(sources);
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_mpoints_per_s = stats.points as f64 / 1e6 / timings.pass2_s.max(1e-9);
     if stats.points == 0 {
-        return Err(Error::Invalid("the scan holds no points to bake".into()));
+        return Err(Error::Invalid(format!(
+            "{}: no points to bake",
+            inputs
+                .paths
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
     }
     let (locator_bytes, locator_mean_list) = (locator.bytes() as u64, locator.mean_list());
     drop(locator);
@@ -392,6 +405,8 @@ fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
 const BUCKET_TRIANGLES: usize = 2048;
 /// Points a bucket gathers before it is located (28 bytes each).
 const BUCKET_POINTS: usize = 8192;
+/// Remainder buckets located at a time after the pass.
+const DRAIN_GROUP: usize = 16;
 /// Points per rayon task.
 const CHUNK: usize = 4096;
 
@@ -513,6 +528,16 @@ fn legs(mesh: &Mesh) -> Vec<[f32; 2]> {
         .collect()
 }
 
+/// [`frame`] of an asset's triangle.
+fn frame_of_asset(mesh: &format::Mesh, t: usize) -> [Vec3; 3] {
+    let Some(tri) = mesh.triangles.get(t) else {
+        return [Vec3::ZERO; 3];
+    };
+    let p = tri.map(|i| Vec3::from(mesh.positions.get(i as usize).copied().unwrap_or_default()));
+    let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
+    [e1, e2, e1.cross(e2).normalize_or_zero()]
+}
+
 /// The mesh's surface area.
 fn legs_area(mesh: &Mesh) -> f64 {
     (0..mesh.triangles.len())
@@ -556,16 +581,30 @@ fn interpolated_normal(mesh: &Mesh, t: usize, u: f32, v: f32) -> [f32; 3] {
 /// The angle between the two tiles' normals at four points along every
 /// edge shared by exactly two triangles.
 pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
-    use std::collections::HashMap;
     let sampler = super::sample::TileSampler::new(mesh, pages);
-    let mut edges: HashMap<(u32, u32), Vec<(u32, usize)>> = HashMap::new();
-    for (t, tri) in mesh.triangles.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b) = (tri[k], tri[(k + 1) % 3]);
-            edges
-                .entry((a.min(b), a.max(b)))
-                .or_default()
-                .push((t as u32, k));
+    let adj = super::tiles::adjacency(&mesh.triangles);
+    let frames: Vec<[Vec3; 3]> = (0..mesh.triangles.len())
+        .map(|t| frame_of_asset(mesh, t))
+        .collect();
+    // Each smooth shared edge once (from its lower-numbered triangle), as
+    // the stitch sees it; creases are features, not seams.
+    let mut edges: Vec<(u32, (u32, usize), (u32, usize))> = Vec::new();
+    for (t1, n) in adj.iter().enumerate() {
+        for (k1, &t2) in n.iter().enumerate() {
+            if t2 == u32::MAX || (t2 as usize) < t1 {
+                continue;
+            }
+            let (Some(f1), Some(f2)) = (frames.get(t1), frames.get(t2 as usize)) else {
+                continue;
+            };
+            if !super::tiles::smooth(f1, f2) {
+                continue;
+            }
+            let a = mesh.triangles[t1][k1];
+            let Some(k2) = adj[t2 as usize].iter().position(|&x| x == t1 as u32) else {
+                continue;
+            };
+            edges.push((a, (t1 as u32, k1), (t2, k2)));
         }
     }
     // Tile coordinates of a triangle's corners, by index position.
@@ -575,10 +614,7 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
     let angle = |a: [f32; 3], b: [f32; 3]| {
         f64::from(Vec3::from(a).dot(Vec3::from(b)).clamp(-1.0, 1.0).acos()).to_degrees()
     };
-    for (&(a, _), users) in &edges {
-        let [(t1, k1), (t2, k2)] = users[..] else {
-            continue;
-        };
+    for &(a, (t1, k1), (t2, k2)) in &edges {
         // The edge runs from corner k to corner k+1 of each triangle; make
         // both parameterisations start at vertex `a`.
         let ends = |t: u32, k: usize| {
@@ -620,10 +656,11 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
         return SeamStats::default();
     }
     let edges = (angles.len() / 4) as u64;
-    let mean = angles.iter().sum::<f64>() / angles.len() as f64;
     angles.sort_by(f64::total_cmp);
+    let mean = angles.iter().sum::<f64>() / angles.len() as f64;
     let p95 = angles[((angles.len() - 1) as f64 * 0.95).round() as usize];
     inner.sort_by(f64::total_cmp);
+    let inner_mean = inner.iter().sum::<f64>() / inner.len().max(1) as f64;
     let q95 = |v: &[f64]| {
         v.get(((v.len().max(1) - 1) as f64 * 0.95).round() as usize)
             .copied()
@@ -633,7 +670,7 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
         mean_deg: mean,
         p95_deg: p95,
         max_deg: angles.last().copied().unwrap_or(0.0),
-        baseline_mean_deg: inner.iter().sum::<f64>() / inner.len().max(1) as f64,
+        baseline_mean_deg: inner_mean,
         baseline_p95_deg: q95(&inner).unwrap_or(0.0),
     }
 }

@@ -85,7 +85,7 @@ impl Layout {
             Resolution::TexelSize(s) => {
                 if !(s > 0.0 && s.is_finite()) {
                     return Err(Error::Invalid(format!(
-                        "texel size {s}: expected a positive length"
+                        "--texel-size {s}: expected a positive length"
                     )));
                 }
                 legs.iter().map(|l| res_for(*l, s)).collect()
@@ -206,7 +206,8 @@ pub fn smallest_fitting_texel(legs: &[[f32; 2]], budget: u64, from: f64) -> Opti
             lo = mid;
         }
     }
-    Some(hi * (1.0 + 1e-9))
+    // Printed with 7 significant digits: round up past that.
+    Some(hi * (1.0 + 1e-6))
 }
 
 /// The default texel size, as a fraction of the mean point spacing

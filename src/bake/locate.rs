@@ -114,6 +114,11 @@ pub struct Locator {
 /// Serial numbers of locators (see [`Locator::id`]); 0 is never given.
 static SERIAL: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
+/// Most (cell, triangle) entries a locator may list (512 MiB of `u32`):
+/// about 29 a triangle at the default reach, so meshes of millions of
+/// triangles fit; a reach many cells wide is refused before it allocates.
+const MAX_ENTRIES: u64 = 1 << 27;
+
 /// Bits per axis of a packed grid key.
 const AXIS_BITS: u32 = 21;
 const AXIS_CELLS: i64 = 1 << AXIS_BITS;
@@ -176,14 +181,15 @@ impl Locator {
             entries: Vec::new(),
             serial: SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         };
-        loc.fill(cell, max_dist);
+        loc.fill(cell, max_dist)?;
         Ok(loc)
     }
 
     /// Counts, then fills, the cell lists (two passes over the same cells,
     /// so that the lists are one flat array without a sort).
-    fn fill(&mut self, cell: f32, max_dist: f32) {
+    fn fill(&mut self, cell: f32, max_dist: f32) -> Result<()> {
         let reach = max_dist + cell * 0.5 * 3f32.sqrt();
+        let mut total = 0u64;
         let mut counts: Vec<(u64, u32)> = Vec::new();
         let mut index: std::collections::HashMap<u64, u32> = Default::default();
         for pass in 0..2 {
@@ -228,6 +234,17 @@ impl Locator {
                             }
                             let key = pack(x, y, z);
                             if pass == 0 {
+                                total += 1;
+                                if total > MAX_ENTRIES {
+                                    return Err(Error::Invalid(format!(
+                                        "locator: {} triangles at cells of {cell} with a reach \
+                                         of {max_dist} need more than {MAX_ENTRIES} cell entries \
+                                         ({} MiB): the reach is too large for the cell size \
+                                         (use a smaller --max-distance or a coarser mesh)",
+                                        self.tris.len(),
+                                        MAX_ENTRIES * 4 >> 20
+                                    )));
+                                }
                                 let next = counts.len() as u32;
                                 let i = *index.entry(key).or_insert(next);
                                 if i == next {
@@ -244,6 +261,7 @@ impl Locator {
                 }
             }
         }
+        Ok(())
     }
 
     fn insert(&mut self, key: u64, start: u32, len: u32) {
@@ -345,6 +363,7 @@ impl Locator {
         let mut kept = [(EMPTY_LOCATION, 0f32, false); MAX_KEPT];
         let mut n_kept = 0;
         let mut best_d2 = self.max_dist2;
+        let mut best_inside: Option<Location> = None;
         let n = b.ids.len();
         let mut base = 0;
         while base < n {
@@ -401,7 +420,8 @@ impl Locator {
                     continue;
                 }
                 near_any = true;
-                if check_facing && ff[i] <= 0.0 {
+                // `!(> 0)`: a NaN normal faces nothing.
+                if check_facing && !(ff[i] > 0.0) {
                     continue;
                 }
                 let out = oo[i];
@@ -422,9 +442,6 @@ impl Locator {
                 if bound > best_d2 && !seam {
                     continue;
                 }
-                if inside {
-                    best_d2 = best_d2.min(h2);
-                }
                 let l = Location {
                     tri: b.ids[base + i],
                     dist2: bound,
@@ -432,6 +449,12 @@ impl Locator {
                     v: vv[i],
                     height: h,
                 };
+                if inside && h2 <= best_d2 {
+                    // Its bound is its exact distance: the best inside
+                    // candidate is kept apart, so that no eviction loses it.
+                    best_d2 = h2;
+                    best_inside = Some(l);
+                }
                 if n_kept < MAX_KEPT {
                     kept[n_kept] = (l, bound, inside);
                     n_kept += 1;
@@ -445,7 +468,7 @@ impl Locator {
             }
             base += len;
         }
-        let mut best: Option<Location> = None;
+        let mut best: Option<Location> = best_inside;
         for (l, bound, inside) in &mut kept[..n_kept] {
             if !*inside && *bound <= best_d2 {
                 if let Some(tri) = self.tris.get(l.tri as usize) {
@@ -469,8 +492,16 @@ impl Locator {
             seams: [EMPTY_LOCATION; MAX_SEAMS],
             seam_count: 0,
         };
+        // A seam target lies on the same surface as the point's own
+        // triangle: about as near. A layer stacked within the reach (a
+        // fold facing the same way) is farther by its separation.
+        let slack = self.max_dist2 * SEAM_SLACK * SEAM_SLACK;
         for (l, _, _) in &kept[..n_kept] {
-            if l.tri != own.tri && out.seam_count < MAX_SEAMS && in_seam_reach(l, &self.tris) {
+            if l.tri != own.tri
+                && out.seam_count < MAX_SEAMS
+                && l.dist2 <= own.dist2 + slack
+                && in_seam_reach(l, &self.tris)
+            {
                 out.seams[out.seam_count] = *l;
                 out.seam_count += 1;
             }
@@ -496,6 +527,10 @@ impl Locator {
         self.entries.len() as f64 / cells.max(1) as f64
     }
 }
+
+/// How much farther than the point's own triangle a seam target may be, as
+/// a fraction of the reach.
+const SEAM_SLACK: f32 = 0.25;
 
 /// Candidates evaluated per vectorised step.
 const LANES: usize = 16;
@@ -568,8 +603,9 @@ const EMPTY_LOCATION: Location = Location {
 };
 
 /// Candidates kept per query (a cell lists about 30 triangles). When more
-/// are in reach, the one with the largest bound makes room, so the nearest
-/// is never lost; only seam targets beyond the first 32 can be.
+/// are in reach, the one with the largest bound makes room; the best
+/// candidate inside its triangle is kept apart, so only seam targets and
+/// outside candidates beyond the first 32 can be lost.
 const MAX_KEPT: usize = 32;
 
 /// Whether a candidate's tile square, grown by its margin, holds the

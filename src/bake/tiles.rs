@@ -214,7 +214,7 @@ impl Tiles {
                 let (ra, tile_a) = tile_of(a);
                 let oa = v0(a);
                 for (k, &b) in adj[a as usize].iter().enumerate() {
-                    let Some(fb) = frames.get(b as usize).filter(|f| f[2] != Vec3::ZERO) else {
+                    let Some(fb) = frames.get(b as usize).filter(|f| smooth(fa, f)) else {
                         continue;
                     };
                     let (rb, tile_b) = tile_of(b);
@@ -249,7 +249,7 @@ impl Tiles {
                 let mut values = values.into_iter();
                 let mut n = 0u64;
                 for (k, &b) in adj[a].iter().enumerate() {
-                    if frames.get(b as usize).map_or(true, |f| f[2] == Vec3::ZERO) {
+                    if !frames.get(b as usize).is_some_and(|f| smooth(fa, f)) {
                         continue;
                     }
                     for (s, t) in edge_texels(ra, k) {
@@ -288,6 +288,18 @@ impl Tiles {
     }
 }
 
+/// Cosine of the largest angle between two triangles' normals across which
+/// tiles are stitched (60 degrees): a sharper crease is a feature of the
+/// surface, not a seam, and averaging across it would round it off; two
+/// sheets folded back to back (opposite normals) are never averaged.
+const STITCH_COS: f32 = 0.5;
+
+/// Whether the edge between triangles of frames `a` and `b` is smooth
+/// enough to stitch.
+pub(crate) fn smooth(a: &[Vec3; 3], b: &[Vec3; 3]) -> bool {
+    a[2] != Vec3::ZERO && b[2] != Vec3::ZERO && a[2].dot(b[2]) > STITCH_COS
+}
+
 /// The accumulation buffer cut into one slice per tile (tiles are laid out
 /// back to back in triangle order).
 fn split_tiles<'a>(acc: &'a mut [[f32; 4]], res: &[u16]) -> Vec<&'a mut [[f32; 4]]> {
@@ -306,7 +318,7 @@ fn split_tiles<'a>(acc: &'a mut [[f32; 4]], res: &[u16]) -> Vec<&'a mut [[f32; 4
 /// it when exactly two share that edge, else `u32::MAX` (the iterator in
 /// [`Tiles::stitch`] skips those: `frames.get(u32::MAX)` is `None`). Found
 /// by sorting the edges: 16 bytes per edge, no hash map, deterministic.
-fn adjacency(triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
+pub(crate) fn adjacency(triangles: &[[u32; 3]]) -> Vec<[u32; 3]> {
     let mut edges: Vec<(u32, u32, u32, u8)> = Vec::with_capacity(3 * triangles.len());
     for (t, tri) in triangles.iter().enumerate() {
         for k in 0..3 {
@@ -412,8 +424,8 @@ fn fill_tile(
         let normals = (0..r * r)
             .map(|i| {
                 let (u, v) = (centre(i % r), centre(i / r));
-                // Padding texels take the normal of the nearest point of
-                // the diagonal, which continues the field across it.
+                // Padding texels take the normal where the line from p0
+                // crosses the diagonal, which continues the field across it.
                 let s = (u + v).max(1.0);
                 vertex_normal(t, u / s, v / s)
             })

@@ -75,7 +75,8 @@ pub struct BakeArgs {
     /// Bytes the tiles may take while baking (20 per texel); suffixes K, M, G.
     #[arg(long, default_value = "2G", value_parser = parse_bytes)]
     pub memory_budget: u64,
-    /// Points farther than this from the mesh, in cells, are not splatted.
+    /// Points farther than this from the mesh, in cells (at most 4), are not
+    /// splatted.
     #[arg(long, default_value_t = 1.0)]
     pub max_distance: f64,
     /// Splat heights instead of normals even when the scan has normals.
@@ -205,9 +206,19 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
             a.asset.display()
         )
     })?;
-    let points = simplify["report"]["clustering"]["points"]
-        .as_u64()
-        .unwrap_or(0);
+    let points = match (a.bake.tile_res, a.bake.texel_size) {
+        (None, None) => simplify["report"]["clustering"]["points"]
+            .as_u64()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| {
+                anyhow::anyhow!(
+                    "{}: its metadata has no params.simplify.report.clustering.points, which \
+                     the default texel size is derived from; give --tile-res or --texel-size",
+                    a.asset.display()
+                )
+            })?,
+        _ => 0,
+    };
     let mesh = ivga::simplify::Mesh {
         origin: metadata.origin,
         cell,
@@ -260,9 +271,11 @@ fn bake_params(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<bake::Para
         (Some(r), None) => TileResolution::Fixed(r),
         (None, None) => TileResolution::Auto(0),
     };
-    if !(a.max_distance > 0.0 && a.max_distance.is_finite()) {
+    // The locator lists each triangle in every cell within the reach: its
+    // memory grows with the cube of the reach in cells.
+    if !(a.max_distance > 0.0 && a.max_distance <= 4.0) {
         anyhow::bail!(
-            "--max-distance {}: expected a positive number of cells",
+            "--max-distance {}: expected a number of cells above 0 and at most 4",
             a.max_distance
         );
     }

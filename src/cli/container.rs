@@ -42,8 +42,8 @@ pub struct ExtractArgs {
     pub tiles: Option<PathBuf>,
     /// Texels of clamp-to-edge gutter around each tile in the atlases (1
     /// is what a GPU's bilinear filter needs; 0 packs tiles edge to edge).
-    #[arg(long, default_value_t = 1)]
-    pub gutter: usize,
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u16).range(0..=64))]
+    pub gutter: u16,
     /// Write each grid slice as EXR (every vector component, and validity)
     /// and a 16-bit PNG of the +Z irradiance magnitudes.
     #[arg(long)]
@@ -216,7 +216,7 @@ pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         for id in asset.tile_pages() {
             let page = asset.tile_page(id)?;
-            written.extend(write_tile_page(dir, &page, a.gutter, a.force)?);
+            written.extend(write_tile_page(dir, &page, usize::from(a.gutter), a.force)?);
         }
     }
     if let Some(dir) = &a.grid {

@@ -5,7 +5,7 @@
 //! as CSV, so that anyone can check the bake against their own reference.
 //!
 //! Input rows: three numbers separated by commas (spaces or tabs also do);
-//! blank lines, `#` comments and one header line without numbers are
+//! blank lines, `#` comments and one header line without digits are
 //! skipped. Any other row is an error naming its line. Memory: the mesh, its
 //! triangle tree and every tile page (the pages are read once).
 
@@ -123,8 +123,8 @@ fn answer(
                 seen_row = true;
                 [v[0], v[1], v[2]]
             }
-            None if !seen_row => {
-                // A header line (`x,y,z`) before the first row.
+            None if !seen_row && !text.bytes().any(|b| b.is_ascii_digit()) => {
+                // A header line (`x,y,z`: no digits) before the first row.
                 seen_row = true;
                 continue;
             }
