@@ -217,12 +217,13 @@ pub fn bake(
     )?;
     timings.locator_s = t.elapsed().as_secs_f64();
 
+    // Pass 2's time includes writing every page of the tiles once (see
+    // `Tiles::new`).
+    let t = Instant::now();
     let mut tiles = Tiles::new(layout, channel);
     let shards = rayon::current_num_threads().max(1) * 8;
     let bounds = tiles.shard_bounds(shards);
     let shard_of = shard_table(&bounds, mesh.triangles.len());
-
-    let t = Instant::now();
     let mut stats = SplatStats::default();
     let mut router = Router::new(
         order.lo,

@@ -81,11 +81,20 @@ pub struct FillStats {
 impl Tiles {
     /// Zeroed accumulators for `layout` (the caller has checked the budget).
     pub fn new(layout: Layout, channel: Channel) -> Tiles {
+        use rayon::prelude::*;
         let n = layout.texels() as usize;
+        let mut acc = vec![[0.0f32; 4]; n];
+        // The zeroed allocation is mapped lazily: a splat's read-then-write
+        // on an untouched page first maps the shared zero page, then
+        // copies it, and the copy flushes the other threads' TLBs by
+        // interrupt (measured: 23% of pass 2 in `native_write_msr` and
+        // `smp_call_function_many_cond`). Writing every page first, on all
+        // threads, gives each page directly.
+        acc.par_chunks_mut(1 << 14).for_each(|c| c.fill([0.0; 4]));
         Tiles {
             layout,
             channel,
-            acc: vec![[0.0; 4]; n],
+            acc,
         }
     }
 
