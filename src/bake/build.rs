@@ -589,7 +589,9 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
         .collect();
     // Each smooth shared edge once (from its lower-numbered triangle), as
     // the stitch sees it; creases are features, not seams.
-    let mut edges: Vec<(u32, (u32, usize), (u32, usize))> = Vec::new();
+    // (first vertex of the edge, (triangle, corner) on each side).
+    type Side = (u32, usize);
+    let mut edges: Vec<(u32, Side, Side)> = Vec::new();
     for (t1, n) in adj.iter().enumerate() {
         for (k1, &t2) in n.iter().enumerate() {
             if t2 == u32::MAX || (t2 as usize) < t1 {

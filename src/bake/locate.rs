@@ -242,7 +242,7 @@ impl Locator {
                                          ({} MiB): the reach is too large for the cell size \
                                          (use a smaller --max-distance or a coarser mesh)",
                                         self.tris.len(),
-                                        MAX_ENTRIES * 4 >> 20
+                                        (MAX_ENTRIES * 4) >> 20
                                     )));
                                 }
                                 let next = counts.len() as u32;
@@ -507,11 +507,6 @@ impl Locator {
             }
         }
         Ok(out)
-    }
-
-    /// Triangles in the grid.
-    pub fn triangles(&self) -> usize {
-        self.tris.len()
     }
 
     /// Bytes held (triangle records, hash slots, cell lists).

@@ -61,11 +61,6 @@ impl Router {
         self.buffers.len()
     }
 
-    /// Bytes the buffers may hold at most.
-    pub fn max_bytes(&self) -> usize {
-        self.buffers.len() * self.capacity * std::mem::size_of::<Pending>()
-    }
-
     /// Adds a point; returns the bucket's points when it is full.
     #[inline]
     pub fn push(&mut self, pt: Pending) -> Option<Vec<Pending>> {

@@ -391,21 +391,22 @@ pub fn splat_scans(
 ) -> Result<(NormalImage, SplatStats)> {
     let mut depth = DepthPass::new(*camera, origin, options)?;
     progress.begin(SplatPass::Depth);
-    for (i, source) in sources.iter().enumerate() {
-        let p = SourceProgress {
-            inner: progress,
-            source: i,
-        };
-        pipeline::run(*source, cfg, &p, |_, batch| {
-            if let Batch::Points(b) = batch {
-                depth.add(&b);
-            }
-            Ok(())
-        })?;
-    }
+    each_batch(sources, cfg, progress, |b| depth.add(b))?;
     progress.end(SplatPass::Depth);
     let mut normals = depth.into_normal_pass();
     progress.begin(SplatPass::Normals);
+    each_batch(sources, cfg, progress, |b| normals.add(b))?;
+    progress.end(SplatPass::Normals);
+    Ok(normals.finish())
+}
+
+/// One streaming pass over every source, handing each point batch to `f`.
+fn each_batch(
+    sources: &[&dyn ScanSource],
+    cfg: &Config,
+    progress: &dyn SplatProgress,
+    mut f: impl FnMut(&PointBatch),
+) -> Result<()> {
     for (i, source) in sources.iter().enumerate() {
         let p = SourceProgress {
             inner: progress,
@@ -413,13 +414,12 @@ pub fn splat_scans(
         };
         pipeline::run(*source, cfg, &p, |_, batch| {
             if let Batch::Points(b) = batch {
-                normals.add(&b);
+                f(&b);
             }
             Ok(())
         })?;
     }
-    progress.end(SplatPass::Normals);
-    Ok(normals.finish())
+    Ok(())
 }
 
 #[cfg(test)]
