@@ -420,8 +420,8 @@ impl Locator {
                     continue;
                 }
                 near_any = true;
-                // `!(> 0)`: a NaN normal faces nothing.
-                if check_facing && !(ff[i] > 0.0) {
+                // A NaN normal faces nothing.
+                if check_facing && (ff[i] <= 0.0 || ff[i].is_nan()) {
                     continue;
                 }
                 let out = oo[i];
