@@ -122,6 +122,9 @@ pub struct BakeTimings {
     pub locator_s: f64,
     pub pass2_s: f64,
     pub pass2_mpoints_per_s: f64,
+    /// CPU seconds of the whole process during pass 2 (every thread), when
+    /// the platform reports them.
+    pub pass2_cpu_s: Option<f64>,
     pub fill_s: f64,
     pub seams_s: f64,
 }
@@ -220,6 +223,7 @@ pub fn bake(
     // Pass 2's time includes writing every page of the tiles once (see
     // `Tiles::new`).
     let t = Instant::now();
+    let cpu = crate::pipeline::mmap::process_cpu_seconds();
     let mut tiles = Tiles::new(layout, channel);
     let shards = rayon::current_num_threads().max(1) * 8;
     let bounds = tiles.shard_bounds(shards);
@@ -287,6 +291,9 @@ pub fn bake(
     }
     drop(sources);
     timings.pass2_s = t.elapsed().as_secs_f64();
+    timings.pass2_cpu_s = cpu
+        .zip(crate::pipeline::mmap::process_cpu_seconds())
+        .map(|(a, b)| b - a);
     timings.pass2_mpoints_per_s = stats.points as f64 / 1e6 / timings.pass2_s.max(1e-9);
     if stats.points == 0 {
         return Err(Error::Invalid(format!(

@@ -107,6 +107,15 @@ pub struct Locator {
     /// `64 - log2(slots)`: the hash keeps the product's top bits.
     shift: u32,
     entries: Vec<u32>,
+    /// Per entry, a lower bound of the triangle's distance to the cell's
+    /// centre in units of `near_unit` (rounded down); each cell's list is
+    /// sorted by it, nearest first, so that a query stops reading the list
+    /// where no later triangle can matter (see [`Locator::locate`]).
+    near: Vec<u8>,
+    near_unit: f32,
+    cell: f32,
+    /// Whether this CPU runs AVX2 (see [`Locator::block_test`]).
+    avx2: bool,
     /// See [`Locator::id`].
     serial: u64,
 }
@@ -179,6 +188,10 @@ impl Locator {
             mask: 0,
             shift: 63,
             entries: Vec::new(),
+            near: Vec::new(),
+            near_unit: 0.0,
+            cell,
+            avx2: avx2_available(),
             serial: SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         };
         loc.fill(cell, max_dist)?;
@@ -189,6 +202,7 @@ impl Locator {
     /// so that the lists are one flat array without a sort).
     fn fill(&mut self, cell: f32, max_dist: f32) -> Result<()> {
         let reach = max_dist + cell * 0.5 * 3f32.sqrt();
+        self.near_unit = reach / 255.0;
         let mut total = 0u64;
         let mut counts: Vec<(u64, u32)> = Vec::new();
         let mut index: std::collections::HashMap<u64, u32> = Default::default();
@@ -208,6 +222,7 @@ impl Locator {
                     start += n;
                 }
                 self.entries = vec![0; start as usize];
+                self.near = vec![0; start as usize];
             }
             for (t, tri) in self.tris.iter().enumerate() {
                 if tri.n == Vec3::ZERO {
@@ -227,9 +242,11 @@ impl Locator {
                             // The plane test is the cheap reject; the exact
                             // distance also drops the cells near the plane
                             // but beside the triangle (the box's corners).
-                            if tri.n.dot(centre - tri.v0).abs() > reach
-                                || tri.dist2(centre) > reach * reach
-                            {
+                            if tri.n.dot(centre - tri.v0).abs() > reach {
+                                continue;
+                            }
+                            let d2 = tri.dist2(centre);
+                            if d2 > reach * reach {
                                 continue;
                             }
                             let key = pack(x, y, z);
@@ -254,6 +271,8 @@ impl Locator {
                             } else if let Some(&i) = index.get(&key) {
                                 let at = cursor[i as usize] as usize;
                                 self.entries[at] = t as u32;
+                                // Rounded down: a lower bound.
+                                self.near[at] = (d2.sqrt() / self.near_unit).min(255.0) as u8;
                                 cursor[i as usize] += 1;
                             }
                         }
@@ -261,7 +280,31 @@ impl Locator {
                 }
             }
         }
+        self.sort_lists();
         Ok(())
+    }
+
+    /// Sorts every cell's list by its lower bound, nearest first (ties by
+    /// triangle, so the order is deterministic).
+    fn sort_lists(&mut self) {
+        let mut pairs: Vec<(u8, u32)> = Vec::new();
+        for &(key, start, len) in &self.slots {
+            if key == EMPTY {
+                continue;
+            }
+            let r = start as usize..(start + len) as usize;
+            let (Some(ids), Some(near)) = (self.entries.get_mut(r.clone()), self.near.get_mut(r))
+            else {
+                continue;
+            };
+            pairs.clear();
+            pairs.extend(near.iter().copied().zip(ids.iter().copied()));
+            pairs.sort_unstable();
+            for ((n, id), &(pn, pid)) in near.iter_mut().zip(ids.iter_mut()).zip(&pairs) {
+                *n = pn;
+                *id = pid;
+            }
+        }
     }
 
     fn insert(&mut self, key: u64, start: u32, len: u32) {
@@ -283,28 +326,34 @@ impl Locator {
         pack(c.x as i64, c.y as i64, c.z as i64)
     }
 
-    /// The triangles listed for the cell `key` (see [`Locator::cell_key`]).
+    /// The range of `entries` listed for the cell `key` (see
+    /// [`Locator::cell_key`]); empty when the cell lists nothing.
     #[inline]
-    fn candidates_of(&self, key: u64) -> &[u32] {
+    fn list_of(&self, key: u64) -> std::ops::Range<usize> {
         if key == EMPTY {
-            return &[];
+            return 0..0;
         }
         let mut i = hash(key, self.shift) & self.mask;
         loop {
             let Some(&(k, start, len)) = self.slots.get(i) else {
-                return &[];
+                return 0..0;
             };
             if k == key {
-                return self
-                    .entries
-                    .get(start as usize..(start + len) as usize)
-                    .unwrap_or(&[]);
+                let r = start as usize..(start + len) as usize;
+                return if r.end <= self.entries.len() { r } else { 0..0 };
             }
             if k == EMPTY {
-                return &[];
+                return 0..0;
             }
             i = (i + 1) & self.mask;
         }
+    }
+
+    /// The centre of the cell `key`.
+    fn centre_of(&self, key: u64) -> Vec3 {
+        let m = AXIS_CELLS as u64 - 1;
+        let (x, y, z) = (key >> (2 * AXIS_BITS), (key >> AXIS_BITS) & m, key & m);
+        self.origin + (Vec3::new(x as f32, y as f32, z as f32) + 0.5) * self.cell
     }
 
     /// The point's triangle (see the module documentation) and the seam
@@ -312,9 +361,16 @@ impl Locator {
     /// the distance, facing the same way, whose tile square (grown by 1.5
     /// texels) holds the point's projection.
     ///
-    /// The cell's candidates are loaded once into a thread's
-    /// [`CellBatch`] (structure of arrays) and reused while the queries
-    /// stay in that cell, so that callers that sort their points by
+    /// The cell's list is sorted by a lower bound `c_k` of each triangle's
+    /// distance to the cell's centre, so a triangle of the list is at
+    /// least `c_k - |p - centre|` from the point (triangle inequality), and
+    /// so are all those after it. The query reads the list in blocks and
+    /// stops at the first block whose bound exceeds what can still matter:
+    /// the best distance so far widened by the seam slack. On a surface
+    /// sampled densely this reads about a third of the list. The
+    /// candidates are loaded, as they are reached, into a thread's
+    /// [`CellBatch`] (structure of arrays) and reused while the queries stay
+    /// in that cell, so that callers that sort their points by
     /// [`Locator::cell_key`] read each cell's triangles once, and the
     /// first stage runs as a vectorised loop over plain arrays.
     pub fn locate(&self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
@@ -322,9 +378,13 @@ impl Locator {
         BATCH.with(|b| {
             let mut b = b.borrow_mut();
             if b.key != key || b.owner != self.id() {
-                self.load_cell(key, &mut b);
+                b.clear();
+                b.key = key;
+                b.owner = self.id();
+                b.list = self.list_of(key);
+                b.centre = self.centre_of(key);
             }
-            self.locate_in(&b, p, normal)
+            self.locate_in(&mut b, p, normal)
         })
     }
 
@@ -334,154 +394,108 @@ impl Locator {
         self.serial
     }
 
-    /// Loads the candidates of the cell `key` into `b`.
-    fn load_cell(&self, key: u64, b: &mut CellBatch) {
-        b.clear();
-        b.key = key;
-        b.owner = self.id();
-        for &t in self.candidates_of(key) {
-            if let Some(tri) = self.tris.get(t as usize) {
-                b.push(t, tri);
+    /// Loads the cell's candidates up to position `end` of its list, in
+    /// whole blocks.
+    fn load_upto(&self, b: &mut CellBatch, end: usize) {
+        while b.loaded < end.min(b.list.len()) {
+            let from = b.list.start + b.loaded;
+            let to = (from + LANES).min(b.list.end);
+            let mut block = Block::default();
+            let ids = self.entries.get(from..to).unwrap_or_default();
+            for (l, &t) in ids.iter().enumerate() {
+                if let Some(tri) = self.tris.get(t as usize) {
+                    block.set(l, t, tri);
+                }
             }
+            block.len = ids.len() as u32;
+            b.loaded += LANES;
+            b.blocks.push(block);
         }
     }
 
     fn locate_in(
         &self,
-        b: &CellBatch,
+        b: &mut CellBatch,
         p: [f32; 3],
         normal: Option<[f32; 3]>,
     ) -> Result<Targets, Miss> {
         let pv = Vec3::from(p);
         let m = normal.map(Vec3::from).unwrap_or(Vec3::ZERO);
-        let check_facing = normal.is_some();
+        let query = Query {
+            p: pv,
+            m,
+            check_facing: normal.is_some(),
+            max_d2: self.max_dist2,
+        };
+        let slack = self.max_dist2 * SEAM_SLACK * SEAM_SLACK;
+        let offset = (pv - b.centre).length();
+        let near = self.near.get(b.list.clone()).unwrap_or_default();
         let mut near_any = false;
-        // Stage 1: plane distance, tile coordinates and a lower bound of the
-        // distance for every candidate in reach that faces the point; the
-        // exact distance (Ericson's closest point) only in stage 2, for
-        // those whose bound beats the best exact distance so far.
-        let mut kept = [(EMPTY_LOCATION, 0f32, false); MAX_KEPT];
+        // Per block: the lane-parallel stage (plane distance, facing, tile
+        // coordinates, a lower bound of the distance and whether the
+        // candidate can matter), then, lane by lane for the few that can,
+        // the exact distance (Ericson's closest point) of those outside
+        // their triangle whose bound beats the best so far.
+        let mut kept = [EMPTY_LOCATION; MAX_KEPT];
         let mut n_kept = 0;
         let mut best_d2 = self.max_dist2;
-        let mut best_inside: Option<Location> = None;
-        let n = b.ids.len();
+        let mut best: Option<Location> = None;
+        let mut lanes = Lanes::default();
         let mut base = 0;
-        while base < n {
-            let len = (n - base).min(LANES);
-            let r = base..base + len;
-            let (v0x, v0y, v0z) = (
-                &b.v0[0][r.clone()],
-                &b.v0[1][r.clone()],
-                &b.v0[2][r.clone()],
-            );
-            let (nx, ny, nz) = (&b.n[0][r.clone()], &b.n[1][r.clone()], &b.n[2][r.clone()]);
-            let (ax, ay, az) = (
-                &b.a1[0][r.clone()],
-                &b.a1[1][r.clone()],
-                &b.a1[2][r.clone()],
-            );
-            let (bx, by, bz) = (
-                &b.a2[0][r.clone()],
-                &b.a2[1][r.clone()],
-                &b.a2[2][r.clone()],
-            );
-            let (h0, h1, h2a) = (
-                &b.alt[0][r.clone()],
-                &b.alt[1][r.clone()],
-                &b.alt[2][r.clone()],
-            );
-            let mut hh = [0f32; LANES];
-            let mut uu = [0f32; LANES];
-            let mut vv = [0f32; LANES];
-            let mut ff = [0f32; LANES];
-            let mut oo = [0f32; LANES];
-            let (hh, uu, vv, ff, oo) = (
-                &mut hh[..len],
-                &mut uu[..len],
-                &mut vv[..len],
-                &mut ff[..len],
-                &mut oo[..len],
-            );
-            for i in 0..len {
-                let (dx, dy, dz) = (pv.x - v0x[i], pv.y - v0y[i], pv.z - v0z[i]);
-                hh[i] = nx[i] * dx + ny[i] * dy + nz[i] * dz;
-                ff[i] = nx[i] * m.x + ny[i] * m.y + nz[i] * m.z;
-                let u = ax[i] * dx + ay[i] * dy + az[i] * dz;
-                let v = bx[i] * dx + by[i] * dy + bz[i] * dz;
-                let w = 1.0 - u - v;
-                oo[i] = maxf(maxf(-w * h0[i], -u * h1[i]), -v * h2a[i]);
-                uu[i] = u;
-                vv[i] = v;
+        while base < near.len() {
+            // Everything from `base` on is at least this far.
+            let lower = near[base] as f32 * self.near_unit - offset;
+            if lower > 0.0 && lower * lower > best_d2 + slack {
+                break;
             }
-            for i in 0..len {
-                let h = hh[i];
-                let h2 = h * h;
-                if h2 > self.max_dist2 {
-                    continue;
-                }
-                near_any = true;
-                // A NaN normal faces nothing.
-                if check_facing && (ff[i] <= 0.0 || ff[i].is_nan()) {
-                    continue;
-                }
-                let out = oo[i];
-                let inside = out <= 0.0;
-                let bound = if inside { h2 } else { h2 + out * out };
-                if bound > self.max_dist2 {
-                    continue;
-                }
-                // Keep only what can matter: a candidate for the nearest
-                // (the best only shrinks, so one beyond it now stays
-                // beyond) or a seam target.
-                let (u, v, mg) = (uu[i], vv[i], b.margin[base + i]);
-                let seam = u >= -mg
-                    && v >= -mg
-                    && u <= 1.0 + mg
-                    && v <= 1.0 + mg
-                    && u + v <= 1.0 + 2.0 * mg;
-                if bound > best_d2 && !seam {
-                    continue;
-                }
-                let l = Location {
-                    tri: b.ids[base + i],
+            if b.loaded <= base {
+                self.load_upto(b, base + LANES);
+            }
+            let Some(block) = b.blocks.get(base / LANES) else {
+                break;
+            };
+            base += LANES;
+            let (mut mask, near_block) = self.block_test(block, &query, best_d2, &mut lanes);
+            near_any |= near_block;
+            while mask != 0 {
+                let i = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                let bound = lanes.bound[i];
+                let inside = lanes.out[i] <= 0.0;
+                let mut l = Location {
+                    tri: block.ids[i],
                     dist2: bound,
-                    u: uu[i],
-                    v: vv[i],
-                    height: h,
+                    u: lanes.u[i],
+                    v: lanes.v[i],
+                    height: lanes.h[i],
                 };
-                if inside && h2 <= best_d2 {
-                    // Its bound is its exact distance: the best inside
-                    // candidate is kept apart, so that no eviction loses it.
-                    best_d2 = h2;
-                    best_inside = Some(l);
+                // Inside its triangle the bound is the exact distance;
+                // outside, the exact one is worth computing only when the
+                // bound beats the best (it is then exact in `kept`, else a
+                // lower bound, which the seam test below accepts).
+                if !inside && bound <= best_d2 {
+                    if let Some(tri) = self.tris.get(l.tri as usize) {
+                        l.dist2 = tri.dist2(pv);
+                    }
+                }
+                if l.dist2 <= best_d2 && best.map_or(true, |b| l.dist2 < b.dist2) {
+                    best_d2 = l.dist2;
+                    best = Some(l);
                 }
                 if n_kept < MAX_KEPT {
-                    kept[n_kept] = (l, bound, inside);
+                    kept[n_kept] = l;
                     n_kept += 1;
                 } else if let Some(worst) = kept
                     .iter_mut()
-                    .max_by(|a, b| a.1.total_cmp(&b.1))
-                    .filter(|w| w.1 > bound)
+                    .max_by(|a, b| a.dist2.total_cmp(&b.dist2))
+                    .filter(|w| w.dist2 > l.dist2)
                 {
-                    *worst = (l, bound, inside);
+                    *worst = l;
                 }
-            }
-            base += len;
-        }
-        let mut best: Option<Location> = best_inside;
-        for (l, bound, inside) in &mut kept[..n_kept] {
-            if !*inside && *bound <= best_d2 {
-                if let Some(tri) = self.tris.get(l.tri as usize) {
-                    l.dist2 = tri.dist2(pv);
-                }
-            }
-            if l.dist2 <= best_d2 && best.map_or(true, |b| l.dist2 < b.dist2) {
-                best_d2 = l.dist2;
-                best = Some(*l);
             }
         }
         let Some(own) = best else {
-            return Err(if near_any && check_facing {
+            return Err(if near_any && query.check_facing {
                 Miss::Facing
             } else {
                 Miss::Far
@@ -495,8 +509,7 @@ impl Locator {
         // A seam target lies on the same surface as the point's own
         // triangle: about as near. A layer stacked within the reach (a
         // fold facing the same way) is farther by its separation.
-        let slack = self.max_dist2 * SEAM_SLACK * SEAM_SLACK;
-        for (l, _, _) in &kept[..n_kept] {
+        for l in &kept[..n_kept] {
             if l.tri != own.tri
                 && out.seam_count < MAX_SEAMS
                 && l.dist2 <= own.dist2 + slack
@@ -508,12 +521,11 @@ impl Locator {
         }
         Ok(out)
     }
-
     /// Bytes held (triangle records, hash slots, cell lists).
     pub fn bytes(&self) -> usize {
         self.tris.len() * std::mem::size_of::<Tri>()
             + self.slots.len() * std::mem::size_of::<(u64, u32, u32)>()
-            + self.entries.len() * 4
+            + self.entries.len() * 5
     }
 
     /// Mean number of triangles listed per occupied cell.
@@ -527,8 +539,8 @@ impl Locator {
 /// a fraction of the reach.
 const SEAM_SLACK: f32 = 0.25;
 
-/// Candidates evaluated per vectorised step.
-const LANES: usize = 16;
+/// Candidates evaluated per vectorised step (and loaded at a time).
+const LANES: usize = 8;
 
 fn maxf(a: f32, b: f32) -> f32 {
     if a > b {
@@ -538,47 +550,147 @@ fn maxf(a: f32, b: f32) -> f32 {
     }
 }
 
-/// One grid cell's candidate triangles, structure of arrays.
+/// What one query asks of every candidate.
+struct Query {
+    p: Vec3,
+    /// The point's normal, zero without one.
+    m: Vec3,
+    check_facing: bool,
+    max_d2: f32,
+}
+
+/// The lane-parallel stage's results for one [`Block`].
+#[derive(Default)]
+struct Lanes {
+    h: [f32; LANES],
+    u: [f32; LANES],
+    v: [f32; LANES],
+    /// Positive when the projection lies outside the triangle: a lower
+    /// bound of its distance to the triangle within the plane.
+    out: [f32; LANES],
+    bound: [f32; LANES],
+}
+
+/// Up to [`LANES`] candidate triangles, structure of arrays; lanes past
+/// `len` are zero and masked out.
+#[derive(Debug, Default, Clone)]
+#[repr(C, align(32))]
+struct Block {
+    v0: [[f32; LANES]; 3],
+    n: [[f32; LANES]; 3],
+    a1: [[f32; LANES]; 3],
+    a2: [[f32; LANES]; 3],
+    alt: [[f32; LANES]; 3],
+    margin: [f32; LANES],
+    ids: [u32; LANES],
+    len: u32,
+}
+
+impl Block {
+    fn set(&mut self, l: usize, id: u32, t: &Tri) {
+        if l >= LANES {
+            return;
+        }
+        self.ids[l] = id;
+        self.margin[l] = t.margin;
+        for k in 0..3 {
+            self.v0[k][l] = t.v0[k];
+            self.n[k][l] = t.n[k];
+            self.a1[k][l] = t.a1[k];
+            self.a2[k][l] = t.a2[k];
+            self.alt[k][l] = t.alt[k];
+        }
+    }
+}
+
+/// The candidates of one grid cell, loaded block by block as queries
+/// reach them.
 #[derive(Debug, Default)]
 struct CellBatch {
     key: u64,
     owner: u64,
-    ids: Vec<u32>,
-    v0: [Vec<f32>; 3],
-    n: [Vec<f32>; 3],
-    a1: [Vec<f32>; 3],
-    a2: [Vec<f32>; 3],
-    alt: [Vec<f32>; 3],
-    margin: Vec<f32>,
+    /// The cell's list in the locator's entries, and its centre.
+    list: std::ops::Range<usize>,
+    centre: Vec3,
+    /// Positions of the list loaded into `blocks` (a multiple of
+    /// [`LANES`]).
+    loaded: usize,
+    blocks: Vec<Block>,
 }
 
 impl CellBatch {
     fn clear(&mut self) {
-        self.ids.clear();
-        self.margin.clear();
-        for v in self
-            .v0
-            .iter_mut()
-            .chain(&mut self.n)
-            .chain(&mut self.a1)
-            .chain(&mut self.a2)
-            .chain(&mut self.alt)
-        {
-            v.clear();
-        }
+        self.loaded = 0;
+        self.blocks.clear();
     }
+}
 
-    fn push(&mut self, id: u32, t: &Tri) {
-        self.ids.push(id);
-        self.margin.push(t.margin);
-        for k in 0..3 {
-            self.v0[k].push(t.v0[k]);
-            self.n[k].push(t.n[k]);
-            self.a1[k].push(t.a1[k]);
-            self.a2[k].push(t.a2[k]);
-            self.alt[k].push(t.alt[k]);
+impl Locator {
+    /// The lane-parallel stage over one block: fills `out` and returns the
+    /// mask of lanes that can matter (a candidate for the nearest, given
+    /// the best squared distance so far, or a seam target) and whether any
+    /// lane's plane lies within the reach. The AVX2 form, when the CPU has
+    /// it, runs the same operations eight lanes at a time: the same IEEE
+    /// single-precision operations in the same order, so the answers are
+    /// identical.
+    #[inline]
+    fn block_test(&self, b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, bool) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only when the CPU reports AVX2 (see
+            // `Locator::new`); the function has no other requirement.
+            return unsafe { block_test_avx2(b, q, best_d2, out) };
         }
+        block_test_body(b, q, best_d2, out)
     }
+}
+
+/// [`block_test_body`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn block_test_avx2(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, bool) {
+    block_test_body(b, q, best_d2, out)
+}
+
+/// See [`Locator::block_test`]. Branch-free over the lanes, so that it
+/// compiles to vector instructions.
+#[inline(always)]
+fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, bool) {
+    let (p, m) = (q.p, q.m);
+    let mut keep = [0u32; LANES];
+    let mut near = [0u32; LANES];
+    for i in 0..LANES {
+        let (dx, dy, dz) = (p.x - b.v0[0][i], p.y - b.v0[1][i], p.z - b.v0[2][i]);
+        let h = b.n[0][i] * dx + b.n[1][i] * dy + b.n[2][i] * dz;
+        let f = b.n[0][i] * m.x + b.n[1][i] * m.y + b.n[2][i] * m.z;
+        let u = b.a1[0][i] * dx + b.a1[1][i] * dy + b.a1[2][i] * dz;
+        let v = b.a2[0][i] * dx + b.a2[1][i] * dy + b.a2[2][i] * dz;
+        let w = 1.0 - u - v;
+        let o = maxf(maxf(-w * b.alt[0][i], -u * b.alt[1][i]), -v * b.alt[2][i]);
+        let h2 = h * h;
+        let bound = h2 + maxf(o, 0.0) * maxf(o, 0.0);
+        let mg = b.margin[i];
+        let seam =
+            (u >= -mg) & (v >= -mg) & (u <= 1.0 + mg) & (v <= 1.0 + mg) & (u + v <= 1.0 + 2.0 * mg);
+        let live = (i as u32) < b.len;
+        let in_reach = live & (h2 <= q.max_d2);
+        // A NaN normal faces nothing (the comparison is false).
+        let faces = !q.check_facing | (f > 0.0);
+        keep[i] = u32::from(in_reach & faces & (bound <= q.max_d2) & ((bound <= best_d2) | seam));
+        near[i] = u32::from(in_reach);
+        out.h[i] = h;
+        out.u[i] = u;
+        out.v[i] = v;
+        out.out[i] = o;
+        out.bound[i] = bound;
+    }
+    let mut mask = 0u32;
+    let mut any = 0u32;
+    for i in 0..LANES {
+        mask |= keep[i] << i;
+        any |= near[i];
+    }
+    (mask, any != 0)
 }
 
 thread_local! {
@@ -661,6 +773,18 @@ impl Tri {
             &[self.v0.into(), self.e1.into(), self.e2.into()],
         );
         (Vec3::from(q) - p).length_squared()
+    }
+}
+
+/// Whether the CPU runs AVX2 (asked once per locator).
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 

@@ -140,6 +140,28 @@ pub fn peak_rss_bytes() -> Option<u64> {
     Some(kb * 1024)
 }
 
+/// CPU time this process has used so far (user + system, every thread),
+/// in seconds, if known: divided by a phase's wall time it says how many
+/// cores the phase kept busy, and per point what it costs.
+pub fn process_cpu_seconds() -> Option<f64> {
+    #[cfg(unix)]
+    {
+        // SAFETY: `rusage` is plain data for which all-zero bytes are valid,
+        // and `getrusage` only writes the struct it is given.
+        let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+        // SAFETY: a valid, writable `rusage` for the call's duration.
+        if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+            return None;
+        }
+        let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+        Some(secs(u.ru_utime) + secs(u.ru_stime))
+    }
+    #[cfg(not(unix))]
+    {
+        None
+    }
+}
+
 /// Keeps the allocator from returning batch-sized blocks to the kernel.
 ///
 /// Every span in flight owns a batch of a few MiB. glibc serves blocks that
