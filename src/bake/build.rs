@@ -410,13 +410,13 @@ fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
 
 /// Triangles per routing bucket: their records and cell lists (about 200
 /// bytes a triangle) then fit in a core's L2 cache.
-const BUCKET_TRIANGLES: usize = 2048;
+const BUCKET_TRIANGLES: usize = 512;
 /// Points a bucket gathers before it is located (28 bytes each).
 const BUCKET_POINTS: usize = 8192;
 /// Remainder buckets located at a time after the pass.
 const DRAIN_GROUP: usize = 16;
 /// Points per rayon task.
-const CHUNK: usize = 4096;
+const CHUNK: usize = 8192;
 
 /// Locates `pts`; returns their splats per shard, and the counts.
 fn locate_points(

@@ -474,9 +474,7 @@ impl Locator {
                 // bound beats the best (it is then exact in `kept`, else a
                 // lower bound, which the seam test below accepts).
                 if !inside && bound <= best_d2 {
-                    if let Some(tri) = self.tris.get(l.tri as usize) {
-                        l.dist2 = tri.dist2(pv);
-                    }
+                    l.dist2 = block.exact_d2(i, pv, l.height, l.u, l.v);
                 }
                 if l.dist2 <= best_d2 && best.map_or(true, |b| l.dist2 < b.dist2) {
                     best_d2 = l.dist2;
@@ -581,6 +579,8 @@ struct Block {
     a1: [[f32; LANES]; 3],
     a2: [[f32; LANES]; 3],
     alt: [[f32; LANES]; 3],
+    e1: [[f32; LANES]; 3],
+    e2: [[f32; LANES]; 3],
     margin: [f32; LANES],
     ids: [u32; LANES],
     len: u32,
@@ -599,7 +599,54 @@ impl Block {
             self.a1[k][l] = t.a1[k];
             self.a2[k][l] = t.a2[k];
             self.alt[k][l] = t.alt[k];
+            self.e1[k][l] = t.e1[k];
+            self.e2[k][l] = t.e2[k];
         }
+    }
+
+    /// The exact squared distance from `p` to lane `i`'s triangle, for a
+    /// point whose projection lies outside it, from what the lane-parallel
+    /// stage found (height `h`, tile coordinates `u`, `v`): `h^2` plus the
+    /// squared distance, within the plane, from the projection to the
+    /// nearest edge. That edge is one whose line separates the projection
+    /// from the triangle, so one opposite a negative barycentric
+    /// coordinate (`w = 1 - u - v` for the edge `v1 v2`, `u` for `v0 v2`,
+    /// `v` for `v0 v1`); the others are not measured.
+    fn exact_d2(&self, i: usize, p: Vec3, h: f32, u: f32, v: f32) -> f32 {
+        let lane = |a: &[[f32; LANES]; 3]| Vec3::new(a[0][i], a[1][i], a[2][i]);
+        let (v0, n, e1, e2) = (
+            lane(&self.v0),
+            lane(&self.n),
+            lane(&self.e1),
+            lane(&self.e2),
+        );
+        // The projection, relative to `v0`.
+        let q = p - v0 - n * h;
+        let seg = |x: Vec3, b: Vec3| {
+            let bb = b.length_squared();
+            let t = if bb > 0.0 {
+                (x.dot(b) / bb).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (x - b * t).length_squared()
+        };
+        let mut d2 = f32::INFINITY;
+        if 1.0 - u - v < 0.0 {
+            d2 = d2.min(seg(q - e1, e2 - e1));
+        }
+        if u < 0.0 {
+            d2 = d2.min(seg(q, e2));
+        }
+        if v < 0.0 {
+            d2 = d2.min(seg(q, e1));
+        }
+        // Not outside after all (a NaN, or rounding at an edge): the plane
+        // distance alone.
+        if !d2.is_finite() {
+            d2 = 0.0;
+        }
+        h * h + d2
     }
 }
 

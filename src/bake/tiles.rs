@@ -135,7 +135,21 @@ impl Tiles {
                 let base = layout.offset[*first as usize];
                 for chunk in buckets {
                     let Some(list) = chunk.get(s) else { continue };
-                    for sp in list {
+                    for (i, sp) in list.iter().enumerate() {
+                        // The splats land at random in megabytes of
+                        // tiles: ask for a later one's texels now, so
+                        // that several misses are in flight at once.
+                        if let Some(ahead) = list.get(i + PREFETCH_AHEAD) {
+                            if let Some(at) = texel_of(layout, base, ahead) {
+                                if let Some(row) = texels.get(at..) {
+                                    prefetch(row);
+                                    let r = usize::from(layout.res[ahead.tri as usize]);
+                                    if let Some(next) = row.get(r..) {
+                                        prefetch(next);
+                                    }
+                                }
+                            }
+                        }
                         let t = sp.tri as usize;
                         let r = usize::from(layout.res[t]);
                         let start = (layout.offset[t] - base) as usize;
@@ -473,6 +487,37 @@ fn fill_tile(
         }
     };
     (normals, stats)
+}
+
+/// How many splats ahead [`Tiles::apply`] prefetches.
+const PREFETCH_AHEAD: usize = 8;
+
+/// The index, in a shard's texels starting at `base`, of the first texel a
+/// splat touches (its bilinear footprint's top-left texel, clamped into the
+/// tile).
+#[inline(always)]
+fn texel_of(layout: &Layout, base: u64, sp: &Splat) -> Option<usize> {
+    let t = sp.tri as usize;
+    let r = usize::from(*layout.res.get(t)?);
+    let start = layout.offset.get(t)?.checked_sub(base)? as usize;
+    let clamp = |c: f32| ((c * r as f32 - 0.5).max(0.0) as usize).min(r.saturating_sub(1));
+    Some(start + clamp(sp.v) * r + clamp(sp.u))
+}
+
+/// Asks for the cache line holding `x[0]` (a hint: it never faults and
+/// changes nothing).
+#[inline(always)]
+fn prefetch<T>(x: &[T]) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(first) = x.first() {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: a prefetch is a hint to the cache that never faults; the
+        // address lies inside a live reference anyway.
+        #[allow(unused_unsafe)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>((first as *const T).cast::<i8>())
+        };
+    }
 }
 
 /// Bilinear splat of `sp` into an `r x r` tile.
