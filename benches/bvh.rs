@@ -228,6 +228,22 @@ fn bench_bvh(c: &mut Criterion<ThreadCpu>) {
                 .count()
         })
     });
+    // The same rays through the batch entry points, which trace several
+    // at once (same answers, checked by the library's tests).
+    let mut hits = vec![None; rays.len()];
+    g.bench_function("rays_incoherent_closest_hit_many", |b| {
+        b.iter(|| {
+            bvh.intersect_many(&rays, f32::INFINITY, &mut hits);
+            hits.iter().filter(|h| h.is_some()).count()
+        })
+    });
+    let mut occluded = vec![false; rays.len()];
+    g.bench_function("rays_incoherent_occluded_many", |b| {
+        b.iter(|| {
+            bvh.occluded_many(&rays, f32::INFINITY, &mut occluded);
+            occluded.iter().filter(|&&o| o).count()
+        })
+    });
     g.finish();
 }
 

@@ -84,11 +84,20 @@ fn rays_match_brute_force() {
     let mut rng = Rng(14);
     let mut hits_seen = 0;
     let mut all = Vec::new();
-    for _ in 0..500 {
-        let o = [rng.f64(), rng.f64(), rng.f64()].map(|x| (x * 10.0) as f32);
-        let d = [rng.f64() - 0.5, rng.f64() - 0.5, rng.f64() - 0.5].map(|x| x as f32);
-        let ray = Ray { origin: o, dir: d };
-        let tmax = 30.0;
+    let rays: Vec<Ray> = (0..500)
+        .map(|_| {
+            let o = [rng.f64(), rng.f64(), rng.f64()].map(|x| (x * 10.0) as f32);
+            let d = [rng.f64() - 0.5, rng.f64() - 0.5, rng.f64() - 0.5].map(|x| x as f32);
+            Ray { origin: o, dir: d }
+        })
+        .collect();
+    let tmax = 30.0;
+    // The batch entry points, checked against brute force below.
+    let mut many = vec![None; rays.len()];
+    bvh.intersect_many(&rays, tmax, &mut many);
+    let mut many_occluded = vec![false; rays.len()];
+    bvh.occluded_many(&rays, tmax, &mut many_occluded);
+    for (k, &ray) in rays.iter().enumerate() {
         bvh.all_hits(&ray, tmax, &mut all);
         let want = all.iter().map(|h| h.t).fold(f32::INFINITY, f32::min);
         let mut brute = Vec::new();
@@ -100,6 +109,11 @@ fn rays_match_brute_force() {
         assert_eq!(brute.len(), all.len(), "all_hits misses some");
         let bmin = brute.iter().map(|h| h.1).fold(f32::INFINITY, f32::min);
         assert_eq!(bmin.to_bits(), want.to_bits());
+        assert_eq!(
+            many[k].map(|h| h.t.to_bits()),
+            (!brute.is_empty()).then_some(bmin.to_bits())
+        );
+        assert_eq!(many_occluded[k], !brute.is_empty());
         match bvh.intersect(&ray, tmax) {
             Some(h) => {
                 hits_seen += 1;

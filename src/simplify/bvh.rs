@@ -16,9 +16,12 @@
 //! `416 n` at worst. The binary tree (33 bytes a node, `2 n` nodes) exists
 //! only during the build. Built by one thread; queries take `&self` and
 //! run on any number of threads, each with a traversal stack of
-//! `SHALLOW` entries (768 bytes) on its own stack, `DEEP` for
+//! `SHALLOW` entries (776 bytes) on its own stack, `DEEP` for
 //! degenerate trees: sized from the tree's depth (see `stack_fits`), so
-//! it cannot overflow.
+//! it cannot overflow. The batch queries ([`Bvh::intersect_many`],
+//! [`Bvh::occluded_many`]) hold `IN_FLIGHT` = 6 such stacks and ray
+//! states, about 5 KB of the calling thread's stack, and allocate
+//! nothing.
 //!
 //! Why this layout. On incoherent rays the cost is the chain of dependent
 //! loads from the root to the leaves (the tree outgrows the L2 cache at
@@ -45,6 +48,16 @@
 //! was measured and rejected (two-block leaves, SAH-chosen smaller
 //! leaves, no prefetch, and, earlier, quantised nodes):
 //! `docs/bench/bvh-2026-12-13.md`.
+//!
+//! Batches. A single ray's traversal is one chain of dependent steps
+//! behind hard-to-predict branches, and it leaves most of the core idle
+//! (3.2 M incoherent rays per CPU second on the 100k-triangle torus, 6.4
+//! M when the tree fits in cache). [`Bvh::intersect_many`] and
+//! [`Bvh::occluded_many`] trace six rays in turn, one step each, each
+//! step prefetching what that ray reads next (AMAC, see `Bvh::many`):
+//! 6.0 and 7.2 M rays per CPU second on the same rays, with the same
+//! answers bit for bit. Callers with many rays at hand (a lighting pass)
+//! should use them.
 //!
 //! On exact ties (two triangles hit at the same `t`), which one
 //! [`Bvh::intersect`] reports depends on the visiting order and is
@@ -382,6 +395,29 @@ impl Bvh {
         any
     }
 
+    /// [`Bvh::intersect`] of each of `rays`, into `hits[i]` for `rays[i]`
+    /// (as far as the shorter of the two slices goes): the same answers,
+    /// bit for bit, but faster, since several rays are traced at once
+    /// (see [`Bvh::many`]).
+    pub fn intersect_many(&self, rays: &[Ray], tmax: f32, hits: &mut [Option<RayHit>]) {
+        self.many::<false>(rays, tmax, |i, hit| {
+            if let Some(h) = hits.get_mut(i) {
+                *h = hit;
+            }
+        });
+    }
+
+    /// [`Bvh::occluded`] of each of `rays`, into `out[i]` for `rays[i]`
+    /// (as far as the shorter of the two slices goes), traced several at
+    /// once as [`Bvh::intersect_many`] does.
+    pub fn occluded_many(&self, rays: &[Ray], tmax: f32, out: &mut [bool]) {
+        self.many::<true>(rays, tmax, |i, hit| {
+            if let Some(o) = out.get_mut(i) {
+                *o = hit.is_some();
+            }
+        });
+    }
+
     /// Every hit along `ray` with `0 < t < tmax`, in no particular order.
     pub fn all_hits(&self, ray: &Ray, tmax: f32, out: &mut Vec<RayHit>) {
         out.clear();
@@ -437,22 +473,7 @@ impl Bvh {
         if self.wide.is_empty() {
             return;
         }
-        // A zero direction component gives an infinite inverse: the slab
-        // distances are then infinite (culling only when the origin lies
-        // outside that slab, as it should) or NaN where the origin lies on
-        // a slab plane, which the node test never lets cull.
-        let rcp = ray.dir.map(|c| 1.0 / c);
-        // Per axis, which of `bounds[0]` (min) and `bounds[1]` (max) the
-        // ray enters a slab through: the planes are picked once per ray
-        // instead of ordering each pair of slab distances per node, and
-        // the same signs pick the node's visiting order.
-        let near = rcp.map(|c| usize::from(c.is_sign_negative()));
-        let octant = near[0] | near[1] << 1 | near[2] << 2;
-        let slab = simd::Slab {
-            org: ray.origin,
-            rcp,
-            near,
-        };
+        let (slab, octant) = simd::Slab::of(ray);
         let mut stack = simd::Stack::<N>::new();
         let mut cur = 0u32;
         loop {
@@ -517,6 +538,215 @@ impl Bvh {
                     cur = r;
                     break;
                 }
+            }
+        }
+    }
+}
+
+/// One ray in flight in [`Bvh::many_with`]: where its traversal stands.
+struct InFlight {
+    /// Index of the ray in the caller's slice.
+    ray: usize,
+    slab: simd::Slab,
+    octant: usize,
+    tmax: f32,
+    /// The node or block to visit next.
+    cur: u32,
+    best: Option<RayHit>,
+    stack: simd::Stack<SHALLOW>,
+}
+
+impl InFlight {
+    /// Starts ray `i` from the root, reusing the stack's storage.
+    #[inline(always)]
+    fn start(&mut self, i: usize, ray: &Ray, tmax: f32) {
+        let (slab, octant) = simd::Slab::of(ray);
+        self.ray = i;
+        self.slab = slab;
+        self.octant = octant;
+        self.tmax = tmax;
+        self.cur = 0;
+        self.best = None;
+        self.stack.clear();
+    }
+}
+
+/// Rays traced at once by [`Bvh::many`]: enough independent chains to
+/// keep the core busy while some wait for memory, few enough that their
+/// stacks (`8 SHALLOW + 8` bytes each) stay in L1. On the 100k torus of
+/// `benches/bvh.rs` 6 and 8 gave the same speed and 4 was 10 % slower;
+/// in cache (10k triangles) 4 was 5 % faster than 6.
+const IN_FLIGHT: usize = 6;
+
+impl Bvh {
+    /// Traces `rays` [`IN_FLIGHT`] at a time, calling `emit(i, hit)` once
+    /// per ray with what [`Bvh::intersect`] (`ANY` false) or
+    /// [`Bvh::occluded`] (`ANY` true: some hit, not the nearest) finds.
+    ///
+    /// Why. A single ray's traversal is one chain of dependent steps
+    /// (load a node, test it, pick the next), each waiting for the one
+    /// before and behind branches that the predictor often loses; on
+    /// incoherent rays the tree's bottom levels also miss the caches
+    /// (docs/bench/bvh-2026-12-13.md). Here each ray advances by one step
+    /// (one node or one block) in turn, and at the end of its step
+    /// prefetches what its next step reads, which has the other rays'
+    /// steps to arrive: the software pipelining of pointer chases of
+    /// Kocberber, Falsafi and Grot 2015, "Asynchronous memory access
+    /// chaining" (AMAC). A node visit pushes every child met (far to
+    /// near, the nearest on top) and the step then pops, instead of going
+    /// on with the first child at once: no branch on how many children
+    /// were met. The order of the visits is the same as in
+    /// [`Bvh::traverse_with`] (the first child met is the one popped
+    /// first), so each ray takes the same steps and the answers are the
+    /// same bit for bit.
+    fn many<const ANY: bool>(
+        &self,
+        rays: &[Ray],
+        tmax: f32,
+        mut emit: impl FnMut(usize, Option<RayHit>),
+    ) {
+        if !stack_fits(SHALLOW, self.depth) {
+            // Degenerate trees (see `DEEP`): one at a time.
+            for (i, ray) in rays.iter().enumerate() {
+                let mut best = None;
+                let mut t = tmax;
+                self.traverse(ray, &mut t, true, |hit| {
+                    best = Some(hit);
+                    ANY
+                });
+                emit(i, best);
+            }
+        } else if self.avx2 {
+            // SAFETY: `avx2` is set only where `simd::avx2_available`
+            // found AVX2 and FMA on this CPU.
+            unsafe { simd::many_avx2::<ANY>(self, rays, tmax, emit) }
+        } else {
+            self.many_with::<false, ANY>(rays, tmax, emit);
+        }
+    }
+
+    /// [`Bvh::many`] on a tree that [`SHALLOW`] serves, with the node
+    /// test `AVX` picks (see [`Bvh::traverse_with`]).
+    #[inline(always)]
+    fn many_with<const AVX: bool, const ANY: bool>(
+        &self,
+        rays: &[Ray],
+        tmax: f32,
+        mut emit: impl FnMut(usize, Option<RayHit>),
+    ) {
+        if self.wide.is_empty() {
+            for i in 0..rays.len() {
+                emit(i, None);
+            }
+            return;
+        }
+        let mut lanes: [(bool, InFlight); IN_FLIGHT] = std::array::from_fn(|_| {
+            let (slab, octant) = simd::Slab::of(&Ray {
+                origin: [0.0; 3],
+                dir: [1.0; 3],
+            });
+            let f = InFlight {
+                ray: 0,
+                slab,
+                octant,
+                tmax,
+                cur: 0,
+                best: None,
+                stack: simd::Stack::new(),
+            };
+            (false, f)
+        });
+        let mut next = 0;
+        for (live, f) in lanes.iter_mut() {
+            if let Some(ray) = rays.get(next) {
+                f.start(next, ray, tmax);
+                *live = true;
+                next += 1;
+            }
+        }
+        let mut live_count = lanes.iter().filter(|l| l.0).count();
+        while live_count > 0 {
+            for (live, f) in lanes.iter_mut() {
+                if !*live {
+                    continue;
+                }
+                let Some(ray) = rays.get(f.ray) else {
+                    *live = false;
+                    live_count -= 1;
+                    continue;
+                };
+                if self.step::<AVX, ANY>(f, ray) {
+                    emit(f.ray, f.best);
+                    match rays.get(next) {
+                        Some(r) => {
+                            f.start(next, r, tmax);
+                            next += 1;
+                        }
+                        None => {
+                            *live = false;
+                            live_count -= 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// One step of `f`'s traversal, as one turn of the loop of
+    /// [`Bvh::traverse_with`] (visit the current node or test the current
+    /// leaf, then pick the next): true when the ray is done.
+    #[inline(always)]
+    fn step<const AVX: bool, const ANY: bool>(&self, f: &mut InFlight, ray: &Ray) -> bool {
+        let cur = f.cur;
+        if cur & LEAF != 0 {
+            let bi = (cur & !LEAF) as usize;
+            if let Some(b) = self.blocks.get(bi) {
+                let (mask, h) = b.intersect(ray, f.tmax);
+                if mask != 0 {
+                    let ids = self.ids.get(bi).unwrap_or(&[PAD; 4]);
+                    let mut k = mask.trailing_zeros() as usize;
+                    for l in k + 1..4 {
+                        if mask & (1 << l) != 0 && h.t[l] < h.t[k] {
+                            k = l;
+                        }
+                    }
+                    f.tmax = h.t[k];
+                    f.best = Some(h.hit(ids, k));
+                    if ANY {
+                        return true;
+                    }
+                }
+            }
+        } else if let Some(w) = self.wide.get(cur as usize) {
+            if AVX {
+                // SAFETY: `AVX` is true only when called from
+                // `simd::many_avx2`, whose caller checked the CPU.
+                unsafe { simd::visit8_all_avx2(w, &f.slab, f.tmax, f.octant, &mut f.stack) }
+            } else {
+                simd::visit8_all_sse(w, &f.slab, f.tmax, f.octant, &mut f.stack)
+            }
+        }
+        loop {
+            let Some((r, t)) = f.stack.pop() else {
+                return true;
+            };
+            if t <= f.tmax {
+                f.cur = r;
+                // This ray's next step comes after the other rays' ones:
+                // time for its node or block to arrive. The address is
+                // picked without a branch; a prefetch never faults.
+                let leaf = r & LEAF != 0;
+                let i = (r & !LEAF) as usize;
+                let (base, size) = if leaf {
+                    (
+                        self.blocks.as_ptr().cast::<u8>(),
+                        std::mem::size_of::<Tri4>(),
+                    )
+                } else {
+                    (self.wide.as_ptr().cast::<u8>(), std::mem::size_of::<Wide>())
+                };
+                simd::prefetch_lines(base.wrapping_add(i.wrapping_mul(size)));
+                return false;
             }
         }
     }
@@ -1184,6 +1414,46 @@ mod tests {
         assert!(hit_rays > 50, "test rays should hit: {hit_rays}");
     }
 
+    /// The batch entry points trace several rays at once but take each
+    /// ray's steps in the same order as the one-ray ones, so they must
+    /// give the same answers bit for bit, on both paths; the rays are more
+    /// than [`IN_FLIGHT`] and not a multiple of it, so that lanes are
+    /// refilled and some run dry first.
+    #[test]
+    fn batch_queries_equal_single_ray_queries() {
+        let (pos, tris) = soup(1500, 5);
+        let bvh = Bvh::build(&pos, &tris).unwrap();
+        let rays = rays(&pos, 4 * IN_FLIGHT * 25 + 3, 6);
+        let tmax = 20.0;
+        for tree in [portable(&bvh), bvh.clone()] {
+            let mut hits = vec![None; rays.len()];
+            tree.intersect_many(&rays, tmax, &mut hits);
+            let mut occ = vec![false; rays.len()];
+            tree.occluded_many(&rays, tmax, &mut occ);
+            for (i, ray) in rays.iter().enumerate() {
+                assert_eq!(hits[i], tree.intersect(ray, tmax), "{ray:?}");
+                assert_eq!(occ[i], tree.occluded(ray, tmax), "{ray:?}");
+            }
+            assert!(hits.iter().filter(|h| h.is_some()).count() > 50);
+            // A shorter output slice takes the first answers only.
+            let mut few = vec![None; 7];
+            tree.intersect_many(&rays, tmax, &mut few);
+            assert_eq!(few[..], hits[..7]);
+        }
+        let empty = Bvh::build(&[], &[]).unwrap();
+        let mut hits = vec![
+            Some(RayHit {
+                tri: 0,
+                t: 1.0,
+                u: 0.0,
+                v: 0.0
+            });
+            3
+        ];
+        empty.intersect_many(&rays[..3], tmax, &mut hits);
+        assert_eq!(hits, vec![None; 3]);
+    }
+
     /// The deep-tree stack (see [`stack_fits`]) on the portable path:
     /// triangles in the planes `x = 1.08^i` give a tree past the depth
     /// cap; from between planes `k` and `k + 1` along +x the first hit is
@@ -1210,6 +1480,13 @@ mod tests {
             };
             let hit = sse.intersect(&ray, f32::INFINITY).unwrap();
             assert_eq!(hit.tri, k as u32 + 1);
+            // The batch entry points fall back to one ray at a time here.
+            let mut many = [None];
+            sse.intersect_many(&[ray], f32::INFINITY, &mut many);
+            assert_eq!(many[0], Some(hit));
+            let mut occ = [false];
+            bvh.occluded_many(&[ray], f32::INFINITY, &mut occ);
+            assert!(occ[0]);
             sse.all_hits(&ray, f32::INFINITY, &mut all);
             assert_eq!(all.len(), (n - 1 - k) as usize);
             if bvh.avx2 {

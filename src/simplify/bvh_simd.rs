@@ -2,15 +2,16 @@
 //! for the triangle tests and the portable node test: SSE registers on
 //! x86_64 (SSE2 is part of that architecture's baseline, so no CPU check
 //! is needed and no `-C target-cpu` either), plain arrays elsewhere. Eight
-//! AVX2 lanes for the node visit ([`visit8_avx2`]) and the whole ray
-//! traversal compiled with AVX2 ([`traverse_avx2`]), used only where
+//! AVX2 lanes for the node visit ([`visit8_avx2`], and
+//! [`visit8_all_avx2`] for batches) and the whole ray traversal compiled
+//! with AVX2 ([`traverse_avx2`], [`many_avx2`] for batches), used only where
 //! [`avx2_available`] found AVX2 and FMA at run time (the tree asks once,
 //! when built). All forms give bit-identical results: every operation is
 //! one IEEE-754 single-precision operation per lane, in the same order in
 //! each form (no fused multiply-add, although FMA is enabled: Rust never
 //! contracts without being asked), and `min`/`max` follow the SSE rule
 //! (the second operand when either is NaN), which the fallback spells
-//! out and AVX shares. Also a cache prefetch hint, and the traversal
+//! out and AVX shares. Also cache prefetch hints, and the traversal
 //! stack ([`Stack`]).
 //!
 //! Input and output: values only, no memory beyond the registers and the
@@ -55,6 +56,16 @@ mod imp {
         // The last line, when `*r` does not start on a line boundary.
         // SAFETY: as above, `n - 1 < size_of::<T>()`.
         unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(n.saturating_sub(1))) };
+    }
+
+    /// Asks for the four cache lines from `p` on; `p` need not point
+    /// into anything (a prefetch never faults).
+    #[inline(always)]
+    pub fn prefetch_lines(p: *const u8) {
+        for k in 0..4 {
+            // SAFETY: prefetching cannot fault, whatever the address.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(64 * k).cast()) };
+        }
     }
 
     #[derive(Clone, Copy)]
@@ -137,6 +148,10 @@ mod imp {
     #[inline(always)]
     pub fn prefetch<T>(_r: &T) {}
 
+    /// A hint only.
+    #[inline(always)]
+    pub fn prefetch_lines(_p: *const u8) {}
+
     #[derive(Clone, Copy)]
     pub struct F4([f32; 4]);
 
@@ -210,7 +225,7 @@ mod imp {
     }
 }
 
-pub use imp::{prefetch, F4};
+pub use imp::{prefetch, prefetch_lines, F4};
 
 use std::mem::MaybeUninit;
 
@@ -223,6 +238,34 @@ pub struct Slab {
     pub org: [f32; 3],
     pub rcp: [f32; 3],
     pub near: [usize; 3],
+}
+
+impl Slab {
+    /// The ray's slab form and its octant (`s0 | s1 << 1 | s2 << 2`, `sa`
+    /// set where direction component `a` is negative).
+    ///
+    /// A zero direction component gives an infinite inverse: the slab
+    /// distances are then infinite (culling only when the origin lies
+    /// outside that slab, as it should) or NaN where the origin lies on a
+    /// slab plane, which the node test never lets cull. Per axis, `near`
+    /// says which of `bounds[0]` (min) and `bounds[1]` (max) the ray
+    /// enters a slab through: the planes are picked once per ray instead
+    /// of ordering each pair of slab distances per node, and the same
+    /// signs pick the node's visiting order.
+    #[inline(always)]
+    pub fn of(ray: &Ray) -> (Slab, usize) {
+        let rcp = ray.dir.map(|c| 1.0 / c);
+        let near = rcp.map(|c| usize::from(c.is_sign_negative()));
+        let octant = near[0] | near[1] << 1 | near[2] << 2;
+        (
+            Slab {
+                org: ray.origin,
+                rcp,
+                near,
+            },
+            octant,
+        )
+    }
 }
 
 /// The slab test of a node's eight children (Kay and Kajiya 1986) as two
@@ -326,6 +369,12 @@ impl<const N: usize> Stack<N> {
                 self.ts.get_unchecked(self.len).assume_init_read(),
             ))
         }
+    }
+
+    /// Empties the stack (its storage is kept, as it is, unread).
+    #[inline(always)]
+    pub fn clear(&mut self) {
+        self.len = 0;
     }
 
     #[inline(always)]
@@ -498,6 +547,99 @@ pub unsafe fn visit8_avx2<const N: usize>(
     Some(w.child[first])
 }
 
+/// Visits a node and pushes every child that the ray's segment
+/// `[0, tmax]` meets, far to near in the node's visiting order for
+/// `octant`, so that the nearest is on top; no branch on how many (the
+/// form for rays traced several at once, `Bvh::many_with`, where a
+/// mispredicted branch costs more than the stack's round trip).
+#[inline(always)]
+pub fn visit8_all_sse<const N: usize>(
+    w: &Wide,
+    r: &Slab,
+    tmax: f32,
+    octant: usize,
+    stack: &mut Stack<N>,
+) {
+    let mut tn = [0.0f32; 8];
+    let mask = slab8_sse(w, r, tmax, &mut tn);
+    let ord = w.order[octant & 7];
+    for k in (0..8).rev() {
+        let s = (ord >> (4 * k)) as usize & 7;
+        stack.put(w.child[s], tn[s], (mask >> s) & 1 != 0);
+    }
+}
+
+/// [`visit8_all_sse`] in eight AVX lanes: the slab test of
+/// [`visit8_avx2`], then every child met packed down far to near
+/// ([`PACK_DOWN`]) and stored at once.
+///
+/// # Safety
+///
+/// As [`visit8_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub unsafe fn visit8_all_avx2<const N: usize>(
+    w: &Wide,
+    r: &Slab,
+    tmax: f32,
+    octant: usize,
+    stack: &mut Stack<N>,
+) {
+    use std::arch::x86_64::*;
+    let mut tn = _mm256_setzero_ps();
+    let mut tf = _mm256_set1_ps(tmax);
+    for a in 0..3 {
+        let o = _mm256_set1_ps(r.org[a]);
+        let i = _mm256_set1_ps(r.rcp[a]);
+        let lo = _mm256_loadu_ps(w.bounds[r.near[a] & 1][a].as_ptr());
+        let hi = _mm256_loadu_ps(w.bounds[(r.near[a] & 1) ^ 1][a].as_ptr());
+        tn = _mm256_max_ps(_mm256_mul_ps(_mm256_sub_ps(lo, o), i), tn);
+        tf = _mm256_min_ps(_mm256_mul_ps(_mm256_sub_ps(hi, o), i), tf);
+    }
+    let hit = _mm256_cmp_ps::<_CMP_LE_OQ>(tn, tf);
+    let seven = _mm256_set1_epi32(7);
+    let ord = w.order[octant & 7];
+    let by_order = _mm256_and_si256(
+        _mm256_srlv_epi32(
+            _mm256_set1_epi32(ord as i32),
+            _mm256_setr_epi32(0, 4, 8, 12, 16, 20, 24, 28),
+        ),
+        seven,
+    );
+    let m = _mm256_movemask_ps(_mm256_permutevar8x32_ps(hit, by_order)) as u32 & 255;
+    let pack = _mm256_and_si256(
+        _mm256_srlv_epi32(
+            _mm256_set1_epi32(PACK_DOWN[m as usize & 255] as i32),
+            _mm256_setr_epi32(0, 3, 6, 9, 12, 15, 18, 21),
+        ),
+        seven,
+    );
+    let idx = _mm256_permutevar8x32_epi32(by_order, pack);
+    let child = _mm256_loadu_si256(w.child.as_ptr().cast());
+    stack.put8_avx2(
+        _mm256_permutevar8x32_epi32(child, idx),
+        _mm256_permutevar8x32_ps(tn, idx),
+        m.count_ones() as usize,
+    );
+}
+
+/// See the `x86_64` form; never called elsewhere.
+///
+/// # Safety
+///
+/// None needed: it is [`visit8_all_sse`].
+#[cfg(not(target_arch = "x86_64"))]
+#[inline(always)]
+pub unsafe fn visit8_all_avx2<const N: usize>(
+    w: &Wide,
+    r: &Slab,
+    tmax: f32,
+    octant: usize,
+    stack: &mut Stack<N>,
+) {
+    visit8_all_sse(w, r, tmax, octant, stack)
+}
+
 /// Elsewhere the flag that selects it is never set; this keeps the
 /// caller's code the same on every target.
 ///
@@ -533,6 +675,38 @@ pub unsafe fn traverse_avx2<const N: usize>(
     on_hit: impl FnMut(RayHit) -> bool,
 ) {
     bvh.traverse_with::<true, N>(ray, tmax, shrink, on_hit)
+}
+
+/// [`Bvh::many_with`] compiled with AVX2 and FMA enabled, as
+/// [`traverse_avx2`] is.
+///
+/// # Safety
+///
+/// The CPU must support AVX2 and FMA ([`avx2_available`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub unsafe fn many_avx2<const ANY: bool>(
+    bvh: &Bvh,
+    rays: &[Ray],
+    tmax: f32,
+    emit: impl FnMut(usize, Option<RayHit>),
+) {
+    bvh.many_with::<true, ANY>(rays, tmax, emit)
+}
+
+/// See the `x86_64` form; never called elsewhere.
+///
+/// # Safety
+///
+/// None needed.
+#[cfg(not(target_arch = "x86_64"))]
+pub unsafe fn many_avx2<const ANY: bool>(
+    bvh: &Bvh,
+    rays: &[Ray],
+    tmax: f32,
+    emit: impl FnMut(usize, Option<RayHit>),
+) {
+    bvh.many_with::<false, ANY>(rays, tmax, emit)
 }
 
 /// See the `x86_64` form; never called elsewhere.
