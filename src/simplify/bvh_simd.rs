@@ -58,8 +58,9 @@ mod imp {
         unsafe { _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(n.saturating_sub(1))) };
     }
 
-    /// Asks for the four cache lines from `p` on; `p` need not point
-    /// into anything (a prefetch never faults).
+    /// Asks for the four cache lines from `p` on (a whole node; a block
+    /// needs three, and the fourth is its neighbour's); `p` need not
+    /// point into anything (a prefetch never faults).
     #[inline(always)]
     pub fn prefetch_lines(p: *const u8) {
         for k in 0..4 {
