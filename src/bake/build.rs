@@ -459,6 +459,12 @@ fn locate_points(
             };
             let shard = shard_of.get(l.tri as usize).copied().unwrap_or(0) as usize;
             if let Some(b) = buckets.get_mut(shard) {
+                // A chunk's points lie in a few shards: room for all of
+                // their splats (seams included, 1.8 a point on the
+                // statues) where they land, and none elsewhere.
+                if b.capacity() == 0 {
+                    b.reserve(2 * pts.len());
+                }
                 b.push(Splat {
                     tri: l.tri,
                     u: l.u,

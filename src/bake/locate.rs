@@ -319,10 +319,12 @@ impl Locator {
     /// grid): queries sorted by it reuse one cell's triangles from cache.
     #[inline]
     pub fn cell_key(&self, p: [f32; 3]) -> u64 {
-        let c = ((Vec3::from(p) - self.origin) * self.inv_cell).floor();
+        let c = (Vec3::from(p) - self.origin) * self.inv_cell;
         if !(c.min_element() >= 0.0 && c.max_element() < (AXIS_CELLS - 1) as f32) {
             return EMPTY;
         }
+        // Non-negative: truncation is the floor (and no libm call, which
+        // `floor` is on the x86-64 baseline).
         pack(c.x as i64, c.y as i64, c.z as i64)
     }
 
@@ -400,8 +402,16 @@ impl Locator {
         while b.loaded < end.min(b.list.len()) {
             let from = b.list.start + b.loaded;
             let to = (from + LANES).min(b.list.end);
-            let mut block = Block::default();
             let ids = self.entries.get(from..to).unwrap_or_default();
+            // Reused in place: a block is 800 bytes, worth neither a
+            // fresh zeroing nor a copy.
+            let k = b.loaded / LANES;
+            if b.blocks.len() <= k {
+                b.blocks.push(Block::default());
+            }
+            let Some(block) = b.blocks.get_mut(k) else {
+                return;
+            };
             for (l, &t) in ids.iter().enumerate() {
                 if let Some(tri) = self.tris.get(t as usize) {
                     block.set(l, t, tri);
@@ -409,7 +419,6 @@ impl Locator {
             }
             block.len = ids.len() as u32;
             b.loaded += LANES;
-            b.blocks.push(block);
         }
     }
 
@@ -436,7 +445,7 @@ impl Locator {
         // candidate can matter), then, lane by lane for the few that can,
         // the exact distance (Ericson's closest point) of those outside
         // their triangle whose bound beats the best so far.
-        let mut kept = [EMPTY_LOCATION; MAX_KEPT];
+        let mut kept = [(EMPTY_LOCATION, false); MAX_KEPT];
         let mut n_kept = 0;
         let mut best_d2 = self.max_dist2;
         let mut best: Option<Location> = None;
@@ -455,7 +464,7 @@ impl Locator {
                 break;
             };
             base += LANES;
-            let (mut mask, near_block) = self.block_test(block, &query, best_d2, &mut lanes);
+            let (mut mask, seams, near_block) = self.block_test(block, &query, best_d2, &mut lanes);
             near_any |= near_block;
             while mask != 0 {
                 let i = mask.trailing_zeros() as usize;
@@ -480,15 +489,16 @@ impl Locator {
                     best_d2 = l.dist2;
                     best = Some(l);
                 }
+                let seam = seams & (1 << i) != 0;
                 if n_kept < MAX_KEPT {
-                    kept[n_kept] = l;
+                    kept[n_kept] = (l, seam);
                     n_kept += 1;
                 } else if let Some(worst) = kept
                     .iter_mut()
-                    .max_by(|a, b| a.dist2.total_cmp(&b.dist2))
-                    .filter(|w| w.dist2 > l.dist2)
+                    .max_by(|a, b| a.0.dist2.total_cmp(&b.0.dist2))
+                    .filter(|w| w.0.dist2 > l.dist2)
                 {
-                    *worst = l;
+                    *worst = (l, seam);
                 }
             }
         }
@@ -507,11 +517,11 @@ impl Locator {
         // A seam target lies on the same surface as the point's own
         // triangle: about as near. A layer stacked within the reach (a
         // fold facing the same way) is farther by its separation.
-        for l in &kept[..n_kept] {
-            if l.tri != own.tri
+        for (l, seam) in &kept[..n_kept] {
+            if *seam
+                && l.tri != own.tri
                 && out.seam_count < MAX_SEAMS
                 && l.dist2 <= own.dist2 + slack
-                && in_seam_reach(l, &self.tris)
             {
                 out.seams[out.seam_count] = *l;
                 out.seam_count += 1;
@@ -570,7 +580,7 @@ struct Lanes {
 }
 
 /// Up to [`LANES`] candidate triangles, structure of arrays; lanes past
-/// `len` are zero and masked out.
+/// `len` are masked out.
 #[derive(Debug, Default, Clone)]
 #[repr(C, align(32))]
 struct Block {
@@ -666,22 +676,25 @@ struct CellBatch {
 }
 
 impl CellBatch {
+    /// Forgets the cell; its blocks stay allocated, to be overwritten (a
+    /// block's lanes past its `len` may hold stale values, which its mask
+    /// excludes).
     fn clear(&mut self) {
         self.loaded = 0;
-        self.blocks.clear();
     }
 }
 
 impl Locator {
     /// The lane-parallel stage over one block: fills `out` and returns the
     /// mask of lanes that can matter (a candidate for the nearest, given
-    /// the best squared distance so far, or a seam target) and whether any
-    /// lane's plane lies within the reach. The AVX2 form, when the CPU has
+    /// the best squared distance so far, or a seam target), the mask of
+    /// seam targets among all lanes, and whether any lane's plane lies
+    /// within the reach. The AVX2 form, when the CPU has
     /// it, runs the same operations eight lanes at a time: the same IEEE
     /// single-precision operations in the same order, so the answers are
     /// identical.
     #[inline]
-    fn block_test(&self, b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, bool) {
+    fn block_test(&self, b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, u32, bool) {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only when the CPU reports AVX2 (see
@@ -695,16 +708,17 @@ impl Locator {
 /// [`block_test_body`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn block_test_avx2(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, bool) {
+unsafe fn block_test_avx2(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, u32, bool) {
     block_test_body(b, q, best_d2, out)
 }
 
 /// See [`Locator::block_test`]. Branch-free over the lanes, so that it
 /// compiles to vector instructions.
 #[inline(always)]
-fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, bool) {
+fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, u32, bool) {
     let (p, m) = (q.p, q.m);
     let mut keep = [0u32; LANES];
+    let mut seams = [0u32; LANES];
     let mut near = [0u32; LANES];
     for i in 0..LANES {
         let (dx, dy, dz) = (p.x - b.v0[0][i], p.y - b.v0[1][i], p.z - b.v0[2][i]);
@@ -724,6 +738,7 @@ fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32,
         // A NaN normal faces nothing (the comparison is false).
         let faces = !q.check_facing | (f > 0.0);
         keep[i] = u32::from(in_reach & faces & (bound <= q.max_d2) & ((bound <= best_d2) | seam));
+        seams[i] = u32::from(seam);
         near[i] = u32::from(in_reach);
         out.h[i] = h;
         out.u[i] = u;
@@ -731,13 +746,13 @@ fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32,
         out.out[i] = o;
         out.bound[i] = bound;
     }
-    let mut mask = 0u32;
-    let mut any = 0u32;
+    let (mut mask, mut seam, mut any) = (0u32, 0u32, 0u32);
     for i in 0..LANES {
         mask |= keep[i] << i;
+        seam |= seams[i] << i;
         any |= near[i];
     }
-    (mask, any != 0)
+    (mask, seam, any != 0)
 }
 
 thread_local! {
@@ -756,23 +771,13 @@ const EMPTY_LOCATION: Location = Location {
     height: 0.0,
 };
 
-/// Candidates kept per query (a cell lists about 30 triangles). When more
-/// are in reach, the one with the largest bound makes room; the best
-/// candidate inside its triangle is kept apart, so only seam targets and
-/// outside candidates beyond the first 32 can be lost.
-const MAX_KEPT: usize = 32;
-
-/// Whether a candidate's tile square, grown by its margin, holds the
-/// projection (then the point's footprint reaches that tile).
-#[inline]
-fn in_seam_reach(l: &Location, tris: &[Tri]) -> bool {
-    let Some(tri) = tris.get(l.tri as usize) else {
-        return false;
-    };
-    let m = tri.margin;
-    let in_square = l.u >= -m && l.v >= -m && l.u <= 1.0 + m && l.v <= 1.0 + m;
-    in_square && l.u + l.v <= 1.0 + 2.0 * m
-}
+/// Candidates kept per query, with whether each is a seam target (its
+/// tile square, grown by its margin, holds the projection). Only those
+/// that can be the nearest or a seam target are kept (a few; a dense
+/// cell's whole list is about 30); when more come, the one with the
+/// largest distance makes room, and the best so far is kept apart, so
+/// only seam targets beyond the first 16 can be lost.
+const MAX_KEPT: usize = 16;
 
 impl Tri {
     fn new(p0: Vec3, p1: Vec3, p2: Vec3, margin: f32) -> Tri {

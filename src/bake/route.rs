@@ -36,6 +36,10 @@ pub struct Router {
     scale: f32,
     /// Morton key of the first triangle of each bucket but the first.
     bounds: Vec<u64>,
+    /// `prefix[P]`: the first bound whose top [`PREFIX_BITS`] bits are at
+    /// least `P`, so that a key's bucket is searched for only among the
+    /// bounds that share its prefix (usually none or one).
+    prefix: Vec<u32>,
     buffers: Vec<Vec<Pending>>,
     capacity: usize,
 }
@@ -48,10 +52,14 @@ impl Router {
         let per = per_bucket.max(1);
         let bounds: Vec<u64> = keys.iter().step_by(per).skip(1).copied().collect();
         let n = bounds.len() + 1;
+        let prefix = (0..=1u64 << PREFIX_BITS)
+            .map(|p| bounds.partition_point(|&k| k >> PREFIX_SHIFT < p) as u32)
+            .collect();
         Router {
             lo,
             scale,
             bounds,
+            prefix,
             buffers: (0..n).map(|_| Vec::new()).collect(),
             capacity: capacity.max(1),
         }
@@ -65,7 +73,12 @@ impl Router {
     #[inline]
     pub fn push(&mut self, pt: Pending) -> Option<Vec<Pending>> {
         let key = morton_key(Vec3::from(pt.p), self.lo, self.scale);
-        let b = self.bounds.partition_point(|&k| k <= key);
+        let p = (key >> PREFIX_SHIFT) as usize;
+        let (from, to) = (
+            *self.prefix.get(p)? as usize,
+            *self.prefix.get(p + 1)? as usize,
+        );
+        let b = from + self.bounds.get(from..to)?.partition_point(|&k| k <= key);
         let buf = self.buffers.get_mut(b)?;
         if buf.capacity() == 0 {
             buf.reserve_exact(self.capacity);
@@ -86,6 +99,11 @@ impl Router {
             .collect()
     }
 }
+
+/// Bits of a key's prefix table (256 KiB of `u32`).
+const PREFIX_BITS: u32 = 16;
+/// Morton keys have 63 bits.
+const PREFIX_SHIFT: u32 = 63 - PREFIX_BITS;
 
 /// The Morton key of `p` on a grid of `2^21` steps per axis from `lo`,
 /// `scale` steps per unit (positions outside clamp to the grid).

@@ -38,8 +38,20 @@ pub fn encode(n: [f32; 3]) -> [u16; 2] {
 }
 
 fn quantise(p: f32) -> u16 {
-    let q = ((p * 0.5 + 0.5) * 65535.0).round();
-    q.clamp(0.0, 65535.0) as u16
+    let x = (p * 0.5 + 0.5) * 65535.0;
+    // Round half away from zero, clamped, without `f32::round` (a libm
+    // call on the x86-64 baseline, a tenth of the bake's fill phase): for
+    // `0 < x < 65535`, `t = trunc(x)` and `x - t` is exact (Sterbenz), so
+    // comparing the fraction with one half rounds exactly as `round` does.
+    // NaN and everything below 0 give 0, as before.
+    if !(x > 0.0) {
+        return 0;
+    }
+    if x >= 65535.0 {
+        return 65535;
+    }
+    let t = x as u32;
+    (t + u32::from(x - t as f32 >= 0.5)) as u16
 }
 
 /// Decodes to a unit vector.
@@ -102,5 +114,34 @@ mod tests {
             }
         }
         assert_eq!(encode([0.0; 3]), encode([0.0, 0.0, 1.0]));
+    }
+
+    /// The quantiser is the format's `round((p / 2 + 1/2) 65535)`, half away
+    /// from zero, clamped: checked against `f32::round` on every input that
+    /// lands exactly on or next to a half (where a shortcut such as
+    /// `floor(x + 0.5)` rounds wrongly), on a dense sweep, and outside the
+    /// range.
+    #[test]
+    fn quantise_rounds_as_the_format_says() {
+        let reference = |p: f32| ((p * 0.5 + 0.5) * 65535.0).round().clamp(0.0, 65535.0) as u16;
+        let mut inputs = vec![
+            -2.0,
+            -1.0,
+            1.0,
+            2.0,
+            0.0,
+            f32::NAN,
+            f32::INFINITY,
+            -f32::INFINITY,
+        ];
+        for q in 0..=65535u32 {
+            // The p whose scaled value is q + 1/2, and its neighbours.
+            let p = ((q as f32 + 0.5) / 65535.0 - 0.5) * 2.0;
+            inputs.extend([p, p.next_up(), p.next_down()]);
+        }
+        inputs.extend((0..200_000).map(|i| i as f32 / 100_000.0 - 1.0));
+        for p in inputs {
+            assert_eq!(quantise(p), reference(p), "p = {p:e}");
+        }
     }
 }
