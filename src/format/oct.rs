@@ -44,7 +44,7 @@ fn quantise(p: f32) -> u16 {
     // `0 < x < 65535`, `t = trunc(x)` and `x - t` is exact (Sterbenz), so
     // comparing the fraction with one half rounds exactly as `round` does.
     // NaN and everything below 0 give 0, as before.
-    if !(x > 0.0) {
+    if x.is_nan() || x <= 0.0 {
         return 0;
     }
     if x >= 65535.0 {
