@@ -205,7 +205,7 @@ impl Locator {
         self.near_unit = reach / 255.0;
         let mut total = 0u64;
         let mut counts: Vec<(u64, u32)> = Vec::new();
-        let mut index: std::collections::HashMap<u64, u32> = Default::default();
+        let mut index: crate::simplify::cluster::CellMap<u32> = Default::default();
         for pass in 0..2 {
             let mut cursor: Vec<u32> = Vec::new();
             if pass == 1 {

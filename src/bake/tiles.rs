@@ -197,7 +197,8 @@ impl Tiles {
     /// Stitches filled tiles along shared edges: every texel within one
     /// texel of an edge shared with exactly one other triangle is averaged
     /// with the other tile's bilinear value at the same point of the
-    /// surface (projected into the other triangle's tile space). Both sides
+    /// surface (projected into the other triangle's tile space); a texel
+    /// near two such edges (at a corner) with both neighbours' values. Both sides
     /// then read nearly the same normal at the edge. The blended values are
     /// computed from the unstitched field first (kept OCT16-encoded, 4 bytes
     /// per edge texel), then written, so the result does not depend on the
@@ -236,22 +237,33 @@ impl Tiles {
                 };
                 let (ra, tile_a) = tile_of(a);
                 let oa = v0(a);
-                for (k, &b) in adj[a as usize].iter().enumerate() {
-                    let Some(fb) = frames.get(b as usize).filter(|f| smooth(fa, f)) else {
-                        continue;
-                    };
-                    let (rb, tile_b) = tile_of(b);
-                    let (ob, dual_b) = (v0(b), dual(fb));
-                    for (s, t) in edge_texels(ra, k) {
-                        let (u, v) = ((s as f32 + 0.5) / ra as f32, (t as f32 + 0.5) / ra as f32);
+                let plan = stitch_plan(ra, &adj[a as usize], |b| {
+                    frames.get(b as usize).is_some_and(|f| smooth(fa, f))
+                });
+                let mut i = 0;
+                while let Some(&(texel, _)) = plan.get(i) {
+                    let (s, t) = (texel as usize % ra, texel as usize / ra);
+                    let (u, v) = ((s as f32 + 0.5) / ra as f32, (t as f32 + 0.5) / ra as f32);
+                    let own = tile_a
+                        .get(texel as usize)
+                        .map_or([0.0; 3], |x| [x[0], x[1], x[2]]);
+                    // The texel's own value plus the other tile's, for
+                    // every shared edge it lies along (two at corners).
+                    let mut mean = own;
+                    while let Some(&(_, b)) = plan.get(i).filter(|e| e.0 == texel) {
+                        i += 1;
+                        let Some(fb) = frames.get(b as usize) else {
+                            continue;
+                        };
+                        let (rb, tile_b) = tile_of(b);
+                        let (ob, dual_b) = (v0(b), dual(fb));
                         let d = oa + u * fa[0] + v * fa[1] - ob;
                         let other = bilinear_field(tile_b, rb, dual_b.0.dot(d), dual_b.1.dot(d));
-                        let own = tile_a
-                            .get(t * ra + s)
-                            .map_or([0.0; 3], |x| [x[0], x[1], x[2]]);
-                        let mean = [own[0] + other[0], own[1] + other[1], own[2] + other[2]];
-                        out.push(oct::encode(normalize_or(mean, own)));
+                        for c in 0..3 {
+                            mean[c] += other[c];
+                        }
                     }
+                    out.push(oct::encode(normalize_or(mean, own)));
                 }
                 out
             })
@@ -269,19 +281,22 @@ impl Tiles {
                     return 0;
                 }
                 let ra = usize::from(res[a]);
+                let plan = stitch_plan(ra, &adj[a], |b| {
+                    frames.get(b as usize).is_some_and(|f| smooth(fa, f))
+                });
                 let mut values = values.into_iter();
                 let mut n = 0u64;
-                for (k, &b) in adj[a].iter().enumerate() {
-                    if !frames.get(b as usize).is_some_and(|f| smooth(fa, f)) {
+                let mut last = None;
+                for &(texel, _) in &plan {
+                    if last == Some(texel) {
                         continue;
                     }
-                    for (s, t) in edge_texels(ra, k) {
-                        let Some(q) = values.next() else { return n };
-                        if let Some(x) = tile.get_mut(t * ra + s) {
-                            let m = oct::decode(q);
-                            *x = [m[0], m[1], m[2], 1.0];
-                            n += 1;
-                        }
+                    last = Some(texel);
+                    let Some(q) = values.next() else { return n };
+                    if let Some(x) = tile.get_mut(texel as usize) {
+                        let m = oct::decode(q);
+                        *x = [m[0], m[1], m[2], 1.0];
+                        n += 1;
                     }
                 }
                 n
@@ -382,6 +397,26 @@ fn dual(f: &[Vec3; 3]) -> (Vec3, Vec3) {
 /// Texels of an `r x r` tile whose centres lie within one texel of edge `k`
 /// (`0`: corners 0-1, `v = 0`; `1`: corners 1-2, the diagonal; `2`:
 /// corners 2-0, `u = 0`).
+/// The texels of an `r x r` tile to stitch and, for each, the neighbours
+/// across the shared edges it lies along (`adj[k]`, the triangle across
+/// edge `k`, when `stitch(adj[k])`): `(texel index, neighbour)` pairs
+/// sorted by texel, so that a corner texel, near two edges, appears once
+/// per edge and is blended with both neighbours at once.
+fn stitch_plan(r: usize, adj: &[u32], stitch: impl Fn(u32) -> bool) -> Vec<(u32, u32)> {
+    let mut plan: Vec<(u32, u32)> = Vec::new();
+    for (k, &b) in adj.iter().enumerate() {
+        if stitch(b) {
+            plan.extend(
+                edge_texels(r, k)
+                    .into_iter()
+                    .map(|(s, t)| ((t * r + s) as u32, b)),
+            );
+        }
+    }
+    plan.sort_unstable();
+    plan
+}
+
 fn edge_texels(r: usize, k: usize) -> Vec<(usize, usize)> {
     match k {
         0 => (0..r).map(|s| (s, 0)).collect(),
@@ -669,6 +704,35 @@ fn upsample(level: &[([f32; 3], f32)], n: usize, x: f32, y: f32) -> [f32; 3] {
 mod tests {
     use super::super::layout::Resolution;
     use super::*;
+
+    /// Every texel within a texel of a stitched edge is listed once per
+    /// such edge, with that edge's neighbour; corner texels carry both
+    /// neighbours, and an edge that is not stitched adds nothing.
+    #[test]
+    fn stitch_plan_lists_corner_texels_once_per_edge() {
+        let r = 6;
+        let plan = stitch_plan(r, &[10, 11, 12], |_| true);
+        let with = |texel: usize| -> Vec<u32> {
+            plan.iter()
+                .filter(|e| e.0 as usize == texel)
+                .map(|e| e.1)
+                .collect()
+        };
+        // (0, 0): on edge 0 (v = 0) and edge 2 (u = 0).
+        assert_eq!(with(0), vec![10, 12]);
+        // (r - 1, 0): on edge 0 and on the diagonal band (edge 1).
+        assert_eq!(with(r - 1), vec![10, 11]);
+        // (0, r - 1): on edge 2 and the diagonal band.
+        assert_eq!(with((r - 1) * r), vec![11, 12]);
+        // An inner texel of edge 0 has one neighbour.
+        assert_eq!(with(2), vec![10]);
+        let total: usize = (0..3).map(|k| edge_texels(r, k).len()).sum();
+        assert_eq!(plan.len(), total);
+        assert!(plan.windows(2).all(|w| w[0] < w[1]), "sorted, no repeats");
+        let only_diagonal = stitch_plan(r, &[10, 11, 12], |b| b == 11);
+        assert_eq!(only_diagonal.len(), edge_texels(r, 1).len());
+        assert!(only_diagonal.iter().all(|e| e.1 == 11));
+    }
 
     fn tiles(r: u16, n: usize, channel: Channel) -> Tiles {
         let legs = vec![[1.0, 1.0]; n];
