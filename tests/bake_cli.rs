@@ -232,3 +232,36 @@ fn heights_for_scans_without_normals() {
         "{acc}"
     );
 }
+
+/// The same scan and parameters give the same asset, byte for byte, on any
+/// number of threads: nothing measured (timings) is stored, and the bake's
+/// sums do not depend on how the work is split.
+#[test]
+fn assets_are_reproducible() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 50_000, &[]);
+    let build = |name: &str, threads: &str| {
+        let p = dir.path().join(name);
+        let out = common::ivga_env(
+            &[
+                "-q",
+                "build",
+                &scan,
+                "-o",
+                p.to_str().unwrap(),
+                "--cell",
+                "0.05",
+            ],
+            &[("RAYON_NUM_THREADS", threads)],
+        );
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::fs::read(p).unwrap()
+    };
+    let a = build("a.ivga", "2");
+    assert!(a == build("b.ivga", "2"), "two runs differ");
+    assert!(a == build("c.ivga", "1"), "one thread differs from two");
+}

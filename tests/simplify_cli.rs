@@ -58,8 +58,12 @@ fn simplify(inputs: &[&str], out: &Path, args: &[&str]) -> serde_json::Value {
     let stored = &meta.params["simplify"]["report"];
     assert_eq!(&stored["quality"], q, "metadata holds the printed report");
     for phase in ["pass1_s", "triangulation_s", "tree_s", "pass2_s"] {
-        assert!(stored["timings"][phase].as_f64().unwrap() >= 0.0, "{phase}");
+        assert!(r["timings"][phase].as_f64().unwrap() >= 0.0, "{phase}");
     }
+    assert!(
+        stored.get("timings").is_none(),
+        "timings are printed, not stored (the asset is reproducible)"
+    );
     assert!(meta.params["simplify"]["triangulation"]["cone_deg"].is_number());
     assert_eq!(
         meta.tool_version,

@@ -322,6 +322,12 @@ fn bake_and_write(
     if !metadata.params.is_object() {
         metadata.params = json!({});
     }
+    // Timings are printed, not stored: the same scan and parameters then
+    // give the same asset, byte for byte.
+    let mut report = serde_json::to_value(&baked.report)?;
+    if let Some(r) = report.as_object_mut() {
+        r.remove("timings");
+    }
     if let Some(p) = metadata.params.as_object_mut() {
         p.insert(
             "bake".into(),
@@ -341,7 +347,7 @@ fn bake_and_write(
                 "max_distance": bparams.max_distance_cells * baked.mesh.cell,
                 "page_texels": bparams.page_texels,
                 "stitch": bparams.stitch,
-                "report": serde_json::to_value(&baked.report)?,
+                "report": report,
                 "accuracy": serde_json::to_value(&accuracy)?,
             }),
         );

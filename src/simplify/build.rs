@@ -332,16 +332,19 @@ pub fn simplify_scan(
 /// Every build parameter and the report, as the metadata records them.
 fn build_params(p: &Params, report: &SimplifyReport) -> Result<serde_json::Value> {
     let t = &p.triangulation;
-    let report = serde_json::to_value(report)
+    let mut report = serde_json::to_value(report)
         .map_err(|e| Error::Invalid(format!("the build report is not JSON: {e}")))?;
+    // Timings are printed, not stored: the same scan and parameters then
+    // give the same asset, byte for byte.
+    if let Some(r) = report.as_object_mut() {
+        r.remove("timings");
+    }
     Ok(json!({
         "resolution": match p.resolution {
             Resolution::Cell(h) => json!({ "cell": h }),
             Resolution::Triangles(n) => json!({ "triangles": n }),
         },
         "chunk_bytes": p.pipeline.chunk_bytes,
-        "window": p.pipeline.window,
-        "threads": p.threads,
         "max_cells": p.max_cells,
         "sample_points": p.sample_points,
         "pseudo_inverse_eps": {

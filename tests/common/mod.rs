@@ -13,6 +13,15 @@ pub fn ivga(args: &[&str]) -> Output {
         .expect("run ivga")
 }
 
+/// Runs the `ivga` binary with extra environment variables.
+pub fn ivga_env(args: &[&str], env: &[(&str, &str)]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ivga"))
+        .args(args)
+        .envs(env.iter().copied())
+        .output()
+        .expect("run ivga")
+}
+
 /// A file of `../shared/data`; fails (never skips) when it is missing.
 pub fn shared(rel: &str) -> PathBuf {
     let p = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/")).join(rel);
