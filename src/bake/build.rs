@@ -16,7 +16,8 @@
 //! ([`super::layout::ACCUMULATOR_BYTES`] = 20 bytes per texel: 16 while
 //! accumulating, 4 for the encoded pages kept for the writer), the locator
 //! (see [`super::locate`]), the routing buckets ([`super::route`]: 28
-//! bytes x 8192 points per 2048 triangles) and the splats of the buckets in
+//! bytes x 8192 points per 512 triangles, 128 MiB at most) and the splats
+//! of the buckets in
 //! flight (`24` bytes per point and seam target): nothing grows with the
 //! number of points. Threads: the pipeline parses on
 //! the rayon pool; the caller's thread receives batches and fans location
@@ -233,7 +234,7 @@ pub fn bake(
         order.lo,
         order.scale,
         &order.keys,
-        BUCKET_TRIANGLES,
+        bucket_triangles(mesh.triangles.len()),
         BUCKET_POINTS,
     );
     let o = mesh.origin;
@@ -408,11 +409,24 @@ fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
     out
 }
 
-/// Triangles per routing bucket: their records and cell lists (about 200
-/// bytes a triangle) then fit in a core's L2 cache.
+/// Triangles per routing bucket, at least: a bucket of 8192 points then
+/// gives about 16 points per triangle, 13 per grid cell of the locator, so
+/// that each cell's candidates are loaded once for a dozen queries and the
+/// splats of one tile come together (measured on the 20M-point statue: 2048
+/// triangles a bucket, 4 points per cell, cost 30% more CPU time a point).
 const BUCKET_TRIANGLES: usize = 512;
 /// Points a bucket gathers before it is located (28 bytes each).
 const BUCKET_POINTS: usize = 8192;
+/// The most the routing buckets may hold at once; larger meshes get
+/// proportionally larger buckets.
+const ROUTER_BYTES: usize = 128 << 20;
+
+/// Triangles per bucket for a mesh of `triangles`: [`BUCKET_TRIANGLES`],
+/// or more where the buckets would hold over [`ROUTER_BYTES`].
+fn bucket_triangles(triangles: usize) -> usize {
+    let bucket_bytes = BUCKET_POINTS * std::mem::size_of::<Pending>();
+    BUCKET_TRIANGLES.max((triangles * bucket_bytes).div_ceil(ROUTER_BYTES))
+}
 /// Remainder buckets located at a time after the pass.
 const DRAIN_GROUP: usize = 16;
 /// Points per rayon task.

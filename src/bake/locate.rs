@@ -25,14 +25,21 @@
 //! Structure: a uniform grid of cell `g` (the mesh's cell size), hashed;
 //! each occupied cell lists every triangle within `d + g sqrt(3) / 2` of
 //! its centre (the reach plus the farthest a point of the cell can be from
-//! the centre). A query reads one cell, so it sees every triangle within
-//! `d` of the point.
-//! Memory: `88 T` bytes of triangle records, `4` bytes per (cell, triangle)
-//! entry (about 29 triangles per occupied cell when `d = g` and edges are
-//! about `g`: some `300 T` bytes in all, measured), `16` bytes per hash
-//! slot (`2x` the occupied cells), and per querying thread one cell's
-//! candidates as arrays (`64` bytes a candidate). Built on the calling
-//! thread; queries are read-only and run on any number of threads.
+//! the centre), sorted by a lower bound of its distance to the centre. A
+//! query reads one cell, so it sees every triangle within `d` of the point,
+//! and it stops reading where the bound, less the point's offset from the
+//! centre, exceeds the best distance found (widened by the seam slack):
+//! about 14 of a dense cell's 30 to 40 triangles on the statues.
+//! Memory: `88 T` bytes of triangle records, `5` bytes per (cell, triangle)
+//! entry (a `u32` triangle and a `u8` bound; about 29 entries per occupied
+//! cell when `d = g` and edges are about `g`: some `330 T` bytes in all,
+//! measured), `16` bytes per hash slot (`2x` the occupied cells), and per
+//! querying thread the blocks of one cell's candidates as arrays (`100`
+//! bytes a candidate). Built on the calling thread; queries are read-only
+//! and run on any number of threads. The per-block test is compiled twice,
+//! for the x86-64 baseline and for AVX2 (chosen at run time); both make the
+//! same single-precision operations in the same order, so they agree bit
+//! for bit.
 
 use glam::Vec3;
 
