@@ -450,10 +450,13 @@ fn locate_points(
         .map(|(i, pt)| (locator.cell_key(pt.p), i as u32))
         .collect();
     order.sort_unstable();
-    for pt in order.iter().filter_map(|&(_, i)| pts.get(i as usize)) {
+    for (key, pt) in order
+        .iter()
+        .filter_map(|&(key, i)| Some((key, pts.get(i as usize)?)))
+    {
         s.points += 1;
         let normal = pt.has_normal.then_some(pt.n);
-        let targets = match locator.locate(pt.p, normal) {
+        let targets = match locator.locate_keyed(key, pt.p, normal) {
             Ok(t) => t,
             Err(Miss::Far) => {
                 s.too_far += 1;

@@ -383,7 +383,17 @@ impl Locator {
     /// [`Locator::cell_key`] read each cell's triangles once, and the
     /// first stage runs as a vectorised loop over plain arrays.
     pub fn locate(&self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
-        let key = self.cell_key(p);
+        self.locate_keyed(self.cell_key(p), p, normal)
+    }
+
+    /// [`Locator::locate`] for a caller that has the point's
+    /// [`Locator::cell_key`] already (having sorted by it).
+    pub fn locate_keyed(
+        &self,
+        key: u64,
+        p: [f32; 3],
+        normal: Option<[f32; 3]>,
+    ) -> Result<Targets, Miss> {
         BATCH.with(|b| {
             let mut b = b.borrow_mut();
             if b.key != key || b.owner != self.id() {
