@@ -19,6 +19,7 @@
 #   SWEEP_FILE     the scan for (b) (default: a 2M-point statue, generated)
 #   SWEEP_CELL     mesh cell size for (b) (default 0.02)
 #   MEASURE=1      also measure accuracy on the (a) files (one more pass)
+#   SWEEP=0        skip (b)
 #
 # Every row gives the load average at its start: the machine may be shared.
 set -euo pipefail
@@ -50,8 +51,8 @@ echo "## Pass 2: throughput and peak memory"
 echo
 echo "Mesh: \`ivga simplify FILE -o M.ivga --cell $cell\`. Bake: \`/usr/bin/time -v ivga --json bake M.ivga --scan FILE -o OUT --force\` (default texel size), warm page cache. Peak RSS is the whole bake process; the model is the tile memory (20 bytes per texel) + 256 MiB."
 echo
-echo "| file | points | triangles | texels | tile MiB | pass 2 s | Mpts/s | fill s | write s | peak RSS MiB | model MiB | load |"
-echo "|---|---|---|---|---|---|---|---|---|---|---|---|"
+echo "| file | points | triangles | texels | tile MiB | pass 2 s | Mpts/s | pass 2 CPU s | CPU ns/point | fill s | write s | peak RSS MiB | model MiB | load |"
+echo "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
 } >"$out"
 
 for f in "${files[@]}"; do
@@ -70,14 +71,19 @@ r = json.load(open(sys.argv[1])); b = r["bake"]; t = b["timings"]
 rss = int(sys.argv[3]) / 1024
 tile = b["tile_bytes"] / 2**20
 print(f"| {sys.argv[2].split('/')[-1]} | {b['splat']['points']} | {b['tiles']} | {b['texels']} | {tile:.0f} | "
-      f"{t['pass2_s']:.2f} | {t['pass2_mpoints_per_s']:.2f} | {t['fill_s']:.2f} | {r['write_s']:.2f} | "
+      f"{t['pass2_s']:.2f} | {t['pass2_mpoints_per_s']:.2f} | {t['pass2_cpu_s']:.2f} | "
+      f"{t['pass2_cpu_s'] / b['splat']['points'] * 1e9:.0f} | {t['fill_s']:.2f} | {r['write_s']:.2f} | "
       f"{rss:.0f} | {tile + 256:.0f} | {sys.argv[4]} |")
 if r.get("accuracy"):
     a = r["accuracy"]["baked"]
-    print(f"|  accuracy: median {a['median_deg']:.2f} deg, p95 {a['p95_deg']:.2f} deg over {a['points']} points |||||||||||")
+    print(f"|  accuracy: median {a['median_deg']:.2f} deg, p95 {a['p95_deg']:.2f} deg over {a['points']} points |||||||||||||")
 EOF
 done
 
+if [ "${SWEEP:-1}" = 0 ]; then
+    echo "wrote $out"
+    exit 0
+fi
 sweep=${SWEEP_FILE:-}
 if [ -z "$sweep" ]; then
     sweep=$tmp/statue-2m.ply
