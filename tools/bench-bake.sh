@@ -20,6 +20,8 @@
 #   SWEEP_CELL     mesh cell size for (b) (default 0.02)
 #   MEASURE=1      also measure accuracy on the (a) files (one more pass)
 #   SWEEP=0        skip (b)
+#   OUT=FILE       write the results there (default docs/bench/bake-DATE-HOST.md,
+#                  replaced)
 #
 # Every row gives the load average at its start: the machine may be shared.
 set -euo pipefail
@@ -37,7 +39,7 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 host=$(hostname -s 2>/dev/null || echo host)
 day=$(date -u +%Y-%m-%d)
-out=docs/bench/bake-$day-$host.md
+out=${OUT:-docs/bench/bake-$day-$host.md}
 mkdir -p docs/bench
 load() { cut -d' ' -f1-3 /proc/loadavg; }
 rss_kb() { awk '/Maximum resident/ {print $6}' "$1"; }
