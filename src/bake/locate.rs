@@ -705,11 +705,11 @@ impl Locator {
     /// The lane-parallel stage over one block: fills `out` and returns the
     /// mask of lanes that can matter (a candidate for the nearest, given
     /// the best squared distance so far, or a seam target), the mask of
-    /// seam targets among all lanes, and whether any lane's plane lies
-    /// within the reach. The AVX2 form, when the CPU has
-    /// it, runs the same operations eight lanes at a time: the same IEEE
-    /// single-precision operations in the same order, so the answers are
-    /// identical.
+    /// seam targets among all lanes, and whether any lane's triangle lies
+    /// within the reach (by its lower bound, whichever way it faces). The
+    /// AVX2 form, when the CPU has it, runs the same operations eight
+    /// lanes at a time: the same IEEE single-precision operations in the
+    /// same order, so the answers are identical.
     #[inline]
     fn block_test(&self, b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, u32, bool) {
         #[cfg(target_arch = "x86_64")]
@@ -751,10 +751,11 @@ fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32,
         let seam =
             (u >= -mg) & (v >= -mg) & (u <= 1.0 + mg) & (v <= 1.0 + mg) & (u + v <= 1.0 + 2.0 * mg);
         let live = (i as u32) < b.len;
-        let in_reach = live & (h2 <= q.max_d2);
+        // Within the reach by the lower bound (exact inside the triangle).
+        let in_reach = live & (bound <= q.max_d2);
         // A NaN normal faces nothing (the comparison is false).
         let faces = !q.check_facing | (f > 0.0);
-        keep[i] = u32::from(in_reach & faces & (bound <= q.max_d2) & ((bound <= best_d2) | seam));
+        keep[i] = u32::from(in_reach & faces & ((bound <= best_d2) | seam));
         seams[i] = u32::from(seam);
         near[i] = u32::from(in_reach);
         out.h[i] = h;
@@ -986,6 +987,59 @@ mod tests {
                 ),
             }
         }
+    }
+
+    /// The AVX2 block test and the baseline one give the same answers, bit
+    /// for bit (on a CPU without AVX2 both runs take the baseline path and
+    /// the test checks nothing more than determinism).
+    #[test]
+    fn avx2_and_baseline_agree() {
+        let n = 16;
+        let h = |x: f32, y: f32| 0.08 * (9.0 * x).sin() * (6.0 * y).cos();
+        let mut p = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                let (x, y) = (i as f32 / n as f32, j as f32 / n as f32);
+                p.push([x, y, h(x, y)]);
+            }
+        }
+        let at = |i: u32, j: u32| j * (n + 1) + i;
+        let mut t = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
+                t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
+            }
+        }
+        let cell = 1.0 / n as f32;
+        let fast = Locator::new(&p, &t, &vec![8; t.len()], cell, cell).unwrap();
+        let mut plain = fast.clone();
+        plain.avx2 = false;
+        plain.serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let mut located = 0;
+        for _ in 0..3000 {
+            let (x, y) = (rnd() * 1.1 - 0.05, rnd() * 1.1 - 0.05);
+            let q = [x, y, h(x, y) + (rnd() - 0.5) * cell];
+            let normal = Some([rnd() - 0.5, rnd() - 0.5, 1.0]);
+            let (a, b) = (fast.locate(q, normal), plain.locate(q, normal));
+            match (a, b) {
+                (Ok(a), Ok(b)) => {
+                    located += 1;
+                    assert_eq!(a.own, b.own);
+                    assert_eq!(a.seams[..a.seam_count], b.seams[..b.seam_count]);
+                }
+                (Err(a), Err(b)) => assert_eq!(a, b),
+                (a, b) => panic!("{q:?}: {a:?} against {b:?}"),
+            }
+        }
+        assert!(located > 2000, "{located}");
     }
 
     #[test]
