@@ -429,6 +429,8 @@ fn bucket_triangles(triangles: usize) -> usize {
 }
 /// Remainder buckets located at a time after the pass.
 const DRAIN_GROUP: usize = 16;
+/// How many points ahead [`locate_points`] prefetches.
+const PREFETCH_AHEAD: usize = 8;
 /// Points per rayon task.
 const CHUNK: usize = 8192;
 
@@ -450,10 +452,24 @@ fn locate_points(
         .map(|(i, pt)| (locator.cell_key(pt.p), i as u32))
         .collect();
     order.sort_unstable();
-    for (key, pt) in order
+    for (j, (key, pt)) in order
         .iter()
         .filter_map(|&(key, i)| Some((key, pts.get(i as usize)?)))
+        .enumerate()
     {
+        // The points are read in cell order, at random in the bucket, and
+        // each new cell starts with a hash probe: both fetched ahead.
+        if let Some(&(k, i)) = order.get(j + PREFETCH_AHEAD) {
+            if let Some(p) = pts.get(i as usize) {
+                super::prefetch(p);
+            }
+            if order
+                .get(j + PREFETCH_AHEAD - 1)
+                .is_some_and(|&(prev, _)| prev != k)
+            {
+                locator.prefetch_cell(k);
+            }
+        }
         s.points += 1;
         let normal = pt.has_normal.then_some(pt.n);
         let targets = match locator.locate_keyed(key, pt.p, normal) {

@@ -358,6 +358,15 @@ impl Locator {
         }
     }
 
+    /// Starts fetching what a later query in the cell `key` reads first
+    /// (its hash slot), for callers that walk points sorted by cell.
+    #[inline]
+    pub fn prefetch_cell(&self, key: u64) {
+        if let Some(slot) = self.slots.get(hash(key, self.shift) & self.mask) {
+            super::prefetch(slot);
+        }
+    }
+
     /// The centre of the cell `key`.
     fn centre_of(&self, key: u64) -> Vec3 {
         let m = AXIS_CELLS as u64 - 1;

@@ -29,3 +29,20 @@ pub mod locate;
 pub mod route;
 pub mod sample;
 pub mod tiles;
+
+/// Asks for the cache line holding `*x` (a hint: it never faults and
+/// changes nothing), for the random accesses of pass 2 whose addresses are
+/// known some steps ahead.
+#[inline(always)]
+pub(crate) fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: a prefetch is a hint to the cache that never faults; the
+        // address lies inside a live reference anyway.
+        #[allow(unused_unsafe)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>())
+        };
+    }
+}

@@ -141,11 +141,10 @@ impl Tiles {
                         // that several misses are in flight at once.
                         if let Some(ahead) = list.get(i + PREFETCH_AHEAD) {
                             if let Some(at) = texel_of(layout, base, ahead) {
-                                if let Some(row) = texels.get(at..) {
-                                    prefetch(row);
-                                    let r = usize::from(layout.res[ahead.tri as usize]);
-                                    if let Some(next) = row.get(r..) {
-                                        prefetch(next);
+                                let r = usize::from(layout.res[ahead.tri as usize]);
+                                for row in [at, at + r] {
+                                    if let Some(texel) = texels.get(row) {
+                                        super::prefetch(texel);
                                     }
                                 }
                             }
@@ -539,19 +538,16 @@ fn texel_of(layout: &Layout, base: u64, sp: &Splat) -> Option<usize> {
     Some(start + clamp(sp.v) * r + clamp(sp.u))
 }
 
-/// Asks for the cache line holding `x[0]` (a hint: it never faults and
-/// changes nothing).
+/// `x.floor()` for finite `x` within the `i32` range, without the libm call
+/// `floor` is on the x86-64 baseline (beyond that range the truncation
+/// saturates, and a splat that far out misses every texel anyway).
 #[inline(always)]
-fn prefetch<T>(x: &[T]) {
-    #[cfg(target_arch = "x86_64")]
-    if let Some(first) = x.first() {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        // SAFETY: a prefetch is a hint to the cache that never faults; the
-        // address lies inside a live reference anyway.
-        #[allow(unused_unsafe)]
-        unsafe {
-            _mm_prefetch::<_MM_HINT_T0>((first as *const T).cast::<i8>())
-        };
+fn floor(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t > x {
+        t - 1.0
+    } else {
+        t
     }
 }
 
@@ -564,7 +560,7 @@ fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
         return;
     }
 
-    let (x0, y0) = (x.floor(), y.floor());
+    let (x0, y0) = (floor(x), floor(y));
     let (fx, fy) = (x - x0, y - y0);
     let (x0, y0) = (x0 as i64, y0 as i64);
     for (dy, wy) in [(0, 1.0 - fy), (1, fy)] {
