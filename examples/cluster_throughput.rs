@@ -1,5 +1,6 @@
-//! Streams one point scan through `pipeline::run` into the parallel
-//! clusterer (pass 1 of `ivga simplify`) and prints its throughput.
+//! Streams one point scan through `ParallelClusterer::stream` (pass 1 of
+//! `ivga simplify`; with `IVGA_GENERIC` set, through `pipeline::run` and
+//! `ParallelClusterer::add_points`) and prints its throughput.
 //!
 //! Usage: `cargo run --release --example cluster_throughput -- FILE CELL [THREADS]`.
 //! Input: any point file `ivga::scan::open` reads. Output: one line with
@@ -28,15 +29,21 @@ fn main() -> anyhow::Result<()> {
     let cfg = ivga::pipeline::Config::default();
     let start = Instant::now();
     let mut c = ParallelClusterer::new(cell, None, threads)?;
-    ivga::pipeline::run(
-        source.as_ref(),
-        &cfg,
-        &ivga::pipeline::NoProgress,
-        |_, b| match b {
-            Batch::Points(p) => c.add_points(&p),
-            Batch::Faces(_) => Ok(()),
-        },
-    )?;
+    if std::env::var_os("IVGA_GENERIC").is_some() {
+        // The generic path, for comparison: parsed batches, partitioned
+        // on the consumer's call.
+        ivga::pipeline::run(
+            source.as_ref(),
+            &cfg,
+            &ivga::pipeline::NoProgress,
+            |_, b| match b {
+                Batch::Points(p) => c.add_points(&p),
+                Batch::Faces(_) => Ok(()),
+            },
+        )?;
+    } else {
+        c.stream(source.as_ref(), &cfg, &ivga::pipeline::NoProgress)?;
+    }
     let clustering = c.finish()?;
     let secs = start.elapsed().as_secs_f64();
     let points = clustering.stats.points;

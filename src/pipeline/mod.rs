@@ -28,6 +28,11 @@
 //! of freshly allocated batch vectors and in cache misses, 1 MiB in
 //! per-span overhead.
 //!
+//! [`run_with`] takes the caller's parse step instead of
+//! [`ScanSource::parse`] (pass 1 of `ivga simplify` decodes binary records
+//! straight into its partitioned cell records); the bound then counts its
+//! output per span in place of `batch_bytes`.
+//!
 //! Threads: one producer (spawned here), `workers` rayon threads (the global
 //! pool), and the caller's thread as the consumer.
 
@@ -86,6 +91,30 @@ pub struct RunStats {
     pub elapsed: Duration,
 }
 
+/// What a parse step hands the consumer: a [`Batch`], or whatever a
+/// caller's own parse ([`run_with`]) makes of a span.
+pub trait Parsed: Send {
+    /// Points delivered (for [`RunStats`] and progress).
+    fn points(&self) -> u64;
+    /// Triangles delivered.
+    fn triangles(&self) -> u64;
+}
+
+impl Parsed for Batch {
+    fn points(&self) -> u64 {
+        match self {
+            Batch::Points(p) => p.len() as u64,
+            Batch::Faces(_) => 0,
+        }
+    }
+    fn triangles(&self) -> u64 {
+        match self {
+            Batch::Points(_) => 0,
+            Batch::Faces(f) => f.triangles.len() as u64,
+        }
+    }
+}
+
 /// Streams every span of `source` through `sink`, in file order.
 ///
 /// The first error (from the source's cutting, a parse, or the sink) in file
@@ -94,10 +123,29 @@ pub fn run<F>(
     source: &dyn ScanSource,
     cfg: &Config,
     progress: &dyn Progress,
-    mut sink: F,
+    sink: F,
 ) -> Result<RunStats>
 where
     F: FnMut(&ChunkSpan, Batch) -> Result<()>,
+{
+    run_with(source, cfg, progress, |span| source.parse(span), sink)
+}
+
+/// [`run`] with the caller's parse step: `parse` runs on the rayon pool,
+/// any number of spans at once, and its outputs reach `sink` in file order,
+/// under the same window (the memory bound then counts `parse`'s output
+/// per span instead of a batch).
+pub fn run_with<T, P, F>(
+    source: &dyn ScanSource,
+    cfg: &Config,
+    progress: &dyn Progress,
+    parse: P,
+    mut sink: F,
+) -> Result<RunStats>
+where
+    T: Parsed,
+    P: Fn(&ChunkSpan) -> Result<T> + Sync,
+    F: FnMut(&ChunkSpan, T) -> Result<()>,
 {
     let start = Instant::now();
     let window = cfg.window.max(1);
@@ -109,11 +157,12 @@ where
         // Cannot fail: the channel has exactly `window` slots.
         let _ = token_tx.send(());
     }
-    let (out_tx, out_rx) = bounded::<(u64, ChunkSpan, Result<Batch>)>(window);
+    let (out_tx, out_rx) = bounded::<(u64, ChunkSpan, Result<T>)>(window);
 
     let mut stats = RunStats::default();
     let result = std::thread::scope(|scope| {
         let cancel = &cancel;
+        let parse = &parse;
         scope.spawn(move || {
             // `in_place_scope` runs this loop on the producer thread itself:
             // `rayon::scope` would run it on a pool worker, which then blocks
@@ -132,7 +181,7 @@ where
                                 if cancel.load(Ordering::Relaxed) {
                                     return;
                                 }
-                                let parsed = source.parse(&span);
+                                let parsed = parse(&span);
                                 let _ = out_tx.send((seq, span, parsed));
                             });
                         }
@@ -155,7 +204,7 @@ where
         });
 
         let mut next = 0u64;
-        let mut pending: BTreeMap<u64, (ChunkSpan, Result<Batch>)> = BTreeMap::new();
+        let mut pending: BTreeMap<u64, (ChunkSpan, Result<T>)> = BTreeMap::new();
         let outcome: Result<()> = (|| {
             for (seq, span, parsed) in out_rx.iter() {
                 pending.insert(seq, (span, parsed));
@@ -164,10 +213,8 @@ where
                     let batch = parsed?;
                     stats.spans += 1;
                     stats.data_bytes += span.bytes.end - span.bytes.start;
-                    match &batch {
-                        Batch::Points(p) => stats.points += p.len() as u64,
-                        Batch::Faces(f) => stats.triangles += f.triangles.len() as u64,
-                    }
+                    stats.points += batch.points();
+                    stats.triangles += batch.triangles();
                     sink(&span, batch)?;
                     source.release(span.member, span.bytes.end);
                     progress.update(span.member, span.bytes.end, stats.points);

@@ -230,6 +230,17 @@ pub trait ScanSource: Send + Sync {
     /// Parses one span.
     fn parse(&self, span: &ChunkSpan) -> Result<Batch>;
 
+    /// The span's vertex records undecoded, where they are fixed-size
+    /// binary records that [`ply::binary::FixedPoints::decode`] turns into
+    /// the same points as `parse` (a binary PLY whose `vertex` element has
+    /// no list property); `None` for every other span, which `parse`
+    /// serves. For consumers that decode straight into their own
+    /// structures. The same checks as `parse` come first, with the same
+    /// errors.
+    fn fixed_points(&self, _span: &ChunkSpan) -> Result<Option<ply::binary::FixedPoints<'_>>> {
+        Ok(None)
+    }
+
     /// Tells the source that every byte of `member` before `offset` has been
     /// consumed, so that the pages behind the cursor can be released.
     fn release(&self, member: usize, offset: u64);

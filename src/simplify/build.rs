@@ -25,8 +25,9 @@
 //! Memory: the pipeline's bound (`window x (chunk_bytes + batch bytes)`,
 //! see [`pipeline`]) plus, in pass 1, `cells x` [`cluster::BYTES_PER_CELL`]
 //! (+16 bytes per vertex and per surviving face for a mesh; for points, the
-//! fixed [`cluster::pending_bytes`]`(threads)` of records waiting for their
-//! cells, 64 MiB on 2 threads); then the
+//! fixed [`cluster::pending_bytes`]`(window, span records, threads)` of
+//! partitioned spans waiting for their cells, 96 MiB with the defaults
+//! on 2 threads, in place of the pipeline's batches for a binary PLY); then the
 //! triangulation's `~300` bytes per representative; then the mesh (`28`
 //! bytes per vertex, `12` per triangle), the tree and the quality counters
 //! (see [`crate::simplify::bvh`] and [`crate::simplify::quality`]). The sample holds at most
@@ -544,16 +545,23 @@ fn cluster_pass(
         InputKind::Points => {
             let mut c = ParallelClusterer::new(cell, origin, params.threads)?
                 .with_max_cells(params.max_cells);
-            stream(
-                sources,
-                &params.pipeline,
-                Pass::Cluster,
-                progress,
-                |b| match b {
-                    Batch::Points(p) => c.add_points(&p),
-                    Batch::Faces(_) => Ok(()),
-                },
-            )?;
+            progress.begin(Pass::Cluster);
+            let mut first_member = 0;
+            let mut points_before = 0;
+            let result = sources.iter().try_for_each(|s| {
+                let p = Offset {
+                    inner: progress,
+                    pass: Pass::Cluster,
+                    first_member,
+                    points_before,
+                };
+                let run = c.stream(s.as_ref(), &params.pipeline, &p)?;
+                first_member += s.info().members.len().max(1);
+                points_before += run.points;
+                Ok(())
+            });
+            progress.end(Pass::Cluster);
+            result?;
             c.finish()
         }
     }

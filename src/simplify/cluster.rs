@@ -13,8 +13,10 @@
 //! 8-byte key and at most 16 bytes of index), at most twice that while the
 //! table grows, independent of the number of points. The partitioned
 //! [`ParallelClusterer`] (point inputs) adds a fixed
-//! [`pending_bytes`]`(threads)` of points waiting for their cells (64 MiB on
-//! 2 threads) and at most `1024 x 31` unused records in partly filled
+//! [`pending_bytes`]`(window, span records, threads)` of points waiting for
+//! their cells (96 MiB with the pipeline's defaults on 2 threads; its
+//! spans are partitioned as they are decoded, so the pipeline holds no
+//! batches) and at most `1024 x 31` unused records in partly filled
 //! blocks (5.6 MiB). Mesh inputs add 16 bytes per input vertex (its cell
 //! index and its `f32` position, needed by the face quadrics because faces
 //! arrive after all vertices) and 16 bytes per surviving face (the
@@ -22,8 +24,9 @@
 //!
 //! Threads: [`Clusterer`] runs on the caller's thread; [`Clusterer::merge`]
 //! joins clusterers filled on other threads over the same [`Grid`] (point
-//! inputs only). [`ParallelClusterer`] fans each batch out to `threads`
-//! rayon tasks that share no cell.
+//! inputs only). [`ParallelClusterer`] partitions each span on the rayon
+//! worker that decodes it and flushes on `threads` rayon tasks that share
+//! no cell.
 //!
 //! Precision: a cell is named by integer coordinates relative to an `f64`
 //! grid origin, and each cell's sums are kept in `f64` relative to the
@@ -38,9 +41,12 @@
 
 use std::collections::{HashMap, HashSet};
 use std::hash::{BuildHasherDefault, Hasher};
+use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result};
-use crate::scan::{FaceBatch, NormalSource, PointBatch};
+use crate::pipeline::{self, Parsed};
+use crate::scan::ply::binary::FixedPoints;
+use crate::scan::{Batch, ChunkSpan, FaceBatch, NormalSource, PointBatch, Rejects, ScanSource};
 use crate::simplify::quadric::{dot, Quadric, MESH_PSEUDO_INVERSE_EPS, PSEUDO_INVERSE_EPS};
 
 /// How far (in cells, on each axis, from its cell's centre) a mesh cell's
@@ -208,7 +214,7 @@ impl Cell {
     /// colour to the sums.
     #[inline(always)]
     fn add_point(&mut self, p: &Pending, plane: bool) {
-        let d = p.d;
+        let d = p.d.map(f64::from);
         self.count += 1;
         for a in 0..3 {
             self.pos_sum[a] += d[a];
@@ -628,32 +634,47 @@ pub const TABLES: usize = 32;
 const REGION_BITS: u32 = REGIONS.trailing_zeros();
 const TABLE_BITS: u32 = TABLES.trailing_zeros();
 
-/// Points a region collects before it adds them to its tables. Each table
-/// run then adds `REGIONS x REGION_PENDING / cells` points per cell on
-/// average; 32k gives 4.6 at the statue's 225k cells.
+/// Points a region collects, on average, before it adds them to its
+/// tables: every region is flushed once [`FLUSH_RECORDS`] points wait in
+/// all. Each table run then adds `REGIONS x REGION_PENDING / cells` points
+/// per cell on average; 32k gives 4.6 at the statue's 225k cells.
 pub const REGION_PENDING: usize = 32 << 10;
+
+/// Points waiting in all regions that trigger a flush of every region.
+pub const FLUSH_RECORDS: usize = REGIONS * REGION_PENDING;
 
 /// The size of a [`Pending`] record in bytes.
 pub const PENDING_BYTES: usize = std::mem::size_of::<Pending>();
 
 /// The capacity of one task's counting-sort buffer: a region's records at
-/// its flush, [`REGION_PENDING`] plus the batch that crossed it.
+/// its flush, [`REGION_PENDING`] plus the span that crossed the threshold.
 const SORTED_RECORDS: usize = REGION_PENDING + REGION_PENDING / 4;
 
-/// Bytes of [`ParallelClusterer`] that do not depend on the number of
-/// cells, on `tasks` tasks: every task's inbox for every region and one
-/// counting-sort buffer per task (64 MiB on 2 tasks). Independent of the
-/// number of points.
-pub const fn pending_bytes(tasks: usize) -> usize {
-    (REGIONS * tasks * inbox_records(tasks) + tasks * SORTED_RECORDS) * PENDING_BYTES
+/// Span parts ([`SpanPart`]) that [`ParallelClusterer::stream`] allocates
+/// before the pass: `window` in the pipeline, the parts that wait for the
+/// next flush (`FLUSH_RECORDS / span_records` of them, rounded up), and
+/// the one that crosses the threshold.
+pub const fn stream_parts(window: usize, span_records: usize) -> usize {
+    window + FLUSH_RECORDS.div_ceil(if span_records == 0 { 1 } else { span_records }) + 1
 }
 
-/// The capacity of one inbox with `tasks` tasks: its share of a region's
-/// [`REGION_PENDING`] plus an eighth for the batch that crosses the
-/// threshold (a 4 MiB span of a binary PLY with normals adds about
-/// `175k / REGIONS / tasks` records to each; more grows the inbox).
-pub const fn inbox_records(tasks: usize) -> usize {
-    REGION_PENDING / tasks + REGION_PENDING / 8
+/// The records one [`SpanPart`] holds before a region's vector grows: each
+/// region's expected share of `span_records` plus a sixteenth and 256 (a
+/// region's share of a 175k-record span is about 5.5k, binomial, with a
+/// standard deviation of 74, well inside the margin).
+pub const fn part_records(span_records: usize) -> usize {
+    REGIONS * (span_records / REGIONS + span_records / REGIONS / 16 + 256)
+}
+
+/// Bytes of [`ParallelClusterer::stream`] that do not depend on the
+/// number of cells: the span parts ([`stream_parts`] x [`part_records`] x
+/// [`PENDING_BYTES`]) and one counting-sort buffer per task. Independent of
+/// the number of points: 96 MiB with the pipeline's defaults on 2 tasks
+/// (window 6, 4 MiB spans of 24-byte records). Outside the pass, this
+/// replaces the pipeline's batches, which the fused reader never makes.
+pub const fn pending_bytes(window: usize, span_records: usize, tasks: usize) -> usize {
+    (stream_parts(window, span_records) * part_records(span_records) + tasks * SORTED_RECORDS)
+        * PENDING_BYTES
 }
 
 /// The Fibonacci hash of a key (Knuth, TAOCP 6.4): its top bits name the
@@ -677,18 +698,22 @@ fn table_of(key: CellKey, bits: u32) -> usize {
 
 /// One point on its way to its cell: exactly what [`Cell::add_point`]
 /// reads, so that a point adds the same numbers whether it is added at once
-/// ([`Clusterer`]) or later from a region's pending records. 48 bytes.
+/// ([`Clusterer`]) or later from a region's pending records. 36 bytes.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Pending {
     /// The cell's key, low and high halves; bit 63 (unused by keys) set
     /// when `color` is valid.
     key: [u32; 2],
-    /// Position relative to the cell's centre, in `f64` as the sums, so
-    /// that pass 1 is bit-identical to the sequential [`Clusterer`]. In
-    /// `f32` (36-byte records, no faster within the measurement's noise)
-    /// its `2^-25` cell of rounding changed 262 of the statue's 182k mesh
-    /// vertices by 1e-5 to 1e-3 cell (docs/bench).
-    d: [f64; 3],
+    /// Position relative to the cell's centre, rounded to `f32` (within
+    /// `2^-25` cell: the offset is at most half a cell) by both clusterers,
+    /// so that they stay bit-identical. The sums stay `f64` (see the module
+    /// documentation). Records of 36 bytes instead of 48 (`f64`) cut the
+    /// memory traffic of the partition, which writes every record once and
+    /// reads it back once, by a quarter (docs/bench, the fused reader's
+    /// section); an earlier version with the same rounding moved 273 of the
+    /// statue's 182k mesh vertices by more than 1e-5 cell (the
+    /// triangulation's choices; the same 11 beyond 1e-3 as the `f64` one).
+    d: [f32; 3],
     /// The unit normal, or zero when the point has none (the readers flag
     /// zero normals [`NormalSource::None`], so no unit normal reads as zero).
     normal: [f32; 3],
@@ -705,7 +730,7 @@ impl Pending {
                 let k = key | if color.is_some() { COLOR_BIT } else { 0 };
                 [k as u32, (k >> 32) as u32]
             },
-            d,
+            d: d.map(|x| x as f32),
             normal: normal.unwrap_or_default(),
             color: color.unwrap_or_default(),
         }
@@ -853,14 +878,124 @@ impl Table {
     }
 }
 
-/// The records one task partitioned into one region since the region's
-/// last flush: the records, how many go to each table, and where each
-/// batch's records end.
-#[derive(Default)]
+/// One region's share of a [`SpanPart`]: its records in input order and
+/// how many go to each of the region's tables.
 struct Inbox {
     recs: Vec<Pending>,
-    counts: Vec<usize>,
-    ends: Vec<usize>,
+    counts: [u32; TABLES],
+}
+
+/// The points of one span (or one slice of a batch), partitioned by
+/// region on the thread that parsed them: what
+/// [`ParallelClusterer::add_part`] takes, in input order.
+pub struct SpanPart {
+    regions: Vec<Inbox>,
+    points: u64,
+    with_normals: u64,
+}
+
+impl SpanPart {
+    /// An empty part whose region vectors hold `part_records(span_records)`
+    /// records in all before they grow.
+    fn new(span_records: usize) -> Self {
+        let each = part_records(span_records) / REGIONS;
+        SpanPart {
+            regions: (0..REGIONS)
+                .map(|_| Inbox {
+                    recs: Vec::with_capacity(each),
+                    counts: [0; TABLES],
+                })
+                .collect(),
+            points: 0,
+            with_normals: 0,
+        }
+    }
+
+    fn clear(&mut self) {
+        for r in &mut self.regions {
+            r.recs.clear();
+            r.counts = [0; TABLES];
+        }
+        self.points = 0;
+        self.with_normals = 0;
+    }
+
+    fn records(&self) -> usize {
+        self.regions.iter().map(|r| r.recs.len()).sum()
+    }
+
+    /// Appends one point's record to its region (a zero normal reads as
+    /// none, as [`point_normal`] has it).
+    #[inline(always)]
+    fn push(
+        &mut self,
+        loc: &Locator,
+        p: [f64; 3],
+        normal: Option<[f32; 3]>,
+        color: Option<[u8; 4]>,
+    ) -> Result<()> {
+        let (f, rel) = loc.locate(p)?;
+        let key = Grid::pack(f.map(|x| x as i64));
+        self.points += 1;
+        let Some(inbox) = self.regions.get_mut(region_of(key, REGION_BITS)) else {
+            return Ok(());
+        };
+        let normal = normal.filter(|n| *n != [0.0; 3]);
+        self.with_normals += normal.is_some() as u64;
+        inbox
+            .recs
+            .push(Pending::new(key, loc.offset(f, rel), normal, color));
+        if let Some(c) = inbox.counts.get_mut(table_of(key, REGION_BITS)) {
+            *c += 1;
+        }
+        Ok(())
+    }
+
+    /// Partitions points `range` of `batch`.
+    fn fill_batch(
+        &mut self,
+        loc: &Locator,
+        batch: &PointBatch,
+        range: std::ops::Range<usize>,
+    ) -> Result<()> {
+        let has_n = batch.normals.len() == batch.len() && batch.normal_source.len() == batch.len();
+        let has_c = batch.colors.len() == batch.len();
+        let points = batch.positions.get(range.clone()).unwrap_or_default();
+        for (i, &p) in range.zip(points) {
+            let color = if has_c {
+                batch.colors.get(i).copied()
+            } else {
+                None
+            };
+            self.push(loc, p, point_normal(batch, i, has_n), color)?;
+        }
+        Ok(())
+    }
+
+    /// Partitions a span of fixed-size binary records as it decodes them:
+    /// the same points as [`SpanPart::fill_batch`] of the span's parsed
+    /// batch, without the batch.
+    fn fill_fixed(&mut self, loc: &Locator, span: &FixedPoints) -> Result<()> {
+        let (mut rejects, mut first) = (Rejects::default(), None);
+        // Inlined into each of the decoder's four loops: called through
+        // a record on the stack instead, the load of the record stalled on
+        // its stores (40% of the pass in `perf`).
+        span.decode(
+            &mut rejects,
+            &mut first,
+            #[inline(always)]
+            |q| self.push(loc, q.position, q.normal, q.color),
+        )
+    }
+}
+
+impl Parsed for SpanPart {
+    fn points(&self) -> u64 {
+        self.points
+    }
+    fn triangles(&self) -> u64 {
+        0
+    }
 }
 
 /// The second partition: one region's tables.
@@ -868,46 +1003,41 @@ struct Region {
     tables: Vec<Table>,
 }
 
-/// Adds the records of one region's inboxes (one per task) to its tables:
+/// Adds region `r` of every part (in input order) to the region's tables:
 /// a stable counting sort by table into `sorted` (which stays in L2; each
-/// record is read once, sequentially), visiting the inboxes batch by batch
-/// and, within a batch, in task order, which is input order; then each
-/// table adds its run.
+/// record is read once, sequentially), then each table adds its run.
 fn flush_region(
     region: &mut Region,
-    inboxes: &mut [&mut Inbox],
-    bits: u32,
+    r: usize,
+    parts: &[SpanPart],
     sorted: &mut Vec<Pending>,
     arena: &mut Vec<Cell>,
 ) {
-    let mut at = Vec::with_capacity(TABLES);
+    let inboxes = || parts.iter().filter_map(|p| p.regions.get(r));
+    let mut at = [0usize; TABLES];
     let mut sum = 0;
-    for t in 0..TABLES {
-        at.push(sum);
-        sum += inboxes
-            .iter()
-            .map(|b| b.counts.get(t).copied().unwrap_or(0))
+    for (t, start) in at.iter_mut().enumerate() {
+        *start = sum;
+        sum += inboxes()
+            .map(|b| b.counts.get(t).copied().unwrap_or(0) as usize)
             .sum::<usize>();
+    }
+    if sum == 0 {
+        return;
     }
     // Every slot below `sum` is written below; stale records above it are
     // never read.
     if sorted.len() < sum {
         sorted.resize(sum, Pending::default());
     }
-    let batches = inboxes.iter().map(|b| b.ends.len()).max().unwrap_or(0);
-    let mut starts = vec![0; inboxes.len()];
-    for k in 0..batches {
-        for (b, start) in inboxes.iter().zip(&mut starts) {
-            let end = b.ends.get(k).copied().unwrap_or(*start);
-            for p in b.recs.get(*start..end).unwrap_or_default() {
-                if let Some(i) = at.get_mut(table_of(p.key(), bits)) {
-                    if let Some(slot) = sorted.get_mut(*i) {
-                        *slot = *p;
-                    }
-                    *i += 1;
+    for b in inboxes() {
+        for p in &b.recs {
+            if let Some(i) = at.get_mut(table_of(p.key(), REGION_BITS)) {
+                if let Some(slot) = sorted.get_mut(*i) {
+                    *slot = *p;
                 }
+                *i += 1;
             }
-            *start = end;
         }
     }
     let mut start = 0;
@@ -915,12 +1045,16 @@ fn flush_region(
         table.add(sorted.get(start..end).unwrap_or_default(), arena);
         start = end;
     }
-    for b in inboxes.iter_mut() {
-        b.recs.clear();
-        b.counts.iter_mut().for_each(|c| *c = 0);
-        b.ends.clear();
-    }
 }
+
+/// What one flush task owns: its first region's number, its regions, its
+/// sort buffer and its arena.
+type Owned<'a> = (
+    usize,
+    &'a mut [Region],
+    &'a mut Vec<Pending>,
+    &'a mut Vec<Cell>,
+);
 
 /// Pass 1 for point inputs, partitioned so that cell records are updated
 /// while they sit in cache.
@@ -928,45 +1062,53 @@ fn flush_region(
 /// How it works: the key space is split by the top bits of a key hash into
 /// [`REGIONS`] regions of [`TABLES`] small cell tables each. A point is not
 /// added to its cell at once: its [`Pending`] record is appended to its
-/// region's inbox (a sequential write to one of a few dozen streams, which
-/// the hardware write-combines). When a region holds [`REGION_PENDING`]
-/// records, a counting sort groups them by table in a buffer that stays in
-/// L2, and each table adds its run while its few hundred cells are in
-/// cache. Adding each point at once instead touches a random record of a
-/// table far larger than the cache: on the generated 20M-point statue
-/// (points in random surface order, 225k cells, 46 MB of records) every
-/// point missed cache, and sorting each pipeline batch by cell did not help,
-/// because a batch of ~170k points touches each cell less than once
-/// (docs/bench). Buffering across batches is what gathers several points
-/// per cell: each table run adds about `REGIONS x REGION_PENDING / cells`
-/// points per cell (4.6 at 225k cells). Two partitions of 32 instead of one
-/// of 1024: writing to 1024 streams at once cost more than the whole second
-/// partition (measured; the hardware tracks a few dozen write streams).
+/// region's vector in a [`SpanPart`] (a sequential write to one of a few
+/// dozen streams, which the hardware write-combines). When
+/// [`FLUSH_RECORDS`] points wait, each region in turn is counting-sorted by
+/// table into a buffer that stays in L2, and each table adds its run while
+/// its few hundred cells are in cache. Adding each point at once instead
+/// touches a random record of a table far larger than the cache: on the
+/// generated 20M-point statue (points in random surface order, 225k cells,
+/// 46 MB of records) every point missed cache, and sorting each pipeline
+/// batch by cell did not help, because a batch of ~170k points touches each
+/// cell less than once (docs/bench). Buffering across batches is what
+/// gathers several points per cell: each table run adds about `REGIONS x
+/// REGION_PENDING / cells` points per cell (4.6 at 225k cells). Two
+/// partitions of 32 instead of one of 1024: writing to 1024 streams at once
+/// cost more than the whole second partition (measured; the hardware tracks
+/// a few dozen write streams).
 ///
-/// Threads: each batch takes two steps of `threads` rayon tasks. First,
-/// task `t` partitions the `t`-th slice of the batch into its own inboxes,
-/// one per region. Then task `t` flushes the regions it owns (a contiguous
-/// range) that hold [`REGION_PENDING`] records, reading every task's inbox
-/// for them batch by batch, slice by slice. No two tasks touch one inbox or
-/// one table, nothing is locked or merged, and every cell sees its points
-/// in input order: its sums, and the representatives, are bit-identical to
-/// one [`Clusterer`]'s, for any number of threads. The output lists the
-/// cells table by table, in first-sight order within a table, also
+/// Threads: [`ParallelClusterer::stream`] partitions each span on the
+/// rayon worker that parses it, straight from the file's records where the
+/// source hands them out ([`ScanSource::fixed_points`]: a binary PLY
+/// without lists), from the parsed batch otherwise; the parts reach
+/// [`ParallelClusterer::add_part`] in file order. [`ParallelClusterer::add_points`]
+/// partitions `threads` slices of a batch on as many rayon tasks. A flush
+/// runs `threads` rayon tasks, task `t` owning a contiguous range of
+/// regions and reading every waiting part's records for them in input
+/// order. No two tasks touch one table, nothing is locked or merged, and
+/// every cell sees its points in input order: its sums, and the
+/// representatives, are bit-identical to one [`Clusterer`]'s, for any
+/// number of threads and whichever path read the points. The output lists
+/// the cells table by table, in first-sight order within a table, also
 /// independent of the number of threads.
 ///
-/// Memory: `cells x` [`BYTES_PER_CELL`] (the tables) plus
-/// [`pending_bytes`]`(threads)` of waiting records (64 MiB on 2 threads,
-/// allocated up front: after each batch a region holds fewer than
-/// `REGION_PENDING` records, so an inbox outgrows its capacity only when
-/// one batch's slice brings it more than `REGION_PENDING / 8`), plus the
-/// partly filled arena blocks (`REGIONS x TABLES x (BLOCK - 1) x 184`
-/// bytes = 5.6 MiB at most); independent of the number of points.
+/// Memory: `cells x` [`BYTES_PER_CELL`] (the tables) plus, in
+/// [`ParallelClusterer::stream`], [`pending_bytes`] of span parts and sort
+/// buffers (allocated up front; a part's region vector grows only when a
+/// span brings it more than its margin), plus the partly filled arena
+/// blocks (`REGIONS x TABLES x (BLOCK - 1) x 184` bytes = 5.6 MiB at most);
+/// independent of the number of points. [`ParallelClusterer::add_points`]
+/// keeps the parts of at most [`FLUSH_RECORDS`] points plus one batch.
 pub struct ParallelClusterer {
     cell: f64,
     grid: Option<Grid>,
     regions: Vec<Region>,
-    /// `inboxes[task][region]`.
-    inboxes: Vec<Vec<Inbox>>,
+    /// Parts waiting for the next flush, in input order, and their records.
+    parts: Vec<SpanPart>,
+    waiting: usize,
+    /// Emptied parts, for the next spans.
+    free: Arc<Mutex<Vec<SpanPart>>>,
     /// One counting-sort buffer per task.
     sorted: Vec<Vec<Pending>>,
     /// The cell records of each task's tables (see [`Table`]).
@@ -984,41 +1126,31 @@ impl ParallelClusterer {
                 None
             }
         };
-        let regions = REGIONS;
-        let tasks = threads.clamp(1, regions);
+        let tasks = threads.clamp(1, REGIONS);
         Ok(ParallelClusterer {
             cell,
             grid,
-            regions: (0..regions)
+            regions: (0..REGIONS)
                 .map(|_| Region {
                     tables: (0..TABLES).map(|_| Table::default()).collect(),
                 })
                 .collect(),
+            parts: Vec::new(),
+            waiting: 0,
+            free: Arc::new(Mutex::new(Vec::new())),
             // Allocated here, on the caller's thread, before any batch: a
             // buffer that a pool thread allocates mid-pass comes from that
             // thread's malloc arena and stays resident after the pass
             // (measured: +63 MiB of peak RSS in the later phases), where
             // these, allocated before the first large free, are mappings
             // of their own that go back to the system when dropped.
-            inboxes: (0..tasks)
-                .map(|_| {
-                    (0..regions)
-                        .map(|_| Inbox {
-                            recs: Vec::with_capacity(inbox_records(tasks)),
-                            counts: vec![0; TABLES],
-                            ends: Vec::new(),
-                        })
-                        .collect()
-                })
-                .collect(),
             sorted: (0..tasks)
                 .map(|_| Vec::with_capacity(SORTED_RECORDS))
                 .collect(),
             // Reserved (not touched: no resident pages until used) for the
-            // same reason as the inboxes: a mapping from the start grows by
-            // mremap, where growing from empty leaves the copies below the
-            // malloc mmap threshold (several MiB by then) in the pool
-            // threads' arenas.
+            // same reason: a mapping from the start grows by mremap, where
+            // growing from empty leaves the copies below the malloc mmap
+            // threshold (several MiB by then) in the pool threads' arenas.
             arenas: (0..tasks)
                 .map(|_| Vec::with_capacity(ARENA_RESERVE))
                 .collect(),
@@ -1056,8 +1188,8 @@ impl ParallelClusterer {
         Ok(())
     }
 
-    /// Partitions one batch, then flushes the full regions (see the type's
-    /// documentation), on the rayon pool.
+    /// Partitions one batch on `threads` rayon tasks (a slice each), then
+    /// adds the parts in order (see the type's documentation).
     pub fn add_points(&mut self, batch: &PointBatch) -> Result<()> {
         use rayon::prelude::*;
         let Some(first) = batch.positions.first() else {
@@ -1065,94 +1197,112 @@ impl ParallelClusterer {
         };
         let grid = *self.grid.get_or_insert(Grid::new(*first, self.cell)?);
         let loc = Locator::new(grid);
-        let has_n = batch.normals.len() == batch.len() && batch.normal_source.len() == batch.len();
-        let has_c = batch.colors.len() == batch.len();
-        let bits = self.regions.len().trailing_zeros();
-        let tasks = self.inboxes.len();
+        let tasks = self.sorted.len();
         let len = batch.len();
-        let with_normals = self
-            .inboxes
-            .par_iter_mut()
-            .enumerate()
-            .map(|(t, inboxes)| -> Result<u64> {
-                let mut with_normals = 0;
-                let range = t * len / tasks..(t + 1) * len / tasks;
-                let points = batch.positions.get(range.clone()).unwrap_or_default();
-                for (i, &p) in range.zip(points) {
-                    let (f, rel) = loc.locate(p)?;
-                    let key = Grid::pack(f.map(|x| x as i64));
-                    let Some(inbox) = inboxes.get_mut(region_of(key, bits)) else {
-                        continue;
-                    };
-                    let normal = point_normal(batch, i, has_n);
-                    let color = if has_c {
-                        batch.colors.get(i).copied()
-                    } else {
-                        None
-                    };
-                    with_normals += normal.is_some() as u64;
-                    inbox
-                        .recs
-                        .push(Pending::new(key, loc.offset(f, rel), normal, color));
-                    if let Some(c) = inbox.counts.get_mut(table_of(key, bits)) {
-                        *c += 1;
-                    }
-                }
-                for inbox in inboxes.iter_mut() {
-                    inbox.ends.push(inbox.recs.len());
-                }
-                Ok(with_normals)
+        let parts = (0..tasks)
+            .into_par_iter()
+            .map(|t| -> Result<SpanPart> {
+                let mut part = SpanPart::new(len / tasks);
+                part.fill_batch(&loc, batch, t * len / tasks..(t + 1) * len / tasks)?;
+                Ok(part)
             })
-            .collect::<Result<Vec<u64>>>()?;
-        self.stats.points += len as u64;
-        self.stats.points_with_normals += with_normals.iter().sum::<u64>();
-        self.flush(false);
+            .collect::<Result<Vec<SpanPart>>>()?;
+        for part in parts {
+            self.add_part(part)?;
+        }
+        Ok(())
+    }
+
+    /// Takes the next part in input order; flushes every region when
+    /// [`FLUSH_RECORDS`] points wait.
+    pub fn add_part(&mut self, part: SpanPart) -> Result<()> {
+        self.stats.points += part.points;
+        self.stats.points_with_normals += part.with_normals;
+        self.waiting += part.records();
+        self.parts.push(part);
+        if self.waiting >= FLUSH_RECORDS {
+            self.flush();
+        }
         self.check_cells()
     }
 
-    /// Flushes every region that holds `pending` records, or, when `all`,
-    /// every region, each by its owning task.
-    fn flush(&mut self, all: bool) {
+    /// Pass 1 over one source: every span partitioned on the worker that
+    /// parses it (from the undecoded records where
+    /// [`ScanSource::fixed_points`] has them), the parts added in file
+    /// order. The grid origin, when none was given, is the source's first
+    /// point, as for [`ParallelClusterer::add_points`].
+    pub fn stream(
+        &mut self,
+        source: &dyn ScanSource,
+        cfg: &pipeline::Config,
+        progress: &dyn pipeline::Progress,
+    ) -> Result<pipeline::RunStats> {
+        let grid = match self.grid {
+            Some(g) => g,
+            None => match first_point(source, cfg)? {
+                Some(p) => *self.grid.insert(Grid::new(p, self.cell)?),
+                None => return pipeline::run(source, cfg, progress, |_, _| Ok(())),
+            },
+        };
+        let loc = Locator::new(grid);
+        // A span of the common input (binary PLY, float positions and
+        // normals: 24-byte records); other inputs' parts grow or stay
+        // part empty.
+        let span_records = cfg.chunk_bytes / 24;
+        {
+            let mut free = self.free.lock().map_err(|_| poisoned())?;
+            let want = stream_parts(cfg.window, span_records);
+            while free.len() + self.parts.len() < want {
+                free.push(SpanPart::new(span_records));
+            }
+        }
+        let free = Arc::clone(&self.free);
+        let parse = |span: &ChunkSpan| -> Result<SpanPart> {
+            let part = free.lock().map_err(|_| poisoned())?.pop();
+            let mut part = part.unwrap_or_else(|| SpanPart::new(span_records));
+            match source.fixed_points(span)? {
+                Some(records) => part.fill_fixed(&loc, &records)?,
+                None => {
+                    if let Batch::Points(b) = source.parse(span)? {
+                        part.fill_batch(&loc, &b, 0..b.len())?;
+                    }
+                }
+            }
+            Ok(part)
+        };
+        pipeline::run_with(source, cfg, progress, parse, |_, part| self.add_part(part))
+    }
+
+    /// Adds every waiting part to its tables, each region by its owning
+    /// task, and returns the parts, emptied, to the free list.
+    fn flush(&mut self) {
         use rayon::prelude::*;
         let n = self.regions.len();
-        let bits = n.trailing_zeros();
-        let tasks = self.inboxes.len();
-        let cap = REGION_PENDING;
-        // Owner `t` gets regions `t n / tasks ..`, and from every task's
-        // inboxes the same range.
-        #[allow(clippy::type_complexity)]
-        let mut owned: Vec<(
-            &mut [Region],
-            Vec<&mut [Inbox]>,
-            &mut Vec<Pending>,
-            &mut Vec<Cell>,
-        )> = Vec::with_capacity(tasks);
+        let tasks = self.sorted.len();
+        // Owner `t` gets regions `t n / tasks ..`.
+        let mut owned: Vec<Owned> = Vec::with_capacity(tasks);
         let mut regions = &mut self.regions[..];
-        let mut inboxes: Vec<&mut [Inbox]> = self.inboxes.iter_mut().map(|v| &mut v[..]).collect();
         for (t, (sorted, arena)) in self.sorted.iter_mut().zip(&mut self.arenas).enumerate() {
             let size = (t + 1) * n / tasks - t * n / tasks;
             let (mine, rest) = std::mem::take(&mut regions).split_at_mut(size);
             regions = rest;
-            let mut boxes = Vec::with_capacity(tasks);
-            for b in inboxes.iter_mut() {
-                let (m, r) = std::mem::take(b).split_at_mut(size);
-                *b = r;
-                boxes.push(m);
-            }
-            owned.push((mine, boxes, sorted, arena));
+            owned.push((t * n / tasks, mine, sorted, arena));
         }
+        let parts = &self.parts[..];
         owned
             .into_par_iter()
-            .for_each(|(mine, mut boxes, sorted, arena)| {
+            .for_each(|(first, mine, sorted, arena)| {
                 for (j, region) in mine.iter_mut().enumerate() {
-                    let mut ins: Vec<&mut Inbox> =
-                        boxes.iter_mut().filter_map(|b| b.get_mut(j)).collect();
-                    let total: usize = ins.iter().map(|b| b.recs.len()).sum();
-                    if total > 0 && (all || total >= cap) {
-                        flush_region(region, &mut ins, bits, sorted, arena);
-                    }
+                    flush_region(region, first + j, parts, sorted, arena);
                 }
             });
+        self.waiting = 0;
+        let mut done = std::mem::take(&mut self.parts);
+        done.iter_mut().for_each(SpanPart::clear);
+        // A poisoned list only loses the parts for reuse.
+        if let Ok(mut free) = self.free.lock() {
+            free.append(&mut done);
+        }
     }
 
     /// Adds the pending points and computes the representatives, table by
@@ -1164,9 +1314,9 @@ impl ParallelClusterer {
                 "the scan holds no points to simplify".into(),
             ));
         };
-        self.flush(true);
+        self.flush();
         self.check_cells()?;
-        drop(std::mem::take(&mut self.inboxes));
+        drop(std::mem::take(&mut self.free));
         drop(std::mem::take(&mut self.sorted));
         let any_color = self
             .arenas
@@ -1214,6 +1364,35 @@ impl ParallelClusterer {
         };
         Ok(out)
     }
+}
+
+/// The first point a source delivers (its first kept row), or `None` when
+/// it has none; decodes no more than it must.
+fn first_point(source: &dyn ScanSource, cfg: &pipeline::Config) -> Result<Option<[f64; 3]>> {
+    for span in source.chunks(cfg.chunk_bytes.max(4096)) {
+        let span = span?;
+        if let Some(records) = source.fixed_points(&span)? {
+            let (mut rejects, mut at) = (Rejects::default(), None);
+            let mut first = None;
+            // `Err` stops the decoding at the first kept row.
+            let _ = records.decode(&mut rejects, &mut at, |q| {
+                first = Some(q.position);
+                Err(())
+            });
+            if first.is_some() {
+                return Ok(first);
+            }
+        } else if let Batch::Points(b) = source.parse(&span)? {
+            if let Some(&p) = b.positions.first() {
+                return Ok(Some(p));
+            }
+        }
+    }
+    Ok(None)
+}
+
+fn poisoned() -> Error {
+    Error::Invalid("a pass-1 worker panicked".into())
 }
 
 /// The hot-loop form of a [`Grid`]: the cell's reciprocal and half size

@@ -9,7 +9,8 @@
 //!
 //! - [`cluster`]: vertex clustering with error quadrics (Lindstrom 2000);
 //!   memory `cells x cluster::BYTES_PER_CELL` (+16 bytes per input vertex
-//!   for meshes; + a fixed `cluster::pending_bytes(threads)` for points).
+//!   for meshes; + a fixed `cluster::pending_bytes(window, span records, threads)`
+//!   for points).
 //! - [`quadric`]: the quadric and its truncated pseudo-inverse minimiser.
 //! - [`triangulate`]: representatives of a point cloud -> one surface, by
 //!   voting over 2D Delaunay umbrellas of local height-field patches.

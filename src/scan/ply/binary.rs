@@ -14,8 +14,12 @@
 //! before it is skipped or read.
 
 use super::header::{Property, PropertyKind, ScalarType};
-use super::vertex::{color_of, FixedLayout, Rows, VertexLayout, MEASURED, SLOTS, SOURCE};
+use super::vertex::{
+    channel, checked_position, color_of, flagged_normal, Drop, Field, FixedLayout, Rows,
+    VertexLayout, MEASURED, SLOTS, SOURCE,
+};
 use crate::error::Location;
+use crate::scan::{NormalSource, Rejects};
 
 #[inline(always)]
 fn arr<const N: usize>(b: &[u8], off: usize) -> Option<[u8; N]> {
@@ -162,6 +166,156 @@ pub fn vertices_fixed<const BE: bool>(data: &[u8], base: u64, fl: &FixedLayout, 
         rows.push(p, n, code, c, first + k as u64, || {
             Location::Byte(base + (k * fl.size) as u64)
         });
+    }
+}
+
+/// A span of fixed-size binary vertex records, undecoded, for a consumer
+/// that decodes each record straight into its own structures (pass 1 of
+/// `ivga simplify` partitions the points into its cell records) instead of
+/// through a [`crate::scan::PointBatch`]: the batch's 37 to 41 bytes per
+/// point are then never written and read back. [`FixedPoints::decode`]
+/// keeps and drops the same rows, with the same bits, as the span's
+/// `parse` ([`vertices_fixed`]): both go through
+/// [`checked_position`] and [`flagged_normal`].
+///
+/// Memory: none; it borrows the mapped span. Built by
+/// [`crate::scan::ScanSource::fixed_points`], decoded on the thread that
+/// holds it.
+#[derive(Debug, Clone, Copy)]
+pub struct FixedPoints<'a> {
+    pub(super) data: &'a [u8],
+    /// File offset of `data[0]`, for the location of a dropped row.
+    pub(super) base: u64,
+    pub(super) layout: FixedLayout,
+    pub(super) big_endian: bool,
+    /// The file's `ivga origin`, or `-0.0` (see [`Rows`]).
+    pub(super) origin: [f64; 3],
+}
+
+/// One kept row of a [`FixedPoints`] span.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FixedPoint {
+    /// Absolute position (the file's origin added).
+    pub position: [f64; 3],
+    /// The unit normal, `None` when the layout has no normals or the row's
+    /// normal is flagged [`NormalSource::None`] (no normal, or a bad one).
+    pub normal: Option<[f32; 3]>,
+    /// RGBA, `None` when the layout has no colours.
+    pub color: Option<[u8; 4]>,
+}
+
+impl FixedPoints<'_> {
+    /// Records in the span.
+    pub fn records(&self) -> usize {
+        self.data.len() / self.layout.size.max(1)
+    }
+
+    /// Hands every kept row to `each`, in file order, counting the dropped
+    /// rows and bad normals into `rejects` (and the first drop's location
+    /// into `first_reject`) as a batch's [`Rejects`] would; stops at the
+    /// first error of `each`.
+    pub fn decode<E>(
+        &self,
+        rejects: &mut Rejects,
+        first_reject: &mut Option<Location>,
+        each: impl FnMut(FixedPoint) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let fl = &self.layout;
+        let f32s = |f: &[Field]| f.iter().all(|f| f.ty == ScalarType::F32);
+        // The common layout (float positions and normals) reads its fields
+        // without the per-field type dispatch; the values are the same,
+        // `f32 as f64` being exact.
+        let fast = f32s(&fl.pos) && fl.normal.as_ref().map_or(true, |n| f32s(n));
+        // And a layout without colours or `normal_source` (ivga's own files
+        // and most scanners' exports) tests neither per record.
+        let plain = fl.color.is_none() && fl.source.is_none();
+        match (self.big_endian, fast, plain) {
+            (false, true, true) => {
+                self.decode_as::<false, true, true, E>(rejects, first_reject, each)
+            }
+            (false, true, false) => {
+                self.decode_as::<false, true, false, E>(rejects, first_reject, each)
+            }
+            (false, false, _) => {
+                self.decode_as::<false, false, false, E>(rejects, first_reject, each)
+            }
+            (true, true, _) => self.decode_as::<true, true, false, E>(rejects, first_reject, each),
+            (true, false, _) => {
+                self.decode_as::<true, false, false, E>(rejects, first_reject, each)
+            }
+        }
+    }
+
+    #[inline(always)]
+    fn decode_as<const BE: bool, const F32: bool, const PLAIN: bool, E>(
+        &self,
+        rejects: &mut Rejects,
+        first_reject: &mut Option<Location>,
+        mut each: impl FnMut(FixedPoint) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let fl = &self.layout;
+        // Fields were placed inside the record when the layout was built,
+        // so neither reader falls back to 0.
+        let field = |f: &Field, rec: &[u8]| {
+            if F32 {
+                arr::<4>(rec, f.offset).map_or(0.0, |a| {
+                    if BE {
+                        f32::from_be_bytes(a) as f64
+                    } else {
+                        f32::from_le_bytes(a) as f64
+                    }
+                })
+            } else {
+                read::<BE>(f.ty, rec, f.offset).unwrap_or(0.0)
+            }
+        };
+        let any = |f: &Field, rec: &[u8]| read::<BE>(f.ty, rec, f.offset).unwrap_or(0.0);
+        for (k, rec) in self.data.chunks_exact(fl.size.max(1)).enumerate() {
+            let p = [
+                field(&fl.pos[0], rec),
+                field(&fl.pos[1], rec),
+                field(&fl.pos[2], rec),
+            ];
+            let position = match checked_position(p, self.origin) {
+                Ok(p) => p,
+                Err(why) => {
+                    match why {
+                        Drop::Nan => rejects.nan += 1,
+                        _ => rejects.inf += 1,
+                    }
+                    first_reject.get_or_insert(Location::Byte(self.base + (k * fl.size) as u64));
+                    continue;
+                }
+            };
+            let normal = match &fl.normal {
+                Some(nf) => {
+                    let n = [field(&nf[0], rec), field(&nf[1], rec), field(&nf[2], rec)];
+                    let code = match &fl.source {
+                        Some(f) if !PLAIN => any(f, rec),
+                        _ => MEASURED,
+                    };
+                    let (u, source, bad) = flagged_normal(n, code);
+                    rejects.bad_normals += bad as u64;
+                    (source != NormalSource::None).then_some(u)
+                }
+                None => None,
+            };
+            let color = fl.color.as_ref().filter(|_| !PLAIN).map(|(cf, alpha)| {
+                let t = |f: &Field| channel(any(f, rec), f.ty);
+                [
+                    t(&cf[0]),
+                    t(&cf[1]),
+                    t(&cf[2]),
+                    alpha.as_ref().map_or(255, t),
+                ]
+            });
+            each(FixedPoint {
+                position,
+                normal,
+                color,
+            })?;
+        }
+        Ok(())
     }
 }
 

@@ -449,14 +449,7 @@ impl PlySource {
         if dropped {
             rows.dropped = Some(Vec::new());
         }
-        let mismatch = || {
-            Error::Invalid(format!(
-                "span {:?} of {} does not hold {} whole vertex records",
-                span.bytes,
-                self.file.path().display(),
-                span.records
-            ))
-        };
+        let mismatch = || self.mismatch(span);
         let end = start + b.len();
         match (self.header.format, &layout.fixed) {
             (Format::Ascii, _) => ascii::vertices(
@@ -469,9 +462,7 @@ impl PlySource {
             )
             .map_err(|f| self.ascii_error(f))?,
             (format, Some(fl)) => {
-                if (b.len() as u64) != span.records.saturating_mul(fl.size as u64) {
-                    return Err(mismatch());
-                }
+                self.check_fixed(span, b, fl)?;
                 if format == Format::BinaryBigEndian {
                     binary::vertices_fixed::<true>(b, start as u64, fl, &mut rows);
                 } else {
@@ -492,6 +483,23 @@ impl PlySource {
             }
         }
         Ok(rows)
+    }
+
+    fn mismatch(&self, span: &ChunkSpan) -> Error {
+        Error::Invalid(format!(
+            "span {:?} of {} does not hold {} whole vertex records",
+            span.bytes,
+            self.file.path().display(),
+            span.records
+        ))
+    }
+
+    /// A fixed-layout span must hold exactly its records.
+    fn check_fixed(&self, span: &ChunkSpan, b: &[u8], fl: &vertex::FixedLayout) -> Result<()> {
+        if (b.len() as u64) != span.records.saturating_mul(fl.size as u64) {
+            return Err(self.mismatch(span));
+        }
+        Ok(())
     }
 
     /// Hands the items of list property `list` of every record of `span` to
@@ -616,6 +624,25 @@ impl ScanSource for PlySource {
                 self.file.path().display()
             ))),
         }
+    }
+
+    fn fixed_points(&self, span: &ChunkSpan) -> Result<Option<binary::FixedPoints<'_>>> {
+        let Some(Role::Vertex(layout)) = self.roles.get(span.element) else {
+            return Ok(None);
+        };
+        let fl = match (&self.range, self.header.format, &layout.fixed) {
+            (None, Format::BinaryLittleEndian | Format::BinaryBigEndian, Some(fl)) => fl,
+            _ => return Ok(None),
+        };
+        let (b, start) = self.span_bytes(span)?;
+        self.check_fixed(span, b, fl)?;
+        Ok(Some(binary::FixedPoints {
+            data: b,
+            base: start as u64,
+            layout: *fl,
+            big_endian: self.header.format == Format::BinaryBigEndian,
+            origin: self.header.origin.unwrap_or([-0.0; 3]),
+        }))
     }
 
     fn release(&self, _member: usize, offset: u64) {

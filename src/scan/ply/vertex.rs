@@ -259,6 +259,37 @@ fn flag(code: f64) -> Option<NormalSource> {
     }
 }
 
+/// `p + origin`, or why the row is dropped when the sum is not finite
+/// (the origin is added first, so a sum that overflows, only possible for
+/// `double` positions, is an Inf row). Shared by [`Rows::push`] and the
+/// fused binary decoder ([`super::binary::FixedPoints`]), so that both
+/// keep and drop the same rows.
+#[inline(always)]
+pub fn checked_position(p: [f64; 3], origin: [f64; 3]) -> Result<[f64; 3], Drop> {
+    let p = [p[0] + origin[0], p[1] + origin[1], p[2] + origin[2]];
+    if p[0].is_finite() && p[1].is_finite() && p[2].is_finite() {
+        Ok(p)
+    } else if p.iter().any(|v| v.is_nan()) {
+        Err(Drop::Nan)
+    } else {
+        Err(Drop::Inf)
+    }
+}
+
+/// A row's normal as a batch holds it: the unit normal and its flag, or
+/// zero flagged [`NormalSource::None`] when the `normal_source` code says
+/// the point has none, or, counted as bad (`true`), when the normal is
+/// zero, not finite or its code is no code.
+#[inline(always)]
+pub fn flagged_normal(n: [f64; 3], code: f64) -> ([f32; 3], NormalSource, bool) {
+    match (flag(code), unit(n)) {
+        // The file says the point has no normal: not a bad one.
+        (Some(NormalSource::None), _) => ([0.0; 3], NormalSource::None, false),
+        (Some(s), Some(u)) => (u, s, false),
+        _ => ([0.0; 3], NormalSource::None, true),
+    }
+}
+
 /// Builds a [`PointBatch`] row by row.
 pub struct Rows {
     pub batch: PointBatch,
@@ -306,8 +337,7 @@ impl Rows {
     /// files without one); `at` locates it should it be rejected. Returns
     /// whether it was kept.
     ///
-    /// The origin is added before the finiteness test, so a sum that
-    /// overflows (only possible for `double` positions) is an Inf row.
+    /// See [`checked_position`] and [`flagged_normal`].
     #[inline]
     pub fn push(
         &mut self,
@@ -318,35 +348,19 @@ impl Rows {
         row: u64,
         at: impl FnOnce() -> Location,
     ) -> bool {
-        let o = self.origin;
-        let p = [p[0] + o[0], p[1] + o[1], p[2] + o[2]];
-        if !(p[0].is_finite() && p[1].is_finite() && p[2].is_finite()) {
-            let why = if p.iter().any(|v| v.is_nan()) {
-                Drop::Nan
-            } else {
-                Drop::Inf
-            };
-            self.drop_row(why, row, at());
-            return false;
-        }
+        let p = match checked_position(p, self.origin) {
+            Ok(p) => p,
+            Err(why) => {
+                self.drop_row(why, row, at());
+                return false;
+            }
+        };
         self.batch.positions.push(p);
         if self.normals {
-            match (flag(code), unit(n)) {
-                // The file says the point has no normal: not a bad one.
-                (Some(NormalSource::None), _) => {
-                    self.batch.normals.push([0.0; 3]);
-                    self.batch.normal_source.push(NormalSource::None);
-                }
-                (Some(s), Some(u)) => {
-                    self.batch.normals.push(u);
-                    self.batch.normal_source.push(s);
-                }
-                _ => {
-                    self.batch.rejects.bad_normals += 1;
-                    self.batch.normals.push([0.0; 3]);
-                    self.batch.normal_source.push(NormalSource::None);
-                }
-            }
+            let (n, source, bad) = flagged_normal(n, code);
+            self.batch.rejects.bad_normals += bad as u64;
+            self.batch.normals.push(n);
+            self.batch.normal_source.push(source);
         }
         if self.colors {
             self.batch.colors.push(c);
