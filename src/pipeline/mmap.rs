@@ -186,3 +186,21 @@ pub fn tune_allocator() {
         }
     }
 }
+
+/// Hands the free pages of the allocator's heaps back to the kernel.
+///
+/// With [`tune_allocator`]'s thresholds, blocks below 64 MiB that a phase
+/// frees stay resident in the heap, which is what the pipeline wants
+/// between spans but not between phases: pass 1 of `ivga simplify` frees
+/// about 100 MiB of partitioned records at its end, and the later phases
+/// reuse only part of it. Call between phases. Does nothing on allocators
+/// other than glibc's.
+pub fn release_free_heap() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: `malloc_trim` only returns wholly free pages of glibc's own
+    // arenas to the kernel, taking each arena's lock; it touches no live
+    // allocation.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}

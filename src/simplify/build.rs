@@ -246,6 +246,8 @@ pub fn simplify_scan(
 
     let t = Instant::now();
     let clustering = cluster_pass(&inputs.open()?, params, kind, cell, origin, progress)?;
+    // Pass 1's records are freed; the later phases need less than they held.
+    pipeline::mmap::release_free_heap();
     timings.pass1_s = t.elapsed().as_secs_f64();
     timings.pass1_mpoints_per_s = mpts(clustering.stats.points, timings.pass1_s);
     if clustering.stats.points == 0 {
