@@ -193,8 +193,9 @@ pub fn tune_allocator() {
 /// frees stay resident in the heap, which is what the pipeline wants
 /// between spans but not between phases: pass 1 of `ivga simplify` frees
 /// about 100 MiB of partitioned records at its end, and the later phases
-/// reuse only part of it. Call between phases. Does nothing on allocators
-/// other than glibc's.
+/// reuse only part of it; pass 2 frees its batches in the pool threads'
+/// heaps, where the writer, on the caller's thread, cannot reuse them.
+/// Call between phases. Does nothing on allocators other than glibc's.
 pub fn release_free_heap() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     // SAFETY: `malloc_trim` only returns wholly free pages of glibc's own

@@ -291,6 +291,9 @@ pub fn simplify_scan(
 
     let t = Instant::now();
     let (quality, bounds) = quality_pass(&inputs.open()?, params, &mesh, &tree, progress)?;
+    // Pass 2's batches were freed in the pool threads' heaps, which the
+    // writer (on this thread) cannot reuse.
+    pipeline::mmap::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_mpoints_per_s = mpts(quality.points, timings.pass2_s);
 
