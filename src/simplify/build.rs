@@ -25,8 +25,9 @@
 //! Memory: the pipeline's bound (`window x (chunk_bytes + batch bytes)`,
 //! see [`pipeline`]) plus, in pass 1, `cells x` [`cluster::BYTES_PER_CELL`]
 //! (+16 bytes per vertex and per surviving face for a mesh; for points, the
-//! fixed [`cluster::pending_bytes`]`(threads)` of records waiting for their
-//! cells, 64 MiB on 2 threads); then the
+//! fixed [`cluster::pending_bytes`]`(window, span records, threads)` of
+//! partitioned spans waiting for their cells, 96 MiB with the defaults
+//! on 2 threads, in place of the pipeline's batches for a binary PLY); then the
 //! triangulation's `~300` bytes per representative; then the mesh (`28`
 //! bytes per vertex, `12` per triangle), the tree and the quality counters
 //! (see [`crate::simplify::bvh`] and [`crate::simplify::quality`]). The sample holds at most
@@ -245,6 +246,8 @@ pub fn simplify_scan(
 
     let t = Instant::now();
     let clustering = cluster_pass(&inputs.open()?, params, kind, cell, origin, progress)?;
+    // Pass 1's records are freed; the later phases need less than they held.
+    pipeline::mmap::release_free_heap();
     timings.pass1_s = t.elapsed().as_secs_f64();
     timings.pass1_mpoints_per_s = mpts(clustering.stats.points, timings.pass1_s);
     if clustering.stats.points == 0 {
@@ -288,6 +291,9 @@ pub fn simplify_scan(
 
     let t = Instant::now();
     let (quality, bounds) = quality_pass(&inputs.open()?, params, &mesh, &tree, progress)?;
+    // Pass 2's batches were freed in the pool threads' heaps, which the
+    // writer (on this thread) cannot reuse.
+    pipeline::mmap::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_mpoints_per_s = mpts(quality.points, timings.pass2_s);
 
@@ -547,16 +553,23 @@ fn cluster_pass(
         InputKind::Points => {
             let mut c = ParallelClusterer::new(cell, origin, params.threads)?
                 .with_max_cells(params.max_cells);
-            stream(
-                sources,
-                &params.pipeline,
-                Pass::Cluster,
-                progress,
-                |b| match b {
-                    Batch::Points(p) => c.add_points(&p),
-                    Batch::Faces(_) => Ok(()),
-                },
-            )?;
+            progress.begin(Pass::Cluster);
+            let mut first_member = 0;
+            let mut points_before = 0;
+            let result = sources.iter().try_for_each(|s| {
+                let p = Offset {
+                    inner: progress,
+                    pass: Pass::Cluster,
+                    first_member,
+                    points_before,
+                };
+                let run = c.stream(s.as_ref(), &params.pipeline, &p)?;
+                first_member += s.info().members.len().max(1);
+                points_before += run.points;
+                Ok(())
+            });
+            progress.end(Pass::Cluster);
+            result?;
             c.finish()
         }
     }
