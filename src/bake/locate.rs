@@ -942,13 +942,9 @@ mod tests {
         assert!(tris.contains(&0) && tris.contains(&1), "{tris:?}");
     }
 
-    /// Against brute force on a bumpy height field: the located triangle
-    /// is at the least distance of all triangles (within rounding), and a
-    /// point is missed only when nothing is in reach.
-    #[test]
-    fn matches_brute_force() {
-        let n = 24;
-        let h = |x: f32, y: f32| 0.05 * (7.0 * x).sin() * (5.0 * y).cos();
+    /// The height field `z = h(x, y)` over the unit square, `n x n` squares
+    /// of two triangles each, CCW seen from +z.
+    fn height_field(n: u32, h: impl Fn(f32, f32) -> f32) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
         let mut p = Vec::new();
         for j in 0..=n {
             for i in 0..=n {
@@ -956,24 +952,39 @@ mod tests {
                 p.push([x, y, h(x, y)]);
             }
         }
-        let mut t = Vec::new();
         let at = |i: u32, j: u32| j * (n + 1) + i;
+        let mut t = Vec::new();
         for j in 0..n {
             for i in 0..n {
                 t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
                 t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
             }
         }
-        let cell = 1.0 / n as f32;
-        let reach = 0.5 * cell;
-        let l = Locator::new(&p, &t, &vec![8; t.len()], cell, reach).unwrap();
-        let mut seed = 12345u64;
-        let mut rnd = || {
+        (p, t)
+    }
+
+    /// Uniform numbers in `[0, 1)` from a linear congruential generator.
+    fn lcg(mut seed: u64) -> impl FnMut() -> f32 {
+        move || {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        }
+    }
+
+    /// Against brute force on a bumpy height field: the located triangle
+    /// is at the least distance of all triangles (within rounding), and a
+    /// point is missed only when nothing is in reach.
+    #[test]
+    fn matches_brute_force() {
+        let n = 24;
+        let h = |x: f32, y: f32| 0.05 * (7.0 * x).sin() * (5.0 * y).cos();
+        let (p, t) = height_field(n, h);
+        let cell = 1.0 / n as f32;
+        let reach = 0.5 * cell;
+        let l = Locator::new(&p, &t, &vec![8; t.len()], cell, reach).unwrap();
+        let mut rnd = lcg(12345);
         for _ in 0..5000 {
             let (x, y) = (rnd() * 1.2 - 0.1, rnd() * 1.2 - 0.1);
             let q = [x, y, h(x, y) + (rnd() - 0.5) * 2.0 * cell];
@@ -1005,33 +1016,13 @@ mod tests {
     fn avx2_and_baseline_agree() {
         let n = 16;
         let h = |x: f32, y: f32| 0.08 * (9.0 * x).sin() * (6.0 * y).cos();
-        let mut p = Vec::new();
-        for j in 0..=n {
-            for i in 0..=n {
-                let (x, y) = (i as f32 / n as f32, j as f32 / n as f32);
-                p.push([x, y, h(x, y)]);
-            }
-        }
-        let at = |i: u32, j: u32| j * (n + 1) + i;
-        let mut t = Vec::new();
-        for j in 0..n {
-            for i in 0..n {
-                t.push([at(i, j), at(i + 1, j), at(i + 1, j + 1)]);
-                t.push([at(i, j), at(i + 1, j + 1), at(i, j + 1)]);
-            }
-        }
+        let (p, t) = height_field(n, h);
         let cell = 1.0 / n as f32;
         let fast = Locator::new(&p, &t, &vec![8; t.len()], cell, cell).unwrap();
         let mut plain = fast.clone();
         plain.avx2 = false;
         plain.serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let mut seed = 99u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rnd = lcg(99);
         let mut located = 0;
         for _ in 0..3000 {
             let (x, y) = (rnd() * 1.1 - 0.05, rnd() * 1.1 - 0.05);
