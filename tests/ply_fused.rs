@@ -142,9 +142,10 @@ fn awkward_rows(n: usize, seed: u64) -> Vec<Vec<Val>> {
         .collect()
 }
 
-#[test]
-fn generated_awkward_rows_decode_the_same_both_ways() {
-    let props = vec![
+/// Double positions, float normals, a `normal_source` and colours: every
+/// field the fused decoder has a special case for.
+fn every_property() -> Vec<(&'static str, &'static str)> {
+    vec![
         ("double", "x"),
         ("double", "y"),
         ("double", "z"),
@@ -155,7 +156,12 @@ fn generated_awkward_rows_decode_the_same_both_ways() {
         ("uchar", "red"),
         ("uchar", "green"),
         ("uchar", "blue"),
-    ];
+    ]
+}
+
+#[test]
+fn generated_awkward_rows_decode_the_same_both_ways() {
+    let props = every_property();
     for enc in [Enc::Le, Enc::Be] {
         let rows = awkward_rows(5_000, 3);
         let bytes = write(
@@ -290,18 +296,7 @@ fn fused_pass_one_on_fixtures_and_colours() {
         "/fixtures/statue-1k-binary-be.ply"
     ));
     let statue = PlySource::open(&p).unwrap();
-    let props = vec![
-        ("double", "x"),
-        ("double", "y"),
-        ("double", "z"),
-        ("float", "nx"),
-        ("float", "ny"),
-        ("float", "nz"),
-        ("uchar", "normal_source"),
-        ("uchar", "red"),
-        ("uchar", "green"),
-        ("uchar", "blue"),
-    ];
+    let props = every_property();
     let coloured = from_bytes(&write(
         Enc::Le,
         &[],
