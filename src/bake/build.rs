@@ -16,12 +16,15 @@
 //! ([`super::layout::ACCUMULATOR_BYTES`] = 20 bytes per texel: 16 while
 //! accumulating, 4 for the encoded pages kept for the writer), the locator
 //! (see [`super::locate`]), the routing buckets ([`super::route`]: 28
-//! bytes x 8192 points per 512 triangles, 128 MiB at most) and the splats
-//! of the buckets in
-//! flight (`24` bytes per point and seam target): nothing grows with the
-//! number of points. Threads: the pipeline parses on
-//! the rayon pool; the caller's thread receives batches and fans location
-//! and splatting out to the pool.
+//! bytes x 8192 points per 512 triangles, 128 MiB at most), the spans being
+//! routed (`28` bytes a point, `60` while sorted, within the pipeline's
+//! window), and the
+//! splats of the buckets in flight (`24` bytes per point and seam target):
+//! nothing grows with the number of points. Threads: the pipeline parses
+//! and routes each span on the rayon pool ([`Routes::route`]); the caller's
+//! thread appends the routed spans to the buckets and fans the full ones
+//! out to the pool, where each bucket's points are located and splatted
+//! straight into that bucket's tiles.
 
 use std::time::Instant;
 
@@ -30,14 +33,14 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::format::{self, TilePage};
-use crate::scan::{Batch, NormalSource, ScanSource};
-use crate::simplify::build::{stream, Inputs, Pass, Progress};
+use crate::scan::{Batch, ScanSource};
+use crate::simplify::build::{stream_with, Inputs, Pass, Progress};
 use crate::simplify::Mesh;
 
 use super::layout::{Layout, Resolution};
 use super::locate::{Locator, Miss};
-use super::route::{self, Pending, Router};
-use super::tiles::{Channel, FillStats, Splat, Tiles};
+use super::route::{self, Buckets, Pending, Routed, Routes};
+use super::tiles::{Channel, FillStats, Splat, TileRange, Tiles};
 
 /// Every parameter of a bake; all are recorded in the asset's metadata.
 #[derive(Debug, Clone)]
@@ -230,65 +233,47 @@ pub fn bake(
     let bounds = tiles.shard_bounds(shards);
     let shard_of = shard_table(&bounds, mesh.triangles.len());
     let mut stats = SplatStats::default();
-    let mut router = Router::new(
+    let routes = Routes::new(
         order.lo,
         order.scale,
         &order.keys,
         bucket_triangles(mesh.triangles.len()),
-        BUCKET_POINTS,
     );
-    let o = mesh.origin;
-    let nshards = bounds.len() - 1;
-    let locate_and_apply = |ready: Vec<Vec<Pending>>, tiles: &mut Tiles, stats: &mut SplatStats| {
-        use rayon::prelude::*;
-        let out: Vec<(Vec<Vec<Splat>>, SplatStats)> = ready
-            .par_iter()
-            .flat_map_iter(|b| b.chunks(CHUNK))
-            .map(|pts| locate_points(pts, &locator, channel, &shard_of, nshards))
-            .collect();
-        let mut buckets = Vec::with_capacity(out.len());
-        for (b, s) in out {
-            *stats = stats.add(s);
-            buckets.push(b);
-        }
-        tiles.apply(&bounds, &buckets);
+    let mut buckets = Buckets::new(routes.buckets(), BUCKET_POINTS);
+    let (o, need_normal) = (mesh.origin, channel == Channel::Normal);
+    let pass2 = Pass2 {
+        locator: &locator,
+        routes: &routes,
+        channel,
+        bounds: &bounds,
+        shard_of: &shard_of,
     };
-    stream(&sources, &params.pipeline, Pass::Bake, progress, |b| {
-        let Batch::Points(p) = b else { return Ok(()) };
-        let has_n =
-            p.has_normals() && p.normal_source.len() == p.len() && p.normals.len() == p.len();
-        let mut ready = Vec::new();
-        for (i, q) in p.positions.iter().enumerate() {
-            let has_normal = has_n && p.normal_source[i] != NormalSource::None;
-            if channel == Channel::Normal && !has_normal {
-                stats.points += 1;
-                stats.without_normal += 1;
-                continue;
+    stream_with(
+        &sources,
+        &params.pipeline,
+        Pass::Bake,
+        progress,
+        |source, span| match source.parse(span)? {
+            Batch::Points(p) => Ok(routes.route(&p, o, need_normal)),
+            Batch::Faces(_) => Ok(Routed::default()),
+        },
+        |routed| {
+            stats.points += routed.without_normal;
+            stats.without_normal += routed.without_normal;
+            let mut full = Vec::new();
+            buckets.append(&routed, &mut full);
+            if !full.is_empty() {
+                stats = stats.add(pass2.locate_and_apply(full, &mut tiles));
             }
-            let pt = Pending {
-                p: [
-                    (q[0] - o[0]) as f32,
-                    (q[1] - o[1]) as f32,
-                    (q[2] - o[2]) as f32,
-                ],
-                n: if has_normal { p.normals[i] } else { [0.0; 3] },
-                has_normal,
-            };
-            if let Some(full) = router.push(pt) {
-                ready.push(full);
-            }
-        }
-        if !ready.is_empty() {
-            locate_and_apply(ready, &mut tiles, &mut stats);
-        }
-        Ok(())
-    })?;
+            Ok(())
+        },
+    )?;
     // The remainders in groups, so that their splats in flight stay
     // bounded like those of the buckets handed over during the pass.
-    let mut rest = router.drain();
+    let mut rest = buckets.drain();
     while !rest.is_empty() {
-        let group: Vec<Vec<Pending>> = rest.drain(..rest.len().min(DRAIN_GROUP)).collect();
-        locate_and_apply(group, &mut tiles, &mut stats);
+        let group: Vec<_> = rest.drain(..rest.len().min(DRAIN_GROUP)).collect();
+        stats = stats.add(pass2.locate_and_apply(group, &mut tiles));
     }
     drop(sources);
     timings.pass2_s = t.elapsed().as_secs_f64();
@@ -431,18 +416,92 @@ fn bucket_triangles(triangles: usize) -> usize {
 const DRAIN_GROUP: usize = 16;
 /// How many points ahead [`locate_points`] prefetches.
 const PREFETCH_AHEAD: usize = 8;
-/// Points per rayon task.
-const CHUNK: usize = 8192;
 
-/// Locates `pts`; returns their splats per shard, and the counts.
+/// What pass 2's tasks share.
+struct Pass2<'a> {
+    locator: &'a Locator,
+    routes: &'a Routes,
+    channel: Channel,
+    /// Shards of the triangles, for the splats a bucket hands over.
+    bounds: &'a [u32],
+    shard_of: &'a [u16],
+}
+
+thread_local! {
+    /// Each thread's splats of the bucket it is locating (reused: a fresh
+    /// buffer of this size would be mapped and zeroed by the kernel every
+    /// time).
+    static SPLATS: std::cell::RefCell<Vec<Splat>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl Pass2<'_> {
+    /// Locates the points of `ready` buckets, one rayon task per bucket
+    /// buffer. The first buffer of each bucket splats straight into the
+    /// bucket's tiles; the others (a scan delivered in order fills one
+    /// bucket many times over in one span) and the splats that land in
+    /// other buckets' tiles (points near a bucket's border, seams across
+    /// it) are applied afterwards, by shards, in the order of `ready`, so
+    /// that every texel sums its splats in the same order on every run.
+    fn locate_and_apply(&self, ready: Vec<(u32, Vec<Pending>)>, tiles: &mut Tiles) -> SplatStats {
+        use rayon::prelude::*;
+        let mut first: Vec<(u32, usize)> = Vec::new();
+        for (i, (b, _)) in ready.iter().enumerate() {
+            if !first.iter().any(|f| f.0 == *b) {
+                first.push((*b, i));
+            }
+        }
+        first.sort_unstable();
+        let ranges: Vec<(u32, u32)> = first.iter().map(|f| self.routes.triangles(f.0)).collect();
+        let mut view_of: Vec<Option<TileRange>> = (0..ready.len()).map(|_| None).collect();
+        for (view, &(_, i)) in tiles.ranges_mut(&ranges).into_iter().zip(&first) {
+            if let Some(v) = view_of.get_mut(i) {
+                *v = Some(view);
+            }
+        }
+        let out: Vec<(Vec<Splat>, SplatStats)> = ready
+            .par_iter()
+            .zip(view_of.into_par_iter())
+            .map(|((_, pts), view)| match view {
+                Some(mut view) => SPLATS.with(|splats| {
+                    let mut splats = splats.borrow_mut();
+                    splats.clear();
+                    let s = locate_points(pts, self.locator, self.channel, &mut splats);
+                    let mut outside = Vec::new();
+                    view.apply(&splats, &mut outside);
+                    (outside, s)
+                }),
+                None => {
+                    let mut splats = Vec::with_capacity(2 * pts.len());
+                    let s = locate_points(pts, self.locator, self.channel, &mut splats);
+                    (splats, s)
+                }
+            })
+            .collect();
+        let mut stats = SplatStats::default();
+        let mut handed: Vec<Vec<Splat>> = vec![Vec::new(); self.bounds.len().saturating_sub(1)];
+        for (outside, s) in out {
+            stats = stats.add(s);
+            for sp in outside {
+                let shard = self.shard_of.get(sp.tri as usize).copied().unwrap_or(0);
+                if let Some(list) = handed.get_mut(usize::from(shard)) {
+                    list.push(sp);
+                }
+            }
+        }
+        if handed.iter().any(|l| !l.is_empty()) {
+            tiles.apply(self.bounds, &[handed]);
+        }
+        stats
+    }
+}
+
+/// Locates `pts`, appending their splats to `splats`; returns the counts.
 fn locate_points(
     pts: &[Pending],
     locator: &Locator,
     channel: Channel,
-    shard_of: &[u16],
-    shards: usize,
-) -> (Vec<Vec<Splat>>, SplatStats) {
-    let mut buckets: Vec<Vec<Splat>> = vec![Vec::new(); shards];
+    splats: &mut Vec<Splat>,
+) -> SplatStats {
     let mut s = SplatStats::default();
     // In grid-cell order, consecutive queries read the same cell's list and
     // triangle records from L1.
@@ -490,24 +549,15 @@ fn locate_points(
                 Channel::Normal => pt.n,
                 Channel::Height => [l.height, 0.0, 0.0],
             };
-            let shard = shard_of.get(l.tri as usize).copied().unwrap_or(0) as usize;
-            if let Some(b) = buckets.get_mut(shard) {
-                // A chunk's points lie in a few shards: room for all of
-                // their splats (seams included, 1.8 a point on the
-                // statues) where they land, and none elsewhere.
-                if b.capacity() == 0 {
-                    b.reserve(2 * pts.len());
-                }
-                b.push(Splat {
-                    tri: l.tri,
-                    u: l.u,
-                    v: l.v,
-                    value,
-                });
-            }
+            splats.push(Splat {
+                tri: l.tri,
+                u: l.u,
+                v: l.v,
+                value,
+            });
         }
     }
-    (buckets, s)
+    s
 }
 
 /// The triangles' Morton order: the grid the keys are on and each sorted

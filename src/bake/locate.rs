@@ -461,8 +461,9 @@ impl Locator {
             m,
             check_facing: normal.is_some(),
             max_d2: self.max_dist2,
+            slack: self.max_dist2 * SEAM_SLACK * SEAM_SLACK,
         };
-        let slack = self.max_dist2 * SEAM_SLACK * SEAM_SLACK;
+        let slack = query.slack;
         let offset = (pv - b.centre).length();
         let near = self.near.get(b.list.clone()).unwrap_or_default();
         let mut near_any = false;
@@ -591,6 +592,8 @@ struct Query {
     m: Vec3,
     check_facing: bool,
     max_d2: f32,
+    /// How much farther than the nearest a seam target may be (squared).
+    slack: f32,
 }
 
 /// The lane-parallel stage's results for one [`Block`].
@@ -746,6 +749,8 @@ fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32,
     let mut keep = [0u32; LANES];
     let mut seams = [0u32; LANES];
     let mut near = [0u32; LANES];
+    let mut live_facing = [false; LANES];
+    let mut exact = [f32::INFINITY; LANES];
     for i in 0..LANES {
         let (dx, dy, dz) = (p.x - b.v0[0][i], p.y - b.v0[1][i], p.z - b.v0[2][i]);
         let h = b.n[0][i] * dx + b.n[1][i] * dy + b.n[2][i] * dz;
@@ -764,7 +769,14 @@ fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32,
         let in_reach = live & (bound <= q.max_d2);
         // A NaN normal faces nothing (the comparison is false).
         let faces = !q.check_facing | (f > 0.0);
-        keep[i] = u32::from(in_reach & faces & ((bound <= best_d2) | seam));
+        live_facing[i] = in_reach & faces;
+        // Inside its triangle the bound is the exact distance: an upper
+        // bound of the nearest, before any lane is looked at one by one.
+        exact[i] = if live_facing[i] & (o <= 0.0) {
+            bound
+        } else {
+            f32::INFINITY
+        };
         seams[i] = u32::from(seam);
         near[i] = u32::from(in_reach);
         out.h[i] = h;
@@ -772,6 +784,20 @@ fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32,
         out.v[i] = v;
         out.out[i] = o;
         out.bound[i] = bound;
+    }
+    // A lane can be the nearest only if its bound is within the best of
+    // the block's exact distances (and of the earlier blocks'), and a seam
+    // target only within that plus the slack (see `Locator::locate_in`):
+    // the others are dropped here rather than one by one.
+    let best = exact
+        .iter()
+        .fold(best_d2, |m, &d| if d < m { d } else { m });
+    let seam_reach = best + q.slack;
+    for i in 0..LANES {
+        let bound = out.bound[i];
+        keep[i] = u32::from(
+            live_facing[i] & ((bound <= best) | ((seams[i] != 0) & (bound <= seam_reach))),
+        );
     }
     let (mut mask, mut seam, mut any) = (0u32, 0u32, 0u32);
     for i in 0..LANES {

@@ -7,19 +7,29 @@
 //! triangle records and cell lists and on the tiles (measured: about 3 µs a
 //! point against 0.3 µs for coherent points). The triangles are in Morton
 //! order ([`super::build::tile_order`]), so a run of consecutive triangles
-//! is one region of space. The router gives each point the bucket whose
-//! range of triangle Morton keys holds the point's own key, appends the
-//! point to that bucket's buffer, and hands a bucket over once it holds
-//! `capacity` points: its queries then revisit the same few thousand
-//! triangles. A point whose key falls near a range boundary may belong to
-//! a triangle of the next bucket; that only costs a cache miss.
+//! is one region of space: bucket `b` is the triangles
+//! `b per .. (b + 1) per` ([`Routes::triangles`]), and its tiles are one
+//! stretch of the accumulators, which the task that locates the bucket's
+//! points splats into. A point goes to the bucket whose range of triangle
+//! Morton keys holds its own key; one whose key falls near a range
+//! boundary may belong to a triangle of the next bucket, which costs only
+//! a splat handed over to that bucket's owner.
+//!
+//! Two halves, so that the per-point work runs where the points are parsed:
+//! [`Routes`] (read-only, shared) gives each point its bucket and groups one
+//! span's points by bucket ([`Routes::route`], on the parsing thread);
+//! [`Buckets`] (the caller's thread) appends each group to its bucket's
+//! buffer and hands a buffer over once it holds `capacity` points, so that
+//! its queries revisit the same few hundred triangles.
 //!
 //! Input: points relative to the mesh origin (f32) with optional normals.
 //! Output: full buckets, then the remainders. Memory: `buckets x capacity x
-//! 28` bytes at most. Single-threaded (the caller's thread); the buckets it
-//! hands over are processed on the pool.
+//! 28` bytes at most in the buffers; a span being routed takes `60` bytes a
+//! point while it is sorted, `28` once routed.
 
 use glam::Vec3;
+
+use crate::scan::{NormalSource, PointBatch};
 
 /// A point waiting in a bucket.
 #[derive(Debug, Clone, Copy)]
@@ -30,8 +40,8 @@ pub struct Pending {
     pub has_normal: bool,
 }
 
-/// See the module documentation.
-pub struct Router {
+/// Which bucket a point goes to (see the module documentation).
+pub struct Routes {
     lo: Vec3,
     scale: f32,
     /// Morton key of the first triangle of each bucket but the first.
@@ -40,62 +50,190 @@ pub struct Router {
     /// least `P`, so that a key's bucket is searched for only among the
     /// bounds that share its prefix (usually none or one).
     prefix: Vec<u32>,
-    buffers: Vec<Vec<Pending>>,
-    capacity: usize,
+    per_bucket: usize,
+    triangles: usize,
 }
 
-impl Router {
+/// One span's points grouped by bucket: `points[runs[k - 1].1..runs[k].1]`
+/// go to bucket `runs[k].0`.
+#[derive(Debug, Default)]
+pub struct Routed {
+    pub points: Vec<Pending>,
+    pub runs: Vec<(u32, u32)>,
+    /// Points of the span, with or without a normal.
+    pub seen: u64,
+    /// Points left out for want of a normal (when normals are splatted).
+    pub without_normal: u64,
+}
+
+impl crate::pipeline::Parsed for Routed {
+    fn points(&self) -> u64 {
+        self.seen
+    }
+    fn triangles(&self) -> u64 {
+        0
+    }
+}
+
+impl Routes {
     /// Buckets over triangles whose sorted centroid keys are `keys` (as
-    /// [`morton_key`] with the same `lo` and `scale`), about
-    /// `per_bucket` triangles each.
-    pub fn new(lo: Vec3, scale: f32, keys: &[u64], per_bucket: usize, capacity: usize) -> Router {
+    /// [`morton_key`] with the same `lo` and `scale`), `per_bucket`
+    /// triangles each.
+    pub fn new(lo: Vec3, scale: f32, keys: &[u64], per_bucket: usize) -> Routes {
         let per = per_bucket.max(1);
         let bounds: Vec<u64> = keys.iter().step_by(per).skip(1).copied().collect();
-        let n = bounds.len() + 1;
         let prefix = (0..=1u64 << PREFIX_BITS)
             .map(|p| bounds.partition_point(|&k| k >> PREFIX_SHIFT < p) as u32)
             .collect();
-        Router {
+        Routes {
             lo,
             scale,
             bounds,
             prefix,
-            buffers: (0..n).map(|_| Vec::new()).collect(),
-            capacity: capacity.max(1),
+            per_bucket: per,
+            triangles: keys.len(),
         }
     }
 
     pub fn buckets(&self) -> usize {
-        self.buffers.len()
+        self.bounds.len() + 1
     }
 
-    /// Adds a point; returns the bucket's points when it is full.
+    /// The triangles of bucket `b`, `first..end`.
+    pub fn triangles(&self, b: u32) -> (u32, u32) {
+        let first = (b as usize)
+            .saturating_mul(self.per_bucket)
+            .min(self.triangles);
+        let end = first.saturating_add(self.per_bucket).min(self.triangles);
+        (first as u32, end as u32)
+    }
+
+    /// The bucket of a point at `p`.
     #[inline]
-    pub fn push(&mut self, pt: Pending) -> Option<Vec<Pending>> {
-        let key = morton_key(Vec3::from(pt.p), self.lo, self.scale);
-        let p = (key >> PREFIX_SHIFT) as usize;
-        let (from, to) = (
-            *self.prefix.get(p)? as usize,
-            *self.prefix.get(p + 1)? as usize,
-        );
-        let b = from + self.bounds.get(from..to)?.partition_point(|&k| k <= key);
-        let buf = self.buffers.get_mut(b)?;
-        if buf.capacity() == 0 {
-            buf.reserve_exact(self.capacity);
+    pub fn bucket_of(&self, p: [f32; 3]) -> u32 {
+        let key = morton_key(Vec3::from(p), self.lo, self.scale);
+        let at = (key >> PREFIX_SHIFT) as usize;
+        let (Some(&from), Some(&to)) = (self.prefix.get(at), self.prefix.get(at + 1)) else {
+            return 0;
+        };
+        let (from, to) = (from as usize, to as usize);
+        let within = self.bounds.get(from..to).unwrap_or_default();
+        (from + within.partition_point(|&k| k <= key)) as u32
+    }
+
+    /// The points of `batch`, relative to `origin`, grouped by bucket (a
+    /// counting sort, stable within a bucket). With `need_normal`, points
+    /// without one are left out and counted.
+    pub fn route(&self, batch: &PointBatch, origin: [f64; 3], need_normal: bool) -> Routed {
+        let o = origin;
+        let has_n = batch.has_normals()
+            && batch.normal_source.len() == batch.len()
+            && batch.normals.len() == batch.len();
+        let mut points = Vec::with_capacity(batch.len());
+        let mut without_normal = 0;
+        for (i, q) in batch.positions.iter().enumerate() {
+            let has_normal = has_n && batch.normal_source[i] != NormalSource::None;
+            if need_normal && !has_normal {
+                without_normal += 1;
+                continue;
+            }
+            points.push(Pending {
+                p: [
+                    (q[0] - o[0]) as f32,
+                    (q[1] - o[1]) as f32,
+                    (q[2] - o[2]) as f32,
+                ],
+                n: if has_normal {
+                    batch.normals[i]
+                } else {
+                    [0.0; 3]
+                },
+                has_normal,
+            });
         }
-        buf.push(pt);
-        if buf.len() >= self.capacity {
-            return Some(std::mem::replace(buf, Vec::with_capacity(self.capacity)));
+        let of: Vec<u32> = points.iter().map(|pt| self.bucket_of(pt.p)).collect();
+        let mut count = vec![0u32; self.buckets()];
+        for &b in &of {
+            if let Some(c) = count.get_mut(b as usize) {
+                *c += 1;
+            }
         }
-        None
+        let mut runs = Vec::new();
+        let mut start = vec![0u32; count.len()];
+        let mut at = 0u32;
+        for (b, &c) in count.iter().enumerate() {
+            start[b] = at;
+            if c > 0 {
+                at += c;
+                runs.push((b as u32, at));
+            }
+        }
+        let mut sorted = points.clone();
+        for (pt, &b) in points.iter().zip(&of) {
+            if let Some(s) = start.get_mut(b as usize) {
+                if let Some(slot) = sorted.get_mut(*s as usize) {
+                    *slot = *pt;
+                }
+                *s += 1;
+            }
+        }
+        Routed {
+            points: sorted,
+            runs,
+            seen: batch.len() as u64,
+            without_normal,
+        }
+    }
+}
+
+/// The buckets' buffers (see the module documentation).
+pub struct Buckets {
+    buffers: Vec<Vec<Pending>>,
+    capacity: usize,
+}
+
+impl Buckets {
+    /// Empty buffers for `buckets` buckets, handed over at `capacity`.
+    pub fn new(buckets: usize, capacity: usize) -> Buckets {
+        Buckets {
+            buffers: (0..buckets).map(|_| Vec::new()).collect(),
+            capacity: capacity.max(1),
+        }
+    }
+
+    /// Appends a span's points (see [`Routes::route`]) to their buckets;
+    /// every buffer that fills is pushed onto `full` with its bucket.
+    pub fn append(&mut self, routed: &Routed, full: &mut Vec<(u32, Vec<Pending>)>) {
+        let mut from = 0usize;
+        for &(b, end) in &routed.runs {
+            let end = end as usize;
+            let mut run = routed.points.get(from..end).unwrap_or_default();
+            from = end;
+            let Some(buf) = self.buffers.get_mut(b as usize) else {
+                continue;
+            };
+            while !run.is_empty() {
+                if buf.capacity() == 0 {
+                    buf.reserve_exact(self.capacity);
+                }
+                let take = (self.capacity - buf.len()).min(run.len());
+                buf.extend_from_slice(&run[..take]);
+                run = &run[take..];
+                if buf.len() >= self.capacity {
+                    full.push((b, std::mem::replace(buf, Vec::with_capacity(self.capacity))));
+                }
+            }
+        }
     }
 
     /// Every bucket's remaining points (the buffers are released).
-    pub fn drain(&mut self) -> Vec<Vec<Pending>> {
+    pub fn drain(&mut self) -> Vec<(u32, Vec<Pending>)> {
         self.buffers
             .iter_mut()
             .map(std::mem::take)
-            .filter(|b| !b.is_empty())
+            .enumerate()
+            .filter(|(_, b)| !b.is_empty())
+            .map(|(i, b)| (i as u32, b))
             .collect()
     }
 }
@@ -141,29 +279,64 @@ mod tests {
         assert_eq!(morton3(0x1f_ffff, 0x1f_ffff, 0x1f_ffff), (1u64 << 63) - 1);
     }
 
-    /// Points go to the bucket whose key range holds their key; a full
-    /// bucket is handed over whole; drain returns every remainder once.
+    fn batch(xs: &[f32]) -> PointBatch {
+        PointBatch {
+            positions: xs.iter().map(|&x| [f64::from(x), 0.0, 0.0]).collect(),
+            normals: vec![[0.0, 0.0, 1.0]; xs.len()],
+            normal_source: vec![NormalSource::Measured; xs.len()],
+            ..Default::default()
+        }
+    }
+
+    /// Points go to the bucket whose key range holds their key, grouped
+    /// by bucket in span order; a full bucket is handed over whole; drain
+    /// returns every remainder once.
     #[test]
     fn buckets_by_key_range() {
         let keys: Vec<u64> = (0..8).map(|i| morton3(i * 100, 0, 0)).collect();
-        let mut r = Router::new(Vec3::ZERO, 1.0, &keys, 2, 3);
-        assert_eq!(r.buckets(), 4);
-        let pt = |x: f32| Pending {
-            p: [x, 0.0, 0.0],
-            n: [0.0; 3],
-            has_normal: false,
-        };
-        assert!(r.push(pt(0.0)).is_none());
-        assert!(r.push(pt(150.0)).is_none());
-        let full = r
-            .push(pt(199.0))
-            .expect("bucket 0 holds keys below x = 200");
-        assert_eq!(full.len(), 3);
-        assert!(r.push(pt(700.0)).is_none());
-        assert!(r.push(f32::NAN.into_pt()).is_none());
-        let rest = r.drain();
-        assert_eq!(rest.iter().map(Vec::len).sum::<usize>(), 2);
-        assert!(r.drain().is_empty());
+        let routes = Routes::new(Vec3::ZERO, 1.0, &keys, 2);
+        assert_eq!(routes.buckets(), 4);
+        assert_eq!(routes.triangles(3), (6, 8));
+        assert_eq!(routes.triangles(9), (8, 8));
+        assert_eq!(routes.bucket_of([199.0, 0.0, 0.0]), 0);
+        assert_eq!(routes.bucket_of([200.0, 0.0, 0.0]), 1);
+        assert_eq!(routes.bucket_of(f32::NAN.into_pt().p), 0);
+        let r = routes.route(&batch(&[700.0, 0.0, 150.0, 199.0, 650.0]), [0.0; 3], true);
+        assert_eq!(r.runs, vec![(0, 3), (3, 5)]);
+        let xs: Vec<f32> = r.points.iter().map(|p| p.p[0]).collect();
+        assert_eq!(xs, vec![0.0, 150.0, 199.0, 700.0, 650.0]);
+        let mut b = Buckets::new(routes.buckets(), 2);
+        let mut full = Vec::new();
+        b.append(&r, &mut full);
+        assert_eq!(
+            full.len(),
+            2,
+            "three points in bucket 0 and two in 3 fill two buffers"
+        );
+        assert_eq!((full[0].0, full[0].1.len()), (0, 2));
+        assert_eq!((full[1].0, full[1].1.len()), (3, 2));
+        let rest = b.drain();
+        assert_eq!(rest.len(), 1);
+        assert_eq!((rest[0].0, rest[0].1[0].p[0]), (0, 199.0));
+        assert!(b.drain().is_empty());
+    }
+
+    /// Points without a normal are left out, and counted, when normals
+    /// are splatted; kept (with a zero normal) otherwise.
+    #[test]
+    fn points_without_normals() {
+        let routes = Routes::new(Vec3::ZERO, 1.0, &[0, 1], 1);
+        let mut p = batch(&[1.0, 2.0, 3.0]);
+        p.normal_source[1] = NormalSource::None;
+        let r = routes.route(&p, [1.0, 0.0, 0.0], true);
+        assert_eq!((r.seen, r.without_normal, r.points.len()), (3, 1, 2));
+        let xs: Vec<f32> = r.points.iter().map(|q| q.p[0]).collect();
+        assert_eq!(xs, vec![0.0, 2.0], "relative to the origin");
+        let r = routes.route(&p, [0.0; 3], false);
+        assert_eq!((r.without_normal, r.points.len()), (0, 3));
+        let bare: Vec<&Pending> = r.points.iter().filter(|q| !q.has_normal).collect();
+        assert_eq!(bare.len(), 1);
+        assert_eq!((bare[0].p[0], bare[0].n), (2.0, [0.0; 3]));
     }
 
     trait IntoPt {

@@ -65,6 +65,58 @@ pub struct Tiles {
     acc: Vec<[f32; 4]>,
 }
 
+/// The accumulators of the triangles `first..end` (see
+/// [`Tiles::ranges_mut`]).
+pub struct TileRange<'a> {
+    layout: &'a Layout,
+    first: u32,
+    end: u32,
+    /// Texel offset of `texels[0]` in the whole layout.
+    base: u64,
+    texels: &'a mut [[f32; 4]],
+}
+
+impl TileRange<'_> {
+    /// Whether triangle `t`'s tile is in this range.
+    pub fn owns(&self, t: u32) -> bool {
+        (self.first..self.end).contains(&t)
+    }
+
+    /// Applies the splats of `list` that fall in this range's tiles; the
+    /// others are appended to `outside`, for their owner.
+    pub fn apply(&mut self, list: &[Splat], outside: &mut Vec<Splat>) {
+        let layout = self.layout;
+        for (i, sp) in list.iter().enumerate() {
+            // The splats land at random in megabytes of tiles: ask for a
+            // later one's texels now, so that several misses are in flight
+            // at once.
+            if let Some(ahead) = list.get(i + PREFETCH_AHEAD).filter(|a| self.owns(a.tri)) {
+                if let Some(at) = texel_of(layout, self.base, ahead) {
+                    let r = usize::from(layout.res[ahead.tri as usize]);
+                    for row in [at, at + r] {
+                        if let Some(texel) = self.texels.get(row) {
+                            super::prefetch(texel);
+                        }
+                    }
+                }
+            }
+            if !self.owns(sp.tri) {
+                outside.push(*sp);
+                continue;
+            }
+            let t = sp.tri as usize;
+            let (Some(&r), Some(&offset)) = (layout.res.get(t), layout.offset.get(t)) else {
+                continue;
+            };
+            let r = usize::from(r);
+            let start = (offset - self.base) as usize;
+            if let Some(tile) = self.texels.get_mut(start..start + r * r) {
+                splat_into(tile, r, sp);
+            }
+        }
+    }
+}
+
 /// How the fill went, for the report.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
 pub struct FillStats {
@@ -119,45 +171,51 @@ impl Tiles {
     /// splats for shard `s` of `bounds`. One rayon task per shard.
     pub fn apply(&mut self, bounds: &[u32], buckets: &[Vec<Vec<Splat>>]) {
         use rayon::prelude::*;
-        let layout = &self.layout;
-        let mut rest: &mut [[f32; 4]] = &mut self.acc;
-        let mut parts = Vec::with_capacity(bounds.len());
-        for w in bounds.windows(2) {
-            let len = (layout.offset[w[1] as usize] - layout.offset[w[0] as usize]) as usize;
-            let (a, b) = rest.split_at_mut(len.min(rest.len()));
-            parts.push((w[0], a));
-            rest = b;
-        }
-        parts
-            .par_iter_mut()
-            .enumerate()
-            .for_each(|(s, (first, texels))| {
-                let base = layout.offset[*first as usize];
-                for chunk in buckets {
-                    let Some(list) = chunk.get(s) else { continue };
-                    for (i, sp) in list.iter().enumerate() {
-                        // The splats land at random in megabytes of
-                        // tiles: ask for a later one's texels now, so
-                        // that several misses are in flight at once.
-                        if let Some(ahead) = list.get(i + PREFETCH_AHEAD) {
-                            if let Some(at) = texel_of(layout, base, ahead) {
-                                let r = usize::from(layout.res[ahead.tri as usize]);
-                                for row in [at, at + r] {
-                                    if let Some(texel) = texels.get(row) {
-                                        super::prefetch(texel);
-                                    }
-                                }
-                            }
-                        }
-                        let t = sp.tri as usize;
-                        let r = usize::from(layout.res[t]);
-                        let start = (layout.offset[t] - base) as usize;
-                        if let Some(tile) = texels.get_mut(start..start + r * r) {
-                            splat_into(tile, r, sp);
-                        }
-                    }
+        let ranges: Vec<(u32, u32)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
+        let mut views = self.ranges_mut(&ranges);
+        views.par_iter_mut().enumerate().for_each(|(s, view)| {
+            let mut outside = Vec::new();
+            for chunk in buckets {
+                if let Some(list) = chunk.get(s) {
+                    view.apply(list, &mut outside);
                 }
+            }
+        });
+    }
+
+    /// Disjoint views of the accumulators of the triangle ranges `ranges`
+    /// (`first..end` each, sorted, not overlapping), so that each can be
+    /// splatted into on its own thread.
+    pub fn ranges_mut(&mut self, ranges: &[(u32, u32)]) -> Vec<TileRange<'_>> {
+        let Tiles { layout, acc, .. } = self;
+        let layout: &Layout = layout;
+        let offset = |t: u32| {
+            layout
+                .offset
+                .get(t as usize)
+                .or(layout.offset.last())
+                .copied()
+                .unwrap_or(0)
+        };
+        let mut rest: &mut [[f32; 4]] = acc;
+        let mut consumed = 0u64;
+        let mut out = Vec::with_capacity(ranges.len());
+        for &(first, end) in ranges {
+            let (lo, hi) = (offset(first).max(consumed), offset(end).max(offset(first)));
+            let skip = ((lo - consumed) as usize).min(rest.len());
+            let (_, tail) = std::mem::take(&mut rest).split_at_mut(skip);
+            let (texels, tail) = tail.split_at_mut(((hi - lo) as usize).min(tail.len()));
+            rest = tail;
+            consumed = lo + texels.len() as u64;
+            out.push(TileRange {
+                layout,
+                first,
+                end,
+                base: lo,
+                texels,
             });
+        }
+        out
     }
 
     /// Fills every tile in place: afterwards each texel holds its unit

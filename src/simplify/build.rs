@@ -416,7 +416,21 @@ pub fn stream(
     cfg: &pipeline::Config,
     pass: Pass,
     progress: &dyn Progress,
-    mut sink: impl FnMut(Batch) -> Result<()>,
+    sink: impl FnMut(Batch) -> Result<()>,
+) -> Result<()> {
+    stream_with(sources, cfg, pass, progress, |s, span| s.parse(span), sink)
+}
+
+/// [`stream`] with the caller's parse step (see [`pipeline::run_with`]):
+/// `parse` runs on the rayon pool with the span's source, and its outputs
+/// reach `sink` in file order.
+pub fn stream_with<T: pipeline::Parsed>(
+    sources: &[Box<dyn ScanSource>],
+    cfg: &pipeline::Config,
+    pass: Pass,
+    progress: &dyn Progress,
+    parse: impl Fn(&dyn ScanSource, &crate::scan::ChunkSpan) -> Result<T> + Sync,
+    mut sink: impl FnMut(T) -> Result<()>,
 ) -> Result<()> {
     progress.begin(pass);
     let mut first_member = 0;
@@ -429,7 +443,9 @@ pub fn stream(
                 first_member,
                 points_before,
             };
-            let run = pipeline::run(s.as_ref(), cfg, &p, |_, b| sink(b))?;
+            let source = s.as_ref();
+            let run =
+                pipeline::run_with(source, cfg, &p, |span| parse(source, span), |_, b| sink(b))?;
             first_member += s.info().members.len().max(1);
             points_before += run.points;
         }
