@@ -73,22 +73,22 @@ fn main() -> anyhow::Result<()> {
     let scale = ((1u32 << 21) - 1) as f32 / (hi - lo).max_element();
     pts.sort_by_cached_key(|(p, _)| morton_key(Vec3::from(*p), lo, scale));
 
+    // IVGA_REPEAT: times over the points (for profilers: the setup is then
+    // a smaller share of the samples).
+    let repeat: usize = std::env::var("IVGA_REPEAT")
+        .ok()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(1);
     let cpu0 = thread_cpu_s();
     let (mut far, mut facing, mut seams, mut sum) = (0u64, 0u64, 0u64, 0u64);
-    let mut order: Vec<(u64, u32)> = Vec::with_capacity(8192);
-    for bucket in pts.chunks(8192) {
-        order.clear();
-        order.extend(
-            bucket
-                .iter()
-                .enumerate()
-                .map(|(i, (p, _))| (locator.cell_key(*p), i as u32)),
-        );
-        order.sort_unstable();
+    let mut q = locator.querier();
+    let mut t = ivga::bake::locate::Targets::EMPTY;
+    for bucket in (0..repeat.max(1)).flat_map(|_| pts.chunks(8192)) {
+        let order = locator.cell_order(bucket.iter().map(|(p, _)| *p));
         for &(key, i) in &order {
             let (p, n) = bucket[i as usize];
-            match locator.locate_keyed(key, p, Some(n)) {
-                Ok(t) => {
+            match q.locate_keyed(key, p, Some(n), &mut t) {
+                Ok(()) => {
                     seams += t.seam_count as u64;
                     sum = sum.wrapping_mul(31).wrapping_add(u64::from(t.own.tri));
                     for s in &t.seams[..t.seam_count] {
@@ -105,7 +105,7 @@ fn main() -> anyhow::Result<()> {
         "{} points: {:.1} ns a point (thread CPU), {far} too far, {facing} facing away, \
          {seams} seam targets, checksum {sum:016x}",
         pts.len(),
-        cpu * 1e9 / pts.len().max(1) as f64,
+        cpu * 1e9 / (pts.len() * repeat.max(1)).max(1) as f64,
     );
     Ok(())
 }

@@ -38,7 +38,7 @@ use crate::simplify::build::{stream_with, Inputs, Pass, Progress};
 use crate::simplify::Mesh;
 
 use super::layout::{Layout, Resolution};
-use super::locate::{Locator, Miss};
+use super::locate::{Locator, Miss, Targets};
 use super::route::{self, Buckets, Pending, Routed, Routes};
 use super::tiles::{Channel, FillStats, Splat, TileRange, Tiles};
 
@@ -503,14 +503,11 @@ fn locate_points(
     splats: &mut Vec<Splat>,
 ) -> SplatStats {
     let mut s = SplatStats::default();
-    // In grid-cell order, consecutive queries read the same cell's list and
-    // triangle records from L1.
-    let mut order: Vec<(u64, u32)> = pts
-        .iter()
-        .enumerate()
-        .map(|(i, pt)| (locator.cell_key(pt.p), i as u32))
-        .collect();
-    order.sort_unstable();
+    // Grouped by grid cell, consecutive queries read the same cell's list
+    // and triangle records from L1.
+    let order = locator.cell_order(pts.iter().map(|pt| pt.p));
+    let mut querier = locator.querier();
+    let mut targets = Targets::EMPTY;
     for (j, (key, pt)) in order
         .iter()
         .filter_map(|&(key, i)| Some((key, pts.get(i as usize)?)))
@@ -531,8 +528,8 @@ fn locate_points(
         }
         s.points += 1;
         let normal = pt.has_normal.then_some(pt.n);
-        let targets = match locator.locate_keyed(key, pt.p, normal) {
-            Ok(t) => t,
+        match querier.locate_keyed(key, pt.p, normal, &mut targets) {
+            Ok(()) => {}
             Err(Miss::Far) => {
                 s.too_far += 1;
                 continue;

@@ -99,6 +99,39 @@ pub struct Targets {
     pub seam_count: usize,
 }
 
+impl Targets {
+    /// No triangle yet (what [`Querier::locate_keyed`] overwrites).
+    pub const EMPTY: Targets = Targets {
+        own: EMPTY_LOCATION,
+        seams: [EMPTY_LOCATION; MAX_SEAMS],
+        seam_count: 0,
+    };
+}
+
+/// One thread's queries against a [`Locator`] (see [`Locator::querier`]).
+pub struct Querier<'a> {
+    locator: &'a Locator,
+    batch: CellBatch,
+}
+
+impl Querier<'_> {
+    /// [`Locator::locate_keyed`], the answer written into `out` (only
+    /// when it is `Ok`).
+    #[inline]
+    pub fn locate_keyed(
+        &mut self,
+        key: u64,
+        p: [f32; 3],
+        normal: Option<[f32; 3]>,
+        out: &mut Targets,
+    ) -> Result<(), Miss> {
+        if self.batch.key != key {
+            self.locator.enter(&mut self.batch, key);
+        }
+        self.locator.locate_in(&mut self.batch, p, normal, out)
+    }
+}
+
 /// See the module documentation.
 #[derive(Debug, Clone)]
 pub struct Locator {
@@ -335,6 +368,42 @@ impl Locator {
         pack(c.x as i64, c.y as i64, c.z as i64)
     }
 
+    /// The cell keys of `points` with their indices, grouped by cell (the
+    /// order in which queries reuse each cell's candidates): a stable
+    /// radix sort on 16 bits of a hash of the key, two passes of 8 bits,
+    /// which costs a fraction of a comparison sort of the keys. Cells
+    /// whose hashes collide interleave, which only costs reloading their
+    /// candidates.
+    pub fn cell_order(&self, points: impl Iterator<Item = [f32; 3]>) -> Vec<(u64, u32)> {
+        let mut a: Vec<(u64, u32)> = points
+            .enumerate()
+            .map(|(i, p)| (self.cell_key(p), i as u32))
+            .collect();
+        let digit = |k: u64, pass: u32| (hash(k, 48) >> (8 * pass)) & 0xff;
+        let mut b = vec![(0u64, 0u32); a.len()];
+        for pass in 0..2 {
+            let mut start = [0usize; 256];
+            for &(k, _) in &a {
+                start[digit(k, pass)] += 1;
+            }
+            let mut at = 0;
+            for s in start.iter_mut() {
+                let n = *s;
+                *s = at;
+                at += n;
+            }
+            for &x in &a {
+                let d = digit(x.0, pass);
+                if let Some(slot) = b.get_mut(start[d]) {
+                    *slot = x;
+                }
+                start[d] += 1;
+            }
+            std::mem::swap(&mut a, &mut b);
+        }
+        a
+    }
+
     /// The range of `entries` listed for the cell `key` (see
     /// [`Locator::cell_key`]); empty when the cell lists nothing.
     #[inline]
@@ -406,14 +475,33 @@ impl Locator {
         BATCH.with(|b| {
             let mut b = b.borrow_mut();
             if b.key != key || b.owner != self.id() {
-                b.clear();
-                b.key = key;
-                b.owner = self.id();
-                b.list = self.list_of(key);
-                b.centre = self.centre_of(key);
+                self.enter(&mut b, key);
             }
-            self.locate_in(&mut b, p, normal)
+            let mut out = Targets::EMPTY;
+            self.locate_in(&mut b, p, normal, &mut out).map(|()| out)
         })
+    }
+
+    /// A query state of its own, for a caller that locates many points on
+    /// one thread (no thread-local lookup, answers written in place).
+    pub fn querier(&self) -> Querier<'_> {
+        Querier {
+            locator: self,
+            batch: CellBatch {
+                key: EMPTY,
+                owner: self.id(),
+                ..Default::default()
+            },
+        }
+    }
+
+    /// Makes `b` the batch of cell `key`, nothing loaded yet.
+    fn enter(&self, b: &mut CellBatch, key: u64) {
+        b.clear();
+        b.key = key;
+        b.owner = self.id();
+        b.list = self.list_of(key);
+        b.centre = self.centre_of(key);
     }
 
     /// An identity for the thread-local cache, unique per locator built in
@@ -453,7 +541,8 @@ impl Locator {
         b: &mut CellBatch,
         p: [f32; 3],
         normal: Option<[f32; 3]>,
-    ) -> Result<Targets, Miss> {
+        out: &mut Targets,
+    ) -> Result<(), Miss> {
         let pv = Vec3::from(p);
         let m = normal.map(Vec3::from).unwrap_or(Vec3::ZERO);
         let query = Query {
@@ -536,11 +625,8 @@ impl Locator {
                 Miss::Far
             });
         };
-        let mut out = Targets {
-            own,
-            seams: [EMPTY_LOCATION; MAX_SEAMS],
-            seam_count: 0,
-        };
+        out.own = own;
+        out.seam_count = 0;
         // A seam target lies on the same surface as the point's own
         // triangle: about as near. A layer stacked within the reach (a
         // fold facing the same way) is farther by its separation.
@@ -554,7 +640,7 @@ impl Locator {
                 out.seam_count += 1;
             }
         }
-        Ok(out)
+        Ok(())
     }
     /// Bytes held (triangle records, hash slots, cell lists).
     pub fn bytes(&self) -> usize {
@@ -1002,6 +1088,61 @@ mod tests {
     /// Against brute force on a bumpy height field: the located triangle
     /// is at the least distance of all triangles (within rounding), and a
     /// point is missed only when nothing is in reach.
+    /// Points walked in `cell_order` through one `Querier` get the same
+    /// answers as one `locate` each; the order is a permutation that keeps
+    /// each cell's points together.
+    #[test]
+    fn querier_in_cell_order_matches_locate() {
+        let n = 16;
+        let h = |x: f32, y: f32| 0.05 * (6.0 * x).sin() * (4.0 * y).cos();
+        let (p, t) = height_field(n, h);
+        let cell = 1.0 / n as f32;
+        let l = Locator::new(&p, &t, &vec![8; t.len()], cell, cell).unwrap();
+        let mut rnd = lcg(777);
+        let pts: Vec<([f32; 3], [f32; 3])> = (0..3000)
+            .map(|_| {
+                let (x, y) = (rnd() * 1.2 - 0.1, rnd() * 1.2 - 0.1);
+                let q = [x, y, h(x, y) + (rnd() - 0.5) * cell];
+                (q, [rnd() - 0.5, rnd() - 0.5, 1.0])
+            })
+            .collect();
+        let order = l.cell_order(pts.iter().map(|x| x.0));
+        let mut seen: Vec<u32> = order.iter().map(|o| o.1).collect();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..pts.len() as u32).collect::<Vec<_>>());
+        // A cell's points are together, unless another cell shares the
+        // 16 bits of hash the sort is on.
+        let bits = |k: u64| hash(k, 48);
+        let mut done = std::collections::HashSet::new();
+        for w in order.windows(2) {
+            if w[0].0 != w[1].0 && !done.insert(w[0].0) {
+                assert!(
+                    order
+                        .iter()
+                        .any(|o| o.0 != w[0].0 && bits(o.0) == bits(w[0].0)),
+                    "cell {:x} split without a collision",
+                    w[0].0
+                );
+            }
+        }
+        assert!(done.len() > 100, "the points span many cells");
+        let mut q = l.querier();
+        let mut out = Targets::EMPTY;
+        for &(key, i) in &order {
+            let (pt, nm) = pts[i as usize];
+            assert_eq!(key, l.cell_key(pt));
+            let one = l.locate(pt, Some(nm));
+            match q.locate_keyed(key, pt, Some(nm), &mut out) {
+                Ok(()) => {
+                    let one = one.expect("both answer");
+                    assert_eq!(one.own, out.own);
+                    assert_eq!(one.seams[..one.seam_count], out.seams[..out.seam_count]);
+                }
+                Err(m) => assert_eq!(one.err(), Some(m)),
+            }
+        }
+    }
+
     #[test]
     fn matches_brute_force() {
         let n = 24;
