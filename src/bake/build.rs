@@ -15,9 +15,9 @@
 //! Memory: the pipeline's bound (see [`crate::pipeline`]), the tiles
 //! ([`super::layout::ACCUMULATOR_BYTES`] = 20 bytes per texel: 16 while
 //! accumulating, 4 for the encoded pages kept for the writer), the locator
-//! (see [`super::locate`]), the routing buckets ([`super::route`]: 28
-//! bytes x 8192 points per 512 triangles, 128 MiB at most), the spans being
-//! routed (`28` bytes a point, `60` while sorted, within the pipeline's
+//! (see [`super::locate`]), the routing buckets ([`super::route`]: 16
+//! bytes x 16384 points per 512 triangles or more, 128 MiB at most), the
+//! spans being routed (`16` bytes a point, `36` while sorted, within the pipeline's
 //! window), and the
 //! splats of the buckets in flight (`24` bytes per point and seam target):
 //! nothing grows with the number of points. Threads: the pipeline parses
@@ -394,14 +394,15 @@ fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
     out
 }
 
-/// Triangles per routing bucket, at least: a bucket of 8192 points then
-/// gives about 16 points per triangle, 13 per grid cell of the locator, so
-/// that each cell's candidates are loaded once for a dozen queries and the
-/// splats of one tile come together (measured on the 20M-point statue: 2048
-/// triangles a bucket, 4 points per cell, cost 30% more CPU time a point).
+/// Triangles per routing bucket, at least: a bucket of 16384 points then
+/// gives about 32 points per triangle, so that each grid cell's candidates
+/// are loaded once for a few dozen queries and the splats of one tile come
+/// together (measured on the 20M-point statue, 711 triangles a bucket:
+/// buckets of 8192 points cost 12 to 15% more CPU time a point; 2048
+/// triangles a bucket, 4 points per cell, 30% more).
 const BUCKET_TRIANGLES: usize = 512;
-/// Points a bucket gathers before it is located (28 bytes each).
-const BUCKET_POINTS: usize = 8192;
+/// Points a bucket gathers before it is located (16 bytes each).
+const BUCKET_POINTS: usize = 16384;
 /// The most the routing buckets may hold at once; larger meshes get
 /// proportionally larger buckets.
 const ROUTER_BYTES: usize = 128 << 20;
@@ -527,7 +528,7 @@ fn locate_points(
             }
         }
         s.points += 1;
-        let normal = pt.has_normal.then_some(pt.n);
+        let normal = pt.normal();
         match querier.locate_keyed(key, pt.p, normal, &mut targets) {
             Ok(()) => {}
             Err(Miss::Far) => {
@@ -543,7 +544,7 @@ fn locate_points(
         s.seam_splats += targets.seam_count as u64;
         for l in std::iter::once(&targets.own).chain(&targets.seams[..targets.seam_count]) {
             let value = match channel {
-                Channel::Normal => pt.n,
+                Channel::Normal => normal.unwrap_or_default(),
                 Channel::Height => [l.height, 0.0, 0.0],
             };
             splats.push(Splat {
