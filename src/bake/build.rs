@@ -123,7 +123,10 @@ pub struct SeamStats {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct BakeTimings {
     pub layout_s: f64,
+    /// The locator's build, with the tiles' accumulators allocated and
+    /// first written beside it.
     pub locator_s: f64,
+    /// Streaming every point to its tiles (the accumulators are ready).
     pub pass2_s: f64,
     pub pass2_mpoints_per_s: f64,
     /// CPU seconds of the whole process during pass 2 (every thread), when
@@ -212,23 +215,23 @@ pub fn bake(
     let sources = inputs.open()?;
     let channel = params.channel.unwrap_or_else(|| channel_of(&sources));
 
+    // The locator is built on one thread; meanwhile the others write every
+    // page of the tiles once (see `Tiles::new`), which on a fresh process
+    // costs as much again.
     let t = Instant::now();
     let cell = mesh.cell as f32;
     let max_dist = (params.max_distance_cells * mesh.cell) as f32;
-    let locator = Locator::new(
-        &mesh.positions,
-        &mesh.triangles,
-        &layout.res,
-        cell,
-        max_dist,
-    )?;
+    let res = layout.res.clone();
+    let (locator, tiles) = rayon::join(
+        || Locator::new(&mesh.positions, &mesh.triangles, &res, cell, max_dist),
+        || Tiles::new(layout, channel),
+    );
+    let (locator, mut tiles) = (locator?, tiles);
+    drop(res);
     timings.locator_s = t.elapsed().as_secs_f64();
 
-    // Pass 2's time includes writing every page of the tiles once (see
-    // `Tiles::new`).
     let t = Instant::now();
     let cpu = crate::pipeline::mmap::process_cpu_seconds();
-    let mut tiles = Tiles::new(layout, channel);
     let shards = rayon::current_num_threads().max(1) * 8;
     let bounds = tiles.shard_bounds(shards);
     let shard_of = shard_table(&bounds, mesh.triangles.len());

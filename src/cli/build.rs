@@ -480,7 +480,7 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
         b.seams.baseline_p95_deg
     );
     println!(
-        "  time        layout {:.3} s, locator {:.3} s ({:.1} MiB, {:.1} per cell), pass {:.3} s ({:.2} Mpoints/s), fill {:.3} s",
+        "  time        layout {:.3} s, locator and tiles {:.3} s ({:.1} MiB, {:.1} per cell), pass {:.3} s ({:.2} Mpoints/s), fill {:.3} s",
         t.layout_s,
         t.locator_s,
         mib(b.locator_bytes),
