@@ -16,7 +16,8 @@
 //! ([`super::layout::ACCUMULATOR_BYTES`] = 20 bytes per texel: 16 while
 //! accumulating, 4 for the encoded pages kept for the writer), the locator
 //! (see [`super::locate`]), the routing buckets ([`super::route`]: 16
-//! bytes x 16384 points per 512 triangles or more, 128 MiB at most), the
+//! bytes x 16384 points per 512 triangles or more, 128 to 384 MiB: see
+//! [`router_bytes`]), the
 //! spans being routed (`16` bytes a point, `36` while sorted, within the pipeline's
 //! window), and the
 //! splats of the buckets in flight (`24` bytes per point and seam target):
@@ -240,7 +241,7 @@ pub fn bake(
         order.lo,
         order.scale,
         &order.keys,
-        bucket_triangles(mesh.triangles.len()),
+        bucket_triangles(mesh.triangles.len(), router_bytes(tiles.layout.bytes())),
     );
     let mut buckets = Buckets::new(routes.buckets(), BUCKET_POINTS);
     let (o, need_normal) = (mesh.origin, channel == Channel::Normal);
@@ -406,15 +407,30 @@ fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
 const BUCKET_TRIANGLES: usize = 512;
 /// Points a bucket gathers before it is located (16 bytes each).
 const BUCKET_POINTS: usize = 16384;
-/// The most the routing buckets may hold at once; larger meshes get
-/// proportionally larger buckets.
-const ROUTER_BYTES: usize = 128 << 20;
+/// The least the routing buckets may hold at once (within the 256 MiB
+/// the bake may take beside its tiles).
+const ROUTER_BYTES_MIN: u64 = 128 << 20;
+/// The most: more points a triangle each time a bucket is located cost
+/// less (measured on the 20M-point statue: 384 MiB, 46 points a
+/// triangle, took 326/338 CPU-ns a point against 369/365 with 128 MiB,
+/// 23 a triangle).
+const ROUTER_BYTES_MAX: u64 = 384 << 20;
+
+/// Bytes the routing buckets may hold for tiles of `tile_bytes` (see
+/// [`Layout::bytes`]): the share of the budget that the encoded pages
+/// take after pass 2 (4 of every 20 bytes), which nothing holds during
+/// it, within [`ROUTER_BYTES_MIN`]..[`ROUTER_BYTES_MAX`]. Peak memory then
+/// stays that of the fill, whichever the budget.
+fn router_bytes(tile_bytes: u64) -> u64 {
+    (tile_bytes / super::layout::ACCUMULATOR_BYTES * 4).clamp(ROUTER_BYTES_MIN, ROUTER_BYTES_MAX)
+}
 
 /// Triangles per bucket for a mesh of `triangles`: [`BUCKET_TRIANGLES`],
-/// or more where the buckets would hold over [`ROUTER_BYTES`].
-fn bucket_triangles(triangles: usize) -> usize {
-    let bucket_bytes = BUCKET_POINTS * std::mem::size_of::<Pending>();
-    BUCKET_TRIANGLES.max((triangles * bucket_bytes).div_ceil(ROUTER_BYTES))
+/// or more where the buckets would hold over `router_bytes`.
+fn bucket_triangles(triangles: usize, router_bytes: u64) -> usize {
+    let bucket_bytes = (BUCKET_POINTS * std::mem::size_of::<Pending>()) as u64;
+    let per = (triangles as u64 * bucket_bytes).div_ceil(router_bytes.max(1));
+    BUCKET_TRIANGLES.max(usize::try_from(per).unwrap_or(usize::MAX))
 }
 /// Remainder buckets located at a time after the pass.
 const DRAIN_GROUP: usize = 16;
@@ -798,4 +814,32 @@ pub fn locator_for(
         cell as f32,
         (cell * max_distance_cells) as f32,
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The router takes the encoded pages' share of the budget, within its
+    /// bounds, and its buckets never hold more than that at once.
+    #[test]
+    fn router_memory_follows_the_budget() {
+        assert_eq!(router_bytes(0), ROUTER_BYTES_MIN);
+        assert_eq!(router_bytes(1 << 30), (1 << 30) / 20 * 4);
+        assert_eq!(router_bytes(u64::MAX), ROUTER_BYTES_MAX);
+        let point = std::mem::size_of::<Pending>() as u64;
+        for (triangles, budget) in [(10usize, 0u64), (364_224, 2 << 30), (5_000_000, 1 << 30)] {
+            let bytes = router_bytes(budget);
+            let per = bucket_triangles(triangles, bytes);
+            assert!(per >= BUCKET_TRIANGLES);
+            let buckets = triangles.div_ceil(per) as u64;
+            // Rounding up the bucket count adds at most one bucket.
+            let bucket = BUCKET_POINTS as u64 * point;
+            let held = buckets * bucket;
+            assert!(
+                held <= bytes + bucket,
+                "{triangles} triangles: {held} bytes in {buckets} buckets over {bytes}"
+            );
+        }
+    }
 }
