@@ -4,11 +4,14 @@
 //! and the same errors, span by span, on the fixtures, the shared files and
 //! generated files in both byte orders; and pass 1 through it
 //! (`ParallelClusterer::stream`) the same clustering as through parsed
-//! batches (`pipeline::run` into `ParallelClusterer::add_points`).
+//! batches (`pipeline::run` into `ParallelClusterer::add_points`). The
+//! by-column form of the fused reader (`FixedPoints::decode_columns`, the
+//! common float layout) is held to the same rows as `decode`.
 
 mod ply_support;
 
 use ivga::pipeline::{self, Config, NoProgress};
+use ivga::scan::ply::binary::COLUMN_ROWS;
 use ivga::scan::ply::PlySource;
 use ivga::scan::{Batch, ChunkSpan, NormalSource, Rejects, ScanSource};
 use ivga::simplify::cluster::{Clustering, ParallelClusterer};
@@ -49,10 +52,34 @@ fn fused(src: &dyn ScanSource, span: &ChunkSpan) -> Option<(Rows, Rejects, Optio
     Some((rows, rejects, first.map(|l| l.to_string())))
 }
 
+/// The span through `FixedPoints::decode_columns`, in the form of
+/// [`fused`] (the columns say "no normal" with a zero one and carry no
+/// colours), or `None` when its layout has no columns.
+fn columns(src: &dyn ScanSource, span: &ChunkSpan) -> Option<(Rows, Rejects, Option<String>)> {
+    let records = src.fixed_points(span).unwrap()?;
+    let (mut rejects, mut first, mut rows) = (Rejects::default(), None, Vec::new());
+    let columnar = records
+        .decode_columns(&mut rejects, &mut first, |c| -> Result<(), ()> {
+            assert!(c.len <= COLUMN_ROWS);
+            for k in 0..c.len {
+                let n = [0, 1, 2].map(|a| c.normal[a][k]);
+                rows.push((
+                    [0, 1, 2].map(|a| c.position[a][k].to_bits()),
+                    (n != [0.0; 3]).then(|| n.map(f32::to_bits)),
+                    None,
+                ));
+            }
+            Ok(())
+        })
+        .unwrap();
+    columnar.then(|| (rows, rejects, first.map(|l| l.to_string())))
+}
+
 /// Every vertex span of `src` cut at `target` bytes decodes to the same rows
-/// both ways; returns the points seen.
-fn same_rows(src: &dyn ScanSource, target: usize) -> usize {
-    let mut points = 0;
+/// both ways, and by columns where its layout has them; returns the points
+/// seen and the spans decoded by columns.
+fn same_rows_and_columns(src: &dyn ScanSource, target: usize) -> (usize, usize) {
+    let (mut points, mut columnar) = (0, 0);
     for span in src.chunks(target) {
         let span = span.unwrap();
         let generic = parsed(src, &span);
@@ -60,11 +87,19 @@ fn same_rows(src: &dyn ScanSource, target: usize) -> usize {
             Some(f) => {
                 assert_eq!(f, generic, "span {:?}", span.bytes);
                 points += f.0.len();
+                if let Some(c) = columns(src, &span) {
+                    assert_eq!(c, f, "span {:?} by columns", span.bytes);
+                    columnar += 1;
+                }
             }
             None => assert!(generic.0.is_empty(), "a vertex span with no fused form"),
         }
     }
-    points
+    (points, columnar)
+}
+
+fn same_rows(src: &dyn ScanSource, target: usize) -> usize {
+    same_rows_and_columns(src, target).0
 }
 
 #[test]
@@ -179,6 +214,52 @@ fn generated_awkward_rows_decode_the_same_both_ways() {
         }
         assert!(bad > 0, "the file has bad normals");
     }
+}
+
+/// The awkward rows in the layout that has columns (little-endian float
+/// positions and normals, nothing else), with an origin: the columns keep
+/// and drop the same rows, with the same bits, rejects and first drop, as
+/// `decode`, at span cuts that end blocks early and mid-block.
+#[test]
+fn awkward_float_rows_decode_the_same_by_columns() {
+    let props: Vec<_> = ["x", "y", "z", "nx", "ny", "nz"]
+        .iter()
+        .map(|&p| ("float", p))
+        .collect();
+    let rows: Vec<Vec<Val>> = awkward_rows(5_000, 5)
+        .into_iter()
+        .map(|r| {
+            r[..6]
+                .iter()
+                .map(|v| match v {
+                    Val::F64(x) => Val::F32(*x as f32),
+                    v => v.clone(),
+                })
+                .collect()
+        })
+        .collect();
+    let bytes = write(
+        Enc::Le,
+        &["comment ivga origin 1000.5 -20.25 3"],
+        &[("vertex", props, rows)],
+    );
+    let src = from_bytes(&bytes).unwrap();
+    for target in [1, 4096, 1 << 20] {
+        let (kept, columnar) = same_rows_and_columns(&src, target);
+        // 5000 rows, 2 of every 97 dropped (NaN, Inf).
+        assert_eq!(kept, 5_000 - 2 * 52, "target {target}");
+        assert!(columnar > 0, "target {target}: no span decoded by columns");
+    }
+    let mut rejects = Rejects::default();
+    for span in src.chunks(4096) {
+        let r = columns(&src, &span.unwrap()).unwrap().1;
+        rejects.nan += r.nan;
+        rejects.inf += r.inf;
+        rejects.bad_normals += r.bad_normals;
+    }
+    assert_eq!((rejects.nan, rejects.inf), (52, 52));
+    // Zero normals every 89 rows, NaN ones every 97, on kept rows.
+    assert!(rejects.bad_normals > 50, "{rejects:?}");
 }
 
 /// A span that does not hold its records whole is refused by both ways,
@@ -321,25 +402,35 @@ fn fused_pass_one_on_fixtures_and_colours() {
 /// error.
 #[test]
 fn a_point_off_the_grid_gives_the_same_error_both_ways() {
-    let props = vec![("double", "x"), ("double", "y"), ("double", "z")];
-    let mut rows: Vec<Vec<Val>> = (0..3000)
-        .map(|i| vec![Val::F64(i as f64 * 1e-3), Val::F64(0.0), Val::F64(0.0)])
-        .collect();
-    rows[2500][0] = Val::F64(1e9);
-    let src = from_bytes(&write(Enc::Be, &[], &[("vertex", props, rows)])).unwrap();
-    let cfg = Config {
-        chunk_bytes: 4096,
-        window: 3,
-    };
-    let mut a = ParallelClusterer::new(0.01, None, 2).unwrap();
-    let ea = pipeline::run(&src, &cfg, &NoProgress, |_, b| match b {
-        Batch::Points(p) => a.add_points(&p),
-        Batch::Faces(_) => Ok(()),
-    })
-    .unwrap_err()
-    .to_string();
-    let mut b = ParallelClusterer::new(0.01, None, 2).unwrap();
-    let eb = b.stream(&src, &cfg, &NoProgress).unwrap_err().to_string();
-    assert_eq!(ea, eb);
-    assert!(ea.contains("cells from the grid origin"), "{ea}");
+    // Doubles (decoded row by row) and floats (by columns).
+    for (ty, enc) in [("double", Enc::Be), ("float", Enc::Le)] {
+        let props = vec![(ty, "x"), (ty, "y"), (ty, "z")];
+        let val = |x: f64| {
+            if ty == "float" {
+                Val::F32(x as f32)
+            } else {
+                Val::F64(x)
+            }
+        };
+        let mut rows: Vec<Vec<Val>> = (0..3000)
+            .map(|i| vec![val(i as f64 * 1e-3), val(0.0), val(0.0)])
+            .collect();
+        rows[2500][0] = val(1e9);
+        let src = from_bytes(&write(enc, &[], &[("vertex", props, rows)])).unwrap();
+        let cfg = Config {
+            chunk_bytes: 4096,
+            window: 3,
+        };
+        let mut a = ParallelClusterer::new(0.01, None, 2).unwrap();
+        let ea = pipeline::run(&src, &cfg, &NoProgress, |_, b| match b {
+            Batch::Points(p) => a.add_points(&p),
+            Batch::Faces(_) => Ok(()),
+        })
+        .unwrap_err()
+        .to_string();
+        let mut b = ParallelClusterer::new(0.01, None, 2).unwrap();
+        let eb = b.stream(&src, &cfg, &NoProgress).unwrap_err().to_string();
+        assert_eq!(ea, eb, "{ty}");
+        assert!(ea.contains("cells from the grid origin"), "{ea}");
+    }
 }

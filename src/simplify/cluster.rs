@@ -45,7 +45,7 @@ use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result};
 use crate::pipeline::{self, Parsed};
-use crate::scan::ply::binary::FixedPoints;
+use crate::scan::ply::binary::{Columns, FixedPoints, COLUMN_ROWS};
 use crate::scan::{Batch, ChunkSpan, FaceBatch, NormalSource, PointBatch, Rejects, ScanSource};
 use crate::simplify::quadric::{dot, Quadric, MESH_PSEUDO_INVERSE_EPS, PSEUDO_INVERSE_EPS};
 
@@ -564,64 +564,120 @@ fn representatives(
     any_color: bool,
 ) -> Clustering {
     let n = cells.len();
-    let mut positions = Vec::with_capacity(n);
-    let mut normals = Vec::with_capacity(n);
-    let mut colors = Vec::with_capacity(if any_color { n } else { 0 });
-    let half = 0.5 * grid.cell;
-    let (eps, bound) = match kind {
-        InputKind::Points => (PSEUDO_INVERSE_EPS, half),
-        InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
-    };
-    for (cell, &key) in cells.iter().zip(&keys) {
-        let inv = 1.0 / cell.count.max(1) as f64;
-        let mean = [
-            cell.pos_sum[0] * inv,
-            cell.pos_sum[1] * inv,
-            cell.pos_sum[2] * inv,
-        ];
-        let x = cell.quadric.minimise_near_eps(mean, bound, eps);
-        let c = grid.centre_local(Grid::unpack(key));
-        positions.push([
-            (c[0] + x[0]) as f32,
-            (c[1] + x[1]) as f32,
-            (c[2] + x[2]) as f32,
-        ]);
-        let ns = cell.normal_sum;
-        let len = dot(ns, ns).sqrt();
-        // A normal sum shorter than a tenth of its count means the
-        // cell's normals cancel (two sides of a thin wall): no normal.
-        let w = if kind == InputKind::Points {
-            cell.normal_count as f64
-        } else {
-            0.0
-        };
-        normals.push(if len > 0.0 && len >= 0.1 * w && len.is_finite() {
-            [
-                (ns[0] / len) as f32,
-                (ns[1] / len) as f32,
-                (ns[2] / len) as f32,
-            ]
-        } else {
-            [0.0; 3]
-        });
-        if any_color {
-            let cc = cell.color_count.max(1);
-            colors.push(cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8));
-        }
-    }
-    Clustering {
+    let mut out = Clustering {
         grid,
         kind,
         keys,
-        positions,
-        normals,
-        colors,
-        counts: cells.iter().map(|c| c.count).collect(),
+        positions: vec![[0.0; 3]; n],
+        normals: vec![[0.0; 3]; n],
+        colors: vec![[0; 4]; if any_color { n } else { 0 }],
+        counts: vec![0; n],
         faces: Vec::new(),
         stats: ClusterStats {
             cells: n as u64,
             ..Default::default()
         },
+    };
+    let to = Represented {
+        positions: &mut out.positions,
+        normals: &mut out.normals,
+        colors: &mut out.colors,
+        counts: &mut out.counts,
+    };
+    to.fill(kind, grid, cells.iter(), &out.keys);
+    out
+}
+
+/// Where [`Represented::fill`] writes the representatives of a run of
+/// cells: slices of a [`Clustering`]'s vectors, `colors` empty when no
+/// cell has a colour.
+struct Represented<'a> {
+    positions: &'a mut [[f32; 3]],
+    normals: &'a mut [[f32; 3]],
+    colors: &'a mut [[u8; 4]],
+    counts: &'a mut [u64],
+}
+
+impl<'a> Represented<'a> {
+    /// The first `n` cells' slices, and the rest.
+    fn split(self, n: usize) -> (Represented<'a>, Represented<'a>) {
+        let (p, p2) = self.positions.split_at_mut(n.min(self.positions.len()));
+        let (m, m2) = self.normals.split_at_mut(n.min(self.normals.len()));
+        let (c, c2) = self.colors.split_at_mut(n.min(self.colors.len()));
+        let (k, k2) = self.counts.split_at_mut(n.min(self.counts.len()));
+        (
+            Represented {
+                positions: p,
+                normals: m,
+                colors: c,
+                counts: k,
+            },
+            Represented {
+                positions: p2,
+                normals: m2,
+                colors: c2,
+                counts: k2,
+            },
+        )
+    }
+
+    /// Writes the representative of each of `cells` (named by `keys`).
+    fn fill<'c>(
+        self,
+        kind: InputKind,
+        grid: Grid,
+        cells: impl Iterator<Item = &'c Cell>,
+        keys: &[CellKey],
+    ) {
+        let half = 0.5 * grid.cell;
+        let (eps, bound) = match kind {
+            InputKind::Points => (PSEUDO_INVERSE_EPS, half),
+            InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
+        };
+        let mut colors = self.colors.iter_mut();
+        let outs = self
+            .positions
+            .iter_mut()
+            .zip(self.normals.iter_mut())
+            .zip(self.counts.iter_mut());
+        for ((cell, &key), ((position, normal), count)) in cells.zip(keys).zip(outs) {
+            let inv = 1.0 / cell.count.max(1) as f64;
+            let mean = [
+                cell.pos_sum[0] * inv,
+                cell.pos_sum[1] * inv,
+                cell.pos_sum[2] * inv,
+            ];
+            let x = cell.quadric.minimise_near_eps(mean, bound, eps);
+            let c = grid.centre_local(Grid::unpack(key));
+            *position = [
+                (c[0] + x[0]) as f32,
+                (c[1] + x[1]) as f32,
+                (c[2] + x[2]) as f32,
+            ];
+            let ns = cell.normal_sum;
+            let len = dot(ns, ns).sqrt();
+            // A normal sum shorter than a tenth of its count means the
+            // cell's normals cancel (two sides of a thin wall): no normal.
+            let w = if kind == InputKind::Points {
+                cell.normal_count as f64
+            } else {
+                0.0
+            };
+            *normal = if len > 0.0 && len >= 0.1 * w && len.is_finite() {
+                [
+                    (ns[0] / len) as f32,
+                    (ns[1] / len) as f32,
+                    (ns[2] / len) as f32,
+                ]
+            } else {
+                [0.0; 3]
+            };
+            if let Some(color) = colors.next() {
+                let cc = cell.color_count.max(1);
+                *color = cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8);
+            }
+            *count = cell.count;
+        }
     }
 }
 
@@ -638,7 +694,7 @@ const TABLE_BITS: u32 = TABLES.trailing_zeros();
 /// tables: every region is flushed once [`FLUSH_RECORDS`] points wait in
 /// all. Each table run then adds `REGIONS x REGION_PENDING / cells` points
 /// per cell on average; 32k gives 4.6 at the statue's 225k cells.
-pub const REGION_PENDING: usize = 32 << 10;
+pub const REGION_PENDING: usize = 64 << 10;
 
 /// Points waiting in all regions that trigger a flush of every region.
 pub const FLUSH_RECORDS: usize = REGIONS * REGION_PENDING;
@@ -849,13 +905,12 @@ impl Table {
         (0..self.len()).filter_map(move |i| arena.get(self.at(i)))
     }
 
-    /// Adds `points` to their cells, in order.
-    fn add(&mut self, points: &[Pending], arena: &mut Vec<Cell>) {
-        // Read the records front to back first: a walk that the hardware
-        // prefetcher streams, where the points below visit them in random
-        // order, one cache miss at a time (measured: 6-10% of pass 1 less).
-        // Every field read is within 64 bytes of the last, so every cache
-        // line of the records is touched.
+    /// Reads the table's records front to back: a walk that the hardware
+    /// prefetcher streams, where the points visit them in random order,
+    /// one cache miss at a time (measured: 6-10% of pass 1 less).
+    /// Every field read is within 64 bytes of the last, so every cache
+    /// line of the records is touched.
+    fn touch(&self, arena: &[Cell]) {
         let touch = self.blocks.iter().fold(0u64, |s, &b| {
             let block = arena.get(b as usize * BLOCK..(b as usize + 1) * BLOCK);
             block.unwrap_or_default().iter().fold(s, |s, c| {
@@ -869,6 +924,11 @@ impl Table {
         std::hint::black_box(touch);
         std::hint::black_box(self.slots.iter().step_by(16).fold(0u32, |s, &i| s ^ i));
         std::hint::black_box(self.keys.iter().step_by(8).fold(0u64, |s, &k| s ^ k));
+    }
+
+    /// Adds `points` to their cells, in order.
+    fn add(&mut self, points: &[Pending], arena: &mut Vec<Cell>) {
+        self.touch(arena);
         for p in points {
             let i = self.index(p.key(), arena);
             if let Some(cell) = arena.get_mut(i) {
@@ -974,9 +1034,13 @@ impl SpanPart {
 
     /// Partitions a span of fixed-size binary records as it decodes them:
     /// the same points as [`SpanPart::fill_batch`] of the span's parsed
-    /// batch, without the batch.
+    /// batch, without the batch; by columns where the layout has them
+    /// ([`FixedPoints::decode_columns`]).
     fn fill_fixed(&mut self, loc: &Locator, span: &FixedPoints) -> Result<()> {
         let (mut rejects, mut first) = (Rejects::default(), None);
+        if span.decode_columns(&mut rejects, &mut first, |c| self.push_columns(loc, c))? {
+            return Ok(());
+        }
         // Inlined into each of the decoder's four loops: called through
         // a record on the stack instead, the load of the record stalled on
         // its stores (40% of the pass in `perf`).
@@ -986,6 +1050,63 @@ impl SpanPart {
             #[inline(always)]
             |q| self.push(loc, q.position, q.normal, q.color),
         )
+    }
+
+    /// [`SpanPart::push`] of each row of `c`, in order: the cell
+    /// coordinates, keys and offsets computed first as loops over the
+    /// columns (packed SSE2, see [`floor_in_range`] and [`axis_bits`]),
+    /// then the records appended. The same arithmetic as
+    /// [`Locator::locate`] and [`Locator::offset`], so the same records.
+    fn push_columns(&mut self, loc: &Locator, c: &Columns) -> Result<()> {
+        let n = c.len.min(COLUMN_ROWS);
+        let (o, inv, h, half) = (loc.grid.origin, loc.inv, loc.grid.cell, loc.half);
+        let range = AXIS_HALF_RANGE as f64;
+        let mut key = [0u64; COLUMN_ROWS];
+        let mut d = [[0.0f32; COLUMN_ROWS]; 3];
+        let mut outside = 0usize;
+        for a in 0..3 {
+            let shift = (2 - a as u32) * AXIS_BITS;
+            let (p, d) = (&c.position[a][..n], &mut d[a][..n]);
+            for ((&p, d), key) in p.iter().zip(d).zip(&mut key[..n]) {
+                let rel = p - o[a];
+                let s = rel * inv;
+                outside += !(s >= -range && s < range) as usize;
+                let f = floor_in_range(s);
+                *d = (rel - (f + 0.5) * h).clamp(-half, half) as f32;
+                *key |= axis_bits(f) << shift;
+            }
+        }
+        if outside > 0 {
+            // Let `push` name the first point outside the key range.
+            for k in 0..n {
+                let p = [0, 1, 2].map(|a| c.position[a][k]);
+                let normal = [0, 1, 2].map(|a| c.normal[a][k]);
+                self.push(loc, p, Some(normal), None)?;
+            }
+            return Ok(());
+        }
+        let mut with_normals = 0;
+        for k in 0..n {
+            let key = key[k];
+            let normal = [c.normal[0][k], c.normal[1][k], c.normal[2][k]];
+            let has_normal = normal != [0.0; 3];
+            with_normals += has_normal as u64;
+            let Some(inbox) = self.regions.get_mut(region_of(key, REGION_BITS)) else {
+                continue;
+            };
+            inbox.recs.push(Pending {
+                key: [key as u32, (key >> 32) as u32],
+                d: [d[0][k], d[1][k], d[2][k]],
+                normal: if has_normal { normal } else { [0.0; 3] },
+                color: [0; 4],
+            });
+            if let Some(c) = inbox.counts.get_mut(table_of(key, REGION_BITS)) {
+                *c += 1;
+            }
+        }
+        self.with_normals += with_normals;
+        self.points += n as u64;
+        Ok(())
     }
 }
 
@@ -1306,7 +1427,7 @@ impl ParallelClusterer {
     }
 
     /// Adds the pending points and computes the representatives, table by
-    /// table on the rayon pool.
+    /// table on the rayon pool, straight into the output's vectors.
     pub fn finish(mut self) -> Result<Clustering> {
         use rayon::prelude::*;
         let Some(grid) = self.grid else {
@@ -1316,8 +1437,12 @@ impl ParallelClusterer {
         };
         self.flush();
         self.check_cells()?;
-        drop(std::mem::take(&mut self.free));
-        drop(std::mem::take(&mut self.sorted));
+        // Unmapping the span parts (~100 MiB) is kernel work on one
+        // thread: done beside the representatives, not before them.
+        let spare = (
+            std::mem::take(&mut self.free),
+            std::mem::take(&mut self.sorted),
+        );
         let any_color = self
             .arenas
             .iter()
@@ -1333,35 +1458,46 @@ impl ParallelClusterer {
                 region.tables.into_iter().map(move |t| (owner, t))
             })
             .collect();
-        let arenas = &self.arenas;
-        let parts: Vec<Clustering> = tables
-            .into_par_iter()
-            .map(|(owner, t)| {
-                let arena = arenas.get(owner).map_or(&[][..], |a| &a[..]);
-                let cells: Vec<Cell> = t.cells(arena).copied().collect();
-                representatives(InputKind::Points, grid, &cells, t.keys, any_color)
-            })
-            .collect();
-        let mut out = representatives(InputKind::Points, grid, &[], Vec::new(), any_color);
-        let n: usize = parts.iter().map(|p| p.positions.len()).sum();
-        out.keys.reserve_exact(n);
-        out.positions.reserve_exact(n);
-        out.normals.reserve_exact(n);
-        out.counts.reserve_exact(n);
-        if any_color {
-            out.colors.reserve_exact(n);
-        }
-        for p in parts {
-            out.keys.extend(p.keys);
-            out.positions.extend(p.positions);
-            out.normals.extend(p.normals);
-            out.colors.extend(p.colors);
-            out.counts.extend(p.counts);
-        }
-        out.stats = ClusterStats {
-            cells: n as u64,
-            ..self.stats
+        let cells: usize = tables.iter().map(|(_, t)| t.len()).sum();
+        let mut out = Clustering {
+            grid,
+            kind: InputKind::Points,
+            keys: Vec::with_capacity(cells),
+            positions: vec![[0.0; 3]; cells],
+            normals: vec![[0.0; 3]; cells],
+            colors: vec![[0; 4]; if any_color { cells } else { 0 }],
+            counts: vec![0; cells],
+            faces: Vec::new(),
+            stats: ClusterStats {
+                cells: cells as u64,
+                ..self.stats
+            },
         };
+        let mut rest = Represented {
+            positions: &mut out.positions,
+            normals: &mut out.normals,
+            colors: &mut out.colors,
+            counts: &mut out.counts,
+        };
+        let mut jobs = Vec::with_capacity(tables.len());
+        for (owner, t) in &tables {
+            let (mine, others) = rest.split(t.len());
+            rest = others;
+            jobs.push((*owner, t, mine));
+        }
+        let arenas = &self.arenas;
+        rayon::join(
+            move || drop(spare),
+            move || {
+                jobs.into_par_iter().for_each(|(owner, t, to)| {
+                    let arena = arenas.get(owner).map_or(&[][..], |a| &a[..]);
+                    to.fill(InputKind::Points, grid, t.cells(arena), &t.keys);
+                })
+            },
+        );
+        for (_, t) in tables {
+            out.keys.extend(t.keys);
+        }
         Ok(out)
     }
 }
@@ -1445,17 +1581,34 @@ impl Locator {
     }
 }
 
-/// `x.floor()` for `|x| <= 2^52`, by truncation: the x86-64 baseline has
-/// no rounding instruction (SSE4.1), so `f64::floor` is a libm call, and
-/// it was 12% of pass 1 (perf, 20M-point statue).
+/// `x.floor()` for `|x| < 2^51`, by rounding to the nearest integer with
+/// the `1.5 x 2^52` constant (whose ulp is 1) and stepping down where that
+/// rounded up: exact, and `+0.0` for every zero result, as the `floor` of
+/// truncation it replaces (`x as i64 as f64`). Neither `f64::floor` (a
+/// libm call without SSE4.1, 12% of pass 1 in `perf`) nor the truncation
+/// (no packed `f64 -> i64` conversion before AVX-512) vectorises on the
+/// x86-64 baseline; these adds and compares do, two rows per SSE2
+/// instruction.
 #[inline(always)]
 fn floor_in_range(x: f64) -> f64 {
-    let t = x as i64 as f64;
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    let t = (x + ROUND) - ROUND;
     if t > x {
         t - 1.0
     } else {
         t
     }
+}
+
+/// The 21 key bits of a cell coordinate `f` (an integer in
+/// `[-AXIS_HALF_RANGE, AXIS_HALF_RANGE)`): `f + AXIS_HALF_RANGE` sits in
+/// the low mantissa bits of `f + AXIS_HALF_RANGE + 2^52`, exactly; the same
+/// bits as [`Grid::pack`] takes from `f as i64`, without the conversion
+/// (see [`floor_in_range`]).
+#[inline(always)]
+fn axis_bits(f: f64) -> u64 {
+    const BIAS: f64 = (AXIS_HALF_RANGE as f64) + 4_503_599_627_370_496.0;
+    (f + BIAS).to_bits() & ((1u64 << AXIS_BITS) - 1)
 }
 
 /// Point `i`'s normal, when the batch has normals and this point has a
@@ -1549,4 +1702,36 @@ pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
         a[2] * b[0] - a[0] * b[2],
         a[0] * b[1] - a[1] * b[0],
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `floor_in_range` is `floor` bit for bit (zero results `+0.0`, as
+    /// the truncation it replaced gave) over the key range, at the values
+    /// where rounding to nearest and flooring part: integers, halves, and
+    /// one ulp either side of them; and `axis_bits` of the result is the
+    /// field `Grid::pack` takes from `as i64`.
+    #[test]
+    fn floor_in_range_is_floor_and_axis_bits_is_pack() {
+        let range = AXIS_HALF_RANGE as f64;
+        let mut xs = vec![0.0, -0.0, range - 0.5, -range, range - f64::EPSILON * range];
+        for i in -2000i64..2000 {
+            for base in [i as f64, i as f64 + 0.5, i as f64 * 523.25 + 0.5] {
+                xs.extend([base, base.next_up(), base.next_down()]);
+            }
+        }
+        for x in xs.into_iter().filter(|x| (-range..range).contains(x)) {
+            let f = floor_in_range(x);
+            let want = if x.floor() == 0.0 { 0.0 } else { x.floor() };
+            assert_eq!(f.to_bits(), want.to_bits(), "floor({x:e})");
+            let k = [f as i64, 0, 0];
+            assert_eq!(
+                axis_bits(f) << (2 * AXIS_BITS),
+                Grid::pack(k) & !((1 << (2 * AXIS_BITS)) - 1),
+                "{x:e}"
+            );
+        }
+    }
 }

@@ -319,6 +319,154 @@ impl FixedPoints<'_> {
     }
 }
 
+/// Rows per [`Columns`] block.
+pub const COLUMN_ROWS: usize = 64;
+
+/// Up to [`COLUMN_ROWS`] kept rows of a [`FixedPoints`] span, by column
+/// (see [`FixedPoints::decode_columns`]). Rows `len..` hold stale values.
+#[derive(Debug, Clone)]
+pub struct Columns {
+    /// Kept rows in this block.
+    pub len: usize,
+    /// Absolute positions (the file's origin added), one array per axis.
+    pub position: [[f64; COLUMN_ROWS]; 3],
+    /// Unit normals, one array per axis; zero where the row has no normal
+    /// (the layout has none, or the row's is bad: zero or not finite).
+    pub normal: [[f32; COLUMN_ROWS]; 3],
+}
+
+impl Default for Columns {
+    fn default() -> Self {
+        Columns {
+            len: 0,
+            position: [[0.0; COLUMN_ROWS]; 3],
+            normal: [[0.0; COLUMN_ROWS]; 3],
+        }
+    }
+}
+
+impl FixedPoints<'_> {
+    /// [`FixedPoints::decode`] by blocks of [`COLUMN_ROWS`] rows, for the
+    /// common layout: little-endian `float` positions and normals (or no
+    /// normals), no colours, no `normal_source`. Returns `Ok(false)`,
+    /// having decoded nothing, for any other layout. The same rows are kept
+    /// with the same bits, and the same rejects counted, as by `decode`
+    /// (both go through [`checked_position`] semantics and [`unit`]'s
+    /// arithmetic, operation for operation); what changes is the order of
+    /// the work: each block's fields are gathered into columns first, so
+    /// that the arithmetic runs as loops over arrays without branches,
+    /// which the compiler turns into packed SSE2 (two rows per `sqrtpd` and
+    /// `divpd`: the normal's square root and division were a third of the
+    /// per-row decode in `perf`).
+    ///
+    /// [`unit`]: super::vertex::unit
+    // Column arithmetic reads clearest indexed by axis and row, and loops
+    // over the whole block are what the compiler vectorises.
+    #[allow(clippy::needless_range_loop)]
+    pub fn decode_columns<E>(
+        &self,
+        rejects: &mut Rejects,
+        first_reject: &mut Option<Location>,
+        mut each: impl FnMut(&Columns) -> Result<(), E>,
+    ) -> Result<bool, E> {
+        const N: usize = COLUMN_ROWS;
+        let fl = &self.layout;
+        let f32s = |f: &[Field]| f.iter().all(|f| f.ty == ScalarType::F32);
+        let columnar = !self.big_endian
+            && fl.color.is_none()
+            && fl.source.is_none()
+            && f32s(&fl.pos)
+            && fl.normal.as_ref().map_or(true, |n| f32s(n));
+        if !columnar {
+            return Ok(false);
+        }
+        let size = fl.size.max(1);
+        let pos = fl.pos.map(|f| f.offset);
+        let nrm = fl.normal.map(|n| n.map(|f| f.offset));
+        // Fields were placed inside the record when the layout was built,
+        // so the reader never falls back to 0.
+        let f32_at = |rec: &[u8], off: usize| arr::<4>(rec, off).map_or(0.0, f32::from_le_bytes);
+        let mut raw = [[0.0f32; N]; 6];
+        let mut cols = Columns::default();
+        for (b, block) in self.data.chunks(N * size).enumerate() {
+            let n = block.len() / size;
+            for (k, rec) in block.chunks_exact(size).enumerate() {
+                for a in 0..3 {
+                    raw[a][k] = f32_at(rec, pos[a]);
+                }
+                if let Some(nrm) = nrm {
+                    for a in 0..3 {
+                        raw[3 + a][k] = f32_at(rec, nrm[a]);
+                    }
+                }
+            }
+            // `f32 as f64` is exact, as in `decode`.
+            for a in 0..3 {
+                for k in 0..N {
+                    cols.position[a][k] = raw[a][k] as f64 + self.origin[a];
+                }
+            }
+            let mut bad_normal = [false; N];
+            if nrm.is_some() {
+                // `unit`, row by row, in loops without branches (the test
+                // as a select, `&` for `&&`) so that they vectorise.
+                let n = |a: usize, k: usize| raw[3 + a][k] as f64;
+                let mut l2 = [0.0f64; N];
+                for (k, l2) in l2.iter_mut().enumerate() {
+                    *l2 = n(0, k) * n(0, k) + n(1, k) * n(1, k) + n(2, k) * n(2, k);
+                }
+                let mut inv = [0.0f64; N];
+                for (inv, &l2) in inv.iter_mut().zip(&l2) {
+                    *inv = 1.0 / l2.sqrt();
+                }
+                for (bad, &l2) in bad_normal.iter_mut().zip(&l2) {
+                    *bad = !((l2 > 0.0) & l2.is_finite());
+                }
+                for a in 0..3 {
+                    for k in 0..N {
+                        let u = (n(a, k) * inv[k]) as f32;
+                        cols.normal[a][k] = if bad_normal[k] { 0.0 } else { u };
+                    }
+                }
+            }
+            let finite = |k: usize| (0..3).all(|a| cols.position[a][k].is_finite());
+            let dropped = (0..n).filter(|&k| !finite(k)).count();
+            if dropped == 0 {
+                cols.len = n;
+                rejects.bad_normals += bad_normal[..n].iter().filter(|&&b| b).count() as u64;
+            } else {
+                // Rare: compact the kept rows in order, counting the
+                // dropped ones as `decode` does.
+                let mut kept = 0;
+                for k in 0..n {
+                    let p = [0, 1, 2].map(|a| cols.position[a][k]);
+                    match checked_position(p, [-0.0; 3]) {
+                        Ok(_) => {
+                            for a in 0..3 {
+                                cols.position[a][kept] = cols.position[a][k];
+                                cols.normal[a][kept] = cols.normal[a][k];
+                            }
+                            rejects.bad_normals += bad_normal[k] as u64;
+                            kept += 1;
+                        }
+                        Err(why) => {
+                            match why {
+                                Drop::Nan => rejects.nan += 1,
+                                _ => rejects.inf += 1,
+                            }
+                            let at = self.base + ((b * N + k) * size) as u64;
+                            first_reject.get_or_insert(Location::Byte(at));
+                        }
+                    }
+                }
+                cols.len = kept;
+            }
+            each(&cols)?;
+        }
+        Ok(true)
+    }
+}
+
 /// Decodes `records` records with list properties from `b[pos..]` into
 /// `rows`; returns the end offset.
 pub fn vertices_walked<const BE: bool>(
