@@ -155,15 +155,15 @@ fn ten_million_occupied_cells() {
     assert_eq!(ivga::simplify::cluster::BYTES_PER_CELL, 208);
     // And the partitioned clusterer's fixed part with the pipeline's
     // defaults on two threads (window 6, 4 MiB spans of 24-byte records:
-    // 174,762 records): 6 parts in the window, 7 waiting for the flush of
-    // 2^20 records, 1 crossing it, each of 32 x (5,461 + 341 + 256)
-    // records; two 40k-record sorting buffers; 36 bytes a record.
-    assert_eq!(ivga::simplify::cluster::PENDING_BYTES, 36);
-    assert_eq!(ivga::simplify::cluster::stream_parts(6, 174_762), 14);
+    // 174,762 records): 6 parts in the window, 13 waiting for the flush of
+    // 2^21 records, 1 crossing it, each of 32 x (5,461 + 341 + 256)
+    // records; two 80k-record sorting buffers; 32 bytes a record (123 MiB).
+    assert_eq!(ivga::simplify::cluster::PENDING_BYTES, 32);
+    assert_eq!(ivga::simplify::cluster::stream_parts(6, 174_762), 20);
     assert_eq!(ivga::simplify::cluster::part_records(174_762), 32 * 6_058);
     assert_eq!(
         ivga::simplify::cluster::pending_bytes(6, 174_762, 2),
-        (14 * 32 * 6_058 + 2 * 40_960) * 36
+        (20 * 32 * 6_058 + 2 * 81_920) * 32
     );
     let cl = c.finish().unwrap();
     assert_eq!(cl.stats.cells, (side * side) as u64);

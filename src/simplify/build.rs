@@ -26,7 +26,7 @@
 //! see [`pipeline`]) plus, in pass 1, `cells x` [`cluster::BYTES_PER_CELL`]
 //! (+16 bytes per vertex and per surviving face for a mesh; for points, the
 //! fixed [`cluster::pending_bytes`]`(window, span records, threads)` of
-//! partitioned spans waiting for their cells, 96 MiB with the defaults
+//! partitioned spans waiting for their cells, 123 MiB with the defaults
 //! on 2 threads, in place of the pipeline's batches for a binary PLY); then the
 //! triangulation's `~300` bytes per representative; then the mesh (`28`
 //! bytes per vertex, `12` per triangle), the tree and the quality counters

@@ -14,9 +14,10 @@
 //! table grows, independent of the number of points. The partitioned
 //! [`ParallelClusterer`] (point inputs) adds a fixed
 //! [`pending_bytes`]`(window, span records, threads)` of points waiting for
-//! their cells (96 MiB with the pipeline's defaults on 2 threads; its
-//! spans are partitioned as they are decoded, so the pipeline holds no
-//! batches) and at most `1024 x 31` unused records in partly filled
+//! their cells (123 MiB with the pipeline's defaults on 2 threads, 4
+//! bytes more per record, 15 MiB, for coloured inputs; its spans are
+//! partitioned as they are decoded, so the pipeline holds no batches) and
+//! at most `1024 x 31` unused records in partly filled
 //! blocks (5.6 MiB). Mesh inputs add 16 bytes per input vertex (its cell
 //! index and its `f32` position, needed by the face quadrics because faces
 //! arrive after all vertices) and 16 bytes per surviving face (the
@@ -211,9 +212,9 @@ pub struct Cell {
 impl Cell {
     /// Adds one point: its plane quadric (when `plane` and it has a normal;
     /// Lindstrom 2000 for points with normals), and its position, normal and
-    /// colour to the sums.
+    /// colour (`color`, when the record says it has one) to the sums.
     #[inline(always)]
-    fn add_point(&mut self, p: &Pending, plane: bool) {
+    fn add_point(&mut self, p: &Pending, color: [u8; 4], plane: bool) {
         let d = p.d.map(f64::from);
         self.count += 1;
         for a in 0..3 {
@@ -231,7 +232,7 @@ impl Cell {
         }
         if p.has_color() {
             for a in 0..4 {
-                self.color_sum[a] += p.color[a] as u64;
+                self.color_sum[a] += color[a] as u64;
             }
             self.color_count += 1;
         }
@@ -417,7 +418,8 @@ impl Clusterer {
                 continue;
             };
             cell.add_point(
-                &Pending::new(key, loc.offset(f, rel), normal, color),
+                &Pending::new(key, loc.offset(f, rel), normal, color.is_some()),
+                color.unwrap_or_default(),
                 point_quadrics,
             );
             if normal.is_some() {
@@ -693,7 +695,11 @@ const TABLE_BITS: u32 = TABLES.trailing_zeros();
 /// Points a region collects, on average, before it adds them to its
 /// tables: every region is flushed once [`FLUSH_RECORDS`] points wait in
 /// all. Each table run then adds `REGIONS x REGION_PENDING / cells` points
-/// per cell on average; 32k gives 4.6 at the statue's 225k cells.
+/// per cell on average; 64k gives 9.3 at the statue's 225k cells. Each
+/// flush also walks every table's cells once (see [`Table::add`]), so
+/// fewer, larger flushes walk less per point: 64k took 8-10% less CPU per
+/// point than 32k on the 20M-point statue (2-core VM, docs/bench), 128k
+/// no less than 64k for 80 MiB more of parts.
 pub const REGION_PENDING: usize = 64 << 10;
 
 /// Points waiting in all regions that trigger a flush of every region.
@@ -725,9 +731,11 @@ pub const fn part_records(span_records: usize) -> usize {
 /// Bytes of [`ParallelClusterer::stream`] that do not depend on the
 /// number of cells: the span parts ([`stream_parts`] x [`part_records`] x
 /// [`PENDING_BYTES`]) and one counting-sort buffer per task. Independent of
-/// the number of points: 96 MiB with the pipeline's defaults on 2 tasks
-/// (window 6, 4 MiB spans of 24-byte records). Outside the pass, this
-/// replaces the pipeline's batches, which the fused reader never makes.
+/// the number of points: 123 MiB with the pipeline's defaults on 2 tasks
+/// (window 6, 4 MiB spans of 24-byte records); coloured inputs add 4 bytes
+/// per record (their colours, see [`Inbox`]), grown as they come. Outside
+/// the pass, this replaces the pipeline's batches, which the fused reader
+/// never makes.
 pub const fn pending_bytes(window: usize, span_records: usize, tasks: usize) -> usize {
     (stream_parts(window, span_records) * part_records(span_records) + tasks * SORTED_RECORDS)
         * PENDING_BYTES
@@ -753,42 +761,41 @@ fn table_of(key: CellKey, bits: u32) -> usize {
 }
 
 /// One point on its way to its cell: exactly what [`Cell::add_point`]
-/// reads, so that a point adds the same numbers whether it is added at once
-/// ([`Clusterer`]) or later from a region's pending records. 36 bytes.
+/// reads (with the colour, kept beside it: see [`Inbox`]), so that a point
+/// adds the same numbers whether it is added at once ([`Clusterer`]) or
+/// later from a region's pending records. 32 bytes: two to a cache line.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Pending {
     /// The cell's key, low and high halves; bit 63 (unused by keys) set
-    /// when `color` is valid.
+    /// when the point has a colour.
     key: [u32; 2],
     /// Position relative to the cell's centre, rounded to `f32` (within
     /// `2^-25` cell: the offset is at most half a cell) by both clusterers,
     /// so that they stay bit-identical. The sums stay `f64` (see the module
-    /// documentation). Records of 36 bytes instead of 48 (`f64`) cut the
-    /// memory traffic of the partition, which writes every record once and
-    /// reads it back once, by a quarter (docs/bench, the fused reader's
-    /// section); an earlier version with the same rounding moved 273 of the
+    /// documentation). Records of 36 bytes (now 32, the colour apart)
+    /// instead of 48 (`f64`) cut the memory traffic of the partition, which
+    /// writes every record once and reads it back once, by a quarter
+    /// (docs/bench, the fused reader's section); an earlier version with the same rounding moved 273 of the
     /// statue's 182k mesh vertices by more than 1e-5 cell (the
     /// triangulation's choices; the same 11 beyond 1e-3 as the `f64` one).
     d: [f32; 3],
     /// The unit normal, or zero when the point has none (the readers flag
     /// zero normals [`NormalSource::None`], so no unit normal reads as zero).
     normal: [f32; 3],
-    color: [u8; 4],
 }
 
 const COLOR_BIT: u64 = 1 << 63;
 
 impl Pending {
     #[inline(always)]
-    fn new(key: CellKey, d: [f64; 3], normal: Option<[f32; 3]>, color: Option<[u8; 4]>) -> Self {
+    fn new(key: CellKey, d: [f64; 3], normal: Option<[f32; 3]>, color: bool) -> Self {
         Pending {
             key: {
-                let k = key | if color.is_some() { COLOR_BIT } else { 0 };
+                let k = key | if color { COLOR_BIT } else { 0 };
                 [k as u32, (k >> 32) as u32]
             },
             d: d.map(|x| x as f32),
             normal: normal.unwrap_or_default(),
-            color: color.unwrap_or_default(),
         }
     }
 
@@ -926,13 +933,14 @@ impl Table {
         std::hint::black_box(self.keys.iter().step_by(8).fold(0u64, |s, &k| s ^ k));
     }
 
-    /// Adds `points` to their cells, in order.
-    fn add(&mut self, points: &[Pending], arena: &mut Vec<Cell>) {
+    /// Adds `points` to their cells, in order; `colors` is empty when no
+    /// point has a colour, else parallel to `points`.
+    fn add(&mut self, points: &[Pending], colors: &[[u8; 4]], arena: &mut Vec<Cell>) {
         self.touch(arena);
-        for p in points {
+        for (j, p) in points.iter().enumerate() {
             let i = self.index(p.key(), arena);
             if let Some(cell) = arena.get_mut(i) {
-                cell.add_point(p, true);
+                cell.add_point(p, colors.get(j).copied().unwrap_or_default(), true);
             }
         }
     }
@@ -942,6 +950,11 @@ impl Table {
 /// how many go to each of the region's tables.
 struct Inbox {
     recs: Vec<Pending>,
+    /// The records' colours: empty while no record has one (colourless
+    /// inputs never fill it), else one per record (zero for the records
+    /// without). Kept apart so that the records of colourless points, the
+    /// common input, are 32 bytes instead of 36.
+    colors: Vec<[u8; 4]>,
     counts: [u32; TABLES],
 }
 
@@ -963,6 +976,7 @@ impl SpanPart {
             regions: (0..REGIONS)
                 .map(|_| Inbox {
                     recs: Vec::with_capacity(each),
+                    colors: Vec::new(),
                     counts: [0; TABLES],
                 })
                 .collect(),
@@ -974,6 +988,7 @@ impl SpanPart {
     fn clear(&mut self) {
         for r in &mut self.regions {
             r.recs.clear();
+            r.colors.clear();
             r.counts = [0; TABLES];
         }
         self.points = 0;
@@ -1002,9 +1017,20 @@ impl SpanPart {
         };
         let normal = normal.filter(|n| *n != [0.0; 3]);
         self.with_normals += normal.is_some() as u64;
-        inbox
-            .recs
-            .push(Pending::new(key, loc.offset(f, rel), normal, color));
+        match color {
+            Some(c) => {
+                inbox.colors.resize(inbox.recs.len(), [0; 4]);
+                inbox.colors.push(c);
+            }
+            None if !inbox.colors.is_empty() => inbox.colors.push([0; 4]),
+            None => {}
+        }
+        inbox.recs.push(Pending::new(
+            key,
+            loc.offset(f, rel),
+            normal,
+            color.is_some(),
+        ));
         if let Some(c) = inbox.counts.get_mut(table_of(key, REGION_BITS)) {
             *c += 1;
         }
@@ -1098,8 +1124,10 @@ impl SpanPart {
                 key: [key as u32, (key >> 32) as u32],
                 d: [d[0][k], d[1][k], d[2][k]],
                 normal: if has_normal { normal } else { [0.0; 3] },
-                color: [0; 4],
             });
+            if !inbox.colors.is_empty() {
+                inbox.colors.push([0; 4]);
+            }
             if let Some(c) = inbox.counts.get_mut(table_of(key, REGION_BITS)) {
                 *c += 1;
             }
@@ -1131,7 +1159,7 @@ fn flush_region(
     region: &mut Region,
     r: usize,
     parts: &[SpanPart],
-    sorted: &mut Vec<Pending>,
+    sorted: &mut Sorted,
     arena: &mut Vec<Cell>,
 ) {
     let inboxes = || parts.iter().filter_map(|p| p.regions.get(r));
@@ -1148,14 +1176,23 @@ fn flush_region(
     }
     // Every slot below `sum` is written below; stale records above it are
     // never read.
-    if sorted.len() < sum {
-        sorted.resize(sum, Pending::default());
+    if sorted.recs.len() < sum {
+        sorted.recs.resize(sum, Pending::default());
+    }
+    let coloured = inboxes().any(|b| !b.colors.is_empty());
+    if coloured && sorted.colors.len() < sum {
+        sorted.colors.resize(sum, [0; 4]);
     }
     for b in inboxes() {
-        for p in &b.recs {
+        for (j, p) in b.recs.iter().enumerate() {
             if let Some(i) = at.get_mut(table_of(p.key(), REGION_BITS)) {
-                if let Some(slot) = sorted.get_mut(*i) {
+                if let Some(slot) = sorted.recs.get_mut(*i) {
                     *slot = *p;
+                }
+                if coloured {
+                    if let Some(slot) = sorted.colors.get_mut(*i) {
+                        *slot = b.colors.get(j).copied().unwrap_or_default();
+                    }
                 }
                 *i += 1;
             }
@@ -1163,19 +1200,27 @@ fn flush_region(
     }
     let mut start = 0;
     for (table, &end) in region.tables.iter_mut().zip(&at) {
-        table.add(sorted.get(start..end).unwrap_or_default(), arena);
+        let points = sorted.recs.get(start..end).unwrap_or_default();
+        let colors = match coloured {
+            true => sorted.colors.get(start..end).unwrap_or_default(),
+            false => &[],
+        };
+        table.add(points, colors, arena);
         start = end;
     }
 }
 
+/// A flush task's counting-sort buffer: records and, for coloured inputs,
+/// their colours (see [`Inbox`]).
+#[derive(Default)]
+struct Sorted {
+    recs: Vec<Pending>,
+    colors: Vec<[u8; 4]>,
+}
+
 /// What one flush task owns: its first region's number, its regions, its
 /// sort buffer and its arena.
-type Owned<'a> = (
-    usize,
-    &'a mut [Region],
-    &'a mut Vec<Pending>,
-    &'a mut Vec<Cell>,
-);
+type Owned<'a> = (usize, &'a mut [Region], &'a mut Sorted, &'a mut Vec<Cell>);
 
 /// Pass 1 for point inputs, partitioned so that cell records are updated
 /// while they sit in cache.
@@ -1194,7 +1239,7 @@ type Owned<'a> = (
 /// batch by cell did not help, because a batch of ~170k points touches each
 /// cell less than once (docs/bench). Buffering across batches is what
 /// gathers several points per cell: each table run adds about `REGIONS x
-/// REGION_PENDING / cells` points per cell (4.6 at 225k cells). Two
+/// REGION_PENDING / cells` points per cell (9.3 at 225k cells). Two
 /// partitions of 32 instead of one of 1024: writing to 1024 streams at once
 /// cost more than the whole second partition (measured; the hardware tracks
 /// a few dozen write streams).
@@ -1231,7 +1276,7 @@ pub struct ParallelClusterer {
     /// Emptied parts, for the next spans.
     free: Arc<Mutex<Vec<SpanPart>>>,
     /// One counting-sort buffer per task.
-    sorted: Vec<Vec<Pending>>,
+    sorted: Vec<Sorted>,
     /// The cell records of each task's tables (see [`Table`]).
     arenas: Vec<Vec<Cell>>,
     max_cells: u64,
@@ -1266,7 +1311,10 @@ impl ParallelClusterer {
             // these, allocated before the first large free, are mappings
             // of their own that go back to the system when dropped.
             sorted: (0..tasks)
-                .map(|_| Vec::with_capacity(SORTED_RECORDS))
+                .map(|_| Sorted {
+                    recs: Vec::with_capacity(SORTED_RECORDS),
+                    colors: Vec::new(),
+                })
                 .collect(),
             // Reserved (not touched: no resident pages until used) for the
             // same reason: a mapping from the start grows by mremap, where
