@@ -623,7 +623,9 @@ impl<'a> Represented<'a> {
         )
     }
 
-    /// Writes the representative of each of `cells` (named by `keys`).
+    /// Writes the representative of each of `cells` (named by `keys`),
+    /// the quadrics minimised two at a time ([`Quadric::minimise_pair`]:
+    /// the same bits as one at a time).
     fn fill<'c>(
         self,
         kind: InputKind,
@@ -636,20 +638,22 @@ impl<'a> Represented<'a> {
             InputKind::Points => (PSEUDO_INVERSE_EPS, half),
             InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
         };
+        let mean = |cell: &Cell| {
+            let inv = 1.0 / cell.count.max(1) as f64;
+            [
+                cell.pos_sum[0] * inv,
+                cell.pos_sum[1] * inv,
+                cell.pos_sum[2] * inv,
+            ]
+        };
         let mut colors = self.colors.iter_mut();
         let outs = self
             .positions
             .iter_mut()
             .zip(self.normals.iter_mut())
             .zip(self.counts.iter_mut());
-        for ((cell, &key), ((position, normal), count)) in cells.zip(keys).zip(outs) {
-            let inv = 1.0 / cell.count.max(1) as f64;
-            let mean = [
-                cell.pos_sum[0] * inv,
-                cell.pos_sum[1] * inv,
-                cell.pos_sum[2] * inv,
-            ];
-            let x = cell.quadric.minimise_near_eps(mean, bound, eps);
+        let mut emit = |cell: &Cell, key: CellKey, x: [f64; 3], out: (_, &mut u64)| {
+            let ((position, normal), count): ((&mut [f32; 3], &mut [f32; 3]), _) = out;
             let c = grid.centre_local(Grid::unpack(key));
             *position = [
                 (c[0] + x[0]) as f32,
@@ -679,6 +683,27 @@ impl<'a> Represented<'a> {
                 *color = cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8);
             }
             *count = cell.count;
+        };
+        let mut it = cells.zip(keys).zip(outs);
+        loop {
+            match (it.next(), it.next()) {
+                (Some(((a, &ka), oa)), Some(((b, &kb), ob))) => {
+                    let [xa, xb] = Quadric::minimise_pair(
+                        [&a.quadric, &b.quadric],
+                        [mean(a), mean(b)],
+                        bound,
+                        eps,
+                    );
+                    emit(a, ka, xa, oa);
+                    emit(b, kb, xb, ob);
+                }
+                (Some(((a, &ka), oa)), None) => {
+                    let x = a.quadric.minimise_near_eps(mean(a), bound, eps);
+                    emit(a, ka, x, oa);
+                    break;
+                }
+                _ => break,
+            }
         }
     }
 }

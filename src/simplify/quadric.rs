@@ -99,7 +99,35 @@ impl Quadric {
     /// [`Quadric::minimise_near`] with eigenvalues below `eps` times the
     /// largest dropped.
     pub fn minimise_near_eps(&self, mean: [f64; 3], half: f64, eps: f64) -> [f64; 3] {
-        let (vals, vecs) = sym_eigen(self.a);
+        self.minimise_with(sym_eigen(self.a), mean, half, eps)
+    }
+
+    /// [`Quadric::minimise_near_eps`] of two quadrics at once, the same
+    /// bits as one at a time: their eigen-decompositions run interleaved
+    /// ([`sym_eigen_pair`]), two independent chains of dependent square
+    /// roots and divisions that the core overlaps.
+    pub fn minimise_pair(
+        q: [&Quadric; 2],
+        mean: [[f64; 3]; 2],
+        half: f64,
+        eps: f64,
+    ) -> [[f64; 3]; 2] {
+        let [e0, e1] = sym_eigen_pair([q[0].a, q[1].a]);
+        [
+            q[0].minimise_with(e0, mean[0], half, eps),
+            q[1].minimise_with(e1, mean[1], half, eps),
+        ]
+    }
+
+    /// The minimiser from the eigen-decomposition of `A`.
+    #[inline(always)]
+    fn minimise_with(
+        &self,
+        (vals, vecs): ([f64; 3], [[f64; 3]; 3]),
+        mean: [f64; 3],
+        half: f64,
+        eps: f64,
+    ) -> [f64; 3] {
         let largest = vals.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let mut x = mean;
         if largest > 0.0 && largest.is_finite() {
@@ -134,49 +162,113 @@ pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// sweeps reach f64 round-off for any 3x3 input. Returns the eigenvalues and
 /// the unit eigenvectors (rows), in no particular order.
 pub fn sym_eigen(p: [f64; 6]) -> ([f64; 3], [[f64; 3]; 3]) {
-    let mut m = [[p[0], p[1], p[2]], [p[1], p[3], p[4]], [p[2], p[4], p[5]]];
-    let mut v = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+    let mut j = Jacobi::new(p);
     for _sweep in 0..8 {
-        let off = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
-        let diag = m[0][0] * m[0][0] + m[1][1] * m[1][1] + m[2][2] * m[2][2];
-        if off <= 1e-30 * diag || off == 0.0 {
+        if j.converged() {
             break;
         }
-        for (pi, qi) in [(0usize, 1usize), (0, 2), (1, 2)] {
-            let apq = m[pi][qi];
-            if apq == 0.0 {
-                continue;
-            }
-            let theta = (m[qi][qi] - m[pi][pi]) / (2.0 * apq);
-            let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
-            let t = if theta == 0.0 { 1.0 } else { t };
-            let c = 1.0 / (t * t + 1.0).sqrt();
-            let s = t * c;
-            for row in m.iter_mut() {
-                let (mp, mq) = (row[pi], row[qi]);
-                row[pi] = c * mp - s * mq;
-                row[qi] = s * mp + c * mq;
-            }
-            for k in 0..3 {
-                let (mp, mq) = (m[pi][k], m[qi][k]);
-                m[pi][k] = c * mp - s * mq;
-                m[qi][k] = s * mp + c * mq;
-            }
-            for row in v.iter_mut() {
-                let (vp, vq) = (row[pi], row[qi]);
-                row[pi] = c * vp - s * vq;
-                row[qi] = s * vp + c * vq;
+        for (pi, qi) in PAIRS {
+            j.rotate(pi, qi);
+        }
+    }
+    j.result()
+}
+
+/// [`sym_eigen`] of two matrices, each through exactly the same operations
+/// as alone (a matrix stops rotating at the sweep where it alone would),
+/// interleaved rotation by rotation: one matrix's Jacobi is a chain of
+/// dependent square roots and divisions, which leaves the core idle
+/// between them, and a second, independent chain fills that time.
+pub fn sym_eigen_pair(p: [[f64; 6]; 2]) -> [([f64; 3], [[f64; 3]; 3]); 2] {
+    let mut j = p.map(Jacobi::new);
+    let mut live = [true; 2];
+    for _sweep in 0..8 {
+        for (j, live) in j.iter().zip(&mut live) {
+            *live = *live && !j.converged();
+        }
+        if live == [false; 2] {
+            break;
+        }
+        for (pi, qi) in PAIRS {
+            for (j, &live) in j.iter_mut().zip(&live) {
+                if live {
+                    j.rotate(pi, qi);
+                }
             }
         }
     }
-    let vals = [m[0][0], m[1][1], m[2][2]];
-    // Columns of `v` are the eigenvectors; return them as rows.
-    let vecs = [
-        [v[0][0], v[1][0], v[2][0]],
-        [v[0][1], v[1][1], v[2][1]],
-        [v[0][2], v[1][2], v[2][2]],
-    ];
-    (vals, vecs)
+    j.map(|j| j.result())
+}
+
+/// The rotation planes of one cyclic Jacobi sweep.
+const PAIRS: [(usize, usize); 3] = [(0, 1), (0, 2), (1, 2)];
+
+/// The state of [`sym_eigen`]: the matrix being diagonalised and the
+/// accumulated rotations.
+#[derive(Clone, Copy)]
+struct Jacobi {
+    m: [[f64; 3]; 3],
+    v: [[f64; 3]; 3],
+}
+
+impl Jacobi {
+    fn new(p: [f64; 6]) -> Self {
+        Jacobi {
+            m: [[p[0], p[1], p[2]], [p[1], p[3], p[4]], [p[2], p[4], p[5]]],
+            v: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        }
+    }
+
+    /// Off-diagonal mass at round-off: the sweeps stop.
+    #[inline(always)]
+    fn converged(&self) -> bool {
+        let m = &self.m;
+        let off = m[0][1] * m[0][1] + m[0][2] * m[0][2] + m[1][2] * m[1][2];
+        let diag = m[0][0] * m[0][0] + m[1][1] * m[1][1] + m[2][2] * m[2][2];
+        off <= 1e-30 * diag || off == 0.0
+    }
+
+    /// The rotation that zeroes `m[pi][qi]`.
+    #[inline(always)]
+    fn rotate(&mut self, pi: usize, qi: usize) {
+        let (m, v) = (&mut self.m, &mut self.v);
+        let apq = m[pi][qi];
+        if apq == 0.0 {
+            return;
+        }
+        let theta = (m[qi][qi] - m[pi][pi]) / (2.0 * apq);
+        let t = theta.signum() / (theta.abs() + (theta * theta + 1.0).sqrt());
+        let t = if theta == 0.0 { 1.0 } else { t };
+        let c = 1.0 / (t * t + 1.0).sqrt();
+        let s = t * c;
+        for row in m.iter_mut() {
+            let (mp, mq) = (row[pi], row[qi]);
+            row[pi] = c * mp - s * mq;
+            row[qi] = s * mp + c * mq;
+        }
+        for k in 0..3 {
+            let (mp, mq) = (m[pi][k], m[qi][k]);
+            m[pi][k] = c * mp - s * mq;
+            m[qi][k] = s * mp + c * mq;
+        }
+        for row in v.iter_mut() {
+            let (vp, vq) = (row[pi], row[qi]);
+            row[pi] = c * vp - s * vq;
+            row[qi] = s * vp + c * vq;
+        }
+    }
+
+    fn result(&self) -> ([f64; 3], [[f64; 3]; 3]) {
+        let (m, v) = (&self.m, &self.v);
+        let vals = [m[0][0], m[1][1], m[2][2]];
+        // Columns of `v` are the eigenvectors; return them as rows.
+        let vecs = [
+            [v[0][0], v[1][0], v[2][0]],
+            [v[0][1], v[1][1], v[2][1]],
+            [v[0][2], v[1][2], v[2][2]],
+        ];
+        (vals, vecs)
+    }
 }
 
 #[cfg(test)]
@@ -196,6 +288,29 @@ mod tests {
                     "{i}{j}: {r} vs {}",
                     full[i][j]
                 );
+            }
+        }
+    }
+
+    /// Two matrices decomposed together give each the bits it gets alone,
+    /// whichever converges first (a diagonal one at once, a dense one in
+    /// several sweeps).
+    #[test]
+    fn eigen_pair_is_eigen_alone() {
+        let ms = [
+            [4.0, 1.0, -2.0, 3.0, 0.5, 5.0],
+            [2.0, 0.0, 0.0, 1.0, 0.0, 7.0],
+            [1.0, 1.0, 1.0, 1.0, 1.0, 1.0],
+            [1e-9, 3e-10, -2e-10, 4e-9, 1e-10, 2e-9],
+        ];
+        let bits = |(vals, vecs): ([f64; 3], [[f64; 3]; 3])| {
+            (vals.map(f64::to_bits), vecs.map(|v| v.map(f64::to_bits)))
+        };
+        for a in ms {
+            for b in ms {
+                let [ea, eb] = sym_eigen_pair([a, b]);
+                assert_eq!(bits(ea), bits(sym_eigen(a)), "{a:?} beside {b:?}");
+                assert_eq!(bits(eb), bits(sym_eigen(b)), "{b:?} beside {a:?}");
             }
         }
     }
