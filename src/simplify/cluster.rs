@@ -14,9 +14,10 @@
 //! table grows, independent of the number of points. The partitioned
 //! [`ParallelClusterer`] (point inputs) adds a fixed
 //! [`pending_bytes`]`(window, span records, threads)` of points waiting for
-//! their cells (96 MiB with the pipeline's defaults on 2 threads; its
-//! spans are partitioned as they are decoded, so the pipeline holds no
-//! batches) and at most `1024 x 31` unused records in partly filled
+//! their cells (123 MiB with the pipeline's defaults on 2 threads, 4
+//! bytes more per record, 15 MiB, for coloured inputs; its spans are
+//! partitioned as they are decoded, so the pipeline holds no batches) and
+//! at most `1024 x 31` unused records in partly filled
 //! blocks (5.6 MiB). Mesh inputs add 16 bytes per input vertex (its cell
 //! index and its `f32` position, needed by the face quadrics because faces
 //! arrive after all vertices) and 16 bytes per surviving face (the
@@ -45,7 +46,7 @@ use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result};
 use crate::pipeline::{self, Parsed};
-use crate::scan::ply::binary::FixedPoints;
+use crate::scan::ply::binary::{Columns, FixedPoints, COLUMN_ROWS};
 use crate::scan::{Batch, ChunkSpan, FaceBatch, NormalSource, PointBatch, Rejects, ScanSource};
 use crate::simplify::quadric::{dot, Quadric, MESH_PSEUDO_INVERSE_EPS, PSEUDO_INVERSE_EPS};
 
@@ -211,9 +212,9 @@ pub struct Cell {
 impl Cell {
     /// Adds one point: its plane quadric (when `plane` and it has a normal;
     /// Lindstrom 2000 for points with normals), and its position, normal and
-    /// colour to the sums.
+    /// colour (`color`, when the record says it has one) to the sums.
     #[inline(always)]
-    fn add_point(&mut self, p: &Pending, plane: bool) {
+    fn add_point(&mut self, p: &Pending, color: [u8; 4], plane: bool) {
         let d = p.d.map(f64::from);
         self.count += 1;
         for a in 0..3 {
@@ -231,7 +232,7 @@ impl Cell {
         }
         if p.has_color() {
             for a in 0..4 {
-                self.color_sum[a] += p.color[a] as u64;
+                self.color_sum[a] += color[a] as u64;
             }
             self.color_count += 1;
         }
@@ -417,7 +418,8 @@ impl Clusterer {
                 continue;
             };
             cell.add_point(
-                &Pending::new(key, loc.offset(f, rel), normal, color),
+                &Pending::new(key, loc.offset(f, rel), normal, color.is_some()),
+                color.unwrap_or_default(),
                 point_quadrics,
             );
             if normal.is_some() {
@@ -564,64 +566,145 @@ fn representatives(
     any_color: bool,
 ) -> Clustering {
     let n = cells.len();
-    let mut positions = Vec::with_capacity(n);
-    let mut normals = Vec::with_capacity(n);
-    let mut colors = Vec::with_capacity(if any_color { n } else { 0 });
-    let half = 0.5 * grid.cell;
-    let (eps, bound) = match kind {
-        InputKind::Points => (PSEUDO_INVERSE_EPS, half),
-        InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
-    };
-    for (cell, &key) in cells.iter().zip(&keys) {
-        let inv = 1.0 / cell.count.max(1) as f64;
-        let mean = [
-            cell.pos_sum[0] * inv,
-            cell.pos_sum[1] * inv,
-            cell.pos_sum[2] * inv,
-        ];
-        let x = cell.quadric.minimise_near_eps(mean, bound, eps);
-        let c = grid.centre_local(Grid::unpack(key));
-        positions.push([
-            (c[0] + x[0]) as f32,
-            (c[1] + x[1]) as f32,
-            (c[2] + x[2]) as f32,
-        ]);
-        let ns = cell.normal_sum;
-        let len = dot(ns, ns).sqrt();
-        // A normal sum shorter than a tenth of its count means the
-        // cell's normals cancel (two sides of a thin wall): no normal.
-        let w = if kind == InputKind::Points {
-            cell.normal_count as f64
-        } else {
-            0.0
-        };
-        normals.push(if len > 0.0 && len >= 0.1 * w && len.is_finite() {
-            [
-                (ns[0] / len) as f32,
-                (ns[1] / len) as f32,
-                (ns[2] / len) as f32,
-            ]
-        } else {
-            [0.0; 3]
-        });
-        if any_color {
-            let cc = cell.color_count.max(1);
-            colors.push(cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8));
-        }
-    }
-    Clustering {
+    let mut out = Clustering {
         grid,
         kind,
         keys,
-        positions,
-        normals,
-        colors,
-        counts: cells.iter().map(|c| c.count).collect(),
+        positions: vec![[0.0; 3]; n],
+        normals: vec![[0.0; 3]; n],
+        colors: vec![[0; 4]; if any_color { n } else { 0 }],
+        counts: vec![0; n],
         faces: Vec::new(),
         stats: ClusterStats {
             cells: n as u64,
             ..Default::default()
         },
+    };
+    let to = Represented {
+        positions: &mut out.positions,
+        normals: &mut out.normals,
+        colors: &mut out.colors,
+        counts: &mut out.counts,
+    };
+    to.fill(kind, grid, cells.iter(), &out.keys);
+    out
+}
+
+/// Where [`Represented::fill`] writes the representatives of a run of
+/// cells: slices of a [`Clustering`]'s vectors, `colors` empty when no
+/// cell has a colour.
+struct Represented<'a> {
+    positions: &'a mut [[f32; 3]],
+    normals: &'a mut [[f32; 3]],
+    colors: &'a mut [[u8; 4]],
+    counts: &'a mut [u64],
+}
+
+impl<'a> Represented<'a> {
+    /// The first `n` cells' slices, and the rest.
+    fn split(self, n: usize) -> (Represented<'a>, Represented<'a>) {
+        let (p, p2) = self.positions.split_at_mut(n.min(self.positions.len()));
+        let (m, m2) = self.normals.split_at_mut(n.min(self.normals.len()));
+        let (c, c2) = self.colors.split_at_mut(n.min(self.colors.len()));
+        let (k, k2) = self.counts.split_at_mut(n.min(self.counts.len()));
+        (
+            Represented {
+                positions: p,
+                normals: m,
+                colors: c,
+                counts: k,
+            },
+            Represented {
+                positions: p2,
+                normals: m2,
+                colors: c2,
+                counts: k2,
+            },
+        )
+    }
+
+    /// Writes the representative of each of `cells` (named by `keys`),
+    /// the quadrics minimised two at a time ([`Quadric::minimise_pair`]:
+    /// the same bits as one at a time).
+    fn fill<'c>(
+        self,
+        kind: InputKind,
+        grid: Grid,
+        cells: impl Iterator<Item = &'c Cell>,
+        keys: &[CellKey],
+    ) {
+        let half = 0.5 * grid.cell;
+        let (eps, bound) = match kind {
+            InputKind::Points => (PSEUDO_INVERSE_EPS, half),
+            InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
+        };
+        let mean = |cell: &Cell| {
+            let inv = 1.0 / cell.count.max(1) as f64;
+            [
+                cell.pos_sum[0] * inv,
+                cell.pos_sum[1] * inv,
+                cell.pos_sum[2] * inv,
+            ]
+        };
+        let mut colors = self.colors.iter_mut();
+        let outs = self
+            .positions
+            .iter_mut()
+            .zip(self.normals.iter_mut())
+            .zip(self.counts.iter_mut());
+        let mut emit = |cell: &Cell, key: CellKey, x: [f64; 3], out: (_, &mut u64)| {
+            let ((position, normal), count): ((&mut [f32; 3], &mut [f32; 3]), _) = out;
+            let c = grid.centre_local(Grid::unpack(key));
+            *position = [
+                (c[0] + x[0]) as f32,
+                (c[1] + x[1]) as f32,
+                (c[2] + x[2]) as f32,
+            ];
+            let ns = cell.normal_sum;
+            let len = dot(ns, ns).sqrt();
+            // A normal sum shorter than a tenth of its count means the
+            // cell's normals cancel (two sides of a thin wall): no normal.
+            let w = if kind == InputKind::Points {
+                cell.normal_count as f64
+            } else {
+                0.0
+            };
+            *normal = if len > 0.0 && len >= 0.1 * w && len.is_finite() {
+                [
+                    (ns[0] / len) as f32,
+                    (ns[1] / len) as f32,
+                    (ns[2] / len) as f32,
+                ]
+            } else {
+                [0.0; 3]
+            };
+            if let Some(color) = colors.next() {
+                let cc = cell.color_count.max(1);
+                *color = cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8);
+            }
+            *count = cell.count;
+        };
+        let mut it = cells.zip(keys).zip(outs);
+        loop {
+            match (it.next(), it.next()) {
+                (Some(((a, &ka), oa)), Some(((b, &kb), ob))) => {
+                    let [xa, xb] = Quadric::minimise_pair(
+                        [&a.quadric, &b.quadric],
+                        [mean(a), mean(b)],
+                        bound,
+                        eps,
+                    );
+                    emit(a, ka, xa, oa);
+                    emit(b, kb, xb, ob);
+                }
+                (Some(((a, &ka), oa)), None) => {
+                    let x = a.quadric.minimise_near_eps(mean(a), bound, eps);
+                    emit(a, ka, x, oa);
+                    break;
+                }
+                _ => break,
+            }
+        }
     }
 }
 
@@ -637,8 +720,12 @@ const TABLE_BITS: u32 = TABLES.trailing_zeros();
 /// Points a region collects, on average, before it adds them to its
 /// tables: every region is flushed once [`FLUSH_RECORDS`] points wait in
 /// all. Each table run then adds `REGIONS x REGION_PENDING / cells` points
-/// per cell on average; 32k gives 4.6 at the statue's 225k cells.
-pub const REGION_PENDING: usize = 32 << 10;
+/// per cell on average; 64k gives 9.3 at the statue's 225k cells. Each
+/// flush also walks every table's cells once (see [`Table::add`]), so
+/// fewer, larger flushes walk less per point: 64k took 8-10% less CPU per
+/// point than 32k on the 20M-point statue (2-core VM, docs/bench), 128k
+/// no less than 64k for 80 MiB more of parts.
+pub const REGION_PENDING: usize = 64 << 10;
 
 /// Points waiting in all regions that trigger a flush of every region.
 pub const FLUSH_RECORDS: usize = REGIONS * REGION_PENDING;
@@ -669,9 +756,11 @@ pub const fn part_records(span_records: usize) -> usize {
 /// Bytes of [`ParallelClusterer::stream`] that do not depend on the
 /// number of cells: the span parts ([`stream_parts`] x [`part_records`] x
 /// [`PENDING_BYTES`]) and one counting-sort buffer per task. Independent of
-/// the number of points: 96 MiB with the pipeline's defaults on 2 tasks
-/// (window 6, 4 MiB spans of 24-byte records). Outside the pass, this
-/// replaces the pipeline's batches, which the fused reader never makes.
+/// the number of points: 123 MiB with the pipeline's defaults on 2 tasks
+/// (window 6, 4 MiB spans of 24-byte records); coloured inputs add 4 bytes
+/// per record (their colours, see [`Inbox`]), grown as they come. Outside
+/// the pass, this replaces the pipeline's batches, which the fused reader
+/// never makes.
 pub const fn pending_bytes(window: usize, span_records: usize, tasks: usize) -> usize {
     (stream_parts(window, span_records) * part_records(span_records) + tasks * SORTED_RECORDS)
         * PENDING_BYTES
@@ -697,42 +786,41 @@ fn table_of(key: CellKey, bits: u32) -> usize {
 }
 
 /// One point on its way to its cell: exactly what [`Cell::add_point`]
-/// reads, so that a point adds the same numbers whether it is added at once
-/// ([`Clusterer`]) or later from a region's pending records. 36 bytes.
+/// reads (with the colour, kept beside it: see [`Inbox`]), so that a point
+/// adds the same numbers whether it is added at once ([`Clusterer`]) or
+/// later from a region's pending records. 32 bytes: two to a cache line.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Pending {
     /// The cell's key, low and high halves; bit 63 (unused by keys) set
-    /// when `color` is valid.
+    /// when the point has a colour.
     key: [u32; 2],
     /// Position relative to the cell's centre, rounded to `f32` (within
     /// `2^-25` cell: the offset is at most half a cell) by both clusterers,
     /// so that they stay bit-identical. The sums stay `f64` (see the module
-    /// documentation). Records of 36 bytes instead of 48 (`f64`) cut the
-    /// memory traffic of the partition, which writes every record once and
-    /// reads it back once, by a quarter (docs/bench, the fused reader's
-    /// section); an earlier version with the same rounding moved 273 of the
+    /// documentation). Records of 36 bytes (now 32, the colour apart)
+    /// instead of 48 (`f64`) cut the memory traffic of the partition, which
+    /// writes every record once and reads it back once, by a quarter
+    /// (docs/bench, the fused reader's section); an earlier version with the same rounding moved 273 of the
     /// statue's 182k mesh vertices by more than 1e-5 cell (the
     /// triangulation's choices; the same 11 beyond 1e-3 as the `f64` one).
     d: [f32; 3],
     /// The unit normal, or zero when the point has none (the readers flag
     /// zero normals [`NormalSource::None`], so no unit normal reads as zero).
     normal: [f32; 3],
-    color: [u8; 4],
 }
 
 const COLOR_BIT: u64 = 1 << 63;
 
 impl Pending {
     #[inline(always)]
-    fn new(key: CellKey, d: [f64; 3], normal: Option<[f32; 3]>, color: Option<[u8; 4]>) -> Self {
+    fn new(key: CellKey, d: [f64; 3], normal: Option<[f32; 3]>, color: bool) -> Self {
         Pending {
             key: {
-                let k = key | if color.is_some() { COLOR_BIT } else { 0 };
+                let k = key | if color { COLOR_BIT } else { 0 };
                 [k as u32, (k >> 32) as u32]
             },
             d: d.map(|x| x as f32),
             normal: normal.unwrap_or_default(),
-            color: color.unwrap_or_default(),
         }
     }
 
@@ -849,13 +937,12 @@ impl Table {
         (0..self.len()).filter_map(move |i| arena.get(self.at(i)))
     }
 
-    /// Adds `points` to their cells, in order.
-    fn add(&mut self, points: &[Pending], arena: &mut Vec<Cell>) {
-        // Read the records front to back first: a walk that the hardware
-        // prefetcher streams, where the points below visit them in random
-        // order, one cache miss at a time (measured: 6-10% of pass 1 less).
-        // Every field read is within 64 bytes of the last, so every cache
-        // line of the records is touched.
+    /// Reads the table's records front to back: a walk that the hardware
+    /// prefetcher streams, where the points visit them in random order,
+    /// one cache miss at a time (measured: 6-10% of pass 1 less).
+    /// Every field read is within 64 bytes of the last, so every cache
+    /// line of the records is touched.
+    fn touch(&self, arena: &[Cell]) {
         let touch = self.blocks.iter().fold(0u64, |s, &b| {
             let block = arena.get(b as usize * BLOCK..(b as usize + 1) * BLOCK);
             block.unwrap_or_default().iter().fold(s, |s, c| {
@@ -869,10 +956,16 @@ impl Table {
         std::hint::black_box(touch);
         std::hint::black_box(self.slots.iter().step_by(16).fold(0u32, |s, &i| s ^ i));
         std::hint::black_box(self.keys.iter().step_by(8).fold(0u64, |s, &k| s ^ k));
-        for p in points {
+    }
+
+    /// Adds `points` to their cells, in order; `colors` is empty when no
+    /// point has a colour, else parallel to `points`.
+    fn add(&mut self, points: &[Pending], colors: &[[u8; 4]], arena: &mut Vec<Cell>) {
+        self.touch(arena);
+        for (j, p) in points.iter().enumerate() {
             let i = self.index(p.key(), arena);
             if let Some(cell) = arena.get_mut(i) {
-                cell.add_point(p, true);
+                cell.add_point(p, colors.get(j).copied().unwrap_or_default(), true);
             }
         }
     }
@@ -882,6 +975,11 @@ impl Table {
 /// how many go to each of the region's tables.
 struct Inbox {
     recs: Vec<Pending>,
+    /// The records' colours: empty while no record has one (colourless
+    /// inputs never fill it), else one per record (zero for the records
+    /// without). Kept apart so that the records of colourless points, the
+    /// common input, are 32 bytes instead of 36.
+    colors: Vec<[u8; 4]>,
     counts: [u32; TABLES],
 }
 
@@ -903,6 +1001,7 @@ impl SpanPart {
             regions: (0..REGIONS)
                 .map(|_| Inbox {
                     recs: Vec::with_capacity(each),
+                    colors: Vec::new(),
                     counts: [0; TABLES],
                 })
                 .collect(),
@@ -914,6 +1013,7 @@ impl SpanPart {
     fn clear(&mut self) {
         for r in &mut self.regions {
             r.recs.clear();
+            r.colors.clear();
             r.counts = [0; TABLES];
         }
         self.points = 0;
@@ -942,9 +1042,20 @@ impl SpanPart {
         };
         let normal = normal.filter(|n| *n != [0.0; 3]);
         self.with_normals += normal.is_some() as u64;
-        inbox
-            .recs
-            .push(Pending::new(key, loc.offset(f, rel), normal, color));
+        match color {
+            Some(c) => {
+                inbox.colors.resize(inbox.recs.len(), [0; 4]);
+                inbox.colors.push(c);
+            }
+            None if !inbox.colors.is_empty() => inbox.colors.push([0; 4]),
+            None => {}
+        }
+        inbox.recs.push(Pending::new(
+            key,
+            loc.offset(f, rel),
+            normal,
+            color.is_some(),
+        ));
         if let Some(c) = inbox.counts.get_mut(table_of(key, REGION_BITS)) {
             *c += 1;
         }
@@ -974,9 +1085,13 @@ impl SpanPart {
 
     /// Partitions a span of fixed-size binary records as it decodes them:
     /// the same points as [`SpanPart::fill_batch`] of the span's parsed
-    /// batch, without the batch.
+    /// batch, without the batch; by columns where the layout has them
+    /// ([`FixedPoints::decode_columns`]).
     fn fill_fixed(&mut self, loc: &Locator, span: &FixedPoints) -> Result<()> {
         let (mut rejects, mut first) = (Rejects::default(), None);
+        if span.decode_columns(&mut rejects, &mut first, |c| self.push_columns(loc, c))? {
+            return Ok(());
+        }
         // Inlined into each of the decoder's four loops: called through
         // a record on the stack instead, the load of the record stalled on
         // its stores (40% of the pass in `perf`).
@@ -986,6 +1101,65 @@ impl SpanPart {
             #[inline(always)]
             |q| self.push(loc, q.position, q.normal, q.color),
         )
+    }
+
+    /// [`SpanPart::push`] of each row of `c`, in order: the cell
+    /// coordinates, keys and offsets computed first as loops over the
+    /// columns (packed SSE2, see [`floor_in_range`] and [`axis_bits`]),
+    /// then the records appended. The same arithmetic as
+    /// [`Locator::locate`] and [`Locator::offset`], so the same records.
+    fn push_columns(&mut self, loc: &Locator, c: &Columns) -> Result<()> {
+        let n = c.len.min(COLUMN_ROWS);
+        let (o, inv, h, half) = (loc.grid.origin, loc.inv, loc.grid.cell, loc.half);
+        let range = AXIS_HALF_RANGE as f64;
+        let mut key = [0u64; COLUMN_ROWS];
+        let mut d = [[0.0f32; COLUMN_ROWS]; 3];
+        let mut outside = 0usize;
+        for a in 0..3 {
+            let shift = (2 - a as u32) * AXIS_BITS;
+            let (p, d) = (&c.position[a][..n], &mut d[a][..n]);
+            for ((&p, d), key) in p.iter().zip(d).zip(&mut key[..n]) {
+                let rel = p - o[a];
+                let s = rel * inv;
+                outside += !(s >= -range && s < range) as usize;
+                let f = floor_in_range(s);
+                *d = (rel - (f + 0.5) * h).clamp(-half, half) as f32;
+                *key |= axis_bits(f) << shift;
+            }
+        }
+        if outside > 0 {
+            // Let `push` name the first point outside the key range.
+            for k in 0..n {
+                let p = [0, 1, 2].map(|a| c.position[a][k]);
+                let normal = [0, 1, 2].map(|a| c.normal[a][k]);
+                self.push(loc, p, Some(normal), None)?;
+            }
+            return Ok(());
+        }
+        let mut with_normals = 0;
+        for k in 0..n {
+            let key = key[k];
+            let normal = [c.normal[0][k], c.normal[1][k], c.normal[2][k]];
+            let has_normal = normal != [0.0; 3];
+            with_normals += has_normal as u64;
+            let Some(inbox) = self.regions.get_mut(region_of(key, REGION_BITS)) else {
+                continue;
+            };
+            inbox.recs.push(Pending {
+                key: [key as u32, (key >> 32) as u32],
+                d: [d[0][k], d[1][k], d[2][k]],
+                normal: if has_normal { normal } else { [0.0; 3] },
+            });
+            if !inbox.colors.is_empty() {
+                inbox.colors.push([0; 4]);
+            }
+            if let Some(c) = inbox.counts.get_mut(table_of(key, REGION_BITS)) {
+                *c += 1;
+            }
+        }
+        self.with_normals += with_normals;
+        self.points += n as u64;
+        Ok(())
     }
 }
 
@@ -1010,7 +1184,7 @@ fn flush_region(
     region: &mut Region,
     r: usize,
     parts: &[SpanPart],
-    sorted: &mut Vec<Pending>,
+    sorted: &mut Sorted,
     arena: &mut Vec<Cell>,
 ) {
     let inboxes = || parts.iter().filter_map(|p| p.regions.get(r));
@@ -1027,14 +1201,23 @@ fn flush_region(
     }
     // Every slot below `sum` is written below; stale records above it are
     // never read.
-    if sorted.len() < sum {
-        sorted.resize(sum, Pending::default());
+    if sorted.recs.len() < sum {
+        sorted.recs.resize(sum, Pending::default());
+    }
+    let coloured = inboxes().any(|b| !b.colors.is_empty());
+    if coloured && sorted.colors.len() < sum {
+        sorted.colors.resize(sum, [0; 4]);
     }
     for b in inboxes() {
-        for p in &b.recs {
+        for (j, p) in b.recs.iter().enumerate() {
             if let Some(i) = at.get_mut(table_of(p.key(), REGION_BITS)) {
-                if let Some(slot) = sorted.get_mut(*i) {
+                if let Some(slot) = sorted.recs.get_mut(*i) {
                     *slot = *p;
+                }
+                if coloured {
+                    if let Some(slot) = sorted.colors.get_mut(*i) {
+                        *slot = b.colors.get(j).copied().unwrap_or_default();
+                    }
                 }
                 *i += 1;
             }
@@ -1042,19 +1225,27 @@ fn flush_region(
     }
     let mut start = 0;
     for (table, &end) in region.tables.iter_mut().zip(&at) {
-        table.add(sorted.get(start..end).unwrap_or_default(), arena);
+        let points = sorted.recs.get(start..end).unwrap_or_default();
+        let colors = match coloured {
+            true => sorted.colors.get(start..end).unwrap_or_default(),
+            false => &[],
+        };
+        table.add(points, colors, arena);
         start = end;
     }
 }
 
+/// A flush task's counting-sort buffer: records and, for coloured inputs,
+/// their colours (see [`Inbox`]).
+#[derive(Default)]
+struct Sorted {
+    recs: Vec<Pending>,
+    colors: Vec<[u8; 4]>,
+}
+
 /// What one flush task owns: its first region's number, its regions, its
 /// sort buffer and its arena.
-type Owned<'a> = (
-    usize,
-    &'a mut [Region],
-    &'a mut Vec<Pending>,
-    &'a mut Vec<Cell>,
-);
+type Owned<'a> = (usize, &'a mut [Region], &'a mut Sorted, &'a mut Vec<Cell>);
 
 /// Pass 1 for point inputs, partitioned so that cell records are updated
 /// while they sit in cache.
@@ -1073,7 +1264,7 @@ type Owned<'a> = (
 /// batch by cell did not help, because a batch of ~170k points touches each
 /// cell less than once (docs/bench). Buffering across batches is what
 /// gathers several points per cell: each table run adds about `REGIONS x
-/// REGION_PENDING / cells` points per cell (4.6 at 225k cells). Two
+/// REGION_PENDING / cells` points per cell (9.3 at 225k cells). Two
 /// partitions of 32 instead of one of 1024: writing to 1024 streams at once
 /// cost more than the whole second partition (measured; the hardware tracks
 /// a few dozen write streams).
@@ -1110,7 +1301,7 @@ pub struct ParallelClusterer {
     /// Emptied parts, for the next spans.
     free: Arc<Mutex<Vec<SpanPart>>>,
     /// One counting-sort buffer per task.
-    sorted: Vec<Vec<Pending>>,
+    sorted: Vec<Sorted>,
     /// The cell records of each task's tables (see [`Table`]).
     arenas: Vec<Vec<Cell>>,
     max_cells: u64,
@@ -1145,7 +1336,10 @@ impl ParallelClusterer {
             // these, allocated before the first large free, are mappings
             // of their own that go back to the system when dropped.
             sorted: (0..tasks)
-                .map(|_| Vec::with_capacity(SORTED_RECORDS))
+                .map(|_| Sorted {
+                    recs: Vec::with_capacity(SORTED_RECORDS),
+                    colors: Vec::new(),
+                })
                 .collect(),
             // Reserved (not touched: no resident pages until used) for the
             // same reason: a mapping from the start grows by mremap, where
@@ -1306,7 +1500,7 @@ impl ParallelClusterer {
     }
 
     /// Adds the pending points and computes the representatives, table by
-    /// table on the rayon pool.
+    /// table on the rayon pool, straight into the output's vectors.
     pub fn finish(mut self) -> Result<Clustering> {
         use rayon::prelude::*;
         let Some(grid) = self.grid else {
@@ -1316,8 +1510,12 @@ impl ParallelClusterer {
         };
         self.flush();
         self.check_cells()?;
-        drop(std::mem::take(&mut self.free));
-        drop(std::mem::take(&mut self.sorted));
+        // Unmapping the span parts (~100 MiB) is kernel work on one
+        // thread: done beside the representatives, not before them.
+        let spare = (
+            std::mem::take(&mut self.free),
+            std::mem::take(&mut self.sorted),
+        );
         let any_color = self
             .arenas
             .iter()
@@ -1333,35 +1531,46 @@ impl ParallelClusterer {
                 region.tables.into_iter().map(move |t| (owner, t))
             })
             .collect();
-        let arenas = &self.arenas;
-        let parts: Vec<Clustering> = tables
-            .into_par_iter()
-            .map(|(owner, t)| {
-                let arena = arenas.get(owner).map_or(&[][..], |a| &a[..]);
-                let cells: Vec<Cell> = t.cells(arena).copied().collect();
-                representatives(InputKind::Points, grid, &cells, t.keys, any_color)
-            })
-            .collect();
-        let mut out = representatives(InputKind::Points, grid, &[], Vec::new(), any_color);
-        let n: usize = parts.iter().map(|p| p.positions.len()).sum();
-        out.keys.reserve_exact(n);
-        out.positions.reserve_exact(n);
-        out.normals.reserve_exact(n);
-        out.counts.reserve_exact(n);
-        if any_color {
-            out.colors.reserve_exact(n);
-        }
-        for p in parts {
-            out.keys.extend(p.keys);
-            out.positions.extend(p.positions);
-            out.normals.extend(p.normals);
-            out.colors.extend(p.colors);
-            out.counts.extend(p.counts);
-        }
-        out.stats = ClusterStats {
-            cells: n as u64,
-            ..self.stats
+        let cells: usize = tables.iter().map(|(_, t)| t.len()).sum();
+        let mut out = Clustering {
+            grid,
+            kind: InputKind::Points,
+            keys: Vec::with_capacity(cells),
+            positions: vec![[0.0; 3]; cells],
+            normals: vec![[0.0; 3]; cells],
+            colors: vec![[0; 4]; if any_color { cells } else { 0 }],
+            counts: vec![0; cells],
+            faces: Vec::new(),
+            stats: ClusterStats {
+                cells: cells as u64,
+                ..self.stats
+            },
         };
+        let mut rest = Represented {
+            positions: &mut out.positions,
+            normals: &mut out.normals,
+            colors: &mut out.colors,
+            counts: &mut out.counts,
+        };
+        let mut jobs = Vec::with_capacity(tables.len());
+        for (owner, t) in &tables {
+            let (mine, others) = rest.split(t.len());
+            rest = others;
+            jobs.push((*owner, t, mine));
+        }
+        let arenas = &self.arenas;
+        rayon::join(
+            move || drop(spare),
+            move || {
+                jobs.into_par_iter().for_each(|(owner, t, to)| {
+                    let arena = arenas.get(owner).map_or(&[][..], |a| &a[..]);
+                    to.fill(InputKind::Points, grid, t.cells(arena), &t.keys);
+                })
+            },
+        );
+        for (_, t) in tables {
+            out.keys.extend(t.keys);
+        }
         Ok(out)
     }
 }
@@ -1445,17 +1654,34 @@ impl Locator {
     }
 }
 
-/// `x.floor()` for `|x| <= 2^52`, by truncation: the x86-64 baseline has
-/// no rounding instruction (SSE4.1), so `f64::floor` is a libm call, and
-/// it was 12% of pass 1 (perf, 20M-point statue).
+/// `x.floor()` for `|x| < 2^51`, by rounding to the nearest integer with
+/// the `1.5 x 2^52` constant (whose ulp is 1) and stepping down where that
+/// rounded up: exact, and `+0.0` for every zero result, as the `floor` of
+/// truncation it replaces (`x as i64 as f64`). Neither `f64::floor` (a
+/// libm call without SSE4.1, 12% of pass 1 in `perf`) nor the truncation
+/// (no packed `f64 -> i64` conversion before AVX-512) vectorises on the
+/// x86-64 baseline; these adds and compares do, two rows per SSE2
+/// instruction.
 #[inline(always)]
 fn floor_in_range(x: f64) -> f64 {
-    let t = x as i64 as f64;
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    let t = (x + ROUND) - ROUND;
     if t > x {
         t - 1.0
     } else {
         t
     }
+}
+
+/// The 21 key bits of a cell coordinate `f` (an integer in
+/// `[-AXIS_HALF_RANGE, AXIS_HALF_RANGE)`): `f + AXIS_HALF_RANGE` sits in
+/// the low mantissa bits of `f + AXIS_HALF_RANGE + 2^52`, exactly; the same
+/// bits as [`Grid::pack`] takes from `f as i64`, without the conversion
+/// (see [`floor_in_range`]).
+#[inline(always)]
+fn axis_bits(f: f64) -> u64 {
+    const BIAS: f64 = (AXIS_HALF_RANGE as f64) + 4_503_599_627_370_496.0;
+    (f + BIAS).to_bits() & ((1u64 << AXIS_BITS) - 1)
 }
 
 /// Point `i`'s normal, when the batch has normals and this point has a
@@ -1549,4 +1775,36 @@ pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
         a[2] * b[0] - a[0] * b[2],
         a[0] * b[1] - a[1] * b[0],
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `floor_in_range` is `floor` bit for bit (zero results `+0.0`, as
+    /// the truncation it replaced gave) over the key range, at the values
+    /// where rounding to nearest and flooring part: integers, halves, and
+    /// one ulp either side of them; and `axis_bits` of the result is the
+    /// field `Grid::pack` takes from `as i64`.
+    #[test]
+    fn floor_in_range_is_floor_and_axis_bits_is_pack() {
+        let range = AXIS_HALF_RANGE as f64;
+        let mut xs = vec![0.0, -0.0, range - 0.5, -range, range - f64::EPSILON * range];
+        for i in -2000i64..2000 {
+            for base in [i as f64, i as f64 + 0.5, i as f64 * 523.25 + 0.5] {
+                xs.extend([base, base.next_up(), base.next_down()]);
+            }
+        }
+        for x in xs.into_iter().filter(|x| (-range..range).contains(x)) {
+            let f = floor_in_range(x);
+            let want = if x.floor() == 0.0 { 0.0 } else { x.floor() };
+            assert_eq!(f.to_bits(), want.to_bits(), "floor({x:e})");
+            let k = [f as i64, 0, 0];
+            assert_eq!(
+                axis_bits(f) << (2 * AXIS_BITS),
+                Grid::pack(k) & !((1 << (2 * AXIS_BITS)) - 1),
+                "{x:e}"
+            );
+        }
+    }
 }
