@@ -27,6 +27,9 @@ use std::collections::HashMap;
 use std::hash::BuildHasherDefault;
 use std::sync::atomic::{AtomicU32, Ordering};
 
+/// Points per parallel task of [`QualityAccumulator::add`].
+const CHUNK: usize = 4096;
+
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -203,14 +206,17 @@ impl<'a> QualityAccumulator<'a> {
         let o = self.mesh.origin;
         let has_n = batch.has_normals() && batch.normal_source.len() == batch.len();
         let this = &*self;
-        let s = batch
+        // Sums per fixed chunk, added in chunk order: the floating-point
+        // totals are then the same on every run, whatever the threads.
+        let parts: Vec<Sums> = batch
             .positions
-            .par_iter()
+            .par_chunks(CHUNK)
             .enumerate()
-            .with_min_len(4096)
-            .fold(
-                || (Sums::default(), Vec::new()),
-                |(mut s, mut hits), (i, p)| {
+            .map(|(c, chunk)| {
+                let mut s = Sums::default();
+                let mut hits = Vec::new();
+                for (j, p) in chunk.iter().enumerate() {
+                    let i = c * CHUNK + j;
                     let q = [
                         (p[0] - o[0]) as f32,
                         (p[1] - o[1]) as f32,
@@ -219,21 +225,26 @@ impl<'a> QualityAccumulator<'a> {
                     s.points += 1;
                     let Some(hit) = this.bvh.nearest(q, f32::INFINITY) else {
                         s.beyond += 1;
-                        return (s, hits);
+                        continue;
                     };
                     let d = (hit.dist2 as f64).sqrt();
                     s.dist_sum += d;
                     s.dist_max = s.dist_max.max(d);
                     if d > h as f64 {
                         s.beyond += 1;
-                        return (s, hits);
+                        continue;
                     }
                     let tn = this
                         .tri_normals
                         .get(hit.tri as usize)
                         .copied()
                         .unwrap_or_default();
-                    if has_n && batch.normal_source[i] != NormalSource::None {
+                    if has_n
+                        && batch
+                            .normal_source
+                            .get(i)
+                            .is_some_and(|&n| n != NormalSource::None)
+                    {
                         let agree = dot3(batch.normals[i], tn) >= 0.0;
                         let c = if agree { &this.agree } else { &this.disagree };
                         if let Some(c) = c.get(hit.tri as usize) {
@@ -246,11 +257,11 @@ impl<'a> QualityAccumulator<'a> {
                             s.overlap += 1;
                         }
                     }
-                    (s, hits)
-                },
-            )
-            .map(|(s, _)| s)
-            .reduce(Sums::default, Sums::add);
+                }
+                s
+            })
+            .collect();
+        let s = parts.into_iter().fold(Sums::default(), Sums::add);
         self.sums = self.sums.add(s);
     }
 
