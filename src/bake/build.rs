@@ -411,9 +411,9 @@ const BUCKET_POINTS: usize = 16384;
 /// the bake may take beside its tiles).
 const ROUTER_BYTES_MIN: u64 = 128 << 20;
 /// The most: more points a triangle each time a bucket is located cost
-/// less (measured on the 20M-point statue: 384 MiB, 46 points a
-/// triangle, took 326/338 CPU-ns a point against 369/365 with 128 MiB,
-/// 23 a triangle).
+/// less (measured on the 20M-point statue, 364k triangles: 512-triangle
+/// buckets, 32 points a triangle in 178 MiB, took 326/338 CPU-ns a point
+/// against 369/365 with 128 MiB, 712-triangle buckets, 23 a triangle).
 const ROUTER_BYTES_MAX: u64 = 384 << 20;
 
 /// Bytes the routing buckets may hold for tiles of `tile_bytes` (see
