@@ -66,7 +66,7 @@ struct Tri {
 }
 
 /// The answer for one point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Location {
     pub tri: u32,
     /// Squared distance from the point to the triangle.
@@ -561,11 +561,11 @@ impl Locator {
         // candidate can matter), then, lane by lane for the few that can,
         // the exact distance (Ericson's closest point) of those outside
         // their triangle whose bound beats the best so far.
-        let mut kept = [(EMPTY_LOCATION, false); MAX_KEPT];
+        // The seam candidates, in the batch's buffer (reused, not
+        // initialised per query).
         let mut n_kept = 0;
         let mut best_d2 = self.max_dist2;
         let mut best: Option<Location> = None;
-        let mut lanes = Lanes::default();
         let mut base = 0;
         while base < near.len() {
             // Everything from `base` on is at least this far.
@@ -579,8 +579,9 @@ impl Locator {
             let Some(block) = b.blocks.get(base / LANES) else {
                 break;
             };
+            let (lanes, kept) = (&mut b.lanes, &mut b.kept);
             base += LANES;
-            let (mut mask, seams, near_block) = self.block_test(block, &query, best_d2, &mut lanes);
+            let (mut mask, seams, near_block) = self.block_test(block, &query, best_d2, lanes);
             near_any |= near_block;
             while mask != 0 {
                 let i = mask.trailing_zeros() as usize;
@@ -605,16 +606,20 @@ impl Locator {
                     best_d2 = l.dist2;
                     best = Some(l);
                 }
-                let seam = seams & (1 << i) != 0;
+                // Only seam targets are kept: the nearest is tracked
+                // apart, and nothing else is answered.
+                if seams & (1 << i) == 0 {
+                    continue;
+                }
                 if n_kept < MAX_KEPT {
-                    kept[n_kept] = (l, seam);
+                    kept[n_kept] = l;
                     n_kept += 1;
                 } else if let Some(worst) = kept
                     .iter_mut()
-                    .max_by(|a, b| a.0.dist2.total_cmp(&b.0.dist2))
-                    .filter(|w| w.0.dist2 > l.dist2)
+                    .max_by(|a, b| a.dist2.total_cmp(&b.dist2))
+                    .filter(|w| w.dist2 > l.dist2)
                 {
-                    *worst = (l, seam);
+                    *worst = l;
                 }
             }
         }
@@ -630,12 +635,8 @@ impl Locator {
         // A seam target lies on the same surface as the point's own
         // triangle: about as near. A layer stacked within the reach (a
         // fold facing the same way) is farther by its separation.
-        for (l, seam) in &kept[..n_kept] {
-            if *seam
-                && l.tri != own.tri
-                && out.seam_count < MAX_SEAMS
-                && l.dist2 <= own.dist2 + slack
-            {
+        for l in &b.kept[..n_kept] {
+            if l.tri != own.tri && out.seam_count < MAX_SEAMS && l.dist2 <= own.dist2 + slack {
                 out.seams[out.seam_count] = *l;
                 out.seam_count += 1;
             }
@@ -683,7 +684,7 @@ struct Query {
 }
 
 /// The lane-parallel stage's results for one [`Block`].
-#[derive(Default)]
+#[derive(Debug, Default)]
 struct Lanes {
     h: [f32; LANES],
     u: [f32; LANES],
@@ -788,6 +789,10 @@ struct CellBatch {
     /// [`LANES`]).
     loaded: usize,
     blocks: Vec<Block>,
+    /// Scratch of one query: a block's lane results, and its seam
+    /// candidates.
+    lanes: Lanes,
+    kept: [Location; MAX_KEPT],
 }
 
 impl CellBatch {
@@ -910,12 +915,11 @@ const EMPTY_LOCATION: Location = Location {
     height: 0.0,
 };
 
-/// Candidates kept per query, with whether each is a seam target (its
-/// tile square, grown by its margin, holds the projection). Only those
-/// that can be the nearest or a seam target are kept (a few; a dense
-/// cell's whole list is about 30); when more come, the one with the
-/// largest distance makes room, and the best so far is kept apart, so
-/// only seam targets beyond the first 16 can be lost.
+/// Seam candidates kept per query: those whose tile square, grown by its
+/// margin, holds the projection and that can be near enough (a few; a
+/// dense cell's whole list is about 30); when more come, the one with the
+/// largest distance makes room (the nearest is tracked apart), so only
+/// seam targets beyond the first 16 can be lost.
 const MAX_KEPT: usize = 16;
 
 impl Tri {
