@@ -244,6 +244,8 @@ pub fn bake(
         bucket_triangles(mesh.triangles.len(), router_bytes(tiles.layout.bytes())),
     );
     let mut buckets = Buckets::new(routes.buckets(), BUCKET_POINTS);
+    let mut full = Vec::new();
+    let ready_at = READY_PER_THREAD * rayon::current_num_threads().max(1);
     let (o, need_normal) = (mesh.origin, channel == Channel::Normal);
     let pass2 = Pass2 {
         locator: &locator,
@@ -264,17 +266,19 @@ pub fn bake(
         |routed| {
             stats.points += routed.without_normal;
             stats.without_normal += routed.without_normal;
-            let mut full = Vec::new();
             buckets.append(&routed, &mut full);
-            if !full.is_empty() {
-                stats = stats.add(pass2.locate_and_apply(full, &mut tiles));
+            // Several tasks a thread at once, so that the last task of a
+            // group does not leave the other threads idle for long.
+            if full.len() >= ready_at {
+                stats = stats.add(pass2.locate_and_apply(std::mem::take(&mut full), &mut tiles));
             }
             Ok(())
         },
     )?;
     // The remainders in groups, so that their splats in flight stay
     // bounded like those of the buckets handed over during the pass.
-    let mut rest = buckets.drain();
+    let mut rest = full;
+    rest.extend(buckets.drain());
     while !rest.is_empty() {
         let group: Vec<_> = rest.drain(..rest.len().min(DRAIN_GROUP)).collect();
         stats = stats.add(pass2.locate_and_apply(group, &mut tiles));
@@ -432,6 +436,8 @@ fn bucket_triangles(triangles: usize, router_bytes: u64) -> usize {
     let per = (triangles as u64 * bucket_bytes).div_ceil(router_bytes.max(1));
     BUCKET_TRIANGLES.max(usize::try_from(per).unwrap_or(usize::MAX))
 }
+/// Full buckets gathered per thread before they are located.
+const READY_PER_THREAD: usize = 4;
 /// Remainder buckets located at a time after the pass.
 const DRAIN_GROUP: usize = 16;
 /// How many points ahead [`locate_points`] prefetches.
