@@ -676,6 +676,7 @@ fn interpolated_normal(mesh: &Mesh, t: usize, u: f32, v: f32) -> [f32; 3] {
 /// The angle between the two tiles' normals at four points along every
 /// edge shared by exactly two triangles.
 pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
+    use rayon::prelude::*;
     let sampler = super::sample::TileSampler::new(mesh, pages);
     let adj = super::tiles::adjacency(&mesh.triangles);
     let frames: Vec<[Vec3; 3]> = (0..mesh.triangles.len())
@@ -706,57 +707,77 @@ pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
     }
     // Tile coordinates of a triangle's corners, by index position.
     const CORNER: [[f32; 2]; 3] = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
-    let mut angles: Vec<f64> = Vec::new();
-    let mut inner: Vec<f64> = Vec::new();
     let angle = |a: [f32; 3], b: [f32; 3]| {
         f64::from(Vec3::from(a).dot(Vec3::from(b)).clamp(-1.0, 1.0).acos()).to_degrees()
     };
-    for &(a, (t1, k1), (t2, k2)) in &edges {
-        // The edge runs from corner k to corner k+1 of each triangle; make
-        // both parameterisations start at vertex `a`.
-        let ends = |t: u32, k: usize| {
-            let tri = mesh.triangles[t as usize];
-            let (c0, c1) = (CORNER[k], CORNER[(k + 1) % 3]);
-            if tri[k] == a {
-                (c0, c1)
-            } else {
-                (c1, c0)
-            }
-        };
-        let (e1, e2) = (ends(t1, k1), ends(t2, k2));
-        for s in [0.125f32, 0.375, 0.625, 0.875] {
-            let at = |e: ([f32; 2], [f32; 2])| {
-                [
-                    e.0[0] + s * (e.1[0] - e.0[0]),
-                    e.0[1] + s * (e.1[1] - e.0[1]),
-                ]
+    // Per edge, the angle across it and the one-texel baseline at each of
+    // its four points, on the rayon pool (each is a pure function of the
+    // edge; the statistics below sort them, so they do not depend on the
+    // order of the work).
+    type Four = [Option<f64>; 4];
+    let per_edge: Vec<(Four, Four)> = edges
+        .par_iter()
+        .map(|&(a, (t1, k1), (t2, k2))| {
+            let (mut across, mut beside) = ([None; 4], [None; 4]);
+            // The edge runs from corner k to corner k+1 of each triangle; make
+            // both parameterisations start at vertex `a`.
+            let ends = |t: u32, k: usize| {
+                let tri = mesh.triangles[t as usize];
+                let (c0, c1) = (CORNER[k], CORNER[(k + 1) % 3]);
+                if tri[k] == a {
+                    (c0, c1)
+                } else {
+                    (c1, c0)
+                }
             };
-            let (p1, p2) = (at(e1), at(e2));
-            let (Some(n1), Some(n2)) = (
-                sampler.normal(t1 as usize, p1[0], p1[1]),
-                sampler.normal(t2 as usize, p2[0], p2[1]),
-            ) else {
-                continue;
-            };
-            angles.push(angle(n1, n2));
-            // One texel towards the corner opposite the edge.
-            let opposite = CORNER[(k1 + 2) % 3];
-            let r = f32::from(sampler.resolution(t1 as usize).unwrap_or(1));
-            let dir = Vec3::new(opposite[0] - p1[0], opposite[1] - p1[1], 0.0).normalize_or_zero();
-            let q = [p1[0] + dir.x / r, p1[1] + dir.y / r];
-            if let Some(m) = sampler.normal(t1 as usize, q[0], q[1]) {
-                inner.push(angle(n1, m));
+            let (e1, e2) = (ends(t1, k1), ends(t2, k2));
+            for (i, s) in [0.125f32, 0.375, 0.625, 0.875].into_iter().enumerate() {
+                let at = |e: ([f32; 2], [f32; 2])| {
+                    [
+                        e.0[0] + s * (e.1[0] - e.0[0]),
+                        e.0[1] + s * (e.1[1] - e.0[1]),
+                    ]
+                };
+                let (p1, p2) = (at(e1), at(e2));
+                let (Some(n1), Some(n2)) = (
+                    sampler.normal(t1 as usize, p1[0], p1[1]),
+                    sampler.normal(t2 as usize, p2[0], p2[1]),
+                ) else {
+                    continue;
+                };
+                across[i] = Some(angle(n1, n2));
+                // One texel towards the corner opposite the edge.
+                let opposite = CORNER[(k1 + 2) % 3];
+                let r = f32::from(sampler.resolution(t1 as usize).unwrap_or(1));
+                let dir =
+                    Vec3::new(opposite[0] - p1[0], opposite[1] - p1[1], 0.0).normalize_or_zero();
+                let q = [p1[0] + dir.x / r, p1[1] + dir.y / r];
+                if let Some(m) = sampler.normal(t1 as usize, q[0], q[1]) {
+                    beside[i] = Some(angle(n1, m));
+                }
             }
-        }
-    }
+            (across, beside)
+        })
+        .collect();
+    let angles_of = |side: fn(&(Four, Four)) -> &Four| -> Vec<f64> {
+        let mut v: Vec<f64> = per_edge
+            .iter()
+            .flat_map(|e| side(e).iter().flatten().copied())
+            .collect();
+        // `total_cmp` is a total order in which equal means bit-identical:
+        // the sorted list, and so every sum over it, is the same whatever
+        // the sort.
+        v.par_sort_unstable_by(f64::total_cmp);
+        v
+    };
+    let angles = angles_of(|e| &e.0);
+    let inner = angles_of(|e| &e.1);
     if angles.is_empty() {
         return SeamStats::default();
     }
     let edges = (angles.len() / 4) as u64;
-    angles.sort_by(f64::total_cmp);
     let mean = angles.iter().sum::<f64>() / angles.len() as f64;
     let p95 = angles[((angles.len() - 1) as f64 * 0.95).round() as usize];
-    inner.sort_by(f64::total_cmp);
     let inner_mean = inner.iter().sum::<f64>() / inner.len().max(1) as f64;
     let q95 = |v: &[f64]| {
         v.get(((v.len().max(1) - 1) as f64 * 0.95).round() as usize)

@@ -16,25 +16,34 @@
 //! tile's texels. The blended vector is renormalised (filtering of unit
 //! vectors is not unit).
 
-use std::collections::HashMap;
-
 use crate::format::{self, oct, TileAddress, TilePage};
 
 /// Looks up baked normals of one asset.
 #[derive(Debug, Clone)]
 pub struct TileSampler<'a> {
     mesh: &'a format::Mesh,
-    pages: HashMap<u32, &'a TilePage>,
+    /// The pages sorted by id, one per id (the last given wins): a binary
+    /// search is several times cheaper than hashing the id, and the bake's
+    /// seam measure looks up millions of samples.
+    pages: Vec<(u32, &'a TilePage)>,
 }
 
 impl<'a> TileSampler<'a> {
     /// A sampler over `mesh` and whichever of its `pages` are loaded;
     /// triangles whose page is missing fall back to the vertex normals.
     pub fn new(mesh: &'a format::Mesh, pages: &'a [TilePage]) -> Self {
-        TileSampler {
-            mesh,
-            pages: pages.iter().map(|p| (p.page, p)).collect(),
-        }
+        // Reversed, then a stable sort: of several pages with one id the
+        // last given comes first, and `dedup` keeps it.
+        let mut pages: Vec<(u32, &TilePage)> = pages.iter().rev().map(|p| (p.page, p)).collect();
+        pages.sort_by_key(|p| p.0);
+        pages.dedup_by_key(|p| p.0);
+        TileSampler { mesh, pages }
+    }
+
+    /// The loaded page with id `page`.
+    fn page(&self, page: u32) -> Option<&'a TilePage> {
+        let i = self.pages.binary_search_by_key(&page, |p| p.0).ok()?;
+        self.pages.get(i).map(|p| p.1)
     }
 
     /// The baked normal of triangle `tri` at barycentric weights `(u, v)`
@@ -53,7 +62,7 @@ impl<'a> TileSampler<'a> {
     /// The resolution of triangle `tri`'s tile, when it has a loaded one.
     pub fn resolution(&self, tri: usize) -> Option<u16> {
         let a = self.mesh.tiles.get(tri)?;
-        self.pages.get(&a.page).map(|p| p.resolution)
+        self.page(a.page).map(|p| p.resolution)
     }
 
     /// The interpolated vertex normal of `tri` at `(u, v)`.
@@ -76,7 +85,7 @@ impl<'a> TileSampler<'a> {
         if address == TileAddress::NONE {
             return None;
         }
-        let page = self.pages.get(&address.page)?;
+        let page = self.page(address.page)?;
         let tile = page.tile(address.slot as usize)?;
         Some(bilinear(tile, usize::from(page.resolution), u, v))
     }
@@ -94,6 +103,7 @@ pub fn bilinear(tile: &[[u16; 2]], r: usize, u: f32, v: f32) -> [f32; 3] {
 
 /// Bilinear filtering of the normals `at(s, t)` of an `r x r` tile at
 /// `(u, v)`, clamped to the texel centres, renormalised.
+#[inline]
 pub fn bilinear_with(r: usize, u: f32, v: f32, at: impl Fn(usize, usize) -> [f32; 3]) -> [f32; 3] {
     let (s0, s1, fs) = taps(u, r);
     let (t0, t1, ft) = taps(v, r);
@@ -109,16 +119,21 @@ pub fn bilinear_with(r: usize, u: f32, v: f32, at: impl Fn(usize, usize) -> [f32
 
 /// The two texel indices along one axis and the weight of the second, for
 /// tile coordinate `x`, with the position clamped to the texel centres.
+#[inline]
 pub fn taps(x: f32, r: usize) -> (usize, usize, f32) {
     let last = r.saturating_sub(1) as f32;
     let p = (x * r as f32 - 0.5).clamp(0.0, last);
     let p = if p.is_finite() { p } else { 0.0 };
-    let i0 = p.floor();
+    // `p` is in `[0, r - 1]` and never -0 (the clamp's lower bound is +0,
+    // and `x r - 0.5` is -0 for no `x`): truncation is its floor, without
+    // the libm call `floor` is on the x86-64 baseline.
+    let i0 = p as u32 as f32;
     let i1 = (i0 + 1.0).min(last);
     (i0 as usize, i1 as usize, p - i0)
 }
 
 /// `n / |n|`, or `fallback` when `n` is zero or not finite.
+#[inline]
 pub fn normalize_or(n: [f32; 3], fallback: [f32; 3]) -> [f32; 3] {
     let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
     if l > 1e-20 && l.is_finite() {

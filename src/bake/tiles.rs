@@ -234,13 +234,9 @@ impl Tiles {
         parts
             .par_iter_mut()
             .enumerate()
-            .map(|(t, acc)| {
+            .map_init(Scratch::default, |scratch, (t, acc)| {
                 let r = usize::from(res[t]);
-                let (field, stats) = fill_tile(acc, r, t as u32, channel, vertex_normal, frame);
-                for (a, n) in acc.iter_mut().zip(field) {
-                    *a = [n[0], n[1], n[2], 1.0];
-                }
-                stats
+                fill_tile(acc, r, t as u32, channel, vertex_normal, frame, scratch)
             })
             .reduce(FillStats::default, |a, b| FillStats {
                 tiles: a.tiles + b.tiles,
@@ -287,16 +283,20 @@ impl Tiles {
         // order of `edge_texels` over the tile's shared edges.
         let blended: Vec<Vec<[u16; 2]>> = (0..triangles.len() as u32)
             .into_par_iter()
-            .map(|a| {
+            .map_init(Vec::new, |plan, a| {
                 let mut out = Vec::new();
                 let Some(fa) = frames.get(a as usize).filter(|f| f[2] != Vec3::ZERO) else {
                     return out;
                 };
                 let (ra, tile_a) = tile_of(a);
                 let oa = v0(a);
-                let plan = stitch_plan(ra, &adj[a as usize], |b| {
-                    frames.get(b as usize).is_some_and(|f| smooth(fa, f))
-                });
+                stitch_plan(
+                    ra,
+                    &adj[a as usize],
+                    |b| frames.get(b as usize).is_some_and(|f| smooth(fa, f)),
+                    plan,
+                );
+                out.reserve_exact(plan.len());
                 let mut i = 0;
                 while let Some(&(texel, _)) = plan.get(i) {
                     let (s, t) = (texel as usize % ra, texel as usize / ra);
@@ -332,19 +332,22 @@ impl Tiles {
             .par_iter_mut()
             .zip(blended)
             .enumerate()
-            .map(|(a, (tile, values))| {
+            .map_init(Vec::new, |plan, (a, (tile, values))| {
                 let Some(fa) = frames.get(a) else { return 0 };
                 if fa[2] == Vec3::ZERO {
                     return 0;
                 }
                 let ra = usize::from(res[a]);
-                let plan = stitch_plan(ra, &adj[a], |b| {
-                    frames.get(b as usize).is_some_and(|f| smooth(fa, f))
-                });
+                stitch_plan(
+                    ra,
+                    &adj[a],
+                    |b| frames.get(b as usize).is_some_and(|f| smooth(fa, f)),
+                    plan,
+                );
                 let mut values = values.into_iter();
                 let mut n = 0u64;
                 let mut last = None;
-                for &(texel, _) in &plan {
+                for &(texel, _) in plan.iter() {
                     if last == Some(texel) {
                         continue;
                     }
@@ -366,20 +369,31 @@ impl Tiles {
     pub fn encode_page(&self, triangles: &[u32]) -> Vec<[u16; 2]> {
         use rayon::prelude::*;
         let layout = &self.layout;
-        let per_tile: Vec<Vec<[u16; 2]>> = triangles
-            .par_iter()
-            .map(|&t| {
-                let r = usize::from(layout.res[t as usize]);
-                let start = layout.offset[t as usize] as usize;
-                self.acc
-                    .get(start..start + r * r)
-                    .unwrap_or(&[])
-                    .iter()
-                    .map(|a| oct::encode(normalize_or([a[0], a[1], a[2]], [0.0, 0.0, 1.0])))
-                    .collect()
-            })
-            .collect();
-        per_tile.concat()
+        let tile = |t: u32| -> &[[f32; 4]] {
+            let (Some(&r), Some(&start)) =
+                (layout.res.get(t as usize), layout.offset.get(t as usize))
+            else {
+                return &[];
+            };
+            let (r, start) = (usize::from(r), start as usize);
+            self.acc.get(start..start + r * r).unwrap_or(&[])
+        };
+        // Written in place, tile by tile: no per-tile vectors to concatenate.
+        let total = triangles.iter().map(|&t| tile(t).len()).sum();
+        let mut texels = vec![[0u16; 2]; total];
+        let mut parts = Vec::with_capacity(triangles.len());
+        let mut rest: &mut [[u16; 2]] = &mut texels;
+        for &t in triangles {
+            let (part, tail) = std::mem::take(&mut rest).split_at_mut(tile(t).len());
+            parts.push((t, part));
+            rest = tail;
+        }
+        parts.into_par_iter().for_each(|(t, out)| {
+            for (q, a) in out.iter_mut().zip(tile(t)) {
+                *q = oct::encode(normalize_or([a[0], a[1], a[2]], [0.0, 0.0, 1.0]));
+            }
+        });
+        texels
     }
 }
 
@@ -459,38 +473,34 @@ fn dual(f: &[Vec3; 3]) -> (Vec3, Vec3) {
 /// edge `k`, when `stitch(adj[k])`): `(texel index, neighbour)` pairs
 /// sorted by texel, so that a corner texel, near two edges, appears once
 /// per edge and is blended with both neighbours at once.
-fn stitch_plan(r: usize, adj: &[u32], stitch: impl Fn(u32) -> bool) -> Vec<(u32, u32)> {
-    let mut plan: Vec<(u32, u32)> = Vec::new();
+/// The plan is written into `plan` (cleared first), so that one buffer
+/// serves every tile of a thread.
+fn stitch_plan(r: usize, adj: &[u32], stitch: impl Fn(u32) -> bool, plan: &mut Vec<(u32, u32)>) {
+    plan.clear();
     for (k, &b) in adj.iter().enumerate() {
         if stitch(b) {
-            plan.extend(
-                edge_texels(r, k)
-                    .into_iter()
-                    .map(|(s, t)| ((t * r + s) as u32, b)),
-            );
+            edge_texels(r, k, |s, t| plan.push(((t * r + s) as u32, b)));
         }
     }
     plan.sort_unstable();
-    plan
 }
 
-fn edge_texels(r: usize, k: usize) -> Vec<(usize, usize)> {
+/// Calls `f(s, t)` for each such texel, row by row.
+fn edge_texels(r: usize, k: usize, mut f: impl FnMut(usize, usize)) {
     match k {
-        0 => (0..r).map(|s| (s, 0)).collect(),
-        2 => (0..r).map(|t| (0, t)).collect(),
+        0 => (0..r).for_each(|s| f(s, 0)),
+        2 => (0..r).for_each(|t| f(0, t)),
         _ => {
             // Centres with |u + v - 1| < 1 / r: s + t + 1 = r (on the
-            // diagonal's near side, distance 0) and s + t = r, s + t + 2 = r.
-            let mut out = Vec::new();
+            // diagonal's near side, distance 0) and s + t = r, s + t + 2 = r;
+            // in row t, s = r - 2 - t, r - 1 - t and r - t where in the tile.
             for t in 0..r {
-                for s in 0..r {
-                    let d = (s + t + 1) as i64 - r as i64;
-                    if d.abs() <= 1 {
-                        out.push((s, t));
+                for d in 0..3 {
+                    if let Some(s) = (r + d).checked_sub(t + 2).filter(|&s| s < r) {
+                        f(s, t);
                     }
                 }
             }
-            out
         }
     }
 }
@@ -503,16 +513,26 @@ fn bilinear_field(tile: &[[f32; 4]], r: usize, u: f32, v: f32) -> [f32; 3] {
     })
 }
 
-/// One tile's unit normals after pull-push (or from the vertex normals when
-/// no splat reached it), and its counts.
+/// A filling thread's buffers, reused from tile to tile: the pull-push
+/// levels coarser than the tile, back to back, and a tile's heights.
+#[derive(Default)]
+struct Scratch {
+    levels: Vec<[f32; 4]>,
+    heights: Vec<f32>,
+}
+
+/// Fills one tile in place with its unit normals (weight 1) after
+/// pull-push, or from the vertex normals when no splat reached it; returns
+/// its counts.
 fn fill_tile(
-    acc: &[[f32; 4]],
+    acc: &mut [[f32; 4]],
     r: usize,
     t: u32,
     channel: Channel,
     vertex_normal: &(dyn Fn(u32, f32, f32) -> [f32; 3] + Sync),
     frame: &(dyn Fn(u32) -> [Vec3; 3] + Sync),
-) -> (Vec<[f32; 3]>, FillStats) {
+    scratch: &mut Scratch,
+) -> FillStats {
     let mut stats = FillStats {
         tiles: 1,
         texels: (r * r) as u64,
@@ -529,56 +549,54 @@ fn fill_tile(
         }
     }
     let centre = |i: usize| (i as f32 + 0.5) / r as f32;
-    let filled = if acc.len() == r * r {
-        pull_push(acc, r)
-    } else {
-        None
-    };
-    let Some(field) = filled else {
+    if !pull_push(acc, r, &mut scratch.levels) {
         stats.empty_tiles = 1;
-        let normals = (0..r * r)
-            .map(|i| {
-                let (u, v) = (centre(i % r), centre(i / r));
-                // Padding texels take the normal where the line from p0
-                // crosses the diagonal, which continues the field across it.
-                let s = (u + v).max(1.0);
-                vertex_normal(t, u / s, v / s)
-            })
-            .collect();
-        return (normals, stats);
-    };
-    let normals = match channel {
-        Channel::Normal => field
-            .iter()
-            .map(|n| normalize_or(*n, [0.0, 0.0, 1.0]))
-            .collect(),
+        for (i, a) in acc.iter_mut().enumerate() {
+            let (u, v) = (centre(i % r), centre(i / r));
+            // Padding texels take the normal where the line from p0
+            // crosses the diagonal, which continues the field across it.
+            let s = (u + v).max(1.0);
+            let n = vertex_normal(t, u / s, v / s);
+            *a = [n[0], n[1], n[2], 1.0];
+        }
+        return stats;
+    }
+    match channel {
+        Channel::Normal => {
+            for a in acc.iter_mut() {
+                let n = normalize_or([a[0], a[1], a[2]], [0.0, 0.0, 1.0]);
+                *a = [n[0], n[1], n[2], 1.0];
+            }
+        }
         Channel::Height => {
             let [e1, e2, n] = frame(t);
-            let h = |x: usize, y: usize| field[y.min(r - 1) * r + x.min(r - 1)][0];
+            let heights = &mut scratch.heights;
+            heights.clear();
+            heights.extend(acc.iter().map(|a| a[0]));
+            let h = |x: usize, y: usize| heights[y.min(r - 1) * r + x.min(r - 1)];
             let rf = r as f32;
-            (0..r * r)
-                .map(|i| {
-                    let (x, y) = (i % r, i / r);
-                    let (xl, xh) = (x.saturating_sub(1), (x + 1).min(r - 1));
-                    let (yl, yh) = (y.saturating_sub(1), (y + 1).min(r - 1));
-                    let hu = if xh > xl {
-                        (h(xh, y) - h(xl, y)) * rf / (xh - xl) as f32
-                    } else {
-                        0.0
-                    };
-                    let hv = if yh > yl {
-                        (h(x, yh) - h(x, yl)) * rf / (yh - yl) as f32
-                    } else {
-                        0.0
-                    };
-                    let du = e1 + n * hu;
-                    let dv = e2 + n * hv;
-                    normalize_or(du.cross(dv).into(), n.into())
-                })
-                .collect()
+            for (i, a) in acc.iter_mut().enumerate() {
+                let (x, y) = (i % r, i / r);
+                let (xl, xh) = (x.saturating_sub(1), (x + 1).min(r - 1));
+                let (yl, yh) = (y.saturating_sub(1), (y + 1).min(r - 1));
+                let hu = if xh > xl {
+                    (h(xh, y) - h(xl, y)) * rf / (xh - xl) as f32
+                } else {
+                    0.0
+                };
+                let hv = if yh > yl {
+                    (h(x, yh) - h(x, yl)) * rf / (yh - yl) as f32
+                } else {
+                    0.0
+                };
+                let du = e1 + n * hu;
+                let dv = e2 + n * hv;
+                let m = normalize_or(du.cross(dv).into(), n.into());
+                *a = [m[0], m[1], m[2], 1.0];
+            }
         }
-    };
-    (normals, stats)
+    }
+    stats
 }
 
 /// How many splats ahead [`Tiles::apply`] prefetches.
@@ -638,113 +656,143 @@ fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
     }
 }
 
-/// One pull-push level: mean value and confidence per texel.
-type Level = Vec<([f32; 3], f32)>;
+/// The most pull-push levels of a tile (`R <= 65535`: 17 halvings to 1).
+const MAX_LEVELS: usize = 18;
 
-/// Pull-push over one tile's accumulated `(sum, weight)` texels: the mean
-/// value of every texel, holes filled (see the module documentation).
-/// `None` when no texel has any weight.
-fn pull_push(acc: &[[f32; 4]], r: usize) -> Option<Vec<[f32; 3]>> {
+/// Pull-push in place over one tile's accumulated `(sum, weight)` texels:
+/// afterwards `acc[i][0..3]` is texel `i`'s mean value, holes filled (see
+/// the module documentation). `false`, with `acc` untouched, when no texel
+/// has any weight (or `acc` is not `r x r`). `levels` holds the coarser
+/// levels, as `(mean, confidence)`; level 0 lives in `acc` itself.
+fn pull_push(acc: &mut [[f32; 4]], r: usize, levels: &mut Vec<[f32; 4]>) -> bool {
+    if acc.len() != r * r {
+        return false;
+    }
     // Every texel fully measured: nothing to fill.
     if acc.iter().all(|a| a[3] >= 1.0) {
-        return Some(
-            acc.iter()
-                .map(|a| [a[0] / a[3], a[1] / a[3], a[2] / a[3]])
-                .collect(),
-        );
+        for a in acc.iter_mut() {
+            *a = [a[0] / a[3], a[1] / a[3], a[2] / a[3], 1.0];
+        }
+        return true;
+    }
+    // The coarsest confidence is positive exactly when some texel's is:
+    // the pull sums positive confidences.
+    if !acc.iter().any(|a| a[3] > 0.0) {
+        return false;
     }
     // Level 0: means and confidences.
-    let mut levels: Vec<(usize, Level)> = vec![(
-        r,
-        acc.iter()
-            .map(|a| {
-                if a[3] > 0.0 {
-                    ([a[0] / a[3], a[1] / a[3], a[2] / a[3]], a[3].min(1.0))
-                } else {
-                    ([0.0; 3], 0.0)
-                }
-            })
-            .collect(),
-    )];
-    // Pull.
-    while levels.last().is_some_and(|(n, _)| *n > 1) {
-        let (n, fine) = levels.last()?;
-        let m = n.div_ceil(2);
-        let mut coarse = vec![([0.0f32; 3], 0.0f32); m * m];
-        for y in 0..m {
-            for x in 0..m {
-                let mut sum = [0.0f32; 3];
-                let mut w = 0.0f32;
-                for (cx, cy) in [
-                    (2 * x, 2 * y),
-                    (2 * x + 1, 2 * y),
-                    (2 * x, 2 * y + 1),
-                    (2 * x + 1, 2 * y + 1),
-                ] {
-                    if cx < *n && cy < *n {
-                        let (v, cw) = fine[cy * n + cx];
-                        for k in 0..3 {
-                            sum[k] += cw * v[k];
-                        }
-                        w += cw;
-                    }
-                }
-                if w > 0.0 {
-                    coarse[y * m + x] = (sum.map(|s| s / w), w.min(1.0));
-                }
-            }
-        }
-        levels.push((m, coarse));
+    for a in acc.iter_mut() {
+        *a = if a[3] > 0.0 {
+            [a[0] / a[3], a[1] / a[3], a[2] / a[3], a[3].min(1.0)]
+        } else {
+            [0.0; 4]
+        };
     }
-    if levels.last()?.1.first()?.1 <= 0.0 {
-        return None;
+    // (side, start in `levels`) of levels 1.., zeroed.
+    let mut dims = [(0usize, 0usize); MAX_LEVELS];
+    let (mut count, mut n, mut total) = (0, r, 0);
+    while n > 1 && count < MAX_LEVELS {
+        n = n.div_ceil(2);
+        dims[count] = (n, total);
+        total += n * n;
+        count += 1;
+    }
+    let dims = &dims[..count];
+    levels.clear();
+    levels.resize(total, [0.0; 4]);
+    // Pull.
+    for (l, &(m, start)) in dims.iter().enumerate() {
+        let (head, tail) = levels.split_at_mut(start);
+        let coarse = &mut tail[..m * m];
+        match l.checked_sub(1).and_then(|p| dims.get(p)) {
+            None => pull(acc, r, coarse, m),
+            Some(&(n, fine)) => pull(&head[fine..], n, coarse, m),
+        }
     }
     // Push.
-    for l in (0..levels.len() - 1).rev() {
-        let (finer, coarser) = levels.split_at_mut(l + 1);
-        let (coarse_n, coarse) = (coarser[0].0, &coarser[0].1);
-        let (n, fine) = (finer[l].0, &mut finer[l].1);
-        for y in 0..n {
-            for x in 0..n {
-                let (v, w) = fine[y * n + x];
-                if w >= 1.0 {
-                    continue;
+    for l in (0..dims.len()).rev() {
+        let (m, start) = dims[l];
+        let (head, tail) = levels.split_at_mut(start);
+        let coarse = &tail[..m * m];
+        match l.checked_sub(1).and_then(|p| dims.get(p)) {
+            None => push(coarse, m, acc, r),
+            Some(&(n, fine)) => push(coarse, m, &mut head[fine..fine + n * n], n),
+        }
+    }
+    true
+}
+
+/// One pull step: each texel of the `m x m` level `coarse` (zeroed) is the
+/// confidence-weighted mean of its (up to) four children in the `n x n`
+/// level `fine`, its confidence their sum clamped to 1.
+fn pull(fine: &[[f32; 4]], n: usize, coarse: &mut [[f32; 4]], m: usize) {
+    for y in 0..m {
+        for x in 0..m {
+            let mut sum = [0.0f32; 3];
+            let mut w = 0.0f32;
+            for (cx, cy) in [
+                (2 * x, 2 * y),
+                (2 * x + 1, 2 * y),
+                (2 * x, 2 * y + 1),
+                (2 * x + 1, 2 * y + 1),
+            ] {
+                if cx < n && cy < n {
+                    let c = fine[cy * n + cx];
+                    let cw = c[3];
+                    for k in 0..3 {
+                        sum[k] += cw * c[k];
+                    }
+                    w += cw;
                 }
-                // Fine texel centre in coarse texel units.
-                let up = upsample(
-                    coarse,
-                    coarse_n,
-                    (x as f32 + 0.5) / 2.0 - 0.5,
-                    (y as f32 + 0.5) / 2.0 - 0.5,
-                );
-                let mut out = [0.0f32; 3];
-                for k in 0..3 {
-                    out[k] = w * v[k] + (1.0 - w) * up[k];
-                }
-                fine[y * n + x] = (out, 1.0);
+            }
+            if w > 0.0 {
+                coarse[y * m + x] = [sum[0] / w, sum[1] / w, sum[2] / w, w.min(1.0)];
             }
         }
     }
-    Some(
-        levels
-            .swap_remove(0)
-            .1
-            .into_iter()
-            .map(|(v, _)| v)
-            .collect(),
-    )
+}
+
+/// One push step: each texel of the `n x n` level `fine` with confidence
+/// `w < 1` keeps `w` of its value and takes `1 - w` of the bilinearly
+/// upsampled `m x m` level `coarse`; its confidence becomes 1.
+fn push(coarse: &[[f32; 4]], m: usize, fine: &mut [[f32; 4]], n: usize) {
+    for y in 0..n {
+        for x in 0..n {
+            let f = fine[y * n + x];
+            let w = f[3];
+            if w >= 1.0 {
+                continue;
+            }
+            // Fine texel centre in coarse texel units.
+            let up = upsample(
+                coarse,
+                m,
+                (x as f32 + 0.5) / 2.0 - 0.5,
+                (y as f32 + 0.5) / 2.0 - 0.5,
+            );
+            let mut out = [0.0f32; 4];
+            for k in 0..3 {
+                out[k] = w * f[k] + (1.0 - w) * up[k];
+            }
+            out[3] = 1.0;
+            fine[y * n + x] = out;
+        }
+    }
 }
 
 /// Bilinear sample of a filled level at texel coordinates `(x, y)`, clamped.
 #[allow(clippy::needless_range_loop)]
-fn upsample(level: &[([f32; 3], f32)], n: usize, x: f32, y: f32) -> [f32; 3] {
+#[inline]
+fn upsample(level: &[[f32; 4]], n: usize, x: f32, y: f32) -> [f32; 3] {
     let last = (n - 1) as f32;
     let (x, y) = (x.clamp(0.0, last), y.clamp(0.0, last));
-    let (x0, y0) = (x.floor(), y.floor());
+    // Clamped to `[+0, n - 1]`: truncation is the floor, without the libm
+    // call `floor` is on the x86-64 baseline.
+    let (x0, y0) = (x as u32 as f32, y as u32 as f32);
     let (fx, fy) = (x - x0, y - y0);
     let (x0, y0) = (x0 as usize, y0 as usize);
     let (x1, y1) = ((x0 + 1).min(n - 1), (y0 + 1).min(n - 1));
-    let at = |x: usize, y: usize| level[y * n + x].0;
+    let at = |x: usize, y: usize| level[y * n + x];
     let mut out = [0.0f32; 3];
     for k in 0..3 {
         let a = at(x0, y0)[k] + (at(x1, y0)[k] - at(x0, y0)[k]) * fx;
@@ -759,13 +807,52 @@ mod tests {
     use super::super::layout::Resolution;
     use super::*;
 
+    fn plan_of(r: usize, adj: &[u32], stitch: impl Fn(u32) -> bool) -> Vec<(u32, u32)> {
+        let mut plan = vec![(7, 7)];
+        stitch_plan(r, adj, stitch, &mut plan);
+        plan
+    }
+
+    fn edge_list(r: usize, k: usize) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        edge_texels(r, k, |s, t| out.push((s, t)));
+        out
+    }
+
+    /// [`pull_push`] on a copy: the filled means, `None` when not filled.
+    fn pulled(acc: &[[f32; 4]], r: usize) -> Option<Vec<[f32; 3]>> {
+        let mut a = acc.to_vec();
+        pull_push(&mut a, r, &mut Vec::new())
+            .then(|| a.iter().map(|x| [x[0], x[1], x[2]]).collect())
+    }
+
+    /// The diagonal band is exactly the texels whose centre is within one
+    /// texel of `u + v = 1` (`|s + t + 1 - r| <= 1`), row by row, and the
+    /// other two edges are the first row and column.
+    #[test]
+    fn edge_texels_are_the_bands_of_the_definition() {
+        for r in 1..12usize {
+            let mut band = Vec::new();
+            for t in 0..r {
+                for s in 0..r {
+                    if ((s + t + 1) as i64 - r as i64).abs() <= 1 {
+                        band.push((s, t));
+                    }
+                }
+            }
+            assert_eq!(edge_list(r, 1), band, "r = {r}");
+            assert_eq!(edge_list(r, 0), (0..r).map(|s| (s, 0)).collect::<Vec<_>>());
+            assert_eq!(edge_list(r, 2), (0..r).map(|t| (0, t)).collect::<Vec<_>>());
+        }
+    }
+
     /// Every texel within a texel of a stitched edge is listed once per
     /// such edge, with that edge's neighbour; corner texels carry both
     /// neighbours, and an edge that is not stitched adds nothing.
     #[test]
     fn stitch_plan_lists_corner_texels_once_per_edge() {
         let r = 6;
-        let plan = stitch_plan(r, &[10, 11, 12], |_| true);
+        let plan = plan_of(r, &[10, 11, 12], |_| true);
         let with = |texel: usize| -> Vec<u32> {
             plan.iter()
                 .filter(|e| e.0 as usize == texel)
@@ -780,11 +867,11 @@ mod tests {
         assert_eq!(with((r - 1) * r), vec![11, 12]);
         // An inner texel of edge 0 has one neighbour.
         assert_eq!(with(2), vec![10]);
-        let total: usize = (0..3).map(|k| edge_texels(r, k).len()).sum();
+        let total: usize = (0..3).map(|k| edge_list(r, k).len()).sum();
         assert_eq!(plan.len(), total);
         assert!(plan.windows(2).all(|w| w[0] < w[1]), "sorted, no repeats");
-        let only_diagonal = stitch_plan(r, &[10, 11, 12], |b| b == 11);
-        assert_eq!(only_diagonal.len(), edge_texels(r, 1).len());
+        let only_diagonal = plan_of(r, &[10, 11, 12], |b| b == 11);
+        assert_eq!(only_diagonal.len(), edge_list(r, 1).len());
         assert!(only_diagonal.iter().all(|e| e.1 == 11));
     }
 
@@ -850,7 +937,7 @@ mod tests {
             acc[y * r] = [0.0, 0.0, 2.0, 2.0];
             acc[y * r + r - 1] = [4.0, 0.0, 0.0, 1.0];
         }
-        let f = pull_push(&acc, r).unwrap();
+        let f = pulled(&acc, r).unwrap();
         for y in 0..r {
             assert_eq!(f[y * r][2], 1.0);
             assert_eq!(f[y * r + r - 1][0], 4.0);
@@ -866,18 +953,15 @@ mod tests {
                 "monotone across the hole"
             );
         }
-        assert!(pull_push(&[[0.0; 4]; 9], 3).is_none());
+        assert!(pulled(&[[0.0; 4]; 9], 3).is_none());
         // Odd sizes and 1 x 1.
         let mut acc = vec![[0.0f32; 4]; 25];
         acc[24] = [1.0, 2.0, 3.0, 0.5];
-        assert!(pull_push(&acc, 5)
+        assert!(pulled(&acc, 5)
             .unwrap()
             .iter()
             .all(|v| *v == [2.0, 4.0, 6.0]));
-        assert_eq!(
-            pull_push(&[[1.0, 1.0, 1.0, 4.0]], 1).unwrap(),
-            vec![[0.25; 3]]
-        );
+        assert_eq!(pulled(&[[1.0, 1.0, 1.0, 4.0]], 1).unwrap(), vec![[0.25; 3]]);
     }
 
     /// Heights of a tilted plane `h = 0.5 u` give its normal everywhere.

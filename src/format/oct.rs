@@ -14,6 +14,7 @@
 //! with round-half-away-from-zero, clamped to 0..=65535, so that any
 //! implementation produces the same bytes for the same f32 input.
 
+#[inline]
 fn sign_not_zero(x: f32) -> f32 {
     if x >= 0.0 {
         1.0
@@ -23,6 +24,7 @@ fn sign_not_zero(x: f32) -> f32 {
 }
 
 /// Encodes a direction; `[32768, 32768]`-ish values for +Z.
+#[inline]
 pub fn encode(n: [f32; 3]) -> [u16; 2] {
     let l1 = n[0].abs() + n[1].abs() + n[2].abs();
     if !(l1 > 0.0 && l1.is_finite()) {
@@ -37,6 +39,7 @@ pub fn encode(n: [f32; 3]) -> [u16; 2] {
     [quantise(px), quantise(py)]
 }
 
+#[inline]
 fn quantise(p: f32) -> u16 {
     let x = (p * 0.5 + 0.5) * 65535.0;
     // Round half away from zero, clamped, without `f32::round` (a libm
@@ -55,6 +58,7 @@ fn quantise(p: f32) -> u16 {
 }
 
 /// Decodes to a unit vector.
+#[inline]
 pub fn decode(q: [u16; 2]) -> [f32; 3] {
     let px = f32::from(q[0]) / 65535.0 * 2.0 - 1.0;
     let py = f32::from(q[1]) / 65535.0 * 2.0 - 1.0;
