@@ -388,13 +388,81 @@ impl Tiles {
             parts.push((t, part));
             rest = tail;
         }
-        parts.into_par_iter().for_each(|(t, out)| {
-            for (q, a) in out.iter_mut().zip(tile(t)) {
-                *q = oct::encode(normalize_or([a[0], a[1], a[2]], [0.0, 0.0, 1.0]));
-            }
-        });
+        parts
+            .into_par_iter()
+            .for_each(|(t, out)| encode_texels(tile(t), out));
         texels
     }
+}
+
+/// `oct::encode(normalize_or(a, +Z))` of each texel `a` of `src` into
+/// `dst`, bit for bit, in blocks of [`LANES`] written without branches
+/// (selects instead), which the compiler turns into SIMD: every step is
+/// one IEEE operation (multiply, add, divide, square root, compare), so
+/// the lanes compute exactly what the scalar code does.
+fn encode_texels(src: &[[f32; 4]], dst: &mut [[u16; 2]]) {
+    let mut s = src.chunks_exact(LANES);
+    let mut d = dst.chunks_exact_mut(LANES);
+    for (s, d) in (&mut s).zip(&mut d) {
+        encode_block(s, d);
+    }
+    for (a, q) in s.remainder().iter().zip(d.into_remainder()) {
+        *q = oct::encode(normalize_or([a[0], a[1], a[2]], [0.0, 0.0, 1.0]));
+    }
+}
+
+/// Texels per block of [`encode_texels`].
+const LANES: usize = 8;
+
+/// One block of [`encode_texels`] (`LANES` texels each side).
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn encode_block(src: &[[f32; 4]], dst: &mut [[u16; 2]]) {
+    let (mut x, mut y, mut z) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for (i, a) in src.iter().take(LANES).enumerate() {
+        (x[i], y[i], z[i]) = (a[0], a[1], a[2]);
+    }
+    let mut q = [[0u16; 2]; LANES];
+    for i in 0..LANES {
+        // `normalize_or`: `l.is_finite()` is `l < inf` once `l > 1e-20`.
+        let l = (x[i] * x[i] + y[i] * y[i] + z[i] * z[i]).sqrt();
+        let unit = l > 1e-20 && l < f32::INFINITY;
+        let (nx, ny, nz) = if unit {
+            (x[i] / l, y[i] / l, z[i] / l)
+        } else {
+            (0.0, 0.0, 1.0)
+        };
+        // `oct::encode`, whose fallback for a zero or infinite L1 norm is
+        // +Z: `(0, 0, 1)` of norm 1.
+        let l1 = nx.abs() + ny.abs() + nz.abs();
+        let finite = l1 > 0.0 && l1 < f32::INFINITY;
+        let (nx, ny, nz, l1) = if finite {
+            (nx, ny, nz, l1)
+        } else {
+            (0.0, 0.0, 1.0, 1.0)
+        };
+        let (px, py) = (nx / l1, ny / l1);
+        let sign = |v: f32| if v >= 0.0 { 1.0 } else { -1.0 };
+        let (fx, fy) = ((1.0 - py.abs()) * sign(px), (1.0 - px.abs()) * sign(py));
+        let (px, py) = if nz < 0.0 { (fx, fy) } else { (px, py) };
+        q[i] = [quantise(px), quantise(py)];
+    }
+    for (d, q) in dst.iter_mut().zip(q) {
+        *d = q;
+    }
+}
+
+/// The format's quantiser (see `oct`) without branches: the scaled value
+/// clamped to `[+0, 65535]` (NaN and everything below zero to 0), then
+/// rounded half up, which for a non-negative value is half away from zero;
+/// `c - trunc(c)` is exact (Sterbenz), as in `oct`.
+#[inline(always)]
+fn quantise(p: f32) -> u16 {
+    let x = (p * 0.5 + 0.5) * 65535.0;
+    let c = if x > 0.0 { x } else { 0.0 };
+    let c = if c < 65535.0 { c } else { 65535.0 };
+    let t = c as i32;
+    (t + i32::from(c - t as f32 >= 0.5)) as u16
 }
 
 /// Cosine of the largest angle between two triangles' normals across which
@@ -824,6 +892,56 @@ mod tests {
         let mut a = acc.to_vec();
         pull_push(&mut a, r, &mut Vec::new())
             .then(|| a.iter().map(|x| [x[0], x[1], x[2]]).collect())
+    }
+
+    /// The block encoder gives the scalar `oct::encode(normalize_or(..))`
+    /// bit for bit: on zero, negative zero, NaN, infinite, tiny, huge and
+    /// denormal components, on both hemispheres, on the axes and at random.
+    #[test]
+    fn block_encoding_is_the_scalar_one() {
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            -0.25,
+            1e-30,
+            -1e-30,
+            1e-45,
+            3e38,
+            -3e38,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MIN_POSITIVE,
+        ];
+        let mut texels = Vec::new();
+        for &a in &special {
+            for &b in &special {
+                for &c in &special {
+                    texels.push([a, b, c, 1.0]);
+                }
+            }
+        }
+        // xorshift: uniform components in [-2, 2), some texels tiny.
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        for i in 0..300_000 {
+            let mut next = || {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (state >> 40) as f32 / (1u64 << 24) as f32 * 4.0 - 2.0
+            };
+            let scale = if i % 7 == 0 { 1e-12 } else { 1.0 };
+            texels.push([next() * scale, next() * scale, next() * scale, 1.0]);
+        }
+        let mut out = vec![[0u16; 2]; texels.len()];
+        encode_texels(&texels, &mut out);
+        for (a, q) in texels.iter().zip(&out) {
+            let want = oct::encode(normalize_or([a[0], a[1], a[2]], [0.0, 0.0, 1.0]));
+            assert_eq!(*q, want, "{a:?}");
+        }
     }
 
     /// The diagonal band is exactly the texels whose centre is within one
