@@ -825,19 +825,15 @@ fn pull(fine: &[[f32; 4]], n: usize, coarse: &mut [[f32; 4]], m: usize) {
 /// upsampled `m x m` level `coarse`; its confidence becomes 1.
 fn push(coarse: &[[f32; 4]], m: usize, fine: &mut [[f32; 4]], n: usize) {
     for y in 0..n {
+        // Fine texel centre in coarse texel units; the row's taps once.
+        let ty = taps(m, (y as f32 + 0.5) / 2.0 - 0.5);
         for x in 0..n {
             let f = fine[y * n + x];
             let w = f[3];
             if w >= 1.0 {
                 continue;
             }
-            // Fine texel centre in coarse texel units.
-            let up = upsample(
-                coarse,
-                m,
-                (x as f32 + 0.5) / 2.0 - 0.5,
-                (y as f32 + 0.5) / 2.0 - 0.5,
-            );
+            let up = upsample(coarse, m, taps(m, (x as f32 + 0.5) / 2.0 - 0.5), ty);
             let mut out = [0.0f32; 4];
             for k in 0..3 {
                 out[k] = w * f[k] + (1.0 - w) * up[k];
@@ -848,18 +844,29 @@ fn push(coarse: &[[f32; 4]], m: usize, fine: &mut [[f32; 4]], n: usize) {
     }
 }
 
-/// Bilinear sample of a filled level at texel coordinates `(x, y)`, clamped.
-#[allow(clippy::needless_range_loop)]
+/// The two texels along one axis of an `n`-texel level around texel
+/// coordinate `x` (clamped to the level) and the weight of the second.
 #[inline]
-fn upsample(level: &[[f32; 4]], n: usize, x: f32, y: f32) -> [f32; 3] {
+fn taps(n: usize, x: f32) -> (usize, usize, f32) {
     let last = (n - 1) as f32;
-    let (x, y) = (x.clamp(0.0, last), y.clamp(0.0, last));
+    let x = x.clamp(0.0, last);
     // Clamped to `[+0, n - 1]`: truncation is the floor, without the libm
     // call `floor` is on the x86-64 baseline.
-    let (x0, y0) = (x as u32 as f32, y as u32 as f32);
-    let (fx, fy) = (x - x0, y - y0);
-    let (x0, y0) = (x0 as usize, y0 as usize);
-    let (x1, y1) = ((x0 + 1).min(n - 1), (y0 + 1).min(n - 1));
+    let x0 = x as u32 as f32;
+    let i0 = x0 as usize;
+    (i0, (i0 + 1).min(n - 1), x - x0)
+}
+
+/// Bilinear sample of a filled `n x n` level at the [`taps`] `(x0, x1,
+/// fx)` and `(y0, y1, fy)`.
+#[allow(clippy::needless_range_loop)]
+#[inline]
+fn upsample(
+    level: &[[f32; 4]],
+    n: usize,
+    (x0, x1, fx): (usize, usize, f32),
+    (y0, y1, fy): (usize, usize, f32),
+) -> [f32; 3] {
     let at = |x: usize, y: usize| level[y * n + x];
     let mut out = [0.0f32; 3];
     for k in 0..3 {
