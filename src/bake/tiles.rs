@@ -4,8 +4,9 @@
 //! Input: [`Splat`]s (a triangle, continuous texel coordinates and a value:
 //! a normal, or a height above the triangle's plane). Output: per tile,
 //! `R x R` unit object-space normals, OCT16-encoded as the format stores
-//! them. Memory: 16 bytes per texel (four `f32`), plus
-//! per filling thread one pull-push pyramid of `16 x 4/3 R^2` bytes.
+//! them. Memory: 16 bytes per texel (four `f32`), plus per filling thread
+//! one scratch of the coarser pull-push levels, `16 x R^2 / 3` bytes (level
+//! 0 is the tile itself), and `4 R^2` bytes of heights for that channel.
 //! Threads: splats are applied by shards (disjoint triangle ranges, so
 //! disjoint texels) on the rayon pool; filling runs tile by tile on the pool.
 //!
