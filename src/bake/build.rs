@@ -16,7 +16,7 @@
 //! ([`super::layout::ACCUMULATOR_BYTES`] = 20 bytes per texel: 16 while
 //! accumulating, 4 for the encoded pages kept for the writer), the locator
 //! (see [`super::locate`]), the routing buckets ([`super::route`]: 16
-//! bytes x 16384 points per 512 triangles or more, 128 to 384 MiB: see
+//! bytes x 16384 points per 256 triangles or more, 128 to 384 MiB: see
 //! [`router_bytes`]), the
 //! spans being routed (`16` bytes a point, `36` while sorted, within the pipeline's
 //! window), and the
@@ -403,21 +403,21 @@ fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
 }
 
 /// Triangles per routing bucket, at least: a bucket of 16384 points then
-/// gives about 32 points per triangle, so that each grid cell's candidates
-/// are loaded once for a few dozen queries and the splats of one tile come
-/// together (measured on the 20M-point statue, 711 triangles a bucket:
-/// buckets of 8192 points cost 12 to 15% more CPU time a point; 2048
-/// triangles a bucket, 4 points per cell, 30% more).
-const BUCKET_TRIANGLES: usize = 512;
+/// gives about 64 points per triangle, so that each grid cell's candidates
+/// are loaded once for dozens of queries and the splats of one tile come
+/// together. Measured on the 20M-point statue (364k triangles), CPU time
+/// a point of pass 2: 256-triangle buckets (356 MiB of buckets) 313/291
+/// ns against 344/427 with 512 (178 MiB, 32 points a triangle), which
+/// took 326/338 against 369/365 with 712 (128 MiB, 23 a triangle);
+/// buckets of 8192 points cost 12 to 15% more again.
+const BUCKET_TRIANGLES: usize = 256;
 /// Points a bucket gathers before it is located (16 bytes each).
 const BUCKET_POINTS: usize = 16384;
 /// The least the routing buckets may hold at once (within the 256 MiB
 /// the bake may take beside its tiles).
 const ROUTER_BYTES_MIN: u64 = 128 << 20;
 /// The most: more points a triangle each time a bucket is located cost
-/// less (measured on the 20M-point statue, 364k triangles: 512-triangle
-/// buckets, 32 points a triangle in 178 MiB, took 326/338 CPU-ns a point
-/// against 369/365 with 128 MiB, 712-triangle buckets, 23 a triangle).
+/// less (see [`BUCKET_TRIANGLES`]).
 const ROUTER_BYTES_MAX: u64 = 384 << 20;
 
 /// Bytes the routing buckets may hold for tiles of `tile_bytes` (see
