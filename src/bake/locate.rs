@@ -1092,16 +1092,22 @@ mod tests {
     /// Against brute force on a bumpy height field: the located triangle
     /// is at the least distance of all triangles (within rounding), and a
     /// point is missed only when nothing is in reach.
+    /// A locator over the `n x n` height field `h` of the unit square,
+    /// with cells and reach of one grid step (returned), tiles of 8.
+    fn wavy_locator(n: u32, h: impl Fn(f32, f32) -> f32) -> (Locator, f32) {
+        let (p, t) = height_field(n, h);
+        let cell = 1.0 / n as f32;
+        let l = Locator::new(&p, &t, &vec![8; t.len()], cell, cell).unwrap();
+        (l, cell)
+    }
+
     /// Points walked in `cell_order` through one `Querier` get the same
     /// answers as one `locate` each; the order is a permutation that keeps
     /// each cell's points together.
     #[test]
     fn querier_in_cell_order_matches_locate() {
-        let n = 16;
         let h = |x: f32, y: f32| 0.05 * (6.0 * x).sin() * (4.0 * y).cos();
-        let (p, t) = height_field(n, h);
-        let cell = 1.0 / n as f32;
-        let l = Locator::new(&p, &t, &vec![8; t.len()], cell, cell).unwrap();
+        let (l, cell) = wavy_locator(16, h);
         let mut rnd = lcg(777);
         let pts: Vec<([f32; 3], [f32; 3])> = (0..3000)
             .map(|_| {
@@ -1185,11 +1191,8 @@ mod tests {
     /// the test checks nothing more than determinism).
     #[test]
     fn avx2_and_baseline_agree() {
-        let n = 16;
         let h = |x: f32, y: f32| 0.08 * (9.0 * x).sin() * (6.0 * y).cos();
-        let (p, t) = height_field(n, h);
-        let cell = 1.0 / n as f32;
-        let fast = Locator::new(&p, &t, &vec![8; t.len()], cell, cell).unwrap();
+        let (fast, cell) = wavy_locator(16, h);
         let mut plain = fast.clone();
         plain.avx2 = false;
         plain.serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);

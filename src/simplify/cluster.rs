@@ -555,6 +555,34 @@ impl Clusterer {
     }
 }
 
+impl Clustering {
+    /// `n` cells' outputs, zeroed, to be filled in place; `colors` only
+    /// when `any_color`; `stats` with its cell count set to `n`.
+    fn zeroed(
+        grid: Grid,
+        kind: InputKind,
+        keys: Vec<CellKey>,
+        n: usize,
+        any_color: bool,
+        stats: ClusterStats,
+    ) -> Clustering {
+        Clustering {
+            grid,
+            kind,
+            keys,
+            positions: vec![[0.0; 3]; n],
+            normals: vec![[0.0; 3]; n],
+            colors: vec![[0; 4]; if any_color { n } else { 0 }],
+            counts: vec![0; n],
+            faces: Vec::new(),
+            stats: ClusterStats {
+                cells: n as u64,
+                ..stats
+            },
+        }
+    }
+}
+
 /// The representative, normal, colour and count of each of `cells` (named
 /// by `keys`), in their order; `colors` is filled only when `any_color`
 /// (colourless cells then read as zero). Stats other than `cells` are zero.
@@ -566,20 +594,7 @@ fn representatives(
     any_color: bool,
 ) -> Clustering {
     let n = cells.len();
-    let mut out = Clustering {
-        grid,
-        kind,
-        keys,
-        positions: vec![[0.0; 3]; n],
-        normals: vec![[0.0; 3]; n],
-        colors: vec![[0; 4]; if any_color { n } else { 0 }],
-        counts: vec![0; n],
-        faces: Vec::new(),
-        stats: ClusterStats {
-            cells: n as u64,
-            ..Default::default()
-        },
-    };
+    let mut out = Clustering::zeroed(grid, kind, keys, n, any_color, ClusterStats::default());
     let to = Represented {
         positions: &mut out.positions,
         normals: &mut out.normals,
@@ -1532,20 +1547,14 @@ impl ParallelClusterer {
             })
             .collect();
         let cells: usize = tables.iter().map(|(_, t)| t.len()).sum();
-        let mut out = Clustering {
+        let mut out = Clustering::zeroed(
             grid,
-            kind: InputKind::Points,
-            keys: Vec::with_capacity(cells),
-            positions: vec![[0.0; 3]; cells],
-            normals: vec![[0.0; 3]; cells],
-            colors: vec![[0; 4]; if any_color { cells } else { 0 }],
-            counts: vec![0; cells],
-            faces: Vec::new(),
-            stats: ClusterStats {
-                cells: cells as u64,
-                ..self.stats
-            },
-        };
+            InputKind::Points,
+            Vec::with_capacity(cells),
+            cells,
+            any_color,
+            self.stats,
+        );
         let mut rest = Represented {
             positions: &mut out.positions,
             normals: &mut out.normals,
