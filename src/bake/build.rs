@@ -17,11 +17,10 @@
 //! accumulating, 4 for the encoded pages kept for the writer), the locator
 //! (see [`super::locate`]), the routing buckets ([`super::route`]: 16
 //! bytes x 16384 points per 256 triangles or more, 128 to 384 MiB: see
-//! [`router_bytes`]), the
-//! spans being routed (`16` bytes a point, `36` while sorted, within the pipeline's
-//! window), and the
-//! splats of the buckets in flight (`24` bytes per point and seam target):
-//! nothing grows with the number of points. Threads: the pipeline parses
+//! [`router_bytes`]), the spans being routed (`16` bytes a point, `36`
+//! while sorted, within the pipeline's window), and the splats of the
+//! buckets in flight (`24` bytes per point and seam target): nothing grows
+//! with the number of points. Threads: the pipeline parses
 //! and routes each span on the rayon pool ([`Routes::route`]); the caller's
 //! thread appends the routed spans to the buckets and fans the full ones
 //! out to the pool, where each bucket's points are located and splatted
@@ -470,13 +469,14 @@ impl Pass2<'_> {
     /// that every texel sums its splats in the same order on every run.
     fn locate_and_apply(&self, ready: Vec<(u32, Vec<Pending>)>, tiles: &mut Tiles) -> SplatStats {
         use rayon::prelude::*;
-        let mut first: Vec<(u32, usize)> = Vec::new();
-        for (i, (b, _)) in ready.iter().enumerate() {
-            if !first.iter().any(|f| f.0 == *b) {
-                first.push((*b, i));
-            }
-        }
+        // Each bucket's first buffer in `ready`, by bucket.
+        let mut first: Vec<(u32, usize)> = ready
+            .iter()
+            .enumerate()
+            .map(|(i, (b, _))| (*b, i))
+            .collect();
         first.sort_unstable();
+        first.dedup_by_key(|f| f.0);
         let ranges: Vec<(u32, u32)> = first.iter().map(|f| self.routes.triangles(f.0)).collect();
         let mut view_of: Vec<Option<TileRange>> = (0..ready.len()).map(|_| None).collect();
         for (view, &(_, i)) in tiles.ranges_mut(&ranges).into_iter().zip(&first) {
