@@ -19,7 +19,7 @@ use std::fs::File;
 use std::path::Path;
 
 use glam::Vec3;
-use ivga::bake::locate::Miss;
+use ivga::bake::locate::{Miss, PointGroup, Targets};
 use ivga::bake::route::morton_key;
 use ivga::format::{Asset, FileSource};
 use ivga::scan::Batch;
@@ -82,21 +82,31 @@ fn main() -> anyhow::Result<()> {
     let cpu0 = thread_cpu_s();
     let (mut far, mut facing, mut seams, mut sum) = (0u64, 0u64, 0u64, 0u64);
     let mut q = locator.querier();
-    let mut t = ivga::bake::locate::Targets::EMPTY;
+    let mut group = PointGroup::default();
+    let mut out = [Targets::EMPTY; PointGroup::CAPACITY];
     for bucket in (0..repeat.max(1)).flat_map(|_| pts.chunks(8192)) {
         let order = locator.cell_order(bucket.iter().map(|(p, _)| *p));
-        for &(key, i) in &order {
-            let (p, n) = bucket[i as usize];
-            match q.locate_keyed(key, p, Some(n), &mut t) {
-                Ok(()) => {
-                    seams += t.seam_count as u64;
-                    sum = sum.wrapping_mul(31).wrapping_add(u64::from(t.own.tri));
-                    for s in &t.seams[..t.seam_count] {
-                        sum = sum.wrapping_add(u64::from(s.tri) << 32);
+        for run in order.chunk_by(|a, b| a.0 == b.0) {
+            for part in run.chunks(PointGroup::CAPACITY) {
+                group.clear();
+                for &(_, i) in part {
+                    let (p, n) = bucket[i as usize];
+                    group.push(p, Some(n));
+                }
+                let answers = q.locate_group(part[0].0, &group, &mut out);
+                for (a, t) in answers.iter().zip(&out).take(part.len()) {
+                    match a {
+                        Ok(()) => {
+                            seams += t.seam_count as u64;
+                            sum = sum.wrapping_mul(31).wrapping_add(u64::from(t.own.tri));
+                            for s in &t.seams[..t.seam_count] {
+                                sum = sum.wrapping_add(u64::from(s.tri) << 32);
+                            }
+                        }
+                        Err(Miss::Far) => far += 1,
+                        Err(Miss::Facing) => facing += 1,
                     }
                 }
-                Err(Miss::Far) => far += 1,
-                Err(Miss::Facing) => facing += 1,
             }
         }
     }

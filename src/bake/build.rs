@@ -38,7 +38,7 @@ use crate::simplify::build::{stream_with, Inputs, Pass, Progress};
 use crate::simplify::Mesh;
 
 use super::layout::{Layout, Resolution};
-use super::locate::{Locator, Miss, Targets};
+use super::locate::{Locator, Miss, PointGroup, Targets, MAX_SEAMS};
 use super::route::{self, Buckets, Pending, Routed, Routes};
 use super::tiles::{Channel, FillStats, Splat, TileRange, Tiles};
 
@@ -258,9 +258,18 @@ pub fn bake(
         &params.pipeline,
         Pass::Bake,
         progress,
-        |source, span| match source.parse(span)? {
-            Batch::Points(p) => Ok(routes.route(&p, o, need_normal)),
-            Batch::Faces(_) => Ok(Routed::default()),
+        |source, span| {
+            // Binary records by columns when the layout allows, without
+            // the parsed batch (as pass 1 does).
+            if let Some(fixed) = source.fixed_points(span)? {
+                if let Some(routed) = routes.route_fixed(&fixed, o, need_normal) {
+                    return Ok(routed);
+                }
+            }
+            match source.parse(span)? {
+                Batch::Points(p) => Ok(routes.route(&p, o, need_normal)),
+                Batch::Faces(_) => Ok(Routed::default()),
+            }
         },
         |routed| {
             stats.points += routed.without_normal;
@@ -452,13 +461,6 @@ struct Pass2<'a> {
     shard_of: &'a [u16],
 }
 
-thread_local! {
-    /// Each thread's splats of the bucket it is locating (reused: a fresh
-    /// buffer of this size would be mapped and zeroed by the kernel every
-    /// time).
-    static SPLATS: std::cell::RefCell<Vec<Splat>> = const { std::cell::RefCell::new(Vec::new()) };
-}
-
 impl Pass2<'_> {
     /// Locates the points of `ready` buckets, one rayon task per bucket
     /// buffer. The first buffer of each bucket splats straight into the
@@ -487,20 +489,10 @@ impl Pass2<'_> {
         let out: Vec<(Vec<Splat>, SplatStats)> = ready
             .par_iter()
             .zip(view_of.into_par_iter())
-            .map(|((_, pts), view)| match view {
-                Some(mut view) => SPLATS.with(|splats| {
-                    let mut splats = splats.borrow_mut();
-                    splats.clear();
-                    let s = locate_points(pts, self.locator, self.channel, &mut splats);
-                    let mut outside = Vec::new();
-                    view.apply(&splats, &mut outside);
-                    (outside, s)
-                }),
-                None => {
-                    let mut splats = Vec::with_capacity(2 * pts.len());
-                    let s = locate_points(pts, self.locator, self.channel, &mut splats);
-                    (splats, s)
-                }
+            .map(|((_, pts), mut view)| {
+                let mut outside = Vec::new();
+                let s = locate_points(pts, self.locator, self.channel, view.as_mut(), &mut outside);
+                (outside, s)
             })
             .collect();
         let mut stats = SplatStats::default();
@@ -521,66 +513,158 @@ impl Pass2<'_> {
     }
 }
 
-/// Locates `pts`, appending their splats to `splats`; returns the counts.
+/// Most splats of one group: each point's own triangle and its seams.
+const GROUP_SPLATS: usize = PointGroup::CAPACITY * (1 + MAX_SEAMS);
+
+/// The splats of one located group of [`locate_points`], waiting to be
+/// applied.
+struct Located {
+    splats: [Splat; GROUP_SPLATS],
+    len: usize,
+}
+
+impl Located {
+    const EMPTY: Located = Located {
+        splats: [Splat {
+            tri: 0,
+            u: 0.0,
+            v: 0.0,
+            value: [0.0; 3],
+        }; GROUP_SPLATS],
+        len: 0,
+    };
+
+    /// Replaces the splats by those of a group's answers (see
+    /// [`Querier::locate_group`]), in order: each located point's own
+    /// triangle, then its seam targets; counts them into `s`.
+    fn set(
+        &mut self,
+        answers: &[Result<(), Miss>],
+        targets: &[Targets],
+        group: &PointGroup,
+        channel: Channel,
+        s: &mut SplatStats,
+    ) {
+        self.len = 0;
+        for (i, (answer, t)) in answers.iter().zip(targets).enumerate() {
+            let normal = group.normal(i);
+            s.points += 1;
+            match answer {
+                Ok(()) => {}
+                Err(Miss::Far) => {
+                    s.too_far += 1;
+                    continue;
+                }
+                Err(Miss::Facing) => {
+                    s.facing_away += 1;
+                    continue;
+                }
+            }
+            s.splatted += 1;
+            s.seam_splats += t.seam_count as u64;
+            let seams = t.seams.get(..t.seam_count).unwrap_or_default();
+            for l in std::iter::once(&t.own).chain(seams) {
+                let Some(slot) = self.splats.get_mut(self.len) else {
+                    return;
+                };
+                *slot = Splat {
+                    tri: l.tri,
+                    u: l.u,
+                    v: l.v,
+                    value: match channel {
+                        Channel::Normal => normal.unwrap_or_default(),
+                        Channel::Height => [l.height, 0.0, 0.0],
+                    },
+                };
+                self.len += 1;
+            }
+        }
+    }
+
+    fn splats(&self) -> &[Splat] {
+        self.splats.get(..self.len).unwrap_or_default()
+    }
+}
+
+/// Locates `pts` and splats them: into `view` those whose tiles it holds,
+/// the others (all of them without a view) appended to `outside`. Returns
+/// the counts.
+///
+/// Grouped by grid cell: the points of a cell are located a group at a
+/// time, against the cell's candidates read once per group. A group's
+/// splats are applied one group later: the texels they touch are asked
+/// for as soon as the group is located, and arrive while the next group
+/// is.
 fn locate_points(
     pts: &[Pending],
     locator: &Locator,
     channel: Channel,
-    splats: &mut Vec<Splat>,
+    mut view: Option<&mut TileRange>,
+    outside: &mut Vec<Splat>,
 ) -> SplatStats {
     let mut s = SplatStats::default();
-    // Grouped by grid cell, consecutive queries read the same cell's list
-    // and triangle records from L1.
+    if let Some(view) = view.as_deref() {
+        view.prefetch_all();
+    }
     let order = locator.cell_order(pts.iter().map(|pt| pt.p));
     let mut querier = locator.querier();
-    let mut targets = Targets::EMPTY;
-    for (j, (key, pt)) in order
-        .iter()
-        .filter_map(|&(key, i)| Some((key, pts.get(i as usize)?)))
-        .enumerate()
-    {
+    let mut group = PointGroup::default();
+    let mut targets = [Targets::EMPTY; PointGroup::CAPACITY];
+    let (mut now, mut before) = (Box::new(Located::EMPTY), Box::new(Located::EMPTY));
+    let mut start = 0;
+    while let Some(&(key, _)) = order.get(start) {
+        let run = order.get(start..).unwrap_or_default();
+        let end = start
+            + run
+                .iter()
+                .take(PointGroup::CAPACITY)
+                .take_while(|o| o.0 == key)
+                .count();
+        let members = order.get(start..end).unwrap_or_default();
+        group.set_encoded(
+            members
+                .iter()
+                .filter_map(|&(_, i)| pts.get(i as usize))
+                .map(|pt| (pt.p, pt.code())),
+        );
         // The points are read in cell order, at random in the bucket, and
         // each new cell starts with a hash probe: both fetched ahead.
-        if let Some(&(k, i)) = order.get(j + PREFETCH_AHEAD) {
+        for &(k, i) in order.get(end..end + PREFETCH_AHEAD).unwrap_or_default() {
             if let Some(p) = pts.get(i as usize) {
                 super::prefetch(p);
             }
-            if order
-                .get(j + PREFETCH_AHEAD - 1)
-                .is_some_and(|&(prev, _)| prev != k)
-            {
+            if k != key {
                 locator.prefetch_cell(k);
             }
         }
-        s.points += 1;
-        let normal = pt.normal();
-        match querier.locate_keyed(key, pt.p, normal, &mut targets) {
-            Ok(()) => {}
-            Err(Miss::Far) => {
-                s.too_far += 1;
-                continue;
+        start = end;
+        let answers = querier.locate_group(key, &group, &mut targets);
+        let n = group.len();
+        now.set(&answers[..n], &targets[..n], &group, channel, &mut s);
+        if let Some(view) = view.as_deref() {
+            for sp in now.splats() {
+                view.prefetch(sp);
             }
-            Err(Miss::Facing) => {
-                s.facing_away += 1;
-                continue;
-            }
-        };
-        s.splatted += 1;
-        s.seam_splats += targets.seam_count as u64;
-        for l in std::iter::once(&targets.own).chain(&targets.seams[..targets.seam_count]) {
-            let value = match channel {
-                Channel::Normal => normal.unwrap_or_default(),
-                Channel::Height => [l.height, 0.0, 0.0],
-            };
-            splats.push(Splat {
-                tri: l.tri,
-                u: l.u,
-                v: l.v,
-                value,
-            });
         }
+        apply(&before, view.as_deref_mut(), outside);
+        std::mem::swap(&mut now, &mut before);
     }
+    apply(&before, view, outside);
     s
+}
+
+/// Applies the splats of `located` (see [`locate_points`]).
+fn apply(located: &Located, view: Option<&mut TileRange>, outside: &mut Vec<Splat>) {
+    match view {
+        Some(view) => {
+            for sp in located.splats() {
+                if !view.apply_one(sp) {
+                    outside.push(*sp);
+                }
+            }
+        }
+        None => outside.extend_from_slice(located.splats()),
+    }
 }
 
 /// The triangles' Morton order: the grid the keys are on and each sorted

@@ -28,20 +28,27 @@
 //! the centre), sorted by a lower bound of its distance to the centre. A
 //! query reads one cell, so it sees every triangle within `d` of the point,
 //! and it stops reading where the bound, less the point's offset from the
-//! centre, exceeds the best distance found (widened by the seam slack):
-//! about 14 of a dense cell's 30 to 40 triangles on the statues.
-//! Memory: `88 T` bytes of triangle records, `5` bytes per (cell, triangle)
-//! entry (a `u32` triangle and a `u8` bound; about 29 entries per occupied
-//! cell when `d = g` and edges are about `g`: some `330 T` bytes in all,
-//! measured), `16` bytes per hash slot (`2x` the occupied cells), and per
-//! querying thread the blocks of one cell's candidates as arrays (`100`
-//! bytes a candidate). Built on the calling thread; queries are read-only
-//! and run on any number of threads. The per-block test is compiled twice,
-//! for the x86-64 baseline and for AVX2 (chosen at run time); both make the
-//! same single-precision operations in the same order, so they agree bit
-//! for bit.
+//! centre, exceeds the best distance found (widened by the seam slack).
+//! Points are located a group of up to eight of one cell at a time
+//! ([`PointGroup`], [`Querier::locate_group`]), one point a vector lane:
+//! each candidate is read once for the group, and the group stops where
+//! none of its points can take more (measured on the 20M-point statue:
+//! about 13 candidates a group, of a dense cell's 30; the exact distance
+//! is computed for about a third of them). A point's answer does not depend on
+//! the group it is in (see `locate_group_body`).
+//! Memory: `120 T` bytes of triangle records, `5` bytes per (cell,
+//! triangle) entry (a `u32` triangle and a `u8` bound; about 29 entries per
+//! occupied cell when `d = g` and edges are about `g`: some `330 T` bytes in
+//! all, measured), `16` bytes per hash slot (`2x` the occupied cells), and
+//! per querier 2.5 KiB of seam candidates. Built on the calling thread;
+//! queries are read-only and run on any number of threads. The group
+//! kernel is compiled twice ([`super::lanes`]), for AVX2 (chosen at run
+//! time) and for plain arrays; both make the same single-precision
+//! operations in the same order, so they agree bit for bit.
 
 use glam::Vec3;
+
+use super::lanes::{self, Lanes};
 
 use crate::error::{Error, Result};
 
@@ -57,12 +64,20 @@ struct Tri {
     a2: Vec3,
     e1: Vec3,
     e2: Vec3,
-    /// Altitudes of the vertices over their opposite edges: a barycentric
-    /// weight `-w` (outside that edge) puts the point `w h` from the edge's
-    /// line, a lower bound of its distance to the triangle in the plane.
-    alt: [f32; 3],
-    /// Tile resolution, for the seam margin (1.5 texels).
-    margin: f32,
+    /// `e2 - e1`, the edge `v1 v2`.
+    e12: Vec3,
+    /// `1 / |e|^2` of the edges `v1 v2`, `v0 v2`, `v0 v1` (0 for an edge
+    /// of zero length), for the exact distance.
+    inv: [f32; 3],
+    /// Altitudes of the vertices over their opposite edges, negated: a
+    /// barycentric weight `-w` (outside that edge) puts the point `w h`
+    /// from the edge's line, a lower bound of its distance to the
+    /// triangle in the plane.
+    neg_alt: [f32; 3],
+    /// The tile square grown by the seam margin (1.5 texels): a point
+    /// reaches the tile when `u, v >= square[0]`, `u, v <= square[1]` and
+    /// `u + v <= square[2]`.
+    square: [f32; 3],
 }
 
 /// The answer for one point.
@@ -108,27 +123,131 @@ impl Targets {
     };
 }
 
-/// One thread's queries against a [`Locator`] (see [`Locator::querier`]).
+/// Up to [`LANES`] points of one grid cell, structure of arrays: what
+/// [`Querier::locate_group`] answers at once (see [`Locator::locate`]).
+#[derive(Debug, Clone, Default)]
+pub struct PointGroup {
+    p: [[f32; LANES]; 3],
+    /// The points' normals, zero for those without one.
+    m: [[f32; LANES]; 3],
+    /// Bit `i` set where point `i` has a normal (the facing test applies).
+    check: u32,
+    len: usize,
+}
+
+impl PointGroup {
+    /// Most points a group holds.
+    pub const CAPACITY: usize = LANES;
+
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    pub fn is_full(&self) -> bool {
+        self.len == LANES
+    }
+
+    /// Adds a point; `false`, and nothing added, when the group is full.
+    #[inline]
+    pub fn push(&mut self, p: [f32; 3], normal: Option<[f32; 3]>) -> bool {
+        let i = self.len;
+        if i >= LANES {
+            return false;
+        }
+        let m = normal.unwrap_or([0.0; 3]);
+        for k in 0..3 {
+            self.p[k][i] = p[k];
+            self.m[k][i] = m[k];
+        }
+        self.check = (self.check & !(1 << i)) | (u32::from(normal.is_some()) << i);
+        self.len += 1;
+        true
+    }
+
+    /// Replaces the group by (up to [`PointGroup::CAPACITY`] of) `points`,
+    /// whose normals are OCT16 codes (`None`: no normal), decoded all at
+    /// once ([`oct::decode_lanes`]: the bits of [`oct::decode`] each).
+    ///
+    /// [`oct::decode_lanes`]: crate::format::oct::decode_lanes
+    /// [`oct::decode`]: crate::format::oct::decode
+    #[inline]
+    pub fn set_encoded(&mut self, points: impl Iterator<Item = ([f32; 3], Option<[u16; 2]>)>) {
+        let mut codes = [[0u16; 2]; LANES];
+        (self.len, self.check) = (0, 0);
+        for ((p, code), slot) in points.zip(&mut codes) {
+            let i = self.len;
+            for (axis, &x) in self.p.iter_mut().zip(&p) {
+                axis[i] = x;
+            }
+            *slot = code.unwrap_or_default();
+            self.check |= u32::from(code.is_some()) << i;
+            self.len += 1;
+        }
+        let m = crate::format::oct::decode_lanes(&codes);
+        for (k, m) in m.iter().enumerate() {
+            for (i, &x) in m.iter().enumerate() {
+                self.m[k][i] = if self.check & (1 << i) != 0 { x } else { 0.0 };
+            }
+        }
+    }
+
+    /// Point `i`'s normal, `None` without one.
+    #[inline]
+    pub fn normal(&self, i: usize) -> Option<[f32; 3]> {
+        (i < self.len && self.check & (1 << i) != 0)
+            .then(|| [self.m[0][i], self.m[1][i], self.m[2][i]])
+    }
+}
+
+/// One thread's queries against a [`Locator`] (see [`Locator::querier`]):
+/// the cell last looked up, and the scratch of a group's seam candidates.
 pub struct Querier<'a> {
     locator: &'a Locator,
-    batch: CellBatch,
+    key: u64,
+    list: std::ops::Range<usize>,
+    centre: Vec3,
+    scratch: Box<Scratch>,
 }
 
 impl Querier<'_> {
-    /// [`Locator::locate_keyed`], the answer written into `out` (only
-    /// when it is `Ok`).
+    /// Locates every point of `group`, all in the cell `key` (see
+    /// [`Locator::cell_key`]): point `i`'s answer is `answers[i]`, its
+    /// targets written into `out[i]` when that is `Ok`.
     #[inline]
-    pub fn locate_keyed(
+    pub fn locate_group(
         &mut self,
         key: u64,
-        p: [f32; 3],
-        normal: Option<[f32; 3]>,
-        out: &mut Targets,
-    ) -> Result<(), Miss> {
-        if self.batch.key != key {
-            self.locator.enter(&mut self.batch, key);
+        group: &PointGroup,
+        out: &mut [Targets; LANES],
+    ) -> [Result<(), Miss>; LANES] {
+        let loc = self.locator;
+        if self.key != key {
+            self.key = key;
+            self.list = loc.list_of(key);
+            self.centre = loc.centre_of(key);
         }
-        self.locator.locate_in(&mut self.batch, p, normal, out)
+        let ids = loc.entries.get(self.list.clone()).unwrap_or_default();
+        let near = loc.near.get(self.list.clone()).unwrap_or_default();
+        let cell = Cell {
+            ids,
+            near,
+            centre: self.centre,
+        };
+        #[cfg(target_arch = "x86_64")]
+        if loc.avx2 {
+            // SAFETY: `avx2` is set only when the CPU reports AVX2 (see
+            // `Locator::new`); the function has no other requirement.
+            return unsafe { locate_group_avx2(loc, &cell, group, &mut self.scratch, out) };
+        }
+        locate_group_plain(loc, &cell, group, &mut self.scratch, out)
     }
 }
 
@@ -156,12 +275,7 @@ pub struct Locator {
     cell: f32,
     /// Whether this CPU runs AVX2 (see [`Locator::block_test`]).
     avx2: bool,
-    /// See [`Locator::id`].
-    serial: u64,
 }
-
-/// Serial numbers of locators (see [`Locator::id`]); 0 is never given.
-static SERIAL: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(1);
 
 /// Most (cell, triangle) entries a locator may list (512 MiB of `u32`):
 /// about 29 a triangle at the default reach, so meshes of millions of
@@ -232,7 +346,6 @@ impl Locator {
             near_unit: 0.0,
             cell,
             avx2: avx2_available(),
-            serial: SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         };
         loc.fill(cell, max_dist)?;
         Ok(loc)
@@ -446,203 +559,47 @@ impl Locator {
     /// The point's triangle (see the module documentation) and the seam
     /// neighbours whose tiles its footprint reaches: other triangles within
     /// the distance, facing the same way, whose tile square (grown by 1.5
-    /// texels) holds the point's projection.
+    /// texels) holds the point's projection, and whose distance is within
+    /// the seam slack of the nearest's.
     ///
     /// The cell's list is sorted by a lower bound `c_k` of each triangle's
     /// distance to the cell's centre, so a triangle of the list is at
     /// least `c_k - |p - centre|` from the point (triangle inequality), and
-    /// so are all those after it. The query reads the list in blocks and
-    /// stops at the first block whose bound exceeds what can still matter:
-    /// the best distance so far widened by the seam slack. On a surface
-    /// sampled densely this reads about a third of the list. The
-    /// candidates are loaded, as they are reached, into a thread's
-    /// [`CellBatch`] (structure of arrays) and reused while the queries stay
-    /// in that cell, so that callers that sort their points by
-    /// [`Locator::cell_key`] read each cell's triangles once, and the
-    /// first stage runs as a vectorised loop over plain arrays.
+    /// so are all those after it. A query reads the list in order and
+    /// stops where that bound exceeds what can still matter: the best
+    /// distance so far widened by the seam slack. On a surface sampled
+    /// densely this reads about a third of the list. Callers with many
+    /// points sort them by [`Locator::cell_key`] and hand them over a
+    /// [`PointGroup`] at a time ([`Querier::locate_group`]): the points of
+    /// a group are tested against each candidate at once, one point a
+    /// vector lane, so that a cell's candidates are read once per group
+    /// and the tests run as vector instructions. This single-point form is
+    /// a group of one.
     pub fn locate(&self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
-        self.locate_keyed(self.cell_key(p), p, normal)
-    }
-
-    /// [`Locator::locate`] for a caller that has the point's
-    /// [`Locator::cell_key`] already (having sorted by it).
-    pub fn locate_keyed(
-        &self,
-        key: u64,
-        p: [f32; 3],
-        normal: Option<[f32; 3]>,
-    ) -> Result<Targets, Miss> {
-        BATCH.with(|b| {
-            let mut b = b.borrow_mut();
-            if b.key != key || b.owner != self.id() {
-                self.enter(&mut b, key);
-            }
-            let mut out = Targets::EMPTY;
-            self.locate_in(&mut b, p, normal, &mut out).map(|()| out)
-        })
+        let mut group = PointGroup::default();
+        group.push(p, normal);
+        let mut out = [Targets::EMPTY; LANES];
+        let answer = self
+            .querier()
+            .locate_group(self.cell_key(p), &group, &mut out)[0];
+        answer.map(|()| out[0])
     }
 
     /// A query state of its own, for a caller that locates many points on
-    /// one thread (no thread-local lookup, answers written in place).
+    /// one thread (answers written in place).
     pub fn querier(&self) -> Querier<'_> {
         Querier {
             locator: self,
-            batch: CellBatch {
-                key: EMPTY,
-                owner: self.id(),
-                ..Default::default()
-            },
+            key: EMPTY,
+            list: 0..0,
+            centre: Vec3::ZERO,
+            scratch: Box::new(Scratch {
+                kept: [[EMPTY_LOCATION; MAX_KEPT]; LANES],
+                n_kept: [0; LANES],
+            }),
         }
     }
 
-    /// Makes `b` the batch of cell `key`, nothing loaded yet.
-    fn enter(&self, b: &mut CellBatch, key: u64) {
-        b.clear();
-        b.key = key;
-        b.owner = self.id();
-        b.list = self.list_of(key);
-        b.centre = self.centre_of(key);
-    }
-
-    /// An identity for the thread-local cache, unique per locator built in
-    /// this process (an address could be reused by a later locator).
-    fn id(&self) -> u64 {
-        self.serial
-    }
-
-    /// Loads the cell's candidates up to position `end` of its list, in
-    /// whole blocks.
-    fn load_upto(&self, b: &mut CellBatch, end: usize) {
-        while b.loaded < end.min(b.list.len()) {
-            let from = b.list.start + b.loaded;
-            let to = (from + LANES).min(b.list.end);
-            let ids = self.entries.get(from..to).unwrap_or_default();
-            // Reused in place: a block is 800 bytes, worth neither a
-            // fresh zeroing nor a copy.
-            let k = b.loaded / LANES;
-            if b.blocks.len() <= k {
-                b.blocks.push(Block::default());
-            }
-            let Some(block) = b.blocks.get_mut(k) else {
-                return;
-            };
-            for (l, &t) in ids.iter().enumerate() {
-                if let Some(tri) = self.tris.get(t as usize) {
-                    block.set(l, t, tri);
-                }
-            }
-            block.len = ids.len() as u32;
-            b.loaded += LANES;
-        }
-    }
-
-    fn locate_in(
-        &self,
-        b: &mut CellBatch,
-        p: [f32; 3],
-        normal: Option<[f32; 3]>,
-        out: &mut Targets,
-    ) -> Result<(), Miss> {
-        let pv = Vec3::from(p);
-        let m = normal.map(Vec3::from).unwrap_or(Vec3::ZERO);
-        let query = Query {
-            p: pv,
-            m,
-            check_facing: normal.is_some(),
-            max_d2: self.max_dist2,
-            slack: self.max_dist2 * SEAM_SLACK * SEAM_SLACK,
-        };
-        let slack = query.slack;
-        let offset = (pv - b.centre).length();
-        let near = self.near.get(b.list.clone()).unwrap_or_default();
-        let mut near_any = false;
-        // Per block: the lane-parallel stage (plane distance, facing, tile
-        // coordinates, a lower bound of the distance and whether the
-        // candidate can matter), then, lane by lane for the few that can,
-        // the exact distance (Ericson's closest point) of those outside
-        // their triangle whose bound beats the best so far.
-        // The seam candidates, in the batch's buffer (reused, not
-        // initialised per query).
-        let mut n_kept = 0;
-        let mut best_d2 = self.max_dist2;
-        let mut best: Option<Location> = None;
-        let mut base = 0;
-        while base < near.len() {
-            // Everything from `base` on is at least this far.
-            let lower = near[base] as f32 * self.near_unit - offset;
-            if lower > 0.0 && lower * lower > best_d2 + slack {
-                break;
-            }
-            if b.loaded <= base {
-                self.load_upto(b, base + LANES);
-            }
-            let Some(block) = b.blocks.get(base / LANES) else {
-                break;
-            };
-            let (lanes, kept) = (&mut b.lanes, &mut b.kept);
-            base += LANES;
-            let (mut mask, seams, near_block) = self.block_test(block, &query, best_d2, lanes);
-            near_any |= near_block;
-            while mask != 0 {
-                let i = mask.trailing_zeros() as usize;
-                mask &= mask - 1;
-                let bound = lanes.bound[i];
-                let inside = lanes.out[i] <= 0.0;
-                let mut l = Location {
-                    tri: block.ids[i],
-                    dist2: bound,
-                    u: lanes.u[i],
-                    v: lanes.v[i],
-                    height: lanes.h[i],
-                };
-                // Inside its triangle the bound is the exact distance;
-                // outside, the exact one is worth computing only when the
-                // bound beats the best (it is then exact in `kept`, else a
-                // lower bound, which the seam test below accepts).
-                if !inside && bound <= best_d2 {
-                    l.dist2 = block.exact_d2(i, pv, l.height, l.u, l.v);
-                }
-                if l.dist2 <= best_d2 && best.map_or(true, |b| l.dist2 < b.dist2) {
-                    best_d2 = l.dist2;
-                    best = Some(l);
-                }
-                // Only seam targets are kept: the nearest is tracked
-                // apart, and nothing else is answered.
-                if seams & (1 << i) == 0 {
-                    continue;
-                }
-                if n_kept < MAX_KEPT {
-                    kept[n_kept] = l;
-                    n_kept += 1;
-                } else if let Some(worst) = kept
-                    .iter_mut()
-                    .max_by(|a, b| a.dist2.total_cmp(&b.dist2))
-                    .filter(|w| w.dist2 > l.dist2)
-                {
-                    *worst = l;
-                }
-            }
-        }
-        let Some(own) = best else {
-            return Err(if near_any && query.check_facing {
-                Miss::Facing
-            } else {
-                Miss::Far
-            });
-        };
-        out.own = own;
-        out.seam_count = 0;
-        // A seam target lies on the same surface as the point's own
-        // triangle: about as near. A layer stacked within the reach (a
-        // fold facing the same way) is farther by its separation.
-        for l in &b.kept[..n_kept] {
-            if l.tri != own.tri && out.seam_count < MAX_SEAMS && l.dist2 <= own.dist2 + slack {
-                out.seams[out.seam_count] = *l;
-                out.seam_count += 1;
-            }
-        }
-        Ok(())
-    }
     /// Bytes held (triangle records, hash slots, cell lists).
     pub fn bytes(&self) -> usize {
         self.tris.len() * std::mem::size_of::<Tri>()
@@ -661,250 +618,299 @@ impl Locator {
 /// a fraction of the reach.
 const SEAM_SLACK: f32 = 0.25;
 
-/// Candidates evaluated per vectorised step (and loaded at a time).
+/// Points tested at once, one a vector lane (a group).
 const LANES: usize = 8;
 
-fn maxf(a: f32, b: f32) -> f32 {
-    if a > b {
-        a
-    } else {
-        b
-    }
-}
-
-/// What one query asks of every candidate.
-struct Query {
-    p: Vec3,
-    /// The point's normal, zero without one.
-    m: Vec3,
-    check_facing: bool,
-    max_d2: f32,
-    /// How much farther than the nearest a seam target may be (squared).
-    slack: f32,
-}
-
-/// The lane-parallel stage's results for one [`Block`].
-#[derive(Debug, Default)]
-struct Lanes {
-    h: [f32; LANES],
-    u: [f32; LANES],
-    v: [f32; LANES],
-    /// Positive when the projection lies outside the triangle: a lower
-    /// bound of its distance to the triangle within the plane.
-    out: [f32; LANES],
-    bound: [f32; LANES],
-}
-
-/// Up to [`LANES`] candidate triangles, structure of arrays; lanes past
-/// `len` are masked out.
-#[derive(Debug, Default, Clone)]
-#[repr(C, align(32))]
-struct Block {
-    v0: [[f32; LANES]; 3],
-    n: [[f32; LANES]; 3],
-    a1: [[f32; LANES]; 3],
-    a2: [[f32; LANES]; 3],
-    alt: [[f32; LANES]; 3],
-    e1: [[f32; LANES]; 3],
-    e2: [[f32; LANES]; 3],
-    margin: [f32; LANES],
-    ids: [u32; LANES],
-    len: u32,
-}
-
-impl Block {
-    fn set(&mut self, l: usize, id: u32, t: &Tri) {
-        if l >= LANES {
-            return;
-        }
-        self.ids[l] = id;
-        self.margin[l] = t.margin;
-        for k in 0..3 {
-            self.v0[k][l] = t.v0[k];
-            self.n[k][l] = t.n[k];
-            self.a1[k][l] = t.a1[k];
-            self.a2[k][l] = t.a2[k];
-            self.alt[k][l] = t.alt[k];
-            self.e1[k][l] = t.e1[k];
-            self.e2[k][l] = t.e2[k];
-        }
-    }
-
-    /// The exact squared distance from `p` to lane `i`'s triangle, for a
-    /// point whose projection lies outside it, from what the lane-parallel
-    /// stage found (height `h`, tile coordinates `u`, `v`): `h^2` plus the
-    /// squared distance, within the plane, from the projection to the
-    /// nearest edge. That edge is one whose line separates the projection
-    /// from the triangle, so one opposite a negative barycentric
-    /// coordinate (`w = 1 - u - v` for the edge `v1 v2`, `u` for `v0 v2`,
-    /// `v` for `v0 v1`); the others are not measured.
-    fn exact_d2(&self, i: usize, p: Vec3, h: f32, u: f32, v: f32) -> f32 {
-        let lane = |a: &[[f32; LANES]; 3]| Vec3::new(a[0][i], a[1][i], a[2][i]);
-        let (v0, n, e1, e2) = (
-            lane(&self.v0),
-            lane(&self.n),
-            lane(&self.e1),
-            lane(&self.e2),
-        );
-        // The projection, relative to `v0`.
-        let q = p - v0 - n * h;
-        let seg = |x: Vec3, b: Vec3| {
-            let bb = b.length_squared();
-            let t = if bb > 0.0 {
-                (x.dot(b) / bb).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            (x - b * t).length_squared()
-        };
-        let mut d2 = f32::INFINITY;
-        if 1.0 - u - v < 0.0 {
-            d2 = d2.min(seg(q - e1, e2 - e1));
-        }
-        if u < 0.0 {
-            d2 = d2.min(seg(q, e2));
-        }
-        if v < 0.0 {
-            d2 = d2.min(seg(q, e1));
-        }
-        // Not outside after all (a NaN, or rounding at an edge): the plane
-        // distance alone.
-        if !d2.is_finite() {
-            d2 = 0.0;
-        }
-        h * h + d2
-    }
-}
-
-/// The candidates of one grid cell, loaded block by block as queries
-/// reach them.
-#[derive(Debug, Default)]
-struct CellBatch {
-    key: u64,
-    owner: u64,
-    /// The cell's list in the locator's entries, and its centre.
-    list: std::ops::Range<usize>,
+/// The cell a group is in: its candidates (triangle ids and lower bounds
+/// of their distances to the centre, nearest first) and its centre.
+struct Cell<'a> {
+    ids: &'a [u32],
+    near: &'a [u8],
     centre: Vec3,
-    /// Positions of the list loaded into `blocks` (a multiple of
-    /// [`LANES`]).
-    loaded: usize,
-    blocks: Vec<Block>,
-    /// Scratch of one query: a block's lane results, and its seam
-    /// candidates.
-    lanes: Lanes,
-    kept: [Location; MAX_KEPT],
 }
 
-impl CellBatch {
-    /// Forgets the cell; its blocks stay allocated, to be overwritten (a
-    /// block's lanes past its `len` may hold stale values, which its mask
-    /// excludes).
-    fn clear(&mut self) {
-        self.loaded = 0;
-    }
+/// Per lane, the seam candidates met so far (see [`MAX_KEPT`]).
+struct Scratch {
+    kept: [[Location; MAX_KEPT]; LANES],
+    n_kept: [usize; LANES],
 }
 
-impl Locator {
-    /// The lane-parallel stage over one block: fills `out` and returns the
-    /// mask of lanes that can matter (a candidate for the nearest, given
-    /// the best squared distance so far, or a seam target), the mask of
-    /// seam targets among all lanes, and whether any lane's triangle lies
-    /// within the reach (by its lower bound, whichever way it faces). The
-    /// AVX2 form, when the CPU has it, runs the same operations eight
-    /// lanes at a time: the same IEEE single-precision operations in the
-    /// same order, so the answers are identical.
-    #[inline]
-    fn block_test(&self, b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, u32, bool) {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only when the CPU reports AVX2 (see
-            // `Locator::new`); the function has no other requirement.
-            return unsafe { block_test_avx2(b, q, best_d2, out) };
+impl Scratch {
+    /// Keeps `l` for lane `i`; when the lane's list is full, `l` replaces
+    /// the farthest kept candidate if it is nearer.
+    #[inline(always)]
+    fn keep(&mut self, i: usize, l: Location) {
+        let (Some(kept), Some(n)) = (self.kept.get_mut(i), self.n_kept.get_mut(i)) else {
+            return;
+        };
+        if *n < MAX_KEPT {
+            kept[*n] = l;
+            *n += 1;
+        } else if let Some(worst) = kept
+            .iter_mut()
+            .max_by(|a, b| a.dist2.total_cmp(&b.dist2))
+            .filter(|w| w.dist2 > l.dist2)
+        {
+            *worst = l;
         }
-        block_test_body(b, q, best_d2, out)
     }
 }
 
-/// [`block_test_body`] compiled for AVX2.
+/// [`locate_group_body`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn block_test_avx2(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, u32, bool) {
-    block_test_body(b, q, best_d2, out)
+unsafe fn locate_group_avx2(
+    loc: &Locator,
+    cell: &Cell,
+    g: &PointGroup,
+    s: &mut Scratch,
+    out: &mut [Targets; LANES],
+) -> [Result<(), Miss>; LANES] {
+    locate_group_body::<lanes::Avx8>(loc, cell, g, s, out)
 }
 
-/// See [`Locator::block_test`]. Branch-free over the lanes, so that it
-/// compiles to vector instructions.
+/// [`locate_group_body`] on plain arrays, for every CPU.
+fn locate_group_plain(
+    loc: &Locator,
+    cell: &Cell,
+    g: &PointGroup,
+    s: &mut Scratch,
+    out: &mut [Targets; LANES],
+) -> [Result<(), Miss>; LANES] {
+    locate_group_body::<lanes::Arr8>(loc, cell, g, s, out)
+}
+
+/// See [`Querier::locate_group`]. Each candidate is tested against all the
+/// group's points at once, one point a lane: the plane distance `h`, the
+/// tile coordinates `(u, v)`, the facing test, a lower bound of the
+/// distance (exact inside the triangle: `h^2`; outside, `h^2` plus the
+/// square of the distance to the farthest separating edge line), whether
+/// the projection lies in the tile square grown by the seam margin. Only
+/// when some lane's projection lies outside the triangle and its bound can
+/// still matter is the exact distance computed (for all lanes at once,
+/// see [`exact_d2`]). The seam candidates are then kept lane by lane, a
+/// few per point.
 #[inline(always)]
-fn block_test_body(b: &Block, q: &Query, best_d2: f32, out: &mut Lanes) -> (u32, u32, bool) {
-    let (p, m) = (q.p, q.m);
-    let mut keep = [0u32; LANES];
-    let mut seams = [0u32; LANES];
-    let mut near = [0u32; LANES];
-    let mut live_facing = [false; LANES];
-    let mut exact = [f32::INFINITY; LANES];
-    for i in 0..LANES {
-        let (dx, dy, dz) = (p.x - b.v0[0][i], p.y - b.v0[1][i], p.z - b.v0[2][i]);
-        let h = b.n[0][i] * dx + b.n[1][i] * dy + b.n[2][i] * dz;
-        let f = b.n[0][i] * m.x + b.n[1][i] * m.y + b.n[2][i] * m.z;
-        let u = b.a1[0][i] * dx + b.a1[1][i] * dy + b.a1[2][i] * dz;
-        let v = b.a2[0][i] * dx + b.a2[1][i] * dy + b.a2[2][i] * dz;
-        let w = 1.0 - u - v;
-        let o = maxf(maxf(-w * b.alt[0][i], -u * b.alt[1][i]), -v * b.alt[2][i]);
-        let h2 = h * h;
-        let bound = h2 + maxf(o, 0.0) * maxf(o, 0.0);
-        let mg = b.margin[i];
-        let seam =
-            (u >= -mg) & (v >= -mg) & (u <= 1.0 + mg) & (v <= 1.0 + mg) & (u + v <= 1.0 + 2.0 * mg);
-        let live = (i as u32) < b.len;
-        // Within the reach by the lower bound (exact inside the triangle).
-        let in_reach = live & (bound <= q.max_d2);
-        // A NaN normal faces nothing (the comparison is false).
-        let faces = !q.check_facing | (f > 0.0);
-        live_facing[i] = in_reach & faces;
-        // Inside its triangle the bound is the exact distance: an upper
-        // bound of the nearest, before any lane is looked at one by one.
-        exact[i] = if live_facing[i] & (o <= 0.0) {
-            bound
-        } else {
-            f32::INFINITY
+fn locate_group_body<V: Lanes>(
+    loc: &Locator,
+    cell: &Cell,
+    g: &PointGroup,
+    s: &mut Scratch,
+    out: &mut [Targets; LANES],
+) -> [Result<(), Miss>; LANES] {
+    let max_d2 = loc.max_dist2;
+    let slack = max_d2 * SEAM_SLACK * SEAM_SLACK;
+    let (px, py, pz) = (V::load(&g.p[0]), V::load(&g.p[1]), V::load(&g.p[2]));
+    let (mx, my, mz) = (V::load(&g.m[0]), V::load(&g.m[1]), V::load(&g.m[2]));
+    let c = cell.centre;
+    let (dx, dy, dz) = (
+        px.sub(V::splat(c.x)),
+        py.sub(V::splat(c.y)),
+        pz.sub(V::splat(c.z)),
+    );
+    let offset = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz)).sqrt();
+    let used = V::mask((1u32 << g.len.min(LANES)) - 1);
+    let unchecked = V::mask(!g.check & 0xff);
+    let (zero, one) = (V::splat(0.0), V::splat(1.0));
+    let (max_d2v, slack_v) = (V::splat(max_d2), V::splat(slack));
+    // The nearest so far, per lane: squared distance (the reach until one
+    // is found), triangle (its bits), tile coordinates and height.
+    let mut best = max_d2v;
+    let mut found = V::mask(0);
+    let (mut best_id, mut best_u, mut best_v, mut best_h) = (zero, zero, zero, zero);
+    let mut near_any = V::mask(0);
+    s.n_kept = [0; LANES];
+    for (&id, &lower) in cell.ids.iter().zip(cell.near) {
+        // Everything from here on is at least `lower - offset` from the
+        // point: stop when no lane can take anything nearer than its best
+        // (plus the seam slack).
+        let lo = V::splat(f32::from(lower) * loc.near_unit).sub(offset);
+        let go = V::and(used, V::or(lo.le(zero), lo.mul(lo).le(best.add(slack_v))));
+        if V::bits(go) == 0 {
+            break;
+        }
+        let Some(t) = loc.tris.get(id as usize) else {
+            continue;
         };
-        seams[i] = u32::from(seam);
-        near[i] = u32::from(in_reach);
-        out.h[i] = h;
-        out.u[i] = u;
-        out.v[i] = v;
-        out.out[i] = o;
-        out.bound[i] = bound;
-    }
-    // A lane can be the nearest only if its bound is within the best of
-    // the block's exact distances (and of the earlier blocks'), and a seam
-    // target only within that plus the slack (see `Locator::locate_in`):
-    // the others are dropped here rather than one by one.
-    let best = exact
-        .iter()
-        .fold(best_d2, |m, &d| if d < m { d } else { m });
-    let seam_reach = best + q.slack;
-    for i in 0..LANES {
-        let bound = out.bound[i];
-        keep[i] = u32::from(
-            live_facing[i] & ((bound <= best) | ((seams[i] != 0) & (bound <= seam_reach))),
+        let (dx, dy, dz) = (
+            px.sub(V::splat(t.v0.x)),
+            py.sub(V::splat(t.v0.y)),
+            pz.sub(V::splat(t.v0.z)),
         );
+        let h = dot3(t.n, dx, dy, dz);
+        let f = dot3(t.n, mx, my, mz);
+        let u = dot3(t.a1, dx, dy, dz);
+        let v = dot3(t.a2, dx, dy, dz);
+        let w = one.sub(u).sub(v);
+        // `-w alt` as `w (-alt)`: the same bits.
+        let o = w
+            .mul(V::splat(t.neg_alt[0]))
+            .max(u.mul(V::splat(t.neg_alt[1])))
+            .max(v.mul(V::splat(t.neg_alt[2])));
+        let oc = o.max(zero);
+        let bound = h.mul(h).add(oc.mul(oc));
+        let [lo_m, hi_m, hi_sum] = t.square;
+        let (lo_m, hi_m) = (V::splat(lo_m), V::splat(hi_m));
+        let in_square = V::and(
+            V::and(
+                V::and(u.ge(lo_m), v.ge(lo_m)),
+                V::and(u.le(hi_m), v.le(hi_m)),
+            ),
+            u.add(v).le(V::splat(hi_sum)),
+        );
+        // Within the reach by the lower bound (exact inside). A NaN normal
+        // faces nothing (the comparison is false).
+        let in_reach = V::and(used, bound.le(max_d2v));
+        let live = V::and(in_reach, V::or(unchecked, f.gt(zero)));
+        // Counted only while the lane would still read the list alone (a
+        // lower bound of the distance is no upper bound of `lo`), so that
+        // a point's answer does not depend on its group.
+        near_any = V::or(near_any, V::and(in_reach, go));
+        if V::bits(live) == 0 {
+            continue;
+        }
+        let inside = o.le(zero);
+        let seam = V::and(V::and(live, in_square), bound.le(best.add(slack_v)));
+        // Outside its triangle the bound is a lower bound: the exact
+        // distance is wanted where it can beat the best, or decide a seam.
+        let need = V::and_not(V::and(live, V::or(bound.le(best), seam)), inside);
+        let d2 = if V::bits(need) != 0 {
+            V::select(need, exact_d2(t, [dx, dy, dz], h, u, v, w), bound)
+        } else {
+            bound
+        };
+        // Candidates: inside lanes (the bound is exact), and the outside
+        // lanes whose exact distance was taken; the others are farther
+        // than the best. Ties go to the first in the list.
+        let cand = V::and(live, V::or(inside, need));
+        let nearer = V::or(V::and(found, d2.lt(best)), V::and_not(d2.le(best), found));
+        let better = V::and(cand, nearer);
+        if V::bits(better) != 0 {
+            best = V::select(better, d2, best);
+            best_id = V::select(better, V::splat(f32::from_bits(id)), best_id);
+            best_u = V::select(better, u, best_u);
+            best_v = V::select(better, v, best_v);
+            best_h = V::select(better, h, best_h);
+            found = V::or(found, better);
+        }
+        let mut seam = V::bits(seam);
+        if seam != 0 {
+            let mut lane = [[0.0f32; LANES]; 4];
+            d2.store(&mut lane[0]);
+            u.store(&mut lane[1]);
+            v.store(&mut lane[2]);
+            h.store(&mut lane[3]);
+            while seam != 0 {
+                let i = seam.trailing_zeros() as usize;
+                seam &= seam - 1;
+                s.keep(
+                    i,
+                    Location {
+                        tri: id,
+                        dist2: lane[0][i],
+                        u: lane[1][i],
+                        v: lane[2][i],
+                        height: lane[3][i],
+                    },
+                );
+            }
+        }
     }
-    let (mut mask, mut seam, mut any) = (0u32, 0u32, 0u32);
-    for i in 0..LANES {
-        mask |= keep[i] << i;
-        seam |= seams[i] << i;
-        any |= near[i];
+    let mut lane = [[0.0f32; LANES]; 5];
+    best.store(&mut lane[0]);
+    best_id.store(&mut lane[1]);
+    best_u.store(&mut lane[2]);
+    best_v.store(&mut lane[3]);
+    best_h.store(&mut lane[4]);
+    let (found, near_any) = (V::bits(found), V::bits(near_any));
+    let mut answers = [Err(Miss::Far); LANES];
+    for i in 0..g.len.min(LANES) {
+        if (found >> i) & 1 == 0 {
+            if (near_any >> i) & 1 != 0 && g.check & (1 << i) != 0 {
+                answers[i] = Err(Miss::Facing);
+            }
+            continue;
+        }
+        let own = Location {
+            tri: lane[1][i].to_bits(),
+            dist2: lane[0][i],
+            u: lane[2][i],
+            v: lane[3][i],
+            height: lane[4][i],
+        };
+        let t = &mut out[i];
+        t.own = own;
+        t.seam_count = 0;
+        // A seam target lies on the same surface as the point's own
+        // triangle: about as near. A layer stacked within the reach (a
+        // fold facing the same way) is farther by its separation.
+        for l in &s.kept[i][..s.n_kept[i]] {
+            if l.tri != own.tri && t.seam_count < MAX_SEAMS && l.dist2 <= own.dist2 + slack {
+                t.seams[t.seam_count] = *l;
+                t.seam_count += 1;
+            }
+        }
+        answers[i] = Ok(());
     }
-    (mask, seam, any != 0)
+    answers
 }
 
-thread_local! {
-    /// Each thread's last cell (see [`Locator::locate`]).
-    static BATCH: std::cell::RefCell<CellBatch> = std::cell::RefCell::new(CellBatch {
-        key: EMPTY,
-        ..Default::default()
-    });
+/// The exact squared distance from the points `v0 + d` to triangle `t`,
+/// from what the first stage found (height `h`, barycentric `u`, `v`,
+/// `w = 1 - u - v`): `h^2` plus the squared distance, within the plane,
+/// from the projection to the nearest edge whose line separates it from
+/// the triangle (one opposite a negative coordinate: `w` for the edge
+/// `v1 v2`, `u` for `v0 v2`, `v` for `v0 v1`; Ericson's closest point
+/// restricted to those); `h^2` alone when none does (inside, or a NaN).
+#[inline(always)]
+fn exact_d2<V: Lanes>(t: &Tri, d: [V; 3], h: V, u: V, v: V, w: V) -> V {
+    // The projection, relative to `v0`.
+    let q = [
+        d[0].sub(V::splat(t.n.x).mul(h)),
+        d[1].sub(V::splat(t.n.y).mul(h)),
+        d[2].sub(V::splat(t.n.z).mul(h)),
+    ];
+    let q1 = [
+        q[0].sub(V::splat(t.e1.x)),
+        q[1].sub(V::splat(t.e1.y)),
+        q[2].sub(V::splat(t.e1.z)),
+    ];
+    let (zero, inf) = (V::splat(0.0), V::splat(f32::INFINITY));
+    let d_w = V::select(w.lt(zero), seg_d2(q1, t.e12, t.inv[0]), inf);
+    let d_u = V::select(u.lt(zero), seg_d2(q, t.e2, t.inv[1]), inf);
+    let d_v = V::select(v.lt(zero), seg_d2(q, t.e1, t.inv[2]), inf);
+    let e = d_w.min(d_u).min(d_v);
+    // Not outside after all (a NaN, or rounding at an edge): the plane
+    // distance alone.
+    let e = V::select(e.le(V::splat(f32::MAX)), e, zero);
+    h.mul(h).add(e)
+}
+
+/// Squared distance from `x` to the segment from the origin to `b` (`inv`
+/// is `1 / |b|^2`, or 0 for a point-like edge). A function, not a
+/// closure: closures are not inlined into the AVX2 kernel reliably.
+#[inline(always)]
+fn seg_d2<V: Lanes>(x: [V; 3], b: Vec3, inv: f32) -> V {
+    let along = dot3(b, x[0], x[1], x[2]);
+    let t = along
+        .mul(V::splat(inv))
+        .max(V::splat(0.0))
+        .min(V::splat(1.0));
+    let r = [
+        x[0].sub(V::splat(b.x).mul(t)),
+        x[1].sub(V::splat(b.y).mul(t)),
+        x[2].sub(V::splat(b.z).mul(t)),
+    ];
+    r[0].mul(r[0]).add(r[1].mul(r[1])).add(r[2].mul(r[2]))
+}
+
+/// `a . (x, y, z)` per lane, in the order `(ax x + ay y) + az z`.
+#[inline(always)]
+fn dot3<V: Lanes>(a: Vec3, x: V, y: V, z: V) -> V {
+    V::splat(a.x)
+        .mul(x)
+        .add(V::splat(a.y).mul(y))
+        .add(V::splat(a.z).mul(z))
 }
 
 const EMPTY_LOCATION: Location = Location {
@@ -940,8 +946,10 @@ impl Tri {
                 a2: Vec3::ZERO,
                 e1,
                 e2,
-                alt: [0.0; 3],
-                margin,
+                e12: e2 - e1,
+                inv: [0.0; 3],
+                neg_alt: [0.0; 3],
+                square: Tri::square(margin),
             };
         }
         // Twice the area over each edge's length.
@@ -957,9 +965,23 @@ impl Tri {
             a2: (e2 * e11 - e1 * e12) / den,
             e1,
             e2,
-            alt,
-            margin,
+            e12: e2 - e1,
+            inv: [e2 - e1, e2, e1].map(|e| {
+                let ee = e.length_squared();
+                if ee > 0.0 {
+                    1.0 / ee
+                } else {
+                    0.0
+                }
+            }),
+            neg_alt: alt.map(|a| -a),
+            square: Tri::square(margin),
         }
+    }
+
+    /// See [`Tri::square`] (the field).
+    fn square(margin: f32) -> [f32; 3] {
+        [-margin, 1.0 + margin, 1.0 + 2.0 * margin]
     }
 
     fn dist2(&self, p: Vec3) -> f32 {
@@ -1136,19 +1158,105 @@ mod tests {
             }
         }
         assert!(done.len() > 100, "the points span many cells");
+        // Walked in cell order a group at a time (as pass 2 does; the
+        // groups are cut at cell changes and at eight points), each point
+        // gets exactly its single-point answer, whatever the other lanes.
         let mut q = l.querier();
-        let mut out = Targets::EMPTY;
-        for &(key, i) in &order {
-            let (pt, nm) = pts[i as usize];
-            assert_eq!(key, l.cell_key(pt));
-            let one = l.locate(pt, Some(nm));
-            match q.locate_keyed(key, pt, Some(nm), &mut out) {
-                Ok(()) => {
-                    let one = one.expect("both answer");
-                    assert_eq!(one.own, out.own);
-                    assert_eq!(one.seams[..one.seam_count], out.seams[..out.seam_count]);
+        let mut group = PointGroup::default();
+        let mut out = [Targets::EMPTY; PointGroup::CAPACITY];
+        let mut groups = 0;
+        for run in order.chunk_by(|a, b| a.0 == b.0) {
+            for part in run.chunks(PointGroup::CAPACITY) {
+                group.clear();
+                for (j, &(key, i)) in part.iter().enumerate() {
+                    let (pt, nm) = pts[i as usize];
+                    assert_eq!(key, l.cell_key(pt));
+                    // Every third point without its normal: lanes with and
+                    // without the facing test in one group.
+                    group.push(pt, (j % 3 != 2).then_some(nm));
                 }
-                Err(m) => assert_eq!(one.err(), Some(m)),
+                groups += 1;
+                let answers = q.locate_group(part[0].0, &group, &mut out);
+                for (j, &(_, i)) in part.iter().enumerate() {
+                    let (pt, nm) = pts[i as usize];
+                    let one = l.locate(pt, (j % 3 != 2).then_some(nm));
+                    match answers[j] {
+                        Ok(()) => {
+                            let one = one.expect("both answer");
+                            assert_eq!(one.own, out[j].own);
+                            assert_eq!(
+                                one.seams[..one.seam_count],
+                                out[j].seams[..out[j].seam_count]
+                            );
+                        }
+                        Err(m) => assert_eq!(one.err(), Some(m)),
+                    }
+                }
+            }
+        }
+        assert!(
+            groups < pts.len() / 2,
+            "groups hold several points: {groups}"
+        );
+    }
+
+    /// A group refilled with fewer points, or from OCT16 codes, answers
+    /// for its own points only: the stale lanes of a larger earlier group
+    /// change nothing, and the codes decode as `oct::decode` does.
+    #[test]
+    fn refilled_and_encoded_groups() {
+        let h = |x: f32, y: f32| 0.05 * (5.0 * x).sin() * (3.0 * y).cos();
+        let (l, cell) = wavy_locator(12, h);
+        let base = [0.41f32, 0.43];
+        let key = l.cell_key([base[0], base[1], h(base[0], base[1])]);
+        let mut rnd = lcg(5);
+        let mut pts = Vec::new();
+        while pts.len() < PointGroup::CAPACITY {
+            let (x, y) = (
+                base[0] + (rnd() - 0.5) * cell,
+                base[1] + (rnd() - 0.5) * cell,
+            );
+            let p = [x, y, h(x, y) + (rnd() - 0.5) * 0.5 * cell];
+            if l.cell_key(p) == key {
+                let n = crate::format::oct::encode([rnd() - 0.5, rnd() - 0.5, 1.0]);
+                pts.push((p, n));
+            }
+        }
+        let mut q = l.querier();
+        let mut group = PointGroup::default();
+        let mut out = [Targets::EMPTY; PointGroup::CAPACITY];
+        group.set_encoded(pts.iter().map(|&(p, n)| (p, Some(n))));
+        assert!(group.is_full());
+        let full = q.locate_group(key, &group, &mut out);
+        assert!(full.iter().all(|a| a.is_ok()), "{full:?}");
+        for keep in [1, 3, 5] {
+            // Point 1 without a normal.
+            group.set_encoded(
+                pts.iter()
+                    .take(keep)
+                    .enumerate()
+                    .map(|(i, &(p, n))| (p, (i != 1).then_some(n))),
+            );
+            assert_eq!(group.len(), keep);
+            let answers = q.locate_group(key, &group, &mut out);
+            for (i, &(p, n)) in pts.iter().enumerate() {
+                let normal = (i != 1).then(|| crate::format::oct::decode(n));
+                if i >= keep {
+                    assert_eq!(answers[i], Err(Miss::Far), "lane {i} past {keep}");
+                    assert_eq!(group.normal(i), None);
+                    continue;
+                }
+                assert_eq!(
+                    group.normal(i).map(|m| m.map(f32::to_bits)),
+                    normal.map(|m| m.map(f32::to_bits))
+                );
+                let one = l.locate(p, normal).expect("near the surface");
+                assert_eq!(answers[i], Ok(()));
+                assert_eq!(one.own, out[i].own);
+                assert_eq!(
+                    one.seams[..one.seam_count],
+                    out[i].seams[..out[i].seam_count]
+                );
             }
         }
     }
@@ -1186,22 +1294,48 @@ mod tests {
         }
     }
 
-    /// The AVX2 block test and the baseline one give the same answers, bit
-    /// for bit (on a CPU without AVX2 both runs take the baseline path and
-    /// the test checks nothing more than determinism).
+    /// The AVX2 kernel and the portable one give the same answers, bit for
+    /// bit, point by point and group by group (on a CPU without AVX2 both
+    /// runs take the portable path and the test checks nothing more than
+    /// determinism).
     #[test]
     fn avx2_and_baseline_agree() {
         let h = |x: f32, y: f32| 0.08 * (9.0 * x).sin() * (6.0 * y).cos();
         let (fast, cell) = wavy_locator(16, h);
         let mut plain = fast.clone();
         plain.avx2 = false;
-        plain.serial = SERIAL.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let (mut qf, mut qp) = (fast.querier(), plain.querier());
+        let mut group = PointGroup::default();
+        let (mut out_f, mut out_p) = (
+            [Targets::EMPTY; PointGroup::CAPACITY],
+            [Targets::EMPTY; PointGroup::CAPACITY],
+        );
         let mut rnd = lcg(99);
         let mut located = 0;
         for _ in 0..3000 {
             let (x, y) = (rnd() * 1.1 - 0.05, rnd() * 1.1 - 0.05);
             let q = [x, y, h(x, y) + (rnd() - 0.5) * cell];
             let normal = Some([rnd() - 0.5, rnd() - 0.5, 1.0]);
+            // Whole groups too: the point eight times, half of them
+            // without the normal.
+            group.clear();
+            for i in 0..PointGroup::CAPACITY {
+                group.push(q, normal.filter(|_| i % 2 == 0));
+            }
+            let key = fast.cell_key(q);
+            let ga = qf.locate_group(key, &group, &mut out_f);
+            let gb = qp.locate_group(key, &group, &mut out_p);
+            assert_eq!(ga, gb);
+            for (a, b) in out_f
+                .iter()
+                .zip(&out_p)
+                .zip(&ga)
+                .filter(|x| x.1.is_ok())
+                .map(|x| x.0)
+            {
+                assert_eq!(a.own, b.own);
+                assert_eq!(a.seams[..a.seam_count], b.seams[..b.seam_count]);
+            }
             let (a, b) = (fast.locate(q, normal), plain.locate(q, normal));
             match (a, b) {
                 (Ok(a), Ok(b)) => {

@@ -5,6 +5,8 @@
 //! - [`layout`]: tile resolutions, pages, the memory budget;
 //! - [`locate`]: a point's triangle (nearest facing triangle within a
 //!   distance) and the seam neighbours its footprint reaches;
+//! - [`lanes`]: eight-lane arithmetic for the location kernel (AVX2 or
+//!   portable);
 //! - [`route`]: spatial buckets of points, so that queries stay in cache;
 //! - [`tiles`]: splat accumulation, pull-push diffusion, OCT16 encoding;
 //! - [`accuracy`]: baked normals against the points' own, streamed;
@@ -24,6 +26,7 @@
 pub mod accuracy;
 pub mod atlas;
 pub mod build;
+pub mod lanes;
 pub mod layout;
 pub mod locate;
 pub mod route;
@@ -43,6 +46,22 @@ pub(crate) fn prefetch<T>(x: &T) {
         #[allow(unused_unsafe)]
         unsafe {
             _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>())
+        };
+    }
+}
+
+/// Asks for the cache line holding `*x` into the second-level cache (a
+/// hint, as [`prefetch`]), for data wanted soon but too much for the first
+/// level.
+#[inline(always)]
+pub(crate) fn prefetch_l2<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
+        // SAFETY: as in `prefetch`.
+        #[allow(unused_unsafe)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T1>((x as *const T).cast::<i8>())
         };
     }
 }

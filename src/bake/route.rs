@@ -29,7 +29,8 @@
 
 use glam::Vec3;
 
-use crate::scan::{NormalSource, PointBatch};
+use crate::scan::ply::binary::{FixedPoints, COLUMN_ROWS};
+use crate::scan::{NormalSource, PointBatch, Rejects};
 
 /// A point waiting in a bucket: 16 bytes, so that a bucket holds twice the
 /// points of a plain `[f32; 3]` normal and a flag in the same memory (more
@@ -50,7 +51,12 @@ const NO_NORMAL: [u16; 2] = [0, 0];
 
 impl Pending {
     pub fn new(p: [f32; 3], normal: Option<[f32; 3]>) -> Pending {
-        let n = match normal.map(crate::format::oct::encode) {
+        Pending::with_code(p, normal.map(crate::format::oct::encode))
+    }
+
+    /// A point whose normal is OCT16-encoded already (`None`: no normal).
+    pub fn with_code(p: [f32; 3], code: Option<[u16; 2]>) -> Pending {
+        let n = match code {
             // Decodes to -z, as [65535, 65535] does.
             Some(NO_NORMAL) => [u16::MAX; 2],
             Some(code) => code,
@@ -63,11 +69,13 @@ impl Pending {
         self.n != NO_NORMAL
     }
 
-    /// The unit normal, if the point has one.
-    #[inline]
+    /// The normal's OCT16 code, `None` without one.
+    pub fn code(&self) -> Option<[u16; 2]> {
+        self.has_normal().then_some(self.n)
+    }
+
     pub fn normal(&self) -> Option<[f32; 3]> {
-        self.has_normal()
-            .then(|| crate::format::oct::decode(self.n))
+        self.code().map(crate::format::oct::decode)
     }
 }
 
@@ -175,6 +183,55 @@ impl Routes {
             ];
             points.push(Pending::new(p, has_normal.then(|| batch.normals[i])));
         }
+        self.group(points, batch.len() as u64, without_normal)
+    }
+
+    /// [`Routes::route`] of a span of fixed-size binary records, decoded
+    /// straight from its bytes by columns ([`FixedPoints::decode_columns`]:
+    /// the same rows with the same bits as the parsed batch, without
+    /// building it); `None` for a layout the column decoder does not take.
+    pub fn route_fixed(
+        &self,
+        span: &FixedPoints,
+        origin: [f64; 3],
+        need_normal: bool,
+    ) -> Option<Routed> {
+        let o = origin;
+        let mut points = Vec::with_capacity(span.records());
+        let (mut seen, mut without_normal) = (0u64, 0u64);
+        let (mut rejects, mut first) = (Rejects::default(), None);
+        let decoded =
+            span.decode_columns::<std::convert::Infallible>(&mut rejects, &mut first, |c| {
+                let n = c.len.min(COLUMN_ROWS);
+                seen += n as u64;
+                let codes =
+                    crate::format::oct::encode_lanes(&c.normal[0], &c.normal[1], &c.normal[2]);
+                for (k, &code) in codes.iter().enumerate().take(n) {
+                    // A zero normal is the decoder's "none" (a unit
+                    // normal never is).
+                    let has_normal = (0..3).any(|a| c.normal[a][k] != 0.0);
+                    if need_normal && !has_normal {
+                        without_normal += 1;
+                        continue;
+                    }
+                    let p = [
+                        (c.position[0][k] - o[0]) as f32,
+                        (c.position[1][k] - o[1]) as f32,
+                        (c.position[2][k] - o[2]) as f32,
+                    ];
+                    points.push(Pending::with_code(p, has_normal.then_some(code)));
+                }
+                Ok(())
+            });
+        match decoded {
+            Ok(true) => Some(self.group(points, seen, without_normal)),
+            Ok(false) => None,
+            Err(never) => match never {},
+        }
+    }
+
+    /// `points` grouped by bucket: a counting sort, stable within a bucket.
+    fn group(&self, points: Vec<Pending>, seen: u64, without_normal: u64) -> Routed {
         let of: Vec<u32> = points.iter().map(|pt| self.bucket_of(pt.p)).collect();
         let mut count = vec![0u32; self.buckets()];
         for &b in &of {
@@ -204,7 +261,7 @@ impl Routes {
         Routed {
             points: sorted,
             runs,
-            seen: batch.len() as u64,
+            seen,
             without_normal,
         }
     }

@@ -86,35 +86,62 @@ impl TileRange<'_> {
     /// Applies the splats of `list` that fall in this range's tiles; the
     /// others are appended to `outside`, for their owner.
     pub fn apply(&mut self, list: &[Splat], outside: &mut Vec<Splat>) {
-        let layout = self.layout;
         for (i, sp) in list.iter().enumerate() {
             // The splats land at random in megabytes of tiles: ask for a
             // later one's texels now, so that several misses are in flight
             // at once.
-            if let Some(ahead) = list.get(i + PREFETCH_AHEAD).filter(|a| self.owns(a.tri)) {
-                if let Some(at) = texel_of(layout, self.base, ahead) {
-                    let r = usize::from(layout.res[ahead.tri as usize]);
-                    for row in [at, at + r] {
-                        if let Some(texel) = self.texels.get(row) {
-                            super::prefetch(texel);
-                        }
-                    }
+            if let Some(ahead) = list.get(i + PREFETCH_AHEAD) {
+                self.prefetch(ahead);
+            }
+            if !self.apply_one(sp) {
+                outside.push(*sp);
+            }
+        }
+    }
+
+    /// Starts fetching every texel of the range into the second-level
+    /// cache, in address order (which the hardware prefetchers follow).
+    pub fn prefetch_all(&self) {
+        // Four texels a cache line.
+        for texel in self.texels.iter().step_by(4) {
+            super::prefetch_l2(texel);
+        }
+    }
+
+    /// Starts fetching the texels `sp` will touch (the two rows of its
+    /// footprint) when its tile is in this range.
+    #[inline]
+    pub fn prefetch(&self, sp: &Splat) {
+        if !self.owns(sp.tri) {
+            return;
+        }
+        if let Some(at) = texel_of(self.layout, self.base, sp) {
+            let r = usize::from(self.layout.res[sp.tri as usize]);
+            for row in [at, at + r] {
+                if let Some(texel) = self.texels.get(row) {
+                    super::prefetch(texel);
                 }
             }
-            if !self.owns(sp.tri) {
-                outside.push(*sp);
-                continue;
-            }
-            let t = sp.tri as usize;
-            let (Some(&r), Some(&offset)) = (layout.res.get(t), layout.offset.get(t)) else {
-                continue;
-            };
+        }
+    }
+
+    /// Applies `sp` when its tile is in this range; `false`, and nothing
+    /// done, when it is not.
+    #[inline]
+    pub fn apply_one(&mut self, sp: &Splat) -> bool {
+        if !self.owns(sp.tri) {
+            return false;
+        }
+        let t = sp.tri as usize;
+        let layout = self.layout;
+        if let (Some(&r), Some(&offset)) = (layout.res.get(t), layout.offset.get(t)) {
             let r = usize::from(r);
             let start = (offset - self.base) as usize;
             if let Some(tile) = self.texels.get_mut(start..start + r * r) {
                 splat_into(tile, r, sp);
             }
         }
+        true
     }
 }
 
@@ -423,47 +450,19 @@ fn encode_block(src: &[[f32; 4]], dst: &mut [[u16; 2]]) {
     for (i, a) in src.iter().take(LANES).enumerate() {
         (x[i], y[i], z[i]) = (a[0], a[1], a[2]);
     }
-    let mut q = [[0u16; 2]; LANES];
     for i in 0..LANES {
         // `normalize_or`: `l.is_finite()` is `l < inf` once `l > 1e-20`.
         let l = (x[i] * x[i] + y[i] * y[i] + z[i] * z[i]).sqrt();
         let unit = l > 1e-20 && l < f32::INFINITY;
-        let (nx, ny, nz) = if unit {
+        (x[i], y[i], z[i]) = if unit {
             (x[i] / l, y[i] / l, z[i] / l)
         } else {
             (0.0, 0.0, 1.0)
         };
-        // `oct::encode`, whose fallback for a zero or infinite L1 norm is
-        // +Z: `(0, 0, 1)` of norm 1.
-        let l1 = nx.abs() + ny.abs() + nz.abs();
-        let finite = l1 > 0.0 && l1 < f32::INFINITY;
-        let (nx, ny, nz, l1) = if finite {
-            (nx, ny, nz, l1)
-        } else {
-            (0.0, 0.0, 1.0, 1.0)
-        };
-        let (px, py) = (nx / l1, ny / l1);
-        let sign = |v: f32| if v >= 0.0 { 1.0 } else { -1.0 };
-        let (fx, fy) = ((1.0 - py.abs()) * sign(px), (1.0 - px.abs()) * sign(py));
-        let (px, py) = if nz < 0.0 { (fx, fy) } else { (px, py) };
-        q[i] = [quantise(px), quantise(py)];
     }
-    for (d, q) in dst.iter_mut().zip(q) {
+    for (d, q) in dst.iter_mut().zip(oct::encode_lanes(&x, &y, &z)) {
         *d = q;
     }
-}
-
-/// The format's quantiser (see `oct`) without branches: the scaled value
-/// clamped to `[+0, 65535]` (NaN and everything below zero to 0), then
-/// rounded half up, which for a non-negative value is half away from zero;
-/// `c - trunc(c)` is exact (Sterbenz), as in `oct`.
-#[inline(always)]
-fn quantise(p: f32) -> u16 {
-    let x = (p * 0.5 + 0.5) * 65535.0;
-    let c = if x > 0.0 { x } else { 0.0 };
-    let c = if c < 65535.0 { c } else { 65535.0 };
-    let t = c as i32;
-    (t + i32::from(c - t as f32 >= 0.5)) as u16
 }
 
 /// Cosine of the largest angle between two triangles' normals across which

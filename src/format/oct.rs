@@ -72,6 +72,65 @@ pub fn decode(q: [u16; 2]) -> [f32; 3] {
     [x / len, y / len, z / len]
 }
 
+/// [`encode`] of `L` vectors `(x[i], y[i], z[i])` at once, bit for bit,
+/// written without branches (selects instead) so that it compiles to SIMD:
+/// every step is one IEEE operation in the order [`encode`] makes it, and
+/// the fallback for a zero or non-finite L1 norm is the same `+Z`.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+pub fn encode_lanes<const L: usize>(x: &[f32; L], y: &[f32; L], z: &[f32; L]) -> [[u16; 2]; L] {
+    let mut q = [[0u16; 2]; L];
+    for i in 0..L {
+        let l1 = x[i].abs() + y[i].abs() + z[i].abs();
+        let finite = l1 > 0.0 && l1 < f32::INFINITY;
+        let (nx, ny, nz, l1) = if finite {
+            (x[i], y[i], z[i], l1)
+        } else {
+            (0.0, 0.0, 1.0, 1.0)
+        };
+        let (px, py) = (nx / l1, ny / l1);
+        let sign = |v: f32| if v >= 0.0 { 1.0 } else { -1.0 };
+        let (fx, fy) = ((1.0 - py.abs()) * sign(px), (1.0 - px.abs()) * sign(py));
+        let (px, py) = if nz < 0.0 { (fx, fy) } else { (px, py) };
+        q[i] = [quantise_lane(px), quantise_lane(py)];
+    }
+    q
+}
+
+/// [`quantise`] without branches: the scaled value clamped to
+/// `[+0, 65535]` (NaN and everything below zero to 0), then rounded half
+/// up, which for a non-negative value is half away from zero; `c -
+/// trunc(c)` is exact (Sterbenz).
+#[inline(always)]
+fn quantise_lane(p: f32) -> u16 {
+    let x = (p * 0.5 + 0.5) * 65535.0;
+    let c = if x > 0.0 { x } else { 0.0 };
+    let c = if c < 65535.0 { c } else { 65535.0 };
+    let t = c as i32;
+    (t + i32::from(c - t as f32 >= 0.5)) as u16
+}
+
+/// [`decode`] of `L` codes at once, bit for bit, without branches (see
+/// [`encode_lanes`]): the unit vectors as `(x, y, z)` columns.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+pub fn decode_lanes<const L: usize>(q: &[[u16; 2]; L]) -> [[f32; L]; 3] {
+    let mut out = [[0.0f32; L]; 3];
+    for i in 0..L {
+        let px = f32::from(q[i][0]) / 65535.0 * 2.0 - 1.0;
+        let py = f32::from(q[i][1]) / 65535.0 * 2.0 - 1.0;
+        let z = 1.0 - px.abs() - py.abs();
+        let sign = |v: f32| if v >= 0.0 { 1.0 } else { -1.0 };
+        let (fx, fy) = ((1.0 - py.abs()) * sign(px), (1.0 - px.abs()) * sign(py));
+        let (x, y) = if z < 0.0 { (fx, fy) } else { (px, py) };
+        let len = (x * x + y * y + z * z).sqrt();
+        out[0][i] = x / len;
+        out[1][i] = y / len;
+        out[2][i] = z / len;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -146,6 +205,66 @@ mod tests {
         inputs.extend((0..200_000).map(|i| i as f32 / 100_000.0 - 1.0));
         for p in inputs {
             assert_eq!(quantise(p), reference(p), "p = {p:e}");
+        }
+    }
+
+    /// The lane forms give the scalar forms' bits, on special values and
+    /// on a dense sweep of directions and codes.
+    #[test]
+    fn lanes_are_the_scalar_forms() {
+        let special = [
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            -1e-30,
+            1e30,
+            f32::NAN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::MIN_POSITIVE,
+            -0.6,
+        ];
+        let mut vs: Vec<[f32; 3]> = Vec::new();
+        for &a in &special {
+            for &b in &special {
+                for &c in &special {
+                    vs.push([a, b, c]);
+                }
+            }
+        }
+        let mut seed = 7u64;
+        for _ in 0..100_000 {
+            let mut r = || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 40) as f32 / (1u64 << 23) as f32 - 1.0
+            };
+            vs.push([r(), r(), r()]);
+        }
+        for block in vs.chunks_exact(8) {
+            let col = |k: usize| std::array::from_fn::<f32, 8, _>(|i| block[i][k]);
+            let q = encode_lanes(&col(0), &col(1), &col(2));
+            for (v, q) in block.iter().zip(&q) {
+                assert_eq!(*q, encode(*v), "{v:?}");
+            }
+            let d = decode_lanes(&q);
+            for (i, &q) in q.iter().enumerate() {
+                let want = decode(q);
+                let got = [d[0][i], d[1][i], d[2][i]];
+                assert_eq!(got.map(f32::to_bits), want.map(f32::to_bits), "{q:?}");
+            }
+        }
+        let corners = [0u16, 1, 32767, 32768, 65534, 65535];
+        for &a in &corners {
+            let q: [[u16; 2]; 6] = std::array::from_fn(|i| [a, corners[i]]);
+            let d = decode_lanes(&q);
+            for (i, &q) in q.iter().enumerate() {
+                let got = [d[0][i], d[1][i], d[2][i]];
+                assert_eq!(got.map(f32::to_bits), decode(q).map(f32::to_bits));
+            }
         }
     }
 }
