@@ -1,19 +1,19 @@
 //! Locates the points of a scan against a baked asset's mesh, on one
 //! thread, the way pass 2 of `ivga bake` does (points in spatial buckets of
-//! 8192, each bucket sorted by grid cell), and prints the CPU time per
-//! point of the location alone: the kernel of pass 2, measured apart from
+//! 8192, each bucket sorted by grid cell, each cell's points located eight
+//! at a time: `Querier::locate_group`), and prints the CPU time per point
+//! of the location alone: the kernel of pass 2, measured apart from
 //! parsing, routing and splatting.
 //!
 //! Usage: `cargo run --release --example locate_throughput -- ASSET SCAN
 //! CELL [POINTS]`. Input: a baked asset (its mesh and tile pages give the
 //! locator exactly as the bake built it), the scan it was baked from, the
 //! mesh's cell size; the first POINTS points (default 6M: about 16 a
-//! triangle on a 364k-triangle mesh, as pass 2's buckets hold) are put in
-//! Morton order and cut into buckets of 8192. Output: one line with ns per
-//! point (thread CPU time), the counts, and a checksum of the answers to
-//! compare variants by. Memory: the points (28 bytes each) and the
-//! locator. Threads: the pipeline parses on the rayon pool; location runs
-//! on the main thread.
+//! triangle on a 364k-triangle mesh) are put in Morton order and cut into
+//! buckets of 8192. Output: one line with ns per point (thread CPU time),
+//! the counts, and a checksum of the answers to compare variants by.
+//! Memory: the points (24 bytes each) and the locator. Threads: the
+//! pipeline parses on the rayon pool; location runs on the main thread.
 
 use std::fs::File;
 use std::path::Path;
