@@ -166,11 +166,12 @@ impl<'a> AccuracyMeter<'a> {
                         AngleHistogram::default(),
                         AngleHistogram::default(),
                         0u64,
+                        this.locator.querier(),
                     )
                 },
-                |(mut b, mut v, mut f, mut skipped), i| {
+                |(mut b, mut v, mut f, mut skipped, mut querier), i| {
                     if p.normal_source[i] == NormalSource::None {
-                        return (b, v, f, skipped + 1);
+                        return (b, v, f, skipped + 1, querier);
                     }
                     let q = p.positions[i];
                     let q = [
@@ -179,9 +180,9 @@ impl<'a> AccuracyMeter<'a> {
                         (q[2] - o[2]) as f32,
                     ];
                     let n = Vec3::from(p.normals[i]);
-                    let Ok(t) = this.locator.locate(q, Some(p.normals[i])) else {
+                    let Ok(t) = querier.locate(q, Some(p.normals[i])) else {
                         skipped += 1;
-                        return (b, v, f, skipped);
+                        return (b, v, f, skipped, querier);
                     };
                     let tri = t.own.tri as usize;
                     let angle = |m: Option<[f32; 3]>| {
@@ -191,9 +192,10 @@ impl<'a> AccuracyMeter<'a> {
                     b.add(angle(this.sampler.normal(tri, t.own.u, t.own.v)));
                     v.add(angle(this.sampler.vertex_normal(tri, t.own.u, t.own.v)));
                     f.add(angle(Some(flat_normal(this.mesh, tri))));
-                    (b, v, f, skipped)
+                    (b, v, f, skipped, querier)
                 },
             )
+            .map(|(b, v, f, s, _)| (b, v, f, s))
             .collect();
         for (b, v, f, s) in parts {
             self.baked.merge(&b);

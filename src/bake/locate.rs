@@ -218,6 +218,16 @@ pub struct Querier<'a> {
 }
 
 impl Querier<'_> {
+    /// [`Locator::locate`] through this querier's scratch (a group of one).
+    pub fn locate(&mut self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
+        let mut group = PointGroup::default();
+        group.push(p, normal);
+        let mut out = [Targets::EMPTY; LANES];
+        let key = self.locator.cell_key(p);
+        let answer = self.locate_group(key, &group, &mut out)[0];
+        answer.map(|()| out[0])
+    }
+
     /// Locates every point of `group`, all in the cell `key` (see
     /// [`Locator::cell_key`]): point `i`'s answer is `answers[i]`, its
     /// targets written into `out[i]` when that is `Ok`.
@@ -576,17 +586,12 @@ impl Locator {
     /// and the tests run as vector instructions. This single-point form is
     /// a group of one.
     pub fn locate(&self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
-        let mut group = PointGroup::default();
-        group.push(p, normal);
-        let mut out = [Targets::EMPTY; LANES];
-        let answer = self
-            .querier()
-            .locate_group(self.cell_key(p), &group, &mut out)[0];
-        answer.map(|()| out[0])
+        self.querier().locate(p, normal)
     }
 
     /// A query state of its own, for a caller that locates many points on
-    /// one thread (answers written in place).
+    /// one thread (answers written in place; [`Querier::locate`] for one
+    /// point at a time without a fresh scratch each).
     pub fn querier(&self) -> Querier<'_> {
         Querier {
             locator: self,
