@@ -455,4 +455,78 @@ mod tests {
             Pending::new([self; 3], None)
         }
     }
+
+    /// A binary PLY span routed by columns gives the points, order and
+    /// counts of the same span parsed and routed as a batch: bad normals
+    /// (zero, NaN) read as none, rows with a NaN position are dropped by
+    /// both, and with `need_normal` the same points are left out.
+    #[test]
+    fn columns_route_as_the_parsed_batch() {
+        let dir = tempfile::tempdir().unwrap_or_else(|e| panic!("tempdir: {e}"));
+        let path = dir.path().join("cols.ply");
+        let n = 300;
+        let mut data = Vec::new();
+        let mut seed = 3u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        for i in 0..n {
+            let mut p = [rnd() * 800.0, rnd() * 10.0, rnd() * 10.0];
+            let mut m = [rnd() - 0.5, rnd() - 0.5, rnd() - 0.5];
+            match i % 37 {
+                5 => m = [0.0; 3],
+                11 => m[1] = f32::NAN,
+                23 => p[2] = f32::NAN,
+                _ => {}
+            }
+            for x in p.iter().chain(&m) {
+                data.extend_from_slice(&x.to_le_bytes());
+            }
+        }
+        let header = format!(
+            "ply\nformat binary_little_endian 1.0\nelement vertex {n}\nproperty float x\n\
+             property float y\nproperty float z\nproperty float nx\nproperty float ny\n\
+             property float nz\nend_header\n"
+        );
+        let mut bytes = header.into_bytes();
+        bytes.extend_from_slice(&data);
+        std::fs::write(&path, &bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+
+        let keys: Vec<u64> = (0..8).map(|i| morton3(i * 100, 0, 0)).collect();
+        let routes = Routes::new(Vec3::ZERO, 1.0, &keys, 2);
+        let source = crate::scan::open(&path, &crate::scan::OpenOptions::default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        let origin = [10.0, 0.0, 0.0];
+        let (mut spans, mut seen, mut left_out) = (0, 0, 0);
+        for span in source.chunks(1000) {
+            let span = span.unwrap_or_else(|e| panic!("{e}"));
+            spans += 1;
+            let Ok(crate::scan::Batch::Points(batch)) = source.parse(&span) else {
+                panic!("a point batch");
+            };
+            let fixed = source
+                .fixed_points(&span)
+                .unwrap_or_else(|e| panic!("{e}"))
+                .expect("binary records");
+            for need_normal in [false, true] {
+                let a = routes.route(&batch, origin, need_normal);
+                let b = routes
+                    .route_fixed(&fixed, origin, need_normal)
+                    .expect("columns");
+                assert_eq!(a.points, b.points);
+                assert_eq!(a.runs, b.runs);
+                assert_eq!((a.seen, a.without_normal), (b.seen, b.without_normal));
+                if need_normal {
+                    (seen, left_out) = (seen + b.seen, left_out + b.without_normal);
+                }
+            }
+        }
+        assert!(spans > 3, "several spans: {spans}");
+        // 300 rows, 8 of them with a NaN position; 16 bad normals among
+        // the others.
+        assert_eq!((seen, left_out), (292, 16));
+    }
 }
