@@ -150,9 +150,12 @@ fn ten_million_occupied_cells() {
         c.add_points(&b).unwrap();
     }
     assert_eq!(c.cells(), side * side);
-    // The documented memory figure: a 184-byte record, its 8-byte key and
-    // at most 16 bytes of index per occupied cell.
-    assert_eq!(ivga::simplify::cluster::BYTES_PER_CELL, 208);
+    // The documented memory figure: a 128-byte record, 40 bytes of colour
+    // sums (inputs with colours only), its 8-byte key and at most 16 bytes
+    // of index per occupied cell.
+    assert_eq!(ivga::simplify::cluster::CELL_BYTES, 128);
+    assert_eq!(ivga::simplify::cluster::COLOR_BYTES, 40);
+    assert_eq!(ivga::simplify::cluster::BYTES_PER_CELL, 192);
     // And the partitioned clusterer's fixed part with the pipeline's
     // defaults on two threads (window 6, 4 MiB spans of 24-byte records:
     // 174,762 records): 6 parts in the window, 13 waiting for the flush of

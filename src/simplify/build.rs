@@ -105,7 +105,8 @@ impl Params {
             pipeline: pipeline::Config::default(),
             triangulation: triangulate::Params::default(),
             threads: rayon::current_num_threads().max(1),
-            // 4 GiB of cell table at 208 bytes per cell.
+            // 3.6 GiB of cell table at 192 bytes per cell (2.8 GiB
+            // without colours).
             max_cells: 20_000_000,
             sample_points: 1 << 20,
             units: "m".into(),

@@ -9,16 +9,17 @@
 //! for mesh inputs the faces whose three vertices fell in three different
 //! cells (Lindstrom's topology rule).
 //!
-//! Memory: `cells x` [`BYTES_PER_CELL`] (208: the 184-byte cell record, its
-//! 8-byte key and at most 16 bytes of index), at most twice that while the
-//! table grows, independent of the number of points. The partitioned
+//! Memory: `cells x` [`BYTES_PER_CELL`] (192: the 128-byte cell record, 40
+//! bytes of colour sums, its 8-byte key and at most 16 bytes of index; 152
+//! for inputs without colours, which allocate no colour sums), at most
+//! twice that while the table grows, independent of the number of points. The partitioned
 //! [`ParallelClusterer`] (point inputs) adds a fixed
 //! [`pending_bytes`]`(window, span records, threads)` of points waiting for
 //! their cells (123 MiB with the pipeline's defaults on 2 threads, 4
 //! bytes more per record, 15 MiB, for coloured inputs; its spans are
 //! partitioned as they are decoded, so the pipeline holds no batches) and
 //! at most `1024 x 31` unused records in partly filled
-//! blocks (5.6 MiB). Mesh inputs add 16 bytes per input vertex (its cell
+//! blocks (3.9 MiB). Mesh inputs add 16 bytes per input vertex (its cell
 //! index and its `f32` position, needed by the face quadrics because faces
 //! arrive after all vertices) and 16 bytes per surviving face (the
 //! de-duplication set).
@@ -71,12 +72,13 @@ pub type CellKey = u64;
 
 /// The size of a [`Cell`] record in bytes.
 pub const CELL_BYTES: usize = std::mem::size_of::<Cell>();
-/// Bytes per occupied cell once the table is built: the record, its key in
-/// the key list and its index: a hash slot of [`Clusterer`]
+/// Bytes per occupied cell once the table is built, at most: the record,
+/// its colour sums ([`COLOR_BYTES`], only for inputs with colours), its key
+/// in the key list and its index: a hash slot of [`Clusterer`]
 /// (`(8 + 4) / 0.875` rounded up plus one control byte: 15), or the
 /// `u32` slots of a [`ParallelClusterer`] table, between a quarter and half
 /// full (at most 16).
-pub const BYTES_PER_CELL: usize = CELL_BYTES + 8 + 16;
+pub const BYTES_PER_CELL: usize = CELL_BYTES + COLOR_BYTES + 8 + 16;
 
 /// A uniform grid: cell `k` spans `origin + [k, k+1) * cell` on each axis.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -196,46 +198,222 @@ impl Hasher for CellHasher {
 
 pub type CellMap<V> = HashMap<CellKey, V, BuildHasherDefault<CellHasher>>;
 
-/// What one occupied cell accumulates; all positions relative to the cell
-/// centre.
+/// What one occupied cell accumulates, all positions relative to the cell
+/// centre: 128 bytes, two cache lines and aligned to them, so that adding a
+/// point touches two lines (the 184-byte record this replaced, with its
+/// colour sums inside, touched three or four, and 22% more bytes in the
+/// walk of [`Table::touch`]). What it leaves out lives beside it in
+/// [`Cells`]: the colour sums, only for inputs with colours, and the high
+/// halves of the counts, only past `2^32` points.
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
 pub struct Cell {
-    pub quadric: Quadric,
-    pub pos_sum: [f64; 3],
-    pub normal_sum: [f64; 3],
-    pub color_sum: [u64; 4],
-    pub count: u64,
-    pub normal_count: u64,
-    pub color_count: u64,
+    /// The quadric's `A` and `b` (see [`Quadric`]); its constant `c` is
+    /// left out: no minimiser reads it.
+    a: [f64; 6],
+    b: [f64; 3],
+    pos_sum: [f64; 3],
+    normal_sum: [f64; 3],
+    /// The low 32 bits of the point count and of the count of points (for
+    /// meshes, faces) with a normal.
+    count: u32,
+    normal_count: u32,
 }
 
 impl Cell {
-    /// Adds one point: its plane quadric (when `plane` and it has a normal;
-    /// Lindstrom 2000 for points with normals), and its position, normal and
-    /// colour (`color`, when the record says it has one) to the sums.
+    /// [`Quadric::add_plane`], the same operations in the same order, so
+    /// the same bits (`c` aside).
     #[inline(always)]
-    fn add_point(&mut self, p: &Pending, color: [u8; 4], plane: bool) {
-        let d = p.d.map(f64::from);
-        self.count += 1;
-        for a in 0..3 {
-            self.pos_sum[a] += d[a];
+    fn add_plane(&mut self, n: [f64; 3], d: f64, w: f64) {
+        let [x, y, z] = n;
+        self.a[0] += w * x * x;
+        self.a[1] += w * x * y;
+        self.a[2] += w * x * z;
+        self.a[3] += w * y * y;
+        self.a[4] += w * y * z;
+        self.a[5] += w * z * z;
+        self.b[0] -= w * d * x;
+        self.b[1] -= w * d * y;
+        self.b[2] -= w * d * z;
+    }
+
+    /// The cell's quadric, with `c = 0` (minimisers ignore it).
+    fn quadric(&self) -> Quadric {
+        Quadric {
+            a: self.a,
+            b: self.b,
+            c: 0.0,
         }
+    }
+}
+
+/// One cell's colour sums (RGBA) and the number of points they hold.
+#[derive(Debug, Clone, Copy, Default)]
+struct ColorSum {
+    sum: [u64; 4],
+    count: u64,
+}
+
+/// The size of a [`ColorSum`] in bytes.
+pub const COLOR_BYTES: usize = std::mem::size_of::<ColorSum>();
+
+/// The cells of one clusterer (or one flush task): their [`Cell`] records,
+/// indexed `0..len`, and what the records leave out.
+#[derive(Debug, Default)]
+struct Cells {
+    sums: Vec<Cell>,
+    /// Colour sums by cell: empty until the first coloured point (inputs
+    /// without colours never allocate it), then grown to the records'
+    /// capacity whenever a coloured point lands past its end; cells past
+    /// its end have none.
+    colors: Vec<ColorSum>,
+    /// The counts' high halves, `[points, with normals]` in units of
+    /// `2^32`, by cell: written once per `2^32` points of one cell.
+    carries: HashMap<usize, [u64; 2]>,
+}
+
+impl Cells {
+    fn with_capacity(n: usize) -> Self {
+        Cells {
+            sums: Vec::with_capacity(n),
+            ..Cells::default()
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.sums.len()
+    }
+
+    /// Appends `n` empty cells.
+    fn grow(&mut self, n: usize) {
+        self.sums.resize(self.sums.len() + n, Cell::default());
+    }
+
+    /// Adds one point to cell `i`: its plane quadric (when `plane` and it
+    /// has a normal; Lindstrom 2000 for points with normals), and its
+    /// position, normal and colour (`color`, when the record says it has
+    /// one) to the sums.
+    #[inline(always)]
+    fn add_point(&mut self, i: usize, p: &Pending, color: [u8; 4], plane: bool) {
+        let Some(cell) = self.sums.get_mut(i) else {
+            return;
+        };
+        let d = p.d.map(f64::from);
+        let (count, wrapped) = cell.count.overflowing_add(1);
+        cell.count = count;
+        for a in 0..3 {
+            cell.pos_sum[a] += d[a];
+        }
+        let mut normal_wrapped = false;
         if p.normal != [0.0; 3] {
             let n = p.normal.map(f64::from);
             if plane {
-                self.quadric.add_plane(n, dot(n, d), 1.0);
+                cell.add_plane(n, dot(n, d), 1.0);
             }
             for a in 0..3 {
-                self.normal_sum[a] += n[a];
+                cell.normal_sum[a] += n[a];
             }
-            self.normal_count += 1;
+            (cell.normal_count, normal_wrapped) = cell.normal_count.overflowing_add(1);
+        }
+        if wrapped | normal_wrapped {
+            self.carry(i, [wrapped as u64, normal_wrapped as u64]);
         }
         if p.has_color() {
-            for a in 0..4 {
-                self.color_sum[a] += color[a] as u64;
-            }
-            self.color_count += 1;
+            self.add_color(i, color.map(u64::from), 1);
         }
+    }
+
+    /// Adds one face's plane quadric (weighted by its area) and its
+    /// area-weighted normal to cell `i` (Lindstrom 2000, section 3).
+    fn add_face(&mut self, i: usize, n: [f64; 3], d: f64, area: f64) {
+        let Some(cell) = self.sums.get_mut(i) else {
+            return;
+        };
+        cell.add_plane(n, d, area);
+        for a in 0..3 {
+            cell.normal_sum[a] += area * n[a];
+        }
+        let wrapped;
+        (cell.normal_count, wrapped) = cell.normal_count.overflowing_add(1);
+        if wrapped {
+            self.carry(i, [0, 1]);
+        }
+    }
+
+    /// Adds cell `j` of `other` to cell `i`.
+    fn merge(&mut self, i: usize, other: &Cells, j: usize) {
+        let (Some(cell), Some(o)) = (self.sums.get(i).copied(), other.sums.get(j)) else {
+            return;
+        };
+        let mut cell = cell;
+        for k in 0..6 {
+            cell.a[k] += o.a[k];
+        }
+        for k in 0..3 {
+            cell.b[k] += o.b[k];
+            cell.pos_sum[k] += o.pos_sum[k];
+            cell.normal_sum[k] += o.normal_sum[k];
+        }
+        let counts = [
+            self.count(i) + other.count(j),
+            self.normal_count(i) + other.normal_count(j),
+        ];
+        (cell.count, cell.normal_count) = (counts[0] as u32, counts[1] as u32);
+        if let Some(c) = self.sums.get_mut(i) {
+            *c = cell;
+        }
+        let high = counts.map(|c| c >> 32);
+        if high != [0, 0] {
+            self.carries.insert(i, high);
+        } else {
+            self.carries.remove(&i);
+        }
+        if let Some(c) = other.colors.get(j).filter(|c| c.count > 0) {
+            self.add_color(i, c.sum, c.count);
+        }
+    }
+
+    /// Counts `2^32` more points (`[points, with normals]`) in cell `i`.
+    #[cold]
+    fn carry(&mut self, i: usize, wrapped: [u64; 2]) {
+        let high = self.carries.entry(i).or_default();
+        high[0] += wrapped[0];
+        high[1] += wrapped[1];
+    }
+
+    /// Adds the colour sums of `count` points to cell `i`.
+    fn add_color(&mut self, i: usize, sum: [u64; 4], count: u64) {
+        if self.colors.len() <= i {
+            let len = self.sums.capacity().max(i + 1);
+            self.colors.resize(len, ColorSum::default());
+        }
+        if let Some(c) = self.colors.get_mut(i) {
+            for a in 0..4 {
+                c.sum[a] += sum[a];
+            }
+            c.count += count;
+        }
+    }
+
+    fn count(&self, i: usize) -> u64 {
+        let low = self.sums.get(i).map_or(0, |c| c.count as u64);
+        low + (self.carries.get(&i).map_or(0, |h| h[0]) << 32)
+    }
+
+    fn normal_count(&self, i: usize) -> u64 {
+        let low = self.sums.get(i).map_or(0, |c| c.normal_count as u64);
+        low + (self.carries.get(&i).map_or(0, |h| h[1]) << 32)
+    }
+
+    /// Cell `i`'s mean colour, rounded to nearest (zero when it has none).
+    fn mean_color(&self, i: usize) -> [u8; 4] {
+        let c = self.colors.get(i).copied().unwrap_or_default();
+        let n = c.count.max(1);
+        c.sum.map(|s| ((s + n / 2) / n).min(255) as u8)
+    }
+
+    fn any_color(&self) -> bool {
+        self.colors.iter().any(|c| c.count > 0)
     }
 }
 
@@ -267,7 +445,7 @@ pub struct Clusterer {
     cell: f64,
     grid: Option<Grid>,
     map: CellMap<u32>,
-    cells: Vec<Cell>,
+    cells: Cells,
     keys: Vec<CellKey>,
     /// A direct-mapped cache of recently used cells: scanner rows revisit
     /// the cells of the previous rows, and 1024 entries (16 KiB, in L1)
@@ -311,7 +489,7 @@ impl Clusterer {
             cell,
             grid,
             map: CellMap::default(),
-            cells: Vec::new(),
+            cells: Cells::default(),
             keys: Vec::new(),
             recent: Box::new([(NO_KEY, 0); RECENT]),
             max_cells: NO_CELL as u64 - 1,
@@ -357,7 +535,7 @@ impl Clusterer {
                     limit: self.max_cells,
                 });
             }
-            self.cells.push(Cell::default());
+            self.cells.grow(1);
             self.keys.push(key);
         }
         self.recent[slot] = (key, i);
@@ -414,10 +592,8 @@ impl Clusterer {
             } else {
                 None
             };
-            let Some(cell) = self.cells.get_mut(idx as usize) else {
-                continue;
-            };
-            cell.add_point(
+            self.cells.add_point(
+                idx as usize,
                 &Pending::new(key, loc.offset(f, rel), normal, color.is_some()),
                 color.unwrap_or_default(),
                 point_quadrics,
@@ -480,12 +656,7 @@ impl Clusterer {
                     let c = grid.centre_local(Grid::unpack(self.keys[ci as usize]));
                     // Plane n . x = n . v0, written relative to the cell centre.
                     let d = dot(n, sub(v[0], c));
-                    let cell = &mut self.cells[ci as usize];
-                    cell.quadric.add_plane(n, d, area);
-                    for a in 0..3 {
-                        cell.normal_sum[a] += area * n[a];
-                    }
-                    cell.normal_count += 1;
+                    self.cells.add_face(ci as usize, n, d, area);
                 }
             }
             if cells[0] != cells[1] && cells[1] != cells[2] && cells[0] != cells[2] {
@@ -517,20 +688,9 @@ impl Clusterer {
             }
             _ => {}
         }
-        for (key, cell) in other.keys.into_iter().zip(other.cells) {
+        for (j, &key) in other.keys.iter().enumerate() {
             let i = self.cell_index(key)? as usize;
-            let c = &mut self.cells[i];
-            c.quadric.add(&cell.quadric);
-            for a in 0..3 {
-                c.pos_sum[a] += cell.pos_sum[a];
-                c.normal_sum[a] += cell.normal_sum[a];
-            }
-            for a in 0..4 {
-                c.color_sum[a] += cell.color_sum[a];
-            }
-            c.count += cell.count;
-            c.normal_count += cell.normal_count;
-            c.color_count += cell.color_count;
+            self.cells.merge(i, &other.cells, j);
         }
         self.stats.points += other.stats.points;
         self.stats.points_with_normals += other.stats.points_with_normals;
@@ -544,7 +704,7 @@ impl Clusterer {
                 "the scan holds no points to simplify".into(),
             ));
         };
-        let any_color = self.cells.iter().any(|c| c.color_count > 0);
+        let any_color = self.cells.any_color();
         let mut out = representatives(self.kind, grid, &self.cells, self.keys, any_color);
         out.faces = self.face_list;
         out.stats = ClusterStats {
@@ -589,7 +749,7 @@ impl Clustering {
 fn representatives(
     kind: InputKind,
     grid: Grid,
-    cells: &[Cell],
+    cells: &Cells,
     keys: Vec<CellKey>,
     any_color: bool,
 ) -> Clustering {
@@ -601,7 +761,7 @@ fn representatives(
         colors: &mut out.colors,
         counts: &mut out.counts,
     };
-    to.fill(kind, grid, cells.iter(), &out.keys);
+    to.fill(kind, grid, cells, 0..n, &out.keys);
     out
 }
 
@@ -638,14 +798,15 @@ impl<'a> Represented<'a> {
         )
     }
 
-    /// Writes the representative of each of `cells` (named by `keys`),
-    /// the quadrics minimised two at a time ([`Quadric::minimise_pair`]:
-    /// the same bits as one at a time).
-    fn fill<'c>(
+    /// Writes the representative of cells `at` of `cells` (named by
+    /// `keys`), the quadrics minimised two at a time
+    /// ([`Quadric::minimise_pair`]: the same bits as one at a time).
+    fn fill(
         self,
         kind: InputKind,
         grid: Grid,
-        cells: impl Iterator<Item = &'c Cell>,
+        cells: &Cells,
+        at: impl Iterator<Item = usize>,
         keys: &[CellKey],
     ) {
         let half = 0.5 * grid.cell;
@@ -653,21 +814,19 @@ impl<'a> Represented<'a> {
             InputKind::Points => (PSEUDO_INVERSE_EPS, half),
             InputKind::Mesh => (MESH_PSEUDO_INVERSE_EPS, MESH_BOUND_CELLS * grid.cell),
         };
-        let mean = |cell: &Cell| {
-            let inv = 1.0 / cell.count.max(1) as f64;
-            [
-                cell.pos_sum[0] * inv,
-                cell.pos_sum[1] * inv,
-                cell.pos_sum[2] * inv,
-            ]
+        let mean = |i: usize| {
+            let inv = 1.0 / cells.count(i).max(1) as f64;
+            let s = cells.sums.get(i).map_or([0.0; 3], |c| c.pos_sum);
+            [s[0] * inv, s[1] * inv, s[2] * inv]
         };
+        let quadric = |i: usize| cells.sums.get(i).map_or(Quadric::default(), Cell::quadric);
         let mut colors = self.colors.iter_mut();
         let outs = self
             .positions
             .iter_mut()
             .zip(self.normals.iter_mut())
             .zip(self.counts.iter_mut());
-        let mut emit = |cell: &Cell, key: CellKey, x: [f64; 3], out: (_, &mut u64)| {
+        let mut emit = |i: usize, key: CellKey, x: [f64; 3], out: (_, &mut u64)| {
             let ((position, normal), count): ((&mut [f32; 3], &mut [f32; 3]), _) = out;
             let c = grid.centre_local(Grid::unpack(key));
             *position = [
@@ -675,12 +834,12 @@ impl<'a> Represented<'a> {
                 (c[1] + x[1]) as f32,
                 (c[2] + x[2]) as f32,
             ];
-            let ns = cell.normal_sum;
+            let ns = cells.sums.get(i).map_or([0.0; 3], |c| c.normal_sum);
             let len = dot(ns, ns).sqrt();
             // A normal sum shorter than a tenth of its count means the
             // cell's normals cancel (two sides of a thin wall): no normal.
             let w = if kind == InputKind::Points {
-                cell.normal_count as f64
+                cells.normal_count(i) as f64
             } else {
                 0.0
             };
@@ -694,17 +853,16 @@ impl<'a> Represented<'a> {
                 [0.0; 3]
             };
             if let Some(color) = colors.next() {
-                let cc = cell.color_count.max(1);
-                *color = cell.color_sum.map(|s| ((s + cc / 2) / cc).min(255) as u8);
+                *color = cells.mean_color(i);
             }
-            *count = cell.count;
+            *count = cells.count(i);
         };
-        let mut it = cells.zip(keys).zip(outs);
+        let mut it = at.zip(keys).zip(outs);
         loop {
             match (it.next(), it.next()) {
                 (Some(((a, &ka), oa)), Some(((b, &kb), ob))) => {
                     let [xa, xb] = Quadric::minimise_pair(
-                        [&a.quadric, &b.quadric],
+                        [&quadric(a), &quadric(b)],
                         [mean(a), mean(b)],
                         bound,
                         eps,
@@ -713,7 +871,7 @@ impl<'a> Represented<'a> {
                     emit(b, kb, xb, ob);
                 }
                 (Some(((a, &ka), oa)), None) => {
-                    let x = a.quadric.minimise_near_eps(mean(a), bound, eps);
+                    let x = quadric(a).minimise_near_eps(mean(a), bound, eps);
                     emit(a, ka, x, oa);
                     break;
                 }
@@ -727,7 +885,7 @@ impl<'a> Represented<'a> {
 pub const REGIONS: usize = 32;
 /// Tables per region (the second partition): `REGIONS x TABLES` = 1024
 /// tables, so that a table stays in L2 up to about 10 million occupied
-/// cells (`10^7 / 1024 x 208` bytes ~ 2 MiB).
+/// cells (`10^7 / 1024 x 152` bytes ~ 1.5 MiB).
 pub const TABLES: usize = 32;
 const REGION_BITS: u32 = REGIONS.trailing_zeros();
 const TABLE_BITS: u32 = TABLES.trailing_zeros();
@@ -800,7 +958,7 @@ fn table_of(key: CellKey, bits: u32) -> usize {
     ((spread(key) << bits) >> (64 - TABLE_BITS)) as usize
 }
 
-/// One point on its way to its cell: exactly what [`Cell::add_point`]
+/// One point on its way to its cell: exactly what [`Cells::add_point`]
 /// reads (with the colour, kept beside it: see [`Inbox`]), so that a point
 /// adds the same numbers whether it is added at once ([`Clusterer`]) or
 /// later from a region's pending records. 32 bytes: two to a cache line.
@@ -853,7 +1011,7 @@ impl Pending {
 /// Cells a table takes from its task's arena at a time.
 const BLOCK: usize = 32;
 
-/// Cells each task's arena reserves up front (12 MiB of address space).
+/// Cells each task's arena reserves up front (8 MiB of address space).
 const ARENA_RESERVE: usize = 1 << 16;
 
 /// One table of cells: their keys in order of first sight, the arena
@@ -901,7 +1059,7 @@ impl Table {
 
     /// The arena position of `key`'s cell, a new cell when it has none.
     #[inline(always)]
-    fn index(&mut self, key: CellKey, arena: &mut Vec<Cell>) -> usize {
+    fn index(&mut self, key: CellKey, arena: &mut Cells) -> usize {
         if 2 * (self.len() + 1) > self.slots.len() {
             self.grow();
         }
@@ -922,7 +1080,7 @@ impl Table {
         let i = self.len();
         if i % BLOCK == 0 {
             self.blocks.push((arena.len() / BLOCK) as u32);
-            arena.resize(arena.len() + BLOCK, Cell::default());
+            arena.grow(BLOCK);
         }
         self.keys.push(key);
         if let Some(s) = self.slots.get_mut(h) {
@@ -947,9 +1105,9 @@ impl Table {
         }
     }
 
-    /// The table's cells, in order of first sight.
-    fn cells<'a>(&'a self, arena: &'a [Cell]) -> impl Iterator<Item = &'a Cell> + 'a {
-        (0..self.len()).filter_map(move |i| arena.get(self.at(i)))
+    /// The arena positions of the table's cells, in order of first sight.
+    fn cells(&self) -> impl Iterator<Item = usize> + '_ {
+        (0..self.len()).map(|i| self.at(i))
     }
 
     /// Reads the table's records front to back: a walk that the hardware
@@ -957,16 +1115,13 @@ impl Table {
     /// one cache miss at a time (measured: 6-10% of pass 1 less).
     /// Every field read is within 64 bytes of the last, so every cache
     /// line of the records is touched.
-    fn touch(&self, arena: &[Cell]) {
+    fn touch(&self, arena: &Cells) {
         let touch = self.blocks.iter().fold(0u64, |s, &b| {
-            let block = arena.get(b as usize * BLOCK..(b as usize + 1) * BLOCK);
-            block.unwrap_or_default().iter().fold(s, |s, c| {
-                s ^ c.quadric.a[0].to_bits()
-                    ^ c.quadric.b[1].to_bits()
-                    ^ c.normal_sum[1].to_bits()
-                    ^ c.normal_count
-                    ^ c.color_count
-            })
+            let block = arena.sums.get(b as usize * BLOCK..(b as usize + 1) * BLOCK);
+            block
+                .unwrap_or_default()
+                .iter()
+                .fold(s, |s, c| s ^ c.a[0].to_bits() ^ c.normal_sum[1].to_bits())
         });
         std::hint::black_box(touch);
         std::hint::black_box(self.slots.iter().step_by(16).fold(0u32, |s, &i| s ^ i));
@@ -975,13 +1130,11 @@ impl Table {
 
     /// Adds `points` to their cells, in order; `colors` is empty when no
     /// point has a colour, else parallel to `points`.
-    fn add(&mut self, points: &[Pending], colors: &[[u8; 4]], arena: &mut Vec<Cell>) {
+    fn add(&mut self, points: &[Pending], colors: &[[u8; 4]], arena: &mut Cells) {
         self.touch(arena);
         for (j, p) in points.iter().enumerate() {
             let i = self.index(p.key(), arena);
-            if let Some(cell) = arena.get_mut(i) {
-                cell.add_point(p, colors.get(j).copied().unwrap_or_default(), true);
-            }
+            arena.add_point(i, p, colors.get(j).copied().unwrap_or_default(), true);
         }
     }
 }
@@ -1200,7 +1353,7 @@ fn flush_region(
     r: usize,
     parts: &[SpanPart],
     sorted: &mut Sorted,
-    arena: &mut Vec<Cell>,
+    arena: &mut Cells,
 ) {
     let inboxes = || parts.iter().filter_map(|p| p.regions.get(r));
     let mut at = [0usize; TABLES];
@@ -1260,7 +1413,7 @@ struct Sorted {
 
 /// What one flush task owns: its first region's number, its regions, its
 /// sort buffer and its arena.
-type Owned<'a> = (usize, &'a mut [Region], &'a mut Sorted, &'a mut Vec<Cell>);
+type Owned<'a> = (usize, &'a mut [Region], &'a mut Sorted, &'a mut Cells);
 
 /// Pass 1 for point inputs, partitioned so that cell records are updated
 /// while they sit in cache.
@@ -1303,7 +1456,7 @@ type Owned<'a> = (usize, &'a mut [Region], &'a mut Sorted, &'a mut Vec<Cell>);
 /// [`ParallelClusterer::stream`], [`pending_bytes`] of span parts and sort
 /// buffers (allocated up front; a part's region vector grows only when a
 /// span brings it more than its margin), plus the partly filled arena
-/// blocks (`REGIONS x TABLES x (BLOCK - 1) x 184` bytes = 5.6 MiB at most);
+/// blocks (`REGIONS x TABLES x (BLOCK - 1) x 128` bytes = 3.9 MiB at most);
 /// independent of the number of points. [`ParallelClusterer::add_points`]
 /// keeps the parts of at most [`FLUSH_RECORDS`] points plus one batch.
 pub struct ParallelClusterer {
@@ -1318,7 +1471,7 @@ pub struct ParallelClusterer {
     /// One counting-sort buffer per task.
     sorted: Vec<Sorted>,
     /// The cell records of each task's tables (see [`Table`]).
-    arenas: Vec<Vec<Cell>>,
+    arenas: Vec<Cells>,
     max_cells: u64,
     stats: ClusterStats,
 }
@@ -1361,7 +1514,7 @@ impl ParallelClusterer {
             // growing from empty leaves the copies below the malloc mmap
             // threshold (several MiB by then) in the pool threads' arenas.
             arenas: (0..tasks)
-                .map(|_| Vec::with_capacity(ARENA_RESERVE))
+                .map(|_| Cells::with_capacity(ARENA_RESERVE))
                 .collect(),
             max_cells: NO_CELL as u64 - 1,
             stats: ClusterStats::default(),
@@ -1531,10 +1684,7 @@ impl ParallelClusterer {
             std::mem::take(&mut self.free),
             std::mem::take(&mut self.sorted),
         );
-        let any_color = self
-            .arenas
-            .iter()
-            .any(|a| a.iter().any(|c| c.color_count > 0));
+        let any_color = self.arenas.iter().any(Cells::any_color);
         // Region `r` belongs to task `r tasks / n` (see `flush`).
         let (n, tasks) = (self.regions.len(), self.arenas.len());
         let tables: Vec<(usize, Table)> = self
@@ -1568,12 +1718,13 @@ impl ParallelClusterer {
             jobs.push((*owner, t, mine));
         }
         let arenas = &self.arenas;
+        let none = Cells::default();
         rayon::join(
             move || drop(spare),
-            move || {
+            || {
                 jobs.into_par_iter().for_each(|(owner, t, to)| {
-                    let arena = arenas.get(owner).map_or(&[][..], |a| &a[..]);
-                    to.fill(InputKind::Points, grid, t.cells(arena), &t.keys);
+                    let arena = arenas.get(owner).unwrap_or(&none);
+                    to.fill(InputKind::Points, grid, arena, t.cells(), &t.keys);
                 })
             },
         );
@@ -1789,6 +1940,166 @@ pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A batch of `n` points on a wavy surface in the unit square, with
+    /// unit normals (every seventh point without one) and, when `colored`,
+    /// colours that vary from point to point.
+    fn batch(n: usize, seed: u64, colored: bool) -> PointBatch {
+        let mut x = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut b = PointBatch::default();
+        for i in 0..n {
+            let (u, v) = (next(), next());
+            b.positions.push([u, v, 0.1 * (6.0 * u).sin() * v]);
+            let n = [next() - 0.5, next() - 0.5, 1.0];
+            let len = dot(n, n).sqrt();
+            let none = i % 7 == 3;
+            b.normals.push(match none {
+                true => [0.0; 3],
+                false => n.map(|c| (c / len) as f32),
+            });
+            b.normal_source.push(match none {
+                true => NormalSource::None,
+                false => NormalSource::Measured,
+            });
+            if colored {
+                b.colors
+                    .push([(i * 37) as u8, (i * 11) as u8, 200, (i % 256) as u8]);
+            }
+        }
+        b
+    }
+
+    /// `Cell::add_plane` is `Quadric::add_plane` bit for bit on `A` and
+    /// `b`, for unit normals and for the area weights of mesh faces.
+    #[test]
+    fn cell_plane_sums_are_the_quadric_ones() {
+        let (mut cell, mut q) = (Cell::default(), Quadric::default());
+        for (k, w) in [1.0, 0.37, 12.5, 1e-6]
+            .into_iter()
+            .cycle()
+            .take(400)
+            .enumerate()
+        {
+            let t = k as f64 * 0.731;
+            let n = [t.cos() * t.sin(), t.sin() * t.sin(), t.cos()];
+            let d = (k as f64 * 0.17).sin() * 0.5;
+            cell.add_plane(n, d, w);
+            q.add_plane(n, d, w);
+        }
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&cell.quadric().a), bits(&q.a));
+        assert_eq!(bits(&cell.quadric().b), bits(&q.b));
+    }
+
+    /// The 32-bit counts carry into the side table: a cell two points short
+    /// of `2^32` that gets five more (three with normals) counts `2^32 + 3`
+    /// points, and merges add the full counts.
+    #[test]
+    fn counts_carry_past_two_to_the_32() {
+        let mut cells = Cells::default();
+        cells.grow(2);
+        cells.sums[0].count = u32::MAX - 1;
+        cells.sums[0].normal_count = u32::MAX;
+        let with = Pending::new(0, [0.0; 3], Some([0.0, 0.0, 1.0]), false);
+        let without = Pending::new(0, [0.0; 3], None, false);
+        for p in [with, without, with, without, with] {
+            cells.add_point(0, &p, [0; 4], true);
+        }
+        let max = u32::MAX as u64;
+        assert_eq!(cells.count(0), max + 4);
+        assert_eq!(cells.normal_count(0), max + 3);
+        let copy = Cells {
+            sums: cells.sums.clone(),
+            colors: Vec::new(),
+            carries: cells.carries.clone(),
+        };
+        cells.merge(1, &copy, 0);
+        cells.merge(1, &copy, 0);
+        assert_eq!(cells.count(1), 2 * (max + 4));
+        assert_eq!(cells.normal_count(1), 2 * (max + 3));
+        // Merging an empty cell keeps the carried counts.
+        cells.merge(0, &copy, 1);
+        assert_eq!(cells.count(0), max + 4);
+        assert_eq!(cells.normal_count(0), max + 3);
+    }
+
+    /// Colours live beside the cell records: a cell's colour is the rounded
+    /// mean of its coloured points only (colourless points in the same
+    /// cell leave it alone), the same from one clusterer as from the
+    /// partitioned one on any number of tasks; an input without colours
+    /// allocates no colour sums and reports no colours.
+    #[test]
+    fn colours_beside_the_cells() {
+        let cell = 0.05;
+        let (coloured, plain) = (batch(30_000, 1, true), batch(30_000, 2, false));
+        let grid = Grid::new(coloured.positions[0], cell).unwrap();
+        let mut want: CellMap<([u64; 4], u64)> = CellMap::default();
+        for (p, c) in coloured.positions.iter().zip(&coloured.colors) {
+            let e = want
+                .entry(Grid::pack(grid.coords(*p).unwrap()))
+                .or_default();
+            for a in 0..4 {
+                e.0[a] += c[a] as u64;
+            }
+            e.1 += 1;
+        }
+        let mut one = Clusterer::new(InputKind::Points, cell, None).unwrap();
+        one.add_points(&coloured).unwrap();
+        one.add_points(&plain).unwrap();
+        let one = one.finish().unwrap();
+        let of = |c: &Clustering| -> CellMap<[u8; 4]> {
+            c.keys
+                .iter()
+                .copied()
+                .zip(c.colors.iter().copied())
+                .collect()
+        };
+        let serial = of(&one);
+        assert_eq!(serial.len(), one.keys.len());
+        for (key, colour) in &serial {
+            let expected = want
+                .get(key)
+                .map_or([0; 4], |&(sum, n)| sum.map(|s| ((s + n / 2) / n) as u8));
+            assert_eq!(*colour, expected, "cell {key:x}");
+        }
+        assert!(
+            serial.values().any(|c| *c == [0; 4]),
+            "some cells hold only colourless points"
+        );
+        for threads in [1, 3] {
+            let mut par = ParallelClusterer::new(cell, None, threads).unwrap();
+            par.add_points(&coloured).unwrap();
+            par.add_points(&plain).unwrap();
+            let par = par.finish().unwrap();
+            assert_eq!(of(&par), serial);
+            let counts: CellMap<u64> = one
+                .keys
+                .iter()
+                .copied()
+                .zip(one.counts.iter().copied())
+                .collect();
+            let par_counts: CellMap<u64> = par
+                .keys
+                .iter()
+                .copied()
+                .zip(par.counts.iter().copied())
+                .collect();
+            assert_eq!(par_counts, counts);
+        }
+        let mut par = ParallelClusterer::new(cell, None, 2).unwrap();
+        par.add_points(&plain).unwrap();
+        par.flush();
+        assert!(par.arenas.iter().all(|a| a.colors.is_empty()));
+        let plain_out = par.finish().unwrap();
+        assert!(plain_out.colors.is_empty());
+        assert_eq!(plain_out.stats.points, 30_000);
+    }
 
     /// `floor_in_range` is `floor` bit for bit (zero results `+0.0`, as
     /// the truncation it replaced gave) over the key range, at the values
