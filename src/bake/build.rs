@@ -490,7 +490,9 @@ impl Pass2<'_> {
             .par_iter()
             .zip(view_of.into_par_iter())
             .map(|((_, pts), mut view)| {
-                let mut outside = Vec::new();
+                // Without a view every splat goes out: about two a point.
+                let mut outside =
+                    Vec::with_capacity(if view.is_none() { 2 * pts.len() } else { 0 });
                 let s = locate_points(pts, self.locator, self.channel, view.as_mut(), &mut outside);
                 (outside, s)
             })

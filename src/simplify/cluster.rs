@@ -221,20 +221,10 @@ pub struct Cell {
 }
 
 impl Cell {
-    /// [`Quadric::add_plane`], the same operations in the same order, so
-    /// the same bits (`c` aside).
+    /// [`Quadric::add_plane`] without `c`: the same bits.
     #[inline(always)]
     fn add_plane(&mut self, n: [f64; 3], d: f64, w: f64) {
-        let [x, y, z] = n;
-        self.a[0] += w * x * x;
-        self.a[1] += w * x * y;
-        self.a[2] += w * x * z;
-        self.a[3] += w * y * y;
-        self.a[4] += w * y * z;
-        self.a[5] += w * z * z;
-        self.b[0] -= w * d * x;
-        self.b[1] -= w * d * y;
-        self.b[2] -= w * d * z;
+        super::quadric::add_plane_terms(&mut self.a, &mut self.b, n, d, w);
     }
 
     /// The cell's quadric, with `c = 0` (minimisers ignore it).

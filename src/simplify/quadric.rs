@@ -43,20 +43,28 @@ pub const PSEUDO_INVERSE_EPS: f64 = 0.05;
 /// 2000 uses a relative threshold of this order for meshes).
 pub const MESH_PSEUDO_INVERSE_EPS: f64 = 1e-3;
 
+/// The `A` and `b` terms of [`Quadric::add_plane`], for records that keep
+/// no constant (the clusterer's cells): the same operations in the same
+/// order, so the same bits.
+#[inline(always)]
+pub(crate) fn add_plane_terms(a: &mut [f64; 6], b: &mut [f64; 3], n: [f64; 3], d: f64, w: f64) {
+    let [x, y, z] = n;
+    a[0] += w * x * x;
+    a[1] += w * x * y;
+    a[2] += w * x * z;
+    a[3] += w * y * y;
+    a[4] += w * y * z;
+    a[5] += w * z * z;
+    b[0] -= w * d * x;
+    b[1] -= w * d * y;
+    b[2] -= w * d * z;
+}
+
 impl Quadric {
     /// Adds `w * (n . x - d)^2` for a unit normal `n`.
     #[inline]
     pub fn add_plane(&mut self, n: [f64; 3], d: f64, w: f64) {
-        let [x, y, z] = n;
-        self.a[0] += w * x * x;
-        self.a[1] += w * x * y;
-        self.a[2] += w * x * z;
-        self.a[3] += w * y * y;
-        self.a[4] += w * y * z;
-        self.a[5] += w * z * z;
-        self.b[0] -= w * d * x;
-        self.b[1] -= w * d * y;
-        self.b[2] -= w * d * z;
+        add_plane_terms(&mut self.a, &mut self.b, n, d, w);
         self.c += w * d * d;
     }
 
