@@ -91,6 +91,8 @@ pub struct Routes {
     prefix: Vec<u32>,
     per_bucket: usize,
     triangles: usize,
+    /// [`Routes::route_fixed`] takes its AVX2 copy.
+    avx2: bool,
 }
 
 /// One span's points grouped by bucket: `points[runs[k - 1].1..runs[k].1]`
@@ -131,6 +133,7 @@ impl Routes {
             prefix,
             per_bucket: per,
             triangles: keys.len(),
+            avx2: crate::simplify::bvh::avx2_available(),
         }
     }
 
@@ -196,12 +199,46 @@ impl Routes {
         origin: [f64; 3],
         need_normal: bool,
     ) -> Option<Routed> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2 and FMA.
+            return unsafe { self.route_fixed_avx2(span, origin, need_normal) };
+        }
+        self.route_fixed_body(span, origin, need_normal)
+    }
+
+    /// [`Routes::route_fixed`] compiled for AVX2: the decoder's column
+    /// loops run four rows an instruction (measured with cachegrind on
+    /// pass 1's copy of the same loops: 30% fewer instructions). Rust
+    /// makes no fused multiply-adds of its own, so the points are the same
+    /// bits (test `columns_route_as_the_parsed_batch` runs both copies).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn route_fixed_avx2(
+        &self,
+        span: &FixedPoints,
+        origin: [f64; 3],
+        need_normal: bool,
+    ) -> Option<Routed> {
+        self.route_fixed_body(span, origin, need_normal)
+    }
+
+    #[inline(always)]
+    fn route_fixed_body(
+        &self,
+        span: &FixedPoints,
+        origin: [f64; 3],
+        need_normal: bool,
+    ) -> Option<Routed> {
         let o = origin;
         let mut points = Vec::with_capacity(span.records());
         let (mut seen, mut without_normal) = (0u64, 0u64);
         let (mut rejects, mut first) = (Rejects::default(), None);
-        let decoded =
-            span.decode_columns::<std::convert::Infallible>(&mut rejects, &mut first, |c| {
+        let decoded = span.decode_columns::<std::convert::Infallible>(
+            &mut rejects,
+            &mut first,
+            #[inline(always)]
+            |c| {
                 let n = c.len.min(COLUMN_ROWS);
                 seen += n as u64;
                 let codes =
@@ -222,7 +259,8 @@ impl Routes {
                     points.push(Pending::with_code(p, has_normal.then_some(code)));
                 }
                 Ok(())
-            });
+            },
+        );
         match decoded {
             Ok(true) => Some(self.group(points, seen, without_normal)),
             Ok(false) => None,
@@ -231,6 +269,7 @@ impl Routes {
     }
 
     /// `points` grouped by bucket: a counting sort, stable within a bucket.
+    #[inline(always)]
     fn group(&self, points: Vec<Pending>, seen: u64, without_normal: u64) -> Routed {
         let of: Vec<u32> = points.iter().map(|pt| self.bucket_of(pt.p)).collect();
         let mut count = vec![0u32; self.buckets()];
@@ -497,6 +536,9 @@ mod tests {
 
         let keys: Vec<u64> = (0..8).map(|i| morton3(i * 100, 0, 0)).collect();
         let routes = Routes::new(Vec3::ZERO, 1.0, &keys, 2);
+        // The plain copy of `route_fixed` too, where the AVX2 one is taken.
+        let mut plain = Routes::new(Vec3::ZERO, 1.0, &keys, 2);
+        plain.avx2 = false;
         let source = crate::scan::open(&path, &crate::scan::OpenOptions::default())
             .unwrap_or_else(|e| panic!("{e}"));
         let origin = [10.0, 0.0, 0.0];
@@ -516,9 +558,14 @@ mod tests {
                 let b = routes
                     .route_fixed(&fixed, origin, need_normal)
                     .expect("columns");
-                assert_eq!(a.points, b.points);
-                assert_eq!(a.runs, b.runs);
-                assert_eq!((a.seen, a.without_normal), (b.seen, b.without_normal));
+                let c = plain
+                    .route_fixed(&fixed, origin, need_normal)
+                    .expect("columns");
+                for b in [&b, &c] {
+                    assert_eq!(a.points, b.points);
+                    assert_eq!(a.runs, b.runs);
+                    assert_eq!((a.seen, a.without_normal), (b.seen, b.without_normal));
+                }
                 if need_normal {
                     (seen, left_out) = (seen + b.seen, left_out + b.without_normal);
                 }

@@ -678,7 +678,12 @@ fn texel_of(layout: &Layout, base: u64, sp: &Splat) -> Option<usize> {
     let t = sp.tri as usize;
     let r = usize::from(*layout.res.get(t)?);
     let start = layout.offset.get(t)?.checked_sub(base)? as usize;
-    let clamp = |c: f32| ((c * r as f32 - 0.5).max(0.0) as usize).min(r.saturating_sub(1));
+    // Clamped as a float, then converted to `u32`: the same index as
+    // clamping the `usize` (NaN gives 0 either way) for a fifth of the
+    // instructions (a float's conversion to `usize` has no one-instruction
+    // form on x86-64).
+    let last = r.saturating_sub(1) as f32;
+    let clamp = |c: f32| (c * r as f32 - 0.5).clamp(0.0, last) as u32 as usize;
     Some(start + clamp(sp.v) * r + clamp(sp.u))
 }
 
@@ -706,19 +711,23 @@ fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
 
     let (x0, y0) = (floor(x), floor(y));
     let (fx, fy) = (x - x0, y - y0);
-    let (x0, y0) = (x0 as i64, y0 as i64);
-    for (dy, wy) in [(0, 1.0 - fy), (1, fy)] {
-        for (dx, wx) in [(0, 1.0 - fx), (1, fx)] {
-            let (sx, sy) = (x0 + dx, y0 + dy);
+    let (x0, y0, ri) = (x0 as i64, y0 as i64, r as i64);
+    // The weight is the fourth component (`w * 1.0` is `w`), so that a
+    // texel's update is one vector multiply and one add (glam's `Vec4` is
+    // an SSE register; a multiply then an add, not fused, as the scalar
+    // sums were).
+    let value = glam::Vec4::new(sp.value[0], sp.value[1], sp.value[2], 1.0);
+    for (sy, wy) in [(y0, 1.0 - fy), (y0 + 1, fy)] {
+        if sy < 0 || sy >= ri {
+            continue;
+        }
+        for (sx, wx) in [(x0, 1.0 - fx), (x0 + 1, fx)] {
             let w = wx * wy;
-            if sx < 0 || sy < 0 || sx >= r as i64 || sy >= r as i64 || w <= 0.0 {
+            if sx < 0 || sx >= ri || w <= 0.0 {
                 continue;
             }
             if let Some(a) = tile.get_mut(sy as usize * r + sx as usize) {
-                a[0] += w * sp.value[0];
-                a[1] += w * sp.value[1];
-                a[2] += w * sp.value[2];
-                a[3] += w;
+                *a = (glam::Vec4::from_array(*a) + w * value).to_array();
             }
         }
     }

@@ -79,6 +79,8 @@ use crate::error::{Error, Result};
 
 #[path = "bvh_simd.rs"]
 mod simd;
+/// Whether this CPU has AVX2 and FMA, for every kernel compiled twice.
+pub(crate) use simd::avx2_available;
 use simd::{prefetch, F4};
 
 /// Largest number of triangles in a leaf: one block of four.

@@ -1120,6 +1120,7 @@ impl Table {
 
     /// Adds `points` to their cells, in order; `colors` is empty when no
     /// point has a colour, else parallel to `points`.
+    #[inline(always)]
     fn add(&mut self, points: &[Pending], colors: &[[u8; 4]], arena: &mut Cells) {
         self.touch(arena);
         for (j, p) in points.iter().enumerate() {
@@ -1245,9 +1246,37 @@ impl SpanPart {
     /// the same points as [`SpanPart::fill_batch`] of the span's parsed
     /// batch, without the batch; by columns where the layout has them
     /// ([`FixedPoints::decode_columns`]).
-    fn fill_fixed(&mut self, loc: &Locator, span: &FixedPoints) -> Result<()> {
+    /// `avx2`: the CPU has AVX2 and FMA ([`super::bvh::avx2_available`]).
+    fn fill_fixed(&mut self, loc: &Locator, span: &FixedPoints, avx2: bool) -> Result<()> {
+        #[cfg(target_arch = "x86_64")]
+        if avx2 {
+            // SAFETY: the caller found AVX2 and FMA.
+            return unsafe { self.fill_fixed_avx2(loc, span) };
+        }
+        let _ = avx2;
+        self.fill_fixed_body(loc, span)
+    }
+
+    /// [`SpanPart::fill_fixed`] compiled for AVX2: the column loops
+    /// (selects, compares, `f64` rounding) then run four rows an
+    /// instruction instead of two, or one. No fused multiply-adds are
+    /// made (Rust does not contract `a * b + c`), so the records are the
+    /// same bits (test `avx2_span_parts_are_the_plain_ones`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn fill_fixed_avx2(&mut self, loc: &Locator, span: &FixedPoints) -> Result<()> {
+        self.fill_fixed_body(loc, span)
+    }
+
+    #[inline(always)]
+    fn fill_fixed_body(&mut self, loc: &Locator, span: &FixedPoints) -> Result<()> {
         let (mut rejects, mut first) = (Rejects::default(), None);
-        if span.decode_columns(&mut rejects, &mut first, |c| self.push_columns(loc, c))? {
+        if span.decode_columns(
+            &mut rejects,
+            &mut first,
+            #[inline(always)]
+            |c| self.push_columns(loc, c),
+        )? {
             return Ok(());
         }
         // Inlined into each of the decoder's four loops: called through
@@ -1266,6 +1295,7 @@ impl SpanPart {
     /// columns (packed SSE2, see [`floor_in_range`] and [`axis_bits`]),
     /// then the records appended. The same arithmetic as
     /// [`Locator::locate`] and [`Locator::offset`], so the same records.
+    #[inline(always)]
     fn push_columns(&mut self, loc: &Locator, c: &Columns) -> Result<()> {
         let n = c.len.min(COLUMN_ROWS);
         let (o, inv, h, half) = (loc.grid.origin, loc.inv, loc.grid.cell, loc.half);
@@ -1338,7 +1368,40 @@ struct Region {
 /// Adds region `r` of every part (in input order) to the region's tables:
 /// a stable counting sort by table into `sorted` (which stays in L2; each
 /// record is read once, sequentially), then each table adds its run.
+/// `avx2` as for [`SpanPart::fill_fixed`].
 fn flush_region(
+    region: &mut Region,
+    r: usize,
+    parts: &[SpanPart],
+    sorted: &mut Sorted,
+    arena: &mut Cells,
+    avx2: bool,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2 {
+        // SAFETY: the caller found AVX2 and FMA.
+        return unsafe { flush_region_avx2(region, r, parts, sorted, arena) };
+    }
+    let _ = avx2;
+    flush_region_body(region, r, parts, sorted, arena)
+}
+
+/// [`flush_region`] compiled for AVX2 (the same sums in the same order,
+/// as for [`SpanPart::fill_fixed`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn flush_region_avx2(
+    region: &mut Region,
+    r: usize,
+    parts: &[SpanPart],
+    sorted: &mut Sorted,
+    arena: &mut Cells,
+) {
+    flush_region_body(region, r, parts, sorted, arena)
+}
+
+#[inline(always)]
+fn flush_region_body(
     region: &mut Region,
     r: usize,
     parts: &[SpanPart],
@@ -1464,6 +1527,8 @@ pub struct ParallelClusterer {
     arenas: Vec<Cells>,
     max_cells: u64,
     stats: ClusterStats,
+    /// The hot loops' AVX2 copies are taken (the CPU has AVX2 and FMA).
+    avx2: bool,
 }
 
 impl ParallelClusterer {
@@ -1508,6 +1573,7 @@ impl ParallelClusterer {
                 .collect(),
             max_cells: NO_CELL as u64 - 1,
             stats: ClusterStats::default(),
+            avx2: super::bvh::avx2_available(),
         })
     }
 
@@ -1609,11 +1675,12 @@ impl ParallelClusterer {
             }
         }
         let free = Arc::clone(&self.free);
+        let avx2 = self.avx2;
         let parse = |span: &ChunkSpan| -> Result<SpanPart> {
             let part = free.lock().map_err(|_| poisoned())?.pop();
             let mut part = part.unwrap_or_else(|| SpanPart::new(span_records));
             match source.fixed_points(span)? {
-                Some(records) => part.fill_fixed(&loc, &records)?,
+                Some(records) => part.fill_fixed(&loc, &records, avx2)?,
                 None => {
                     if let Batch::Points(b) = source.parse(span)? {
                         part.fill_batch(&loc, &b, 0..b.len())?;
@@ -1640,12 +1707,12 @@ impl ParallelClusterer {
             regions = rest;
             owned.push((t * n / tasks, mine, sorted, arena));
         }
-        let parts = &self.parts[..];
+        let (parts, avx2) = (&self.parts[..], self.avx2);
         owned
             .into_par_iter()
             .for_each(|(first, mine, sorted, arena)| {
                 for (j, region) in mine.iter_mut().enumerate() {
-                    flush_region(region, first + j, parts, sorted, arena);
+                    flush_region(region, first + j, parts, sorted, arena, avx2);
                 }
             });
         self.waiting = 0;
@@ -1963,6 +2030,62 @@ mod tests {
             }
         }
         b
+    }
+
+    /// The AVX2 copies of the span fill and of the region flush give the
+    /// plain ones' clustering bit for bit (same representatives, normals
+    /// and counts), bad and unnormalised normals and a NaN row included,
+    /// on one thread and on three.
+    #[test]
+    fn avx2_span_parts_are_the_plain_ones() {
+        if !super::super::bvh::avx2_available() {
+            return;
+        }
+        let b = batch(60_000, 11, false);
+        let mut body = Vec::new();
+        for (i, (p, n)) in b.positions.iter().zip(&b.normals).enumerate() {
+            let mut n = *n;
+            match i % 997 {
+                1 => n = [f32::NAN, 0.0, 1.0],
+                2 => n = [f32::INFINITY, 0.0, 0.0],
+                3 => n = [3.0, 4.0, 0.0],
+                4 => n = [1e-30, 0.0, 0.0],
+                _ => {}
+            }
+            let x = if i == 30_001 { f32::NAN } else { p[0] as f32 };
+            for v in [x, p[1] as f32, p[2] as f32, n[0], n[1], n[2]] {
+                body.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let mut bytes = format!(
+            "ply\nformat binary_little_endian 1.0\nelement vertex {}\n\
+             property float x\nproperty float y\nproperty float z\n\
+             property float nx\nproperty float ny\nproperty float nz\nend_header\n",
+            b.len()
+        )
+        .into_bytes();
+        bytes.extend_from_slice(&body);
+        let src = crate::scan::ply::PlySource::from_bytes("avx2.ply", bytes).unwrap();
+        let cfg = pipeline::Config {
+            chunk_bytes: 64 << 10,
+            window: 3,
+        };
+        for threads in [1, 3] {
+            let run = |avx2: bool| {
+                let mut c = ParallelClusterer::new(0.02, None, threads).unwrap();
+                c.avx2 = avx2;
+                c.stream(&src, &cfg, &pipeline::NoProgress).unwrap();
+                c.finish().unwrap()
+            };
+            let (a, p) = (run(true), run(false));
+            assert!(a.stats.cells > 1000, "{:?}", a.stats);
+            assert_eq!(a.stats, p.stats);
+            assert_eq!(a.keys, p.keys);
+            let bits = |v: &[[f32; 3]]| v.iter().map(|x| x.map(f32::to_bits)).collect::<Vec<_>>();
+            assert_eq!(bits(&a.positions), bits(&p.positions));
+            assert_eq!(bits(&a.normals), bits(&p.normals));
+            assert_eq!(a.counts, p.counts);
+        }
     }
 
     /// `Cell::add_plane` is `Quadric::add_plane` bit for bit on `A` and

@@ -363,6 +363,7 @@ impl FixedPoints<'_> {
     // Column arithmetic reads clearest indexed by axis and row, and loops
     // over the whole block are what the compiler vectorises.
     #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
     pub fn decode_columns<E>(
         &self,
         rejects: &mut Rejects,
