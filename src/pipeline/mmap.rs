@@ -7,22 +7,13 @@
 //! stays at the size of the chunks in flight however large the file is. The
 //! pages stay in the page cache (the mapping is of a file, not anonymous),
 //! so a second pass over the same file is still served from memory.
-//!
-//! A [`HugeSegments`] is the other direction: scratch memory, anonymous and
-//! backed by transparent huge pages where the kernel grants them, carved
-//! into fixed-capacity vectors. It holds `segments x capacity x
-//! size_of::<T>()` bytes rounded up to whole [`HUGE_PAGE`]s (all of it
-//! resident once every huge page has been touched), on whichever thread
-//! owns it.
 
 use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use std::marker::PhantomData;
-
-use memmap2::{Advice, Mmap, MmapMut, MmapOptions};
+use memmap2::{Advice, Mmap, MmapOptions};
 
 use crate::error::{Error, Result};
 
@@ -131,169 +122,6 @@ fn page_size() -> u64 {
     }
 }
 
-/// The size of a transparent huge page: one page-middle-directory entry,
-/// 2 MiB with the 4 KiB base pages of x86-64 and arm64 Linux.
-pub const HUGE_PAGE: usize = 2 << 20;
-
-/// `segments` vectors of `T`, each of a fixed capacity, carved from one
-/// anonymous mapping that, when it spans at least a [`HUGE_PAGE`], starts
-/// on a huge-page boundary and is advised `MADV_HUGEPAGE` before anything
-/// touches it.
-///
-/// Why: scratch buffers of a few MiB that a pass fills once fault in 4 KiB
-/// at a time, each fault zeroing one page, charging it to the memory
-/// cgroup and, when the buffer is freed, one page-table entry to tear
-/// down; in huge pages the same bytes take one fault per 2 MiB. A full
-/// segment refuses more ([`HugeSegments::push`] hands the value back), so
-/// the caller decides where the overflow goes. Memory: the segments' bytes
-/// rounded up to whole huge pages (the capacity grows to fill them); the
-/// alignment slack is address space only, never touched. With THP off, or
-/// no huge page free, the kernel backs the mapping with base pages.
-pub struct HugeSegments<T: Copy> {
-    /// None when the segments hold nothing (Linux maps no empty range).
-    map: Option<MmapMut>,
-    /// Byte offset in `map` of segment 0.
-    start: usize,
-    /// Capacity of each segment.
-    each: usize,
-    /// Elements written to each segment, never above `each`.
-    lens: Vec<usize>,
-    _elements: PhantomData<T>,
-}
-
-impl<T: Copy> HugeSegments<T> {
-    /// Maps `segments` segments of at least `capacity` elements each.
-    /// Fails for a zero-sized `T`, one aligned beyond a page, a size that
-    /// overflows, or when the kernel refuses the mapping.
-    pub fn new(segments: usize, capacity: usize) -> std::io::Result<Self> {
-        let size = std::mem::size_of::<T>();
-        let invalid = |what: &str| std::io::Error::new(std::io::ErrorKind::InvalidInput, what);
-        if size == 0 || std::mem::align_of::<T>() as u64 > page_size() {
-            return Err(invalid("element type unfit for a page-aligned buffer"));
-        }
-        let want = segments
-            .checked_mul(capacity)
-            .and_then(|n| n.checked_mul(size))
-            .ok_or_else(|| invalid("buffer size overflows"))?;
-        let huge = want >= HUGE_PAGE;
-        let (bytes, slack) = match huge {
-            true => (want.div_ceil(HUGE_PAGE) * HUGE_PAGE, HUGE_PAGE),
-            false => (want, 0),
-        };
-        let each = match segments {
-            0 => 0,
-            _ => bytes / size / segments,
-        };
-        if each == 0 {
-            return Ok(Self::unmapped(segments));
-        }
-        let map = MmapOptions::new().len(bytes + slack).map_anon()?;
-        let start = match huge {
-            true => (HUGE_PAGE - map.as_ptr() as usize % HUGE_PAGE) % HUGE_PAGE,
-            false => 0,
-        };
-        if huge {
-            // Before the first touch: a page faulted in before the advice
-            // stays a base page until khugepaged collapses it. Without THP
-            // the advice fails and the mapping keeps base pages.
-            let _ = map.advise_range(Advice::HugePage, start, bytes);
-        }
-        Ok(HugeSegments {
-            map: Some(map),
-            start,
-            each,
-            lens: vec![0; segments],
-            _elements: PhantomData,
-        })
-    }
-
-    /// `segments` segments of capacity zero, which map nothing: every
-    /// [`HugeSegments::push`] hands its value back.
-    pub fn unmapped(segments: usize) -> Self {
-        HugeSegments {
-            map: None,
-            start: 0,
-            each: 0,
-            lens: vec![0; segments],
-            _elements: PhantomData,
-        }
-    }
-
-    /// The capacity of each segment (at least the one asked for).
-    pub fn capacity(&self) -> usize {
-        self.each
-    }
-
-    pub fn segments(&self) -> usize {
-        self.lens.len()
-    }
-
-    /// Appends `value` to `segment`, or hands it back when the segment is
-    /// full (or there is no such segment).
-    #[inline(always)]
-    pub fn push(&mut self, segment: usize, value: T) -> std::result::Result<(), T> {
-        let each = self.each;
-        let Some(len) = self.lens.get_mut(segment) else {
-            return Err(value);
-        };
-        if *len >= each {
-            return Err(value);
-        }
-        let Some(map) = &mut self.map else {
-            return Err(value);
-        };
-        let at = segment * each + *len;
-        // SAFETY: `segment < segments` and `len < each`, so element `at` lies
-        // below `segments x each`, whose bytes, from `start`, the mapping
-        // holds (`new` maps `start + bytes` at least, `bytes >= segments x
-        // each x size_of T`). The address is aligned for `T`: `start` is a
-        // multiple of the page size, which `new` checked is a multiple of
-        // `T`'s alignment, and `at x size_of T` is a multiple of it too.
-        // `write` stores without reading or dropping what was there, so an
-        // unwritten slot is fine, and `&mut self` excludes every borrow of
-        // the segments.
-        unsafe {
-            map.as_mut_ptr()
-                .add(self.start)
-                .cast::<T>()
-                .add(at)
-                .write(value);
-        }
-        *len += 1;
-        Ok(())
-    }
-
-    /// The elements pushed to `segment` since the last clear, in order
-    /// (empty for a segment that does not exist).
-    #[inline(always)]
-    pub fn segment(&self, segment: usize) -> &[T] {
-        let (Some(&len), Some(map)) = (self.lens.get(segment), &self.map) else {
-            return &[];
-        };
-        // SAFETY: the first `len` elements of the segment were each written
-        // by `push` (a length only grows there, one element after its
-        // write, and `clear` resets it to zero), so they are initialised
-        // `T`s; they lie within the mapping and are aligned (see `push`;
-        // `segment < segments`, so the segment's start is within it too).
-        // The slice borrows `self`, so the mapping outlives it and no
-        // `push` writes while it is alive.
-        unsafe {
-            std::slice::from_raw_parts(
-                map.as_ptr()
-                    .add(self.start)
-                    .cast::<T>()
-                    .add(segment * self.each),
-                len,
-            )
-        }
-    }
-
-    /// Empties every segment; the pages stay mapped and resident.
-    pub fn clear(&mut self) {
-        self.lens.fill(0);
-    }
-}
-
 /// Reads at most `n` bytes from the start of a file, for sniffing formats.
 pub fn read_prefix(path: &Path, n: usize) -> Result<Vec<u8>> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
@@ -375,67 +203,5 @@ pub fn release_free_heap() {
     // allocation.
     unsafe {
         libc::malloc_trim(0);
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Segments are independent vectors over one mapping: each reads back
-    /// exactly what was pushed to it, in order; a full one hands the value
-    /// back unchanged; `clear` empties all of them.
-    #[test]
-    fn huge_segments_carve_and_refuse_when_full() {
-        // 3 x 100k x 8 bytes = 2.3 MiB: rounded up to 4 MiB, capacity
-        // 174762 a segment.
-        let mut s = HugeSegments::<u64>::new(3, 100_000).unwrap();
-        assert_eq!(s.capacity(), 2 * HUGE_PAGE / 8 / 3);
-        assert_eq!(s.segments(), 3);
-        let cap = s.capacity() as u64;
-        for i in 0..cap {
-            for seg in 0..3 {
-                assert_eq!(s.push(seg as usize, i * 3 + seg), Ok(()));
-            }
-        }
-        assert_eq!(s.push(1, 42), Err(42));
-        assert_eq!(s.push(3, 7), Err(7), "no fourth segment");
-        for seg in 0..3u64 {
-            let got = s.segment(seg as usize);
-            assert_eq!(got.len() as u64, cap);
-            assert!(got.iter().zip(0..).all(|(&v, i)| v == i * 3 + seg));
-        }
-        assert!(s.segment(3).is_empty());
-        s.clear();
-        assert!((0..3).all(|seg| s.segment(seg).is_empty()));
-        assert_eq!(s.push(2, 9), Ok(()));
-        assert_eq!(s.segment(2), &[9]);
-    }
-
-    /// Below a huge page the capacity is the one asked for; with nothing
-    /// to hold, nothing is mapped and every push is refused.
-    #[test]
-    fn small_and_empty_huge_segments() {
-        let mut small = HugeSegments::<[u8; 3]>::new(4, 10).unwrap();
-        assert_eq!(small.capacity(), 10);
-        for i in 0..10u8 {
-            assert_eq!(small.push(3, [i; 3]), Ok(()));
-        }
-        assert_eq!(small.push(3, [0; 3]), Err([0; 3]));
-        assert_eq!(small.segment(3).len(), 10);
-        assert!(small.segment(0).is_empty());
-        for mut empty in [
-            HugeSegments::<u32>::new(5, 0).unwrap(),
-            HugeSegments::unmapped(5),
-        ] {
-            assert_eq!(empty.capacity(), 0);
-            assert_eq!(empty.push(0, 1), Err(1));
-            assert!(empty.segment(0).is_empty());
-        }
-        assert!(
-            HugeSegments::<()>::new(1, 1).is_err(),
-            "zero-sized elements"
-        );
-        assert!(HugeSegments::<u64>::new(usize::MAX, 2).is_err(), "overflow");
     }
 }

@@ -15,7 +15,7 @@
 //! twice that while the table grows, independent of the number of points. The partitioned
 //! [`ParallelClusterer`] (point inputs) adds a fixed
 //! [`pending_bytes`]`(window, span records, threads)` of points waiting for
-//! their cells (125 MiB with the pipeline's defaults on 2 threads, 4
+//! their cells (123 MiB with the pipeline's defaults on 2 threads, 4
 //! bytes more per record, 15 MiB, for coloured inputs; its spans are
 //! partitioned as they are decoded, so the pipeline holds no batches) and
 //! at most `1024 x 31` unused records in partly filled
@@ -46,7 +46,6 @@ use std::hash::{BuildHasherDefault, Hasher};
 use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result};
-use crate::pipeline::mmap::{HugeSegments, HUGE_PAGE};
 use crate::pipeline::{self, Parsed};
 use crate::scan::ply::binary::{Columns, FixedPoints, COLUMN_ROWS};
 use crate::scan::{Batch, ChunkSpan, FaceBatch, NormalSource, PointBatch, Rejects, ScanSource};
@@ -909,26 +908,19 @@ pub const fn stream_parts(window: usize, span_records: usize) -> usize {
     window + FLUSH_RECORDS.div_ceil(if span_records == 0 { 1 } else { span_records }) + 1
 }
 
-/// The records one [`SpanPart`] holds before a region spills to a heap
-/// vector: each region's expected share of `span_records` plus a
-/// sixteenth and 256 (a region's share of a 175k-record span is about
-/// 5.5k, binomial, with a standard deviation of 74, well inside the
-/// margin), rounded up to fill whole huge pages ([`HugeSegments`]: 6 MiB,
-/// 6144 records a region, for 4 MiB spans).
+/// The records one [`SpanPart`] holds before a region's vector grows: each
+/// region's expected share of `span_records` plus a sixteenth and 256 (a
+/// region's share of a 175k-record span is about 5.5k, binomial, with a
+/// standard deviation of 74, well inside the margin).
 pub const fn part_records(span_records: usize) -> usize {
-    let records = REGIONS * (span_records / REGIONS + span_records / REGIONS / 16 + 256);
-    let bytes = records * PENDING_BYTES;
-    match bytes >= HUGE_PAGE {
-        true => bytes.div_ceil(HUGE_PAGE) * HUGE_PAGE / PENDING_BYTES / REGIONS * REGIONS,
-        false => records,
-    }
+    REGIONS * (span_records / REGIONS + span_records / REGIONS / 16 + 256)
 }
 
 /// Bytes of [`ParallelClusterer::stream`] that do not depend on the
 /// number of cells: the span parts ([`stream_parts`] x [`part_records`] x
 /// [`PENDING_BYTES`]) and one counting-sort buffer per task. Independent of
-/// the number of points: 125 MiB with the pipeline's defaults on 2 tasks
-/// (window 6, 4 MiB spans of 24-byte records: 20 parts of 6 MiB); coloured inputs add 4 bytes
+/// the number of points: 123 MiB with the pipeline's defaults on 2 tasks
+/// (window 6, 4 MiB spans of 24-byte records); coloured inputs add 4 bytes
 /// per record (their colours, see [`Inbox`]), grown as they come. Outside
 /// the pass, this replaces the pipeline's batches, which the fused reader
 /// never makes.
@@ -1137,12 +1129,10 @@ impl Table {
     }
 }
 
-/// One region's share of a [`SpanPart`]: how many of its records go to
-/// each of the region's tables, the records beyond its segment of the
-/// part's buffer, and their colours.
+/// One region's share of a [`SpanPart`]: its records in input order and
+/// how many go to each of the region's tables.
 struct Inbox {
-    /// The region's records after its segment filled up, in input order.
-    spill: Vec<Pending>,
+    recs: Vec<Pending>,
     /// The records' colours: empty while no record has one (colourless
     /// inputs never fill it), else one per record (zero for the records
     /// without). Kept apart so that the records of colourless points, the
@@ -1155,32 +1145,20 @@ struct Inbox {
 /// region on the thread that parsed them: what
 /// [`ParallelClusterer::add_part`] takes, in input order.
 pub struct SpanPart {
-    /// Segment `r` holds region `r`'s first records, in input order; the
-    /// rest are in the region's [`Inbox::spill`]. In huge pages: 4 KiB
-    /// pages cost a fault, a zeroed page and a memory-cgroup charge per
-    /// 128 records, 31k faults of 49k in a 20M-point pass.
-    recs: HugeSegments<Pending>,
     regions: Vec<Inbox>,
     points: u64,
     with_normals: u64,
 }
 
 impl SpanPart {
-    /// An empty part whose regions hold `part_records(span_records)`
-    /// records in all before they spill.
+    /// An empty part whose region vectors hold `part_records(span_records)`
+    /// records in all before they grow.
     fn new(span_records: usize) -> Self {
         let each = part_records(span_records) / REGIONS;
-        // Without a mapping (the kernel refused one) every record spills:
-        // the same records, in heap vectors sized as the segments were.
-        let (recs, spill) = match HugeSegments::new(REGIONS, each) {
-            Ok(recs) => (recs, 0),
-            Err(_) => (HugeSegments::unmapped(REGIONS), each),
-        };
         SpanPart {
-            recs,
             regions: (0..REGIONS)
                 .map(|_| Inbox {
-                    spill: Vec::with_capacity(spill),
+                    recs: Vec::with_capacity(each),
                     colors: Vec::new(),
                     counts: [0; TABLES],
                 })
@@ -1191,9 +1169,8 @@ impl SpanPart {
     }
 
     fn clear(&mut self) {
-        self.recs.clear();
         for r in &mut self.regions {
-            r.spill.clear();
+            r.recs.clear();
             r.colors.clear();
             r.counts = [0; TABLES];
         }
@@ -1202,18 +1179,7 @@ impl SpanPart {
     }
 
     fn records(&self) -> usize {
-        (0..self.regions.len()).map(|r| self.region_len(r)).sum()
-    }
-
-    /// Region `r`'s records, in input order.
-    fn region(&self, r: usize) -> impl Iterator<Item = &Pending> {
-        let spill = self.regions.get(r).map(|b| &b.spill[..]);
-        self.recs.segment(r).iter().chain(spill.unwrap_or_default())
-    }
-
-    fn region_len(&self, r: usize) -> usize {
-        let spill = self.regions.get(r).map_or(0, |b| b.spill.len());
-        self.recs.segment(r).len() + spill
+        self.regions.iter().map(|r| r.recs.len()).sum()
     }
 
     /// Appends one point's record to its region (a zero normal reads as
@@ -1234,20 +1200,20 @@ impl SpanPart {
         };
         let normal = normal.filter(|n| *n != [0.0; 3]);
         self.with_normals += normal.is_some() as u64;
-        let r = region_of(key, REGION_BITS);
         match color {
             Some(c) => {
-                let len = self.recs.segment(r).len() + inbox.spill.len();
-                inbox.colors.resize(len, [0; 4]);
+                inbox.colors.resize(inbox.recs.len(), [0; 4]);
                 inbox.colors.push(c);
             }
             None if !inbox.colors.is_empty() => inbox.colors.push([0; 4]),
             None => {}
         }
-        let rec = Pending::new(key, loc.offset(f, rel), normal, color.is_some());
-        if let Err(rec) = self.recs.push(r, rec) {
-            inbox.spill.push(rec);
-        }
+        inbox.recs.push(Pending::new(
+            key,
+            loc.offset(f, rel),
+            normal,
+            color.is_some(),
+        ));
         if let Some(c) = inbox.counts.get_mut(table_of(key, REGION_BITS)) {
             *c += 1;
         }
@@ -1334,18 +1300,14 @@ impl SpanPart {
             let normal = [c.normal[0][k], c.normal[1][k], c.normal[2][k]];
             let has_normal = normal != [0.0; 3];
             with_normals += has_normal as u64;
-            let r = region_of(key, REGION_BITS);
-            let Some(inbox) = self.regions.get_mut(r) else {
+            let Some(inbox) = self.regions.get_mut(region_of(key, REGION_BITS)) else {
                 continue;
             };
-            let rec = Pending {
+            inbox.recs.push(Pending {
                 key: [key as u32, (key >> 32) as u32],
                 d: [d[0][k], d[1][k], d[2][k]],
                 normal: if has_normal { normal } else { [0.0; 3] },
-            };
-            if let Err(rec) = self.recs.push(r, rec) {
-                inbox.spill.push(rec);
-            }
+            });
             if !inbox.colors.is_empty() {
                 inbox.colors.push([0; 4]);
             }
@@ -1383,17 +1345,13 @@ fn flush_region(
     sorted: &mut Sorted,
     arena: &mut Cells,
 ) {
-    let inboxes = || {
-        parts
-            .iter()
-            .filter_map(|p| p.regions.get(r).map(|b| (p, b)))
-    };
+    let inboxes = || parts.iter().filter_map(|p| p.regions.get(r));
     let mut at = [0usize; TABLES];
     let mut sum = 0;
     for (t, start) in at.iter_mut().enumerate() {
         *start = sum;
         sum += inboxes()
-            .map(|(_, b)| b.counts.get(t).copied().unwrap_or(0) as usize)
+            .map(|b| b.counts.get(t).copied().unwrap_or(0) as usize)
             .sum::<usize>();
     }
     if sum == 0 {
@@ -1404,14 +1362,12 @@ fn flush_region(
     if sorted.recs.len() < sum {
         sorted.recs.resize(sum, Pending::default());
     }
-    let coloured = inboxes().any(|(_, b)| !b.colors.is_empty());
+    let coloured = inboxes().any(|b| !b.colors.is_empty());
     if coloured && sorted.colors.len() < sum {
         sorted.colors.resize(sum, [0; 4]);
     }
-    for (part, b) in inboxes() {
-        // `for_each`, not `for`: a chain's `fold` runs each half as a
-        // loop of its own.
-        part.region(r).enumerate().for_each(|(j, p)| {
+    for b in inboxes() {
+        for (j, p) in b.recs.iter().enumerate() {
             if let Some(i) = at.get_mut(table_of(p.key(), REGION_BITS)) {
                 if let Some(slot) = sorted.recs.get_mut(*i) {
                     *slot = *p;
@@ -1423,7 +1379,7 @@ fn flush_region(
                 }
                 *i += 1;
             }
-        });
+        }
     }
     let mut start = 0;
     for (table, &end) in region.tables.iter_mut().zip(&at) {
@@ -2159,52 +2115,6 @@ mod tests {
                 Grid::pack(k) & !((1 << (2 * AXIS_BITS)) - 1),
                 "{x:e}"
             );
-        }
-    }
-
-    /// A span part's regions read back the same records (every bit), the
-    /// same colours and the same table counts, in input order, whether
-    /// they fit their huge-page segments, spill past them into heap
-    /// vectors, or (no mapping) live in the heap vectors alone.
-    #[test]
-    fn span_part_spill_keeps_order_and_bits() {
-        let (coloured, plain) = (batch(15_000, 3, true), batch(15_000, 4, false));
-        let loc = Locator::new(Grid::new(coloured.positions[0], 0.05).unwrap());
-        let fill = |mut part: SpanPart| {
-            part.fill_batch(&loc, &plain, 0..5_000).unwrap();
-            part.fill_batch(&loc, &coloured, 0..coloured.len()).unwrap();
-            part.fill_batch(&loc, &plain, 5_000..plain.len()).unwrap();
-            part
-        };
-        // 2.6 MB of records: mapped in huge pages, rounded up to two.
-        let roomy = fill(SpanPart::new(70_000));
-        assert_eq!(
-            roomy.recs.capacity() * REGIONS * PENDING_BYTES,
-            2 * HUGE_PAGE
-        );
-        // About 940 records a region against segments of 504.
-        let tight = fill(SpanPart::new(7_500));
-        let mut heap = SpanPart::new(0);
-        heap.recs = HugeSegments::unmapped(REGIONS);
-        let heap = fill(heap);
-        let spilled = |p: &SpanPart| p.regions.iter().any(|b| !b.spill.is_empty());
-        assert!(!spilled(&roomy) && spilled(&tight) && spilled(&heap));
-        let bits = |p: &Pending| {
-            let f = |v: [f32; 3]| v.map(f32::to_bits);
-            (p.key, f(p.d), f(p.normal))
-        };
-        let want = |part: &SpanPart, r: usize| {
-            let recs: Vec<_> = part.region(r).map(bits).collect();
-            let b = &part.regions[r];
-            (recs, b.colors.clone(), b.counts)
-        };
-        for part in [&tight, &heap] {
-            assert_eq!(part.records(), 30_000);
-            for r in 0..REGIONS {
-                let got = want(part, r);
-                assert_eq!(got, want(&roomy, r), "region {r}");
-                assert_eq!(got.0.len(), got.1.len(), "one colour a record");
-            }
         }
     }
 }
