@@ -15,7 +15,8 @@
 #
 # Prints, per run, the total instructions and the top functions. Needs
 # valgrind (`apt-get install valgrind`). Pass 1 runs on one thread, so
-# that its count does not depend on scheduling: about 70 s at 20M points.
+# that its count does not depend on scheduling: about 12 s at 20M points,
+# and the whole script about 25 s.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 command -v valgrind >/dev/null || { echo "valgrind not found (apt-get install valgrind)" >&2; exit 1; }
@@ -29,9 +30,11 @@ scan1=${SCAN1:-bench-data/statue-20000000-bin.ply}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
+# The top functions (`sed -n`, not `head`: reading to the end spares the
+# writer a SIGPIPE, which `pipefail` would take for a failure).
 top() {
   cg_annotate --auto=no --show-percs=no "$1" 2>/dev/null |
-    grep -E '^ *[0-9,]+ +/' | head -"${2:-6}" | sed 's/^/    /' | cut -c1-160
+    grep -E '^ *[0-9,]+ +/' | sed -n "1,${2:-6}p" | sed 's/^/    /' | cut -c1-160
 }
 
 echo "pass 1: cluster_throughput $scan1 0.005 1"
