@@ -208,10 +208,10 @@ impl Routes {
     }
 
     /// [`Routes::route_fixed`] compiled for AVX2: the decoder's column
-    /// loops run four rows an instruction (measured with cachegrind on
-    /// pass 1's copy of the same loops: 30% fewer instructions). Rust
-    /// makes no fused multiply-adds of its own, so the points are the same
-    /// bits (test `columns_route_as_the_parsed_batch` runs both copies).
+    /// loops run four rows an instruction (cachegrind, a 1M-point bake:
+    /// decoding and routing 214 M instructions against 157 M). Rust makes
+    /// no fused multiply-adds of its own, so the points are the same bits
+    /// (test `columns_route_as_the_parsed_batch` runs both copies).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
     unsafe fn route_fixed_avx2(
