@@ -74,9 +74,9 @@ struct Tri {
     /// from the edge's line, a lower bound of its distance to the
     /// triangle in the plane.
     neg_alt: [f32; 3],
-    /// The tile square grown by the seam margin (1.5 texels): a point
-    /// reaches the tile when `u, v >= square[0]`, `u, v <= square[1]` and
-    /// `u + v <= square[2]`.
+    /// The tile square grown by the seam margins ([`Tri::square`]): a
+    /// point reaches the tile when `u, v >= square[0]`, `u, v <= square[1]`
+    /// and `u + v <= square[2]`.
     square: [f32; 3],
 }
 
@@ -300,7 +300,8 @@ const EMPTY: u64 = u64::MAX;
 impl Locator {
     /// Builds the grid over `triangles` with cells of `cell` and maximum
     /// distance `max_dist` (both in the units of `positions`). `res[t]` is
-    /// triangle `t`'s tile resolution (the seam margin is 1.5 of its texels).
+    /// triangle `t`'s tile resolution (the seam margins are in its texels,
+    /// see [`Tri::square`]).
     pub fn new(
         positions: &[[f32; 3]],
         triangles: &[[u32; 3]],
@@ -333,7 +334,7 @@ impl Locator {
             lo = lo.min(p0.min(p1).min(p2));
             hi = hi.max(p0.max(p1).max(p2));
             let r = f32::from(res.get(t).copied().unwrap_or(1).max(1));
-            tris.push(Tri::new(p0, p1, p2, 1.5 / r));
+            tris.push(Tri::new(p0, p1, p2, r));
         }
         let origin = lo - Vec3::splat(max_dist + cell);
         let span = ((hi - origin) / cell).max_element();
@@ -568,8 +569,8 @@ impl Locator {
 
     /// The point's triangle (see the module documentation) and the seam
     /// neighbours whose tiles its footprint reaches: other triangles within
-    /// the distance, facing the same way, whose tile square (grown by 1.5
-    /// texels) holds the point's projection, and whose distance is within
+    /// the distance, facing the same way, whose tile square (grown by the
+    /// seam margins, [`Tri::square`]) holds the point's projection, and whose distance is within
     /// the seam slack of the nearest's.
     ///
     /// The cell's list is sorted by a lower bound `c_k` of each triangle's
@@ -934,7 +935,8 @@ const EMPTY_LOCATION: Location = Location {
 const MAX_KEPT: usize = 16;
 
 impl Tri {
-    fn new(p0: Vec3, p1: Vec3, p2: Vec3, margin: f32) -> Tri {
+    /// `r`: the tile's resolution, for the seam margins.
+    fn new(p0: Vec3, p1: Vec3, p2: Vec3, r: f32) -> Tri {
         let e1 = p1 - p0;
         let e2 = p2 - p0;
         let c = e1.cross(e2);
@@ -954,7 +956,7 @@ impl Tri {
                 e12: e2 - e1,
                 inv: [0.0; 3],
                 neg_alt: [0.0; 3],
-                square: Tri::square(margin),
+                square: Tri::square(r),
             };
         }
         // Twice the area over each edge's length.
@@ -980,13 +982,28 @@ impl Tri {
                 }
             }),
             neg_alt: alt.map(|a| -a),
-            square: Tri::square(margin),
+            square: Tri::square(r),
         }
     }
 
-    /// See [`Tri::square`] (the field).
-    fn square(margin: f32) -> [f32; 3] {
-        [-margin, 1.0 + margin, 1.0 + 2.0 * margin]
+    /// The region of tile coordinates from which a splat reaches a texel
+    /// of an `r x r` tile that matters: `[lo, hi, diagonal]` for `lo <= u,
+    /// v <= hi` and `u + v <= diagonal`.
+    ///
+    /// A splat weighs the texel centres within one texel of it on each
+    /// axis ([`super::tiles`]), and the outermost centres lie half a texel
+    /// inside the square's sides: from farther than half a texel outside a
+    /// side, every weight falls outside the tile and is dropped. So the
+    /// sides grow by half a texel (and 1/64 of one, so that rounding at
+    /// that limit can only keep a point, never lose a weight). Across the
+    /// diagonal the padding half is in the tile: the renderer's bilinear
+    /// lookups inside the triangle read the texels `(i, j)` with `i + j <=
+    /// r`, which splats reach from `u + v < 1 + 3 / r`. (Until 2026-12-13
+    /// the sides grew by 1.5 texels too: 36% of the seam splats of the
+    /// 20M-point statue then fell wholly outside their tile.)
+    fn square(r: f32) -> [f32; 3] {
+        let side = (0.5 + 1.0 / 64.0) / r;
+        [-side, 1.0 + side, 1.0 + 2.0 * (1.5 / r)]
     }
 
     fn dist2(&self, p: Vec3) -> f32 {
@@ -1083,6 +1100,88 @@ mod tests {
         assert_eq!(r.seam_count, 1);
         let tris = [r.own.tri, r.seams[0].tri];
         assert!(tris.contains(&0) && tris.contains(&1), "{tris:?}");
+    }
+
+    /// Whether a splat at tile coordinates `(u, v)` of an `r x r` tile
+    /// gives some texel of the tile a weight, and some texel that the
+    /// renderer reads from inside the triangle (`i + j <= r`): the
+    /// footprint of `tiles::splat_into`, spelt out.
+    fn splat_reaches(u: f32, v: f32, r: usize) -> (bool, bool) {
+        let (x, y) = (u * r as f32 - 0.5, v * r as f32 - 0.5);
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let (mut any, mut read) = (false, false);
+        for (sy, wy) in [(y0, 1.0 - fy), (y0 + 1.0, fy)] {
+            for (sx, wx) in [(x0, 1.0 - fx), (x0 + 1.0, fx)] {
+                let inside = (0.0..r as f32).contains(&sx) && (0.0..r as f32).contains(&sy);
+                if inside && wx * wy > 0.0 {
+                    any = true;
+                    read |= sx + sy <= r as f32;
+                }
+            }
+        }
+        (any, read)
+    }
+
+    /// On a flat mesh, by brute force over every triangle: a point is
+    /// splatted into each other tile whose texels (those the renderer
+    /// reads) its footprint reaches, and into no tile that its footprint
+    /// misses, but for the 1/64-texel rounding margin of the square's
+    /// sides.
+    #[test]
+    fn seam_targets_are_the_tiles_the_footprint_reaches() {
+        let n = 8;
+        let (p, t) = height_field(n, |_, _| 0.0);
+        let r = 8usize;
+        let cell = 1.0 / n as f32;
+        let l = Locator::new(&p, &t, &vec![r as u16; t.len()], cell, cell).unwrap();
+        let slack = l.max_dist2 * SEAM_SLACK * SEAM_SLACK;
+        let mut rnd = lcg(4242);
+        let (mut seams, mut reached) = (0, 0);
+        for _ in 0..20000 {
+            let q = Vec3::new(rnd(), rnd(), (rnd() - 0.5) * 0.01);
+            let got = l.locate(q.into(), Some([0.0, 0.0, 1.0])).unwrap();
+            let listed = &got.seams[..got.seam_count];
+            for (id, tri) in l.tris.iter().enumerate() {
+                let id = id as u32;
+                if id == got.own.tri {
+                    continue;
+                }
+                let d = q - tri.v0;
+                let (u, v) = (tri.a1.dot(d), tri.a2.dot(d));
+                let (any, read) = splat_reaches(u, v, r);
+                let near = tri.dist2(q) <= got.own.dist2 + slack;
+                let seam = listed.iter().find(|s| s.tri == id);
+                if read && near {
+                    reached += 1;
+                    assert!(
+                        seam.is_some(),
+                        "{q:?}: triangle {id} at ({u}, {v}) is reached but not a seam target"
+                    );
+                }
+                if let Some(s) = seam {
+                    seams += 1;
+                    let side = (0.5 + 1.0 / 64.0) / r as f32;
+                    let rim = (-side..-0.5 / r as f32).contains(&s.u)
+                        || (-side..-0.5 / r as f32).contains(&s.v)
+                        || (1.0 + 0.5 / r as f32..1.0 + side).contains(&s.u)
+                        || (1.0 + 0.5 / r as f32..1.0 + side).contains(&s.v);
+                    assert!(
+                        any || rim,
+                        "{q:?}: seam target {id} at ({}, {}) reaches no texel",
+                        s.u,
+                        s.v
+                    );
+                }
+            }
+        }
+        // Both rules were exercised (13466 reached pairs and 13669 seam
+        // targets when written: the others reach only padding texels
+        // across the diagonal, or the rounding margin).
+        assert!(
+            reached > 10000 && seams >= reached,
+            "{reached} reached, {seams} seam targets"
+        );
     }
 
     /// The height field `z = h(x, y)` over the unit square, `n x n` squares

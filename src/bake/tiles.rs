@@ -25,8 +25,8 @@
 //! value (the coarsest level is the weighted mean of the whole tile). The
 //! field it makes is smooth across the holes and continues across the
 //! diagonal into the padding half. Seams: tiles meet at shared edges through
-//! the data itself, because a point within 1.5 texels of an edge is
-//! splatted into the neighbouring tile as well ([`super::locate`]); the
+//! the data itself, because a point whose footprint reaches a neighbour's
+//! texels is splatted into that tile as well ([`super::locate`]); the
 //! bake measures how well the two sides agree. A tile that received no
 //! splat falls back to the triangle's interpolated vertex normals.
 
