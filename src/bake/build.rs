@@ -222,9 +222,29 @@ pub fn bake(
     let cell = mesh.cell as f32;
     let max_dist = (params.max_distance_cells * mesh.cell) as f32;
     let res = layout.res.clone();
-    let (locator, tiles) = rayon::join(
+    let routes = Routes::new(
+        order.lo,
+        order.scale,
+        &order.keys,
+        bucket_triangles(mesh.triangles.len(), router_bytes(layout.bytes())),
+    );
+    // The points a bucket holds on average, from the declared counts (none
+    // when a count is unknown, as for text scans), so that their pages
+    // are written beside the locator too. No more: the buckets then take
+    // the memory the points take anyway (at 20M points they all wait in
+    // buckets until the stream ends), and the peak stays that of the fill.
+    let declared: Option<u64> = sources.iter().map(|s| s.info().declared_points).sum();
+    let expect = declared.map_or(0, |n| {
+        usize::try_from(n.div_ceil(routes.buckets().max(1) as u64)).unwrap_or(usize::MAX)
+    });
+    let (locator, (tiles, mut buckets)) = rayon::join(
         || Locator::new(&mesh.positions, &mesh.triangles, &res, cell, max_dist),
-        || Tiles::new(layout, channel),
+        || {
+            (
+                Tiles::new(layout, channel),
+                Buckets::prepared(routes.buckets(), BUCKET_POINTS, expect),
+            )
+        },
     );
     let (locator, mut tiles) = (locator?, tiles);
     drop(res);
@@ -236,13 +256,6 @@ pub fn bake(
     let bounds = tiles.shard_bounds(shards);
     let shard_of = shard_table(&bounds, mesh.triangles.len());
     let mut stats = SplatStats::default();
-    let routes = Routes::new(
-        order.lo,
-        order.scale,
-        &order.keys,
-        bucket_triangles(mesh.triangles.len(), router_bytes(tiles.layout.bytes())),
-    );
-    let mut buckets = Buckets::new(routes.buckets(), BUCKET_POINTS);
     let mut full = Vec::new();
     let ready_at = READY_PER_THREAD * rayon::current_num_threads().max(1);
     let (o, need_normal) = (mesh.origin, channel == Channel::Normal);
@@ -278,7 +291,9 @@ pub fn bake(
             // Several tasks a thread at once, so that the last task of a
             // group does not leave the other threads idle for long.
             if full.len() >= ready_at {
-                stats = stats.add(pass2.locate_and_apply(std::mem::take(&mut full), &mut tiles));
+                let (s, done) = pass2.locate_and_apply(std::mem::take(&mut full), &mut tiles);
+                stats = stats.add(s);
+                buckets.recycle(done.into_iter().map(|(_, b)| b));
             }
             Ok(())
         },
@@ -289,9 +304,15 @@ pub fn bake(
     rest.extend(buckets.drain());
     while !rest.is_empty() {
         let group: Vec<_> = rest.drain(..rest.len().min(DRAIN_GROUP)).collect();
-        stats = stats.add(pass2.locate_and_apply(group, &mut tiles));
+        stats = stats.add(pass2.locate_and_apply(group, &mut tiles).0);
     }
     drop(sources);
+    // The bucket buffers were allocated on the pool's threads, in their
+    // malloc arenas, which keep freed memory resident: given back here,
+    // before the fill's peak (measured at 20M: 322 MiB more peak RSS
+    // without).
+    drop(buckets);
+    crate::pipeline::mmap::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_cpu_s = cpu
         .zip(crate::pipeline::mmap::process_cpu_seconds())
@@ -469,7 +490,12 @@ impl Pass2<'_> {
     /// other buckets' tiles (points near a bucket's border, seams across
     /// it) are applied afterwards, by shards, in the order of `ready`, so
     /// that every texel sums its splats in the same order on every run.
-    fn locate_and_apply(&self, ready: Vec<(u32, Vec<Pending>)>, tiles: &mut Tiles) -> SplatStats {
+    /// Gives `ready` back, for its buffers.
+    fn locate_and_apply(
+        &self,
+        ready: Vec<(u32, Vec<Pending>)>,
+        tiles: &mut Tiles,
+    ) -> (SplatStats, Vec<(u32, Vec<Pending>)>) {
         use rayon::prelude::*;
         // Each bucket's first buffer in `ready`, by bucket.
         let mut first: Vec<(u32, usize)> = ready
@@ -511,7 +537,7 @@ impl Pass2<'_> {
         if handed.iter().any(|l| !l.is_empty()) {
             tiles.apply(self.bounds, &[handed]);
         }
-        stats
+        (stats, ready)
     }
 }
 

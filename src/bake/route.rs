@@ -309,6 +309,9 @@ impl Routes {
 /// The buckets' buffers (see the module documentation).
 pub struct Buckets {
     buffers: Vec<Vec<Pending>>,
+    /// Emptied buffers of located buckets ([`Buckets::recycle`]), taken
+    /// before a new one is allocated.
+    free: Vec<Vec<Pending>>,
     capacity: usize,
 }
 
@@ -317,7 +320,57 @@ impl Buckets {
     pub fn new(buckets: usize, capacity: usize) -> Buckets {
         Buckets {
             buffers: (0..buckets).map(|_| Vec::new()).collect(),
+            free: Vec::new(),
             capacity: capacity.max(1),
+        }
+    }
+
+    /// As [`Buckets::new`], each buffer allocated whole and its first
+    /// `expect` slots (at most `capacity`) written once, on the rayon pool.
+    /// Why: a buffer's pages are otherwise first touched while the points
+    /// are appended, on the consumer's thread, and fresh pages are costly
+    /// on a VM (measured on the 20M-point statue, whose points all wait in
+    /// buckets until the stream ends: the kernel's page clearing took up
+    /// to 18% of pass 2's CPU time). Called beside the locator's build,
+    /// which leaves a core free. `expect`: the points a bucket is expected
+    /// to hold (the caller's estimate; 0 allocates nothing up front).
+    pub fn prepared(buckets: usize, capacity: usize, expect: usize) -> Buckets {
+        use rayon::prelude::*;
+        let capacity = capacity.max(1);
+        let touch = expect.min(capacity);
+        if touch == 0 {
+            return Buckets::new(buckets, capacity);
+        }
+        Buckets {
+            buffers: (0..buckets)
+                .into_par_iter()
+                .map(|_| {
+                    let mut b = Vec::with_capacity(capacity);
+                    b.resize(
+                        touch,
+                        Pending {
+                            p: [0.0; 3],
+                            n: NO_NORMAL,
+                        },
+                    );
+                    b.clear();
+                    b
+                })
+                .collect(),
+            free: Vec::new(),
+            capacity,
+        }
+    }
+
+    /// Keeps located buffers for the buckets that fill next (a scan larger
+    /// than the buckets hold fills each many times over): their pages are
+    /// resident already.
+    pub fn recycle(&mut self, done: impl IntoIterator<Item = Vec<Pending>>) {
+        for mut b in done {
+            if b.capacity() == self.capacity {
+                b.clear();
+                self.free.push(b);
+            }
         }
     }
 
@@ -340,7 +393,11 @@ impl Buckets {
                 buf.extend_from_slice(&run[..take]);
                 run = &run[take..];
                 if buf.len() >= self.capacity {
-                    full.push((b, std::mem::replace(buf, Vec::with_capacity(self.capacity))));
+                    let next = self
+                        .free
+                        .pop()
+                        .unwrap_or_else(|| Vec::with_capacity(self.capacity));
+                    full.push((b, std::mem::replace(buf, next)));
                 }
             }
         }
@@ -348,6 +405,7 @@ impl Buckets {
 
     /// Every bucket's remaining points (the buffers are released).
     pub fn drain(&mut self) -> Vec<(u32, Vec<Pending>)> {
+        self.free = Vec::new();
         self.buffers
             .iter_mut()
             .map(std::mem::take)
@@ -439,6 +497,34 @@ mod tests {
         assert_eq!(rest.len(), 1);
         assert_eq!((rest[0].0, rest[0].1[0].p[0]), (0, 199.0));
         assert!(b.drain().is_empty());
+
+        // Prepared buffers (written ahead) and recycled ones hand over the
+        // same points; a recycled buffer comes back empty, its allocation
+        // reused.
+        for expect in [0, 1, 2, 5] {
+            let mut p = Buckets::prepared(routes.buckets(), 2, expect);
+            let mut again = Vec::new();
+            p.append(&r, &mut again);
+            assert_eq!(again, full, "prepared for {expect}");
+            let reused: Vec<*const Pending> = again.iter().map(|(_, v)| v.as_ptr()).collect();
+            p.recycle(again.into_iter().map(|(_, v)| v));
+            let mut third = Vec::new();
+            p.append(&r, &mut third);
+            let got: Vec<(u32, Vec<f32>)> = third
+                .iter()
+                .map(|(b, v)| (*b, v.iter().map(|q| q.p[0]).collect()))
+                .collect();
+            assert_eq!(
+                got,
+                vec![
+                    (0, vec![199.0, 0.0]),
+                    (0, vec![150.0, 199.0]),
+                    (3, vec![700.0, 650.0])
+                ]
+            );
+            assert!(third.iter().any(|(_, v)| reused.contains(&v.as_ptr())));
+            assert!(p.drain().is_empty());
+        }
     }
 
     /// Every normal survives the 16-byte record within the OCT16 bound,
