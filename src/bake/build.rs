@@ -217,7 +217,7 @@ pub fn bake(
 
     // The locator is built on one thread; meanwhile the others write every
     // page of the tiles once (see `Tiles::new`), which on a fresh process
-    // costs as much again.
+    // costs as much again, then the routing buckets' (`Buckets::prepared`).
     let t = Instant::now();
     let cell = mesh.cell as f32;
     let max_dist = (params.max_distance_cells * mesh.cell) as f32;
