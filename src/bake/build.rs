@@ -309,8 +309,8 @@ pub fn bake(
     drop(sources);
     // The bucket buffers were allocated on the pool's threads, in their
     // malloc arenas, which keep freed memory resident: given back here,
-    // before the fill's peak (measured at 20M: 322 MiB more peak RSS
-    // without).
+    // before the fill's peak (measured at 20M with every buffer written
+    // whole: up to 322 MiB more peak RSS without).
     drop(buckets);
     crate::pipeline::mmap::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();

@@ -329,9 +329,9 @@ impl Buckets {
     /// `expect` slots (at most `capacity`) written once, on the rayon pool.
     /// Why: a buffer's pages are otherwise first touched while the points
     /// are appended, on the consumer's thread, and fresh pages are costly
-    /// on a VM (measured on the 20M-point statue, whose points all wait in
-    /// buckets until the stream ends: the kernel's page clearing took up
-    /// to 18% of pass 2's CPU time). Called beside the locator's build,
+    /// on a VM (on the 20M-point statue, whose points all wait in buckets
+    /// until the stream ends, the kernel's page clearing took 18.6% of pass
+    /// 2's `perf` samples in one slow run). Called beside the locator's build,
     /// which leaves a core free. `expect`: the points a bucket is expected
     /// to hold (the caller's estimate; 0 allocates nothing up front).
     pub fn prepared(buckets: usize, capacity: usize, expect: usize) -> Buckets {
