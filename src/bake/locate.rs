@@ -1006,6 +1006,7 @@ impl Tri {
         [-side, 1.0 + side, 1.0 + 2.0 * (1.5 / r)]
     }
 
+    #[inline(always)]
     fn dist2(&self, p: Vec3) -> f32 {
         let (q, _) = crate::simplify::bvh::closest_on_triangle(
             p.into(),

@@ -1082,8 +1082,11 @@ fn visit_order(seq: &[usize]) -> u32 {
 
 /// The closest point of a triangle (`v0, e1, e2`) to `p` and its
 /// barycentric coordinates (Ericson, "Real-Time Collision Detection",
-/// section 5.1.5, by Voronoi regions).
-#[inline]
+/// section 5.1.5, by Voronoi regions). Always inlined: `Locator::new`
+/// calls it for every (cell, triangle) pair it considers, and when the
+/// compiler chose a call there instead (as it did in some builds), the
+/// locator's build took 2.4-2.7 s instead of 1.3-1.8 s at 20M points.
+#[inline(always)]
 pub fn closest_on_triangle(p: [f32; 3], t: &[[f32; 3]; 3]) -> ([f32; 3], [f32; 3]) {
     let [a, ab, ac] = *t;
     let ap = sub3(p, a);
