@@ -217,7 +217,7 @@ pub fn bake(
 
     // The locator is built on one thread; meanwhile the others write every
     // page of the tiles once (see `Tiles::new`), which on a fresh process
-    // costs as much again, then the routing buckets' (`Buckets::prepared`).
+    // costs as much again, then the routing buckets' (`Buckets::touch`).
     let t = Instant::now();
     let cell = mesh.cell as f32;
     let max_dist = (params.max_distance_cells * mesh.cell) as f32;
@@ -228,22 +228,23 @@ pub fn bake(
         &order.keys,
         bucket_triangles(mesh.triangles.len(), router_bytes(layout.bytes())),
     );
-    // The points a bucket holds on average, from the declared counts (none
-    // when a count is unknown, as for text scans), so that their pages
-    // are written beside the locator too. No more: the buckets then take
-    // the memory the points take anyway (at 20M points they all wait in
-    // buckets until the stream ends), and the peak stays that of the fill.
+    // Seven eighths of the points a bucket holds on average, from the
+    // declared counts (none when a count is unknown, as for text scans),
+    // so that most of their pages are written beside the locator too. No
+    // more: the buckets then take less than the points take anyway (at
+    // 20M points they all wait in buckets until the stream ends).
     let declared: Option<u64> = sources.iter().map(|s| s.info().declared_points).sum();
     let expect = declared.map_or(0, |n| {
-        usize::try_from(n.div_ceil(routes.buckets().max(1) as u64)).unwrap_or(usize::MAX)
+        let per = n.div_ceil(routes.buckets().max(1) as u64);
+        usize::try_from(per - per / 8).unwrap_or(usize::MAX)
     });
-    let (locator, (tiles, mut buckets)) = rayon::join(
+    let mut buckets = Buckets::reserved(routes.buckets(), BUCKET_POINTS);
+    let (locator, tiles) = rayon::join(
         || Locator::new(&mesh.positions, &mesh.triangles, &res, cell, max_dist),
         || {
-            (
-                Tiles::new(layout, channel),
-                Buckets::prepared(routes.buckets(), BUCKET_POINTS, expect),
-            )
+            let tiles = Tiles::new(layout, channel);
+            buckets.touch(expect);
+            tiles
         },
     );
     let (locator, mut tiles) = (locator?, tiles);
@@ -307,10 +308,9 @@ pub fn bake(
         stats = stats.add(pass2.locate_and_apply(group, &mut tiles).0);
     }
     drop(sources);
-    // The bucket buffers were allocated on the pool's threads, in their
-    // malloc arenas, which keep freed memory resident: given back here,
-    // before the fill's peak (measured at 20M with every buffer written
-    // whole: up to 322 MiB more peak RSS without).
+    // Whatever the buffers left in the heaps, given back before the fill's
+    // peak (measured at 20M with every buffer allocated on the pool and
+    // written whole: up to 322 MiB more peak RSS without).
     drop(buckets);
     crate::pipeline::mmap::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
@@ -471,6 +471,9 @@ const READY_PER_THREAD: usize = 4;
 const DRAIN_GROUP: usize = 16;
 /// How many points ahead [`locate_points`] prefetches.
 const PREFETCH_AHEAD: usize = 8;
+/// Groups located between a group's location (when its splats' texels
+/// are prefetched) and the application of its splats.
+const APPLY_LAG: usize = 2;
 
 /// What pass 2's tasks share.
 struct Pass2<'a> {
@@ -638,7 +641,9 @@ fn locate_points(
     let mut querier = locator.querier();
     let mut group = PointGroup::default();
     let mut targets = [Targets::EMPTY; PointGroup::CAPACITY];
-    let (mut now, mut before) = (Box::new(Located::EMPTY), Box::new(Located::EMPTY));
+    // A group's splats wait `APPLY_LAG` groups (slot `k` is the newest).
+    let mut ring: [Box<Located>; APPLY_LAG + 1] = std::array::from_fn(|_| Box::new(Located::EMPTY));
+    let mut k = 0;
     let mut start = 0;
     while let Some(&(key, _)) = order.get(start) {
         let run = order.get(start..).unwrap_or_default();
@@ -668,16 +673,20 @@ fn locate_points(
         start = end;
         let answers = querier.locate_group(key, &group, &mut targets);
         let n = group.len();
-        now.set(&answers[..n], &targets[..n], &group, channel, &mut s);
+        ring[k].set(&answers[..n], &targets[..n], &group, channel, &mut s);
         if let Some(view) = view.as_deref() {
-            for sp in now.splats() {
+            for sp in ring[k].splats() {
                 view.prefetch(sp);
             }
         }
-        apply(&before, view.as_deref_mut(), outside);
-        std::mem::swap(&mut now, &mut before);
+        k = (k + 1) % ring.len();
+        // The oldest group, located `APPLY_LAG` groups ago (empty at first).
+        apply(&ring[k], view.as_deref_mut(), outside);
     }
-    apply(&before, view, outside);
+    for _ in 0..APPLY_LAG {
+        k = (k + 1) % ring.len();
+        apply(&ring[k], view.as_deref_mut(), outside);
+    }
     s
 }
 

@@ -325,41 +325,45 @@ impl Buckets {
         }
     }
 
-    /// As [`Buckets::new`], each buffer allocated whole and its first
-    /// `expect` slots (at most `capacity`) written once, on the rayon pool.
-    /// Why: a buffer's pages are otherwise first touched while the points
-    /// are appended, on the consumer's thread, and fresh pages are costly
-    /// on a VM (on the 20M-point statue, whose points all wait in buckets
-    /// until the stream ends, the kernel's page clearing took 18.6% of pass
-    /// 2's `perf` samples in one slow run). Called beside the locator's build,
-    /// which leaves a core free. `expect`: the points a bucket is expected
-    /// to hold (the caller's estimate; 0 allocates nothing up front).
-    pub fn prepared(buckets: usize, capacity: usize, expect: usize) -> Buckets {
-        use rayon::prelude::*;
+    /// As [`Buckets::new`], each buffer allocated whole, on the calling
+    /// thread: their memory then comes from (and goes back to) the caller's
+    /// heap or its own mappings, not a pool thread's malloc arena, which
+    /// would keep it resident after the pass (buffers allocated on the
+    /// pool: 20M-point bakes peaked at 2251-2304 MiB, against 2256-2259
+    /// allocated here). Nothing is touched until [`Buckets::touch`].
+    pub fn reserved(buckets: usize, capacity: usize) -> Buckets {
         let capacity = capacity.max(1);
-        let touch = expect.min(capacity);
-        if touch == 0 {
-            return Buckets::new(buckets, capacity);
-        }
         Buckets {
-            buffers: (0..buckets)
-                .into_par_iter()
-                .map(|_| {
-                    let mut b = Vec::with_capacity(capacity);
-                    b.resize(
-                        touch,
-                        Pending {
-                            p: [0.0; 3],
-                            n: NO_NORMAL,
-                        },
-                    );
-                    b.clear();
-                    b
-                })
-                .collect(),
+            buffers: (0..buckets).map(|_| Vec::with_capacity(capacity)).collect(),
             free: Vec::new(),
             capacity,
         }
+    }
+
+    /// Writes the first `expect` slots (at most the capacity) of every
+    /// buffer once, on the rayon pool. Why: a buffer's pages are otherwise
+    /// first touched while the points are appended, on the consumer's
+    /// thread, and fresh pages are costly on a VM (on the 20M-point statue,
+    /// whose points all wait in buckets until the stream ends, the kernel's
+    /// page clearing took 18.6% of pass 2's `perf` samples in one slow
+    /// run). Run beside the locator's build, which leaves a core free.
+    /// `expect`: the points a bucket is expected to hold (the caller's
+    /// estimate).
+    pub fn touch(&mut self, expect: usize) {
+        use rayon::prelude::*;
+        let touch = expect.min(self.capacity);
+        self.buffers.par_iter_mut().for_each(|b| {
+            if b.is_empty() && b.capacity() >= touch {
+                b.resize(
+                    touch,
+                    Pending {
+                        p: [0.0; 3],
+                        n: NO_NORMAL,
+                    },
+                );
+                b.clear();
+            }
+        });
     }
 
     /// Keeps located buffers for the buckets that fill next (a scan larger
@@ -502,7 +506,8 @@ mod tests {
         // same points; a recycled buffer comes back empty, its allocation
         // reused.
         for expect in [0, 1, 2, 5] {
-            let mut p = Buckets::prepared(routes.buckets(), 2, expect);
+            let mut p = Buckets::reserved(routes.buckets(), 2);
+            p.touch(expect);
             let mut again = Vec::new();
             p.append(&r, &mut again);
             assert_eq!(again, full, "prepared for {expect}");
