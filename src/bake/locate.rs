@@ -356,7 +356,9 @@ impl Locator {
             near: Vec::new(),
             near_unit: 0.0,
             cell,
-            avx2: avx2_available(),
+            // The check every kernel compiled twice shares (AVX2 and FMA;
+            // this one needs AVX2 alone, and both copies agree bit for bit).
+            avx2: crate::simplify::bvh::avx2_available(),
         };
         loc.fill(cell, max_dist)?;
         Ok(loc)
@@ -1013,18 +1015,6 @@ impl Tri {
             &[self.v0.into(), self.e1.into(), self.e2.into()],
         );
         (Vec3::from(q) - p).length_squared()
-    }
-}
-
-/// Whether the CPU runs AVX2 (asked once per locator).
-fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }
 
