@@ -40,7 +40,7 @@
 //! triangle) entry (a `u32` triangle and a `u8` bound; about 29 entries per
 //! occupied cell when `d = g` and edges are about `g`: some `330 T` bytes in
 //! all, measured), `16` bytes per hash slot (`2x` the occupied cells), and
-//! per querier 2.5 KiB of seam candidates. Built on the calling thread;
+//! per querier 8.5 KiB of seam candidates ([`MAX_ROWS`] rows). Built on the calling thread;
 //! queries are read-only and run on any number of threads. The group
 //! kernel is compiled twice ([`super::lanes`]), for AVX2 (chosen at run
 //! time) and for plain arrays; both make the same single-precision
@@ -602,8 +602,15 @@ impl Locator {
             list: 0..0,
             centre: Vec3::ZERO,
             scratch: Box::new(Scratch {
-                kept: [[EMPTY_LOCATION; MAX_KEPT]; LANES],
-                n_kept: [0; LANES],
+                rows: [SeamRow {
+                    id: 0,
+                    lanes: 0,
+                    d2: [0.0; LANES],
+                    u: [0.0; LANES],
+                    v: [0.0; LANES],
+                    h: [0.0; LANES],
+                }; MAX_ROWS],
+                n_rows: 0,
             }),
         }
     }
@@ -637,31 +644,22 @@ struct Cell<'a> {
     centre: Vec3,
 }
 
-/// Per lane, the seam candidates met so far (see [`MAX_KEPT`]).
-struct Scratch {
-    kept: [[Location; MAX_KEPT]; LANES],
-    n_kept: [usize; LANES],
+/// One candidate that some lanes may take as a seam target: which lanes,
+/// and every lane's distance, tile coordinates and height.
+#[derive(Clone, Copy)]
+struct SeamRow {
+    id: u32,
+    lanes: u32,
+    d2: [f32; LANES],
+    u: [f32; LANES],
+    v: [f32; LANES],
+    h: [f32; LANES],
 }
 
-impl Scratch {
-    /// Keeps `l` for lane `i`; when the lane's list is full, `l` replaces
-    /// the farthest kept candidate if it is nearer.
-    #[inline(always)]
-    fn keep(&mut self, i: usize, l: Location) {
-        let (Some(kept), Some(n)) = (self.kept.get_mut(i), self.n_kept.get_mut(i)) else {
-            return;
-        };
-        if *n < MAX_KEPT {
-            kept[*n] = l;
-            *n += 1;
-        } else if let Some(worst) = kept
-            .iter_mut()
-            .max_by(|a, b| a.dist2.total_cmp(&b.dist2))
-            .filter(|w| w.dist2 > l.dist2)
-        {
-            *worst = l;
-        }
-    }
+/// The seam candidates of one group, in list order (see [`MAX_ROWS`]).
+struct Scratch {
+    rows: [SeamRow; MAX_ROWS],
+    n_rows: usize,
 }
 
 /// [`locate_group_body`] compiled for AVX2.
@@ -696,8 +694,14 @@ fn locate_group_plain(
 /// the projection lies in the tile square grown by the seam margin. Only
 /// when some lane's projection lies outside the triangle and its bound can
 /// still matter is the exact distance computed (for all lanes at once,
-/// see [`exact_d2`]). The seam candidates are then kept lane by lane, a
-/// few per point.
+/// see [`exact_d2`]). A candidate that some lane may take as a seam
+/// target is stored whole, all lanes at once (a [`SeamRow`]); once the
+/// list is read, the rows within the seam slack of each lane's nearest,
+/// other than the nearest itself, are that lane's seam targets. (Keeping
+/// them lane by lane as they came, in a loop over the lanes, cost a
+/// quarter of the kernel's instructions and one mispredicted branch a
+/// point: cachegrind, 2M points of the 20M-point statue, 165 against 124
+/// instructions a point.)
 #[inline(always)]
 fn locate_group_body<V: Lanes>(
     loc: &Locator,
@@ -727,7 +731,7 @@ fn locate_group_body<V: Lanes>(
     let mut found = V::mask(0);
     let (mut best_id, mut best_u, mut best_v, mut best_h) = (zero, zero, zero, zero);
     let mut near_any = V::mask(0);
-    s.n_kept = [0; LANES];
+    s.n_rows = 0;
     for (&id, &lower) in cell.ids.iter().zip(cell.near) {
         // Everything from here on is at least `lower - offset` from the
         // point: stop when no lane can take anything nearer than its best
@@ -793,34 +797,23 @@ fn locate_group_body<V: Lanes>(
         let cand = V::and(live, V::or(inside, need));
         let nearer = V::or(V::and(found, d2.lt(best)), V::and_not(d2.le(best), found));
         let better = V::and(cand, nearer);
-        if V::bits(better) != 0 {
-            best = V::select(better, d2, best);
-            best_id = V::select(better, V::splat(f32::from_bits(id)), best_id);
-            best_u = V::select(better, u, best_u);
-            best_v = V::select(better, v, best_v);
-            best_h = V::select(better, h, best_h);
-            found = V::or(found, better);
-        }
-        let mut seam = V::bits(seam);
+        // Unconditionally: whether any lane improves is as good as random.
+        best = V::select(better, d2, best);
+        best_id = V::select(better, V::splat(f32::from_bits(id)), best_id);
+        best_u = V::select(better, u, best_u);
+        best_v = V::select(better, v, best_v);
+        best_h = V::select(better, h, best_h);
+        found = V::or(found, better);
+        let seam = V::bits(seam);
         if seam != 0 {
-            let mut lane = [[0.0f32; LANES]; 4];
-            d2.store(&mut lane[0]);
-            u.store(&mut lane[1]);
-            v.store(&mut lane[2]);
-            h.store(&mut lane[3]);
-            while seam != 0 {
-                let i = seam.trailing_zeros() as usize;
-                seam &= seam - 1;
-                s.keep(
-                    i,
-                    Location {
-                        tri: id,
-                        dist2: lane[0][i],
-                        u: lane[1][i],
-                        v: lane[2][i],
-                        height: lane[3][i],
-                    },
-                );
+            if let Some(row) = s.rows.get_mut(s.n_rows) {
+                row.id = id;
+                row.lanes = seam;
+                d2.store(&mut row.d2);
+                u.store(&mut row.u);
+                v.store(&mut row.v);
+                h.store(&mut row.h);
+                s.n_rows += 1;
             }
         }
     }
@@ -831,6 +824,35 @@ fn locate_group_body<V: Lanes>(
     best_v.store(&mut lane[3]);
     best_h.store(&mut lane[4]);
     let (found, near_any) = (V::bits(found), V::bits(near_any));
+    // The seam targets: lanes whose nearest was found, on another triangle
+    // within the seam slack of it; the first `MAX_SEAMS` in list order.
+    let reach = best.add(slack_v);
+    let mut seam_count = [0usize; LANES];
+    for row in s.rows.get(..s.n_rows).unwrap_or_default() {
+        // Not the lane's own triangle: the ids compared as the bits of
+        // floats (an id is far below the NaNs' bits, and `+0` is id 0).
+        let id = V::splat(f32::from_bits(row.id));
+        let own = V::and(id.le(best_id), id.ge(best_id));
+        let near = V::and_not(V::load(&row.d2).le(reach), own);
+        let mut take = row.lanes & found & V::bits(near);
+        while take != 0 {
+            let i = take.trailing_zeros() as usize;
+            take &= take - 1;
+            let (Some(t), Some(n)) = (out.get_mut(i), seam_count.get_mut(i)) else {
+                continue;
+            };
+            if *n < MAX_SEAMS {
+                t.seams[*n] = Location {
+                    tri: row.id,
+                    dist2: row.d2[i],
+                    u: row.u[i],
+                    v: row.v[i],
+                    height: row.h[i],
+                };
+                *n += 1;
+            }
+        }
+    }
     let mut answers = [Err(Miss::Far); LANES];
     for i in 0..g.len.min(LANES) {
         if (found >> i) & 1 == 0 {
@@ -848,16 +870,7 @@ fn locate_group_body<V: Lanes>(
         };
         let t = &mut out[i];
         t.own = own;
-        t.seam_count = 0;
-        // A seam target lies on the same surface as the point's own
-        // triangle: about as near. A layer stacked within the reach (a
-        // fold facing the same way) is farther by its separation.
-        for l in &s.kept[i][..s.n_kept[i]] {
-            if l.tri != own.tri && t.seam_count < MAX_SEAMS && l.dist2 <= own.dist2 + slack {
-                t.seams[t.seam_count] = *l;
-                t.seam_count += 1;
-            }
-        }
+        t.seam_count = seam_count[i];
         answers[i] = Ok(());
     }
     answers
@@ -929,12 +942,13 @@ const EMPTY_LOCATION: Location = Location {
     height: 0.0,
 };
 
-/// Seam candidates kept per query: those whose tile square, grown by its
-/// margin, holds the projection and that can be near enough (a few; a
-/// dense cell's whole list is about 30); when more come, the one with the
-/// largest distance makes room (the nearest is tracked apart), so only
-/// seam targets beyond the first 16 can be lost.
-const MAX_KEPT: usize = 16;
+/// Seam rows kept per group: candidates whose tile square, grown by its
+/// margin, holds some lane's projection and that can be near enough for
+/// it (measured on the 20M-point statue: about 3 a group; a dense cell's
+/// whole list is about 30). Rows beyond these are dropped; the lists are
+/// read nearest first, so only seam targets farther than 64 candidates
+/// of the cell's list can be lost (the nearest is tracked apart).
+const MAX_ROWS: usize = 64;
 
 impl Tri {
     /// `r`: the tile's resolution, for the seam margins.
