@@ -38,7 +38,7 @@ use crate::simplify::build::{stream_with, Inputs, Pass, Progress};
 use crate::simplify::Mesh;
 
 use super::layout::{Layout, Resolution};
-use super::locate::{Locator, Miss, PointGroup, Targets, MAX_SEAMS};
+use super::locate::{Locator, Miss, PointGroup, Targets};
 use super::route::{self, Buckets, Pending, Routed, Routes};
 use super::tiles::{Channel, FillStats, Splat, TileRange, Tiles};
 
@@ -471,9 +471,6 @@ const READY_PER_THREAD: usize = 4;
 const DRAIN_GROUP: usize = 16;
 /// How many points ahead [`locate_points`] prefetches.
 const PREFETCH_AHEAD: usize = 8;
-/// Groups located between a group's location (when its splats' texels
-/// are prefetched) and the application of its splats.
-const APPLY_LAG: usize = 2;
 
 /// What pass 2's tasks share.
 struct Pass2<'a> {
@@ -544,76 +541,45 @@ impl Pass2<'_> {
     }
 }
 
-/// Most splats of one group: each point's own triangle and its seams.
-const GROUP_SPLATS: usize = PointGroup::CAPACITY * (1 + MAX_SEAMS);
-
-/// The splats of one located group of [`locate_points`], waiting to be
-/// applied.
-struct Located {
-    splats: [Splat; GROUP_SPLATS],
-    len: usize,
-}
-
-impl Located {
-    const EMPTY: Located = Located {
-        splats: [Splat {
-            tri: 0,
-            u: 0.0,
-            v: 0.0,
-            value: [0.0; 3],
-        }; GROUP_SPLATS],
-        len: 0,
-    };
-
-    /// Replaces the splats by those of a group's answers (see
-    /// [`Querier::locate_group`]), in order: each located point's own
-    /// triangle, then its seam targets; counts them into `s`.
-    fn set(
-        &mut self,
-        answers: &[Result<(), Miss>],
-        targets: &[Targets],
-        group: &PointGroup,
-        channel: Channel,
-        s: &mut SplatStats,
-    ) {
-        self.len = 0;
-        for (i, (answer, t)) in answers.iter().zip(targets).enumerate() {
-            let normal = group.normal(i);
-            s.points += 1;
-            match answer {
-                Ok(()) => {}
-                Err(Miss::Far) => {
-                    s.too_far += 1;
-                    continue;
-                }
-                Err(Miss::Facing) => {
-                    s.facing_away += 1;
-                    continue;
-                }
+/// The splats of a located group (see [`Querier::locate_group`]), in
+/// order: each located point's own triangle, then its seam targets; each
+/// handed to `emit`, and counted into `s`.
+fn emit_splats(
+    answers: &[Result<(), Miss>],
+    targets: &[Targets],
+    group: &PointGroup,
+    channel: Channel,
+    s: &mut SplatStats,
+    mut emit: impl FnMut(Splat),
+) {
+    for (i, (answer, t)) in answers.iter().zip(targets).enumerate() {
+        s.points += 1;
+        match answer {
+            Ok(()) => {}
+            Err(Miss::Far) => {
+                s.too_far += 1;
+                continue;
             }
-            s.splatted += 1;
-            s.seam_splats += t.seam_count as u64;
-            let seams = t.seams.get(..t.seam_count).unwrap_or_default();
-            for l in std::iter::once(&t.own).chain(seams) {
-                let Some(slot) = self.splats.get_mut(self.len) else {
-                    return;
-                };
-                *slot = Splat {
-                    tri: l.tri,
-                    u: l.u,
-                    v: l.v,
-                    value: match channel {
-                        Channel::Normal => normal.unwrap_or_default(),
-                        Channel::Height => [l.height, 0.0, 0.0],
-                    },
-                };
-                self.len += 1;
+            Err(Miss::Facing) => {
+                s.facing_away += 1;
+                continue;
             }
         }
-    }
-
-    fn splats(&self) -> &[Splat] {
-        self.splats.get(..self.len).unwrap_or_default()
+        s.splatted += 1;
+        s.seam_splats += t.seam_count as u64;
+        let normal = group.normal(i).unwrap_or_default();
+        let seams = t.seams.get(..t.seam_count).unwrap_or_default();
+        for l in std::iter::once(&t.own).chain(seams) {
+            emit(Splat {
+                tri: l.tri,
+                u: l.u,
+                v: l.v,
+                value: match channel {
+                    Channel::Normal => normal,
+                    Channel::Height => [l.height, 0.0, 0.0],
+                },
+            });
+        }
     }
 }
 
@@ -622,28 +588,28 @@ impl Located {
 /// the counts.
 ///
 /// Grouped by grid cell: the points of a cell are located a group at a
-/// time, against the cell's candidates read once per group. A group's
-/// splats are applied one group later: the texels they touch are asked
-/// for as soon as the group is located, and arrive while the next group
-/// is.
+/// time, against the cell's candidates read once per group. The splats
+/// for `view` are gathered, then applied tile by tile
+/// ([`TileRange::apply_by_tile`]): in the order the points are located,
+/// they land at random in the megabytes of the bucket's tiles, and the
+/// loads of the texels missed the caches (measured on the 20M-point
+/// statue: the first load of a texel took a third of applying a splat,
+/// with every texel of the bucket prefetched beforehand).
 fn locate_points(
     pts: &[Pending],
     locator: &Locator,
     channel: Channel,
-    mut view: Option<&mut TileRange>,
+    view: Option<&mut TileRange>,
     outside: &mut Vec<Splat>,
 ) -> SplatStats {
     let mut s = SplatStats::default();
-    if let Some(view) = view.as_deref() {
-        view.prefetch_all();
-    }
+    // About 1.5 splats a point (own triangle and seams).
+    let mut inside: Vec<Splat> =
+        Vec::with_capacity(if view.is_some() { pts.len() * 7 / 4 } else { 0 });
     let order = locator.cell_order(pts.iter().map(|pt| pt.p));
     let mut querier = locator.querier();
     let mut group = PointGroup::default();
     let mut targets = [Targets::EMPTY; PointGroup::CAPACITY];
-    // A group's splats wait `APPLY_LAG` groups (slot `k` is the newest).
-    let mut ring: [Box<Located>; APPLY_LAG + 1] = std::array::from_fn(|_| Box::new(Located::EMPTY));
-    let mut k = 0;
     let mut start = 0;
     while let Some(&(key, _)) = order.get(start) {
         let run = order.get(start..).unwrap_or_default();
@@ -673,35 +639,24 @@ fn locate_points(
         start = end;
         let answers = querier.locate_group(key, &group, &mut targets);
         let n = group.len();
-        ring[k].set(&answers[..n], &targets[..n], &group, channel, &mut s);
-        if let Some(view) = view.as_deref() {
-            for sp in ring[k].splats() {
-                view.prefetch(sp);
-            }
+        let (answers, targets) = (&answers[..n], &targets[..n]);
+        match view.as_deref() {
+            Some(view) => emit_splats(answers, targets, &group, channel, &mut s, |sp| {
+                if view.owns(sp.tri) {
+                    inside.push(sp);
+                } else {
+                    outside.push(sp);
+                }
+            }),
+            None => emit_splats(answers, targets, &group, channel, &mut s, |sp| {
+                outside.push(sp)
+            }),
         }
-        k = (k + 1) % ring.len();
-        // The oldest group, located `APPLY_LAG` groups ago (empty at first).
-        apply(&ring[k], view.as_deref_mut(), outside);
     }
-    for _ in 0..APPLY_LAG {
-        k = (k + 1) % ring.len();
-        apply(&ring[k], view.as_deref_mut(), outside);
+    if let Some(view) = view {
+        view.apply_by_tile(&inside);
     }
     s
-}
-
-/// Applies the splats of `located` (see [`locate_points`]).
-fn apply(located: &Located, view: Option<&mut TileRange>, outside: &mut Vec<Splat>) {
-    match view {
-        Some(view) => {
-            for sp in located.splats() {
-                if !view.apply_one(sp) {
-                    outside.push(*sp);
-                }
-            }
-        }
-        None => outside.extend_from_slice(located.splats()),
-    }
 }
 
 /// The triangles' Morton order: the grid the keys are on and each sorted

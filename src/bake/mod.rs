@@ -49,19 +49,3 @@ pub(crate) fn prefetch<T>(x: &T) {
         };
     }
 }
-
-/// Asks for the cache line holding `*x` into the second-level cache (a
-/// hint, as [`prefetch`]), for data wanted soon but too much for the first
-/// level.
-#[inline(always)]
-pub(crate) fn prefetch_l2<T>(x: &T) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
-        // SAFETY: as in `prefetch`.
-        #[allow(unused_unsafe)]
-        unsafe {
-            _mm_prefetch::<_MM_HINT_T1>((x as *const T).cast::<i8>())
-        };
-    }
-}

@@ -59,6 +59,13 @@ pub struct Splat {
     pub value: [f32; 3],
 }
 
+const EMPTY_SPLAT: Splat = Splat {
+    tri: 0,
+    u: 0.0,
+    v: 0.0,
+    value: [0.0; 3],
+};
+
 /// The accumulation buffer of every tile.
 pub struct Tiles {
     pub layout: Layout,
@@ -83,44 +90,68 @@ impl TileRange<'_> {
         (self.first..self.end).contains(&t)
     }
 
-    /// Applies the splats of `list` that fall in this range's tiles; the
-    /// others are appended to `outside`, for their owner.
-    pub fn apply(&mut self, list: &[Splat], outside: &mut Vec<Splat>) {
-        for (i, sp) in list.iter().enumerate() {
-            // The splats land at random in megabytes of tiles: ask for a
-            // later one's texels now, so that several misses are in flight
-            // at once.
-            if let Some(ahead) = list.get(i + PREFETCH_AHEAD) {
-                self.prefetch(ahead);
+    /// Applies the splats of `splats` that fall in this range's tiles (the
+    /// others are skipped), tile by tile: a stable counting sort by
+    /// triangle, then each tile's splats while the next tile's texels are
+    /// fetched. Each texel sums its splats in the order of `splats`, as
+    /// [`TileRange::apply_one`] over `splats` in order would, so the sums
+    /// have the same bits. Memory: a copy of `splats` and 4 bytes a
+    /// triangle of the range.
+    pub fn apply_by_tile(&mut self, splats: &[Splat]) {
+        let n = (self.end - self.first) as usize;
+        // `at[t + 1]`: the count of triangle `first + t`'s splats, then
+        // the start of its run, then (after the scatter) its end.
+        let mut at = vec![0u32; n + 1];
+        let slot = |tri: u32| tri.checked_sub(self.first).map(|t| t as usize + 1);
+        for sp in splats {
+            if let Some(c) = slot(sp.tri).and_then(|t| at.get_mut(t)) {
+                *c += 1;
             }
-            if !self.apply_one(sp) {
-                outside.push(*sp);
+        }
+        let mut total = 0;
+        for c in at.iter_mut().skip(1) {
+            let k = *c;
+            *c = total;
+            total += k;
+        }
+        let mut sorted = vec![EMPTY_SPLAT; total as usize];
+        for sp in splats {
+            if let Some(c) = slot(sp.tri).and_then(|t| at.get_mut(t)) {
+                if let Some(s) = sorted.get_mut(*c as usize) {
+                    *s = *sp;
+                }
+                *c += 1;
             }
         }
-    }
-
-    /// Starts fetching every texel of the range into the second-level
-    /// cache, in address order (which the hardware prefetchers follow).
-    pub fn prefetch_all(&self) {
-        // Four texels a cache line.
-        for texel in self.texels.iter().step_by(4) {
-            super::prefetch_l2(texel);
-        }
-    }
-
-    /// Starts fetching the texels `sp` will touch (the two rows of its
-    /// footprint) when its tile is in this range.
-    #[inline]
-    pub fn prefetch(&self, sp: &Splat) {
-        if !self.owns(sp.tri) {
-            return;
-        }
-        if let Some(at) = texel_of(self.layout, self.base, sp) {
-            let r = usize::from(self.layout.res[sp.tri as usize]);
-            for row in [at, at + r] {
-                if let Some(texel) = self.texels.get(row) {
+        // Now `at[t]..at[t + 1]` is triangle `first + t`'s run.
+        let (layout, base, first) = (self.layout, self.base, self.first as usize);
+        let tile = |t: usize| -> Option<(std::ops::Range<usize>, usize)> {
+            let r = usize::from(*layout.res.get(first + t)?);
+            let start = layout.offset.get(first + t)?.checked_sub(base)? as usize;
+            Some((start..start + r * r, r))
+        };
+        let runs = || {
+            at.windows(2)
+                .enumerate()
+                .filter(|(_, w)| w[1] > w[0])
+                .map(|(t, w)| (t, w[0] as usize..w[1] as usize))
+        };
+        let mut ahead = runs().skip(1);
+        for (t, run) in runs() {
+            // The next tile's texels, a cache line (four texels) at a time.
+            if let Some((next, _)) = ahead.next().and_then(|(u, _)| tile(u)) {
+                for texel in self.texels.get(next).unwrap_or_default().iter().step_by(4) {
                     super::prefetch(texel);
                 }
+            }
+            let Some((texels, r)) = tile(t) else {
+                continue;
+            };
+            let (Some(tile), Some(run)) = (self.texels.get_mut(texels), sorted.get(run)) else {
+                continue;
+            };
+            for sp in run {
+                splat_into(tile, r, sp);
             }
         }
     }
@@ -202,10 +233,9 @@ impl Tiles {
         let ranges: Vec<(u32, u32)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
         let mut views = self.ranges_mut(&ranges);
         views.par_iter_mut().enumerate().for_each(|(s, view)| {
-            let mut outside = Vec::new();
             for chunk in buckets {
                 if let Some(list) = chunk.get(s) {
-                    view.apply(list, &mut outside);
+                    view.apply_by_tile(list);
                 }
             }
         });
@@ -667,26 +697,6 @@ fn fill_tile(
     stats
 }
 
-/// How many splats ahead [`Tiles::apply`] prefetches.
-const PREFETCH_AHEAD: usize = 8;
-
-/// The index, in a shard's texels starting at `base`, of the first texel a
-/// splat touches (its bilinear footprint's top-left texel, clamped into the
-/// tile).
-#[inline(always)]
-fn texel_of(layout: &Layout, base: u64, sp: &Splat) -> Option<usize> {
-    let t = sp.tri as usize;
-    let r = usize::from(*layout.res.get(t)?);
-    let start = layout.offset.get(t)?.checked_sub(base)? as usize;
-    // Clamped as a float, then converted to `u32`: the same index as
-    // clamping the `usize` (NaN gives 0 either way) for a fifth of the
-    // instructions (a float's conversion to `usize` has no one-instruction
-    // form on x86-64).
-    let last = r.saturating_sub(1) as f32;
-    let clamp = |c: f32| (c * r as f32 - 0.5).clamp(0.0, last) as u32 as usize;
-    Some(start + clamp(sp.v) * r + clamp(sp.u))
-}
-
 /// `x.floor()` for finite `x` within the `i32` range, without the libm call
 /// `floor` is on the x86-64 baseline (beyond that range the truncation
 /// saturates, and a splat that far out misses every texel anyway).
@@ -1019,6 +1029,64 @@ mod tests {
 
     fn decode_all(t: &[[u16; 2]]) -> Vec<[f32; 3]> {
         t.iter().map(|&q| oct::decode(q)).collect()
+    }
+
+    /// Tile by tile, the sums have the bits of the splats applied one at a
+    /// time in their order (so a bake does not depend on how its splats
+    /// are grouped); splats of other ranges, and outside every tile, are
+    /// skipped.
+    #[test]
+    fn applying_by_tile_is_applying_in_order() {
+        let (r, n) = (5u16, 9);
+        let legs: Vec<[f32; 2]> = (0..n).map(|i| [1.0, 0.5 + i as f32 * 0.1]).collect();
+        let layout = Layout::new(&legs, Resolution::Fixed(r), 1 << 20).unwrap();
+        let (mut by_tile, mut in_order) = (
+            Tiles::new(layout.clone(), Channel::Normal),
+            Tiles::new(layout, Channel::Normal),
+        );
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        // Many splats a texel, of values whose sums round differently in
+        // another order.
+        let splats: Vec<Splat> = (0..4000)
+            .map(|_| Splat {
+                tri: (next() * (n as f32 + 2.0)) as u32,
+                u: next() * 1.4 - 0.2,
+                v: next() * 1.4 - 0.2,
+                value: [next() * 1e3, next() * 1e-3, next() - 0.5],
+            })
+            .collect();
+        let ranges = [(2, 7)];
+        by_tile.ranges_mut(&ranges)[0].apply_by_tile(&splats);
+        let mut skipped = 0;
+        let mut view = in_order.ranges_mut(&ranges).pop().unwrap();
+        for sp in &splats {
+            if !view.apply_one(sp) {
+                skipped += 1;
+            }
+        }
+        assert!(skipped > 1000, "splats outside the range: {skipped}");
+        let bits = |t: &Tiles| {
+            t.acc
+                .iter()
+                .flatten()
+                .map(|x| x.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&by_tile), bits(&in_order));
+        assert!(by_tile.acc.iter().any(|a| a[3] > 0.0));
+        // Nothing lands outside 2..7.
+        let start = by_tile.layout.offset[2] as usize;
+        let end = by_tile.layout.offset[7] as usize;
+        assert!(by_tile.acc[..start]
+            .iter()
+            .chain(&by_tile.acc[end..])
+            .all(|a| a[3] == 0.0));
     }
 
     /// A splat at a texel centre lands entirely on that texel; pull-push
