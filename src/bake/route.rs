@@ -153,11 +153,17 @@ impl Routes {
     /// The bucket of a point at `p`.
     #[inline]
     pub fn bucket_of(&self, p: [f32; 3]) -> u32 {
-        let key = morton_key(Vec3::from(p), self.lo, self.scale);
-        let at = (key >> PREFIX_SHIFT) as usize;
+        let [x, y, z] = grid_steps(Vec3::from(p), self.lo, self.scale);
+        // The key's top `PREFIX_BITS` (x's bits 20..15, y's and z's 20..16)
+        // first: where no bound shares them, they decide the bucket.
+        let at = (morton3(x >> 16, y >> 16, z >> 16) << 1 | u64::from(x >> 15 & 1)) as usize;
         let (Some(&from), Some(&to)) = (self.prefix.get(at), self.prefix.get(at + 1)) else {
             return 0;
         };
+        if from == to {
+            return from;
+        }
+        let key = morton3(x, y, z);
         let (from, to) = (from as usize, to as usize);
         let within = self.bounds.get(from..to).unwrap_or_default();
         (from + within.partition_point(|&k| k <= key)) as u32
@@ -429,9 +435,16 @@ const PREFIX_SHIFT: u32 = 63 - PREFIX_BITS;
 /// `scale` steps per unit (positions outside clamp to the grid).
 #[inline]
 pub fn morton_key(p: Vec3, lo: Vec3, scale: f32) -> u64 {
+    let [x, y, z] = grid_steps(p, lo, scale);
+    morton3(x, y, z)
+}
+
+/// The grid steps of `p` that [`morton_key`] interleaves.
+#[inline(always)]
+fn grid_steps(p: Vec3, lo: Vec3, scale: f32) -> [u32; 3] {
     let q = ((p - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(((1u32 << 21) - 1) as f32));
     let q = if q.is_finite() { q } else { Vec3::ZERO };
-    morton3(q.x as u32, q.y as u32, q.z as u32)
+    [q.x as u32, q.y as u32, q.z as u32]
 }
 
 /// Interleaves the low 21 bits of three coordinates (x highest).
@@ -473,6 +486,39 @@ mod tests {
     /// Points go to the bucket whose key range holds their key, grouped
     /// by bucket in span order; a full bucket is handed over whole; drain
     /// returns every remainder once.
+    /// The prefix shortcut gives the bucket of the whole key: the number of
+    /// bounds at or below it.
+    #[test]
+    fn bucket_of_is_the_count_of_bounds_below_the_key() {
+        let mut seed = 3u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (lo, scale) = (Vec3::new(-1.0, -2.0, 0.5), 400_000.0);
+        // Triangles clustered on a few sheets, as a scan's mesh is.
+        let mut keys: Vec<u64> = (0..5000)
+            .map(|i| {
+                let s = (i % 3) as f32;
+                let p = lo + Vec3::new(next() * 4.0, 0.3 * s + next() * 0.01, next() * 4.0);
+                morton_key(p, lo, scale)
+            })
+            .collect();
+        keys.sort_unstable();
+        for per in [1, 7, 256] {
+            let routes = Routes::new(lo, scale, &keys, per);
+            for _ in 0..20_000 {
+                let s = (next() * 3.0).floor();
+                let p = lo + Vec3::new(next() * 5.0 - 0.5, 0.3 * s + next() * 0.02, next() * 4.0);
+                let key = morton_key(p, lo, scale);
+                let want = routes.bounds.partition_point(|&k| k <= key) as u32;
+                assert_eq!(routes.bucket_of(p.to_array()), want, "{p} per {per}");
+            }
+        }
+    }
+
     #[test]
     fn buckets_by_key_range() {
         let keys: Vec<u64> = (0..8).map(|i| morton3(i * 100, 0, 0)).collect();
