@@ -95,10 +95,51 @@ impl TileRange<'_> {
     /// triangle, then each tile's splats while the next tile's texels are
     /// fetched. Each texel sums its splats in the order of `splats`, as
     /// [`TileRange::apply_one`] over `splats` in order would, so the sums
-    /// have the same bits. Memory: a copy of `splats` and 4 bytes a
-    /// triangle of the range.
+    /// have the same bits. Memory: a copy of `splats` (and 4 bytes a
+    /// triangle of the range when they outnumber the triangles).
     pub fn apply_by_tile(&mut self, splats: &[Splat]) {
+        let sorted = self.sorted_by_tile(splats);
+        let (layout, base) = (self.layout, self.base);
+        let tile = |tri: u32| -> Option<(std::ops::Range<usize>, usize)> {
+            let r = usize::from(*layout.res.get(tri as usize)?);
+            let start = layout.offset.get(tri as usize)?.checked_sub(base)? as usize;
+            Some((start..start + r * r, r))
+        };
+        let mut runs = sorted.chunk_by(|a, b| a.tri == b.tri).peekable();
+        while let Some(run) = runs.next() {
+            // The next tile's texels, a cache line (four texels) at a time.
+            if let Some((next, _)) = runs.peek().and_then(|n| tile(n[0].tri)) {
+                for texel in self.texels.get(next).unwrap_or_default().iter().step_by(4) {
+                    super::prefetch(texel);
+                }
+            }
+            let Some((texels, r)) = tile(run[0].tri) else {
+                continue;
+            };
+            if let Some(tile) = self.texels.get_mut(texels) {
+                for sp in run {
+                    splat_into(tile, r, sp);
+                }
+            }
+        }
+    }
+
+    /// The splats of `splats` in this range, stably sorted by triangle: a
+    /// counting sort over the range's triangles when there are many splats
+    /// a triangle (a bucket's own), a merge sort of the splats when there
+    /// are few (the handed-over ones of a shard, which spans thousands of
+    /// triangles), so that the cost follows the splats either way.
+    fn sorted_by_tile(&self, splats: &[Splat]) -> Vec<Splat> {
         let n = (self.end - self.first) as usize;
+        if splats.len() < n {
+            let mut sorted: Vec<Splat> = splats
+                .iter()
+                .filter(|sp| self.owns(sp.tri))
+                .copied()
+                .collect();
+            sorted.sort_by_key(|sp| sp.tri);
+            return sorted;
+        }
         // `at[t + 1]`: the count of triangle `first + t`'s splats, then
         // the start of its run, then (after the scatter) its end.
         let mut at = vec![0u32; n + 1];
@@ -123,37 +164,7 @@ impl TileRange<'_> {
                 *c += 1;
             }
         }
-        // Now `at[t]..at[t + 1]` is triangle `first + t`'s run.
-        let (layout, base, first) = (self.layout, self.base, self.first as usize);
-        let tile = |t: usize| -> Option<(std::ops::Range<usize>, usize)> {
-            let r = usize::from(*layout.res.get(first + t)?);
-            let start = layout.offset.get(first + t)?.checked_sub(base)? as usize;
-            Some((start..start + r * r, r))
-        };
-        let runs = || {
-            at.windows(2)
-                .enumerate()
-                .filter(|(_, w)| w[1] > w[0])
-                .map(|(t, w)| (t, w[0] as usize..w[1] as usize))
-        };
-        let mut ahead = runs().skip(1);
-        for (t, run) in runs() {
-            // The next tile's texels, a cache line (four texels) at a time.
-            if let Some((next, _)) = ahead.next().and_then(|(u, _)| tile(u)) {
-                for texel in self.texels.get(next).unwrap_or_default().iter().step_by(4) {
-                    super::prefetch(texel);
-                }
-            }
-            let Some((texels, r)) = tile(t) else {
-                continue;
-            };
-            let (Some(tile), Some(run)) = (self.texels.get_mut(texels), sorted.get(run)) else {
-                continue;
-            };
-            for sp in run {
-                splat_into(tile, r, sp);
-            }
-        }
+        sorted
     }
 
     /// Applies `sp` when its tile is in this range; `false`, and nothing
@@ -1037,56 +1048,67 @@ mod tests {
     /// skipped.
     #[test]
     fn applying_by_tile_is_applying_in_order() {
-        let (r, n) = (5u16, 9);
-        let legs: Vec<[f32; 2]> = (0..n).map(|i| [1.0, 0.5 + i as f32 * 0.1]).collect();
-        let layout = Layout::new(&legs, Resolution::Fixed(r), 1 << 20).unwrap();
-        let (mut by_tile, mut in_order) = (
-            Tiles::new(layout.clone(), Channel::Normal),
-            Tiles::new(layout, Channel::Normal),
-        );
-        let mut seed = 7u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
-        // Many splats a texel, of values whose sums round differently in
-        // another order.
-        let splats: Vec<Splat> = (0..4000)
-            .map(|_| Splat {
-                tri: (next() * (n as f32 + 2.0)) as u32,
-                u: next() * 1.4 - 0.2,
-                v: next() * 1.4 - 0.2,
-                value: [next() * 1e3, next() * 1e-3, next() - 0.5],
-            })
-            .collect();
-        let ranges = [(2, 7)];
-        by_tile.ranges_mut(&ranges)[0].apply_by_tile(&splats);
-        let mut skipped = 0;
-        let mut view = in_order.ranges_mut(&ranges).pop().unwrap();
-        for sp in &splats {
-            if !view.apply_one(sp) {
-                skipped += 1;
+        // Many splats a triangle (the counting sort), and few splats over
+        // a wide range (the merge sort), crowded on three tiles so that
+        // texels sum several each.
+        for (n, range, count, crowd) in [(9, (2, 7), 4000, false), (400, (10, 390), 300, true)] {
+            let r = 5u16;
+            let legs: Vec<[f32; 2]> = (0..n).map(|i| [1.0, 0.5 + (i % 9) as f32 * 0.1]).collect();
+            let layout = Layout::new(&legs, Resolution::Fixed(r), 1 << 24).unwrap();
+            let (mut by_tile, mut in_order) = (
+                Tiles::new(layout.clone(), Channel::Normal),
+                Tiles::new(layout, Channel::Normal),
+            );
+            let mut seed = 7u64;
+            let mut next = || {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 40) as f32 / (1u64 << 24) as f32
+            };
+            // Values whose sums round differently in another order.
+            let splats: Vec<Splat> = (0..count)
+                .map(|i| {
+                    let tri = if crowd && i % 4 != 0 {
+                        200 + (next() * 3.0) as u32
+                    } else {
+                        (next() * (n as f32 + 2.0)) as u32
+                    };
+                    Splat {
+                        tri,
+                        u: next() * 1.4 - 0.2,
+                        v: next() * 1.4 - 0.2,
+                        value: [next() * 1e3, next() * 1e-3, next() - 0.5],
+                    }
+                })
+                .collect();
+            let ranges = [range];
+            by_tile.ranges_mut(&ranges)[0].apply_by_tile(&splats);
+            let mut skipped = 0;
+            let mut view = in_order.ranges_mut(&ranges).pop().unwrap();
+            for sp in &splats {
+                if !view.apply_one(sp) {
+                    skipped += 1;
+                }
             }
-        }
-        assert!(skipped > 1000, "splats outside the range: {skipped}");
-        let bits = |t: &Tiles| {
-            t.acc
+            assert!(skipped > 0, "no splat outside the range");
+            let bits = |t: &Tiles| {
+                t.acc
+                    .iter()
+                    .flatten()
+                    .map(|x| x.to_bits())
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&by_tile), bits(&in_order), "{n} triangles");
+            assert!(by_tile.acc.iter().any(|a| a[3] > 0.0));
+            // Nothing lands outside the range.
+            let start = by_tile.layout.offset[range.0 as usize] as usize;
+            let end = by_tile.layout.offset[range.1 as usize] as usize;
+            assert!(by_tile.acc[..start]
                 .iter()
-                .flatten()
-                .map(|x| x.to_bits())
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(bits(&by_tile), bits(&in_order));
-        assert!(by_tile.acc.iter().any(|a| a[3] > 0.0));
-        // Nothing lands outside 2..7.
-        let start = by_tile.layout.offset[2] as usize;
-        let end = by_tile.layout.offset[7] as usize;
-        assert!(by_tile.acc[..start]
-            .iter()
-            .chain(&by_tile.acc[end..])
-            .all(|a| a[3] == 0.0));
+                .chain(&by_tile.acc[end..])
+                .all(|a| a[3] == 0.0));
+        }
     }
 
     /// A splat at a texel centre lands entirely on that texel; pull-push
