@@ -698,10 +698,10 @@ fn locate_group_plain(
 /// target is stored whole, all lanes at once (a [`SeamRow`]); once the
 /// list is read, the rows within the seam slack of each lane's nearest,
 /// other than the nearest itself, are that lane's seam targets. (Keeping
-/// them lane by lane as they came, in a loop over the lanes, cost a
-/// quarter of the kernel's instructions and one mispredicted branch a
-/// point: cachegrind, 2M points of the 20M-point statue, 165 against 124
-/// instructions a point.)
+/// them lane by lane as they came, in a loop over the lanes, took a
+/// quarter of the kernel's instructions: cachegrind, 2M points of the
+/// 20M-point statue, 165 against 124 a point; its time gain is within
+/// the noise of the VM it was measured on.)
 #[inline(always)]
 fn locate_group_body<V: Lanes>(
     loc: &Locator,
