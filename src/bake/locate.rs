@@ -1048,6 +1048,7 @@ fn hash(key: u64, shift: u32) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bake::lcg;
 
     /// Two parallel unit squares (z = 0 facing +z, z = 0.02 facing -z): a
     /// thin part. Each triangle pair is CCW seen along its normal.
@@ -1208,16 +1209,6 @@ mod tests {
             }
         }
         (p, t)
-    }
-
-    /// Uniform numbers in `[0, 1)` from a linear congruential generator.
-    fn lcg(mut seed: u64) -> impl FnMut() -> f32 {
-        move || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        }
     }
 
     /// Against brute force on a bumpy height field: the located triangle

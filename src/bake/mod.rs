@@ -49,3 +49,15 @@ pub(crate) fn prefetch<T>(x: &T) {
         };
     }
 }
+
+/// Uniform numbers in `[0, 1)` from a linear congruential generator, for
+/// tests that need the same pseudo-random input on every run.
+#[cfg(test)]
+pub(crate) fn lcg(mut seed: u64) -> impl FnMut() -> f32 {
+    move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 40) as f32 / (1u64 << 24) as f32
+    }
+}

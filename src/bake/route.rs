@@ -490,13 +490,7 @@ mod tests {
     /// bounds at or below it.
     #[test]
     fn bucket_of_is_the_count_of_bounds_below_the_key() {
-        let mut seed = 3u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut next = crate::bake::lcg(3);
         let (lo, scale) = (Vec3::new(-1.0, -2.0, 0.5), 400_000.0);
         // Triangles clustered on a few sheets, as a scan's mesh is.
         let mut keys: Vec<u64> = (0..5000)
@@ -642,13 +636,7 @@ mod tests {
         let path = dir.path().join("cols.ply");
         let n = 300;
         let mut data = Vec::new();
-        let mut seed = 3u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 40) as f32 / (1u64 << 24) as f32
-        };
+        let mut rnd = crate::bake::lcg(3);
         for i in 0..n {
             let mut p = [rnd() * 800.0, rnd() * 10.0, rnd() * 10.0];
             let mut m = [rnd() - 0.5, rnd() - 0.5, rnd() - 0.5];

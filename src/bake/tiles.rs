@@ -1059,13 +1059,7 @@ mod tests {
                 Tiles::new(layout.clone(), Channel::Normal),
                 Tiles::new(layout, Channel::Normal),
             );
-            let mut seed = 7u64;
-            let mut next = || {
-                seed = seed
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                (seed >> 40) as f32 / (1u64 << 24) as f32
-            };
+            let mut next = crate::bake::lcg(7);
             // Values whose sums round differently in another order.
             let splats: Vec<Splat> = (0..count)
                 .map(|i| {
