@@ -825,7 +825,10 @@ fn locate_group_body<V: Lanes>(
     best_h.store(&mut lane[4]);
     let (found, near_any) = (V::bits(found), V::bits(near_any));
     // The seam targets: lanes whose nearest was found, on another triangle
-    // within the seam slack of it; the first `MAX_SEAMS` in list order.
+    // within the seam slack of it; the first `MAX_SEAMS` in list order. A
+    // seam target lies on the same surface as the point's own triangle:
+    // about as near. A layer stacked within the reach (a fold facing the
+    // same way) is farther by its separation.
     let reach = best.add(slack_v);
     let mut seam_count = [0usize; LANES];
     for row in s.rows.get(..s.n_rows).unwrap_or_default() {
