@@ -40,7 +40,7 @@
 //! triangle) entry (a `u32` triangle and a `u8` bound; about 29 entries per
 //! occupied cell when `d = g` and edges are about `g`: some `330 T` bytes in
 //! all, measured), `16` bytes per hash slot (`2x` the occupied cells), and
-//! per querier 8.5 KiB of seam candidates ([`MAX_ROWS`] rows). Built on the calling thread;
+//! per querier 8.5 KiB of seam candidates (64 rows). Built on the calling thread;
 //! queries are read-only and run on any number of threads. The group
 //! kernel is compiled twice ([`super::lanes`]), for AVX2 (chosen at run
 //! time) and for plain arrays; both make the same single-precision

@@ -92,7 +92,7 @@ impl TileRange<'_> {
 
     /// Applies the splats of `splats` that fall in this range's tiles (the
     /// others are skipped), tile by tile: a stable sort by triangle
-    /// ([`TileRange::sorted_by_tile`]), then each tile's splats while the
+    /// (`sorted_by_tile`), then each tile's splats while the
     /// next tile's texels are fetched. Each texel sums its splats in the order of `splats`, as
     /// [`TileRange::apply_one`] over `splats` in order would, so the sums
     /// have the same bits. Memory: a copy of `splats` (and 4 bytes a
