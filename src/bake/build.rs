@@ -512,32 +512,48 @@ impl Pass2<'_> {
                 *v = Some(view);
             }
         }
-        let out: Vec<(Vec<Splat>, SplatStats)> = ready
+        let shards = self.bounds.len().saturating_sub(1);
+        // Each task hands its splats for other tiles over by shard itself,
+        // so that nothing but their application waits for the slowest.
+        let out: Vec<(Vec<Vec<Splat>>, SplatStats)> = ready
             .par_iter()
             .zip(view_of.into_par_iter())
             .map(|((_, pts), mut view)| {
-                // Without a view every splat goes out: about two a point.
-                let mut outside =
-                    Vec::with_capacity(if view.is_none() { 2 * pts.len() } else { 0 });
-                let s = locate_points(pts, self.locator, self.channel, view.as_mut(), &mut outside);
-                (outside, s)
+                let mut handed = Handed {
+                    shard_of: self.shard_of,
+                    lists: vec![Vec::new(); shards],
+                };
+                let s = locate_points(pts, self.locator, self.channel, view.as_mut(), &mut handed);
+                (handed.lists, s)
             })
             .collect();
         let mut stats = SplatStats::default();
-        let mut handed: Vec<Vec<Splat>> = vec![Vec::new(); self.bounds.len().saturating_sub(1)];
-        for (outside, s) in out {
+        let mut handed = Vec::with_capacity(out.len());
+        for (lists, s) in out {
             stats = stats.add(s);
-            for sp in outside {
-                let shard = self.shard_of.get(sp.tri as usize).copied().unwrap_or(0);
-                if let Some(list) = handed.get_mut(usize::from(shard)) {
-                    list.push(sp);
-                }
+            if lists.iter().any(|l| !l.is_empty()) {
+                handed.push(lists);
             }
         }
-        if handed.iter().any(|l| !l.is_empty()) {
-            tiles.apply(self.bounds, &[handed]);
+        if !handed.is_empty() {
+            tiles.apply(self.bounds, &handed);
         }
         (stats, ready)
+    }
+}
+
+/// A task's splats for tiles it does not hold, by shard of the triangles.
+struct Handed<'a> {
+    shard_of: &'a [u16],
+    lists: Vec<Vec<Splat>>,
+}
+
+impl Handed<'_> {
+    fn push(&mut self, sp: Splat) {
+        let shard = self.shard_of.get(sp.tri as usize).copied().unwrap_or(0);
+        if let Some(list) = self.lists.get_mut(usize::from(shard)) {
+            list.push(sp);
+        }
     }
 }
 
@@ -584,8 +600,8 @@ fn emit_splats(
 }
 
 /// Locates `pts` and splats them: into `view` those whose tiles it holds,
-/// the others (all of them without a view) appended to `outside`. Returns
-/// the counts.
+/// the others (all of them without a view) handed over by shard to
+/// `handed`. Returns the counts.
 ///
 /// Grouped by grid cell: the points of a cell are located a group at a
 /// time, against the cell's candidates read once per group. The splats
@@ -600,7 +616,7 @@ fn locate_points(
     locator: &Locator,
     channel: Channel,
     view: Option<&mut TileRange>,
-    outside: &mut Vec<Splat>,
+    handed: &mut Handed,
 ) -> SplatStats {
     let mut s = SplatStats::default();
     // About 1.5 splats a point (own triangle and seams).
@@ -645,11 +661,11 @@ fn locate_points(
                 if view.owns(sp.tri) {
                     inside.push(sp);
                 } else {
-                    outside.push(sp);
+                    handed.push(sp);
                 }
             }),
             None => emit_splats(answers, targets, &group, channel, &mut s, |sp| {
-                outside.push(sp)
+                handed.push(sp)
             }),
         }
     }
