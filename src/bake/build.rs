@@ -467,8 +467,13 @@ fn bucket_triangles(triangles: usize, router_bytes: u64) -> usize {
 }
 /// Full buckets gathered per thread before they are located.
 const READY_PER_THREAD: usize = 4;
-/// Remainder buckets located at a time after the pass.
-const DRAIN_GROUP: usize = 16;
+/// Remainder buckets located at a time after the pass: each group ends in
+/// a wait for its slowest task and the shards' application, so not too
+/// few (at 20M points nearly every bucket is a remainder; with 64 rather
+/// than 16, the drain kept 1.86-1.88 cores busy against 1.77-1.79), and
+/// not so many that the handed-over splats waiting for the group's end
+/// (24 bytes each) grow large.
+const DRAIN_GROUP: usize = 64;
 /// How many points ahead [`locate_points`] prefetches.
 const PREFETCH_AHEAD: usize = 8;
 
