@@ -238,7 +238,10 @@ impl Tiles {
     }
 
     /// Applies splats sorted into shards: `buckets[c][s]` are chunk `c`'s
-    /// splats for shard `s` of `bounds`. One rayon task per shard.
+    /// splats for shard `s` of `bounds`. One rayon task per shard, which
+    /// applies the chunks in order, each tile by tile
+    /// ([`TileRange::apply_by_tile`]), so a texel sums its splats in chunk
+    /// order whatever the number of shards.
     pub fn apply(&mut self, bounds: &[u32], buckets: &[Vec<Vec<Splat>>]) {
         use rayon::prelude::*;
         let ranges: Vec<(u32, u32)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
