@@ -1,7 +1,9 @@
 //! Eight `f32` lanes, for the point location kernel ([`super::locate`]),
-//! written once over the [`Lanes`] trait and compiled twice: with AVX2
-//! registers ([`Avx8`], x86_64 CPUs that report AVX2, checked at run time
-//! by the caller) and with plain arrays ([`Arr8`], every CPU). Both forms
+//! written once over the [`Lanes`] trait and compiled for AVX2 registers
+//! ([`Avx8`], x86_64 CPUs that report AVX2, checked at run time by the
+//! caller; a second copy of it with AVX-512 enabled, which only changes
+//! the registers and encodings the compiler may use) and for plain arrays
+//! ([`Arr8`], every CPU). All forms
 //! give bit-identical results: every operation is one IEEE-754
 //! single-precision operation per lane (no fused multiply-add: Rust never
 //! contracts without being asked), comparisons are false on NaN, and

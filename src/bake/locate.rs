@@ -251,13 +251,18 @@ impl Querier<'_> {
             near,
             centre: self.centre,
         };
-        #[cfg(target_arch = "x86_64")]
-        if loc.avx2 {
-            // SAFETY: `avx2` is set only when the CPU reports AVX2 (see
-            // `Locator::new`); the function has no other requirement.
-            return unsafe { locate_group_avx2(loc, &cell, group, &mut self.scratch, out) };
+        match loc.kernel {
+            // SAFETY: `kernel` is `Avx512` only when the CPU reports AVX2,
+            // AVX-512F and AVX-512VL, `Avx2` only when it reports AVX2 (see
+            // `Kernel::detect`); the functions have no other requirement.
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => unsafe {
+                locate_group_avx512(loc, &cell, group, &mut self.scratch, out)
+            },
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => unsafe { locate_group_avx2(loc, &cell, group, &mut self.scratch, out) },
+            _ => locate_group_plain(loc, &cell, group, &mut self.scratch, out),
         }
-        locate_group_plain(loc, &cell, group, &mut self.scratch, out)
     }
 }
 
@@ -283,8 +288,48 @@ pub struct Locator {
     near: Vec<u8>,
     near_unit: f32,
     cell: f32,
-    /// Whether this CPU runs AVX2 (see [`Locator::block_test`]).
-    avx2: bool,
+    /// The group kernel this CPU runs.
+    kernel: Kernel,
+}
+
+/// Which compilation of the group kernel ([`locate_group_body`]) runs: all
+/// three give the same answers, bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Kernel {
+    /// Plain arrays, for every CPU.
+    Plain,
+    /// AVX2 registers.
+    Avx2,
+    /// The same AVX2 code compiled with AVX-512F and VL enabled, which
+    /// gives the compiler 32 vector registers instead of 16 and mask
+    /// registers for the comparisons: 480 instructions instead of 680,
+    /// 47 stack accesses instead of 97 (objdump). Measured with
+    /// `examples/locate_throughput` (one thread, 6M points of the
+    /// 20M-point statue, alternating, on a Xeon with AVX-512): 132-147 ns
+    /// a point against 165-192 (3 of 3 pairs), then 135-154 against
+    /// 144-153 (3 of 4).
+    Avx512,
+}
+
+impl Kernel {
+    fn detect() -> Kernel {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if !std::is_x86_feature_detected!("avx2") {
+                Kernel::Plain
+            } else if std::is_x86_feature_detected!("avx512f")
+                && std::is_x86_feature_detected!("avx512vl")
+            {
+                Kernel::Avx512
+            } else {
+                Kernel::Avx2
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            Kernel::Plain
+        }
+    }
 }
 
 /// Most (cell, triangle) entries a locator may list (512 MiB of `u32`):
@@ -356,9 +401,7 @@ impl Locator {
             near: Vec::new(),
             near_unit: 0.0,
             cell,
-            // The check every kernel compiled twice shares (AVX2 and FMA;
-            // this one needs AVX2 alone, and both copies agree bit for bit).
-            avx2: crate::simplify::bvh::avx2_available(),
+            kernel: Kernel::detect(),
         };
         loc.fill(cell, max_dist)?;
         Ok(loc)
@@ -666,6 +709,20 @@ struct Scratch {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn locate_group_avx2(
+    loc: &Locator,
+    cell: &Cell,
+    g: &PointGroup,
+    s: &mut Scratch,
+    out: &mut [Targets; LANES],
+) -> [Result<(), Miss>; LANES] {
+    locate_group_body::<lanes::Avx8>(loc, cell, g, s, out)
+}
+
+/// [`locate_group_body`] compiled with AVX-512F and VL besides AVX2 (see
+/// [`Kernel::Avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512vl")]
+unsafe fn locate_group_avx512(
     loc: &Locator,
     cell: &Cell,
     g: &PointGroup,
@@ -1397,60 +1454,69 @@ mod tests {
         }
     }
 
-    /// The AVX2 kernel and the portable one give the same answers, bit for
-    /// bit, point by point and group by group (on a CPU without AVX2 both
-    /// runs take the portable path and the test checks nothing more than
-    /// determinism).
+    /// The AVX2 and AVX-512 kernels and the portable one give the same
+    /// answers, bit for bit, point by point and group by group (each
+    /// vector kernel is checked where the CPU runs it; on a CPU without
+    /// AVX2 the test checks only the portable kernel's determinism).
     #[test]
-    fn avx2_and_baseline_agree() {
+    fn vector_kernels_and_baseline_agree() {
         let h = |x: f32, y: f32| 0.08 * (9.0 * x).sin() * (6.0 * y).cos();
         let (fast, cell) = wavy_locator(16, h);
+        let kernels = match Kernel::detect() {
+            Kernel::Avx512 => vec![Kernel::Avx512, Kernel::Avx2],
+            Kernel::Avx2 => vec![Kernel::Avx2],
+            Kernel::Plain => vec![Kernel::Plain],
+        };
         let mut plain = fast.clone();
-        plain.avx2 = false;
-        let (mut qf, mut qp) = (fast.querier(), plain.querier());
-        let mut group = PointGroup::default();
-        let (mut out_f, mut out_p) = (
-            [Targets::EMPTY; PointGroup::CAPACITY],
-            [Targets::EMPTY; PointGroup::CAPACITY],
-        );
-        let mut rnd = lcg(99);
-        let mut located = 0;
-        for _ in 0..3000 {
-            let (x, y) = (rnd() * 1.1 - 0.05, rnd() * 1.1 - 0.05);
-            let q = [x, y, h(x, y) + (rnd() - 0.5) * cell];
-            let normal = Some([rnd() - 0.5, rnd() - 0.5, 1.0]);
-            // Whole groups too: the point eight times, half of them
-            // without the normal.
-            group.clear();
-            for i in 0..PointGroup::CAPACITY {
-                group.push(q, normal.filter(|_| i % 2 == 0));
-            }
-            let key = fast.cell_key(q);
-            let ga = qf.locate_group(key, &group, &mut out_f);
-            let gb = qp.locate_group(key, &group, &mut out_p);
-            assert_eq!(ga, gb);
-            for (a, b) in out_f
-                .iter()
-                .zip(&out_p)
-                .zip(&ga)
-                .filter(|x| x.1.is_ok())
-                .map(|x| x.0)
-            {
-                assert_eq!(a.own, b.own);
-                assert_eq!(a.seams[..a.seam_count], b.seams[..b.seam_count]);
-            }
-            let (a, b) = (fast.locate(q, normal), plain.locate(q, normal));
-            match (a, b) {
-                (Ok(a), Ok(b)) => {
-                    located += 1;
-                    assert_eq!(a.own, b.own);
+        plain.kernel = Kernel::Plain;
+        for kernel in kernels {
+            let mut fast = fast.clone();
+            fast.kernel = kernel;
+            let (mut qf, mut qp) = (fast.querier(), plain.querier());
+            let mut group = PointGroup::default();
+            let (mut out_f, mut out_p) = (
+                [Targets::EMPTY; PointGroup::CAPACITY],
+                [Targets::EMPTY; PointGroup::CAPACITY],
+            );
+            let mut rnd = lcg(99);
+            let mut located = 0;
+            for _ in 0..3000 {
+                let (x, y) = (rnd() * 1.1 - 0.05, rnd() * 1.1 - 0.05);
+                let q = [x, y, h(x, y) + (rnd() - 0.5) * cell];
+                let normal = Some([rnd() - 0.5, rnd() - 0.5, 1.0]);
+                // Whole groups too: the point eight times, half of them
+                // without the normal.
+                group.clear();
+                for i in 0..PointGroup::CAPACITY {
+                    group.push(q, normal.filter(|_| i % 2 == 0));
+                }
+                let key = fast.cell_key(q);
+                let ga = qf.locate_group(key, &group, &mut out_f);
+                let gb = qp.locate_group(key, &group, &mut out_p);
+                assert_eq!(ga, gb, "{kernel:?}");
+                for (a, b) in out_f
+                    .iter()
+                    .zip(&out_p)
+                    .zip(&ga)
+                    .filter(|x| x.1.is_ok())
+                    .map(|x| x.0)
+                {
+                    assert_eq!(a.own, b.own, "{kernel:?}");
                     assert_eq!(a.seams[..a.seam_count], b.seams[..b.seam_count]);
                 }
-                (Err(a), Err(b)) => assert_eq!(a, b),
-                (a, b) => panic!("{q:?}: {a:?} against {b:?}"),
+                let (a, b) = (fast.locate(q, normal), plain.locate(q, normal));
+                match (a, b) {
+                    (Ok(a), Ok(b)) => {
+                        located += 1;
+                        assert_eq!(a.own, b.own, "{kernel:?}");
+                        assert_eq!(a.seams[..a.seam_count], b.seams[..b.seam_count]);
+                    }
+                    (Err(a), Err(b)) => assert_eq!(a, b),
+                    (a, b) => panic!("{kernel:?}, {q:?}: {a:?} against {b:?}"),
+                }
             }
+            assert!(located > 2000, "{located}");
         }
-        assert!(located > 2000, "{located}");
     }
 
     #[test]
