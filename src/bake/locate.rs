@@ -51,6 +51,7 @@ use glam::Vec3;
 use super::lanes::{self, Lanes};
 
 use crate::error::{Error, Result};
+use crate::pipeline::mmap::{advise_huge_pages, huge_vec};
 
 /// One triangle, ready for point queries.
 #[derive(Debug, Clone, Copy)]
@@ -372,6 +373,7 @@ impl Locator {
                 })
         };
         let mut tris = Vec::with_capacity(triangles.len());
+        advise_huge_pages(tris.spare_capacity_mut());
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
         for (t, tri) in triangles.iter().enumerate() {
@@ -420,7 +422,7 @@ impl Locator {
             if pass == 1 {
                 let cells = counts.len();
                 let cap = (cells * 2).next_power_of_two().max(16);
-                self.slots = vec![(EMPTY, 0, 0); cap];
+                self.slots = huge_vec(cap, (EMPTY, 0, 0));
                 self.mask = cap - 1;
                 self.shift = 64 - cap.trailing_zeros();
                 let mut start = 0u32;
@@ -430,8 +432,8 @@ impl Locator {
                     cursor.push(start);
                     start += n;
                 }
-                self.entries = vec![0; start as usize];
-                self.near = vec![0; start as usize];
+                self.entries = huge_vec(start as usize, 0);
+                self.near = huge_vec(start as usize, 0);
             }
             for (t, tri) in self.tris.iter().enumerate() {
                 if tri.n == Vec3::ZERO {
