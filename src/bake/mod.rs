@@ -33,6 +33,22 @@ pub mod route;
 pub mod sample;
 pub mod tiles;
 
+/// Asks for the cache line holding `*x` into the second-level cache only
+/// (a hint, as [`prefetch`]): for data needed some thousands of cycles
+/// later, which in the first level would be evicted before its use.
+#[inline(always)]
+pub(crate) fn prefetch_l2<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
+        // SAFETY: as in `prefetch`.
+        #[allow(unused_unsafe)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T1>((x as *const T).cast::<i8>())
+        };
+    }
+}
+
 /// Asks for the cache line holding `*x` (a hint: it never faults and
 /// changes nothing), for the random accesses of pass 2 whose addresses are
 /// known some steps ahead.
