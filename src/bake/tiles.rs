@@ -738,23 +738,58 @@ fn floor(x: f32) -> f32 {
     }
 }
 
-/// Bilinear splat of `sp` into an `r x r` tile.
-#[inline]
-fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
+/// Where a splat lands in an `r x r` tile: its lower-left texel `(x0, y0)`
+/// (possibly outside the tile) and its fractions `(fx, fy)` towards the
+/// next; `None` for a position that is not finite.
+#[inline(always)]
+fn footprint(r: usize, sp: &Splat) -> Option<(i64, i64, f32, f32)> {
     let x = sp.u * r as f32 - 0.5;
     let y = sp.v * r as f32 - 0.5;
     if !(x.is_finite() && y.is_finite()) {
-        return;
+        return None;
     }
-
     let (x0, y0) = (floor(x), floor(y));
-    let (fx, fy) = (x - x0, y - y0);
-    let (x0, y0, ri) = (x0 as i64, y0 as i64, r as i64);
+    Some((x0 as i64, y0 as i64, x - x0, y - y0))
+}
+
+/// Bilinear splat of `sp` into an `r x r` tile.
+#[inline]
+fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
+    let Some((x0, y0, fx, fy)) = footprint(r, sp) else {
+        return;
+    };
     // The weight is the fourth component (`w * 1.0` is `w`), so that a
     // texel's update is one vector multiply and one add (glam's `Vec4` is
     // an SSE register; a multiply then an add, not fused, as the scalar
     // sums were).
     let value = glam::Vec4::new(sp.value[0], sp.value[1], sp.value[2], 1.0);
+    let ri = r as i64;
+    // Most splats: all four texels inside the tile, updated without a
+    // branch. The same sums as `splat_clipped`: a weight it skips as zero
+    // (`fx` or `fy` exactly 0) adds a zero here, which leaves every sum as
+    // it was but a `-0.0` that a positive zero makes `+0.0` (the same
+    // normal once encoded).
+    if x0 >= 0 && y0 >= 0 && x0 + 1 < ri && y0 + 1 < ri {
+        let i = y0 as usize * r + x0 as usize;
+        let (gx, gy) = (1.0 - fx, 1.0 - fy);
+        if let Some([a, b]) = tile.get_mut(i..i + 2) {
+            *a = (glam::Vec4::from_array(*a) + (gx * gy) * value).to_array();
+            *b = (glam::Vec4::from_array(*b) + (fx * gy) * value).to_array();
+        }
+        if let Some([a, b]) = tile.get_mut(i + r..i + r + 2) {
+            *a = (glam::Vec4::from_array(*a) + (gx * fy) * value).to_array();
+            *b = (glam::Vec4::from_array(*b) + (fx * fy) * value).to_array();
+        }
+        return;
+    }
+    splat_clipped(tile, r, (x0, y0, fx, fy), value);
+}
+
+/// The texels of a footprint that lie in the tile, each with its positive
+/// bilinear weight times `value`.
+fn splat_clipped(tile: &mut [[f32; 4]], r: usize, at: (i64, i64, f32, f32), value: glam::Vec4) {
+    let (x0, y0, fx, fy) = at;
+    let ri = r as i64;
     for (sy, wy) in [(y0, 1.0 - fy), (y0 + 1, fy)] {
         if sy < 0 || sy >= ri {
             continue;
@@ -1124,6 +1159,39 @@ mod tests {
 
     /// A splat at a texel centre lands entirely on that texel; pull-push
     /// then gives every texel the one value there is.
+    /// The branch-free update of inside footprints sums what the clipped
+    /// one does, bit for bit, edges and texel centres (zero weights)
+    /// included.
+    #[test]
+    fn inside_splats_sum_as_clipped_ones() {
+        let mut rnd = crate::bake::lcg(17);
+        for r in [1usize, 2, 3, 16, 29] {
+            let (mut fast, mut slow) = (vec![[0.0f32; 4]; r * r], vec![[0.0f32; 4]; r * r]);
+            for k in 0..4000 {
+                let (u, v) = if k % 5 == 0 {
+                    // Exactly on texel centres and edges.
+                    let c = |x: f32| ((x * r as f32).floor() + 0.5) / r as f32;
+                    (c(rnd()), if k % 2 == 0 { c(rnd()) } else { rnd() })
+                } else {
+                    (rnd() * 1.2 - 0.1, rnd() * 1.2 - 0.1)
+                };
+                let sp = Splat {
+                    tri: 0,
+                    u,
+                    v,
+                    value: [rnd() - 0.5, rnd() - 0.5, rnd() + 0.1],
+                };
+                splat_into(&mut fast, r, &sp);
+                if let Some(at) = footprint(r, &sp) {
+                    let value = glam::Vec4::new(sp.value[0], sp.value[1], sp.value[2], 1.0);
+                    splat_clipped(&mut slow, r, at, value);
+                }
+            }
+            let bits = |t: &[[f32; 4]]| t.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&slow), "r = {r}");
+        }
+    }
+
     #[test]
     fn one_splat_fills_the_tile() {
         let mut t = tiles(8, 2, Channel::Normal);
