@@ -262,7 +262,8 @@ impl Querier<'_> {
             },
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx2 => unsafe { locate_group_avx2(loc, &cell, group, &mut self.scratch, out) },
-            _ => locate_group_plain(loc, &cell, group, &mut self.scratch, out),
+            // Plain arrays, for every CPU.
+            _ => locate_group_body::<lanes::Arr8>(loc, &cell, group, &mut self.scratch, out),
         }
     }
 }
@@ -707,43 +708,36 @@ struct Scratch {
     n_rows: usize,
 }
 
-/// [`locate_group_body`] compiled for AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn locate_group_avx2(
-    loc: &Locator,
-    cell: &Cell,
-    g: &PointGroup,
-    s: &mut Scratch,
-    out: &mut [Targets; LANES],
-) -> [Result<(), Miss>; LANES] {
-    locate_group_body::<lanes::Avx8>(loc, cell, g, s, out)
+/// An x86-64 entry to [`locate_group_body`] over [`lanes::Avx8`], compiled
+/// with the target features given.
+macro_rules! avx_kernel {
+    ($(#[$doc:meta])* $name:ident, $features:literal) => {
+        $(#[$doc])*
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $name(
+            loc: &Locator,
+            cell: &Cell,
+            g: &PointGroup,
+            s: &mut Scratch,
+            out: &mut [Targets; LANES],
+        ) -> [Result<(), Miss>; LANES] {
+            locate_group_body::<lanes::Avx8>(loc, cell, g, s, out)
+        }
+    };
 }
 
-/// [`locate_group_body`] compiled with AVX-512F and VL besides AVX2 (see
-/// [`Kernel::Avx512`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,avx512f,avx512vl")]
-unsafe fn locate_group_avx512(
-    loc: &Locator,
-    cell: &Cell,
-    g: &PointGroup,
-    s: &mut Scratch,
-    out: &mut [Targets; LANES],
-) -> [Result<(), Miss>; LANES] {
-    locate_group_body::<lanes::Avx8>(loc, cell, g, s, out)
-}
-
-/// [`locate_group_body`] on plain arrays, for every CPU.
-fn locate_group_plain(
-    loc: &Locator,
-    cell: &Cell,
-    g: &PointGroup,
-    s: &mut Scratch,
-    out: &mut [Targets; LANES],
-) -> [Result<(), Miss>; LANES] {
-    locate_group_body::<lanes::Arr8>(loc, cell, g, s, out)
-}
+avx_kernel!(
+    /// [`locate_group_body`] compiled for AVX2.
+    locate_group_avx2,
+    "avx2"
+);
+avx_kernel!(
+    /// [`locate_group_body`] compiled with AVX-512F and VL besides AVX2
+    /// (see [`Kernel::Avx512`]).
+    locate_group_avx512,
+    "avx2,avx512f,avx512vl"
+);
 
 /// See [`Querier::locate_group`]. Each candidate is tested against all the
 /// group's points at once, one point a lane: the plane distance `h`, the

@@ -33,37 +33,33 @@ pub mod route;
 pub mod sample;
 pub mod tiles;
 
-/// Asks for the cache line holding `*x` into the second-level cache only
-/// (a hint, as [`prefetch`]): for data needed some thousands of cycles
-/// later, which in the first level would be evicted before its use.
-#[inline(always)]
-pub(crate) fn prefetch_l2<T>(x: &T) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T1};
-        // SAFETY: as in `prefetch`.
-        #[allow(unused_unsafe)]
-        unsafe {
-            _mm_prefetch::<_MM_HINT_T1>((x as *const T).cast::<i8>())
-        };
-    }
-}
-
 /// Asks for the cache line holding `*x` (a hint: it never faults and
 /// changes nothing), for the random accesses of pass 2 whose addresses are
 /// known some steps ahead.
 #[inline(always)]
 pub(crate) fn prefetch<T>(x: &T) {
     #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-        // SAFETY: a prefetch is a hint to the cache that never faults; the
-        // address lies inside a live reference anyway.
-        #[allow(unused_unsafe)]
-        unsafe {
-            _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>())
-        };
-    }
+    prefetch_hint::<{ std::arch::x86_64::_MM_HINT_T0 }, T>(x);
+}
+
+/// As [`prefetch`], into the second-level cache only: for data needed
+/// some thousands of cycles later, which in the first level would be
+/// evicted before its use.
+#[inline(always)]
+pub(crate) fn prefetch_l2<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    prefetch_hint::<{ std::arch::x86_64::_MM_HINT_T1 }, T>(x);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn prefetch_hint<const HINT: i32, T>(x: &T) {
+    // SAFETY: a prefetch is a hint to the cache that never faults; the
+    // address lies inside a live reference anyway.
+    #[allow(unused_unsafe)]
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<HINT>((x as *const T).cast::<i8>())
+    };
 }
 
 /// Uniform numbers in `[0, 1)` from a linear congruential generator, for
