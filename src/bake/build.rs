@@ -477,9 +477,6 @@ const DRAIN_GROUP: usize = 64;
 /// How many points ahead [`locate_points`] prefetches.
 const PREFETCH_AHEAD: usize = 8;
 
-/// Most cache lines of a bucket's tiles warmed while it is located (1 MiB).
-const WARM_LINES: usize = (1 << 20) / 64;
-
 /// What pass 2's tasks share.
 struct Pass2<'a> {
     locator: &'a Locator,
@@ -618,9 +615,7 @@ fn emit_splats(
 /// they land at random in the megabytes of the bucket's tiles, and the
 /// loads of the texels missed the caches (measured on the 20M-point
 /// statue: the first load of a texel took a third of applying a splat,
-/// with every texel of the bucket prefetched beforehand). The tiles are
-/// brought into the second-level cache a few lines a group while the
-/// points are located ([`TileRange::warm`]), and applied in memory order.
+/// with every texel of the bucket prefetched beforehand).
 fn locate_points(
     pts: &[Pending],
     locator: &Locator,
@@ -636,23 +631,8 @@ fn locate_points(
     let mut querier = locator.querier();
     let mut group = PointGroup::default();
     let mut targets = [Targets::EMPTY; PointGroup::CAPACITY];
-    // The view's accumulators (their first MiB, half this machine's
-    // second-level cache), brought into that cache a few lines a group
-    // while the points are located, so that applying the splats
-    // afterwards finds them there instead of waiting on memory tile by
-    // tile (20M-point statue, 3 alternating rounds: pass 2 in 2.13 s
-    // against 2.32 with the next tile prefetched as it was applied).
-    let lines = view.as_deref().map_or(0, |v| v.lines()).min(WARM_LINES);
-    let per_group = lines.div_ceil(pts.len().div_ceil(PointGroup::CAPACITY).max(1));
-    let mut warmed = 0;
     let mut start = 0;
     while let Some(&(key, _)) = order.get(start) {
-        if let Some(view) = view.as_deref() {
-            if warmed < lines {
-                view.warm(warmed, per_group);
-                warmed += per_group;
-            }
-        }
         let run = order.get(start..).unwrap_or_default();
         let end = start
             + run

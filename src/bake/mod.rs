@@ -42,15 +42,6 @@ pub(crate) fn prefetch<T>(x: &T) {
     prefetch_hint::<{ std::arch::x86_64::_MM_HINT_T0 }, T>(x);
 }
 
-/// As [`prefetch`], into the second-level cache only: for data needed
-/// some thousands of cycles later, which in the first level would be
-/// evicted before its use.
-#[inline(always)]
-pub(crate) fn prefetch_l2<T>(x: &T) {
-    #[cfg(target_arch = "x86_64")]
-    prefetch_hint::<{ std::arch::x86_64::_MM_HINT_T1 }, T>(x);
-}
-
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
 fn prefetch_hint<const HINT: i32, T>(x: &T) {

@@ -90,27 +90,10 @@ impl TileRange<'_> {
         (self.first..self.end).contains(&t)
     }
 
-    /// The number of cache lines (four texels each) of the range's
-    /// accumulators.
-    pub fn lines(&self) -> usize {
-        self.texels.len().div_ceil(4)
-    }
-
-    /// Asks for the cache lines `from..from + count` of the range's
-    /// accumulators into the second-level cache (a hint; lines past the
-    /// end are skipped).
-    pub fn warm(&self, from: usize, count: usize) {
-        for texel in self.texels.iter().skip(from * 4).step_by(4).take(count) {
-            super::prefetch_l2(texel);
-        }
-    }
-
     /// Applies the splats of `splats` that fall in this range's tiles (the
     /// others are skipped), tile by tile: a stable sort by triangle
-    /// (`sorted_by_tile`), then each tile's splats in turn, so that the
-    /// tiles are written in memory order (a bucket's caller has brought
-    /// them into the cache beforehand, [`TileRange::warm`]). Each texel
-    /// sums its splats in the order of `splats`, as
+    /// (`sorted_by_tile`), then each tile's splats while the
+    /// next tile's texels are fetched. Each texel sums its splats in the order of `splats`, as
     /// [`TileRange::apply_one`] over `splats` in order would, so the sums
     /// have the same bits. Memory: a copy of `splats` (and 4 bytes a
     /// triangle of the range when they outnumber the triangles).
@@ -122,7 +105,14 @@ impl TileRange<'_> {
             let start = layout.offset.get(tri as usize)?.checked_sub(base)? as usize;
             Some((start..start + r * r, r))
         };
-        for run in sorted.chunk_by(|a, b| a.tri == b.tri) {
+        let mut runs = sorted.chunk_by(|a, b| a.tri == b.tri).peekable();
+        while let Some(run) = runs.next() {
+            // The next tile's texels, a cache line (four texels) at a time.
+            if let Some((next, _)) = runs.peek().and_then(|n| tile(n[0].tri)) {
+                for texel in self.texels.get(next).unwrap_or_default().iter().step_by(4) {
+                    super::prefetch(texel);
+                }
+            }
             let Some((texels, r)) = tile(run[0].tri) else {
                 continue;
             };
