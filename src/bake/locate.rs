@@ -51,7 +51,6 @@ use glam::Vec3;
 use super::lanes::{self, Lanes};
 
 use crate::error::{Error, Result};
-use crate::pipeline::mmap::{advise_huge_pages, huge_vec};
 
 /// One triangle, ready for point queries.
 #[derive(Debug, Clone, Copy)]
@@ -374,7 +373,6 @@ impl Locator {
                 })
         };
         let mut tris = Vec::with_capacity(triangles.len());
-        advise_huge_pages(tris.spare_capacity_mut());
         let mut lo = Vec3::splat(f32::INFINITY);
         let mut hi = Vec3::splat(f32::NEG_INFINITY);
         for (t, tri) in triangles.iter().enumerate() {
@@ -423,7 +421,7 @@ impl Locator {
             if pass == 1 {
                 let cells = counts.len();
                 let cap = (cells * 2).next_power_of_two().max(16);
-                self.slots = huge_vec(cap, (EMPTY, 0, 0));
+                self.slots = vec![(EMPTY, 0, 0); cap];
                 self.mask = cap - 1;
                 self.shift = 64 - cap.trailing_zeros();
                 let mut start = 0u32;
@@ -433,8 +431,8 @@ impl Locator {
                     cursor.push(start);
                     start += n;
                 }
-                self.entries = huge_vec(start as usize, 0);
-                self.near = huge_vec(start as usize, 0);
+                self.entries = vec![0; start as usize];
+                self.near = vec![0; start as usize];
             }
             for (t, tri) in self.tris.iter().enumerate() {
                 if tri.n == Vec3::ZERO {

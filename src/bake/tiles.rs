@@ -206,10 +206,6 @@ impl Tiles {
         use rayon::prelude::*;
         let n = layout.texels() as usize;
         let mut acc = vec![[0.0f32; 4]; n];
-        // 2 MiB pages where the system grants them: a bucket's megabyte of
-        // tiles is then one or two TLB entries, not hundreds (20M-point
-        // statue, 4 alternating rounds: pass 2 in 2.25 s against 2.54).
-        crate::pipeline::mmap::advise_huge_pages(&mut acc);
         // The zeroed allocation is mapped lazily: a splat's read-then-write
         // on an untouched page first maps the shared zero page, then
         // copies it, and the copy flushes the other threads' TLBs by

@@ -122,46 +122,6 @@ fn page_size() -> u64 {
     }
 }
 
-/// Asks the kernel to back the not-yet-touched pages of `v` with 2 MiB
-/// pages (`madvise(MADV_HUGEPAGE)`; a hint, on Linux only), for the large
-/// arrays that pass 2 reads at random: with 4 KiB pages every bucket's
-/// megabyte of tiles spans hundreds of TLB entries. Only the 2 MiB-aligned
-/// part of `v` is advised. Call before the first write to `v`'s pages;
-/// pages already touched stay as they are. Where transparent huge pages
-/// are `always` or `never` this changes nothing; `madvise` is the common
-/// default.
-///
-/// The first write to such pages costs what the system makes it cost: on
-/// the benchmarks' VM, whose host takes freed 2 MiB blocks back, touching
-/// 1.7 GB took 3.1-5.4 s the first time in a process and 0.22-0.29 s the
-/// next times, against 0.61-0.88 s with 4 KiB pages (a C loop, one thread).
-pub fn advise_huge_pages<T>(v: &mut [T]) {
-    #[cfg(target_os = "linux")]
-    {
-        const HUGE: usize = 2 << 20;
-        let start = v.as_mut_ptr() as usize;
-        let end = start + std::mem::size_of_val(v);
-        let (lo, hi) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
-        if hi > lo {
-            // SAFETY: `lo..hi` lies inside `v`, memory this process owns
-            // and that `v` borrows exclusively; MADV_HUGEPAGE changes how
-            // the kernel backs it, never its contents.
-            unsafe {
-                libc::madvise(lo as *mut libc::c_void, hi - lo, libc::MADV_HUGEPAGE);
-            }
-        }
-    }
-}
-
-/// `vec![value; n]` in memory advised for 2 MiB pages
-/// ([`advise_huge_pages`]) before it is written.
-pub fn huge_vec<T: Clone>(n: usize, value: T) -> Vec<T> {
-    let mut v = Vec::with_capacity(n);
-    advise_huge_pages(v.spare_capacity_mut());
-    v.resize(n, value);
-    v
-}
-
 /// Reads at most `n` bytes from the start of a file, for sniffing formats.
 pub fn read_prefix(path: &Path, n: usize) -> Result<Vec<u8>> {
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
@@ -243,25 +203,5 @@ pub fn release_free_heap() {
     // allocation.
     unsafe {
         libc::malloc_trim(0);
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// Below, across and well above the 2 MiB page: the same vector as
-    /// `vec!` (the advice changes the backing, never the contents).
-    #[test]
-    fn huge_vec_is_vec() {
-        for n in [0, 1, 1000, (2 << 20) / 16 + 3, (9 << 20) / 16] {
-            let v = huge_vec(n, [1.5f32, -2.0, 0.0, 7.0]);
-            assert_eq!(v, vec![[1.5f32, -2.0, 0.0, 7.0]; n]);
-        }
-        let mut w = vec![0u8; 5 << 20];
-        advise_huge_pages(&mut w);
-        w[(3 << 20) + 1] = 9;
-        assert_eq!(w.iter().map(|&x| u32::from(x)).sum::<u32>(), 9);
-        advise_huge_pages::<u64>(&mut []);
     }
 }
