@@ -296,6 +296,7 @@ pub struct Locator {
 /// Which compilation of the group kernel ([`locate_group_body`]) runs: all
 /// three give the same answers, bit for bit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 enum Kernel {
     /// Plain arrays, for every CPU.
     Plain,

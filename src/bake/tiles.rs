@@ -1143,8 +1143,6 @@ mod tests {
         }
     }
 
-    /// A splat at a texel centre lands entirely on that texel; pull-push
-    /// then gives every texel the one value there is.
     /// The branch-free update of inside footprints sums what the clipped
     /// one does, bit for bit, edges and texel centres (zero weights)
     /// included.
@@ -1155,7 +1153,7 @@ mod tests {
             let (mut fast, mut slow) = (vec![[0.0f32; 4]; r * r], vec![[0.0f32; 4]; r * r]);
             for k in 0..4000 {
                 let (u, v) = if k % 5 == 0 {
-                    // Exactly on texel centres and edges.
+                    // Exactly on texel centres, where weights are zero.
                     let c = |x: f32| ((x * r as f32).floor() + 0.5) / r as f32;
                     (c(rnd()), if k % 2 == 0 { c(rnd()) } else { rnd() })
                 } else {
@@ -1178,6 +1176,8 @@ mod tests {
         }
     }
 
+    /// A splat at a texel centre lands entirely on that texel; pull-push
+    /// then gives every texel the one value there is.
     #[test]
     fn one_splat_fills_the_tile() {
         let mut t = tiles(8, 2, Channel::Normal);
