@@ -39,18 +39,15 @@ pub mod tiles;
 #[inline(always)]
 pub(crate) fn prefetch<T>(x: &T) {
     #[cfg(target_arch = "x86_64")]
-    prefetch_hint::<{ std::arch::x86_64::_MM_HINT_T0 }, T>(x);
-}
-
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-fn prefetch_hint<const HINT: i32, T>(x: &T) {
-    // SAFETY: a prefetch is a hint to the cache that never faults; the
-    // address lies inside a live reference anyway.
-    #[allow(unused_unsafe)]
-    unsafe {
-        std::arch::x86_64::_mm_prefetch::<HINT>((x as *const T).cast::<i8>())
-    };
+    {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        // SAFETY: a prefetch is a hint to the cache that never faults; the
+        // address lies inside a live reference anyway.
+        #[allow(unused_unsafe)]
+        unsafe {
+            _mm_prefetch::<_MM_HINT_T0>((x as *const T).cast::<i8>())
+        };
+    }
 }
 
 /// Uniform numbers in `[0, 1)` from a linear congruential generator, for
