@@ -69,12 +69,12 @@ fn every_point_duplicated_many_times() {
     dup.positions = base
         .positions
         .iter()
-        .flat_map(|p| std::iter::repeat(*p).take(200))
+        .flat_map(|p| std::iter::repeat_n(*p, 200))
         .collect();
     dup.normals = base
         .normals
         .iter()
-        .flat_map(|p| std::iter::repeat(*p).take(200))
+        .flat_map(|p| std::iter::repeat_n(*p, 200))
         .collect();
     dup.normal_source = vec![ivga::scan::NormalSource::Measured; dup.positions.len()];
     let a = run_points(std::slice::from_ref(&base), 0.1).unwrap();

@@ -264,7 +264,7 @@ impl<S: RangeSource> Asset<S> {
     fn find(&self, kind: ChunkKind, ident: Option<u32>) -> Option<&TocEntry> {
         self.toc
             .iter()
-            .find(|e| e.kind == kind && ident.map_or(true, |i| e.raw.ident == i))
+            .find(|e| e.kind == kind && ident.is_none_or(|i| e.raw.ident == i))
     }
 
     fn idents(&self, kind: ChunkKind) -> Vec<u32> {
@@ -393,7 +393,7 @@ impl<S: RangeSource> Asset<S> {
                 *a != TileAddress::NONE
                     && tile_counts
                         .get(&a.page)
-                        .map_or(true, |&n| a.slot as usize >= n)
+                        .is_none_or(|&n| a.slot as usize >= n)
             });
             if let Some(t) = bad {
                 let a = m.tiles[t];
@@ -442,7 +442,7 @@ fn check_entry(
     if r.offset < HEADER_SIZE as u64
         || r.offset
             .checked_add(r.stored_size)
-            .map_or(true, |end| end > toc_offset)
+            .is_none_or(|end| end > toc_offset)
     {
         return Err(FormatError::Bounds {
             what: e.chunk_ref().to_string(),

@@ -350,7 +350,7 @@ impl TilePage {
         if r == 0 {
             return Err(unwritable("tile page", "resolution 0"));
         }
-        if self.texels.len() % (r * r) != 0 {
+        if !self.texels.len().is_multiple_of(r * r) {
             return Err(unwritable(
                 "tile page",
                 format!(
@@ -766,7 +766,7 @@ fn decode_grid_body(
     let vbytes = n.div_ceil(8);
     let bits = &p[at..at + vbytes];
     let valid: Vec<bool> = (0..n).map(|i| bits[i / 8] & (1 << (i % 8)) != 0).collect();
-    if n % 8 != 0 {
+    if !n.is_multiple_of(8) {
         let last = bits[vbytes - 1];
         if last >> (n % 8) != 0 {
             return Err(payload_err(

@@ -502,7 +502,7 @@ fn draw_sample(
     stream(sources, &params.pipeline, Pass::Sample, progress, |b| {
         let Batch::Points(p) = b else { return Ok(()) };
         for &q in &p.positions {
-            if seen % stride == 0 {
+            if seen.is_multiple_of(stride) {
                 sample.push(q);
                 if sample.len() as u64 >= 2 * target {
                     // Kept points are the multiples of `stride`; keeping

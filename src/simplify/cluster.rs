@@ -1068,7 +1068,7 @@ impl Table {
             h = (h + 1) & mask;
         }
         let i = self.len();
-        if i % BLOCK == 0 {
+        if i.is_multiple_of(BLOCK) {
             self.blocks.push((arena.len() / BLOCK) as u32);
             arena.grow(BLOCK);
         }

@@ -130,7 +130,7 @@ fn read_set(src: &dyn ScanSource, chunk: usize) -> (PointBatch, Vec<usize>) {
     let mut member = Vec::new();
     pipeline::run(src, &cfg, &NoProgress, |span, batch| {
         if let Batch::Points(b) = batch {
-            member.extend(std::iter::repeat(span.member).take(b.len()));
+            member.extend(std::iter::repeat_n(span.member, b.len()));
             all.positions.extend(b.positions);
             all.normals.extend(b.normals);
             all.normal_source.extend(b.normal_source);

@@ -57,7 +57,7 @@ fn skip_token(b: &[u8], mut i: usize) -> usize {
 fn number(b: &[u8], i: usize) -> Result<(f64, usize), ()> {
     let rest = b.get(i..).unwrap_or_default();
     match fast_float2::parse_partial::<f64, _>(rest) {
-        Ok((v, n)) if rest.get(n).map_or(true, |&c| is_blank(c)) => Ok((v, i + n)),
+        Ok((v, n)) if rest.get(n).is_none_or(|&c| is_blank(c)) => Ok((v, i + n)),
         _ => Err(()),
     }
 }

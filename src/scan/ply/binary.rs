@@ -225,7 +225,7 @@ impl FixedPoints<'_> {
         // The common layout (float positions and normals) reads its fields
         // without the per-field type dispatch; the values are the same,
         // `f32 as f64` being exact.
-        let fast = f32s(&fl.pos) && fl.normal.as_ref().map_or(true, |n| f32s(n));
+        let fast = f32s(&fl.pos) && fl.normal.as_ref().is_none_or(|n| f32s(n));
         // And a layout without colours or `normal_source` (ivga's own files
         // and most scanners' exports) tests neither per record.
         let plain = fl.color.is_none() && fl.source.is_none();
@@ -377,7 +377,7 @@ impl FixedPoints<'_> {
             && fl.color.is_none()
             && fl.source.is_none()
             && f32s(&fl.pos)
-            && fl.normal.as_ref().map_or(true, |n| f32s(n));
+            && fl.normal.as_ref().is_none_or(|n| f32s(n));
         if !columnar {
             return Ok(false);
         }
