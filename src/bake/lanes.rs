@@ -1,37 +1,52 @@
-//! Eight `f32` lanes, for the point location kernel ([`super::locate`]),
-//! written once over the [`Lanes`] trait and compiled for AVX2 registers
-//! ([`Avx8`], x86_64 CPUs that report AVX2, checked at run time by the
-//! caller; a second copy of it with AVX-512 enabled, which only changes
-//! the registers and encodings the compiler may use) and for plain arrays
-//! ([`Arr8`], every CPU). All forms
-//! give bit-identical results: every operation is one IEEE-754
-//! single-precision operation per lane (no fused multiply-add: Rust never
-//! contracts without being asked), comparisons are false on NaN, and
-//! `min`/`max` follow the SSE rule (the second operand unless the first is
-//! strictly smaller/larger), which [`Arr8`] spells out.
+//! Eight or sixteen `f32` lanes, for the point location kernel
+//! ([`super::locate`]), written once over the [`Lanes`] trait and compiled
+//! for AVX2 registers ([`Avx8`], x86_64 CPUs that report AVX2, checked at
+//! run time by the caller), for AVX-512 registers ([`Avx16`], CPUs that
+//! report AVX-512F and VL) and for plain arrays ([`Arr8`], every CPU). All
+//! forms give bit-identical results, lane by lane: every operation is one
+//! IEEE-754 single-precision operation per lane (no fused multiply-add:
+//! Rust never contracts without being asked), comparisons are false on
+//! NaN, and `min`/`max` follow the SSE rule (the second operand unless the
+//! first is strictly smaller/larger), which [`Arr8`] spells out.
+//!
+//! Values are kept between steps in [`Row`]s of [`MAX_LANES`] slots, the
+//! widest form's lanes; an eight-lane form loads either half of a row.
 //!
 //! Input and output: values only, in registers or on the caller's stack;
 //! any thread.
 //!
 //! # Safety
 //!
-//! [`Avx8`]'s methods call AVX and AVX2 intrinsics from functions that do
-//! not enable those features themselves: they are `#[inline(always)]`, and
-//! must only be reached from a function compiled with
-//! `#[target_feature(enable = "avx2")]` that runs after the CPU was found
-//! to have AVX2 (the locator checks once, when built, and calls its AVX2
-//! kernel only then). Loads and stores go through `&[f32; 8]`, so the
-//! bytes they touch are valid, and their unaligned forms need no
+//! [`Avx8`]'s and [`Avx16`]'s methods call AVX2 and AVX-512 intrinsics
+//! from functions that do not enable those features themselves: they are
+//! `#[inline(always)]`, and must only be reached from a function compiled
+//! with `#[target_feature(enable = "avx2")]` (for [`Avx16`], also
+//! `"avx512f"`) that runs after the CPU was found to have those features
+//! (the locator checks once, when built, and calls such a kernel only
+//! then). Loads and stores go through `&Row` at offsets clamped into it,
+//! so the bytes they touch are valid, and their unaligned forms need no
 //! alignment.
 
 #![allow(unused_unsafe)]
 
-/// Eight `f32` lanes and their masks.
+/// Slots of a [`Row`]: the lanes of the widest form.
+pub const MAX_LANES: usize = 16;
+
+/// One `f32` a lane, as the kernel stores values between steps.
+pub type Row = [f32; MAX_LANES];
+
+/// [`Lanes::N`] `f32` lanes and their masks.
 pub trait Lanes: Copy {
+    /// Lanes of the form (8 or 16).
+    const N: usize;
     type Mask: Copy;
     fn splat(x: f32) -> Self;
-    fn load(a: &[f32; 8]) -> Self;
-    fn store(self, out: &mut [f32; 8]);
+    /// Slots `at .. at + N` of `a`, `at` lowered where needed so that
+    /// they lie in the row (callers pass 0, or `N` for a row's second
+    /// half).
+    fn load(a: &Row, at: usize) -> Self;
+    /// Into slots `0 .. N` of `out`.
+    fn store(self, out: &mut Row);
     fn add(self, b: Self) -> Self;
     fn sub(self, b: Self) -> Self;
     fn mul(self, b: Self) -> Self;
@@ -53,7 +68,7 @@ pub trait Lanes: Copy {
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
     /// Bit `i` set where lane `i` of `m` is.
     fn bits(m: Self::Mask) -> u32;
-    /// Lane `i` set where bit `i` of `b` is.
+    /// Lane `i` set where bit `i` of `b` is (bits from `N` up ignored).
     fn mask(b: u32) -> Self::Mask;
 }
 
@@ -76,19 +91,26 @@ impl Arr8 {
 impl Lanes for Arr8 {
     type Mask = u32;
 
+    const N: usize = 8;
+
     #[inline(always)]
     fn splat(x: f32) -> Arr8 {
         Arr8([x; 8])
     }
 
     #[inline(always)]
-    fn load(a: &[f32; 8]) -> Arr8 {
-        Arr8(*a)
+    fn load(a: &Row, at: usize) -> Arr8 {
+        let at = at.min(MAX_LANES - 8);
+        Arr8(std::array::from_fn(|i| {
+            a.get(at + i).copied().unwrap_or(0.0)
+        }))
     }
 
     #[inline(always)]
-    fn store(self, out: &mut [f32; 8]) {
-        *out = self.0;
+    fn store(self, out: &mut Row) {
+        for (o, x) in out.iter_mut().zip(self.0) {
+            *o = x;
+        }
     }
 
     #[inline(always)]
@@ -179,13 +201,13 @@ impl Lanes for Arr8 {
 }
 
 #[cfg(target_arch = "x86_64")]
-pub use avx::Avx8;
+pub use avx::{Avx16, Avx8};
 
 #[cfg(target_arch = "x86_64")]
 mod avx {
     use std::arch::x86_64::*;
 
-    use super::Lanes;
+    use super::{Lanes, Row, MAX_LANES};
 
     /// The AVX2 form (see the module's safety section).
     #[derive(Debug, Clone, Copy)]
@@ -196,6 +218,7 @@ mod avx {
     // module documentation); loads and stores touch exactly the 32 bytes
     // of a `[f32; 8]` reference.
     impl Lanes for Avx8 {
+        const N: usize = 8;
         type Mask = __m256;
 
         #[inline(always)]
@@ -204,12 +227,14 @@ mod avx {
         }
 
         #[inline(always)]
-        fn load(a: &[f32; 8]) -> Avx8 {
-            Avx8(unsafe { _mm256_loadu_ps(a.as_ptr()) })
+        fn load(a: &Row, at: usize) -> Avx8 {
+            // Slots `at .. at + 8`, within the row's 16.
+            let at = at.min(MAX_LANES - 8);
+            Avx8(unsafe { _mm256_loadu_ps(a.as_ptr().add(at)) })
         }
 
         #[inline(always)]
-        fn store(self, out: &mut [f32; 8]) {
+        fn store(self, out: &mut Row) {
             unsafe { _mm256_storeu_ps(out.as_mut_ptr(), self.0) }
         }
 
@@ -298,6 +323,117 @@ mod avx {
             }
         }
     }
+
+    /// The AVX-512 form: sixteen lanes in one register, masks in mask
+    /// registers (see the module's safety section).
+    #[derive(Debug, Clone, Copy)]
+    pub struct Avx16(__m512);
+
+    // SAFETY (every block below): the intrinsics need AVX-512F, which the
+    // calling kernel enables and the CPU was checked for (see the module
+    // documentation); loads and stores touch exactly the 64 bytes of a
+    // `Row`.
+    impl Lanes for Avx16 {
+        const N: usize = 16;
+        type Mask = __mmask16;
+
+        #[inline(always)]
+        fn splat(x: f32) -> Avx16 {
+            Avx16(unsafe { _mm512_set1_ps(x) })
+        }
+
+        #[inline(always)]
+        fn load(a: &Row, _at: usize) -> Avx16 {
+            // The whole row: `at` can only be lowered to 0.
+            Avx16(unsafe { _mm512_loadu_ps(a.as_ptr()) })
+        }
+
+        #[inline(always)]
+        fn store(self, out: &mut Row) {
+            unsafe { _mm512_storeu_ps(out.as_mut_ptr(), self.0) }
+        }
+
+        #[inline(always)]
+        fn add(self, b: Avx16) -> Avx16 {
+            Avx16(unsafe { _mm512_add_ps(self.0, b.0) })
+        }
+
+        #[inline(always)]
+        fn sub(self, b: Avx16) -> Avx16 {
+            Avx16(unsafe { _mm512_sub_ps(self.0, b.0) })
+        }
+
+        #[inline(always)]
+        fn mul(self, b: Avx16) -> Avx16 {
+            Avx16(unsafe { _mm512_mul_ps(self.0, b.0) })
+        }
+
+        #[inline(always)]
+        fn min(self, b: Avx16) -> Avx16 {
+            Avx16(unsafe { _mm512_min_ps(self.0, b.0) })
+        }
+
+        #[inline(always)]
+        fn max(self, b: Avx16) -> Avx16 {
+            Avx16(unsafe { _mm512_max_ps(self.0, b.0) })
+        }
+
+        #[inline(always)]
+        fn sqrt(self) -> Avx16 {
+            Avx16(unsafe { _mm512_sqrt_ps(self.0) })
+        }
+
+        #[inline(always)]
+        fn le(self, b: Avx16) -> __mmask16 {
+            unsafe { _mm512_cmp_ps_mask::<_CMP_LE_OQ>(self.0, b.0) }
+        }
+
+        #[inline(always)]
+        fn lt(self, b: Avx16) -> __mmask16 {
+            unsafe { _mm512_cmp_ps_mask::<_CMP_LT_OQ>(self.0, b.0) }
+        }
+
+        #[inline(always)]
+        fn gt(self, b: Avx16) -> __mmask16 {
+            unsafe { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(self.0, b.0) }
+        }
+
+        #[inline(always)]
+        fn ge(self, b: Avx16) -> __mmask16 {
+            unsafe { _mm512_cmp_ps_mask::<_CMP_GE_OQ>(self.0, b.0) }
+        }
+
+        #[inline(always)]
+        fn and(a: __mmask16, b: __mmask16) -> __mmask16 {
+            a & b
+        }
+
+        #[inline(always)]
+        fn or(a: __mmask16, b: __mmask16) -> __mmask16 {
+            a | b
+        }
+
+        #[inline(always)]
+        fn and_not(a: __mmask16, b: __mmask16) -> __mmask16 {
+            a & !b
+        }
+
+        #[inline(always)]
+        fn select(m: __mmask16, a: Avx16, b: Avx16) -> Avx16 {
+            // `mask_blend(k, x, y)` takes `y` where `k` is set.
+            Avx16(unsafe { _mm512_mask_blend_ps(m, b.0, a.0) })
+        }
+
+        #[inline(always)]
+        fn bits(m: __mmask16) -> u32 {
+            u32::from(m)
+        }
+
+        #[inline(always)]
+        fn mask(b: u32) -> __mmask16 {
+            b as __mmask16
+        }
+    }
 }
 
 #[cfg(test)]
@@ -305,8 +441,9 @@ mod tests {
     use super::*;
 
     /// The AVX2 form and the portable one agree bit for bit on every
-    /// operation, special values included (on a CPU without AVX2 the
-    /// test has nothing to compare and checks the portable form alone).
+    /// operation, special values included, at both halves of a row (on a
+    /// CPU without AVX2 the test has nothing to compare and checks the
+    /// portable form alone).
     #[test]
     #[cfg(target_arch = "x86_64")]
     fn avx2_and_arrays_agree() {
@@ -314,12 +451,40 @@ mod tests {
             return;
         }
         // SAFETY: the CPU has AVX2 (checked above).
-        unsafe { agree() }
+        unsafe { agree_avx2() }
+    }
+
+    /// The AVX-512 form agrees with the portable one on each half of a
+    /// row, bit for bit (where the CPU has AVX-512F).
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn avx512_and_arrays_agree() {
+        if !std::is_x86_feature_detected!("avx512f") {
+            return;
+        }
+        // SAFETY: the CPU has AVX-512F (checked above).
+        unsafe { agree_avx512() }
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn agree() {
+    unsafe fn agree_avx2() {
+        for (a, b, m) in cases() {
+            agree::<Avx8>(&a, &b, m, 0);
+            agree::<Avx8>(&a, &b, m, 8);
+        }
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f")]
+    unsafe fn agree_avx512() {
+        for (a, b, m) in cases() {
+            agree::<Avx16>(&a, &b, m, 0);
+        }
+    }
+
+    /// Rows of special and ordinary values, and lane masks.
+    fn cases() -> Vec<(Row, Row, u32)> {
         let vals = [
             0.0,
             -0.0,
@@ -333,55 +498,97 @@ mod tests {
             -7.25,
         ];
         let mut k = 0usize;
-        let next = |k: &mut usize| {
-            *k += 1;
-            vals[(*k * 7 + *k / 10) % vals.len()]
+        let mut next = || {
+            k += 1;
+            vals[(k * 7 + k / 10) % vals.len()]
         };
-        for _ in 0..200 {
-            let a: [f32; 8] = std::array::from_fn(|_| next(&mut k));
-            let b: [f32; 8] = std::array::from_fn(|_| next(&mut k));
-            let m = (k as u32).wrapping_mul(2654435761) >> 24;
-            let arr = |x: Arr8| {
-                let mut o = [0.0; 8];
-                x.store(&mut o);
-                o.map(f32::to_bits)
-            };
-            let avx = |x: Avx8| {
-                let mut o = [0.0; 8];
-                x.store(&mut o);
-                o.map(f32::to_bits)
-            };
-            let (pa, pb) = (Arr8::load(&a), Arr8::load(&b));
-            let (va, vb) = (Avx8::load(&a), Avx8::load(&b));
-            assert_eq!(arr(pa.add(pb)), avx(va.add(vb)));
-            assert_eq!(arr(pa.sub(pb)), avx(va.sub(vb)));
-            assert_eq!(arr(pa.mul(pb)), avx(va.mul(vb)));
-            assert_eq!(arr(pa.min(pb)), avx(va.min(vb)));
-            assert_eq!(arr(pa.max(pb)), avx(va.max(vb)));
-            assert_eq!(arr(pa.sqrt()), avx(va.sqrt()));
-            assert_eq!(Arr8::bits(pa.le(pb)), Avx8::bits(va.le(vb)));
-            assert_eq!(Arr8::bits(pa.lt(pb)), Avx8::bits(va.lt(vb)));
-            assert_eq!(Arr8::bits(pa.gt(pb)), Avx8::bits(va.gt(vb)));
-            assert_eq!(Arr8::bits(pa.ge(pb)), Avx8::bits(va.ge(vb)));
-            assert_eq!(Arr8::bits(Arr8::mask(m)), Avx8::bits(Avx8::mask(m)));
-            assert_eq!(Arr8::bits(Arr8::mask(m)), m);
-            let (ma, mb) = (pa.le(pb), Arr8::mask(m));
-            let (xa, xb) = (va.le(vb), Avx8::mask(m));
-            assert_eq!(Arr8::bits(Arr8::and(ma, mb)), Avx8::bits(Avx8::and(xa, xb)));
-            assert_eq!(Arr8::bits(Arr8::or(ma, mb)), Avx8::bits(Avx8::or(xa, xb)));
-            assert_eq!(
-                Arr8::bits(Arr8::and_not(ma, mb)),
-                Avx8::bits(Avx8::and_not(xa, xb))
-            );
-            assert_eq!(arr(Arr8::select(mb, pa, pb)), avx(Avx8::select(xb, va, vb)));
+        (0..200u32)
+            .map(|c| {
+                let a: Row = std::array::from_fn(|_| next());
+                let b: Row = std::array::from_fn(|_| next());
+                (a, b, c.wrapping_mul(2654435761) >> 12)
+            })
+            .collect()
+    }
+
+    /// Every operation of `V` on slots `at .. at + N` against [`Arr8`] on
+    /// the same slots, eight at a time.
+    #[inline(always)]
+    fn agree<V: Lanes>(a: &Row, b: &Row, m: u32, at: usize) {
+        let bits = |x: Row| x.map(f32::to_bits);
+        let v = |x: V| {
+            let mut o = [0.0; MAX_LANES];
+            x.store(&mut o);
+            bits(o)
+        };
+        // The portable form, half by half, into the same slots.
+        let p = |f: &dyn Fn(Arr8, Arr8, u32) -> Arr8| {
+            let mut o = [0.0; MAX_LANES];
+            for h in 0..V::N / 8 {
+                let mut half = [0.0; MAX_LANES];
+                let (x, y) = (Arr8::load(a, at + 8 * h), Arr8::load(b, at + 8 * h));
+                f(x, y, m >> (8 * h)).store(&mut half);
+                o[8 * h..8 * h + 8].copy_from_slice(&half[..8]);
+            }
+            bits(o)
+        };
+        let pm = |f: &dyn Fn(Arr8, Arr8, u32) -> u32| {
+            (0..V::N / 8).fold(0, |acc, h| {
+                let (x, y) = (Arr8::load(a, at + 8 * h), Arr8::load(b, at + 8 * h));
+                acc | f(x, y, m >> (8 * h)) << (8 * h)
+            })
+        };
+        let (x, y, k) = (V::load(a, at), V::load(b, at), V::mask(m));
+        let n = v(x);
+        assert_eq!(n[..V::N], bits(*a)[at..at + V::N]);
+        for (slot, want) in [
+            (v(x.add(y)), p(&|x, y, _| x.add(y))),
+            (v(x.sub(y)), p(&|x, y, _| x.sub(y))),
+            (v(x.mul(y)), p(&|x, y, _| x.mul(y))),
+            (v(x.min(y)), p(&|x, y, _| x.min(y))),
+            (v(x.max(y)), p(&|x, y, _| x.max(y))),
+            (v(x.sqrt()), p(&|x, _, _| x.sqrt())),
+            (
+                v(V::select(V::le(x, y), x, y)),
+                p(&|x, y, _| Arr8::select(x.le(y), x, y)),
+            ),
+            (
+                v(V::select(k, x, y)),
+                p(&|x, y, m| Arr8::select(Arr8::mask(m), x, y)),
+            ),
+        ] {
+            assert_eq!(slot[..V::N], want[..V::N]);
+        }
+        let full = (1u64 << V::N) as u32 - 1;
+        assert_eq!(V::bits(k), m & full);
+        for (got, want) in [
+            (V::bits(x.le(y)), pm(&|x, y, _| Arr8::bits(x.le(y)))),
+            (V::bits(x.lt(y)), pm(&|x, y, _| Arr8::bits(x.lt(y)))),
+            (V::bits(x.gt(y)), pm(&|x, y, _| Arr8::bits(x.gt(y)))),
+            (V::bits(x.ge(y)), pm(&|x, y, _| Arr8::bits(x.ge(y)))),
+            (
+                V::bits(V::and(x.le(y), k)),
+                pm(&|x, y, m| Arr8::bits(Arr8::and(x.le(y), Arr8::mask(m)))),
+            ),
+            (
+                V::bits(V::or(x.le(y), k)),
+                pm(&|x, y, m| Arr8::bits(Arr8::or(x.le(y), Arr8::mask(m)))),
+            ),
+            (
+                V::bits(V::and_not(x.le(y), k)),
+                pm(&|x, y, m| Arr8::bits(Arr8::and_not(x.le(y), Arr8::mask(m)))),
+            ),
+        ] {
+            assert_eq!(got, want);
         }
     }
 
     #[test]
     fn arrays_follow_the_sse_rules() {
-        let a = Arr8::load(&[f32::NAN, 1.0, 0.0, -0.0, 2.0, 2.0, f32::NAN, 1.0]);
-        let b = Arr8::load(&[1.0, f32::NAN, -0.0, 0.0, 3.0, 1.0, f32::NAN, 1.0]);
-        let mut o = [0.0; 8];
+        let row = |x: [f32; 8]| std::array::from_fn(|i| x.get(i).copied().unwrap_or(0.0));
+        let a = Arr8::load(&row([f32::NAN, 1.0, 0.0, -0.0, 2.0, 2.0, f32::NAN, 1.0]), 0);
+        let b = Arr8::load(&row([1.0, f32::NAN, -0.0, 0.0, 3.0, 1.0, f32::NAN, 1.0]), 0);
+        let mut o = [0.0; MAX_LANES];
         a.min(b).store(&mut o);
         // The second operand unless the first is strictly smaller.
         assert_eq!(o[0], 1.0);

@@ -29,26 +29,28 @@
 //! query reads one cell, so it sees every triangle within `d` of the point,
 //! and it stops reading where the bound, less the point's offset from the
 //! centre, exceeds the best distance found (widened by the seam slack).
-//! Points are located a group of up to eight of one cell at a time
-//! ([`PointGroup`], [`Querier::locate_group`]), one point a vector lane:
-//! each candidate is read once for the group, and the group stops where
-//! none of its points can take more (measured on the 20M-point statue:
-//! about 13 candidates a group, of a dense cell's 30; the exact distance
-//! is computed for about a third of them). A point's answer does not depend on
-//! the group it is in (see `locate_group_body`).
+//! Points are located a group of up to sixteen of one cell at a time
+//! ([`PointGroup`], [`Querier::locate_group`]), one point a vector lane
+//! (sixteen lanes with AVX-512, else eight at a time): each candidate is
+//! read once for the lanes, and they stop where none of their points can
+//! take more (measured on the 20M-point statue: about 13 candidates for
+//! eight lanes, 14 for sixteen, of a dense cell's 30; the exact distance
+//! is computed for about a third of them). A point's answer does not
+//! depend on the group it is in (see `locate_group_body`).
 //! Memory: `120 T` bytes of triangle records, `5` bytes per (cell,
 //! triangle) entry (a `u32` triangle and a `u8` bound; about 29 entries per
 //! occupied cell when `d = g` and edges are about `g`: some `330 T` bytes in
 //! all, measured), `16` bytes per hash slot (`2x` the occupied cells), and
-//! per querier 8.5 KiB of seam candidates (64 rows). Built on the calling thread;
-//! queries are read-only and run on any number of threads. The group
-//! kernel is compiled twice ([`super::lanes`]), for AVX2 (chosen at run
-//! time) and for plain arrays; both make the same single-precision
-//! operations in the same order, so they agree bit for bit.
+//! per querier 16.5 KiB of seam candidates (64 rows). Built on the calling
+//! thread; queries are read-only and run on any number of threads. The
+//! group kernel is compiled three times ([`super::lanes`]): for AVX-512
+//! and for AVX2 (chosen at run time, [`Kernel`]) and for plain arrays; all
+//! make the same single-precision operations in the same order, so they
+//! agree bit for bit.
 
 use glam::Vec3;
 
-use super::lanes::{self, Lanes};
+use super::lanes::{self, Lanes, Row, MAX_LANES};
 
 use crate::error::{Error, Result};
 
@@ -123,21 +125,23 @@ impl Targets {
     };
 }
 
-/// Up to [`LANES`] points of one grid cell, structure of arrays: what
-/// [`Querier::locate_group`] answers at once (see [`Locator::locate`]).
+/// Up to [`PointGroup::CAPACITY`] points of one grid cell, structure of
+/// arrays: what [`Querier::locate_group`] answers at once (see
+/// [`Locator::locate`]).
 #[derive(Debug, Clone, Default)]
 pub struct PointGroup {
-    p: [[f32; LANES]; 3],
+    p: [Row; 3],
     /// The points' normals, zero for those without one.
-    m: [[f32; LANES]; 3],
+    m: [Row; 3],
     /// Bit `i` set where point `i` has a normal (the facing test applies).
     check: u32,
     len: usize,
 }
 
 impl PointGroup {
-    /// Most points a group holds.
-    pub const CAPACITY: usize = LANES;
+    /// Most points a group holds: sixteen, the lanes of the AVX-512
+    /// kernel (the eight-lane kernels take a full group in two halves).
+    pub const CAPACITY: usize = MAX_LANES;
 
     pub fn clear(&mut self) {
         self.len = 0;
@@ -152,14 +156,14 @@ impl PointGroup {
     }
 
     pub fn is_full(&self) -> bool {
-        self.len == LANES
+        self.len == MAX_LANES
     }
 
     /// Adds a point; `false`, and nothing added, when the group is full.
     #[inline]
     pub fn push(&mut self, p: [f32; 3], normal: Option<[f32; 3]>) -> bool {
         let i = self.len;
-        if i >= LANES {
+        if i >= MAX_LANES {
             return false;
         }
         let m = normal.unwrap_or([0.0; 3]);
@@ -180,7 +184,7 @@ impl PointGroup {
     /// [`oct::decode`]: crate::format::oct::decode
     #[inline]
     pub fn set_encoded(&mut self, points: impl Iterator<Item = ([f32; 3], Option<[u16; 2]>)>) {
-        let mut codes = [[0u16; 2]; LANES];
+        let mut codes = [[0u16; 2]; MAX_LANES];
         (self.len, self.check) = (0, 0);
         for ((p, code), slot) in points.zip(&mut codes) {
             let i = self.len;
@@ -222,7 +226,7 @@ impl Querier<'_> {
     pub fn locate(&mut self, p: [f32; 3], normal: Option<[f32; 3]>) -> Result<Targets, Miss> {
         let mut group = PointGroup::default();
         group.push(p, normal);
-        let mut out = [Targets::EMPTY; LANES];
+        let mut out = [Targets::EMPTY; MAX_LANES];
         let key = self.locator.cell_key(p);
         let answer = self.locate_group(key, &group, &mut out)[0];
         answer.map(|()| out[0])
@@ -236,8 +240,8 @@ impl Querier<'_> {
         &mut self,
         key: u64,
         group: &PointGroup,
-        out: &mut [Targets; LANES],
-    ) -> [Result<(), Miss>; LANES] {
+        out: &mut [Targets; MAX_LANES],
+    ) -> [Result<(), Miss>; MAX_LANES] {
         let loc = self.locator;
         if self.key != key {
             self.key = key;
@@ -251,19 +255,21 @@ impl Querier<'_> {
             near,
             centre: self.centre,
         };
+        let mut answers = [Err(Miss::Far); MAX_LANES];
+        let s = &mut self.scratch;
+        let a = &mut answers;
         match loc.kernel {
             // SAFETY: `kernel` is `Avx512` only when the CPU reports AVX2,
             // AVX-512F and AVX-512VL, `Avx2` only when it reports AVX2 (see
             // `Kernel::detect`); the functions have no other requirement.
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx512 => unsafe {
-                locate_group_avx512(loc, &cell, group, &mut self.scratch, out)
-            },
+            Kernel::Avx512 => unsafe { locate_group_avx512(loc, &cell, group, s, out, a) },
             #[cfg(target_arch = "x86_64")]
-            Kernel::Avx2 => unsafe { locate_group_avx2(loc, &cell, group, &mut self.scratch, out) },
+            Kernel::Avx2 => unsafe { locate_group_avx2(loc, &cell, group, s, out, a) },
             // Plain arrays, for every CPU.
-            _ => locate_group_body::<lanes::Arr8>(loc, &cell, group, &mut self.scratch, out),
+            _ => locate_group_body::<lanes::Arr8>(loc, &cell, group, s, out, a),
         }
+        answers
     }
 }
 
@@ -298,18 +304,18 @@ pub struct Locator {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 enum Kernel {
-    /// Plain arrays, for every CPU.
+    /// Plain arrays, eight lanes, for every CPU.
     Plain,
-    /// AVX2 registers.
+    /// AVX2 registers, eight lanes.
     Avx2,
-    /// The same AVX2 code compiled with AVX-512F and VL enabled, which
-    /// gives the compiler 32 vector registers instead of 16 and mask
-    /// registers for the comparisons: 480 instructions instead of 680,
-    /// 47 stack accesses instead of 97 (objdump). Measured with
-    /// `examples/locate_throughput` (one thread, 6M points of the
-    /// 20M-point statue, alternating, on a Xeon with AVX-512): 132-147 ns
-    /// a point against 165-192 (3 of 3 pairs), then 135-154 against
-    /// 144-153 (3 of 4).
+    /// AVX-512 registers, sixteen lanes ([`lanes::Avx16`]), compiled with
+    /// AVX-512F and VL enabled (32 vector registers, mask registers for
+    /// the comparisons). A group of sixteen reads about as many
+    /// candidates as a group of eight (counted with
+    /// `examples/locate_throughput` on 6M points of the 20M-point statue:
+    /// 13.97 a group against 13.18), so it makes some 40% fewer candidate
+    /// tests, each as fast on a CPU with two 512-bit units (see
+    /// `docs/bench/`).
     Avx512,
 }
 
@@ -650,10 +656,10 @@ impl Locator {
                 rows: [SeamRow {
                     id: 0,
                     lanes: 0,
-                    d2: [0.0; LANES],
-                    u: [0.0; LANES],
-                    v: [0.0; LANES],
-                    h: [0.0; LANES],
+                    d2: [0.0; MAX_LANES],
+                    u: [0.0; MAX_LANES],
+                    v: [0.0; MAX_LANES],
+                    h: [0.0; MAX_LANES],
                 }; MAX_ROWS],
                 n_rows: 0,
             }),
@@ -678,9 +684,6 @@ impl Locator {
 /// a fraction of the reach.
 const SEAM_SLACK: f32 = 0.25;
 
-/// Points tested at once, one a vector lane (a group).
-const LANES: usize = 8;
-
 /// The cell a group is in: its candidates (triangle ids and lower bounds
 /// of their distances to the centre, nearest first) and its centre.
 struct Cell<'a> {
@@ -695,10 +698,10 @@ struct Cell<'a> {
 struct SeamRow {
     id: u32,
     lanes: u32,
-    d2: [f32; LANES],
-    u: [f32; LANES],
-    v: [f32; LANES],
-    h: [f32; LANES],
+    d2: Row,
+    u: Row,
+    v: Row,
+    h: Row,
 }
 
 /// The seam candidates of one group, in list order (see [`MAX_ROWS`]).
@@ -707,10 +710,10 @@ struct Scratch {
     n_rows: usize,
 }
 
-/// An x86-64 entry to [`locate_group_body`] over [`lanes::Avx8`], compiled
-/// with the target features given.
+/// An x86-64 entry to [`locate_group_body`] over the lanes given,
+/// compiled with the target features given.
 macro_rules! avx_kernel {
-    ($(#[$doc:meta])* $name:ident, $features:literal) => {
+    ($(#[$doc:meta])* $name:ident, $lanes:ty, $features:literal) => {
         $(#[$doc])*
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = $features)]
@@ -719,22 +722,25 @@ macro_rules! avx_kernel {
             cell: &Cell,
             g: &PointGroup,
             s: &mut Scratch,
-            out: &mut [Targets; LANES],
-        ) -> [Result<(), Miss>; LANES] {
-            locate_group_body::<lanes::Avx8>(loc, cell, g, s, out)
+            out: &mut [Targets; MAX_LANES],
+            answers: &mut [Result<(), Miss>; MAX_LANES],
+        ) {
+            locate_group_body::<$lanes>(loc, cell, g, s, out, answers)
         }
     };
 }
 
 avx_kernel!(
-    /// [`locate_group_body`] compiled for AVX2.
+    /// [`locate_group_body`] over eight AVX2 lanes.
     locate_group_avx2,
+    lanes::Avx8,
     "avx2"
 );
 avx_kernel!(
-    /// [`locate_group_body`] compiled with AVX-512F and VL besides AVX2
-    /// (see [`Kernel::Avx512`]).
+    /// [`locate_group_body`] over sixteen AVX-512 lanes (see
+    /// [`Kernel::Avx512`]).
     locate_group_avx512,
+    lanes::Avx16,
     "avx2,avx512f,avx512vl"
 );
 
@@ -754,18 +760,47 @@ avx_kernel!(
 /// quarter of the kernel's instructions: cachegrind, 2M points of the
 /// 20M-point statue, 165 against 124 a point; its time gain is within
 /// the noise of the VM it was measured on.)
+///
+/// A group holds up to [`PointGroup::CAPACITY`] points; a kernel of fewer
+/// lanes takes them `V::N` at a time (the same answers: a point's does not
+/// depend on the others of its group, see below).
 #[inline(always)]
 fn locate_group_body<V: Lanes>(
     loc: &Locator,
     cell: &Cell,
     g: &PointGroup,
     s: &mut Scratch,
-    out: &mut [Targets; LANES],
-) -> [Result<(), Miss>; LANES] {
+    out: &mut [Targets; MAX_LANES],
+    answers: &mut [Result<(), Miss>; MAX_LANES],
+) {
+    for at in (0..g.len.min(MAX_LANES)).step_by(V::N) {
+        locate_lanes::<V>(loc, cell, g, at, s, out, answers);
+    }
+}
+
+/// [`locate_group_body`] for the points `at .. at + V::N` of `g`.
+#[inline(always)]
+fn locate_lanes<V: Lanes>(
+    loc: &Locator,
+    cell: &Cell,
+    g: &PointGroup,
+    at: usize,
+    s: &mut Scratch,
+    out: &mut [Targets; MAX_LANES],
+    answers: &mut [Result<(), Miss>; MAX_LANES],
+) {
     let max_d2 = loc.max_dist2;
     let slack = max_d2 * SEAM_SLACK * SEAM_SLACK;
-    let (px, py, pz) = (V::load(&g.p[0]), V::load(&g.p[1]), V::load(&g.p[2]));
-    let (mx, my, mz) = (V::load(&g.m[0]), V::load(&g.m[1]), V::load(&g.m[2]));
+    let (px, py, pz) = (
+        V::load(&g.p[0], at),
+        V::load(&g.p[1], at),
+        V::load(&g.p[2], at),
+    );
+    let (mx, my, mz) = (
+        V::load(&g.m[0], at),
+        V::load(&g.m[1], at),
+        V::load(&g.m[2], at),
+    );
     let c = cell.centre;
     let (dx, dy, dz) = (
         px.sub(V::splat(c.x)),
@@ -773,8 +808,11 @@ fn locate_group_body<V: Lanes>(
         pz.sub(V::splat(c.z)),
     );
     let offset = dx.mul(dx).add(dy.mul(dy)).add(dz.mul(dz)).sqrt();
-    let used = V::mask((1u32 << g.len.min(LANES)) - 1);
-    let unchecked = V::mask(!g.check & 0xff);
+    // The lanes this call takes, and those among them without a normal.
+    let n = g.len.saturating_sub(at).min(V::N);
+    let (used_bits, check) = ((1u32 << n) - 1, g.check >> at);
+    let used = V::mask(used_bits);
+    let unchecked = V::mask(!check & used_bits);
     let (zero, one) = (V::splat(0.0), V::splat(1.0));
     let (max_d2v, slack_v) = (V::splat(max_d2), V::splat(slack));
     // The nearest so far, per lane: squared distance (the reach until one
@@ -869,7 +907,7 @@ fn locate_group_body<V: Lanes>(
             }
         }
     }
-    let mut lane = [[0.0f32; LANES]; 5];
+    let mut lane = [[0.0f32; MAX_LANES]; 5];
     best.store(&mut lane[0]);
     best_id.store(&mut lane[1]);
     best_u.store(&mut lane[2]);
@@ -882,18 +920,18 @@ fn locate_group_body<V: Lanes>(
     // about as near. A layer stacked within the reach (a fold facing the
     // same way) is farther by its separation.
     let reach = best.add(slack_v);
-    let mut seam_count = [0usize; LANES];
+    let mut seam_count = [0usize; MAX_LANES];
     for row in s.rows.get(..s.n_rows).unwrap_or_default() {
         // Not the lane's own triangle: the ids compared as the bits of
         // floats (an id is far below the NaNs' bits, and `+0` is id 0).
         let id = V::splat(f32::from_bits(row.id));
         let own = V::and(id.le(best_id), id.ge(best_id));
-        let near = V::and_not(V::load(&row.d2).le(reach), own);
+        let near = V::and_not(V::load(&row.d2, 0).le(reach), own);
         let mut take = row.lanes & found & V::bits(near);
         while take != 0 {
             let i = take.trailing_zeros() as usize;
             take &= take - 1;
-            let (Some(t), Some(n)) = (out.get_mut(i), seam_count.get_mut(i)) else {
+            let (Some(t), Some(n)) = (out.get_mut(at + i), seam_count.get_mut(i)) else {
                 continue;
             };
             if *n < MAX_SEAMS {
@@ -908,12 +946,16 @@ fn locate_group_body<V: Lanes>(
             }
         }
     }
-    let mut answers = [Err(Miss::Far); LANES];
-    for i in 0..g.len.min(LANES) {
+    for i in 0..n {
+        let Some(answer) = answers.get_mut(at + i) else {
+            continue;
+        };
         if (found >> i) & 1 == 0 {
-            if (near_any >> i) & 1 != 0 && g.check & (1 << i) != 0 {
-                answers[i] = Err(Miss::Facing);
-            }
+            *answer = Err(if (near_any >> i) & 1 != 0 && check & (1 << i) != 0 {
+                Miss::Facing
+            } else {
+                Miss::Far
+            });
             continue;
         }
         let own = Location {
@@ -923,12 +965,12 @@ fn locate_group_body<V: Lanes>(
             v: lane[3][i],
             height: lane[4][i],
         };
-        let t = &mut out[i];
-        t.own = own;
-        t.seam_count = seam_count[i];
-        answers[i] = Ok(());
+        if let Some(t) = out.get_mut(at + i) {
+            t.own = own;
+            t.seam_count = seam_count[i];
+        }
+        *answer = Ok(());
     }
-    answers
 }
 
 /// The exact squared distance from the points `v0 + d` to triangle `t`,
@@ -1314,7 +1356,7 @@ mod tests {
         }
         assert!(done.len() > 100, "the points span many cells");
         // Walked in cell order a group at a time (as pass 2 does; the
-        // groups are cut at cell changes and at eight points), each point
+        // groups are cut at cell changes and at sixteen points), each point
         // gets exactly its single-point answer, whatever the other lanes.
         let mut q = l.querier();
         let mut group = PointGroup::default();
@@ -1479,13 +1521,31 @@ mod tests {
                 let (x, y) = (rnd() * 1.1 - 0.05, rnd() * 1.1 - 0.05);
                 let q = [x, y, h(x, y) + (rnd() - 0.5) * cell];
                 let normal = Some([rnd() - 0.5, rnd() - 0.5, 1.0]);
-                // Whole groups too: the point eight times, half of them
-                // without the normal.
-                group.clear();
-                for i in 0..PointGroup::CAPACITY {
-                    group.push(q, normal.filter(|_| i % 2 == 0));
-                }
+                // Whole groups too: the point and others of its cell,
+                // every third without a normal (a full group, or one of
+                // a random size).
                 let key = fast.cell_key(q);
+                group.clear();
+                group.push(q, normal);
+                let size = if rnd() < 0.5 {
+                    PointGroup::CAPACITY
+                } else {
+                    1 + (rnd() * PointGroup::CAPACITY as f32) as usize
+                };
+                for i in 1..size.min(PointGroup::CAPACITY) * 4 {
+                    if group.len() >= size {
+                        break;
+                    }
+                    let j = [
+                        q[0] + (rnd() - 0.5) * cell,
+                        q[1] + (rnd() - 0.5) * cell,
+                        q[2],
+                    ];
+                    let n = Some([rnd() - 0.5, rnd() - 0.5, 1.0]).filter(|_| i % 3 != 0);
+                    if fast.cell_key(j) == key {
+                        group.push(j, n);
+                    }
+                }
                 let ga = qf.locate_group(key, &group, &mut out_f);
                 let gb = qp.locate_group(key, &group, &mut out_p);
                 assert_eq!(ga, gb, "{kernel:?}");
