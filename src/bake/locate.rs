@@ -311,11 +311,14 @@ enum Kernel {
     /// AVX-512 registers, sixteen lanes ([`lanes::Avx16`]), compiled with
     /// AVX-512F and VL enabled (32 vector registers, mask registers for
     /// the comparisons). A group of sixteen reads about as many
-    /// candidates as a group of eight (counted with
-    /// `examples/locate_throughput` on 6M points of the 20M-point statue:
-    /// 13.97 a group against 13.18), so it makes some 40% fewer candidate
-    /// tests, each as fast on a CPU with two 512-bit units (see
-    /// `docs/bench/`).
+    /// candidates as a group of eight (counted on 6M points of the
+    /// 20M-point statue with a counting build of
+    /// `examples/locate_throughput`: 13.97 a group against 13.18), so it
+    /// makes some 40% fewer candidate tests. Measured with that example
+    /// (one thread, alternating with the eight-lane AVX-512 build, two
+    /// sets of 8): medians 135 against 148 ns a point (faster in 5 of 8
+    /// pairs), then 162 against 207 (8 of 8); see
+    /// `docs/bench/bake-2026-12-14-vm.md`.
     Avx512,
 }
 
