@@ -215,8 +215,8 @@ mod avx {
 
     // SAFETY (every block below): the intrinsics need AVX or AVX2, which
     // the calling kernel enables and the CPU was checked for (see the
-    // module documentation); loads and stores touch exactly the 32 bytes
-    // of a `[f32; 8]` reference.
+    // module documentation); loads and stores touch 32 bytes of a `Row`,
+    // from an offset of at most 8 of its 16 `f32`s.
     impl Lanes for Avx8 {
         const N: usize = 8;
         type Mask = __m256;
