@@ -465,15 +465,8 @@ fn bucket_triangles(triangles: usize, router_bytes: u64) -> usize {
     let per = (triangles as u64 * bucket_bytes).div_ceil(router_bytes.max(1));
     BUCKET_TRIANGLES.max(usize::try_from(per).unwrap_or(usize::MAX))
 }
-/// Full buckets gathered per thread before they are located. Each group
-/// ends in a wait for its slowest task and the application of the splats
-/// its tasks handed over, which a group of more buckets shares out over
-/// more points and more splats a tile. Measured on the 200M-point statue
-/// (`tools/bench-pass2-ab.sh`, alternating, 2 rounds a set): 16 against 4,
-/// pass 2 22.6 against 26.5 s, 23.3 against 27.9, then 27.0 against
-/// 28.0; 16 against 8, 23.5 against 24.6; 32 took 24.3 and 7 MiB more
-/// peak memory. Memory: a ready buffer is 16 bytes x 16384 points.
-const READY_PER_THREAD: usize = 16;
+/// Full buckets gathered per thread before they are located.
+const READY_PER_THREAD: usize = 4;
 /// Remainder buckets located at a time after the pass: each group ends in
 /// a wait for its slowest task and the shards' application, so not too
 /// few (at 20M points nearly every bucket is a remainder; with 64 rather
