@@ -133,7 +133,7 @@ impl Routes {
             prefix,
             per_bucket: per,
             triangles: keys.len(),
-            avx2: crate::simplify::bvh::avx2_available(),
+            avx2: crate::simplify::bvh::avx2_available() && bmi2_available(),
         }
     }
 
@@ -153,20 +153,34 @@ impl Routes {
     /// The bucket of a point at `p`.
     #[inline]
     pub fn bucket_of(&self, p: [f32; 3]) -> u32 {
-        let [x, y, z] = grid_steps(Vec3::from(p), self.lo, self.scale);
-        // The key's top `PREFIX_BITS` (x's bits 20..15, y's and z's 20..16)
-        // first: where no bound shares them, they decide the bucket.
-        let at = (morton3(x >> 16, y >> 16, z >> 16) << 1 | u64::from(x >> 15 & 1)) as usize;
+        self.bucket_of_key(morton_key(Vec3::from(p), self.lo, self.scale))
+    }
+
+    /// The bucket of Morton key `key`: the number of bounds at or below
+    /// it. Its top [`PREFIX_BITS`] first: where no bound shares them, they
+    /// decide the bucket; otherwise the few bounds that share them are
+    /// counted without branches (at 20M points, the binary search over
+    /// them took a tenth of the routing's samples), or searched where
+    /// there are many.
+    #[inline(always)]
+    fn bucket_of_key(&self, key: u64) -> u32 {
+        let at = (key >> PREFIX_SHIFT) as usize;
         let (Some(&from), Some(&to)) = (self.prefix.get(at), self.prefix.get(at + 1)) else {
             return 0;
         };
         if from == to {
             return from;
         }
-        let key = morton3(x, y, z);
-        let (from, to) = (from as usize, to as usize);
-        let within = self.bounds.get(from..to).unwrap_or_default();
-        (from + within.partition_point(|&k| k <= key)) as u32
+        let within = self
+            .bounds
+            .get(from as usize..to as usize)
+            .unwrap_or_default();
+        let below = if within.len() <= SHORT_RUN {
+            within.iter().map(|&k| u32::from(k <= key)).sum::<u32>()
+        } else {
+            within.partition_point(|&k| k <= key) as u32
+        };
+        from + below
     }
 
     /// The points of `batch`, relative to `origin`, grouped by bucket (a
@@ -192,7 +206,7 @@ impl Routes {
             ];
             points.push(Pending::new(p, has_normal.then(|| batch.normals[i])));
         }
-        self.group(points, batch.len() as u64, without_normal)
+        self.group::<false>(points, batch.len() as u64, without_normal)
     }
 
     /// [`Routes::route`] of a span of fixed-size binary records, decoded
@@ -207,10 +221,11 @@ impl Routes {
     ) -> Option<Routed> {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
-            // SAFETY: `avx2` is set only where the CPU has AVX2 and FMA.
+            // SAFETY: `avx2` is set only where the CPU has AVX2, FMA and
+            // BMI2.
             return unsafe { self.route_fixed_avx2(span, origin, need_normal) };
         }
-        self.route_fixed_body(span, origin, need_normal)
+        self.route_fixed_body::<false>(span, origin, need_normal)
     }
 
     /// [`Routes::route_fixed`] compiled for AVX2: the decoder's column
@@ -219,18 +234,18 @@ impl Routes {
     /// no fused multiply-adds of its own, so the points are the same bits
     /// (test `columns_route_as_the_parsed_batch` runs both copies).
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
+    #[target_feature(enable = "avx2,fma,bmi2")]
     unsafe fn route_fixed_avx2(
         &self,
         span: &FixedPoints,
         origin: [f64; 3],
         need_normal: bool,
     ) -> Option<Routed> {
-        self.route_fixed_body(span, origin, need_normal)
+        self.route_fixed_body::<true>(span, origin, need_normal)
     }
 
     #[inline(always)]
-    fn route_fixed_body(
+    fn route_fixed_body<const BMI2: bool>(
         &self,
         span: &FixedPoints,
         origin: [f64; 3],
@@ -268,16 +283,37 @@ impl Routes {
             },
         );
         match decoded {
-            Ok(true) => Some(self.group(points, seen, without_normal)),
+            Ok(true) => Some(self.group::<BMI2>(points, seen, without_normal)),
             Ok(false) => None,
             Err(never) => match never {},
         }
     }
 
     /// `points` grouped by bucket: a counting sort, stable within a bucket.
+    /// `BMI2`: the keys by `pdep` (only where the CPU has BMI2).
     #[inline(always)]
-    fn group(&self, points: Vec<Pending>, seen: u64, without_normal: u64) -> Routed {
-        let of: Vec<u32> = points.iter().map(|pt| self.bucket_of(pt.p)).collect();
+    fn group<const BMI2: bool>(
+        &self,
+        points: Vec<Pending>,
+        seen: u64,
+        without_normal: u64,
+    ) -> Routed {
+        // A loop, not an iterator's closure: closures are not inlined into
+        // the AVX2 copy reliably, and `pdep` is inlined only there.
+        let mut of: Vec<u32> = Vec::with_capacity(points.len());
+        for pt in &points {
+            let [x, y, z] = grid_steps(Vec3::from(pt.p), self.lo, self.scale);
+            #[cfg(target_arch = "x86_64")]
+            let key = if BMI2 {
+                // SAFETY: `BMI2` is set only where the CPU has it.
+                unsafe { morton3_bmi2(x, y, z) }
+            } else {
+                morton3(x, y, z)
+            };
+            #[cfg(not(target_arch = "x86_64"))]
+            let key = morton3(x, y, z);
+            of.push(self.bucket_of_key(key));
+        }
         let mut count = vec![0u32; self.buckets()];
         for &b in &of {
             if let Some(c) = count.get_mut(b as usize) {
@@ -426,6 +462,9 @@ impl Buckets {
     }
 }
 
+/// Bounds sharing a prefix that [`Routes::bucket_of_key`] counts rather
+/// than searches.
+const SHORT_RUN: usize = 8;
 /// Bits of a key's prefix table (256 KiB of `u32`).
 const PREFIX_BITS: u32 = 16;
 /// Morton keys have 63 bits.
@@ -445,6 +484,32 @@ fn grid_steps(p: Vec3, lo: Vec3, scale: f32) -> [u32; 3] {
     let q = ((p - lo) * scale).clamp(Vec3::ZERO, Vec3::splat(((1u32 << 21) - 1) as f32));
     let q = if q.is_finite() { q } else { Vec3::ZERO };
     [q.x as u32, q.y as u32, q.z as u32]
+}
+
+/// Whether the CPU has BMI2 (`pdep`).
+fn bmi2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("bmi2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`morton3`] by one `pdep` an axis (3 instructions against some 30).
+///
+/// # Safety
+/// The CPU must have BMI2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "bmi2")]
+#[inline]
+unsafe fn morton3_bmi2(x: u32, y: u32, z: u32) -> u64 {
+    use std::arch::x86_64::_pdep_u64;
+    // Every third bit from bit 0: z's places; y's and x's one and two up.
+    const Z: u64 = 0x1249_2492_4924_9249;
+    _pdep_u64(u64::from(x), Z << 2) | _pdep_u64(u64::from(y), Z << 1) | _pdep_u64(u64::from(z), Z)
 }
 
 /// Interleaves the low 21 bits of three coordinates (x highest).
@@ -472,6 +537,30 @@ mod tests {
         assert_eq!(morton3(0, 0, 1), 1);
         assert_eq!(morton3(3, 0, 0), 0b100100);
         assert_eq!(morton3(0x1f_ffff, 0x1f_ffff, 0x1f_ffff), (1u64 << 63) - 1);
+    }
+
+    /// The `pdep` keys are the shifted ones, bit for bit.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn bmi2_keys_are_the_shifted_keys() {
+        if !bmi2_available() {
+            eprintln!("no BMI2 on this CPU: nothing to compare");
+            return;
+        }
+        let mut next = crate::bake::lcg(11);
+        let edge = [0, 1, 0x10_0000, 0x1f_fffe, 0x1f_ffff];
+        let mut cases: Vec<[u32; 3]> = (0..100_000)
+            .map(|_| [0; 3].map(|_| (next() * 2_097_152.0) as u32 & 0x1f_ffff))
+            .collect();
+        cases.extend(
+            edge.iter()
+                .flat_map(|&a| edge.iter().map(move |&b| [a, b, a ^ b])),
+        );
+        for [x, y, z] in cases {
+            // SAFETY: BMI2 was detected above.
+            let fast = unsafe { morton3_bmi2(x, y, z) };
+            assert_eq!(fast, morton3(x, y, z), "{x} {y} {z}");
+        }
     }
 
     fn batch(xs: &[f32]) -> PointBatch {
