@@ -228,15 +228,17 @@ pub fn bake(
         &order.keys,
         bucket_triangles(mesh.triangles.len(), router_bytes(layout.bytes())),
     );
-    // Seven eighths of the points a bucket holds on average, from the
+    // A quarter more than the points a bucket holds on average, from the
     // declared counts (none when a count is unknown, as for text scans),
-    // so that most of their pages are written beside the locator too. No
-    // more: the buckets then take less than the points take anyway (at
-    // 20M points they all wait in buckets until the stream ends).
+    // so that their pages are written beside the locator too: buckets
+    // differ, and with seven eighths of the mean, the pages of the
+    // fuller ones, first written while the points were appended, took
+    // 4% of pass 2's samples at 20M (`clear_page_erms`). At most the
+    // capacity, within the buckets' bound (see `router_bytes`).
     let declared: Option<u64> = sources.iter().map(|s| s.info().declared_points).sum();
     let expect = declared.map_or(0, |n| {
         let per = n.div_ceil(routes.buckets().max(1) as u64);
-        usize::try_from(per - per / 8).unwrap_or(usize::MAX)
+        usize::try_from(per + per / 4).unwrap_or(usize::MAX)
     });
     let mut buckets = Buckets::reserved(routes.buckets(), BUCKET_POINTS);
     let (locator, tiles) = rayon::join(
