@@ -69,7 +69,10 @@ impl Params {
             memory_budget: 2 << 30,
             max_distance_cells: 1.0,
             page_texels: 1 << 18,
-            pipeline: crate::pipeline::Config::default(),
+            pipeline: crate::pipeline::Config {
+                chunk_bytes: PASS2_CHUNK_BYTES,
+                ..crate::pipeline::Config::default()
+            },
             channel: None,
             stitch: true,
         }
@@ -467,6 +470,16 @@ fn bucket_triangles(triangles: usize, router_bytes: u64) -> usize {
     let per = (triangles as u64 * bucket_bytes).div_ceil(router_bytes.max(1));
     BUCKET_TRIANGLES.max(usize::try_from(per).unwrap_or(usize::MAX))
 }
+/// Pass 2's spans: smaller than the pipeline's 4 MiB (whose sizing is
+/// pass 1's), since here each span's routed points (16 bytes for each
+/// 24-byte record) are sorted by bucket and then copied into the buckets
+/// on the consumer's thread, both while the buffers are still in cache,
+/// and the smaller tasks fill the pool's gaps between located groups.
+/// Measured on the 200M-point statue, two rounds each (`--chunk-mib`):
+/// 15.5-15.8 s with 1 MiB, 16.2-16.7 with 2, 16.1-16.9 with 512 KiB,
+/// 17.4 with 4; the pool busy 1.90 cores of 2 against 1.83. At 20M
+/// points, all within noise of each other (1.58-1.74 s).
+const PASS2_CHUNK_BYTES: usize = 1 << 20;
 /// Full buckets gathered per thread before they are located.
 const READY_PER_THREAD: usize = 4;
 /// Remainder buckets located at a time after the pass: each group ends in

@@ -280,7 +280,7 @@ fn bake_params(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<bake::Para
         );
     }
     let mut p = bake::Params::new(tiles);
-    p.pipeline = tuning.config();
+    p.pipeline = tuning.over(p.pipeline);
     p.memory_budget = a.memory_budget;
     p.max_distance_cells = a.max_distance;
     p.stitch = !a.no_stitch;

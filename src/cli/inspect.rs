@@ -30,9 +30,10 @@ pub struct Args {
 /// Pipeline knobs shared by the streaming subcommands.
 #[derive(clap::Args, Debug, Clone)]
 pub struct PipelineArgs {
-    /// Size of one parallel work unit, in MiB.
-    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u64).range(1..=1024))]
-    pub chunk_mib: u64,
+    /// Size of one parallel work unit, in MiB (default 4; for the bake's
+    /// pass 2, 1: see docs/bake.md).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..=1024))]
+    pub chunk_mib: Option<u64>,
     /// Work units in flight at most (memory bound: see `ivga::pipeline`);
     /// default 2 x threads + 2.
     #[arg(long, value_parser = clap::value_parser!(u64).range(1..=4096))]
@@ -40,11 +41,17 @@ pub struct PipelineArgs {
 }
 
 impl PipelineArgs {
+    /// The pipeline's defaults with the values given on the command line.
     pub fn config(&self) -> pipeline::Config {
-        let mut cfg = pipeline::Config {
-            chunk_bytes: (self.chunk_mib << 20) as usize,
-            ..pipeline::Config::default()
-        };
+        self.over(pipeline::Config::default())
+    }
+
+    /// `base` with the values given on the command line.
+    pub fn over(&self, base: pipeline::Config) -> pipeline::Config {
+        let mut cfg = base;
+        if let Some(mib) = self.chunk_mib {
+            cfg.chunk_bytes = (mib << 20) as usize;
+        }
         if let Some(w) = self.window {
             cfg.window = w as usize;
         }
