@@ -253,3 +253,34 @@ fn print_stats(s: &ScanStats, pad: &str) {
         );
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Only the values given replace a command's own defaults (the bake's
+    /// 1 MiB spans stay unless `--chunk-mib` is given).
+    #[test]
+    fn pipeline_args_override_only_what_is_given() {
+        let base = pipeline::Config {
+            chunk_bytes: 1 << 20,
+            window: 7,
+        };
+        let none = PipelineArgs {
+            chunk_mib: None,
+            window: None,
+        };
+        let cfg = none.over(base.clone());
+        assert_eq!((cfg.chunk_bytes, cfg.window), (1 << 20, 7));
+        let given = PipelineArgs {
+            chunk_mib: Some(8),
+            window: Some(3),
+        };
+        let cfg = given.over(base);
+        assert_eq!((cfg.chunk_bytes, cfg.window), (8 << 20, 3));
+        assert_eq!(
+            none.config().chunk_bytes,
+            pipeline::Config::default().chunk_bytes
+        );
+    }
+}

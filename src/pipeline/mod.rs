@@ -26,7 +26,9 @@
 //! Why 4 MiB: measured on a 2-core VM (docs/bench/), 2-4 MiB spans read a
 //! binary PLY fastest; 8 MiB and more spend the difference in page faults
 //! of freshly allocated batch vectors and in cache misses, 1 MiB in
-//! per-span overhead.
+//! per-span overhead. The bake's pass 2, whose sink copies each span's
+//! routed points again, streams 1 MiB spans (`bake::build`'s
+//! `PASS2_CHUNK_BYTES`).
 //!
 //! [`run_with`] takes the caller's parse step instead of
 //! [`ScanSource::parse`] (pass 1 of `ivga simplify` decodes binary records
