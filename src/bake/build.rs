@@ -236,7 +236,7 @@ pub fn bake(
     // so that their pages are written beside the locator too: buckets
     // differ, and with seven eighths of the mean, the pages of the
     // fuller ones, first written while the points were appended, took
-    // 4% of pass 2's samples at 20M (`clear_page_erms`). At most the
+    // 3% of pass 2's samples at 20M (`clear_page_erms`). At most the
     // capacity, within the buckets' bound (see `router_bytes`).
     let declared: Option<u64> = sources.iter().map(|s| s.info().declared_points).sum();
     let expect = declared.map_or(0, |n| {

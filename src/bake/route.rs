@@ -91,7 +91,8 @@ pub struct Routes {
     prefix: Vec<u32>,
     per_bucket: usize,
     triangles: usize,
-    /// [`Routes::route_fixed`] takes its AVX2 copy.
+    /// [`Routes::route_fixed`] takes its AVX2 copy (the CPU has AVX2, FMA
+    /// and BMI2).
     avx2: bool,
 }
 
@@ -153,7 +154,20 @@ impl Routes {
     /// The bucket of a point at `p`.
     #[inline]
     pub fn bucket_of(&self, p: [f32; 3]) -> u32 {
-        self.bucket_of_key(morton_key(Vec3::from(p), self.lo, self.scale))
+        self.bucket_of_key(self.key_of::<false>(p))
+    }
+
+    /// The Morton key of a point at `p` ([`morton_key`]); `BMI2`: by
+    /// `pdep`, only where the CPU has BMI2 (the same bits).
+    #[inline(always)]
+    fn key_of<const BMI2: bool>(&self, p: [f32; 3]) -> u64 {
+        let [x, y, z] = grid_steps(Vec3::from(p), self.lo, self.scale);
+        #[cfg(target_arch = "x86_64")]
+        if BMI2 {
+            // SAFETY: `BMI2` is set only where the CPU has it.
+            return unsafe { morton3_bmi2(x, y, z) };
+        }
+        morton3(x, y, z)
     }
 
     /// The bucket of Morton key `key`: the number of bounds at or below
@@ -302,17 +316,7 @@ impl Routes {
         // the AVX2 copy reliably, and `pdep` is inlined only there.
         let mut of: Vec<u32> = Vec::with_capacity(points.len());
         for pt in &points {
-            let [x, y, z] = grid_steps(Vec3::from(pt.p), self.lo, self.scale);
-            #[cfg(target_arch = "x86_64")]
-            let key = if BMI2 {
-                // SAFETY: `BMI2` is set only where the CPU has it.
-                unsafe { morton3_bmi2(x, y, z) }
-            } else {
-                morton3(x, y, z)
-            };
-            #[cfg(not(target_arch = "x86_64"))]
-            let key = morton3(x, y, z);
-            of.push(self.bucket_of_key(key));
+            of.push(self.bucket_of_key(self.key_of::<BMI2>(pt.p)));
         }
         let mut count = vec![0u32; self.buckets()];
         for &b in &of {
