@@ -92,8 +92,8 @@ impl TileRange<'_> {
 
     /// Applies the splats of `splats` that fall in this range's tiles (the
     /// others are skipped), tile by tile: a stable sort by triangle
-    /// (`sorted_by_tile`), then each tile's splats while the
-    /// next tile's texels are fetched. Each texel sums its splats in the order of `splats`, as
+    /// (`sorted_by_tile`), then each tile's splats, with the texels of the
+    /// tiles after it fetched as they go. Each texel sums its splats in the order of `splats`, as
     /// [`TileRange::apply_one`] over `splats` in order would, so the sums
     /// have the same bits. Memory: a copy of `splats` (and 4 bytes a
     /// triangle of the range when they outnumber the triangles).
@@ -105,20 +105,33 @@ impl TileRange<'_> {
             let start = layout.offset.get(tri as usize)?.checked_sub(base)? as usize;
             Some((start..start + r * r, r))
         };
-        let mut runs = sorted.chunk_by(|a, b| a.tri == b.tri).peekable();
-        while let Some(run) = runs.next() {
-            // The next tile's texels, a cache line (four texels) at a time.
-            if let Some((next, _)) = runs.peek().and_then(|n| tile(n[0].tri)) {
-                for texel in self.texels.get(next).unwrap_or_default().iter().step_by(4) {
-                    super::prefetch(texel);
-                }
-            }
+        // The tiles are applied in the order of their texels (a range's
+        // triangles' tiles are contiguous, in triangle order), so the
+        // texels ahead are fetched as a stream: a few cache lines each
+        // splat, up to `PREFETCH_TEXELS` past the tile being applied.
+        let len = self.texels.len();
+        let mut fetched = 0usize;
+        for run in sorted.chunk_by(|a, b| a.tri == b.tri) {
             let Some((texels, r)) = tile(run[0].tri) else {
                 continue;
             };
-            if let Some(tile) = self.texels.get_mut(texels) {
-                for sp in run {
-                    splat_into(tile, r, sp);
+            let end = texels.end.min(len);
+            let ahead = end.saturating_add(PREFETCH_TEXELS).min(len);
+            fetched = fetched.max(end);
+            let (head, rest) = self.texels.split_at_mut(end);
+            let Some(tile) = head.get_mut(texels.start..) else {
+                continue;
+            };
+            for sp in run {
+                splat_into(tile, r, sp);
+                for _ in 0..PREFETCH_LINES {
+                    if fetched >= ahead {
+                        break;
+                    }
+                    if let Some(texel) = rest.get(fetched - end) {
+                        super::prefetch(texel);
+                    }
+                    fetched += 4;
                 }
             }
         }
@@ -738,56 +751,53 @@ fn footprint(r: usize, sp: &Splat) -> Option<(i64, i64, f32, f32)> {
     Some((x0 as i64, y0 as i64, x - x0, y - y0))
 }
 
-/// Bilinear splat of `sp` into an `r x r` tile.
-#[inline]
+/// How far past the tile being splatted [`TileRange::apply_by_tile`]
+/// fetches texels ahead (16 KiB, three to four tiles of the default
+/// bake), and how many cache lines (of four texels) each splat. Fetching
+/// the whole next tile when a tile starts, as before, stalled on the
+/// fetches in flight (a quarter of the function's samples on one
+/// prefetch); spread over the splats: 25.6-26.3 against 29.5 ns a splat
+/// (`examples/apply_throughput`, 2 threads, 2026-12-14). Alternatives
+/// measured there: 1 line a splat 28.0, 3 lines 28.8, 2048 texels ahead
+/// 26.0, none 37.7 (each with a knob's cost, 23.x for 1024 and 2).
+const PREFETCH_TEXELS: usize = 1024;
+const PREFETCH_LINES: usize = 2;
+
+/// Bilinear splat of `sp` into an `r x r` tile: the four texels around
+/// it, those outside the tile with a zero weight on the nearest inside
+/// (no branch on where the splat falls: at the tile's sides, a tenth of
+/// the splats, the branches of a clipped path cost a third of applying
+/// them all, `examples/apply_throughput`). The sums are those of the four
+/// positive weights alone: adding a zero leaves a sum as it was, but a
+/// `-0.0` that a positive zero makes `+0.0` (the same normal once encoded).
+#[inline(always)]
 fn splat_into(tile: &mut [[f32; 4]], r: usize, sp: &Splat) {
     let Some((x0, y0, fx, fy)) = footprint(r, sp) else {
         return;
     };
+    let ri = r as i64;
+    // Wholly outside: no texel within one texel of the splat.
+    if x0 < -1 || y0 < -1 || x0 >= ri || y0 >= ri {
+        return;
+    }
     // The weight is the fourth component (`w * 1.0` is `w`), so that a
     // texel's update is one vector multiply and one add (glam's `Vec4` is
     // an SSE register; a multiply then an add, not fused, as the scalar
     // sums were).
     let value = glam::Vec4::new(sp.value[0], sp.value[1], sp.value[2], 1.0);
-    let ri = r as i64;
-    // Most splats: all four texels inside the tile, updated without a
-    // branch. The same sums as `splat_clipped`: a weight it skips as zero
-    // (`fx` or `fy` exactly 0) adds a zero here, which leaves every sum as
-    // it was but a `-0.0` that a positive zero makes `+0.0` (the same
-    // normal once encoded).
-    if x0 >= 0 && y0 >= 0 && x0 + 1 < ri && y0 + 1 < ri {
-        let i = y0 as usize * r + x0 as usize;
-        let (gx, gy) = (1.0 - fx, 1.0 - fy);
-        if let Some([a, b]) = tile.get_mut(i..i + 2) {
-            *a = (glam::Vec4::from_array(*a) + (gx * gy) * value).to_array();
-            *b = (glam::Vec4::from_array(*b) + (fx * gy) * value).to_array();
-        }
-        if let Some([a, b]) = tile.get_mut(i + r..i + r + 2) {
-            *a = (glam::Vec4::from_array(*a) + (gx * fy) * value).to_array();
-            *b = (glam::Vec4::from_array(*b) + (fx * fy) * value).to_array();
-        }
-        return;
-    }
-    splat_clipped(tile, r, (x0, y0, fx, fy), value);
-}
-
-/// The texels of a footprint that lie in the tile, each with its positive
-/// bilinear weight times `value`.
-fn splat_clipped(tile: &mut [[f32; 4]], r: usize, at: (i64, i64, f32, f32), value: glam::Vec4) {
-    let (x0, y0, fx, fy) = at;
-    let ri = r as i64;
-    for (sy, wy) in [(y0, 1.0 - fy), (y0 + 1, fy)] {
-        if sy < 0 || sy >= ri {
-            continue;
-        }
-        for (sx, wx) in [(x0, 1.0 - fx), (x0 + 1, fx)] {
-            let w = wx * wy;
-            if sx < 0 || sx >= ri || w <= 0.0 {
-                continue;
-            }
-            if let Some(a) = tile.get_mut(sy as usize * r + sx as usize) {
-                *a = (glam::Vec4::from_array(*a) + w * value).to_array();
-            }
+    let keep = |inside: bool, w: f32| if inside { w } else { 0.0 };
+    let (wx0, wx1) = (keep(x0 >= 0, 1.0 - fx), keep(x0 + 1 < ri, fx));
+    let (wy0, wy1) = (keep(y0 >= 0, 1.0 - fy), keep(y0 + 1 < ri, fy));
+    let (cx0, cx1) = (x0.max(0) as usize, (x0 + 1).min(ri - 1) as usize);
+    let (cy0, cy1) = (y0.max(0) as usize * r, (y0 + 1).min(ri - 1) as usize * r);
+    for (at, w) in [
+        (cy0 + cx0, wx0 * wy0),
+        (cy0 + cx1, wx1 * wy0),
+        (cy1 + cx0, wx0 * wy1),
+        (cy1 + cx1, wx1 * wy1),
+    ] {
+        if let Some(a) = tile.get_mut(at) {
+            *a = (glam::Vec4::from_array(*a) + w * value).to_array();
         }
     }
 }
@@ -1143,11 +1153,35 @@ mod tests {
         }
     }
 
-    /// The branch-free update of inside footprints sums what the clipped
-    /// one does, bit for bit, edges and texel centres (zero weights)
-    /// included.
+    /// The texels of a footprint that lie in the tile, each with its
+    /// positive bilinear weight times `value`, in the order of
+    /// [`splat_into`]: the reference its branch-free update is checked
+    /// against (what the bake did until 2026-12-14 for footprints that
+    /// reach past the tile's sides).
+    fn splat_clipped(tile: &mut [[f32; 4]], r: usize, at: (i64, i64, f32, f32), value: glam::Vec4) {
+        let (x0, y0, fx, fy) = at;
+        let ri = r as i64;
+        for (sy, wy) in [(y0, 1.0 - fy), (y0 + 1, fy)] {
+            if sy < 0 || sy >= ri {
+                continue;
+            }
+            for (sx, wx) in [(x0, 1.0 - fx), (x0 + 1, fx)] {
+                let w = wx * wy;
+                if sx < 0 || sx >= ri || w <= 0.0 {
+                    continue;
+                }
+                if let Some(a) = tile.get_mut(sy as usize * r + sx as usize) {
+                    *a = (glam::Vec4::from_array(*a) + w * value).to_array();
+                }
+            }
+        }
+    }
+
+    /// The branch-free update sums what the clipped reference does, bit
+    /// for bit, inside the tile, across its sides and corners, wholly
+    /// outside, and at texel centres (zero weights).
     #[test]
-    fn inside_splats_sum_as_clipped_ones() {
+    fn splats_sum_as_the_clipped_reference() {
         let mut rnd = crate::bake::lcg(17);
         for r in [1usize, 2, 3, 16, 29] {
             let (mut fast, mut slow) = (vec![[0.0f32; 4]; r * r], vec![[0.0f32; 4]; r * r]);
@@ -1156,6 +1190,9 @@ mod tests {
                     // Exactly on texel centres, where weights are zero.
                     let c = |x: f32| ((x * r as f32).floor() + 0.5) / r as f32;
                     (c(rnd()), if k % 2 == 0 { c(rnd()) } else { rnd() })
+                } else if k % 5 == 1 {
+                    // Across the sides and corners, and wholly outside.
+                    (rnd() * 3.0 / r as f32 - 1.5 / r as f32, rnd() * 1.6 - 0.3)
                 } else {
                     (rnd() * 1.2 - 0.1, rnd() * 1.2 - 0.1)
                 };
