@@ -758,16 +758,18 @@ fn footprint(r: usize, sp: &Splat) -> Option<(i64, i64, f32, f32)> {
 /// fetches in flight (a quarter of the function's samples on one
 /// prefetch); spread over the splats: 25.6-26.3 against 29.5 ns a splat
 /// (`examples/apply_throughput`, 2 threads, 2026-12-14). Alternatives
-/// measured there: 1 line a splat 28.0, 3 lines 28.8, 2048 texels ahead
-/// 26.0, none 37.7 (each with a knob's cost, 23.x for 1024 and 2).
+/// measured there through an environment variable (whose lookup cost
+/// about 1.5 ns a splat: 25.1 with these two): 1 line a splat 28.0, 3
+/// lines 28.8, 2048 texels ahead 26.0, no prefetch 37.7.
 const PREFETCH_TEXELS: usize = 1024;
 const PREFETCH_LINES: usize = 2;
 
 /// Bilinear splat of `sp` into an `r x r` tile: the four texels around
 /// it, those outside the tile with a zero weight on the nearest inside
-/// (no branch on where the splat falls: at the tile's sides, a tenth of
-/// the splats, the branches of a clipped path cost a third of applying
-/// them all, `examples/apply_throughput`). The sums are those of the four
+/// (no branch on where the splat falls: a clipped path for the footprints
+/// that cross the tile's sides took 12-18% of the application's samples
+/// in `examples/apply_throughput`, which went from 25.6-26.3 to 23.2-23.7
+/// ns a splat without it). The sums are those of the four
 /// positive weights alone: adding a zero leaves a sum as it was, but a
 /// `-0.0` that a positive zero makes `+0.0` (the same normal once encoded).
 #[inline(always)]
