@@ -99,12 +99,6 @@ impl TileRange<'_> {
     /// triangle of the range when they outnumber the triangles).
     pub fn apply_by_tile(&mut self, splats: &[Splat]) {
         let sorted = self.sorted_by_tile(splats);
-        let (layout, base) = (self.layout, self.base);
-        let tile = |tri: u32| -> Option<(std::ops::Range<usize>, usize)> {
-            let r = usize::from(*layout.res.get(tri as usize)?);
-            let start = layout.offset.get(tri as usize)?.checked_sub(base)? as usize;
-            Some((start..start + r * r, r))
-        };
         // The tiles are applied in the order of their texels (a range's
         // triangles' tiles are contiguous, in triangle order), so the
         // texels ahead are fetched as a stream: a few cache lines each
@@ -112,7 +106,7 @@ impl TileRange<'_> {
         let len = self.texels.len();
         let mut fetched = 0usize;
         for run in sorted.chunk_by(|a, b| a.tri == b.tri) {
-            let Some((texels, r)) = tile(run[0].tri) else {
+            let Some((texels, r)) = self.tile(run[0].tri) else {
                 continue;
             };
             let end = texels.end.min(len);
@@ -135,6 +129,20 @@ impl TileRange<'_> {
                 }
             }
         }
+    }
+
+    /// Where triangle `tri`'s texels lie in this range's slice, and the
+    /// tile's resolution; `None` for a triangle before the range or past
+    /// the layout.
+    #[inline]
+    fn tile(&self, tri: u32) -> Option<(std::ops::Range<usize>, usize)> {
+        let r = usize::from(*self.layout.res.get(tri as usize)?);
+        let start = self
+            .layout
+            .offset
+            .get(tri as usize)?
+            .checked_sub(self.base)? as usize;
+        Some((start..start + r * r, r))
     }
 
     /// The splats of `splats` in this range, stably sorted by triangle: a
@@ -187,12 +195,8 @@ impl TileRange<'_> {
         if !self.owns(sp.tri) {
             return false;
         }
-        let t = sp.tri as usize;
-        let layout = self.layout;
-        if let (Some(&r), Some(&offset)) = (layout.res.get(t), layout.offset.get(t)) {
-            let r = usize::from(r);
-            let start = (offset - self.base) as usize;
-            if let Some(tile) = self.texels.get_mut(start..start + r * r) {
+        if let Some((texels, r)) = self.tile(sp.tri) {
+            if let Some(tile) = self.texels.get_mut(texels) {
                 splat_into(tile, r, sp);
             }
         }
