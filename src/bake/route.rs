@@ -92,8 +92,10 @@ pub struct Routes {
     per_bucket: usize,
     triangles: usize,
     /// [`Routes::route_fixed`] takes its AVX2 copy (the CPU has AVX2, FMA
-    /// and BMI2).
+    /// and BMI2: the copy is compiled for all three).
     avx2: bool,
+    /// That copy makes its keys by `pdep` ([`fast_pdep`]).
+    pdep: bool,
 }
 
 /// One span's points grouped by bucket: `points[runs[k - 1].1..runs[k].1]`
@@ -135,6 +137,7 @@ impl Routes {
             per_bucket: per,
             triangles: keys.len(),
             avx2: crate::simplify::bvh::avx2_available() && bmi2_available(),
+            pdep: fast_pdep(),
         }
     }
 
@@ -237,7 +240,13 @@ impl Routes {
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU has AVX2, FMA and
             // BMI2.
-            return unsafe { self.route_fixed_avx2(span, origin, need_normal) };
+            return unsafe {
+                if self.pdep {
+                    self.route_fixed_avx2::<true>(span, origin, need_normal)
+                } else {
+                    self.route_fixed_avx2::<false>(span, origin, need_normal)
+                }
+            };
         }
         self.route_fixed_body::<false>(span, origin, need_normal)
     }
@@ -247,15 +256,16 @@ impl Routes {
     /// decoding and routing 214 M instructions against 157 M). Rust makes
     /// no fused multiply-adds of its own, so the points are the same bits
     /// (test `columns_route_as_the_parsed_batch` runs both copies).
+    /// `PDEP`: the keys by `pdep` rather than by shifts.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,bmi2")]
-    unsafe fn route_fixed_avx2(
+    unsafe fn route_fixed_avx2<const PDEP: bool>(
         &self,
         span: &FixedPoints,
         origin: [f64; 3],
         need_normal: bool,
     ) -> Option<Routed> {
-        self.route_fixed_body::<true>(span, origin, need_normal)
+        self.route_fixed_body::<PDEP>(span, origin, need_normal)
     }
 
     #[inline(always)]
@@ -502,6 +512,44 @@ fn bmi2_available() -> bool {
     }
 }
 
+/// Whether `pdep` is worth taking: the CPU has BMI2 and runs it in
+/// hardware. AMD's cores before Zen 3 (families below 19h, Hygon's 18h
+/// among them) run it in microcode, a few cycles a set bit of the mask:
+/// on a Zen 1 EPYC, the keys' `pdep`s took 16.5% of pass 2's samples,
+/// where [`morton3`]'s shifts take some 30 instructions a key.
+fn fast_pdep() -> bool {
+    bmi2_available() && !microcoded_pdep(cpu_vendor_family())
+}
+
+/// Whether a CPU of this vendor and (display) family runs `pdep` in
+/// microcode.
+fn microcoded_pdep((vendor, family): ([u8; 12], u32)) -> bool {
+    (&vendor == b"AuthenticAMD" || &vendor == b"HygonGenuine") && family < 0x19
+}
+
+/// The CPU's vendor string and display family (base family, plus the
+/// extended family where the base one is 0Fh); zeros off x86-64.
+fn cpu_vendor_family() -> ([u8; 12], u32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::__cpuid;
+        // Every x86-64 CPU has CPUID and its leaves 0 and 1.
+        let (leaf0, leaf1) = (__cpuid(0), __cpuid(1));
+        let mut vendor = [0u8; 12];
+        for (k, r) in [leaf0.ebx, leaf0.edx, leaf0.ecx].into_iter().enumerate() {
+            vendor[4 * k..4 * k + 4].copy_from_slice(&r.to_le_bytes());
+        }
+        let base = (leaf1.eax >> 8) & 0xf;
+        let extended = (leaf1.eax >> 20) & 0xff;
+        let family = if base == 0xf { base + extended } else { base };
+        (vendor, family)
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        ([0; 12], 0)
+    }
+}
+
 /// [`morton3`] by one `pdep` an axis (3 instructions against some 30).
 ///
 /// # Safety
@@ -564,6 +612,25 @@ mod tests {
             // SAFETY: BMI2 was detected above.
             let fast = unsafe { morton3_bmi2(x, y, z) };
             assert_eq!(fast, morton3(x, y, z), "{x} {y} {z}");
+        }
+    }
+
+    #[test]
+    fn pdep_is_microcoded_on_amd_before_zen_3() {
+        let amd = *b"AuthenticAMD";
+        // Excavator (15h), Zen 1 and 2 (17h), Hygon Dhyana (18h).
+        for (vendor, family) in [(amd, 0x15), (amd, 0x17), (*b"HygonGenuine", 0x18)] {
+            assert!(microcoded_pdep((vendor, family)), "{family:x}");
+        }
+        // Zen 3 and 4 (19h), Zen 5 (1Ah), Intel's (6).
+        for (vendor, family) in [(amd, 0x19), (amd, 0x1a), (*b"GenuineIntel", 6)] {
+            assert!(!microcoded_pdep((vendor, family)), "{family:x}");
+        }
+        // This machine's CPUID reads as some vendor and family.
+        let (vendor, family) = cpu_vendor_family();
+        if cfg!(target_arch = "x86_64") {
+            assert!(vendor.iter().all(u8::is_ascii_graphic), "{vendor:?}");
+            assert!(family >= 6, "{family}");
         }
     }
 
@@ -754,9 +821,13 @@ mod tests {
 
         let keys: Vec<u64> = (0..8).map(|i| morton3(i * 100, 0, 0)).collect();
         let routes = Routes::new(Vec3::ZERO, 1.0, &keys, 2);
-        // The plain copy of `route_fixed` too, where the AVX2 one is taken.
+        // The plain copy of `route_fixed` too, where the AVX2 one is taken,
+        // and the AVX2 one both with and without `pdep` where the CPU has
+        // BMI2.
         let mut plain = Routes::new(Vec3::ZERO, 1.0, &keys, 2);
         plain.avx2 = false;
+        let mut other_keys = Routes::new(Vec3::ZERO, 1.0, &keys, 2);
+        other_keys.pdep = !other_keys.pdep;
         let source = crate::scan::open(&path, &crate::scan::OpenOptions::default())
             .unwrap_or_else(|e| panic!("{e}"));
         let origin = [10.0, 0.0, 0.0];
@@ -779,7 +850,10 @@ mod tests {
                 let c = plain
                     .route_fixed(&fixed, origin, need_normal)
                     .expect("columns");
-                for b in [&b, &c] {
+                let d = other_keys
+                    .route_fixed(&fixed, origin, need_normal)
+                    .expect("columns");
+                for b in [&b, &c, &d] {
                     assert_eq!(a.points, b.points);
                     assert_eq!(a.runs, b.runs);
                     assert_eq!((a.seen, a.without_normal), (b.seen, b.without_normal));
