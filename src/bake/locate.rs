@@ -663,7 +663,7 @@ impl Locator {
                     u: [0.0; MAX_LANES],
                     v: [0.0; MAX_LANES],
                     h: [0.0; MAX_LANES],
-                }; MAX_ROWS],
+                }; MAX_ROWS + 1],
                 n_rows: 0,
             }),
         }
@@ -707,9 +707,11 @@ struct SeamRow {
     h: Row,
 }
 
-/// The seam candidates of one group, in list order (see [`MAX_ROWS`]).
+/// The seam candidates of one group, in list order (see [`MAX_ROWS`]),
+/// and a row the kernel writes the other candidates into (see
+/// `locate_lanes`).
 struct Scratch {
-    rows: [SeamRow; MAX_ROWS],
+    rows: [SeamRow; MAX_ROWS + 1],
     n_rows: usize,
 }
 
@@ -897,18 +899,21 @@ fn locate_lanes<V: Lanes>(
         best_v = V::select(better, v, best_v);
         best_h = V::select(better, h, best_h);
         found = V::or(found, better);
+        // Every candidate is written as a row, kept (counted) only where
+        // it is a seam target: whether it is is as good as random, and the
+        // stores cost less than the branch's misses (a third of the
+        // candidates are kept on the 20M-point statue).
         let seam = V::bits(seam);
-        if seam != 0 {
-            if let Some(row) = s.rows.get_mut(s.n_rows) {
-                row.id = id;
-                row.lanes = seam;
-                d2.store(&mut row.d2);
-                u.store(&mut row.u);
-                v.store(&mut row.v);
-                h.store(&mut row.h);
-                s.n_rows += 1;
-            }
+        let k = s.n_rows.min(MAX_ROWS);
+        if let Some(row) = s.rows.get_mut(k) {
+            row.id = id;
+            row.lanes = seam;
+            d2.store(&mut row.d2);
+            u.store(&mut row.u);
+            v.store(&mut row.v);
+            h.store(&mut row.h);
         }
+        s.n_rows = k + usize::from((seam != 0) & (k < MAX_ROWS));
     }
     let mut lane = [[0.0f32; MAX_LANES]; 5];
     best.store(&mut lane[0]);
@@ -1188,6 +1193,48 @@ mod tests {
         );
         assert_eq!(l.locate([0.5, 0.5, 0.5], None).unwrap_err(), Miss::Far);
         assert_eq!(l.locate([50.0, 0.5, 0.0], None).unwrap_err(), Miss::Far);
+    }
+
+    /// More seam candidates than a group keeps rows for ([`MAX_ROWS`]): a
+    /// stack of identical triangles, every one a candidate for every
+    /// point. The nearest is the first in the list, the seam targets the
+    /// next [`MAX_SEAMS`], for every point of a full group alike and for
+    /// one point alone; nothing past the kept rows is read.
+    #[test]
+    fn more_seam_candidates_than_rows() {
+        let p = vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        let t = vec![[0, 1, 2]; MAX_ROWS + 16];
+        let l = Locator::new(&p, &t, &[8; MAX_ROWS + 16], 0.25, 0.1).unwrap();
+        let mut q = l.querier();
+        let mut group = PointGroup::default();
+        let pts: Vec<[f32; 3]> = (0..PointGroup::CAPACITY)
+            .map(|i| [0.1 + 0.002 * i as f32, 0.1, 0.01])
+            .collect();
+        for &pt in &pts {
+            assert!(group.push(pt, Some([0.0, 0.0, 1.0])));
+        }
+        let key = l.cell_key(pts[0]);
+        assert!(pts.iter().all(|&pt| l.cell_key(pt) == key));
+        let mut out = [Targets::EMPTY; MAX_LANES];
+        let answers = q.locate_group(key, &group, &mut out);
+        for (i, (answer, got)) in answers.iter().zip(&out).enumerate() {
+            assert_eq!(*answer, Ok(()), "point {i}");
+            let alone = l.locate(pts[i], Some([0.0, 0.0, 1.0])).unwrap();
+            assert_eq!(got.seam_count, MAX_SEAMS, "point {i}");
+            assert_eq!(alone.seam_count, MAX_SEAMS, "point {i}");
+            let ids = |t: &Targets| -> Vec<u32> {
+                std::iter::once(&t.own)
+                    .chain(&t.seams[..t.seam_count])
+                    .map(|l| l.tri)
+                    .collect()
+            };
+            assert_eq!(ids(got), ids(&alone), "point {i}");
+            let mut sorted = ids(got);
+            sorted.sort_unstable();
+            sorted.dedup();
+            assert_eq!(sorted.len(), MAX_SEAMS + 1, "distinct: {:?}", ids(got));
+            assert!((got.own.height - 0.01).abs() < 1e-6);
+        }
     }
 
     /// The projection's tile coordinates satisfy `q = v0 + u e1 + v e2`, and
