@@ -900,9 +900,9 @@ fn locate_lanes<V: Lanes>(
         best_h = V::select(better, h, best_h);
         found = V::or(found, better);
         // Every candidate is written as a row, kept (counted) only where
-        // it is a seam target: whether it is is as good as random, and the
-        // stores cost less than the branch's misses (a third of the
-        // candidates are kept on the 20M-point statue).
+        // it is a seam target: which candidates are is as good as random
+        // (38% of those read on the 20M-point statue), and the stores cost
+        // less than a branch's misses.
         let seam = V::bits(seam);
         let k = s.n_rows.min(MAX_ROWS);
         if let Some(row) = s.rows.get_mut(k) {
