@@ -265,3 +265,192 @@ fn assets_are_reproducible() {
     assert!(a == build("b.ivga", "2"), "two runs differ");
     assert!(a == build("c.ivga", "1"), "one thread differs from two");
 }
+
+/// Damaged rows of the scans (a NaN or infinite coordinate) are dropped
+/// and reported with the first one's place, from binary PLY (decoded by
+/// columns) and from text alike; the other points bake as before. A scan
+/// that does not lie on the mesh (here: moved a kilometre away) stops the
+/// bake with a message and no output; one that is a quarter off gets a
+/// warning.
+#[test]
+fn dropped_rows_and_scans_off_the_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 20_000, &[]);
+    let asset = dir.path().join("s.ivga");
+    let a = asset.to_str().unwrap();
+    let out = ivga(&["-q", "build", &scan, "-o", a, "--cell", "0.05"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+
+    // Records 10 and 20 of the binary PLY get a NaN x and an infinite z.
+    let mut data = std::fs::read(&scan).unwrap();
+    let h = data.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    data[h + 24 * 10..h + 24 * 10 + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    data[h + 24 * 20 + 8..h + 24 * 20 + 12].copy_from_slice(&f32::INFINITY.to_le_bytes());
+    let damaged = dir.path().join("damaged.ply");
+    std::fs::write(&damaged, &data).unwrap();
+    let baked = dir.path().join("d.ivga");
+    let bake = |scan: &Path, out: &Path| {
+        ivga(&[
+            "bake",
+            a,
+            "--scan",
+            scan.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--force",
+        ])
+    };
+    let out = bake(&damaged, &baked);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let at = format!("the first at {}: byte {}", damaged.display(), h + 240);
+    assert!(
+        text.contains("2 rows dropped (1 NaN, 1 Inf") && text.contains(&at),
+        "{text}"
+    );
+    assert!(text.contains("19998 splatted of 19998"), "{text}");
+
+    // The same from text: the line of the first.
+    let pts = read_some_points(Path::new(&scan), 1000);
+    let mut rows: Vec<String> = pts
+        .iter()
+        .map(|p| format!("{} {} {} {} {} {}", p[0], p[1], p[2], p[3], p[4], p[5]))
+        .collect();
+    rows[4] = "nan 0 0 0 0 1".into();
+    let xyz = dir.path().join("damaged.xyz");
+    std::fs::write(&xyz, rows.join("\n")).unwrap();
+    let r = ok_json(&ivga(&[
+        "--json",
+        "bake",
+        a,
+        "--scan",
+        xyz.to_str().unwrap(),
+        "-o",
+        baked.to_str().unwrap(),
+        "--force",
+    ]));
+    assert_eq!(r["bake"]["splat"]["rejects"]["nan"], 1);
+    assert_eq!(r["bake"]["splat"]["points"], 999);
+    let first = r["bake"]["first_reject"].as_str().unwrap();
+    assert!(first.contains("damaged.xyz: line 5 (byte "), "{first}");
+
+    // Off the mesh: all of it, then a quarter of it.
+    let moved: Vec<String> = pts
+        .iter()
+        .map(|p| {
+            format!(
+                "{} {} {} {} {} {}",
+                p[0] + 1000.0,
+                p[1],
+                p[2],
+                p[3],
+                p[4],
+                p[5]
+            )
+        })
+        .collect();
+    let far = dir.path().join("far.xyz");
+    std::fs::write(&far, moved.join("\n")).unwrap();
+    let none = dir.path().join("none.ivga");
+    let out = bake(&far, &none);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no point lies within the bake's reach") && err.contains("1000 too far"),
+        "{err}"
+    );
+    assert!(!none.exists());
+    let mut mixed = rows[5..].to_vec();
+    mixed.extend_from_slice(&moved[..400]);
+    let part = dir.path().join("part.xyz");
+    std::fs::write(&part, mixed.join("\n")).unwrap();
+    let out = bake(&part, &baked);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("warning     28.7% of the points were not splatted"),
+        "{text}"
+    );
+}
+
+/// The bake is the same at map coordinates (the statue moved to UTM-like
+/// eastings and northings) and scaled to a fifth of a millimetre or to two
+/// thousand kilometres: the mesh is made at the same relative cell, and the
+/// baked normals' angles to the points' normals agree to within rounding
+/// (measured: the same medians and 95th percentiles to the hundredth of a
+/// degree; 30k points undersample the statue at this cell, so the angles
+/// themselves are larger than at the default settings).
+#[test]
+fn bake_at_map_coordinates_and_extreme_scales() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 30_000, &[]);
+    let pts = read_some_points(Path::new(&scan), 30_000);
+    let mut medians = Vec::new();
+    for (name, offset, scale) in [
+        ("centred", [0.0; 3], 1.0),
+        ("map", [512_345.678, 5_412_345.678, 312.5], 1.0),
+        ("tiny", [0.0; 3], 1e-4),
+        ("huge", [0.0; 3], 1e6),
+    ] {
+        let rows: Vec<String> = pts
+            .iter()
+            .map(|p| {
+                let q = |k: usize| p[k] * scale + offset[k];
+                format!(
+                    "{:?} {:?} {:?} {} {} {}",
+                    q(0),
+                    q(1),
+                    q(2),
+                    p[3],
+                    p[4],
+                    p[5]
+                )
+            })
+            .collect();
+        let xyz = dir.path().join(format!("{name}.xyz"));
+        std::fs::write(&xyz, rows.join("\n")).unwrap();
+        let cell = format!("{:?}", 0.05 * scale);
+        let out = dir.path().join(format!("{name}.ivga"));
+        let r = ok_json(&ivga(&[
+            "--json",
+            "build",
+            xyz.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--cell",
+            &cell,
+            "--measure",
+        ]));
+        let splat = &r["bake"]["splat"];
+        assert_eq!(splat["splatted"], 30_000, "{name}: {splat}");
+        let acc = &r["accuracy"];
+        assert!(
+            f(&acc["baked"]["median_deg"]) < f(&acc["vertex_normals"]["median_deg"]),
+            "{name}: {acc}"
+        );
+        medians.push((
+            name,
+            f(&acc["baked"]["median_deg"]),
+            f(&acc["baked"]["p95_deg"]),
+        ));
+    }
+    let (_, m0, p0) = medians[0];
+    for &(name, m, p) in &medians[1..] {
+        assert!(
+            (m - m0).abs() <= 0.02 && (p - p0).abs() <= 0.1,
+            "{name}: {medians:?}"
+        );
+    }
+}

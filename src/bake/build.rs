@@ -33,7 +33,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::format::{self, TilePage};
-use crate::scan::{Batch, ScanSource};
+use crate::scan::{Batch, Rejects, ScanSource};
 use crate::simplify::build::{stream_with, Inputs, Pass, Progress};
 use crate::simplify::Mesh;
 
@@ -93,6 +93,9 @@ pub struct SplatStats {
     pub facing_away: u64,
     /// Points skipped for lack of a normal while splatting normals.
     pub without_normal: u64,
+    /// Rows the readers dropped (not counted in `points`), and the rows
+    /// whose normal was zero or not finite (kept, without a normal).
+    pub rejects: Rejects,
 }
 
 impl SplatStats {
@@ -103,6 +106,7 @@ impl SplatStats {
         self.too_far += o.too_far;
         self.facing_away += o.facing_away;
         self.without_normal += o.without_normal;
+        self.rejects.add(&o.rejects);
         self
     }
 }
@@ -155,6 +159,8 @@ pub struct BakeReport {
     pub locator_bytes: u64,
     pub locator_mean_list: f64,
     pub splat: SplatStats,
+    /// Where the first dropped row is (`FILE: line L` or `FILE: byte B`).
+    pub first_reject: Option<String>,
     pub fill: FillStats,
     /// Texels averaged with the neighbouring tile along shared edges.
     pub stitched_texels: u64,
@@ -262,6 +268,7 @@ pub fn bake(
     let bounds = tiles.shard_bounds(shards);
     let shard_of = shard_table(&bounds, mesh.triangles.len());
     let mut stats = SplatStats::default();
+    let mut first_reject = None;
     let mut full = Vec::new();
     let ready_at = READY_PER_THREAD * rayon::current_num_threads().max(1);
     let (o, need_normal) = (mesh.origin, channel == Channel::Normal);
@@ -280,19 +287,29 @@ pub fn bake(
         |source, span| {
             // Binary records by columns when the layout allows, without
             // the parsed batch (as pass 1 does).
-            if let Some(fixed) = source.fixed_points(span)? {
-                if let Some(routed) = routes.route_fixed(&fixed, o, need_normal) {
-                    return Ok(routed);
-                }
+            let fixed = source.fixed_points(span)?;
+            let routed = fixed.and_then(|f| routes.route_fixed(&f, o, need_normal));
+            let mut routed = match routed {
+                Some(r) => r,
+                None => match source.parse(span)? {
+                    Batch::Points(p) => routes.route(&p, o, need_normal),
+                    Batch::Faces(_) => Routed::default(),
+                },
+            };
+            if let Some(at) = routed.first_reject.as_mut() {
+                let info = source.info();
+                let file = info.members.get(span.member).unwrap_or(info);
+                *at = format!("{}: {at}", file.path.display());
             }
-            match source.parse(span)? {
-                Batch::Points(p) => Ok(routes.route(&p, o, need_normal)),
-                Batch::Faces(_) => Ok(Routed::default()),
-            }
+            Ok(routed)
         },
-        |routed| {
+        |mut routed| {
             stats.points += routed.without_normal;
             stats.without_normal += routed.without_normal;
+            stats.rejects.add(&routed.rejects);
+            if first_reject.is_none() {
+                first_reject = routed.first_reject.take();
+            }
             buckets.append(&routed, &mut full);
             // Several tasks a thread at once, so that the last task of a
             // group does not leave the other threads idle for long.
@@ -326,12 +343,22 @@ pub fn bake(
     if stats.points == 0 {
         return Err(Error::Invalid(format!(
             "{}: no points to bake",
-            inputs
-                .paths
-                .iter()
-                .map(|p| p.display().to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
+            inputs_named(inputs)
+        )));
+    }
+    if stats.splatted == 0 {
+        return Err(Error::Invalid(format!(
+            "{}: no point lies within the bake's reach of the mesh ({} units, --max-distance \
+             {} cells) on a triangle facing its way (of {} points, {} too far, {} facing \
+             away, {} without a normal): is the mesh made from these scans, in the same \
+             units and coordinates?",
+            inputs_named(inputs),
+            max_dist,
+            params.max_distance_cells,
+            stats.points,
+            stats.too_far,
+            stats.facing_away,
+            stats.without_normal
         )));
     }
     let (locator_bytes, locator_mean_list) = (locator.bytes() as u64, locator.mean_list());
@@ -393,6 +420,7 @@ pub fn bake(
         locator_bytes,
         locator_mean_list,
         splat: stats,
+        first_reject,
         fill,
         stitched_texels: stitched,
         seams,
@@ -404,6 +432,16 @@ pub fn bake(
         pages,
         report,
     })
+}
+
+/// The inputs' paths, for messages.
+fn inputs_named(inputs: &Inputs) -> String {
+    inputs
+        .paths
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// Normals when every input (and every member of a set) declares them.

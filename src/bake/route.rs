@@ -108,6 +108,10 @@ pub struct Routed {
     pub seen: u64,
     /// Points left out for want of a normal (when normals are splatted).
     pub without_normal: u64,
+    /// Rows of the span the reader dropped (a NaN or infinite coordinate,
+    /// a damaged text row), and where the first of them is in its file.
+    pub rejects: Rejects,
+    pub first_reject: Option<String>,
 }
 
 impl crate::pipeline::Parsed for Routed {
@@ -223,7 +227,11 @@ impl Routes {
             ];
             points.push(Pending::new(p, has_normal.then(|| batch.normals[i])));
         }
-        self.group::<false>(points, batch.len() as u64, without_normal)
+        Routed {
+            rejects: batch.rejects,
+            first_reject: batch.first_reject.map(|at| at.to_string()),
+            ..self.group::<false>(points, batch.len() as u64, without_normal)
+        }
     }
 
     /// [`Routes::route`] of a span of fixed-size binary records, decoded
@@ -307,7 +315,11 @@ impl Routes {
             },
         );
         match decoded {
-            Ok(true) => Some(self.group::<BMI2>(points, seen, without_normal)),
+            Ok(true) => Some(Routed {
+                rejects,
+                first_reject: first.map(|at| at.to_string()),
+                ..self.group::<BMI2>(points, seen, without_normal)
+            }),
             Ok(false) => None,
             Err(never) => match never {},
         }
@@ -358,6 +370,7 @@ impl Routes {
             runs,
             seen,
             without_normal,
+            ..Routed::default()
         }
     }
 }

@@ -465,6 +465,39 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
         pct(s.without_normal, s.points),
         s.seam_splats
     );
+    let r = &s.rejects;
+    if r.rows_dropped() > 0 {
+        println!(
+            "  rejected    {} rows dropped ({} NaN, {} Inf, {} short, {} not a number){}",
+            r.rows_dropped(),
+            r.nan,
+            r.inf,
+            r.short_rows,
+            r.bad_numbers,
+            b.first_reject
+                .as_ref()
+                .map(|at| format!(", the first at {at}"))
+                .unwrap_or_default()
+        );
+    }
+    if r.bad_normals > 0 {
+        println!(
+            "  normals     {} points with a zero or non-finite normal (kept without one)",
+            r.bad_normals
+        );
+    }
+    // Real scans put more than 99% of their points within one cell of
+    // their mesh (docs/bake.md): a tenth beyond it is a scan that does
+    // not match the mesh, or a reach too short.
+    let missed = s.too_far + s.facing_away;
+    if missed * 10 > s.points {
+        println!(
+            "  warning     {:.1}% of the points were not splatted (too far from the mesh, or \
+             facing away from it): is the mesh made from these scans, in the same units? \
+             (--max-distance widens the reach)",
+            pct(missed, s.points)
+        );
+    }
     println!(
         "  fill        {:.1}% of triangle texels hit, {} empty tiles (vertex normals)",
         pct(b.fill.texels_hit, b.fill.texels_triangle),
