@@ -334,3 +334,81 @@ fn a_mesh_with_rejected_vertex_rows_is_refused_not_misjoined() {
     assert!(err.contains("rejected") && err.contains("line"), "{err}");
     assert!(!out_path.exists(), "no asset is written");
 }
+
+/// Point rows with a NaN or infinite coordinate are dropped, counted by
+/// kind and placed (the first one's byte offset in a binary PLY, decoded
+/// by columns; its line in text), and the rest is simplified.
+#[test]
+fn dropped_point_rows_are_counted_and_placed() {
+    let dir = tempfile::tempdir().unwrap();
+    let ply = dir.path().join("statue.ply");
+    let out = ivga(&[
+        "-q",
+        "generate",
+        "--points",
+        "5000",
+        "--float",
+        "-o",
+        ply.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut data = std::fs::read(&ply).unwrap();
+    let h = data.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    // Records 7 and 9 (24 bytes each: float x, y, z, nx, ny, nz).
+    data[h + 24 * 7 + 4..h + 24 * 7 + 8].copy_from_slice(&f32::NAN.to_le_bytes());
+    data[h + 24 * 9..h + 24 * 9 + 4].copy_from_slice(&f32::NEG_INFINITY.to_le_bytes());
+    std::fs::write(&ply, &data).unwrap();
+    let r = simplify(
+        &[ply.to_str().unwrap()],
+        &dir.path().join("p.ivga"),
+        &["--cell", "0.1"],
+    );
+    let c = &r["clustering"];
+    assert_eq!(c["points"], 4998, "{c}");
+    assert_eq!(
+        (c["rejects"]["nan"].as_u64(), c["rejects"]["inf"].as_u64()),
+        (Some(1), Some(1)),
+        "{c}"
+    );
+    let first = r["first_reject"].as_str().unwrap();
+    assert!(
+        first.ends_with(&format!("statue.ply: byte {}", h + 24 * 7)),
+        "{first}"
+    );
+
+    let xyz = write_xyz(
+        dir.path(),
+        "s.xyz",
+        &[
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [1.0, 1.0, 0.0],
+        ],
+    );
+    let mut text = std::fs::read_to_string(&xyz).unwrap();
+    text.push_str("1 nan 0\n0.5 0.5 0\n");
+    std::fs::write(&xyz, text).unwrap();
+    let out = ivga(&[
+        "simplify",
+        &xyz,
+        "--cell",
+        "0.5",
+        "-o",
+        dir.path().join("x.ivga").to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        report.contains("1 rows dropped (1 NaN") && report.contains("s.xyz: line 5"),
+        "{report}"
+    );
+}

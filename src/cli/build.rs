@@ -465,27 +465,7 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
         pct(s.without_normal, s.points),
         s.seam_splats
     );
-    let r = &s.rejects;
-    if r.rows_dropped() > 0 {
-        println!(
-            "  rejected    {} rows dropped ({} NaN, {} Inf, {} short, {} not a number){}",
-            r.rows_dropped(),
-            r.nan,
-            r.inf,
-            r.short_rows,
-            r.bad_numbers,
-            b.first_reject
-                .as_ref()
-                .map(|at| format!(", the first at {at}"))
-                .unwrap_or_default()
-        );
-    }
-    if r.bad_normals > 0 {
-        println!(
-            "  normals     {} points with a zero or non-finite normal (kept without one)",
-            r.bad_normals
-        );
-    }
+    super::print_rejects(&s.rejects, b.first_reject.as_deref());
     // Real scans put more than 99% of their points within one cell of
     // their mesh (docs/bake.md): a tenth beyond it is a scan that does
     // not match the mesh, or a reach too short.

@@ -23,3 +23,28 @@ pub struct Global {
 
 /// Result of a subcommand: the exit code on success, an error otherwise.
 pub type CmdResult = anyhow::Result<std::process::ExitCode>;
+
+/// The report lines for the rows the readers dropped and the normals they
+/// could not use (`first`: where the first dropped row is); none when the
+/// scans were clean.
+fn print_rejects(r: &ivga::scan::Rejects, first: Option<&str>) {
+    if r.rows_dropped() > 0 {
+        println!(
+            "  rejected    {} rows dropped ({} NaN, {} Inf, {} short, {} not a number){}",
+            r.rows_dropped(),
+            r.nan,
+            r.inf,
+            r.short_rows,
+            r.bad_numbers,
+            first
+                .map(|at| format!(", the first at {at}"))
+                .unwrap_or_default()
+        );
+    }
+    if r.bad_normals > 0 {
+        println!(
+            "  normals     {} points with a zero or non-finite normal (kept without one)",
+            r.bad_normals
+        );
+    }
+}

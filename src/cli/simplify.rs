@@ -165,6 +165,7 @@ pub(super) fn print_report(r: &Report) {
     let mib = |x: u64| x as f64 / (1u64 << 20) as f64;
     println!("{} ({} bytes)", r.output.display(), r.asset_bytes);
     println!("  input       {} ({} points)", b.input, b.clustering.points);
+    super::print_rejects(&b.clustering.rejects, b.first_reject.as_deref());
     match (b.target_triangles, b.sample) {
         (Some(n), Some((s, k))) => println!(
             "  cell        {:.6} (for {n} triangles, from {s} points, every {k}th)",

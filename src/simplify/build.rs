@@ -192,6 +192,9 @@ pub struct SimplifyReport {
     pub cells: u64,
     pub bytes_per_cell: usize,
     pub clustering: ClusterStats,
+    /// Where the first point row the readers dropped is (`FILE: line L` or
+    /// `FILE: byte B`; see `clustering.rejects`).
+    pub first_reject: Option<String>,
     pub triangulation: Option<TriangulationStats>,
     pub tree_nodes: u64,
     pub quality: QualityReport,
@@ -246,7 +249,8 @@ pub fn simplify_scan(
     };
 
     let t = Instant::now();
-    let clustering = cluster_pass(&inputs.open()?, params, kind, cell, origin, progress)?;
+    let (clustering, first_reject) =
+        cluster_pass(&inputs.open()?, params, kind, cell, origin, progress)?;
     // Pass 1's records are freed; the later phases need less than they held.
     pipeline::mmap::release_free_heap();
     timings.pass1_s = t.elapsed().as_secs_f64();
@@ -316,6 +320,7 @@ pub fn simplify_scan(
         cells,
         bytes_per_cell: cluster::BYTES_PER_CELL,
         clustering: cstats,
+        first_reject,
         triangulation,
         tree_nodes: tree.nodes() as u64,
         quality,
@@ -551,7 +556,7 @@ fn cluster_pass(
     cell: f64,
     origin: Option<[f64; 3]>,
     progress: &dyn Progress,
-) -> Result<Clustering> {
+) -> Result<(Clustering, Option<String>)> {
     match kind {
         InputKind::Mesh => {
             let mut c = Clusterer::new(kind, cell, origin)?.with_max_cells(params.max_cells);
@@ -565,7 +570,9 @@ fn cluster_pass(
                     Batch::Faces(f) => c.add_faces(&f),
                 },
             )?;
-            c.finish()
+            // A mesh's rows are refused when any is dropped (see
+            // `Clusterer::add_points`).
+            Ok((c.finish()?, None))
         }
         InputKind::Points => {
             let mut c = ParallelClusterer::new(cell, origin, params.threads)?
@@ -587,7 +594,8 @@ fn cluster_pass(
             });
             progress.end(Pass::Cluster);
             result?;
-            c.finish()
+            let first_reject = c.first_reject().map(str::to_owned);
+            Ok((c.finish()?, first_reject))
         }
     }
 }

@@ -427,6 +427,9 @@ pub struct ClusterStats {
     pub faces_surviving: u64,
     /// Faces that referred to a vertex row that was never delivered.
     pub faces_rejected: u64,
+    /// Point rows the readers dropped (a NaN or infinite coordinate, a
+    /// damaged text row), and rows kept without their bad normal.
+    pub rejects: Rejects,
 }
 
 /// Streams batches into a cell table.
@@ -1149,6 +1152,9 @@ pub struct SpanPart {
     regions: Vec<Inbox>,
     points: u64,
     with_normals: u64,
+    /// Rows of the span the reader dropped, and where the first is.
+    rejects: Rejects,
+    first_reject: Option<crate::error::Location>,
 }
 
 impl SpanPart {
@@ -1166,6 +1172,8 @@ impl SpanPart {
                 .collect(),
             points: 0,
             with_normals: 0,
+            rejects: Rejects::default(),
+            first_reject: None,
         }
     }
 
@@ -1177,6 +1185,14 @@ impl SpanPart {
         }
         self.points = 0;
         self.with_normals = 0;
+        self.rejects = Rejects::default();
+        self.first_reject = None;
+    }
+
+    /// Counts a reader's rejections of this part's span.
+    fn note_rejects(&mut self, rejects: &Rejects, first: Option<crate::error::Location>) {
+        self.rejects.add(rejects);
+        self.first_reject = self.first_reject.or(first);
     }
 
     fn records(&self) -> usize {
@@ -1271,23 +1287,25 @@ impl SpanPart {
     #[inline(always)]
     fn fill_fixed_body(&mut self, loc: &Locator, span: &FixedPoints) -> Result<()> {
         let (mut rejects, mut first) = (Rejects::default(), None);
-        if span.decode_columns(
+        let by_columns = span.decode_columns(
             &mut rejects,
             &mut first,
             #[inline(always)]
             |c| self.push_columns(loc, c),
-        )? {
-            return Ok(());
+        )?;
+        if !by_columns {
+            // Inlined into each of the decoder's four loops: called through
+            // a record on the stack instead, the load of the record stalled
+            // on its stores (40% of the pass in `perf`).
+            span.decode(
+                &mut rejects,
+                &mut first,
+                #[inline(always)]
+                |q| self.push(loc, q.position, q.normal, q.color),
+            )?;
         }
-        // Inlined into each of the decoder's four loops: called through
-        // a record on the stack instead, the load of the record stalled on
-        // its stores (40% of the pass in `perf`).
-        span.decode(
-            &mut rejects,
-            &mut first,
-            #[inline(always)]
-            |q| self.push(loc, q.position, q.normal, q.color),
-        )
+        self.note_rejects(&rejects, first);
+        Ok(())
     }
 
     /// [`SpanPart::push`] of each row of `c`, in order: the cell
@@ -1527,6 +1545,7 @@ pub struct ParallelClusterer {
     arenas: Vec<Cells>,
     max_cells: u64,
     stats: ClusterStats,
+    first_reject: Option<String>,
     /// The hot loops' AVX2 copies are taken (the CPU has AVX2 and FMA).
     avx2: bool,
 }
@@ -1573,6 +1592,7 @@ impl ParallelClusterer {
                 .collect(),
             max_cells: NO_CELL as u64 - 1,
             stats: ClusterStats::default(),
+            first_reject: None,
             avx2: super::bvh::avx2_available(),
         })
     }
@@ -1625,6 +1645,7 @@ impl ParallelClusterer {
                 Ok(part)
             })
             .collect::<Result<Vec<SpanPart>>>()?;
+        self.stats.rejects.add(&batch.rejects);
         for part in parts {
             self.add_part(part)?;
         }
@@ -1636,6 +1657,7 @@ impl ParallelClusterer {
     pub fn add_part(&mut self, part: SpanPart) -> Result<()> {
         self.stats.points += part.points;
         self.stats.points_with_normals += part.with_normals;
+        self.stats.rejects.add(&part.rejects);
         self.waiting += part.records();
         self.parts.push(part);
         if self.waiting >= FLUSH_RECORDS {
@@ -1684,12 +1706,26 @@ impl ParallelClusterer {
                 None => {
                     if let Batch::Points(b) = source.parse(span)? {
                         part.fill_batch(&loc, &b, 0..b.len())?;
+                        part.note_rejects(&b.rejects, b.first_reject);
                     }
                 }
             }
             Ok(part)
         };
-        pipeline::run_with(source, cfg, progress, parse, |_, part| self.add_part(part))
+        pipeline::run_with(source, cfg, progress, parse, |span, part| {
+            if let (None, Some(at)) = (&self.first_reject, part.first_reject) {
+                let info = source.info();
+                let file = info.members.get(span.member).unwrap_or(info);
+                self.first_reject = Some(format!("{}: {at}", file.path.display()));
+            }
+            self.add_part(part)
+        })
+    }
+
+    /// Where the first row that the readers dropped is (`FILE: line L` or
+    /// `FILE: byte B`), over every source streamed so far.
+    pub fn first_reject(&self) -> Option<&str> {
+        self.first_reject.as_deref()
     }
 
     /// Adds every waiting part to its tables, each region by its owning
