@@ -454,3 +454,55 @@ fn bake_at_map_coordinates_and_extreme_scales() {
         );
     }
 }
+
+/// An output that cannot be written (its directory is missing, or it is a
+/// directory) fails before any pass reads a scan, not after them: here the
+/// scan does not even exist, and the error is about the output. No
+/// temporary file is left behind.
+#[test]
+fn unwritable_outputs_fail_before_the_passes() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 2_000, &[]);
+    let asset = dir.path().join("s.ivga");
+    let a = asset.to_str().unwrap();
+    let out = ivga(&["-q", "simplify", &scan, "-o", a, "--cell", "0.2"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let missing = dir.path().join("missing.xyz");
+    let missing = missing.to_str().unwrap();
+    let nowhere = dir.path().join("no-such-dir").join("out.ivga");
+    let nowhere = nowhere.to_str().unwrap();
+    let here = dir.path().to_str().unwrap();
+    for (args, what) in [
+        (vec!["bake", a, "--scan", missing, "-o", nowhere], nowhere),
+        (
+            vec!["build", missing, "--cell", "0.1", "-o", nowhere],
+            nowhere,
+        ),
+        (
+            vec!["simplify", missing, "--cell", "0.1", "-o", nowhere],
+            nowhere,
+        ),
+        (
+            vec!["bake", a, "--scan", missing, "-o", here, "--force"],
+            "is a directory",
+        ),
+    ] {
+        let out = ivga(&args);
+        assert_eq!(out.status.code(), Some(1), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains(what) && !err.contains("missing.xyz"),
+            "{args:?}: {err}"
+        );
+    }
+    let left: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .collect();
+    assert!(left.is_empty(), "{left:?}");
+}

@@ -130,12 +130,9 @@ struct Report<'a> {
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
     let s = &a.simplify;
-    if !s.force && s.output.exists() {
-        anyhow::bail!(
-            "{} exists; pass --force to overwrite it",
-            s.output.display()
-        );
-    }
+    // Before the passes: a path that cannot be written fails now, not
+    // after them.
+    format::AssetWriter::check_target(&s.output, s.force)?;
     let resolution = match (s.cell, s.triangles) {
         (Some(h), _) => Resolution::Cell(h),
         (None, Some(n)) => Resolution::Triangles(n),
@@ -186,12 +183,9 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 /// `ivga bake`: re-bakes the mesh of an asset.
 pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
     let start = Instant::now();
-    if !a.force && a.output.exists() {
-        anyhow::bail!(
-            "{} exists; pass --force to overwrite it",
-            a.output.display()
-        );
-    }
+    // Before the passes: a path that cannot be written fails now, not
+    // after them.
+    format::AssetWriter::check_target(&a.output, a.force)?;
     let asset = format::open_file(&a.asset)?;
     if !asset.has_mesh() {
         anyhow::bail!("{}: the asset holds no mesh to bake", a.asset.display());

@@ -63,12 +63,9 @@ pub(super) struct Report<'a> {
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
-    if !a.force && a.output.exists() {
-        anyhow::bail!(
-            "{} exists; pass --force to overwrite it",
-            a.output.display()
-        );
-    }
+    // Before the passes: a path that cannot be written fails now, not
+    // after them.
+    ivga::format::AssetWriter::check_target(&a.output, a.force)?;
     let resolution = match (a.cell, a.triangles) {
         (Some(h), _) => Resolution::Cell(h),
         (None, Some(n)) => Resolution::Triangles(n),

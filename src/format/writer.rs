@@ -72,6 +72,12 @@ pub struct AssetWriter {
 impl AssetWriter {
     /// Starts writing the asset that will appear at `path` on `finish`.
     pub fn create(path: &Path, options: WriteOptions) -> Result<Self, Error> {
+        if path.is_dir() {
+            return Err(Error::Invalid(format!(
+                "{}: is a directory, not a file path for the asset",
+                path.display()
+            )));
+        }
         if !options.overwrite && path.exists() {
             return Err(Error::Invalid(format!(
                 "{} exists; pass --force to overwrite it",
@@ -94,7 +100,8 @@ impl AssetWriter {
             .write(true)
             .create_new(true)
             .open(&tmp)
-            .map_err(|e| Error::io(&tmp, e))?;
+            // The user's path, not the temporary name beside it.
+            .map_err(|e| Error::io(path, e))?;
         let mut w = AssetWriter {
             target: Some(Target::File {
                 out: BufWriter::new(file),
@@ -108,6 +115,21 @@ impl AssetWriter {
         };
         w.put(&[0u8; HEADER_SIZE])?;
         Ok(w)
+    }
+
+    /// Fails at once where [`AssetWriter::create`] would fail when the
+    /// work is done: an output that exists (without `overwrite`), a path
+    /// that is a directory, a directory that does not exist or cannot be
+    /// written (the temporary file is created there and removed again).
+    /// For commands that stream scans for minutes or hours before they
+    /// write.
+    pub fn check_target(path: &Path, overwrite: bool) -> Result<(), Error> {
+        let options = WriteOptions {
+            overwrite,
+            zstd_level: None,
+        };
+        // Dropped unfinished: the temporary file is removed.
+        AssetWriter::create(path, options).map(drop)
     }
 
     /// A writer into memory (tests, fuzz seeds, benchmarks).
