@@ -6,7 +6,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{ivga, ok_json};
+use common::{damage_record, ivga, ok_json, ok_text};
 
 fn f(v: &serde_json::Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("not a number: {v}"))
@@ -28,6 +28,16 @@ fn statue(dir: &Path, points: u32, extra: &[&str]) -> String {
         String::from_utf8_lossy(&out.stderr)
     );
     p.to_str().unwrap().to_owned()
+}
+
+/// A statue of `points` points (see [`statue`]) and the asset that
+/// `command` (`simplify` or `build`) makes of it at cells of `cell`: the
+/// scan's path and the asset's.
+fn statue_asset(dir: &Path, points: u32, command: &str, cell: &str) -> (String, String) {
+    let scan = statue(dir, points, &[]);
+    let asset = dir.join("s.ivga").to_str().unwrap().to_owned();
+    ok_text(&ivga(&["-q", command, &scan, "-o", &asset, "--cell", cell]));
+    (scan, asset)
 }
 
 /// The baked normals, sampled where each original point projects, stay
@@ -275,23 +285,14 @@ fn assets_are_reproducible() {
 #[test]
 fn dropped_rows_and_scans_off_the_mesh() {
     let dir = tempfile::tempdir().unwrap();
-    let scan = statue(dir.path(), 20_000, &[]);
-    let asset = dir.path().join("s.ivga");
-    let a = asset.to_str().unwrap();
-    let out = ivga(&["-q", "build", &scan, "-o", a, "--cell", "0.05"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (scan, a) = statue_asset(dir.path(), 20_000, "build", "0.05");
+    let a = a.as_str();
 
     // Records 10 and 20 of the binary PLY get a NaN x and an infinite z.
-    let mut data = std::fs::read(&scan).unwrap();
-    let h = data.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
-    data[h + 24 * 10..h + 24 * 10 + 4].copy_from_slice(&f32::NAN.to_le_bytes());
-    data[h + 24 * 20 + 8..h + 24 * 20 + 12].copy_from_slice(&f32::INFINITY.to_le_bytes());
     let damaged = dir.path().join("damaged.ply");
-    std::fs::write(&damaged, &data).unwrap();
+    std::fs::copy(&scan, &damaged).unwrap();
+    let first = damage_record(&damaged, 24, 10, 0, f32::NAN);
+    damage_record(&damaged, 24, 20, 2, f32::INFINITY);
     let baked = dir.path().join("d.ivga");
     let bake = |scan: &Path, out: &Path| {
         ivga(&[
@@ -304,14 +305,8 @@ fn dropped_rows_and_scans_off_the_mesh() {
             "--force",
         ])
     };
-    let out = bake(&damaged, &baked);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout);
-    let at = format!("the first at {}: byte {}", damaged.display(), h + 240);
+    let text = ok_text(&bake(&damaged, &baked));
+    let at = format!("the first at {}: byte {first}", damaged.display());
     assert!(
         text.contains("2 rows dropped (1 NaN, 1 Inf") && text.contains(&at),
         "{text}"
@@ -372,13 +367,7 @@ fn dropped_rows_and_scans_off_the_mesh() {
     mixed.extend_from_slice(&moved[..400]);
     let part = dir.path().join("part.xyz");
     std::fs::write(&part, mixed.join("\n")).unwrap();
-    let out = bake(&part, &baked);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = ok_text(&bake(&part, &baked));
     assert!(
         text.contains("warning     28.7% of the points were not splatted"),
         "{text}"
@@ -462,15 +451,8 @@ fn bake_at_map_coordinates_and_extreme_scales() {
 #[test]
 fn unwritable_outputs_fail_before_the_passes() {
     let dir = tempfile::tempdir().unwrap();
-    let scan = statue(dir.path(), 2_000, &[]);
-    let asset = dir.path().join("s.ivga");
-    let a = asset.to_str().unwrap();
-    let out = ivga(&["-q", "simplify", &scan, "-o", a, "--cell", "0.2"]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (_, a) = statue_asset(dir.path(), 2_000, "simplify", "0.2");
+    let a = a.as_str();
     let missing = dir.path().join("missing.xyz");
     let missing = missing.to_str().unwrap();
     let nowhere = dir.path().join("no-such-dir").join("out.ivga");

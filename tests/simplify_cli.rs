@@ -8,7 +8,7 @@ use std::path::Path;
 use std::process::Output;
 
 mod common;
-use common::{ivga, shared};
+use common::{damage_record, ivga, ok_text, shared};
 
 fn fixture(name: &str) -> String {
     format!("{}/fixtures/{name}", env!("CARGO_MANIFEST_DIR"))
@@ -342,31 +342,14 @@ fn a_mesh_with_rejected_vertex_rows_is_refused_not_misjoined() {
 fn dropped_point_rows_are_counted_and_placed() {
     let dir = tempfile::tempdir().unwrap();
     let ply = dir.path().join("statue.ply");
-    let out = ivga(&[
-        "-q",
-        "generate",
-        "--points",
-        "5000",
-        "--float",
-        "-o",
-        ply.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let mut data = std::fs::read(&ply).unwrap();
-    let h = data.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let p = ply.to_str().unwrap();
+    ok_text(&ivga(&[
+        "-q", "generate", "--points", "5000", "--float", "-o", p,
+    ]));
     // Records 7 and 9 (24 bytes each: float x, y, z, nx, ny, nz).
-    data[h + 24 * 7 + 4..h + 24 * 7 + 8].copy_from_slice(&f32::NAN.to_le_bytes());
-    data[h + 24 * 9..h + 24 * 9 + 4].copy_from_slice(&f32::NEG_INFINITY.to_le_bytes());
-    std::fs::write(&ply, &data).unwrap();
-    let r = simplify(
-        &[ply.to_str().unwrap()],
-        &dir.path().join("p.ivga"),
-        &["--cell", "0.1"],
-    );
+    let first_at = damage_record(&ply, 24, 7, 1, f32::NAN);
+    damage_record(&ply, 24, 9, 0, f32::NEG_INFINITY);
+    let r = simplify(&[p], &dir.path().join("p.ivga"), &["--cell", "0.1"]);
     let c = &r["clustering"];
     assert_eq!(c["points"], 4998, "{c}");
     assert_eq!(
@@ -376,7 +359,7 @@ fn dropped_point_rows_are_counted_and_placed() {
     );
     let first = r["first_reject"].as_str().unwrap();
     assert!(
-        first.ends_with(&format!("statue.ply: byte {}", h + 24 * 7)),
+        first.ends_with(&format!("statue.ply: byte {first_at}")),
         "{first}"
     );
 
@@ -393,20 +376,9 @@ fn dropped_point_rows_are_counted_and_placed() {
     let mut text = std::fs::read_to_string(&xyz).unwrap();
     text.push_str("1 nan 0\n0.5 0.5 0\n");
     std::fs::write(&xyz, text).unwrap();
-    let out = ivga(&[
-        "simplify",
-        &xyz,
-        "--cell",
-        "0.5",
-        "-o",
-        dir.path().join("x.ivga").to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report = String::from_utf8_lossy(&out.stdout);
+    let out = dir.path().join("x.ivga");
+    let o = out.to_str().unwrap();
+    let report = ok_text(&ivga(&["simplify", &xyz, "--cell", "0.5", "-o", o]));
     assert!(
         report.contains("1 rows dropped (1 NaN") && report.contains("s.xyz: line 5"),
         "{report}"

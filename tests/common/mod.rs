@@ -42,3 +42,35 @@ pub fn ok_json(out: &Output) -> serde_json::Value {
     );
     serde_json::from_slice(&out.stdout).expect("JSON report")
 }
+
+/// The standard output of a run that must have succeeded.
+pub fn ok_text(out: &Output) -> String {
+    assert!(
+        out.status.success(),
+        "ivga failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Overwrites field `field` (an `f32`) of vertex record `record` of a
+/// binary little-endian PLY whose records are `stride` bytes (no list
+/// properties), e.g. with a NaN. Returns the record's byte offset.
+pub fn damage_record(
+    ply: &std::path::Path,
+    stride: usize,
+    record: usize,
+    field: usize,
+    value: f32,
+) -> usize {
+    let mut data = std::fs::read(ply).expect("read the PLY");
+    let h = data
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .expect("a PLY header")
+        + 11;
+    let at = h + stride * record;
+    data[at + 4 * field..at + 4 * field + 4].copy_from_slice(&value.to_le_bytes());
+    std::fs::write(ply, &data).expect("write the PLY");
+    at
+}
