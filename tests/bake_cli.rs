@@ -281,7 +281,8 @@ fn assets_are_reproducible() {
 /// columns) and from text alike; the other points bake as before. A scan
 /// that does not lie on the mesh (here: moved a kilometre away) stops the
 /// bake with a message and no output; one that is a quarter off gets a
-/// warning.
+/// warning. Normals that are declared but all zero stop the bake with a
+/// pointer to `--heights`, which then bakes them.
 #[test]
 fn dropped_rows_and_scans_off_the_mesh() {
     let dir = tempfile::tempdir().unwrap();
@@ -336,6 +337,39 @@ fn dropped_rows_and_scans_off_the_mesh() {
     assert_eq!(r["bake"]["splat"]["points"], 999);
     let first = r["bake"]["first_reject"].as_str().unwrap();
     assert!(first.contains("damaged.xyz: line 5 (byte "), "{first}");
+
+    // Normals declared but all zero: heights are the way out.
+    let zero: Vec<String> = pts
+        .iter()
+        .map(|p| format!("{} {} {} 0 0 0", p[0], p[1], p[2]))
+        .collect();
+    let flat = dir.path().join("zero-normals.xyz");
+    std::fs::write(&flat, zero.join("\n")).unwrap();
+    let (f, o) = (flat.to_str().unwrap(), baked.to_str().unwrap());
+    // Read as normals, not as colours: the columns are given.
+    let normals = [
+        "bake",
+        a,
+        "--scan",
+        f,
+        "-o",
+        o,
+        "--force",
+        "--columns",
+        "x,y,z,nx,ny,nz",
+    ];
+    let out = ivga(&normals);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("has a usable normal") && err.contains("--heights"),
+        "{err}"
+    );
+    let text = ok_text(&ivga(&[&normals[..], &["--heights"]].concat()));
+    assert!(
+        text.contains("1000 points with a zero or non-finite normal"),
+        "{text}"
+    );
 
     // Off the mesh: all of it, then a quarter of it.
     let moved: Vec<String> = pts

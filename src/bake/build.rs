@@ -346,6 +346,14 @@ pub fn bake(
             inputs_named(inputs)
         )));
     }
+    if stats.splatted == 0 && stats.without_normal == stats.points {
+        return Err(Error::Invalid(format!(
+            "{}: none of the {} points has a usable normal (the scans declare normals, but \
+             each is zero or not finite): bake heights instead with --heights",
+            inputs_named(inputs),
+            stats.points
+        )));
+    }
     if stats.splatted == 0 {
         return Err(Error::Invalid(format!(
             "{}: no point lies within the bake's reach of the mesh ({} units, --max-distance \
