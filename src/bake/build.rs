@@ -297,9 +297,7 @@ pub fn bake(
                 },
             };
             if let Some(at) = routed.first_reject.as_mut() {
-                let info = source.info();
-                let file = info.members.get(span.member).unwrap_or(info);
-                *at = format!("{}: {at}", file.path.display());
+                *at = source.info().place(span.member, &at);
             }
             Ok(routed)
         },

@@ -191,6 +191,16 @@ pub struct ScanInfo {
     pub members: Vec<ScanInfo>,
 }
 
+impl ScanInfo {
+    /// Where a span of member `member` ([`ChunkSpan::member`]) is read
+    /// from, with its `location` in that file, for messages: `FILE: line
+    /// L` or `FILE: byte B`.
+    pub fn place(&self, member: usize, location: impl std::fmt::Display) -> String {
+        let file = self.members.get(member).unwrap_or(self);
+        format!("{}: {location}", file.path.display())
+    }
+}
+
 /// An independently parsable piece of a source's data.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ChunkSpan {

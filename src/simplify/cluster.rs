@@ -1714,9 +1714,7 @@ impl ParallelClusterer {
         };
         pipeline::run_with(source, cfg, progress, parse, |span, part| {
             if let (None, Some(at)) = (&self.first_reject, part.first_reject) {
-                let info = source.info();
-                let file = info.members.get(span.member).unwrap_or(info);
-                self.first_reject = Some(format!("{}: {at}", file.path.display()));
+                self.first_reject = Some(source.info().place(span.member, at));
             }
             self.add_part(part)
         })
