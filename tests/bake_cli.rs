@@ -333,7 +333,7 @@ fn dropped_rows_and_scans_off_the_mesh() {
         baked.to_str().unwrap(),
         "--force",
     ]));
-    assert_eq!(r["bake"]["splat"]["rejects"]["nan"], 1);
+    assert_eq!(r["bake"]["rejects"]["nan"], 1);
     assert_eq!(r["bake"]["splat"]["points"], 999);
     let first = r["bake"]["first_reject"].as_str().unwrap();
     assert!(first.contains("damaged.xyz: line 5 (byte "), "{first}");

@@ -93,9 +93,6 @@ pub struct SplatStats {
     pub facing_away: u64,
     /// Points skipped for lack of a normal while splatting normals.
     pub without_normal: u64,
-    /// Rows the readers dropped (not counted in `points`), and the rows
-    /// whose normal was zero or not finite (kept, without a normal).
-    pub rejects: Rejects,
 }
 
 impl SplatStats {
@@ -106,7 +103,6 @@ impl SplatStats {
         self.too_far += o.too_far;
         self.facing_away += o.facing_away;
         self.without_normal += o.without_normal;
-        self.rejects.add(&o.rejects);
         self
     }
 }
@@ -159,6 +155,9 @@ pub struct BakeReport {
     pub locator_bytes: u64,
     pub locator_mean_list: f64,
     pub splat: SplatStats,
+    /// Rows the readers dropped (not counted in `splat.points`), and the
+    /// points whose normal was zero or not finite (kept without one).
+    pub rejects: Rejects,
     /// Where the first dropped row is (`FILE: line L` or `FILE: byte B`).
     pub first_reject: Option<String>,
     pub fill: FillStats,
@@ -268,7 +267,9 @@ pub fn bake(
     let bounds = tiles.shard_bounds(shards);
     let shard_of = shard_table(&bounds, mesh.triangles.len());
     let mut stats = SplatStats::default();
-    let mut first_reject = None;
+    // Kept apart from `stats`, which the bucket tasks return: the routing
+    // alone sees the readers' rejections.
+    let (mut rejects, mut first_reject) = (Rejects::default(), None);
     let mut full = Vec::new();
     let ready_at = READY_PER_THREAD * rayon::current_num_threads().max(1);
     let (o, need_normal) = (mesh.origin, channel == Channel::Normal);
@@ -304,7 +305,7 @@ pub fn bake(
         |mut routed| {
             stats.points += routed.without_normal;
             stats.without_normal += routed.without_normal;
-            stats.rejects.add(&routed.rejects);
+            rejects.add(&routed.rejects);
             if first_reject.is_none() {
                 first_reject = routed.first_reject.take();
             }
@@ -426,6 +427,7 @@ pub fn bake(
         locator_bytes,
         locator_mean_list,
         splat: stats,
+        rejects,
         first_reject,
         fill,
         stitched_texels: stitched,

@@ -459,7 +459,7 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
         pct(s.without_normal, s.points),
         s.seam_splats
     );
-    super::print_rejects(&s.rejects, b.first_reject.as_deref());
+    super::print_rejects(&b.rejects, b.first_reject.as_deref());
     // Real scans put more than 99% of their points within one cell of
     // their mesh (docs/bake.md): a tenth beyond it is a scan that does
     // not match the mesh, or a reach too short.
