@@ -342,14 +342,14 @@ pub fn bake(
     if stats.points == 0 {
         return Err(Error::Invalid(format!(
             "{}: no points to bake",
-            inputs_named(inputs)
+            inputs.names()
         )));
     }
     if stats.splatted == 0 && stats.without_normal == stats.points {
         return Err(Error::Invalid(format!(
             "{}: none of the {} points has a usable normal (the scans declare normals, but \
              each is zero or not finite): bake heights instead with --heights",
-            inputs_named(inputs),
+            inputs.names(),
             stats.points
         )));
     }
@@ -359,7 +359,7 @@ pub fn bake(
              {} cells) on a triangle facing its way (of {} points, {} too far, {} facing \
              away, {} without a normal): is the mesh made from these scans, in the same \
              units and coordinates?",
-            inputs_named(inputs),
+            inputs.names(),
             max_dist,
             params.max_distance_cells,
             stats.points,
@@ -440,16 +440,6 @@ pub fn bake(
         pages,
         report,
     })
-}
-
-/// The inputs' paths, for messages.
-fn inputs_named(inputs: &Inputs) -> String {
-    inputs
-        .paths
-        .iter()
-        .map(|p| p.display().to_string())
-        .collect::<Vec<_>>()
-        .join(", ")
 }
 
 /// Normals when every input (and every member of a set) declares them.

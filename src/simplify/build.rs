@@ -70,6 +70,15 @@ impl Inputs {
             .map(|p| scan::open(p, &self.options))
             .collect()
     }
+
+    /// The files' paths, for messages.
+    pub fn names(&self) -> String {
+        self.paths
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
 }
 
 /// How fine the mesh is.
