@@ -239,12 +239,9 @@ fn print_stats(s: &ScanStats, pad: &str) {
     let rj = &s.rejects;
     if rj.rows_dropped() > 0 || rj.bad_normals > 0 {
         println!(
-            "{pad}rejected    {} rows ({} NaN, {} Inf, {} short, {} not a number); {} bad normals{}",
+            "{pad}rejected    {} rows ({}); {} bad normals{}",
             rj.rows_dropped(),
-            rj.nan,
-            rj.inf,
-            rj.short_rows,
-            rj.bad_numbers,
+            rj.kinds(),
             rj.bad_normals,
             s.first_reject
                 .as_ref()

@@ -30,12 +30,9 @@ pub type CmdResult = anyhow::Result<std::process::ExitCode>;
 fn print_rejects(r: &ivga::scan::Rejects, first: Option<&str>) {
     if r.rows_dropped() > 0 {
         println!(
-            "  rejected    {} rows dropped ({} NaN, {} Inf, {} short, {} not a number){}",
+            "  rejected    {} rows dropped ({}){}",
             r.rows_dropped(),
-            r.nan,
-            r.inf,
-            r.short_rows,
-            r.bad_numbers,
+            r.kinds(),
             first
                 .map(|at| format!(", the first at {at}"))
                 .unwrap_or_default()

@@ -82,6 +82,14 @@ impl Rejects {
     pub fn rows_dropped(&self) -> u64 {
         self.nan + self.inf + self.short_rows + self.bad_numbers
     }
+    /// The dropped rows by kind, for reports: `1 NaN, 0 Inf, 2 short, 0
+    /// not a number`.
+    pub fn kinds(&self) -> String {
+        format!(
+            "{} NaN, {} Inf, {} short, {} not a number",
+            self.nan, self.inf, self.short_rows, self.bad_numbers
+        )
+    }
 }
 
 /// A batch of points in file order, structure of arrays.
