@@ -684,7 +684,12 @@ impl Locator {
 }
 
 /// How much farther than the point's own triangle a seam target may be, as
-/// a fraction of the reach.
+/// a fraction of the reach. The diagonal's padding reaches three texels
+/// past the hypotenuse (at R = 16, about a fifth of a leg, where legs are
+/// about the cell and so the reach), which a smaller slack would cut
+/// off. The seam targets' share of pass 2 (21-29% on a Zen 3) is
+/// measured by `tools/bench-seam-cost.sh`, which edits this line in a
+/// scratch build.
 const SEAM_SLACK: f32 = 0.25;
 
 /// The cell a group is in: its candidates (triangle ids and lower bounds
