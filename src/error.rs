@@ -80,6 +80,15 @@ pub enum Error {
         source: crate::format::FormatError,
     },
 
+    /// A scene file's key is missing, of the wrong type or out of range.
+    #[error("{}: line {line}{}: {what}", path.display(), if key.is_empty() { String::new() } else { format!(", key `{key}`") })]
+    Scene {
+        path: PathBuf,
+        line: usize,
+        key: String,
+        what: String,
+    },
+
     /// The caller asked for something inconsistent (bad option values, an
     /// output that exists without `--force`, ...).
     #[error("{0}")]

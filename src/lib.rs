@@ -11,6 +11,7 @@
 //! - [`simplify`]: vertex clustering, triangulation, the triangle tree, quality;
 //! - [`bake`]: original points -> per-triangle normal-map tiles;
 //! - [`format`]: the `.ivga` container (raw layer and checked layer);
+//! - [`light`]: scene files, lights and the path tracer (ground truth for the grids);
 //! - [`render`]: the CPU reference renderer and the appearance comparison;
 //! - [`geom`]: small geometric queries shared by stages (nearest neighbours).
 
@@ -18,6 +19,7 @@ pub mod bake;
 pub mod error;
 pub mod format;
 pub mod geom;
+pub mod light;
 pub mod pipeline;
 pub mod render;
 pub mod scan;

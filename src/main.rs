@@ -39,6 +39,8 @@ enum Command {
     Query(cli::query::Args),
     /// Render an asset's mesh and its scans alike and compare them (CIE ΔE).
     Appearance(cli::render::Args),
+    /// Path-trace a scene: irradiance at points, or an image (ground truth).
+    Reference(cli::reference::Args),
     /// Describe an .ivga asset: version, chunks, sizes.
     Info(cli::container::InfoArgs),
     /// Check an .ivga asset's structure and every checksum.
@@ -75,6 +77,7 @@ fn main() -> ExitCode {
         Command::Bake(a) => cli::build::rebake(a, g),
         Command::Query(a) => cli::query::run(a, g),
         Command::Appearance(a) => cli::render::run(a, g),
+        Command::Reference(a) => cli::reference::run(a, g),
         Command::Info(a) => cli::container::info(a, g),
         Command::Verify(a) => cli::container::verify(a, g),
         Command::Extract(a) => cli::container::extract(a, g),

@@ -7,6 +7,7 @@ pub mod generate;
 pub mod inspect;
 pub mod progress;
 pub mod query;
+pub mod reference;
 pub mod render;
 pub mod simplify;
 

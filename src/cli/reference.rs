@@ -1,0 +1,408 @@
+//! `ivga reference SCENE.toml (--points P.csv | --camera NAME -o IMG)`:
+//! ground truth by path tracing the scene's full-resolution inputs.
+//!
+//! Points: rows `[object,]x,y,z,nx,ny,nz` (scene coordinates; blank lines,
+//! `#` comments and a header line without digits skipped) -> the same
+//! columns followed by the irradiance `E_r,E_g,E_b` (W/m^2) and its
+//! standard error `se_r,se_g,se_b`, as CSV. Camera: an image of reflected
+//! radiance, linear EXR or sRGB PNG by the output's extension. Outputs
+//! are written whole under a temporary name and renamed.
+
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{bail, Context};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use ivga::light::integrator::{self, Quantity, QueryPoint};
+use ivga::light::sampler::SamplerKind;
+use ivga::light::{Scene, World};
+use ivga::scan::write::AtomicFile;
+
+use super::{CmdResult, Global};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The scene file (TOML; see docs/scene.md).
+    pub scene: PathBuf,
+    /// CSV of query points, one `[object,]x,y,z,nx,ny,nz` a row (`-`: stdin).
+    #[arg(long, conflicts_with = "camera", required_unless_present = "camera")]
+    pub points: Option<PathBuf>,
+    /// Render the camera of this name instead (needs -o IMG.exr|IMG.png).
+    #[arg(long)]
+    pub camera: Option<String>,
+    /// Output: CSV for points (default stdout), EXR or PNG for a camera.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// What to estimate: direct, indirect, sky, total, or grid (sky +
+    /// indirect: what the irradiance grids hold). See docs/light.md.
+    #[arg(long, default_value = "total")]
+    pub quantity: Quantity,
+    /// Paths per point or pixel (default: the scene's [render] samples, 256).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub samples: Option<u32>,
+    /// Largest number of bounces (default: the scene's, 32).
+    #[arg(long)]
+    pub max_bounces: Option<u32>,
+    /// Seed of the sample streams (default: the scene's, 0).
+    #[arg(long)]
+    pub seed: Option<u32>,
+    /// sobol (Owen-scrambled, the default) or random.
+    #[arg(long)]
+    pub sampler: Option<SamplerKind>,
+    /// Replace an existing output.
+    #[arg(long)]
+    pub force: bool,
+}
+
+#[derive(serde::Serialize)]
+struct Summary<'a> {
+    scene: &'a Path,
+    quantity: Quantity,
+    samples: u32,
+    max_bounces: u32,
+    sampler: SamplerKind,
+    objects: usize,
+    triangles: usize,
+    lights: usize,
+    world_bytes: usize,
+    load_s: f64,
+    trace_s: f64,
+    paths: u64,
+    rays: u64,
+    paths_per_s: f64,
+    rays_per_s: f64,
+    points: Option<usize>,
+    output: Option<&'a Path>,
+}
+
+pub fn run(a: Args, g: &Global) -> CmdResult {
+    let scene = Scene::load(&a.scene)?;
+    let mut settings = scene.render;
+    if let Some(n) = a.samples {
+        settings.samples = n;
+    }
+    if let Some(n) = a.max_bounces {
+        settings.max_bounces = n;
+    }
+    if let Some(s) = a.seed {
+        settings.seed = s;
+    }
+    if let Some(s) = a.sampler {
+        settings.sampler = s;
+    }
+    // Everything that can be refused is refused before the work.
+    let camera = match &a.camera {
+        Some(name) => Some(scene.camera(name)?.clone()),
+        None => None,
+    };
+    if let Some(out) = &a.output {
+        refuse_input_as_output(out, &a)?;
+        if out.exists() && !a.force {
+            bail!("{} exists; pass --force to overwrite it", out.display());
+        }
+        if camera.is_some() && image_kind(out).is_none() {
+            bail!(
+                "{}: expected an image name ending in .exr or .png",
+                out.display()
+            );
+        }
+    } else if camera.is_some() {
+        bail!("--camera needs -o IMAGE.exr or -o IMAGE.png");
+    }
+    let points = match &a.points {
+        Some(p) => Some(read_points(p, &scene)?),
+        None => None,
+    };
+
+    let t = Instant::now();
+    let world = World::load(&scene)?;
+    let load_s = t.elapsed().as_secs_f64();
+    let quiet = g.quiet || g.json;
+    let t = Instant::now();
+    let (body, work, count) = match (&points, &camera) {
+        (Some(rows), _) => {
+            let bar = bar(rows.len() as u64, quiet, "points");
+            let q: Vec<QueryPoint> = rows.iter().map(|r| r.query).collect();
+            let (est, work) =
+                integrator::irradiance(&world, &q, a.quantity, &settings, &|k| bar.inc(k))?;
+            bar.finish_and_clear();
+            (points_csv(rows, &est), work, Some(rows.len()))
+        }
+        (None, Some(cam)) => {
+            let bar = bar(u64::from(cam.height), quiet, "rows");
+            let (img, work) =
+                integrator::render(&world, cam, a.quantity, &settings, &|k| bar.inc(k));
+            bar.finish_and_clear();
+            let out = a.output.as_deref().unwrap_or(Path::new(""));
+            (encode_image(&img, out)?, work, None)
+        }
+        (None, None) => bail!("give --points FILE or --camera NAME"),
+    };
+    let trace_s = t.elapsed().as_secs_f64();
+    match &a.output {
+        Some(out) => {
+            let mut f = AtomicFile::create(out, a.force)?;
+            f.write_all(&body)?;
+            f.commit()?;
+        }
+        None => {
+            let mut o = std::io::stdout().lock();
+            o.write_all(&body).context("writing to stdout")?;
+            o.flush().context("writing to stdout")?;
+        }
+    }
+    let summary = Summary {
+        scene: &a.scene,
+        quantity: a.quantity,
+        samples: settings.samples,
+        max_bounces: settings.max_bounces,
+        sampler: settings.sampler,
+        objects: world.objects.len(),
+        triangles: world.triangle_count(),
+        lights: world.lights.len(),
+        world_bytes: world.bytes(),
+        load_s,
+        trace_s,
+        paths: work.paths,
+        rays: work.rays,
+        paths_per_s: work.paths as f64 / trace_s.max(1e-9),
+        rays_per_s: work.rays as f64 / trace_s.max(1e-9),
+        points: count,
+        output: a.output.as_deref(),
+    };
+    if g.json {
+        // The CSV went to stdout when there is no -o: the summary then
+        // goes to stderr so that the two never mix.
+        let text = serde_json::to_string_pretty(&summary)?;
+        if a.output.is_some() {
+            println!("{text}");
+        } else {
+            eprintln!("{text}");
+        }
+    } else if !g.quiet {
+        eprintln!(
+            "reference: {} objects, {} triangles ({:.1} MiB with the tree), {} lights, loaded in {:.2} s",
+            summary.objects,
+            summary.triangles,
+            summary.world_bytes as f64 / (1 << 20) as f64,
+            summary.lights,
+            load_s
+        );
+        eprintln!(
+            "  traced    {} paths, {} rays in {:.2} s ({:.3} M paths/s, {:.2} M rays/s), {} samples, {:?} sampler",
+            work.paths,
+            work.rays,
+            trace_s,
+            summary.paths_per_s / 1e6,
+            summary.rays_per_s / 1e6,
+            settings.samples,
+            settings.sampler
+        );
+        if let Some(out) = &a.output {
+            eprintln!("  wrote     {}", out.display());
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn bar(len: u64, quiet: bool, unit: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr_with_hz(4));
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "tracing [{{bar:30}}] {{pos}}/{{len}} {unit} ETA {{eta}}"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar
+}
+
+/// The output may be none of the command's inputs, even with `--force`.
+fn refuse_input_as_output(out: &Path, a: &Args) -> anyhow::Result<()> {
+    let Ok(o) = std::fs::canonicalize(out) else {
+        return Ok(());
+    };
+    for input in [Some(&a.scene), a.points.as_ref()].into_iter().flatten() {
+        if std::fs::canonicalize(input).ok().as_ref() == Some(&o) {
+            bail!(
+                "{}: the output is one of the inputs; refusing to overwrite it",
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum ImageKind {
+    Exr,
+    Png,
+}
+
+fn image_kind(p: &Path) -> Option<ImageKind> {
+    match p.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+        "exr" => Some(ImageKind::Exr),
+        "png" => Some(ImageKind::Png),
+        _ => None,
+    }
+}
+
+fn encode_image(img: &integrator::Image, out: &Path) -> anyhow::Result<Vec<u8>> {
+    let (w, h) = (img.width as usize, img.height as usize);
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    match image_kind(out) {
+        Some(ImageKind::Png) => {
+            let px: Vec<u8> = img
+                .pixels
+                .iter()
+                .flat_map(|p| ivga::render::color::linear_to_srgb8(*p))
+                .collect();
+            let buf = image::RgbImage::from_raw(img.width, img.height, px)
+                .context("image buffer size")?;
+            buf.write_to(&mut bytes, image::ImageFormat::Png)
+                .context("encoding the PNG")?;
+        }
+        Some(ImageKind::Exr) => {
+            use exr::prelude::*;
+            let pixels = &img.pixels;
+            let layer = Layer::new(
+                (w, h),
+                LayerAttributes::named("radiance"),
+                Encoding::FAST_LOSSLESS,
+                SpecificChannels::rgb(|p: Vec2<usize>| {
+                    let [r, g, b] = pixels[p.1 * w + p.0];
+                    (r, g, b)
+                }),
+            );
+            Image::from_layer(layer)
+                .write()
+                .to_buffered(&mut bytes)
+                .context("encoding the EXR")?;
+        }
+        None => bail!(
+            "{}: expected an image name ending in .exr or .png",
+            out.display()
+        ),
+    }
+    Ok(bytes.into_inner())
+}
+
+/// A query row as read.
+struct Row {
+    object: Option<String>,
+    query: QueryPoint,
+}
+
+fn read_points(path: &Path, scene: &Scene) -> anyhow::Result<Vec<Row>> {
+    let input: Box<dyn BufRead> = if path.as_os_str() == "-" {
+        Box::new(std::io::stdin().lock())
+    } else {
+        let f = std::fs::File::open(path)
+            .with_context(|| format!("{}: cannot open", path.display()))?;
+        Box::new(std::io::BufReader::new(f))
+    };
+    let mut rows = Vec::new();
+    let mut header_seen = false;
+    for (i, line) in input.lines().enumerate() {
+        let n = i + 1;
+        let line = line.with_context(|| format!("{}: line {n}: cannot read", path.display()))?;
+        let t = line.trim();
+        if t.is_empty() || t.starts_with('#') {
+            continue;
+        }
+        if !header_seen && rows.is_empty() && !t.bytes().any(|b| b.is_ascii_digit()) {
+            header_seen = true;
+            continue;
+        }
+        let fields: Vec<&str> = t
+            .split([',', '\t', ' '])
+            .filter(|f| !f.is_empty())
+            .collect();
+        let (object, nums) = match fields.len() {
+            6 => (None, &fields[..]),
+            7 => (Some(fields[0].to_string()), &fields[1..]),
+            k => bail!(
+                "{}: line {n}: expected 6 numbers x,y,z,nx,ny,nz (after an optional object name), found {k} fields",
+                path.display()
+            ),
+        };
+        let mut v = [0.0f64; 6];
+        for (j, f) in nums.iter().enumerate() {
+            v[j] = f
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .with_context(|| {
+                    format!(
+                        "{}: line {n}: field {}: expected a finite number, found {f:?}",
+                        path.display(),
+                        j + 1 + usize::from(object.is_some())
+                    )
+                })?;
+        }
+        if v[3] == 0.0 && v[4] == 0.0 && v[5] == 0.0 {
+            bail!(
+                "{}: line {n}: the normal is (0, 0, 0); expected a non-zero normal",
+                path.display()
+            );
+        }
+        if let Some(o) = &object {
+            if !scene.objects.iter().any(|s| &s.name == o) {
+                bail!(
+                    "{}: line {n}: no object named {o:?} in {}",
+                    path.display(),
+                    scene.path.display()
+                );
+            }
+        }
+        rows.push(Row {
+            object,
+            query: QueryPoint {
+                position: [v[0], v[1], v[2]],
+                normal: [v[3], v[4], v[5]],
+            },
+        });
+    }
+    if rows.is_empty() {
+        bail!("{}: no query rows", path.display());
+    }
+    Ok(rows)
+}
+
+fn points_csv(rows: &[Row], est: &[ivga::light::Estimate]) -> Vec<u8> {
+    let named = rows.iter().any(|r| r.object.is_some());
+    let mut s = String::new();
+    if named {
+        s.push_str("object,");
+    }
+    s.push_str("x,y,z,nx,ny,nz,E_r,E_g,E_b,se_r,se_g,se_b\n");
+    for (r, e) in rows.iter().zip(est) {
+        if named {
+            s.push_str(r.object.as_deref().unwrap_or(""));
+            s.push(',');
+        }
+        let q = &r.query;
+        let v = [
+            q.position[0],
+            q.position[1],
+            q.position[2],
+            q.normal[0],
+            q.normal[1],
+            q.normal[2],
+        ];
+        let cols: Vec<String> = v
+            .iter()
+            .map(|x| format!("{x}"))
+            .chain(e.mean.iter().chain(&e.stderr).map(|x| format!("{x:.9e}")))
+            .collect();
+        s.push_str(&cols.join(","));
+        s.push('\n');
+    }
+    s.into_bytes()
+}

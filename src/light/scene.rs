@@ -1,0 +1,963 @@
+//! Scene files: what is lit, by what, seen from where (TOML, reference in
+//! docs/scene.md, examples in fixtures/scenes/).
+//!
+//! Input: the text of a `.toml` scene file. Output: a checked [`Scene`]:
+//! every number finite and in range, every file present, every name
+//! unique, so that no error can surface after work has started. Nothing
+//! here loads geometry ([`super::world`] does). Memory: the file's text
+//! and the parsed tables.
+//!
+//! Units: lengths in the scene's `units` (those of its assets and meshes),
+//! colours linear RGB, radiance W/(m^2 sr), irradiance W/m^2, intensity
+//! W/sr, angles in degrees. Every error names the file, the line and the
+//! key, what was expected and what was found.
+
+use std::collections::HashSet;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use toml::Spanned;
+
+use crate::error::{Error, Result};
+use crate::light::sampler::SamplerKind;
+use crate::simplify::build::Resolution;
+
+/// A checked scene.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The scene file; relative paths inside it are relative to its folder.
+    pub path: PathBuf,
+    pub units: String,
+    pub objects: Vec<ObjectSpec>,
+    pub lights: Vec<LightSpec>,
+    pub cameras: Vec<CameraSpec>,
+    pub render: RenderSettings,
+}
+
+/// Where an object's triangles come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Source {
+    /// An `.ivga` asset: its mesh, with its normal-map tiles.
+    Asset(PathBuf),
+    /// A PLY file with faces, used as given.
+    Mesh(PathBuf),
+    /// Raw scans (PLY, XYZ, `.conf`), simplified on load at `resolution`.
+    Scan {
+        paths: Vec<PathBuf>,
+        resolution: Resolution,
+        columns: Option<String>,
+    },
+}
+
+/// Object to scene: `scene = translate + scale * R(rotate) * object`,
+/// where `R` rotates about x, then y, then z by `rotate` degrees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transform {
+    pub translate: [f64; 3],
+    pub rotate_deg: [f64; 3],
+    pub scale: f64,
+}
+
+impl Default for Transform {
+    fn default() -> Self {
+        Transform {
+            translate: [0.0; 3],
+            rotate_deg: [0.0; 3],
+            scale: 1.0,
+        }
+    }
+}
+
+impl Transform {
+    /// The rotation as a row-major matrix.
+    pub fn rotation(&self) -> glam::DMat3 {
+        let [x, y, z] = self.rotate_deg.map(f64::to_radians);
+        glam::DMat3::from_rotation_z(z)
+            * glam::DMat3::from_rotation_y(y)
+            * glam::DMat3::from_rotation_x(x)
+    }
+
+    /// A point of the object in scene coordinates.
+    pub fn point(&self, p: [f64; 3]) -> [f64; 3] {
+        let q =
+            self.rotation() * glam::DVec3::from(p) * self.scale + glam::DVec3::from(self.translate);
+        q.into()
+    }
+}
+
+/// How an object's grid is laid out (used by the grid stage; checked
+/// here so that a scene is valid or not as a whole).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridSpec {
+    pub kind: GridKind,
+    /// Vertex counts per axis, or `None` for the default.
+    pub resolution: Option<[u32; 3]>,
+    /// Cell size in scene units, or `None`.
+    pub cell: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GridKind {
+    /// 3D for bulky objects, 2D for quasi-planar ones (decided from the
+    /// object's thickness against its extent).
+    Auto,
+    Grid3,
+    Grid2,
+    /// No grid: the object is shaded without cached indirect light.
+    None,
+}
+
+/// One object of the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ObjectSpec {
+    pub name: String,
+    pub source: Source,
+    pub transform: Transform,
+    /// Diffuse albedo, linear RGB, each in `[0, 1]`.
+    pub albedo: [f32; 3],
+    /// Emitted radiance (W/(m^2 sr)), zero for ordinary objects; an
+    /// object that emits is an area light made of its triangles.
+    pub emission: [f32; 3],
+    /// Both faces reflect (and emit); otherwise only the front, the side
+    /// its triangles wind counter-clockwise towards, and the back is black.
+    pub two_sided: bool,
+    pub grid: GridSpec,
+    /// Line of the object's table in the scene file, for messages.
+    pub line: usize,
+}
+
+/// One light (area lights made of objects' triangles are [`ObjectSpec`]s
+/// with an emission).
+#[derive(Debug, Clone, PartialEq)]
+pub enum LightSpec {
+    /// An isotropic point light of `intensity` W/sr.
+    Point {
+        position: [f64; 3],
+        intensity: [f32; 3],
+    },
+    /// A point light emitting `intensity` W/sr within `inner` degrees of
+    /// `direction`, falling smoothly to zero at `outer` degrees.
+    Spot {
+        position: [f64; 3],
+        direction: [f64; 3],
+        intensity: [f32; 3],
+        inner_deg: f64,
+        outer_deg: f64,
+    },
+    /// Light from infinitely far along `-direction` (it travels along
+    /// `direction`), `irradiance` W/m^2 at normal incidence.
+    Directional {
+        direction: [f64; 3],
+        irradiance: [f32; 3],
+    },
+    /// A one-sided rectangle: corners `centre +- edge1/2 +- edge2/2`,
+    /// emitting `radiance` towards `edge1 x edge2`.
+    Rect {
+        centre: [f64; 3],
+        edge1: [f64; 3],
+        edge2: [f64; 3],
+        radiance: [f32; 3],
+    },
+    /// A one-sided disk emitting `radiance` towards `normal`.
+    Disk {
+        centre: [f64; 3],
+        normal: [f64; 3],
+        radius: f64,
+        radiance: [f32; 3],
+    },
+    /// A constant sky: `radiance` from every direction no object hides.
+    Sky { radiance: [f32; 3] },
+    /// A lat-long environment map (EXR), times `scale`, with `up` its
+    /// pole and `rotate` degrees about it (see docs/scene.md).
+    Environment {
+        path: PathBuf,
+        scale: [f32; 3],
+        up: [f64; 3],
+        rotate_deg: f64,
+    },
+}
+
+/// A pinhole camera.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSpec {
+    pub name: String,
+    pub position: [f64; 3],
+    pub target: [f64; 3],
+    pub up: [f64; 3],
+    /// Vertical field of view, degrees.
+    pub fov_deg: f64,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Defaults of the path tracer that commands may override.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderSettings {
+    /// Samples per point or pixel.
+    pub samples: u32,
+    /// Largest number of bounces after the first vertex.
+    pub max_bounces: u32,
+    /// Bounces before Russian roulette starts.
+    pub rr_bounces: u32,
+    pub seed: u32,
+    pub sampler: SamplerKind,
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            samples: 256,
+            max_bounces: 32,
+            rr_bounces: 3,
+            seed: 0,
+            sampler: SamplerKind::Sobol,
+        }
+    }
+}
+
+// The file's tables as written, before checking.
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawScene {
+    units: Option<String>,
+    #[serde(default, rename = "object")]
+    objects: Vec<Spanned<RawObject>>,
+    #[serde(default, rename = "light")]
+    lights: Vec<Spanned<RawLight>>,
+    #[serde(default, rename = "camera")]
+    cameras: Vec<Spanned<RawCamera>>,
+    render: Option<Spanned<RawRender>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObject {
+    name: String,
+    asset: Option<PathBuf>,
+    mesh: Option<PathBuf>,
+    scan: Option<OneOrMany>,
+    cell: Option<f64>,
+    triangles: Option<u64>,
+    columns: Option<String>,
+    translate: Option<[f64; 3]>,
+    rotate: Option<[f64; 3]>,
+    scale: Option<f64>,
+    albedo: Option<[f64; 3]>,
+    emission: Option<[f64; 3]>,
+    two_sided: Option<bool>,
+    grid: Option<RawGrid>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum OneOrMany {
+    One(PathBuf),
+    Many(Vec<PathBuf>),
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGrid {
+    kind: Option<String>,
+    resolution: Option<[i64; 3]>,
+    cell: Option<f64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawLight {
+    #[serde(rename = "type")]
+    kind: String,
+    position: Option<[f64; 3]>,
+    direction: Option<[f64; 3]>,
+    intensity: Option<[f64; 3]>,
+    irradiance: Option<[f64; 3]>,
+    radiance: Option<[f64; 3]>,
+    inner: Option<f64>,
+    outer: Option<f64>,
+    centre: Option<[f64; 3]>,
+    edge1: Option<[f64; 3]>,
+    edge2: Option<[f64; 3]>,
+    normal: Option<[f64; 3]>,
+    radius: Option<f64>,
+    file: Option<PathBuf>,
+    scale: Option<[f64; 3]>,
+    up: Option<[f64; 3]>,
+    rotate: Option<f64>,
+    // Emissive meshes: `type = "mesh"`, a PLY with faces.
+    mesh: Option<PathBuf>,
+    name: Option<String>,
+    translate: Option<[f64; 3]>,
+    two_sided: Option<bool>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCamera {
+    name: String,
+    position: [f64; 3],
+    target: [f64; 3],
+    up: Option<[f64; 3]>,
+    fov: Option<f64>,
+    width: Option<i64>,
+    height: Option<i64>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRender {
+    samples: Option<i64>,
+    max_bounces: Option<i64>,
+    rr_bounces: Option<i64>,
+    seed: Option<i64>,
+    sampler: Option<String>,
+}
+
+/// The largest image edge a camera may ask for.
+pub const MAX_IMAGE_EDGE: u32 = crate::render::camera::MAX_IMAGE_EDGE;
+
+impl Scene {
+    /// Reads and checks a scene file.
+    pub fn load(path: &Path) -> Result<Scene> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Scene::parse(path, &text)
+    }
+
+    /// Checks the scene `text`, as read from `path` (for messages and
+    /// relative file names).
+    pub fn parse(path: &Path, text: &str) -> Result<Scene> {
+        let raw: RawScene = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| line_of(text, s.start)).unwrap_or(0);
+            Error::Scene {
+                path: path.to_path_buf(),
+                line,
+                key: String::new(),
+                what: e.message().trim().to_string(),
+            }
+        })?;
+        let c = Checker {
+            path,
+            text,
+            dir: path.parent().unwrap_or(Path::new("")),
+        };
+        let mut objects = Vec::new();
+        let mut names = HashSet::new();
+        for o in &raw.objects {
+            let spec = c.object(o.span(), o.get_ref())?;
+            if !names.insert(spec.name.clone()) {
+                return Err(c.err(
+                    o.span(),
+                    "name",
+                    format!("a second object named {:?}", spec.name),
+                ));
+            }
+            objects.push(spec);
+        }
+        let mut lights = Vec::new();
+        for l in &raw.lights {
+            match c.light(l.span(), l.get_ref())? {
+                Checked::Light(spec) => lights.push(spec),
+                Checked::Emitter(spec) => {
+                    if !names.insert(spec.name.clone()) {
+                        return Err(c.err(
+                            l.span(),
+                            "name",
+                            format!("a second object named {:?}", spec.name),
+                        ));
+                    }
+                    objects.push(spec);
+                }
+            }
+        }
+        let mut cameras = Vec::new();
+        let mut camera_names = HashSet::new();
+        for cam in &raw.cameras {
+            let spec = c.camera(cam.span(), cam.get_ref())?;
+            if !camera_names.insert(spec.name.clone()) {
+                return Err(c.err(
+                    cam.span(),
+                    "name",
+                    format!("a second camera named {:?}", spec.name),
+                ));
+            }
+            cameras.push(spec);
+        }
+        let render = match &raw.render {
+            Some(r) => c.render(r.span(), r.get_ref())?,
+            None => RenderSettings::default(),
+        };
+        if objects.is_empty() {
+            return Err(Error::Scene {
+                path: path.to_path_buf(),
+                line: 1,
+                key: "object".into(),
+                what: "the scene has no [[object]]; expected at least one".into(),
+            });
+        }
+        Ok(Scene {
+            path: path.to_path_buf(),
+            units: raw.units.unwrap_or_else(|| "m".into()),
+            objects,
+            lights,
+            cameras,
+            render,
+        })
+    }
+
+    /// The camera named `name`.
+    pub fn camera(&self, name: &str) -> Result<&CameraSpec> {
+        self.cameras.iter().find(|c| c.name == name).ok_or_else(|| {
+            let known: Vec<&str> = self.cameras.iter().map(|c| c.name.as_str()).collect();
+            Error::Invalid(format!(
+                "{}: no camera named {name:?} (the scene has {})",
+                self.path.display(),
+                if known.is_empty() {
+                    "none".to_string()
+                } else {
+                    known.join(", ")
+                }
+            ))
+        })
+    }
+}
+
+enum Checked {
+    Light(LightSpec),
+    Emitter(ObjectSpec),
+}
+
+struct Checker<'a> {
+    path: &'a Path,
+    text: &'a str,
+    dir: &'a Path,
+}
+
+impl Checker<'_> {
+    /// An error at `key` of the table spanning `span` (the key's own line
+    /// where it is written there, else the table's first line).
+    fn err(&self, span: Range<usize>, key: &str, what: String) -> Error {
+        Error::Scene {
+            path: self.path.to_path_buf(),
+            line: key_line(self.text, span, key),
+            key: key.to_string(),
+            what,
+        }
+    }
+
+    fn file(&self, span: &Range<usize>, key: &str, p: &Path) -> Result<PathBuf> {
+        let full = if p.is_absolute() {
+            p.to_path_buf()
+        } else {
+            self.dir.join(p)
+        };
+        match std::fs::metadata(&full) {
+            Ok(m) if m.is_file() => Ok(full),
+            Ok(_) => Err(self.err(
+                span.clone(),
+                key,
+                format!("{} is not a regular file", full.display()),
+            )),
+            Err(e) => Err(self.err(span.clone(), key, format!("{}: {e}", full.display()))),
+        }
+    }
+
+    fn finite3(&self, span: &Range<usize>, key: &str, v: [f64; 3]) -> Result<[f64; 3]> {
+        if v.iter().all(|x| x.is_finite()) {
+            Ok(v)
+        } else {
+            Err(self.err(
+                span.clone(),
+                key,
+                format!("expected finite numbers, found {v:?}"),
+            ))
+        }
+    }
+
+    fn direction(&self, span: &Range<usize>, key: &str, v: [f64; 3]) -> Result<[f64; 3]> {
+        let v = self.finite3(span, key, v)?;
+        let n = glam::DVec3::from(v);
+        if n.length() > 0.0 {
+            Ok(n.normalize().into())
+        } else {
+            Err(self.err(
+                span.clone(),
+                key,
+                "expected a non-zero direction, found [0, 0, 0]".into(),
+            ))
+        }
+    }
+
+    /// A non-negative colour quantity (radiance, intensity, irradiance).
+    fn power(&self, span: &Range<usize>, key: &str, v: [f64; 3]) -> Result<[f32; 3]> {
+        if v.iter().all(|x| x.is_finite() && *x >= 0.0) {
+            Ok(v.map(|x| x as f32))
+        } else {
+            Err(self.err(
+                span.clone(),
+                key,
+                format!("expected three finite values >= 0, found {v:?}"),
+            ))
+        }
+    }
+
+    fn required<T: Copy>(
+        &self,
+        span: &Range<usize>,
+        kind: &str,
+        key: &str,
+        v: Option<T>,
+    ) -> Result<T> {
+        v.ok_or_else(|| {
+            self.err(
+                span.clone(),
+                "type",
+                format!("a {kind} light needs `{key}`"),
+            )
+        })
+    }
+
+    fn transform(
+        &self,
+        span: &Range<usize>,
+        translate: Option<[f64; 3]>,
+        rotate: Option<[f64; 3]>,
+        scale: Option<f64>,
+    ) -> Result<Transform> {
+        let scale = scale.unwrap_or(1.0);
+        if !(scale.is_finite() && scale > 0.0) {
+            return Err(self.err(
+                span.clone(),
+                "scale",
+                format!("expected a finite number > 0, found {scale}"),
+            ));
+        }
+        Ok(Transform {
+            translate: self.finite3(span, "translate", translate.unwrap_or([0.0; 3]))?,
+            rotate_deg: self.finite3(span, "rotate", rotate.unwrap_or([0.0; 3]))?,
+            scale,
+        })
+    }
+
+    fn object(&self, span: Range<usize>, o: &RawObject) -> Result<ObjectSpec> {
+        if o.name.trim().is_empty() {
+            return Err(self.err(span, "name", "expected a non-empty name".into()));
+        }
+        let given = [o.asset.is_some(), o.mesh.is_some(), o.scan.is_some()];
+        if given.iter().filter(|g| **g).count() != 1 {
+            return Err(self.err(
+                span,
+                "name",
+                format!(
+                    "object {:?}: expected exactly one of `asset`, `mesh` or `scan`",
+                    o.name
+                ),
+            ));
+        }
+        if o.scan.is_none() && (o.cell.is_some() || o.triangles.is_some() || o.columns.is_some()) {
+            let key = if o.cell.is_some() {
+                "cell"
+            } else if o.triangles.is_some() {
+                "triangles"
+            } else {
+                "columns"
+            };
+            return Err(self.err(span, key, format!("`{key}` applies to `scan` objects only")));
+        }
+        let source = if let Some(a) = &o.asset {
+            Source::Asset(self.file(&span, "asset", a)?)
+        } else if let Some(m) = &o.mesh {
+            Source::Mesh(self.file(&span, "mesh", m)?)
+        } else {
+            let list = match o.scan.as_ref() {
+                Some(OneOrMany::One(p)) => vec![p.clone()],
+                Some(OneOrMany::Many(v)) => v.clone(),
+                None => Vec::new(),
+            };
+            if list.is_empty() {
+                return Err(self.err(span, "scan", "expected at least one scan file".into()));
+            }
+            let paths = list
+                .iter()
+                .map(|p| self.file(&span, "scan", p))
+                .collect::<Result<Vec<_>>>()?;
+            let resolution = match (o.cell, o.triangles) {
+                (Some(_), Some(_)) => {
+                    return Err(self.err(
+                        span,
+                        "triangles",
+                        "give `cell` or `triangles`, not both".into(),
+                    ))
+                }
+                (Some(h), None) if h.is_finite() && h > 0.0 => Resolution::Cell(h),
+                (Some(h), None) => {
+                    return Err(self.err(
+                        span,
+                        "cell",
+                        format!("expected a finite size > 0, found {h}"),
+                    ))
+                }
+                (None, Some(n)) if n >= 4 => Resolution::Triangles(n),
+                (None, Some(n)) => {
+                    return Err(self.err(
+                        span,
+                        "triangles",
+                        format!("expected 4 triangles or more, found {n}"),
+                    ))
+                }
+                (None, None) => return Err(self.err(
+                    span,
+                    "scan",
+                    "a scan object needs `cell` (a size in scene units) or `triangles` (a count)"
+                        .into(),
+                )),
+            };
+            Source::Scan {
+                paths,
+                resolution,
+                columns: o.columns.clone(),
+            }
+        };
+        let albedo = o.albedo.unwrap_or([0.8; 3]);
+        if !albedo.iter().all(|a| (0.0..=1.0).contains(a)) {
+            return Err(self.err(
+                span,
+                "albedo",
+                format!("expected three values in [0, 1], found {albedo:?}"),
+            ));
+        }
+        let emission = self.power(&span, "emission", o.emission.unwrap_or([0.0; 3]))?;
+        let grid = self.grid(&span, o.grid.as_ref())?;
+        Ok(ObjectSpec {
+            name: o.name.clone(),
+            source,
+            transform: self.transform(&span, o.translate, o.rotate, o.scale)?,
+            albedo: albedo.map(|a| a as f32),
+            emission,
+            two_sided: o.two_sided.unwrap_or(true),
+            grid,
+            line: line_of(self.text, span.start),
+        })
+    }
+
+    fn grid(&self, span: &Range<usize>, g: Option<&RawGrid>) -> Result<GridSpec> {
+        let Some(g) = g else {
+            return Ok(GridSpec {
+                kind: GridKind::Auto,
+                resolution: None,
+                cell: None,
+            });
+        };
+        let kind = match g.kind.as_deref() {
+            None | Some("auto") => GridKind::Auto,
+            Some("3d") => GridKind::Grid3,
+            Some("2d") => GridKind::Grid2,
+            Some("none") => GridKind::None,
+            Some(k) => {
+                return Err(self.err(
+                    span.clone(),
+                    "kind",
+                    format!("expected auto, 3d, 2d or none, found {k:?}"),
+                ))
+            }
+        };
+        let resolution = match g.resolution {
+            Some(r) if r.iter().all(|&n| (1..=4096).contains(&n)) => Some(r.map(|n| n as u32)),
+            Some(r) => {
+                return Err(self.err(
+                    span.clone(),
+                    "resolution",
+                    format!("expected three vertex counts from 1 to 4096, found {r:?}"),
+                ))
+            }
+            None => None,
+        };
+        if let Some(h) = g.cell {
+            if !(h.is_finite() && h > 0.0) {
+                return Err(self.err(
+                    span.clone(),
+                    "cell",
+                    format!("expected a finite size > 0, found {h}"),
+                ));
+            }
+        }
+        if resolution.is_some() && g.cell.is_some() {
+            return Err(self.err(
+                span.clone(),
+                "cell",
+                "give `resolution` or `cell`, not both".into(),
+            ));
+        }
+        Ok(GridSpec {
+            kind,
+            resolution,
+            cell: g.cell,
+        })
+    }
+
+    /// Keys that a light of type `kind` takes; any other key given is an
+    /// error naming it.
+    fn only(&self, span: &Range<usize>, l: &RawLight, kind: &str, allowed: &[&str]) -> Result<()> {
+        let given: [(&str, bool); 21] = [
+            ("position", l.position.is_some()),
+            ("direction", l.direction.is_some()),
+            ("intensity", l.intensity.is_some()),
+            ("irradiance", l.irradiance.is_some()),
+            ("radiance", l.radiance.is_some()),
+            ("inner", l.inner.is_some()),
+            ("outer", l.outer.is_some()),
+            ("centre", l.centre.is_some()),
+            ("edge1", l.edge1.is_some()),
+            ("edge2", l.edge2.is_some()),
+            ("normal", l.normal.is_some()),
+            ("radius", l.radius.is_some()),
+            ("file", l.file.is_some()),
+            ("scale", l.scale.is_some()),
+            ("up", l.up.is_some()),
+            ("rotate", l.rotate.is_some()),
+            ("mesh", l.mesh.is_some()),
+            ("name", l.name.is_some()),
+            ("translate", l.translate.is_some()),
+            ("two_sided", l.two_sided.is_some()),
+            ("type", true),
+        ];
+        for (key, present) in given {
+            if present && key != "type" && !allowed.contains(&key) {
+                return Err(self.err(
+                    span.clone(),
+                    key,
+                    format!(
+                        "a {kind} light takes no `{key}` (its keys: type, {})",
+                        allowed.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    fn light(&self, span: Range<usize>, l: &RawLight) -> Result<Checked> {
+        let s = &span;
+        let k = l.kind.as_str();
+        let spec = match k {
+            "point" => {
+                self.only(s, l, k, &["position", "intensity"])?;
+                LightSpec::Point {
+                    position: self.finite3(s, "position", self.required(s, k, "position", l.position)?)?,
+                    intensity: self.power(s, "intensity", self.required(s, k, "intensity", l.intensity)?)?,
+                }
+            }
+            "spot" => {
+                self.only(s, l, k, &["position", "direction", "intensity", "inner", "outer"])?;
+                let outer = self.required(s, k, "outer", l.outer)?;
+                let inner = l.inner.unwrap_or(outer);
+                if !(outer.is_finite() && outer > 0.0 && outer <= 180.0) {
+                    return Err(self.err(span, "outer", format!("expected a half-angle in (0, 180] degrees, found {outer}")));
+                }
+                if !(inner.is_finite() && (0.0..=outer).contains(&inner)) {
+                    return Err(self.err(span, "inner", format!("expected a half-angle in [0, outer = {outer}] degrees, found {inner}")));
+                }
+                LightSpec::Spot {
+                    position: self.finite3(s, "position", self.required(s, k, "position", l.position)?)?,
+                    direction: self.direction(s, "direction", self.required(s, k, "direction", l.direction)?)?,
+                    intensity: self.power(s, "intensity", self.required(s, k, "intensity", l.intensity)?)?,
+                    inner_deg: inner,
+                    outer_deg: outer,
+                }
+            }
+            "directional" => {
+                self.only(s, l, k, &["direction", "irradiance"])?;
+                LightSpec::Directional {
+                    direction: self.direction(s, "direction", self.required(s, k, "direction", l.direction)?)?,
+                    irradiance: self.power(s, "irradiance", self.required(s, k, "irradiance", l.irradiance)?)?,
+                }
+            }
+            "rect" => {
+                self.only(s, l, k, &["centre", "edge1", "edge2", "radiance"])?;
+                let e1 = self.finite3(s, "edge1", self.required(s, k, "edge1", l.edge1)?)?;
+                let e2 = self.finite3(s, "edge2", self.required(s, k, "edge2", l.edge2)?)?;
+                let area = glam::DVec3::from(e1).cross(glam::DVec3::from(e2)).length();
+                let scale = glam::DVec3::from(e1).length() * glam::DVec3::from(e2).length();
+                if !(area > 1e-9 * scale && area > 0.0) {
+                    return Err(self.err(span, "edge2", format!("edges {e1:?} and {e2:?} span no area")));
+                }
+                LightSpec::Rect {
+                    centre: self.finite3(s, "centre", self.required(s, k, "centre", l.centre)?)?,
+                    edge1: e1,
+                    edge2: e2,
+                    radiance: self.power(s, "radiance", self.required(s, k, "radiance", l.radiance)?)?,
+                }
+            }
+            "disk" => {
+                self.only(s, l, k, &["centre", "normal", "radius", "radiance"])?;
+                let radius = self.required(s, k, "radius", l.radius)?;
+                if !(radius.is_finite() && radius > 0.0) {
+                    return Err(self.err(span, "radius", format!("expected a finite radius > 0, found {radius}")));
+                }
+                LightSpec::Disk {
+                    centre: self.finite3(s, "centre", self.required(s, k, "centre", l.centre)?)?,
+                    normal: self.direction(s, "normal", self.required(s, k, "normal", l.normal)?)?,
+                    radius,
+                    radiance: self.power(s, "radiance", self.required(s, k, "radiance", l.radiance)?)?,
+                }
+            }
+            "sky" => {
+                self.only(s, l, k, &["radiance"])?;
+                LightSpec::Sky {
+                    radiance: self.power(s, "radiance", self.required(s, k, "radiance", l.radiance)?)?,
+                }
+            }
+            "environment" => {
+                self.only(s, l, k, &["file", "scale", "up", "rotate"])?;
+                let file = l.file.as_ref().ok_or_else(|| self.err(span.clone(), "type", "an environment light needs `file`".into()))?;
+                let rotate = l.rotate.unwrap_or(0.0);
+                if !rotate.is_finite() {
+                    return Err(self.err(span, "rotate", format!("expected a finite angle, found {rotate}")));
+                }
+                LightSpec::Environment {
+                    path: self.file(s, "file", file)?,
+                    scale: self.power(s, "scale", l.scale.unwrap_or([1.0; 3]))?,
+                    up: self.direction(s, "up", l.up.unwrap_or([0.0, 0.0, 1.0]))?,
+                    rotate_deg: rotate,
+                }
+            }
+            "mesh" => {
+                self.only(s, l, k, &["mesh", "name", "radiance", "translate", "two_sided"])?;
+                let mesh = l.mesh.as_ref().ok_or_else(|| self.err(span.clone(), "type", "a mesh light needs `mesh`".into()))?;
+                let name = l.name.clone().ok_or_else(|| self.err(span.clone(), "type", "a mesh light needs `name`".into()))?;
+                return Ok(Checked::Emitter(ObjectSpec {
+                    name,
+                    source: Source::Mesh(self.file(s, "mesh", mesh)?),
+                    transform: self.transform(s, l.translate, None, None)?,
+                    albedo: [0.0; 3],
+                    emission: self.power(s, "radiance", self.required(s, k, "radiance", l.radiance)?)?,
+                    two_sided: l.two_sided.unwrap_or(false),
+                    grid: GridSpec {
+                        kind: GridKind::None,
+                        resolution: None,
+                        cell: None,
+                    },
+                    line: line_of(self.text, span.start),
+                }));
+            }
+            other => {
+                return Err(self.err(
+                    span,
+                    "type",
+                    format!(
+                        "expected point, spot, directional, rect, disk, mesh, sky or environment, found {other:?}"
+                    ),
+                ))
+            }
+        };
+        Ok(Checked::Light(spec))
+    }
+
+    fn camera(&self, span: Range<usize>, c: &RawCamera) -> Result<CameraSpec> {
+        let s = &span;
+        let position = self.finite3(s, "position", c.position)?;
+        let target = self.finite3(s, "target", c.target)?;
+        let up = self.direction(s, "up", c.up.unwrap_or([0.0, 0.0, 1.0]))?;
+        let view = glam::DVec3::from(target) - glam::DVec3::from(position);
+        if view.length() == 0.0 {
+            return Err(self.err(
+                span,
+                "target",
+                "the camera's position and target coincide".into(),
+            ));
+        }
+        if view.normalize().cross(glam::DVec3::from(up)).length() < 1e-6 {
+            return Err(self.err(
+                span,
+                "up",
+                format!("up {up:?} is parallel to the viewing direction"),
+            ));
+        }
+        let fov = c.fov.unwrap_or(40.0);
+        if !(fov.is_finite() && fov > 0.0 && fov < 180.0) {
+            return Err(self.err(
+                span,
+                "fov",
+                format!("expected a vertical field of view in (0, 180) degrees, found {fov}"),
+            ));
+        }
+        let edge = |key: &str, v: Option<i64>| -> Result<u32> {
+            let v = v.unwrap_or(512);
+            if (1..=i64::from(MAX_IMAGE_EDGE)).contains(&v) {
+                Ok(v as u32)
+            } else {
+                Err(self.err(
+                    span.clone(),
+                    key,
+                    format!("expected 1 to {MAX_IMAGE_EDGE} pixels, found {v}"),
+                ))
+            }
+        };
+        Ok(CameraSpec {
+            name: c.name.clone(),
+            position,
+            target,
+            up,
+            fov_deg: fov,
+            width: edge("width", c.width)?,
+            height: edge("height", c.height)?,
+        })
+    }
+
+    fn render(&self, span: Range<usize>, r: &RawRender) -> Result<RenderSettings> {
+        let d = RenderSettings::default();
+        let count = |key: &str, v: Option<i64>, def: u32, min: i64, max: i64| -> Result<u32> {
+            match v {
+                None => Ok(def),
+                Some(v) if (min..=max).contains(&v) => Ok(v as u32),
+                Some(v) => Err(self.err(
+                    span.clone(),
+                    key,
+                    format!("expected {min} to {max}, found {v}"),
+                )),
+            }
+        };
+        let sampler = match r.sampler.as_deref() {
+            None => d.sampler,
+            Some(s) => s
+                .parse()
+                .map_err(|e: String| self.err(span.clone(), "sampler", e))?,
+        };
+        Ok(RenderSettings {
+            samples: count("samples", r.samples, d.samples, 1, 1 << 30)?,
+            max_bounces: count("max_bounces", r.max_bounces, d.max_bounces, 0, 1024)?,
+            rr_bounces: count("rr_bounces", r.rr_bounces, d.rr_bounces, 0, 1024)?,
+            seed: count("seed", r.seed, d.seed, 0, i64::from(u32::MAX))?,
+            sampler,
+        })
+    }
+}
+
+/// 1-based line of byte `at` of `text`.
+pub(crate) fn line_of(text: &str, at: usize) -> usize {
+    let at = at.min(text.len());
+    text.as_bytes()[..at]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count()
+        + 1
+}
+
+/// The line where `key = ...` is written inside the table spanning
+/// `span`, or the table's first line when it is not written there.
+fn key_line(text: &str, span: Range<usize>, key: &str) -> usize {
+    let start = span.start.min(text.len());
+    let end = span.end.min(text.len()).max(start);
+    let mut offset = start;
+    for line in text[start..end].split_inclusive('\n') {
+        let t = line.trim_start();
+        if let Some(rest) = t.strip_prefix(key) {
+            if rest.trim_start().starts_with('=') {
+                return line_of(text, offset);
+            }
+        }
+        offset += line.len();
+    }
+    line_of(text, start)
+}
