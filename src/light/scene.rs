@@ -944,15 +944,25 @@ pub(crate) fn line_of(text: &str, at: usize) -> usize {
         + 1
 }
 
-/// The line where `key = ...` is written inside the table spanning
-/// `span`, or the table's first line when it is not written there.
+/// The line where `key = ...` is written in the table that starts at
+/// `span` (the parser's span of an array-of-tables entry covers its
+/// header only: the table's body runs to the next header), or the table's
+/// first line when it is not written there.
 fn key_line(text: &str, span: Range<usize>, key: &str) -> usize {
     let start = span.start.min(text.len());
-    let end = span.end.min(text.len()).max(start);
     let mut offset = start;
-    for line in text[start..end].split_inclusive('\n') {
+    for (i, line) in text[start..].split_inclusive('\n').enumerate() {
         let t = line.trim_start();
-        if let Some(rest) = t.strip_prefix(key) {
+        if i > 0 && t.starts_with('[') {
+            break;
+        }
+        let body = if i == 0 {
+            // The header line itself may be an inline table's `key = {`.
+            t.split_once(']').map_or(t, |(_, rest)| rest).trim_start()
+        } else {
+            t
+        };
+        if let Some(rest) = body.strip_prefix(key) {
             if rest.trim_start().starts_with('=') {
                 return line_of(text, offset);
             }
