@@ -206,7 +206,7 @@ fn albedo_one_in_a_closed_room_is_stopped_by_the_path_length_bound() {
             &world,
             &pts,
             Quantity::Indirect,
-            &scene.render.clone().with_samples(64),
+            &scene.render.with_samples(64),
         );
         let v = e[0].mean[0];
         assert!(

@@ -238,3 +238,85 @@ fn reference_renders_a_camera_to_png_and_exr() {
     ]);
     assert_eq!(r.status.code(), Some(1));
 }
+
+/// The held-out kind of scene: a closed room of PLY walls with coloured
+/// albedos, a one-sided rectangle light under the ceiling, and a scanned
+/// statue standing on the floor, both as an `ivga build` asset (shaded
+/// with its normal-map tiles) and as the raw scan simplified on load.
+#[test]
+fn a_scanned_statue_in_a_room_is_expressible_without_code() {
+    let d = SceneDir::new();
+    let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures");
+    let scan = format!("{fixtures}/statue-1k-binary-le.ply");
+    let asset = d.path("statue.ivga");
+    let built = ivga(&[
+        "-q",
+        "build",
+        &scan,
+        "--triangles",
+        "300",
+        "-o",
+        asset.to_str().unwrap(),
+    ]);
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let mut text = String::new();
+    for (name, albedo) in [
+        ("floor", "[0.7, 0.7, 0.7]"),
+        ("ceiling", "[0.7, 0.7, 0.7]"),
+        ("back", "[0.7, 0.7, 0.7]"),
+        ("front", "[0.7, 0.7, 0.7]"),
+        ("left", "[0.6, 0.1, 0.1]"),
+        ("right", "[0.1, 0.5, 0.1]"),
+    ] {
+        text.push_str(&format!(
+            "[[object]]\nname = \"{name}\"\nmesh = \"{fixtures}/scenes/{name}.ply\"\nalbedo = {albedo}\nscale = 3\n\n"
+        ));
+    }
+    // The statue's bounds are about +-0.35 around the origin: lifted onto
+    // the floor in the middle of the 3 m room.
+    for (name, source) in [
+        ("statue", format!("asset = \"{}\"", asset.display())),
+        ("statue_scan", format!("scan = \"{scan}\"\ntriangles = 300")),
+    ] {
+        let shift = if name == "statue" { "1.0" } else { "2.0" };
+        let mut t = text.clone();
+        t.push_str(&format!(
+            "[[object]]\nname = \"{name}\"\n{source}\ntranslate = [{shift}, 1.5, 0.36]\nalbedo = [0.8, 0.75, 0.7]\n\n\
+             [[light]]\ntype = \"rect\"\ncentre = [1.5, 1.5, 2.98]\nedge1 = [0.6, 0, 0]\nedge2 = [0, -0.6, 0]\nradiance = [15, 15, 15]\n"
+        ));
+        let scene = d.path("room.toml");
+        std::fs::write(&scene, t).unwrap();
+        let pts = d.path("p.csv");
+        std::fs::write(
+            &pts,
+            format!("floor,0.5,0.5,0,0,0,1\n{name},{shift},1.5,0.75,0,0,1\n"),
+        )
+        .unwrap();
+        let r = ivga(&[
+            "--json",
+            "reference",
+            scene.to_str().unwrap(),
+            "--points",
+            pts.to_str().unwrap(),
+            "--samples",
+            "32",
+            "--quantity",
+            "indirect",
+            "-o",
+            d.path("e.csv").to_str().unwrap(),
+            "--force",
+        ]);
+        let j = ok_json(&r);
+        assert_eq!(j["objects"], 7);
+        assert!(j["triangles"].as_u64().unwrap() > 100, "{j}");
+        let out = std::fs::read_to_string(d.path("e.csv")).unwrap();
+        for l in out.lines().skip(1) {
+            let e: f64 = l.split(',').nth(7).unwrap().parse().unwrap();
+            assert!(e > 0.0 && e.is_finite(), "{name}: {l}");
+        }
+    }
+}

@@ -147,14 +147,13 @@ pub fn estimate(
 /// `want` (the standard error alone is no bound for a sampler whose
 /// error estimate can be zero, or for a constant integrand).
 pub fn assert_close(what: &str, e: &Estimate, want: [f64; 3], k: f64, rel: f64) {
-    for c in 0..3 {
-        let tol = k * e.stderr[c] + rel * want[c].abs() + 1e-12;
+    for (c, w) in want.iter().enumerate() {
+        let tol = k * e.stderr[c] + rel * w.abs() + 1e-12;
         assert!(
-            (e.mean[c] - want[c]).abs() <= tol,
-            "{what}, channel {c}: {} +- {} against {} (tolerance {tol})",
+            (e.mean[c] - w).abs() <= tol,
+            "{what}, channel {c}: {} +- {} against {w} (tolerance {tol})",
             e.mean[c],
             e.stderr[c],
-            want[c]
         );
     }
 }
