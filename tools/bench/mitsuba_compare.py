@@ -104,6 +104,9 @@ def main():
     ap.add_argument("--spp", type=int, default=4096)
     ap.add_argument("--mitsuba-spp", type=int, default=4096)
     ap.add_argument("--mitsuba-runs", type=int, default=4)
+    ap.add_argument("--ivga-runs", type=int, default=4,
+                    help="independent ivga runs (seeds), for its measured error; its own standard "
+                         "error over-estimates the Sobol sampler's")
     ap.add_argument("--quantity", default="indirect", choices=["direct", "indirect", "total"])
     ap.add_argument("--max-bounces", type=int, default=8)
     ap.add_argument("--seed", type=int, default=1)
@@ -204,18 +207,29 @@ def main():
         for name, p, n in pts:
             f.write(f"{name},{p[0]:.9f},{p[1]:.9f},{p[2]:.9f},{n[0]:.9f},{n[1]:.9f},{n[2]:.9f}\n")
 
+    runs_e, trace_s, paths, rays = [], 0.0, 0, 0
     t0 = time.time()
-    out_csv = os.path.join(a.out, "ivga.csv")
-    res = subprocess.run([a.ivga, "--json", "reference", a.scene, "--points", csv, "--samples", str(a.spp),
-                          "--quantity", a.quantity, "--max-bounces", str(a.max_bounces), "-o", out_csv,
-                          "--force"], capture_output=True, text=True)
-    if res.returncode != 0:
-        raise SystemExit(res.stderr)
+    for r in range(a.ivga_runs):
+        out_csv = os.path.join(a.out, f"ivga-{r}.csv")
+        res = subprocess.run([a.ivga, "--json", "reference", a.scene, "--points", csv, "--samples", str(a.spp),
+                              "--quantity", a.quantity, "--max-bounces", str(a.max_bounces), "--seed",
+                              str(a.seed * 1000 + r), "-o", out_csv, "--force"], capture_output=True, text=True)
+        if res.returncode != 0:
+            raise SystemExit(res.stderr)
+        j = json.loads(res.stdout)
+        trace_s += j["trace_s"]
+        paths += j["paths"]
+        rays += j["rays"]
+        rows = [l.split(",") for l in open(out_csv).read().splitlines()[1:]]
+        runs_e.append([[float(c) for c in row[7:10]] for row in rows])
+        if r == 0:
+            ivga_se_own = np.array([[float(c) for c in row[10:13]] for row in rows])
     ivga_s = time.time() - t0
-    ivga_json = json.loads(res.stdout)
-    rows = [l.split(",") for l in open(out_csv).read().splitlines()[1:]]
-    ivga_e = np.array([[float(c) for c in r[7:10]] for r in rows])
-    ivga_se = np.array([[float(c) for c in r[10:13]] for r in rows])
+    runs_e = np.array(runs_e)
+    ivga_e = runs_e.mean(axis=0)
+    ivga_se = (runs_e.std(axis=0, ddof=1) / math.sqrt(a.ivga_runs) if a.ivga_runs > 1
+               else ivga_se_own / math.sqrt(1))
+    ivga_json = {"trace_s": trace_s, "paths_per_s": paths / trace_s, "rays_per_s": rays / trace_s}
 
     base = mi.load_dict(md)
     max_depth = 1 if a.quantity == "direct" else a.max_bounces + 1
@@ -250,7 +264,11 @@ def main():
     summary = {
         "scene": a.scene, "quantity": a.quantity, "max_bounces": a.max_bounces,
         "points": int(keep.sum()), "points_dropped_dark": int((~keep).sum()),
-        "ivga_spp": a.spp, "mitsuba_spp": a.mitsuba_spp * a.mitsuba_runs,
+        "ivga_spp": a.spp * a.ivga_runs, "mitsuba_spp": a.mitsuba_spp * a.mitsuba_runs,
+        # ivga's own standard error of one run against the spread of its
+        # runs' means (scaled to one run): > 1 means it over-estimates.
+        "ivga_se_own_over_measured": float(np.mean(lum(ivga_se_own[keep]))
+                                           / max(np.mean(lum(ivga_se[keep])) * math.sqrt(a.ivga_runs), 1e-30)),
         "rel_rms_luminance": float(np.sqrt(np.mean(rel[keep] ** 2))),
         "rel_rms_rgb": float(np.sqrt(np.mean(rel_rgb[keep] ** 2))),
         "mean_rel_bias_luminance": float(np.mean(rel[keep])),
@@ -258,6 +276,12 @@ def main():
         "ivga_trace_s": ivga_json["trace_s"], "ivga_paths_per_s": ivga_json["paths_per_s"],
         "ivga_rays_per_s": ivga_json["rays_per_s"], "ivga_wall_s": ivga_s,
         "mitsuba_s": mits_s,
+        # Equal error per second: the work each renderer needs for a given
+        # variance, as (relative variance x seconds) with both variances
+        # measured from independent runs; > 1 means ivga needs less.
+        "efficiency_ratio_ivga_over_mitsuba": float(
+            (np.mean((lum(m_se[keep]) / ref[keep]) ** 2) * mits_s)
+            / max(np.mean((lum(ivga_se[keep]) / ref[keep]) ** 2) * ivga_json["trace_s"], 1e-30)),
         "mitsuba_paths_per_s": len(pts) * a.mitsuba_spp * a.mitsuba_runs / mits_s,
     }
     with open(os.path.join(a.out, "points.csv"), "w") as f:
