@@ -276,8 +276,8 @@ fn a_scanned_statue_in_a_room_is_expressible_without_code() {
             "[[object]]\nname = \"{name}\"\nmesh = \"{fixtures}/scenes/{name}.ply\"\nalbedo = {albedo}\nscale = 3\n\n"
         ));
     }
-    // The statue's bounds are about +-0.35 around the origin: lifted onto
-    // the floor in the middle of the 3 m room.
+    // The statue's bounds are about +-0.35 by +-0.32 by +-0.97 around the
+    // origin: lifted onto the floor of the 3 m room.
     for (name, source) in [
         ("statue", format!("asset = \"{}\"", asset.display())),
         ("statue_scan", format!("scan = \"{scan}\"\ntriangles = 300")),
@@ -285,7 +285,7 @@ fn a_scanned_statue_in_a_room_is_expressible_without_code() {
         let shift = if name == "statue" { "1.0" } else { "2.0" };
         let mut t = text.clone();
         t.push_str(&format!(
-            "[[object]]\nname = \"{name}\"\n{source}\ntranslate = [{shift}, 1.5, 0.36]\nalbedo = [0.8, 0.75, 0.7]\n\n\
+            "[[object]]\nname = \"{name}\"\n{source}\ntranslate = [{shift}, 1.5, 0.97]\nalbedo = [0.8, 0.75, 0.7]\n\n\
              [[light]]\ntype = \"rect\"\ncentre = [1.5, 1.5, 2.98]\nedge1 = [0.6, 0, 0]\nedge2 = [0, -0.6, 0]\nradiance = [15, 15, 15]\n"
         ));
         let scene = d.path("room.toml");
@@ -293,7 +293,9 @@ fn a_scanned_statue_in_a_room_is_expressible_without_code() {
         let pts = d.path("p.csv");
         std::fs::write(
             &pts,
-            format!("floor,0.5,0.5,0,0,0,1\n{name},{shift},1.5,0.75,0,0,1\n"),
+            format!(
+                "floor,0.5,0.5,0,0,0,1\nfloor,{shift},2.2,0,0,0,1\n{name},{shift},1.5,2.0,0,0,1\n"
+            ),
         )
         .unwrap();
         let r = ivga(&[
@@ -313,6 +315,16 @@ fn a_scanned_statue_in_a_room_is_expressible_without_code() {
         let j = ok_json(&r);
         assert_eq!(j["objects"], 7);
         assert!(j["triangles"].as_u64().unwrap() > 100, "{j}");
+        if name == "statue_scan" {
+            // Ground truth traces the finest mesh of the scan, the scene's
+            // own 300-triangle one is what the grids will be computed on.
+            let scene = ivga::light::Scene::load(&scene).unwrap();
+            let simplified = ivga::light::World::load(&scene).unwrap().triangle_count();
+            assert!(
+                j["triangles"].as_u64().unwrap() as usize > simplified + 200,
+                "{j} against {simplified}"
+            );
+        }
         let out = std::fs::read_to_string(d.path("e.csv")).unwrap();
         for l in out.lines().skip(1) {
             let e: f64 = l.split(',').nth(7).unwrap().parse().unwrap();

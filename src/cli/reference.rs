@@ -1,5 +1,7 @@
 //! `ivga reference SCENE.toml (--points P.csv | --camera NAME -o IMG)`:
-//! ground truth by path tracing the scene's full-resolution inputs.
+//! ground truth by path tracing the scene's full-resolution inputs:
+//! meshes and assets as given, raw scans at their finest mesh (see
+//! [`Fidelity::Reference`]).
 //!
 //! Points: rows `[object,]x,y,z,nx,ny,nz` (scene coordinates; blank lines,
 //! `#` comments and a header line without digits skipped) -> the same
@@ -18,6 +20,7 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use ivga::light::integrator::{self, Quantity, QueryPoint};
 use ivga::light::sampler::SamplerKind;
+use ivga::light::world::Fidelity;
 use ivga::light::{Scene, World};
 use ivga::scan::write::AtomicFile;
 
@@ -118,7 +121,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     };
 
     let t = Instant::now();
-    let world = World::load(&scene)?;
+    let world = World::load_with(&scene, Fidelity::Reference)?;
     let load_s = t.elapsed().as_secs_f64();
     let quiet = g.quiet || g.json;
     let t = Instant::now();

@@ -42,10 +42,12 @@ pub enum Source {
     Asset(PathBuf),
     /// A PLY file with faces, used as given.
     Mesh(PathBuf),
-    /// Raw scans (PLY, XYZ, `.conf`), simplified on load at `resolution`.
+    /// Raw scans (PLY, XYZ, `.conf`), simplified on load at `resolution`
+    /// (or, for ground truth, at `reference`: see [`super::world::Fidelity`]).
     Scan {
         paths: Vec<PathBuf>,
         resolution: Resolution,
+        reference: Option<Resolution>,
         columns: Option<String>,
     },
 }
@@ -240,6 +242,8 @@ struct RawObject {
     scan: Option<OneOrMany>,
     cell: Option<f64>,
     triangles: Option<u64>,
+    reference_cell: Option<f64>,
+    reference_triangles: Option<u64>,
     columns: Option<String>,
     translate: Option<[f64; 3]>,
     rotate: Option<[f64; 3]>,
@@ -555,14 +559,14 @@ impl Checker<'_> {
                 ),
             ));
         }
-        if o.scan.is_none() && (o.cell.is_some() || o.triangles.is_some() || o.columns.is_some()) {
-            let key = if o.cell.is_some() {
-                "cell"
-            } else if o.triangles.is_some() {
-                "triangles"
-            } else {
-                "columns"
-            };
+        let scan_keys = [
+            ("cell", o.cell.is_some()),
+            ("triangles", o.triangles.is_some()),
+            ("reference_cell", o.reference_cell.is_some()),
+            ("reference_triangles", o.reference_triangles.is_some()),
+            ("columns", o.columns.is_some()),
+        ];
+        if let (None, Some((key, _))) = (&o.scan, scan_keys.iter().find(|k| k.1)) {
             return Err(self.err(span, key, format!("`{key}` applies to `scan` objects only")));
         }
         let source = if let Some(a) = &o.asset {
@@ -582,40 +586,25 @@ impl Checker<'_> {
                 .iter()
                 .map(|p| self.file(&span, "scan", p))
                 .collect::<Result<Vec<_>>>()?;
-            let resolution = match (o.cell, o.triangles) {
-                (Some(_), Some(_)) => {
-                    return Err(self.err(
-                        span,
-                        "triangles",
-                        "give `cell` or `triangles`, not both".into(),
-                    ))
-                }
-                (Some(h), None) if h.is_finite() && h > 0.0 => Resolution::Cell(h),
-                (Some(h), None) => {
-                    return Err(self.err(
-                        span,
-                        "cell",
-                        format!("expected a finite size > 0, found {h}"),
-                    ))
-                }
-                (None, Some(n)) if n >= 4 => Resolution::Triangles(n),
-                (None, Some(n)) => {
-                    return Err(self.err(
-                        span,
-                        "triangles",
-                        format!("expected 4 triangles or more, found {n}"),
-                    ))
-                }
-                (None, None) => return Err(self.err(
+            let Some(resolution) =
+                self.resolution(&span, ("cell", o.cell), ("triangles", o.triangles))?
+            else {
+                return Err(self.err(
                     span,
                     "scan",
                     "a scan object needs `cell` (a size in scene units) or `triangles` (a count)"
                         .into(),
-                )),
+                ));
             };
+            let reference = self.resolution(
+                &span,
+                ("reference_cell", o.reference_cell),
+                ("reference_triangles", o.reference_triangles),
+            )?;
             Source::Scan {
                 paths,
                 resolution,
+                reference,
                 columns: o.columns.clone(),
             }
         };
@@ -639,6 +628,35 @@ impl Checker<'_> {
             grid,
             line: line_of(self.text, span.start),
         })
+    }
+
+    /// A cell size or a triangle count, at most one of them given.
+    fn resolution(
+        &self,
+        span: &Range<usize>,
+        (cell_key, cell): (&str, Option<f64>),
+        (count_key, count): (&str, Option<u64>),
+    ) -> Result<Option<Resolution>> {
+        match (cell, count) {
+            (Some(_), Some(_)) => Err(self.err(
+                span.clone(),
+                count_key,
+                format!("give `{cell_key}` or `{count_key}`, not both"),
+            )),
+            (Some(h), None) if h.is_finite() && h > 0.0 => Ok(Some(Resolution::Cell(h))),
+            (Some(h), None) => Err(self.err(
+                span.clone(),
+                cell_key,
+                format!("expected a finite size > 0, found {h}"),
+            )),
+            (None, Some(n)) if n >= 4 => Ok(Some(Resolution::Triangles(n))),
+            (None, Some(n)) => Err(self.err(
+                span.clone(),
+                count_key,
+                format!("expected 4 triangles or more, found {n}"),
+            )),
+            (None, None) => Ok(None),
+        }
     }
 
     fn grid(&self, span: &Range<usize>, g: Option<&RawGrid>) -> Result<GridSpec> {

@@ -35,7 +35,7 @@ use crate::format::{self, TileAddress, TilePage};
 use crate::light::lights::Light;
 use crate::light::scene::{ObjectSpec, Scene, Source};
 use crate::scan::{self, Batch, OpenOptions};
-use crate::simplify::build::{self as sbuild, NoProgress};
+use crate::simplify::build::{self as sbuild, NoProgress, Resolution};
 use crate::simplify::bvh::{Bvh, Ray, RayHit};
 
 /// An object as the tracer sees it.
@@ -136,12 +136,32 @@ struct Loaded {
     tiles: Option<Tiles>,
 }
 
+/// How finely raw-scan objects are meshed on load.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fidelity {
+    /// At the object's `cell` or `triangles`: the simplified model.
+    Scene,
+    /// Ground truth: at the object's `reference_cell` or
+    /// `reference_triangles`, or else the finest mesh the clustering
+    /// yields, one triangle a point (cells of one or two points; finer
+    /// cells leave the surface full of holes), or the object's own
+    /// resolution where the scan does not declare its point count.
+    Reference,
+}
+
 impl World {
-    /// Loads every object and light of `scene`.
+    /// Loads every object and light of `scene`, raw scans at the scene's
+    /// resolutions.
     pub fn load(scene: &Scene) -> Result<World> {
+        World::load_with(scene, Fidelity::Scene)
+    }
+
+    /// Loads every object and light of `scene`, raw scans meshed as
+    /// `fidelity` says.
+    pub fn load_with(scene: &Scene, fidelity: Fidelity) -> Result<World> {
         let mut loaded = Vec::with_capacity(scene.objects.len());
         for o in &scene.objects {
-            let mut l = load_object(o)?;
+            let mut l = load_object(o, fidelity)?;
             for p in &mut l.positions {
                 *p = o.transform.point(*p);
             }
@@ -434,13 +454,14 @@ fn shape_hit(l: &Light, o: Vec3, d: Vec3, tmax: f32) -> Option<(f32, Vec3)> {
     }
 }
 
-fn load_object(o: &ObjectSpec) -> Result<Loaded> {
+fn load_object(o: &ObjectSpec, fidelity: Fidelity) -> Result<Loaded> {
     match &o.source {
         Source::Asset(path) => load_asset(path),
         Source::Mesh(path) => load_mesh(path),
         Source::Scan {
             paths,
             resolution,
+            reference,
             columns,
         } => {
             let inputs = sbuild::Inputs {
@@ -449,7 +470,14 @@ fn load_object(o: &ObjectSpec) -> Result<Loaded> {
                     columns: columns.clone(),
                 },
             };
-            let params = sbuild::Params::new(*resolution);
+            let resolution = match (fidelity, reference) {
+                (Fidelity::Scene, _) => *resolution,
+                (Fidelity::Reference, Some(r)) => *r,
+                (Fidelity::Reference, None) => declared_points(&inputs)?
+                    .filter(|&n| n >= 4)
+                    .map_or(*resolution, Resolution::Triangles),
+            };
+            let params = sbuild::Params::new(resolution);
             let result = sbuild::simplify_scan(&inputs, &params, &NoProgress)?;
             let m = result.mesh;
             let origin = DVec3::from(m.origin);
@@ -464,6 +492,26 @@ fn load_object(o: &ObjectSpec) -> Result<Loaded> {
             })
         }
     }
+}
+
+/// The points the scans declare in their headers, all members of `.conf`
+/// sets counted; `None` when a text scan does not say.
+fn declared_points(inputs: &sbuild::Inputs) -> Result<Option<u64>> {
+    fn count(info: &scan::ScanInfo) -> Option<u64> {
+        if info.members.is_empty() {
+            info.declared_points
+        } else {
+            info.members.iter().map(count).sum()
+        }
+    }
+    let mut total = 0u64;
+    for s in inputs.open()? {
+        match count(s.info()) {
+            Some(n) => total += n,
+            None => return Ok(None),
+        }
+    }
+    Ok(Some(total))
 }
 
 fn load_asset(path: &Path) -> Result<Loaded> {
