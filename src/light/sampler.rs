@@ -69,9 +69,9 @@ impl Sampler {
         let bits = match self.kind {
             SamplerKind::Sobol => {
                 let index = nested_uniform_scramble(self.index, seed);
-                let mut x = [0u32; 4];
+                let mut x = sobol4(index);
                 for (d, xd) in x.iter_mut().enumerate() {
-                    *xd = nested_uniform_scramble(sobol(index, d), hash2(seed, d as u32));
+                    *xd = nested_uniform_scramble(*xd, hash2(seed, d as u32));
                 }
                 x
             }
@@ -138,6 +138,7 @@ const fn directions() -> [[u32; 32]; 4] {
 }
 
 /// Point `index` of Sobol dimension `dim` (< 4), as 32 fraction bits.
+#[cfg(test)]
 fn sobol(index: u32, dim: usize) -> u32 {
     let mut x = 0u32;
     let mut i = index;
@@ -148,6 +149,22 @@ fn sobol(index: u32, dim: usize) -> u32 {
         }
         i >>= 1;
         bit += 1;
+    }
+    x
+}
+
+/// Point `index` of the first four Sobol dimensions at once: one pass
+/// over the index's set bits (the scrambled index is a full 32-bit word,
+/// so this is the sampler's main cost).
+fn sobol4(index: u32) -> [u32; 4] {
+    let mut x = [0u32; 4];
+    let mut i = index;
+    while i != 0 {
+        let bit = i.trailing_zeros() as usize;
+        for (d, xd) in x.iter_mut().enumerate() {
+            *xd ^= DIRECTIONS[d][bit];
+        }
+        i &= i - 1;
     }
     x
 }
@@ -230,6 +247,16 @@ mod tests {
                 let cell = (cx << (m - a) | cy) as usize;
                 assert!(!seen[cell], "a = {a}: cell {cell} twice");
                 seen[cell] = true;
+            }
+        }
+    }
+
+    #[test]
+    fn the_four_dimensions_at_once_match_one_at_a_time() {
+        for i in [0u32, 1, 2, 3, 1000, 0xdead_beef, u32::MAX] {
+            let x = sobol4(i);
+            for (d, xd) in x.iter().enumerate() {
+                assert_eq!(*xd, sobol(i, d), "index {i}, dimension {d}");
             }
         }
     }

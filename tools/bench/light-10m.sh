@@ -28,11 +28,15 @@ type = "sky"
 radiance = [0.2, 0.3, 0.5]
 TOML
 "$py" - "$dir/points.csv" <<'PY'
-import sys, random
+import math, random, sys
+# Points on the height field z = 0.02 sin(9x) cos(7y) with its normal.
 random.seed(1)
 with open(sys.argv[1], "w") as f:
     for _ in range(1000):
-        f.write(f"{random.uniform(-0.9, 0.9)},{random.uniform(-0.9, 0.9)},0.05,0,0,1\n")
+        x, y = random.uniform(-0.9, 0.9), random.uniform(-0.9, 0.9)
+        z = 0.02 * math.sin(9 * x) * math.cos(7 * y)
+        dx, dy = 0.18 * math.cos(9 * x) * math.cos(7 * y), -0.14 * math.sin(9 * x) * math.sin(7 * y)
+        f.write(f"{x},{y},{z},{-dx},{-dy},1\n")
 PY
 /usr/bin/time -v target/release/ivga --json reference "$dir/scene.toml" --points "$dir/points.csv" \
   --samples 64 --quantity total -o "$dir/out.csv" --force > "$dir/summary.json" 2> "$dir/time.txt"
