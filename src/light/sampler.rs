@@ -205,8 +205,10 @@ mod tests {
 
     #[test]
     fn sobol_first_points_are_the_known_ones() {
-        // Dimension 1's first points: 0, 1/2, 3/4, 1/4, 3/8, 7/8, 5/8, 1/8.
-        let want = [0.0, 0.5, 0.75, 0.25, 0.375, 0.875, 0.625, 0.125];
+        // Dimension 1's first points in index order (not Gray-code order):
+        // v0 = 1/2, v1 = 3/4, v2 = v1 ^ v1 / 2 = 5/8, and point i is the
+        // xor of the v_k of i's set bits.
+        let want = [0.0, 0.5, 0.75, 0.25, 0.625, 0.125, 0.375, 0.875];
         for (i, w) in want.iter().enumerate() {
             let x = sobol(i as u32, 1) as f64 / 4294967296.0;
             assert_eq!(x, *w, "point {i}");
