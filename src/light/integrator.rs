@@ -583,3 +583,66 @@ impl Moments {
         }
     }
 }
+
+/// What a grid vertex sees along one direction.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Seen {
+    /// The radiance arriving along the ray (towards its origin) that the
+    /// grids hold: the sky or environment where the ray escapes, light
+    /// reflected by the first surface it meets (of every class there:
+    /// direct, sky and indirect at that surface), and none of a direct
+    /// emitter seen straight.
+    pub radiance: Vec3,
+    /// Whether the ray met the back (clockwise) face of a triangle or of
+    /// an area light first: the vertex is then likely inside an object.
+    pub back_face: bool,
+}
+
+/// One sample of the radiance arriving at `origin` from direction `dir`
+/// (the `grid` quantity's radiance: see [`Seen`]).
+pub(crate) fn grid_radiance(
+    world: &World,
+    s: &RenderSettings,
+    origin: Vec3,
+    dir: Vec3,
+    smp: &mut Sampler,
+    rays: &mut u64,
+) -> Seen {
+    let tracer = Tracer {
+        world,
+        s,
+        want: Quantity::Total.want(),
+    };
+    *rays += 1;
+    match world.intersect(origin, dir, f32::INFINITY) {
+        Hit::Miss => Seen {
+            radiance: world.lights.iter().map(|l| l.background(dir)).sum(),
+            back_face: false,
+        },
+        Hit::Emitter { front, .. } => Seen {
+            radiance: Vec3::ZERO,
+            back_face: !front,
+        },
+        Hit::Surface(h) => {
+            let o = &world.objects[h.object as usize];
+            let radiance = if h.front || o.two_sided {
+                let c = irradiance_sample(&tracer, h.point, h.shading, h.geometric, smp, rays);
+                o.albedo / PI * c.sum()
+            } else {
+                Vec3::ZERO
+            };
+            Seen {
+                radiance,
+                back_face: !h.front,
+            }
+        }
+    }
+}
+
+/// A unit direction uniform on the sphere from two uniform numbers.
+pub fn uniform_sphere(u0: f32, u1: f32) -> Vec3 {
+    let z = 1.0 - 2.0 * u0;
+    let r = (1.0 - z * z).max(0.0).sqrt();
+    let phi = 2.0 * PI * u1;
+    Vec3::new(r * phi.cos(), r * phi.sin(), z)
+}

@@ -13,8 +13,11 @@
 //! path's state per rayon worker. Threads: loading runs on the caller's
 //! thread, tracing on rayon's pool.
 
+pub mod grid;
 pub mod integrator;
 pub mod lights;
+pub mod lit;
+pub mod precompute;
 pub mod sampler;
 pub mod scene;
 pub mod world;

@@ -55,6 +55,9 @@ pub struct Object {
     /// The first of the object's triangles in the world's list.
     pub first_triangle: u32,
     pub triangles: u32,
+    /// The first of the object's vertices in the world's list.
+    pub first_vertex: u32,
+    pub vertices: u32,
 }
 
 /// An asset's tiles: per triangle its address, the pages sorted by id.
@@ -216,6 +219,8 @@ impl World {
                 light: None,
                 first_triangle,
                 triangles: l.triangles.len() as u32,
+                first_vertex: base,
+                vertices: l.positions.len() as u32,
             });
         }
         let tree = if triangles.is_empty() {
@@ -272,6 +277,32 @@ impl World {
     pub fn triangle_points(&self, t: u32) -> [Vec3; 3] {
         let tri = self.triangles[t as usize];
         tri.map(|v| Vec3::from(self.positions[v as usize]))
+    }
+
+    /// Object `o`'s own vertices (world frame) and triangles (indices into
+    /// those vertices), for queries on one object alone.
+    pub fn object_mesh(&self, o: usize) -> (&[[f32; 3]], Vec<[u32; 3]>) {
+        let obj = &self.objects[o];
+        let (v0, v1) = (
+            obj.first_vertex as usize,
+            (obj.first_vertex + obj.vertices) as usize,
+        );
+        let (t0, t1) = (
+            obj.first_triangle as usize,
+            (obj.first_triangle + obj.triangles) as usize,
+        );
+        let tris = self.triangles[t0..t1]
+            .iter()
+            .map(|t| t.map(|v| v - obj.first_vertex))
+            .collect();
+        (&self.positions[v0..v1], tris)
+    }
+
+    /// The nearest surface point to `p` (world frame) within `max_dist`:
+    /// its object and distance.
+    pub fn nearest(&self, p: Vec3, max_dist: f32) -> Option<(u32, f32)> {
+        let h = self.tree.as_ref()?.nearest(p.to_array(), max_dist)?;
+        Some((self.tri_object[h.tri as usize], h.dist2.sqrt()))
     }
 
     pub fn triangle_count(&self) -> usize {

@@ -1,0 +1,339 @@
+//! Irradiance Vector Grids: where a grid's vertices are, what they hold,
+//! and the one interpolation that `ivga query`, the CPU shading and the
+//! GPU shader share.
+//!
+//! Input: a [`Grid`] (its frame, per-vertex validity and vectors) and a
+//! surface point with its normal in scene coordinates. Output: the
+//! irradiance there (W/m², RGB) and whether every corner of its cell was
+//! valid. Memory: `216` bytes a vertex (six directions, three channels, a
+//! 3-vector each, `f32`) plus one byte of validity; nothing is allocated
+//! per query. No threads; a grid is `Sync`.
+//!
+//! What a vertex holds (Granier, Pacanowski and Schlick): for each of the
+//! six directions `d` = ±a0, ±a1, ±a2 of the grid's frame and each colour
+//! channel, `E_d(p) = ∫_{H(d)} L(p, ω) ω dω`, with `L` the radiance the
+//! renderer does not compute itself (docs/light.md, the `grid` quantity).
+//! A 3D grid's frame is its object's own axes (so a grid rotates with its
+//! object and is stored axis-aligned in the object's asset, `GRD3`); a 2D
+//! grid lies in the plane of a quasi-planar object with axes `u, v, n`
+//! (`GRD2`), and is one layer thick.
+//!
+//! Interpolation, for a point `p` and unit normal `n` (components `n_i` in
+//! the grid's axes): for each axis the direction `sign(n_i) a_i`, its
+//! vectors trilinearly interpolated over the cell of `p` (bilinearly in a
+//! 2D grid, `p` projected on the plane), then
+//! `E(p, n) = Σ_i n_i² E_{sign(n_i) a_i}(p)` and irradiance `max(0, n · E)`
+//! per channel; reflected radiance is `ρ/π` times that. Invalid vertices
+//! (inside the object, or too far from its surface to be sampled) are left
+//! out and the weights renormalised over the valid corners; when no corner
+//! is valid, the corners' dilated values (filled from valid neighbours at
+//! precompute time, see [`super::precompute`]) are used with their plain
+//! weights, and the answer says so. Points outside the grid take its
+//! nearest boundary cell's values (clamped coordinates).
+
+use glam::{DVec3, Vec3};
+
+/// Where a grid's vertices are, in scene coordinates: vertex `(i, j, k)`
+/// at `origin + i s0 a0 + j s1 a1 + k s2 a2`, index `i + n0 (j + n1 k)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub origin: DVec3,
+    /// Orthonormal, right-handed: the object's axes (3D), or `u, v, n`
+    /// (2D).
+    pub axes: [DVec3; 3],
+    pub spacing: [f64; 3],
+    /// Vertices per axis; a 2D grid has `dims[2] == 1`.
+    pub dims: [u32; 3],
+}
+
+impl Frame {
+    pub fn is_planar(&self) -> bool {
+        self.dims[2] == 1
+    }
+
+    pub fn vertex_count(&self) -> usize {
+        self.dims.iter().map(|&d| d as usize).product()
+    }
+
+    /// Scene coordinates of vertex `(i, j, k)`.
+    pub fn position(&self, ijk: [u32; 3]) -> DVec3 {
+        self.origin
+            + (0..3)
+                .map(|a| self.axes[a] * (f64::from(ijk[a]) * self.spacing[a]))
+                .sum::<DVec3>()
+    }
+
+    /// The vertex index of `(i, j, k)`.
+    pub fn index(&self, ijk: [u32; 3]) -> usize {
+        ijk[0] as usize
+            + self.dims[0] as usize * (ijk[1] as usize + self.dims[1] as usize * ijk[2] as usize)
+    }
+
+    pub fn coords(&self, index: usize) -> [u32; 3] {
+        let (n0, n1) = (self.dims[0] as usize, self.dims[1] as usize);
+        [
+            (index % n0) as u32,
+            ((index / n0) % n1) as u32,
+            (index / (n0 * n1)) as u32,
+        ]
+    }
+
+    /// A scene vector in the frame's axes.
+    pub fn to_local(&self, v: DVec3) -> DVec3 {
+        DVec3::new(
+            v.dot(self.axes[0]),
+            v.dot(self.axes[1]),
+            v.dot(self.axes[2]),
+        )
+    }
+
+    /// The cell of point `p`: per axis the lower vertex and the fraction
+    /// towards the upper one (0 along a one-vertex axis), clamped into
+    /// the grid.
+    fn cell(&self, p: DVec3) -> ([u32; 3], [f64; 3]) {
+        let local = self.to_local(p - self.origin);
+        let mut base = [0u32; 3];
+        let mut t = [0.0f64; 3];
+        for a in 0..3 {
+            let n = self.dims[a];
+            if n < 2 || self.spacing[a] <= 0.0 {
+                continue;
+            }
+            let f = (local[a] / self.spacing[a]).clamp(0.0, f64::from(n - 1));
+            let i = (f.floor() as u32).min(n - 2);
+            base[a] = i;
+            t[a] = f - f64::from(i);
+        }
+        (base, t)
+    }
+}
+
+/// The six directions' vectors of one vertex: `[direction][channel]`, in
+/// the frame's axes, direction `2 a` being `+a_a` and `2 a + 1` `-a_a`.
+pub type Vectors = [[Vec3; 3]; 6];
+
+/// One object's grid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Grid {
+    /// The object it shades.
+    pub object: String,
+    pub frame: Frame,
+    /// Per vertex: computed and outside the object.
+    pub valid: Vec<bool>,
+    /// Per vertex; invalid vertices hold dilated values (or zero).
+    pub vectors: Vec<Vectors>,
+}
+
+/// An interpolated irradiance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interpolated {
+    /// W/m² per channel, `max(0, n · E(p, n))`.
+    pub irradiance: [f32; 3],
+    /// Whether every corner of the cell was valid.
+    pub all_valid: bool,
+    /// Whether any corner was valid (else the dilated values were used).
+    pub any_valid: bool,
+}
+
+impl Grid {
+    /// The irradiance at scene point `p` for unit normal `n` (see the
+    /// module documentation).
+    pub fn irradiance(&self, p: DVec3, n: DVec3) -> Interpolated {
+        let nl = self.frame.to_local(n).normalize_or_zero();
+        let (base, t) = self.frame.cell(p);
+        let corners = if self.frame.is_planar() { 4 } else { 8 };
+        let mut weights = [0.0f64; 8];
+        let mut index = [0usize; 8];
+        let mut valid_sum = 0.0f64;
+        for c in 0..corners {
+            let mut ijk = base;
+            let mut w = 1.0;
+            for a in 0..3 {
+                let up = (c >> a) & 1 == 1;
+                if self.frame.dims[a] < 2 {
+                    if up {
+                        w = 0.0;
+                    }
+                    continue;
+                }
+                if up {
+                    ijk[a] += 1;
+                    w *= t[a];
+                } else {
+                    w *= 1.0 - t[a];
+                }
+            }
+            let i = self.frame.index(ijk);
+            index[c] = i;
+            weights[c] = w;
+            if self.valid.get(i).copied().unwrap_or(false) {
+                valid_sum += w;
+            }
+        }
+        let any_valid = valid_sum > 0.0;
+        // Corners that carry no weight (a point on a cell face) do not
+        // count against validity.
+        let all_valid = (0..corners)
+            .all(|c| weights[c] == 0.0 || self.valid.get(index[c]).copied().unwrap_or(false));
+        let mut e = [Vec3::ZERO; 3];
+        for a in 0..3 {
+            let d = if nl[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
+            let na2 = (nl[a] * nl[a]) as f32;
+            if na2 == 0.0 {
+                continue;
+            }
+            for c in 0..corners {
+                let i = index[c];
+                let w = if any_valid {
+                    if self.valid.get(i).copied().unwrap_or(false) {
+                        weights[c] / valid_sum
+                    } else {
+                        0.0
+                    }
+                } else {
+                    weights[c]
+                };
+                if w == 0.0 {
+                    continue;
+                }
+                let Some(v) = self.vectors.get(i) else {
+                    continue;
+                };
+                for (ch, e) in e.iter_mut().enumerate() {
+                    *e += v[d][ch] * (na2 * w as f32);
+                }
+            }
+        }
+        let nf = nl.as_vec3();
+        Interpolated {
+            irradiance: e.map(|v| nf.dot(v).max(0.0)),
+            all_valid,
+            any_valid,
+        }
+    }
+
+    /// Bytes the grid holds in memory.
+    pub fn bytes(&self) -> usize {
+        self.vectors.len() * std::mem::size_of::<Vectors>() + self.valid.len()
+    }
+}
+
+/// The signed axis direction `d` (0..6) as a vector in the frame's axes.
+pub fn direction(d: usize) -> Vec3 {
+    let mut v = Vec3::ZERO;
+    v[d / 2] = if d % 2 == 0 { 1.0 } else { -1.0 };
+    v
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn frame(dims: [u32; 3]) -> Frame {
+        Frame {
+            origin: DVec3::new(1.0, 2.0, 3.0),
+            axes: [DVec3::X, DVec3::Y, DVec3::Z],
+            spacing: [0.5, 0.25, 1.0],
+            dims,
+        }
+    }
+
+    /// Every vertex valid, vectors from `f(position)`.
+    fn grid_of(frame: Frame, f: impl Fn(DVec3) -> Vectors) -> Grid {
+        let n = frame.vertex_count();
+        let vectors = (0..n).map(|i| f(frame.position(frame.coords(i)))).collect();
+        Grid {
+            object: "o".into(),
+            frame,
+            valid: vec![true; n],
+            vectors,
+        }
+    }
+
+    /// A field where direction `d`'s vectors are `π L d` (a constant
+    /// environment of radiance L).
+    fn uniform(l: [f32; 3]) -> Vectors {
+        std::array::from_fn(|d| l.map(|c| direction(d) * (std::f32::consts::PI * c)))
+    }
+
+    #[test]
+    fn axis_aligned_normals_read_their_own_direction_exactly() {
+        let g = grid_of(frame([3, 4, 2]), |_| uniform([1.0, 2.0, 3.0]));
+        for d in 0..6 {
+            let n = direction(d).as_dvec3();
+            let e = g.irradiance(DVec3::new(1.3, 2.4, 3.7), n);
+            for (c, want) in [1.0f32, 2.0, 3.0].iter().enumerate() {
+                let want = std::f32::consts::PI * want;
+                assert!(
+                    (e.irradiance[c] - want).abs() < 1e-5 * want,
+                    "{d}: {:?}",
+                    e.irradiance
+                );
+            }
+            assert!(e.all_valid);
+        }
+    }
+
+    #[test]
+    fn trilinear_reproduces_a_linear_field() {
+        // Vectors linear in position: trilinear interpolation is exact.
+        let field = |p: DVec3| -> Vectors {
+            let s = (0.3 * p.x - 0.7 * p.y + 1.1 * p.z + 2.0) as f32;
+            std::array::from_fn(|d| {
+                [
+                    direction(d) * s,
+                    direction(d) * 2.0 * s,
+                    direction(d) * 3.0 * s,
+                ]
+            })
+        };
+        let g = grid_of(frame([4, 5, 3]), field);
+        for p in [
+            DVec3::new(1.1, 2.3, 3.2),
+            DVec3::new(2.2, 2.9, 4.9),
+            DVec3::new(1.0, 2.0, 3.0),
+        ] {
+            let want = field(p)[4][0].z;
+            let e = g.irradiance(p, DVec3::Z);
+            assert!(
+                (e.irradiance[0] - want).abs() < 1e-5,
+                "{p}: {} against {want}",
+                e.irradiance[0]
+            );
+        }
+    }
+
+    #[test]
+    fn invalid_corners_are_left_out_and_the_weights_renormalised() {
+        let mut g = grid_of(frame([2, 2, 2]), |_| uniform([1.0; 3]));
+        // A poisoned corner: huge values, marked invalid.
+        g.valid[0] = false;
+        g.vectors[0] = uniform([1000.0; 3]);
+        let e = g.irradiance(DVec3::new(1.1, 2.1, 3.1), DVec3::Z);
+        assert!((e.irradiance[0] - std::f32::consts::PI).abs() < 1e-5);
+        assert!(!e.all_valid && e.any_valid);
+        // No valid corner: the stored (dilated) values, plainly weighted.
+        g.valid = vec![false; 8];
+        g.vectors = vec![uniform([2.0; 3]); 8];
+        let e = g.irradiance(DVec3::new(1.1, 2.1, 3.1), DVec3::Z);
+        assert!((e.irradiance[0] - 2.0 * std::f32::consts::PI).abs() < 1e-4);
+        assert!(!e.any_valid);
+    }
+
+    #[test]
+    fn a_two_by_two_by_two_grid_and_a_one_vertex_2d_grid_interpolate() {
+        let g = grid_of(frame([2, 2, 2]), |_| uniform([1.0; 3]));
+        let e = g.irradiance(DVec3::new(100.0, -50.0, 3.5), -DVec3::X);
+        assert!(
+            (e.irradiance[0] - std::f32::consts::PI).abs() < 1e-5,
+            "clamped outside: {e:?}"
+        );
+        // A 1 x 1 2D grid: one vertex, every point reads it.
+        let g = grid_of(frame([1, 1, 1]), |_| uniform([1.0; 3]));
+        let e = g.irradiance(DVec3::new(7.0, 7.0, 7.0), DVec3::Z);
+        assert!(
+            (e.irradiance[0] - std::f32::consts::PI).abs() < 1e-5,
+            "{e:?}"
+        );
+    }
+}
