@@ -10,8 +10,9 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-/// Turns raw 3D scans into compact assets that render with global
-/// illumination (Irradiance Vector Grids).
+/// Turns raw 3D scans into compact .ivga assets: out-of-core
+/// simplification and normal-map tiles (the Irradiance Vector Grids and a
+/// wgpu renderer are coming, not written yet).
 #[derive(Parser)]
 #[command(name = "ivga", version, about, long_about = None, propagate_version = true)]
 struct Cli {

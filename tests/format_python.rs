@@ -1,9 +1,10 @@
 //! The independent Python reader (`tools/ivga_read.py`, written from the
 //! spec alone) must read exactly what the Rust reader reads from generated
 //! assets, and refuse the same damaged files. Where they disagree the spec
-//! is ambiguous and is fixed first. Needs python3 with numpy and
-//! zstandard: `tools/setup-python.sh` installs them; without them this test
-//! fails, it does not skip.
+//! is ambiguous and is fixed first. Needs a python with numpy and
+//! zstandard: `IVGA_PYTHON` names it (`tools/test.sh` sets it to the venv
+//! that `tools/setup-python.sh` makes under `target/`), `python3` on PATH
+//! otherwise; without them this test fails, it does not skip.
 
 use std::path::Path;
 use std::process::Command;
@@ -14,20 +15,27 @@ use serde_json::Value;
 
 const READER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/ivga_read.py");
 
+/// The interpreter: `IVGA_PYTHON`, else `python3` on PATH.
+fn python() -> String {
+    std::env::var("IVGA_PYTHON").unwrap_or_else(|_| "python3".to_string())
+}
+
 fn require_python() {
-    let ok = Command::new("python3")
+    let ok = Command::new(python())
         .args(["-c", "import numpy, zstandard"])
         .status()
         .map(|s| s.success())
         .unwrap_or(false);
     assert!(
         ok,
-        "python3 with numpy and zstandard is needed by {READER}; run tools/setup-python.sh"
+        "{} with numpy and zstandard is needed by {READER}; run tools/test.sh, \
+         or set IVGA_PYTHON to the path that tools/setup-python.sh prints",
+        python()
     );
 }
 
 fn python_read(path: &Path) -> Result<Value, String> {
-    let out = Command::new("python3")
+    let out = Command::new(python())
         .arg(READER)
         .arg("--json")
         .arg(path)

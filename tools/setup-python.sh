@@ -1,13 +1,63 @@
 #!/usr/bin/env bash
-# Installs what tools/ivga_read.py (the independent .ivga reader) needs, for
-# the python3 on PATH: numpy and zstandard. Idempotent: pip does nothing when
-# both are already importable, so CI may call this on every run.
+# Makes the Python that tests/format_python.rs runs the independent .ivga
+# reader (tools/ivga_read.py) with: a virtual environment under target/
+# holding numpy and zstandard. Prints nothing but the python's path on
+# stdout, so that tools/test.sh can export it as IVGA_PYTHON.
+#
+# Idempotent: a venv that already imports both is reused. A venv, never
+# `pip --break-system-packages`: the system Python is not ours to change.
+# Debian splits `python3 -m venv` into the python3-venv package; as root
+# (CI on a clean machine) it is installed with apt-get when missing,
+# otherwise the script stops and says what to install.
+#
+# IVGA_PYTHON set to a python that already imports numpy and zstandard is
+# used as it is (offline machines).
 set -euo pipefail
-if python3 -c 'import numpy, zstandard' 2>/dev/null; then
+cd "$(dirname "$0")/.."
+
+if [ -n "${IVGA_PYTHON:-}" ]; then
+    if "$IVGA_PYTHON" -c 'import numpy, zstandard' 2>/dev/null; then
+        echo "$IVGA_PYTHON"
+        exit 0
+    fi
+    echo "setup-python: IVGA_PYTHON=$IVGA_PYTHON cannot import numpy and zstandard" >&2
+    exit 1
+fi
+
+venv=target/py-venv
+py="$PWD/$venv/bin/python"
+if [ -x "$py" ] && "$py" -c 'import numpy, zstandard' 2>/dev/null; then
+    echo "$py"
     exit 0
 fi
-# A Debian system Python refuses pip installs (PEP 668); CI runs as root on
-# a throwaway machine, where installing into it is what we want.
-python3 -m pip install --quiet numpy zstandard ||
-    python3 -m pip install --quiet --break-system-packages numpy zstandard
-python3 -c 'import numpy, zstandard; print("numpy", numpy.__version__, "zstandard", zstandard.__version__)'
+
+if ! command -v python3 >/dev/null; then
+    echo "setup-python: python3 is needed by tests/format_python.rs (Debian: apt-get install python3 python3-venv)" >&2
+    exit 1
+fi
+
+# Debian's python3 without python3-venv fails `-m venv` ("ensurepip is not
+# available"); try it, and only then install the package or say so.
+mkdir -p target
+rm -rf "$venv"
+if ! python3 -m venv "$venv" >&2; then
+    rm -rf "$venv"
+    if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+        echo "setup-python: installing python3-venv with apt-get" >&2
+        apt-get update -qq >&2
+        DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3-venv >&2
+        python3 -m venv "$venv" >&2
+    else
+        echo "setup-python: python3 cannot make a virtual environment;" \
+            "install Debian's python3-venv package (sudo apt-get install python3-venv)," \
+            "or set IVGA_PYTHON to a python that imports numpy and zstandard" >&2
+        exit 1
+    fi
+fi
+if ! "$py" -m pip install --quiet --disable-pip-version-check numpy zstandard >&2; then
+    echo "setup-python: pip could not install numpy and zstandard into $venv" \
+        "(PyPI unreachable?); set IVGA_PYTHON to a python that has them" >&2
+    exit 1
+fi
+"$py" -c 'import numpy, zstandard' >&2
+echo "$py"
