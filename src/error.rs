@@ -80,6 +80,23 @@ pub enum Error {
         source: crate::format::FormatError,
     },
 
+    /// A path that must name a regular file names something else (a FIFO,
+    /// a device, a socket, a directory). Inputs are memory-mapped and read
+    /// more than once; outputs are written beside under a temporary name
+    /// and renamed, which would replace the node itself.
+    #[error("{}: is {found}, not a regular file; {why}", path.display())]
+    NotRegular {
+        path: PathBuf,
+        found: &'static str,
+        why: &'static str,
+    },
+
+    /// An input changed while ivga was reading it (truncated under its
+    /// memory map, or overwritten in place between or during passes), so
+    /// what was read is not one version of the file.
+    #[error("{}: changed while it was being read: {what}", path.display())]
+    Changed { path: PathBuf, what: String },
+
     /// The caller asked for something inconsistent (bad option values, an
     /// output that exists without `--force`, ...).
     #[error("{0}")]

@@ -65,6 +65,9 @@ fn restore_sigpipe() {
 fn main() -> ExitCode {
     restore_sigpipe();
     ivga::pipeline::mmap::tune_allocator();
+    // Before any thread exists (they inherit the blocked signals): Ctrl-C,
+    // SIGTERM and SIGHUP remove every temporary output file first.
+    ivga::pipeline::output::remove_temps_on_signals();
     let cli = Cli::parse();
     let g = &cli.global;
     let result = match cli.command {

@@ -130,6 +130,10 @@ struct Report<'a> {
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
     let s = &a.simplify;
+    // The inputs, noted before anything is read: none may be the output
+    // (even with --force), and none may change before the output is
+    // published (see ivga::pipeline::inputs).
+    let _inputs = ivga::pipeline::inputs::Session::begin(&s.inputs);
     // Before the passes: a path that cannot be written fails now, not
     // after them.
     format::AssetWriter::check_target(&s.output, s.force)?;
@@ -183,6 +187,11 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 /// `ivga bake`: re-bakes the mesh of an asset.
 pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
     let start = Instant::now();
+    // The inputs, noted before anything is read: none may be the output
+    // (even with --force), and none may change before the output is
+    // published (see ivga::pipeline::inputs).
+    let _inputs =
+        ivga::pipeline::inputs::Session::begin(std::iter::once(&a.asset).chain(a.scans.iter()));
     // Before the passes: a path that cannot be written fails now, not
     // after them.
     format::AssetWriter::check_target(&a.output, a.force)?;

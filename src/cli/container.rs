@@ -13,6 +13,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use ivga::format::{self, oct, Asset, ChunkKind, FileSource, GridData, Mesh, TilePage};
+use ivga::pipeline::output::OutputFile;
 
 use super::{CmdResult, Global};
 
@@ -203,13 +204,18 @@ fn report_faults(file: &Path, faults: &[String], chunks: usize, g: &Global) {
 }
 
 pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
+    // The asset is an input: no output may be written over it, even with
+    // --force (`extract a.ivga --mesh a.ivga --force` would destroy it).
+    let _inputs = ivga::pipeline::inputs::Session::begin([&a.file]);
     let asset = open(&a.file)?;
     let mut written = Vec::new();
     if let Some(path) = &a.mesh {
         let m = asset.mesh()?;
         let origin = asset.metadata()?.origin;
-        let f = create(path, a.force)?;
-        write_ply(f, &m, origin).with_context(|| format!("writing {}", path.display()))?;
+        let mut f = OutputFile::create(path, a.force, 1 << 20)?;
+        let tmp = f.temp_path().to_path_buf();
+        write_ply(f.out()?, &m, origin).with_context(|| format!("writing {}", tmp.display()))?;
+        f.commit()?;
         written.push(path.clone());
     }
     if let Some(dir) = &a.tiles {
@@ -256,22 +262,24 @@ pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Fails before any work where publishing `path` would fail (see
+/// [`ivga::pipeline::output::check_target`]).
 fn check_new(path: &Path, force: bool) -> anyhow::Result<()> {
-    if path.exists() && !force {
-        anyhow::bail!("{} exists; pass --force to overwrite it", path.display());
-    }
-    Ok(())
+    Ok(ivga::pipeline::output::check_target(path, force)?)
 }
 
-fn create(path: &Path, force: bool) -> anyhow::Result<BufWriter<File>> {
-    check_new(path, force)?;
-    let f = File::create(path).with_context(|| format!("creating {}", path.display()))?;
-    Ok(BufWriter::new(f))
+/// Writes `bytes` to `path` through the atomic writer: a complete file or
+/// none, never over an input, a device or (without --force) a file.
+fn publish(path: &Path, force: bool, bytes: &[u8]) -> anyhow::Result<()> {
+    let mut f = OutputFile::create(path, force, 1 << 16)?;
+    f.write_all(bytes)?;
+    f.commit()?;
+    Ok(())
 }
 
 /// Binary little-endian PLY: vertices with normals (and colours), faces
 /// with their tile page and slot.
-fn write_ply(mut f: BufWriter<File>, m: &Mesh, origin: [f64; 3]) -> std::io::Result<()> {
+fn write_ply(f: &mut BufWriter<File>, m: &Mesh, origin: [f64; 3]) -> std::io::Result<()> {
     writeln!(f, "ply\nformat binary_little_endian 1.0")?;
     writeln!(
         f,
@@ -325,24 +333,32 @@ fn write_tile_page(
         .iter()
         .flat_map(|n| n.map(|x| ((x * 0.5 + 0.5).clamp(0.0, 1.0) * 65535.0).round() as u16))
         .collect();
-    save_png16(&png, w, h, px)?;
+    save_png16(&png, w, h, px, force)?;
     let chans = ["R", "G", "B"]
         .iter()
         .enumerate()
         .map(|(c, name)| (name.to_string(), normals.iter().map(|n| n[c]).collect()))
         .collect();
-    save_exr(&exr, w, h, chans)?;
+    save_exr(&exr, w, h, chans, force)?;
     Ok(vec![png, exr])
 }
 
-fn save_png16(path: &Path, w: usize, h: usize, px: Vec<u16>) -> anyhow::Result<()> {
+fn save_png16(path: &Path, w: usize, h: usize, px: Vec<u16>, force: bool) -> anyhow::Result<()> {
     let img = image::ImageBuffer::<image::Rgb<u16>, Vec<u16>>::from_raw(w as u32, h as u32, px)
         .context("image buffer size")?;
-    img.save_with_format(path, image::ImageFormat::Png)
-        .with_context(|| format!("writing {}", path.display()))
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png)
+        .with_context(|| format!("encoding {}", path.display()))?;
+    publish(path, force, png.get_ref())
 }
 
-fn save_exr(path: &Path, w: usize, h: usize, chans: Vec<(String, Vec<f32>)>) -> anyhow::Result<()> {
+fn save_exr(
+    path: &Path,
+    w: usize,
+    h: usize,
+    chans: Vec<(String, Vec<f32>)>,
+    force: bool,
+) -> anyhow::Result<()> {
     use exr::prelude::*;
     let list: Vec<AnyChannel<FlatSamples>> = chans
         .into_iter()
@@ -354,10 +370,12 @@ fn save_exr(path: &Path, w: usize, h: usize, chans: Vec<(String, Vec<f32>)>) -> 
         Encoding::FAST_LOSSLESS,
         AnyChannels::sort(list.into()),
     );
+    let mut bytes = std::io::Cursor::new(Vec::new());
     Image::from_layer(layer)
         .write()
-        .to_file(path)
-        .with_context(|| format!("writing {}", path.display()))
+        .to_buffered(&mut bytes)
+        .with_context(|| format!("encoding {}", path.display()))?;
+    publish(path, force, bytes.get_ref())
 }
 
 /// One `nx x ny` slice of a grid starting at vertex `base`: EXR channels
@@ -437,7 +455,7 @@ fn write_grid_slice(
             }
         }
     }
-    save_exr(&exr, w, h, chans)?;
+    save_exr(&exr, w, h, chans, force)?;
     let max = mags
         .iter()
         .flatten()
@@ -447,6 +465,6 @@ fn write_grid_slice(
         .iter()
         .flat_map(|m| m.map(|x| (x / max * 65535.0).round() as u16))
         .collect();
-    save_png16(&png, w, h, px)?;
+    save_png16(&png, w, h, px, force)?;
     Ok(vec![exr, png])
 }

@@ -55,6 +55,11 @@ fn member_bytes(sources: &[Box<dyn ScanSource>]) -> (Vec<u64>, Vec<usize>) {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    // The inputs, noted before anything is read: none may be the output
+    // (even with --force), and none may change before the output is
+    // published (see ivga::pipeline::inputs).
+    let _inputs = ivga::pipeline::inputs::Session::begin(&a.inputs);
+    ivga::pipeline::output::check_target(&a.output, a.force)?;
     let open = OpenOptions {
         columns: a.columns.clone(),
     };

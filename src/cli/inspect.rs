@@ -82,6 +82,8 @@ struct Report {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    // Notes each scan's version: one rewritten between reads is reported.
+    let _inputs = ivga::pipeline::inputs::Session::begin(&a.inputs);
     let opts = OpenOptions {
         columns: a.columns.clone(),
     };

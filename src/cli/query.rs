@@ -33,7 +33,7 @@ pub struct Args {
     #[arg(long)]
     pub points: PathBuf,
     /// Where to write the answer (default: stdout). Written to a
-    /// temporary file and renamed when complete.
+    /// temporary file beside it and published when complete.
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// Replace an existing output.
@@ -42,6 +42,8 @@ pub struct Args {
 }
 
 pub fn run(a: Args, _g: &Global) -> CmdResult {
+    let points = (a.points.as_os_str() != "-").then_some(&a.points);
+    let _inputs = ivga::pipeline::inputs::Session::begin(std::iter::once(&a.asset).chain(points));
     let asset = format::open_file(&a.asset)?;
     if !asset.has_mesh() {
         bail!("{}: the asset holds no mesh to query", a.asset.display());
@@ -63,33 +65,24 @@ pub fn run(a: Args, _g: &Global) -> CmdResult {
             .with_context(|| format!("{}: cannot open", a.points.display()))?;
         Box::new(std::io::BufReader::new(f))
     };
-    let partial = match &a.output {
-        Some(p) if p.exists() && !a.force => {
-            bail!("{} exists; pass --force to overwrite it", p.display())
-        }
-        Some(p) => {
-            let mut name = p.as_os_str().to_owned();
-            name.push(".partial");
-            Some(PathBuf::from(name))
-        }
+    // Through the atomic writer: a complete answer or none, never over an
+    // input (the asset, the points) or a device, even with --force.
+    let mut file = match &a.output {
+        Some(p) => Some(ivga::pipeline::output::OutputFile::create(
+            p,
+            a.force,
+            1 << 16,
+        )?),
         None => None,
     };
-    let out: Box<dyn Write> = match &partial {
-        Some(p) => Box::new(
-            std::fs::File::create(p).with_context(|| format!("{}: cannot create", p.display()))?,
-        ),
+    let out: Box<dyn Write + '_> = match file.as_mut() {
+        Some(f) => Box::new(f.out()?),
         None => Box::new(std::io::stdout().lock()),
     };
-    let result = answer(&a, input, out, &meta, &tree, &sampler);
-    match (&partial, &a.output) {
-        (Some(tmp), Some(dst)) if result.is_ok() => std::fs::rename(tmp, dst)
-            .with_context(|| format!("{}: cannot rename onto {}", tmp.display(), dst.display()))?,
-        (Some(tmp), _) => {
-            let _ = std::fs::remove_file(tmp);
-        }
-        _ => {}
+    answer(&a, input, out, &meta, &tree, &sampler)?;
+    if let Some(f) = file {
+        f.commit()?;
     }
-    result?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -97,7 +90,7 @@ pub fn run(a: Args, _g: &Global) -> CmdResult {
 fn answer(
     a: &Args,
     input: Box<dyn BufRead>,
-    out: Box<dyn Write>,
+    out: Box<dyn Write + '_>,
     meta: &format::Metadata,
     tree: &Bvh,
     sampler: &TileSampler,

@@ -123,11 +123,11 @@ struct Report<'a> {
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
     let json_path = a.out.join("appearance.json");
-    if !a.force && json_path.exists() {
-        anyhow::bail!(
-            "{} exists; pass --force to overwrite it",
-            json_path.display()
-        );
+    let _inputs =
+        ivga::pipeline::inputs::Session::begin(std::iter::once(&a.asset).chain(a.scans.iter()));
+    // Every output, before the renders: none is replaced without --force.
+    for name in OUTPUT_NAMES {
+        ivga::pipeline::output::check_target(&a.out.join(name), a.force)?;
     }
     let opts = OpenOptions {
         columns: a.columns.clone(),
@@ -182,7 +182,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let result = appearance(&a.asset, &refs, &options, &bars)?;
 
     std::fs::create_dir_all(&a.out).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;
-    write_outputs(&a.out, &result)?;
+    write_outputs(&a.out, &result, a.force)?;
     let report = Report {
         asset: &a.asset,
         scans: &a.scans,
@@ -200,8 +200,9 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         seconds: start.elapsed().as_secs_f64(),
     };
     let text = serde_json::to_string_pretty(&report)?;
-    std::fs::write(&json_path, format!("{text}\n"))
-        .map_err(|e| anyhow::anyhow!("{}: {e}", json_path.display()))?;
+    let mut json = ivga::pipeline::output::OutputFile::create(&json_path, a.force, 1 << 16)?;
+    json.write_all(format!("{text}\n").as_bytes())?;
+    json.commit()?;
     if g.json {
         println!("{text}");
     } else if !g.quiet {
@@ -222,25 +223,31 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     }
 }
 
-fn write_outputs(dir: &Path, r: &Appearance) -> anyhow::Result<()> {
+/// The files `ivga appearance` writes into its output directory.
+const OUTPUT_NAMES: [&str; 4] = ["mesh.png", "scan.png", "diff.png", "appearance.json"];
+
+fn write_outputs(dir: &Path, r: &Appearance, force: bool) -> anyhow::Result<()> {
     let (w, h) = (r.camera.width(), r.camera.height());
     write_png(
         &dir.join("mesh.png"),
         w,
         h,
         r.mesh_image.to_srgb8(RENDER_BACKGROUND),
+        force,
     )?;
     write_png(
         &dir.join("scan.png"),
         w,
         h,
         r.scan_image.to_srgb8(RENDER_BACKGROUND),
+        force,
     )?;
     write_png(
         &dir.join("diff.png"),
         w,
         h,
         r.diff.heat_map(HEAT_FULL_SCALE),
+        force,
     )?;
     Ok(())
 }

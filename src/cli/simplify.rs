@@ -63,6 +63,10 @@ pub(super) struct Report<'a> {
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
+    // The inputs, noted before anything is read: none may be the output
+    // (even with --force), and none may change before the output is
+    // published (see ivga::pipeline::inputs).
+    let _inputs = ivga::pipeline::inputs::Session::begin(&a.inputs);
     // Before the passes: a path that cannot be written fails now, not
     // after them.
     ivga::format::AssetWriter::check_target(&a.output, a.force)?;

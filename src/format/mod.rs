@@ -39,7 +39,8 @@ use crate::error::Error;
 
 /// Opens an asset file with positioned reads, naming the file in errors.
 pub fn open_file(path: &Path) -> Result<Asset<FileSource>, Error> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    // Regular files only, never blocking on a FIFO (see `pipeline::inputs`).
+    let file = crate::pipeline::inputs::open_regular(path)?;
     let source = FileSource::new(file).map_err(|e| Error::io(path, e))?;
     Asset::open(source).map_err(|source| Error::Format {
         path: path.to_path_buf(),

@@ -2,12 +2,16 @@
 //! of contents goes last, and the header is written at the very end.
 //!
 //! How it works: [`AssetWriter::create`] opens a temporary file beside the
-//! output (same directory, so the final `rename` is atomic on POSIX file
-//! systems) and writes 64 zero bytes where the header goes. Each `write_*`
+//! output through [`OutputFile`], the crate's one atomic writer (unique
+//! name, removed on error and on SIGINT/SIGTERM/SIGHUP, never published
+//! over a file that appeared meanwhile without `--force`, nor over an input
+//! or a non-regular file even with it), and writes 64 zero bytes where the
+//! header goes. Each `write_*`
 //! call compresses one chunk (zstd at the chosen level, or raw when that is
 //! not larger) and appends it. [`AssetWriter::finish`] appends the table of
-//! contents, seeks back to write the real header, `fsync`s, renames the
-//! temporary file onto the output and `fsync`s the directory. Until the
+//! contents, seeks back to write the real header, and publishes the file
+//! ([`OutputFile::commit`]: `fsync`, `renameat2(RENAME_NOREPLACE)` or, with
+//! `--force`, `rename`, then `fsync` of the directory). Until the
 //! header is written the file starts with zeros, which no reader accepts, and
 //! it is not at the output path at all; a killed build therefore never
 //! leaves a file that reads as valid. A writer dropped without `finish`
@@ -17,8 +21,7 @@
 //! bytes per chunk for the table of contents. Threads: zstd runs on the
 //! calling thread.
 
-use std::fs::File;
-use std::io::{BufWriter, Cursor, Seek, SeekFrom, Write};
+use std::io::{Cursor, Write};
 use std::path::{Path, PathBuf};
 
 use super::crc32c::crc32c;
@@ -26,6 +29,10 @@ use super::error::FormatError;
 use super::raw::*;
 use super::types::*;
 use crate::error::Error;
+use crate::pipeline::output::OutputFile;
+
+/// Write buffer of an asset file.
+const BUF_BYTES: usize = 1 << 20;
 
 /// How to write an asset.
 #[derive(Debug, Clone, Copy)]
@@ -52,12 +59,7 @@ pub struct WrittenChunk {
 }
 
 enum Target {
-    File {
-        out: BufWriter<File>,
-        tmp: PathBuf,
-        dest: PathBuf,
-        overwrite: bool,
-    },
+    File(OutputFile),
     Memory(Cursor<Vec<u8>>),
 }
 
@@ -72,43 +74,9 @@ pub struct AssetWriter {
 impl AssetWriter {
     /// Starts writing the asset that will appear at `path` on `finish`.
     pub fn create(path: &Path, options: WriteOptions) -> Result<Self, Error> {
-        if path.is_dir() {
-            return Err(Error::Invalid(format!(
-                "{}: is a directory, not a file path for the asset",
-                path.display()
-            )));
-        }
-        if !options.overwrite && path.exists() {
-            return Err(Error::Invalid(format!(
-                "{} exists; pass --force to overwrite it",
-                path.display()
-            )));
-        }
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        let name = path
-            .file_name()
-            .ok_or_else(|| Error::Invalid(format!("{}: not a file path", path.display())))?;
-        let tmp = dir.join(format!(
-            ".{}.tmp-{}",
-            name.to_string_lossy(),
-            std::process::id()
-        ));
-        let file = File::options()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)
-            // The user's path, not the temporary name beside it.
-            .map_err(|e| Error::io(path, e))?;
+        let file = OutputFile::create(path, options.overwrite, BUF_BYTES)?;
         let mut w = AssetWriter {
-            target: Some(Target::File {
-                out: BufWriter::new(file),
-                tmp,
-                dest: path.to_path_buf(),
-                overwrite: options.overwrite,
-            }),
+            target: Some(Target::File(file)),
             options,
             toc: Vec::new(),
             offset: 0,
@@ -147,25 +115,25 @@ impl AssetWriter {
 
     fn io_err(&self, e: std::io::Error) -> Error {
         match &self.target {
-            Some(Target::File { tmp, .. }) => Error::io(tmp, e),
+            Some(Target::File(f)) => Error::io(f.temp_path(), e),
             _ => Error::io("<memory>", e),
         }
     }
 
     fn put(&mut self, b: &[u8]) -> Result<(), Error> {
-        let r = match &mut self.target {
-            Some(Target::File { out, .. }) => out.write_all(b),
-            Some(Target::Memory(c)) => c.write_all(b),
-            None => Ok(()),
-        };
-        r.map_err(|e| self.io_err(e))?;
+        match &mut self.target {
+            // Errors already name the temporary file.
+            Some(Target::File(f)) => f.write_all(b)?,
+            Some(Target::Memory(c)) => c.write_all(b).map_err(|e| Error::io("<memory>", e))?,
+            None => {}
+        }
         self.offset += b.len() as u64;
         Ok(())
     }
 
     fn format_err(&self, source: FormatError) -> Error {
         let path = match &self.target {
-            Some(Target::File { dest, .. }) => dest.clone(),
+            Some(Target::File(f)) => f.final_path().to_path_buf(),
             _ => PathBuf::from("<memory>"),
         };
         Error::Format { path, source }
@@ -268,40 +236,9 @@ impl AssetWriter {
     pub fn finish(mut self) -> Result<Vec<RawTocEntry>, Error> {
         let header = self.finish_layout()?;
         match self.target.take() {
-            Some(Target::File {
-                out,
-                tmp,
-                dest,
-                overwrite,
-            }) => {
-                let done = (|| -> std::io::Result<()> {
-                    let mut f = out.into_inner().map_err(|e| e.into_error())?;
-                    f.seek(SeekFrom::Start(0))?;
-                    f.write_all(&header.to_bytes())?;
-                    f.sync_all()
-                })();
-                if let Err(e) = done {
-                    let _ = std::fs::remove_file(&tmp);
-                    return Err(Error::io(&tmp, e));
-                }
-                if !overwrite && dest.exists() {
-                    let _ = std::fs::remove_file(&tmp);
-                    return Err(Error::Invalid(format!(
-                        "{} appeared while writing; pass --force to overwrite it",
-                        dest.display()
-                    )));
-                }
-                if let Err(e) = std::fs::rename(&tmp, &dest) {
-                    let _ = std::fs::remove_file(&tmp);
-                    return Err(Error::io(&dest, e));
-                }
-                if let Some(dir) = dest.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    // Makes the rename itself durable; not every file system
-                    // lets a directory be opened for this, which is harmless.
-                    if let Ok(d) = File::open(dir) {
-                        let _ = d.sync_all();
-                    }
-                }
+            Some(Target::File(mut f)) => {
+                f.patch(0, &header.to_bytes())?;
+                f.commit()?;
             }
             Some(Target::Memory(_)) | None => {}
         }
@@ -322,10 +259,5 @@ impl AssetWriter {
     }
 }
 
-impl Drop for AssetWriter {
-    fn drop(&mut self) {
-        if let Some(Target::File { tmp, .. }) = self.target.take() {
-            let _ = std::fs::remove_file(tmp);
-        }
-    }
-}
+// Dropping an unfinished writer drops its `OutputFile`, which removes the
+// temporary file.

@@ -38,7 +38,9 @@
 //! Threads: one producer (spawned here), `workers` rayon threads (the global
 //! pool), and the caller's thread as the consumer.
 
+pub mod inputs;
 pub mod mmap;
+pub mod output;
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -212,6 +214,10 @@ where
                 pending.insert(seq, (span, parsed));
                 while let Some((span, parsed)) = pending.remove(&next) {
                     next += 1;
+                    // A file truncated under its mapping reads as zeros
+                    // past its new end: neither the batch nor a parse error
+                    // from those zeros is what the file holds.
+                    source.check_intact()?;
                     let batch = parsed?;
                     stats.spans += 1;
                     stats.data_bytes += span.bytes.end - span.bytes.start;
@@ -223,7 +229,7 @@ where
                     let _ = token_tx.send(());
                 }
             }
-            Ok(())
+            source.check_intact()
         })();
         if outcome.is_err() {
             cancel.store(true, Ordering::Relaxed);

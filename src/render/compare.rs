@@ -156,8 +156,16 @@ impl Diff {
     }
 }
 
-/// Writes 8-bit RGB bytes (`3 x width x height`, row major) as a PNG.
-pub fn write_png(path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<()> {
+/// Writes 8-bit RGB bytes (`3 x width x height`, row major) as a PNG,
+/// atomically ([`crate::pipeline::output::OutputFile`]); an existing file
+/// is replaced only with `overwrite`.
+pub fn write_png(
+    path: &Path,
+    width: u32,
+    height: u32,
+    rgb: Vec<u8>,
+    overwrite: bool,
+) -> Result<()> {
     let expected = 3 * width as usize * height as usize;
     let found = rgb.len();
     let img = image::RgbImage::from_raw(width, height, rgb).ok_or_else(|| {
@@ -166,11 +174,12 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgb: Vec<u8>) -> Result<(
             path.display()
         ))
     })?;
-    img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|e| match e {
-            image::ImageError::IoError(io) => Error::io(path, io),
-            other => Error::Invalid(format!("{}: writing PNG: {other}", path.display())),
-        })
+    let mut png = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut png, image::ImageFormat::Png)
+        .map_err(|e| Error::Invalid(format!("{}: encoding PNG: {e}", path.display())))?;
+    let mut f = crate::pipeline::output::OutputFile::create(path, overwrite, 1 << 16)?;
+    f.write_all(png.get_ref())?;
+    f.commit()
 }
 
 #[cfg(test)]

@@ -436,6 +436,12 @@ impl ScanSource for ConfSet {
             m.source.release(0, offset);
         }
     }
+
+    fn check_intact(&self) -> Result<()> {
+        self.members
+            .iter()
+            .try_for_each(|m| m.source.check_intact())
+    }
 }
 
 #[cfg(test)]

@@ -262,6 +262,14 @@ pub trait ScanSource: Send + Sync {
     /// Tells the source that every byte of `member` before `offset` has been
     /// consumed, so that the pages behind the cursor can be released.
     fn release(&self, member: usize, offset: u64);
+
+    /// Fails with [`Error::Changed`] if a file behind the source was
+    /// truncated or rewritten since it was opened
+    /// ([`crate::pipeline::mmap::MappedFile::check_intact`]). The pipeline
+    /// asks before it uses each span's batch or error, and at the end.
+    fn check_intact(&self) -> Result<()> {
+        Ok(())
+    }
 }
 
 /// Options that apply to opening any scan.

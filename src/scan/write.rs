@@ -3,12 +3,13 @@
 //!
 //! Input: [`PointBatch`]es (and, for PLY, triangle lists) in file order.
 //! Output: one file at a final path, which appears only when [`PlyWriter::finish`]
-//! or [`XyzWriter::finish`] succeeds: bytes go to a temporary file in the
-//! same directory, which is flushed, `fsync`ed and renamed (or hard-linked,
-//! when overwriting is not allowed, so that a file created meanwhile is never
-//! clobbered). A writer dropped without `finish` (an error upstream, a
-//! panic) deletes its temporary file; a killed process may leave a
-//! `.NAME.PID.N.tmp` file behind, never a partial file at the final path.
+//! or [`XyzWriter::finish`] succeeds: bytes go through
+//! [`OutputFile`](crate::pipeline::output::OutputFile), the one atomic
+//! writer of the crate (a unique temporary file beside the output, flushed,
+//! `fsync`ed and published without replacing a file created meanwhile
+//! unless overwriting was asked for; removed on error, panic, SIGINT,
+//! SIGTERM and SIGHUP, and swept by a later run after SIGKILL). Never a
+//! partial file at the final path.
 //!
 //! PLY follows Turk's specification (<http://paulbourke.net/dataformats/ply/>):
 //! the header must give each element's count before the data, which a
@@ -32,12 +33,11 @@
 //! batches on many threads and hand the bytes to the writer in order
 //! ([`PlyWriter::write_encoded`]).
 
-use std::fs::{File, OpenOptions};
-use std::io::{BufWriter, Seek, SeekFrom, Write};
-use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::io::{Seek, SeekFrom};
+use std::path::Path;
 
 use crate::error::{Error, Result};
+use crate::pipeline::output::OutputFile;
 use crate::scan::{NormalSource, Origin, PointBatch};
 
 /// Size of each file's write buffer.
@@ -51,163 +51,6 @@ pub const COUNT_WIDTH: usize = 20;
 /// has a colour property (e.g. one of several converted inputs had colours):
 /// opaque white, the neutral albedo for rendering.
 pub const DEFAULT_COLOR: [u8; 4] = [255, 255, 255, 255];
-
-/// Distinguishes temporary files of one process.
-static TEMP_SEQ: AtomicU64 = AtomicU64::new(0);
-
-/// A file written under a temporary name and moved to its final path on
-/// [`AtomicFile::commit`]; removed on drop otherwise.
-pub struct AtomicFile {
-    final_path: PathBuf,
-    temp_path: PathBuf,
-    out: Option<BufWriter<File>>,
-    overwrite: bool,
-}
-
-impl AtomicFile {
-    /// Creates the temporary file next to `path`. Fails at once if `path`
-    /// exists and `overwrite` is false.
-    pub fn create(path: &Path, overwrite: bool) -> Result<Self> {
-        if !overwrite && path.exists() {
-            return Err(exists_error(path));
-        }
-        let temp_path = temp_name(path, "tmp");
-        // Readable too: the face spool is read back at finish.
-        let file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create_new(true)
-            .open(&temp_path)
-            .map_err(|e| Error::io(&temp_path, e))?;
-        Ok(AtomicFile {
-            final_path: path.to_path_buf(),
-            temp_path,
-            out: Some(BufWriter::with_capacity(BUF_BYTES, file)),
-            overwrite,
-        })
-    }
-
-    pub fn final_path(&self) -> &Path {
-        &self.final_path
-    }
-
-    /// The buffered writer. Errors name the temporary file.
-    fn out(&mut self) -> Result<&mut BufWriter<File>> {
-        match self.out.as_mut() {
-            Some(o) => Ok(o),
-            None => Err(Error::Invalid(format!(
-                "{}: written after it was committed",
-                self.final_path.display()
-            ))),
-        }
-    }
-
-    pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
-        let path = self.temp_path.clone();
-        self.out()?.write_all(bytes).map_err(|e| Error::io(path, e))
-    }
-
-    /// Overwrites `bytes.len()` bytes at `offset` (already written), then
-    /// returns to the end of the file.
-    fn patch(&mut self, offset: u64, bytes: &[u8]) -> Result<()> {
-        let path = self.temp_path.clone();
-        let io = |e| Error::io(&path, e);
-        let out = self.out()?;
-        out.flush().map_err(io)?;
-        let f = out.get_mut();
-        f.seek(SeekFrom::Start(offset)).map_err(io)?;
-        f.write_all(bytes).map_err(io)?;
-        f.seek(SeekFrom::End(0)).map_err(io)?;
-        Ok(())
-    }
-
-    /// Flushes, `fsync`s and moves the file to its final path.
-    pub fn commit(mut self) -> Result<()> {
-        let temp = self.temp_path.clone();
-        let io = |e| Error::io(&temp, e);
-        let out = self
-            .out
-            .take()
-            .ok_or_else(|| Error::Invalid("committed twice".into()))?;
-        let file = out
-            .into_inner()
-            .map_err(|e| Error::io(&temp, e.into_error()))?;
-        file.sync_all().map_err(io)?;
-        drop(file);
-        if self.overwrite {
-            std::fs::rename(&self.temp_path, &self.final_path)
-                .map_err(|e| Error::io(&self.final_path, e))?;
-        } else {
-            // A hard link fails if the final path exists, so a file that
-            // appeared while we wrote is never replaced. Where links are not
-            // supported, fall back to check-then-rename.
-            match std::fs::hard_link(&self.temp_path, &self.final_path) {
-                Ok(()) => {
-                    std::fs::remove_file(&self.temp_path).map_err(io)?;
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    return Err(exists_error(&self.final_path));
-                }
-                Err(_) => {
-                    if self.final_path.exists() {
-                        return Err(exists_error(&self.final_path));
-                    }
-                    std::fs::rename(&self.temp_path, &self.final_path)
-                        .map_err(|e| Error::io(&self.final_path, e))?;
-                }
-            }
-        }
-        sync_parent(&self.final_path);
-        // Nothing is left to remove on drop.
-        self.temp_path = PathBuf::new();
-        Ok(())
-    }
-}
-
-impl Drop for AtomicFile {
-    fn drop(&mut self) {
-        if !self.temp_path.as_os_str().is_empty() {
-            drop(self.out.take());
-            // Best effort: the temporary name is hidden and unique, and the
-            // error that brought us here is the one worth reporting.
-            let _ = std::fs::remove_file(&self.temp_path);
-        }
-    }
-}
-
-fn exists_error(path: &Path) -> Error {
-    Error::Invalid(format!(
-        "{} already exists; not overwriting it (pass --force to replace it)",
-        path.display()
-    ))
-}
-
-/// `DIR/.NAME.PID.SEQ.SUFFIX` next to `path`: same directory, hence same
-/// file system, so that the final rename is atomic.
-fn temp_name(path: &Path, suffix: &str) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_default();
-    let seq = TEMP_SEQ.fetch_add(1, Ordering::Relaxed);
-    let file = format!(".{name}.{}.{seq}.{suffix}", std::process::id());
-    match path.parent() {
-        Some(dir) if !dir.as_os_str().is_empty() => dir.join(file),
-        _ => PathBuf::from(file),
-    }
-}
-
-/// Makes the rename durable (POSIX: the directory entry lives in the parent
-/// directory). Best effort: some file systems refuse to open directories.
-fn sync_parent(path: &Path) {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
-    }
-}
 
 /// PLY data encodings (the `format` line).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -516,7 +359,7 @@ pub struct Counts {
 
 /// A streaming, atomic PLY writer.
 pub struct PlyWriter {
-    file: AtomicFile,
+    file: OutputFile,
     encoder: PlyEncoder,
     declared: Counts,
     vertex_at: u64,
@@ -524,7 +367,8 @@ pub struct PlyWriter {
     vertices: u64,
     faces: u64,
     /// Faces written while the vertex element may still grow.
-    spool: Option<AtomicFile>,
+    /// Boxed: rare, and it would double the writer's size otherwise.
+    spool: Option<Box<OutputFile>>,
     buf: Vec<u8>,
 }
 
@@ -532,7 +376,7 @@ impl PlyWriter {
     /// Starts a PLY file at `path` (see the module docs for atomicity and
     /// the count fields).
     pub fn create(path: &Path, layout: PlyLayout, counts: Counts, overwrite: bool) -> Result<Self> {
-        let mut file = AtomicFile::create(path, overwrite)?;
+        let mut file = OutputFile::create(path, overwrite, BUF_BYTES)?;
         let (header, vertex_at, face_at) = layout.header(counts.vertices, counts.faces);
         file.write_all(header.as_bytes())?;
         Ok(PlyWriter {
@@ -616,10 +460,13 @@ impl PlyWriter {
                     self.file.write_all(&buf)
                 } else {
                     if self.spool.is_none() {
-                        self.spool = Some(AtomicFile::create(
-                            &temp_name(self.file.final_path(), "faces"),
-                            false,
-                        )?);
+                        // A second temporary file beside the output, never
+                        // published: it is appended to the first at finish.
+                        self.spool = Some(Box::new(OutputFile::create(
+                            self.file.final_path(),
+                            true,
+                            BUF_BYTES,
+                        )?));
                     }
                     match self.spool.as_mut() {
                         Some(s) => s.write_all(&buf),
@@ -654,17 +501,11 @@ impl PlyWriter {
             }
         }
         if let Some(mut spool) = self.spool.take() {
-            let spool_path = spool.temp_path.clone();
+            let spool_path = spool.temp_path().to_path_buf();
             let io = |e| Error::io(&spool_path, e);
-            let out = spool
-                .out
-                .take()
-                .ok_or_else(|| Error::Invalid("face spool closed".into()))?;
-            let mut f = out
-                .into_inner()
-                .map_err(|e| Error::io(&spool_path, e.into_error()))?;
+            let mut f = spool.take_file()?;
             f.seek(SeekFrom::Start(0)).map_err(io)?;
-            let dest_path = self.file.temp_path.clone();
+            let dest_path = self.file.temp_path().to_path_buf();
             let dest = self.file.out()?;
             std::io::copy(&mut f, dest).map_err(|e| Error::io(dest_path, e))?;
             // `spool` drops here and deletes its temporary file.
@@ -762,7 +603,7 @@ impl XyzEncoder {
 
 /// A streaming, atomic XYZ writer (space-separated text, no header).
 pub struct XyzWriter {
-    file: AtomicFile,
+    file: OutputFile,
     encoder: XyzEncoder,
     points: u64,
     buf: Vec<u8>,
@@ -771,7 +612,7 @@ pub struct XyzWriter {
 impl XyzWriter {
     pub fn create(path: &Path, layout: XyzLayout, overwrite: bool) -> Result<Self> {
         Ok(XyzWriter {
-            file: AtomicFile::create(path, overwrite)?,
+            file: OutputFile::create(path, overwrite, BUF_BYTES)?,
             encoder: XyzEncoder::new(layout),
             points: 0,
             buf: Vec::new(),

@@ -983,6 +983,10 @@ impl ScanSource for XyzSource {
     fn release(&self, _member: usize, offset: u64) {
         self.map.release(offset);
     }
+
+    fn check_intact(&self) -> Result<()> {
+        self.map.check_intact()
+    }
 }
 
 #[cfg(test)]

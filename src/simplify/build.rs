@@ -673,6 +673,8 @@ pub fn hash_file(path: &Path) -> Result<SourceFile> {
         at += piece.len();
         map.release(at as u64);
     }
+    // A hash of zeros read past a truncation is no file's hash.
+    map.check_intact()?;
     Ok(SourceFile {
         path: path.display().to_string(),
         bytes: map.len(),

@@ -648,4 +648,8 @@ impl ScanSource for PlySource {
     fn release(&self, _member: usize, offset: u64) {
         self.file.release(offset);
     }
+
+    fn check_intact(&self) -> Result<()> {
+        self.file.check_intact()
+    }
 }
