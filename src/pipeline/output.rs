@@ -357,16 +357,39 @@ fn is_stale(path: &Path) -> bool {
 /// SIGHUP arrives, then lets the signal end the process as it would have
 /// (see the module comment). Call first thing in `main`, before any thread
 /// exists: threads inherit the blocked mask from their creator.
+///
+/// A signal the process was started with ignored (`nohup` ignores SIGHUP,
+/// a shell's background job SIGINT) stays ignored. Each other one gets a
+/// handler that never runs (the signal is blocked everywhere and taken by
+/// `sigwait`): as PID 1 of a container, the kernel drops every signal
+/// whose action is the default, so without it `docker stop`'s SIGTERM
+/// would never reach the listener. For the same reason, when re-raising
+/// the signal does not end the process (PID 1 again), it exits with
+/// `128 + signal`, the status a shell reports for a death by that signal.
 pub fn remove_temps_on_signals() {
     const SIGNALS: [libc::c_int; 3] = [libc::SIGINT, libc::SIGTERM, libc::SIGHUP];
-    // SAFETY: `sigset_t` is plain data, initialised by `sigemptyset` before
-    // use; `pthread_sigmask` only changes this thread's mask, and is called
+    // SAFETY: `sigset_t` and `sigaction` are plain data, initialised by
+    // `sigemptyset` or read back by `sigaction` before use; `listed` has
+    // the signature a plain (not SA_SIGINFO) handler needs;
+    // `pthread_sigmask` only changes this thread's mask, and this runs
     // before any other thread exists, so every later thread inherits it.
     let set = unsafe {
         let mut set: libc::sigset_t = std::mem::zeroed();
         libc::sigemptyset(&mut set);
         for s in SIGNALS {
-            libc::sigaddset(&mut set, s);
+            let mut old: libc::sigaction = std::mem::zeroed();
+            if libc::sigaction(s, std::ptr::null(), &mut old) != 0
+                || old.sa_sigaction == libc::SIG_IGN
+            {
+                continue;
+            }
+            let mut act: libc::sigaction = std::mem::zeroed();
+            act.sa_sigaction = listed as *const () as usize;
+            act.sa_flags = libc::SA_RESTART;
+            libc::sigemptyset(&mut act.sa_mask);
+            if libc::sigaction(s, &act, std::ptr::null_mut()) == 0 {
+                libc::sigaddset(&mut set, s);
+            }
         }
         if libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) != 0 {
             return;
@@ -389,8 +412,10 @@ pub fn remove_temps_on_signals() {
                 let _ = std::fs::remove_file(p);
             }
             // SAFETY: restores the default action of a signal this thread
-            // has blocked, unblocks it for this thread only, and raises it
-            // at this thread; the default action ends the process.
+            // has blocked, unblocks it for this thread only and raises it
+            // at this thread, whose default action ends the process; where
+            // it does not (PID 1), `_exit` does, without running anything
+            // of the process's that another thread may be in the middle of.
             unsafe {
                 libc::signal(sig, libc::SIG_DFL);
                 let mut one: libc::sigset_t = std::mem::zeroed();
@@ -398,19 +423,29 @@ pub fn remove_temps_on_signals() {
                 libc::sigaddset(&mut one, sig);
                 libc::pthread_sigmask(libc::SIG_UNBLOCK, &one, std::ptr::null_mut());
                 libc::raise(sig);
+                libc::_exit(128 + sig);
             }
-            // Not reached for these signals; keep the temps listed if it is.
-            drop(list);
         });
     if spawned.is_err() {
-        // No listener: restore the signals, so that they still end the
-        // process (leaving temporary files for the next run's sweep).
-        // SAFETY: as above, on this thread's own mask.
+        // No listener: let the signals end the process as before (leaving
+        // temporary files for the next run's sweep).
+        // SAFETY: as above, on this thread's own mask and these signals'
+        // actions.
         unsafe {
+            for s in SIGNALS {
+                if libc::sigismember(&set, s) == 1 {
+                    libc::signal(s, libc::SIG_DFL);
+                }
+            }
             libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut());
         }
     }
 }
+
+/// The handler of the signals [`remove_temps_on_signals`] takes with
+/// `sigwait`; it never runs (they are blocked in every thread), it only
+/// makes the kernel deliver them to PID 1.
+extern "C" fn listed(_sig: libc::c_int) {}
 
 #[cfg(test)]
 mod tests {
