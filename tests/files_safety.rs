@@ -568,3 +568,93 @@ fn scan_overwritten_in_place_during_build_fails() {
     assert!(!o.exists());
     assert_eq!(names(dir.path()), ["statue.ply"]);
 }
+
+/// The child processes of `pid` (from `/proc`).
+fn children(pid: u32) -> Vec<u32> {
+    std::fs::read_to_string(format!("/proc/{pid}/task/{pid}/children"))
+        .unwrap_or_default()
+        .split_whitespace()
+        .filter_map(|p| p.parse().ok())
+        .collect()
+}
+
+/// As PID 1 of a PID namespace (a container), every run had the same PID:
+/// after one killed run, every later one failed with "o.ivga: File
+/// exists". And the kernel drops a signal whose action is the default for
+/// a namespace's init, so SIGTERM (`docker stop`) must find a handler.
+/// Needs `unshare --pid` (root, or CAP_SYS_ADMIN); where the sandbox
+/// refuses it, the test says so and checks nothing.
+#[test]
+fn pid1_in_a_container_cleans_up_on_sigterm_and_reruns_after_sigkill() {
+    let probe = Command::new("unshare")
+        .args(["--pid", "--fork", "--mount-proc", "true"])
+        .output();
+    if !probe.is_ok_and(|o| o.status.success()) {
+        eprintln!("unshare --pid is not permitted here; PID 1 not checked");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let big = dir.path().join("big.ply");
+    write_ply(&big, 8_000_000);
+    let c = dir.path().join("c.ply");
+    let in_container = |sig: libc::c_int| {
+        let mut u = Command::new("unshare")
+            .args(["--pid", "--fork", "--mount-proc", "--kill-child"])
+            .arg(env!("CARGO_BIN_EXE_ivga"))
+            .args([
+                "-q",
+                "convert",
+                big.to_str().unwrap(),
+                "-o",
+                c.to_str().unwrap(),
+            ])
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let upid = u.id();
+        let mut inner = 0;
+        let writing = until(&mut u, Duration::from_secs(60), || {
+            inner = children(upid).first().copied().unwrap_or(0);
+            inner != 0 && !temps(dir.path()).is_empty()
+        });
+        assert!(writing, "the command ended before it wrote anything");
+        let status = std::fs::read_to_string(format!("/proc/{inner}/status")).unwrap();
+        assert!(
+            status
+                .lines()
+                .any(|l| l.starts_with("NSpid:") && l.ends_with("\t1")),
+            "not PID 1 in its namespace: {status}"
+        );
+        // SAFETY: a signal to a live grandchild, found just above.
+        assert_eq!(unsafe { libc::kill(inner as libc::pid_t, sig) }, 0);
+        wait_at_most(u, Duration::from_secs(30))
+    };
+    let out = in_container(libc::SIGTERM);
+    // unshare passes on its child's status: exit 143, as a shell reports
+    // a death by SIGTERM.
+    assert_eq!(
+        out.status.code(),
+        Some(128 + libc::SIGTERM),
+        "{}",
+        stderr(&out)
+    );
+    assert_eq!(names(dir.path()), ["big.ply"]);
+    in_container(libc::SIGKILL);
+    assert_eq!(temps(dir.path()).len(), 1);
+    let small = dir.path().join("small.ply");
+    write_ply(&small, 1000);
+    let again = Command::new("unshare")
+        .args(["--pid", "--fork", "--mount-proc"])
+        .arg(env!("CARGO_BIN_EXE_ivga"))
+        .args([
+            "-q",
+            "convert",
+            small.to_str().unwrap(),
+            "-o",
+            c.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(c.exists());
+}
