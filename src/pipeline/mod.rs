@@ -37,6 +37,14 @@
 //!
 //! Threads: one producer (spawned here), `workers` rayon threads (the global
 //! pool), and the caller's thread as the consumer.
+//!
+//! Before the consumer uses a span's batch (or its error), and after the
+//! last span, it asks the source whether its files are intact
+//! ([`ScanSource::check_intact`]): a file truncated under its map reads as
+//! zeros ([`mmap`]), which must never reach the sink as points.
+//!
+//! Beside the pipeline: [`mmap`] maps files, [`inputs`] opens and tracks a
+//! command's inputs, [`output`] writes every output atomically.
 
 pub mod inputs;
 pub mod mmap;

@@ -4,7 +4,7 @@
 //! Input: [`PointBatch`]es (and, for PLY, triangle lists) in file order.
 //! Output: one file at a final path, which appears only when [`PlyWriter::finish`]
 //! or [`XyzWriter::finish`] succeeds: bytes go through
-//! [`OutputFile`](crate::pipeline::output::OutputFile), the one atomic
+//! [`crate::pipeline::output::OutputFile`], the one atomic
 //! writer of the crate (a unique temporary file beside the output, flushed,
 //! `fsync`ed and published without replacing a file created meanwhile
 //! unless overwriting was asked for; removed on error, panic, SIGINT,
