@@ -439,9 +439,15 @@ fn fifo_and_device_inputs_are_refused_without_blocking() {
     // SAFETY: a valid NUL-terminated path.
     assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
     let f = fifo.to_str().unwrap();
+    // A `.conf` is read whole before its members are mapped.
+    let set = dir.path().join("set.conf");
+    let c = std::ffi::CString::new(set.to_str().unwrap()).unwrap();
+    // SAFETY: a valid NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
     let o = dir.path().join("o.ply");
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["inspect", f], "is a FIFO"),
+        (vec!["inspect", set.to_str().unwrap()], "is a FIFO"),
         (vec!["convert", f, "-o", o.to_str().unwrap()], "is a FIFO"),
         (vec!["info", f], "is a FIFO"),
         (vec!["inspect", "/dev/null"], "is a character device"),

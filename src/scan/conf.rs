@@ -306,9 +306,10 @@ impl ConfSet {
 
     /// Opens with another transform convention (to compare conventions).
     pub fn open_with(path: &Path, opts: &OpenOptions, conv: Convention) -> Result<Self> {
-        let len = std::fs::metadata(path)
-            .map_err(|e| Error::io(path, e))?
-            .len();
+        // A regular file, opened without blocking (a FIFO would hang the
+        // read below); see `pipeline::inputs`.
+        let file = crate::pipeline::inputs::open_regular(path)?;
+        let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
         if len > MAX_CONF_BYTES {
             return Err(Error::TooLarge {
                 path: path.to_path_buf(),
@@ -318,7 +319,9 @@ impl ConfSet {
                 limit: MAX_CONF_BYTES,
             });
         }
-        let text = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let mut text = Vec::with_capacity(len as usize);
+        std::io::Read::read_to_end(&mut std::io::Read::take(file, MAX_CONF_BYTES), &mut text)
+            .map_err(|e| Error::io(path, e))?;
         let conf = ConfFile::parse(path, &text)?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         let mut members = Vec::with_capacity(conf.entries.len());
