@@ -247,7 +247,8 @@ impl OutputFile {
         let file = self.take_file()?;
         let tmp = self.temp_name.clone();
         file.sync_all().map_err(|e| Error::io(&tmp, e))?;
-        drop(file);
+        // `file` stays open until the name is published: its `flock` tells
+        // other runs' sweeps that the temporary file is alive.
         // An input rewritten during the run makes the output a mix of two
         // versions: the last moment to refuse it.
         inputs::check_unchanged()?;
@@ -263,6 +264,7 @@ impl OutputFile {
             temp.persist_noclobber(&self.final_path)
         };
         forget(&tmp);
+        drop(file);
         match published {
             Ok(()) => {}
             Err(e) if e.error.kind() == std::io::ErrorKind::AlreadyExists => {
