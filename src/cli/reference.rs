@@ -22,7 +22,7 @@ use ivga::light::integrator::{self, Quantity, QueryPoint};
 use ivga::light::sampler::SamplerKind;
 use ivga::light::world::Fidelity;
 use ivga::light::{Scene, World};
-use ivga::scan::write::AtomicFile;
+use ivga::pipeline::output::{check_target, OutputFile};
 
 use super::{CmdResult, Global};
 
@@ -82,6 +82,7 @@ struct Summary<'a> {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    let _inputs = ivga::pipeline::inputs::Session::begin(std::iter::once(&a.scene).chain(a.points.iter()));
     let scene = Scene::load(&a.scene)?;
     let mut settings = scene.render;
     if let Some(n) = a.samples {
@@ -102,10 +103,8 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         None => None,
     };
     if let Some(out) = &a.output {
-        refuse_input_as_output(out, &a)?;
-        if out.exists() && !a.force {
-            bail!("{} exists; pass --force to overwrite it", out.display());
-        }
+        // Not an input, not a device, not existing without --force.
+        check_target(out, a.force)?;
         if camera.is_some() && image_kind(out).is_none() {
             bail!(
                 "{}: expected an image name ending in .exr or .png",
@@ -147,7 +146,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let trace_s = t.elapsed().as_secs_f64();
     match &a.output {
         Some(out) => {
-            let mut f = AtomicFile::create(out, a.force)?;
+            let mut f = OutputFile::create(out, a.force, 1 << 16)?;
             f.write_all(&body)?;
             f.commit()?;
         }
@@ -224,22 +223,6 @@ fn bar(len: u64, quiet: bool, unit: &str) -> ProgressBar {
         .progress_chars("=> "),
     );
     bar
-}
-
-/// The output may be none of the command's inputs, even with `--force`.
-fn refuse_input_as_output(out: &Path, a: &Args) -> anyhow::Result<()> {
-    let Ok(o) = std::fs::canonicalize(out) else {
-        return Ok(());
-    };
-    for input in [Some(&a.scene), a.points.as_ref()].into_iter().flatten() {
-        if std::fs::canonicalize(input).ok().as_ref() == Some(&o) {
-            bail!(
-                "{}: the output is one of the inputs; refusing to overwrite it",
-                out.display()
-            );
-        }
-    }
-    Ok(())
 }
 
 #[derive(Clone, Copy, PartialEq)]

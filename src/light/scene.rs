@@ -325,7 +325,10 @@ pub const MAX_IMAGE_EDGE: u32 = crate::render::camera::MAX_IMAGE_EDGE;
 impl Scene {
     /// Reads and checks a scene file.
     pub fn load(path: &Path) -> Result<Scene> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        // A regular file only (a FIFO would block, a device never end).
+        let mut f = crate::pipeline::inputs::open_regular(path)?;
+        let mut text = String::new();
+        std::io::Read::read_to_string(&mut f, &mut text).map_err(|e| Error::io(path, e))?;
         Scene::parse(path, &text)
     }
 

@@ -37,8 +37,18 @@
 //!
 //! Threads: one producer (spawned here), `workers` rayon threads (the global
 //! pool), and the caller's thread as the consumer.
+//!
+//! Before the consumer uses a span's batch (or its error), and after the
+//! last span, it asks the source whether its files are intact
+//! ([`ScanSource::check_intact`]): a file truncated under its map reads as
+//! zeros ([`mmap`]), which must never reach the sink as points.
+//!
+//! Beside the pipeline: [`mmap`] maps files, [`inputs`] opens and tracks a
+//! command's inputs, [`output`] writes every output atomically.
 
+pub mod inputs;
 pub mod mmap;
+pub mod output;
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -212,6 +222,10 @@ where
                 pending.insert(seq, (span, parsed));
                 while let Some((span, parsed)) = pending.remove(&next) {
                     next += 1;
+                    // A file truncated under its mapping reads as zeros
+                    // past its new end: neither the batch nor a parse error
+                    // from those zeros is what the file holds.
+                    source.check_intact()?;
                     let batch = parsed?;
                     stats.spans += 1;
                     stats.data_bytes += span.bytes.end - span.bytes.start;
@@ -223,7 +237,7 @@ where
                     let _ = token_tx.send(());
                 }
             }
-            Ok(())
+            source.check_intact()
         })();
         if outcome.is_err() {
             cancel.store(true, Ordering::Relaxed);
