@@ -42,6 +42,8 @@ enum Command {
     Appearance(cli::render::Args),
     /// Path-trace a scene: irradiance at points, or an image (ground truth).
     Reference(cli::reference::Args),
+    /// Precompute the scene's irradiance grids into a lit folder.
+    Light(cli::light::Args),
     /// Describe an .ivga asset: version, chunks, sizes.
     Info(cli::container::InfoArgs),
     /// Check an .ivga asset's structure and every checksum.
@@ -82,6 +84,7 @@ fn main() -> ExitCode {
         Command::Query(a) => cli::query::run(a, g),
         Command::Appearance(a) => cli::render::run(a, g),
         Command::Reference(a) => cli::reference::run(a, g),
+        Command::Light(a) => cli::light::run(a, g),
         Command::Info(a) => cli::container::info(a, g),
         Command::Verify(a) => cli::container::verify(a, g),
         Command::Extract(a) => cli::container::extract(a, g),

@@ -5,6 +5,8 @@ pub mod container;
 pub mod convert;
 pub mod generate;
 pub mod inspect;
+pub mod light;
+pub mod points;
 pub mod progress;
 pub mod query;
 pub mod reference;

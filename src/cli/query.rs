@@ -22,14 +22,21 @@ use ivga::simplify::bvh::Bvh;
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
+#[command(group = clap::ArgGroup::new("what").required(true).args(["normals", "irradiance"]))]
 pub struct Args {
-    /// The asset to query.
+    /// The asset to query (--normals), or a lit folder written by `ivga
+    /// light` or its scene file (--irradiance).
     pub asset: PathBuf,
-    /// Report the baked normals (the only query so far; required so that
-    /// later queries can be added without changing this one's meaning).
-    #[arg(long, required = true)]
+    /// Report the baked normals at the points' projections onto the mesh.
+    #[arg(long)]
     pub normals: bool,
-    /// CSV file of query points, one `x,y,z` per row (`-` for stdin).
+    /// Report the irradiance the objects' grids give at surface points:
+    /// rows `[object,]x,y,z,nx,ny,nz` in scene coordinates (without an
+    /// object, the nearest object's surface decides).
+    #[arg(long)]
+    pub irradiance: bool,
+    /// CSV file of query points: `x,y,z` per row for --normals,
+    /// `[object,]x,y,z,nx,ny,nz` for --irradiance (`-` for stdin).
     #[arg(long)]
     pub points: PathBuf,
     /// Where to write the answer (default: stdout). Written to a
@@ -41,7 +48,10 @@ pub struct Args {
     pub force: bool,
 }
 
-pub fn run(a: Args, _g: &Global) -> CmdResult {
+pub fn run(a: Args, g: &Global) -> CmdResult {
+    if a.irradiance {
+        return irradiance(a, g);
+    }
     let points = (a.points.as_os_str() != "-").then_some(&a.points);
     let _inputs = ivga::pipeline::inputs::Session::begin(std::iter::once(&a.asset).chain(points));
     let asset = format::open_file(&a.asset)?;
@@ -168,4 +178,93 @@ fn answer(
     }
     out.flush()?;
     Ok(())
+}
+
+/// `--irradiance`: the grids' interpolated irradiance at each row, as CSV:
+/// the row's columns, then `object` (whose grid answered, empty for none),
+/// `kind` (3d, 2d or none), `all_valid` (every corner of the cell valid)
+/// and `E_r,E_g,E_b` (W/m^2, the last three columns).
+fn irradiance(a: Args, _g: &Global) -> CmdResult {
+    use ivga::light::{lit, Scene, World};
+    let scene_path = lit::scene_path(&a.asset);
+    let points = (a.points.as_os_str() != "-").then_some(&a.points);
+    let _inputs =
+        ivga::pipeline::inputs::Session::begin(std::iter::once(&scene_path).chain(points));
+    if let Some(out) = &a.output {
+        ivga::pipeline::output::check_target(out, a.force)?;
+    }
+    let scene = Scene::load(&scene_path)?;
+    let rows = super::points::read(&a.points, &scene)?;
+    let world = World::load(&scene)?;
+    let grids = lit::load_grids(&scene)?;
+    if grids.iter().all(|g| g.is_none()) {
+        bail!(
+            "{}: no object of the scene has an irradiance grid; run `ivga light` on it first",
+            scene_path.display()
+        );
+    }
+    let named = rows.iter().any(|r| r.object.is_some());
+    let mut s = String::new();
+    if named {
+        s.push_str("object_given,");
+    }
+    s.push_str("x,y,z,nx,ny,nz,object,kind,all_valid,E_r,E_g,E_b\n");
+    for r in &rows {
+        let q = &r.query;
+        let object = match &r.object {
+            Some(name) => scene.objects.iter().position(|o| &o.name == name),
+            None => world
+                .nearest(world.to_local(q.position), f32::INFINITY)
+                .map(|(o, _)| o as usize),
+        };
+        if named {
+            s.push_str(r.object.as_deref().unwrap_or(""));
+            s.push(',');
+        }
+        let v = [
+            q.position[0],
+            q.position[1],
+            q.position[2],
+            q.normal[0],
+            q.normal[1],
+            q.normal[2],
+        ];
+        let cols: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+        s.push_str(&cols.join(","));
+        let grid = object.and_then(|o| grids.get(o).and_then(|g| g.as_ref()).map(|g| (o, g)));
+        match grid {
+            Some((o, grid)) => {
+                let e = grid.irradiance(
+                    glam::DVec3::from(q.position),
+                    glam::DVec3::from(q.normal).normalize(),
+                );
+                let kind = if grid.frame.is_planar() { "2d" } else { "3d" };
+                s.push_str(&format!(
+                    ",{},{kind},{},{:.9e},{:.9e},{:.9e}\n",
+                    scene.objects[o].name,
+                    e.all_valid,
+                    e.irradiance[0],
+                    e.irradiance[1],
+                    e.irradiance[2]
+                ));
+            }
+            None => {
+                let name = object.map(|o| scene.objects[o].name.as_str()).unwrap_or("");
+                s.push_str(&format!(",{name},none,false,0,0,0\n"));
+            }
+        }
+    }
+    match &a.output {
+        Some(out) => {
+            let mut f = ivga::pipeline::output::OutputFile::create(out, a.force, 1 << 16)?;
+            f.write_all(s.as_bytes())?;
+            f.commit()?;
+        }
+        None => {
+            let mut o = std::io::stdout().lock();
+            o.write_all(s.as_bytes()).context("writing to stdout")?;
+            o.flush().context("writing to stdout")?;
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }

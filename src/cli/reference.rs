@@ -10,7 +10,7 @@
 //! radiance, linear EXR or sRGB PNG by the output's extension. Outputs
 //! are written whole under a temporary name and renamed.
 
-use std::io::{BufRead, Write};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
@@ -82,7 +82,8 @@ struct Summary<'a> {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
-    let _inputs = ivga::pipeline::inputs::Session::begin(std::iter::once(&a.scene).chain(a.points.iter()));
+    let _inputs =
+        ivga::pipeline::inputs::Session::begin(std::iter::once(&a.scene).chain(a.points.iter()));
     let scene = Scene::load(&a.scene)?;
     let mut settings = scene.render;
     if let Some(n) = a.samples {
@@ -115,7 +116,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         bail!("--camera needs -o IMAGE.exr or -o IMAGE.png");
     }
     let points = match &a.points {
-        Some(p) => Some(read_points(p, &scene)?),
+        Some(p) => Some(super::points::read(p, &scene)?),
         None => None,
     };
 
@@ -279,89 +280,7 @@ fn encode_image(img: &integrator::Image, out: &Path) -> anyhow::Result<Vec<u8>> 
     Ok(bytes.into_inner())
 }
 
-/// A query row as read.
-struct Row {
-    object: Option<String>,
-    query: QueryPoint,
-}
-
-fn read_points(path: &Path, scene: &Scene) -> anyhow::Result<Vec<Row>> {
-    let input: Box<dyn BufRead> = if path.as_os_str() == "-" {
-        Box::new(std::io::stdin().lock())
-    } else {
-        let f = std::fs::File::open(path)
-            .with_context(|| format!("{}: cannot open", path.display()))?;
-        Box::new(std::io::BufReader::new(f))
-    };
-    let mut rows = Vec::new();
-    let mut header_seen = false;
-    for (i, line) in input.lines().enumerate() {
-        let n = i + 1;
-        let line = line.with_context(|| format!("{}: line {n}: cannot read", path.display()))?;
-        let t = line.trim();
-        if t.is_empty() || t.starts_with('#') {
-            continue;
-        }
-        if !header_seen && rows.is_empty() && !t.bytes().any(|b| b.is_ascii_digit()) {
-            header_seen = true;
-            continue;
-        }
-        let fields: Vec<&str> = t
-            .split([',', '\t', ' '])
-            .filter(|f| !f.is_empty())
-            .collect();
-        let (object, nums) = match fields.len() {
-            6 => (None, &fields[..]),
-            7 => (Some(fields[0].to_string()), &fields[1..]),
-            k => bail!(
-                "{}: line {n}: expected 6 numbers x,y,z,nx,ny,nz (after an optional object name), found {k} fields",
-                path.display()
-            ),
-        };
-        let mut v = [0.0f64; 6];
-        for (j, f) in nums.iter().enumerate() {
-            v[j] = f
-                .parse::<f64>()
-                .ok()
-                .filter(|x| x.is_finite())
-                .with_context(|| {
-                    format!(
-                        "{}: line {n}: field {}: expected a finite number, found {f:?}",
-                        path.display(),
-                        j + 1 + usize::from(object.is_some())
-                    )
-                })?;
-        }
-        if v[3] == 0.0 && v[4] == 0.0 && v[5] == 0.0 {
-            bail!(
-                "{}: line {n}: the normal is (0, 0, 0); expected a non-zero normal",
-                path.display()
-            );
-        }
-        if let Some(o) = &object {
-            if !scene.objects.iter().any(|s| &s.name == o) {
-                bail!(
-                    "{}: line {n}: no object named {o:?} in {}",
-                    path.display(),
-                    scene.path.display()
-                );
-            }
-        }
-        rows.push(Row {
-            object,
-            query: QueryPoint {
-                position: [v[0], v[1], v[2]],
-                normal: [v[3], v[4], v[5]],
-            },
-        });
-    }
-    if rows.is_empty() {
-        bail!("{}: no query rows", path.display());
-    }
-    Ok(rows)
-}
-
-fn points_csv(rows: &[Row], est: &[ivga::light::Estimate]) -> Vec<u8> {
+fn points_csv(rows: &[super::points::Row], est: &[ivga::light::Estimate]) -> Vec<u8> {
     let named = rows.iter().any(|r| r.object.is_some());
     let mut s = String::new();
     if named {

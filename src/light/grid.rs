@@ -221,7 +221,7 @@ impl Grid {
 /// The signed axis direction `d` (0..6) as a vector in the frame's axes.
 pub fn direction(d: usize) -> Vec3 {
     let mut v = Vec3::ZERO;
-    v[d / 2] = if d % 2 == 0 { 1.0 } else { -1.0 };
+    v[d / 2] = if d.is_multiple_of(2) { 1.0 } else { -1.0 };
     v
 }
 

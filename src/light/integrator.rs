@@ -593,9 +593,11 @@ pub(crate) struct Seen {
     /// direct, sky and indirect at that surface), and none of a direct
     /// emitter seen straight.
     pub radiance: Vec3,
-    /// Whether the ray met the back (clockwise) face of a triangle or of
-    /// an area light first: the vertex is then likely inside an object.
+    /// Whether the ray met the back (clockwise) face of a triangle first:
+    /// the vertex is then likely inside an object.
     pub back_face: bool,
+    /// Whether it met anything.
+    pub hit: bool,
 }
 
 /// One sample of the radiance arriving at `origin` from direction `dir`
@@ -618,10 +620,14 @@ pub(crate) fn grid_radiance(
         Hit::Miss => Seen {
             radiance: world.lights.iter().map(|l| l.background(dir)).sum(),
             back_face: false,
+            hit: false,
         },
-        Hit::Emitter { front, .. } => Seen {
+        // An area light is a thin one-sided panel, not a closed object:
+        // its back says nothing of being inside anything.
+        Hit::Emitter { .. } => Seen {
             radiance: Vec3::ZERO,
-            back_face: !front,
+            back_face: false,
+            hit: true,
         },
         Hit::Surface(h) => {
             let o = &world.objects[h.object as usize];
@@ -634,6 +640,7 @@ pub(crate) fn grid_radiance(
             Seen {
                 radiance,
                 back_face: !h.front,
+                hit: true,
             }
         }
     }

@@ -15,7 +15,9 @@
 //! Placement. A quasi-planar object (its thickness along the smallest
 //! principal axis of its area under a tenth of its largest extent, or
 //! `kind = "2d"`) gets a 2D grid in its mid-plane, axes `u, v` along the
-//! other two principal axes and `n` their cross product; any other object
+//! other two principal axes and `n` their cross product, inset by 1% of
+//! its extent (so that the vertices of a wall's edge do not lie on the
+//! walls that meet it); any other object
 //! a 3D grid over its bounds in its own axes, padded by 2% of its largest
 //! extent on every side. Resolution: the scene's vertex counts or cell
 //! size, else a cell of a sixteenth of the largest extent (a 32nd for 2D
@@ -24,8 +26,10 @@
 //! Which vertices. A vertex farther than one cell (the largest spacing)
 //! from its object's surface cannot be sampled by any of its surface
 //! points' cells and is skipped; a computed vertex whose rays meet back
-//! faces more often than not is inside an object (or behind a one-sided
-//! wall) and is marked invalid. Both are then filled from valid
+//! faces more often than front faces is inside an object (or behind a
+//! wall: faces are told apart by their winding, so meshes must be
+//! consistently oriented, outwards for objects and inwards for a room's
+//! walls, as scans and ivga's assets are) and is marked invalid. Both are then filled from valid
 //! neighbours by dilation (mean of the valid or already filled vertices
 //! among the 26 around, repeated until nothing changes), so that a
 //! renderer without validity still reads sensible values; the validity
@@ -39,9 +43,12 @@
 //! `sqrt(Σ var(e_d) / N) / Σ mean(e_d)`; `--target-error` stops a vertex
 //! once that is reached (checked every 64 samples, up to the sample cap).
 
+// Matrix and axis arithmetic reads clearest indexed.
+#![allow(clippy::needless_range_loop)]
+
 use std::time::Instant;
 
-use glam::{DMat3, DVec3, Vec3};
+use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
@@ -171,36 +178,46 @@ pub fn plan(
     Ok(plans)
 }
 
-/// The object's area-weighted triangle centres and areas, in its own
-/// rotated frame (scene units, origin at its translation).
-fn object_samples(world: &World, scene: &Scene, o: usize) -> (Vec<DVec3>, Vec<f64>, DMat3) {
+/// The object's vertices in its own rotated frame (scene units, origin
+/// at its translation), the area of its surface, and its area-weighted
+/// mean and second moment (each triangle's exact moments as a uniform
+/// density: `A/12 (a aᵀ + b bᵀ + c cᵀ + s sᵀ)`, `s = a + b + c`).
+fn object_samples(
+    world: &World,
+    scene: &Scene,
+    o: usize,
+) -> (Vec<DVec3>, f64, DVec3, [[f64; 3]; 3]) {
     let spec = &scene.objects[o];
     let r = spec.transform.rotation();
     let t = DVec3::from(spec.transform.translate);
     let origin = DVec3::from(world.origin);
     let obj = &world.objects[o];
     let to_local = |p: Vec3| r.transpose() * (origin + p.as_dvec3() - t);
-    let mut centres = Vec::with_capacity(obj.triangles as usize);
-    let mut areas = Vec::with_capacity(obj.triangles as usize);
-    let mut corners = Vec::with_capacity(obj.vertices as usize);
     let (positions, _) = world.object_mesh(o);
-    for p in positions {
-        corners.push(to_local(Vec3::from(*p)));
-    }
+    let corners: Vec<DVec3> = positions.iter().map(|p| to_local(Vec3::from(*p))).collect();
+    let mut area = 0.0;
+    let mut first = DVec3::ZERO;
+    let mut second = [[0.0f64; 3]; 3];
     for tri in obj.first_triangle..obj.first_triangle + obj.triangles {
         let [a, b, c] = world.triangle_points(tri).map(to_local);
-        centres.push((a + b + c) / 3.0);
-        areas.push(0.5 * (b - a).cross(c - a).length());
+        let ar = 0.5 * (b - a).cross(c - a).length();
+        let sum = a + b + c;
+        area += ar;
+        first += sum * (ar / 3.0);
+        for (i, row) in second.iter_mut().enumerate() {
+            for (j, m) in row.iter_mut().enumerate() {
+                *m += ar / 12.0 * (a[i] * a[j] + b[i] * b[j] + c[i] * c[j] + sum[i] * sum[j]);
+            }
+        }
     }
-    centres.extend(corners);
-    areas.resize(centres.len(), 0.0);
-    (centres, areas, r)
+    (corners, area, first, second)
 }
 
 /// The grid frame of object `o` (see the module documentation).
 fn place(world: &World, scene: &Scene, o: usize) -> Result<Frame> {
     let spec = &scene.objects[o];
-    let (points, areas, r) = object_samples(world, scene, o);
+    let (points, area, first, second) = object_samples(world, scene, o);
+    let r = spec.transform.rotation();
     let t = DVec3::from(spec.transform.translate);
     let (lo, hi) = bounds(&points, [DVec3::X, DVec3::Y, DVec3::Z]);
     let extent = (hi - lo).max_element();
@@ -210,21 +227,14 @@ fn place(world: &World, scene: &Scene, o: usize) -> Result<Frame> {
             spec.name
         )));
     }
-    // Principal axes of the area, for the thickness test and 2D grids.
-    let total: f64 = areas.iter().sum::<f64>().max(f64::MIN_POSITIVE);
-    let mean = points
-        .iter()
-        .zip(&areas)
-        .map(|(p, a)| *p * *a)
-        .sum::<DVec3>()
-        / total;
+    // Principal axes of the surface's area, for the thickness test and
+    // 2D grids.
+    let total = area.max(f64::MIN_POSITIVE);
+    let mean = first / total;
     let mut cov = [[0.0f64; 3]; 3];
-    for (p, a) in points.iter().zip(&areas) {
-        let d = *p - mean;
-        for (i, row) in cov.iter_mut().enumerate() {
-            for (j, c) in row.iter_mut().enumerate() {
-                *c += a * d[i] * d[j];
-            }
+    for (i, row) in cov.iter_mut().enumerate() {
+        for (j, c) in row.iter_mut().enumerate() {
+            *c = second[i][j] / total - mean[i] * mean[j];
         }
     }
     let axes = principal_axes(cov);
@@ -237,9 +247,19 @@ fn place(world: &World, scene: &Scene, o: usize) -> Result<Frame> {
         GridKind::Auto | GridKind::None => thickness < 0.1 * planar_extent,
     };
     let (frame_axes, origin_local, size) = if planar {
+        // Inset by 1% of the extent: the vertices of a wall's edge would
+        // otherwise lie on the walls that meet it, and half their rays
+        // would start inside those.
+        let inset = 0.01 * planar_extent;
         let mid = 0.5 * (plo.z + phi.z);
-        let o = axes[0] * plo.x + axes[1] * plo.y + axes[2] * mid;
-        (axes, o, DVec3::new(phi.x - plo.x, phi.y - plo.y, 0.0))
+        let (u0, v0) = (plo.x + inset, plo.y + inset);
+        let o = axes[0] * u0 + axes[1] * v0 + axes[2] * mid;
+        let size = DVec3::new(
+            (phi.x - inset - u0).max(0.0),
+            (phi.y - inset - v0).max(0.0),
+            0.0,
+        );
+        (axes, o, size)
     } else {
         let pad = 0.02 * extent;
         let lo = lo - DVec3::splat(pad);
@@ -256,7 +276,7 @@ fn place(world: &World, scene: &Scene, o: usize) -> Result<Frame> {
     for a in 0..axes_used {
         let n = match (spec.grid.resolution, spec.grid.cell) {
             (Some(res), _) => res[a],
-            (None, Some(h)) => (size[a] / h).ceil().max(1.0).min(1e6) as u32 + 1,
+            (None, Some(h)) => (size[a] / h).ceil().clamp(1.0, 1e6) as u32 + 1,
             (None, None) => (size[a] / default_cell).ceil().max(1.0) as u32 + 1,
         };
         dims[a] = n;
@@ -266,7 +286,7 @@ fn place(world: &World, scene: &Scene, o: usize) -> Result<Frame> {
             0.0
         };
     }
-    if dims.iter().any(|&n| n == 0) {
+    if dims.contains(&0) {
         return Err(Error::Invalid(format!(
             "object {:?}: a grid needs at least one vertex per axis",
             spec.name
@@ -362,7 +382,7 @@ pub fn compute(
     let s = &params.render;
     let key_base = hash2(s.seed, grid_seed);
     let planar_normal = frame.axes[2].as_vec3();
-    let results: Vec<Option<(Vectors, bool, f64, u64, u64)>> = (0..n)
+    let results: Vec<Option<VertexResult>> = (0..n)
         .into_par_iter()
         .map(|i| {
             let p_scene = frame.position(frame.coords(i));
@@ -389,7 +409,14 @@ pub fn compute(
     let (mut computed, mut invalid, mut samples, mut rays) = (0usize, 0usize, 0u64, 0u64);
     let mut errors = Vec::new();
     for (i, r) in results.into_iter().enumerate() {
-        let Some((v, inside, err, k, ry)) = r else {
+        let Some(VertexResult {
+            vectors: v,
+            inside,
+            error: err,
+            samples: k,
+            rays: ry,
+        }) = r
+        else {
             continue;
         };
         computed += 1;
@@ -400,7 +427,10 @@ pub fn compute(
             invalid += 1;
         } else {
             grid.valid[i] = true;
-            errors.push(err);
+            // A vertex that no light reaches has no relative error.
+            if err.is_finite() {
+                errors.push(err);
+            }
         }
     }
     let filled = dilate(&mut grid);
@@ -432,16 +462,28 @@ pub fn compute(
     Ok((grid, report))
 }
 
-/// One vertex: its vectors, whether it is inside an object, its pooled
-/// relative error, samples and rays.
-fn vertex(
+/// What one vertex's samples gave.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VertexResult {
+    pub vectors: Vectors,
+    /// Most rays that met anything met a back face.
+    pub inside: bool,
+    /// Pooled relative standard error (NaN where no light arrives).
+    pub error: f64,
+    pub samples: u64,
+    pub rays: u64,
+}
+
+/// Samples one vertex at `p` (world frame) of a grid with `frame`'s axes
+/// (`planar_normal`: a 2D grid's normal, whose side each ray starts on).
+pub fn vertex(
     world: &World,
     frame: &Frame,
     p: Vec3,
     planar_normal: Vec3,
     params: &GridParams,
     key: u32,
-) -> (Vectors, bool, f64, u64, u64) {
+) -> VertexResult {
     let s = &params.render;
     let axes = frame.axes.map(|a| a.as_vec3());
     let planar = frame.is_planar();
@@ -451,14 +493,18 @@ fn vertex(
     let mut e1 = [0.0f64; 6];
     let mut e2 = [0.0f64; 6];
     let mut back = 0u64;
+    let mut hits = 0u64;
     let mut rays = 0u64;
     let mut k = 0u32;
     let cap = params.samples.max(1);
     let error = |k: u32, e1: &[f64; 6], e2: &[f64; 6]| -> f64 {
         let n = f64::from(k);
         let mean: f64 = e1.iter().sum::<f64>() / n;
-        if mean <= 0.0 || k < 2 {
+        if k < 2 {
             return 0.0;
+        }
+        if mean <= 0.0 {
+            return f64::NAN;
         }
         let var: f64 = (0..6)
             .map(|d| ((e2[d] - e1[d] * e1[d] / n) / (n - 1.0)).max(0.0))
@@ -484,6 +530,9 @@ fn vertex(
             if seen.back_face {
                 back += 1;
             }
+            if seen.hit {
+                hits += 1;
+            }
             let l = seen.radiance * (4.0 * std::f32::consts::PI);
             let lum = f64::from(luminance(l));
             let wl = Vec3::new(w.dot(axes[0]), w.dot(axes[1]), w.dot(axes[2]));
@@ -499,15 +548,25 @@ fn vertex(
             k += 1;
         }
         if let Some(target) = params.target_error {
-            if error(k, &e1, &e2) <= target {
+            // A dark vertex (NaN) is as good as it gets.
+            let e = error(k, &e1, &e2);
+            if e.is_nan() || e <= target {
                 break;
             }
         }
     }
     let n = f64::from(k.max(1));
     let vectors = sum.map(|d| d.map(|c| (c / n).as_vec3()));
-    let inside = back * 2 > u64::from(k);
-    (vectors, inside, error(k, &e1, &e2), u64::from(k), rays)
+    // Inside an object (or behind a wall): most rays that meet anything
+    // meet a back face.
+    let inside = back * 2 > hits;
+    VertexResult {
+        vectors,
+        inside,
+        error: error(k, &e1, &e2),
+        samples: u64::from(k),
+        rays,
+    }
 }
 
 /// Fills every invalid vertex from its valid (or already filled)
