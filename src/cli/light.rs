@@ -157,7 +157,8 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         for r in &summary.grids {
             println!(
                 "  {:<12} {} grid {} x {} x {}: {} vertices, {} computed, {} skipped (far from the surface), \
-                 {} invalid (inside), {} filled; error median {:.2}%, p95 {:.2}%, max {:.2}%; {:.2} s",
+                 {} invalid (inside), {} filled; error median {:.2}%, p95 {:.2}%, max {:.2}%; \
+                 compact form p95 {:.2}%; {:.2} s",
                 r.object,
                 r.kind,
                 r.dims[0],
@@ -171,6 +172,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
                 100.0 * r.error_median,
                 100.0 * r.error_p95,
                 100.0 * r.error_max,
+                100.0 * r.compact_error[1],
                 r.seconds
             );
         }

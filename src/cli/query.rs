@@ -35,6 +35,10 @@ pub struct Args {
     /// object, the nearest object's surface decides).
     #[arg(long)]
     pub irradiance: bool,
+    /// With --irradiance: interpolate invalid vertices too, as a grid
+    /// without validity bits would (to measure what the rule buys).
+    #[arg(long, requires = "irradiance")]
+    pub ignore_validity: bool,
     /// CSV file of query points: `x,y,z` per row for --normals,
     /// `[object,]x,y,z,nx,ny,nz` for --irradiance (`-` for stdin).
     #[arg(long)]

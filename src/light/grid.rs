@@ -135,10 +135,26 @@ pub struct Interpolated {
     pub any_valid: bool,
 }
 
+/// Whether interpolation honours the validity bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Validity {
+    /// Leave invalid corners out (the rule; see the module documentation).
+    Respect,
+    /// Interpolate every corner's stored values, as a grid without
+    /// validity would: for measuring what the rule buys.
+    Ignore,
+}
+
 impl Grid {
     /// The irradiance at scene point `p` for unit normal `n` (see the
     /// module documentation).
     pub fn irradiance(&self, p: DVec3, n: DVec3) -> Interpolated {
+        self.irradiance_with(p, n, Validity::Respect)
+    }
+
+    /// [`Grid::irradiance`], honouring the validity bits or not.
+    pub fn irradiance_with(&self, p: DVec3, n: DVec3, validity: Validity) -> Interpolated {
+        let respect = validity == Validity::Respect;
         let nl = self.frame.to_local(n).normalize_or_zero();
         let (base, t) = self.frame.cell(p);
         let corners = if self.frame.is_planar() { 4 } else { 8 };
@@ -166,7 +182,7 @@ impl Grid {
             let i = self.frame.index(ijk);
             index[c] = i;
             weights[c] = w;
-            if self.valid.get(i).copied().unwrap_or(false) {
+            if !respect || self.valid.get(i).copied().unwrap_or(false) {
                 valid_sum += w;
             }
         }
@@ -185,7 +201,7 @@ impl Grid {
             for c in 0..corners {
                 let i = index[c];
                 let w = if any_valid {
-                    if self.valid.get(i).copied().unwrap_or(false) {
+                    if !respect || self.valid.get(i).copied().unwrap_or(false) {
                         weights[c] / valid_sum
                     } else {
                         0.0

@@ -132,6 +132,11 @@ pub struct GridReport {
     pub error_median: f64,
     pub error_p95: f64,
     pub error_max: f64,
+    /// The compact form's reconstruction error (format-spec 7.4: one
+    /// direction and three colours per vector triple) relative to the full
+    /// vectors' norm, over every direction of every vertex that receives
+    /// light: median, p95, max.
+    pub compact_error: [f64; 3],
     pub seconds: f64,
     pub bytes: usize,
 }
@@ -442,6 +447,7 @@ pub fn compute(
             errors[((errors.len() - 1) as f64 * q).round() as usize]
         }
     };
+    let compact_error = compact_error(&grid);
     let report = GridReport {
         object: grid.object.clone(),
         kind: if frame.is_planar() { "2d" } else { "3d" },
@@ -456,6 +462,7 @@ pub fn compute(
         error_median: pick(0.5),
         error_p95: pick(0.95),
         error_max: pick(1.0),
+        compact_error,
         seconds: start.elapsed().as_secs_f64(),
         bytes: grid.bytes(),
     };
@@ -621,6 +628,34 @@ fn dilate(grid: &mut Grid) -> usize {
             filled += 1;
         }
     }
+}
+
+/// The compact form's relative reconstruction error (see
+/// [`GridReport::compact_error`]): median, p95, max.
+fn compact_error(grid: &Grid) -> [f64; 3] {
+    let mut errs = Vec::new();
+    for v in &grid.vectors {
+        for d in v {
+            let norm2: f32 = d.iter().map(|c| c.length_squared()).sum();
+            if norm2 <= 0.0 {
+                continue;
+            }
+            let c = crate::format::CompactVector::from_rgb_vectors(d.map(|c| c.to_array()));
+            let back = c.to_rgb_vectors();
+            let diff2: f32 = d
+                .iter()
+                .zip(back.iter())
+                .map(|(a, b)| (*a - Vec3::from(*b)).length_squared())
+                .sum();
+            errs.push(f64::from((diff2 / norm2).sqrt()));
+        }
+    }
+    if errs.is_empty() {
+        return [0.0; 3];
+    }
+    errs.sort_by(f64::total_cmp);
+    let at = |q: f64| errs[((errs.len() - 1) as f64 * q).round() as usize];
+    [at(0.5), at(0.95), at(1.0)]
 }
 
 /// Whether every vector of the grid is zero (nothing lights it).
