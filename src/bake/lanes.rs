@@ -200,6 +200,10 @@ impl Lanes for Arr8 {
     }
 }
 
+// Crate-private, as the whole module is (`bake::lanes` is `pub(crate)`):
+// these types' methods are safe to call but sound only inside a kernel
+// compiled with the features and run after the CPU check, which safe code
+// outside the crate could not be made to respect.
 #[cfg(target_arch = "x86_64")]
 pub use avx::{Avx16, Avx8};
 
@@ -213,16 +217,17 @@ mod avx {
     #[derive(Debug, Clone, Copy)]
     pub struct Avx8(__m256);
 
-    // SAFETY (every block below): the intrinsics need AVX or AVX2, which
-    // the calling kernel enables and the CPU was checked for (see the
-    // module documentation); loads and stores touch 32 bytes of a `Row`,
-    // from an offset of at most 8 of its 16 `f32`s.
+    // Every block below carries its own SAFETY line: the intrinsics need
+    // AVX or AVX2, which the calling kernel enables and the CPU was
+    // checked for (see the module documentation); loads and stores touch
+    // 32 bytes of a `Row`, from an offset of at most 8 of its 16 `f32`s.
     impl Lanes for Avx8 {
         const N: usize = 8;
         type Mask = __m256;
 
         #[inline(always)]
         fn splat(x: f32) -> Avx8 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx8(unsafe { _mm256_set1_ps(x) })
         }
 
@@ -230,92 +235,110 @@ mod avx {
         fn load(a: &Row, at: usize) -> Avx8 {
             // Slots `at .. at + 8`, within the row's 16.
             let at = at.min(MAX_LANES - 8);
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); the 8 `f32`s from `at <= 8` lie in the 16-slot row.
             Avx8(unsafe { _mm256_loadu_ps(a.as_ptr().add(at)) })
         }
 
         #[inline(always)]
         fn store(self, out: &mut Row) {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); the 8 `f32`s written are the first half of the row.
             unsafe { _mm256_storeu_ps(out.as_mut_ptr(), self.0) }
         }
 
         #[inline(always)]
         fn add(self, b: Avx8) -> Avx8 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx8(unsafe { _mm256_add_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn sub(self, b: Avx8) -> Avx8 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx8(unsafe { _mm256_sub_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn mul(self, b: Avx8) -> Avx8 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx8(unsafe { _mm256_mul_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn min(self, b: Avx8) -> Avx8 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx8(unsafe { _mm256_min_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn max(self, b: Avx8) -> Avx8 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx8(unsafe { _mm256_max_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn sqrt(self) -> Avx8 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx8(unsafe { _mm256_sqrt_ps(self.0) })
         }
 
         #[inline(always)]
         fn le(self, b: Avx8) -> __m256 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm256_cmp_ps::<_CMP_LE_OQ>(self.0, b.0) }
         }
 
         #[inline(always)]
         fn lt(self, b: Avx8) -> __m256 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm256_cmp_ps::<_CMP_LT_OQ>(self.0, b.0) }
         }
 
         #[inline(always)]
         fn gt(self, b: Avx8) -> __m256 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm256_cmp_ps::<_CMP_GT_OQ>(self.0, b.0) }
         }
 
         #[inline(always)]
         fn ge(self, b: Avx8) -> __m256 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm256_cmp_ps::<_CMP_GE_OQ>(self.0, b.0) }
         }
 
         #[inline(always)]
         fn and(a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm256_and_ps(a, b) }
         }
 
         #[inline(always)]
         fn or(a: __m256, b: __m256) -> __m256 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm256_or_ps(a, b) }
         }
 
         #[inline(always)]
         fn and_not(a: __m256, b: __m256) -> __m256 {
             // `andnot(x, y)` is `!x & y`.
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm256_andnot_ps(b, a) }
         }
 
         #[inline(always)]
         fn select(m: __m256, a: Avx8, b: Avx8) -> Avx8 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx8(unsafe { _mm256_blendv_ps(b.0, a.0, m) })
         }
 
         #[inline(always)]
         fn bits(m: __m256) -> u32 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm256_movemask_ps(m) as u32 }
         }
 
         #[inline(always)]
         fn mask(b: u32) -> __m256 {
+            // SAFETY: AVX2 is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe {
                 let lane = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
                 let set = _mm256_and_si256(_mm256_set1_epi32(b as i32), lane);
@@ -329,77 +352,90 @@ mod avx {
     #[derive(Debug, Clone, Copy)]
     pub struct Avx16(__m512);
 
-    // SAFETY (every block below): the intrinsics need AVX-512F, which the
-    // calling kernel enables and the CPU was checked for (see the module
-    // documentation); loads and stores touch exactly the 64 bytes of a
-    // `Row`.
+    // Every block below carries its own SAFETY line: the intrinsics need
+    // AVX-512F, which the calling kernel enables and the CPU was checked
+    // for (see the module documentation); loads and stores touch exactly
+    // the 64 bytes of a `Row`.
     impl Lanes for Avx16 {
         const N: usize = 16;
         type Mask = __mmask16;
 
         #[inline(always)]
         fn splat(x: f32) -> Avx16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx16(unsafe { _mm512_set1_ps(x) })
         }
 
         #[inline(always)]
         fn load(a: &Row, _at: usize) -> Avx16 {
             // The whole row: `at` can only be lowered to 0.
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); the 16 `f32`s read are exactly the row.
             Avx16(unsafe { _mm512_loadu_ps(a.as_ptr()) })
         }
 
         #[inline(always)]
         fn store(self, out: &mut Row) {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); the 16 `f32`s written are exactly the row.
             unsafe { _mm512_storeu_ps(out.as_mut_ptr(), self.0) }
         }
 
         #[inline(always)]
         fn add(self, b: Avx16) -> Avx16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx16(unsafe { _mm512_add_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn sub(self, b: Avx16) -> Avx16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx16(unsafe { _mm512_sub_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn mul(self, b: Avx16) -> Avx16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx16(unsafe { _mm512_mul_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn min(self, b: Avx16) -> Avx16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx16(unsafe { _mm512_min_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn max(self, b: Avx16) -> Avx16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx16(unsafe { _mm512_max_ps(self.0, b.0) })
         }
 
         #[inline(always)]
         fn sqrt(self) -> Avx16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx16(unsafe { _mm512_sqrt_ps(self.0) })
         }
 
         #[inline(always)]
         fn le(self, b: Avx16) -> __mmask16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm512_cmp_ps_mask::<_CMP_LE_OQ>(self.0, b.0) }
         }
 
         #[inline(always)]
         fn lt(self, b: Avx16) -> __mmask16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm512_cmp_ps_mask::<_CMP_LT_OQ>(self.0, b.0) }
         }
 
         #[inline(always)]
         fn gt(self, b: Avx16) -> __mmask16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm512_cmp_ps_mask::<_CMP_GT_OQ>(self.0, b.0) }
         }
 
         #[inline(always)]
         fn ge(self, b: Avx16) -> __mmask16 {
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             unsafe { _mm512_cmp_ps_mask::<_CMP_GE_OQ>(self.0, b.0) }
         }
 
@@ -421,6 +457,7 @@ mod avx {
         #[inline(always)]
         fn select(m: __mmask16, a: Avx16, b: Avx16) -> Avx16 {
             // `mask_blend(k, x, y)` takes `y` where `k` is set.
+            // SAFETY: AVX-512F is enabled by the calling kernel, which runs only on a CPU found to have it (module docs); register operands only.
             Avx16(unsafe { _mm512_mask_blend_ps(m, b.0, a.0) })
         }
 

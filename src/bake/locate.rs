@@ -265,6 +265,8 @@ impl Querier<'_> {
             #[cfg(target_arch = "x86_64")]
             Kernel::Avx512 => unsafe { locate_group_avx512(loc, &cell, group, s, out, a) },
             #[cfg(target_arch = "x86_64")]
+            // SAFETY: as for `Avx512` above: `Avx2` is chosen only where the
+            // CPU reports AVX2 (`Kernel::detect`).
             Kernel::Avx2 => unsafe { locate_group_avx2(loc, &cell, group, s, out, a) },
             // Plain arrays, for every CPU.
             _ => locate_group_body::<lanes::Arr8>(loc, &cell, group, s, out, a),

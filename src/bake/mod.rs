@@ -26,7 +26,7 @@
 pub mod accuracy;
 pub mod atlas;
 pub mod build;
-pub mod lanes;
+pub(crate) mod lanes;
 pub mod layout;
 pub mod locate;
 pub mod route;

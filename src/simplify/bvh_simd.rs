@@ -92,6 +92,7 @@ mod imp {
         }
         #[inline(always)]
         pub fn splat(x: f32) -> F4 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             F4(unsafe { _mm_set1_ps(x) })
         }
         #[inline(always)]
@@ -101,43 +102,52 @@ mod imp {
         }
         #[inline(always)]
         pub fn add(self, b: F4) -> F4 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             F4(unsafe { _mm_add_ps(self.0, b.0) })
         }
         #[inline(always)]
         pub fn sub(self, b: F4) -> F4 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             F4(unsafe { _mm_sub_ps(self.0, b.0) })
         }
         #[inline(always)]
         pub fn mul(self, b: F4) -> F4 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             F4(unsafe { _mm_mul_ps(self.0, b.0) })
         }
         #[inline(always)]
         pub fn div(self, b: F4) -> F4 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             F4(unsafe { _mm_div_ps(self.0, b.0) })
         }
         /// `if self < b { self } else { b }` per lane.
         #[inline(always)]
         pub fn min(self, b: F4) -> F4 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             F4(unsafe { _mm_min_ps(self.0, b.0) })
         }
         /// `if self > b { self } else { b }` per lane.
         #[inline(always)]
         pub fn max(self, b: F4) -> F4 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             F4(unsafe { _mm_max_ps(self.0, b.0) })
         }
         /// Clears the sign bits.
         #[inline(always)]
         pub fn abs(self) -> F4 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             F4(unsafe { _mm_andnot_ps(_mm_set1_ps(-0.0), self.0) })
         }
         /// Bit `l` set where `self <= b` (false for NaN).
         #[inline(always)]
         pub fn le(self, b: F4) -> u32 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             unsafe { _mm_movemask_ps(_mm_cmple_ps(self.0, b.0)) as u32 }
         }
         /// Bit `l` set where `self < b` (false for NaN).
         #[inline(always)]
         pub fn lt(self, b: F4) -> u32 {
+            // SAFETY: SSE and SSE2 are baseline on x86_64 (this module's `cfg`); register operands only.
             unsafe { _mm_movemask_ps(_mm_cmplt_ps(self.0, b.0)) as u32 }
         }
     }
