@@ -95,7 +95,11 @@ fn main() -> ExitCode {
                 }
                 cause = c.source();
             }
-            ExitCode::from(1)
+            if e.downcast_ref::<cli::Usage>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::from(1)
+            }
         }
     }
 }

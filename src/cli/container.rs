@@ -12,7 +12,10 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use ivga::format::{self, oct, Asset, ChunkKind, FileSource, GridData, Mesh, TilePage};
+use ivga::bake::atlas::{Atlas, MAX_ATLAS_TEXELS};
+use ivga::format::{
+    self, oct, Asset, ChunkKind, FileSource, FormatError, GridData, Mesh, TilePage,
+};
 
 use super::{CmdResult, Global};
 
@@ -165,64 +168,144 @@ pub fn info(a: InfoArgs, g: &Global) -> CmdResult {
 }
 
 pub fn verify(a: VerifyArgs, g: &Global) -> CmdResult {
-    let asset = match format::open_file(&a.file) {
-        Ok(asset) => asset,
-        Err(e) => {
-            report_faults(&a.file, &[e.to_string()], 0, g);
-            return Ok(ExitCode::from(1));
-        }
+    let (found, chunks) = match format::open_file(&a.file) {
+        Ok(asset) => (asset.verify(), asset.toc().len()),
+        Err(ivga::Error::Format { source, .. }) => (vec![source], 0),
+        Err(e) => return Err(e.into()),
     };
-    let faults: Vec<String> = asset
-        .verify()
-        .iter()
-        .map(|f| format!("{}: {f}", a.file.display()))
-        .collect();
-    report_faults(&a.file, &faults, asset.toc().len(), g);
-    Ok(if faults.is_empty() {
+    // A refusal by one of the reader's limits is not damage (spec section
+    // 1): it is reported apart, and the file is not called faulty for it.
+    let (limits, faults): (Vec<_>, Vec<_>) = found.iter().partition(|f| f.is_limit());
+    let line = |f: &FormatError| format!("{}: {f}", a.file.display());
+    let faults: Vec<String> = faults.into_iter().map(line).collect();
+    let limits: Vec<String> = limits.into_iter().map(line).collect();
+    report_faults(&a.file, &faults, &limits, chunks, g)?;
+    Ok(if faults.is_empty() && limits.is_empty() {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(1)
     })
 }
 
-fn report_faults(file: &Path, faults: &[String], chunks: usize, g: &Global) {
+fn report_faults(
+    file: &Path,
+    faults: &[String],
+    limits: &[String],
+    chunks: usize,
+    g: &Global,
+) -> anyhow::Result<()> {
+    let ok = faults.is_empty() && limits.is_empty();
     if g.json {
-        let out = serde_json::json!({ "file": file, "ok": faults.is_empty(), "chunks": chunks, "faults": faults });
-        println!("{out}");
-        return;
+        let out = serde_json::json!({
+            "file": file,
+            "ok": ok,
+            "chunks": chunks,
+            "faults": faults,
+            "limits": limits,
+        });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+        return Ok(());
     }
     for f in faults {
         eprintln!("ivga: fault: {f}");
     }
-    if faults.is_empty() && !g.quiet {
+    for l in limits {
+        eprintln!("ivga: limit: {l}");
+    }
+    if ok && !g.quiet {
         println!(
             "{}: ok ({chunks} chunks, structure and every CRC-32C checked)",
             file.display()
         );
     }
+    Ok(())
 }
 
 pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
+    if a.mesh.is_none() && a.tiles.is_none() && a.grid.is_none() {
+        return Err(super::Usage(
+            "nothing to extract: give --mesh FILE.ply, --tiles DIR and/or --grid DIR".into(),
+        )
+        .into());
+    }
     let asset = open(&a.file)?;
+    // Chunk errors name the asset, as opening it does.
+    let named = |source: FormatError| ivga::Error::Format {
+        path: a.file.clone(),
+        source,
+    };
     let mut written = Vec::new();
+    // What was asked for and not there, said rather than passed over.
+    let mut notes: Vec<String> = Vec::new();
     if let Some(path) = &a.mesh {
-        let m = asset.mesh()?;
-        let origin = asset.metadata()?.origin;
-        let f = create(path, a.force)?;
-        write_ply(f, &m, origin).with_context(|| format!("writing {}", path.display()))?;
-        written.push(path.clone());
+        if !asset.has_mesh() {
+            notes.push(format!("{}: the asset holds no mesh", a.file.display()));
+        } else {
+            let m = asset.mesh().map_err(named)?;
+            let origin = asset.metadata().map_err(named)?.origin;
+            // One rule for every output: extract creates the folders it
+            // writes into (--tiles and --grid name a folder, --mesh a file
+            // in one).
+            if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+                std::fs::create_dir_all(parent)
+                    .with_context(|| format!("creating {}", parent.display()))?;
+            }
+            let f = create(path, a.force)?;
+            write_ply(f, &m, origin).with_context(|| format!("writing {}", path.display()))?;
+            written.push(path.clone());
+        }
     }
     if let Some(dir) = &a.tiles {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        for id in asset.tile_pages() {
-            let page = asset.tile_page(id)?;
-            written.extend(write_tile_page(dir, &page, usize::from(a.gutter), a.force)?);
+        let pages = asset.tile_pages();
+        if pages.is_empty() {
+            notes.push(format!(
+                "{}: the asset holds no tile pages",
+                a.file.display()
+            ));
+        }
+        let gutter = usize::from(a.gutter);
+        for id in pages {
+            // The header first: the atlas is sized from counts the file
+            // declares, so its size is judged before the texels are read.
+            let h = asset.tile_page_header(id).map_err(named)?;
+            if h.tile_count == 0 {
+                notes.push(format!(
+                    "{}: tile page {id} holds no tiles; nothing written for it",
+                    a.file.display()
+                ));
+                continue;
+            }
+            let texels = Atlas::texels_for(u64::from(h.tile_count), h.resolution, gutter);
+            if texels > MAX_ATLAS_TEXELS {
+                anyhow::bail!(
+                    "{}: tile page {id} ({} tiles of {r}x{r}) makes an atlas of {} texels with \
+                     --gutter {gutter}; this tool's limit is {} (2^26) texels per atlas \
+                     (a limit of ivga extract, not damage in the file)",
+                    a.file.display(),
+                    h.tile_count,
+                    if texels == u64::MAX {
+                        "more than 2^64".to_string()
+                    } else {
+                        texels.to_string()
+                    },
+                    MAX_ATLAS_TEXELS,
+                    r = h.resolution,
+                );
+            }
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            let page = asset.tile_page(id).map_err(named)?;
+            written.extend(write_tile_page(dir, &page, gutter, a.force)?);
         }
     }
     if let Some(dir) = &a.grid {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        for id in asset.grids3() {
-            let grid = asset.grid3(id)?;
+        let (g3, g2) = (asset.grids3(), asset.grids2());
+        if g3.is_empty() && g2.is_empty() {
+            notes.push(format!("{}: the asset holds no grids", a.file.display()));
+        } else {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        }
+        for id in g3 {
+            let grid = asset.grid3(id).map_err(named)?;
             let [nx, ny, nz] = grid.dims;
             for z in 0..nz {
                 let base = (z as usize) * (nx as usize) * (ny as usize);
@@ -232,8 +315,8 @@ pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
                 )?);
             }
         }
-        for id in asset.grids2() {
-            let grid = asset.grid2(id)?;
+        for id in g2 {
+            let grid = asset.grid2(id).map_err(named)?;
             let stem = format!("grid2-{id}");
             written.extend(write_grid_slice(
                 dir,
@@ -246,11 +329,21 @@ pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
             )?);
         }
     }
+    if written.is_empty() {
+        // Exit 1: a run that wrote nothing did not do what it was asked.
+        anyhow::bail!("nothing written: {}", notes.join("; "));
+    }
     if g.json {
-        println!("{}", serde_json::json!({ "written": written }));
-    } else if !g.quiet {
-        for w in &written {
-            println!("wrote {}", w.display());
+        let out = serde_json::json!({ "written": written, "warnings": notes });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        for n in &notes {
+            eprintln!("ivga: warning: {n}");
+        }
+        if !g.quiet {
+            for w in &written {
+                println!("wrote {}", w.display());
+            }
         }
     }
     Ok(ExitCode::SUCCESS)
@@ -313,7 +406,12 @@ fn write_tile_page(
     gutter: usize,
     force: bool,
 ) -> anyhow::Result<Vec<PathBuf>> {
-    let atlas = ivga::bake::atlas::Atlas::pack(page, gutter);
+    let atlas = Atlas::pack(page, gutter).with_context(|| {
+        format!(
+            "tile page {}: its atlas would pass the limit of {MAX_ATLAS_TEXELS} texels",
+            page.page
+        )
+    })?;
     let (w, h) = (atlas.width, atlas.height);
     let normals: Vec<[f32; 3]> = atlas.texels.iter().map(|&q| oct::decode(q)).collect();
     let stem = format!("page-{:05}", page.page);

@@ -21,6 +21,13 @@ pub struct Global {
     pub json: bool,
 }
 
+/// A usage error that only the whole command line shows (clap judged
+/// each argument alone): `main` exits with 2 for it, as clap does for its
+/// own, and as the README promises for every usage error.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Usage(pub String);
+
 /// Result of a subcommand: the exit code on success, an error otherwise.
 pub type CmdResult = anyhow::Result<std::process::ExitCode>;
 

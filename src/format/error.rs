@@ -93,7 +93,9 @@ pub enum FormatError {
     #[error("{a} and {b} overlap")]
     Overlap { a: ChunkRef, b: ChunkRef },
 
-    #[error("{what}: {claimed} exceeds the limit of {limit}")]
+    /// A size within the format that this reader refuses by its own
+    /// limits ([`super::ReadLimits`]): a limit, not damage (spec section 1).
+    #[error("{what}: {claimed} exceeds this reader's limit of {limit} (a limit of the reader, not damage in the file)")]
     TooLarge {
         what: String,
         claimed: u64,
@@ -126,6 +128,15 @@ pub enum FormatError {
     /// A writer was handed values the format cannot represent.
     #[error("cannot write {what}: {why}")]
     Unwritable { what: String, why: String },
+}
+
+impl FormatError {
+    /// Whether this is a refusal by a limit of the reader rather than a
+    /// fault of the file (spec section 1: such refusals MUST be reported
+    /// as limits).
+    pub fn is_limit(&self) -> bool {
+        matches!(self, FormatError::TooLarge { .. })
+    }
 }
 
 fn hex(b: &[u8]) -> String {

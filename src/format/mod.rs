@@ -31,7 +31,7 @@ pub use reader::{Asset, ChunkKind, ReadLimits, TocEntry};
 pub use source::{FileSource, RangeSource};
 pub use types::{
     Bounds, CompactVector, GridData, IrradianceGrid2, IrradianceGrid3, Mesh, Metadata, Precision,
-    Preview, SourceFile, TileAddress, TilePage,
+    Preview, SourceFile, TileAddress, TilePage, TilePageHeader,
 };
 pub use writer::{AssetWriter, WriteOptions};
 

@@ -12,6 +12,11 @@
 //! `chunk_count` is bounded by the file length) plus, per chunk being
 //! decoded, its stored bytes, its raw bytes and the decoded value (at most
 //! `stored + 3 x raw`); `raw` is capped by [`ReadLimits::max_chunk_raw`].
+//! Tile pages, which hold the bulk of an asset, are decoded as a stream
+//! instead: [`Asset::tile_page`] holds the stored bytes and the texels
+//! (`stored + raw`), [`Asset::tile_page_header`] and [`Asset::verify`]
+//! the stored bytes and the zstd window only (`stored + min(window, raw)`,
+//! the window capped by [`ReadLimits::max_window`]).
 //! Threads: none of its own; an `Asset` is `Sync` when its source is, so
 //! chunks can be decoded from several threads at once.
 
@@ -22,17 +27,31 @@ use super::raw::*;
 use super::source::RangeSource;
 use super::types::*;
 
-/// What a reader accepts from an untrusted file.
+/// What a reader accepts from an untrusted file. A file beyond one of
+/// these is refused with [`FormatError::TooLarge`], which says it met a
+/// limit of this reader, not that the file is damaged (spec section 1).
 #[derive(Debug, Clone, Copy)]
 pub struct ReadLimits {
-    /// Largest declared uncompressed size of one chunk.
+    /// Largest declared uncompressed size of one chunk (default 4 GiB).
     pub max_chunk_raw: u64,
+    /// Largest zstd `Window_Size` a chunk's frame may ask for (default
+    /// 2 GiB, `2^31`, the most libzstd decodes on 64-bit targets). The
+    /// decoder's buffer is `min(Window_Size, Frame_Content_Size)` and fills
+    /// only as decoded bytes arrive, which stop at `raw_size + 1`.
+    pub max_window: u64,
 }
+
+/// log2 of the largest window libzstd decodes on 64-bit targets
+/// (`ZSTD_WINDOWLOG_MAX_64`); the decoder is opened with it so that every
+/// frame within [`ReadLimits::max_window`] decodes, instead of failing with
+/// "Frame requires too much memory" above libzstd's default of 2^27.
+const ZSTD_WINDOW_LOG_MAX: u32 = 31;
 
 impl Default for ReadLimits {
     fn default() -> Self {
         ReadLimits {
             max_chunk_raw: 1 << 32,
+            max_window: 1 << ZSTD_WINDOW_LOG_MAX,
         }
     }
 }
@@ -253,26 +272,61 @@ impl<S: RangeSource> Asset<S> {
         let stored = self.stored_bytes(e)?;
         match e.raw.codec {
             CODEC_RAW => Ok(stored),
-            CODEC_ZSTD => inflate(e.chunk_ref(), &stored, e.raw.raw_size, &self.limits),
-            codec => Err(FormatError::Codec {
-                chunk: e.chunk_ref(),
-                codec,
-            }),
+            _ => PayloadStream::new(e, &stored, &self.limits)?.read_all(),
         }
     }
 
+    /// Runs `f` over the decoded payload of `e` as a stream: one read of
+    /// the stored bytes, their CRC checked, then decoded only as `f` reads,
+    /// never past `raw_size + 1` bytes.
+    fn stream<T>(
+        &self,
+        e: &TocEntry,
+        f: impl FnOnce(&mut PayloadStream<'_>) -> Result<T, FormatError>,
+    ) -> Result<T, FormatError> {
+        let stored = self.stored_bytes(e)?;
+        let mut s = PayloadStream::new(e, &stored, &self.limits)?;
+        f(&mut s)
+    }
+
+    /// The header of one tile page (its resolution and tile count),
+    /// checked against the page's declared length, having decoded only its
+    /// first 16 bytes: what a caller needs to size anything it will build
+    /// from the page before it pays for the texels.
+    pub fn tile_page_header(&self, page: u32) -> Result<TilePageHeader, FormatError> {
+        let e = self.entry(ChunkKind::TilePage, Some(page), "tile page")?;
+        self.stream(e, |s| s.tile_header())
+    }
+
+    /// The chunk of `kind` (and `ident`), among those this reader can
+    /// decode: one of an unknown codec is not `REQUIRED` (open refused it
+    /// otherwise) and is skipped, as spec section 8 says.
     fn find(&self, kind: ChunkKind, ident: Option<u32>) -> Option<&TocEntry> {
-        self.toc
-            .iter()
-            .find(|e| e.kind == kind && ident.is_none_or(|i| e.raw.ident == i))
+        self.toc.iter().find(|e| {
+            e.kind == kind && codec_known(e.raw.codec) && ident.is_none_or(|i| e.raw.ident == i)
+        })
     }
 
     fn idents(&self, kind: ChunkKind) -> Vec<u32> {
         self.toc
             .iter()
-            .filter(|e| e.kind == kind)
+            .filter(|e| e.kind == kind && codec_known(e.raw.codec))
             .map(|e| e.raw.ident)
             .collect()
+    }
+
+    fn entry(
+        &self,
+        kind: ChunkKind,
+        ident: Option<u32>,
+        what: &str,
+    ) -> Result<&TocEntry, FormatError> {
+        self.find(kind, ident).ok_or_else(|| FormatError::Missing {
+            what: match ident {
+                Some(i) => format!("{what} {i}"),
+                None => what.to_string(),
+            },
+        })
     }
 
     fn typed<T>(
@@ -282,12 +336,7 @@ impl<S: RangeSource> Asset<S> {
         what: &str,
         decode: fn(ChunkRef, &[u8]) -> Result<T, FormatError>,
     ) -> Result<T, FormatError> {
-        let e = self.find(kind, ident).ok_or_else(|| FormatError::Missing {
-            what: match ident {
-                Some(i) => format!("{what} {i}"),
-                None => what.to_string(),
-            },
-        })?;
+        let e = self.entry(kind, ident, what)?;
         decode(e.chunk_ref(), &self.payload(e)?)
     }
 
@@ -313,14 +362,39 @@ impl<S: RangeSource> Asset<S> {
         self.idents(ChunkKind::TilePage)
     }
 
-    /// One tile page: exactly one read of the file.
+    /// One tile page: exactly one read of the file, decoded as a stream
+    /// into the texels (memory: the stored bytes and the texels, not the
+    /// payload besides).
     pub fn tile_page(&self, page: u32) -> Result<TilePage, FormatError> {
-        self.typed(
-            ChunkKind::TilePage,
-            Some(page),
-            "tile page",
-            TilePage::decode,
-        )
+        let e = self.entry(ChunkKind::TilePage, Some(page), "tile page")?;
+        self.stream(e, |s| {
+            let h = s.tile_header()?;
+            // `texels` is `(raw_size - 16) / 4`, checked against the TOC's
+            // raw size, which the limits bound.
+            let n = usize::try_from(h.texels()).map_err(|_| FormatError::TooLarge {
+                what: format!("{}: texels", e.chunk_ref()),
+                claimed: h.texels(),
+                limit: usize::MAX as u64,
+            })?;
+            let mut texels = Vec::with_capacity(n);
+            let mut block = vec![0u8; STREAM_BLOCK];
+            while texels.len() < n {
+                let take = (n - texels.len()).min(STREAM_BLOCK / 4) * 4;
+                s.read_exact(&mut block[..take])?;
+                texels.extend(block[..take].chunks_exact(4).map(|c| {
+                    [
+                        u16::from_le_bytes([c[0], c[1]]),
+                        u16::from_le_bytes([c[2], c[3]]),
+                    ]
+                }));
+            }
+            s.finish()?;
+            Ok(TilePage {
+                page: h.page,
+                resolution: h.resolution,
+                texels,
+            })
+        })
     }
 
     pub fn grids3(&self) -> Vec<u32> {
@@ -365,6 +439,30 @@ impl<S: RangeSource> Asset<S> {
         let mut mesh = None;
         for e in &self.toc {
             let c = e.chunk_ref();
+            if !codec_known(e.raw.codec) {
+                // Not REQUIRED (open refused it otherwise): skipped, as
+                // spec section 8 says; its stored bytes' CRC is checked all
+                // the same, since that needs no codec.
+                if let Err(err) = self.stored_bytes(e) {
+                    faults.push(err);
+                }
+                continue;
+            }
+            if e.kind == ChunkKind::TilePage {
+                // Streamed, never held: texels have no rule beyond their
+                // count, which the header and the decoded length settle.
+                match self.stream(e, |s| {
+                    let h = s.tile_header()?;
+                    s.finish()?;
+                    Ok(h)
+                }) {
+                    Ok(h) => {
+                        tile_counts.insert(h.page, h.tile_count as usize);
+                    }
+                    Err(err) => faults.push(err),
+                }
+                continue;
+            }
             let payload = match (e.kind, self.payload(e)) {
                 (_, Err(err)) => {
                     faults.push(err);
@@ -376,9 +474,7 @@ impl<S: RangeSource> Asset<S> {
             let r = match e.kind {
                 ChunkKind::Metadata => Metadata::decode(c, &payload).map(drop),
                 ChunkKind::Mesh => Mesh::decode(c, &payload).map(|m| mesh = Some((c, m))),
-                ChunkKind::TilePage => TilePage::decode(c, &payload).map(|t| {
-                    tile_counts.insert(t.page, t.tile_count());
-                }),
+                ChunkKind::TilePage => Ok(()),
                 ChunkKind::Grid3 => IrradianceGrid3::decode(c, &payload).map(drop),
                 ChunkKind::Grid2 => IrradianceGrid2::decode(c, &payload).map(drop),
                 ChunkKind::Preview => Preview::decode(c, &payload).map(drop),
@@ -432,8 +528,7 @@ fn check_entry(
             chunk: e.chunk_ref(),
         });
     }
-    let codec_known = matches!(r.codec, CODEC_RAW | CODEC_ZSTD);
-    if !codec_known && r.required() {
+    if !codec_known(r.codec) && r.required() {
         return Err(FormatError::Codec {
             chunk: e.chunk_ref(),
             codec: r.codec,
@@ -515,17 +610,132 @@ fn check_layout(toc: &[TocEntry]) -> Result<(), FormatError> {
     Ok(())
 }
 
-/// Decompresses one zstd frame whose content must be exactly `raw_size`
-/// bytes. The output buffer grows only as decoded bytes arrive and stops
-/// one byte past `raw_size`, so a frame that claims little and expands a
-/// lot, or a declared size far above what the frame holds, costs no more
-/// than `raw_size + 1` bytes.
-fn inflate(
+fn codec_known(codec: u8) -> bool {
+    matches!(codec, CODEC_RAW | CODEC_ZSTD)
+}
+
+/// Bytes decoded per step when a payload is streamed.
+const STREAM_BLOCK: usize = 1 << 16;
+
+/// A chunk's decoded payload, read as it is decoded. For zstd the stored
+/// bytes must be exactly one frame, with no dictionary, a content size
+/// (when the header has one) equal to `raw_size`, and a window within
+/// [`ReadLimits::max_window`]; decoding stops one byte past `raw_size`, so
+/// that a frame that claims little and expands a lot, or a declared size
+/// far above what the frame holds, costs no more than `raw_size + 1`
+/// bytes, and [`PayloadStream::finish`] checks the length is exact.
+struct PayloadStream<'a> {
+    chunk: ChunkRef,
+    raw_size: u64,
+    inner: Box<dyn Read + 'a>,
+    /// Decoded bytes handed out so far.
+    read: u64,
+}
+
+impl<'a> PayloadStream<'a> {
+    fn new(e: &TocEntry, stored: &'a [u8], limits: &ReadLimits) -> Result<Self, FormatError> {
+        let c = e.chunk_ref();
+        let raw_size = e.raw.raw_size;
+        let inner: Box<dyn Read + 'a> = match e.raw.codec {
+            CODEC_RAW => Box::new(stored),
+            CODEC_ZSTD => Box::new(zstd_frame(c, stored, raw_size, limits)?.take(raw_size + 1)),
+            codec => return Err(FormatError::Codec { chunk: c, codec }),
+        };
+        Ok(PayloadStream {
+            chunk: c,
+            raw_size,
+            inner,
+            read: 0,
+        })
+    }
+
+    fn decode_err(&self, e: std::io::Error) -> FormatError {
+        FormatError::Decompress {
+            chunk: self.chunk,
+            message: e.to_string(),
+        }
+    }
+
+    fn short(&self, found: u64) -> FormatError {
+        FormatError::Payload {
+            chunk: self.chunk,
+            at: 0,
+            expected: format!("{} decompressed bytes (table of contents)", self.raw_size),
+            found: if found > self.raw_size {
+                "more".to_string()
+            } else {
+                found.to_string()
+            },
+        }
+    }
+
+    /// Fills `buf` or fails: a payload shorter than what its header
+    /// promised is refused for its length.
+    fn read_exact(&mut self, buf: &mut [u8]) -> Result<(), FormatError> {
+        let mut at = 0;
+        while at < buf.len() {
+            let n = match self.inner.read(&mut buf[at..]) {
+                Ok(0) => return Err(self.short(self.read + at as u64)),
+                Ok(n) => n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(self.decode_err(e)),
+            };
+            at += n;
+        }
+        self.read += buf.len() as u64;
+        Ok(())
+    }
+
+    /// Decodes the rest, keeping nothing, and checks that the payload is
+    /// exactly `raw_size` bytes.
+    fn finish(&mut self) -> Result<(), FormatError> {
+        let mut block = vec![0u8; STREAM_BLOCK];
+        loop {
+            match self.inner.read(&mut block) {
+                Ok(0) => break,
+                Ok(n) => self.read += n as u64,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                Err(e) => return Err(self.decode_err(e)),
+            }
+        }
+        if self.read != self.raw_size {
+            return Err(self.short(self.read));
+        }
+        Ok(())
+    }
+
+    /// The whole payload in memory; the buffer grows only as decoded
+    /// bytes arrive.
+    fn read_all(mut self) -> Result<Vec<u8>, FormatError> {
+        let mut out = Vec::new();
+        self.inner
+            .read_to_end(&mut out)
+            .map_err(|e| self.decode_err(e))?;
+        if out.len() as u64 != self.raw_size {
+            return Err(self.short(out.len() as u64));
+        }
+        Ok(out)
+    }
+
+    /// The first 16 bytes, as a tile page header checked against the
+    /// payload's declared length.
+    fn tile_header(&mut self) -> Result<TilePageHeader, FormatError> {
+        let n = (TILE_HEADER_SIZE as u64).min(self.raw_size) as usize;
+        let mut h = [0u8; TILE_HEADER_SIZE];
+        self.read_exact(&mut h[..n])?;
+        TilePageHeader::decode(self.chunk, &h[..n], self.raw_size)
+    }
+}
+
+/// The zstd decoder over one chunk's stored bytes, after the checks that
+/// need only the frame header: one frame and nothing after it, its content
+/// size (if declared) equal to `raw_size`, its window within the limit.
+fn zstd_frame<'a>(
     c: ChunkRef,
-    stored: &[u8],
+    stored: &'a [u8],
     raw_size: u64,
     limits: &ReadLimits,
-) -> Result<Vec<u8>, FormatError> {
+) -> Result<zstd::stream::read::Decoder<'a, &'a [u8]>, FormatError> {
     let err = |message: String| FormatError::Decompress { chunk: c, message };
     let frame = zstd::zstd_safe::find_frame_compressed_size(stored).map_err(|code| {
         err(format!(
@@ -546,27 +756,35 @@ fn inflate(
             )));
         }
     }
+    if let Some(window) = frame_window(stored) {
+        if window > limits.max_window {
+            return Err(FormatError::TooLarge {
+                what: format!("{c}: zstd frame's Window_Size"),
+                claimed: window,
+                limit: limits.max_window,
+            });
+        }
+    }
     debug_assert!(raw_size <= limits.max_chunk_raw);
-    let start = raw_size.min(stored.len() as u64 * 8 + 4096) as usize;
-    let mut out = Vec::with_capacity(start);
     let mut dec = zstd::stream::read::Decoder::with_buffer(stored)
         .map_err(|e| err(e.to_string()))?
         .single_frame();
-    (&mut dec)
-        .take(raw_size + 1)
-        .read_to_end(&mut out)
+    dec.window_log_max(ZSTD_WINDOW_LOG_MAX)
         .map_err(|e| err(e.to_string()))?;
-    if out.len() as u64 != raw_size {
-        return Err(FormatError::Payload {
-            chunk: c,
-            at: 0,
-            expected: format!("{raw_size} decompressed bytes (table of contents)"),
-            found: if out.len() as u64 > raw_size {
-                "more".to_string()
-            } else {
-                out.len().to_string()
-            },
-        });
+    Ok(dec)
+}
+
+/// The `Window_Size` a zstd frame header asks for (RFC 8878 section
+/// 3.1.1.1.2), or `None` for a single-segment frame, whose window is its
+/// content size (checked against `raw_size` already). `stored` is a whole
+/// frame (checked by the caller), so its header bytes are present.
+fn frame_window(stored: &[u8]) -> Option<u64> {
+    let descriptor = *stored.get(4)?;
+    if descriptor & 0x20 != 0 {
+        return None;
     }
-    Ok(out)
+    let w = *stored.get(5)?;
+    let log = 10 + u32::from(w >> 3);
+    let base = 1u64 << log;
+    Some(base + (base / 8) * u64::from(w & 7))
 }

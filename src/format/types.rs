@@ -557,13 +557,24 @@ fn need_len(
     expected: Option<u64>,
     counts: &str,
 ) -> Result<(), FormatError> {
+    need_len_of(chunk, p.len() as u64, expected, counts)
+}
+
+/// [`need_len`] for a payload of `len` bytes that is not in memory (read
+/// as a stream).
+fn need_len_of(
+    chunk: ChunkRef,
+    len: u64,
+    expected: Option<u64>,
+    counts: &str,
+) -> Result<(), FormatError> {
     match expected {
-        Some(e) if e == p.len() as u64 => Ok(()),
+        Some(e) if e == len => Ok(()),
         Some(e) => Err(payload_err(
             chunk,
             0,
             format!("{e} payload bytes for {counts}"),
-            format!("{} bytes", p.len()),
+            format!("{len} bytes"),
         )),
         None => Err(payload_err(
             chunk,
@@ -695,8 +706,28 @@ impl Mesh {
     }
 }
 
-impl TilePage {
-    pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+/// The 16-byte header of a `TILE` payload, checked: what a reader learns
+/// about a page before it reads (or allocates) any texel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TilePageHeader {
+    pub page: u32,
+    /// Tile edge length R in texels (`>= 1`).
+    pub resolution: u16,
+    pub tile_count: u32,
+}
+
+impl TilePageHeader {
+    /// Texels of the page, `N R^2`: below 2^64, since `N < 2^32` and
+    /// `R^2 < 2^32`.
+    pub fn texels(&self) -> u64 {
+        u64::from(self.tile_count) * u64::from(self.resolution) * u64::from(self.resolution)
+    }
+
+    /// Checks the header at the start of `p` (at least its first 16 bytes)
+    /// against a payload of `payload_len` bytes, the length the TOC
+    /// declares: page id, resolution, texel format, reserved field, and
+    /// `payload_len = 16 + 4 N R^2`.
+    pub fn decode(chunk: ChunkRef, p: &[u8], payload_len: u64) -> Result<Self, FormatError> {
         need_header(chunk, p, TILE_HEADER_SIZE)?;
         let page = le_u32(p, 0);
         if page != chunk.ident {
@@ -722,18 +753,35 @@ impl TilePage {
         }
         let count = le_u32(p, 8);
         reserved_zero(chunk, p, 12, "tile page reserved field")?;
-        let texels = u64::from(count) * u64::from(r) * u64::from(r);
-        let expected = texels
+        let h = TilePageHeader {
+            page,
+            resolution: r,
+            tile_count: count,
+        };
+        let expected = h
+            .texels()
             .checked_mul(4)
             .and_then(|b| b.checked_add(TILE_HEADER_SIZE as u64));
-        need_len(chunk, p, expected, &format!("{count} tiles of {r}x{r}"))?;
+        need_len_of(
+            chunk,
+            payload_len,
+            expected,
+            &format!("{count} tiles of {r}x{r}"),
+        )?;
+        Ok(h)
+    }
+}
+
+impl TilePage {
+    pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+        let h = TilePageHeader::decode(chunk, p, p.len() as u64)?;
         let texels = p[TILE_HEADER_SIZE..]
             .chunks_exact(4)
             .map(|c| [le_u16(c, 0), le_u16(c, 2)])
             .collect();
         Ok(TilePage {
-            page,
-            resolution: r,
+            page: h.page,
+            resolution: h.resolution,
             texels,
         })
     }
