@@ -111,6 +111,35 @@ impl Error {
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// A number for a message, readable at any magnitude: up to 7 significant
+/// digits, in exponent form outside `1e-4 .. 1e7` (Rust's `{}` prints
+/// `1e298` as 299 digits).
+pub fn short_number(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let a = x.abs();
+    if (1e-4..1e7).contains(&a) {
+        // Seven significant digits, trailing zeros dropped.
+        let decimals = (6 - a.log10().floor() as i32).clamp(0, 10) as usize;
+        let s = format!("{x:.decimals$}");
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    } else {
+        let s = format!("{x:.6e}");
+        // `1.500000e3` -> `1.5e3`.
+        match s.split_once('e') {
+            Some((m, e)) if m.contains('.') => {
+                format!("{}e{e}", m.trim_end_matches('0').trim_end_matches('.'))
+            }
+            _ => s,
+        }
+    }
+}
+
 /// Shows at most `max` bytes of `bytes` for an error message, escaping
 /// anything that is not printable ASCII, so that binary garbage in a header
 /// never reaches the terminal raw.

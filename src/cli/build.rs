@@ -70,14 +70,14 @@ pub struct BakeArgs {
     /// (scan units) along the triangle's legs. Default: 0.7 of the scan's
     /// mean point spacing over the mesh (`0.7 sqrt(area / points)`), made
     /// coarser if needed to fit --memory-budget.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::positive)]
     pub texel_size: Option<f64>,
     /// Bytes the tiles may take while baking (20 per texel); suffixes K, M, G.
     #[arg(long, default_value = "2G", value_parser = parse_bytes)]
     pub memory_budget: u64,
     /// Points farther than this from the mesh, in cells (at most 4), are not
     /// splatted.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = super::reach_cells)]
     pub max_distance: f64,
     /// Splat heights instead of normals even when the scan has normals.
     #[arg(long)]
@@ -90,7 +90,7 @@ pub struct BakeArgs {
     #[arg(long)]
     pub measure: bool,
     /// zstd level of the asset's chunks (1..=22; 0 stores them raw).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(i32).range(0..=22))]
+    #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(0..=22))]
     pub zstd_level: i32,
 }
 
@@ -125,11 +125,35 @@ struct Report<'a> {
     bake: &'a BakeReport,
     accuracy: Option<&'a AngleReport>,
     measure_s: Option<f64>,
+    /// What the text report prints as warnings, so that `--json` carries
+    /// them too.
+    warnings: Vec<String>,
+}
+
+/// The bake's warnings, for the text report and the JSON one alike.
+fn bake_warnings(b: &BakeReport) -> Vec<String> {
+    let s = &b.splat;
+    let pct = |a: u64, b: u64| 100.0 * a as f64 / b.max(1) as f64;
+    let mut w = Vec::new();
+    // Real scans put more than 99% of their points within one cell of
+    // their mesh (docs/bake.md): a tenth beyond it is a scan that does
+    // not match the mesh, or a reach too short.
+    let missed = s.too_far + s.facing_away;
+    if missed * 10 > s.points {
+        w.push(format!(
+            "{:.1}% of the points were not splatted (too far from the mesh, or \
+             facing away from it): is the mesh made from these scans, in the same units? \
+             (--max-distance widens the reach)",
+            pct(missed, s.points)
+        ));
+    }
+    w
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
     let s = &a.simplify;
+    super::check_output_extension(&s.output, &["ivga"], "build")?;
     // Before the passes: a path that cannot be written fails now, not
     // after them.
     format::AssetWriter::check_target(&s.output, s.force)?;
@@ -183,6 +207,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 /// `ivga bake`: re-bakes the mesh of an asset.
 pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
     let start = Instant::now();
+    super::check_output_extension(&a.output, &["ivga"], "bake")?;
     // Before the passes: a path that cannot be written fails now, not
     // after them.
     format::AssetWriter::check_target(&a.output, a.force)?;
@@ -385,6 +410,7 @@ fn bake_and_write(
         bake: &baked.report,
         accuracy: accuracy.as_ref(),
         measure_s,
+        warnings: bake_warnings(&baked.report),
     };
     if g.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -460,17 +486,8 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
         s.seam_splats
     );
     super::print_rejects(&b.rejects, b.first_reject.as_deref());
-    // Real scans put more than 99% of their points within one cell of
-    // their mesh (docs/bake.md): a tenth beyond it is a scan that does
-    // not match the mesh, or a reach too short.
-    let missed = s.too_far + s.facing_away;
-    if missed * 10 > s.points {
-        println!(
-            "  warning     {:.1}% of the points were not splatted (too far from the mesh, or \
-             facing away from it): is the mesh made from these scans, in the same units? \
-             (--max-distance widens the reach)",
-            pct(missed, s.points)
-        );
+    for w in bake_warnings(b) {
+        println!("  warning     {w}");
     }
     println!(
         "  fill        {:.1}% of triangle texels hit, {} empty tiles (vertex normals)",

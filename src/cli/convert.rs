@@ -55,6 +55,7 @@ fn member_bytes(sources: &[Box<dyn ScanSource>]) -> (Vec<u64>, Vec<usize>) {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    super::check_output_extension(&a.output, &["ply"], "convert")?;
     let open = OpenOptions {
         columns: a.columns.clone(),
     };

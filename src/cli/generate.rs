@@ -52,26 +52,26 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "statue")]
     shape: ShapeArg,
     /// Number of points.
-    #[arg(long, default_value_t = 1_000_000)]
+    #[arg(long, default_value_t = 1_000_000, allow_negative_numbers = true)]
     points: u64,
     /// Seed of the random streams; the same arguments give the same bytes.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Standard deviation of the position noise along the normal, metres.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = super::non_negative)]
     noise: f64,
     /// Standard deviation of the tangential position noise, metres
     /// (default: a fifth of --noise).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::non_negative)]
     tangential_noise: Option<f64>,
     /// Standard deviation of the normals' tilt, radians.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = super::non_negative)]
     normal_noise: f64,
     /// Contrast in [0, 1) of scanner-sweep density stripes.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = super::unit_contrast)]
     stripes: f64,
     /// Period of the density stripes, metres.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true, value_parser = super::positive)]
     stripe_period: f64,
     /// Number of unscanned holes.
     #[arg(long, default_value_t = 0)]
@@ -115,6 +115,11 @@ struct Summary {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    let exts: &[&str] = match a.format {
+        FormatArg::Xyz => &["xyz", "pts", "txt", "csv"],
+        _ => &["ply"],
+    };
+    super::check_output_extension(&a.output, exts, "generate")?;
     let opts = Options {
         shape: match a.shape {
             ShapeArg::Statue => ShapeKind::Statue,

@@ -6,14 +6,18 @@
 //!
 //! Input rows: three numbers separated by commas (spaces or tabs also do);
 //! blank lines, `#` comments and one header line without digits are
-//! skipped. Any other row is an error naming its line. Memory: the mesh, its
-//! triangle tree and every tile page (the pages are read once).
+//! skipped. Any other row is an error naming its line. With `--json` the
+//! answer is a JSON document instead (`asset`, and `rows`: one object per
+//! row with the CSV's column names), like every other subcommand's
+//! `--json`. Memory: the mesh, its triangle tree and every tile page (the
+//! pages are read once), and with `--json` the answers (13 numbers a row).
 
 use std::io::{BufRead, BufWriter, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context};
+use serde_json::json;
 
 use ivga::bake::sample::TileSampler;
 use ivga::format;
@@ -41,17 +45,22 @@ pub struct Args {
     pub force: bool,
 }
 
-pub fn run(a: Args, _g: &Global) -> CmdResult {
+pub fn run(a: Args, g: &Global) -> CmdResult {
     let asset = format::open_file(&a.asset)?;
     if !asset.has_mesh() {
         bail!("{}: the asset holds no mesh to query", a.asset.display());
     }
-    let meta = asset.metadata()?;
-    let mesh = asset.mesh()?;
+    // Chunk errors name the asset, as opening it does.
+    let named = |source: format::FormatError| ivga::Error::Format {
+        path: a.asset.clone(),
+        source,
+    };
+    let meta = asset.metadata().map_err(named)?;
+    let mesh = asset.mesh().map_err(named)?;
     let pages = asset
         .tile_pages()
         .into_iter()
-        .map(|id| asset.tile_page(id))
+        .map(|id| asset.tile_page(id).map_err(named))
         .collect::<Result<Vec<_>, _>>()?;
     let tree = Bvh::build(&mesh.positions, &mesh.triangles)?;
     let sampler = TileSampler::new(&mesh, &pages);
@@ -80,7 +89,7 @@ pub fn run(a: Args, _g: &Global) -> CmdResult {
         ),
         None => Box::new(std::io::stdout().lock()),
     };
-    let result = answer(&a, input, out, &meta, &tree, &sampler);
+    let result = answer(&a, g.json, input, out, &meta, &tree, &sampler);
     match (&partial, &a.output) {
         (Some(tmp), Some(dst)) if result.is_ok() => std::fs::rename(tmp, dst)
             .with_context(|| format!("{}: cannot rename onto {}", tmp.display(), dst.display()))?,
@@ -96,14 +105,21 @@ pub fn run(a: Args, _g: &Global) -> CmdResult {
 /// Answers every row of `input` on `out`.
 fn answer(
     a: &Args,
+    json: bool,
     input: Box<dyn BufRead>,
     out: Box<dyn Write>,
     meta: &format::Metadata,
     tree: &Bvh,
     sampler: &TileSampler,
 ) -> anyhow::Result<()> {
+    const COLUMNS: [&str; 13] = [
+        "x", "y", "z", "px", "py", "pz", "distance", "triangle", "u", "v", "nx", "ny", "nz",
+    ];
     let mut out = BufWriter::new(out);
-    writeln!(out, "x,y,z,px,py,pz,distance,triangle,u,v,nx,ny,nz")?;
+    let mut rows = Vec::new();
+    if !json {
+        writeln!(out, "{}", COLUMNS.join(","))?;
+    }
     let o = meta.origin;
     let mut seen_row = false;
     for (i, line) in input.lines().enumerate() {
@@ -155,6 +171,27 @@ fn answer(
             o[1] + f64::from(hit.point[1]),
             o[2] + f64::from(hit.point[2]),
         ];
+        if json {
+            let values = [
+                json!(p[0]),
+                json!(p[1]),
+                json!(p[2]),
+                json!(proj[0]),
+                json!(proj[1]),
+                json!(proj[2]),
+                json!(f64::from(hit.dist2).sqrt()),
+                json!(hit.tri),
+                json!(u),
+                json!(v),
+                json!(n[0]),
+                json!(n[1]),
+                json!(n[2]),
+            ];
+            let row: serde_json::Map<String, serde_json::Value> =
+                COLUMNS.iter().map(|c| c.to_string()).zip(values).collect();
+            rows.push(serde_json::Value::Object(row));
+            continue;
+        }
         writeln!(
             out,
             "{},{},{},{},{},{},{},{},{},{},{},{},{}",
@@ -172,6 +209,10 @@ fn answer(
             n[1],
             n[2]
         )?;
+    }
+    if json {
+        let doc = json!({ "asset": a.asset, "rows": rows });
+        writeln!(out, "{}", serde_json::to_string_pretty(&doc)?)?;
     }
     out.flush()?;
     Ok(())

@@ -42,13 +42,13 @@ pub struct Args {
     #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=16384))]
     pub height: u32,
     /// Viewing direction, from the camera towards the object, as x,y,z.
-    #[arg(long, default_value = "0,1,0", value_parser = parse_vec3)]
+    #[arg(long, default_value = "0,1,0", allow_hyphen_values = true, value_parser = parse_vec3)]
     pub view: [f32; 3],
     /// Image up direction as x,y,z (default +z, or +y when looking along z).
-    #[arg(long, value_parser = parse_vec3)]
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3)]
     pub up: Option<[f32; 3]>,
     /// Vertical field of view, degrees.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub fov: f32,
     /// Light set, fixed to the camera: studio (key, fill, rim) or raking
     /// (one light 75 degrees off the view; stricter on fine relief).
@@ -66,10 +66,10 @@ pub struct Args {
     pub visibility_radius: Option<u32>,
     /// Relative depth tolerance of the front surface (default: 4 pixel
     /// footprints, 4 x the pixel's angle).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub depth_tolerance: Option<f32>,
     /// Exit with status 1 when the mean ΔE exceeds this.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub max_mean_delta_e: Option<f64>,
     /// Replace an existing appearance.json (and its images) in DIR.
     #[arg(long)]

@@ -30,11 +30,11 @@ pub struct Args {
     #[arg(short, long)]
     pub output: PathBuf,
     /// Cell size of the clustering grid, in the scan's units.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::positive)]
     pub cell: Option<f64>,
     /// About this many triangles (the cell size is estimated from a sample
     /// drawn evenly over the whole scan, in one extra streaming pass).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(u64).range(1..))]
     pub triangles: Option<u64>,
     /// Replace an existing output.
     #[arg(long)]
@@ -63,6 +63,7 @@ pub(super) struct Report<'a> {
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
+    super::check_output_extension(&a.output, &["ivga"], "simplify")?;
     // Before the passes: a path that cannot be written fails now, not
     // after them.
     ivga::format::AssetWriter::check_target(&a.output, a.force)?;

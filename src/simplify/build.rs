@@ -252,6 +252,12 @@ pub fn simplify_scan(
             let t = Instant::now();
             let (pts, stride) = draw_sample(sources, params, progress)?;
             let h = cluster::cell_for_triangles(&pts, n).map_err(|e| naming(sources, e))?;
+            // Fail before the passes when the request is plainly beyond
+            // the scan (the sample holds every `stride`-th point).
+            let estimate = pts.len() as u64 * stride;
+            if n > TRIANGLES_PER_POINT * estimate {
+                return Err(too_many_triangles(sources, n, estimate, None));
+            }
             timings.sample_s = Some(t.elapsed().as_secs_f64());
             (h, sample_centre(&pts), Some((pts.len() as u64, stride)))
         }
@@ -271,14 +277,37 @@ pub fn simplify_scan(
         )));
     }
 
+    let points = clustering.stats.points;
+    if let Resolution::Triangles(n) = params.resolution {
+        if n > TRIANGLES_PER_POINT * points {
+            return Err(too_many_triangles(sources, n, points, None));
+        }
+    }
     let t = Instant::now();
     let (mesh, triangulation) = match kind {
         InputKind::Mesh => (Mesh::from_mesh_clustering(&clustering), None),
-        InputKind::Points => {
-            let (m, s) = triangulate::triangulate(&clustering, &params.triangulation)
-                .map_err(|e| naming(sources, e))?;
-            (m, Some(s))
-        }
+        InputKind::Points => match triangulate::triangulate(&clustering, &params.triangulation) {
+            Ok((m, s)) => (m, Some(s)),
+            Err(Error::Invalid(m)) => {
+                let cells = clustering.stats.cells;
+                let what = format!("{cells} representatives, which span no surface");
+                return Err(match params.resolution {
+                    // A handful of cells makes no surface however good
+                    // the scan: the request is what is too small.
+                    Resolution::Triangles(n) if n < FEW_TRIANGLES => {
+                        too_few_triangles(sources, n, cell, &what)
+                    }
+                    Resolution::Cell(h) if cells < FEW_CELLS => Error::Invalid(format!(
+                        "{}: --cell {} is too coarse for this scan: its {points} points fall \
+                         into {what}; give a smaller --cell, or --triangles N",
+                        source_names(sources),
+                        crate::error::short_number(h),
+                    )),
+                    _ => naming(sources, Error::Invalid(m)),
+                });
+            }
+            Err(e) => return Err(naming(sources, e)),
+        },
     };
     timings.triangulation_s = t.elapsed().as_secs_f64();
     if mesh.triangles.is_empty() {
@@ -294,6 +323,21 @@ pub fn simplify_scan(
                 ""
             }
         )));
+    }
+    if let Resolution::Triangles(n) = params.resolution {
+        // The estimate of the cell size is good to a factor of about 2
+        // (tests/simplify_cli.rs); a mesh four times short of the request
+        // is not what was asked for. Beyond the points' spacing the cells
+        // hold one point each and the triangulation falls apart (10M
+        // triangles asked of 200k points gave 17k, 10^9 gave 2).
+        let got = mesh.triangles.len() as u64;
+        if got.saturating_mul(4) < n {
+            return Err(if n < FEW_TRIANGLES {
+                too_few_triangles(sources, n, cell, &format!("only {got} triangles"))
+            } else {
+                too_many_triangles(sources, n, points, Some((got, cell)))
+            });
+        }
     }
     let cells = clustering.stats.cells;
     let cstats = clustering.stats;
@@ -387,6 +431,54 @@ fn mpts(points: u64, seconds: f64) -> f64 {
 }
 
 /// Puts the inputs' names in front of a message that has no path.
+/// The most triangles a scan of `P` points supports: a closed surface
+/// triangulated with every point as a vertex has `2 P` triangles (Euler).
+pub const TRIANGLES_PER_POINT: u64 = 2;
+
+/// Below this many triangles a request names too few cells for any
+/// surface (a closed one of 1, 4 or 10 triangles leaves some 8 to 16
+/// clustering cells, which triangulate into nothing).
+const FEW_TRIANGLES: u64 = 100;
+
+/// Fewer clustering cells than this that triangulate into nothing mean a
+/// cell too coarse for the scan, not a scan without a surface.
+const FEW_CELLS: u64 = 32;
+
+/// `--triangles n` beyond what `points` support.
+fn too_many_triangles(
+    sources: &[Box<dyn ScanSource>],
+    n: u64,
+    points: u64,
+    got: Option<(u64, f64)>,
+) -> Error {
+    let most = TRIANGLES_PER_POINT * points;
+    Error::Invalid(format!(
+        "{}: --triangles {n} asks for more than these {points} points support (at most about \
+         {most}, {TRIANGLES_PER_POINT} per point){}; ask for fewer (a quarter of that, \
+         --triangles {}, keeps cells coarser than the points' spacing), or give --cell",
+        source_names(sources),
+        match got {
+            Some((got, cell)) => format!(
+                ": cells of {} hold about one point each and the mesh came out with only {got} \
+                 triangles",
+                crate::error::short_number(cell)
+            ),
+            None => String::new(),
+        },
+        (most / 4).max(1),
+    ))
+}
+
+/// `--triangles n` too small for any surface: `what` is what came of it.
+fn too_few_triangles(sources: &[Box<dyn ScanSource>], n: u64, cell: f64, what: &str) -> Error {
+    Error::Invalid(format!(
+        "{}: --triangles {n} is too few to make a surface: cells of {} give {what}; ask \
+         for at least {FEW_TRIANGLES} triangles, or give --cell",
+        source_names(sources),
+        crate::error::short_number(cell),
+    ))
+}
+
 fn naming(sources: &[Box<dyn ScanSource>], e: Error) -> Error {
     match e {
         Error::Invalid(m) => Error::Invalid(format!("{}: {m}", source_names(sources))),

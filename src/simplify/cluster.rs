@@ -1991,7 +1991,18 @@ pub fn cell_for_triangles(sample: &[[f64; 3]], target: u64) -> Result<f64> {
         }
     }
     let diag = dot(sub(hi, lo), sub(hi, lo)).sqrt();
-    if !(diag > 0.0 && diag.is_finite()) {
+    if !diag.is_finite() {
+        // Not coincident points but the opposite: an extent past f64
+        // (one outlier at 1e300 does it).
+        let far = |b: [f64; 3]| b.map(crate::error::short_number).join(", ");
+        return Err(Error::Invalid(format!(
+            "the points span from ({}) to ({}), too far for a cell size to be derived from a \
+             triangle count (an outlier far from the rest?); remove it, or give --cell",
+            far(lo),
+            far(hi)
+        )));
+    }
+    if diag <= 0.0 {
         return Err(Error::Invalid(
             "all points coincide: a cell size cannot be derived from a triangle count; give --cell"
                 .into(),

@@ -310,7 +310,7 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
         return Err(Error::Invalid(format!(
             "the {n} representatives (cell size {}) span no surface: the points lie on a line \
              or are too sparse for cells of this size",
-            c.grid.cell
+            crate::error::short_number(c.grid.cell)
         )));
     }
     // Keep the vertices the triangles use, in their original order.
