@@ -338,6 +338,11 @@ fn bake_and_write(
         (None, None)
     };
 
+    // `bounds` holds everything the asset holds (spec section 7.1): an
+    // asset of an older ivga re-baked here gets bounds that hold its mesh.
+    metadata
+        .bounds
+        .include(metadata.origin, &asset_mesh.positions);
     if !metadata.params.is_object() {
         metadata.params = json!({});
     }

@@ -46,6 +46,37 @@ pub struct Bounds {
     pub max: [f64; 3],
 }
 
+impl Bounds {
+    /// Grows the bounds to hold every position (relative to `origin`, as
+    /// the mesh stores them): spec section 7.1 has `bounds` contain
+    /// everything the asset holds, and a simplified mesh's vertices lie
+    /// outside its scan's points by up to a fraction of a cell (0.76 mm on
+    /// the statue, 2.0 mm on the bas-relief), where a viewer culling by the
+    /// bounds would clip it. `origin + f64(p)` is exact in f64 for the
+    /// magnitudes of real scans, and JSON keeps every f64 exactly.
+    pub fn include(&mut self, origin: [f64; 3], positions: &[[f32; 3]]) {
+        for p in positions {
+            for a in 0..3 {
+                let x = origin[a] + f64::from(p[a]);
+                if x.is_finite() {
+                    self.min[a] = self.min[a].min(x);
+                    self.max[a] = self.max[a].max(x);
+                }
+            }
+        }
+    }
+
+    /// Whether `origin + p` lies inside, for every position.
+    pub fn contains_all(&self, origin: [f64; 3], positions: &[[f32; 3]]) -> bool {
+        positions.iter().all(|p| {
+            (0..3).all(|a| {
+                let x = origin[a] + f64::from(p[a]);
+                self.min[a] <= x && x <= self.max[a]
+            })
+        })
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SourceFile {
     pub path: String,

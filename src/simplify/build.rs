@@ -379,6 +379,9 @@ pub fn simplify_scan(
         quality,
         timings,
     };
+    // The scan's bounds, grown to hold the mesh (spec section 7.1).
+    let mut bounds = bounds;
+    bounds.include(mesh.origin, &mesh.positions);
     let metadata = Metadata {
         tool_version: format!("ivga {}", env!("CARGO_PKG_VERSION")),
         units: params.units.clone(),
