@@ -34,7 +34,7 @@ fn info_json_accounts_for_every_byte() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    assert_eq!(v["version"], "1.0");
+    assert_eq!(v["version"], "1.1");
     let file = v["file_bytes"].as_u64().unwrap();
     let parts = v["parts"].as_array().unwrap();
     let stored: u64 = parts

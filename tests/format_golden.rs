@@ -1,15 +1,31 @@
-//! Golden bytes of `.ivga` 1.0: the writer must reproduce
-//! `fixtures/golden/v1.0.ivga` exactly, and the reader must read it back to
-//! the analytic example values. A change that alters these bytes changes
-//! the format and must come with a new version and change-log entry in
-//! `format-spec/ivga.md`; regenerate with `tools/make-golden.sh` only then.
+//! Golden files of `.ivga` 1.1: the writer must reproduce
+//! `fixtures/golden/v1.1.ivga`, and the reader must read it, and the 1.0
+//! files before it, back to the analytic example values. A change that
+//! alters what the golden file holds changes the format and must come with
+//! a new version and change-log entry in `format-spec/ivga.md`; regenerate
+//! with `tools/make-golden.sh` only then.
+//!
+//! What "reproduce" means: the header's first 16 bytes, every TOC entry's
+//! type, flags, codec, ident and raw size, and the stored bytes of every
+//! chunk stored raw are compared byte for byte; a zstd-compressed chunk is
+//! compared by its decoded payload, because the compressed bytes are the
+//! zstd library's choice (spec section 6: "the compression level is the
+//! writer's choice; it does not change the format"), which a zstd update
+//! may change without changing the format (issue 22, item 15).
 
 use ivga::format::example::{self, ExampleParams};
+use ivga::format::raw::CODEC_RAW;
 use ivga::format::{Asset, ChunkKind};
 
-const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0.ivga");
-/// The smallest valid file: the spec's worked example (section 9.1).
+const GOLDEN: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.1.ivga");
+/// The smallest valid file: the spec's worked example (section 10.1).
 const MINIMAL: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/fixtures/golden/v1.1-minimal.ivga"
+);
+/// The 1.0 files, kept: a 1.x reader reads every minor version.
+const GOLDEN_1_0: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0.ivga");
+const MINIMAL_1_0: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/fixtures/golden/v1.0-minimal.ivga"
 );
@@ -18,24 +34,75 @@ const MINIMAL_JSON: &[u8] =
 /// The golden file uses zstd level 19 for every chunk that shrinks.
 const LEVEL: Option<i32> = Some(19);
 
+/// Compares `made` with the golden `golden` as the module documentation
+/// says; panics naming the first difference.
+fn same_format(made: &[u8], golden: &[u8], name: &str) {
+    assert_eq!(
+        made[..16],
+        golden[..16],
+        "{name}: magic, version or flags differ: a format change needs a new version"
+    );
+    let (m, g) = (Asset::open(made).unwrap(), Asset::open(golden).unwrap());
+    assert_eq!(m.toc().len(), g.toc().len(), "{name}: chunk count");
+    for (a, b) in m.toc().iter().zip(g.toc()) {
+        // The codec is left out: storing a chunk raw where zstd does not
+        // shrink it is the writer's choice too (spec section 6).
+        let fields =
+            |e: &ivga::format::TocEntry| (e.raw.kind, e.raw.flags, e.raw.ident, e.raw.raw_size);
+        assert_eq!(
+            fields(a),
+            fields(b),
+            "{name}: chunk {}: type, flags, ident or raw size differ",
+            b.index
+        );
+        if (a.raw.codec, b.raw.codec) == (CODEC_RAW, CODEC_RAW) {
+            assert!(
+                m.stored_bytes(a).unwrap() == g.stored_bytes(b).unwrap(),
+                "{name}: raw chunk {} differs byte for byte",
+                b.index
+            );
+        } else {
+            assert!(
+                m.payload(a).unwrap() == g.payload(b).unwrap(),
+                "{name}: chunk {} decodes to other bytes",
+                b.index
+            );
+        }
+    }
+}
+
 #[test]
-fn writer_reproduces_golden_bytes() {
+fn writer_reproduces_golden_file() {
     let made = example::bytes(&ExampleParams::GOLDEN, LEVEL).unwrap();
     if std::env::var_os("IVGA_BLESS").is_some() {
         std::fs::write(GOLDEN, &made).unwrap();
     }
     let golden = std::fs::read(GOLDEN)
         .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; generate it with tools/make-golden.sh"));
-    if let Some(i) = made.iter().zip(&golden).position(|(a, b)| a != b) {
-        panic!(
-            "writer output differs from {GOLDEN} at byte {i}: a format change needs a new version"
-        );
-    }
-    assert_eq!(
-        made.len(),
-        golden.len(),
-        "writer output length differs from {GOLDEN}"
-    );
+    same_format(&made, &golden, GOLDEN);
+    // Stored raw, the same asset is byte-exact whatever zstd does.
+    let raw = example::bytes(&ExampleParams::GOLDEN, None).unwrap();
+    let again = example::bytes(&ExampleParams::GOLDEN, None).unwrap();
+    assert_eq!(raw, again);
+    same_format(&raw, &raw, "raw");
+}
+
+/// The comparison itself: it is blind to how zstd compressed a chunk but
+/// sees any change of what a chunk holds.
+#[test]
+fn golden_comparison_ignores_the_compressor_and_sees_the_content() {
+    let p = ExampleParams::GOLDEN;
+    let level19 = example::bytes(&p, LEVEL).unwrap();
+    let level1 = example::bytes(&p, Some(1)).unwrap();
+    assert_ne!(level19, level1, "levels 1 and 19 compress differently");
+    same_format(&level1, &level19, "level 1 against level 19");
+    let other = ExampleParams {
+        grid2_dims: [1, 1],
+        ..p
+    };
+    let changed = example::bytes(&other, LEVEL).unwrap();
+    let r = std::panic::catch_unwind(|| same_format(&changed, &level19, "changed"));
+    assert!(r.is_err(), "a changed grid must read as a change");
 }
 
 #[test]
@@ -50,19 +117,29 @@ fn minimal_file_matches_spec_example() {
     if std::env::var_os("IVGA_BLESS").is_some() {
         std::fs::write(MINIMAL, &made).unwrap();
     }
+    // Every chunk raw: byte-exact.
     let golden = std::fs::read(MINIMAL).unwrap_or_else(|e| panic!("{MINIMAL}: {e}"));
     assert_eq!(made, golden, "writer output differs from {MINIMAL}");
     assert_eq!(made.len(), 64 + MINIMAL_JSON.len() + 40);
     let a = Asset::open(golden.as_slice()).unwrap();
     assert_eq!(a.metadata().unwrap().bounds.max, [1.0; 3]);
+    // The 1.0 file differs only in the minor version and the header CRC.
+    let old = std::fs::read(MINIMAL_1_0).unwrap_or_else(|e| panic!("{MINIMAL_1_0}: {e}"));
+    let differ: Vec<usize> = (0..old.len()).filter(|&i| old[i] != made[i]).collect();
+    assert!(
+        differ.iter().all(|&i| i == 10 || (60..64).contains(&i)),
+        "{differ:?}"
+    );
 }
 
-#[test]
-fn golden_reads_back_to_example_values() {
-    let golden = std::fs::read(GOLDEN).unwrap_or_else(|e| panic!("{GOLDEN}: {e}"));
+fn reads_back_to_example_values(path: &str, minor: u16) {
+    let golden = std::fs::read(path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let p = ExampleParams::GOLDEN;
     let a = Asset::open(golden.as_slice()).unwrap();
-    assert_eq!((a.header().version_major, a.header().version_minor), (1, 0));
+    assert_eq!(
+        (a.header().version_major, a.header().version_minor),
+        (1, minor)
+    );
     assert!(a.verify().is_empty(), "{:?}", a.verify());
     assert_eq!(a.metadata().unwrap(), example::metadata(&p));
     let mesh = example::mesh(&p);
@@ -81,6 +158,23 @@ fn golden_reads_back_to_example_values() {
         kinds,
         [Metadata, Mesh, TilePage, TilePage, Grid3, Grid2, Preview]
     );
+}
+
+#[test]
+fn golden_reads_back_to_example_values() {
+    reads_back_to_example_values(GOLDEN, 1);
+    // 1.1: `bounds` holds the mesh (spec section 7.1).
+    let bytes = std::fs::read(GOLDEN).unwrap();
+    let a = Asset::open(bytes.as_slice()).unwrap();
+    let m = a.metadata().unwrap();
+    assert!(m
+        .bounds
+        .contains_all(m.origin, &a.mesh().unwrap().positions));
+}
+
+#[test]
+fn golden_1_0_still_reads_back_to_example_values() {
+    reads_back_to_example_values(GOLDEN_1_0, 0);
 }
 
 /// With `IVGA_SEEDS=DIR` (tools/make-fuzz-seeds.sh), writes small seed

@@ -270,3 +270,136 @@ fn python_reader_refuses_what_rust_refuses() {
         );
     }
 }
+
+/// One extra chunk: type, ident, flags, codec, stored bytes (raw size 16).
+type Extra = ([u8; 4], u32, u16, u8, Vec<u8>);
+
+/// A file of one META chunk (`meta`: stored bytes, codec, raw size) and
+/// the `extra` chunks, every CRC right.
+fn assemble(meta: (&[u8], u8, u64), extra: &[Extra]) -> Vec<u8> {
+    use ivga::format::crc32c::crc32c;
+    use ivga::format::raw::*;
+    let mut out = vec![0u8; HEADER_SIZE];
+    let mut toc = Vec::new();
+    let mut push = |kind, ident, flags, codec, stored: &[u8], raw_size, out: &mut Vec<u8>| {
+        toc.push(RawTocEntry {
+            kind,
+            flags,
+            codec,
+            unused: 0,
+            ident,
+            crc32c: crc32c(stored),
+            offset: out.len() as u64,
+            stored_size: stored.len() as u64,
+            raw_size,
+        });
+        out.extend_from_slice(stored);
+    };
+    push(
+        KIND_META,
+        0,
+        CHUNK_FLAG_REQUIRED,
+        meta.1,
+        meta.0,
+        meta.2,
+        &mut out,
+    );
+    for (kind, ident, flags, codec, stored) in extra {
+        push(*kind, *ident, *flags, *codec, stored, 16, &mut out);
+    }
+    let toc_offset = out.len() as u64;
+    let tb: Vec<u8> = toc.iter().flat_map(|e| e.to_bytes()).collect();
+    out.extend_from_slice(&tb);
+    let h = RawHeader::new(out.len() as u64, toc_offset, toc.len() as u32, crc32c(&tb));
+    out[..HEADER_SIZE].copy_from_slice(&h.to_bytes());
+    out
+}
+
+/// Issue 22, item 14: the cases where the spec was silent or ambiguous
+/// and the two readers could differ, now settled by the spec: both accept
+/// an optional chunk of an unknown codec (skipped, section 8), a frame
+/// with a window above libzstd's default (section 9.2) and duplicates of
+/// an unknown type (section 5); both refuse a META with a byte-order mark
+/// or without a required member (section 7.1) and a skippable frame as a
+/// chunk (section 6).
+#[test]
+fn python_and_rust_agree_on_the_settled_edge_cases() {
+    require_python();
+    let dir = tempfile::tempdir().unwrap();
+    let json = example::metadata(&ExampleParams::GOLDEN).encode().unwrap();
+    let raw = |m: &[u8]| (m.to_vec(), 0u8, m.len() as u64);
+    // One zstd frame: content size, window 2^30, one raw block.
+    let mut wide = vec![0x28, 0xb5, 0x2f, 0xfd, 0xc0, 20 << 3];
+    wide.extend_from_slice(&(json.len() as u64).to_le_bytes());
+    let v = (json.len() as u32) << 3 | 1;
+    wide.extend_from_slice(&[v as u8, (v >> 8) as u8, (v >> 16) as u8]);
+    wide.extend_from_slice(&json);
+    let mut bom = b"\xef\xbb\xbf".to_vec();
+    bom.extend_from_slice(&json);
+    let unitless =
+        br#"{"tool_version":"t","origin":[0,0,0],"bounds":{"min":[0,0,0],"max":[1,1,1]}}"#;
+    // A skippable frame (magic 0x184D2A50) of 4 bytes.
+    let skippable = vec![0x50, 0x2a, 0x4d, 0x18, 4, 0, 0, 0, 1, 2, 3, 4];
+    let later = || b"a later codec".to_vec();
+    let cases: Vec<(&str, Vec<u8>, bool)> = vec![
+        (
+            "optional chunk of an unknown codec",
+            {
+                let (m, c, n) = raw(&json);
+                assemble((&m, c, n), &[(*b"TILE", 7, 0, 9, later())])
+            },
+            true,
+        ),
+        (
+            "window of 2^30",
+            assemble((&wide, 1, json.len() as u64), &[]),
+            true,
+        ),
+        (
+            "two chunks of one unknown type",
+            {
+                let (m, c, n) = raw(&json);
+                let x = b"sixteen bytes!!!".to_vec();
+                assemble(
+                    (&m, c, n),
+                    &[(*b"XTRA", 0, 0, 0, x.clone()), (*b"XTRA", 0, 0, 0, x)],
+                )
+            },
+            true,
+        ),
+        (
+            "META with a byte-order mark",
+            {
+                let (m, c, n) = raw(&bom);
+                assemble((&m, c, n), &[])
+            },
+            false,
+        ),
+        (
+            "META without units",
+            {
+                let (m, c, n) = raw(unitless);
+                assemble((&m, c, n), &[])
+            },
+            false,
+        ),
+        (
+            "a skippable frame as the stored bytes",
+            assemble((&skippable, 1, json.len() as u64), &[]),
+            false,
+        ),
+    ];
+    for (k, (what, bytes, ok)) in cases.iter().enumerate() {
+        let rust = Asset::open(bytes.as_slice())
+            .map_err(|e| e.to_string())
+            .and_then(|a| match a.verify().into_iter().next() {
+                Some(f) => Err(f.to_string()),
+                None => Ok(()),
+            });
+        assert_eq!(rust.is_ok(), *ok, "ivga on {what}: {rust:?}");
+        let path = dir.path().join(format!("case-{k}.ivga"));
+        std::fs::write(&path, bytes).unwrap();
+        let py = python_read(&path);
+        assert_eq!(py.is_ok(), *ok, "ivga_read.py on {what}: {:?}", py.err());
+    }
+}

@@ -19,11 +19,12 @@ import numpy as np
 import zstandard
 
 MAGIC = bytes([0x89, 0x49, 0x56, 0x47, 0x41, 0x0D, 0x0A, 0x1A])  # section 4
-SUPPORTED_MAJOR, SUPPORTED_MINOR = 1, 0
+SUPPORTED_MAJOR, SUPPORTED_MINOR = 1, 1
 REQUIRED = 1  # section 5, flag bit 0
 KNOWN_TYPES = {b"META", b"MESH", b"TILE", b"GRD3", b"GRD2", b"PREV"}
 DIRECTIONS = 6
 MAX_CHUNK_RAW = 1 << 32  # this reader's limit (section 1 allows one)
+MAX_WINDOW = 1 << 31  # largest zstd window this reader decodes (section 9.2)
 FULL_PER_VERTEX = DIRECTIONS * 3 * 3  # section 7.4
 
 
@@ -130,7 +131,14 @@ def payload(f, e):
         return stored
     if e["codec"] != 1:
         raise Fault(f"chunk {e['index']}: unknown codec {e['codec']}")
+    # Section 6: one Zstandard frame; a skippable frame is not one.
+    if stored[:4] != b"\x28\xb5\x2f\xfd":
+        raise Fault(f"chunk {e['index']}: stored bytes are not a zstd frame")
     params = zstandard.get_frame_parameters(stored)
+    # Section 9.2: windows up to this reader's limit decode; beyond it is a
+    # limit of the reader, not damage.
+    if params.window_size > MAX_WINDOW:
+        raise Fault(f"chunk {e['index']}: zstd window {params.window_size} above this reader's limit {MAX_WINDOW}")
     if params.content_size not in (zstandard.CONTENTSIZE_UNKNOWN, e["raw_size"]):
         raise Fault(f"chunk {e['index']}: frame content size {params.content_size} != {e['raw_size']}")
     if e["raw_size"] > MAX_CHUNK_RAW:
@@ -138,11 +146,11 @@ def payload(f, e):
     # Section 9.2: bounded. The stream reader stops at the end of the first
     # frame and we ask for one byte more than declared, so a lying frame
     # costs at most raw_size + 1 bytes.
-    out = zstandard.ZstdDecompressor().stream_reader(stored).read(e["raw_size"] + 1)
+    out = zstandard.ZstdDecompressor(max_window_size=MAX_WINDOW).stream_reader(stored).read(e["raw_size"] + 1)
     if len(out) == e["raw_size"]:
         # Now known to decode to raw_size bytes: safe to decode again to
         # learn whether anything follows the frame.
-        d = zstandard.ZstdDecompressor().decompressobj()
+        d = zstandard.ZstdDecompressor(max_window_size=MAX_WINDOW).decompressobj()
         d.decompress(stored)
         if d.unused_data:
             raise Fault(f"chunk {e['index']}: bytes after the zstd frame")
@@ -160,6 +168,23 @@ def finite(e, a):
     if not np.all(np.isfinite(a)):
         raise Fault(f"chunk {e['index']} ({e['type']}): non-finite value")
     return a
+
+
+def decode_meta(e, p):
+    """Section 7.1: one JSON object, UTF-8 without a BOM, with the required
+    members."""
+    if p.startswith(b"\xef\xbb\xbf"):
+        raise Fault(f"chunk {e['index']} (META): starts with a byte-order mark")
+    try:
+        m = json.loads(p.decode("utf-8"))
+    except (UnicodeDecodeError, ValueError) as x:
+        raise Fault(f"chunk {e['index']} (META): not UTF-8 JSON: {x}")
+    if not isinstance(m, dict):
+        raise Fault(f"chunk {e['index']} (META): not a JSON object")
+    for k in ("tool_version", "units", "origin", "bounds"):
+        if k not in m:
+            raise Fault(f"chunk {e['index']} (META): required member {k!r} missing")
+    return m
 
 
 def decode_mesh(e, p):
@@ -273,12 +298,12 @@ def read(path):
         asset = dict(header=hdr, toc=toc, mesh=None, tiles={}, grids3={}, grids2={}, preview=None, skipped=[])
         for e in toc:
             k = e["kind"]
-            if k not in KNOWN_TYPES:
-                asset["skipped"].append(e["index"])  # section 8: optional, unknown
+            if k not in KNOWN_TYPES or e["codec"] not in (0, 1):
+                asset["skipped"].append(e["index"])  # section 8: optional, unknown type or codec
                 continue
             p = payload(f, e)
             if k == b"META":
-                asset["metadata"] = json.loads(p.decode("utf-8"))
+                asset["metadata"] = decode_meta(e, p)
             elif k == b"MESH":
                 asset["mesh"] = decode_mesh(e, p)
             elif k == b"TILE":

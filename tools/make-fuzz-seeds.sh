@@ -13,8 +13,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 mkdir -p fuzz/seeds/ivga
-cp fixtures/golden/v1.0.ivga fuzz/seeds/ivga/golden.ivga
-cp fixtures/golden/v1.0-minimal.ivga fuzz/seeds/ivga/minimal.ivga
+cp fixtures/golden/v1.1.ivga fuzz/seeds/ivga/golden.ivga
+cp fixtures/golden/v1.1-minimal.ivga fuzz/seeds/ivga/minimal.ivga
 IVGA_SEEDS=fuzz/seeds/ivga cargo test --test format_golden write_fuzz_seeds -- --exact
 ls -l fuzz/seeds/ivga
 

@@ -19,7 +19,9 @@ pub const MAGIC: [u8; 8] = [0x89, b'I', b'V', b'G', b'A', 0x0D, 0x0A, 0x1A];
 /// Major version this code reads and writes; a reader refuses any other.
 pub const VERSION_MAJOR: u16 = 1;
 /// Minor version this code writes; a reader accepts any minor version.
-pub const VERSION_MINOR: u16 = 0;
+/// 1.1 (issue 22) adds to 1.0 only guarantees a reader may use: `bounds`
+/// holds the mesh (spec change log).
+pub const VERSION_MINOR: u16 = 1;
 /// Size of the fixed header at offset 0.
 pub const HEADER_SIZE: usize = 64;
 /// Size of one table-of-contents entry.
