@@ -485,8 +485,10 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     fn avx2_and_arrays_agree() {
         if !std::is_x86_feature_detected!("avx2") {
+            eprintln!("kernels compared: none (no AVX2 on this CPU)");
             return;
         }
+        eprintln!("kernels compared: AVX2 lanes against plain arrays");
         // SAFETY: the CPU has AVX2 (checked above).
         unsafe { agree_avx2() }
     }
@@ -497,8 +499,10 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     fn avx512_and_arrays_agree() {
         if !std::is_x86_feature_detected!("avx512f") {
+            eprintln!("kernels compared: none (no AVX-512F on this CPU)");
             return;
         }
+        eprintln!("kernels compared: AVX-512 lanes against plain arrays");
         // SAFETY: the CPU has AVX-512F (checked above).
         unsafe { agree_avx512() }
     }

@@ -1561,6 +1561,9 @@ mod tests {
             Kernel::Avx2 => vec![Kernel::Avx2],
             Kernel::Plain => vec![Kernel::Plain],
         };
+        // Every kernel this CPU can run, against the plain one on the same
+        // points (issue 22, item 24); `--nocapture` shows the list.
+        eprintln!("kernels compared against Plain: {kernels:?}");
         let mut plain = fast.clone();
         plain.kernel = Kernel::Plain;
         for kernel in kernels {

@@ -609,9 +609,10 @@ mod tests {
     #[test]
     fn bmi2_keys_are_the_shifted_keys() {
         if !bmi2_available() {
-            eprintln!("no BMI2 on this CPU: nothing to compare");
+            eprintln!("kernels compared: none (no BMI2 on this CPU: shifted keys alone)");
             return;
         }
+        eprintln!("kernels compared: Morton keys, BMI2 pdep against shifts");
         let mut next = crate::bake::lcg(11);
         let edge = [0, 1, 0x10_0000, 0x1f_fffe, 0x1f_ffff];
         let mut cases: Vec<[u32; 3]> = (0..100_000)
@@ -841,6 +842,14 @@ mod tests {
         plain.avx2 = false;
         let mut other_keys = Routes::new(Vec3::ZERO, 1.0, &keys, 2);
         other_keys.pdep = !other_keys.pdep;
+        eprintln!(
+            "kernels compared: route_fixed {} (pdep {}), {} (pdep {}) and plain, against the \
+             parsed batch's route",
+            if routes.avx2 { "AVX2" } else { "plain" },
+            routes.pdep,
+            if other_keys.avx2 { "AVX2" } else { "plain" },
+            other_keys.pdep
+        );
         let source = crate::scan::open(&path, &crate::scan::OpenOptions::default())
             .unwrap_or_else(|e| panic!("{e}"));
         let origin = [10.0, 0.0, 0.0];

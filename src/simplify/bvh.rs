@@ -1382,6 +1382,16 @@ mod tests {
     fn portable_and_avx2_paths_agree_with_brute_force() {
         let (pos, tris) = soup(1500, 3);
         let bvh = Bvh::build(&pos, &tris).unwrap();
+        // Which kernels this run compares (issue 22, item 24): shown with
+        // `--nocapture`, and by the test's failure message otherwise.
+        eprintln!(
+            "kernels compared: ray traversal portable (SSE) against brute force{}",
+            if bvh.avx2 {
+                ", AVX2 against portable"
+            } else {
+                "; no AVX2+FMA on this CPU, AVX2 path not run"
+            }
+        );
         let sse = portable(&bvh);
         let singles: Vec<Bvh> = tris
             .iter()

@@ -2084,8 +2084,12 @@ mod tests {
     #[test]
     fn avx2_span_parts_are_the_plain_ones() {
         if !super::super::bvh::avx2_available() {
+            eprintln!(
+                "kernels compared: none (no AVX2+FMA on this CPU: the plain span fill alone runs)"
+            );
             return;
         }
+        eprintln!("kernels compared: span fill and region flush, AVX2 against plain");
         let b = batch(60_000, 11, false);
         let mut body = Vec::new();
         for (i, (p, n)) in b.positions.iter().zip(&b.normals).enumerate() {
