@@ -192,6 +192,9 @@ pub fn bake(
     params: &Params,
     progress: &dyn Progress,
 ) -> Result<Baked> {
+    // Once here, so that the passes index the mesh's arrays directly: a
+    // broken mesh is an error, never zeros read in its place.
+    mesh.check()?;
     let mut timings = BakeTimings::default();
     let t = Instant::now();
     let (mesh, order) = tile_order(mesh);
@@ -374,12 +377,8 @@ pub fn bake(
     let t = Instant::now();
     let frames: Vec<[Vec3; 3]> = (0..mesh.triangles.len()).map(|t| frame(&mesh, t)).collect();
     let vertex_normal = |t: u32, u: f32, v: f32| interpolated_normal(&mesh, t as usize, u, v);
-    let frame_of = |t: u32| {
-        frames
-            .get(t as usize)
-            .copied()
-            .unwrap_or([Vec3::X, Vec3::Y, Vec3::Z])
-    };
+    // `t` is a triangle of this mesh (the tiles' own): one frame each.
+    let frame_of = |t: u32| frames[t as usize];
     let fill = tiles.fill(&vertex_normal, &frame_of);
     let stitched = if params.stitch {
         tiles.stitch(&mesh.positions, &mesh.triangles, &frames)
@@ -463,10 +462,9 @@ fn channel_of(sources: &[Box<dyn ScanSource>]) -> Channel {
 fn shard_table(bounds: &[u32], triangles: usize) -> Vec<u16> {
     let mut out = vec![0u16; triangles];
     for (s, w) in bounds.windows(2).enumerate() {
-        for t in w[0]..w[1] {
-            if let Some(x) = out.get_mut(t as usize) {
-                *x = s as u16;
-            }
+        // `bounds` split `0..triangles` (its last entry is `triangles`).
+        for x in &mut out[w[0] as usize..w[1] as usize] {
+            *x = s as u16;
         }
     }
     out
@@ -606,10 +604,11 @@ struct Handed<'a> {
 
 impl Handed<'_> {
     fn push(&mut self, sp: Splat) {
-        let shard = self.shard_of.get(sp.tri as usize).copied().unwrap_or(0);
-        if let Some(list) = self.lists.get_mut(usize::from(shard)) {
-            list.push(sp);
-        }
+        // Every triangle has a shard, and every shard a list
+        // (`shard_table`, `Handed`'s construction): plain indexing, which a
+        // broken table makes panic in tests instead of dropping splats.
+        let shard = self.shard_of[sp.tri as usize];
+        self.lists[usize::from(shard)].push(sp);
     }
 }
 
@@ -639,8 +638,12 @@ fn emit_splats(
         }
         s.splatted += 1;
         s.seam_splats += t.seam_count as u64;
+        // Normals are splatted only from points that have one (the
+        // routing keeps only those for the normal channel); the height
+        // channel does not read it.
+        debug_assert!(channel == Channel::Height || group.normal(i).is_some());
         let normal = group.normal(i).unwrap_or_default();
-        let seams = t.seams.get(..t.seam_count).unwrap_or_default();
+        let seams = &t.seams[..t.seam_count];
         for l in std::iter::once(&t.own).chain(seams) {
             emit(Splat {
                 tri: l.tri,
@@ -683,27 +686,25 @@ fn locate_points(
     let mut group = PointGroup::default();
     let mut targets = [Targets::EMPTY; PointGroup::CAPACITY];
     let mut start = 0;
+    // `order` holds each index of `pts` once (`Locator::cell_order`): the
+    // slices and indices below are in bounds.
     while let Some(&(key, _)) = order.get(start) {
-        let run = order.get(start..).unwrap_or_default();
         let end = start
-            + run
+            + order[start..]
                 .iter()
                 .take(PointGroup::CAPACITY)
                 .take_while(|o| o.0 == key)
                 .count();
-        let members = order.get(start..end).unwrap_or_default();
-        group.set_encoded(
-            members
-                .iter()
-                .filter_map(|&(_, i)| pts.get(i as usize))
-                .map(|pt| (pt.p, pt.code())),
-        );
+        let members = &order[start..end];
+        group.set_encoded(members.iter().map(|&(_, i)| {
+            let pt = &pts[i as usize];
+            (pt.p, pt.code())
+        }));
         // The points are read in cell order, at random in the bucket, and
-        // each new cell starts with a hash probe: both fetched ahead.
-        for &(k, i) in order.get(end..end + PREFETCH_AHEAD).unwrap_or_default() {
-            if let Some(p) = pts.get(i as usize) {
-                super::prefetch(p);
-            }
+        // each new cell starts with a hash probe: both fetched ahead (up
+        // to the end: near it, fewer than PREFETCH_AHEAD).
+        for &(k, i) in &order[end..(end + PREFETCH_AHEAD).min(order.len())] {
+            super::prefetch(&pts[i as usize]);
             if k != key {
                 locator.prefetch_cell(k);
             }
@@ -743,8 +744,10 @@ pub struct TileOrder {
 /// `mesh` with its triangles in Morton order of their centroids, each
 /// rotated so that its longest edge runs from its second vertex to its
 /// third (the tile's diagonal).
+/// `mesh` passed [`Mesh::check`]: its indices are in bounds.
 pub fn tile_order(mesh: &Mesh) -> (Mesh, TileOrder) {
-    let pos = |i: u32| Vec3::from(mesh.positions.get(i as usize).copied().unwrap_or_default());
+    debug_assert!(mesh.check().is_ok());
+    let pos = |i: u32| Vec3::from(mesh.positions[i as usize]);
     let mut lo = Vec3::splat(f32::INFINITY);
     let mut hi = Vec3::splat(f32::NEG_INFINITY);
     for p in &mesh.positions {
@@ -817,11 +820,9 @@ fn legs_area(mesh: &Mesh) -> f64 {
 }
 
 /// Triangle `t`'s legs and unit normal (zero normal when degenerate).
+/// `t` is a triangle of `mesh`, which passed [`Mesh::check`].
 fn frame(mesh: &Mesh, t: usize) -> [Vec3; 3] {
-    let Some(tri) = mesh.triangles.get(t) else {
-        return [Vec3::ZERO; 3];
-    };
-    let p = tri.map(|i| Vec3::from(mesh.positions.get(i as usize).copied().unwrap_or_default()));
+    let p = mesh.triangles[t].map(|i| Vec3::from(mesh.positions[i as usize]));
     let (e1, e2) = (p[1] - p[0], p[2] - p[0]);
     [e1, e2, e1.cross(e2).normalize_or_zero()]
 }
@@ -830,13 +831,11 @@ fn frame(mesh: &Mesh, t: usize) -> [Vec3; 3] {
 /// geometric normal where the vertex normals are missing or cancel.
 fn interpolated_normal(mesh: &Mesh, t: usize, u: f32, v: f32) -> [f32; 3] {
     let fallback = frame(mesh, t)[2];
-    let Some(tri) = mesh.triangles.get(t) else {
-        return [0.0, 0.0, 1.0];
-    };
     let w = [1.0 - u - v, u, v];
     let mut n = Vec3::ZERO;
-    for (k, &i) in tri.iter().enumerate() {
-        n += w[k] * Vec3::from(mesh.normals.get(i as usize).copied().unwrap_or_default());
+    // Checked mesh: one normal per vertex (zero where unknown).
+    for (k, &i) in mesh.triangles[t].iter().enumerate() {
+        n += w[k] * Vec3::from(mesh.normals[i as usize]);
     }
     let n = n.normalize_or(fallback);
     if n == Vec3::ZERO {

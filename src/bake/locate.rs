@@ -248,8 +248,10 @@ impl Querier<'_> {
             self.list = loc.list_of(key);
             self.centre = loc.centre_of(key);
         }
-        let ids = loc.entries.get(self.list.clone()).unwrap_or_default();
-        let near = loc.near.get(self.list.clone()).unwrap_or_default();
+        // `list_of` returns a range within `entries`, and `near` has one
+        // flag per entry (the locator's construction).
+        let ids = &loc.entries[self.list.clone()];
+        let near = &loc.near[self.list.clone()];
         let cell = Cell {
             ids,
             near,
@@ -936,7 +938,8 @@ fn locate_lanes<V: Lanes>(
     // same way) is farther by its separation.
     let reach = best.add(slack_v);
     let mut seam_count = [0usize; MAX_LANES];
-    for row in s.rows.get(..s.n_rows).unwrap_or_default() {
+    // `n_rows` counts the rows written, within the scratch's capacity.
+    for row in &s.rows[..s.n_rows] {
         // Not the lane's own triangle: the ids compared as the bits of
         // floats (an id is far below the NaNs' bits, and `+0` is id 0).
         let id = V::splat(f32::from_bits(row.id));

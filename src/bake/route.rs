@@ -192,10 +192,9 @@ impl Routes {
         if from == to {
             return from;
         }
-        let within = self
-            .bounds
-            .get(from as usize..to as usize)
-            .unwrap_or_default();
+        // The prefix table holds ascending indices into `bounds` (its
+        // construction): the range is in bounds.
+        let within = &self.bounds[from as usize..to as usize];
         let below = if within.len() <= SHORT_RUN {
             within.iter().map(|&k| u32::from(k <= key)).sum::<u32>()
         } else {
@@ -453,7 +452,8 @@ impl Buckets {
         let mut from = 0usize;
         for &(b, end) in &routed.runs {
             let end = end as usize;
-            let mut run = routed.points.get(from..end).unwrap_or_default();
+            // The runs partition `points` in order (`Routes::group`).
+            let mut run = &routed.points[from..end];
             from = end;
             let Some(buf) = self.buffers.get_mut(b as usize) else {
                 continue;

@@ -193,7 +193,9 @@ fn grid_data(p: &ExampleParams, positions: &[[f32; 3]]) -> GridData {
         compact: None,
     };
     if p.compact || p.full.is_none() {
-        g.derive_compact();
+        // The full vectors were made just above, one set per vertex.
+        g.derive_compact()
+            .unwrap_or_else(|e| unreachable!("example grid: {e}"));
     }
     if p.full.is_none() {
         g.full = None;

@@ -234,16 +234,35 @@ impl GridData {
         Some([[s[0], s[1], s[2]], [s[3], s[4], s[5]], [s[6], s[7], s[8]]])
     }
 
-    /// Fills the compact form from the full one.
-    pub fn derive_compact(&mut self) {
+    /// Fills the compact form from the full one, which must be there with
+    /// one vertex's vectors per validity flag (a compact form of zeros in
+    /// place of missing vectors would be silently wrong).
+    pub fn derive_compact(&mut self) -> Result<(), FormatError> {
         let n = self.valid.len();
-        let compact = (0..n * 6)
-            .map(|i| {
-                let v = self.full_vectors(i / 6, i % 6).unwrap_or([[0.0; 3]; 3]);
-                CompactVector::from_rgb_vectors(v)
+        let Some((_, v)) = &self.full else {
+            return Err(unwritable(
+                "compact vectors",
+                "no full vectors to derive them from",
+            ));
+        };
+        if v.len() != n * FULL_SCALARS_PER_VERTEX {
+            return Err(unwritable(
+                "compact vectors",
+                format!("{} full scalars for {n} vertices", v.len()),
+            ));
+        }
+        let compact = v
+            .chunks_exact(9)
+            .map(|s| {
+                CompactVector::from_rgb_vectors([
+                    [s[0], s[1], s[2]],
+                    [s[3], s[4], s[5]],
+                    [s[6], s[7], s[8]],
+                ])
             })
             .collect();
         self.compact = Some(compact);
+        Ok(())
     }
 
     fn forms(&self) -> u32 {
@@ -548,16 +567,14 @@ fn f32s(b: &[u8]) -> impl Iterator<Item = f32> + '_ {
 }
 
 fn vec3s(b: &[u8]) -> Vec<[f32; 3]> {
+    // Chunks of exactly 12 bytes: three f32 each, indexed.
     b.chunks_exact(12)
-        .map(|c| {
-            let mut it = f32s(c);
-            [
-                it.next().unwrap_or(0.0),
-                it.next().unwrap_or(0.0),
-                it.next().unwrap_or(0.0),
-            ]
-        })
+        .map(|c| std::array::from_fn(|k| le_f32(c, 4 * k)))
         .collect()
+}
+
+fn le_f32(b: &[u8], at: usize) -> f32 {
+    f32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
 fn f32x3_at(b: &[u8], at: usize) -> [f32; 3] {
@@ -944,10 +961,19 @@ impl IrradianceGrid3 {
             &[origin, spacing].concat(),
             "grid origin and spacing",
         )?;
+        // `nx ny nz` can pass 2^64 (spec section 7.5): refused for that.
         let n = dims
             .iter()
-            .try_fold(1u64, |a, &d| a.checked_mul(u64::from(d)));
-        let expected = n
+            .try_fold(1u64, |a, &d| a.checked_mul(u64::from(d)))
+            .ok_or_else(|| {
+                payload_err(
+                    chunk,
+                    4,
+                    "grid dimensions whose vertex count fits in 64 bits",
+                    format!("{} x {} x {}", dims[0], dims[1], dims[2]),
+                )
+            })?;
+        let expected = Some(n)
             .and_then(|n| body_size(n, forms))
             .and_then(|b| b.checked_add(GRD3_HEADER_SIZE as u64));
         need_len(
@@ -959,8 +985,9 @@ impl IrradianceGrid3 {
                 dims[0], dims[1], dims[2]
             ),
         )?;
-        let n = n.unwrap_or(0) as usize;
-        let data = decode_grid_body(chunk, p, GRD3_HEADER_SIZE, n, forms)?;
+        // The payload holds `108 n` bytes or more for it (checked above),
+        // so `n` fits in `usize`.
+        let data = decode_grid_body(chunk, p, GRD3_HEADER_SIZE, n as usize, forms)?;
         Ok(IrradianceGrid3 {
             id,
             dims,

@@ -1246,7 +1246,8 @@ impl SpanPart {
     ) -> Result<()> {
         let has_n = batch.normals.len() == batch.len() && batch.normal_source.len() == batch.len();
         let has_c = batch.colors.len() == batch.len();
-        let points = batch.positions.get(range.clone()).unwrap_or_default();
+        // The callers split `0..batch.len()`.
+        let points = &batch.positions[range.clone()];
         for (i, &p) in range.zip(points) {
             let color = if has_c {
                 batch.colors.get(i).copied()
@@ -1464,9 +1465,11 @@ fn flush_region_body(
     }
     let mut start = 0;
     for (table, &end) in region.tables.iter_mut().zip(&at) {
-        let points = sorted.recs.get(start..end).unwrap_or_default();
+        // The tables' ends are the prefix sums of the counts, at most
+        // `sum`, and both arrays were grown to `sum` above: in bounds.
+        let points = &sorted.recs[start..end];
         let colors = match coloured {
-            true => sorted.colors.get(start..end).unwrap_or_default(),
+            true => &sorted.colors[start..end],
             false => &[],
         };
         table.add(points, colors, arena);

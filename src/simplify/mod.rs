@@ -47,6 +47,34 @@ pub struct Mesh {
 }
 
 impl Mesh {
+    /// Checks what every stage taking a mesh relies on, so that they can
+    /// index its arrays: one normal per position (and one colour, when
+    /// there are colours), and every triangle's indices below the vertex
+    /// count. A mesh from [`build`] or from a checked asset passes; one a
+    /// library caller assembled may not, and is refused here rather than
+    /// read as zeros.
+    pub fn check(&self) -> crate::Result<()> {
+        let v = self.positions.len();
+        if self.normals.len() != v || !(self.colors.is_empty() || self.colors.len() == v) {
+            return Err(crate::Error::Invalid(format!(
+                "mesh of {v} vertices with {} normals and {} colours",
+                self.normals.len(),
+                self.colors.len()
+            )));
+        }
+        if let Some(t) = self
+            .triangles
+            .iter()
+            .position(|t| t.iter().any(|&i| i as usize >= v))
+        {
+            return Err(crate::Error::Invalid(format!(
+                "mesh triangle {t} indexes past its {v} vertices: {:?}",
+                self.triangles[t]
+            )));
+        }
+        Ok(())
+    }
+
     /// The mesh of a mesh-input clustering: its surviving faces, over its
     /// representatives, with unreferenced representatives dropped.
     pub fn from_mesh_clustering(c: &cluster::Clustering) -> Mesh {

@@ -512,7 +512,8 @@ fn weld(
 /// Smallest angle's sine-like measure: `2 area / longest edge^2`, 0 for
 /// slivers, `sqrt(3)/2` for equilateral triangles.
 fn min_angle_quality(pos: &[[f32; 3]], t: [u32; 3]) -> f32 {
-    let [a, b, c] = t.map(|i| pos.get(i as usize).copied().unwrap_or_default());
+    // `t` is a triangle over `pos` (the triangulation's own indices).
+    let [a, b, c] = t.map(|i| pos[i as usize]);
     let cr = cross3(sub3(b, a), sub3(c, a));
     let area2 = dot3(cr, cr).sqrt();
     let l = [sub3(b, a), sub3(c, b), sub3(a, c)].map(|e| dot3(e, e));
