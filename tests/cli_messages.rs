@@ -344,3 +344,63 @@ fn messages_name_the_file_and_the_cause_in_few_digits() {
         &["damaged.ivga", "CRC-32C"],
     );
 }
+
+/// Item 21: `build --measure` on a scan without normals printed
+/// `median 180.000 deg ... (0 points)`; CR-only line endings read as
+/// "more than 64 columns"; the sample line said "every 1th".
+#[test]
+fn messages_say_what_happened_not_what_a_formula_gave() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = dir.path().join("nn.ply");
+    let s = scan.to_str().unwrap();
+    let g = ivga(&[
+        "generate",
+        "--points",
+        "5000",
+        "--no-normals",
+        "-o",
+        s,
+        "-q",
+    ]);
+    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    let out = dir.path().join("nn.ivga");
+    let o = out.to_str().unwrap();
+    let text = common::ok_text(&ivga(&["build", s, "-o", o, "--cell", "0.1", "--measure"]));
+    assert!(!text.contains("180.000"), "{text}");
+    assert!(
+        text.contains("not measured: no point has a normal"),
+        "{text}"
+    );
+    let j = common::ok_json(&ivga(&[
+        "build",
+        s,
+        "-o",
+        o,
+        "--cell",
+        "0.1",
+        "--measure",
+        "--force",
+        "--json",
+    ]));
+    assert_eq!(j["accuracy"]["baked"]["points"], 0);
+    assert!(j["accuracy"]["baked"]["median_deg"].is_null(), "{j}");
+
+    let cr = dir.path().join("cr.xyz");
+    std::fs::write(&cr, "1 2 3\r4 5 6\r7 8 9\r").unwrap();
+    let err = fails_with(
+        &["inspect", cr.to_str().unwrap()],
+        1,
+        &["cr.xyz", "CR alone", "LF or CRLF"],
+    );
+    assert!(!err.contains("columns"), "{err}");
+
+    let t = common::ok_text(&ivga(&[
+        "simplify",
+        s,
+        "-o",
+        dir.path().join("t.ivga").to_str().unwrap(),
+        "--triangles",
+        "500",
+    ]));
+    assert!(!t.contains("1th"), "{t}");
+}

@@ -482,3 +482,23 @@ fn random_mutations_never_panic() {
     // Most mutations leave the header intact, so the data paths were hit.
     assert!(opened > 1000, "{opened} of 4000 opened");
 }
+
+/// Issue 22, item 21: a header longer than 1 MiB of property lines was
+/// cut mid-line and refused for `found "pro"`; it is refused for the
+/// limit, which the message names.
+#[test]
+fn header_past_1_mib_names_the_limit_not_a_cut_line() {
+    let mut long = b"ply\nformat ascii 1.0\nelement vertex 1\n".to_vec();
+    let mut k = 0;
+    while long.len() < (1 << 20) + 100 {
+        long.extend_from_slice(format!("property float attribute_{k}\n").as_bytes());
+        k += 1;
+    }
+    long.extend_from_slice(b"end_header\n");
+    let (_, expected, found) = parse_err(&long);
+    assert!(
+        expected.contains("1 MiB") && expected.contains("limit"),
+        "{expected}"
+    );
+    assert!(found.contains("longer than 1048576 bytes"), "{found}");
+}

@@ -80,7 +80,21 @@ impl AngleHistogram {
         n as f64 / self.count.max(1) as f64
     }
 
+    /// The statistics; of no angles, NaN (`null` in JSON) rather than the
+    /// 180 degrees an empty histogram's quantiles would say.
     pub fn summary(&self) -> AngleStats {
+        if self.count == 0 {
+            return AngleStats {
+                points: 0,
+                mean_deg: f64::NAN,
+                median_deg: f64::NAN,
+                p95_deg: f64::NAN,
+                p99_deg: f64::NAN,
+                max_deg: f64::NAN,
+                within_1deg: f64::NAN,
+                within_5deg: f64::NAN,
+            };
+        }
         AngleStats {
             points: self.count,
             mean_deg: self.sum / self.count.max(1) as f64,

@@ -520,6 +520,11 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
     );
     if let Some(a) = acc {
         let row = |name: &str, s: &ivga::bake::accuracy::AngleStats| {
+            if s.points == 0 {
+                // Statistics of nothing are not 180 degrees.
+                println!("  {name:<11} not measured: no point has a normal to compare with");
+                return;
+            }
             println!(
                 "  {name:<11} median {:.3} deg, p95 {:.3} deg, mean {:.3} deg ({} points)",
                 s.median_deg, s.p95_deg, s.mean_deg, s.points

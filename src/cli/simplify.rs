@@ -166,8 +166,13 @@ pub(super) fn print_report(r: &Report) {
     super::print_rejects(&b.clustering.rejects, b.first_reject.as_deref());
     match (b.target_triangles, b.sample) {
         (Some(n), Some((s, k))) => println!(
-            "  cell        {:.6} (for {n} triangles, from {s} points, every {k}th)",
-            b.cell
+            "  cell        {:.6} (for {n} triangles, from {s} points, {})",
+            b.cell,
+            if k == 1 {
+                "every point".to_string()
+            } else {
+                format!("one point in {k}")
+            }
         ),
         _ => println!("  cell        {:.6}", b.cell),
     }

@@ -397,6 +397,26 @@ impl XyzSource {
             .and_then(|e| e.to_str())
             .map(|e| e.to_ascii_lowercase())
             .unwrap_or_default();
+        // CR-only line endings (classic Mac OS) make the whole file one
+        // line of many columns, which detection then misjudges ("more than
+        // 64 columns"): say what it is. A CR anywhere but at the end of
+        // the first data line is one.
+        if let Some((line, at, text)) = lines_from(bytes, pre.data_start, pre.data_line).next() {
+            let text = text.strip_suffix(b"\r").unwrap_or(text);
+            if let Some(i) = memchr::memchr(b'\r', text) {
+                return Err(Error::parse(
+                    &path,
+                    Location::LineAt {
+                        line,
+                        byte: at + i as u64,
+                    },
+                    "lines ending in LF or CRLF",
+                    "a CR alone (classic Mac OS line endings): convert them, e.g. \
+                     tr '\\r' '\\n' < in > out"
+                        .to_string(),
+                ));
+            }
+        }
         let layout = match layout_given {
             Some(l) => {
                 if l.columns.len() > width {

@@ -222,6 +222,17 @@ pub fn parse(path: &Path, bytes: &[u8]) -> Result<Header> {
         let rest = &bytes[pos..limit];
         let (raw, next) = match memchr::memchr(b'\n', rest) {
             Some(i) => (&rest[..i], pos + i + 1),
+            // A line cut by the limit is not a line to judge ("found
+            // pro"): the header is too long for this reader.
+            None if limit == MAX_HEADER_BYTES && bytes.len() > limit => {
+                return Err(err(
+                    line_no,
+                    pos,
+                    "an end_header line within the first 1 MiB (this reader's limit on PLY \
+                     headers)",
+                    format!("a header longer than {MAX_HEADER_BYTES} bytes"),
+                ));
+            }
             None => (rest, limit),
         };
         let raw = raw.strip_suffix(b"\r").unwrap_or(raw);
