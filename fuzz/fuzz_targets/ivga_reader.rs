@@ -32,6 +32,7 @@ fuzz_target!(|data: &[u8]| {
     }
     let limits = ReadLimits {
         max_chunk_raw: 64 << 20,
+        max_window: 64 << 20,
     };
     let Ok(a) = Asset::open_with(data, limits) else {
         return;
