@@ -376,7 +376,9 @@ impl<S: RangeSource> Asset<S> {
                 claimed: h.texels(),
                 limit: usize::MAX as u64,
             })?;
-            let mut texels = Vec::with_capacity(n);
+            // Grown as texels arrive, from what the stored bytes make
+            // plausible, not from what the header claims.
+            let mut texels = Vec::with_capacity(n.min(s.hint / 4));
             let mut block = vec![0u8; STREAM_BLOCK];
             while texels.len() < n {
                 let take = (n - texels.len()).min(STREAM_BLOCK / 4) * 4;
@@ -630,6 +632,11 @@ struct PayloadStream<'a> {
     inner: Box<dyn Read + 'a>,
     /// Decoded bytes handed out so far.
     read: u64,
+    /// Bytes to reserve before decoding: `raw_size`, but at most eight
+    /// times the stored bytes and 4 KiB, so that a frame that lies about
+    /// its size reserves no more than its bytes could plausibly expand to
+    /// (spec 9.2: buffers grow as decoded bytes arrive).
+    hint: usize,
 }
 
 impl<'a> PayloadStream<'a> {
@@ -641,11 +648,13 @@ impl<'a> PayloadStream<'a> {
             CODEC_ZSTD => Box::new(zstd_frame(c, stored, raw_size, limits)?.take(raw_size + 1)),
             codec => return Err(FormatError::Codec { chunk: c, codec }),
         };
+        let hint = raw_size.min(stored.len() as u64 * 8 + 4096) as usize;
         Ok(PayloadStream {
             chunk: c,
             raw_size,
             inner,
             read: 0,
+            hint,
         })
     }
 
@@ -707,7 +716,7 @@ impl<'a> PayloadStream<'a> {
     /// The whole payload in memory; the buffer grows only as decoded
     /// bytes arrive.
     fn read_all(mut self) -> Result<Vec<u8>, FormatError> {
-        let mut out = Vec::new();
+        let mut out = Vec::with_capacity(self.hint);
         self.inner
             .read_to_end(&mut out)
             .map_err(|e| self.decode_err(e))?;
