@@ -14,6 +14,7 @@ use ivga::format::raw::*;
 use ivga::format::{Asset, FormatError};
 
 /// One chunk as stored: its TOC fields and stored bytes.
+#[derive(Clone)]
 struct Chunk {
     kind: [u8; 4],
     ident: u32,
@@ -369,4 +370,125 @@ fn zstd_frame_with_a_large_window_decodes_or_meets_a_limit() {
         err.contains("Window_Size") && err.contains("2147483648"),
         "{err}"
     );
+}
+
+/// The streaming verify (item 10: it holds no mesh, grid or preview)
+/// refuses exactly what the decoders refuse, with their messages: every
+/// byte of every such payload of the golden asset, stored raw, set to two
+/// other values, the CRCs repaired so that the payload rules are what is
+/// judged.
+#[test]
+fn streamed_verify_refuses_what_the_decoders_refuse_with_their_messages() {
+    use ivga::format::ChunkKind;
+    let raw = example::bytes(&ExampleParams::GOLDEN, None).unwrap();
+    let asset = Asset::open(raw.as_slice()).unwrap();
+    let chunks: Vec<Chunk> = asset
+        .toc()
+        .iter()
+        .map(|e| Chunk {
+            kind: e.raw.kind,
+            ident: e.raw.ident,
+            flags: e.raw.flags,
+            codec: e.raw.codec,
+            stored: asset.stored_bytes(e).unwrap(),
+            raw_size: e.raw.raw_size,
+        })
+        .collect();
+    let (mut judged, mut refused) = (0, 0);
+    for (k, e) in asset.toc().iter().enumerate() {
+        if !matches!(
+            e.kind,
+            ChunkKind::Mesh | ChunkKind::Grid3 | ChunkKind::Grid2 | ChunkKind::Preview
+        ) {
+            continue;
+        }
+        assert_eq!(e.raw.codec, CODEC_RAW);
+        for at in 0..chunks[k].stored.len() {
+            for value in [0xff, 0x7c ^ chunks[k].stored[at]] {
+                let mut edited = chunks.clone();
+                edited[k].stored[at] = value;
+                let bytes = assemble(&edited);
+                let a = Asset::open(bytes.as_slice()).unwrap();
+                let faults = a.verify();
+                let decoded = match e.kind {
+                    ChunkKind::Mesh => a.mesh().map(drop),
+                    ChunkKind::Grid3 => a.grid3(e.raw.ident).map(drop),
+                    ChunkKind::Grid2 => a.grid2(e.raw.ident).map(drop),
+                    _ => a.preview().map(drop),
+                };
+                judged += 1;
+                match decoded {
+                    Err(d) => {
+                        refused += 1;
+                        assert_eq!(
+                            faults.first().map(|f| f.to_string()),
+                            Some(d.to_string()),
+                            "chunk {k} byte {at} = {value:#x}"
+                        );
+                    }
+                    // A changed tile address is the cross-chunk check's.
+                    Ok(()) => assert!(
+                        faults
+                            .iter()
+                            .all(|f| f.to_string().contains("tile address")),
+                        "chunk {k} byte {at} = {value:#x}: {faults:?}"
+                    ),
+                }
+            }
+        }
+    }
+    eprintln!("{judged} edited payloads, {refused} refused by the decoders");
+    assert!(refused > 100 && judged > 2000, "{refused} of {judged}");
+}
+
+/// Item 10's sibling: one zstd MESH of 4.29 GB raw in a 131 KB file (every
+/// vertex at the origin, every triangle (0, 0, 0) without a tile, as RLE
+/// blocks) is verified in little memory too: the mesh is checked as a
+/// stream and never held.
+#[test]
+fn zstd_mesh_of_4_gb_verifies_in_little_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    // V vertices of 24 bytes and T triangles of 20: 24 V + 20 T + 16 just
+    // under 2^32, all zero but the tile addresses, which must be
+    // 0xFFFFFFFF (no tile) or name a page; with no page, 0xFF bytes.
+    let (v, t) = (1u64 << 26, 133_000_000u64);
+    let raw = 16 + 24 * v + 20 * t;
+    assert!(raw <= 1 << 32 && raw > 4_000_000_000, "{raw}");
+    let mut head = Vec::new();
+    for x in [v as u32, t as u32, 0, 0] {
+        head.extend_from_slice(&x.to_le_bytes());
+    }
+    // Zeros for positions, normals and indices, then 0xFF addresses.
+    let zeros = 24 * v + 12 * t;
+    let mut frame = zstd_frame(7 << 3, &head, zeros, 1 << 17);
+    // Turn the last block into a non-last one and append RLE 0xFF blocks;
+    // the content size then counts them too.
+    let last = frame.len() - 4;
+    frame[last] &= !1;
+    let mut left = 8 * t;
+    while left > 0 {
+        let n = left.min(1 << 17);
+        left -= n;
+        let h = (n as u32) << 3 | 1 << 1 | u32::from(left == 0);
+        frame.extend_from_slice(&[h as u8, (h >> 8) as u8, (h >> 16) as u8, 0xff]);
+    }
+    frame[6..14].copy_from_slice(&raw.to_le_bytes());
+    let bytes = assemble(&[
+        Chunk::meta(),
+        Chunk {
+            kind: KIND_MESH,
+            ident: 0,
+            flags: CHUNK_FLAG_REQUIRED,
+            codec: CODEC_ZSTD,
+            stored: frame,
+            raw_size: raw,
+        },
+    ]);
+    assert!(bytes.len() < 200_000, "{} bytes", bytes.len());
+    let path = dir.path().join("huge-mesh.ivga");
+    std::fs::write(&path, &bytes).unwrap();
+    let (code, out, err, rss) = ivga_measured(dir.path(), &["verify", path.to_str().unwrap()]);
+    eprintln!("verify on a 4.29 GB zstd mesh: peak RSS {rss} bytes");
+    assert_eq!(code, 0, "{out}{err}");
+    assert!(rss < SMALL_RSS, "verify peak RSS {rss}");
 }

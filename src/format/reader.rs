@@ -14,9 +14,10 @@
 //! `stored + 3 x raw`); `raw` is capped by [`ReadLimits::max_chunk_raw`].
 //! Tile pages, which hold the bulk of an asset, are decoded as a stream
 //! instead: [`Asset::tile_page`] holds the stored bytes and the texels
-//! (`stored + raw`), [`Asset::tile_page_header`] and [`Asset::verify`]
-//! the stored bytes and the zstd window only (`stored + min(window, raw)`,
-//! the window capped by [`ReadLimits::max_window`]).
+//! (`stored + raw`), [`Asset::tile_page_header`] the stored bytes and the
+//! zstd window only (`stored + min(window, raw)`, the window capped by
+//! [`ReadLimits::max_window`]). [`Asset::verify`] holds no more than that
+//! for every chunk but the metadata (JSON, decoded whole).
 //! Threads: none of its own; an `Asset` is `Sync` when its source is, so
 //! chunks can be decoded from several threads at once.
 
@@ -434,11 +435,19 @@ impl<S: RangeSource> Asset<S> {
 
     /// Reads and decodes every chunk and checks what ties chunks together
     /// (every mesh tile address names an existing page and slot). Returns
-    /// every fault found, in file order; empty means the file is sound.
+    /// every fault found, in file order (the cross-chunk one last); empty
+    /// means the file is sound.
+    ///
+    /// Memory: tile pages, the mesh, grids and the preview are checked as
+    /// streams ([`Section::check`] applies the decoders' rules block by
+    /// block, with their messages) and never held, so a small file that
+    /// declares gigabytes costs its stored bytes and a zstd window; the
+    /// metadata, JSON, is decoded whole (bounded by
+    /// [`ReadLimits::max_chunk_raw`]).
     pub fn verify(&self) -> Vec<FormatError> {
-        let mut faults = Vec::new();
+        let mut faults: Vec<(u32, FormatError)> = Vec::new();
         let mut tile_counts = std::collections::HashMap::new();
-        let mut mesh = None;
+        let mut meshes = Vec::new();
         for e in &self.toc {
             let c = e.chunk_ref();
             if !codec_known(e.raw.codec) {
@@ -446,64 +455,82 @@ impl<S: RangeSource> Asset<S> {
                 // spec section 8 says; its stored bytes' CRC is checked all
                 // the same, since that needs no codec.
                 if let Err(err) = self.stored_bytes(e) {
-                    faults.push(err);
+                    faults.push((e.index, err));
                 }
                 continue;
             }
-            if e.kind == ChunkKind::TilePage {
-                // Streamed, never held: texels have no rule beyond their
-                // count, which the header and the decoded length settle.
-                match self.stream(e, |s| {
-                    let h = s.tile_header()?;
-                    s.finish()?;
-                    Ok(h)
-                }) {
-                    Ok(h) => {
-                        tile_counts.insert(h.page, h.tile_count as usize);
-                    }
-                    Err(err) => faults.push(err),
-                }
-                continue;
-            }
-            let payload = match (e.kind, self.payload(e)) {
-                (_, Err(err)) => {
-                    faults.push(err);
-                    continue;
-                }
-                (ChunkKind::Unknown(_), Ok(_)) => continue,
-                (_, Ok(p)) => p,
-            };
             let r = match e.kind {
-                ChunkKind::Metadata => Metadata::decode(c, &payload).map(drop),
-                ChunkKind::Mesh => Mesh::decode(c, &payload).map(|m| mesh = Some((c, m))),
-                ChunkKind::TilePage => Ok(()),
-                ChunkKind::Grid3 => IrradianceGrid3::decode(c, &payload).map(drop),
-                ChunkKind::Grid2 => IrradianceGrid2::decode(c, &payload).map(drop),
-                ChunkKind::Preview => Preview::decode(c, &payload).map(drop),
-                ChunkKind::Unknown(_) => Ok(()),
+                // Texels have no rule beyond their count, which the header
+                // and the decoded length settle.
+                ChunkKind::TilePage => self
+                    .stream(e, |s| {
+                        let h = s.tile_header()?;
+                        s.finish()?;
+                        Ok(h)
+                    })
+                    .map(|h| {
+                        tile_counts.insert(h.page, h.tile_count as usize);
+                    }),
+                // After every tile page, which its addresses name.
+                ChunkKind::Mesh => {
+                    meshes.push(e);
+                    Ok(())
+                }
+                ChunkKind::Grid3 => self.stream(e, |s| {
+                    s.sections(GRD3_HEADER_SIZE, IrradianceGrid3::layout, &mut |_, _| {})
+                }),
+                ChunkKind::Grid2 => self.stream(e, |s| {
+                    s.sections(GRD2_HEADER_SIZE, IrradianceGrid2::layout, &mut |_, _| {})
+                }),
+                ChunkKind::Preview => self.stream(e, |s| {
+                    // The rule is the signature, the first 8 bytes; a 9th
+                    // lets the message say that more follow, as the
+                    // decoder's does.
+                    let mut b = [0u8; 9];
+                    let n = (b.len() as u64).min(s.raw_size) as usize;
+                    s.read_exact(&mut b[..n])?;
+                    Preview::decode(c, &b[..n])?;
+                    s.finish()
+                }),
+                ChunkKind::Metadata => self
+                    .payload(e)
+                    .and_then(|p| Metadata::decode(c, &p).map(drop)),
+                ChunkKind::Unknown(_) => self.payload(e).map(drop),
             };
             if let Err(err) = r {
-                faults.push(err);
+                faults.push((e.index, err));
             }
         }
-        if let Some((c, m)) = mesh {
-            let bad = m.tiles.iter().position(|a| {
-                *a != TileAddress::NONE
-                    && tile_counts
-                        .get(&a.page)
-                        .is_none_or(|&n| a.slot as usize >= n)
+        let mut bad_address = None;
+        for e in meshes {
+            let c = e.chunk_ref();
+            let mut first_bad = None;
+            let r = self.stream(e, |s| {
+                s.sections(MESH_HEADER_SIZE, Mesh::layout, &mut |t, a| {
+                    let bad = a != TileAddress::NONE
+                        && tile_counts
+                            .get(&a.page)
+                            .is_none_or(|&n| a.slot as usize >= n);
+                    if bad && first_bad.is_none() {
+                        first_bad = Some((t, a));
+                    }
+                })
             });
-            if let Some(t) = bad {
-                let a = m.tiles[t];
-                faults.push(FormatError::Payload {
-                    chunk: c,
-                    at: 0,
-                    expected: format!(
-                        "triangle {t}'s tile address to name an existing page and slot"
-                    ),
-                    found: format!("page {} slot {}", a.page, a.slot),
-                });
+            match r {
+                Err(err) => faults.push((e.index, err)),
+                Ok(()) => bad_address = first_bad.map(|(t, a)| (c, t, a)),
             }
+        }
+        // File order; the sort is stable, so a chunk's faults keep theirs.
+        faults.sort_by_key(|(i, _)| *i);
+        let mut faults: Vec<FormatError> = faults.into_iter().map(|(_, f)| f).collect();
+        if let Some((c, t, a)) = bad_address {
+            faults.push(FormatError::Payload {
+                chunk: c,
+                at: 0,
+                expected: format!("triangle {t}'s tile address to name an existing page and slot"),
+                found: format!("page {} slot {}", a.page, a.slot),
+            });
         }
         faults
     }
@@ -724,6 +751,45 @@ impl<'a> PayloadStream<'a> {
             return Err(self.short(out.len() as u64));
         }
         Ok(out)
+    }
+
+    /// Checks the whole payload as a stream: its header (the first
+    /// `header` bytes, or all of a shorter payload) by `layout`, which
+    /// also says what follows, then each section block by block, handing
+    /// tile addresses to `address`; nothing is kept.
+    fn sections(
+        &mut self,
+        header: usize,
+        layout: fn(ChunkRef, &[u8], u64) -> Result<Layout, FormatError>,
+        address: &mut dyn FnMut(u64, TileAddress),
+    ) -> Result<(), FormatError> {
+        let n = (header as u64).min(self.raw_size) as usize;
+        let mut h = vec![0u8; n];
+        self.read_exact(&mut h)?;
+        let l = layout(self.chunk, &h, self.raw_size)?;
+        let mut at = l.header as u64;
+        let mut block = vec![0u8; STREAM_BLOCK];
+        for (section, bytes) in l.sections {
+            let el = section.element();
+            let per = (STREAM_BLOCK / el * el) as u64;
+            let mut done = 0u64;
+            while done < bytes {
+                let take = (bytes - done).min(per) as usize;
+                self.read_exact(&mut block[..take])?;
+                let last = done + take as u64 == bytes;
+                section.check(
+                    self.chunk,
+                    at + done,
+                    done / el as u64,
+                    &block[..take],
+                    last,
+                    address,
+                )?;
+                done += take as u64;
+            }
+            at += bytes;
+        }
+        self.finish()
     }
 
     /// The first 16 bytes, as a tile page header checked against the

@@ -537,6 +537,158 @@ impl IrradianceGrid2 {
 
 // ---------------------------------------------------------------- decoding
 
+/// What a part of a payload holds, for checks that read the payload as a
+/// stream ([`super::Asset::verify`]) and must refuse what the decoders
+/// refuse, with the same messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Section {
+    /// `f32`s that must be finite, named for the message.
+    Finite32(&'static str),
+    /// `f16` full irradiance vectors, which must be finite.
+    Finite16,
+    /// Compact vectors (`f16[3]` colour, `u16[2]` direction): finite colours.
+    Compact,
+    /// Triangles of three `u32` indices, each below `below`.
+    Indices { below: u32 },
+    /// Tile addresses (`u32` page, `u32` slot): judged across chunks by
+    /// the caller.
+    TileAddresses,
+    /// The validity bits of `n` vertices: padding bits of the last byte 0.
+    Validity { n: u64 },
+    /// Bytes with no rule (colours).
+    Any,
+}
+
+impl Section {
+    /// Bytes of one element; blocks of a stream are whole elements.
+    pub fn element(self) -> usize {
+        match self {
+            Section::Finite32(_) => 4,
+            Section::Finite16 => 2,
+            Section::Compact => COMPACT_VECTOR_SIZE,
+            Section::Indices { .. } => 12,
+            Section::TileAddresses => 8,
+            Section::Validity { .. } | Section::Any => 1,
+        }
+    }
+
+    /// Checks `b`, whole elements of this section starting at payload
+    /// byte `at` and element `first` of the section (`last`: whether `b`
+    /// ends the section). Tile addresses are handed to `address` with
+    /// their triangle.
+    pub fn check(
+        self,
+        chunk: ChunkRef,
+        at: u64,
+        first: u64,
+        b: &[u8],
+        last: bool,
+        address: &mut dyn FnMut(u64, TileAddress),
+    ) -> Result<(), FormatError> {
+        match self {
+            Section::Finite32(what) => {
+                for (i, c) in b.chunks_exact(4).enumerate() {
+                    let x = le_f32(c, 0);
+                    if !x.is_finite() {
+                        return Err(payload_err(
+                            chunk,
+                            at + 4 * i as u64,
+                            format!("finite {what}"),
+                            format!("{x}"),
+                        ));
+                    }
+                }
+            }
+            Section::Finite16 => {
+                for (i, c) in b.chunks_exact(2).enumerate() {
+                    let x = f16::from_le_bytes([c[0], c[1]]).to_f32();
+                    if !x.is_finite() {
+                        return Err(payload_err(
+                            chunk,
+                            at + 2 * i as u64,
+                            "finite irradiance",
+                            format!("{x}"),
+                        ));
+                    }
+                }
+            }
+            Section::Compact => {
+                for (i, c) in b.chunks_exact(COMPACT_VECTOR_SIZE).enumerate() {
+                    let colour = [0, 2, 4].map(|o| f16::from_le_bytes([c[o], c[o + 1]]).to_f32());
+                    if colour.iter().any(|x| !x.is_finite()) {
+                        return Err(payload_err(
+                            chunk,
+                            at + (i * COMPACT_VECTOR_SIZE) as u64,
+                            "finite compact colour",
+                            format!("{colour:?}"),
+                        ));
+                    }
+                }
+            }
+            Section::Indices { below } => {
+                for (i, c) in b.chunks_exact(12).enumerate() {
+                    let tr = [le_u32(c, 0), le_u32(c, 4), le_u32(c, 8)];
+                    if tr.iter().any(|&v| v >= below) {
+                        let k = first + i as u64;
+                        return Err(payload_err(
+                            chunk,
+                            at + 12 * i as u64,
+                            format!("vertex indices below {below} (triangle {k})"),
+                            format!("{tr:?}"),
+                        ));
+                    }
+                }
+            }
+            Section::TileAddresses => {
+                for (i, c) in b.chunks_exact(8).enumerate() {
+                    let a = TileAddress {
+                        page: le_u32(c, 0),
+                        slot: le_u32(c, 4),
+                    };
+                    address(first + i as u64, a);
+                }
+            }
+            Section::Validity { n } => {
+                if let (true, Some(&byte)) = (last && !n.is_multiple_of(8), b.last()) {
+                    if byte >> (n % 8) != 0 {
+                        return Err(payload_err(
+                            chunk,
+                            at + b.len() as u64 - 1,
+                            "validity padding bits = 0",
+                            format!("0x{byte:02x}"),
+                        ));
+                    }
+                }
+            }
+            Section::Any => {}
+        }
+        Ok(())
+    }
+}
+
+/// A payload's header size and its sections in order, which together make
+/// its whole length (the header decoders checked that).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Layout {
+    pub header: usize,
+    pub sections: Vec<(Section, u64)>,
+}
+
+impl Layout {
+    fn new(header: usize) -> Layout {
+        Layout {
+            header,
+            sections: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, s: Section, bytes: u64) {
+        if bytes > 0 {
+            self.sections.push((s, bytes));
+        }
+    }
+}
+
 fn payload_err(
     chunk: ChunkRef,
     at: u64,
@@ -598,18 +750,8 @@ fn need_header(chunk: ChunkRef, p: &[u8], size: usize) -> Result<(), FormatError
     Ok(())
 }
 
-/// Refuses a payload whose length differs from what its counts imply.
-fn need_len(
-    chunk: ChunkRef,
-    p: &[u8],
-    expected: Option<u64>,
-    counts: &str,
-) -> Result<(), FormatError> {
-    need_len_of(chunk, p.len() as u64, expected, counts)
-}
-
-/// [`need_len`] for a payload of `len` bytes that is not in memory (read
-/// as a stream).
+/// Refuses a payload of `len` bytes (in memory or read as a stream) whose
+/// length differs from what its counts imply.
 fn need_len_of(
     chunk: ChunkRef,
     len: u64,
@@ -676,7 +818,9 @@ impl Metadata {
 }
 
 impl Mesh {
-    pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+    /// Checks the 16-byte header at the start of `p` against a payload of
+    /// `len` bytes: `(V, T, has colours)`.
+    fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<(u32, u32, bool), FormatError> {
         need_header(chunk, p, MESH_HEADER_SIZE)?;
         let nv = le_u32(p, 0);
         let nt = le_u32(p, 4);
@@ -696,12 +840,33 @@ impl Mesh {
         let expected = (MESH_HEADER_SIZE as u64)
             .checked_add(v * per_vertex)
             .and_then(|s| s.checked_add(t * 20));
-        need_len(
+        need_len_of(
             chunk,
-            p,
+            len,
             expected,
             &format!("{nv} vertices, {nt} triangles"),
         )?;
+        Ok((nv, nt, has_colours))
+    }
+
+    /// The payload after the header, section by section (for a check that
+    /// reads it as a stream).
+    pub fn layout(chunk: ChunkRef, p: &[u8], len: u64) -> Result<Layout, FormatError> {
+        let (nv, nt, has_colours) = Mesh::header(chunk, p, len)?;
+        let (v, t) = (u64::from(nv), u64::from(nt));
+        let mut l = Layout::new(MESH_HEADER_SIZE);
+        l.push(Section::Finite32("position"), 12 * v);
+        l.push(Section::Finite32("normal"), 12 * v);
+        if has_colours {
+            l.push(Section::Any, 4 * v);
+        }
+        l.push(Section::Indices { below: nv }, 12 * t);
+        l.push(Section::TileAddresses, 8 * t);
+        Ok(l)
+    }
+
+    pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+        let (nv, nt, has_colours) = Mesh::header(chunk, p, p.len() as u64)?;
         // From here on, every slice below lies inside `p`: the length check
         // above is the sum of exactly these parts.
         let v = nv as usize;
@@ -851,6 +1016,20 @@ fn decode_forms(chunk: ChunkRef, p: &[u8], at: usize) -> Result<u32, FormatError
     Ok(forms)
 }
 
+/// The sections of a grid body of `n` vertices with `forms` (section 7.4).
+fn grid_body_layout(l: &mut Layout, n: u64, forms: u32) {
+    l.push(Section::Validity { n }, n.div_ceil(8));
+    let scalars = n * FULL_SCALARS_PER_VERTEX as u64;
+    if forms & FORM_FULL_F16 != 0 {
+        l.push(Section::Finite16, 2 * scalars);
+    } else if forms & FORM_FULL_F32 != 0 {
+        l.push(Section::Finite32("irradiance"), 4 * scalars);
+    }
+    if forms & FORM_COMPACT != 0 {
+        l.push(Section::Compact, n * 6 * COMPACT_VECTOR_SIZE as u64);
+    }
+}
+
 fn decode_grid_body(
     chunk: ChunkRef,
     p: &[u8],
@@ -946,7 +1125,36 @@ fn check_ident(chunk: ChunkRef, id: u32) -> Result<(), FormatError> {
 }
 
 impl IrradianceGrid3 {
+    /// The payload after the header, section by section (for a check that
+    /// reads it as a stream); `p` holds at least the header, `len` is the
+    /// payload's length.
+    pub fn layout(chunk: ChunkRef, p: &[u8], len: u64) -> Result<Layout, FormatError> {
+        let (_, n, forms) = IrradianceGrid3::header(chunk, p, len)?;
+        let mut l = Layout::new(GRD3_HEADER_SIZE);
+        grid_body_layout(&mut l, n, forms);
+        Ok(l)
+    }
+
     pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+        let (dims, n, forms) = IrradianceGrid3::header(chunk, p, p.len() as u64)?;
+        let id = le_u32(p, 0);
+        let origin = f32x3_at(p, 24);
+        let spacing = f32x3_at(p, 36);
+        // The payload holds `108 n` bytes or more for it (checked by the
+        // header), so `n` fits in `usize`.
+        let data = decode_grid_body(chunk, p, GRD3_HEADER_SIZE, n as usize, forms)?;
+        Ok(IrradianceGrid3 {
+            id,
+            dims,
+            origin,
+            spacing,
+            data,
+        })
+    }
+
+    /// Checks the 48-byte header against a payload of `len` bytes:
+    /// `(dims, n, forms)`.
+    fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<([u32; 3], u64, u32), FormatError> {
         need_header(chunk, p, GRD3_HEADER_SIZE)?;
         let id = le_u32(p, 0);
         check_ident(chunk, id)?;
@@ -976,30 +1184,53 @@ impl IrradianceGrid3 {
         let expected = Some(n)
             .and_then(|n| body_size(n, forms))
             .and_then(|b| b.checked_add(GRD3_HEADER_SIZE as u64));
-        need_len(
+        need_len_of(
             chunk,
-            p,
+            len,
             expected,
             &format!(
                 "a {}x{}x{} grid, forms 0x{forms:x}",
                 dims[0], dims[1], dims[2]
             ),
         )?;
-        // The payload holds `108 n` bytes or more for it (checked above),
-        // so `n` fits in `usize`.
-        let data = decode_grid_body(chunk, p, GRD3_HEADER_SIZE, n as usize, forms)?;
-        Ok(IrradianceGrid3 {
-            id,
-            dims,
-            origin,
-            spacing,
-            data,
-        })
+        Ok((dims, n, forms))
     }
 }
 
 impl IrradianceGrid2 {
+    /// The payload after the header, section by section (for a check that
+    /// reads it as a stream).
+    pub fn layout(chunk: ChunkRef, p: &[u8], len: u64) -> Result<Layout, FormatError> {
+        let (_, n, forms) = IrradianceGrid2::header(chunk, p, len)?;
+        let mut l = Layout::new(GRD2_HEADER_SIZE);
+        grid_body_layout(&mut l, n, forms);
+        Ok(l)
+    }
+
     pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+        let (dims, n, forms) = IrradianceGrid2::header(chunk, p, p.len() as u64)?;
+        let id = le_u32(p, 0);
+        let origin = f32x3_at(p, 16);
+        let axis_u = f32x3_at(p, 28);
+        let axis_v = f32x3_at(p, 40);
+        let normal = f32x3_at(p, 52);
+        let spacing = [f32::from_bits(le_u32(p, 64)), f32::from_bits(le_u32(p, 68))];
+        let data = decode_grid_body(chunk, p, GRD2_HEADER_SIZE, n as usize, forms)?;
+        Ok(IrradianceGrid2 {
+            id,
+            dims,
+            origin,
+            axis_u,
+            axis_v,
+            normal,
+            spacing,
+            data,
+        })
+    }
+
+    /// Checks the 72-byte header against a payload of `len` bytes:
+    /// `(dims, n, forms)`.
+    fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<([u32; 2], u64, u32), FormatError> {
         need_header(chunk, p, GRD2_HEADER_SIZE)?;
         let id = le_u32(p, 0);
         check_ident(chunk, id)?;
@@ -1019,23 +1250,13 @@ impl IrradianceGrid2 {
         check_finite(chunk, 64, &spacing, "grid spacing")?;
         let n = u64::from(dims[0]) * u64::from(dims[1]);
         let expected = body_size(n, forms).and_then(|b| b.checked_add(GRD2_HEADER_SIZE as u64));
-        need_len(
+        need_len_of(
             chunk,
-            p,
+            len,
             expected,
             &format!("a {}x{} grid, forms 0x{forms:x}", dims[0], dims[1]),
         )?;
-        let data = decode_grid_body(chunk, p, GRD2_HEADER_SIZE, n as usize, forms)?;
-        Ok(IrradianceGrid2 {
-            id,
-            dims,
-            origin,
-            axis_u,
-            axis_v,
-            normal,
-            spacing,
-            data,
-        })
+        Ok((dims, n, forms))
     }
 }
 
