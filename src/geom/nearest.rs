@@ -59,10 +59,8 @@ impl PointGrid {
         }
         PointGrid {
             cell,
-            points: keyed
-                .iter()
-                .filter_map(|&(_, i)| points.get(i as usize).copied())
-                .collect(),
+            // `i` enumerates `points`.
+            points: keyed.iter().map(|&(_, i)| points[i as usize]).collect(),
             index: keyed.iter().map(|&(_, i)| i).collect(),
             cells,
         }
@@ -93,8 +91,10 @@ impl PointGrid {
         let mut best: Option<(usize, f64)> = None;
         let mut best_d2 = radius * radius;
         let mut visit = |a: u32, b: u32| {
-            let pts = self.points.get(a as usize..b as usize).unwrap_or_default();
-            let ids = self.index.get(a as usize..b as usize).unwrap_or_default();
+            // A cell's range lies in `points` and `index`, one entry per
+            // keyed point each (`PointGrid::new`).
+            let pts = &self.points[a as usize..b as usize];
+            let ids = &self.index[a as usize..b as usize];
             for (p, &id) in pts.iter().zip(ids) {
                 if exclude == Some(id as usize) {
                     continue;

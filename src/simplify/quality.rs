@@ -234,11 +234,8 @@ impl<'a> QualityAccumulator<'a> {
                         s.beyond += 1;
                         continue;
                     }
-                    let tn = this
-                        .tri_normals
-                        .get(hit.tri as usize)
-                        .copied()
-                        .unwrap_or_default();
+                    // The tree is over this mesh: one normal per triangle.
+                    let tn = this.tri_normals[hit.tri as usize];
                     if has_n
                         && batch
                             .normal_source
@@ -280,15 +277,7 @@ impl<'a> QualityAccumulator<'a> {
         self.bvh.all_hits(&ray, 2.0 * h, hits);
         let mut ts: Vec<f32> = hits
             .iter()
-            .filter(|r| {
-                dot3(
-                    self.tri_normals
-                        .get(r.tri as usize)
-                        .copied()
-                        .unwrap_or_default(),
-                    n,
-                ) > 0.0
-            })
+            .filter(|r| dot3(self.tri_normals[r.tri as usize], n) > 0.0)
             .map(|r| r.t)
             .collect();
         ts.sort_by(f32::total_cmp);
