@@ -278,11 +278,12 @@ pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
             let texels = Atlas::texels_for(u64::from(h.tile_count), h.resolution, gutter);
             if texels > MAX_ATLAS_TEXELS {
                 anyhow::bail!(
-                    "{}: tile page {id} ({} tiles of {r}x{r}) makes an atlas of {} texels with \
+                    "{}: tile page {id} ({} tile{} of {r}x{r}) makes an atlas of {} texels with \
                      --gutter {gutter}; this tool's limit is {} (2^26) texels per atlas \
                      (a limit of ivga extract, not damage in the file)",
                     a.file.display(),
                     h.tile_count,
+                    if h.tile_count == 1 { "" } else { "s" },
                     if texels == u64::MAX {
                         "more than 2^64".to_string()
                     } else {
