@@ -2,8 +2,12 @@
 //!
 //! All three open the file through the range-read reader, so they read the
 //! header and table of contents (two reads) and then only the chunks they
-//! need. Memory: one chunk and its decoded form at a time (`extract` holds
-//! the mesh, or one tile page, or one grid). Single-threaded.
+//! need. Memory: `verify` holds one chunk's stored bytes and a zstd
+//! window (it checks payloads as streams, [`ivga::format::Asset::verify`]);
+//! `extract` one chunk and its decoded form at a time (the mesh, or one
+//! tile page and its atlas, at most [`MAX_ATLAS_TEXELS`] texels, or one
+//! grid). Exit codes: `verify` 1 for any fault or limit; `extract` 2 when
+//! asked for nothing, 1 when it wrote nothing. Single-threaded.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -36,11 +40,14 @@ pub struct ExtractArgs {
     /// The .ivga asset.
     pub file: PathBuf,
     /// Write the low-resolution mesh as binary PLY (positions relative to
-    /// the asset origin, which a comment line records).
+    /// the asset origin, which a comment line records). Like --tiles and
+    /// --grid, creates the folders it writes into.
     #[arg(long)]
     pub mesh: Option<PathBuf>,
     /// Write each tile page as an atlas: 16-bit PNG (normal * 0.5 + 0.5)
-    /// and float EXR (the unit normal).
+    /// and float EXR (the unit normal). An atlas has at most 2^26 texels
+    /// (8192 x 8192), a limit of this tool; a page of no tiles is skipped,
+    /// with a warning.
     #[arg(long)]
     pub tiles: Option<PathBuf>,
     /// Texels of clamp-to-edge gutter around each tile in the atlases (1
