@@ -76,6 +76,20 @@ fn usage_errors_exit_2_and_negative_numbers_reach_the_validator() {
         &["--max-distance", "at most 4"],
     );
     fails_with(&["extract", "x.ivga"], 2, &["nothing to extract", "--mesh"]);
+    fails_with(
+        &[
+            "appearance",
+            "x.ivga",
+            "--scan",
+            &f,
+            "--out",
+            "d",
+            "--fov",
+            "-3",
+        ],
+        2,
+        &["--fov", "between 0 and 180"],
+    );
 }
 
 /// Item 16: `--triangles 1000000000` on a small scan exited 0 with a mesh

@@ -102,6 +102,16 @@ pub fn reach_cells(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A field of view in degrees, strictly between 0 and 180.
+pub fn field_of_view(s: &str) -> Result<f32, String> {
+    let v = number(s)?;
+    if v > 0.0 && v < 180.0 {
+        Ok(v as f32)
+    } else {
+        Err(format!("expected degrees between 0 and 180, found {s}"))
+    }
+}
+
 /// A contrast in `[0, 1)`.
 pub fn unit_contrast(s: &str) -> Result<f64, String> {
     let v = number(s)?;

@@ -48,7 +48,7 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true, value_parser = parse_vec3)]
     pub up: Option<[f32; 3]>,
     /// Vertical field of view, degrees.
-    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true, value_parser = super::field_of_view)]
     pub fov: f32,
     /// Light set, fixed to the camera: studio (key, fill, rim) or raking
     /// (one light 75 degrees off the view; stricter on fine relief).
