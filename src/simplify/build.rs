@@ -256,7 +256,7 @@ pub fn simplify_scan(
             // the scan (the sample holds every `stride`-th point).
             let estimate = pts.len() as u64 * stride;
             if n > TRIANGLES_PER_POINT * estimate {
-                return Err(too_many_triangles(sources, n, estimate, None));
+                return Err(too_many_triangles(sources, n, estimate, stride == 1, None));
             }
             timings.sample_s = Some(t.elapsed().as_secs_f64());
             (h, sample_centre(&pts), Some((pts.len() as u64, stride)))
@@ -280,7 +280,7 @@ pub fn simplify_scan(
     let points = clustering.stats.points;
     if let Resolution::Triangles(n) = params.resolution {
         if n > TRIANGLES_PER_POINT * points {
-            return Err(too_many_triangles(sources, n, points, None));
+            return Err(too_many_triangles(sources, n, points, true, None));
         }
     }
     let t = Instant::now();
@@ -335,7 +335,7 @@ pub fn simplify_scan(
             return Err(if n < FEW_TRIANGLES {
                 too_few_triangles(sources, n, cell, &format!("only {got} triangles"))
             } else {
-                too_many_triangles(sources, n, points, Some((got, cell)))
+                too_many_triangles(sources, n, points, true, Some((got, cell)))
             });
         }
     }
@@ -447,19 +447,22 @@ const FEW_TRIANGLES: u64 = 100;
 /// cell too coarse for the scan, not a scan without a surface.
 const FEW_CELLS: u64 = 32;
 
-/// `--triangles n` beyond what `points` support.
+/// `--triangles n` beyond what `points` support (`exact`: counted, not
+/// estimated from the sample).
 fn too_many_triangles(
     sources: &[Box<dyn ScanSource>],
     n: u64,
     points: u64,
+    exact: bool,
     got: Option<(u64, f64)>,
 ) -> Error {
     let most = TRIANGLES_PER_POINT * points;
     Error::Invalid(format!(
-        "{}: --triangles {n} asks for more than these {points} points support (at most about \
+        "{}: --triangles {n} asks for more than these {}{points} points support (at most about \
          {most}, {TRIANGLES_PER_POINT} per point){}; ask for fewer (a quarter of that, \
          --triangles {}, keeps cells coarser than the points' spacing), or give --cell",
         source_names(sources),
+        if exact { "" } else { "some " },
         match got {
             Some((got, cell)) => format!(
                 ": cells of {} hold about one point each and the mesh came out with only {got} \
