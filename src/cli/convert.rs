@@ -55,6 +55,7 @@ fn member_bytes(sources: &[Box<dyn ScanSource>]) -> (Vec<u64>, Vec<usize>) {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    super::check_output_extension(&a.output, &["ply"], "convert")?;
     // The inputs, noted before anything is read: none may be the output
     // (even with --force), and none may change before the output is
     // published (see ivga::pipeline::inputs).

@@ -30,11 +30,11 @@ pub struct Args {
     #[arg(short, long)]
     pub output: PathBuf,
     /// Cell size of the clustering grid, in the scan's units.
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true, value_parser = super::positive)]
     pub cell: Option<f64>,
     /// About this many triangles (the cell size is estimated from a sample
     /// drawn evenly over the whole scan, in one extra streaming pass).
-    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    #[arg(long, allow_negative_numbers = true, value_parser = clap::value_parser!(u64).range(1..))]
     pub triangles: Option<u64>,
     /// Replace an existing output.
     #[arg(long)]
@@ -63,6 +63,7 @@ pub(super) struct Report<'a> {
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let start = Instant::now();
+    super::check_output_extension(&a.output, &["ivga"], "simplify")?;
     // The inputs, noted before anything is read: none may be the output
     // (even with --force), and none may change before the output is
     // published (see ivga::pipeline::inputs).
@@ -169,8 +170,13 @@ pub(super) fn print_report(r: &Report) {
     super::print_rejects(&b.clustering.rejects, b.first_reject.as_deref());
     match (b.target_triangles, b.sample) {
         (Some(n), Some((s, k))) => println!(
-            "  cell        {:.6} (for {n} triangles, from {s} points, every {k}th)",
-            b.cell
+            "  cell        {:.6} (for {n} triangles, from {s} points, {})",
+            b.cell,
+            if k == 1 {
+                "every point".to_string()
+            } else {
+                format!("one point in {k}")
+            }
         ),
         _ => println!("  cell        {:.6}", b.cell),
     }

@@ -46,6 +46,37 @@ pub struct Bounds {
     pub max: [f64; 3],
 }
 
+impl Bounds {
+    /// Grows the bounds to hold every position (relative to `origin`, as
+    /// the mesh stores them): spec section 7.1 has `bounds` contain
+    /// everything the asset holds, and a simplified mesh's vertices lie
+    /// outside its scan's points by up to a fraction of a cell (0.76 mm on
+    /// the statue, 2.0 mm on the bas-relief), where a viewer culling by the
+    /// bounds would clip it. `origin + f64(p)` is exact in f64 for the
+    /// magnitudes of real scans, and JSON keeps every f64 exactly.
+    pub fn include(&mut self, origin: [f64; 3], positions: &[[f32; 3]]) {
+        for p in positions {
+            for a in 0..3 {
+                let x = origin[a] + f64::from(p[a]);
+                if x.is_finite() {
+                    self.min[a] = self.min[a].min(x);
+                    self.max[a] = self.max[a].max(x);
+                }
+            }
+        }
+    }
+
+    /// Whether `origin + p` lies inside, for every position.
+    pub fn contains_all(&self, origin: [f64; 3], positions: &[[f32; 3]]) -> bool {
+        positions.iter().all(|p| {
+            (0..3).all(|a| {
+                let x = origin[a] + f64::from(p[a]);
+                self.min[a] <= x && x <= self.max[a]
+            })
+        })
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SourceFile {
     pub path: String,
@@ -203,16 +234,35 @@ impl GridData {
         Some([[s[0], s[1], s[2]], [s[3], s[4], s[5]], [s[6], s[7], s[8]]])
     }
 
-    /// Fills the compact form from the full one.
-    pub fn derive_compact(&mut self) {
+    /// Fills the compact form from the full one, which must be there with
+    /// one vertex's vectors per validity flag (a compact form of zeros in
+    /// place of missing vectors would be silently wrong).
+    pub fn derive_compact(&mut self) -> Result<(), FormatError> {
         let n = self.valid.len();
-        let compact = (0..n * 6)
-            .map(|i| {
-                let v = self.full_vectors(i / 6, i % 6).unwrap_or([[0.0; 3]; 3]);
-                CompactVector::from_rgb_vectors(v)
+        let Some((_, v)) = &self.full else {
+            return Err(unwritable(
+                "compact vectors",
+                "no full vectors to derive them from",
+            ));
+        };
+        if v.len() != n * FULL_SCALARS_PER_VERTEX {
+            return Err(unwritable(
+                "compact vectors",
+                format!("{} full scalars for {n} vertices", v.len()),
+            ));
+        }
+        let compact = v
+            .chunks_exact(9)
+            .map(|s| {
+                CompactVector::from_rgb_vectors([
+                    [s[0], s[1], s[2]],
+                    [s[3], s[4], s[5]],
+                    [s[6], s[7], s[8]],
+                ])
             })
             .collect();
         self.compact = Some(compact);
+        Ok(())
     }
 
     fn forms(&self) -> u32 {
@@ -487,6 +537,158 @@ impl IrradianceGrid2 {
 
 // ---------------------------------------------------------------- decoding
 
+/// What a part of a payload holds, for checks that read the payload as a
+/// stream ([`super::Asset::verify`]) and must refuse what the decoders
+/// refuse, with the same messages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Section {
+    /// `f32`s that must be finite, named for the message.
+    Finite32(&'static str),
+    /// `f16` full irradiance vectors, which must be finite.
+    Finite16,
+    /// Compact vectors (`f16[3]` colour, `u16[2]` direction): finite colours.
+    Compact,
+    /// Triangles of three `u32` indices, each below `below`.
+    Indices { below: u32 },
+    /// Tile addresses (`u32` page, `u32` slot): judged across chunks by
+    /// the caller.
+    TileAddresses,
+    /// The validity bits of `n` vertices: padding bits of the last byte 0.
+    Validity { n: u64 },
+    /// Bytes with no rule (colours).
+    Any,
+}
+
+impl Section {
+    /// Bytes of one element; blocks of a stream are whole elements.
+    pub fn element(self) -> usize {
+        match self {
+            Section::Finite32(_) => 4,
+            Section::Finite16 => 2,
+            Section::Compact => COMPACT_VECTOR_SIZE,
+            Section::Indices { .. } => 12,
+            Section::TileAddresses => 8,
+            Section::Validity { .. } | Section::Any => 1,
+        }
+    }
+
+    /// Checks `b`, whole elements of this section starting at payload
+    /// byte `at` and element `first` of the section (`last`: whether `b`
+    /// ends the section). Tile addresses are handed to `address` with
+    /// their triangle.
+    pub fn check(
+        self,
+        chunk: ChunkRef,
+        at: u64,
+        first: u64,
+        b: &[u8],
+        last: bool,
+        address: &mut dyn FnMut(u64, TileAddress),
+    ) -> Result<(), FormatError> {
+        match self {
+            Section::Finite32(what) => {
+                for (i, c) in b.chunks_exact(4).enumerate() {
+                    let x = le_f32(c, 0);
+                    if !x.is_finite() {
+                        return Err(payload_err(
+                            chunk,
+                            at + 4 * i as u64,
+                            format!("finite {what}"),
+                            format!("{x}"),
+                        ));
+                    }
+                }
+            }
+            Section::Finite16 => {
+                for (i, c) in b.chunks_exact(2).enumerate() {
+                    let x = f16::from_le_bytes([c[0], c[1]]).to_f32();
+                    if !x.is_finite() {
+                        return Err(payload_err(
+                            chunk,
+                            at + 2 * i as u64,
+                            "finite irradiance",
+                            format!("{x}"),
+                        ));
+                    }
+                }
+            }
+            Section::Compact => {
+                for (i, c) in b.chunks_exact(COMPACT_VECTOR_SIZE).enumerate() {
+                    let colour = [0, 2, 4].map(|o| f16::from_le_bytes([c[o], c[o + 1]]).to_f32());
+                    if colour.iter().any(|x| !x.is_finite()) {
+                        return Err(payload_err(
+                            chunk,
+                            at + (i * COMPACT_VECTOR_SIZE) as u64,
+                            "finite compact colour",
+                            format!("{colour:?}"),
+                        ));
+                    }
+                }
+            }
+            Section::Indices { below } => {
+                for (i, c) in b.chunks_exact(12).enumerate() {
+                    let tr = [le_u32(c, 0), le_u32(c, 4), le_u32(c, 8)];
+                    if tr.iter().any(|&v| v >= below) {
+                        let k = first + i as u64;
+                        return Err(payload_err(
+                            chunk,
+                            at + 12 * i as u64,
+                            format!("vertex indices below {below} (triangle {k})"),
+                            format!("{tr:?}"),
+                        ));
+                    }
+                }
+            }
+            Section::TileAddresses => {
+                for (i, c) in b.chunks_exact(8).enumerate() {
+                    let a = TileAddress {
+                        page: le_u32(c, 0),
+                        slot: le_u32(c, 4),
+                    };
+                    address(first + i as u64, a);
+                }
+            }
+            Section::Validity { n } => {
+                if let (true, Some(&byte)) = (last && !n.is_multiple_of(8), b.last()) {
+                    if byte >> (n % 8) != 0 {
+                        return Err(payload_err(
+                            chunk,
+                            at + b.len() as u64 - 1,
+                            "validity padding bits = 0",
+                            format!("0x{byte:02x}"),
+                        ));
+                    }
+                }
+            }
+            Section::Any => {}
+        }
+        Ok(())
+    }
+}
+
+/// A payload's header size and its sections in order, which together make
+/// its whole length (the header decoders checked that).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Layout {
+    pub header: usize,
+    pub sections: Vec<(Section, u64)>,
+}
+
+impl Layout {
+    fn new(header: usize) -> Layout {
+        Layout {
+            header,
+            sections: Vec::new(),
+        }
+    }
+
+    fn push(&mut self, s: Section, bytes: u64) {
+        if bytes > 0 {
+            self.sections.push((s, bytes));
+        }
+    }
+}
+
 fn payload_err(
     chunk: ChunkRef,
     at: u64,
@@ -517,16 +719,14 @@ fn f32s(b: &[u8]) -> impl Iterator<Item = f32> + '_ {
 }
 
 fn vec3s(b: &[u8]) -> Vec<[f32; 3]> {
+    // Chunks of exactly 12 bytes: three f32 each, indexed.
     b.chunks_exact(12)
-        .map(|c| {
-            let mut it = f32s(c);
-            [
-                it.next().unwrap_or(0.0),
-                it.next().unwrap_or(0.0),
-                it.next().unwrap_or(0.0),
-            ]
-        })
+        .map(|c| std::array::from_fn(|k| le_f32(c, 4 * k)))
         .collect()
+}
+
+fn le_f32(b: &[u8], at: usize) -> f32 {
+    f32::from_le_bytes([b[at], b[at + 1], b[at + 2], b[at + 3]])
 }
 
 fn f32x3_at(b: &[u8], at: usize) -> [f32; 3] {
@@ -550,20 +750,21 @@ fn need_header(chunk: ChunkRef, p: &[u8], size: usize) -> Result<(), FormatError
     Ok(())
 }
 
-/// Refuses a payload whose length differs from what its counts imply.
-fn need_len(
+/// Refuses a payload of `len` bytes (in memory or read as a stream) whose
+/// length differs from what its counts imply.
+fn need_len_of(
     chunk: ChunkRef,
-    p: &[u8],
+    len: u64,
     expected: Option<u64>,
     counts: &str,
 ) -> Result<(), FormatError> {
     match expected {
-        Some(e) if e == p.len() as u64 => Ok(()),
+        Some(e) if e == len => Ok(()),
         Some(e) => Err(payload_err(
             chunk,
             0,
             format!("{e} payload bytes for {counts}"),
-            format!("{} bytes", p.len()),
+            format!("{len} bytes"),
         )),
         None => Err(payload_err(
             chunk,
@@ -617,7 +818,9 @@ impl Metadata {
 }
 
 impl Mesh {
-    pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+    /// Checks the 16-byte header at the start of `p` against a payload of
+    /// `len` bytes: `(V, T, has colours)`.
+    fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<(u32, u32, bool), FormatError> {
         need_header(chunk, p, MESH_HEADER_SIZE)?;
         let nv = le_u32(p, 0);
         let nt = le_u32(p, 4);
@@ -637,12 +840,33 @@ impl Mesh {
         let expected = (MESH_HEADER_SIZE as u64)
             .checked_add(v * per_vertex)
             .and_then(|s| s.checked_add(t * 20));
-        need_len(
+        need_len_of(
             chunk,
-            p,
+            len,
             expected,
             &format!("{nv} vertices, {nt} triangles"),
         )?;
+        Ok((nv, nt, has_colours))
+    }
+
+    /// The payload after the header, section by section (for a check that
+    /// reads it as a stream).
+    pub fn layout(chunk: ChunkRef, p: &[u8], len: u64) -> Result<Layout, FormatError> {
+        let (nv, nt, has_colours) = Mesh::header(chunk, p, len)?;
+        let (v, t) = (u64::from(nv), u64::from(nt));
+        let mut l = Layout::new(MESH_HEADER_SIZE);
+        l.push(Section::Finite32("position"), 12 * v);
+        l.push(Section::Finite32("normal"), 12 * v);
+        if has_colours {
+            l.push(Section::Any, 4 * v);
+        }
+        l.push(Section::Indices { below: nv }, 12 * t);
+        l.push(Section::TileAddresses, 8 * t);
+        Ok(l)
+    }
+
+    pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+        let (nv, nt, has_colours) = Mesh::header(chunk, p, p.len() as u64)?;
         // From here on, every slice below lies inside `p`: the length check
         // above is the sum of exactly these parts.
         let v = nv as usize;
@@ -695,8 +919,28 @@ impl Mesh {
     }
 }
 
-impl TilePage {
-    pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+/// The 16-byte header of a `TILE` payload, checked: what a reader learns
+/// about a page before it reads (or allocates) any texel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TilePageHeader {
+    pub page: u32,
+    /// Tile edge length R in texels (`>= 1`).
+    pub resolution: u16,
+    pub tile_count: u32,
+}
+
+impl TilePageHeader {
+    /// Texels of the page, `N R^2`: below 2^64, since `N < 2^32` and
+    /// `R^2 < 2^32`.
+    pub fn texels(&self) -> u64 {
+        u64::from(self.tile_count) * u64::from(self.resolution) * u64::from(self.resolution)
+    }
+
+    /// Checks the header at the start of `p` (at least its first 16 bytes)
+    /// against a payload of `payload_len` bytes, the length the TOC
+    /// declares: page id, resolution, texel format, reserved field, and
+    /// `payload_len = 16 + 4 N R^2`.
+    pub fn decode(chunk: ChunkRef, p: &[u8], payload_len: u64) -> Result<Self, FormatError> {
         need_header(chunk, p, TILE_HEADER_SIZE)?;
         let page = le_u32(p, 0);
         if page != chunk.ident {
@@ -722,18 +966,35 @@ impl TilePage {
         }
         let count = le_u32(p, 8);
         reserved_zero(chunk, p, 12, "tile page reserved field")?;
-        let texels = u64::from(count) * u64::from(r) * u64::from(r);
-        let expected = texels
+        let h = TilePageHeader {
+            page,
+            resolution: r,
+            tile_count: count,
+        };
+        let expected = h
+            .texels()
             .checked_mul(4)
             .and_then(|b| b.checked_add(TILE_HEADER_SIZE as u64));
-        need_len(chunk, p, expected, &format!("{count} tiles of {r}x{r}"))?;
+        need_len_of(
+            chunk,
+            payload_len,
+            expected,
+            &format!("{count} tiles of {r}x{r}"),
+        )?;
+        Ok(h)
+    }
+}
+
+impl TilePage {
+    pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+        let h = TilePageHeader::decode(chunk, p, p.len() as u64)?;
         let texels = p[TILE_HEADER_SIZE..]
             .chunks_exact(4)
             .map(|c| [le_u16(c, 0), le_u16(c, 2)])
             .collect();
         Ok(TilePage {
-            page,
-            resolution: r,
+            page: h.page,
+            resolution: h.resolution,
             texels,
         })
     }
@@ -753,6 +1014,20 @@ fn decode_forms(chunk: ChunkRef, p: &[u8], at: usize) -> Result<u32, FormatError
         ));
     }
     Ok(forms)
+}
+
+/// The sections of a grid body of `n` vertices with `forms` (section 7.4).
+fn grid_body_layout(l: &mut Layout, n: u64, forms: u32) {
+    l.push(Section::Validity { n }, n.div_ceil(8));
+    let scalars = n * FULL_SCALARS_PER_VERTEX as u64;
+    if forms & FORM_FULL_F16 != 0 {
+        l.push(Section::Finite16, 2 * scalars);
+    } else if forms & FORM_FULL_F32 != 0 {
+        l.push(Section::Finite32("irradiance"), 4 * scalars);
+    }
+    if forms & FORM_COMPACT != 0 {
+        l.push(Section::Compact, n * 6 * COMPACT_VECTOR_SIZE as u64);
+    }
 }
 
 fn decode_grid_body(
@@ -850,7 +1125,36 @@ fn check_ident(chunk: ChunkRef, id: u32) -> Result<(), FormatError> {
 }
 
 impl IrradianceGrid3 {
+    /// The payload after the header, section by section (for a check that
+    /// reads it as a stream); `p` holds at least the header, `len` is the
+    /// payload's length.
+    pub fn layout(chunk: ChunkRef, p: &[u8], len: u64) -> Result<Layout, FormatError> {
+        let (_, n, forms) = IrradianceGrid3::header(chunk, p, len)?;
+        let mut l = Layout::new(GRD3_HEADER_SIZE);
+        grid_body_layout(&mut l, n, forms);
+        Ok(l)
+    }
+
     pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+        let (dims, n, forms) = IrradianceGrid3::header(chunk, p, p.len() as u64)?;
+        let id = le_u32(p, 0);
+        let origin = f32x3_at(p, 24);
+        let spacing = f32x3_at(p, 36);
+        // The payload holds `108 n` bytes or more for it (checked by the
+        // header), so `n` fits in `usize`.
+        let data = decode_grid_body(chunk, p, GRD3_HEADER_SIZE, n as usize, forms)?;
+        Ok(IrradianceGrid3 {
+            id,
+            dims,
+            origin,
+            spacing,
+            data,
+        })
+    }
+
+    /// Checks the 48-byte header against a payload of `len` bytes:
+    /// `(dims, n, forms)`.
+    fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<([u32; 3], u64, u32), FormatError> {
         need_header(chunk, p, GRD3_HEADER_SIZE)?;
         let id = le_u32(p, 0);
         check_ident(chunk, id)?;
@@ -865,35 +1169,68 @@ impl IrradianceGrid3 {
             &[origin, spacing].concat(),
             "grid origin and spacing",
         )?;
+        // `nx ny nz` can pass 2^64 (spec section 7.5): refused for that.
         let n = dims
             .iter()
-            .try_fold(1u64, |a, &d| a.checked_mul(u64::from(d)));
-        let expected = n
+            .try_fold(1u64, |a, &d| a.checked_mul(u64::from(d)))
+            .ok_or_else(|| {
+                payload_err(
+                    chunk,
+                    4,
+                    "grid dimensions whose vertex count fits in 64 bits",
+                    format!("{} x {} x {}", dims[0], dims[1], dims[2]),
+                )
+            })?;
+        let expected = Some(n)
             .and_then(|n| body_size(n, forms))
             .and_then(|b| b.checked_add(GRD3_HEADER_SIZE as u64));
-        need_len(
+        need_len_of(
             chunk,
-            p,
+            len,
             expected,
             &format!(
                 "a {}x{}x{} grid, forms 0x{forms:x}",
                 dims[0], dims[1], dims[2]
             ),
         )?;
-        let n = n.unwrap_or(0) as usize;
-        let data = decode_grid_body(chunk, p, GRD3_HEADER_SIZE, n, forms)?;
-        Ok(IrradianceGrid3 {
-            id,
-            dims,
-            origin,
-            spacing,
-            data,
-        })
+        Ok((dims, n, forms))
     }
 }
 
 impl IrradianceGrid2 {
+    /// The payload after the header, section by section (for a check that
+    /// reads it as a stream).
+    pub fn layout(chunk: ChunkRef, p: &[u8], len: u64) -> Result<Layout, FormatError> {
+        let (_, n, forms) = IrradianceGrid2::header(chunk, p, len)?;
+        let mut l = Layout::new(GRD2_HEADER_SIZE);
+        grid_body_layout(&mut l, n, forms);
+        Ok(l)
+    }
+
     pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
+        let (dims, n, forms) = IrradianceGrid2::header(chunk, p, p.len() as u64)?;
+        let id = le_u32(p, 0);
+        let origin = f32x3_at(p, 16);
+        let axis_u = f32x3_at(p, 28);
+        let axis_v = f32x3_at(p, 40);
+        let normal = f32x3_at(p, 52);
+        let spacing = [f32::from_bits(le_u32(p, 64)), f32::from_bits(le_u32(p, 68))];
+        let data = decode_grid_body(chunk, p, GRD2_HEADER_SIZE, n as usize, forms)?;
+        Ok(IrradianceGrid2 {
+            id,
+            dims,
+            origin,
+            axis_u,
+            axis_v,
+            normal,
+            spacing,
+            data,
+        })
+    }
+
+    /// Checks the 72-byte header against a payload of `len` bytes:
+    /// `(dims, n, forms)`.
+    fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<([u32; 2], u64, u32), FormatError> {
         need_header(chunk, p, GRD2_HEADER_SIZE)?;
         let id = le_u32(p, 0);
         check_ident(chunk, id)?;
@@ -913,23 +1250,13 @@ impl IrradianceGrid2 {
         check_finite(chunk, 64, &spacing, "grid spacing")?;
         let n = u64::from(dims[0]) * u64::from(dims[1]);
         let expected = body_size(n, forms).and_then(|b| b.checked_add(GRD2_HEADER_SIZE as u64));
-        need_len(
+        need_len_of(
             chunk,
-            p,
+            len,
             expected,
             &format!("a {}x{} grid, forms 0x{forms:x}", dims[0], dims[1]),
         )?;
-        let data = decode_grid_body(chunk, p, GRD2_HEADER_SIZE, n as usize, forms)?;
-        Ok(IrradianceGrid2 {
-            id,
-            dims,
-            origin,
-            axis_u,
-            axis_v,
-            normal,
-            spacing,
-            data,
-        })
+        Ok((dims, n, forms))
     }
 }
 

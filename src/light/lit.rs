@@ -77,7 +77,12 @@ pub enum GridChunk {
 }
 
 /// `grid` as an asset chunk of ident `id` (see the module documentation).
-pub fn grid_to_asset(grid: &Grid, spec: &ObjectSpec, asset_origin: [f64; 3], id: u32) -> GridChunk {
+pub fn grid_to_asset(
+    grid: &Grid,
+    spec: &ObjectSpec,
+    asset_origin: [f64; 3],
+    id: u32,
+) -> Result<GridChunk> {
     let (r, t, s) = transform(spec);
     let rt = r.transpose();
     let f = &grid.frame;
@@ -107,9 +112,11 @@ pub fn grid_to_asset(grid: &Grid, spec: &ObjectSpec, asset_origin: [f64; 3], id:
         full: Some((precision, full)),
         compact: None,
     };
-    data.derive_compact();
+    // Full vectors are present: deriving the compact form cannot fail.
+    data.derive_compact()
+        .map_err(|e| Error::Invalid(format!("grid of {}: {e}", grid.object)))?;
     let spacing = f.spacing.map(|x| (x / s) as f32);
-    if f.is_planar() {
+    Ok(if f.is_planar() {
         GridChunk::Grid2(IrradianceGrid2 {
             id,
             dims: [f.dims[0], f.dims[1]],
@@ -128,7 +135,7 @@ pub fn grid_to_asset(grid: &Grid, spec: &ObjectSpec, asset_origin: [f64; 3], id:
             spacing,
             data,
         })
-    }
+    })
 }
 
 /// The grid an asset stores, placed in the scene by `spec`'s transform.
@@ -365,7 +372,7 @@ fn write_object(
         }
     };
     if let Some(g) = grid {
-        match grid_to_asset(g, spec, meta.origin, 0) {
+        match grid_to_asset(g, spec, meta.origin, 0)? {
             GridChunk::Grid3(g) => w.write_grid3(&g)?,
             GridChunk::Grid2(g) => w.write_grid2(&g)?,
         };

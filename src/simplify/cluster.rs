@@ -1246,7 +1246,8 @@ impl SpanPart {
     ) -> Result<()> {
         let has_n = batch.normals.len() == batch.len() && batch.normal_source.len() == batch.len();
         let has_c = batch.colors.len() == batch.len();
-        let points = batch.positions.get(range.clone()).unwrap_or_default();
+        // The callers split `0..batch.len()`.
+        let points = &batch.positions[range.clone()];
         for (i, &p) in range.zip(points) {
             let color = if has_c {
                 batch.colors.get(i).copied()
@@ -1464,9 +1465,11 @@ fn flush_region_body(
     }
     let mut start = 0;
     for (table, &end) in region.tables.iter_mut().zip(&at) {
-        let points = sorted.recs.get(start..end).unwrap_or_default();
+        // The tables' ends are the prefix sums of the counts, at most
+        // `sum`, and both arrays were grown to `sum` above: in bounds.
+        let points = &sorted.recs[start..end];
         let colors = match coloured {
-            true => sorted.colors.get(start..end).unwrap_or_default(),
+            true => &sorted.colors[start..end],
             false => &[],
         };
         table.add(points, colors, arena);
@@ -1991,7 +1994,18 @@ pub fn cell_for_triangles(sample: &[[f64; 3]], target: u64) -> Result<f64> {
         }
     }
     let diag = dot(sub(hi, lo), sub(hi, lo)).sqrt();
-    if !(diag > 0.0 && diag.is_finite()) {
+    if !diag.is_finite() {
+        // Not coincident points but the opposite: an extent past f64
+        // (one outlier at 1e300 does it).
+        let far = |b: [f64; 3]| b.map(crate::error::short_number).join(", ");
+        return Err(Error::Invalid(format!(
+            "the points span from ({}) to ({}), too far for a cell size to be derived from a \
+             triangle count (an outlier far from the rest?); remove it, or give --cell",
+            far(lo),
+            far(hi)
+        )));
+    }
+    if diag <= 0.0 {
         return Err(Error::Invalid(
             "all points coincide: a cell size cannot be derived from a triangle count; give --cell"
                 .into(),
@@ -2073,8 +2087,12 @@ mod tests {
     #[test]
     fn avx2_span_parts_are_the_plain_ones() {
         if !super::super::bvh::avx2_available() {
+            eprintln!(
+                "kernels compared: none (no AVX2+FMA on this CPU: the plain span fill alone runs)"
+            );
             return;
         }
+        eprintln!("kernels compared: span fill and region flush, AVX2 against plain");
         let b = batch(60_000, 11, false);
         let mut body = Vec::new();
         for (i, (p, n)) in b.positions.iter().zip(&b.normals).enumerate() {
