@@ -318,14 +318,21 @@ fn output_that_is_an_input_is_refused_even_with_force() {
     let asset_bytes = std::fs::read(&asset).unwrap();
     let link = dir.path().join("link.ply");
     std::fs::hard_link(&scan, &link).unwrap();
-    let respelled = dir.path().join("sub/../statue.ply");
+    // `build` names its output *.ivga (anything else is a usage error),
+    // so the scan that is the output is a PLY named .ivga (sniffed by its
+    // magic line).
+    let scan_ivga = dir.path().join("scan.ivga");
+    std::fs::copy(&scan, &scan_ivga).unwrap();
+    let si = scan_ivga.to_str().unwrap();
+    let scan_ivga_bytes = std::fs::read(&scan_ivga).unwrap();
+    let respelled = dir.path().join("sub/../scan.ivga");
     std::fs::create_dir(dir.path().join("sub")).unwrap();
     let cases: Vec<Vec<&str>> = vec![
         vec!["extract", a, "--mesh", a, "--force"],
-        vec!["build", s, "--triangles", "200", "-o", s, "--force"],
+        vec!["build", si, "--triangles", "200", "-o", si, "--force"],
         vec![
             "build",
-            s,
+            si,
             "--triangles",
             "200",
             "-o",
@@ -345,6 +352,7 @@ fn output_that_is_an_input_is_refused_even_with_force() {
         );
     }
     assert_eq!(std::fs::read(&scan).unwrap(), scan_bytes);
+    assert_eq!(std::fs::read(&scan_ivga).unwrap(), scan_ivga_bytes);
     assert_eq!(std::fs::read(&asset).unwrap(), asset_bytes);
     assert!(temps(dir.path()).is_empty());
 }
@@ -409,23 +417,26 @@ fn force_never_replaces_a_fifo() {
     let dir = tempfile::tempdir().unwrap();
     let scan = statue(dir.path(), 3000);
     let fifo = dir.path().join("out.ply");
-    let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
-    // SAFETY: a valid NUL-terminated path.
-    assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    let fifo_ivga = dir.path().join("out.ivga");
+    for p in [&fifo, &fifo_ivga] {
+        let c = std::ffi::CString::new(p.to_str().unwrap()).unwrap();
+        // SAFETY: a valid NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
+    }
     let f = fifo.to_str().unwrap();
+    let fi = fifo_ivga.to_str().unwrap();
     let s = scan.to_str().unwrap();
     for args in [
         vec!["convert", s, "-o", f, "--force"],
-        vec!["build", s, "--triangles", "200", "-o", f, "--force"],
+        vec!["build", s, "--triangles", "200", "-o", fi, "--force"],
     ] {
         let out = wait_at_most(spawn(&args), Duration::from_secs(60));
         assert_eq!(out.status.code(), Some(1), "{args:?}: {}", stderr(&out));
         assert!(stderr(&out).contains("is a FIFO"), "{}", stderr(&out));
     }
-    assert!(std::fs::symlink_metadata(&fifo)
-        .unwrap()
-        .file_type()
-        .is_fifo());
+    for p in [&fifo, &fifo_ivga] {
+        assert!(std::fs::symlink_metadata(p).unwrap().file_type().is_fifo());
+    }
     assert!(temps(dir.path()).is_empty());
 }
 

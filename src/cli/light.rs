@@ -42,6 +42,11 @@ pub struct Args {
     /// sobol (the default) or random.
     #[arg(long)]
     pub sampler: Option<SamplerKind>,
+    /// Keep what invalid vertices' samples gave instead of filling them
+    /// from their valid neighbours (to measure naive interpolation with
+    /// `ivga query --irradiance --ignore-validity`).
+    #[arg(long)]
+    pub no_dilate: bool,
     /// Replace an existing output folder.
     #[arg(long)]
     pub force: bool,
@@ -96,6 +101,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         target_error: a.target_error,
         budget_bytes: a.grid_budget << 20,
         render,
+        dilate: !a.no_dilate,
     };
     let t = Instant::now();
     let world = World::load(&scene)?;
@@ -138,6 +144,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         "max_bounces": render.max_bounces,
         "seed": render.seed,
         "sampler": render.sampler,
+        "dilate": params.dilate,
     });
     lit::write(&a.output, &scene, &world, &grids, record, a.force)?;
     let write_s = t.elapsed().as_secs_f64();

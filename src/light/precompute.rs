@@ -71,6 +71,10 @@ pub struct GridParams {
     pub budget_bytes: u64,
     /// The path tracer's settings (bounces, seed, sampler).
     pub render: RenderSettings,
+    /// Fill invalid and skipped vertices from their valid neighbours (the
+    /// default); off, they keep what their samples gave (zero where
+    /// skipped), which is what measuring naive interpolation needs.
+    pub dilate: bool,
 }
 
 impl Default for GridParams {
@@ -80,6 +84,7 @@ impl Default for GridParams {
             target_error: None,
             budget_bytes: 256 << 20,
             render: RenderSettings::default(),
+            dilate: true,
         }
     }
 }
@@ -438,7 +443,7 @@ pub fn compute(
             }
         }
     }
-    let filled = dilate(&mut grid);
+    let filled = if params.dilate { dilate(&mut grid) } else { 0 };
     errors.sort_by(f64::total_cmp);
     let pick = |q: f64| -> f64 {
         if errors.is_empty() {
