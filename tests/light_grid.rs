@@ -5,10 +5,8 @@
 mod common;
 mod light_support;
 
-use std::f64::consts::PI;
-
 use glam::{DVec3, Vec3};
-use ivga::light::grid::{Frame, Validity};
+use ivga::light::grid::{Frame, Reconstruction, Validity};
 use ivga::light::precompute::{self, GridParams};
 use ivga::light::{lit, Scene, World};
 
@@ -119,11 +117,11 @@ fn invalid_vertices_under_a_box_do_not_darken_the_floor_beside_it() {
     for (p, r) in pts.iter().zip(&reference) {
         let want = lum(r.mean);
         let e1 = grid
-            .irradiance_with(*p, DVec3::Z, Validity::Respect)
+            .irradiance_with(*p, DVec3::Z, Validity::Respect, Reconstruction::default())
             .irradiance
             .map(f64::from);
         let e2 = grid
-            .irradiance_with(*p, DVec3::Z, Validity::Ignore)
+            .irradiance_with(*p, DVec3::Z, Validity::Ignore, Reconstruction::default())
             .irradiance
             .map(f64::from);
         kept += ((lum(e1) - want) / want).powi(2);
@@ -335,4 +333,120 @@ fn light_writes_a_lit_folder_that_query_reads() {
     // The lit scene loads back with every grid.
     let scene = Scene::load(&lit::scene_path(&out)).unwrap();
     assert!(lit::load_grids(&scene).unwrap().iter().all(|g| g.is_some()));
+}
+
+/// Light leaking through a thin wall: two closed rooms side by side share
+/// one floor object (one 2D grid) and are parted by a wall at x = 0; the
+/// light is in the left room, so the right room is black. A floor point
+/// of the right room whose cell has a corner across the wall reads that
+/// corner's light (the interpolation knows nothing of the wall: the
+/// corner is valid, it just lies in another room); beyond one cell from
+/// the wall no corner does, and the leak is gone.
+#[test]
+fn light_leaks_through_a_thin_wall_only_within_one_cell() {
+    let d = SceneDir::new();
+    let quad = |name: &str, a: [f64; 3], b: [f64; 3], c: [f64; 3], e: [f64; 3]| {
+        d.ply(name, &[a, b, c, e], &[[0, 1, 2], [0, 2, 3]]);
+    };
+    // The two rooms: x in [-2, 2], y in [-1, 1], z in [0, 2], every face
+    // towards the inside; the parting wall is two-sided.
+    quad(
+        "floor.ply",
+        [-2.0, -1.0, 0.0],
+        [2.0, -1.0, 0.0],
+        [2.0, 1.0, 0.0],
+        [-2.0, 1.0, 0.0],
+    );
+    quad(
+        "ceiling.ply",
+        [-2.0, -1.0, 2.0],
+        [-2.0, 1.0, 2.0],
+        [2.0, 1.0, 2.0],
+        [2.0, -1.0, 2.0],
+    );
+    quad(
+        "south.ply",
+        [-2.0, -1.0, 0.0],
+        [-2.0, -1.0, 2.0],
+        [2.0, -1.0, 2.0],
+        [2.0, -1.0, 0.0],
+    );
+    quad(
+        "north.ply",
+        [-2.0, 1.0, 0.0],
+        [2.0, 1.0, 0.0],
+        [2.0, 1.0, 2.0],
+        [-2.0, 1.0, 2.0],
+    );
+    quad(
+        "west.ply",
+        [-2.0, -1.0, 0.0],
+        [-2.0, 1.0, 0.0],
+        [-2.0, 1.0, 2.0],
+        [-2.0, -1.0, 2.0],
+    );
+    quad(
+        "east.ply",
+        [2.0, -1.0, 0.0],
+        [2.0, -1.0, 2.0],
+        [2.0, 1.0, 2.0],
+        [2.0, 1.0, 0.0],
+    );
+    quad(
+        "part.ply",
+        [0.0, -1.0, 0.0],
+        [0.0, -1.0, 2.0],
+        [0.0, 1.0, 2.0],
+        [0.0, 1.0, 0.0],
+    );
+    let mut text = String::new();
+    for name in ["floor", "ceiling", "south", "north", "west", "east", "part"] {
+        let grid = if name == "floor" {
+            "grid = { kind = \"2d\", resolution = [33, 17, 1] }\n"
+        } else {
+            "grid = { kind = \"none\" }\n"
+        };
+        text.push_str(&format!("[[object]]\nname = \"{name}\"\nmesh = \"{name}.ply\"\nalbedo = [0.7, 0.7, 0.7]\n{grid}\n"));
+    }
+    text.push_str("[[light]]\ntype = \"rect\"\ncentre = [-1, 0, 1.99]\nedge1 = [0.5, 0, 0]\nedge2 = [0, -0.5, 0]\nradiance = [20, 20, 20]\n");
+    let scene = d.scene(&text);
+    let world = World::load(&scene).unwrap();
+    let p = params(256);
+    let plan = precompute::plan(&world, &scene, &p)
+        .unwrap()
+        .remove(0)
+        .unwrap();
+    let (grid, _) = precompute::compute(&world, &scene, &plan, &p, 0, &|_| {}).unwrap();
+    let cell = grid.frame.spacing[0];
+    let lit = grid
+        .irradiance(DVec3::new(-1.0, 0.3, 0.0), DVec3::Z)
+        .irradiance[0];
+    assert!(lit > 0.1, "the lit room's floor: {lit}");
+    let mut leak_near = 0.0f32;
+    for k in [0.25, 0.5, 0.75, 1.5, 2.0, 3.0] {
+        let x = k * cell;
+        let e = grid
+            .irradiance(DVec3::new(x, 0.3, 0.0), DVec3::Z)
+            .irradiance[0];
+        eprintln!("dark room's floor {x:.3} from the wall ({k} cells): {e:.4} W/m^2 ({:.1}% of the lit room's {lit:.3})", 100.0 * e / lit);
+        if k < 1.0 {
+            leak_near = leak_near.max(e);
+        } else {
+            assert!(
+                e < 1e-3 * lit,
+                "{k} cells from the wall: {e} (lit room {lit})"
+            );
+        }
+    }
+    // The leak is there within a cell (what the interpolation does about
+    // it: nothing; it is bounded by the cell size).
+    assert!(leak_near > 0.0);
+    // The path tracer: the dark room is black everywhere.
+    let r = estimate(
+        &world,
+        &[q([0.5 * cell, 0.3, 0.0], [0.0, 0.0, 1.0])],
+        ivga::light::Quantity::Grid,
+        &settings(256),
+    );
+    assert_eq!(r[0].mean, [0.0; 3]);
 }

@@ -41,6 +41,22 @@ quad("front.ply", (0, 0, 0), (0, 0, 1), (1, 0, 1), (1, 0, 0))
 quad("left.ply", (0, 0, 0), (0, 1, 0), (0, 1, 1), (0, 0, 1))
 quad("right.ply", (1, 0, 0), (1, 0, 1), (1, 1, 1), (1, 1, 0))
 
+# The whole room as one mesh (every wall facing inwards), for a single 3D
+# grid over a room.
+room_v, room_f = [], []
+for a, b, c, d in [
+    ((0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)),
+    ((0, 0, 1), (0, 1, 1), (1, 1, 1), (1, 0, 1)),
+    ((0, 1, 0), (1, 1, 0), (1, 1, 1), (0, 1, 1)),
+    ((0, 0, 0), (0, 0, 1), (1, 0, 1), (1, 0, 0)),
+    ((0, 0, 0), (0, 1, 0), (0, 1, 1), (0, 0, 1)),
+    ((1, 0, 0), (1, 0, 1), (1, 1, 1), (1, 1, 0)),
+]:
+    k = len(room_v)
+    room_v += [a, b, c, d]
+    room_f += [[k, k + 1, k + 2], [k, k + 2, k + 3]]
+write_ply("room.ply", room_v, room_f)
+
 # A unit cube [0, 1]^3 with outward faces (placed by the scene's transform).
 cube_v = [(x, y, z) for z in (0, 1) for y in (0, 1) for x in (0, 1)]
 cube_f = [
@@ -53,29 +69,4 @@ cube_f = [
 ]
 write_ply("cube.ply", cube_v, cube_f)
 
-# A UV sphere of radius 1 with outward faces, for curved surfaces.
-rings, segs = 24, 48
-sv = [(0.0, 0.0, 1.0)]
-for i in range(1, rings):
-    th = math.pi * i / rings
-    for j in range(segs):
-        ph = 2 * math.pi * j / segs
-        sv.append((math.sin(th) * math.cos(ph), math.sin(th) * math.sin(ph), math.cos(th)))
-sv.append((0.0, 0.0, -1.0))
-sf = []
-for j in range(segs):
-    sf.append([0, 1 + j, 1 + (j + 1) % segs])
-for i in range(rings - 2):
-    for j in range(segs):
-        a = 1 + i * segs + j
-        b = 1 + i * segs + (j + 1) % segs
-        c = a + segs
-        d = b + segs
-        sf.append([a, c, d])
-        sf.append([a, d, b])
-last = len(sv) - 1
-base = 1 + (rings - 2) * segs
-for j in range(segs):
-    sf.append([last, base + (j + 1) % segs, base + j])
-write_ply("sphere.ply", sv, sf)
 print(f"wrote the scene meshes to {out}")

@@ -78,8 +78,12 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         bail!("{} exists; pass --force to replace it", a.output.display());
     }
     let scene = Scene::load(&a.scene)?;
-    if let Some(dir) = a.scene.parent() {
-        if std::fs::canonicalize(&a.output).ok() == std::fs::canonicalize(dir).ok() {
+    let dir = match a.scene.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if let (Ok(out), Ok(dir)) = (std::fs::canonicalize(&a.output), std::fs::canonicalize(dir)) {
+        if out == dir {
             bail!(
                 "{}: is the scene's own folder; refusing to replace it",
                 a.output.display()

@@ -43,6 +43,12 @@ pub struct Args {
     /// without validity bits would (to measure what the rule buys).
     #[arg(long, requires = "irradiance")]
     pub ignore_validity: bool,
+    /// With --irradiance: how the directions' vectors give the irradiance
+    /// at a normal: `harmonics` (a band-2 spherical-harmonic fit of all
+    /// six, the default), `paper` (weights n_i² over the three the normal
+    /// picks) or `balanced` (weights |n_i|); see docs/light.md.
+    #[arg(long, requires = "irradiance", default_value = "harmonics")]
+    pub reconstruction: ivga::light::grid::Reconstruction,
     /// CSV file of query points: `x,y,z` per row for --normals,
     /// `[object,]x,y,z,nx,ny,nz` for --irradiance (`-` for stdin).
     #[arg(long)]
@@ -279,9 +285,16 @@ fn irradiance(a: Args, _g: &Global) -> CmdResult {
         let grid = object.and_then(|o| grids.get(o).and_then(|g| g.as_ref()).map(|g| (o, g)));
         match grid {
             Some((o, grid)) => {
-                let e = grid.irradiance(
+                let validity = if a.ignore_validity {
+                    ivga::light::grid::Validity::Ignore
+                } else {
+                    ivga::light::grid::Validity::Respect
+                };
+                let e = grid.irradiance_with(
                     glam::DVec3::from(q.position),
                     glam::DVec3::from(q.normal).normalize(),
+                    validity,
+                    a.reconstruction,
                 );
                 let kind = if grid.frame.is_planar() { "2d" } else { "3d" };
                 s.push_str(&format!(

@@ -55,6 +55,12 @@ pub struct Args {
     /// sobol (Owen-scrambled, the default) or random.
     #[arg(long)]
     pub sampler: Option<SamplerKind>,
+    /// With --camera: shade the light the grids hold (sky + indirect) from
+    /// the grids of this lit folder (`ivga light`'s output; grids matched
+    /// to this scene's objects by name) instead of tracing it: the CPU
+    /// reference of the renderer's shading, direct light still traced.
+    #[arg(long, requires = "camera")]
+    pub grids: Option<PathBuf>,
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
@@ -135,9 +141,19 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             (points_csv(rows, &est), work, Some(rows.len()))
         }
         (None, Some(cam)) => {
+            let grids = match &a.grids {
+                Some(lit_dir) => Some(grids_by_name(lit_dir, &scene)?),
+                None => None,
+            };
             let bar = bar(u64::from(cam.height), quiet, "rows");
-            let (img, work) =
-                integrator::render(&world, cam, a.quantity, &settings, &|k| bar.inc(k));
+            let (img, work) = integrator::render_with(
+                &world,
+                cam,
+                a.quantity,
+                &settings,
+                grids.as_deref(),
+                &|k| bar.inc(k),
+            );
             bar.finish_and_clear();
             let out = a.output.as_deref().unwrap_or(Path::new(""));
             (encode_image(&img, out)?, work, None)
@@ -209,6 +225,27 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The grids of the lit folder `lit_dir`, one per object of `scene` of
+/// the same name (none where the lit scene has no such object or grid).
+fn grids_by_name(
+    lit_dir: &Path,
+    scene: &Scene,
+) -> anyhow::Result<Vec<Option<ivga::light::grid::Grid>>> {
+    let lit_scene = Scene::load(&ivga::light::lit::scene_path(lit_dir))?;
+    let mut grids = ivga::light::lit::load_grids(&lit_scene)?;
+    Ok(scene
+        .objects
+        .iter()
+        .map(|o| {
+            lit_scene
+                .objects
+                .iter()
+                .position(|l| l.name == o.name)
+                .and_then(|i| grids.get_mut(i).and_then(Option::take))
+        })
+        .collect())
 }
 
 fn bar(len: u64, quiet: bool, unit: &str) -> ProgressBar {

@@ -19,11 +19,14 @@
 //! (`GRD2`), and is one layer thick.
 //!
 //! Interpolation, for a point `p` and unit normal `n` (components `n_i` in
-//! the grid's axes): for each axis the direction `sign(n_i) a_i`, its
-//! vectors trilinearly interpolated over the cell of `p` (bilinearly in a
-//! 2D grid, `p` projected on the plane), then
+//! the grid's axes): every direction's vectors trilinearly interpolated
+//! over the cell of `p` (bilinearly in a 2D grid, `p` projected on the
+//! plane), then a [`Reconstruction`]: the paper's
 //! `E(p, n) = Σ_i n_i² E_{sign(n_i) a_i}(p)` and irradiance `max(0, n · E)`
-//! per channel; reflected radiance is `ρ/π` times that. Invalid vertices
+//! per channel, or (the default, measured several times more accurate at
+//! normals off the axes) a least-squares fit of the 18 moments with
+//! band-0..2 spherical harmonics, whose irradiance is exact; reflected
+//! radiance is `ρ/π` times that. Invalid vertices
 //! (inside the object, or too far from its surface to be sampled) are left
 //! out and the weights renormalised over the valid corners; when no corner
 //! is valid, the corners' dilated values (filled from valid neighbours at
@@ -145,15 +148,62 @@ pub enum Validity {
     Ignore,
 }
 
+/// How the three interpolated directions' vectors combine for a normal
+/// `n` (components `n_i` in the grid's axes): `E(p, n) = Σ_i w_i
+/// E_{sign(n_i) a_i}(p)`, irradiance `max(0, n · E)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Reconstruction {
+    /// `w_i = n_i²` (Granier, Pacanowski and Schlick): exact for normals
+    /// along an axis and for light from one direction inside the three
+    /// hemispheres; `1/√3` of the truth under uniform light at a diagonal
+    /// normal.
+    Paper,
+    /// `w_i = |n_i|`: exact for normals along an axis and under uniform
+    /// light at any normal (`Σ |n_i| · π L |n_i| = π L`); up to `√3` too
+    /// high for one collimated beam at a diagonal normal. Same data, same
+    /// cost on the GPU (docs/light.md gives both measured).
+    Balanced,
+    /// All six directions' vectors (18 moments a channel) fitted by least
+    /// squares with the radiance's spherical harmonics of bands 0 to 2,
+    /// whose irradiance is then exact (Ramamoorthi and Hanrahan 2001):
+    /// exact for any radiance of bands 0 to 2 at any normal, close for the
+    /// smooth light that reaches surfaces indirectly. The default: on a
+    /// scanned statue in a room it is within 2% where the paper's weights
+    /// are 24% off with the same vectors (docs/light.md).
+    #[default]
+    Harmonics,
+}
+
+impl std::str::FromStr for Reconstruction {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "paper" => Ok(Reconstruction::Paper),
+            "balanced" => Ok(Reconstruction::Balanced),
+            "harmonics" => Ok(Reconstruction::Harmonics),
+            _ => Err(format!(
+                "expected paper, balanced or harmonics, found {s:?}"
+            )),
+        }
+    }
+}
+
 impl Grid {
     /// The irradiance at scene point `p` for unit normal `n` (see the
-    /// module documentation).
+    /// module documentation), by the default reconstruction.
     pub fn irradiance(&self, p: DVec3, n: DVec3) -> Interpolated {
-        self.irradiance_with(p, n, Validity::Respect)
+        self.irradiance_with(p, n, Validity::Respect, Reconstruction::default())
     }
 
-    /// [`Grid::irradiance`], honouring the validity bits or not.
-    pub fn irradiance_with(&self, p: DVec3, n: DVec3, validity: Validity) -> Interpolated {
+    /// [`Grid::irradiance`], honouring the validity bits or not, with the
+    /// given reconstruction.
+    pub fn irradiance_with(
+        &self,
+        p: DVec3,
+        n: DVec3,
+        validity: Validity,
+        reconstruction: Reconstruction,
+    ) -> Interpolated {
         let respect = validity == Validity::Respect;
         let nl = self.frame.to_local(n).normalize_or_zero();
         let (base, t) = self.frame.cell(p);
@@ -191,38 +241,35 @@ impl Grid {
         // count against validity.
         let all_valid = (0..corners)
             .all(|c| weights[c] == 0.0 || self.valid.get(index[c]).copied().unwrap_or(false));
-        let mut e = [Vec3::ZERO; 3];
-        for a in 0..3 {
-            let d = if nl[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
-            let na2 = (nl[a] * nl[a]) as f32;
-            if na2 == 0.0 {
+        // The corners' vectors, interpolated with the validity rule's
+        // weights, for every direction.
+        let mut v = [[Vec3::ZERO; 3]; 6];
+        for c in 0..corners {
+            let i = index[c];
+            let w = if any_valid {
+                if !respect || self.valid.get(i).copied().unwrap_or(false) {
+                    weights[c] / valid_sum
+                } else {
+                    0.0
+                }
+            } else {
+                weights[c]
+            };
+            if w == 0.0 {
                 continue;
             }
-            for c in 0..corners {
-                let i = index[c];
-                let w = if any_valid {
-                    if !respect || self.valid.get(i).copied().unwrap_or(false) {
-                        weights[c] / valid_sum
-                    } else {
-                        0.0
-                    }
-                } else {
-                    weights[c]
-                };
-                if w == 0.0 {
-                    continue;
-                }
-                let Some(v) = self.vectors.get(i) else {
-                    continue;
-                };
-                for (ch, e) in e.iter_mut().enumerate() {
-                    *e += v[d][ch] * (na2 * w as f32);
+            let Some(corner) = self.vectors.get(i) else {
+                continue;
+            };
+            for (vd, cd) in v.iter_mut().zip(corner) {
+                for (vc, cc) in vd.iter_mut().zip(cd) {
+                    *vc += *cc * w as f32;
                 }
             }
         }
-        let nf = nl.as_vec3();
+        let irradiance = reconstruct(&v, nl, reconstruction);
         Interpolated {
-            irradiance: e.map(|v| nf.dot(v).max(0.0)),
+            irradiance,
             all_valid,
             any_valid,
         }
@@ -232,6 +279,153 @@ impl Grid {
     pub fn bytes(&self) -> usize {
         self.vectors.len() * std::mem::size_of::<Vectors>() + self.valid.len()
     }
+}
+
+/// The irradiance per channel for unit normal `n` (the frame's axes) from
+/// one point's six directions' vectors `v`.
+pub fn reconstruct(v: &Vectors, n: DVec3, reconstruction: Reconstruction) -> [f32; 3] {
+    match reconstruction {
+        Reconstruction::Paper | Reconstruction::Balanced => {
+            let nf = n.as_vec3();
+            let mut e = [Vec3::ZERO; 3];
+            for a in 0..3 {
+                let d = if n[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
+                let w = match reconstruction {
+                    Reconstruction::Paper => (n[a] * n[a]) as f32,
+                    _ => n[a].abs() as f32,
+                };
+                for (ec, vc) in e.iter_mut().zip(&v[d]) {
+                    *ec += *vc * w;
+                }
+            }
+            e.map(|ec| nf.dot(ec).max(0.0))
+        }
+        Reconstruction::Harmonics => {
+            let fit = sh_fit();
+            let y = sh_basis(n);
+            let mut out = [0.0f32; 3];
+            for (c, o) in out.iter_mut().enumerate() {
+                let mut m = [0.0f64; 18];
+                for d in 0..6 {
+                    for j in 0..3 {
+                        m[d * 3 + j] = f64::from(v[d][c][j]);
+                    }
+                }
+                let mut e = 0.0;
+                for k in 0..9 {
+                    let coeff: f64 = (0..18).map(|i| fit[k][i] * m[i]).sum();
+                    e += SH_BAND_SCALE[sh_band(k)] * y[k] * coeff;
+                }
+                *o = e.max(0.0) as f32;
+            }
+            out
+        }
+    }
+}
+
+/// The nine real spherical harmonics of bands 0 to 2 at unit `d`.
+fn sh_basis(d: DVec3) -> [f64; 9] {
+    let (x, y, z) = (d.x, d.y, d.z);
+    [
+        0.282_094_791_773_878_1,
+        0.488_602_511_902_919_9 * y,
+        0.488_602_511_902_919_9 * z,
+        0.488_602_511_902_919_9 * x,
+        1.092_548_430_592_079 * x * y,
+        1.092_548_430_592_079 * y * z,
+        0.315_391_565_252_520_05 * (3.0 * z * z - 1.0),
+        1.092_548_430_592_079 * x * z,
+        0.546_274_215_296_039_5 * (x * x - y * y),
+    ]
+}
+
+fn sh_band(k: usize) -> usize {
+    match k {
+        0 => 0,
+        1..=3 => 1,
+        _ => 2,
+    }
+}
+
+/// The clamped cosine's band scales (Ramamoorthi and Hanrahan 2001): the
+/// irradiance of radiance `Σ c_k Y_k` is `Σ A_l c_k Y_k(n)`.
+const SH_BAND_SCALE: [f64; 3] = [
+    std::f64::consts::PI,
+    2.0 * std::f64::consts::PI / 3.0,
+    std::f64::consts::PI / 4.0,
+];
+
+/// The least-squares map from a point's 18 moments per channel
+/// (`m[3 d + j] = ∫_{H(d)} L ω_j dω`) to the radiance's nine band-0..2
+/// harmonic coefficients: `(Mᵀ M)⁻¹ Mᵀ`, with `M[3 d + j][k] = ∫_{H(d)}
+/// Y_k ω_j dω` by midpoint quadrature (1024 x 2048 cells, error under
+/// 1e-6). Computed once.
+fn sh_fit() -> &'static [[f64; 18]; 9] {
+    static FIT: std::sync::OnceLock<[[f64; 18]; 9]> = std::sync::OnceLock::new();
+    FIT.get_or_init(|| {
+        let (nt, np) = (1024usize, 2048usize);
+        let mut m = [[0.0f64; 9]; 18];
+        for it in 0..nt {
+            let theta = std::f64::consts::PI * (it as f64 + 0.5) / nt as f64;
+            let dw = (std::f64::consts::PI / nt as f64)
+                * (2.0 * std::f64::consts::PI / np as f64)
+                * theta.sin();
+            for ip in 0..np {
+                let phi = 2.0 * std::f64::consts::PI * (ip as f64 + 0.5) / np as f64;
+                let w = DVec3::new(
+                    theta.sin() * phi.cos(),
+                    theta.sin() * phi.sin(),
+                    theta.cos(),
+                );
+                let y = sh_basis(w);
+                for a in 0..3 {
+                    let d = if w[a] > 0.0 { 2 * a } else { 2 * a + 1 };
+                    for j in 0..3 {
+                        for k in 0..9 {
+                            m[d * 3 + j][k] += y[k] * w[j] * dw;
+                        }
+                    }
+                }
+            }
+        }
+        // Normal equations, solved by Gauss-Jordan elimination (MᵀM is
+        // symmetric positive definite: the moments determine bands 0-2).
+        let mut a = [[0.0f64; 27]; 9];
+        for r in 0..9 {
+            for c in 0..9 {
+                a[r][c] = (0..18).map(|i| m[i][r] * m[i][c]).sum();
+            }
+            for i in 0..18 {
+                a[r][9 + i] = m[i][r];
+            }
+        }
+        for col in 0..9 {
+            let pivot = (col..9)
+                .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
+                .unwrap_or(col);
+            a.swap(col, pivot);
+            let d = a[col][col];
+            for x in a[col].iter_mut() {
+                *x /= d;
+            }
+            for r in 0..9 {
+                if r != col {
+                    let f = a[r][col];
+                    if f != 0.0 {
+                        let row = a[col];
+                        for (x, y) in a[r].iter_mut().zip(row.iter()) {
+                            *x -= f * y;
+                        }
+                    }
+                }
+            }
+        }
+        let mut fit = [[0.0f64; 18]; 9];
+        for r in 0..9 {
+            fit[r].copy_from_slice(&a[r][9..]);
+        }
+        fit
+    })
 }
 
 /// The signed axis direction `d` (0..6) as a vector in the frame's axes.
@@ -287,6 +481,79 @@ mod tests {
                 );
             }
             assert!(e.all_valid);
+        }
+    }
+
+    #[test]
+    fn balanced_is_exact_under_uniform_light_at_any_normal_paper_at_axes() {
+        let g = grid_of(frame([2, 2, 2]), |_| uniform([1.0; 3]));
+        let pi = std::f32::consts::PI;
+        let p = DVec3::new(1.2, 2.1, 3.5);
+        for n in [
+            DVec3::new(1.0, 1.0, 1.0),
+            DVec3::new(0.3, -0.5, 0.8),
+            DVec3::X,
+        ] {
+            let n = n.normalize();
+            let b = g
+                .irradiance_with(p, n, Validity::Respect, Reconstruction::Balanced)
+                .irradiance[0];
+            assert!((b - pi).abs() < 1e-5, "balanced at {n}: {b}");
+            let paper = g
+                .irradiance_with(p, n, Validity::Respect, Reconstruction::Paper)
+                .irradiance[0];
+            let want: f64 = (0..3).map(|i| n[i].abs().powi(3)).sum::<f64>() * std::f64::consts::PI;
+            assert!(
+                (f64::from(paper) - want).abs() < 1e-5,
+                "paper at {n}: {paper} against {want}"
+            );
+        }
+    }
+
+    /// The six hemispheres' moments of a radiance `f` (by quadrature), and
+    /// its exact irradiance at `n`.
+    fn moments_and_irradiance(f: impl Fn(DVec3) -> f64, n: DVec3) -> (Vectors, f64) {
+        let (nt, np) = (400usize, 800usize);
+        let mut v = [[Vec3::ZERO; 3]; 6];
+        let mut e = 0.0;
+        let mut acc = [DVec3::ZERO; 6];
+        for it in 0..nt {
+            let th = std::f64::consts::PI * (it as f64 + 0.5) / nt as f64;
+            let dw = (std::f64::consts::PI / nt as f64)
+                * (2.0 * std::f64::consts::PI / np as f64)
+                * th.sin();
+            for ip in 0..np {
+                let ph = 2.0 * std::f64::consts::PI * (ip as f64 + 0.5) / np as f64;
+                let w = DVec3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos());
+                let l = f(w);
+                for a in 0..3 {
+                    let d = if w[a] > 0.0 { 2 * a } else { 2 * a + 1 };
+                    acc[d] += w * (l * dw);
+                }
+                e += l * n.dot(w).max(0.0) * dw;
+            }
+        }
+        for d in 0..6 {
+            v[d] = [acc[d].as_vec3(); 3];
+        }
+        (v, e)
+    }
+
+    #[test]
+    fn harmonics_are_exact_for_band_two_radiance_at_any_normal() {
+        let f = |w: DVec3| 1.0 + 0.5 * w.x - 0.3 * w.z + 0.4 * w.x * w.y + 0.2 * (w.z * w.z - 0.3);
+        for n in [
+            DVec3::Z,
+            DVec3::new(1.0, 1.0, 1.0),
+            DVec3::new(-0.2, 0.7, -0.4),
+        ] {
+            let n = n.normalize();
+            let (v, want) = moments_and_irradiance(f, n);
+            let got = f64::from(reconstruct(&v, n, Reconstruction::Harmonics)[0]);
+            assert!(
+                (got - want).abs() < 2e-4 * want,
+                "{n}: {got} against {want}"
+            );
         }
     }
 

@@ -44,6 +44,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::light::grid::Grid;
 use crate::light::lights::{Class, Light};
 use crate::light::sampler::{hash2, Sampler};
 use crate::light::scene::{CameraSpec, RenderSettings};
@@ -175,6 +176,7 @@ pub fn irradiance(
         world,
         s,
         want: quantity.want(),
+        grids: None,
     };
     let results: Vec<(Estimate, u64)> = points
         .par_iter()
@@ -212,10 +214,27 @@ pub fn render(
     s: &RenderSettings,
     tick: &(dyn Fn(u64) + Sync),
 ) -> (Image, Work) {
+    render_with(world, camera, quantity, s, None, tick)
+}
+
+/// [`render`], with the light the grids hold (`sky + indirect`) taken from
+/// each object's grid (`grids[i]` for object `i`, interpolated at the
+/// visible point with its shading normal, [`Grid::irradiance`]) instead of
+/// traced, when `grids` is given: the shading the renderer will do, with
+/// its direct light path-traced. Objects without a grid get no such light.
+pub fn render_with(
+    world: &World,
+    camera: &CameraSpec,
+    quantity: Quantity,
+    s: &RenderSettings,
+    grids: Option<&[Option<Grid>]>,
+    tick: &(dyn Fn(u64) + Sync),
+) -> (Image, Work) {
     let tracer = Tracer {
         world,
         s,
         want: quantity.want(),
+        grids,
     };
     let eye = world.to_local(camera.position);
     let forward = (DVec3::from(camera.target) - DVec3::from(camera.position)).normalize();
@@ -269,6 +288,9 @@ struct Tracer<'a> {
     world: &'a World,
     s: &'a RenderSettings,
     want: Want,
+    /// Per object its irradiance grid, when images shade the light the
+    /// grids hold from them instead of tracing it.
+    grids: Option<&'a [Option<Grid>]>,
 }
 
 /// One camera path's reflected radiance.
@@ -305,8 +327,37 @@ fn pixel_sample(
                 l += o.emission;
             }
             if h.front || o.two_sided {
-                let c = irradiance_sample(t, h.point, h.shading, h.geometric, smp, rays);
-                l += o.albedo / PI * c.sum();
+                match t.grids {
+                    None => {
+                        let c = irradiance_sample(t, h.point, h.shading, h.geometric, smp, rays);
+                        l += o.albedo / PI * c.sum();
+                    }
+                    Some(grids) => {
+                        let mut e = Vec3::ZERO;
+                        if t.want.direct {
+                            let direct = Tracer {
+                                want: Quantity::Direct.want(),
+                                ..*t
+                            };
+                            e += irradiance_sample(
+                                &direct,
+                                h.point,
+                                h.shading,
+                                h.geometric,
+                                smp,
+                                rays,
+                            )
+                            .sum();
+                        }
+                        if t.want.sky || t.want.indirect {
+                            if let Some(g) = grids.get(h.object as usize).and_then(|g| g.as_ref()) {
+                                let p = DVec3::from(world.origin) + h.point.as_dvec3();
+                                e += Vec3::from(g.irradiance(p, h.shading.as_dvec3()).irradiance);
+                            }
+                        }
+                        l += o.albedo / PI * e;
+                    }
+                }
             }
             l
         }
@@ -614,6 +665,7 @@ pub(crate) fn grid_radiance(
         world,
         s,
         want: Quantity::Total.want(),
+        grids: None,
     };
     *rays += 1;
     match world.intersect(origin, dir, f32::INFINITY) {

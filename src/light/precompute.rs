@@ -20,8 +20,9 @@
 //! walls that meet it); any other object
 //! a 3D grid over its bounds in its own axes, padded by 2% of its largest
 //! extent on every side. Resolution: the scene's vertex counts or cell
-//! size, else a cell of a sixteenth of the largest extent (a 32nd for 2D
-//! grids).
+//! size, else a cell of a 32nd of the largest extent (on a scanned statue
+//! in a room a 16th left 7% of error at its surface, a 39th 2%:
+//! docs/light.md).
 //!
 //! Which vertices. A vertex farther than one cell (the largest spacing)
 //! from its object's surface cannot be sampled by any of its surface
@@ -279,7 +280,7 @@ fn place(world: &World, scene: &Scene, o: usize) -> Result<Frame> {
             hi + DVec3::splat(pad) - lo,
         )
     };
-    let default_cell = if planar { extent / 32.0 } else { extent / 16.0 };
+    let default_cell = extent / 32.0;
     let mut dims = [1u32; 3];
     let mut spacing = [0.0f64; 3];
     let axes_used = if planar { 2 } else { 3 };

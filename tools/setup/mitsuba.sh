@@ -4,8 +4,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 venv=target/venv-mitsuba
-if ! "$venv/bin/python" -c "import mitsuba, numpy" 2>/dev/null; then
+if ! "$venv/bin/python" -c "import mitsuba, numpy, matplotlib" 2>/dev/null; then
   python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet mitsuba numpy
+  "$venv/bin/pip" install --quiet mitsuba numpy matplotlib
 fi
 echo "$venv"
