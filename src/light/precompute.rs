@@ -675,6 +675,37 @@ pub fn is_dark(grid: &Grid) -> bool {
 mod tests {
     use super::*;
 
+    fn grid_with(vectors: Vec<Vectors>) -> Grid {
+        let n = vectors.len() as u32;
+        Grid {
+            object: "o".into(),
+            frame: Frame {
+                origin: DVec3::ZERO,
+                axes: [DVec3::X, DVec3::Y, DVec3::Z],
+                spacing: [1.0; 3],
+                dims: [n, 1, 1],
+            },
+            valid: vec![true; n as usize],
+            vectors,
+        }
+    }
+
+    /// The compact form (one direction shared by the three channels, f16
+    /// colours, OCT16 direction) round-trips parallel channel vectors
+    /// within f16's and OCT16's rounding, and reports the loss where the
+    /// channels' light comes from different sides (a red wall left, a
+    /// green one right).
+    #[test]
+    fn compact_form_round_trips_parallel_vectors_and_reports_the_rest() {
+        let d = Vec3::new(0.3, -0.5, 0.8).normalize();
+        let parallel: Vectors = std::array::from_fn(|_| [d * 1.0, d * 2.5, d * 0.7]);
+        let e = compact_error(&grid_with(vec![parallel; 4]));
+        assert!(e[2] < 2e-3, "parallel: {e:?}");
+        let apart: Vectors = std::array::from_fn(|_| [Vec3::X, Vec3::Y, Vec3::Z]);
+        let e = compact_error(&grid_with(vec![apart; 4]));
+        assert!(e[1] > 0.5, "channels from three sides: {e:?}");
+    }
+
     #[test]
     fn principal_axes_of_a_flat_cloud_put_its_normal_last() {
         // Variance 4 along (1, 1, 0)/sqrt 2, 1 along z, 0.01 along (1, -1, 0)/sqrt 2.
