@@ -6,7 +6,7 @@ mod common;
 mod light_support;
 
 use glam::{DVec3, Vec3};
-use ivga::light::grid::{Frame, Reconstruction, Validity};
+use ivga::light::grid::{Frame, Lookup, Validity};
 use ivga::light::precompute::{self, GridParams};
 use ivga::light::{lit, Scene, World};
 
@@ -117,11 +117,18 @@ fn invalid_vertices_under_a_box_do_not_darken_the_floor_beside_it() {
     for (p, r) in pts.iter().zip(&reference) {
         let want = lum(r.mean);
         let e1 = grid
-            .irradiance_with(*p, DVec3::Z, Validity::Respect, Reconstruction::default())
+            .irradiance_with(*p, DVec3::Z, Lookup::default())
             .irradiance
             .map(f64::from);
         let e2 = grid
-            .irradiance_with(*p, DVec3::Z, Validity::Ignore, Reconstruction::default())
+            .irradiance_with(
+                *p,
+                DVec3::Z,
+                Lookup {
+                    validity: Validity::Ignore,
+                    ..Lookup::default()
+                },
+            )
             .irradiance
             .map(f64::from);
         kept += ((lum(e1) - want) / want).powi(2);

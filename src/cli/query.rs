@@ -49,6 +49,10 @@ pub struct Args {
     /// picks) or `balanced` (weights |n_i|); see docs/light.md.
     #[arg(long, requires = "irradiance", default_value = "harmonics")]
     pub reconstruction: ivga::light::grid::Reconstruction,
+    /// With --irradiance: `trilinear` (the 8 corners of the point's cell,
+    /// the default) or `tricubic` (Catmull-Rom over the 64 around it).
+    #[arg(long, requires = "irradiance", default_value = "trilinear")]
+    pub interpolation: ivga::light::grid::Interpolation,
     /// CSV file of query points: `x,y,z` per row for --normals,
     /// `[object,]x,y,z,nx,ny,nz` for --irradiance (`-` for stdin).
     #[arg(long)]
@@ -290,11 +294,15 @@ fn irradiance(a: Args, _g: &Global) -> CmdResult {
                 } else {
                     ivga::light::grid::Validity::Respect
                 };
+                let lookup = ivga::light::grid::Lookup {
+                    validity,
+                    reconstruction: a.reconstruction,
+                    interpolation: a.interpolation,
+                };
                 let e = grid.irradiance_with(
                     glam::DVec3::from(q.position),
                     glam::DVec3::from(q.normal).normalize(),
-                    validity,
-                    a.reconstruction,
+                    lookup,
                 );
                 let kind = if grid.frame.is_planar() { "2d" } else { "3d" };
                 s.push_str(&format!(

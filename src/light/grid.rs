@@ -139,9 +139,10 @@ pub struct Interpolated {
 }
 
 /// Whether interpolation honours the validity bits.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Validity {
     /// Leave invalid corners out (the rule; see the module documentation).
+    #[default]
     Respect,
     /// Interpolate every corner's stored values, as a grid without
     /// validity would: for measuring what the rule buys.
@@ -174,6 +175,36 @@ pub enum Reconstruction {
     Harmonics,
 }
 
+/// How a point's value is gathered from the vertices around it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Interpolation {
+    /// The 8 corners of its cell (4 in a 2D grid), linear per axis.
+    #[default]
+    Trilinear,
+    /// The 64 vertices around it (16), Catmull-Rom per axis: exact for
+    /// quadratic fields, smoother across cells, negative lobes.
+    Tricubic,
+}
+
+impl std::str::FromStr for Interpolation {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "trilinear" => Ok(Interpolation::Trilinear),
+            "tricubic" => Ok(Interpolation::Tricubic),
+            _ => Err(format!("expected trilinear or tricubic, found {s:?}")),
+        }
+    }
+}
+
+/// The options of a grid lookup.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Lookup {
+    pub validity: Validity,
+    pub reconstruction: Reconstruction,
+    pub interpolation: Interpolation,
+}
+
 impl std::str::FromStr for Reconstruction {
     type Err = String;
     fn from_str(s: &str) -> std::result::Result<Self, String> {
@@ -192,68 +223,119 @@ impl Grid {
     /// The irradiance at scene point `p` for unit normal `n` (see the
     /// module documentation), by the default reconstruction.
     pub fn irradiance(&self, p: DVec3, n: DVec3) -> Interpolated {
-        self.irradiance_with(p, n, Validity::Respect, Reconstruction::default())
+        self.irradiance_with(p, n, Lookup::default())
     }
 
-    /// [`Grid::irradiance`], honouring the validity bits or not, with the
-    /// given reconstruction.
-    pub fn irradiance_with(
-        &self,
-        p: DVec3,
-        n: DVec3,
-        validity: Validity,
-        reconstruction: Reconstruction,
-    ) -> Interpolated {
-        let respect = validity == Validity::Respect;
-        let nl = self.frame.to_local(n).normalize_or_zero();
-        let (base, t) = self.frame.cell(p);
-        let corners = if self.frame.is_planar() { 4 } else { 8 };
-        let mut weights = [0.0f64; 8];
-        let mut index = [0usize; 8];
-        let mut valid_sum = 0.0f64;
-        for c in 0..corners {
-            let mut ijk = base;
-            let mut w = 1.0;
-            for a in 0..3 {
-                let up = (c >> a) & 1 == 1;
-                if self.frame.dims[a] < 2 {
-                    if up {
-                        w = 0.0;
-                    }
-                    continue;
-                }
-                if up {
-                    ijk[a] += 1;
-                    w *= t[a];
-                } else {
-                    w *= 1.0 - t[a];
-                }
+    /// [`Grid::irradiance`] with the given lookup options.
+    pub fn irradiance_with(&self, p: DVec3, n: DVec3, lookup: Lookup) -> Interpolated {
+        let (taps, count) = self.taps(p, lookup.interpolation);
+        let interpolated = self.blend(&taps[..count], lookup.validity);
+        // Tricubic weights have negative lobes: where the invalid corners
+        // take most of the positive weight, renormalising over the rest
+        // is ill-conditioned, and the trilinear cell decides instead.
+        let (v, all_valid, any_valid) = match interpolated {
+            Some(r) => r,
+            None => {
+                let (taps, count) = self.taps(p, Interpolation::Trilinear);
+                self.blend(&taps[..count], lookup.validity).unwrap_or((
+                    [[Vec3::ZERO; 3]; 6],
+                    false,
+                    false,
+                ))
             }
-            let i = self.frame.index(ijk);
-            index[c] = i;
-            weights[c] = w;
-            if !respect || self.valid.get(i).copied().unwrap_or(false) {
-                valid_sum += w;
+        };
+        let nl = self.frame.to_local(n).normalize_or_zero();
+        Interpolated {
+            irradiance: reconstruct(&v, nl, lookup.reconstruction),
+            all_valid,
+            any_valid,
+        }
+    }
+
+    /// The vertices and weights that interpolate at `p`: the 8 (4 in a 2D
+    /// grid) corners of its cell, or the 64 (16) vertices around it for
+    /// Catmull-Rom tricubic interpolation (indices clamped at the grid's
+    /// boundary, so the weights still sum to one).
+    fn taps(&self, p: DVec3, interpolation: Interpolation) -> ([(usize, f64); 64], usize) {
+        let (base, t) = self.frame.cell(p);
+        let mut per_axis = [[(0u32, 0.0f64); 4]; 3];
+        let mut counts = [1usize; 3];
+        for a in 0..3 {
+            let n = self.frame.dims[a];
+            if n < 2 {
+                per_axis[a][0] = (0, 1.0);
+                continue;
+            }
+            match interpolation {
+                Interpolation::Trilinear => {
+                    per_axis[a][0] = (base[a], 1.0 - t[a]);
+                    per_axis[a][1] = (base[a] + 1, t[a]);
+                    counts[a] = 2;
+                }
+                Interpolation::Tricubic => {
+                    let x = t[a];
+                    let w = [
+                        0.5 * (-x * x * x + 2.0 * x * x - x),
+                        0.5 * (3.0 * x * x * x - 5.0 * x * x + 2.0),
+                        0.5 * (-3.0 * x * x * x + 4.0 * x * x + x),
+                        0.5 * (x * x * x - x * x),
+                    ];
+                    for (k, wk) in w.iter().enumerate() {
+                        let i =
+                            (i64::from(base[a]) + k as i64 - 1).clamp(0, i64::from(n) - 1) as u32;
+                        per_axis[a][k] = (i, *wk);
+                    }
+                    counts[a] = 4;
+                }
             }
         }
-        let any_valid = valid_sum > 0.0;
-        // Corners that carry no weight (a point on a cell face) do not
-        // count against validity.
-        let all_valid = (0..corners)
-            .all(|c| weights[c] == 0.0 || self.valid.get(index[c]).copied().unwrap_or(false));
-        // The corners' vectors, interpolated with the validity rule's
-        // weights, for every direction.
+        let mut taps = [(0usize, 0.0f64); 64];
+        let mut count = 0;
+        for k in 0..counts[2] {
+            for j in 0..counts[1] {
+                for i in 0..counts[0] {
+                    let (xi, wx) = per_axis[0][i];
+                    let (yj, wy) = per_axis[1][j];
+                    let (zk, wz) = per_axis[2][k];
+                    taps[count] = (self.frame.index([xi, yj, zk]), wx * wy * wz);
+                    count += 1;
+                }
+            }
+        }
+        (taps, count)
+    }
+
+    /// The taps' vectors blended for every direction with the validity
+    /// rule (weights renormalised over the valid taps; the stored values
+    /// with the plain weights when none is valid), whether every weighted
+    /// tap was valid, and whether any was; `None` when the valid taps'
+    /// weights sum to less than a quarter (only tricubic weights can).
+    fn blend(&self, taps: &[(usize, f64)], validity: Validity) -> Option<(Vectors, bool, bool)> {
+        let respect = validity == Validity::Respect;
+        let valid = |i: usize| self.valid.get(i).copied().unwrap_or(false);
+        let valid_sum: f64 = taps
+            .iter()
+            .filter(|(i, _)| !respect || valid(*i))
+            .map(|(_, w)| *w)
+            .sum();
+        let any_valid = taps.iter().any(|(i, w)| *w != 0.0 && valid(*i));
+        // Taps that carry no weight (a point on a cell face) do not count
+        // against validity.
+        let all_valid = taps.iter().all(|(i, w)| *w == 0.0 || valid(*i));
+        let renormalise = respect && any_valid;
+        if renormalise && valid_sum < 0.25 {
+            return None;
+        }
         let mut v = [[Vec3::ZERO; 3]; 6];
-        for c in 0..corners {
-            let i = index[c];
-            let w = if any_valid {
-                if !respect || self.valid.get(i).copied().unwrap_or(false) {
-                    weights[c] / valid_sum
+        for &(i, w) in taps {
+            let w = if renormalise {
+                if valid(i) {
+                    w / valid_sum
                 } else {
                     0.0
                 }
             } else {
-                weights[c]
+                w
             };
             if w == 0.0 {
                 continue;
@@ -267,12 +349,7 @@ impl Grid {
                 }
             }
         }
-        let irradiance = reconstruct(&v, nl, reconstruction);
-        Interpolated {
-            irradiance,
-            all_valid,
-            any_valid,
-        }
+        Some((v, all_valid, any_valid || !respect))
     }
 
     /// Bytes the grid holds in memory.
@@ -496,11 +573,25 @@ mod tests {
         ] {
             let n = n.normalize();
             let b = g
-                .irradiance_with(p, n, Validity::Respect, Reconstruction::Balanced)
+                .irradiance_with(
+                    p,
+                    n,
+                    Lookup {
+                        reconstruction: Reconstruction::Balanced,
+                        ..Lookup::default()
+                    },
+                )
                 .irradiance[0];
             assert!((b - pi).abs() < 1e-5, "balanced at {n}: {b}");
             let paper = g
-                .irradiance_with(p, n, Validity::Respect, Reconstruction::Paper)
+                .irradiance_with(
+                    p,
+                    n,
+                    Lookup {
+                        reconstruction: Reconstruction::Paper,
+                        ..Lookup::default()
+                    },
+                )
                 .irradiance[0];
             let want: f64 = (0..3).map(|i| n[i].abs().powi(3)).sum::<f64>() * std::f64::consts::PI;
             assert!(
@@ -553,6 +644,30 @@ mod tests {
             assert!(
                 (got - want).abs() < 2e-4 * want,
                 "{n}: {got} against {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn tricubic_reproduces_a_quadratic_field_inside_the_grid() {
+        let field = |p: DVec3| -> Vectors {
+            let s = (0.3 * p.x * p.x - 0.7 * p.y + 0.2 * p.z * p.y + 2.0) as f32;
+            std::array::from_fn(|d| [direction(d) * s; 3])
+        };
+        let g = grid_of(frame([6, 7, 5]), field);
+        let cubic = Lookup {
+            interpolation: Interpolation::Tricubic,
+            ..Lookup::default()
+        };
+        // Away from the boundary (where indices clamp), Catmull-Rom is
+        // exact for quadratics.
+        for p in [DVec3::new(2.1, 2.6, 4.3), DVec3::new(1.9, 2.9, 4.9)] {
+            let want = field(p)[4][0].z;
+            let e = g.irradiance_with(p, DVec3::Z, cubic);
+            assert!(
+                (e.irradiance[0] - want).abs() < 1e-4,
+                "{p}: {} against {want}",
+                e.irradiance[0]
             );
         }
     }
