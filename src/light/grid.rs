@@ -229,7 +229,11 @@ impl Grid {
     /// [`Grid::irradiance`] with the given lookup options.
     pub fn irradiance_with(&self, p: DVec3, n: DVec3, lookup: Lookup) -> Interpolated {
         let (taps, count) = self.taps(p, lookup.interpolation);
-        let interpolated = self.blend(&taps[..count], lookup.validity);
+        let least = match lookup.interpolation {
+            Interpolation::Trilinear => 0.0,
+            Interpolation::Tricubic => 0.25,
+        };
+        let interpolated = self.blend(&taps[..count], lookup.validity, least);
         // Tricubic weights have negative lobes: where the invalid corners
         // take most of the positive weight, renormalising over the rest
         // is ill-conditioned, and the trilinear cell decides instead.
@@ -237,7 +241,7 @@ impl Grid {
             Some(r) => r,
             None => {
                 let (taps, count) = self.taps(p, Interpolation::Trilinear);
-                self.blend(&taps[..count], lookup.validity).unwrap_or((
+                self.blend(&taps[..count], lookup.validity, 0.0).unwrap_or((
                     [[Vec3::ZERO; 3]; 6],
                     false,
                     false,
@@ -309,8 +313,15 @@ impl Grid {
     /// rule (weights renormalised over the valid taps; the stored values
     /// with the plain weights when none is valid), whether every weighted
     /// tap was valid, and whether any was; `None` when the valid taps'
-    /// weights sum to less than a quarter (only tricubic weights can).
-    fn blend(&self, taps: &[(usize, f64)], validity: Validity) -> Option<(Vectors, bool, bool)> {
+    /// weights sum to `least` or less (tricubic weights, whose negative
+    /// lobes can cancel the positive ones, ask for a quarter; trilinear
+    /// weights are positive and ask for none).
+    fn blend(
+        &self,
+        taps: &[(usize, f64)],
+        validity: Validity,
+        least: f64,
+    ) -> Option<(Vectors, bool, bool)> {
         let respect = validity == Validity::Respect;
         let valid = |i: usize| self.valid.get(i).copied().unwrap_or(false);
         let valid_sum: f64 = taps
@@ -323,7 +334,7 @@ impl Grid {
         // against validity.
         let all_valid = taps.iter().all(|(i, w)| *w == 0.0 || valid(*i));
         let renormalise = respect && any_valid;
-        if renormalise && valid_sum < 0.25 {
+        if renormalise && valid_sum <= least {
             return None;
         }
         let mut v = [[Vec3::ZERO; 3]; 6];
@@ -710,6 +721,17 @@ mod tests {
         let e = g.irradiance(DVec3::new(1.1, 2.1, 3.1), DVec3::Z);
         assert!((e.irradiance[0] - std::f32::consts::PI).abs() < 1e-5);
         assert!(!e.all_valid && e.any_valid);
+        // One valid corner of little weight (the point near the opposite
+        // corner) still decides alone: regression test, such points read
+        // zero when a tricubic-only threshold applied to trilinear too.
+        let mut g1 = grid_of(frame([2, 2, 2]), |_| uniform([1.0; 3]));
+        g1.valid = vec![false; 8];
+        g1.valid[0] = true;
+        let e = g1.irradiance(DVec3::new(1.45, 2.24, 3.95), DVec3::Z);
+        assert!(
+            (e.irradiance[0] - std::f32::consts::PI).abs() < 1e-4,
+            "{e:?}"
+        );
         // No valid corner: the stored (dilated) values, plainly weighted.
         g.valid = vec![false; 8];
         g.vectors = vec![uniform([2.0; 3]); 8];
