@@ -675,3 +675,29 @@ fn pid1_in_a_container_cleans_up_on_sigterm_and_reruns_after_sigkill() {
     assert!(again.status.success(), "{}", stderr(&again));
     assert!(c.exists());
 }
+
+/// `convert -o nodir/x.ply` said `nodir/.conv.ply.5459.0.tmp: No such
+/// file`: the temporary name leaked into the message. The message names
+/// the output the user gave and the folder that is missing.
+#[test]
+fn output_in_a_missing_folder_names_the_folder_not_a_temp() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 500);
+    let s = scan.to_str().unwrap();
+    let missing = dir.path().join("nodir");
+    for (cmd, name) in [("convert", "x.ply"), ("build", "x.ivga")] {
+        let out_path = missing.join(name);
+        let o = out_path.to_str().unwrap();
+        let args: Vec<&str> = match cmd {
+            "convert" => vec!["convert", s, "-o", o],
+            _ => vec!["build", s, "--triangles", "100", "-o", o],
+        };
+        let out = ivga(&args);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {}", stderr(&out));
+        let e = stderr(&out);
+        assert!(e.contains(o) && e.contains("does not exist"), "{e}");
+        // Temporary names are dotfiles beside the output.
+        let temp_prefix = format!("{}/.", missing.display());
+        assert!(!e.contains(&temp_prefix), "the temporary name leaked: {e}");
+    }
+}

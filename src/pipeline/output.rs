@@ -168,8 +168,18 @@ impl OutputFile {
             // tempfile's private 0600: the output keeps these bits.
             .permissions(Permissions::from_mode(0o666))
             .tempfile_in(&dir)
-            // The user's path: the temporary name is ours.
-            .map_err(|e| Error::io(path, e))?;
+            // The user's path: the temporary name is ours, and tempfile's
+            // errors end in "at path <the temporary name>".
+            .map_err(|e| {
+                let kind = e.kind();
+                let what = if kind == std::io::ErrorKind::NotFound && !dir.is_dir() {
+                    format!("the folder {} does not exist", dir.display())
+                } else {
+                    let text = e.to_string();
+                    text.split(" at path ").next().unwrap_or(&text).to_string()
+                };
+                Error::io(path, std::io::Error::new(kind, what))
+            })?;
         let (file, temp) = file.into_parts();
         // Marks the file as a live writer's for the sweep of other runs.
         // It cannot be held by anyone else (the name is new); where the
