@@ -8,10 +8,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::bail;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use ivga::light::precompute::{self, GridParams, GridReport, NoGrid};
-use ivga::light::sampler::SamplerKind;
 use ivga::light::{lit, Scene, World};
 
 use super::{CmdResult, Global};
@@ -33,15 +31,8 @@ pub struct Args {
     /// The most memory one grid may take, MiB (217 bytes a vertex).
     #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u64).range(1..))]
     pub grid_budget: u64,
-    /// Largest number of bounces (default: the scene's, 32).
-    #[arg(long)]
-    pub max_bounces: Option<u32>,
-    /// Seed of the sample streams (default: the scene's, 0).
-    #[arg(long)]
-    pub seed: Option<u32>,
-    /// sobol (the default) or random.
-    #[arg(long)]
-    pub sampler: Option<SamplerKind>,
+    #[command(flatten)]
+    pub trace: super::reference::TraceArgs,
     /// Keep what invalid vertices' samples gave instead of filling them
     /// from their valid neighbours (to measure naive interpolation with
     /// `ivga query --irradiance --ignore-validity`).
@@ -90,16 +81,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             );
         }
     }
-    let mut render = scene.render;
-    if let Some(n) = a.max_bounces {
-        render.max_bounces = n;
-    }
-    if let Some(s) = a.seed {
-        render.seed = s;
-    }
-    if let Some(s) = a.sampler {
-        render.sampler = s;
-    }
+    let render = a.trace.apply(scene.render);
     let params = GridParams {
         samples: a.samples,
         target_error: a.target_error,
@@ -122,10 +104,11 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         match p {
             Err(why) => without.push((scene.objects[i].name.clone(), why.clone())),
             Ok(plan) => {
-                let bar = bar(
+                let bar = super::progress::count_bar(
                     plan.frame.vertex_count() as u64,
                     quiet,
-                    &scene.objects[i].name,
+                    &format!("grid {}", scene.objects[i].name),
+                    "vertices",
                 );
                 let (grid, report) =
                     precompute::compute(&world, &scene, plan, &params, i as u32, &|k| bar.inc(k))?;
@@ -199,19 +182,4 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         println!("  time        load {load_s:.2} s, grids {light_s:.2} s, write {write_s:.2} s");
     }
     Ok(ExitCode::SUCCESS)
-}
-
-fn bar(len: u64, quiet: bool, name: &str) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr_with_hz(4));
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "grid {name} [{{bar:30}}] {{pos}}/{{len}} vertices ETA {{eta}}"
-        ))
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    bar
 }

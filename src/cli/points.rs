@@ -17,6 +17,32 @@ pub struct Row {
     pub query: QueryPoint,
 }
 
+impl Row {
+    /// The row as read, for the answer's first columns: `object,` (when
+    /// `named`, empty for a row without one) then `x,y,z,nx,ny,nz`.
+    pub fn columns(&self, named: bool) -> String {
+        let q = &self.query;
+        let v = [
+            q.position[0],
+            q.position[1],
+            q.position[2],
+            q.normal[0],
+            q.normal[1],
+            q.normal[2],
+        ];
+        let cols: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
+        if named {
+            format!(
+                "{},{}",
+                self.object.as_deref().unwrap_or(""),
+                cols.join(",")
+            )
+        } else {
+            cols.join(",")
+        }
+    }
+}
+
 pub fn read(path: &Path, scene: &Scene) -> anyhow::Result<Vec<Row>> {
     let input: Box<dyn BufRead> = if path.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())

@@ -87,3 +87,20 @@ impl Progress for InputProgress<'_> {
         ));
     }
 }
+
+/// A bar over `len` items (points, rows, vertices) with ETA, labelled
+/// `label` and counting `unit`; hidden when `quiet`.
+pub fn count_bar(len: u64, quiet: bool, label: &str, unit: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr_with_hz(4));
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "{label} [{{bar:30}}] {{pos}}/{{len}} {unit} ETA {{eta}}"
+        ))
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar
+}

@@ -272,20 +272,7 @@ fn irradiance(a: Args, _g: &Global) -> CmdResult {
                 .nearest(world.to_local(q.position), f32::INFINITY)
                 .map(|(o, _)| o as usize),
         };
-        if named {
-            s.push_str(r.object.as_deref().unwrap_or(""));
-            s.push(',');
-        }
-        let v = [
-            q.position[0],
-            q.position[1],
-            q.position[2],
-            q.normal[0],
-            q.normal[1],
-            q.normal[2],
-        ];
-        let cols: Vec<String> = v.iter().map(|x| format!("{x}")).collect();
-        s.push_str(&cols.join(","));
+        s.push_str(&r.columns(named));
         let grid = object.and_then(|o| grids.get(o).and_then(|g| g.as_ref()).map(|g| (o, g)));
         match grid {
             Some((o, grid)) => {

@@ -16,7 +16,6 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{bail, Context};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use ivga::light::integrator::{self, Quantity, QueryPoint};
 use ivga::light::sampler::SamplerKind;
@@ -46,15 +45,8 @@ pub struct Args {
     /// Paths per point or pixel (default: the scene's [render] samples, 256).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
     pub samples: Option<u32>,
-    /// Largest number of bounces (default: the scene's, 32).
-    #[arg(long)]
-    pub max_bounces: Option<u32>,
-    /// Seed of the sample streams (default: the scene's, 0).
-    #[arg(long)]
-    pub seed: Option<u32>,
-    /// sobol (Owen-scrambled, the default) or random.
-    #[arg(long)]
-    pub sampler: Option<SamplerKind>,
+    #[command(flatten)]
+    pub trace: TraceArgs,
     /// With --camera: shade the light the grids hold (sky + indirect) from
     /// the grids of this lit folder (`ivga light`'s output; grids matched
     /// to this scene's objects by name) instead of tracing it: the CPU
@@ -64,6 +56,40 @@ pub struct Args {
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
+}
+
+/// The path tracer's settings a command may override (shared by
+/// `reference` and `light`).
+#[derive(clap::Args, Debug)]
+pub struct TraceArgs {
+    /// Largest number of bounces (default: the scene's, 32).
+    #[arg(long)]
+    pub max_bounces: Option<u32>,
+    /// Seed of the sample streams (default: the scene's, 0).
+    #[arg(long)]
+    pub seed: Option<u32>,
+    /// sobol (Owen-scrambled, the default) or random.
+    #[arg(long)]
+    pub sampler: Option<SamplerKind>,
+}
+
+impl TraceArgs {
+    /// The scene's settings with the given ones in their place.
+    pub fn apply(
+        &self,
+        mut s: ivga::light::scene::RenderSettings,
+    ) -> ivga::light::scene::RenderSettings {
+        if let Some(n) = self.max_bounces {
+            s.max_bounces = n;
+        }
+        if let Some(seed) = self.seed {
+            s.seed = seed;
+        }
+        if let Some(k) = self.sampler {
+            s.sampler = k;
+        }
+        s
+    }
 }
 
 #[derive(serde::Serialize)]
@@ -91,18 +117,9 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let _inputs =
         ivga::pipeline::inputs::Session::begin(std::iter::once(&a.scene).chain(a.points.iter()));
     let scene = Scene::load(&a.scene)?;
-    let mut settings = scene.render;
+    let mut settings = a.trace.apply(scene.render);
     if let Some(n) = a.samples {
         settings.samples = n;
-    }
-    if let Some(n) = a.max_bounces {
-        settings.max_bounces = n;
-    }
-    if let Some(s) = a.seed {
-        settings.seed = s;
-    }
-    if let Some(s) = a.sampler {
-        settings.sampler = s;
     }
     // Everything that can be refused is refused before the work.
     let camera = match &a.camera {
@@ -133,7 +150,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let t = Instant::now();
     let (body, work, count) = match (&points, &camera) {
         (Some(rows), _) => {
-            let bar = bar(rows.len() as u64, quiet, "points");
+            let bar = super::progress::count_bar(rows.len() as u64, quiet, "tracing", "points");
             let q: Vec<QueryPoint> = rows.iter().map(|r| r.query).collect();
             let (est, work) =
                 integrator::irradiance(&world, &q, a.quantity, &settings, &|k| bar.inc(k))?;
@@ -145,7 +162,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
                 Some(lit_dir) => Some(grids_by_name(lit_dir, &scene)?),
                 None => None,
             };
-            let bar = bar(u64::from(cam.height), quiet, "rows");
+            let bar = super::progress::count_bar(u64::from(cam.height), quiet, "tracing", "rows");
             let (img, work) = integrator::render_with(
                 &world,
                 cam,
@@ -248,21 +265,6 @@ fn grids_by_name(
         .collect())
 }
 
-fn bar(len: u64, quiet: bool, unit: &str) -> ProgressBar {
-    if quiet {
-        return ProgressBar::hidden();
-    }
-    let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr_with_hz(4));
-    bar.set_style(
-        ProgressStyle::with_template(&format!(
-            "tracing [{{bar:30}}] {{pos}}/{{len}} {unit} ETA {{eta}}"
-        ))
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> "),
-    );
-    bar
-}
-
 #[derive(Clone, Copy, PartialEq)]
 enum ImageKind {
     Exr,
@@ -325,25 +327,10 @@ fn points_csv(rows: &[super::points::Row], est: &[ivga::light::Estimate]) -> Vec
     }
     s.push_str("x,y,z,nx,ny,nz,E_r,E_g,E_b,se_r,se_g,se_b\n");
     for (r, e) in rows.iter().zip(est) {
-        if named {
-            s.push_str(r.object.as_deref().unwrap_or(""));
-            s.push(',');
+        s.push_str(&r.columns(named));
+        for x in e.mean.iter().chain(&e.stderr) {
+            s.push_str(&format!(",{x:.9e}"));
         }
-        let q = &r.query;
-        let v = [
-            q.position[0],
-            q.position[1],
-            q.position[2],
-            q.normal[0],
-            q.normal[1],
-            q.normal[2],
-        ];
-        let cols: Vec<String> = v
-            .iter()
-            .map(|x| format!("{x}"))
-            .chain(e.mean.iter().chain(&e.stderr).map(|x| format!("{x:.9e}")))
-            .collect();
-        s.push_str(&cols.join(","));
         s.push('\n');
     }
     s.into_bytes()
