@@ -337,6 +337,19 @@ fn light_writes_a_lit_folder_that_query_reads() {
         let e: Vec<f64> = l.rsplit(',').take(3).map(|c| c.parse().unwrap()).collect();
         assert!(e.iter().all(|x| x.is_finite() && *x >= 0.0), "{l}");
     }
+    // --json: the same rows as JSON objects.
+    let r = ivga(&[
+        "--json",
+        "query",
+        out_s,
+        "--irradiance",
+        "--points",
+        pts.to_str().unwrap(),
+    ]);
+    let j = ok_json(&r);
+    assert_eq!(j.as_array().unwrap().len(), 2);
+    assert_eq!(j[1]["object"], "back");
+    assert!(j[0]["E_g"].as_f64().unwrap() >= 0.0);
     // The lit scene loads back with every grid.
     let scene = Scene::load(&lit::scene_path(&out)).unwrap();
     assert!(lit::load_grids(&scene).unwrap().iter().all(|g| g.is_some()));

@@ -332,3 +332,29 @@ fn a_scanned_statue_in_a_room_is_expressible_without_code() {
         }
     }
 }
+
+/// `--json` without `-o` prints one JSON object (the summary and the
+/// rows), never CSV and JSON mixed on one stream.
+#[test]
+fn reference_json_without_output_is_one_json_document() {
+    let d = SceneDir::new();
+    let pts = d.path("p.csv");
+    std::fs::write(&pts, "0.2,0.2,0,0,0,1\n0.5,0.999,0.5,0,-1,0\n").unwrap();
+    let r = ivga(&[
+        "--json",
+        "reference",
+        &room(),
+        "--points",
+        pts.to_str().unwrap(),
+        "--samples",
+        "8",
+    ]);
+    let j = ok_json(&r);
+    assert_eq!(j["summary"]["points"], 2);
+    let rows = j["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert!(
+        rows[0]["E_r"].as_f64().unwrap() > 0.0 && rows[1]["z"].as_f64() == Some(0.5),
+        "{j}"
+    );
+}

@@ -118,3 +118,36 @@ pub fn read(path: &Path, scene: &Scene) -> anyhow::Result<Vec<Row>> {
     }
     Ok(rows)
 }
+
+/// The CSV answer `text` (a header line, then rows) as JSON rows, one
+/// object a row keyed by the header's names: numbers as numbers, `true`
+/// and `false` as booleans, anything else as a string (for `--json`).
+pub fn csv_to_json(text: &str) -> serde_json::Value {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or("").split(',').collect();
+    let rows = lines
+        .map(|l| {
+            let row: serde_json::Map<String, serde_json::Value> = header
+                .iter()
+                .zip(l.split(','))
+                .map(|(k, v)| {
+                    let value = match v {
+                        "true" => serde_json::Value::Bool(true),
+                        "false" => serde_json::Value::Bool(false),
+                        _ => v
+                            .parse::<f64>()
+                            .ok()
+                            .and_then(serde_json::Number::from_f64)
+                            .map_or_else(
+                                || serde_json::Value::String(v.to_string()),
+                                serde_json::Value::Number,
+                            ),
+                    };
+                    (k.to_string(), value)
+                })
+                .collect();
+            serde_json::Value::Object(row)
+        })
+        .collect();
+    serde_json::Value::Array(rows)
+}

@@ -239,7 +239,7 @@ fn answer(
 /// the row's columns, then `object` (whose grid answered, empty for none),
 /// `kind` (3d, 2d or none), `all_valid` (every corner of the cell valid)
 /// and `E_r,E_g,E_b` (W/m^2, the last three columns).
-fn irradiance(a: Args, _g: &Global) -> CmdResult {
+fn irradiance(a: Args, g: &Global) -> CmdResult {
     use ivga::light::{lit, Scene, World};
     let scene_path = lit::scene_path(&a.asset);
     let points = (a.points.as_os_str() != "-").then_some(&a.points);
@@ -306,6 +306,13 @@ fn irradiance(a: Args, _g: &Global) -> CmdResult {
                 s.push_str(&format!(",{name},none,false,0,0,0\n"));
             }
         }
+    }
+    // With --json the rows are JSON objects keyed by the columns' names,
+    // to the file or to stdout alike.
+    if g.json {
+        let mut text = serde_json::to_string_pretty(&super::points::csv_to_json(&s))?;
+        text.push('\n');
+        s = text;
     }
     match &a.output {
         Some(out) => {

@@ -178,17 +178,10 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         (None, None) => bail!("give --points FILE or --camera NAME"),
     };
     let trace_s = t.elapsed().as_secs_f64();
-    match &a.output {
-        Some(out) => {
-            let mut f = OutputFile::create(out, a.force, 1 << 16)?;
-            f.write_all(&body)?;
-            f.commit()?;
-        }
-        None => {
-            let mut o = std::io::stdout().lock();
-            o.write_all(&body).context("writing to stdout")?;
-            o.flush().context("writing to stdout")?;
-        }
+    if let Some(out) = &a.output {
+        let mut f = OutputFile::create(out, a.force, 1 << 16)?;
+        f.write_all(&body)?;
+        f.commit()?;
     }
     let summary = Summary {
         scene: &a.scene,
@@ -209,14 +202,26 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         points: count,
         output: a.output.as_deref(),
     };
-    if g.json {
-        // The CSV went to stdout when there is no -o: the summary then
-        // goes to stderr so that the two never mix.
-        let text = serde_json::to_string_pretty(&summary)?;
-        if a.output.is_some() {
-            println!("{text}");
+    if a.output.is_none() {
+        // No file: the rows on stdout; with --json one object holding the
+        // summary and the rows (never CSV and JSON mixed).
+        let mut o = std::io::stdout().lock();
+        if g.json {
+            let text = String::from_utf8_lossy(&body);
+            let all = serde_json::json!({
+                "summary": serde_json::to_value(&summary)?,
+                "rows": super::points::csv_to_json(&text),
+            });
+            writeln!(o, "{}", serde_json::to_string_pretty(&all)?).context("writing to stdout")?;
         } else {
-            eprintln!("{text}");
+            o.write_all(&body).context("writing to stdout")?;
+        }
+        o.flush().context("writing to stdout")?;
+    }
+    if g.json {
+        // The answer went to the file: the summary alone on stdout.
+        if a.output.is_some() {
+            println!("{}", serde_json::to_string_pretty(&summary)?);
         }
     } else if !g.quiet {
         eprintln!(
