@@ -470,3 +470,75 @@ fn light_leaks_through_a_thin_wall_only_within_one_cell() {
     );
     assert_eq!(r[0].mean, [0.0; 3]);
 }
+
+/// An asset's chunks reach the lit folder as they were stored (the tiles
+/// are copied, not decoded and compressed again), its old grids give way
+/// to the new one, and its META records the light stage's parameters.
+#[test]
+fn lighting_an_asset_copies_its_tiles_verbatim() {
+    let d = SceneDir::new();
+    let scan = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/statue-1k-binary-le.ply"
+    );
+    let asset = d.path("statue.ivga");
+    let built = ivga(&[
+        "-q",
+        "build",
+        scan,
+        "--triangles",
+        "300",
+        "-o",
+        asset.to_str().unwrap(),
+    ]);
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    d.square("floor.ply", 2.0);
+    let scene = d.path("scene.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "[[object]]\nname = \"statue\"\nasset = \"{}\"\ntranslate = [0, 0, 0.97]\n\
+             [[object]]\nname = \"floor\"\nmesh = \"floor.ply\"\n\
+             [[light]]\ntype = \"sky\"\nradiance = [1, 1, 1]\n",
+            asset.display()
+        ),
+    )
+    .unwrap();
+    let out = d.path("lit");
+    let r = ivga(&[
+        "-q",
+        "light",
+        scene.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--samples",
+        "4",
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let before = ivga::format::open_file(&asset).unwrap();
+    let after = ivga::format::open_file(&out.join("statue.ivga")).unwrap();
+    let pages = before.tile_pages();
+    assert!(!pages.is_empty());
+    assert_eq!(after.tile_pages(), pages);
+    let stored = |a: &ivga::format::Asset<ivga::format::FileSource>,
+                  kind: ivga::format::ChunkKind| {
+        a.toc()
+            .iter()
+            .filter(|e| e.kind == kind)
+            .map(|e| a.stored_bytes(e).unwrap())
+            .collect::<Vec<_>>()
+    };
+    for kind in [
+        ivga::format::ChunkKind::TilePage,
+        ivga::format::ChunkKind::Mesh,
+    ] {
+        assert_eq!(stored(&before, kind), stored(&after, kind), "{kind:?}");
+    }
+    assert_eq!(after.grids3().len() + after.grids2().len(), 1);
+    assert!(after.metadata().unwrap().params["light"]["samples"] == 4);
+    assert!(after.verify().is_empty());
+}

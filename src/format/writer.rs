@@ -175,6 +175,39 @@ impl AssetWriter {
         Ok(WrittenChunk { entry })
     }
 
+    /// Appends a chunk of another asset as it was stored (same kind,
+    /// flags, codec, ident, checksum and raw size), without decoding or
+    /// recompressing it: adding grids to an asset with gigabytes of tiles
+    /// costs the grids, not the tiles. `stored` must be the chunk's stored
+    /// bytes (as [`super::Asset::stored_bytes`] returns them, checked).
+    pub fn copy_chunk(
+        &mut self,
+        entry: &RawTocEntry,
+        stored: &[u8],
+    ) -> Result<WrittenChunk, Error> {
+        if u32::try_from(self.toc.len() + 1).is_err() {
+            return Err(Error::Invalid("more than 2^32 - 1 chunks".into()));
+        }
+        if stored.len() as u64 != entry.stored_size || crc32c(stored) != entry.crc32c {
+            return Err(Error::Invalid(format!(
+                "chunk {} {}: the bytes to copy are not the stored chunk ({} bytes, CRC {:08x}; expected {} bytes, CRC {:08x})",
+                String::from_utf8_lossy(&entry.kind),
+                entry.ident,
+                stored.len(),
+                crc32c(stored),
+                entry.stored_size,
+                entry.crc32c
+            )));
+        }
+        let copied = RawTocEntry {
+            offset: self.offset,
+            ..*entry
+        };
+        self.put(stored)?;
+        self.toc.push(copied);
+        Ok(WrittenChunk { entry: copied })
+    }
+
     fn typed(
         &mut self,
         kind: [u8; 4],

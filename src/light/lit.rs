@@ -3,8 +3,9 @@
 //!
 //! Layout: `OUT/scene.toml`, the input scene with every object's source
 //! replaced by `asset = "NAME.ivga"`, and one asset per object holding its
-//! mesh (in the object's own coordinates, as its source had them), its
-//! tiles (copied from an asset source) and its grid (`GRD3` or `GRD2`,
+//! mesh (in the object's own coordinates, as its source had them), an
+//! asset source's other chunks copied as stored (tiles are not decoded)
+//! and its grid (`GRD3` or `GRD2`,
 //! full f16 and compact forms, format-spec 7.4-7.6). The folder is built
 //! beside its final path and renamed into place whole, so a reader never
 //! sees half of one; the inputs are only read.
@@ -22,8 +23,8 @@ use glam::{DMat3, DVec3, Vec3};
 
 use crate::error::{Error, Result};
 use crate::format::{
-    self, AssetWriter, Bounds, GridData, IrradianceGrid2, IrradianceGrid3, Metadata, Precision,
-    TileAddress, WriteOptions,
+    self, AssetWriter, Bounds, ChunkKind, GridData, IrradianceGrid2, IrradianceGrid3, Metadata,
+    Precision, TileAddress, WriteOptions,
 };
 use crate::light::grid::{Frame, Grid, Vectors};
 use crate::light::scene::{GridKind, LightSpec, ObjectSpec, Scene, Source};
@@ -342,9 +343,18 @@ fn write_object(
             let mut meta = asset.metadata().map_err(fmt)?;
             set_light_params(&mut meta, params);
             w.write_metadata(&meta)?;
-            w.write_mesh(&asset.mesh().map_err(fmt)?)?;
-            for id in asset.tile_pages() {
-                w.write_tile_page(&asset.tile_page(id).map_err(fmt)?)?;
+            // Every other chunk (the mesh, the tile pages, a preview,
+            // optional chunks of later versions) as stored: one chunk in
+            // memory at a time, nothing decoded; the old grids give way to
+            // the new one.
+            for e in asset.toc() {
+                if matches!(
+                    e.kind,
+                    ChunkKind::Metadata | ChunkKind::Grid3 | ChunkKind::Grid2
+                ) {
+                    continue;
+                }
+                w.copy_chunk(&e.raw, &asset.stored_bytes(e).map_err(fmt)?)?;
             }
             meta
         }
