@@ -7,7 +7,11 @@
 # pass measuring the baked normals against the exact ones); a look inside
 # the asset (`info`, `verify`); and the appearance check (`appearance`: the
 # asset and the scan rendered alike, CIE ΔE between them), images in
-# target/demo/appearance/.
+# target/demo/appearance/; then light: the statue stands in the fixture
+# room (fixtures/scenes/, scaled to 3 m, a rectangle light under the
+# ceiling), `light` precomputes every object's irradiance grid, and
+# `reference --grids` renders target/demo/lit.png with direct light traced
+# and indirect light from the grids.
 #
 #   tools/demo.sh [POINTS]        default 2000000; output in target/demo/
 set -euo pipefail
@@ -23,3 +27,21 @@ $ivga build "$scan" --triangles 50000 -o target/demo/statue.ivga --measure --for
 $ivga info target/demo/statue.ivga
 $ivga verify target/demo/statue.ivga
 $ivga appearance target/demo/statue.ivga --scan "$scan" --out target/demo/appearance --force
+
+# Light: the statue in the room, its grids, a lit image.
+rooms=$(pwd)/fixtures/scenes
+scene=target/demo/room-statue.toml
+{
+  for wall in floor:0.75,0.75,0.75 ceiling:0.75,0.75,0.75 back:0.75,0.75,0.75 front:0.75,0.75,0.75 \
+              left:0.63,0.065,0.05 right:0.14,0.45,0.091; do
+    printf '[[object]]\nname = "%s"\nmesh = "%s/%s.ply"\nscale = 3\nalbedo = [%s]\n\n' \
+      "${wall%%:*}" "$rooms" "${wall%%:*}" "${wall#*:}"
+  done
+  printf '[[object]]\nname = "statue"\nasset = "%s"\ntranslate = [1.5, 1.5, 0.97]\nalbedo = [0.8, 0.75, 0.7]\n\n' \
+    "$(pwd)/target/demo/statue.ivga"
+  printf '[[light]]\ntype = "rect"\ncentre = [1.5, 1.5, 2.98]\nedge1 = [0.6, 0, 0]\nedge2 = [0, -0.6, 0]\nradiance = [15, 15, 15]\n\n'
+  printf '[[camera]]\nname = "main"\nposition = [1.5, 0.1, 1.2]\ntarget = [1.5, 1.5, 0.9]\nfov = 60\nwidth = 320\nheight = 320\n'
+} > "$scene"
+$ivga light "$scene" -o target/demo/lit --samples 256 --force
+$ivga reference "$scene" --camera main --grids target/demo/lit --samples 16 -o target/demo/lit.png --force
+echo "demo outputs: target/demo/statue.ivga, target/demo/appearance/, target/demo/lit/ (grids), target/demo/lit.png"
