@@ -477,25 +477,7 @@ fn light_leaks_through_a_thin_wall_only_within_one_cell() {
 #[test]
 fn lighting_an_asset_copies_its_tiles_verbatim() {
     let d = SceneDir::new();
-    let scan = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/fixtures/statue-1k-binary-le.ply"
-    );
-    let asset = d.path("statue.ivga");
-    let built = ivga(&[
-        "-q",
-        "build",
-        scan,
-        "--triangles",
-        "300",
-        "-o",
-        asset.to_str().unwrap(),
-    ]);
-    assert!(
-        built.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built.stderr)
-    );
+    let asset = d.statue_asset("statue.ivga");
     d.square("floor.ply", 2.0);
     let scene = d.path("scene.toml");
     std::fs::write(

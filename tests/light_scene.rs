@@ -248,21 +248,7 @@ fn a_scanned_statue_in_a_room_is_expressible_without_code() {
     let d = SceneDir::new();
     let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures");
     let scan = format!("{fixtures}/statue-1k-binary-le.ply");
-    let asset = d.path("statue.ivga");
-    let built = ivga(&[
-        "-q",
-        "build",
-        &scan,
-        "--triangles",
-        "300",
-        "-o",
-        asset.to_str().unwrap(),
-    ]);
-    assert!(
-        built.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built.stderr)
-    );
+    let asset = d.statue_asset("statue.ivga");
     let mut text = String::new();
     for (name, albedo) in [
         ("floor", "[0.7, 0.7, 0.7]"),

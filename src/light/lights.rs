@@ -113,15 +113,6 @@ impl Light {
         }
     }
 
-    /// Whether a path can hit this light by itself (it has area or lies at
-    /// infinity), so that its emission is found by BSDF sampling too.
-    pub fn is_hittable(&self) -> bool {
-        !matches!(
-            self,
-            Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. }
-        )
-    }
-
     /// Whether [`Light::sample`] is worth calling: the constant sky is
     /// sampled by the cosine-weighted directions of the paths themselves,
     /// which is the best density for it (exact up to visibility).
@@ -349,29 +340,6 @@ impl Light {
             Light::Sky { radiance } => *radiance,
             Light::Environment(env) => env.radiance(wi),
             _ => Vec3::ZERO,
-        }
-    }
-
-    /// The total power that reaches a sphere around the scene, for
-    /// reports: W for area lights, W for point and spot lights (`4 pi I`
-    /// at most), none for lights at infinity.
-    pub fn describe(&self) -> String {
-        match self {
-            Light::Point { .. } => "point".into(),
-            Light::Spot { .. } => "spot".into(),
-            Light::Directional { .. } => "directional".into(),
-            Light::Rect { area, .. } => format!("rect ({area:.4} area)"),
-            Light::Disk { area, .. } => format!("disk ({area:.4} area)"),
-            Light::Mesh {
-                triangles, area, ..
-            } => format!("mesh ({} triangles, {area:.4} area)", triangles.len()),
-            Light::Sky { .. } => "sky".into(),
-            Light::Environment(e) => format!(
-                "environment {} ({} x {})",
-                e.path.display(),
-                e.width,
-                e.height
-            ),
         }
     }
 }

@@ -341,11 +341,6 @@ impl World {
         (p.abs().max_element() + 1e-3 * self.extent) * OFFSET_REL
     }
 
-    /// The object index of triangle `t`.
-    pub fn object_of(&self, t: u32) -> u32 {
-        self.tri_object[t as usize]
-    }
-
     /// The first thing a ray from `origin` along unit `dir` meets within
     /// `tmax`: a surface, an area light's shape (rectangles and disks are
     /// shapes of their own, opaque and black), or nothing.

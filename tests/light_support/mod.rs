@@ -111,6 +111,27 @@ impl SceneDir {
         self.ply(name, &v, &t);
     }
 
+    /// `ivga build`s the 1k-point statue fixture into `name` (300
+    /// triangles, with its normal-map tiles).
+    pub fn statue_asset(&self, name: &str) -> PathBuf {
+        let scan = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/fixtures/statue-1k-binary-le.ply"
+        );
+        let asset = self.path(name);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_ivga"))
+            .args(["-q", "build", scan, "--triangles", "300", "-o"])
+            .arg(&asset)
+            .output()
+            .expect("run ivga");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        asset
+    }
+
     pub fn scene(&self, text: &str) -> Scene {
         let p = self.path("scene.toml");
         std::fs::write(&p, text).expect("write scene");
