@@ -21,6 +21,7 @@ pub mod oct;
 pub mod raw;
 pub mod reader;
 pub mod source;
+pub mod texels;
 pub mod types;
 pub mod writer;
 
