@@ -13,8 +13,8 @@
 
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion, Throughput};
+use ivga::geom::bvh::{Bvh, Ray};
 use ivga::scan::{NormalSource, PointBatch};
-use ivga::simplify::bvh::{Bvh, Ray};
 use ivga::simplify::cluster::{Clusterer, InputKind};
 
 struct Rng(u64);

@@ -9,14 +9,17 @@
 //! - [`pipeline`]: bounded parallel streaming of those batches, memory maps,
 //!   the checks on inputs and the one atomic writer of every output;
 //! - [`synth`]: procedural scans with exact geometry, for tests and benchmarks;
-//! - [`simplify`]: vertex clustering, triangulation, the triangle tree, quality;
+//! - [`simplify`]: vertex clustering, triangulation, quality;
 //! - [`bake`]: original points -> per-triangle normal-map tiles;
 //! - [`format`]: the `.ivga` container (raw layer and checked layer);
 //! - [`light`]: scene files, lights and the path tracer (ground truth for the grids);
 //! - [`render`]: the CPU reference renderer and the appearance comparison;
-//! - [`geom`]: small geometric queries shared by stages (nearest neighbours).
+//! - [`geom`]: geometry shared by stages: the triangle tree, closest points,
+//!   nearest neighbours;
+//! - [`cpu`]: the CPU features every compiled-twice kernel asks about.
 
 pub mod bake;
+pub mod cpu;
 pub mod error;
 pub mod format;
 pub mod geom;

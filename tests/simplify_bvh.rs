@@ -6,7 +6,7 @@
 
 mod simplify_support;
 
-use ivga::simplify::bvh::{Bvh, Ray};
+use ivga::geom::bvh::{Bvh, Ray};
 use simplify_support::Rng;
 
 fn soup(n: usize, seed: u64) -> (Vec<[f32; 3]>, Vec<[u32; 3]>) {
@@ -34,7 +34,7 @@ fn closest_brute(pos: &[[f32; 3]], tris: &[[u32; 3]], p: [f32; 3]) -> f32 {
         .map(|t| {
             let v = t.map(|i| pos[i as usize]);
             let tri = [v[0], sub(v[1], v[0]), sub(v[2], v[0])];
-            let (q, _) = ivga::simplify::bvh::closest_on_triangle(p, &tri);
+            let (q, _) = ivga::geom::triangle::closest_on_triangle(p, &tri);
             let d = sub(q, p);
             d[0] * d[0] + d[1] * d[1] + d[2] * d[2]
         })

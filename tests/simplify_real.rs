@@ -6,8 +6,8 @@ mod simplify_support;
 
 use std::path::Path;
 
+use ivga::geom::bvh::Bvh;
 use ivga::scan::{Batch, PointBatch};
-use ivga::simplify::bvh::Bvh;
 use ivga::simplify::cluster::{Clusterer, InputKind};
 use ivga::simplify::quality::{QualityAccumulator, QualityReport};
 use ivga::simplify::Mesh;

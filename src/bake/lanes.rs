@@ -484,7 +484,7 @@ mod tests {
     #[test]
     #[cfg(target_arch = "x86_64")]
     fn avx2_and_arrays_agree() {
-        if !std::is_x86_feature_detected!("avx2") {
+        if !crate::cpu::avx2() {
             eprintln!("kernels compared: none (no AVX2 on this CPU)");
             return;
         }
@@ -498,7 +498,7 @@ mod tests {
     #[test]
     #[cfg(target_arch = "x86_64")]
     fn avx512_and_arrays_agree() {
-        if !std::is_x86_feature_detected!("avx512f") {
+        if !crate::cpu::avx512f() {
             eprintln!("kernels compared: none (no AVX-512F on this CPU)");
             return;
         }

@@ -330,11 +330,9 @@ impl Kernel {
     fn detect() -> Kernel {
         #[cfg(target_arch = "x86_64")]
         {
-            if !std::is_x86_feature_detected!("avx2") {
+            if !crate::cpu::avx2() {
                 Kernel::Plain
-            } else if std::is_x86_feature_detected!("avx512f")
-                && std::is_x86_feature_detected!("avx512vl")
-            {
+            } else if crate::cpu::avx512_vl() {
                 Kernel::Avx512
             } else {
                 Kernel::Avx2
@@ -1139,7 +1137,7 @@ impl Tri {
 
     #[inline(always)]
     fn dist2(&self, p: Vec3) -> f32 {
-        let (q, _) = crate::simplify::bvh::closest_on_triangle(
+        let (q, _) = crate::geom::triangle::closest_on_triangle(
             p.into(),
             &[self.v0.into(), self.e1.into(), self.e2.into()],
         );

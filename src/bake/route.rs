@@ -29,6 +29,8 @@
 
 use glam::Vec3;
 
+use crate::cpu;
+
 use crate::scan::ply::binary::{FixedPoints, COLUMN_ROWS};
 use crate::scan::{NormalSource, PointBatch, Rejects};
 
@@ -94,7 +96,7 @@ pub struct Routes {
     /// [`Routes::route_fixed`] takes its AVX2 copy (the CPU has AVX2, FMA
     /// and BMI2: the copy is compiled for all three).
     avx2: bool,
-    /// That copy makes its keys by `pdep` ([`fast_pdep`]).
+    /// That copy makes its keys by `pdep` ([`cpu::fast_pdep`]).
     pdep: bool,
 }
 
@@ -140,8 +142,8 @@ impl Routes {
             prefix,
             per_bucket: per,
             triangles: keys.len(),
-            avx2: crate::simplify::bvh::avx2_available() && bmi2_available(),
-            pdep: fast_pdep(),
+            avx2: cpu::avx2_fma() && cpu::bmi2(),
+            pdep: cpu::fast_pdep(),
         }
     }
 
@@ -513,56 +515,6 @@ fn grid_steps(p: Vec3, lo: Vec3, scale: f32) -> [u32; 3] {
     [q.x as u32, q.y as u32, q.z as u32]
 }
 
-/// Whether the CPU has BMI2 (`pdep`).
-fn bmi2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("bmi2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-/// Whether `pdep` is worth taking: the CPU has BMI2 and runs it in
-/// hardware. AMD's cores before Zen 3 (families below 19h, Hygon's 18h
-/// among them) run it in microcode, a few cycles a set bit of the mask:
-/// on a Zen 1 EPYC, the keys' `pdep`s took 16.5% of pass 2's samples,
-/// where [`morton3`]'s shifts take some 30 instructions a key.
-fn fast_pdep() -> bool {
-    bmi2_available() && !microcoded_pdep(cpu_vendor_family())
-}
-
-/// Whether a CPU of this vendor and (display) family runs `pdep` in
-/// microcode.
-fn microcoded_pdep((vendor, family): ([u8; 12], u32)) -> bool {
-    (&vendor == b"AuthenticAMD" || &vendor == b"HygonGenuine") && family < 0x19
-}
-
-/// The CPU's vendor string and display family (base family, plus the
-/// extended family where the base one is 0Fh); zeros off x86-64.
-fn cpu_vendor_family() -> ([u8; 12], u32) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::__cpuid;
-        // Every x86-64 CPU has CPUID and its leaves 0 and 1.
-        let (leaf0, leaf1) = (__cpuid(0), __cpuid(1));
-        let mut vendor = [0u8; 12];
-        for (k, r) in [leaf0.ebx, leaf0.edx, leaf0.ecx].into_iter().enumerate() {
-            vendor[4 * k..4 * k + 4].copy_from_slice(&r.to_le_bytes());
-        }
-        let base = (leaf1.eax >> 8) & 0xf;
-        let extended = (leaf1.eax >> 20) & 0xff;
-        let family = if base == 0xf { base + extended } else { base };
-        (vendor, family)
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        ([0; 12], 0)
-    }
-}
-
 /// [`morton3`] by one `pdep` an axis (3 instructions against some 30).
 ///
 /// # Safety
@@ -608,7 +560,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn bmi2_keys_are_the_shifted_keys() {
-        if !bmi2_available() {
+        if !cpu::bmi2() {
             eprintln!("kernels compared: none (no BMI2 on this CPU: shifted keys alone)");
             return;
         }
@@ -626,25 +578,6 @@ mod tests {
             // SAFETY: BMI2 was detected above.
             let fast = unsafe { morton3_bmi2(x, y, z) };
             assert_eq!(fast, morton3(x, y, z), "{x} {y} {z}");
-        }
-    }
-
-    #[test]
-    fn pdep_is_microcoded_on_amd_before_zen_3() {
-        let amd = *b"AuthenticAMD";
-        // Excavator (15h), Zen 1 and 2 (17h), Hygon Dhyana (18h).
-        for (vendor, family) in [(amd, 0x15), (amd, 0x17), (*b"HygonGenuine", 0x18)] {
-            assert!(microcoded_pdep((vendor, family)), "{family:x}");
-        }
-        // Zen 3 and 4 (19h), Zen 5 (1Ah), Intel's (6).
-        for (vendor, family) in [(amd, 0x19), (amd, 0x1a), (*b"GenuineIntel", 6)] {
-            assert!(!microcoded_pdep((vendor, family)), "{family:x}");
-        }
-        // This machine's CPUID reads as some vendor and family.
-        let (vendor, family) = cpu_vendor_family();
-        if cfg!(target_arch = "x86_64") {
-            assert!(vendor.iter().all(u8::is_ascii_graphic), "{vendor:?}");
-            assert!(family >= 6, "{family}");
         }
     }
 

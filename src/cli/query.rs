@@ -21,7 +21,7 @@ use serde_json::json;
 
 use ivga::bake::sample::TileSampler;
 use ivga::format;
-use ivga::simplify::bvh::Bvh;
+use ivga::geom::bvh::Bvh;
 
 use super::{CmdResult, Global};
 

@@ -53,13 +53,13 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::geom::bvh::Bvh;
 use crate::light::grid::{Frame, Grid, Vectors};
 use crate::light::integrator::{grid_radiance, uniform_sphere};
 use crate::light::lights::luminance;
 use crate::light::sampler::{hash2, Sampler};
 use crate::light::scene::{GridKind, RenderSettings, Scene};
 use crate::light::world::World;
-use crate::simplify::bvh::Bvh;
 
 /// How the grids are computed.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -32,11 +32,11 @@ use glam::{DMat3, DVec3, Vec3};
 use crate::bake::sample::bilinear;
 use crate::error::{Error, Location, Result};
 use crate::format::{self, TileAddress, TilePage};
+use crate::geom::bvh::{Bvh, Ray, RayHit};
 use crate::light::lights::Light;
 use crate::light::scene::{ObjectSpec, Scene, Source};
 use crate::scan::{self, Batch, OpenOptions};
 use crate::simplify::build::{self as sbuild, NoProgress, Resolution};
-use crate::simplify::bvh::{Bvh, Ray, RayHit};
 
 /// An object as the tracer sees it.
 #[derive(Debug, Clone)]

@@ -30,7 +30,7 @@
 //! on 2 threads, in place of the pipeline's batches for a binary PLY); then the
 //! triangulation's `~300` bytes per representative; then the mesh (`28`
 //! bytes per vertex, `12` per triangle), the tree and the quality counters
-//! (see [`crate::simplify::bvh`] and [`crate::simplify::quality`]). The sample holds at most
+//! (see [`crate::geom::bvh`] and [`crate::simplify::quality`]). The sample holds at most
 //! `2 x sample_points x 24` bytes. Nothing grows with the number of points.
 //!
 //! Threads: the pipeline's producer and the rayon pool parse; the caller's
@@ -45,9 +45,9 @@ use serde_json::json;
 
 use crate::error::{Error, Location, Result};
 use crate::format::{self, Bounds, Metadata, SourceFile, TileAddress};
+use crate::geom::bvh::Bvh;
 use crate::pipeline::{self, mmap::MappedFile};
 use crate::scan::{self, Batch, OpenOptions, PointBatch, ScanSource};
-use crate::simplify::bvh::Bvh;
 use crate::simplify::cluster::{
     self, ClusterStats, Clusterer, Clustering, InputKind, ParallelClusterer,
 };

@@ -1263,7 +1263,7 @@ impl SpanPart {
     /// the same points as [`SpanPart::fill_batch`] of the span's parsed
     /// batch, without the batch; by columns where the layout has them
     /// ([`FixedPoints::decode_columns`]).
-    /// `avx2`: the CPU has AVX2 and FMA ([`super::bvh::avx2_available`]).
+    /// `avx2`: the CPU has AVX2 and FMA ([`crate::cpu::avx2_fma`]).
     fn fill_fixed(&mut self, loc: &Locator, span: &FixedPoints, avx2: bool) -> Result<()> {
         #[cfg(target_arch = "x86_64")]
         if avx2 {
@@ -1596,7 +1596,7 @@ impl ParallelClusterer {
             max_cells: NO_CELL as u64 - 1,
             stats: ClusterStats::default(),
             first_reject: None,
-            avx2: super::bvh::avx2_available(),
+            avx2: crate::cpu::avx2_fma(),
         })
     }
 
@@ -2086,7 +2086,7 @@ mod tests {
     /// on one thread and on three.
     #[test]
     fn avx2_span_parts_are_the_plain_ones() {
-        if !super::super::bvh::avx2_available() {
+        if !crate::cpu::avx2_fma() {
             eprintln!(
                 "kernels compared: none (no AVX2+FMA on this CPU: the plain span fill alone runs)"
             );

@@ -1,9 +1,9 @@
-//! Out-of-core simplification: uniform resampling, the low-resolution
-//! mesh, and the triangle tree.
+//! Out-of-core simplification: uniform resampling and the low-resolution
+//! mesh.
 //!
 //! Input: the point (and face) batches of one streaming pass over a scan.
 //! Output: a low-resolution [`Mesh`] whose size depends on the cell size,
-//! not on the input; a [`bvh::Bvh`] over its triangles; and a
+//! not on the input; a [`crate::geom::bvh::Bvh`] over its triangles; and a
 //! [`quality::QualityReport`] measured by streaming the original points
 //! against that tree.
 //!
@@ -14,7 +14,6 @@
 //! - [`quadric`]: the quadric and its truncated pseudo-inverse minimiser.
 //! - [`triangulate`]: representatives of a point cloud -> one surface, by
 //!   voting over 2D Delaunay umbrellas of local height-field patches.
-//! - [`bvh`]: binned-SAH bounding-volume hierarchy, nearest point and rays.
 //! - [`quality`]: distances, normal agreement, topology, overlap measure.
 //! - [`build`]: the whole streamed build (sample, pass 1, surface, tree,
 //!   pass 2, hashes) that `ivga simplify` runs.
@@ -24,11 +23,12 @@
 //! pool.
 
 pub mod build;
-pub mod bvh;
 pub mod cluster;
 pub mod quadric;
 pub mod quality;
 pub mod triangulate;
+
+use crate::geom::triangle::{cross3, dot3, sub3};
 
 /// A low-resolution triangle mesh, positions relative to an `f64` origin.
 #[derive(Debug, Clone, Default)]
@@ -121,8 +121,8 @@ impl Mesh {
             return [0.0; 3];
         };
         let p = tri.map(|i| self.positions.get(i as usize).copied().unwrap_or_default());
-        let c = bvh::cross3(bvh::sub3(p[1], p[0]), bvh::sub3(p[2], p[0]));
-        let l = bvh::dot3(c, c).sqrt();
+        let c = cross3(sub3(p[1], p[0]), sub3(p[2], p[0]));
+        let l = dot3(c, c).sqrt();
         if l > 0.0 {
             c.map(|x| x / l)
         } else {

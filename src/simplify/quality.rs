@@ -33,8 +33,9 @@ const CHUNK: usize = 4096;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::geom::bvh::{Bvh, Ray};
+use crate::geom::triangle::dot3;
 use crate::scan::{NormalSource, PointBatch};
-use crate::simplify::bvh::{dot3, Bvh, Ray};
 use crate::simplify::cluster::CellHasher;
 use crate::simplify::Mesh;
 
@@ -268,7 +269,7 @@ impl<'a> QualityAccumulator<'a> {
         q: [f32; 3],
         n: [f32; 3],
         h: f32,
-        hits: &mut Vec<crate::simplify::bvh::RayHit>,
+        hits: &mut Vec<crate::geom::bvh::RayHit>,
     ) -> usize {
         let ray = Ray {
             origin: [q[0] - h * n[0], q[1] - h * n[1], q[2] - h * n[2]],

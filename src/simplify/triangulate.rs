@@ -54,7 +54,7 @@ use rayon::prelude::*;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
 use crate::error::{Error, Result};
-use crate::simplify::bvh::{cross3, dot3, sub3};
+use crate::geom::triangle::{cross3, dot3, sub3};
 use crate::simplify::cluster::{CellHasher, CellMap, Clustering, Grid, AXIS_HALF_RANGE};
 use crate::simplify::quadric::sym_eigen;
 use crate::simplify::Mesh;

@@ -3,8 +3,8 @@
 
 #![allow(dead_code)]
 
+use ivga::geom::bvh::Bvh;
 use ivga::scan::{NormalSource, PointBatch};
-use ivga::simplify::bvh::Bvh;
 use ivga::simplify::cluster::{Clusterer, Clustering, InputKind};
 use ivga::simplify::quality::{QualityAccumulator, QualityReport};
 use ivga::simplify::triangulate::{triangulate, Params, TriangulationStats};

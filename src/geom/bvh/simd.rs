@@ -5,7 +5,7 @@
 //! AVX2 lanes for the node visit ([`visit8_avx2`], and
 //! [`visit8_all_avx2`] for batches) and the whole ray traversal compiled
 //! with AVX2 ([`traverse_avx2`], [`many_avx2`] for batches), used only where
-//! [`avx2_available`] found AVX2 and FMA at run time (the tree asks once,
+//! [`crate::cpu::avx2_fma`] found AVX2 and FMA at run time (the tree asks once,
 //! when built). All forms give bit-identical results: every operation is
 //! one IEEE-754 single-precision operation per lane, in the same order in
 //! each form (no fused multiply-add, although FMA is enabled: Rust never
@@ -32,7 +32,7 @@
 //! needs the `unsafe` blocks, hence `allow(unused_unsafe)`. The AVX2
 //! functions are `unsafe fn`s with `#[target_feature(enable =
 //! "avx2,fma")]`: their callers must have checked the CPU, which the tree
-//! does through the flag it sets from [`avx2_available`]. [`Stack`] keeps
+//! does through the flag it sets from [`crate::cpu::avx2_fma`]. [`Stack`] keeps
 //! its entries uninitialised and reads only those below its length, all
 //! of which were written.
 
@@ -319,18 +319,6 @@ pub fn box_dist2(w: &Wide, p: [f32; 3], out: &mut [f32; 8]) {
             d2 = d2.add(d.mul(d));
         }
         d2.store_half(out, h);
-    }
-}
-
-/// Whether this CPU runs the eight-lane kernels below (AVX2 and FMA).
-pub fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
     }
 }
 
