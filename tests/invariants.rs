@@ -7,7 +7,8 @@
 use ivga::bake::build::{self as bake, Params};
 use ivga::bake::layout::Resolution;
 use ivga::format::{FormatError, GridData, Precision};
-use ivga::simplify::build::{Inputs, NoProgress};
+use ivga::pipeline::pass::Inputs;
+use ivga::pipeline::NoProgress;
 use ivga::simplify::Mesh;
 
 fn fixture(name: &str) -> std::path::PathBuf {

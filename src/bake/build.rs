@@ -33,8 +33,9 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::format::{self, TilePage};
+use crate::pipeline::pass::{stream_with, Inputs, Pass};
+use crate::pipeline::Progress;
 use crate::scan::{Batch, Rejects, ScanSource};
-use crate::simplify::build::{stream_with, Inputs, Pass, Progress};
 use crate::simplify::Mesh;
 
 use super::layout::{Layout, Resolution};

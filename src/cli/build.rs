@@ -18,11 +18,14 @@ use ivga::bake::layout::Resolution as TileResolution;
 use ivga::bake::tiles::Channel;
 use ivga::format::{self, WriteOptions};
 use ivga::pipeline::mmap::peak_rss_bytes;
+use ivga::pipeline::pass::{member_bytes, stream, Inputs, Pass};
+use ivga::pipeline::Progress;
 use ivga::scan::{Batch, OpenOptions};
-use ivga::simplify::build::{self, Pass, Resolution};
+use ivga::simplify::build::{self, Resolution};
 
 use super::inspect::PipelineArgs;
-use super::simplify::{print_report, Bars, Report as SimplifyPrint};
+use super::progress::Bars;
+use super::simplify::{print_report, Report as SimplifyPrint};
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
@@ -166,7 +169,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         (None, Some(n)) => Resolution::Triangles(n),
         (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
     };
-    let inputs = build::Inputs {
+    let inputs = Inputs {
         paths: s.inputs.clone(),
         options: OpenOptions {
             columns: s.columns.clone(),
@@ -178,7 +181,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let mut bparams = bake_params(&a.bake, &s.tuning)?;
 
     let bars = Bars {
-        member_bytes: build::member_bytes(&inputs.open()?),
+        member_bytes: member_bytes(&inputs.open()?),
         quiet: g.quiet || g.json,
         current: Mutex::new(None),
     };
@@ -255,7 +258,7 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
         colors: m.colours.unwrap_or_default(),
         triangles: m.triangles,
     };
-    let inputs = build::Inputs {
+    let inputs = Inputs {
         paths: a.scans.clone(),
         options: OpenOptions {
             columns: a.columns.clone(),
@@ -263,7 +266,7 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
     };
     let mut bparams = bake_params(&a.bake, &a.tuning)?;
     let bars = Bars {
-        member_bytes: build::member_bytes(&inputs.open()?),
+        member_bytes: member_bytes(&inputs.open()?),
         quiet: g.quiet || g.json,
         current: Mutex::new(None),
     };
@@ -321,7 +324,7 @@ fn bake_params(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<bake::Para
 /// Bakes `mesh`, measures if asked, writes the asset, reports.
 #[allow(clippy::too_many_arguments)]
 fn bake_and_write(
-    inputs: &build::Inputs,
+    inputs: &Inputs,
     mesh: &ivga::simplify::Mesh,
     mut metadata: format::Metadata,
     simplify_report: Option<&ivga::simplify::build::SimplifyReport>,
@@ -449,11 +452,11 @@ fn bake_and_write(
 
 /// The measuring pass over the inputs, against the baked asset.
 fn measure(
-    inputs: &build::Inputs,
+    inputs: &Inputs,
     params: &bake::Params,
     baked: &Baked,
     mesh: &format::Mesh,
-    progress: &dyn build::Progress,
+    progress: &dyn Progress,
 ) -> anyhow::Result<AngleReport> {
     let locator = bake::locator_for(
         mesh,
@@ -463,7 +466,7 @@ fn measure(
     )?;
     let mut meter = AccuracyMeter::new(mesh, baked.mesh.origin, &baked.pages, &locator);
     let sources = inputs.open()?;
-    build::stream(&sources, &params.pipeline, Pass::Measure, progress, |b| {
+    stream(&sources, &params.pipeline, Pass::Measure, progress, |b| {
         if let Batch::Points(p) = b {
             meter.add(&p);
         }

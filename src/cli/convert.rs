@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 
+use ivga::pipeline::pass::source_member_bytes;
 use ivga::pipeline::Progress;
 use ivga::scan::convert::{self, ConvertOptions, ConvertProgress};
 use ivga::scan::{OpenOptions, ScanSource};
@@ -44,12 +45,7 @@ fn member_bytes(sources: &[Box<dyn ScanSource>]) -> (Vec<u64>, Vec<usize>) {
     let mut first = Vec::new();
     for s in sources {
         first.push(bytes.len());
-        let info = s.info();
-        if info.members.is_empty() {
-            bytes.push(info.file_bytes);
-        } else {
-            bytes.extend(info.members.iter().map(|m| m.file_bytes));
-        }
+        bytes.extend(source_member_bytes(s.as_ref()));
     }
     (bytes, first)
 }

@@ -95,17 +95,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         .iter()
         .map(|p| scan::open(p, &opts))
         .collect::<Result<Vec<_>, _>>()?;
-    let member_bytes: Vec<u64> = sources
-        .iter()
-        .flat_map(|s| {
-            let info = s.info();
-            if info.members.is_empty() {
-                vec![info.file_bytes]
-            } else {
-                info.members.iter().map(|m| m.file_bytes).collect()
-            }
-        })
-        .collect();
+    let member_bytes = ivga::pipeline::pass::member_bytes(&sources);
     let bar = Bar::new(&member_bytes, g.quiet || g.json, "inspect");
 
     let mut inputs = Vec::with_capacity(sources.len());

@@ -1,9 +1,11 @@
 //! The progress bar on stderr (indicatif): bytes/s, points/s, ETA.
 
 use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Mutex;
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
+use ivga::pipeline::pass::Pass;
 use ivga::pipeline::Progress;
 
 /// Passes under this many bytes get no bar: they end before it would draw.
@@ -85,6 +87,40 @@ impl Progress for InputProgress<'_> {
             pts as f64 / 1e6,
             pts as f64 / 1e6 / secs
         ));
+    }
+}
+
+/// One progress bar per streaming pass over a build's inputs, labelled
+/// after the pass ([`Pass::label`]).
+pub struct Bars {
+    /// The size of each file of the inputs, in the order a pass reads
+    /// them ([`ivga::pipeline::pass::member_bytes`]).
+    pub member_bytes: Vec<u64>,
+    pub quiet: bool,
+    pub current: Mutex<Option<Bar>>,
+}
+
+impl Progress for Bars {
+    fn begin(&self, pass: Pass) {
+        if let Ok(mut c) = self.current.lock() {
+            *c = Some(Bar::new(&self.member_bytes, self.quiet, pass.label()));
+        }
+    }
+
+    fn update(&self, member: usize, bytes: u64, points: u64) {
+        if let Ok(c) = self.current.lock() {
+            if let Some(bar) = c.as_ref() {
+                bar.for_input(0).update(member, bytes, points);
+            }
+        }
+    }
+
+    fn end(&self, _: Pass) {
+        if let Ok(mut c) = self.current.lock() {
+            if let Some(bar) = c.take() {
+                bar.finish();
+            }
+        }
     }
 }
 

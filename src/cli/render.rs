@@ -11,16 +11,17 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use ivga::pipeline::pass::member_bytes;
 use ivga::render::appearance::{appearance, Appearance, AppearanceOptions, LightSet, MeshStats};
 use ivga::render::compare::{
     write_png, DiffStats, BACKGROUND_COLOUR, HEAT_FULL_SCALE, ONLY_MESH_COLOUR, ONLY_SCAN_COLOUR,
 };
-use ivga::render::splat::{SplatOptions, SplatPass, SplatProgress, SplatStats};
+use ivga::render::splat::{SplatOptions, SplatStats};
 use ivga::render::{Camera, Lighting};
 use ivga::scan::{self, OpenOptions};
 
 use super::inspect::PipelineArgs;
-use super::progress::Bar;
+use super::progress::Bars;
 use super::{CmdResult, Global};
 
 /// Background of the two renderings (a dark grey, apart from black shadows).
@@ -138,25 +139,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         .map(|p| scan::open(p, &opts))
         .collect::<Result<Vec<_>, _>>()?;
     let refs: Vec<&dyn scan::ScanSource> = sources.iter().map(|s| s.as_ref()).collect();
-    let member_bytes: Vec<u64> = sources
-        .iter()
-        .flat_map(|s| {
-            let info = s.info();
-            if info.members.is_empty() {
-                vec![info.file_bytes]
-            } else {
-                info.members.iter().map(|m| m.file_bytes).collect()
-            }
-        })
-        .collect();
-    let first_member: Vec<usize> = sources
-        .iter()
-        .scan(0, |acc, s| {
-            let first = *acc;
-            *acc += s.info().members.len().max(1);
-            Some(first)
-        })
-        .collect();
+    let member_bytes = member_bytes(&sources);
     let options = AppearanceOptions {
         width: a.width,
         height: a.height,
@@ -175,7 +158,6 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     };
     let bars = Bars {
         member_bytes,
-        first_member,
         quiet: g.quiet || g.json,
         current: Mutex::new(None),
     };
@@ -250,44 +232,6 @@ fn write_outputs(dir: &Path, r: &Appearance, force: bool) -> anyhow::Result<()> 
         force,
     )?;
     Ok(())
-}
-
-/// One progress bar per pass over the scans.
-struct Bars {
-    member_bytes: Vec<u64>,
-    first_member: Vec<usize>,
-    quiet: bool,
-    current: Mutex<Option<Bar>>,
-}
-
-impl SplatProgress for Bars {
-    fn begin(&self, pass: SplatPass) {
-        let label = match pass {
-            SplatPass::Depth => "depth",
-            SplatPass::Normals => "normals",
-        };
-        if let Ok(mut c) = self.current.lock() {
-            *c = Some(Bar::new(&self.member_bytes, self.quiet, label));
-        }
-    }
-
-    fn update(&self, source: usize, member: usize, bytes: u64, points: u64) {
-        use ivga::pipeline::Progress;
-        let first = self.first_member.get(source).copied().unwrap_or(0);
-        if let Ok(c) = self.current.lock() {
-            if let Some(bar) = c.as_ref() {
-                bar.for_input(first).update(member, bytes, points);
-            }
-        }
-    }
-
-    fn end(&self, _: SplatPass) {
-        if let Ok(mut c) = self.current.lock() {
-            if let Some(bar) = c.take() {
-                bar.finish();
-            }
-        }
-    }
 }
 
 fn print_report(r: &Report) {

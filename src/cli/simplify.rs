@@ -12,11 +12,12 @@ use serde::Serialize;
 
 use ivga::format::WriteOptions;
 use ivga::pipeline::mmap::peak_rss_bytes;
+use ivga::pipeline::pass::{member_bytes, Inputs};
 use ivga::scan::OpenOptions;
-use ivga::simplify::build::{self, Pass, Resolution, SimplifyReport};
+use ivga::simplify::build::{self, Resolution, SimplifyReport};
 
 use super::inspect::PipelineArgs;
-use super::progress::Bar;
+use super::progress::Bars;
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
@@ -77,7 +78,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         // clap's group makes one of them required.
         (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
     };
-    let inputs = build::Inputs {
+    let inputs = Inputs {
         paths: a.inputs.clone(),
         options: OpenOptions {
             columns: a.columns.clone(),
@@ -88,7 +89,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     params.units = a.units.clone();
 
     let bars = Bars {
-        member_bytes: build::member_bytes(&inputs.open()?),
+        member_bytes: member_bytes(&inputs.open()?),
         quiet: g.quiet || g.json,
         current: Mutex::new(None),
     };
@@ -119,45 +120,6 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         print_report(&report);
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// One progress bar per streaming pass.
-pub(super) struct Bars {
-    pub member_bytes: Vec<u64>,
-    pub quiet: bool,
-    pub current: Mutex<Option<Bar>>,
-}
-
-impl build::Progress for Bars {
-    fn begin(&self, pass: Pass) {
-        let label = match pass {
-            Pass::Sample => "sample",
-            Pass::Cluster => "pass 1",
-            Pass::Quality => "pass 2",
-            Pass::Bake => "bake",
-            Pass::Measure => "measure",
-        };
-        if let Ok(mut c) = self.current.lock() {
-            *c = Some(Bar::new(&self.member_bytes, self.quiet, label));
-        }
-    }
-
-    fn update(&self, _: Pass, member: usize, bytes: u64, points: u64) {
-        use ivga::pipeline::Progress;
-        if let Ok(c) = self.current.lock() {
-            if let Some(bar) = c.as_ref() {
-                bar.for_input(0).update(member, bytes, points);
-            }
-        }
-    }
-
-    fn end(&self, _: Pass) {
-        if let Ok(mut c) = self.current.lock() {
-            if let Some(bar) = c.take() {
-                bar.finish();
-            }
-        }
-    }
 }
 
 pub(super) fn print_report(r: &Report) {

@@ -35,8 +35,10 @@ use crate::format::{self, TileAddress, TilePage};
 use crate::geom::bvh::{Bvh, Ray, RayHit};
 use crate::light::lights::Light;
 use crate::light::scene::{ObjectSpec, Scene, Source};
+use crate::pipeline::pass::Inputs;
+use crate::pipeline::NoProgress;
 use crate::scan::{self, Batch, OpenOptions};
-use crate::simplify::build::{self as sbuild, NoProgress, Resolution};
+use crate::simplify::build::{self as sbuild, Resolution};
 
 /// An object as the tracer sees it.
 #[derive(Debug, Clone)]
@@ -490,7 +492,7 @@ fn load_object(o: &ObjectSpec, fidelity: Fidelity) -> Result<Loaded> {
             reference,
             columns,
         } => {
-            let inputs = sbuild::Inputs {
+            let inputs = Inputs {
                 paths: paths.clone(),
                 options: OpenOptions {
                     columns: columns.clone(),
@@ -522,7 +524,7 @@ fn load_object(o: &ObjectSpec, fidelity: Fidelity) -> Result<Loaded> {
 
 /// The points the scans declare in their headers, all members of `.conf`
 /// sets counted; `None` when a text scan does not say.
-fn declared_points(inputs: &sbuild::Inputs) -> Result<Option<u64>> {
+fn declared_points(inputs: &Inputs) -> Result<Option<u64>> {
     fn count(info: &scan::ScanInfo) -> Option<u64> {
         if info.members.is_empty() {
             info.declared_points

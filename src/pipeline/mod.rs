@@ -43,12 +43,16 @@
 //! ([`ScanSource::check_intact`]): a file truncated under its map reads as
 //! zeros ([`mmap`]), which must never reach the sink as points.
 //!
-//! Beside the pipeline: [`mmap`] maps files, [`inputs`] opens and tracks a
+//! Beside the pipeline: [`pass`] drives every file of a build through it,
+//! one pass at a time; [`mmap`] maps files, [`inputs`] opens and tracks a
 //! command's inputs, [`output`] writes every output atomically.
 
 pub mod inputs;
 pub mod mmap;
 pub mod output;
+pub mod pass;
+
+use pass::Pass;
 
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -78,11 +82,22 @@ impl Default for Config {
     }
 }
 
-/// Receives progress as spans are consumed.
+/// Receives progress: of the passes over a build's inputs ([`pass`]:
+/// `begin`, then updates, then `end`) and, within them, of each run as
+/// its spans are consumed. The one progress interface of every streaming
+/// stage; a reporter that only follows one run implements `update` alone.
 pub trait Progress: Sync {
-    /// `bytes` of input (file offset reached in the current member) and
-    /// `points` delivered so far, both cumulative.
+    /// A pass over the inputs begins.
+    fn begin(&self, _pass: Pass) {}
+    /// `bytes` of input (file offset reached in member `member`) and
+    /// `points` delivered so far, both cumulative. Within one run,
+    /// `member` indexes the source's members (a single file is member 0);
+    /// within a pass ([`pass::stream`]), the files of all the inputs
+    /// flattened in order (see [`pass::member_bytes`]), and `points`
+    /// counts every input so far.
     fn update(&self, member: usize, bytes: u64, points: u64);
+    /// The pass ends (also when it failed).
+    fn end(&self, _pass: Pass) {}
 }
 
 /// A [`Progress`] that ignores everything.

@@ -19,11 +19,11 @@ use super::camera::Camera;
 use super::compare::{compare, Diff};
 use super::raster::rasterize;
 use super::shade::{Lighting, RgbImage};
-use super::splat::{splat_scans, SplatOptions, SplatProgress, SplatStats};
+use super::splat::{splat_scans, SplatOptions, SplatStats};
 use crate::bake::sample::TileSampler;
 use crate::error::{Error, Result};
 use crate::format::{self, Mesh, Metadata, TileAddress, TilePage};
-use crate::pipeline::Config;
+use crate::pipeline::{Config, Progress};
 use crate::scan::{Origin, ScanSource};
 
 /// How to render the two images.
@@ -111,7 +111,7 @@ pub fn appearance(
     asset_path: &Path,
     scans: &[&dyn ScanSource],
     opts: &AppearanceOptions,
-    progress: &dyn SplatProgress,
+    progress: &dyn Progress,
 ) -> Result<Appearance> {
     let format_error = |source| Error::Format {
         path: asset_path.to_path_buf(),
@@ -151,7 +151,7 @@ pub fn appearance_of(
     page_count: u64,
     scans: &[&dyn ScanSource],
     opts: &AppearanceOptions,
-    progress: &dyn SplatProgress,
+    progress: &dyn Progress,
 ) -> Result<Appearance> {
     let origin = Origin(meta.origin);
     let local = |p: [f64; 3]| origin.to_local(p);

@@ -60,7 +60,8 @@ use serde::Serialize;
 use super::camera::Camera;
 use super::shade::NormalImage;
 use crate::error::{Error, Result};
-use crate::pipeline::{self, Config};
+use crate::pipeline::pass::{each_source, Pass};
+use crate::pipeline::{self, Config, Progress};
 use crate::scan::{Batch, NormalSource, Origin, PointBatch, ScanSource};
 
 /// Scale of the fixed-point normal sums.
@@ -342,41 +343,6 @@ fn for_each_projected(
     (fed, without)
 }
 
-/// Which pass of [`splat_scans`] is running.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum SplatPass {
-    Depth,
-    Normals,
-}
-
-/// Receives progress of [`splat_scans`].
-pub trait SplatProgress: Sync {
-    fn begin(&self, pass: SplatPass);
-    /// As [`pipeline::Progress::update`], for source `source` of the list.
-    fn update(&self, source: usize, member: usize, bytes: u64, points: u64);
-    fn end(&self, pass: SplatPass);
-}
-
-/// A [`SplatProgress`] that ignores everything.
-pub struct NoSplatProgress;
-
-impl SplatProgress for NoSplatProgress {
-    fn begin(&self, _: SplatPass) {}
-    fn update(&self, _: usize, _: usize, _: u64, _: u64) {}
-    fn end(&self, _: SplatPass) {}
-}
-
-struct SourceProgress<'a> {
-    inner: &'a dyn SplatProgress,
-    source: usize,
-}
-
-impl pipeline::Progress for SourceProgress<'_> {
-    fn update(&self, member: usize, bytes: u64, points: u64) {
-        self.inner.update(self.source, member, bytes, points);
-    }
-}
-
 /// Splats every point of `sources`: streams them all through the depth
 /// pass, then all again through the normal pass. Face batches (a mesh
 /// given as the full-resolution input) are skipped: its vertices are its
@@ -387,16 +353,12 @@ pub fn splat_scans(
     origin: Origin,
     options: SplatOptions,
     cfg: &Config,
-    progress: &dyn SplatProgress,
+    progress: &dyn Progress,
 ) -> Result<(NormalImage, SplatStats)> {
     let mut depth = DepthPass::new(*camera, origin, options)?;
-    progress.begin(SplatPass::Depth);
-    each_batch(sources, cfg, progress, |b| depth.add(b))?;
-    progress.end(SplatPass::Depth);
+    each_batch(sources, cfg, Pass::Depth, progress, |b| depth.add(b))?;
     let mut normals = depth.into_normal_pass();
-    progress.begin(SplatPass::Normals);
-    each_batch(sources, cfg, progress, |b| normals.add(b))?;
-    progress.end(SplatPass::Normals);
+    each_batch(sources, cfg, Pass::Normals, progress, |b| normals.add(b))?;
     Ok(normals.finish())
 }
 
@@ -404,22 +366,18 @@ pub fn splat_scans(
 fn each_batch(
     sources: &[&dyn ScanSource],
     cfg: &Config,
-    progress: &dyn SplatProgress,
+    pass: Pass,
+    progress: &dyn Progress,
     mut f: impl FnMut(&PointBatch),
 ) -> Result<()> {
-    for (i, source) in sources.iter().enumerate() {
-        let p = SourceProgress {
-            inner: progress,
-            source: i,
-        };
-        pipeline::run(*source, cfg, &p, |_, batch| {
+    each_source(sources.iter().copied(), pass, progress, |source, p| {
+        pipeline::run(source, cfg, p, |_, batch| {
             if let Batch::Points(b) = batch {
                 f(&b);
             }
             Ok(())
-        })?;
-    }
-    Ok(())
+        })
+    })
 }
 
 #[cfg(test)]

@@ -37,7 +37,7 @@
 //! thread consumes, and fans each batch out to the pool in the parallel
 //! clusterer and the quality pass; the triangulation runs on the pool.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -46,40 +46,15 @@ use serde_json::json;
 use crate::error::{Error, Location, Result};
 use crate::format::{self, Bounds, Metadata, SourceFile, TileAddress};
 use crate::geom::bvh::Bvh;
-use crate::pipeline::{self, mmap::MappedFile};
-use crate::scan::{self, Batch, OpenOptions, PointBatch, ScanSource};
+use crate::pipeline::pass::{each_source, stream, Inputs, Pass};
+use crate::pipeline::{self, mmap::MappedFile, Progress};
+use crate::scan::{Batch, PointBatch, ScanSource};
 use crate::simplify::cluster::{
     self, ClusterStats, Clusterer, Clustering, InputKind, ParallelClusterer,
 };
 use crate::simplify::quality::{QualityAccumulator, QualityReport};
 use crate::simplify::triangulate::{self, TriangulationStats};
 use crate::simplify::{quadric, Mesh};
-
-/// The scan files of one build.
-#[derive(Debug, Clone, Default)]
-pub struct Inputs {
-    pub paths: Vec<PathBuf>,
-    pub options: OpenOptions,
-}
-
-impl Inputs {
-    /// Opens every file (headers only; the data is mapped, not read).
-    pub fn open(&self) -> Result<Vec<Box<dyn ScanSource>>> {
-        self.paths
-            .iter()
-            .map(|p| scan::open(p, &self.options))
-            .collect()
-    }
-
-    /// The files' paths, for messages.
-    pub fn names(&self) -> String {
-        self.paths
-            .iter()
-            .map(|p| p.display().to_string())
-            .collect::<Vec<_>>()
-            .join(", ")
-    }
-}
 
 /// How fine the mesh is.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -121,57 +96,6 @@ impl Params {
             units: "m".into(),
         }
     }
-}
-
-/// The streaming passes, for progress reports.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Pass {
-    /// Drawing the sample for a triangle-count target.
-    Sample,
-    /// Pass 1: clustering.
-    Cluster,
-    /// Pass 2: quality against the original points.
-    Quality,
-    /// The bake's pass: every point splatted into its triangle's tile.
-    Bake,
-    /// Measuring baked normals against the points' own.
-    Measure,
-}
-
-/// Receives progress of the streaming passes. `member` indexes the inputs'
-/// files flattened in order (a `.conf` set counts each of its scans; see
-/// [`member_bytes`]); `bytes` is the offset reached in that file; `points`
-/// counts every point of the pass so far, all inputs together.
-pub trait Progress: Sync {
-    fn begin(&self, pass: Pass);
-    fn update(&self, pass: Pass, member: usize, bytes: u64, points: u64);
-    fn end(&self, pass: Pass);
-}
-
-/// A [`Progress`] that ignores everything.
-pub struct NoProgress;
-
-impl Progress for NoProgress {
-    fn begin(&self, _: Pass) {}
-    fn update(&self, _: Pass, _: usize, _: u64, _: u64) {}
-    fn end(&self, _: Pass) {}
-}
-
-/// The size of each file read by a pass, in the order [`Progress`] numbers
-/// them.
-pub fn member_bytes(sources: &[Box<dyn ScanSource>]) -> Vec<u64> {
-    sources
-        .iter()
-        .flat_map(|s| {
-            let info = s.info();
-            if info.members.is_empty() {
-                vec![info.file_bytes]
-            } else {
-                info.members.iter().map(|m| m.file_bytes).collect()
-            }
-        })
-        .collect()
 }
 
 /// Seconds spent in each phase, and pass throughputs.
@@ -523,70 +447,6 @@ fn input_kind(sources: &[Box<dyn ScanSource>]) -> Result<InputKind> {
     }
 }
 
-/// Runs `sink` over every batch of every source, reporting `pass`.
-pub fn stream(
-    sources: &[Box<dyn ScanSource>],
-    cfg: &pipeline::Config,
-    pass: Pass,
-    progress: &dyn Progress,
-    sink: impl FnMut(Batch) -> Result<()>,
-) -> Result<()> {
-    stream_with(sources, cfg, pass, progress, |s, span| s.parse(span), sink)
-}
-
-/// [`stream`] with the caller's parse step (see [`pipeline::run_with`]):
-/// `parse` runs on the rayon pool with the span's source, and its outputs
-/// reach `sink` in file order.
-pub fn stream_with<T: pipeline::Parsed>(
-    sources: &[Box<dyn ScanSource>],
-    cfg: &pipeline::Config,
-    pass: Pass,
-    progress: &dyn Progress,
-    parse: impl Fn(&dyn ScanSource, &crate::scan::ChunkSpan) -> Result<T> + Sync,
-    mut sink: impl FnMut(T) -> Result<()>,
-) -> Result<()> {
-    progress.begin(pass);
-    let mut first_member = 0;
-    let mut points_before = 0;
-    let result = (|| {
-        for s in sources {
-            let p = Offset {
-                inner: progress,
-                pass,
-                first_member,
-                points_before,
-            };
-            let source = s.as_ref();
-            let run =
-                pipeline::run_with(source, cfg, &p, |span| parse(source, span), |_, b| sink(b))?;
-            first_member += s.info().members.len().max(1);
-            points_before += run.points;
-        }
-        Ok(())
-    })();
-    progress.end(pass);
-    result
-}
-
-/// Numbers a pipeline run's progress within all the inputs of a pass.
-struct Offset<'a> {
-    inner: &'a dyn Progress,
-    pass: Pass,
-    first_member: usize,
-    points_before: u64,
-}
-
-impl pipeline::Progress for Offset<'_> {
-    fn update(&self, member: usize, bytes: u64, points: u64) {
-        self.inner.update(
-            self.pass,
-            self.first_member + member,
-            bytes,
-            self.points_before + points,
-        );
-    }
-}
-
 /// Every `stride`-th point of the scan, the stride starting at
 /// `declared / sample_points` and doubling (every other kept point
 /// dropped) whenever the sample reaches twice its target, so that the
@@ -684,23 +544,12 @@ fn cluster_pass(
         InputKind::Points => {
             let mut c = ParallelClusterer::new(cell, origin, params.threads)?
                 .with_max_cells(params.max_cells);
-            progress.begin(Pass::Cluster);
-            let mut first_member = 0;
-            let mut points_before = 0;
-            let result = sources.iter().try_for_each(|s| {
-                let p = Offset {
-                    inner: progress,
-                    pass: Pass::Cluster,
-                    first_member,
-                    points_before,
-                };
-                let run = c.stream(s.as_ref(), &params.pipeline, &p)?;
-                first_member += s.info().members.len().max(1);
-                points_before += run.points;
-                Ok(())
-            });
-            progress.end(Pass::Cluster);
-            result?;
+            each_source(
+                sources.iter().map(|s| s.as_ref()),
+                Pass::Cluster,
+                progress,
+                |s, p| c.stream(s, &params.pipeline, p),
+            )?;
             let first_reject = c.first_reject().map(str::to_owned);
             Ok((c.finish()?, first_reject))
         }
