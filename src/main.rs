@@ -68,7 +68,7 @@ fn restore_sigpipe() {
 
 fn main() -> ExitCode {
     restore_sigpipe();
-    ivga::pipeline::mmap::tune_allocator();
+    ivga::pipeline::memory::tune_allocator();
     // Before any thread exists (they inherit the blocked signals): Ctrl-C,
     // SIGTERM and SIGHUP remove every temporary output file first.
     ivga::pipeline::output::remove_temps_on_signals();

@@ -266,7 +266,7 @@ pub fn bake(
     timings.locator_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let cpu = crate::pipeline::mmap::process_cpu_seconds();
+    let cpu = crate::pipeline::memory::process_cpu_seconds();
     let shards = rayon::current_num_threads().max(1) * 8;
     let bounds = tiles.shard_bounds(shards);
     let shard_of = shard_table(&bounds, mesh.triangles.len());
@@ -337,10 +337,10 @@ pub fn bake(
     // peak (measured at 20M with every buffer allocated on the pool and
     // written whole: up to 322 MiB more peak RSS without).
     drop(buckets);
-    crate::pipeline::mmap::release_free_heap();
+    crate::pipeline::memory::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_cpu_s = cpu
-        .zip(crate::pipeline::mmap::process_cpu_seconds())
+        .zip(crate::pipeline::memory::process_cpu_seconds())
         .map(|(a, b)| b - a);
     timings.pass2_mpoints_per_s = stats.points as f64 / 1e6 / timings.pass2_s.max(1e-9);
     if stats.points == 0 {

@@ -17,7 +17,7 @@ use ivga::bake::build::{self as bake, BakeReport, Baked};
 use ivga::bake::layout::Resolution as TileResolution;
 use ivga::bake::tiles::Channel;
 use ivga::format::{self, WriteOptions};
-use ivga::pipeline::mmap::peak_rss_bytes;
+use ivga::pipeline::memory::peak_rss_bytes;
 use ivga::pipeline::pass::{member_bytes, stream, Inputs, Pass};
 use ivga::pipeline::Progress;
 use ivga::scan::{Batch, OpenOptions};

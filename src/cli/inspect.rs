@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
-use ivga::pipeline::{self, mmap::peak_rss_bytes};
+use ivga::pipeline::{self, memory::peak_rss_bytes};
 use ivga::scan::stats::ScanStats;
 use ivga::scan::{self, OpenOptions, ScanInfo};
 

@@ -11,7 +11,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use ivga::format::WriteOptions;
-use ivga::pipeline::mmap::peak_rss_bytes;
+use ivga::pipeline::memory::peak_rss_bytes;
 use ivga::pipeline::pass::{member_bytes, Inputs};
 use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, Resolution, SimplifyReport};

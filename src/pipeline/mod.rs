@@ -44,10 +44,12 @@
 //! zeros ([`mmap`]), which must never reach the sink as points.
 //!
 //! Beside the pipeline: [`pass`] drives every file of a build through it,
-//! one pass at a time; [`mmap`] maps files, [`inputs`] opens and tracks a
+//! one pass at a time; [`mmap`] maps files, [`memory`] accounts
+//! for the process's memory and CPU time and tunes the allocator, [`inputs`] opens and tracks a
 //! command's inputs, [`output`] writes every output atomically.
 
 pub mod inputs;
+pub mod memory;
 pub mod mmap;
 pub mod output;
 pub mod pass;

@@ -191,7 +191,7 @@ pub fn simplify_scan(
     let (clustering, first_reject) =
         cluster_pass(&inputs.open()?, params, kind, cell, origin, progress)?;
     // Pass 1's records are freed; the later phases need less than they held.
-    pipeline::mmap::release_free_heap();
+    pipeline::memory::release_free_heap();
     timings.pass1_s = t.elapsed().as_secs_f64();
     timings.pass1_mpoints_per_s = mpts(clustering.stats.points, timings.pass1_s);
     if clustering.stats.points == 0 {
@@ -275,7 +275,7 @@ pub fn simplify_scan(
     let (quality, bounds) = quality_pass(&inputs.open()?, params, &mesh, &tree, progress)?;
     // Pass 2's batches were freed in the pool threads' heaps, which the
     // writer (on this thread) cannot reuse.
-    pipeline::mmap::release_free_heap();
+    pipeline::memory::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_mpoints_per_s = mpts(quality.points, timings.pass2_s);
 
