@@ -17,7 +17,7 @@ use crate::format;
 use crate::scan::{NormalSource, PointBatch};
 
 use super::locate::Locator;
-use super::sample::TileSampler;
+use crate::format::tiles::sample::TileSampler;
 
 const BINS: usize = 18_000;
 const BIN_DEG: f64 = 180.0 / BINS as f64;

@@ -850,7 +850,7 @@ fn interpolated_normal(mesh: &Mesh, t: usize, u: f32, v: f32) -> [f32; 3] {
 /// edge shared by exactly two triangles.
 pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
     use rayon::prelude::*;
-    let sampler = super::sample::TileSampler::new(mesh, pages);
+    let sampler = crate::format::tiles::sample::TileSampler::new(mesh, pages);
     let adj = super::tiles::adjacency(&mesh.triangles);
     let frames: Vec<[Vec3; 3]> = (0..mesh.triangles.len())
         .map(|t| frame_of_asset(mesh, t))

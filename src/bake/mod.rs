@@ -10,9 +10,10 @@
 //! - [`route`]: spatial buckets of points, so that queries stay in cache;
 //! - [`tiles`]: splat accumulation, pull-push diffusion, OCT16 encoding;
 //! - [`accuracy`]: baked normals against the points' own, streamed;
-//! - [`build`]: the streamed bake that `ivga build` runs;
-//! - [`atlas`]: pages packed as images with clamp-to-edge gutters;
-//! - [`sample`]: reading a baked normal back (tile space, bilinear).
+//! - [`build`]: the streamed bake that `ivga build` runs.
+//!
+//! Reading the tiles back (sampling, atlases) is the format's read side:
+//! [`crate::format::tiles`].
 //!
 //! Object space, not tangent space: the format stores unit normals in the
 //! asset frame (format spec 7.3). The renderer then needs no tangent frame
@@ -24,13 +25,11 @@
 //! frames interpolated at that texel, the frames the glTF viewer rebuilds.
 
 pub mod accuracy;
-pub mod atlas;
 pub mod build;
 pub(crate) mod lanes;
 pub mod layout;
 pub mod locate;
 pub mod route;
-pub mod sample;
 pub mod tiles;
 
 /// Asks for the cache line holding `*x` (a hint: it never faults and

@@ -35,7 +35,7 @@ use glam::Vec3;
 use crate::format::oct;
 
 use super::layout::Layout;
-use super::sample::normalize_or;
+use crate::format::tiles::sample::normalize_or;
 
 /// What the points splat.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -637,7 +637,7 @@ fn edge_texels(r: usize, k: usize, mut f: impl FnMut(usize, usize)) {
 /// Bilinear value of a filled tile (normals in `acc[..][0..3]`), clamped to
 /// the texel centres, renormalised.
 fn bilinear_field(tile: &[[f32; 4]], r: usize, u: f32, v: f32) -> [f32; 3] {
-    super::sample::bilinear_with(r, u, v, |s, t| {
+    crate::format::tiles::sample::bilinear_with(r, u, v, |s, t| {
         tile.get(t * r + s).map_or([0.0; 3], |a| [a[0], a[1], a[2]])
     })
 }

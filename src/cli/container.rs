@@ -16,7 +16,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use ivga::bake::atlas::{Atlas, MAX_ATLAS_TEXELS};
+use ivga::format::tiles::atlas::{Atlas, MAX_ATLAS_TEXELS};
 use ivga::format::{
     self, oct, Asset, ChunkKind, FileSource, FormatError, GridData, Mesh, TilePage,
 };

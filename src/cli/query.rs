@@ -19,8 +19,8 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use serde_json::json;
 
-use ivga::bake::sample::TileSampler;
 use ivga::format;
+use ivga::format::tiles::sample::TileSampler;
 use ivga::geom::bvh::Bvh;
 
 use super::{CmdResult, Global};

@@ -7,7 +7,7 @@
 //! preview) with their payload encoders and decoders; [`writer`] streams an
 //! asset to disk ([`AssetWriter`]); [`reader`] opens one over any
 //! [`RangeSource`] ([`Asset`]) with two reads and fetches each chunk with
-//! one more. [`example`] builds deterministic synthetic assets (golden
+//! one more; [`tiles`] reads the decoded tile pages (sampling, atlases). [`example`] builds deterministic synthetic assets (golden
 //! bytes, tests, benchmarks, fuzz seeds) until the real stages fill them.
 //!
 //! Memory and threads: see each submodule; nothing here holds more than
@@ -21,6 +21,7 @@ pub mod oct;
 pub mod raw;
 pub mod reader;
 pub mod source;
+pub mod tiles;
 pub mod types;
 pub mod writer;
 

@@ -29,8 +29,8 @@ use std::path::Path;
 
 use glam::{DMat3, DVec3, Vec3};
 
-use crate::bake::sample::bilinear;
 use crate::error::{Error, Location, Result};
+use crate::format::tiles::sample::bilinear;
 use crate::format::{self, TileAddress, TilePage};
 use crate::geom::bvh::{Bvh, Ray, RayHit};
 use crate::light::lights::Light;

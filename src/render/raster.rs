@@ -115,7 +115,7 @@ pub fn rasterize(mesh: &Mesh, camera: &Camera) -> Result<Fragments> {
 /// Renders the normal image of `mesh`: [`rasterize`], then `normal(tri, u,
 /// v)` at every covered pixel. For an asset,
 /// `|t, u, v| sampler.normal(t, u, v).unwrap_or_default()` with a
-/// [`crate::bake::sample::TileSampler`] gives the baked normals.
+/// [`crate::format::tiles::sample::TileSampler`] gives the baked normals.
 pub fn render_mesh<F>(mesh: &Mesh, camera: &Camera, normal: F) -> Result<NormalImage>
 where
     F: Fn(usize, f32, f32) -> [f32; 3] + Sync,

@@ -1,0 +1,15 @@
+//! The read side of format spec section 7.3 (tile space): what a reader
+//! does with a decoded [`super::TilePage`]. [`sample`] looks up a baked
+//! normal at a triangle's barycentric coordinates, bilinear as a renderer
+//! samples; [`atlas`] packs a page's tiles into one image with
+//! clamp-to-edge gutters, as a GPU texture holds them.
+//!
+//! Input: a checked [`super::Mesh`] and its pages. Output: normals, or
+//! atlas images. Memory and threads: see each submodule; nothing here
+//! reads files or spawns threads. The bake (its seam and accuracy
+//! measures), `ivga query`, `ivga extract`, the appearance comparison and
+//! the light stage all read tiles through these, so that every reader
+//! agrees with the spec on where a texel lies.
+
+pub mod atlas;
+pub mod sample;
