@@ -23,7 +23,7 @@ fn triangle(indices: [u32; 3], normals: usize) -> Mesh {
         cell: 0.1,
         positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
         normals: vec![[0.0, 0.0, 1.0]; normals],
-        colors: Vec::new(),
+        colours: Vec::new(),
         triangles: vec![indices],
     }
 }

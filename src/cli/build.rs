@@ -250,14 +250,7 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
             })?,
         _ => 0,
     };
-    let mesh = ivga::simplify::Mesh {
-        origin: metadata.origin,
-        cell,
-        positions: m.positions,
-        normals: m.normals,
-        colors: m.colours.unwrap_or_default(),
-        triangles: m.triangles,
-    };
+    let mesh = ivga::simplify::Mesh::from_asset(m, metadata.origin, cell);
     let inputs = Inputs {
         paths: a.scans.clone(),
         options: OpenOptions {

@@ -40,8 +40,8 @@ pub struct Mesh {
     pub positions: Vec<[f32; 3]>,
     /// Unit vertex normals (zero where unknown).
     pub normals: Vec<[f32; 3]>,
-    /// Vertex colours; empty when the scan had none.
-    pub colors: Vec<[u8; 4]>,
+    /// Vertex colours; empty when the scan had none (the asset's `None`).
+    pub colours: Vec<[u8; 4]>,
     /// Counter-clockwise seen from outside (along the normals).
     pub triangles: Vec<[u32; 3]>,
 }
@@ -55,11 +55,11 @@ impl Mesh {
     /// read as zeros.
     pub fn check(&self) -> crate::Result<()> {
         let v = self.positions.len();
-        if self.normals.len() != v || !(self.colors.is_empty() || self.colors.len() == v) {
+        if self.normals.len() != v || !(self.colours.is_empty() || self.colours.len() == v) {
             return Err(crate::Error::Invalid(format!(
                 "mesh of {v} vertices with {} normals and {} colours",
                 self.normals.len(),
-                self.colors.len()
+                self.colours.len()
             )));
         }
         if let Some(t) = self
@@ -93,7 +93,7 @@ impl Mesh {
                     m.positions.push(c.positions[v]);
                     m.normals.push(c.normals[v]);
                     if !c.colors.is_empty() {
-                        m.colors.push(c.colors[v]);
+                        m.colours.push(c.colors[v]);
                     }
                 }
                 t[j] = remap[v];
@@ -104,14 +104,29 @@ impl Mesh {
     }
 
     /// The mesh as the container stores it, with one tile address per
-    /// triangle.
+    /// triangle. The inverse of [`Mesh::from_asset`] but for the tiles:
+    /// no colours is `None` there, an empty list here.
     pub fn to_asset(&self, tiles: Vec<crate::format::TileAddress>) -> crate::format::Mesh {
         crate::format::Mesh {
             positions: self.positions.clone(),
             normals: self.normals.clone(),
-            colours: (!self.colors.is_empty()).then(|| self.colors.clone()),
+            colours: (!self.colours.is_empty()).then(|| self.colours.clone()),
             triangles: self.triangles.clone(),
             tiles,
+        }
+    }
+
+    /// An asset's mesh as the stages that take a [`Mesh`] want it (a
+    /// rebake), with the asset's origin and the cell size it was built
+    /// with; its tile addresses are dropped.
+    pub fn from_asset(mesh: crate::format::Mesh, origin: [f64; 3], cell: f64) -> Mesh {
+        Mesh {
+            origin,
+            cell,
+            positions: mesh.positions,
+            normals: mesh.normals,
+            colours: mesh.colours.unwrap_or_default(),
+            triangles: mesh.triangles,
         }
     }
 

@@ -331,7 +331,7 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
             mesh.positions.push(pos[i]);
             mesh.normals.push(normals[i]);
             if let Some(col) = c.colors.get(i) {
-                mesh.colors.push(*col);
+                mesh.colours.push(*col);
             }
         }
     }
