@@ -31,7 +31,7 @@ use glam::Vec3;
 
 use crate::cpu;
 
-use crate::scan::ply::binary::{FixedPoints, COLUMN_ROWS};
+use crate::scan::fixed::{FixedPoints, COLUMN_ROWS};
 use crate::scan::{NormalSource, PointBatch, Rejects};
 
 /// A point waiting in a bucket: 16 bytes, so that a bucket holds twice the

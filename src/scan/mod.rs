@@ -16,6 +16,7 @@
 
 pub mod conf;
 pub mod convert;
+pub mod fixed;
 pub mod ply;
 pub mod stats;
 pub mod write;
@@ -249,13 +250,13 @@ pub trait ScanSource: Send + Sync {
     fn parse(&self, span: &ChunkSpan) -> Result<Batch>;
 
     /// The span's vertex records undecoded, where they are fixed-size
-    /// binary records that [`ply::binary::FixedPoints::decode`] turns into
-    /// the same points as `parse` (a binary PLY whose `vertex` element has
-    /// no list property); `None` for every other span, which `parse`
-    /// serves. For consumers that decode straight into their own
+    /// binary records that [`fixed::FixedPoints::decode`] turns into the
+    /// same points as `parse` (a binary PLY whose `vertex` element has no
+    /// list property; any reader may offer its own); `None` for every
+    /// other span, which `parse` serves. For consumers that decode straight into their own
     /// structures. The same checks as `parse` come first, with the same
     /// errors.
-    fn fixed_points(&self, _span: &ChunkSpan) -> Result<Option<ply::binary::FixedPoints<'_>>> {
+    fn fixed_points(&self, _span: &ChunkSpan) -> Result<Option<fixed::FixedPoints<'_>>> {
         Ok(None)
     }
 

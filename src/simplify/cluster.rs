@@ -47,7 +47,7 @@ use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result};
 use crate::pipeline::{self, Parsed};
-use crate::scan::ply::binary::{Columns, FixedPoints, COLUMN_ROWS};
+use crate::scan::fixed::{Columns, FixedPoints, COLUMN_ROWS};
 use crate::scan::{Batch, ChunkSpan, FaceBatch, NormalSource, PointBatch, Rejects, ScanSource};
 use crate::simplify::quadric::{dot, Quadric, MESH_PSEUDO_INVERSE_EPS, PSEUDO_INVERSE_EPS};
 

@@ -73,6 +73,7 @@ use std::path::Path;
 
 use crate::error::{Error, Location, Result};
 use crate::pipeline::mmap::MappedFile;
+use crate::scan::fixed::{FixedLayout, FixedPoints};
 use crate::scan::{Batch, ChunkSpan, ElementInfo, Encoding, FaceBatch, ScanInfo, ScanSource};
 #[cfg(doc)]
 use crate::scan::{NormalSource, PointBatch};
@@ -495,7 +496,7 @@ impl PlySource {
     }
 
     /// A fixed-layout span must hold exactly its records.
-    fn check_fixed(&self, span: &ChunkSpan, b: &[u8], fl: &vertex::FixedLayout) -> Result<()> {
+    fn check_fixed(&self, span: &ChunkSpan, b: &[u8], fl: &FixedLayout) -> Result<()> {
         if (b.len() as u64) != span.records.saturating_mul(fl.size as u64) {
             return Err(self.mismatch(span));
         }
@@ -626,7 +627,7 @@ impl ScanSource for PlySource {
         }
     }
 
-    fn fixed_points(&self, span: &ChunkSpan) -> Result<Option<binary::FixedPoints<'_>>> {
+    fn fixed_points(&self, span: &ChunkSpan) -> Result<Option<FixedPoints<'_>>> {
         let Some(Role::Vertex(layout)) = self.roles.get(span.element) else {
             return Ok(None);
         };
@@ -636,13 +637,13 @@ impl ScanSource for PlySource {
         };
         let (b, start) = self.span_bytes(span)?;
         self.check_fixed(span, b, fl)?;
-        Ok(Some(binary::FixedPoints {
-            data: b,
-            base: start as u64,
-            layout: *fl,
-            big_endian: self.header.format == Format::BinaryBigEndian,
-            origin: self.header.origin.unwrap_or([-0.0; 3]),
-        }))
+        Ok(Some(FixedPoints::new(
+            b,
+            start as u64,
+            *fl,
+            self.header.format == Format::BinaryBigEndian,
+            self.header.origin.unwrap_or([-0.0; 3]),
+        )))
     }
 
     fn release(&self, _member: usize, offset: u64) {

@@ -15,6 +15,7 @@ use crate::error::Location;
 use crate::scan::{NormalSource, PointBatch};
 
 use super::header::{Element, PropertyKind, ScalarType};
+use crate::scan::fixed::{Field, FixedLayout};
 
 /// The values a vertex property can feed, as indices into a row's values.
 pub const X: usize = 0;
@@ -45,14 +46,6 @@ const NAMES: [&[&str]; SLOTS] = [
     &["normal_source"],
 ];
 
-/// One property of a fixed-size binary record that ivga reads.
-#[derive(Debug, Clone, Copy)]
-pub struct Field {
-    pub ty: ScalarType,
-    /// Byte offset within the record.
-    pub offset: usize,
-}
-
 #[derive(Debug, Clone)]
 pub struct VertexLayout {
     /// For each property of the element, in order: its kind and the slot it
@@ -69,17 +62,6 @@ pub struct VertexLayout {
     pub fixed: Option<FixedLayout>,
     /// `x,y,z,...` as read, then the skipped names, for reports.
     pub description: String,
-}
-
-#[derive(Debug, Clone, Copy)]
-pub struct FixedLayout {
-    pub size: usize,
-    pub pos: [Field; 3],
-    pub normal: Option<[Field; 3]>,
-    /// red green blue, and alpha if present.
-    pub color: Option<([Field; 3], Option<Field>)>,
-    /// `normal_source` (only with `normal`).
-    pub source: Option<Field>,
 }
 
 impl VertexLayout {
@@ -262,7 +244,7 @@ fn flag(code: f64) -> Option<NormalSource> {
 /// `p + origin`, or why the row is dropped when the sum is not finite
 /// (the origin is added first, so a sum that overflows, only possible for
 /// `double` positions, is an Inf row). Shared by [`Rows::push`] and the
-/// fused binary decoder ([`super::binary::FixedPoints`]), so that both
+/// fused binary decoder ([`crate::scan::fixed::FixedPoints`]), so that both
 /// keep and drop the same rows.
 #[inline(always)]
 pub fn checked_position(p: [f64; 3], origin: [f64; 3]) -> Result<[f64; 3], Drop> {
