@@ -11,7 +11,7 @@
 mod ply_support;
 
 use ivga::pipeline::{self, Config, NoProgress};
-use ivga::scan::ply::binary::COLUMN_ROWS;
+use ivga::scan::fixed::COLUMN_ROWS;
 use ivga::scan::ply::PlySource;
 use ivga::scan::{Batch, ChunkSpan, NormalSource, Rejects, ScanSource};
 use ivga::simplify::cluster::{Clustering, ParallelClusterer};
