@@ -6,7 +6,8 @@
 //! The library is cut by where the data is in its journey:
 //!
 //! - [`scan`]: bytes on disk -> point and face batches (PLY, XYZ, `.conf`);
-//! - [`pipeline`]: bounded parallel streaming of those batches, memory maps,
+//! - [`pipeline`]: bounded parallel streaming of those batches, the passes
+//!   over a build's inputs and their progress, memory maps and accounting,
 //!   the checks on inputs and the one atomic writer of every output;
 //! - [`synth`]: procedural scans with exact geometry, for tests and benchmarks;
 //! - [`simplify`]: vertex clustering, triangulation, quality;
