@@ -5,7 +5,7 @@
 //!
 //! Input: the CPU, through `is_x86_feature_detected!` and CPUID, asked
 //! once per process on first use. Output: booleans. Memory: one
-//! [`Features`] in a static; any thread. On other architectures every
+//! `Features` in a static; any thread. On other architectures every
 //! answer is false and the portable kernels run.
 //!
 //! Why one place: a kernel compiled with `#[target_feature]` may only run

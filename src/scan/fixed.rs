@@ -55,7 +55,8 @@ pub struct FixedLayout {
 /// through a [`crate::scan::PointBatch`]: the batch's 37 to 41 bytes per
 /// point are then never written and read back. [`FixedPoints::decode`]
 /// keeps and drops the same rows, with the same bits, as the span's
-/// `parse` (the PLY reader's [`vertices_fixed`]): both go through
+/// `parse` (the PLY reader's
+/// [`vertices_fixed`](crate::scan::ply::binary::vertices_fixed)): both go through
 /// [`checked_position`] and [`flagged_normal`].
 ///
 /// Memory: none; it borrows the mapped span. Built by
