@@ -71,14 +71,14 @@
 //! triangles' sizes; LBVH buys build speed that this pipeline does not
 //! need (a 100k-triangle build takes ~90 ms of CPU, see `benches/bvh.rs`,
 //! against seconds of ray casting).
-
-// Three-component vector arithmetic reads clearest indexed by axis.
 //!
-//! Files: the tree's types and its leaf test here; [`build`](self) in
+//! Files: the tree's types and its leaf test here; [`Bvh::build`] in
 //! `build.rs` (binned SAH, then the collapse to eight wide); the single
 //! queries (nearest point, first hit, any hit, all hits) in `query.rs`;
 //! the batch queries in `batch.rs`; the lane-parallel kernels and the
 //! only unsafe code of the tree in `simd.rs`.
+
+// Three-component vector arithmetic reads clearest indexed by axis.
 #![allow(clippy::needless_range_loop)]
 
 mod batch;
