@@ -1,5 +1,5 @@
 //! Re-encodes every tile page of an asset with each texel codec of
-//! `ivga::format::texels` and reports, per codec: bytes a texel after zstd
+//! `ivga::format::tiles::codec` and reports, per codec: bytes a texel after zstd
 //! (the page's bytes at the writer's level, over the page's `N R^2` texels,
 //! padding included, as the asset stores them), the angular error the codec
 //! adds against the asset's OCT16 normals (median, p95, max, over texels
@@ -15,7 +15,7 @@
 use std::fs::File;
 use std::time::Instant;
 
-use ivga::format::texels::{self, TexelCodec, TileFrame};
+use ivga::format::tiles::codec::{self as texels, TexelCodec, TileFrame};
 use ivga::format::{Asset, FileSource};
 
 struct Page {

@@ -7,7 +7,8 @@
 use ivga::bake::build::{self as bake, Params};
 use ivga::bake::layout::Resolution;
 use ivga::format::{FormatError, GridData, Precision};
-use ivga::simplify::build::{Inputs, NoProgress};
+use ivga::pipeline::pass::Inputs;
+use ivga::pipeline::NoProgress;
 use ivga::simplify::Mesh;
 
 fn fixture(name: &str) -> std::path::PathBuf {
@@ -22,7 +23,7 @@ fn triangle(indices: [u32; 3], normals: usize) -> Mesh {
         cell: 0.1,
         positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
         normals: vec![[0.0, 0.0, 1.0]; normals],
-        colors: Vec::new(),
+        colours: Vec::new(),
         triangles: vec![indices],
     }
 }

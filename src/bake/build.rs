@@ -33,8 +33,9 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::format::{self, TilePage};
+use crate::pipeline::pass::{stream_with, Inputs, Pass};
+use crate::pipeline::Progress;
 use crate::scan::{Batch, Rejects, ScanSource};
-use crate::simplify::build::{stream_with, Inputs, Pass, Progress};
 use crate::simplify::Mesh;
 
 use super::layout::{Layout, Resolution};
@@ -265,7 +266,7 @@ pub fn bake(
     timings.locator_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let cpu = crate::pipeline::mmap::process_cpu_seconds();
+    let cpu = crate::pipeline::memory::process_cpu_seconds();
     let shards = rayon::current_num_threads().max(1) * 8;
     let bounds = tiles.shard_bounds(shards);
     let shard_of = shard_table(&bounds, mesh.triangles.len());
@@ -336,10 +337,10 @@ pub fn bake(
     // peak (measured at 20M with every buffer allocated on the pool and
     // written whole: up to 322 MiB more peak RSS without).
     drop(buckets);
-    crate::pipeline::mmap::release_free_heap();
+    crate::pipeline::memory::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
     timings.pass2_cpu_s = cpu
-        .zip(crate::pipeline::mmap::process_cpu_seconds())
+        .zip(crate::pipeline::memory::process_cpu_seconds())
         .map(|(a, b)| b - a);
     timings.pass2_mpoints_per_s = stats.points as f64 / 1e6 / timings.pass2_s.max(1e-9);
     if stats.points == 0 {
@@ -849,7 +850,7 @@ fn interpolated_normal(mesh: &Mesh, t: usize, u: f32, v: f32) -> [f32; 3] {
 /// edge shared by exactly two triangles.
 pub fn seam_stats(mesh: &format::Mesh, pages: &[TilePage]) -> SeamStats {
     use rayon::prelude::*;
-    let sampler = super::sample::TileSampler::new(mesh, pages);
+    let sampler = crate::format::tiles::sample::TileSampler::new(mesh, pages);
     let adj = super::tiles::adjacency(&mesh.triangles);
     let frames: Vec<[Vec3; 3]> = (0..mesh.triangles.len())
         .map(|t| frame_of_asset(mesh, t))

@@ -19,9 +19,9 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use serde_json::json;
 
-use ivga::bake::sample::TileSampler;
 use ivga::format;
-use ivga::simplify::bvh::Bvh;
+use ivga::format::tiles::sample::TileSampler;
+use ivga::geom::bvh::Bvh;
 
 use super::{CmdResult, Global};
 

@@ -1,9 +1,9 @@
-//! Out-of-core simplification: uniform resampling, the low-resolution
-//! mesh, and the triangle tree.
+//! Out-of-core simplification: uniform resampling and the low-resolution
+//! mesh.
 //!
 //! Input: the point (and face) batches of one streaming pass over a scan.
 //! Output: a low-resolution [`Mesh`] whose size depends on the cell size,
-//! not on the input; a [`bvh::Bvh`] over its triangles; and a
+//! not on the input; a [`crate::geom::bvh::Bvh`] over its triangles; and a
 //! [`quality::QualityReport`] measured by streaming the original points
 //! against that tree.
 //!
@@ -14,7 +14,6 @@
 //! - [`quadric`]: the quadric and its truncated pseudo-inverse minimiser.
 //! - [`triangulate`]: representatives of a point cloud -> one surface, by
 //!   voting over 2D Delaunay umbrellas of local height-field patches.
-//! - [`bvh`]: binned-SAH bounding-volume hierarchy, nearest point and rays.
 //! - [`quality`]: distances, normal agreement, topology, overlap measure.
 //! - [`build`]: the whole streamed build (sample, pass 1, surface, tree,
 //!   pass 2, hashes) that `ivga simplify` runs.
@@ -24,11 +23,12 @@
 //! pool.
 
 pub mod build;
-pub mod bvh;
 pub mod cluster;
 pub mod quadric;
 pub mod quality;
 pub mod triangulate;
+
+use crate::geom::triangle::{cross3, dot3, sub3};
 
 /// A low-resolution triangle mesh, positions relative to an `f64` origin.
 #[derive(Debug, Clone, Default)]
@@ -40,8 +40,8 @@ pub struct Mesh {
     pub positions: Vec<[f32; 3]>,
     /// Unit vertex normals (zero where unknown).
     pub normals: Vec<[f32; 3]>,
-    /// Vertex colours; empty when the scan had none.
-    pub colors: Vec<[u8; 4]>,
+    /// Vertex colours; empty when the scan had none (the asset's `None`).
+    pub colours: Vec<[u8; 4]>,
     /// Counter-clockwise seen from outside (along the normals).
     pub triangles: Vec<[u32; 3]>,
 }
@@ -55,11 +55,11 @@ impl Mesh {
     /// read as zeros.
     pub fn check(&self) -> crate::Result<()> {
         let v = self.positions.len();
-        if self.normals.len() != v || !(self.colors.is_empty() || self.colors.len() == v) {
+        if self.normals.len() != v || !(self.colours.is_empty() || self.colours.len() == v) {
             return Err(crate::Error::Invalid(format!(
                 "mesh of {v} vertices with {} normals and {} colours",
                 self.normals.len(),
-                self.colors.len()
+                self.colours.len()
             )));
         }
         if let Some(t) = self
@@ -93,7 +93,7 @@ impl Mesh {
                     m.positions.push(c.positions[v]);
                     m.normals.push(c.normals[v]);
                     if !c.colors.is_empty() {
-                        m.colors.push(c.colors[v]);
+                        m.colours.push(c.colors[v]);
                     }
                 }
                 t[j] = remap[v];
@@ -104,14 +104,29 @@ impl Mesh {
     }
 
     /// The mesh as the container stores it, with one tile address per
-    /// triangle.
+    /// triangle. The inverse of [`Mesh::from_asset`] but for the tiles:
+    /// no colours is `None` there, an empty list here.
     pub fn to_asset(&self, tiles: Vec<crate::format::TileAddress>) -> crate::format::Mesh {
         crate::format::Mesh {
             positions: self.positions.clone(),
             normals: self.normals.clone(),
-            colours: (!self.colors.is_empty()).then(|| self.colors.clone()),
+            colours: (!self.colours.is_empty()).then(|| self.colours.clone()),
             triangles: self.triangles.clone(),
             tiles,
+        }
+    }
+
+    /// An asset's mesh as the stages that take a [`Mesh`] want it (a
+    /// rebake), with the asset's origin and the cell size it was built
+    /// with; its tile addresses are dropped.
+    pub fn from_asset(mesh: crate::format::Mesh, origin: [f64; 3], cell: f64) -> Mesh {
+        Mesh {
+            origin,
+            cell,
+            positions: mesh.positions,
+            normals: mesh.normals,
+            colours: mesh.colours.unwrap_or_default(),
+            triangles: mesh.triangles,
         }
     }
 
@@ -121,8 +136,8 @@ impl Mesh {
             return [0.0; 3];
         };
         let p = tri.map(|i| self.positions.get(i as usize).copied().unwrap_or_default());
-        let c = bvh::cross3(bvh::sub3(p[1], p[0]), bvh::sub3(p[2], p[0]));
-        let l = bvh::dot3(c, c).sqrt();
+        let c = cross3(sub3(p[1], p[0]), sub3(p[2], p[0]));
+        let l = dot3(c, c).sqrt();
         if l > 0.0 {
             c.map(|x| x / l)
         } else {

@@ -54,7 +54,7 @@ use rayon::prelude::*;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
 use crate::error::{Error, Result};
-use crate::simplify::bvh::{cross3, dot3, sub3};
+use crate::geom::triangle::{cross3, dot3, sub3};
 use crate::simplify::cluster::{CellHasher, CellMap, Clustering, Grid, AXIS_HALF_RANGE};
 use crate::simplify::quadric::sym_eigen;
 use crate::simplify::Mesh;
@@ -331,7 +331,7 @@ pub fn triangulate(c: &Clustering, params: &Params) -> Result<(Mesh, Triangulati
             mesh.positions.push(pos[i]);
             mesh.normals.push(normals[i]);
             if let Some(col) = c.colors.get(i) {
-                mesh.colors.push(*col);
+                mesh.colours.push(*col);
             }
         }
     }

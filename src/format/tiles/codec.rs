@@ -37,7 +37,7 @@
 
 use glam::Vec3;
 
-use super::{oct, Mesh};
+use crate::format::{oct, Mesh};
 
 /// One of the tile texel codecs this module implements.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
