@@ -14,6 +14,7 @@ use ivga::format::WriteOptions;
 use ivga::pipeline::mmap::peak_rss_bytes;
 use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, Pass, Resolution, SimplifyReport};
+use ivga::simplify::quality::QualitySample;
 
 use super::inspect::PipelineArgs;
 use super::progress::Bar;
@@ -45,6 +46,11 @@ pub struct Args {
     /// Length unit of the scan's coordinates, recorded in the asset.
     #[arg(long, default_value = "m")]
     pub units: String,
+    /// Points the quality report measures against the mesh: N, a uniform
+    /// random sample of about N points (fixed seed; the report gives each
+    /// figure's standard error, and the max is the sample's), or `all`.
+    #[arg(long, default_value = "1048576", value_parser = parse_quality_sample)]
+    pub quality_sample: QualitySample,
     #[command(flatten)]
     pub tuning: PipelineArgs,
 }
@@ -86,6 +92,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let mut params = build::Params::new(resolution);
     params.pipeline = a.tuning.config();
     params.units = a.units.clone();
+    params.quality_sample = a.quality_sample;
 
     let bars = Bars {
         member_bytes: build::member_bytes(&inputs.open()?),
@@ -119,6 +126,19 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         print_report(&report);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `all` or a positive point count.
+fn parse_quality_sample(s: &str) -> Result<QualitySample, String> {
+    if s.eq_ignore_ascii_case("all") {
+        return Ok(QualitySample::All);
+    }
+    match s.parse::<u64>() {
+        Ok(n) if n > 0 => Ok(QualitySample::Points(n)),
+        _ => Err(format!(
+            "'{s}': expected `all` or a positive number of points"
+        )),
+    }
 }
 
 /// One progress bar per streaming pass.
@@ -190,18 +210,42 @@ pub(super) fn print_report(r: &Report) {
         "  mesh        {} triangles, {} vertices",
         q.triangles, q.vertices
     );
+    if q.sample.sampled {
+        println!(
+            "  measured    a uniform sample of {} points of {} (--quality-sample all measures every point)",
+            q.points, q.sample.points_total
+        );
+        println!(
+            "  distance    mean {:.4} +- {:.4} cells ({:.6} units), sample max {:.3} cells ({:.6} units)",
+            q.mean_distance_cells,
+            q.mean_distance_se_cells,
+            q.mean_distance_world,
+            q.max_distance_cells,
+            q.max_distance_world
+        );
+        println!(
+            "  beyond 1 cell {:.4}% +- {:.4}% of points (+- one standard error)",
+            100.0 * q.beyond_one_cell,
+            100.0 * q.beyond_one_cell_se
+        );
+    } else {
+        println!(
+            "  distance    mean {:.4} cells ({:.6} units), max {:.3} cells ({:.6} units)",
+            q.mean_distance_cells,
+            q.mean_distance_world,
+            q.max_distance_cells,
+            q.max_distance_world
+        );
+        println!(
+            "  beyond 1 cell {:.4}% of points",
+            100.0 * q.beyond_one_cell
+        );
+    }
     println!(
-        "  distance    mean {:.4} cells ({:.6} units), max {:.3} cells ({:.6} units)",
-        q.mean_distance_cells, q.mean_distance_world, q.max_distance_cells, q.max_distance_world
-    );
-    println!(
-        "  beyond 1 cell {:.4}% of points",
-        100.0 * q.beyond_one_cell
-    );
-    println!(
-        "  normals     {:.4}% of triangles disagree with nearby points ({} triangles without points)",
+        "  normals     {:.4}% of triangles disagree with nearby points ({} triangles without {}points)",
         100.0 * q.normal_disagreement,
-        q.triangles_without_points
+        q.triangles_without_points,
+        if q.sample.sampled { "sampled " } else { "" }
     );
     println!(
         "  topology    {} boundary loops ({} edges), {} non-manifold edges, {} misoriented",
@@ -210,10 +254,18 @@ pub(super) fn print_report(r: &Report) {
         q.topology.non_manifold_edges,
         q.topology.misoriented_edges
     );
-    println!(
-        "  overlap     {:.4}% of points see stacked layers",
-        100.0 * q.overlap_fraction
-    );
+    if q.sample.sampled {
+        println!(
+            "  overlap     {:.4}% +- {:.4}% of points see stacked layers",
+            100.0 * q.overlap_fraction,
+            100.0 * q.overlap_fraction_se
+        );
+    } else {
+        println!(
+            "  overlap     {:.4}% of points see stacked layers",
+            100.0 * q.overlap_fraction
+        );
+    }
     if let Some(s) = t.sample_s {
         println!("  sample      {s:.3} s");
     }

@@ -18,8 +18,9 @@
 //! [`ParallelClusterer`] (points) or a [`Clusterer`] (a mesh: vertices,
 //! then faces). (2) The surface: [`triangulate::triangulate`] for points,
 //! Lindstrom's surviving faces for a mesh. (3) The [`Bvh`]. (4) Pass 2:
-//! every original point against the tree in a [`QualityAccumulator`], and
-//! the exact bounds. (5) The xxh3-64 hash of every source file, streamed
+//! the exact bounds of every point, and a uniform sample of them
+//! ([`Params::quality_sample`], or every point) against the tree in a
+//! [`QualityAccumulator`]. (5) The xxh3-64 hash of every source file, streamed
 //! through its mapping with pages released behind the cursor.
 //!
 //! Memory: the pipeline's bound (`window x (chunk_bytes + batch bytes)`,
@@ -51,7 +52,7 @@ use crate::simplify::bvh::Bvh;
 use crate::simplify::cluster::{
     self, ClusterStats, Clusterer, Clustering, InputKind, ParallelClusterer,
 };
-use crate::simplify::quality::{QualityAccumulator, QualityReport};
+use crate::simplify::quality::{QualityAccumulator, QualityReport, QualitySample};
 use crate::simplify::triangulate::{self, TriangulationStats};
 use crate::simplify::{quadric, Mesh};
 
@@ -103,6 +104,8 @@ pub struct Params {
     pub max_cells: u64,
     /// Target size of the sample drawn for [`Resolution::Triangles`].
     pub sample_points: usize,
+    /// Which points pass 2 measures (see [`crate::simplify::quality`]).
+    pub quality_sample: QualitySample,
     /// The length unit of the scan's coordinates, for the metadata.
     pub units: String,
 }
@@ -118,6 +121,7 @@ impl Params {
             // without colours).
             max_cells: 20_000_000,
             sample_points: 1 << 20,
+            quality_sample: QualitySample::DEFAULT,
             units: "m".into(),
         }
     }
@@ -348,7 +352,7 @@ pub fn simplify_scan(
     timings.tree_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let (quality, bounds) = quality_pass(&inputs.open()?, params, &mesh, &tree, progress)?;
+    let (quality, bounds) = quality_pass(&inputs.open()?, params, &mesh, &tree, points, progress)?;
     // Pass 2's batches were freed in the pool threads' heaps, which the
     // writer (on this thread) cannot reuse.
     pipeline::mmap::release_free_heap();
@@ -713,9 +717,12 @@ fn quality_pass(
     params: &Params,
     mesh: &Mesh,
     tree: &Bvh,
+    points: u64,
     progress: &dyn Progress,
 ) -> Result<(QualityReport, Bounds)> {
-    let mut q = QualityAccumulator::new(mesh, tree);
+    // Pass 1 counted the points this pass will stream (the same readers
+    // drop the same rows), so the sampling rate is known before it starts.
+    let mut q = QualityAccumulator::new(mesh, tree).sampled(params.quality_sample, points);
     let mut bounds: Option<Bounds> = None;
     stream(sources, &params.pipeline, Pass::Quality, progress, |b| {
         if let Batch::Points(p) = b {

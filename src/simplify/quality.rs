@@ -7,6 +7,19 @@
 //! `36 t` bytes for `t` triangles); nothing per point. Threads: each batch
 //! is split over the rayon pool.
 //!
+//! Sampling: measuring a point costs a nearest-triangle query and a ray
+//! cast through the tree (about 2 Mpoints/s), several times what reading
+//! it costs, so by default ([`QualitySample::DEFAULT`]) only a uniform
+//! random sample of [`DEFAULT_SAMPLE_POINTS`] points is measured: point
+//! `i` of the pass (file order) is kept when a hash of `i` and
+//! [`SAMPLE_SEED`] falls below `n / M` of the hash range (Bernoulli
+//! sampling: the same points on every run and thread count, about `n` of
+//! them). A scan of at most `n` points is measured whole. The report says
+//! how many points were measured of how many, and gives the standard error
+//! of each point statistic (with the finite-population correction, so a
+//! census has none); the max is the sample's max, a lower bound of the
+//! scan's. [`QualitySample::All`] measures every point.
+//!
 //! Definitions (all distances in cells of size [`Mesh::cell`] and in world
 //! units):
 //! - *distance*: from each original point to the nearest point of the mesh;
@@ -29,6 +42,66 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 /// Points per parallel task of [`QualityAccumulator::add`].
 const CHUNK: usize = 4096;
+
+/// Points the quality pass measures by default. A fraction's standard
+/// error is at most `0.5 / sqrt(n)`: 2^20 points give at most 0.049
+/// percentage points (95% interval +-0.096), finer than the report's
+/// figures need, and cost about half a second at the tree's ~2 Mpoints/s
+/// whatever the scan's size. A fixed count rather than a fraction: the
+/// error depends on the sample's size, not on the scan's.
+pub const DEFAULT_SAMPLE_POINTS: u64 = 1 << 20;
+
+/// Seed of the sample's hash (recorded in the report): any fixed value
+/// makes the asset reproducible; below 2^53 so that every JSON reader
+/// holds it exactly.
+pub const SAMPLE_SEED: u64 = 0x5eed_1f6a_c0de;
+
+/// Which points the quality pass measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QualitySample {
+    /// Every point (`--quality-sample all`).
+    All,
+    /// A uniform random sample of about this many points (all of them when
+    /// the scan has no more).
+    Points(u64),
+}
+
+impl QualitySample {
+    pub const DEFAULT: QualitySample = QualitySample::Points(DEFAULT_SAMPLE_POINTS);
+}
+
+impl Default for QualitySample {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// How the reported statistics were sampled.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct SampleInfo {
+    /// Points the pass read (all of the scan's).
+    pub points_total: u64,
+    /// Sample size asked for; `None`: every point.
+    pub requested: Option<u64>,
+    /// Whether only a sample was measured (`points < points_total`).
+    pub sampled: bool,
+    /// Seed of the point hash ([`SAMPLE_SEED`]).
+    pub seed: u64,
+}
+
+/// splitmix64's finaliser (Steele, Lea and Flood, "Fast splittable
+/// pseudorandom number generators", OOPSLA 2014): a bijection of `u64`
+/// whose outputs for consecutive inputs pass BigCrush.
+fn mix64(mut z: u64) -> u64 {
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
+/// Whether point `index` of the pass is in the sample of `threshold / 2^64`.
+fn in_sample(index: u64, threshold: u64) -> bool {
+    mix64(SAMPLE_SEED.wrapping_add(index.wrapping_mul(0x9e37_79b9_7f4a_7c15))) < threshold
+}
 
 use rayon::prelude::*;
 use serde::Serialize;
@@ -142,9 +215,16 @@ pub struct QualityReport {
     pub mean_distance_cells: f64,
     pub max_distance_cells: f64,
     pub mean_distance_world: f64,
+    /// The max over the measured points: with a sample, the sample's max
+    /// (a lower bound of the scan's).
     pub max_distance_world: f64,
+    /// Standard error of `mean_distance_cells` (0 when every point was
+    /// measured).
+    pub mean_distance_se_cells: f64,
     /// Fraction of original points farther than one cell from the mesh.
     pub beyond_one_cell: f64,
+    /// Standard error of `beyond_one_cell`.
+    pub beyond_one_cell_se: f64,
     /// Fraction of triangles with nearby point normals that disagree with
     /// them (see the module documentation).
     pub normal_disagreement: f64,
@@ -153,7 +233,13 @@ pub struct QualityReport {
     pub triangles_without_points: u64,
     /// Fraction of points within one cell that see overlapping layers.
     pub overlap_fraction: f64,
+    /// Standard error of `overlap_fraction`.
+    pub overlap_fraction_se: f64,
     pub topology: Topology,
+    /// `points` is how many were measured, of `sample.points_total`;
+    /// `normal_disagreement` and `triangles_without_points` count the
+    /// votes of the measured points only.
+    pub sample: SampleInfo,
 }
 
 /// Streams original points against a mesh.
@@ -164,12 +250,18 @@ pub struct QualityAccumulator<'a> {
     agree: Vec<AtomicU32>,
     disagree: Vec<AtomicU32>,
     sums: Sums,
+    /// Points seen so far (the index of the next batch's first point).
+    seen: u64,
+    /// Keep point `i` when its hash is below this; `None`: keep all.
+    threshold: Option<u64>,
+    requested: Option<u64>,
 }
 
 #[derive(Default, Clone, Copy)]
 struct Sums {
     points: u64,
     dist_sum: f64,
+    dist_sq_sum: f64,
     dist_max: f64,
     beyond: u64,
     overlap_tested: u64,
@@ -180,6 +272,7 @@ impl Sums {
     fn add(mut self, o: Sums) -> Sums {
         self.points += o.points;
         self.dist_sum += o.dist_sum;
+        self.dist_sq_sum += o.dist_sq_sum;
         self.dist_max = self.dist_max.max(o.dist_max);
         self.beyond += o.beyond;
         self.overlap_tested += o.overlap_tested;
@@ -198,7 +291,27 @@ impl<'a> QualityAccumulator<'a> {
             agree: (0..t).map(|_| AtomicU32::new(0)).collect(),
             disagree: (0..t).map(|_| AtomicU32::new(0)).collect(),
             sums: Sums::default(),
+            seen: 0,
+            threshold: None,
+            requested: None,
         }
+    }
+
+    /// Measures `sample` of the `total` points the pass will stream (see
+    /// the module documentation).
+    pub fn sampled(mut self, sample: QualitySample, total: u64) -> Self {
+        self.requested = match sample {
+            QualitySample::All => None,
+            QualitySample::Points(n) => Some(n),
+        };
+        self.threshold = match sample {
+            QualitySample::Points(n) if n < total => {
+                // floor(n / total x 2^64), below 2^64 since n < total.
+                Some(((u128::from(n) << 64) / u128::from(total)) as u64)
+            }
+            _ => None,
+        };
+        self
     }
 
     pub fn add(&mut self, batch: &PointBatch) {
@@ -206,6 +319,7 @@ impl<'a> QualityAccumulator<'a> {
         let o = self.mesh.origin;
         let has_n = batch.has_normals() && batch.normal_source.len() == batch.len();
         let this = &*self;
+        let first = self.seen;
         // Sums per fixed chunk, added in chunk order: the floating-point
         // totals are then the same on every run, whatever the threads.
         let parts: Vec<Sums> = batch
@@ -217,6 +331,11 @@ impl<'a> QualityAccumulator<'a> {
                 let mut hits = Vec::new();
                 for (j, p) in chunk.iter().enumerate() {
                     let i = c * CHUNK + j;
+                    if let Some(t) = this.threshold {
+                        if !in_sample(first + i as u64, t) {
+                            continue;
+                        }
+                    }
                     let q = [
                         (p[0] - o[0]) as f32,
                         (p[1] - o[1]) as f32,
@@ -229,6 +348,7 @@ impl<'a> QualityAccumulator<'a> {
                     };
                     let d = (hit.dist2 as f64).sqrt();
                     s.dist_sum += d;
+                    s.dist_sq_sum += d * d;
                     s.dist_max = s.dist_max.max(d);
                     if d > h as f64 {
                         s.beyond += 1;
@@ -260,6 +380,7 @@ impl<'a> QualityAccumulator<'a> {
             .collect();
         let s = parts.into_iter().fold(Sums::default(), Sums::add);
         self.sums = self.sums.add(s);
+        self.seen += batch.len() as u64;
     }
 
     /// Distinct same-facing crossings of the segment `q +- h n`.
@@ -312,6 +433,31 @@ impl<'a> QualityAccumulator<'a> {
         } else {
             0.0
         };
+        let total = self.seen;
+        // The sampling error of a mean of `n` of `total` values of
+        // variance `var` (Cochran, "Sampling Techniques", 3rd ed., eq. 2.12,
+        // with the finite-population correction `1 - n / total`: zero for
+        // a census). Bernoulli sampling makes `n` random too; conditioned
+        // on `n` the formula holds.
+        let fpc = if total > 0 {
+            (1.0 - s.points as f64 / total as f64).max(0.0)
+        } else {
+            0.0
+        };
+        let se = |var: f64, n: u64| {
+            if n < 2 {
+                return 0.0;
+            }
+            (var.max(0.0) / (n - 1) as f64 * fpc).sqrt()
+        };
+        let frac = |k: u64, n: u64| if n > 0 { k as f64 / n as f64 } else { 0.0 };
+        let dist_var = if s.points > 0 {
+            s.dist_sq_sum / s.points as f64 - mean * mean
+        } else {
+            0.0
+        };
+        let beyond = frac(s.beyond, s.points);
+        let overlap = frac(s.overlap, s.overlap_tested);
         QualityReport {
             vertices: self.mesh.positions.len() as u64,
             triangles: t,
@@ -321,23 +467,24 @@ impl<'a> QualityAccumulator<'a> {
             max_distance_cells: s.dist_max / h,
             mean_distance_world: mean,
             max_distance_world: s.dist_max,
-            beyond_one_cell: if s.points > 0 {
-                s.beyond as f64 / s.points as f64
-            } else {
-                0.0
-            },
+            mean_distance_se_cells: se(dist_var, s.points) / h,
+            beyond_one_cell: beyond,
+            beyond_one_cell_se: se(beyond * (1.0 - beyond), s.points),
             normal_disagreement: if with_points > 0 {
                 disagreeing as f64 / with_points as f64
             } else {
                 0.0
             },
             triangles_without_points: t - with_points,
-            overlap_fraction: if s.overlap_tested > 0 {
-                s.overlap as f64 / s.overlap_tested as f64
-            } else {
-                0.0
-            },
+            overlap_fraction: overlap,
+            overlap_fraction_se: se(overlap * (1.0 - overlap), s.overlap_tested),
             topology: topology(&self.mesh.triangles),
+            sample: SampleInfo {
+                points_total: total,
+                requested: self.requested,
+                sampled: s.points < total,
+                seed: SAMPLE_SEED,
+            },
         }
     }
 }
