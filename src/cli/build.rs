@@ -1,25 +1,24 @@
 //! `ivga build IN... -o OUT.ivga (--cell SIZE | --triangles N)
-//! [--tile-res R | --texel-size S]`: simplification then the normal-map
-//! bake ([`ivga::bake::build`]), written as one asset (metadata, mesh with
-//! tile addresses, tile pages), with both reports; `--measure` adds a pass
-//! that measures the baked normals against the points' own.
+//! [--tile-res R | --texel-size S]` and `ivga bake ASSET --scan S... -o
+//! OUT`: parse the arguments, call [`ivga::pipeline::asset::build`] or
+//! [`ivga::pipeline::asset::rebake`] (simplification then the normal-map
+//! bake, or the bake alone, written as one asset: metadata, mesh with tile
+//! addresses, tile pages) with a progress bar per pass, and print both
+//! reports; `--measure` adds a pass that measures the baked normals
+//! against the points' own.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Mutex;
-use std::time::Instant;
 
 use serde::Serialize;
-use serde_json::json;
 
-use ivga::bake::accuracy::{AccuracyMeter, AngleReport};
-use ivga::bake::build::{self as bake, BakeReport, Baked};
+use ivga::bake::accuracy::AngleReport;
+use ivga::bake::build::{self as bake, BakeReport};
 use ivga::bake::layout::Resolution as TileResolution;
 use ivga::bake::tiles::Channel;
-use ivga::format::{self, WriteOptions};
-use ivga::pipeline::mmap::peak_rss_bytes;
-use ivga::scan::{Batch, OpenOptions};
-use ivga::simplify::build::{self, Pass, Resolution};
+use ivga::pipeline::asset::{self, BakeOptions, BakeOutcome, BuildOptions, Output, RebakeOptions};
+use ivga::scan::OpenOptions;
+use ivga::simplify::build::{self, SimplifyReport};
 
 use super::inspect::PipelineArgs;
 use super::simplify::{print_report, Bars, Report as SimplifyPrint};
@@ -115,7 +114,7 @@ pub fn parse_bytes(s: &str) -> Result<u64, String> {
 #[derive(Serialize)]
 struct Report<'a> {
     /// The simplification (`build` only).
-    simplify: Option<&'a ivga::simplify::build::SimplifyReport>,
+    simplify: Option<&'a SimplifyReport>,
     threads: usize,
     output: &'a Path,
     asset_bytes: u64,
@@ -127,173 +126,53 @@ struct Report<'a> {
     measure_s: Option<f64>,
     /// What the text report prints as warnings, so that `--json` carries
     /// them too.
-    warnings: Vec<String>,
-}
-
-/// The bake's warnings, for the text report and the JSON one alike.
-fn bake_warnings(b: &BakeReport) -> Vec<String> {
-    let s = &b.splat;
-    let pct = |a: u64, b: u64| 100.0 * a as f64 / b.max(1) as f64;
-    let mut w = Vec::new();
-    // Real scans put more than 99% of their points within one cell of
-    // their mesh (docs/bake.md): a tenth beyond it is a scan that does
-    // not match the mesh, or a reach too short.
-    let missed = s.too_far + s.facing_away;
-    if missed * 10 > s.points {
-        w.push(format!(
-            "{:.1}% of the points were not splatted (too far from the mesh, or \
-             facing away from it): is the mesh made from these scans, in the same units? \
-             (--max-distance widens the reach)",
-            pct(missed, s.points)
-        ));
-    }
-    w
+    warnings: &'a [String],
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
-    let start = Instant::now();
     let s = &a.simplify;
     super::check_output_extension(&s.output, &["ivga"], "build")?;
-    // The inputs, noted before anything is read: none may be the output
-    // (even with --force), and none may change before the output is
-    // published (see ivga::pipeline::inputs).
-    let _inputs = ivga::pipeline::inputs::Session::begin(&s.inputs);
-    // Before the passes: a path that cannot be written fails now, not
-    // after them.
-    format::AssetWriter::check_target(&s.output, s.force)?;
-    let resolution = match (s.cell, s.triangles) {
-        (Some(h), _) => Resolution::Cell(h),
-        (None, Some(n)) => Resolution::Triangles(n),
-        (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
-    };
-    let inputs = build::Inputs {
-        paths: s.inputs.clone(),
-        options: OpenOptions {
-            columns: s.columns.clone(),
-        },
-    };
-    let mut sparams = build::Params::new(resolution);
+    let mut sparams = build::Params::new(super::simplify::resolution(s)?);
     sparams.pipeline = s.tuning.config();
     sparams.units = s.units.clone();
-    let mut bparams = bake_params(&a.bake, &s.tuning)?;
-
-    let bars = Bars {
-        member_bytes: build::member_bytes(&inputs.open()?),
-        quiet: g.quiet || g.json,
-        current: Mutex::new(None),
+    sparams.quality_sample = s.quality_sample;
+    let options = BuildOptions {
+        inputs: super::simplify::inputs(s),
+        simplify: sparams,
+        bake: bake_options(&a.bake, &s.tuning)?,
+        output: output(&s.output, s.force, &a.bake),
     };
-    let result = build::simplify_scan(&inputs, &sparams, &bars)?;
-    let c = &result.report.clustering;
-    let points = if c.points_with_normals > 0 {
-        c.points_with_normals
-    } else {
-        c.points
-    };
-    let out = Output {
-        path: &s.output,
-        force: s.force,
-    };
-    bake_and_write(
-        &inputs,
-        &result.mesh,
-        result.metadata.clone(),
-        Some(&result.report),
-        points,
-        &mut bparams,
-        &a.bake,
-        out,
-        start,
-        &bars,
-        g,
-    )
+    let bars = Bars::new(&options.inputs, g.quiet || g.json);
+    report(&asset::build(&options, &bars)?, g)
 }
 
 /// `ivga bake`: re-bakes the mesh of an asset.
 pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
-    let start = Instant::now();
     super::check_output_extension(&a.output, &["ivga"], "bake")?;
-    // The inputs, noted before anything is read: none may be the output
-    // (even with --force), and none may change before the output is
-    // published (see ivga::pipeline::inputs).
-    let _inputs =
-        ivga::pipeline::inputs::Session::begin(std::iter::once(&a.asset).chain(a.scans.iter()));
-    // Before the passes: a path that cannot be written fails now, not
-    // after them.
-    format::AssetWriter::check_target(&a.output, a.force)?;
-    let asset = format::open_file(&a.asset)?;
-    if !asset.has_mesh() {
-        anyhow::bail!("{}: the asset holds no mesh to bake", a.asset.display());
-    }
-    let metadata = asset.metadata()?;
-    let m = asset.mesh()?;
-    let simplify = &metadata.params["simplify"];
-    let cell = simplify["report"]["cell"].as_f64().ok_or_else(|| {
-        anyhow::anyhow!(
-            "{}: its metadata has no params.simplify.report.cell (the clustering cell size), \
-             which the bake's reach is measured in; was it written by `ivga simplify`?",
-            a.asset.display()
-        )
-    })?;
-    let points = match (a.bake.tile_res, a.bake.texel_size) {
-        (None, None) => simplify["report"]["clustering"]["points"]
-            .as_u64()
-            .filter(|&n| n > 0)
-            .ok_or_else(|| {
-                anyhow::anyhow!(
-                    "{}: its metadata has no params.simplify.report.clustering.points, which \
-                     the default texel size is derived from; give --tile-res or --texel-size",
-                    a.asset.display()
-                )
-            })?,
-        _ => 0,
-    };
-    let mesh = ivga::simplify::Mesh {
-        origin: metadata.origin,
-        cell,
-        positions: m.positions,
-        normals: m.normals,
-        colors: m.colours.unwrap_or_default(),
-        triangles: m.triangles,
-    };
-    let inputs = build::Inputs {
-        paths: a.scans.clone(),
-        options: OpenOptions {
-            columns: a.columns.clone(),
+    let options = RebakeOptions {
+        asset: a.asset.clone(),
+        scans: build::Inputs {
+            paths: a.scans.clone(),
+            options: OpenOptions {
+                columns: a.columns.clone(),
+            },
         },
+        bake: bake_options(&a.bake, &a.tuning)?,
+        output: output(&a.output, a.force, &a.bake),
     };
-    let mut bparams = bake_params(&a.bake, &a.tuning)?;
-    let bars = Bars {
-        member_bytes: build::member_bytes(&inputs.open()?),
-        quiet: g.quiet || g.json,
-        current: Mutex::new(None),
-    };
-    let out = Output {
-        path: &a.output,
-        force: a.force,
-    };
-    bake_and_write(
-        &inputs,
-        &mesh,
-        metadata,
-        None,
-        points,
-        &mut bparams,
-        &a.bake,
-        out,
-        start,
-        &bars,
-        g,
-    )
+    let bars = Bars::new(&options.scans, g.quiet || g.json);
+    report(&asset::rebake(&options, &bars)?, g)
 }
 
-/// Where the asset goes.
-#[derive(Clone, Copy)]
-struct Output<'a> {
-    path: &'a Path,
-    force: bool,
+fn output(path: &Path, force: bool, a: &BakeArgs) -> Output {
+    Output {
+        path: path.to_path_buf(),
+        force,
+        zstd_level: (a.zstd_level > 0).then_some(a.zstd_level),
+    }
 }
 
-fn bake_params(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<bake::Params> {
+fn bake_options(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<BakeOptions> {
     let tiles = match (a.tile_res, a.texel_size) {
         (_, Some(t)) => TileResolution::TexelSize(t),
         (Some(r), None) => TileResolution::Fixed(r),
@@ -315,128 +194,43 @@ fn bake_params(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<bake::Para
     if a.heights {
         p.channel = Some(Channel::Height);
     }
-    Ok(p)
+    Ok(BakeOptions {
+        params: p,
+        measure: a.measure,
+    })
 }
 
-/// Bakes `mesh`, measures if asked, writes the asset, reports.
-#[allow(clippy::too_many_arguments)]
-fn bake_and_write(
-    inputs: &build::Inputs,
-    mesh: &ivga::simplify::Mesh,
-    mut metadata: format::Metadata,
-    simplify_report: Option<&ivga::simplify::build::SimplifyReport>,
-    points: u64,
-    bparams: &mut bake::Params,
-    a: &BakeArgs,
-    out: Output,
-    start: Instant,
-    bars: &Bars,
-    g: &Global,
-) -> CmdResult {
-    if let TileResolution::Auto(_) = bparams.resolution {
-        bparams.resolution = TileResolution::Auto(points);
-    }
-    let baked = bake::bake(inputs, mesh, bparams, bars)?;
-    let asset_mesh = baked.asset_mesh();
-
-    let (accuracy, measure_s) = if a.measure {
-        let t = Instant::now();
-        let r = measure(inputs, bparams, &baked, &asset_mesh, bars)?;
-        (Some(r), Some(t.elapsed().as_secs_f64()))
-    } else {
-        (None, None)
-    };
-
-    // `bounds` holds everything the asset holds (spec section 7.1): an
-    // asset of an older ivga re-baked here gets bounds that hold its mesh.
-    metadata
-        .bounds
-        .include(metadata.origin, &asset_mesh.positions);
-    if !metadata.params.is_object() {
-        metadata.params = json!({});
-    }
-    // Timings are printed, not stored: the same scan and parameters then
-    // give the same asset, byte for byte.
-    let mut report = serde_json::to_value(&baked.report)?;
-    if let Some(r) = report.as_object_mut() {
-        r.remove("timings");
-    }
-    if let Some(p) = metadata.params.as_object_mut() {
-        p.insert(
-            "bake".into(),
-            json!({
-                "tiles": match bparams.resolution {
-                    TileResolution::Fixed(r) => json!({ "tile_res": r }),
-                    TileResolution::TexelSize(t) => json!({ "texel_size": t }),
-                    TileResolution::Auto(points) => json!({
-                        "texel_size": "auto",
-                        "points": points,
-                        "resolved": baked.report.texel_size,
-                    }),
-                },
-                "memory_budget": bparams.memory_budget,
-                "max_distance_cells": bparams.max_distance_cells,
-                "locator_cell": baked.mesh.cell,
-                "max_distance": bparams.max_distance_cells * baked.mesh.cell,
-                "page_texels": bparams.page_texels,
-                "stitch": bparams.stitch,
-                "report": report,
-                "accuracy": serde_json::to_value(&accuracy)?,
-            }),
-        );
-    }
-
-    let t = Instant::now();
-    let mut w = format::AssetWriter::create(
-        out.path,
-        WriteOptions {
-            overwrite: out.force,
-            zstd_level: (a.zstd_level > 0).then_some(a.zstd_level),
-        },
-    )?;
-    w.write_metadata(&metadata)?;
-    w.write_mesh(&asset_mesh)?;
-    for p in &baked.pages {
-        w.write_tile_page(p)?;
-    }
-    w.finish()?;
-    let write_s = t.elapsed().as_secs_f64();
-
-    let asset_bytes = std::fs::metadata(out.path).map(|m| m.len()).unwrap_or(0);
-    let total_s = start.elapsed().as_secs_f64();
-    let simplify = simplify_report.map(|r| SimplifyPrint {
-        output: out.path,
-        asset_bytes,
-        write_s,
-        total_s,
-        peak_rss_bytes: peak_rss_bytes(),
-        threads: rayon::current_num_threads(),
+/// Prints the outcome of `build` or `bake`.
+fn report(o: &BakeOutcome, g: &Global) -> CmdResult {
+    let w = &o.written;
+    let simplify = o.simplify.as_ref().map(|r| SimplifyPrint {
+        written: w,
         build: r,
     });
     let report = Report {
-        simplify: simplify_report,
-        threads: rayon::current_num_threads(),
-        output: out.path,
-        asset_bytes,
-        write_s,
-        total_s,
-        peak_rss_bytes: peak_rss_bytes(),
-        bake: &baked.report,
-        accuracy: accuracy.as_ref(),
-        measure_s,
-        warnings: bake_warnings(&baked.report),
+        simplify: o.simplify.as_ref(),
+        threads: w.threads,
+        output: &w.output,
+        asset_bytes: w.asset_bytes,
+        write_s: w.write_s,
+        total_s: w.total_s,
+        peak_rss_bytes: w.peak_rss_bytes,
+        bake: &o.bake,
+        accuracy: o.accuracy.as_ref(),
+        measure_s: o.measure_s,
+        warnings: &o.warnings,
     };
     if g.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else if !g.quiet {
         match &simplify {
             Some(s) => print_report(s),
-            None => println!("{} ({asset_bytes} bytes)", out.path.display()),
+            None => println!("{} ({} bytes)", w.output.display(), w.asset_bytes),
         }
-        print_bake(&baked.report, accuracy.as_ref(), measure_s);
+        print_bake(&o.bake, &o.warnings, o.accuracy.as_ref(), o.measure_s);
         if simplify.is_none() {
-            println!("  write       {write_s:.3} s, total {total_s:.3} s");
-            if let Some(rss) = peak_rss_bytes() {
+            println!("  write       {:.3} s, total {:.3} s", w.write_s, w.total_s);
+            if let Some(rss) = w.peak_rss_bytes {
                 println!(
                     "  peak memory {:.1} MiB resident",
                     rss as f64 / (1u64 << 20) as f64
@@ -447,32 +241,12 @@ fn bake_and_write(
     Ok(ExitCode::SUCCESS)
 }
 
-/// The measuring pass over the inputs, against the baked asset.
-fn measure(
-    inputs: &build::Inputs,
-    params: &bake::Params,
-    baked: &Baked,
-    mesh: &format::Mesh,
-    progress: &dyn build::Progress,
-) -> anyhow::Result<AngleReport> {
-    let locator = bake::locator_for(
-        mesh,
-        &baked.pages,
-        baked.mesh.cell,
-        params.max_distance_cells,
-    )?;
-    let mut meter = AccuracyMeter::new(mesh, baked.mesh.origin, &baked.pages, &locator);
-    let sources = inputs.open()?;
-    build::stream(&sources, &params.pipeline, Pass::Measure, progress, |b| {
-        if let Batch::Points(p) = b {
-            meter.add(&p);
-        }
-        Ok(())
-    })?;
-    Ok(meter.finish())
-}
-
-fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>) {
+fn print_bake(
+    b: &BakeReport,
+    warnings: &[String],
+    acc: Option<&AngleReport>,
+    measure_s: Option<f64>,
+) {
     let mib = |x: u64| x as f64 / (1u64 << 20) as f64;
     let pct = |a: u64, b: u64| 100.0 * a as f64 / b.max(1) as f64;
     let t = &b.timings;
@@ -500,7 +274,7 @@ fn print_bake(b: &BakeReport, acc: Option<&AngleReport>, measure_s: Option<f64>)
         s.seam_splats
     );
     super::print_rejects(&b.rejects, b.first_reject.as_deref());
-    for w in bake_warnings(b) {
+    for w in warnings {
         println!("  warning     {w}");
     }
     println!(

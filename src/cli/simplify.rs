@@ -1,17 +1,16 @@
-//! `ivga simplify IN... -o OUT.ivga (--cell SIZE | --triangles N)`: the
-//! streamed simplification ([`ivga::simplify::build`]) written as an asset
-//! holding the metadata and the low-resolution mesh, with a report of its
-//! quality, the time of each phase and the peak memory.
+//! `ivga simplify IN... -o OUT.ivga (--cell SIZE | --triangles N)`: parses
+//! the arguments, calls [`ivga::pipeline::asset::simplify`] (the streamed
+//! simplification written as an asset holding the metadata and the
+//! low-resolution mesh) with a progress bar per pass, and prints its report:
+//! the mesh's quality, the time of each phase and the peak memory.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
-use std::time::Instant;
+use std::sync::{Mutex, OnceLock};
 
 use serde::Serialize;
 
-use ivga::format::WriteOptions;
-use ivga::pipeline::mmap::peak_rss_bytes;
+use ivga::pipeline::asset::{self, Output, SimplifyOptions, Written};
 use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, Pass, Resolution, SimplifyReport};
 use ivga::simplify::quality::QualitySample;
@@ -57,68 +56,33 @@ pub struct Args {
 
 #[derive(Serialize)]
 pub(super) struct Report<'a> {
-    pub output: &'a std::path::Path,
-    pub asset_bytes: u64,
-    pub write_s: f64,
-    pub total_s: f64,
-    pub peak_rss_bytes: Option<u64>,
-    pub threads: usize,
+    #[serde(flatten)]
+    pub written: &'a Written,
     #[serde(flatten)]
     pub build: &'a SimplifyReport,
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
-    let start = Instant::now();
     super::check_output_extension(&a.output, &["ivga"], "simplify")?;
-    // The inputs, noted before anything is read: none may be the output
-    // (even with --force), and none may change before the output is
-    // published (see ivga::pipeline::inputs).
-    let _inputs = ivga::pipeline::inputs::Session::begin(&a.inputs);
-    // Before the passes: a path that cannot be written fails now, not
-    // after them.
-    ivga::format::AssetWriter::check_target(&a.output, a.force)?;
-    let resolution = match (a.cell, a.triangles) {
-        (Some(h), _) => Resolution::Cell(h),
-        (None, Some(n)) => Resolution::Triangles(n),
-        // clap's group makes one of them required.
-        (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
-    };
-    let inputs = build::Inputs {
-        paths: a.inputs.clone(),
-        options: OpenOptions {
-            columns: a.columns.clone(),
-        },
-    };
+    let resolution = resolution(&a)?;
     let mut params = build::Params::new(resolution);
     params.pipeline = a.tuning.config();
     params.units = a.units.clone();
     params.quality_sample = a.quality_sample;
-
-    let bars = Bars {
-        member_bytes: build::member_bytes(&inputs.open()?),
-        quiet: g.quiet || g.json,
-        current: Mutex::new(None),
-    };
-    let result = build::simplify_scan(&inputs, &params, &bars)?;
-
-    let t = Instant::now();
-    result.write(
-        &a.output,
-        WriteOptions {
-            overwrite: a.force,
-            ..WriteOptions::default()
+    let options = SimplifyOptions {
+        inputs: inputs(&a),
+        params,
+        output: Output {
+            path: a.output.clone(),
+            force: a.force,
+            zstd_level: Some(asset::SIMPLIFY_ZSTD_LEVEL),
         },
-    )?;
-    let write_s = t.elapsed().as_secs_f64();
-    let asset_bytes = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
+    };
+    let bars = Bars::new(&options.inputs, g.quiet || g.json);
+    let done = asset::simplify(&options, &bars)?;
     let report = Report {
-        output: &a.output,
-        asset_bytes,
-        write_s,
-        total_s: start.elapsed().as_secs_f64(),
-        peak_rss_bytes: peak_rss_bytes(),
-        threads: rayon::current_num_threads(),
-        build: &result.report,
+        written: &done.written,
+        build: &done.report,
     };
     if g.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -126,6 +90,24 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         print_report(&report);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// `--cell` or `--triangles` (clap's group makes one of them required).
+pub(super) fn resolution(a: &Args) -> anyhow::Result<Resolution> {
+    Ok(match (a.cell, a.triangles) {
+        (Some(h), _) => Resolution::Cell(h),
+        (None, Some(n)) => Resolution::Triangles(n),
+        (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
+    })
+}
+
+pub(super) fn inputs(a: &Args) -> build::Inputs {
+    build::Inputs {
+        paths: a.inputs.clone(),
+        options: OpenOptions {
+            columns: a.columns.clone(),
+        },
+    }
 }
 
 /// `all` or a positive point count.
@@ -143,13 +125,35 @@ fn parse_quality_sample(s: &str) -> Result<QualitySample, String> {
 
 /// One progress bar per streaming pass.
 pub(super) struct Bars {
-    pub member_bytes: Vec<u64>,
-    pub quiet: bool,
-    pub current: Mutex<Option<Bar>>,
+    inputs: build::Inputs,
+    /// The inputs' sizes, read at the first pass: the library call notes
+    /// its inputs before anything reads them (see ivga::pipeline::inputs).
+    member_bytes: OnceLock<Vec<u64>>,
+    quiet: bool,
+    current: Mutex<Option<Bar>>,
+}
+
+impl Bars {
+    pub fn new(inputs: &build::Inputs, quiet: bool) -> Bars {
+        Bars {
+            inputs: inputs.clone(),
+            member_bytes: OnceLock::new(),
+            quiet,
+            current: Mutex::new(None),
+        }
+    }
 }
 
 impl build::Progress for Bars {
     fn begin(&self, pass: Pass) {
+        // A file that does not open fails the pass itself, with its reason;
+        // its bar just has no size.
+        let sizes = self.member_bytes.get_or_init(|| {
+            self.inputs
+                .open()
+                .map(|s| build::member_bytes(&s))
+                .unwrap_or_default()
+        });
         let label = match pass {
             Pass::Sample => "sample",
             Pass::Cluster => "pass 1",
@@ -158,7 +162,7 @@ impl build::Progress for Bars {
             Pass::Measure => "measure",
         };
         if let Ok(mut c) = self.current.lock() {
-            *c = Some(Bar::new(&self.member_bytes, self.quiet, label));
+            *c = Some(Bar::new(sizes, self.quiet, label));
         }
     }
 
@@ -181,11 +185,11 @@ impl build::Progress for Bars {
 }
 
 pub(super) fn print_report(r: &Report) {
-    let b = r.build;
+    let (b, w) = (r.build, r.written);
     let q = &b.quality;
     let t = &b.timings;
     let mib = |x: u64| x as f64 / (1u64 << 20) as f64;
-    println!("{} ({} bytes)", r.output.display(), r.asset_bytes);
+    println!("{} ({} bytes)", w.output.display(), w.asset_bytes);
     println!("  input       {} ({} points)", b.input, b.clustering.points);
     super::print_rejects(&b.clustering.rejects, b.first_reject.as_deref());
     match (b.target_triangles, b.sample) {
@@ -280,9 +284,9 @@ pub(super) fn print_report(r: &Report) {
         t.pass2_s, t.pass2_mpoints_per_s
     );
     println!("  hash        {:.3} s", t.hash_s);
-    println!("  write       {:.3} s", r.write_s);
-    println!("  total       {:.3} s, {} threads", r.total_s, r.threads);
-    if let Some(rss) = r.peak_rss_bytes {
+    println!("  write       {:.3} s", w.write_s);
+    println!("  total       {:.3} s, {} threads", w.total_s, w.threads);
+    if let Some(rss) = w.peak_rss_bytes {
         println!("  peak memory {:.1} MiB resident", mib(rss));
     }
 }

@@ -7,7 +7,8 @@
 //! preview) with their payload encoders and decoders; [`writer`] streams an
 //! asset to disk ([`AssetWriter`]); [`reader`] opens one over any
 //! [`RangeSource`] ([`Asset`]) with two reads and fetches each chunk with
-//! one more. [`example`] builds deterministic synthetic assets (golden
+//! one more. [`params`] types the build parameters that the metadata
+//! records. [`example`] builds deterministic synthetic assets (golden
 //! bytes, tests, benchmarks, fuzz seeds) until the real stages fill them.
 //!
 //! Memory and threads: see each submodule; nothing here holds more than
@@ -18,6 +19,7 @@ pub mod crc32c;
 pub mod error;
 pub mod example;
 pub mod oct;
+pub mod params;
 pub mod raw;
 pub mod reader;
 pub mod source;

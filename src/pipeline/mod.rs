@@ -46,6 +46,7 @@
 //! Beside the pipeline: [`mmap`] maps files, [`inputs`] opens and tracks a
 //! command's inputs, [`output`] writes every output atomically.
 
+pub mod asset;
 pub mod inputs;
 pub mod mmap;
 pub mod output;

@@ -42,10 +42,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::Serialize;
-use serde_json::json;
 
 use crate::error::{Error, Location, Result};
-use crate::format::{self, Bounds, Metadata, SourceFile, TileAddress};
+use crate::format::{self, params, Bounds, Metadata, SourceFile, TileAddress};
 use crate::pipeline::{self, mmap::MappedFile};
 use crate::scan::{self, Batch, OpenOptions, PointBatch, ScanSource};
 use crate::simplify::bvh::Bvh;
@@ -386,14 +385,18 @@ pub fn simplify_scan(
     // The scan's bounds, grown to hold the mesh (spec section 7.1).
     let mut bounds = bounds;
     bounds.include(mesh.origin, &mesh.positions);
-    let metadata = Metadata {
+    let mut metadata = Metadata {
         tool_version: format!("ivga {}", env!("CARGO_PKG_VERSION")),
         units: params.units.clone(),
         origin: mesh.origin,
         bounds,
         sources: files,
-        params: json!({ "simplify": build_params(params, &report)? }),
+        params: serde_json::Value::Null,
     };
+    metadata.set_build_params(&params::BuildParams {
+        simplify: Some(build_params(params, &report)?),
+        ..params::BuildParams::default()
+    })?;
     Ok(SimplifyResult {
         mesh,
         metadata,
@@ -402,35 +405,40 @@ pub fn simplify_scan(
 }
 
 /// Every build parameter and the report, as the metadata records them.
-fn build_params(p: &Params, report: &SimplifyReport) -> Result<serde_json::Value> {
+fn build_params(p: &Params, report: &SimplifyReport) -> Result<params::SimplifyParams> {
     let t = &p.triangulation;
-    let mut report = serde_json::to_value(report)
-        .map_err(|e| Error::Invalid(format!("the build report is not JSON: {e}")))?;
-    // Timings are printed, not stored: the same scan and parameters then
-    // give the same asset, byte for byte.
-    if let Some(r) = report.as_object_mut() {
-        r.remove("timings");
-    }
-    Ok(json!({
-        "resolution": match p.resolution {
-            Resolution::Cell(h) => json!({ "cell": h }),
-            Resolution::Triangles(n) => json!({ "triangles": n }),
+    let mut report = params::stage_report(report)?;
+    let mut take = |key: &str| report.remove(key).unwrap_or(serde_json::Value::Null);
+    let (cell, clustering) = (take("cell"), take("clustering"));
+    let invalid = |e: serde_json::Error| Error::Invalid(format!("the build report: {e}"));
+    Ok(params::SimplifyParams {
+        resolution: match p.resolution {
+            Resolution::Cell(h) => params::ResolutionParam::Cell { cell: h },
+            Resolution::Triangles(n) => params::ResolutionParam::Triangles { triangles: n },
         },
-        "chunk_bytes": p.pipeline.chunk_bytes,
-        "max_cells": p.max_cells,
-        "sample_points": p.sample_points,
-        "pseudo_inverse_eps": {
-            "points": quadric::PSEUDO_INVERSE_EPS,
-            "mesh": quadric::MESH_PSEUDO_INVERSE_EPS,
+        chunk_bytes: p.pipeline.chunk_bytes,
+        max_cells: p.max_cells,
+        sample_points: p.sample_points,
+        pseudo_inverse_eps: params::PseudoInverseEps {
+            points: quadric::PSEUDO_INVERSE_EPS,
+            mesh: quadric::MESH_PSEUDO_INVERSE_EPS,
         },
-        "triangulation": {
-            "radius_cells": t.radius_cells,
-            "max_edge_cells": t.max_edge_cells,
-            "cone_deg": t.cone_deg,
-            "weld_cells": t.weld_cells,
+        triangulation: params::TriangulationParams {
+            radius_cells: t.radius_cells,
+            max_edge_cells: t.max_edge_cells,
+            cone_deg: t.cone_deg,
+            weld_cells: t.weld_cells,
         },
-        "report": report,
-    }))
+        quality_sample: Some(match p.quality_sample {
+            QualitySample::All => params::QualitySampleParam::All(params::AllTag::All),
+            QualitySample::Points(n) => params::QualitySampleParam::Points(n),
+        }),
+        report: params::SimplifyRecord {
+            cell: serde_json::from_value(cell).map_err(invalid)?,
+            clustering: serde_json::from_value(clustering).map_err(invalid)?,
+            rest: report,
+        },
+    })
 }
 
 fn mpts(points: u64, seconds: f64) -> f64 {

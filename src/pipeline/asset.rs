@@ -1,0 +1,345 @@
+//! Scans to a written asset: the whole runs behind `ivga simplify`,
+//! `ivga build` and `ivga bake`, as library calls that the CLI and tests
+//! make alike.
+//!
+//! Input: options naming the scans (and, for [`rebake`], an asset whose
+//! mesh to bake), the stages' typed parameters and the output path. Output:
+//! the asset on disk, published atomically ([`AssetWriter`]), and a typed
+//! outcome: the stages' reports, what was written and how long it took.
+//! Each run first notes its inputs ([`inputs::Session`]: none may be the
+//! output, none may change before the output is published) and checks the
+//! output path, so that a path that cannot be written fails before the
+//! passes. Memory and threads: those of the stages
+//! ([`crate::simplify::build`], [`crate::bake::build`]) one after the other,
+//! plus one chunk's payload while writing; the session is process-wide, so
+//! runs in one process go one at a time.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::bake::accuracy::{AccuracyMeter, AngleReport};
+use crate::bake::build::{self as bake, BakeReport, Baked};
+use crate::bake::layout::Resolution as TileResolution;
+use crate::error::{Error, Result};
+use crate::format::params::{self, BakeParams, TilesParam};
+use crate::format::{self, AssetWriter, WriteOptions};
+use crate::pipeline::inputs;
+use crate::pipeline::mmap::peak_rss_bytes;
+use crate::scan::Batch;
+use crate::simplify::build::{self as simplify, Inputs, Pass, Progress, SimplifyReport};
+
+/// zstd level of `ivga simplify`'s assets (`--zstd-level`'s default there).
+pub const SIMPLIFY_ZSTD_LEVEL: i32 = 19;
+
+/// Where the asset goes and how.
+#[derive(Debug, Clone)]
+pub struct Output {
+    pub path: PathBuf,
+    /// Replace an existing file (`--force`).
+    pub force: bool,
+    /// zstd level of the chunks; `None` stores them raw.
+    pub zstd_level: Option<i32>,
+}
+
+impl Output {
+    fn options(&self) -> WriteOptions {
+        WriteOptions {
+            overwrite: self.force,
+            zstd_level: self.zstd_level,
+        }
+    }
+}
+
+/// What was written, and the run's time and memory.
+#[derive(Debug, Clone, Serialize)]
+pub struct Written {
+    pub output: PathBuf,
+    pub asset_bytes: u64,
+    pub write_s: f64,
+    pub total_s: f64,
+    pub peak_rss_bytes: Option<u64>,
+    pub threads: usize,
+}
+
+impl Written {
+    fn measure(path: &Path, write_s: f64, start: Instant) -> Written {
+        Written {
+            output: path.to_path_buf(),
+            asset_bytes: std::fs::metadata(path).map(|m| m.len()).unwrap_or(0),
+            write_s,
+            total_s: start.elapsed().as_secs_f64(),
+            peak_rss_bytes: peak_rss_bytes(),
+            threads: rayon::current_num_threads(),
+        }
+    }
+}
+
+/// `ivga simplify`.
+#[derive(Debug, Clone)]
+pub struct SimplifyOptions {
+    pub inputs: Inputs,
+    pub params: simplify::Params,
+    pub output: Output,
+}
+
+/// The outcome of [`simplify`].
+#[derive(Debug, Clone)]
+pub struct SimplifyOutcome {
+    pub report: SimplifyReport,
+    pub written: Written,
+}
+
+/// Simplifies the scans and writes the mesh as an asset (no tiles).
+pub fn simplify(o: &SimplifyOptions, progress: &dyn Progress) -> Result<SimplifyOutcome> {
+    let start = Instant::now();
+    let _session = inputs::Session::begin(&o.inputs.paths);
+    AssetWriter::check_target(&o.output.path, o.output.force)?;
+    let result = simplify::simplify_scan(&o.inputs, &o.params, progress)?;
+    let t = Instant::now();
+    result.write(&o.output.path, o.output.options())?;
+    let write_s = t.elapsed().as_secs_f64();
+    Ok(SimplifyOutcome {
+        written: Written::measure(&o.output.path, write_s, start),
+        report: result.report,
+    })
+}
+
+/// The bake's settings, shared by [`build`] and [`rebake`].
+#[derive(Debug, Clone)]
+pub struct BakeOptions {
+    /// `resolution` [`TileResolution::Auto`]'s point count is filled in
+    /// from the scan (its value here is ignored).
+    pub params: bake::Params,
+    /// Measure the baked normals against the points' own (one more pass).
+    pub measure: bool,
+}
+
+/// `ivga build`: simplification, then the bake, in one asset.
+#[derive(Debug, Clone)]
+pub struct BuildOptions {
+    pub inputs: Inputs,
+    pub simplify: simplify::Params,
+    pub bake: BakeOptions,
+    pub output: Output,
+}
+
+/// `ivga bake`: the tiles of an asset's mesh, from scans.
+#[derive(Debug, Clone)]
+pub struct RebakeOptions {
+    /// The asset whose mesh to bake (its metadata gives the cell size).
+    pub asset: PathBuf,
+    pub scans: Inputs,
+    pub bake: BakeOptions,
+    pub output: Output,
+}
+
+/// The outcome of [`build`] and [`rebake`].
+#[derive(Debug, Clone)]
+pub struct BakeOutcome {
+    /// The simplification ([`build`] only).
+    pub simplify: Option<SimplifyReport>,
+    pub bake: BakeReport,
+    pub accuracy: Option<AngleReport>,
+    pub measure_s: Option<f64>,
+    /// What the report should warn of (see [`bake_warnings`]).
+    pub warnings: Vec<String>,
+    pub written: Written,
+}
+
+/// Simplifies the scans, bakes their tiles and writes both as one asset.
+pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
+    let start = Instant::now();
+    let _session = inputs::Session::begin(&o.inputs.paths);
+    AssetWriter::check_target(&o.output.path, o.output.force)?;
+    let result = simplify::simplify_scan(&o.inputs, &o.simplify, progress)?;
+    let c = &result.report.clustering;
+    let points = if c.points_with_normals > 0 {
+        c.points_with_normals
+    } else {
+        c.points
+    };
+    bake_and_write(
+        &o.inputs,
+        &result.mesh,
+        result.metadata.clone(),
+        Some(result.report),
+        points,
+        &o.bake,
+        &o.output,
+        start,
+        progress,
+    )
+}
+
+/// Bakes the mesh of `o.asset` from `o.scans` into a new asset.
+pub fn rebake(o: &RebakeOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
+    let start = Instant::now();
+    let _session = inputs::Session::begin(std::iter::once(&o.asset).chain(o.scans.paths.iter()));
+    AssetWriter::check_target(&o.output.path, o.output.force)?;
+    let name = o.asset.display().to_string();
+    let asset = format::open_file(&o.asset)?;
+    if !asset.has_mesh() {
+        return Err(Error::Invalid(format!(
+            "{name}: the asset holds no mesh to bake"
+        )));
+    }
+    // The reader's errors name the chunk; the path is added here.
+    let in_asset = |source| Error::Format {
+        path: o.asset.clone(),
+        source,
+    };
+    let metadata = asset.metadata().map_err(in_asset)?;
+    let m = asset.mesh().map_err(in_asset)?;
+    let record = metadata.build_params(&name)?.simplify.map(|s| s.report);
+    let cell = record.as_ref().map(|r| r.cell).ok_or_else(|| {
+        Error::Invalid(format!(
+            "{name}: its metadata has no params.simplify.report.cell (the clustering cell size), \
+             which the bake's reach is measured in; was it written by `ivga simplify`?"
+        ))
+    })?;
+    let points = match o.bake.params.resolution {
+        TileResolution::Auto(_) => record
+            .as_ref()
+            .map(|r| r.clustering.points)
+            .filter(|&n| n > 0)
+            .ok_or_else(|| {
+                Error::Invalid(format!(
+                    "{name}: its metadata has no params.simplify.report.clustering.points, which \
+                     the default texel size is derived from; give --tile-res or --texel-size"
+                ))
+            })?,
+        _ => 0,
+    };
+    let mesh = crate::simplify::Mesh {
+        origin: metadata.origin,
+        cell,
+        positions: m.positions,
+        normals: m.normals,
+        colors: m.colours.unwrap_or_default(),
+        triangles: m.triangles,
+    };
+    bake_and_write(
+        &o.scans, &mesh, metadata, None, points, &o.bake, &o.output, start, progress,
+    )
+}
+
+/// The bake's warnings, for the text report and the JSON one alike.
+pub fn bake_warnings(b: &BakeReport) -> Vec<String> {
+    let s = &b.splat;
+    let pct = |a: u64, b: u64| 100.0 * a as f64 / b.max(1) as f64;
+    let mut w = Vec::new();
+    // Real scans put more than 99% of their points within one cell of
+    // their mesh (docs/bake.md): a tenth beyond it is a scan that does
+    // not match the mesh, or a reach too short.
+    let missed = s.too_far + s.facing_away;
+    if missed * 10 > s.points {
+        w.push(format!(
+            "{:.1}% of the points were not splatted (too far from the mesh, or \
+             facing away from it): is the mesh made from these scans, in the same units? \
+             (--max-distance widens the reach)",
+            pct(missed, s.points)
+        ));
+    }
+    w
+}
+
+/// Bakes `mesh`, measures if asked, writes the asset.
+#[allow(clippy::too_many_arguments)]
+fn bake_and_write(
+    inputs: &Inputs,
+    mesh: &crate::simplify::Mesh,
+    mut metadata: format::Metadata,
+    simplify_report: Option<SimplifyReport>,
+    points: u64,
+    o: &BakeOptions,
+    out: &Output,
+    start: Instant,
+    progress: &dyn Progress,
+) -> Result<BakeOutcome> {
+    let mut bparams = o.params.clone();
+    if let TileResolution::Auto(_) = bparams.resolution {
+        bparams.resolution = TileResolution::Auto(points);
+    }
+    let baked = bake::bake(inputs, mesh, &bparams, progress)?;
+    let asset_mesh = baked.asset_mesh();
+
+    let (accuracy, measure_s) = if o.measure {
+        let t = Instant::now();
+        let r = measure(inputs, &bparams, &baked, &asset_mesh, progress)?;
+        (Some(r), Some(t.elapsed().as_secs_f64()))
+    } else {
+        (None, None)
+    };
+
+    // `bounds` holds everything the asset holds (spec section 7.1): an
+    // asset of an older ivga re-baked here gets bounds that hold its mesh.
+    metadata
+        .bounds
+        .include(metadata.origin, &asset_mesh.positions);
+    let mut record = metadata.build_params(&out.path.display().to_string())?;
+    record.bake = Some(BakeParams {
+        tiles: match bparams.resolution {
+            TileResolution::Fixed(r) => TilesParam::Fixed { tile_res: r },
+            TileResolution::TexelSize(t) => TilesParam::TexelSize { texel_size: t },
+            TileResolution::Auto(points) => TilesParam::Auto {
+                texel_size: params::AutoTag::Auto,
+                points,
+                resolved: baked.report.texel_size,
+            },
+        },
+        memory_budget: bparams.memory_budget,
+        max_distance_cells: bparams.max_distance_cells,
+        locator_cell: baked.mesh.cell,
+        max_distance: bparams.max_distance_cells * baked.mesh.cell,
+        page_texels: bparams.page_texels,
+        stitch: bparams.stitch,
+        report: params::stage_report(&baked.report)?,
+        accuracy: accuracy.as_ref().map(params::stage_report).transpose()?,
+    });
+    metadata.set_build_params(&record)?;
+
+    let t = Instant::now();
+    let mut w = AssetWriter::create(&out.path, out.options())?;
+    w.write_metadata(&metadata)?;
+    w.write_mesh(&asset_mesh)?;
+    for p in &baked.pages {
+        w.write_tile_page(p)?;
+    }
+    w.finish()?;
+    let write_s = t.elapsed().as_secs_f64();
+    Ok(BakeOutcome {
+        simplify: simplify_report,
+        warnings: bake_warnings(&baked.report),
+        bake: baked.report,
+        accuracy,
+        measure_s,
+        written: Written::measure(&out.path, write_s, start),
+    })
+}
+
+/// The measuring pass over the inputs, against the baked asset.
+fn measure(
+    inputs: &Inputs,
+    params: &bake::Params,
+    baked: &Baked,
+    mesh: &format::Mesh,
+    progress: &dyn Progress,
+) -> Result<AngleReport> {
+    let locator = bake::locator_for(
+        mesh,
+        &baked.pages,
+        baked.mesh.cell,
+        params.max_distance_cells,
+    )?;
+    let mut meter = AccuracyMeter::new(mesh, baked.mesh.origin, &baked.pages, &locator);
+    let sources = inputs.open()?;
+    simplify::stream(&sources, &params.pipeline, Pass::Measure, progress, |b| {
+        if let Batch::Points(p) = b {
+            meter.add(&p);
+        }
+        Ok(())
+    })?;
+    Ok(meter.finish())
+}
