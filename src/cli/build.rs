@@ -89,7 +89,7 @@ pub struct BakeArgs {
     #[arg(long)]
     pub measure: bool,
     /// zstd level of the asset's chunks (1..=22; 0 stores them raw).
-    #[arg(long, default_value_t = 3, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(0..=22))]
+    #[arg(long, default_value_t = asset::DEFAULT_ZSTD_LEVEL, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(0..=22))]
     pub zstd_level: i32,
 }
 

@@ -75,7 +75,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         output: Output {
             path: a.output.clone(),
             force: a.force,
-            zstd_level: Some(asset::SIMPLIFY_ZSTD_LEVEL),
+            zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
         },
     };
     let bars = Bars::new(&options.inputs, g.quiet || g.json);

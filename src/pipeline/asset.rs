@@ -30,8 +30,13 @@ use crate::pipeline::mmap::peak_rss_bytes;
 use crate::scan::Batch;
 use crate::simplify::build::{self as simplify, Inputs, Pass, Progress, SimplifyReport};
 
-/// zstd level of `ivga simplify`'s assets (`--zstd-level`'s default there).
-pub const SIMPLIFY_ZSTD_LEVEL: i32 = 19;
+/// zstd level of the assets `ivga simplify` writes, and the default of
+/// `ivga build`'s and `ivga bake`'s `--zstd-level`. A mesh is float
+/// positions and normals, which the higher levels' longer match searches
+/// barely shrink: level 19 made `ivga simplify`'s write phase seconds long
+/// on one thread for a chunk about as large (measured in
+/// docs/bench/quality-pass.md).
+pub const DEFAULT_ZSTD_LEVEL: i32 = 3;
 
 /// Where the asset goes and how.
 #[derive(Debug, Clone)]
