@@ -488,3 +488,110 @@ impl<'a> QualityAccumulator<'a> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scan::PointBatch;
+
+    /// The unit square at z = 0 in two triangles, cells of 0.01.
+    fn square() -> Mesh {
+        Mesh {
+            origin: [0.0; 3],
+            cell: 0.01,
+            positions: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [1.0, 1.0, 0.0],
+                [0.0, 1.0, 0.0],
+            ],
+            normals: vec![[0.0, 0.0, 1.0]; 4],
+            colors: Vec::new(),
+            triangles: vec![[0, 1, 2], [0, 2, 3]],
+        }
+    }
+
+    /// `n` points over the square's interior, at heights uniform in
+    /// `+-1.5` cells: distances uniform in `[0, 1.5]` cells (mean 0.75, a
+    /// third beyond one cell).
+    fn points(n: usize) -> Vec<[f64; 3]> {
+        let u = |i: usize, k: u64| (mix64(i as u64 * 3 + k) >> 11) as f64 / (1u64 << 53) as f64;
+        (0..n)
+            .map(|i| {
+                [
+                    0.01 + 0.98 * u(i, 0),
+                    0.01 + 0.98 * u(i, 1),
+                    0.015 * (2.0 * u(i, 2) - 1.0),
+                ]
+            })
+            .collect()
+    }
+
+    fn measure(pts: &[[f64; 3]], sample: QualitySample, split: usize) -> QualityReport {
+        let mesh = square();
+        let bvh = Bvh::build(&mesh.positions, &mesh.triangles).unwrap();
+        let mut q = QualityAccumulator::new(&mesh, &bvh).sampled(sample, pts.len() as u64);
+        for part in pts.chunks(split) {
+            q.add(&PointBatch {
+                positions: part.to_vec(),
+                ..Default::default()
+            });
+        }
+        q.finish()
+    }
+
+    #[test]
+    fn a_census_has_no_sampling_error() {
+        let pts = points(20_000);
+        let all = measure(&pts, QualitySample::All, 7_000);
+        // A sample as large as the scan is the scan.
+        let same = measure(&pts, QualitySample::Points(20_000), 7_000);
+        assert_eq!(all.points, 20_000);
+        assert!(!all.sample.sampled && !same.sample.sampled);
+        assert_eq!(all.mean_distance_se_cells, 0.0);
+        assert_eq!(all.beyond_one_cell_se, 0.0);
+        assert_eq!(all.mean_distance_cells, same.mean_distance_cells);
+        assert!((all.mean_distance_cells - 0.75).abs() < 0.02, "{all:?}");
+    }
+
+    #[test]
+    fn a_sample_agrees_with_the_census_within_its_standard_error() {
+        let pts = points(200_000);
+        let all = measure(&pts, QualitySample::All, 50_000);
+        let n = 10_000u64;
+        let s = measure(&pts, QualitySample::Points(n), 50_000);
+        assert!(s.sample.sampled);
+        assert_eq!(s.sample.points_total, 200_000);
+        // Binomial(200000, n / 200000): within 5 standard deviations.
+        let sd = (n as f64 * (1.0 - n as f64 / 2e5)).sqrt();
+        assert!(
+            (s.points as f64 - n as f64).abs() < 5.0 * sd,
+            "{}",
+            s.points
+        );
+        // Uniform distances on [0, 1.5] cells: sd 1.5 / sqrt(12), times
+        // the finite-population correction.
+        let se =
+            1.5 / 12f64.sqrt() / (s.points as f64).sqrt() * (1.0 - s.points as f64 / 2e5).sqrt();
+        assert!((s.mean_distance_se_cells / se - 1.0).abs() < 0.05, "{s:?}");
+        assert!((s.mean_distance_cells - all.mean_distance_cells).abs() < 4.0 * se);
+        let p = all.beyond_one_cell;
+        assert!((p - 1.0 / 3.0).abs() < 0.01, "{p}");
+        assert!(
+            (s.beyond_one_cell - p).abs() < 4.0 * s.beyond_one_cell_se,
+            "{s:?}"
+        );
+        assert!(s.max_distance_cells <= all.max_distance_cells);
+    }
+
+    #[test]
+    fn the_sample_is_the_same_whatever_the_batches() {
+        let pts = points(100_000);
+        let a = measure(&pts, QualitySample::Points(5_000), 100_000);
+        let b = measure(&pts, QualitySample::Points(5_000), 4_097);
+        assert_eq!(a.points, b.points);
+        assert_eq!(a.max_distance_cells, b.max_distance_cells);
+        // The same points, summed in another order.
+        assert!((a.mean_distance_cells - b.mean_distance_cells).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,118 @@
+//! `ivga simplify`, `ivga build` and `ivga bake` as library calls
+//! (`ivga::pipeline::asset`): what the CLI prints comes from their typed
+//! outcomes, and the asset's build parameters read back typed.
+
+use std::path::PathBuf;
+
+use ivga::bake::build as bake;
+use ivga::bake::layout::Resolution as TileResolution;
+use ivga::format::params::{QualitySampleParam, TilesParam, PARAMS_VERSION};
+use ivga::pipeline::asset::{self, BakeOptions, Output, RebakeOptions, SimplifyOptions};
+use ivga::simplify::build::{Inputs, NoProgress, Params, Resolution};
+use ivga::simplify::quality::QualitySample;
+
+fn statue() -> Inputs {
+    Inputs {
+        paths: vec![PathBuf::from(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/fixtures/statue-1k-binary-le.ply"
+        ))],
+        options: Default::default(),
+    }
+}
+
+fn output(path: PathBuf) -> Output {
+    Output {
+        path,
+        force: false,
+        zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
+    }
+}
+
+#[test]
+fn simplify_then_rebake_through_the_library() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut params = Params::new(Resolution::Cell(0.05));
+    params.quality_sample = QualitySample::Points(400);
+    let s = asset::simplify(
+        &SimplifyOptions {
+            inputs: statue(),
+            params,
+            output: output(dir.path().join("s.ivga")),
+        },
+        &NoProgress,
+    )
+    .unwrap();
+    let q = &s.report.quality;
+    assert_eq!(q.sample.points_total, 1000);
+    assert!(q.sample.sampled && q.points < 1000, "{q:?}");
+    assert!(q.mean_distance_se_cells > 0.0);
+    assert_eq!(
+        s.written.asset_bytes,
+        std::fs::metadata(dir.path().join("s.ivga")).unwrap().len()
+    );
+
+    let meta = ivga::format::open_file(&dir.path().join("s.ivga"))
+        .unwrap()
+        .metadata()
+        .unwrap();
+    let p = meta.build_params("s.ivga").unwrap();
+    assert_eq!(p.version, PARAMS_VERSION);
+    let sp = p.simplify.unwrap();
+    assert_eq!(sp.report.cell, 0.05);
+    assert_eq!(sp.report.clustering.points, 1000);
+    assert_eq!(sp.quality_sample, Some(QualitySampleParam::Points(400)));
+    assert!(p.bake.is_none());
+
+    let b = asset::rebake(
+        &RebakeOptions {
+            asset: dir.path().join("s.ivga"),
+            scans: statue(),
+            bake: BakeOptions {
+                params: bake::Params::new(TileResolution::Auto(0)),
+                measure: false,
+            },
+            output: output(dir.path().join("b.ivga")),
+        },
+        &NoProgress,
+    )
+    .unwrap();
+    assert!(b.simplify.is_none());
+    assert!(b.bake.tiles > 0);
+    let meta = ivga::format::open_file(&dir.path().join("b.ivga"))
+        .unwrap()
+        .metadata()
+        .unwrap();
+    let p = meta.build_params("b.ivga").unwrap();
+    // The simplification's record passes through the re-bake unchanged.
+    assert_eq!(p.simplify.unwrap().quality_sample, sp.quality_sample);
+    assert!(matches!(
+        p.bake.unwrap().tiles,
+        TilesParam::Auto { points: 1000, .. }
+    ));
+}
+
+#[test]
+fn rebake_of_an_asset_without_a_simplification_says_what_is_missing() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path().join("example.ivga");
+    let bytes =
+        ivga::format::example::bytes(&ivga::format::example::ExampleParams::GOLDEN, Some(3))
+            .unwrap();
+    std::fs::write(&src, bytes).unwrap();
+    let e = asset::rebake(
+        &RebakeOptions {
+            asset: src,
+            scans: statue(),
+            bake: BakeOptions {
+                params: bake::Params::new(TileResolution::Fixed(4)),
+                measure: false,
+            },
+            output: output(dir.path().join("b.ivga")),
+        },
+        &NoProgress,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("params.simplify.report.cell"), "{e}");
+}
