@@ -356,7 +356,8 @@ pub fn simplify_scan(
     // writer (on this thread) cannot reuse.
     pipeline::mmap::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
-    timings.pass2_mpoints_per_s = mpts(quality.points, timings.pass2_s);
+    // Points streamed, measured or not: the pass reads them all.
+    timings.pass2_mpoints_per_s = mpts(quality.sample.points_total, timings.pass2_s);
 
     let t = Instant::now();
     let files = hash_sources(sources)?;
