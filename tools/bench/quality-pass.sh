@@ -7,7 +7,7 @@
 #
 #   tools/bench/quality-pass.sh [POINTS [ROUNDS]]
 #       POINTS  points of the generated statue (default 20000000: a binary
-#               PLY with normals of 480 MB under target/bench/)
+#               PLY of float xyz and normals, 480 MB, under target/bench/)
 #       ROUNDS  rounds (default 3); each runs, in this order, the base's
 #               and the new `ivga simplify`, the new one with
 #               `--quality-sample all`, then the base's and the new
@@ -56,10 +56,12 @@ cp target/release/ivga target/bench-new/ivga
 old=$base_target/release/ivga
 new=target/bench-new/ivga
 
-scan=target/bench/statue-$points.ply
+scan=target/bench/statue-$points-float.ply
 if [ ! -f "$scan" ]; then
     mkdir -p target/bench
-    "$new" -q generate --points "$points" --normals -o "$scan"
+    # The scan of tools/bench-simplify.sh: float xyz and normals, 24
+    # bytes a point, with 0.5 mm of noise along the normal.
+    "$new" -q generate --shape statue --points "$points" --seed 1 --noise 0.0005 --float -o "$scan"
 fi
 
 mkdir -p "$out_dir"
