@@ -1,11 +1,11 @@
 //! The progress bar on stderr (indicatif): bytes/s, points/s, ETA.
 
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Mutex;
+use std::sync::{Mutex, OnceLock};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use ivga::pipeline::pass::Pass;
+use ivga::pipeline::pass::{member_bytes, Inputs, Pass};
 use ivga::pipeline::Progress;
 
 /// Passes under this many bytes get no bar: they end before it would draw.
@@ -93,17 +93,52 @@ impl Progress for InputProgress<'_> {
 /// One progress bar per streaming pass over a build's inputs, labelled
 /// after the pass ([`Pass::label`]).
 pub struct Bars {
-    /// The size of each file of the inputs, in the order a pass reads
-    /// them ([`ivga::pipeline::pass::member_bytes`]).
-    pub member_bytes: Vec<u64>,
-    pub quiet: bool,
-    pub current: Mutex<Option<Bar>>,
+    /// Where the sizes of the inputs' files come from.
+    inputs: Option<Inputs>,
+    /// The size of each file of the inputs, in the order a pass reads them
+    /// ([`ivga::pipeline::pass::member_bytes`]); read at the first pass
+    /// when they come from `inputs`: a library call notes its inputs
+    /// before anything reads them (see ivga::pipeline::inputs).
+    member_bytes: OnceLock<Vec<u64>>,
+    quiet: bool,
+    current: Mutex<Option<Bar>>,
+}
+
+impl Bars {
+    /// Bars over `inputs`, whose sizes are read when the first pass begins.
+    pub fn new(inputs: &Inputs, quiet: bool) -> Bars {
+        Bars {
+            inputs: Some(inputs.clone()),
+            member_bytes: OnceLock::new(),
+            quiet,
+            current: Mutex::new(None),
+        }
+    }
+
+    /// Bars over files of these sizes.
+    pub fn with_sizes(member_bytes: Vec<u64>, quiet: bool) -> Bars {
+        Bars {
+            inputs: None,
+            member_bytes: OnceLock::from(member_bytes),
+            quiet,
+            current: Mutex::new(None),
+        }
+    }
 }
 
 impl Progress for Bars {
     fn begin(&self, pass: Pass) {
+        // A file that does not open fails the pass itself, with its reason;
+        // its bar just has no size.
+        let sizes = self.member_bytes.get_or_init(|| {
+            self.inputs
+                .as_ref()
+                .and_then(|i| i.open().ok())
+                .map(|s| member_bytes(&s))
+                .unwrap_or_default()
+        });
         if let Ok(mut c) = self.current.lock() {
-            *c = Some(Bar::new(&self.member_bytes, self.quiet, pass.label()));
+            *c = Some(Bar::new(sizes, self.quiet, pass.label()));
         }
     }
 

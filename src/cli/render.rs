@@ -6,7 +6,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Mutex;
 use std::time::Instant;
 
 use serde::Serialize;
@@ -156,11 +155,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         depth_tolerance: a.depth_tolerance,
         pipeline: a.tuning.config(),
     };
-    let bars = Bars {
-        member_bytes,
-        quiet: g.quiet || g.json,
-        current: Mutex::new(None),
-    };
+    let bars = Bars::with_sizes(member_bytes, g.quiet || g.json);
     let result = appearance(&a.asset, &refs, &options, &bars)?;
 
     std::fs::create_dir_all(&a.out).map_err(|e| anyhow::anyhow!("{}: {e}", a.out.display()))?;

@@ -1,20 +1,19 @@
-//! `ivga simplify IN... -o OUT.ivga (--cell SIZE | --triangles N)`: the
-//! streamed simplification ([`ivga::simplify::build`]) written as an asset
-//! holding the metadata and the low-resolution mesh, with a report of its
-//! quality, the time of each phase and the peak memory.
+//! `ivga simplify IN... -o OUT.ivga (--cell SIZE | --triangles N)`: parses
+//! the arguments, calls [`ivga::pipeline::asset::simplify`] (the streamed
+//! simplification written as an asset holding the metadata and the
+//! low-resolution mesh) with a progress bar per pass, and prints its report:
+//! the mesh's quality, the time of each phase and the peak memory.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
-use std::time::Instant;
 
 use serde::Serialize;
 
-use ivga::format::WriteOptions;
-use ivga::pipeline::memory::peak_rss_bytes;
-use ivga::pipeline::pass::{member_bytes, Inputs};
+use ivga::pipeline::asset::{self, Output, SimplifyOptions, Written};
+use ivga::pipeline::pass::Inputs;
 use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, Resolution, SimplifyReport};
+use ivga::simplify::quality::QualitySample;
 
 use super::inspect::PipelineArgs;
 use super::progress::Bars;
@@ -46,73 +45,44 @@ pub struct Args {
     /// Length unit of the scan's coordinates, recorded in the asset.
     #[arg(long, default_value = "m")]
     pub units: String,
+    /// Points the quality report measures against the mesh: N, a uniform
+    /// random sample of about N points (fixed seed; the report gives each
+    /// figure's standard error, and the max is the sample's), or `all`.
+    #[arg(long, default_value = "1048576", value_parser = parse_quality_sample)]
+    pub quality_sample: QualitySample,
     #[command(flatten)]
     pub tuning: PipelineArgs,
 }
 
 #[derive(Serialize)]
 pub(super) struct Report<'a> {
-    pub output: &'a std::path::Path,
-    pub asset_bytes: u64,
-    pub write_s: f64,
-    pub total_s: f64,
-    pub peak_rss_bytes: Option<u64>,
-    pub threads: usize,
+    #[serde(flatten)]
+    pub written: &'a Written,
     #[serde(flatten)]
     pub build: &'a SimplifyReport,
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
-    let start = Instant::now();
     super::check_output_extension(&a.output, &["ivga"], "simplify")?;
-    // The inputs, noted before anything is read: none may be the output
-    // (even with --force), and none may change before the output is
-    // published (see ivga::pipeline::inputs).
-    let _inputs = ivga::pipeline::inputs::Session::begin(&a.inputs);
-    // Before the passes: a path that cannot be written fails now, not
-    // after them.
-    ivga::format::AssetWriter::check_target(&a.output, a.force)?;
-    let resolution = match (a.cell, a.triangles) {
-        (Some(h), _) => Resolution::Cell(h),
-        (None, Some(n)) => Resolution::Triangles(n),
-        // clap's group makes one of them required.
-        (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
-    };
-    let inputs = Inputs {
-        paths: a.inputs.clone(),
-        options: OpenOptions {
-            columns: a.columns.clone(),
-        },
-    };
+    let resolution = resolution(&a)?;
     let mut params = build::Params::new(resolution);
     params.pipeline = a.tuning.config();
     params.units = a.units.clone();
-
-    let bars = Bars {
-        member_bytes: member_bytes(&inputs.open()?),
-        quiet: g.quiet || g.json,
-        current: Mutex::new(None),
-    };
-    let result = build::simplify_scan(&inputs, &params, &bars)?;
-
-    let t = Instant::now();
-    result.write(
-        &a.output,
-        WriteOptions {
-            overwrite: a.force,
-            ..WriteOptions::default()
+    params.quality_sample = a.quality_sample;
+    let options = SimplifyOptions {
+        inputs: inputs(&a),
+        params,
+        output: Output {
+            path: a.output.clone(),
+            force: a.force,
+            zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
         },
-    )?;
-    let write_s = t.elapsed().as_secs_f64();
-    let asset_bytes = std::fs::metadata(&a.output).map(|m| m.len()).unwrap_or(0);
+    };
+    let bars = Bars::new(&options.inputs, g.quiet || g.json);
+    let done = asset::simplify(&options, &bars)?;
     let report = Report {
-        output: &a.output,
-        asset_bytes,
-        write_s,
-        total_s: start.elapsed().as_secs_f64(),
-        peak_rss_bytes: peak_rss_bytes(),
-        threads: rayon::current_num_threads(),
-        build: &result.report,
+        written: &done.written,
+        build: &done.report,
     };
     if g.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -122,12 +92,43 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `--cell` or `--triangles` (clap's group makes one of them required).
+pub(super) fn resolution(a: &Args) -> anyhow::Result<Resolution> {
+    Ok(match (a.cell, a.triangles) {
+        (Some(h), _) => Resolution::Cell(h),
+        (None, Some(n)) => Resolution::Triangles(n),
+        (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
+    })
+}
+
+pub(super) fn inputs(a: &Args) -> Inputs {
+    Inputs {
+        paths: a.inputs.clone(),
+        options: OpenOptions {
+            columns: a.columns.clone(),
+        },
+    }
+}
+
+/// `all` or a positive point count.
+fn parse_quality_sample(s: &str) -> Result<QualitySample, String> {
+    if s.eq_ignore_ascii_case("all") {
+        return Ok(QualitySample::All);
+    }
+    match s.parse::<u64>() {
+        Ok(n) if n > 0 => Ok(QualitySample::Points(n)),
+        _ => Err(format!(
+            "'{s}': expected `all` or a positive number of points"
+        )),
+    }
+}
+
 pub(super) fn print_report(r: &Report) {
-    let b = r.build;
+    let (b, w) = (r.build, r.written);
     let q = &b.quality;
     let t = &b.timings;
     let mib = |x: u64| x as f64 / (1u64 << 20) as f64;
-    println!("{} ({} bytes)", r.output.display(), r.asset_bytes);
+    println!("{} ({} bytes)", w.output.display(), w.asset_bytes);
     println!("  input       {} ({} points)", b.input, b.clustering.points);
     super::print_rejects(&b.clustering.rejects, b.first_reject.as_deref());
     match (b.target_triangles, b.sample) {
@@ -152,18 +153,42 @@ pub(super) fn print_report(r: &Report) {
         "  mesh        {} triangles, {} vertices",
         q.triangles, q.vertices
     );
+    if q.sample.sampled {
+        println!(
+            "  measured    a uniform sample of {} points of {} (--quality-sample all measures every point)",
+            q.points, q.sample.points_total
+        );
+        println!(
+            "  distance    mean {:.4} +- {:.4} cells ({:.6} units), sample max {:.3} cells ({:.6} units)",
+            q.mean_distance_cells,
+            q.mean_distance_se_cells,
+            q.mean_distance_world,
+            q.max_distance_cells,
+            q.max_distance_world
+        );
+        println!(
+            "  beyond 1 cell {:.4}% +- {:.4}% of points (+- one standard error)",
+            100.0 * q.beyond_one_cell,
+            100.0 * q.beyond_one_cell_se
+        );
+    } else {
+        println!(
+            "  distance    mean {:.4} cells ({:.6} units), max {:.3} cells ({:.6} units)",
+            q.mean_distance_cells,
+            q.mean_distance_world,
+            q.max_distance_cells,
+            q.max_distance_world
+        );
+        println!(
+            "  beyond 1 cell {:.4}% of points",
+            100.0 * q.beyond_one_cell
+        );
+    }
     println!(
-        "  distance    mean {:.4} cells ({:.6} units), max {:.3} cells ({:.6} units)",
-        q.mean_distance_cells, q.mean_distance_world, q.max_distance_cells, q.max_distance_world
-    );
-    println!(
-        "  beyond 1 cell {:.4}% of points",
-        100.0 * q.beyond_one_cell
-    );
-    println!(
-        "  normals     {:.4}% of triangles disagree with nearby points ({} triangles without points)",
+        "  normals     {:.4}% of triangles disagree with nearby points ({} triangles without {}points)",
         100.0 * q.normal_disagreement,
-        q.triangles_without_points
+        q.triangles_without_points,
+        if q.sample.sampled { "sampled " } else { "" }
     );
     println!(
         "  topology    {} boundary loops ({} edges), {} non-manifold edges, {} misoriented",
@@ -172,10 +197,18 @@ pub(super) fn print_report(r: &Report) {
         q.topology.non_manifold_edges,
         q.topology.misoriented_edges
     );
-    println!(
-        "  overlap     {:.4}% of points see stacked layers",
-        100.0 * q.overlap_fraction
-    );
+    if q.sample.sampled {
+        println!(
+            "  overlap     {:.4}% +- {:.4}% of points see stacked layers",
+            100.0 * q.overlap_fraction,
+            100.0 * q.overlap_fraction_se
+        );
+    } else {
+        println!(
+            "  overlap     {:.4}% of points see stacked layers",
+            100.0 * q.overlap_fraction
+        );
+    }
     if let Some(s) = t.sample_s {
         println!("  sample      {s:.3} s");
     }
@@ -190,9 +223,9 @@ pub(super) fn print_report(r: &Report) {
         t.pass2_s, t.pass2_mpoints_per_s
     );
     println!("  hash        {:.3} s", t.hash_s);
-    println!("  write       {:.3} s", r.write_s);
-    println!("  total       {:.3} s, {} threads", r.total_s, r.threads);
-    if let Some(rss) = r.peak_rss_bytes {
+    println!("  write       {:.3} s", w.write_s);
+    println!("  total       {:.3} s, {} threads", w.total_s, w.threads);
+    if let Some(rss) = w.peak_rss_bytes {
         println!("  peak memory {:.1} MiB resident", mib(rss));
     }
 }

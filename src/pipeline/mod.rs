@@ -48,6 +48,7 @@
 //! for the process's memory and CPU time and tunes the allocator, [`inputs`] opens and tracks a
 //! command's inputs, [`output`] writes every output atomically.
 
+pub mod asset;
 pub mod inputs;
 pub mod memory;
 pub mod mmap;

@@ -18,8 +18,9 @@
 //! [`ParallelClusterer`] (points) or a [`Clusterer`] (a mesh: vertices,
 //! then faces). (2) The surface: [`triangulate::triangulate`] for points,
 //! Lindstrom's surviving faces for a mesh. (3) The [`Bvh`]. (4) Pass 2:
-//! every original point against the tree in a [`QualityAccumulator`], and
-//! the exact bounds. (5) The xxh3-64 hash of every source file, streamed
+//! the exact bounds of every point, and a uniform sample of them
+//! ([`Params::quality_sample`], or every point) against the tree in a
+//! [`QualityAccumulator`]. (5) The xxh3-64 hash of every source file, streamed
 //! through its mapping with pages released behind the cursor.
 //!
 //! Memory: the pipeline's bound (`window x (chunk_bytes + batch bytes)`,
@@ -41,10 +42,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use serde::Serialize;
-use serde_json::json;
 
 use crate::error::{Error, Location, Result};
-use crate::format::{self, Bounds, Metadata, SourceFile, TileAddress};
+use crate::format::{self, params, Bounds, Metadata, SourceFile, TileAddress};
 use crate::geom::bvh::Bvh;
 use crate::pipeline::pass::{each_source, stream, Inputs, Pass};
 use crate::pipeline::{self, mmap::MappedFile, Progress};
@@ -52,7 +52,7 @@ use crate::scan::{Batch, PointBatch, ScanSource};
 use crate::simplify::cluster::{
     self, ClusterStats, Clusterer, Clustering, InputKind, ParallelClusterer,
 };
-use crate::simplify::quality::{QualityAccumulator, QualityReport};
+use crate::simplify::quality::{QualityAccumulator, QualityReport, QualitySample};
 use crate::simplify::triangulate::{self, TriangulationStats};
 use crate::simplify::{quadric, Mesh};
 
@@ -78,6 +78,8 @@ pub struct Params {
     pub max_cells: u64,
     /// Target size of the sample drawn for [`Resolution::Triangles`].
     pub sample_points: usize,
+    /// Which points pass 2 measures (see [`crate::simplify::quality`]).
+    pub quality_sample: QualitySample,
     /// The length unit of the scan's coordinates, for the metadata.
     pub units: String,
 }
@@ -93,6 +95,7 @@ impl Params {
             // without colours).
             max_cells: 20_000_000,
             sample_points: 1 << 20,
+            quality_sample: QualitySample::DEFAULT,
             units: "m".into(),
         }
     }
@@ -272,12 +275,13 @@ pub fn simplify_scan(
     timings.tree_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let (quality, bounds) = quality_pass(&inputs.open()?, params, &mesh, &tree, progress)?;
+    let (quality, bounds) = quality_pass(&inputs.open()?, params, &mesh, &tree, points, progress)?;
     // Pass 2's batches were freed in the pool threads' heaps, which the
     // writer (on this thread) cannot reuse.
     pipeline::memory::release_free_heap();
     timings.pass2_s = t.elapsed().as_secs_f64();
-    timings.pass2_mpoints_per_s = mpts(quality.points, timings.pass2_s);
+    // Points streamed, measured or not: the pass reads them all.
+    timings.pass2_mpoints_per_s = mpts(quality.sample.points_total, timings.pass2_s);
 
     let t = Instant::now();
     let files = hash_sources(sources)?;
@@ -306,14 +310,18 @@ pub fn simplify_scan(
     // The scan's bounds, grown to hold the mesh (spec section 7.1).
     let mut bounds = bounds;
     bounds.include(mesh.origin, &mesh.positions);
-    let metadata = Metadata {
+    let mut metadata = Metadata {
         tool_version: format!("ivga {}", env!("CARGO_PKG_VERSION")),
         units: params.units.clone(),
         origin: mesh.origin,
         bounds,
         sources: files,
-        params: json!({ "simplify": build_params(params, &report)? }),
+        params: serde_json::Value::Null,
     };
+    metadata.set_build_params(&params::BuildParams {
+        simplify: Some(build_params(params, &report)?),
+        ..params::BuildParams::default()
+    })?;
     Ok(SimplifyResult {
         mesh,
         metadata,
@@ -322,35 +330,40 @@ pub fn simplify_scan(
 }
 
 /// Every build parameter and the report, as the metadata records them.
-fn build_params(p: &Params, report: &SimplifyReport) -> Result<serde_json::Value> {
+fn build_params(p: &Params, report: &SimplifyReport) -> Result<params::SimplifyParams> {
     let t = &p.triangulation;
-    let mut report = serde_json::to_value(report)
-        .map_err(|e| Error::Invalid(format!("the build report is not JSON: {e}")))?;
-    // Timings are printed, not stored: the same scan and parameters then
-    // give the same asset, byte for byte.
-    if let Some(r) = report.as_object_mut() {
-        r.remove("timings");
-    }
-    Ok(json!({
-        "resolution": match p.resolution {
-            Resolution::Cell(h) => json!({ "cell": h }),
-            Resolution::Triangles(n) => json!({ "triangles": n }),
+    let mut report = params::stage_report(report)?;
+    let mut take = |key: &str| report.remove(key).unwrap_or(serde_json::Value::Null);
+    let (cell, clustering) = (take("cell"), take("clustering"));
+    let invalid = |e: serde_json::Error| Error::Invalid(format!("the build report: {e}"));
+    Ok(params::SimplifyParams {
+        resolution: match p.resolution {
+            Resolution::Cell(h) => params::ResolutionParam::Cell { cell: h },
+            Resolution::Triangles(n) => params::ResolutionParam::Triangles { triangles: n },
         },
-        "chunk_bytes": p.pipeline.chunk_bytes,
-        "max_cells": p.max_cells,
-        "sample_points": p.sample_points,
-        "pseudo_inverse_eps": {
-            "points": quadric::PSEUDO_INVERSE_EPS,
-            "mesh": quadric::MESH_PSEUDO_INVERSE_EPS,
+        chunk_bytes: p.pipeline.chunk_bytes,
+        max_cells: p.max_cells,
+        sample_points: p.sample_points,
+        pseudo_inverse_eps: params::PseudoInverseEps {
+            points: quadric::PSEUDO_INVERSE_EPS,
+            mesh: quadric::MESH_PSEUDO_INVERSE_EPS,
         },
-        "triangulation": {
-            "radius_cells": t.radius_cells,
-            "max_edge_cells": t.max_edge_cells,
-            "cone_deg": t.cone_deg,
-            "weld_cells": t.weld_cells,
+        triangulation: params::TriangulationParams {
+            radius_cells: t.radius_cells,
+            max_edge_cells: t.max_edge_cells,
+            cone_deg: t.cone_deg,
+            weld_cells: t.weld_cells,
         },
-        "report": report,
-    }))
+        quality_sample: Some(match p.quality_sample {
+            QualitySample::All => params::QualitySampleParam::All(params::AllTag::All),
+            QualitySample::Points(n) => params::QualitySampleParam::Points(n),
+        }),
+        report: params::SimplifyRecord {
+            cell: serde_json::from_value(cell).map_err(invalid)?,
+            clustering: serde_json::from_value(clustering).map_err(invalid)?,
+            rest: report,
+        },
+    })
 }
 
 fn mpts(points: u64, seconds: f64) -> f64 {
@@ -562,9 +575,12 @@ fn quality_pass(
     params: &Params,
     mesh: &Mesh,
     tree: &Bvh,
+    points: u64,
     progress: &dyn Progress,
 ) -> Result<(QualityReport, Bounds)> {
-    let mut q = QualityAccumulator::new(mesh, tree);
+    // Pass 1 counted the points this pass will stream (the same readers
+    // drop the same rows), so the sampling rate is known before it starts.
+    let mut q = QualityAccumulator::new(mesh, tree).sampled(params.quality_sample, points);
     let mut bounds: Option<Bounds> = None;
     stream(sources, &params.pipeline, Pass::Quality, progress, |b| {
         if let Batch::Points(p) = b {
