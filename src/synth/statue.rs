@@ -42,6 +42,8 @@
 //! `dA = r^2 / (n . u) dOmega` (`n . u > 0` always: the surface is star-shaped
 //! by construction, whatever the slopes).
 
+use glam::DVec3;
+
 use super::trig::sin_cos;
 
 /// Semi-axes of the body ellipsoid, metres (x, y, z).
@@ -51,7 +53,7 @@ pub const SEMI_AXES: [f64; 3] = [0.35, 0.3, 1.0];
 struct Wave {
     amp: f64,
     freq: f64,
-    dir: [f64; 3],
+    dir: DVec3,
     phase: f64,
 }
 
@@ -59,7 +61,7 @@ struct Wave {
 struct Groove {
     depth: f64,
     freq: f64,
-    dir: [f64; 3],
+    dir: DVec3,
     width: f64,
 }
 
@@ -69,109 +71,109 @@ const WAVES: [Wave; 18] = [
     Wave {
         amp: 0.06,
         freq: 3.0,
-        dir: [0.0, 0.0, 1.0],
+        dir: DVec3::new(0.0, 0.0, 1.0),
         phase: 0.3,
     },
     Wave {
         amp: 0.05,
         freq: 4.0,
-        dir: [0.8, 0.6, 0.0],
+        dir: DVec3::new(0.8, 0.6, 0.0),
         phase: 1.1,
     },
     Wave {
         amp: 0.04,
         freq: 5.0,
-        dir: [0.0, 0.6, 0.8],
+        dir: DVec3::new(0.0, 0.6, 0.8),
         phase: 2.0,
     },
     Wave {
         amp: 0.03,
         freq: 3.5,
-        dir: [0.6, 0.0, -0.8],
+        dir: DVec3::new(0.6, 0.0, -0.8),
         phase: 0.7,
     },
     Wave {
         amp: 0.012,
         freq: 15.0,
-        dir: [0.267, 0.535, 0.802],
+        dir: DVec3::new(0.267, 0.535, 0.802),
         phase: 0.4,
     },
     Wave {
         amp: 0.010,
         freq: 18.0,
-        dir: [-0.802, 0.267, 0.535],
+        dir: DVec3::new(-0.802, 0.267, 0.535),
         phase: 1.9,
     },
     Wave {
         amp: 0.010,
         freq: 21.0,
-        dir: [0.535, -0.802, 0.267],
+        dir: DVec3::new(0.535, -0.802, 0.267),
         phase: 2.8,
     },
     Wave {
         amp: 0.008,
         freq: 25.0,
-        dir: [0.577, 0.577, -0.577],
+        dir: DVec3::new(0.577, 0.577, -0.577),
         phase: 0.1,
     },
     Wave {
         amp: 0.008,
         freq: 17.0,
-        dir: [0.0, 0.707, -0.707],
+        dir: DVec3::new(0.0, 0.707, -0.707),
         phase: 4.1,
     },
     Wave {
         amp: 0.006,
         freq: 23.0,
-        dir: [0.707, -0.707, 0.0],
+        dir: DVec3::new(0.707, -0.707, 0.0),
         phase: 5.2,
     },
     Wave {
         amp: 0.0015,
         freq: 60.0,
-        dir: [0.36, 0.48, 0.8],
+        dir: DVec3::new(0.36, 0.48, 0.8),
         phase: 0.5,
     },
     Wave {
         amp: 0.0015,
         freq: 72.0,
-        dir: [-0.48, 0.8, 0.36],
+        dir: DVec3::new(-0.48, 0.8, 0.36),
         phase: 1.5,
     },
     Wave {
         amp: 0.0012,
         freq: 85.0,
-        dir: [0.8, -0.36, 0.48],
+        dir: DVec3::new(0.8, -0.36, 0.48),
         phase: 2.5,
     },
     Wave {
         amp: 0.0012,
         freq: 97.0,
-        dir: [0.0, 0.0, 1.0],
+        dir: DVec3::new(0.0, 0.0, 1.0),
         phase: 3.5,
     },
     Wave {
         amp: 0.0010,
         freq: 110.0,
-        dir: [1.0, 0.0, 0.0],
+        dir: DVec3::new(1.0, 0.0, 0.0),
         phase: 4.5,
     },
     Wave {
         amp: 0.0010,
         freq: 120.0,
-        dir: [0.0, 1.0, 0.0],
+        dir: DVec3::new(0.0, 1.0, 0.0),
         phase: 5.5,
     },
     Wave {
         amp: 0.0008,
         freq: 66.0,
-        dir: [0.6, 0.0, 0.8],
+        dir: DVec3::new(0.6, 0.0, 0.8),
         phase: 0.9,
     },
     Wave {
         amp: 0.0008,
         freq: 91.0,
-        dir: [0.0, -0.8, 0.6],
+        dir: DVec3::new(0.0, -0.8, 0.6),
         phase: 1.7,
     },
 ];
@@ -182,19 +184,19 @@ const GROOVES: [Groove; 3] = [
     Groove {
         depth: 0.004,
         freq: 40.0,
-        dir: [0.0, 0.0, 1.0],
+        dir: DVec3::new(0.0, 0.0, 1.0),
         width: 0.15,
     },
     Groove {
         depth: 0.003,
         freq: 30.0,
-        dir: [0.707, 0.0, 0.707],
+        dir: DVec3::new(0.707, 0.0, 0.707),
         width: 0.2,
     },
     Groove {
         depth: 0.002,
         freq: 55.0,
-        dir: [0.0, 0.8, -0.6],
+        dir: DVec3::new(0.0, 0.8, -0.6),
         width: 0.2,
     },
 ];
@@ -214,80 +216,60 @@ pub struct Exact {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Statue;
 
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
 impl Statue {
     /// `r(u)` and its ambient gradient at the unit direction `u`.
-    pub fn radius_and_gradient(&self, u: [f64; 3]) -> (f64, [f64; 3]) {
+    ///
+    /// The vector arithmetic is glam's, which rounds exactly as the scalar
+    /// code it replaced (each component is one product or one sum in the
+    /// same order, and lengths divide rather than multiply by a
+    /// reciprocal): the generated scans are the same bytes (issue 23).
+    pub fn radius_and_gradient(&self, u: DVec3) -> (f64, DVec3) {
         let [a, b, c] = SEMI_AXES;
-        let inv = [1.0 / (a * a), 1.0 / (b * b), 1.0 / (c * c)];
-        let q = u[0] * u[0] * inv[0] + u[1] * u[1] * inv[1] + u[2] * u[2] * inv[2];
+        let inv = DVec3::new(1.0 / (a * a), 1.0 / (b * b), 1.0 / (c * c));
+        let q = (u * u).dot(inv);
         let e = 1.0 / q.sqrt();
         let e3 = e * e * e;
-        let grad_e = [
-            -e3 * u[0] * inv[0],
-            -e3 * u[1] * inv[1],
-            -e3 * u[2] * inv[2],
-        ];
+        let grad_e = -e3 * u * inv;
 
         let mut d = 0.0;
-        let mut grad_d = [0.0; 3];
+        let mut grad_d = DVec3::ZERO;
         for w in &WAVES {
-            let t = w.freq * dot(w.dir, u) + w.phase;
+            let t = w.freq * w.dir.dot(u) + w.phase;
             let (s, co) = sin_cos(t);
             d += w.amp * s;
-            let k = w.amp * w.freq * co;
-            for (gd, di) in grad_d.iter_mut().zip(w.dir) {
-                *gd += k * di;
-            }
+            grad_d += w.amp * w.freq * co * w.dir;
         }
         for g in &GROOVES {
-            let (s, co) = sin_cos(g.freq * dot(g.dir, u));
+            let (s, co) = sin_cos(g.freq * g.dir.dot(u));
             let x = s / g.width;
             let ex = (-x * x).exp();
             d -= g.depth * ex;
-            let k = g.depth * ex * 2.0 * s * co * g.freq / (g.width * g.width);
-            for (gd, di) in grad_d.iter_mut().zip(g.dir) {
-                *gd += k * di;
-            }
+            grad_d += g.depth * ex * 2.0 * s * co * g.freq / (g.width * g.width) * g.dir;
         }
         let r = e * (1.0 + d);
-        let grad = [
-            (1.0 + d) * grad_e[0] + e * grad_d[0],
-            (1.0 + d) * grad_e[1] + e * grad_d[1],
-            (1.0 + d) * grad_e[2] + e * grad_d[2],
-        ];
-        (r, grad)
+        (r, (1.0 + d) * grad_e + e * grad_d)
     }
 
     /// `r(u)`.
-    pub fn radius(&self, u: [f64; 3]) -> f64 {
+    pub fn radius(&self, u: DVec3) -> f64 {
         self.radius_and_gradient(u).0
     }
 
     /// The surface point, exact normal and area element in direction `u`
     /// (normalised here, so any non-zero vector will do).
     pub fn at_direction(&self, u: [f64; 3]) -> Exact {
-        let len = dot(u, u).sqrt();
-        let u = [u[0] / len, u[1] / len, u[2] / len];
+        let u = DVec3::from(u);
+        let u = u / u.length();
         let (r, g) = self.radius_and_gradient(u);
-        let gu = dot(g, u);
         // P grad r / r, the tangential part of the gradient.
-        let t = [
-            (g[0] - gu * u[0]) / r,
-            (g[1] - gu * u[1]) / r,
-            (g[2] - gu * u[2]) / r,
-        ];
-        let m = [u[0] - t[0], u[1] - t[1], u[2] - t[2]];
+        let t = (g - g.dot(u) * u) / r;
+        let m = u - t;
         // |u - t| = sqrt(1 + |t|^2) since t is orthogonal to u; n . u is its
         // inverse.
-        let mlen = dot(m, m).sqrt();
-        let normal = [m[0] / mlen, m[1] / mlen, m[2] / mlen];
+        let mlen = m.length();
         Exact {
-            position: [r * u[0], r * u[1], r * u[2]],
-            normal,
+            position: (r * u).to_array(),
+            normal: (m / mlen).to_array(),
             area_element: r * r * mlen,
         }
     }
@@ -297,19 +279,14 @@ impl Statue {
     /// of [`Exact::area_element`] that the sampler uses as a first
     /// rejection stage.
     pub fn body_area_element(&self, u: [f64; 3]) -> f64 {
+        let u = DVec3::from(u);
         let [a, b, c] = SEMI_AXES;
-        let inv = [1.0 / (a * a), 1.0 / (b * b), 1.0 / (c * c)];
-        let q = u[0] * u[0] * inv[0] + u[1] * u[1] * inv[1] + u[2] * u[2] * inv[2];
-        let e = 1.0 / q.sqrt();
+        let inv = DVec3::new(1.0 / (a * a), 1.0 / (b * b), 1.0 / (c * c));
+        let e = 1.0 / (u * u).dot(inv).sqrt();
         // grad E / E = -E^2 (x/a^2, y/b^2, z/c^2); its tangential part.
-        let g = [
-            -e * e * u[0] * inv[0],
-            -e * e * u[1] * inv[1],
-            -e * e * u[2] * inv[2],
-        ];
-        let gu = dot(g, u);
-        let t = [g[0] - gu * u[0], g[1] - gu * u[1], g[2] - gu * u[2]];
-        e * e * (1.0 + dot(t, t)).sqrt()
+        let g = -e * e * u * inv;
+        let t = g - g.dot(u) * u;
+        e * e * (1.0 + t.dot(t)).sqrt()
     }
 
     /// The exact normal of the surface point in direction `u`.
@@ -320,8 +297,9 @@ impl Statue {
     /// `|p| - r(p/|p|)`: positive outside. Exact along the ray through the
     /// origin; `None` at the origin itself.
     pub fn radial_offset(&self, p: [f64; 3]) -> Option<f64> {
-        let len = dot(p, p).sqrt();
-        (len > 0.0).then(|| len - self.radius([p[0] / len, p[1] / len, p[2] / len]))
+        let p = DVec3::from(p);
+        let len = p.length();
+        (len > 0.0).then(|| len - self.radius(p / len))
     }
 
     /// First-order signed distance of `p` to the surface: the radial offset
@@ -330,12 +308,13 @@ impl Statue {
     /// surface of curvature `kappa` at distance `d`, so for scan noise
     /// (`d` ~ 1 mm, features of 5 cm) better than 2%.
     pub fn signed_distance_estimate(&self, p: [f64; 3]) -> Option<f64> {
-        let len = dot(p, p).sqrt();
+        let p = DVec3::from(p);
+        let len = p.length();
         if len <= 0.0 {
             return None;
         }
-        let u = [p[0] / len, p[1] / len, p[2] / len];
-        let e = self.at_direction(u);
-        Some((len - dot(e.position, u)) * dot(e.normal, u))
+        let u = p / len;
+        let e = self.at_direction(u.to_array());
+        Some((len - DVec3::from(e.position).dot(u)) * DVec3::from(e.normal).dot(u))
     }
 }
