@@ -8,7 +8,7 @@ use ivga::render::color::{delta_e76, linear_to_lab};
 use ivga::render::compare::compare;
 use ivga::render::raster::render_mesh;
 use ivga::render::splat::{DepthPass, SplatOptions};
-use ivga::render::{Camera, Lighting};
+use ivga::render::{Camera, CameraRig, Lighting};
 use ivga::scan::{NormalSource, Origin, PointBatch};
 use ivga::synth::SplitMix64;
 
@@ -26,6 +26,7 @@ fn camera() -> Camera {
         SIZE,
         SIZE,
         0.5,
+        10.0,
     )
     .unwrap()
 }
@@ -189,7 +190,7 @@ fn lipschitz(l: &Lighting, c: &Camera) -> f64 {
 #[test]
 fn exact_normals_agree_within_the_sampling_bound() {
     let c = camera();
-    let lighting = Lighting::studio(&c);
+    let lighting = CameraRig::studio().to_world(&c);
     let mesh = icosphere(5);
     let exact = |t: usize, u: f32, v: f32| unit(at(&mesh, t, u, v));
     let mesh_img = lighting.shade(&render_mesh(&mesh, &c, exact).unwrap());
@@ -246,7 +247,7 @@ fn exact_normals_agree_within_the_sampling_bound() {
 #[test]
 fn flat_shading_is_flagged() {
     let c = camera();
-    let lighting = Lighting::studio(&c);
+    let lighting = CameraRig::studio().to_world(&c);
     let mesh = icosphere(1);
     let flat = |t: usize, _: f32, _: f32| unit(at(&mesh, t, 1.0 / 3.0, 1.0 / 3.0));
     let mesh_img = lighting.shade(&render_mesh(&mesh, &c, flat).unwrap());

@@ -18,7 +18,7 @@ use serde::Serialize;
 use super::camera::Camera;
 use super::compare::{compare, Diff};
 use super::raster::rasterize;
-use super::shade::{Lighting, RgbImage};
+use super::shade::{CameraRig, Lighting, RgbImage};
 use super::splat::{splat_scans, SplatOptions, SplatProgress, SplatStats};
 use crate::bake::sample::TileSampler;
 use crate::error::{Error, Result};
@@ -70,14 +70,14 @@ impl Default for AppearanceOptions {
     }
 }
 
-/// The light sets of [`Lighting`], fixed to the camera.
+/// The light sets that follow the camera ([`CameraRig`]s).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum LightSet {
-    /// [`Lighting::studio`]: key, fill and rim.
+    /// [`CameraRig::studio`]: key, fill and rim.
     #[default]
     Studio,
-    /// [`Lighting::raking`]: one light 75 degrees off the view.
+    /// [`CameraRig::raking`]: one light 75 degrees off the view.
     Raking,
 }
 
@@ -166,10 +166,11 @@ pub fn appearance_of(
         opts.width,
         opts.height,
     )?;
-    let lighting = match opts.lights {
-        LightSet::Studio => Lighting::studio(&camera),
-        LightSet::Raking => Lighting::raking(&camera),
+    let rig = match opts.lights {
+        LightSet::Studio => CameraRig::studio(),
+        LightSet::Raking => CameraRig::raking(),
     };
+    let lighting = rig.to_world(&camera);
 
     let fragments = rasterize(mesh, &camera)?;
     let no_pages: &[TilePage] = &[];

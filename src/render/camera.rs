@@ -19,6 +19,35 @@
 //! `(cx, cy)`: affine in the position, so a segment can be clipped there
 //! by linear interpolation, and the pixel is `(X / W, Y / W)`.
 
+//! The pinhole camera shared by the mesh rasteriser, the point splatter and
+//! (through [`Camera::view_projection`]) a GPU renderer.
+//!
+//! Input: an eye, a target, an up vector, a vertical field of view, an
+//! image size and a depth range `[near, far]`, all in the asset's local
+//! frame (positions relative to the META `origin`, `f32`; a scan's `f64`
+//! points are shifted by the same origin in `f64` before they are rounded,
+//! see [`crate::scan::Origin`]). Output: pixel coordinates and depths of
+//! points, or clip coordinates for the rasteriser's clipper. No
+//! allocation, any thread.
+//!
+//! Conventions: pixel `(0, 0)` is the top-left corner of the image, `x`
+//! grows to the right and `y` downwards, pixel `(i, j)` has its centre at
+//! `(i + 0.5, j + 0.5)`. Depth is the distance along the viewing axis,
+//! positive in front of the eye. Pixels are square: the focal length in
+//! pixels is `f = (height / 2) / tan(fov_y / 2)` and the horizontal field
+//! of view follows from the aspect ratio.
+//!
+//! Clip space is wgpu's and Vulkan's: [`Camera::view_projection`] maps a
+//! point to `(x, y, z, w)` with `w` its depth, `x / w` and `y / w` in
+//! `[-1, 1]` across the image (`y` up) and `z / w` in `[0, 1]` from the
+//! near to the far plane (a right-handed view, `Mat4::perspective_rh`).
+//! The pixel is `((x / w + 1) width / 2, (1 - y / w) height / 2)`, the
+//! viewport transform a GPU applies. Clip coordinates are affine in the
+//! position, so a segment can be clipped there by linear interpolation.
+//! [`Camera::project`] computes the same pixel from view-space coordinates
+//! and the focal length; the two agree to `f32` rounding.
+
+use glam::{Mat4, Vec3, Vec4};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
@@ -37,12 +66,19 @@ pub struct Camera {
     /// Depth of the near clipping plane (the rasteriser clips there; the
     /// splatter drops points nearer than it).
     near: f32,
+    /// Depth of the far clipping plane (the rasteriser clips there). Not
+    /// in the JSON reports, which predate it and stay as they were.
+    #[serde(skip)]
+    far: f32,
     /// Orthonormal view basis: right, up, forward (eye -> target).
     right: [f32; 3],
     up: [f32; 3],
     forward: [f32; 3],
     /// Focal length in pixels.
     focal: f32,
+    /// World -> clip, computed once (see the module docs).
+    #[serde(skip)]
+    view_projection: Mat4,
 }
 
 /// The largest image edge accepted, in pixels: 16384 keeps every pixel
@@ -52,8 +88,8 @@ pub const MAX_IMAGE_EDGE: u32 = 16384;
 
 impl Camera {
     /// A camera at `eye` looking at `target`, `up` giving the roll,
-    /// `fov_y` the vertical field of view in radians, and a near plane at
-    /// `near` (positive, in scene units).
+    /// `fov_y` the vertical field of view in radians, and depths from
+    /// `near` (positive, in scene units) to `far` (beyond `near`).
     #[allow(clippy::too_many_arguments)]
     pub fn look_at(
         eye: [f32; 3],
@@ -63,6 +99,7 @@ impl Camera {
         width: u32,
         height: u32,
         near: f32,
+        far: f32,
     ) -> Result<Self> {
         if !(fov_y > 1e-4 && fov_y < std::f32::consts::PI - 1e-4) {
             return Err(Error::Invalid(format!(
@@ -80,18 +117,42 @@ impl Camera {
                 "camera: near plane at {near}; expected a positive distance"
             )));
         }
-        let forward = normalize(sub(target, eye)).ok_or_else(|| {
+        if !(far > near && far.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "camera: far plane at {far}; expected a finite distance beyond the near plane \
+                 at {near}"
+            )));
+        }
+        let forward = unit(Vec3::from(target) - Vec3::from(eye)).ok_or_else(|| {
             Error::Invalid(format!(
                 "camera: eye {eye:?} and target {target:?} coincide (or are not finite)"
             ))
         })?;
-        let right = normalize(cross(forward, up)).ok_or_else(|| {
+        let right = unit(forward.cross(Vec3::from(up))).ok_or_else(|| {
             Error::Invalid(format!(
-                "camera: up {up:?} is parallel to the viewing direction {forward:?}"
+                "camera: up {up:?} is parallel to the viewing direction {:?}",
+                forward.to_array()
             ))
         })?;
-        let view_up = cross(right, forward);
+        let view_up = right.cross(forward);
         let focal = 0.5 * height as f32 / (0.5 * fov_y).tan();
+        // The view matrix from the basis above rather than
+        // `Mat4::look_at_rh`, which normalises by a reciprocal: the
+        // rasteriser (through this matrix) and `project` (through the
+        // basis) then see the same axes to the last bit.
+        let eye_v = Vec3::from(eye);
+        let view = Mat4::from_cols(
+            Vec4::new(right.x, view_up.x, -forward.x, 0.0),
+            Vec4::new(right.y, view_up.y, -forward.y, 0.0),
+            Vec4::new(right.z, view_up.z, -forward.z, 0.0),
+            Vec4::new(
+                -right.dot(eye_v),
+                -view_up.dot(eye_v),
+                forward.dot(eye_v),
+                1.0,
+            ),
+        );
+        let projection = Mat4::perspective_rh(fov_y, width as f32 / height as f32, near, far);
         Ok(Camera {
             eye,
             target,
@@ -100,17 +161,20 @@ impl Camera {
             width,
             height,
             near,
-            right,
-            up: view_up,
-            forward,
+            far,
+            right: right.to_array(),
+            up: view_up.to_array(),
+            forward: forward.to_array(),
             focal,
+            view_projection: projection * view,
         })
     }
 
     /// A camera looking along `view_dir` (from the camera towards the
     /// object) that frames the box `[min, max]` whole: its bounding sphere
-    /// just fits the narrower of the two fields of view. Up is `+z`, or
-    /// `+y` when the view is within 8 degrees of the z axis.
+    /// just fits the narrower of the two fields of view, and lies between
+    /// the near and far planes. Up is `+z`, or `+y` when the view is within
+    /// 8 degrees of the z axis.
     pub fn fit(
         min: [f32; 3],
         max: [f32; 3],
@@ -140,7 +204,7 @@ impl Camera {
         width: u32,
         height: u32,
     ) -> Result<Self> {
-        let dir = normalize(view_dir).ok_or_else(|| {
+        let dir = unit(Vec3::from(view_dir)).ok_or_else(|| {
             Error::Invalid(format!("camera: view direction {view_dir:?} has no length"))
         })?;
         if (0..3).any(|k| !(min[k].is_finite() && max[k].is_finite() && min[k] <= max[k])) {
@@ -148,16 +212,31 @@ impl Camera {
                 "camera: bounds {min:?} .. {max:?} are empty or not finite"
             )));
         }
-        let centre = [0, 1, 2].map(|k| 0.5 * (min[k] + max[k]));
-        let radius = (0.5 * length(sub(max, min))).max(1e-6);
+        let (min, max) = (Vec3::from(min), Vec3::from(max));
+        let centre = 0.5 * (min + max);
+        let radius = (0.5 * (max - min).length()).max(1e-6);
         let half_y = 0.5 * fov_y;
         let half_x = (half_y.tan() * width as f32 / height.max(1) as f32).atan();
         let distance = radius / half_y.min(half_x).sin();
-        let eye = [0, 1, 2].map(|k| centre[k] - dir[k] * distance);
+        let eye = centre - dir * distance;
         // The whole sphere lies beyond `distance - radius > 0`; half of
         // that keeps every point of the object in front of the near plane.
         let near = 0.5 * (distance - radius).max(1e-3 * distance);
-        Self::look_at(eye, centre, up, fov_y, width, height, near)
+        // And within `distance + radius`: twice that keeps every point
+        // (and the rounding of its depth) before the far plane, while the
+        // depth buffer's resolution stays that of a `far / near` of at most
+        // `4 x 10^3` (at `distance = radius`, the widest view).
+        let far = 2.0 * (distance + radius);
+        Self::look_at(
+            eye.to_array(),
+            centre.to_array(),
+            up,
+            fov_y,
+            width,
+            height,
+            near,
+            far,
+        )
     }
 
     pub fn eye(&self) -> [f32; 3] {
@@ -193,6 +272,9 @@ impl Camera {
     pub fn near(&self) -> f32 {
         self.near
     }
+    pub fn far(&self) -> f32 {
+        self.far
+    }
     /// Focal length in pixels.
     pub fn focal(&self) -> f32 {
         self.focal
@@ -204,30 +286,51 @@ impl Camera {
         1.0 / self.focal
     }
 
+    /// World -> clip: the right-handed view, then the perspective
+    /// projection with depth `z / w` in `[0, 1]` from `near` to `far`, as
+    /// wgpu and Vulkan expect (see the module docs for the pixel it gives).
+    /// The CPU rasteriser projects through this matrix, so a GPU renderer
+    /// given it draws the same pixels.
+    pub fn view_projection(&self) -> Mat4 {
+        self.view_projection
+    }
+
+    /// Clip coordinates `(x, y, z, w)` of `p`: `view_projection() * (p, 1)`.
+    pub fn to_clip(&self, p: [f32; 3]) -> Vec4 {
+        self.view_projection * Vec3::from(p).extend(1.0)
+    }
+
     /// View-space coordinates `(x right, y up, z forward)` of `p`.
     pub fn to_view(&self, p: [f32; 3]) -> [f32; 3] {
-        let d = sub(p, self.eye);
-        [dot(d, self.right), dot(d, self.up), dot(d, self.forward)]
+        self.direction_to_view((Vec3::from(p) - Vec3::from(self.eye)).to_array())
     }
 
     /// View-space components `(x right, y up, z forward)` of a direction.
     pub fn direction_to_view(&self, d: [f32; 3]) -> [f32; 3] {
-        [dot(d, self.right), dot(d, self.up), dot(d, self.forward)]
+        let d = Vec3::from(d);
+        [
+            d.dot(self.right.into()),
+            d.dot(self.up.into()),
+            d.dot(self.forward.into()),
+        ]
     }
 
-    /// Clip coordinates `(X, Y, W)` of `p` (see the module docs).
-    pub fn to_clip(&self, p: [f32; 3]) -> [f32; 3] {
-        let [x, y, z] = self.to_view(p);
-        let cx = 0.5 * self.width as f32;
-        let cy = 0.5 * self.height as f32;
-        [self.focal * x + cx * z, -self.focal * y + cy * z, z]
+    /// The scene direction with view-space components `(x right, y up, z
+    /// forward)`: the inverse of [`Camera::direction_to_view`].
+    pub fn direction_to_world(&self, v: [f32; 3]) -> [f32; 3] {
+        let [x, y, z] = v;
+        (x * Vec3::from(self.right) + y * Vec3::from(self.up) + z * Vec3::from(self.forward))
+            .to_array()
     }
 
     /// Pixel coordinates and depth of `p`; `None` when it is nearer than
     /// the near plane (or behind the eye).
     pub fn project(&self, p: [f32; 3]) -> Option<[f32; 3]> {
-        let [x, y, w] = self.to_clip(p);
-        (w >= self.near).then(|| [x / w, y / w, w])
+        let [x, y, z] = self.to_view(p);
+        let cx = 0.5 * self.width as f32;
+        let cy = 0.5 * self.height as f32;
+        let (px, py, w) = (self.focal * x + cx * z, -self.focal * y + cy * z, z);
+        (w >= self.near).then(|| [px / w, py / w, w])
     }
 
     /// The scene point at pixel coordinates `(px, py)` and `depth`: the
@@ -235,44 +338,27 @@ impl Camera {
     pub fn unproject(&self, px: f32, py: f32, depth: f32) -> [f32; 3] {
         let x = (px - 0.5 * self.width as f32) * depth / self.focal;
         let y = -(py - 0.5 * self.height as f32) * depth / self.focal;
-        [0, 1, 2]
-            .map(|k| self.eye[k] + x * self.right[k] + y * self.up[k] + depth * self.forward[k])
+        let (r, u, f) = (self.right, self.up, self.forward);
+        (Vec3::from(self.eye) + x * Vec3::from(r) + y * Vec3::from(u) + depth * Vec3::from(f))
+            .to_array()
     }
 }
 
 /// `+z`, unless `view_dir` is within 8 degrees of the z axis (cos 8 deg =
 /// 0.990), then `+y`.
 pub fn default_up(view_dir: [f32; 3]) -> [f32; 3] {
-    match normalize(view_dir) {
-        Some(d) if d[2].abs() > 0.990 => [0.0, 1.0, 0.0],
+    match unit(Vec3::from(view_dir)) {
+        Some(d) if d.z.abs() > 0.990 => [0.0, 1.0, 0.0],
         _ => [0.0, 0.0, 1.0],
     }
 }
 
-pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(crate) fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-pub(crate) fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-pub(crate) fn length(a: [f32; 3]) -> f32 {
-    dot(a, a).sqrt()
-}
-
-/// `a / |a|`, or `None` for a zero or non-finite vector.
-pub(crate) fn normalize(a: [f32; 3]) -> Option<[f32; 3]> {
-    let l = length(a);
-    (l > 1e-30 && l.is_finite()).then(|| a.map(|x| x / l))
+/// `a / |a|`, or `None` for a zero or non-finite vector. Divides by the
+/// length where glam's `try_normalize` multiplies by its reciprocal: the
+/// rounding, and so the images, stay those of the code before glam.
+pub(crate) fn unit(a: Vec3) -> Option<Vec3> {
+    let l = a.length();
+    (l > 1e-30 && l.is_finite()).then(|| a / l)
 }
 
 #[cfg(test)]
@@ -292,6 +378,7 @@ mod tests {
             640,
             480,
             0.01,
+            100.0,
         )
         .unwrap();
         let t = c.project(c.target()).unwrap();
@@ -318,20 +405,64 @@ mod tests {
                 let p = [0, 1, 2].map(|k| if i >> k & 1 == 0 { min[k] } else { max[k] });
                 let q = c.project(p).unwrap();
                 assert!(q[0] >= 0.0 && q[0] <= 300.0 && q[1] >= 0.0 && q[1] <= 200.0);
-                assert!(q[2] > c.near());
+                assert!(q[2] > c.near() && q[2] < c.far());
             }
         }
     }
 
     #[test]
     fn bad_cameras_are_refused() {
-        let ok = |e, t, u, f, w, h| Camera::look_at(e, t, u, f, w, h, 0.1).is_ok();
+        let ok = |e, t, u, f, w, h| Camera::look_at(e, t, u, f, w, h, 0.1, 10.0).is_ok();
         assert!(!ok([0.0; 3], [0.0; 3], [0.0, 0.0, 1.0], 0.5, 10, 10));
         assert!(!ok([0.0; 3], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], 0.5, 10, 10));
         assert!(!ok([0.0; 3], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.0, 10, 10));
         assert!(!ok([0.0; 3], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.5, 0, 10));
         assert!(ok([0.0; 3], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0], 0.5, 10, 10));
+        let far = |near, far| {
+            Camera::look_at(
+                [0.0; 3],
+                [1.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0],
+                0.5,
+                10,
+                10,
+                near,
+                far,
+            )
+        };
+        assert!(far(0.1, 0.1).is_err() && far(0.1, f32::INFINITY).is_err());
         assert!(Camera::fit([0.0; 3], [1.0; 3], [0.0; 3], 0.5, 10, 10).is_err());
         assert!(Camera::fit([1.0; 3], [0.0; 3], [1.0, 0.0, 0.0], 0.5, 10, 10).is_err());
+    }
+
+    /// The view-projection matrix is wgpu's clip space: the target lands
+    /// on the image centre, points at the near and far depths get `z / w`
+    /// of 0 and 1 (to f32 rounding) and those between the perspective
+    /// value, `w` is the depth, and a point up and
+    /// to the right in the view gets positive `x` and `y`.
+    #[test]
+    fn view_projection_is_wgpu_clip_space() {
+        let c = Camera::look_at(
+            [1.0, -3.0, 0.5],
+            [0.1, 0.2, 0.3],
+            [0.0, 0.0, 1.0],
+            0.6,
+            640,
+            480,
+            0.05,
+            20.0,
+        )
+        .unwrap();
+        let t = c.to_clip(c.target());
+        assert!((t.x / t.w).abs() < 1e-5 && (t.y / t.w).abs() < 1e-5);
+        // z / w = far (d - near) / (d (far - near)) at depth d.
+        let (n, f) = (c.near(), c.far());
+        for (depth, want) in [(n, 0.0), (1.0, f * (1.0 - n) / (f - n)), (f, 1.0)] {
+            let q = c.to_clip(c.unproject(100.0, 400.0, depth));
+            assert!((q.z / q.w - want).abs() < 1e-5, "{depth}: {q:?}");
+            assert!((q.w - depth).abs() < 1e-5 * depth);
+        }
+        let a = c.to_clip(c.unproject(600.0, 20.0, 2.0));
+        assert!(a.x > 0.0 && a.y > 0.0);
     }
 }

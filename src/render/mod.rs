@@ -2,12 +2,14 @@
 //! normal maps) and of the full-resolution scan under the same camera and
 //! direct lighting, and their CIE Lab difference.
 //!
-//! - [`camera`]: the pinhole camera both images share;
+//! - [`camera`]: the pinhole camera both images share, and its
+//!   view-projection matrix for a GPU renderer;
 //! - [`raster`]: the z-buffered triangle rasteriser (mesh -> per-pixel
 //!   triangle and barycentrics -> normal);
 //! - [`splat`]: the streamed point splatter (scan points -> front-most
 //!   surface's mean normal per pixel, memory O(pixels));
-//! - [`shade`]: Lambertian direct lighting of a normal image;
+//! - [`shade`]: Lambertian direct lighting of a normal image, lights in
+//!   the world frame (a rig that follows the camera is converted once);
 //! - [`color`]: sRGB, CIE Lab, ΔE 1976, the heat map;
 //! - [`compare`]: per-pixel ΔE, its statistics, the difference image;
 //! - [`appearance`]: all of it for an asset and its scans.
@@ -24,4 +26,4 @@ pub mod shade;
 pub mod splat;
 
 pub use camera::Camera;
-pub use shade::{Light, Lighting, NormalImage, RgbImage};
+pub use shade::{CameraRig, Light, Lighting, NormalImage, RgbImage};

@@ -12,13 +12,16 @@
 //! Rasterization", SIGGRAPH 1988, and Giesen, "Triangle rasterization in
 //! practice", 2013):
 //!
-//! 1. Each triangle goes to homogeneous clip space `(X, Y, W)` (see
-//!    [`super::camera`]) and is clipped against the near plane `W >= near`
-//!    and a guard band one image wide around the image, so that every
-//!    projected coordinate is bounded (|x| < 3 x 16384 pixels) and the
-//!    integer arithmetic below cannot overflow. The clipped polygon carries
-//!    the barycentric coordinates of the original triangle at each vertex.
-//! 2. Vertices snap to 1/256 pixel; the three edge functions are evaluated
+//! 1. Each triangle goes to clip space `(x, y, z, w)` through the camera's
+//!    [`Camera::view_projection`], the matrix a GPU renderer is given, and
+//!    is clipped against the near and far planes (`0 <= z <= w`) and a
+//!    guard band one image wide around the image (`|x|, |y| <= 3 w`), so
+//!    that every projected coordinate is bounded (|x| < 3 x 16384 pixels)
+//!    and the integer arithmetic below cannot overflow. The clipped polygon
+//!    carries the barycentric coordinates of the original triangle at each
+//!    vertex.
+//! 2. The viewport transform (see [`super::camera`]) takes each vertex to
+//!    pixels, which snap to 1/256 pixel; the three edge functions are evaluated
 //!    exactly in `i64` at pixel centres and stepped incrementally. A pixel
 //!    is inside when all three are non-negative, a zero counting only on a
 //!    top or left edge (the top-left fill rule, as Direct3D and Vulkan
@@ -26,13 +29,15 @@
 //!    pixel centre on it and never both miss it. Triangles of either
 //!    winding are drawn (nothing is culled).
 //! 3. Screen-space barycentrics are made perspective-correct by dividing by
-//!    each vertex's `W` (attributes `a / W` and `1 / W` are affine in
-//!    screen space); the depth test keeps the smallest view depth, the
-//!    first triangle winning a tie.
+//!    each vertex's `w`, its view depth (attributes `a / w` and `1 / w` are
+//!    affine in screen space); the depth test keeps the smallest view
+//!    depth, the first triangle winning a tie.
 
 use rayon::prelude::*;
 
-use super::camera::{normalize, Camera};
+use glam::Vec4;
+
+use super::camera::{unit, Camera};
 use super::shade::NormalImage;
 use crate::error::{Error, Result};
 use crate::format::Mesh;
@@ -40,8 +45,19 @@ use crate::format::Mesh;
 /// Sub-pixel precision of snapped vertices: 8 bits, as GPUs use.
 const SUBPIXEL: f64 = 256.0;
 
+/// Clipping planes as `(a, b, c, d) . (x, y, z, w) >= 0` in clip space:
+/// near, the guard band one image size beyond each side, far.
+const PLANES: [[f32; 4]; 6] = [
+    [0.0, 0.0, 1.0, 0.0],
+    [1.0, 0.0, 0.0, 3.0],
+    [-1.0, 0.0, 0.0, 3.0],
+    [0.0, 1.0, 0.0, 3.0],
+    [0.0, -1.0, 0.0, 3.0],
+    [0.0, 0.0, -1.0, 1.0],
+];
+
 /// A clipped polygon has at most 3 + one vertex per clipping plane.
-const MAX_POLY: usize = 3 + 5;
+const MAX_POLY: usize = 3 + PLANES.len();
 
 /// What covers one pixel centre.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,7 +92,7 @@ impl Fragments {
             .map(|f| {
                 f.map(|f| {
                     let n = normal(f.tri as usize, f.u, f.v);
-                    normalize(n).unwrap_or(n)
+                    unit(n.into()).map_or(n, |n| n.to_array())
                 })
             })
             .collect();
@@ -127,7 +143,7 @@ where
 /// triangle's barycentric `(u, v)`.
 #[derive(Debug, Clone, Copy)]
 struct ClipVertex {
-    clip: [f32; 3],
+    clip: Vec4,
     uv: [f32; 2],
 }
 
@@ -138,16 +154,6 @@ pub fn for_each_fragment<E>(mesh: &Mesh, camera: &Camera, mut emit: E) -> Result
 where
     E: FnMut(u32, u32, Fragment),
 {
-    let (w, h) = (camera.width() as f32, camera.height() as f32);
-    // Clipping planes as `a X + b Y + c W + d >= 0`: near, then the guard
-    // band one image size beyond each side.
-    let planes: [[f32; 4]; 5] = [
-        [0.0, 0.0, 1.0, -camera.near()],
-        [1.0, 0.0, w, 0.0],
-        [-1.0, 0.0, 2.0 * w, 0.0],
-        [0.0, 1.0, h, 0.0],
-        [0.0, -1.0, 2.0 * h, 0.0],
-    ];
     let n_vertices = mesh.positions.len();
     for (t, tri) in mesh.triangles.iter().enumerate() {
         let mut corners = [[0.0f32; 3]; 3];
@@ -159,7 +165,7 @@ where
             })?;
         }
         let mut poly = [ClipVertex {
-            clip: [0.0; 3],
+            clip: Vec4::ZERO,
             uv: [0.0; 2],
         }; MAX_POLY];
         let uvs = [[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]];
@@ -170,7 +176,7 @@ where
             };
         }
         let mut n = 3;
-        for plane in &planes {
+        for plane in &PLANES {
             n = clip_polygon(&mut poly, n, plane);
             if n < 3 {
                 break;
@@ -192,11 +198,10 @@ where
 /// Sutherland-Hodgman clipping of the first `n` vertices of `poly` against
 /// one plane, in place; returns the new vertex count. Every vertex of the
 /// input, and of the result, is a convex combination of the triangle's
-/// corners, so interpolating `(X, Y, W)` and `(u, v)` linearly is exact.
+/// corners, so interpolating `(x, y, z, w)` and `(u, v)` linearly is exact.
 fn clip_polygon(poly: &mut [ClipVertex; MAX_POLY], n: usize, plane: &[f32; 4]) -> usize {
-    let dist = |v: &ClipVertex| {
-        plane[0] * v.clip[0] + plane[1] * v.clip[1] + plane[2] * v.clip[2] + plane[3]
-    };
+    let plane = Vec4::from(*plane);
+    let dist = |v: &ClipVertex| plane.dot(v.clip);
     if poly[..n].iter().all(|v| dist(v) >= 0.0) {
         return n;
     }
@@ -214,7 +219,7 @@ fn clip_polygon(poly: &mut [ClipVertex; MAX_POLY], n: usize, plane: &[f32; 4]) -
             let s = da / (da - db);
             let lerp = |x: f32, y: f32| x + (y - x) * s;
             poly[m] = ClipVertex {
-                clip: [0, 1, 2].map(|k| lerp(a.clip[k], b.clip[k])),
+                clip: a.clip + (b.clip - a.clip) * s,
                 uv: [0, 1].map(|k| lerp(a.uv[k], b.uv[k])),
             };
             m += 1;
@@ -223,13 +228,22 @@ fn clip_polygon(poly: &mut [ClipVertex; MAX_POLY], n: usize, plane: &[f32; 4]) -
     m
 }
 
-/// Rasterises one clipped triangle (all `W >= near > 0`).
+/// Rasterises one clipped triangle (all `w >= near > 0`).
 fn raster_triangle<E>(v: [ClipVertex; 3], tri: u32, width: u32, height: u32, emit: &mut E)
 where
     E: FnMut(u32, u32, Fragment),
 {
-    let snap = |c: f32, w: f32| (f64::from(c) / f64::from(w) * SUBPIXEL).round() as i64;
-    let mut p = v.map(|c| [snap(c.clip[0], c.clip[2]), snap(c.clip[1], c.clip[2])]);
+    // The viewport transform, in sub-pixel units: `(x / w + 1) width / 2`
+    // across, `(1 - y / w) height / 2` down.
+    let (sx, sy) = (0.5 * f64::from(width), 0.5 * f64::from(height));
+    let snap = |ndc: f64, scale: f64| (ndc * scale * SUBPIXEL).round() as i64;
+    let mut p = v.map(|c| {
+        let w = f64::from(c.clip.w);
+        [
+            snap(f64::from(c.clip.x) / w + 1.0, sx),
+            snap(1.0 - f64::from(c.clip.y) / w, sy),
+        ]
+    });
     let mut v = v;
     let edge = |a: [i64; 2], b: [i64; 2], q: [i64; 2]| {
         (b[0] - a[0]) * (q[1] - a[1]) - (b[1] - a[1]) * (q[0] - a[0])
@@ -273,7 +287,7 @@ where
     let mut row = [0, 1, 2].map(|k| edge(edges[k].0, edges[k].1, start));
     let dx = edges.map(|(a, b)| -(b[1] - a[1]) * step);
     let dy = edges.map(|(a, b)| (b[0] - a[0]) * step);
-    let inv_w = v.map(|c| 1.0 / f64::from(c.clip[2]));
+    let inv_w = v.map(|c| 1.0 / f64::from(c.clip.w));
     let area = area as f64;
     for y in y0..=y1 {
         let mut e = row;
@@ -326,6 +340,7 @@ mod tests {
             w,
             h,
             0.01,
+            100.0,
         )
         .unwrap()
     }
@@ -439,6 +454,91 @@ mod tests {
             seen += 1;
         }
         assert!(seen > 300);
+    }
+
+    /// A point of the triangle, at the barycentrics the rasteriser found
+    /// for a pixel, goes through `view_projection` (as a GPU vertex shader
+    /// would take it) and the viewport transform onto that pixel's centre
+    /// (to 1e-3 px), with `z / w` in `[0, 1]` and equal to the perspective
+    /// depth of the fragment's view depth `d`, `far (d - near) / (d (far -
+    /// near))`.
+    #[test]
+    fn view_projection_lands_on_the_rasterised_pixel() {
+        let c = Camera::look_at(
+            [0.2, -0.3, 0.1],
+            [0.0, 1.0, 0.3],
+            [0.0, 0.0, 1.0],
+            0.9,
+            40,
+            30,
+            0.4,
+            9.0,
+        )
+        .unwrap();
+        let p = [
+            c.unproject(-3.0, 2.0, 0.5),
+            c.unproject(41.0, 9.0, 8.5),
+            c.unproject(12.0, 33.0, 2.0),
+        ];
+        let m = mesh(p.to_vec(), vec![[0, 1, 2]]);
+        let f = rasterize(&m, &c).unwrap();
+        let vp = c.view_projection();
+        let (near, far) = (c.near(), c.far());
+        let mut seen = 0;
+        for (i, frag) in f.pixels.iter().enumerate() {
+            let Some(frag) = frag else { continue };
+            let q = [0, 1, 2]
+                .map(|k| p[0][k] + frag.u * (p[1][k] - p[0][k]) + frag.v * (p[2][k] - p[0][k]));
+            let clip = vp * Vec4::new(q[0], q[1], q[2], 1.0);
+            let x = (clip.x / clip.w + 1.0) * 0.5 * 40.0;
+            let y = (1.0 - clip.y / clip.w) * 0.5 * 30.0;
+            let (cx, cy) = ((i % 40) as f32 + 0.5, (i / 40) as f32 + 0.5);
+            assert!(
+                (x - cx).abs() < 1e-3 && (y - cy).abs() < 1e-3,
+                "({x}, {y}) vs ({cx}, {cy})"
+            );
+            let z = clip.z / clip.w;
+            let d = frag.depth;
+            let want = far * (d - near) / (d * (far - near));
+            assert!(
+                (0.0..=1.0).contains(&z) && (z - want).abs() < 1e-5,
+                "{z} vs {want}"
+            );
+            seen += 1;
+        }
+        assert!(seen > 400, "{seen} pixels");
+    }
+
+    /// Geometry beyond the far plane is clipped there, as on a GPU: a
+    /// triangle reaching from depth 2 to depth 20 behind a far plane at 9
+    /// covers only pixels whose depth is at most 9.
+    #[test]
+    fn far_plane_clipping() {
+        let c = Camera::look_at(
+            [0.0; 3],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            0.8,
+            32,
+            32,
+            0.1,
+            9.0,
+        )
+        .unwrap();
+        let p = [
+            c.unproject(2.0, 30.0, 2.0),
+            c.unproject(30.0, 30.0, 2.0),
+            c.unproject(16.0, 2.0, 20.0),
+        ];
+        let f = rasterize(&mesh(p.to_vec(), vec![[0, 1, 2]]), &c).unwrap();
+        assert!(f.covered() > 50);
+        let deepest = f
+            .pixels
+            .iter()
+            .flatten()
+            .map(|p| p.depth)
+            .fold(0.0, f32::max);
+        assert!(deepest <= 9.0 * 1.0001 && deepest > 8.0, "{deepest}");
     }
 
     /// The depth test keeps the nearer of two overlapping triangles,

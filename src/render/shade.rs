@@ -1,5 +1,8 @@
 //! Direct lighting of a normal image: a few directional lights and an
-//! ambient term on a constant Lambertian albedo, in linear RGB.
+//! ambient term on a constant Lambertian albedo, in linear RGB. Lights are
+//! in the world frame, as the normals are; a rig given relative to the
+//! camera ([`CameraRig`], the CLI's studio and raking sets) becomes world
+//! directions in one place, [`CameraRig::to_world`].
 //!
 //! Input: a [`NormalImage`] (one unit normal per covered pixel, from the
 //! rasteriser or the splatter); output: an [`RgbImage`] of linear
@@ -17,7 +20,7 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::camera::{normalize, Camera};
+use super::camera::{unit, Camera};
 
 /// One unit normal per pixel, `None` where nothing covers the pixel; row
 /// major, row 0 at the top.
@@ -62,16 +65,21 @@ impl RgbImage {
     }
 }
 
-/// A directional light.
+/// A directional light in the scene (world) frame, the frame of the
+/// normals it shades.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Light {
-    /// Unit vector from the surface towards the light.
+    /// Unit vector from the surface towards the light, world frame.
     pub direction: [f32; 3],
     /// Irradiance on a surface facing the light, linear RGB.
     pub irradiance: [f32; 3],
 }
 
-/// Lights, ambient and albedo of a rendering.
+/// Lights, ambient and albedo of a rendering, all in the world frame: the
+/// same `Lighting` shades any view of the scene alike (a GPU renderer's
+/// uniform buffer holds the same directions). A rig that follows the
+/// camera is a [`CameraRig`], turned into a `Lighting` for one camera by
+/// [`CameraRig::to_world`].
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Lighting {
     pub lights: Vec<Light>,
@@ -81,32 +89,31 @@ pub struct Lighting {
     pub albedo: [f32; 3],
 }
 
-impl Lighting {
-    /// A three-light studio set fixed to the camera, so that any view is
-    /// lit the same way: a warm key light from the upper left in front, a
-    /// cool fill light from the right, a rim light from behind and above;
-    /// a dim ambient; a light grey albedo. The strengths keep the
+/// A light set given relative to the camera, so that any view is lit the
+/// same way: each light's direction as components along the image's right
+/// and up and the viewing direction (towards the object), not necessarily
+/// unit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraRig {
+    /// `(right, up, forward)` components of the direction towards each
+    /// light, and its irradiance.
+    pub lights: Vec<([f32; 3], [f32; 3])>,
+    pub ambient: [f32; 3],
+    pub albedo: [f32; 3],
+}
+
+impl CameraRig {
+    /// A three-light studio set: a warm key light from the upper left in
+    /// front, a cool fill light from the right, a rim light from behind and
+    /// above; a dim ambient; a light grey albedo. The strengths keep the
     /// brightest radiance (key and fill on one normal) below 1, so nothing
     /// clips on the display and every normal difference stays visible.
-    pub fn studio(camera: &Camera) -> Self {
-        let (r, u, f) = (camera.right(), camera.up(), camera.forward());
-        let dir = |a: f32, b: f32, c: f32| {
-            normalize([0, 1, 2].map(|k| a * r[k] + b * u[k] + c * f[k])).unwrap_or([0.0, 0.0, 1.0])
-        };
-        Lighting {
+    pub fn studio() -> Self {
+        CameraRig {
             lights: vec![
-                Light {
-                    direction: dir(-0.5, 0.6, -0.65),
-                    irradiance: [2.2, 2.1, 1.9],
-                },
-                Light {
-                    direction: dir(0.75, -0.1, -0.5),
-                    irradiance: [0.5, 0.55, 0.65],
-                },
-                Light {
-                    direction: dir(0.2, 0.55, 0.8),
-                    irradiance: [0.6, 0.6, 0.6],
-                },
+                ([-0.5, 0.6, -0.65], [2.2, 2.1, 1.9]),
+                ([0.75, -0.1, -0.5], [0.5, 0.55, 0.65]),
+                ([0.2, 0.55, 0.8], [0.6, 0.6, 0.6]),
             ],
             ambient: [0.03; 3],
             albedo: [0.75; 3],
@@ -117,32 +124,41 @@ impl Lighting {
     /// 75 degrees off the viewing axis from the upper left, a dim fill
     /// from the opposite side and a dim ambient. Shading then changes
     /// fastest with the normal where the surface faces the viewer, so the
-    /// comparison is stricter on fine relief than under [`Lighting::studio`].
-    pub fn raking(camera: &Camera) -> Self {
-        let (r, u, f) = (camera.right(), camera.up(), camera.forward());
-        let dir = |a: f32, b: f32, c: f32| {
-            normalize([0, 1, 2].map(|k| a * r[k] + b * u[k] + c * f[k])).unwrap_or([0.0, 0.0, 1.0])
-        };
-        // 75 degrees off the axis: cos 75 = 0.259 towards the camera, the
-        // rest (0.966) across the image, split 0.8 : 0.54 left : up.
-        let key = dir(-0.8, 0.54, -0.259);
-        let fill = dir(0.8, -0.3, -0.5);
-        Lighting {
+    /// comparison is stricter on fine relief than under [`CameraRig::studio`].
+    pub fn raking() -> Self {
+        CameraRig {
             lights: vec![
-                Light {
-                    direction: key,
-                    irradiance: [2.6, 2.5, 2.3],
-                },
-                Light {
-                    direction: fill,
-                    irradiance: [0.3, 0.32, 0.38],
-                },
+                // 75 degrees off the axis: cos 75 = 0.259 towards the
+                // camera, the rest (0.966) across the image, split
+                // 0.8 : 0.54 left : up.
+                ([-0.8, 0.54, -0.259], [2.6, 2.5, 2.3]),
+                ([0.8, -0.3, -0.5], [0.3, 0.32, 0.38]),
             ],
             ambient: [0.03; 3],
             albedo: [0.75; 3],
         }
     }
 
+    /// The rig in the world frame for `camera`: the one place where light
+    /// directions go from the camera's frame to the scene's.
+    pub fn to_world(&self, camera: &Camera) -> Lighting {
+        Lighting {
+            lights: self
+                .lights
+                .iter()
+                .map(|&(towards, irradiance)| Light {
+                    direction: unit(camera.direction_to_world(towards).into())
+                        .map_or([0.0, 0.0, 1.0], |d| d.to_array()),
+                    irradiance,
+                })
+                .collect(),
+            ambient: self.ambient,
+            albedo: self.albedo,
+        }
+    }
+}
+
+impl Lighting {
     /// The reflected radiance of a surface with unit normal `n`.
     pub fn radiance(&self, n: [f32; 3]) -> [f32; 3] {
         let mut e = [0.0f32; 3];
@@ -212,9 +228,13 @@ mod tests {
             64,
             64,
             0.1,
+            10.0,
         )
         .unwrap();
-        for lighting in [Lighting::studio(&c), Lighting::raking(&c)] {
+        for lighting in [
+            CameraRig::studio().to_world(&c),
+            CameraRig::raking().to_world(&c),
+        ] {
             assert!(brightest(&lighting) < 1.0, "{lighting:?}");
         }
     }

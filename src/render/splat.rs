@@ -435,6 +435,7 @@ mod tests {
             40,
             30,
             0.1,
+            100.0,
         )
         .unwrap()
     }
@@ -583,6 +584,7 @@ mod plane_tests {
             40,
             30,
             0.1,
+            100.0,
         )
         .unwrap();
         let (s, co) = (60f64.to_radians().sin(), 60f64.to_radians().cos());
