@@ -3,64 +3,20 @@
 //!
 //! Input: a byte slice; output: the 32-bit CRC with the usual initial value
 //! and final XOR of `0xFFFF_FFFF` (the CRC used by iSCSI, ext4, SCTP; check
-//! value `0xE306_9283` for the ASCII string `123456789`). Memory: a static
-//! 8 x 256 x 4 = 8 KiB table built at compile time. Single-threaded.
+//! value `0xE306_9283` for the ASCII string `123456789`). No allocation;
+//! single-threaded, any thread.
 //!
-//! The slice-by-8 method (Kounavis and Berry, "A Systematic Approach to
-//! Building High Performance Software-based CRC Generators", 2005) processes
-//! eight bytes per step with eight table lookups; it runs at a few GB/s
-//! without the SSE4.2 instruction, which would need `unsafe` here.
-
-const POLY: u32 = 0x82F6_3B78;
-
-const TABLES: [[u32; 256]; 8] = build_tables();
-
-const fn build_tables() -> [[u32; 256]; 8] {
-    let mut t = [[0u32; 256]; 8];
-    let mut i = 0;
-    while i < 256 {
-        let mut c = i as u32;
-        let mut k = 0;
-        while k < 8 {
-            c = if c & 1 != 0 { (c >> 1) ^ POLY } else { c >> 1 };
-            k += 1;
-        }
-        t[0][i] = c;
-        i += 1;
-    }
-    let mut i = 0;
-    while i < 256 {
-        let mut j = 1;
-        while j < 8 {
-            let prev = t[j - 1][i];
-            t[j][i] = (prev >> 8) ^ t[0][(prev & 0xFF) as usize];
-            j += 1;
-        }
-        i += 1;
-    }
-    t
-}
+//! The work is the `crc32c` crate's: the SSE4.2 (x86-64) or ARMv8 CRC
+//! instruction where the CPU has it, detected at run time, and a table
+//! method otherwise. It replaced a portable slice-by-8 implementation in
+//! issue 23, being about ten times faster on the buffers a reader checks;
+//! `benches/crc.rs` keeps that implementation as the baseline, and the
+//! figures are in `docs/bench/runs/2026-12-24-crc/`. This module stays the
+//! one place that names the checksum, with the spec's check values.
 
 /// CRC-32C of `bytes`.
 pub fn crc32c(bytes: &[u8]) -> u32 {
-    let mut crc = !0u32;
-    let mut chunks = bytes.chunks_exact(8);
-    for c in &mut chunks {
-        let lo = u32::from_le_bytes([c[0], c[1], c[2], c[3]]) ^ crc;
-        let hi = u32::from_le_bytes([c[4], c[5], c[6], c[7]]);
-        crc = TABLES[7][(lo & 0xFF) as usize]
-            ^ TABLES[6][((lo >> 8) & 0xFF) as usize]
-            ^ TABLES[5][((lo >> 16) & 0xFF) as usize]
-            ^ TABLES[4][(lo >> 24) as usize]
-            ^ TABLES[3][(hi & 0xFF) as usize]
-            ^ TABLES[2][((hi >> 8) & 0xFF) as usize]
-            ^ TABLES[1][((hi >> 16) & 0xFF) as usize]
-            ^ TABLES[0][(hi >> 24) as usize];
-    }
-    for &b in chunks.remainder() {
-        crc = (crc >> 8) ^ TABLES[0][((crc ^ b as u32) & 0xFF) as usize];
-    }
-    !crc
+    ::crc32c::crc32c(bytes)
 }
 
 #[cfg(test)]
@@ -77,5 +33,40 @@ mod tests {
         let inc: Vec<u8> = (0u8..32).collect();
         assert_eq!(crc32c(&inc), 0x46DD_794E);
         assert_eq!(crc32c(b""), 0);
+    }
+
+    /// The CRC by its definition, one bit at a time: shift the register
+    /// right, XOR the reflected polynomial when a one falls out.
+    fn bitwise(bytes: &[u8]) -> u32 {
+        let mut crc = !0u32;
+        for &b in bytes {
+            crc ^= u32::from(b);
+            for _ in 0..8 {
+                crc = if crc & 1 != 0 {
+                    (crc >> 1) ^ 0x82F6_3B78
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
+    /// The hardware path agrees with the definition on random data of
+    /// every length up to 300 bytes (the instruction's 8-byte steps, their
+    /// remainders) at every start offset modulo 8 (alignment), and on one
+    /// buffer of 1 MiB + 3 (its long-buffer path).
+    #[test]
+    fn agrees_with_the_bitwise_definition_on_random_data() {
+        let mut rng = crate::synth::SplitMix64::new(23);
+        let data: Vec<u8> = (0..(1 << 20) + 16).map(|_| rng.next_u64() as u8).collect();
+        for start in 0..8 {
+            for len in 0..300 {
+                let b = &data[start..start + len];
+                assert_eq!(crc32c(b), bitwise(b), "offset {start}, {len} bytes");
+            }
+        }
+        let long = &data[5..5 + (1 << 20) + 3];
+        assert_eq!(crc32c(long), bitwise(long));
     }
 }
