@@ -7,7 +7,13 @@
 //! structure on its own (magic, version, reserved bits, its own checksum);
 //! everything that needs the file length or other chunks lives in the
 //! reader. Field names follow the spec's tables, as las-rs's `raw` module
-//! does for LAS.
+//! does for LAS, and every multi-byte field is read and written as
+//! `LE::read_u32(&b[12..16])` / `LE::write_u32(&mut b[12..16], x)`
+//! (byteorder), so each line shows the byte range of the spec's table; the
+//! ranges are constants inside fixed-size arrays, so byteorder's length
+//! check cannot fail.
+
+use byteorder::{ByteOrder, LittleEndian as LE};
 
 use super::crc32c::crc32c;
 use super::error::FormatError;
@@ -88,15 +94,15 @@ impl RawHeader {
     pub fn to_bytes(&self) -> [u8; HEADER_SIZE] {
         let mut b = [0u8; HEADER_SIZE];
         b[0..8].copy_from_slice(&self.magic);
-        b[8..10].copy_from_slice(&self.version_major.to_le_bytes());
-        b[10..12].copy_from_slice(&self.version_minor.to_le_bytes());
-        b[12..16].copy_from_slice(&self.flags.to_le_bytes());
-        b[16..24].copy_from_slice(&self.file_length.to_le_bytes());
-        b[24..32].copy_from_slice(&self.toc_offset.to_le_bytes());
-        b[32..36].copy_from_slice(&self.chunk_count.to_le_bytes());
-        b[36..40].copy_from_slice(&self.toc_crc32c.to_le_bytes());
+        LE::write_u16(&mut b[8..10], self.version_major);
+        LE::write_u16(&mut b[10..12], self.version_minor);
+        LE::write_u32(&mut b[12..16], self.flags);
+        LE::write_u64(&mut b[16..24], self.file_length);
+        LE::write_u64(&mut b[24..32], self.toc_offset);
+        LE::write_u32(&mut b[32..36], self.chunk_count);
+        LE::write_u32(&mut b[36..40], self.toc_crc32c);
         b[40..60].copy_from_slice(&self.reserved);
-        b[60..64].copy_from_slice(&self.header_crc32c.to_le_bytes());
+        LE::write_u32(&mut b[60..64], self.header_crc32c);
         b
     }
 
@@ -108,15 +114,15 @@ impl RawHeader {
         magic.copy_from_slice(&b[0..8]);
         RawHeader {
             magic,
-            version_major: u16::from_le_bytes([b[8], b[9]]),
-            version_minor: u16::from_le_bytes([b[10], b[11]]),
-            flags: u32::from_le_bytes([b[12], b[13], b[14], b[15]]),
-            file_length: u64_at(b, 16),
-            toc_offset: u64_at(b, 24),
-            chunk_count: u32_at(b, 32),
-            toc_crc32c: u32_at(b, 36),
+            version_major: LE::read_u16(&b[8..10]),
+            version_minor: LE::read_u16(&b[10..12]),
+            flags: LE::read_u32(&b[12..16]),
+            file_length: LE::read_u64(&b[16..24]),
+            toc_offset: LE::read_u64(&b[24..32]),
+            chunk_count: LE::read_u32(&b[32..36]),
+            toc_crc32c: LE::read_u32(&b[36..40]),
             reserved,
-            header_crc32c: u32_at(b, 60),
+            header_crc32c: LE::read_u32(&b[60..64]),
         }
     }
 
@@ -188,28 +194,28 @@ impl RawTocEntry {
     pub fn to_bytes(&self) -> [u8; TOC_ENTRY_SIZE] {
         let mut b = [0u8; TOC_ENTRY_SIZE];
         b[0..4].copy_from_slice(&self.kind);
-        b[4..6].copy_from_slice(&self.flags.to_le_bytes());
+        LE::write_u16(&mut b[4..6], self.flags);
         b[6] = self.codec;
         b[7] = self.unused;
-        b[8..12].copy_from_slice(&self.ident.to_le_bytes());
-        b[12..16].copy_from_slice(&self.crc32c.to_le_bytes());
-        b[16..24].copy_from_slice(&self.offset.to_le_bytes());
-        b[24..32].copy_from_slice(&self.stored_size.to_le_bytes());
-        b[32..40].copy_from_slice(&self.raw_size.to_le_bytes());
+        LE::write_u32(&mut b[8..12], self.ident);
+        LE::write_u32(&mut b[12..16], self.crc32c);
+        LE::write_u64(&mut b[16..24], self.offset);
+        LE::write_u64(&mut b[24..32], self.stored_size);
+        LE::write_u64(&mut b[32..40], self.raw_size);
         b
     }
 
     pub fn from_bytes(b: &[u8; TOC_ENTRY_SIZE]) -> Self {
         RawTocEntry {
             kind: [b[0], b[1], b[2], b[3]],
-            flags: u16::from_le_bytes([b[4], b[5]]),
+            flags: LE::read_u16(&b[4..6]),
             codec: b[6],
             unused: b[7],
-            ident: u32_at(b, 8),
-            crc32c: u32_at(b, 12),
-            offset: u64_at(b, 16),
-            stored_size: u64_at(b, 24),
-            raw_size: u64_at(b, 32),
+            ident: LE::read_u32(&b[8..12]),
+            crc32c: LE::read_u32(&b[12..16]),
+            offset: LE::read_u64(&b[16..24]),
+            stored_size: LE::read_u64(&b[24..32]),
+            raw_size: LE::read_u64(&b[32..40]),
         }
     }
 
@@ -219,26 +225,12 @@ impl RawTocEntry {
     }
 }
 
-/// Little-endian `u32` at `at`; the caller guarantees `at + 4 <= b.len()`
-/// (every call site indexes a fixed-size array with a constant offset).
-fn u32_at(b: &[u8], at: usize) -> u32 {
-    let mut x = [0u8; 4];
-    x.copy_from_slice(&b[at..at + 4]);
-    u32::from_le_bytes(x)
-}
-
-fn u64_at(b: &[u8], at: usize) -> u64 {
-    let mut x = [0u8; 8];
-    x.copy_from_slice(&b[at..at + 8]);
-    u64::from_le_bytes(x)
-}
-
 /// A chunk type code shown for messages: ASCII if printable, hex otherwise.
 pub fn kind_name(kind: [u8; 4]) -> String {
     if kind.iter().all(|b| b.is_ascii_graphic()) {
         kind.iter().map(|&b| b as char).collect()
     } else {
-        format!("0x{:08x}", u32::from_le_bytes(kind))
+        format!("0x{:08x}", LE::read_u32(&kind))
     }
 }
 
