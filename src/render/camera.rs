@@ -46,6 +46,12 @@
 //! position, so a segment can be clipped there by linear interpolation.
 //! [`Camera::project`] computes the same pixel from view-space coordinates
 //! and the focal length; the two agree to `f32` rounding.
+//!
+//! The light stage's path tracer keeps its own camera
+//! ([`crate::light::scene::CameraSpec`]): it is given in the scene's `f64`
+//! world coordinates and the tracer builds its rays from an `f64` basis,
+//! which this `f32` camera would round differently, changing every
+//! path-traced image; it has no near or far plane to share either.
 
 use glam::{Mat4, Vec3, Vec4};
 use serde::Serialize;
