@@ -393,6 +393,7 @@ mod tests {
             40,
             30,
             0.1,
+            100.0,
         )
         .unwrap()
     }
@@ -541,6 +542,7 @@ mod plane_tests {
             40,
             30,
             0.1,
+            100.0,
         )
         .unwrap();
         let (s, co) = (60f64.to_radians().sin(), 60f64.to_radians().cos());
