@@ -8,9 +8,12 @@
 //! - [`lanes`]: eight-lane arithmetic for the location kernel (AVX2 or
 //!   portable);
 //! - [`route`]: spatial buckets of points, so that queries stay in cache;
-//! - [`tiles`]: splat accumulation, pull-push diffusion, OCT16 encoding;
+//! - [`tiles`]: splat accumulation, pull-push diffusion, seam stitching,
+//!   OCT16 encoding;
 //! - [`accuracy`]: baked normals against the points' own, streamed;
 //! - [`build`]: the streamed bake that `ivga build` runs;
+//! - `pass2`: the bake's pass over the points (routing, location,
+//!   splatting), which [`build`] calls;
 //! - [`atlas`]: pages packed as images with clamp-to-edge gutters;
 //! - [`sample`]: reading a baked normal back (tile space, bilinear).
 //!
@@ -29,6 +32,7 @@ pub mod build;
 pub(crate) mod lanes;
 pub mod layout;
 pub mod locate;
+mod pass2;
 pub mod route;
 pub mod sample;
 pub mod tiles;
