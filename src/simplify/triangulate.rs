@@ -50,11 +50,11 @@ use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, HashSet};
 use std::hash::BuildHasherDefault;
 
+use glam::Vec3;
 use rayon::prelude::*;
 use spade::{DelaunayTriangulation, HasPosition, Point2, Triangulation};
 
 use crate::error::{Error, Result};
-use crate::simplify::bvh::{cross3, dot3, sub3};
 use crate::simplify::cluster::{CellHasher, CellMap, Clustering, Grid, AXIS_HALF_RANGE};
 use crate::simplify::quadric::sym_eigen;
 use crate::simplify::Mesh;
@@ -372,11 +372,11 @@ impl<'a> Fans<'a> {
         if n == [0.0; 3] {
             return None;
         }
-        let (t1, t2) = frame(n)?;
-        let p = self.pos[v];
+        let (t1, t2) = frame(Vec3::from(n))?;
+        let p = Vec3::from(self.pos[v]);
         let ang = |j: usize| {
-            let d = sub3(self.pos[t[j] as usize], p);
-            dot3(d, t2).atan2(dot3(d, t1))
+            let d = Vec3::from(self.pos[t[j] as usize]) - p;
+            d.dot(t2).atan2(d.dot(t1))
         };
         let a = ang((k + 1) % 3);
         let b = ang((k + 2) % 3);
@@ -417,14 +417,10 @@ impl<'a> Fans<'a> {
 }
 
 /// A right-handed tangent frame `(t1, t2)` with `t1 x t2 = n`.
-fn frame(n: [f32; 3]) -> Option<([f32; 3], [f32; 3])> {
-    let helper = if n[0].abs() < 0.6 {
-        [1.0, 0.0, 0.0]
-    } else {
-        [0.0, 1.0, 0.0]
-    };
-    let t1 = normalize(cross3(helper, n))?;
-    Some((t1, cross3(n, t1)))
+fn frame(n: Vec3) -> Option<(Vec3, Vec3)> {
+    let helper = if n.x.abs() < 0.6 { Vec3::X } else { Vec3::Y };
+    let t1 = normalize(helper.cross(n))?;
+    Some((t1, n.cross(t1)))
 }
 
 fn accept(
@@ -490,10 +486,11 @@ fn weld(
             if done[j] || !alive[j] {
                 continue;
             }
-            let d = sub3(c.positions[j], p);
+            let d = Vec3::from(c.positions[j]) - Vec3::from(p);
             let nj = normals[j];
-            let agree = ni == [0.0; 3] || nj == [0.0; 3] || dot3(ni, nj) >= 0.5;
-            if dot3(d, d) < radius * radius && agree {
+            let agree =
+                ni == [0.0; 3] || nj == [0.0; 3] || Vec3::from(ni).dot(Vec3::from(nj)) >= 0.5;
+            if d.length_squared() < radius * radius && agree {
                 alive[j] = false;
                 let wj = c.counts[j] as f64;
                 for a in 0..3 {
@@ -513,10 +510,9 @@ fn weld(
 /// slivers, `sqrt(3)/2` for equilateral triangles.
 fn min_angle_quality(pos: &[[f32; 3]], t: [u32; 3]) -> f32 {
     // `t` is a triangle over `pos` (the triangulation's own indices).
-    let [a, b, c] = t.map(|i| pos[i as usize]);
-    let cr = cross3(sub3(b, a), sub3(c, a));
-    let area2 = dot3(cr, cr).sqrt();
-    let l = [sub3(b, a), sub3(c, b), sub3(a, c)].map(|e| dot3(e, e));
+    let [a, b, c] = t.map(|i| Vec3::from(pos[i as usize]));
+    let area2 = (b - a).cross(c - a).length();
+    let l = [b - a, c - b, a - c].map(Vec3::length_squared);
     let longest = l[0].max(l[1]).max(l[2]);
     if longest > 0.0 {
         area2 / longest
@@ -525,9 +521,9 @@ fn min_angle_quality(pos: &[[f32; 3]], t: [u32; 3]) -> f32 {
     }
 }
 
-fn normalize(v: [f32; 3]) -> Option<[f32; 3]> {
-    let l = dot3(v, v).sqrt();
-    (l > 0.0 && l.is_finite()).then(|| [v[0] / l, v[1] / l, v[2] / l])
+fn normalize(v: Vec3) -> Option<Vec3> {
+    let l = v.length();
+    (l > 0.0 && l.is_finite()).then(|| v / l)
 }
 
 /// Cell normals where the points had them; PCA normals, oriented along a
@@ -590,7 +586,7 @@ fn estimate_normals(
                 return None;
             }
             let v = vecs[order[0]];
-            normalize([v[0] as f32, v[1] as f32, v[2] as f32])
+            normalize(Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32)).map(<[f32; 3]>::from)
         })
         .collect();
     for (i, p) in pca.into_iter().enumerate() {
@@ -611,7 +607,10 @@ fn estimate_normals(
         nb.around(i, scratch);
         for &j in scratch.iter() {
             if !visited[j as usize] {
-                let w = 1.0 - dot3(normals[i], normals[j as usize]).abs();
+                let w = 1.0
+                    - Vec3::from(normals[i])
+                        .dot(Vec3::from(normals[j as usize]))
+                        .abs();
                 heap.push(Reverse((w.max(0.0).to_bits(), j, i as u32)));
             }
         }
@@ -630,7 +629,7 @@ fn estimate_normals(
             if visited[j] {
                 continue;
             }
-            if dot3(normals[j], normals[from]) < 0.0 {
+            if Vec3::from(normals[j]).dot(Vec3::from(normals[from])) < 0.0 {
                 normals[j] = normals[j].map(|x| -x);
             }
             visited[j] = true;
@@ -674,22 +673,16 @@ fn umbrella(i: usize, ctx: &Umbrellas, scratch: &mut Vec<u32>) -> Vec<[u32; 3]> 
         cos_cone,
         max_edge,
     } = *ctx;
-    let n = normals[i];
-    if n == [0.0; 3] {
+    let n = Vec3::from(normals[i]);
+    if n == Vec3::ZERO {
         return Vec::new();
     }
-    let p = pos[i];
+    let p = Vec3::from(pos[i]);
     // A tangent frame (t1, t2, n), right-handed, so that counter-clockwise
     // in (t1, t2) is counter-clockwise seen from the normal's side.
-    let helper = if n[0].abs() < 0.6 {
-        [1.0, 0.0, 0.0]
-    } else {
-        [0.0, 1.0, 0.0]
-    };
-    let Some(t1) = normalize(cross3(helper, n)) else {
+    let Some((t1, t2)) = frame(n) else {
         return Vec::new();
     };
-    let t2 = cross3(n, t1);
     nb.around(i, scratch);
     let inv_scale = 1.0 / max_edge as f64;
     let mut verts = Vec::with_capacity(scratch.len() + 1);
@@ -701,24 +694,21 @@ fn umbrella(i: usize, ctx: &Umbrellas, scratch: &mut Vec<u32>) -> Vec<[u32; 3]> 
         if !alive[j as usize] {
             continue;
         }
-        let d = sub3(pos[j as usize], p);
-        let dist2 = dot3(d, d);
+        let d = Vec3::from(pos[j as usize]) - p;
+        let dist2 = d.length_squared();
         if dist2 > max_edge * max_edge || dist2 == 0.0 {
             continue;
         }
-        let nj = normals[j as usize];
-        if nj != [0.0; 3] && dot3(nj, n) < cos_cone {
+        let nj = Vec3::from(normals[j as usize]);
+        if nj != Vec3::ZERO && nj.dot(n) < cos_cone {
             continue;
         }
-        let height = dot3(d, n);
+        let height = d.dot(n);
         if height * height > 0.5 * dist2 {
             continue;
         }
         verts.push(Vert2 {
-            pos: Point2::new(
-                dot3(d, t1) as f64 * inv_scale,
-                dot3(d, t2) as f64 * inv_scale,
-            ),
+            pos: Point2::new(d.dot(t1) as f64 * inv_scale, d.dot(t2) as f64 * inv_scale),
             id: j,
         });
     }
@@ -734,17 +724,17 @@ fn umbrella(i: usize, ctx: &Umbrellas, scratch: &mut Vec<u32>) -> Vec<[u32; 3]> 
         if !ids.contains(&(i as u32)) {
             continue;
         }
-        let [a, b, c] = ids.map(|k| pos[k as usize]);
-        let long = [sub3(b, a), sub3(c, b), sub3(a, c)]
+        let [a, b, c] = ids.map(|k| Vec3::from(pos[k as usize]));
+        let long = [b - a, c - b, a - c]
             .iter()
-            .any(|e| dot3(*e, *e) > max_edge * max_edge);
+            .any(|e| e.length_squared() > max_edge * max_edge);
         if long {
             continue;
         }
-        let Some(fnrm) = normalize(cross3(sub3(b, a), sub3(c, a))) else {
+        let Some(fnrm) = normalize((b - a).cross(c - a)) else {
             continue;
         };
-        if dot3(fnrm, n) < cos_cone {
+        if fnrm.dot(n) < cos_cone {
             continue;
         }
         out.push(ids);
@@ -763,8 +753,7 @@ fn fill_small_holes(
     let loops = crate::simplify::quality::boundary_loops(triangles);
     let mut filled = 0;
     let len2 = |a: u32, b: u32| {
-        let d = sub3(pos[a as usize], pos[b as usize]);
-        dot3(d, d)
+        (Vec3::from(pos[a as usize]) - Vec3::from(pos[b as usize])).length_squared()
     };
     for lp in loops {
         // A boundary loop runs along existing triangles' edges; the patch

@@ -26,6 +26,8 @@
 //! the winding stays consistent). A point with no usable neighbour pair
 //! keeps no normal.
 
+use glam::DVec3;
+
 use crate::error::{Error, Location, Result};
 use crate::scan::{ChunkSpan, NormalSource, PointBatch, Rejects};
 
@@ -277,22 +279,6 @@ pub struct Estimate {
     pub flipped: bool,
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
 /// Estimates a normal for every gridded point whose source is not
 /// [`NormalSource::Measured`]; `grid` holds slots into `pos` (or `EMPTY`).
 pub fn estimate(
@@ -317,7 +303,7 @@ pub fn estimate(
         for c in 0..cols {
             if let Some((_, p)) = cell(r, c) {
                 for q in [cell(r, c + 1), cell(r + 1, c)].into_iter().flatten() {
-                    dists.push(norm(sub(q.1, p)));
+                    dists.push((DVec3::from(q.1) - DVec3::from(p)).length());
                 }
             }
         }
@@ -344,8 +330,8 @@ pub fn estimate(
                 continue;
             }
             let near = |q: Option<(usize, [f64; 3])>| {
-                q.map(|q| sub(q.1, p)).filter(|d| {
-                    let l = norm(*d);
+                q.map(|q| DVec3::from(q.1) - DVec3::from(p)).filter(|d| {
+                    let l = d.length();
                     l > 0.0 && l <= max_edge
                 })
             };
@@ -356,19 +342,21 @@ pub fn estimate(
                 c.checked_sub(1).and_then(|c| near(cell(r, c))),
                 r.checked_sub(1).and_then(|r| near(cell(r, c))),
             ];
-            let mut n = [0.0f64; 3];
+            let mut n = DVec3::ZERO;
             for k in 0..4 {
                 if let (Some(a), Some(b)) = (ring[k], ring[(k + 1) % 4]) {
-                    let x = cross(a, b);
-                    let l = norm(x);
+                    let x = a.cross(b);
+                    let l = x.length();
                     if l > 0.0 {
-                        for i in 0..3 {
-                            n[i] += x[i] / l;
-                        }
+                        n += x / l;
                     }
                 }
             }
-            match (unit(n), normals.get_mut(slot), source.get_mut(slot)) {
+            match (
+                unit(n.to_array()),
+                normals.get_mut(slot),
+                source.get_mut(slot),
+            ) {
                 (Some(u), Some(dst), Some(src)) => {
                     *dst = u;
                     *src = NormalSource::Estimated;

@@ -10,11 +10,11 @@
 use std::collections::HashSet;
 use std::hash::BuildHasherDefault;
 
+use glam::DVec3;
+
 use crate::error::{Error, Result};
-use crate::simplify::quadric::dot;
 
 use super::grid::{CellHasher, CellKey, Grid};
-use super::sub;
 
 /// A cell size that should give about `target` triangles for the surface
 /// sampled by `sample` (points drawn evenly from the whole scan).
@@ -42,7 +42,7 @@ pub fn cell_for_triangles(sample: &[[f64; 3]], target: u64) -> Result<f64> {
             hi[a] = hi[a].max(p[a]);
         }
     }
-    let diag = dot(sub(hi, lo), sub(hi, lo)).sqrt();
+    let diag = (DVec3::from(hi) - DVec3::from(lo)).length();
     if !diag.is_finite() {
         // Not coincident points but the opposite: an extent past f64
         // (one outlier at 1e300 does it).

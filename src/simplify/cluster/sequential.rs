@@ -16,11 +16,11 @@ use std::hash::BuildHasherDefault;
 
 use crate::error::{Error, Result};
 use crate::scan::{FaceBatch, PointBatch};
-use crate::simplify::quadric::dot;
+use glam::{DVec3, Vec3};
 
 use super::cells::{point_normal, Cells, PointRecord};
 use super::grid::{CellHasher, CellKey, CellMap, Grid, GridLocator, AXIS_BITS};
-use super::{cross, representatives, sub, ClusterStats, Clustering, InputKind};
+use super::{representatives, ClusterStats, Clustering, InputKind};
 
 /// Streams batches into a cell table.
 pub struct Clusterer {
@@ -221,16 +221,11 @@ impl Clusterer {
                 self.stats.faces_rejected += 1;
                 continue;
             }
-            let v = [0, 1, 2].map(|j| {
-                let p = self.vertex_pos[t[j] as usize];
-                [p[0] as f64, p[1] as f64, p[2] as f64]
-            });
-            let e1 = sub(v[1], v[0]);
-            let e2 = sub(v[2], v[0]);
-            let cr = cross(e1, e2);
-            let len = dot(cr, cr).sqrt();
+            let v = [0, 1, 2].map(|j| Vec3::from(self.vertex_pos[t[j] as usize]).as_dvec3());
+            let cr = (v[1] - v[0]).cross(v[2] - v[0]);
+            let len = cr.length();
             if len > 0.0 && len.is_finite() {
-                let n = [cr[0] / len, cr[1] / len, cr[2] / len];
+                let n = cr / len;
                 let area = 0.5 * len;
                 for (j, &ci) in cells.iter().enumerate() {
                     if cells[..j].contains(&ci) {
@@ -238,8 +233,8 @@ impl Clusterer {
                     }
                     let c = grid.centre_local(Grid::unpack(self.keys[ci as usize]));
                     // Plane n . x = n . v0, written relative to the cell centre.
-                    let d = dot(n, sub(v[0], c));
-                    self.cells.add_face(ci as usize, n, d, area);
+                    let d = n.dot(v[0] - DVec3::from(c));
+                    self.cells.add_face(ci as usize, n.to_array(), d, area);
                 }
             }
             if cells[0] != cells[1] && cells[1] != cells[2] && cells[0] != cells[2] {
