@@ -289,6 +289,7 @@ impl Locator {
     }
 
     /// The centre of the cell `key`.
+    #[inline]
     pub(super) fn centre_of(&self, key: u64) -> Vec3 {
         let m = AXIS_CELLS as u64 - 1;
         let (x, y, z) = (key >> (2 * AXIS_BITS), (key >> AXIS_BITS) & m, key & m);

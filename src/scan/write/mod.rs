@@ -51,6 +51,7 @@ struct Record {
 }
 
 impl Record {
+    #[inline]
     fn of(b: &PointBatch, i: usize) -> Record {
         Record {
             p: b.positions.get(i).copied().unwrap_or_default(),

@@ -50,6 +50,7 @@ impl Cell {
     }
 
     /// The cell's quadric, with `c = 0` (minimisers ignore it).
+    #[inline]
     pub(super) fn quadric(&self) -> Quadric {
         Quadric {
             a: self.a,
@@ -137,6 +138,7 @@ impl Cells {
 
     /// Adds one face's plane quadric (weighted by its area) and its
     /// area-weighted normal to cell `i` (Lindstrom 2000, section 3).
+    #[inline]
     pub(super) fn add_face(&mut self, i: usize, n: [f64; 3], d: f64, area: f64) {
         let Some(cell) = self.sums.get_mut(i) else {
             return;
@@ -207,17 +209,20 @@ impl Cells {
         }
     }
 
+    #[inline]
     pub(super) fn count(&self, i: usize) -> u64 {
         let low = self.sums.get(i).map_or(0, |c| c.count as u64);
         low + (self.carries.get(&i).map_or(0, |h| h[0]) << 32)
     }
 
+    #[inline]
     pub(super) fn normal_count(&self, i: usize) -> u64 {
         let low = self.sums.get(i).map_or(0, |c| c.normal_count as u64);
         low + (self.carries.get(&i).map_or(0, |h| h[1]) << 32)
     }
 
     /// Cell `i`'s mean colour, rounded to nearest (zero when it has none).
+    #[inline]
     pub(super) fn mean_color(&self, i: usize) -> [u8; 4] {
         let c = self.colors.get(i).copied().unwrap_or_default();
         let n = c.count.max(1);
