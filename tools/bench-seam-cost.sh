@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # What the seam splats cost pass 2, and what they buy: HEAD against a
 # scratch build of HEAD whose seam slack is zero (`SEAM_SLACK = 0.0` in
-# src/bake/locate.rs), so that no point is splatted into a neighbouring
+# src/bake/locate/seam.rs), so that no point is splatted into a neighbouring
 # tile (the production code has no such switch; the issue asks for seam
 # splats). The slack also widens the kernel's reading of each cell's list,
 # so the difference is the whole cost of the seam targets: the wider
@@ -26,9 +26,9 @@ trap 'git -C "$root" worktree remove --force "$tmp/wt" 2>/dev/null || true; rm -
 (cd "$root" && cargo build --release --quiet)
 cp "$root/target/release/ivga" "$tmp/ivga-head"
 git -C "$root" worktree add --quiet --detach "$tmp/wt" HEAD
-sed -i 's/^const SEAM_SLACK: f32 = .*;$/const SEAM_SLACK: f32 = 0.0;/' "$tmp/wt/src/bake/locate.rs"
-grep -q '^const SEAM_SLACK: f32 = 0.0;$' "$tmp/wt/src/bake/locate.rs" || {
-    echo "src/bake/locate.rs no longer defines SEAM_SLACK as this script expects" >&2
+sed -i 's/^pub(super) const SEAM_SLACK: f32 = .*;$/pub(super) const SEAM_SLACK: f32 = 0.0;/' "$tmp/wt/src/bake/locate/seam.rs"
+grep -q '^pub(super) const SEAM_SLACK: f32 = 0.0;$' "$tmp/wt/src/bake/locate/seam.rs" || {
+    echo "src/bake/locate/seam.rs no longer defines SEAM_SLACK as this script expects" >&2
     exit 1
 }
 (cd "$tmp/wt" && CARGO_TARGET_DIR=$tmp/target cargo build --release --quiet)
