@@ -6,10 +6,13 @@
 //! [`Clusterer`](super::Clusterer)'s. Memory: `cells x`
 //! [`BYTES_PER_CELL`](super::BYTES_PER_CELL) plus a fixed
 //! [`pending_bytes`]`(window, span records, threads)`; the type's
-//! documentation says how it works and why.
-//!
-//! This file is over 800 lines by its tests (about 170 lines, the two that
-//! compare it against the plain paths); the clusterer itself is about 640.
+//! documentation says how it works and why. Threads: spans are
+//! partitioned on the rayon workers that parse them, a flush runs one
+//! rayon task per range of regions, and the representatives one task per
+//! table.
+
+// Three-component vector arithmetic reads clearest indexed by axis.
+#![allow(clippy::needless_range_loop)]
 
 use std::sync::{Arc, Mutex};
 
