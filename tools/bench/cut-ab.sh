@@ -35,7 +35,7 @@ for r in $(seq "$rounds"); do
             python3 - "$tmp/run.json" "$r" "$b" "$name" <<'PY' | tee -a "$tmp/rows.tsv"
 import json, sys
 d = json.load(open(sys.argv[1]))
-s, k = d["simplify"]["timings"], d["bake"]["report"]["timings"]
+s, k = d["simplify"]["timings"], d["bake"]["timings"]
 print("\t".join([sys.argv[2], sys.argv[3], sys.argv[4]] + ["%.3f" % x for x in
       (s["pass1_s"], s["triangulation_s"], k["pass2_s"], d["total_s"])]))
 PY
