@@ -21,7 +21,7 @@ pub struct Targets {
 }
 
 impl Targets {
-    /// No triangle yet (what [`Querier::locate_keyed`] overwrites).
+    /// No triangle yet (what [`Querier::locate_group`](super::Querier::locate_group) overwrites).
     pub const EMPTY: Targets = Targets {
         own: EMPTY_LOCATION,
         seams: [EMPTY_LOCATION; MAX_SEAMS],

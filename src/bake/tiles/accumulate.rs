@@ -14,7 +14,7 @@ const EMPTY_SPLAT: Splat = Splat {
 };
 
 /// The accumulators of the triangles `first..end` (see
-/// [`Tiles::ranges_mut`]).
+/// [`Tiles::ranges_mut`](super::Tiles::ranges_mut)).
 pub struct TileRange<'a> {
     pub(super) layout: &'a Layout,
     pub(super) first: u32,

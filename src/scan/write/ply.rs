@@ -70,7 +70,7 @@ pub struct PlyLayout {
     pub normals: bool,
     /// `property uchar red green blue alpha`.
     pub colors: bool,
-    /// `property uchar normal_source` (the [`NormalSource`] code).
+    /// `property uchar normal_source` (the [`NormalSource`](crate::scan::NormalSource) code).
     pub normal_source: bool,
     /// `element face` with `property list uchar int vertex_indices`.
     pub faces: bool,
@@ -174,7 +174,7 @@ impl PlyEncoder {
     /// Appends the records of `batch` to `out`.
     ///
     /// A batch without normals gets zero normals (and `normal_source` 0); a
-    /// batch without colours gets [`DEFAULT_COLOR`].
+    /// batch without colours gets [`DEFAULT_COLOR`](super::DEFAULT_COLOR).
     pub fn encode(&self, batch: &PointBatch, out: &mut Vec<u8>) {
         let l = &self.layout;
         let origin = l.origin.unwrap_or_default();

@@ -44,7 +44,7 @@ impl XyzLayout {
     }
 }
 
-/// Encodes batches into XYZ rows; pure, like [`PlyEncoder`].
+/// Encodes batches into XYZ rows; pure, like [`PlyEncoder`](super::PlyEncoder).
 #[derive(Debug, Clone)]
 pub struct XyzEncoder {
     layout: XyzLayout,

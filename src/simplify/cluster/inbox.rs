@@ -33,7 +33,7 @@ pub(super) struct Inbox {
 
 /// The points of one span (or one slice of a batch), partitioned by
 /// region on the thread that parsed them: what
-/// [`ParallelClusterer::add_part`] takes, in input order.
+/// [`ParallelClusterer::add_part`](super::ParallelClusterer::add_part) takes, in input order.
 pub struct SpanPart {
     pub(super) regions: Vec<Inbox>,
     pub(super) points: u64,

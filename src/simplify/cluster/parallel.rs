@@ -77,7 +77,7 @@ pub const fn part_records(span_records: usize) -> usize {
 /// [`PENDING_BYTES`]) and one counting-sort buffer per task. Independent of
 /// the number of points: 123 MiB with the pipeline's defaults on 2 tasks
 /// (window 6, 4 MiB spans of 24-byte records); coloured inputs add 4 bytes
-/// per record (their colours, see [`Inbox`]), grown as they come. Outside
+/// per record (their colours, see [`Inbox`](super::inbox::Inbox)), grown as they come. Outside
 /// the pass, this replaces the pipeline's batches, which the fused reader
 /// never makes.
 pub const fn pending_bytes(window: usize, span_records: usize, tasks: usize) -> usize {
@@ -246,12 +246,12 @@ type Owned<'a> = (usize, &'a mut [Region], &'a mut Sorted, &'a mut Cells);
 /// regions and reading every waiting part's records for them in input
 /// order. No two tasks touch one table, nothing is locked or merged, and
 /// every cell sees its points in input order: its sums, and the
-/// representatives, are bit-identical to one [`Clusterer`]'s, for any
+/// representatives, are bit-identical to one [`Clusterer`](super::Clusterer)'s, for any
 /// number of threads and whichever path read the points. The output lists
 /// the cells table by table, in first-sight order within a table, also
 /// independent of the number of threads.
 ///
-/// Memory: `cells x` [`BYTES_PER_CELL`] (the tables) plus, in
+/// Memory: `cells x` [`BYTES_PER_CELL`](super::BYTES_PER_CELL) (the tables) plus, in
 /// [`ParallelClusterer::stream`], [`pending_bytes`] of span parts and sort
 /// buffers (allocated up front; a part's region vector grows only when a
 /// span brings it more than its margin), plus the partly filled arena
@@ -325,7 +325,7 @@ impl ParallelClusterer {
         })
     }
 
-    /// Refuses to grow past `max` cells (see [`Clusterer::with_max_cells`]).
+    /// Refuses to grow past `max` cells (see [`Clusterer::with_max_cells`](super::Clusterer::with_max_cells)).
     pub fn with_max_cells(mut self, max: u64) -> Self {
         self.max_cells = max.min(NO_CELL as u64 - 1);
         self
