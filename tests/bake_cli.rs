@@ -47,7 +47,7 @@ fn statue_asset(dir: &Path, points: u32, command: &str, cell: &str) -> (String, 
 /// normal the bake measured. (300k points undersample the statue's
 /// grooves, so the bounds are those measured for this scan, 0.36 and 4.97
 /// degrees, with a margin; the figures at the default settings come
-/// from denser statues, `tools/bench-bake.sh`.)
+/// from denser statues, `tools/bench/bench-bake.sh`.)
 #[test]
 fn statue_bake_accuracy_query_and_verify() {
     let dir = tempfile::tempdir().unwrap();

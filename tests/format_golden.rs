@@ -3,7 +3,7 @@
 //! files before it, back to the analytic example values. A change that
 //! alters what the golden file holds changes the format and must come with
 //! a new version and change-log entry in `format-spec/ivga.md`; regenerate
-//! with `tools/make-golden.sh` only then.
+//! with `tools/dev/make-golden.sh` only then.
 //!
 //! What "reproduce" means: the header's first 16 bytes, every TOC entry's
 //! type, flags, codec, ident and raw size, and the stored bytes of every
@@ -78,7 +78,7 @@ fn writer_reproduces_golden_file() {
         std::fs::write(GOLDEN, &made).unwrap();
     }
     let golden = std::fs::read(GOLDEN)
-        .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; generate it with tools/make-golden.sh"));
+        .unwrap_or_else(|e| panic!("{GOLDEN}: {e}; generate it with tools/dev/make-golden.sh"));
     same_format(&made, &golden, GOLDEN);
     // Stored raw, the same asset is byte-exact whatever zstd does.
     let raw = example::bytes(&ExampleParams::GOLDEN, None).unwrap();
@@ -177,7 +177,7 @@ fn golden_1_0_still_reads_back_to_example_values() {
     reads_back_to_example_values(GOLDEN_1_0, 0);
 }
 
-/// With `IVGA_SEEDS=DIR` (tools/make-fuzz-seeds.sh), writes small seed
+/// With `IVGA_SEEDS=DIR` (tools/dev/make-fuzz-seeds.sh), writes small seed
 /// assets there; without it, checks that they are valid and small.
 #[test]
 fn write_fuzz_seeds() {

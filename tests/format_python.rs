@@ -3,7 +3,7 @@
 //! assets, and refuse the same damaged files. Where they disagree the spec
 //! is ambiguous and is fixed first. Needs a python with numpy and
 //! zstandard: `IVGA_PYTHON` names it (`tools/test.sh` sets it to the venv
-//! that `tools/setup-python.sh` makes under `target/`), `python3` on PATH
+//! that `tools/setup/python.sh` makes under `target/`), `python3` on PATH
 //! otherwise; without them this test fails, it does not skip.
 
 use std::path::Path;
@@ -29,7 +29,7 @@ fn require_python() {
     assert!(
         ok,
         "{} with numpy and zstandard is needed by {READER}; run tools/test.sh, \
-         or set IVGA_PYTHON to the path that tools/setup-python.sh prints",
+         or set IVGA_PYTHON to the path that tools/setup/python.sh prints",
         python()
     );
 }

@@ -1,4 +1,4 @@
-//! The committed scan fuzz seeds (tools/make-fuzz-seeds.sh) are files the
+//! The committed scan fuzz seeds (tools/dev/make-fuzz-seeds.sh) are files the
 //! readers accept, so that libFuzzer starts inside the parsers rather than
 //! at their first rejection.
 

@@ -3,7 +3,7 @@
 
 It shares no code with the Rust implementation: only the spec. Section
 numbers in comments refer to the spec. Needs numpy and zstandard
-(tools/setup-python.sh installs them).
+(tools/setup/python.sh installs them).
 
     python3 tools/ivga_read.py ASSET            # summary
     python3 tools/ivga_read.py --json ASSET     # everything, as JSON

@@ -6,7 +6,7 @@
 //! would catch an allocation from an unchecked count).
 //!
 //! Run: `RUSTC_BOOTSTRAP=1 cargo fuzz run ivga_reader fuzz/corpus/ivga fuzz/seeds/ivga`
-//! (seeds: `tools/make-fuzz-seeds.sh`).
+//! (seeds: `tools/dev/make-fuzz-seeds.sh`).
 
 #![no_main]
 

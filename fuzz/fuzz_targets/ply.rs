@@ -5,7 +5,7 @@
 //! cannot hold, and read the same data however it is cut.
 //!
 //! Run: `RUSTC_BOOTSTRAP=1 cargo fuzz run ply fuzz/corpus/ply fuzz/seeds/ply`
-//! (seeds: `tools/make-fuzz-seeds.sh`; all targets: `tools/fuzz.sh`).
+//! (seeds: `tools/dev/make-fuzz-seeds.sh`; all targets: `tools/dev/fuzz.sh`).
 
 #![no_main]
 

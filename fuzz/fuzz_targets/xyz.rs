@@ -6,7 +6,7 @@
 //! however it is cut.
 //!
 //! Run: `RUSTC_BOOTSTRAP=1 cargo fuzz run xyz fuzz/corpus/xyz fuzz/seeds/xyz`
-//! (seeds: `tools/make-fuzz-seeds.sh`; all targets: `tools/fuzz.sh`).
+//! (seeds: `tools/dev/make-fuzz-seeds.sh`; all targets: `tools/dev/fuzz.sh`).
 
 #![no_main]
 

@@ -2,7 +2,7 @@
 //! with its exact normal field baked into tiles, and irradiance grids filled
 //! with smooth analytic vectors. They stand in for the bake and light stages
 //! in tests, benchmarks, fuzz seeds and the golden 1.0 file
-//! (`fixtures/golden/v1.1.ivga`, made by `tools/make-golden.sh`).
+//! (`fixtures/golden/v1.1.ivga`, made by `tools/dev/make-golden.sh`).
 //!
 //! Memory: the whole asset's values once (`~ n^2 x 48 + pages x tiles x R^2
 //! x 4 + grid vertices x 276` bytes). Threads: none. Everything is a pure

@@ -3,10 +3,10 @@
 # the code's work that, unlike the wall clock, does not move with the
 # machine's load (on a shared VM the same binary's pass-1 time varies by
 # 40% from run to run). It says nothing of cache misses or stalls, so a
-# change that cuts instructions is still timed (tools/bench-simplify.sh,
-# tools/bench-bake.sh) before a speed is claimed.
+# change that cuts instructions is still timed (tools/bench/bench-simplify.sh,
+# tools/bench/bench-bake.sh) before a speed is claimed.
 #
-#   tools/instructions.sh [BIN_DIR]
+#   tools/dev/instructions.sh [BIN_DIR]
 #       BIN_DIR: where `ivga` and `examples/cluster_throughput` are
 #       (default target/release, built here first).
 #   SCAN1   pass-1 input (default bench-data/statue-20000000-bin.ply)
@@ -18,7 +18,7 @@
 # that its count does not depend on scheduling: about 12 s at 20M points,
 # and the whole script about 25 s.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 command -v valgrind >/dev/null || { echo "valgrind not found (apt-get install valgrind)" >&2; exit 1; }
 bin=${1:-}
 if [ -z "$bin" ]; then
@@ -26,7 +26,7 @@ if [ -z "$bin" ]; then
   bin=target/release
 fi
 scan1=${SCAN1:-bench-data/statue-20000000-bin.ply}
-[ -f "$scan1" ] || { echo "$scan1: no such file (see tools/bench_generate.sh)" >&2; exit 1; }
+[ -f "$scan1" ] || { echo "$scan1: no such file (see tools/bench/bench_generate.sh)" >&2; exit 1; }
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Builds every cargo-fuzz target and runs each in turn for a given time.
 #
-#   tools/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]
+#   tools/dev/fuzz.sh [SECONDS_PER_TARGET] [TARGET...]
 #
 # Defaults: 240 s each, targets ivga_reader, ply, xyz. Each target starts
 # from its committed seeds (fuzz/seeds/NAME, written by
-# tools/make-fuzz-seeds.sh) and grows a scratch corpus in fuzz/corpus/NAME
+# tools/dev/make-fuzz-seeds.sh) and grows a scratch corpus in fuzz/corpus/NAME
 # (ignored by git); crashes land in fuzz/artifacts/NAME. Inputs are capped
 # at 64 KiB and the process at 2 GiB of RSS, so that an allocation from an
 # unchecked count shows up as an OOM. One target runs at a time (libFuzzer
@@ -14,7 +14,7 @@
 # Only the stable toolchain is assumed: RUSTC_BOOTSTRAP=1 lets cargo-fuzz
 # pass its -Z flags (sanitizer, coverage instrumentation) to it.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 secs="${1:-240}"
 shift || true
 targets=("$@")

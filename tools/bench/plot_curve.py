@@ -1,13 +1,13 @@
 #!/usr/bin/env python3
 """Plots the bake's accuracy curve as a self-contained SVG (no dependencies).
 
-Input: a TSV written by tools/bench-bake.sh, one row per setting:
+Input: a TSV written by tools/bench/bench-bake.sh, one row per setting:
 label, texels per point, median deg, p95 deg, asset MB, bake s.
 Output: two panels over texels per point (log scale): the median and 95th
 percentile angle (with the issue's 1 and 5 degree bounds), and the asset
 size and bake time.
 
-    python3 tools/plot_curve.py CURVE.tsv OUT.svg
+    python3 tools/bench/plot_curve.py CURVE.tsv OUT.svg
 """
 import math
 import sys

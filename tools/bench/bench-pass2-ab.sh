@@ -3,7 +3,7 @@
 # the same binary's speed moves by up to 40% from minute to minute, so a
 # change is only measured against the code before it in the same minutes.
 #
-#   tools/bench-pass2-ab.sh ROUNDS MESH SCAN BIN...
+#   tools/bench/bench-pass2-ab.sh ROUNDS MESH SCAN BIN...
 #       ROUNDS  rounds; each runs every BIN once, in the order given
 #       MESH    the asset to bake (`ivga simplify SCAN --cell 0.005`)
 #       SCAN    the scan (e.g. bench-data/statue-20000000-bin.ply)

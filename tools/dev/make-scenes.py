@@ -3,7 +3,7 @@
 room (walls as PLY meshes with coloured albedos, a one-sided rectangular
 area light under the ceiling) with a box standing on the floor.
 
-Usage: tools/make-scenes.py [OUT_DIR]   (default fixtures/scenes)
+Usage: tools/dev/make-scenes.py [OUT_DIR]   (default fixtures/scenes)
 
 Plain Python, no dependencies; the files are small ASCII PLY so that
 anyone can read them. Units: metres, z up.
@@ -12,12 +12,14 @@ import math
 import os
 import sys
 
-out = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), "..", "fixtures", "scenes")
+out = sys.argv[1] if len(sys.argv) > 1 else os.path.join(os.path.dirname(__file__), "..", "..", "fixtures", "scenes")
 os.makedirs(out, exist_ok=True)
 
 
 def write_ply(name, verts, faces):
     with open(os.path.join(out, name), "w", newline="\n") as f:
+        # The old path stays in the comment: the committed fixtures carry this
+        # line, and rerunning the script must give them byte for byte.
         f.write("ply\nformat ascii 1.0\ncomment written by tools/make-scenes.py\n")
         f.write(f"element vertex {len(verts)}\nproperty float x\nproperty float y\nproperty float z\n")
         f.write(f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")

@@ -6,14 +6,14 @@
 # Prints a Markdown table on stdout; the images of each run stay in
 # $work/appearance-*.
 #
-#   tools/appearance-baseline.sh [POINTS] [CELLS...]
+#   tools/bench/appearance-baseline.sh [POINTS] [CELLS...]
 #       default: 2000000 0.01 0.02 0.05
 #
 # IVGA=path/to/ivga picks the binary (default target/debug/ivga, built
 # here); the run is deterministic (the splat does not depend on point
 # order), only the times vary.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 points=${1:-2000000}
 shift || true
 cells=("${@:-0.01 0.02 0.05}")

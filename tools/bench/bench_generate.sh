@@ -1,7 +1,7 @@
 #!/bin/sh
 # Generation and conversion speed of a 20M-point statue (binary
 # little-endian, double positions, float normals: 36 bytes per point).
-# Usage: tools/bench_generate.sh [POINTS]   (from the repository root)
+# Usage: tools/bench/bench_generate.sh [POINTS]   (from the repository root)
 # Writes into bench-data/ (git-ignored) and deletes the files afterwards.
 set -eu
 points=${1:-20000000}

@@ -11,7 +11,7 @@
 #   fuzz/fuzz_targets/xyz.rs: bit 7 .pts, bits 3-6 span size, bits 0-2
 #   columns; 0 = .xyz, detected layout).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 mkdir -p fuzz/seeds/ivga
 cp fixtures/golden/v1.1.ivga fuzz/seeds/ivga/golden.ivga
 cp fixtures/golden/v1.1-minimal.ivga fuzz/seeds/ivga/minimal.ivga

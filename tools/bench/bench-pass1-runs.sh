@@ -4,7 +4,7 @@
 # gives 25 to 45 Mpoints/s at 20M points. Each round runs, in this order
 # and each after `cat FILE > /dev/null`:
 #
-#   Open3D   read_point_cloud + voxel_down_sample(CELL)  (tools/open3d_read.py)
+#   Open3D   read_point_cloud + voxel_down_sample(CELL)  (tools/bench/open3d_read.py)
 #   ivga     ivga --json simplify FILE --cell CELL        (timings.pass1_s)
 #   example  cluster_throughput FILE CELL                 (pass 1 alone)
 #
@@ -13,25 +13,25 @@
 # same run") with its median. Markdown on stdout; nothing is written to
 # docs/ (paste the table there with the date and machine).
 #
-#   tools/bench-pass1-runs.sh [FILE [ROUNDS]]
+#   tools/bench/bench-pass1-runs.sh [FILE [ROUNDS]]
 #       FILE     default bench-data/statue-20000000-bin.ply (see
-#                tools/bench_generate.sh); ROUNDS default 9
+#                tools/bench/bench_generate.sh); ROUNDS default 9
 #   CELL         default 0.005
-#   OPEN3D_PY    default .venv-open3d/bin/python (tools/setup-open3d.sh);
+#   OPEN3D_PY    default .venv-open3d/bin/python (tools/setup/open3d.sh);
 #                OPEN3D=0 skips Open3D (the 200M file needs ~20 GiB there)
 #
 # About 40 s a round at 20M points (Open3D 7-9 s, `ivga simplify` with
 # its quality pass 25 s, the example 1 s).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 file=${1:-bench-data/statue-20000000-bin.ply}
 rounds=${2:-9}
 cell=${CELL:-0.005}
 py=${OPEN3D_PY:-.venv-open3d/bin/python}
 open3d=${OPEN3D:-1}
-[ -f "$file" ] || { echo "$file: no such file (see tools/bench_generate.sh)" >&2; exit 1; }
+[ -f "$file" ] || { echo "$file: no such file (see tools/bench/bench_generate.sh)" >&2; exit 1; }
 if [ "$open3d" != 0 ] && [ ! -x "$py" ]; then
-  echo "no Open3D python at $py (run tools/setup-open3d.sh, set OPEN3D_PY, or OPEN3D=0)" >&2
+  echo "no Open3D python at $py (run tools/setup/open3d.sh, set OPEN3D_PY, or OPEN3D=0)" >&2
   exit 1
 fi
 cargo build --release --quiet --bin ivga --example cluster_throughput
@@ -40,7 +40,7 @@ example=target/release/examples/cluster_throughput
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 
-echo "Pass 1, $rounds rounds: \`tools/bench-pass1-runs.sh $file $rounds\` ($(git rev-parse --short HEAD), $(date -u '+%Y-%m-%d %H:%M') UTC, $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))."
+echo "Pass 1, $rounds rounds: \`tools/bench/bench-pass1-runs.sh $file $rounds\` ($(git rev-parse --short HEAD), $(date -u '+%Y-%m-%d %H:%M') UTC, $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs))."
 echo
 echo "| round | load (1 min) | Open3D s | Open3D Mpts/s | ivga simplify pass 1 s | Mpts/s | / Open3D | cluster_throughput Mpts/s | its CPU ns a point | its sys s |"
 echo "|---|---|---|---|---|---|---|---|---|---|"
@@ -49,7 +49,7 @@ for r in $(seq "$rounds"); do
   o3d_s=""
   if [ "$open3d" != 0 ]; then
     cat "$file" >/dev/null
-    "$py" tools/open3d_read.py "$file" "$cell" >"$tmp/o3d.json"
+    "$py" tools/bench/open3d_read.py "$file" "$cell" >"$tmp/o3d.json"
     o3d_s=$(python3 -c "import json; print(json.load(open('$tmp/o3d.json'))['total_seconds'])")
   fi
   cat "$file" >/dev/null

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Open3D's vertex clustering beside ivga's, for tools/bench-simplify.sh.
+"""Open3D's vertex clustering beside ivga's, for tools/bench/bench-simplify.sh.
 
     open3d_simplify.py ORIGINAL.ply IVGA_MESH.ply
 

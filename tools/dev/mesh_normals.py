@@ -7,7 +7,7 @@ normals a renderer of the original would shade with. Reads binary
 little-endian PLY with float x, y, z vertices and `list uchar int|uint`
 faces (the layout of the Stanford and VTK exports); numpy only.
 
-    python3 tools/mesh_normals.py IN.ply OUT.ply
+    python3 tools/dev/mesh_normals.py IN.ply OUT.ply
 """
 import sys
 

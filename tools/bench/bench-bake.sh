@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Normal-map bake benchmark (issue 5), results to docs/bench/bake-DATE-HOST.md:
+# Normal-map bake benchmark (issue 5), results to docs/bench/runs/DATE-HOST/bake.md
+# (the accuracy curve beside it as bake-curve.svg):
 #
 #  (a) pass 2 (the bake's streaming pass: locate + splat) throughput and
 #      peak memory on large binary PLY files with normals, against the
@@ -10,7 +11,7 @@
 #  (c) the same angles on real scans: the bunny range scans (bun.conf) and
 #      lucy_vtk.ply (normals from its own faces), from ../shared/data.
 #
-#   tools/bench-bake.sh [FILE ...]
+#   tools/bench/bench-bake.sh [FILE ...]
 #       default: bench-data/statue-20000000-bin.ply and, when present,
 #       bench-data/statue-200000000-bin.ply (generate them with
 #       `ivga generate --shape statue --points N --seed 1 --noise 0.0005
@@ -20,12 +21,14 @@
 #   SWEEP_CELL     mesh cell size for (b) (default 0.02)
 #   MEASURE=1      also measure accuracy on the (a) files (one more pass)
 #   SWEEP=0        skip (b)
-#   OUT=FILE       write the results there (default docs/bench/bake-DATE-HOST.md,
+#   IVGA_PYTHON    a Python with numpy for tools/dev/mesh_normals.py (default
+#                  python3; tools/setup/python.sh prints one)
+#   OUT=FILE       write the results there (default docs/bench/runs/DATE-HOST/bake.md,
 #                  replaced)
 #
 # Every row gives the load average at its start: the machine may be shared.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 cell=${CELL:-0.005}
 sweep_cell=${SWEEP_CELL:-0.02}
 files=("$@")
@@ -39,8 +42,9 @@ tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 host=$(hostname -s 2>/dev/null || echo host)
 day=$(date -u +%Y-%m-%d)
-out=${OUT:-docs/bench/bake-$day-$host.md}
-mkdir -p docs/bench
+run=docs/bench/runs/$day-$host
+out=${OUT:-$run/bake.md}
+mkdir -p "$run"
 load() { cut -d' ' -f1-3 /proc/loadavg; }
 rss_kb() { awk '/Maximum resident/ {print $6}' "$1"; }
 
@@ -124,15 +128,15 @@ with open(sys.argv[4], "a") as f:
     f.write(f"{label}\t{b['texels'] / pts}\t{a['median_deg']}\t{a['p95_deg']}\t{r['asset_bytes'] / 1e6}\t{t['pass2_s'] + t['fill_s']}\n")
 EOF
 done
-python3 tools/plot_curve.py "$tmp/curve.tsv" "docs/bench/bake-curve-$day-$host.svg"
+python3 tools/bench/plot_curve.py "$tmp/curve.tsv" "$run/bake-curve.svg"
 echo >>"$out"
-echo "Plot: [bake-curve-$day-$host.svg](bake-curve-$day-$host.svg) (error against texels per point; asset size beside)." >>"$out"
+echo "Plot: [bake-curve.svg](bake-curve.svg) (error against texels per point; asset size beside)." >>"$out"
 
 # (c) Real scans: the bunny range scans through bun.conf (normals estimated
 # from the range grids) and Lucy's vertices with the normals of its own
-# faces (tools/mesh_normals.py: the mesh has none), default settings.
+# faces (tools/dev/mesh_normals.py: the mesh has none), default settings.
 data=../shared/data/scans
-python3 tools/mesh_normals.py "$data/meshes/lucy_vtk.ply" "$tmp/lucy-n.ply" >/dev/null
+"${IVGA_PYTHON:-python3}" tools/dev/mesh_normals.py "$data/meshes/lucy_vtk.ply" "$tmp/lucy-n.ply" >/dev/null
 {
 echo
 echo "## Real scans (default texel size)"

@@ -6,6 +6,6 @@
 # chunk and the decoded content of every compressed one. The files of
 # earlier versions (v1.0*.ivga) stay: the reader must still read them.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 IVGA_BLESS=1 cargo test --test format_golden
 ls -l fixtures/golden/

@@ -7,20 +7,20 @@
 # so the difference is the whole cost of the seam targets: the wider
 # search, their rows, and their splats (emitted, handed over, applied).
 #
-#   tools/bench-seam-cost.sh ROUNDS MESH SCAN
+#   tools/bench/bench-seam-cost.sh ROUNDS MESH SCAN
 #       MESH  the asset to bake (`ivga simplify SCAN --cell 0.005`)
 #       SCAN  the scan (e.g. bench-data/statue-20000000-bin.ply)
 #
-# Prints tools/bench-pass2-ab.sh's table for the two builds, then the
+# Prints tools/bench/bench-pass2-ab.sh's table for the two builds, then the
 # accuracy and seam figures of both (`ivga --json bake --measure`) on a
 # 2M-point statue (`ivga generate --shape statue --points 2000000 --seed 1
 # --float`, mesh `ivga simplify --cell 0.02`: the sweep of
-# tools/bench-bake.sh). Builds in a temporary worktree with its own target
+# tools/bench/bench-bake.sh). Builds in a temporary worktree with its own target
 # directory, removed afterwards.
 set -euo pipefail
 [ $# -eq 3 ] || { sed -n '2,19p' "$0" >&2; exit 2; }
 rounds=$1 mesh=$2 scan=$3
-root=$(cd "$(dirname "$0")/.." && pwd)
+root=$(cd "$(dirname "$0")/../.." && pwd)
 tmp=$(mktemp -d)
 trap 'git -C "$root" worktree remove --force "$tmp/wt" 2>/dev/null || true; rm -rf "$tmp"' EXIT
 (cd "$root" && cargo build --release --quiet)
@@ -33,7 +33,7 @@ grep -q '^const SEAM_SLACK: f32 = 0.0;$' "$tmp/wt/src/bake/locate.rs" || {
 }
 (cd "$tmp/wt" && CARGO_TARGET_DIR=$tmp/target cargo build --release --quiet)
 cp "$tmp/target/release/ivga" "$tmp/ivga-noseam"
-"$root/tools/bench-pass2-ab.sh" "$rounds" "$mesh" "$scan" "$tmp/ivga-head" "$tmp/ivga-noseam"
+"$root/tools/bench/bench-pass2-ab.sh" "$rounds" "$mesh" "$scan" "$tmp/ivga-head" "$tmp/ivga-noseam"
 
 "$tmp/ivga-head" -q generate --shape statue --points 2000000 --seed 1 --float -o "$tmp/s2m.ply"
 "$tmp/ivga-head" -q simplify "$tmp/s2m.ply" -o "$tmp/s2m-mesh.ivga" --cell 0.02

@@ -1,44 +1,45 @@
 #!/usr/bin/env bash
 # Simplification benchmark (issue 4), one run, results to
-# docs/bench/simplify-DATE-HOST.md:
+# docs/bench/runs/DATE-HOST/simplify.md:
 #
 #  (a) mesh inputs (bun_zipper.ply, lucy_vtk.ply from ../shared/data):
 #      `ivga simplify --cell` beside Open3D's simplify_vertex_clustering at
 #      the voxel size that gives the same triangle count (bisected), both
-#      measured by ONE measurer (tools/open3d_simplify.py: Open3D's
+#      measured by ONE measurer (tools/bench/open3d_simplify.py: Open3D's
 #      RaycastingScene distance from every vertex of the ORIGINAL mesh);
 #  (b) pass 1 throughput and peak memory on a large point file, beside
 #      Open3D's read_point_cloud + voxel_down_sample at the same cell size
-#      (tools/open3d_read.py); the 200M-point statue too when it exists and
+#      (tools/bench/open3d_read.py); the 200M-point statue too when it exists and
 #      the machine is quiet (1-minute load < 1.5).
 #
-#   tools/bench-simplify.sh [POINTS_FILE [POINTS]]
+#   tools/bench/bench-simplify.sh [POINTS_FILE [POINTS]]
 #       default: bench-data/statue-20000000-bin.ply 20000000; the file is
 #       read in place and generated (binary PLY, float xyz + normals) when
 #       missing.
 #   OPEN3D_PY   the Python with open3d 0.20 (default .venv-open3d/bin/python,
-#               installed by tools/setup-open3d.sh)
+#               installed by tools/setup/open3d.sh)
 #   CELL        cell size for the point files (default 0.005: the 2 m statue
 #               gives ~1.8e5 cells)
 #
 # Every timing is printed beside the load average at its start: the
 # machine may be shared.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 big=${1:-bench-data/statue-20000000-bin.ply}
 big_n=${2:-20000000}
 big200=$(dirname "$big")/statue-200000000-bin.ply
 py=${OPEN3D_PY:-.venv-open3d/bin/python}
 cell=${CELL:-0.005}
-[ -x "$py" ] || { echo "no Open3D python at $py (run tools/setup-open3d.sh or set OPEN3D_PY)" >&2; exit 1; }
+[ -x "$py" ] || { echo "no Open3D python at $py (run tools/setup/open3d.sh or set OPEN3D_PY)" >&2; exit 1; }
 cargo build --release --quiet
 ivga=target/release/ivga
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 host=$(hostname -s 2>/dev/null || echo host)
 day=$(date -u +%Y-%m-%d)
-out=docs/bench/simplify-$day-$host.md
-mkdir -p docs/bench
+run=docs/bench/runs/$day-$host
+out=$run/simplify.md
+mkdir -p "$run"
 mem_kb=$(awk '/MemTotal/ {print $2}' /proc/meminfo)
 load() { cut -d' ' -f1-3 /proc/loadavg; }
 field() { python3 -c "import json,sys; r=json.load(sys.stdin); print($1)"; }
@@ -47,13 +48,13 @@ field() { python3 -c "import json,sys; r=json.load(sys.stdin); print($1)"; }
 echo "# Simplification benchmark, $day"
 echo
 echo "Machine: $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)), $((mem_kb / 1024 / 1024)) GiB RAM, $(uname -sr); shared with other jobs, so each row gives the load average (1, 5, 15 min) at its start."
-echo "Command: \`tools/bench-simplify.sh $*\` ($(git rev-parse --short HEAD), release build). Open3D: $("$py" -c 'import open3d; print(open3d.__version__)')."
+echo "Command: \`tools/bench/bench-simplify.sh $*\` ($(git rev-parse --short HEAD), release build). Open3D: $("$py" -c 'import open3d; print(open3d.__version__)')."
 echo
 echo "## Mesh inputs: ivga vs Open3D vertex clustering at the same triangle count"
 echo
 echo "ivga: \`ivga --json simplify MESH -o OUT --cell C\`, mesh exported with \`ivga extract OUT --mesh\`."
 echo "Open3D: \`simplify_vertex_clustering(voxel, contraction)\` with the voxel bisected to ivga's triangle count."
-echo "Error: mean (max) distance from every vertex of the original mesh to the simplified mesh, by Open3D's RaycastingScene for both (tools/open3d_simplify.py); ivga's own pass-2 figure beside it as a check of the measurer."
+echo "Error: mean (max) distance from every vertex of the original mesh to the simplified mesh, by Open3D's RaycastingScene for both (tools/bench/open3d_simplify.py); ivga's own pass-2 figure beside it as a check of the measurer."
 echo
 echo "| mesh | ivga cell | ivga triangles | ivga mean (max) | ivga own mean | Open3D voxel | Open3D triangles | Open3D Average mean (max) | Open3D Quadric mean (max) | ivga / best Open3D | load |"
 echo "|---|---|---|---|---|---|---|---|---|---|---|"
@@ -65,7 +66,7 @@ for spec in "bun_zipper.ply 0.002" "bun_zipper.ply 0.005" "lucy_vtk.ply 8" "lucy
     l=$(load)
     $ivga --json simplify "$m" -o "$tmp/m.ivga" --cell "$c" --force >"$tmp/m.json"
     $ivga --quiet extract "$tmp/m.ivga" --mesh "$tmp/m.ply" --force
-    "$py" tools/open3d_simplify.py "$m" "$tmp/m.ply" >"$tmp/o.json"
+    "$py" tools/bench/open3d_simplify.py "$m" "$tmp/m.ply" >"$tmp/o.json"
     python3 - "$tmp/m.json" "$tmp/o.json" "$name" "$c" "$l" >>"$out" <<'EOF'
 import json, sys
 iv = json.load(open(sys.argv[1])); o = json.load(open(sys.argv[2]))
@@ -84,7 +85,7 @@ echo
 echo "## Point files: pass 1 throughput and peak memory"
 echo
 echo "ivga: \`/usr/bin/time -v ivga --json simplify FILE -o OUT --cell $cell --force\`; pass 1 = read + parse + quadric clustering (ParallelClusterer, $(nproc) shards); peak RSS is the whole process (all phases), from \`time -v\`."
-echo "Open3D: \`/usr/bin/time -v python tools/open3d_read.py FILE $cell\` = \`read_point_cloud\` + \`voxel_down_sample($cell)\`."
+echo "Open3D: \`/usr/bin/time -v python tools/bench/open3d_read.py FILE $cell\` = \`read_point_cloud\` + \`voxel_down_sample($cell)\`."
 echo "Memory model (issue 4): 256 MiB + cells x bytes_per_cell (cluster::BYTES_PER_CELL, from the report)."
 echo "Warm page cache (\`cat FILE > /dev/null\` first)."
 echo
@@ -101,7 +102,7 @@ bench_points() {
     local pts; pts=$(field 'r["clustering"]["points"]' <"$tmp/p.json")
     local o3d="-" o3d_mpts="-" o3d_rss="-" ratio="-"
     if [ $((pts * 105 / 1024)) -lt $((mem_kb * 6 / 10)) ]; then
-        /usr/bin/time -v -o "$tmp/o3d.time" "$py" tools/open3d_read.py "$f" "$cell" >"$tmp/o3d.json"
+        /usr/bin/time -v -o "$tmp/o3d.time" "$py" tools/bench/open3d_read.py "$f" "$cell" >"$tmp/o3d.json"
         o3d=$(field '"%.2f" % r["total_seconds"]' <"$tmp/o3d.json")
         o3d_mpts=$(field '"%.2f" % r["total_mpoints_per_s"]' <"$tmp/o3d.json")
         o3d_rss=$(( $(awk -F: '/Maximum resident/ {print $2}' "$tmp/o3d.time" | xargs) / 1024 ))

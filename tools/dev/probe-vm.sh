@@ -2,7 +2,7 @@
 # Two facts about the machine that pass 2's speed rests on, measured with
 # small C programs (gcc, x86-64 with AVX-512F for the second):
 #
-#   tools/probe-vm.sh
+#   tools/dev/probe-vm.sh
 #
 # 1. Memory bandwidth of a read-modify-write sweep over 2 GiB (the way
 #    splats update tile accumulators, but in order), one thread then two,

@@ -2,27 +2,29 @@
 # Whole-program ingestion benchmark (issue 2): `ivga inspect` beside
 # `cat FILE > /dev/null` (the physical limit) and Open3D's read_point_cloud,
 # on generated statues, warm page cache. Results go to
-# docs/bench/ingest-DATE-HOST.md.
+# docs/bench/runs/DATE-HOST/ingest.md.
 #
-#   tools/bench-ingest.sh [SIZES...]     default: 20000000 200000000
+#   tools/bench/bench-ingest.sh [SIZES...]     default: 20000000 200000000
 #
-# Needs: a release build (built here), tools/setup-open3d.sh for Open3D
+# Needs: a release build (built here), tools/setup/open3d.sh for Open3D
 # (skipped with a note if .venv-open3d is missing), and disk space in
 # bench-data/ (about 30 bytes per point per binary file, 60 per text file).
 # Open3D is only run where its resident memory (about 105 bytes per point,
 # measured) fits in 60% of RAM. IVGA_BENCH_NO_GENERATE=1 skips the files
 # that are missing instead of generating them.
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 sizes=("${@:-20000000 200000000}")
 read -r -a sizes <<<"${sizes[*]}"
 cargo build --release --quiet
 ivga=target/release/ivga
 data=bench-data
-mkdir -p "$data" docs/bench
+mkdir -p "$data"
 host=$(hostname -s 2>/dev/null || echo host)
 day=$(date -u +%Y-%m-%d)
-out=docs/bench/ingest-$day-$host.md
+run=docs/bench/runs/$day-$host
+mkdir -p "$run"
+out=$run/ingest.md
 mem_kb=$(awk '/MemTotal/ {print $2}' /proc/meminfo)
 
 secs() { # runs a command, prints its wall seconds
@@ -35,7 +37,7 @@ secs() { # runs a command, prints its wall seconds
 echo "# Ingestion benchmark, $day"
 echo
 echo "Machine: $(nproc) cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs)), $((mem_kb / 1024 / 1024)) GiB RAM, $(uname -sr)."
-echo "Command: \`tools/bench-ingest.sh ${sizes[*]}\`. Warm page cache (each file is read by \`cat\` first)."
+echo "Command: \`tools/bench/bench-ingest.sh ${sizes[*]}\`. Warm page cache (each file is read by \`cat\` first)."
 echo "Load average at start: $(cut -d' ' -f1-3 /proc/loadavg) (other jobs on the machine lower every figure below)."
 echo "\`ivga\` figures are from \`ivga inspect --json\`; peak memory is the process's VmHWM."
 echo
@@ -64,7 +66,7 @@ for n in "${sizes[@]}"; do
         read -r secs_ivga pts rss < <(python3 -c 'import json,sys; r=json.load(sys.stdin); print(r["seconds"], r["total"]["points"], r["peak_rss_bytes"])' <<<"$json")
         o3d_mpts="-"; o3d_mbs="-"; o3d_rss="-"; ratio="-"
         if [ -x .venv-open3d/bin/python ] && [ $((n * 105 / 1024)) -lt $((mem_kb * 6 / 10)) ]; then
-            oj=$(.venv-open3d/bin/python tools/open3d_read.py "$f")
+            oj=$(.venv-open3d/bin/python tools/bench/open3d_read.py "$f")
             read -r o3d_s o3d_rss_b < <(python3 -c 'import json,sys; r=json.loads(sys.stdin.read()); print(r["read_seconds"], r["peak_rss_bytes"])' <<<"$oj")
             o3d_mpts=$(echo "$n / 1000000 / $o3d_s" | bc -l | xargs printf %.2f)
             o3d_mbs=$(echo "$bytes / 1000000 / $o3d_s" | bc -l | xargs printf %.0f)

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Where pass 2's time goes, by stage: a build of HEAD with
-# tools/pass2-stages.patch applied, whose bucket tasks stop after stage K
+# tools/dev/pass2-stages.patch applied, whose bucket tasks stop after stage K
 # when IVGA_STAGE=K (the production code has no such switch):
 #
 #   0  points parsed, routed and gathered into buckets, nothing located
@@ -16,7 +16,7 @@
 # stage's cost. Stages alternate within each round, since on a shared VM
 # one binary's speed moves by 10% or more from minute to minute.
 #
-#   tools/pass2-stages.sh ROUNDS MESH SCAN
+#   tools/dev/pass2-stages.sh ROUNDS MESH SCAN
 #       MESH  the asset to bake (`ivga simplify SCAN --cell 0.005`)
 #       SCAN  the scan (e.g. bench-data/statue-20000000-bin.ply)
 #
@@ -26,15 +26,15 @@
 set -euo pipefail
 [ $# -eq 3 ] || { sed -n '2,24p' "$0" >&2; exit 2; }
 rounds=$1 mesh=$2 scan=$3
-root=$(cd "$(dirname "$0")/.." && pwd)
+root=$(cd "$(dirname "$0")/../.." && pwd)
 tmp=$(mktemp -d)
 trap 'git -C "$root" worktree remove --force "$tmp/wt" 2>/dev/null || true; rm -rf "$tmp"' EXIT
 if [ -n "${STAGES_BIN:-}" ]; then
     bin=$STAGES_BIN
 else
     git -C "$root" worktree add --quiet --detach "$tmp/wt" HEAD
-    git -C "$tmp/wt" apply "$root/tools/pass2-stages.patch" || {
-        echo "tools/pass2-stages.patch no longer applies to HEAD: see its first lines" >&2
+    git -C "$tmp/wt" apply "$root/tools/dev/pass2-stages.patch" || {
+        echo "tools/dev/pass2-stages.patch no longer applies to HEAD: see its first lines" >&2
         exit 1
     }
     (cd "$tmp/wt" && CARGO_TARGET_DIR=$tmp/target cargo build --release --quiet)

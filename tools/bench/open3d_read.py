@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Times Open3D's point cloud reader on one file, for tools/bench-ingest.sh.
+"""Times Open3D's point cloud reader on one file, for tools/bench/bench-ingest.sh.
 
 Prints one JSON line: seconds, points, MB/s, Mpoints/s and peak resident
 memory (ru_maxrss), so the comparison runs in the same shell as ivga's.

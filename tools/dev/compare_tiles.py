@@ -6,9 +6,9 @@ Decodes both assets' OCT16 texels with the independent reader
 differ and the angle between the two normals where they do; then the
 tiles that differ most.
 
-    python3 tools/compare_tiles.py A.ivga B.ivga
+    python3 tools/dev/compare_tiles.py A.ivga B.ivga
 
-Needs numpy and zstandard (tools/setup-python.sh). Exit status 2 when
+Needs numpy and zstandard (tools/setup/python.sh). Exit status 2 when
 the assets do not have the same pages and tile resolutions.
 """
 
@@ -17,7 +17,8 @@ import sys
 
 import numpy as np
 
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+# The reader lives one folder up, in tools/.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import ivga_read  # noqa: E402
 
 

@@ -7,7 +7,7 @@ through `addr2line -i` (the inline chain, from the debug info the release
 profile keeps) and counts the samples by one frame of that chain.
 
     perf record -F 2000 -o P.data target/release/ivga --json bake MESH --scan SCAN -o OUT --force
-    python3 tools/perf_inline.py P.data target/release/ivga [DEPTH] [WINDOW]
+    python3 tools/dev/perf_inline.py P.data target/release/ivga [DEPTH] [WINDOW]
 
 DEPTH   0 (default): the innermost frame; 1: its caller; ... Negative: the
         outermost |DEPTH| frames, outermost last ("a < b": a is inlined

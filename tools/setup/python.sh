@@ -13,7 +13,7 @@
 # IVGA_PYTHON set to a python that already imports numpy and zstandard is
 # used as it is (offline machines).
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 
 if [ -n "${IVGA_PYTHON:-}" ]; then
     if "$IVGA_PYTHON" -c 'import numpy, zstandard' 2>/dev/null; then
