@@ -47,7 +47,7 @@
 //! pass without an early exit (the branch would be mispredicted). What
 //! was measured and rejected (two-block leaves, SAH-chosen smaller
 //! leaves, no prefetch, and, earlier, quantised nodes):
-//! `docs/bench/bvh-2026-12-13.md`.
+//! `docs/bench/tree.md`.
 //!
 //! Batches. A single ray's traversal is one chain of dependent steps
 //! behind hard-to-predict branches, and it leaves most of the core idle
@@ -86,7 +86,7 @@ use simd::{prefetch, F4};
 /// Largest number of triangles in a leaf: one block of four.
 pub const MAX_LEAF: usize = 4;
 /// Bins per axis: 32 built 7% slower and traced no faster on the torus
-/// benchmark (docs/bench/bvh-2026-12-13.md).
+/// benchmark (docs/bench/tree.md).
 const BINS: usize = 16;
 const MAX_DEPTH: usize = 60;
 
@@ -589,7 +589,7 @@ impl Bvh {
     /// (load a node, test it, pick the next), each waiting for the one
     /// before and behind branches that the predictor often loses; on
     /// incoherent rays the tree's bottom levels also miss the caches
-    /// (docs/bench/bvh-2026-12-13.md). Here each ray advances by one step
+    /// (docs/bench/tree.md). Here each ray advances by one step
     /// (one node or one block) in turn, and at the end of its step
     /// prefetches what its next step reads, which has the other rays'
     /// steps to arrive: the software pipelining of pointer chases of
