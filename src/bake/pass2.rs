@@ -169,7 +169,7 @@ pub(super) fn bucket_triangles(triangles: usize, router_bytes: u64) -> usize {
 /// on the consumer's thread, both while the buffers are still in cache,
 /// and the smaller tasks fill the pool's gaps between located groups.
 /// The sweep over span sizes (`--chunk-mib`) is in
-/// `docs/bench/bake-2026-12-14-vm.md`.
+/// `docs/bench/bake.md`.
 pub(super) const PASS2_CHUNK_BYTES: usize = 1 << 20;
 /// Full buckets gathered per thread before they are located.
 const READY_PER_THREAD: usize = 4;

@@ -59,7 +59,7 @@ new=target/bench-new/ivga
 scan=target/bench/statue-$points-float.ply
 if [ ! -f "$scan" ]; then
     mkdir -p target/bench
-    # The scan of tools/bench-simplify.sh: float xyz and normals, 24
+    # The scan of tools/bench/bench-simplify.sh: float xyz and normals, 24
     # bytes a point, with 0.5 mm of noise along the normal.
     "$new" -q generate --shape statue --points "$points" --seed 1 --noise 0.0005 --float -o "$scan"
 fi

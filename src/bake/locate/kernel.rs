@@ -28,7 +28,7 @@ pub(super) enum Kernel {
     /// the comparisons). A group of sixteen reads about as many
     /// candidates as a group of eight, so it makes far fewer candidate
     /// tests a point; the counts and timings (`examples/locate_throughput`)
-    /// are in `docs/bench/bake-2026-12-14-vm.md`.
+    /// are in `docs/bench/bake.md`.
     Avx512,
 }
 

@@ -34,7 +34,7 @@ impl Targets {
 /// past the hypotenuse (at R = 16, about a fifth of a leg, where legs are
 /// about the cell and so the reach), which a smaller slack would cut
 /// off. The seam targets' share of pass 2 is measured by
-/// `tools/bench-seam-cost.sh`, which edits this line in a scratch build.
+/// `tools/bench/bench-seam-cost.sh`, which edits this line in a scratch build.
 pub(super) const SEAM_SLACK: f32 = 0.25;
 
 /// One candidate that some lanes may take as a seam target: which lanes,

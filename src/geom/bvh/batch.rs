@@ -75,7 +75,7 @@ impl Bvh {
     /// (load a node, test it, pick the next), each waiting for the one
     /// before and behind branches that the predictor often loses; on
     /// incoherent rays the tree's bottom levels also miss the caches
-    /// (docs/bench/bvh-2026-12-13.md). Here each ray advances by one step
+    /// (docs/bench/tree.md). Here each ray advances by one step
     /// (one node or one block) in turn, and at the end of its step
     /// prefetches what its next step reads, which has the other rays'
     /// steps to arrive: the software pipelining of pointer chases of

@@ -15,7 +15,7 @@ use crate::error::{Error, Result};
 use crate::geom::triangle::sub3;
 
 /// Bins per axis: 32 built 7% slower and traced no faster on the torus
-/// benchmark (docs/bench/bvh-2026-12-13.md).
+/// benchmark (docs/bench/tree.md).
 const BINS: usize = 16;
 
 #[derive(Debug, Clone, Copy)]

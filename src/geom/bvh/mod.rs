@@ -47,7 +47,7 @@
 //! pass without an early exit (the branch would be mispredicted). What
 //! was measured and rejected (two-block leaves, SAH-chosen smaller
 //! leaves, no prefetch, and, earlier, quantised nodes):
-//! `docs/bench/bvh-2026-12-13.md`.
+//! `docs/bench/tree.md`.
 //!
 //! Batches. A single ray's traversal is one chain of dependent steps
 //! behind hard-to-predict branches, and it leaves most of the core idle
