@@ -8,7 +8,8 @@
 /// section 5.1.5, by Voronoi regions). Always inlined: `Locator::new`
 /// calls it for every (cell, triangle) pair it considers, and when the
 /// compiler chose a call there instead (as it did in some builds), the
-/// locator's build took 2.4-2.7 s instead of 1.3-1.8 s at 20M points.
+/// locator's build took about half again as long (docs/bench/bake.md,
+/// "Figures behind the constants").
 #[inline(always)]
 pub fn closest_on_triangle(p: [f32; 3], t: &[[f32; 3]; 3]) -> ([f32; 3], [f32; 3]) {
     let [a, ab, ac] = *t;

@@ -39,9 +39,10 @@ impl InFlight {
 
 /// Rays traced at once by [`Bvh::many`]: enough independent chains to
 /// keep the core busy while some wait for memory, few enough that their
-/// stacks (`8 SHALLOW + 8` bytes each) stay in L1. On the 100k torus of
-/// `benches/bvh.rs` 6 and 8 gave the same speed and 4 was 10 % slower;
-/// in cache (10k triangles) 4 was 5 % faster than 6.
+/// stacks (`8 SHALLOW + 8` bytes each) stay in L1. Six is the smallest
+/// count as fast as eight on a tree larger than the caches, and close to
+/// the best on one that fits (`benches/bvh.rs`; figures in
+/// docs/bench/tree.md, "Figures behind the constants").
 pub(super) const IN_FLIGHT: usize = 6;
 
 impl Bvh {

@@ -14,8 +14,8 @@ use super::{Bvh, Tri4, Wide, EMPTY, LEAF, MAX_DEPTH, MAX_LEAF};
 use crate::error::{Error, Result};
 use crate::geom::triangle::sub3;
 
-/// Bins per axis: 32 built 7% slower and traced no faster on the torus
-/// benchmark (docs/bench/tree.md).
+/// Bins per axis: 32 built slower and traced no faster on the torus
+/// benchmark (docs/bench/tree.md, "Figures behind the constants").
 const BINS: usize = 16;
 
 #[derive(Debug, Clone, Copy)]

@@ -50,13 +50,12 @@
 //! `docs/bench/tree.md`.
 //!
 //! Batches. A single ray's traversal is one chain of dependent steps
-//! behind hard-to-predict branches, and it leaves most of the core idle
-//! (3.2 M incoherent rays per CPU second on the 100k-triangle torus, 6.4
-//! M when the tree fits in cache). [`Bvh::intersect_many`] and
-//! [`Bvh::occluded_many`] trace six rays in turn, one step each, each
-//! step prefetching what that ray reads next (AMAC, see `Bvh::many`):
-//! 6.0 and 7.2 M rays per CPU second on the same rays, with the same
-//! answers bit for bit. Callers with many rays at hand (a lighting pass)
+//! behind hard-to-predict branches, and it leaves most of the core idle.
+//! [`Bvh::intersect_many`] and [`Bvh::occluded_many`] trace six rays in
+//! turn, one step each, each step prefetching what that ray reads next
+//! (AMAC, see `Bvh::many`): nearly twice the rays per CPU second on a
+//! tree larger than the caches (docs/bench/tree.md), with the same answers
+//! bit for bit. Callers with many rays at hand (a lighting pass)
 //! should use them.
 //!
 //! On exact ties (two triangles hit at the same `t`), which one
@@ -69,8 +68,8 @@
 //! the SAH places splits by the probability that a random ray visits a
 //! child, while a Morton order splits at spatial-median bits whatever the
 //! triangles' sizes; LBVH buys build speed that this pipeline does not
-//! need (a 100k-triangle build takes ~90 ms of CPU, see `benches/bvh.rs`,
-//! against seconds of ray casting).
+//! need (a build costs a small fraction of the ray casting that follows
+//! it: `benches/bvh.rs`, docs/bench/tree.md).
 //!
 //! Files: the tree's types and its leaf test here; [`Bvh::build`] in
 //! `build.rs` (binned SAH, then the collapse to eight wide); the single
@@ -314,8 +313,8 @@ impl Tri4 {
         // The comparisons are false for NaN, so a zero determinant
         // (0 * inf) never passes. No early exit on u: whether a block
         // passes it is a coin toss that the branch predictor loses, and
-        // the mispredictions cost more than finishing the test (10 % of
-        // a ray on the 10k-triangle torus).
+        // the mispredictions cost more than finishing the test
+        // (docs/bench/tree.md).
         let mut mask = F4::splat(1e-20).le(det.abs()) & zero.le(u) & u.le(one);
         // q = s x e1, v = (d . q) / det, t = (e2 . q) / det
         let qx = sy.mul(e1z).sub(sz.mul(e1y));

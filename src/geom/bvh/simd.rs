@@ -324,7 +324,8 @@ pub fn box_dist2(w: &Wide, p: [f32; 3], out: &mut [f32; 8]) {
 
 /// A traversal stack of up to `N` (child reference, entry distance)
 /// pairs, kept as two arrays so that eight can be stored at once, and left
-/// uninitialised: zeroing the usual 96 entries cost 4 % of a ray.
+/// uninitialised: zeroing the usual 96 entries was measurable in a ray's
+/// cost (docs/bench/tree.md).
 pub struct Stack<const N: usize> {
     refs: [MaybeUninit<u32>; N],
     ts: [MaybeUninit<f32>; N],

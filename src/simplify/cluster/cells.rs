@@ -23,8 +23,9 @@ use super::grid::CellKey;
 /// What one occupied cell accumulates, all positions relative to the cell
 /// centre: 128 bytes, two cache lines and aligned to them, so that adding a
 /// point touches two lines (the 184-byte record this replaced, with its
-/// colour sums inside, touched three or four, and 22% more bytes in the
-/// walk of [`Table::touch`]). What it leaves out lives beside it in
+/// colour sums inside, touched three or four, and made the walk of
+/// [`Table::touch`] longer: docs/bench/simplify.md, "Figures behind the
+/// constants"). What it leaves out lives beside it in
 /// [`Cells`]: the colour sums, only for inputs with colours, and the high
 /// halves of the counts, only past `2^32` points.
 #[derive(Debug, Clone, Copy, Default)]

@@ -195,7 +195,8 @@ impl GridLocator {
 /// the `1.5 x 2^52` constant (whose ulp is 1) and stepping down where that
 /// rounded up: exact, and `+0.0` for every zero result, as the `floor` of
 /// truncation it replaces (`x as i64 as f64`). Neither `f64::floor` (a
-/// libm call without SSE4.1, 12% of pass 1 in `perf`) nor the truncation
+/// libm call without SSE4.1, a large share of pass 1 in `perf`:
+/// docs/bench/simplify.md) nor the truncation
 /// (no packed `f64 -> i64` conversion before AVX-512) vectorises on the
 /// x86-64 baseline; these adds and compares do, two rows per SSE2
 /// instruction.

@@ -192,7 +192,8 @@ impl SpanPart {
         if !by_columns {
             // Inlined into each of the decoder's four loops: called through
             // a record on the stack instead, the load of the record stalled
-            // on its stores (40% of the pass in `perf`).
+            // on its stores (the pass's largest cost in `perf`:
+            // docs/bench/simplify.md).
             span.decode(
                 &mut rejects,
                 &mut first,

@@ -72,10 +72,9 @@ use cells::{Cell, Cells};
 /// representative may lie. A point cloud's stays inside its cell (noise
 /// must not move it into a neighbour's); a mesh's quadric minimiser is
 /// Lindstrom's point on the surface, which for a cell that a feature only
-/// grazes lies outside the cell: clamping it to the cell cost 15-25% of
-/// the mean error on Lucy (measured: 0.165 -> 0.145 units at 8-unit cells,
-/// 1.04 -> 0.85 at 20). The bound only guards against a badly conditioned
-/// quadric.
+/// grazes lies outside the cell: clamping it to the cell raised the mean
+/// error on Lucy markedly (docs/bench/simplify.md, "Figures behind the
+/// constants"). The bound only guards against a badly conditioned quadric.
 pub const MESH_BOUND_CELLS: f64 = 2.0;
 
 /// The size of a [`Cell`] record in bytes.

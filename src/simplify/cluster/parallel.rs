@@ -39,11 +39,11 @@ pub(super) const TABLE_BITS: u32 = TABLES.trailing_zeros();
 /// Points a region collects, on average, before it adds them to its
 /// tables: every region is flushed once [`FLUSH_RECORDS`] points wait in
 /// all. Each table run then adds `REGIONS x REGION_PENDING / cells` points
-/// per cell on average; 64k gives 9.3 at the statue's 225k cells. Each
-/// flush also walks every table's cells once (see [`Table::add`]), so
-/// fewer, larger flushes walk less per point: 64k took 8-10% less CPU per
-/// point than 32k on the 20M-point statue (2-core VM, docs/bench), 128k
-/// no less than 64k for 80 MiB more of parts.
+/// per cell on average (about 9 at the statue's 225k cells). Each flush
+/// also walks every table's cells once (see [`Table::add`]), so fewer,
+/// larger flushes walk less per point: 64k measured cheaper than 32k and
+/// no dearer than 128k, which holds more parts in memory
+/// (docs/bench/simplify.md, "Figures behind the constants").
 pub const REGION_PENDING: usize = 64 << 10;
 
 /// Points waiting in all regions that trigger a flush of every region.
@@ -302,7 +302,7 @@ impl ParallelClusterer {
             // Allocated here, on the caller's thread, before any batch: a
             // buffer that a pool thread allocates mid-pass comes from that
             // thread's malloc arena and stays resident after the pass
-            // (measured: +63 MiB of peak RSS in the later phases), where
+            // (measured in peak RSS: docs/bench/simplify.md), where
             // these, allocated before the first large free, are mappings
             // of their own that go back to the system when dropped.
             sorted: (0..tasks)

@@ -23,8 +23,8 @@ pub(super) const ARENA_RESERVE: usize = 1 << 16;
 /// The records live in one arena per task (a `Vec<Cell>` cut into blocks
 /// of [`BLOCK`]), not in a vector per table: a thousand small vectors,
 /// grown by doubling on the pool threads, left their old copies in those
-/// threads' malloc arenas, resident through the later phases (measured:
-/// +30 MiB of peak RSS at 225k cells), where one large vector per task
+/// threads' malloc arenas, resident through the later phases (measured in
+/// peak RSS: docs/bench/simplify.md), where one large vector per task
 /// grows in place (mremap) and goes back to the system when dropped.
 #[derive(Default)]
 pub(super) struct Table {
@@ -115,7 +115,7 @@ impl Table {
 
     /// Reads the table's records front to back: a walk that the hardware
     /// prefetcher streams, where the points visit them in random order,
-    /// one cache miss at a time (measured: 6-10% of pass 1 less).
+    /// one cache miss at a time (measured faster: docs/bench/simplify.md).
     /// Every field read is within 64 bytes of the last, so every cache
     /// line of the records is touched.
     fn touch(&self, arena: &Cells) {
