@@ -1,7 +1,7 @@
 //! Direct lighting of a normal image: a few directional lights and an
 //! ambient term on a constant Lambertian albedo, in linear RGB. Lights are
 //! in the world frame, as the normals are; a rig given relative to the
-//! camera ([`CameraRig`], the CLI's studio and raking sets) becomes world
+//! camera ([`CameraRig`], the CLI's studio, raking and grazing sets) becomes world
 //! directions in one place, [`CameraRig::to_world`].
 //!
 //! Input: a [`NormalImage`] (one unit normal per covered pixel, from the
@@ -139,6 +139,30 @@ impl CameraRig {
         }
     }
 
+    /// Grazing light, the issue-#24 set every view of `ivga appearance`
+    /// is also measured under: one light 80 degrees off the viewing axis
+    /// from the upper left, so that it rakes across a surface facing the
+    /// viewer (10 degrees above its tangent plane), the same dim fill as
+    /// [`CameraRig::raking`] and a dim ambient. A new set beside `raking`
+    /// rather than a change of it: `--lighting raking` keeps its images.
+    /// The key is brighter than raking's (3.2 against 2.6) so that a
+    /// surface facing the viewer gets about the same irradiance from it
+    /// (`3.2 cos 80 = 0.56` against `2.6 cos 75 = 0.67`) and the two sets'
+    /// ΔE read on a similar exposure; a normal facing the key still stays
+    /// below the display's 1 (`0.75 x (3.2 / pi + 0.03) = 0.79`, tested).
+    pub fn grazing() -> Self {
+        CameraRig {
+            lights: vec![
+                // cos 80 = 0.174 towards the camera, sin 80 = 0.985 across
+                // the image, split 0.8 : 0.54 left : up as raking's.
+                ([-0.816, 0.551, -0.174], [3.2, 3.1, 2.9]),
+                ([0.8, -0.3, -0.5], [0.3, 0.32, 0.38]),
+            ],
+            ambient: [0.03; 3],
+            albedo: [0.75; 3],
+        }
+    }
+
     /// The rig in the world frame for `camera`: the one place where light
     /// directions go from the camera's frame to the scene's.
     pub fn to_world(&self, camera: &Camera) -> Lighting {
@@ -216,7 +240,7 @@ mod tests {
         }
     }
 
-    /// Neither set clips: the largest radiance over a dense set of normals
+    /// No set clips: the largest radiance over a dense set of normals
     /// (a Fibonacci sphere) stays below the display's 1.
     #[test]
     fn studio_lighting_stays_in_display_range() {
@@ -234,8 +258,33 @@ mod tests {
         for lighting in [
             CameraRig::studio().to_world(&c),
             CameraRig::raking().to_world(&c),
+            CameraRig::grazing().to_world(&c),
         ] {
             assert!(brightest(&lighting) < 1.0, "{lighting:?}");
+        }
+    }
+
+    /// The key lights stand where their docs say: raking 75 and grazing
+    /// 80 degrees off the viewing axis (to the rounding of the three
+    /// components given, a tenth of a degree).
+    #[test]
+    fn key_lights_are_at_their_angles_off_the_view() {
+        let c = Camera::look_at(
+            [0.3, -3.0, 0.2],
+            [0.0; 3],
+            [0.0, 0.0, 1.0],
+            0.5,
+            64,
+            64,
+            0.1,
+            10.0,
+        )
+        .unwrap();
+        let towards_camera = c.forward().map(|x| -x);
+        for (rig, degrees) in [(CameraRig::raking(), 75.0), (CameraRig::grazing(), 80.0)] {
+            let l = rig.to_world(&c).lights[0].direction;
+            let cos: f32 = (0..3).map(|k| l[k] * towards_camera[k]).sum();
+            assert!((cos.acos().to_degrees() - degrees).abs() < 0.1, "{cos}");
         }
     }
 
