@@ -91,7 +91,7 @@ fn tiles_beat_vertex_normals_on_the_analytic_field() {
     let (a, s) = (asset.to_str().unwrap(), scan.to_str().unwrap());
     let tiles_out = dir.path().join("tiles");
     let common = [
-        "--width", "128", "--height", "128", "--view", "0,0,-1", "--json",
+        "--width", "128", "--height", "128", "--view", "0,0,-1", "--json", "--views", "full",
     ];
     let mut args = vec![
         "appearance",
@@ -164,6 +164,91 @@ fn tiles_beat_vertex_normals_on_the_analytic_field() {
     ];
     args.extend(common);
     assert_eq!(ivga(&args).status.code(), Some(1));
+}
+
+/// The default view set on the field at 32 x 32 pixels: the tiles' texels
+/// are 0.5 m / 16 = 3.1 cm (the example's META has no texel size, so the
+/// planner measures the tiles), so a close-up covers 1 m of the 2 m field
+/// and stands 1.9 m from it. The JSON lists every view under both light
+/// sets, full view first, with finite statistics over covered pixels, the
+/// close-ups at one (planned) texel per pixel within 10% (the field's
+/// relief, 0.25 m high, moves the surface by up to 7% of the distance),
+/// and each entry's
+/// images are in its folder.
+#[test]
+fn the_default_views_are_listed_with_finite_statistics() {
+    let dir = tempfile::tempdir().unwrap();
+    let asset = dir.path().join("field.ivga");
+    let scan = dir.path().join("field.xyz");
+    write_asset(&asset, true);
+    write_scan(&scan, 280);
+    let out = dir.path().join("views");
+    let (a, s, o) = (
+        asset.to_str().unwrap(),
+        scan.to_str().unwrap(),
+        out.to_str().unwrap(),
+    );
+    let args = [
+        "appearance",
+        a,
+        "--scan",
+        s,
+        "--out",
+        o,
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--view",
+        "0,0,-1",
+        "--json",
+    ];
+    let report = run_json(&args);
+    let saved: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("appearance.json")).unwrap()).unwrap();
+    assert_eq!(saved["views"], report["views"]);
+    let plan = &report["plan"];
+    assert_eq!(plan["texel_source"], "tiles", "{plan}");
+    let found = plan["closeups_found"].as_u64().unwrap();
+    assert!(found >= 2, "{plan}");
+    let views = report["views"].as_array().unwrap();
+    assert_eq!(views.len() as u64, 2 * (1 + found));
+    let mut names = vec!["full-studio".to_string(), "full-grazing".to_string()];
+    for i in 1..=found {
+        names.push(format!("closeup-{i}-studio"));
+        names.push(format!("closeup-{i}-grazing"));
+    }
+    let listed: Vec<&str> = views.iter().map(|v| v["name"].as_str().unwrap()).collect();
+    assert_eq!(listed, names);
+    for v in views {
+        let d = &v["delta_e"];
+        assert!(d["both"].as_u64().unwrap() > 100, "{v}");
+        for stat in ["mean", "p95"] {
+            assert!(d[stat].as_f64().unwrap().is_finite(), "{v}");
+        }
+        assert!(v["camera"]["eye"].is_array() && v["camera"]["fov_y"].is_number());
+        for image in ["mesh.png", "scan.png", "diff.png"] {
+            let name = v["name"].as_str().unwrap();
+            assert!(out.join(name).join(image).is_file(), "{name}/{image}");
+        }
+        if v["kind"] == "closeup" {
+            // The planner's texel (the median tile's) at one pixel; half
+            // the triangles have a diagonal leg, texels sqrt 2 larger.
+            let ratio = v["pixels_per_texel"]["nominal"].as_f64().unwrap();
+            assert!((ratio - 1.0).abs() < 0.1, "{v}");
+            let tiles = v["pixels_per_texel"]["tiles"].as_f64().unwrap();
+            assert!(tiles > 0.9 && tiles < 1.1 * 2f64.sqrt(), "{v}");
+        }
+    }
+    // Nothing is replaced without --force, and `--views closeups` lists
+    // the close-ups alone.
+    assert_eq!(ivga(&args).status.code(), Some(1));
+    let mut closeups = args.to_vec();
+    closeups.extend(["--views", "closeups", "--lighting", "raking", "--force"]);
+    let report = run_json(&closeups);
+    let views = report["views"].as_array().unwrap();
+    assert_eq!(views.len() as u64, found);
+    assert!(views.iter().all(|v| v["light_set"] == "raking"));
 }
 
 /// An asset without a mesh, a missing asset, a bad --view and a scan

@@ -12,7 +12,10 @@
 //!   the world frame (a rig that follows the camera is converted once);
 //! - [`color`]: sRGB, CIE Lab, ΔE 1976, the heat map;
 //! - [`compare`]: per-pixel ΔE, its statistics, the difference image;
-//! - [`appearance`]: all of it for an asset and its scans.
+//! - [`views`]: the view planner (the full view, and close-ups at one
+//!   texel per pixel on the scans' densest regions);
+//! - [`appearance`]: all of it for an asset and its scans, one view or
+//!   the planned set.
 //!
 //! Both renderers produce a [`NormalImage`]; the same [`Lighting`] shades
 //! both, so the comparison isolates what the normals do.
@@ -24,6 +27,7 @@ pub mod compare;
 pub mod raster;
 pub mod shade;
 pub mod splat;
+pub mod views;
 
 pub use camera::Camera;
 pub use shade::{CameraRig, Light, Lighting, NormalImage, RgbImage};

@@ -342,9 +342,11 @@ fn for_each_projected(
     (fed, without)
 }
 
-/// Which pass of [`splat_scans`] is running.
+/// Which pass over the scans is running: the splatter's two, or the view
+/// planner's density pass ([`super::views`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SplatPass {
+    Density,
     Depth,
     Normals,
 }
@@ -389,19 +391,49 @@ pub fn splat_scans(
     cfg: &Config,
     progress: &dyn SplatProgress,
 ) -> Result<(NormalImage, SplatStats)> {
-    let mut depth = DepthPass::new(*camera, origin, options)?;
+    let mut images = splat_scans_many(sources, &[(*camera, options)], origin, cfg, progress)?;
+    images
+        .pop()
+        .ok_or_else(|| Error::Invalid("splat: no image for the camera".into()))
+}
+
+/// [`splat_scans`] for several cameras in the same two streaming passes:
+/// every batch goes to every camera's pass, the cameras on the rayon pool
+/// (each pass is independent and order-free, so each image is the one
+/// [`splat_scans`] gives for its camera, bit for bit). Memory: the sum of
+/// the cameras' passes, `36 x width x height` bytes each.
+pub fn splat_scans_many(
+    sources: &[&dyn ScanSource],
+    cameras: &[(Camera, SplatOptions)],
+    origin: Origin,
+    cfg: &Config,
+    progress: &dyn SplatProgress,
+) -> Result<Vec<(NormalImage, SplatStats)>> {
+    use rayon::prelude::*;
+    let mut depth = cameras
+        .iter()
+        .map(|&(c, o)| DepthPass::new(c, origin, o))
+        .collect::<Result<Vec<_>>>()?;
     progress.begin(SplatPass::Depth);
-    each_batch(sources, cfg, progress, |b| depth.add(b))?;
+    // One camera splats on the feeding thread, as `splat_scans` always
+    // has; several share the batch across the pool.
+    each_batch(sources, cfg, progress, |b| match depth.as_mut_slice() {
+        [one] => one.add(b),
+        many => many.par_iter_mut().for_each(|d| d.add(b)),
+    })?;
     progress.end(SplatPass::Depth);
-    let mut normals = depth.into_normal_pass();
+    let mut normals: Vec<NormalPass> = depth.into_iter().map(DepthPass::into_normal_pass).collect();
     progress.begin(SplatPass::Normals);
-    each_batch(sources, cfg, progress, |b| normals.add(b))?;
+    each_batch(sources, cfg, progress, |b| match normals.as_mut_slice() {
+        [one] => one.add(b),
+        many => many.par_iter_mut().for_each(|n| n.add(b)),
+    })?;
     progress.end(SplatPass::Normals);
-    Ok(normals.finish())
+    Ok(normals.into_iter().map(NormalPass::finish).collect())
 }
 
 /// One streaming pass over every source, handing each point batch to `f`.
-fn each_batch(
+pub(crate) fn each_batch(
     sources: &[&dyn ScanSource],
     cfg: &Config,
     progress: &dyn SplatProgress,
