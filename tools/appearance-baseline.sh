@@ -41,7 +41,7 @@ for cell in "${cells[@]}"; do
                 [ "$mode" = vertex ] && flag=(--no-tiles)
                 out=$work/appearance-$points-$cell-$view-$lights-$mode
                 "$ivga" appearance "$asset" --scan "$scan" --out "$out" --force -q \
-                    --view "$view" --lighting "$lights" "${flag[@]}"
+                    --views full --view "$view" --lighting "$lights" "${flag[@]}"
                 j=$out/appearance.json
                 if [ "$mode" = tiles ] && [ "$(field "$j" mesh.triangles_with_tiles)" = 0 ]; then
                     continue

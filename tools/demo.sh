@@ -6,12 +6,13 @@
 # triangulation, triangle tree, quality pass, then the normal-map bake and a
 # pass measuring the baked normals against the exact ones); a look inside
 # the asset (`info`, `verify`); and the appearance check (`appearance`: the
-# asset and the scan rendered alike, CIE ΔE between them), images in
-# target/demo/appearance/; then light: the statue stands in the fixture
-# room (fixtures/scenes/, scaled to 3 m, a rectangle light under the
-# ceiling), `light` precomputes every object's irradiance grid, and
-# `reference --grids` renders target/demo/lit.png with direct light traced
-# and indirect light from the grids.
+# asset and the scan rendered alike, CIE ΔE between them, for the full view
+# and four close-ups at one texel per pixel, under studio and grazing
+# light), images in target/demo/appearance/VIEW-LIGHTS/; then light: the
+# statue stands in the fixture room (fixtures/scenes/, scaled to 3 m, a
+# rectangle light under the ceiling), `light` precomputes every object's
+# irradiance grid, and `reference --grids` renders target/demo/lit.png with
+# direct light traced and indirect light from the grids.
 #
 #   tools/demo.sh [POINTS]        default 2000000; output in target/demo/
 set -euo pipefail
