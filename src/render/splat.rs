@@ -553,6 +553,59 @@ mod tests {
         assert!(a.covered() > 200, "{}", a.covered());
     }
 
+    /// Several cameras splatted in the same passes get, each, the image
+    /// and statistics that camera gets alone, bit for bit.
+    #[test]
+    fn many_cameras_splat_as_each_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("plane.xyz");
+        let mut rng = crate::synth::SplitMix64::new(9);
+        let mut text = String::new();
+        for _ in 0..4000 {
+            let (x, z) = (2.0 * rng.uniform() - 1.0, 1.5 * rng.uniform() - 0.75);
+            text.push_str(&format!("{x:.6} {:.6} {z:.6} 0 -1 0\n", 0.1 * x * z));
+        }
+        std::fs::write(&path, text).unwrap();
+        let source = crate::scan::open(&path, &crate::scan::OpenOptions::default()).unwrap();
+        let sources = [source.as_ref()];
+        let a = camera();
+        let b = Camera::look_at(
+            [0.5, -3.0, 0.3],
+            [0.1, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            0.4,
+            50,
+            40,
+            0.1,
+            100.0,
+        )
+        .unwrap();
+        let wide = SplatOptions {
+            radius_px: 2,
+            visibility_radius_px: 3,
+            ..SplatOptions::for_camera(&b)
+        };
+        let cfg = Config::default();
+        let origin = Origin::default();
+        let alone = [
+            splat_scans(
+                &sources,
+                &a,
+                origin,
+                SplatOptions::for_camera(&a),
+                &cfg,
+                &NoSplatProgress,
+            )
+            .unwrap(),
+            splat_scans(&sources, &b, origin, wide, &cfg, &NoSplatProgress).unwrap(),
+        ];
+        let cameras = [(a, SplatOptions::for_camera(&a)), (b, wide)];
+        let together =
+            splat_scans_many(&sources, &cameras, origin, &cfg, &NoSplatProgress).unwrap();
+        assert_eq!(together, alone);
+        assert!(alone.iter().all(|(img, _)| img.covered() > 100));
+    }
+
     /// Points without normals and points outside the view are counted,
     /// not drawn.
     #[test]
