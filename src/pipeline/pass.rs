@@ -63,6 +63,8 @@ pub enum Pass {
     Bake,
     /// Measuring baked normals against the points' own.
     Measure,
+    /// The appearance check's view planner: where the scan is densest.
+    Density,
     /// The renderer's first splat pass: the depth of the nearest points.
     Depth,
     /// The renderer's second splat pass: normals within the depth band.
@@ -78,6 +80,7 @@ impl Pass {
             Pass::Quality => "pass 2",
             Pass::Bake => "bake",
             Pass::Measure => "measure",
+            Pass::Density => "density",
             Pass::Depth => "depth",
             Pass::Normals => "normals",
         }

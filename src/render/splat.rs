@@ -355,15 +355,49 @@ pub fn splat_scans(
     cfg: &Config,
     progress: &dyn Progress,
 ) -> Result<(NormalImage, SplatStats)> {
-    let mut depth = DepthPass::new(*camera, origin, options)?;
-    each_batch(sources, cfg, Pass::Depth, progress, |b| depth.add(b))?;
-    let mut normals = depth.into_normal_pass();
-    each_batch(sources, cfg, Pass::Normals, progress, |b| normals.add(b))?;
-    Ok(normals.finish())
+    let mut images = splat_scans_many(sources, &[(*camera, options)], origin, cfg, progress)?;
+    images
+        .pop()
+        .ok_or_else(|| Error::Invalid("splat: no image for the camera".into()))
+}
+
+/// [`splat_scans`] for several cameras in the same two streaming passes:
+/// every batch goes to every camera's pass, the cameras on the rayon pool
+/// (each pass is independent and order-free, so each image is the one
+/// [`splat_scans`] gives for its camera, bit for bit). Memory: the sum of
+/// the cameras' passes, `36 x width x height` bytes each.
+pub fn splat_scans_many(
+    sources: &[&dyn ScanSource],
+    cameras: &[(Camera, SplatOptions)],
+    origin: Origin,
+    cfg: &Config,
+    progress: &dyn Progress,
+) -> Result<Vec<(NormalImage, SplatStats)>> {
+    use rayon::prelude::*;
+    let mut depth = cameras
+        .iter()
+        .map(|&(c, o)| DepthPass::new(c, origin, o))
+        .collect::<Result<Vec<_>>>()?;
+    // One camera splats on the feeding thread, as `splat_scans` always
+    // has; several share the batch across the pool.
+    each_batch(sources, cfg, Pass::Depth, progress, |b| {
+        match depth.as_mut_slice() {
+            [one] => one.add(b),
+            many => many.par_iter_mut().for_each(|d| d.add(b)),
+        }
+    })?;
+    let mut normals: Vec<NormalPass> = depth.into_iter().map(DepthPass::into_normal_pass).collect();
+    each_batch(sources, cfg, Pass::Normals, progress, |b| {
+        match normals.as_mut_slice() {
+            [one] => one.add(b),
+            many => many.par_iter_mut().for_each(|n| n.add(b)),
+        }
+    })?;
+    Ok(normals.into_iter().map(NormalPass::finish).collect())
 }
 
 /// One streaming pass over every source, handing each point batch to `f`.
-fn each_batch(
+pub(crate) fn each_batch(
     sources: &[&dyn ScanSource],
     cfg: &Config,
     pass: Pass,
@@ -477,6 +511,73 @@ mod tests {
         assert_eq!(a, b);
         assert_eq!(sa, sb);
         assert!(a.covered() > 200, "{}", a.covered());
+    }
+
+    /// Several cameras splatted in the same passes get, each, the image
+    /// and statistics that camera gets alone, bit for bit.
+    #[test]
+    fn many_cameras_splat_as_each_alone() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("plane.xyz");
+        let mut rng = crate::synth::SplitMix64::new(9);
+        let mut text = String::new();
+        for _ in 0..4000 {
+            let (x, z) = (2.0 * rng.uniform() - 1.0, 1.5 * rng.uniform() - 0.75);
+            text.push_str(&format!("{x:.6} {:.6} {z:.6} 0 -1 0\n", 0.1 * x * z));
+        }
+        std::fs::write(&path, text).unwrap();
+        let source = crate::scan::open(&path, &crate::scan::OpenOptions::default()).unwrap();
+        let sources = [source.as_ref()];
+        let a = camera();
+        let b = Camera::look_at(
+            [0.5, -3.0, 0.3],
+            [0.1, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            0.4,
+            50,
+            40,
+            0.1,
+            100.0,
+        )
+        .unwrap();
+        let wide = SplatOptions {
+            radius_px: 2,
+            visibility_radius_px: 3,
+            ..SplatOptions::for_camera(&b)
+        };
+        let cfg = Config::default();
+        let origin = Origin::default();
+        let alone = [
+            splat_scans(
+                &sources,
+                &a,
+                origin,
+                SplatOptions::for_camera(&a),
+                &cfg,
+                &crate::pipeline::NoProgress,
+            )
+            .unwrap(),
+            splat_scans(
+                &sources,
+                &b,
+                origin,
+                wide,
+                &cfg,
+                &crate::pipeline::NoProgress,
+            )
+            .unwrap(),
+        ];
+        let cameras = [(a, SplatOptions::for_camera(&a)), (b, wide)];
+        let together = splat_scans_many(
+            &sources,
+            &cameras,
+            origin,
+            &cfg,
+            &crate::pipeline::NoProgress,
+        )
+        .unwrap();
+        assert_eq!(together, alone);
+        assert!(alone.iter().all(|(img, _)| img.covered() > 100));
     }
 
     /// Points without normals and points outside the view are counted,
