@@ -37,7 +37,7 @@ use crate::simplify::build::{self as simplify, SimplifyReport};
 /// positions and normals, which the higher levels' longer match searches
 /// barely shrink: level 19 made `ivga simplify`'s write phase seconds long
 /// on one thread for a chunk about as large (measured in
-/// docs/bench/quality-pass.md).
+/// docs/bench/simplify.md).
 pub const DEFAULT_ZSTD_LEVEL: i32 = 3;
 
 /// Where the asset goes and how.
