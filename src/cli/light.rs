@@ -1,16 +1,17 @@
-//! `ivga light SCENE.toml -o OUT`: precomputes every object's irradiance
-//! grid on the scene as given (the simplified meshes with their normal
-//! maps) and writes the lit folder `OUT` (the scene and one asset per
-//! object, see `ivga::light::lit`).
+//! `ivga light SCENE.toml -o OUT`: parses the arguments, calls
+//! [`ivga::light::lit::light_scene`] (every object's irradiance grid
+//! precomputed on the scene as given and the lit folder `OUT` written: the
+//! scene and one asset per object) with a progress bar per grid, and prints
+//! its report.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
+use std::sync::Mutex;
 
-use anyhow::bail;
+use indicatif::ProgressBar;
 
-use ivga::light::precompute::{self, GridParams, GridReport, NoGrid};
-use ivga::light::{lit, Scene, World};
+use ivga::light::lit::{self, GridProgress, LightOptions};
+use ivga::light::precompute::NoGrid;
 
 use super::{CmdResult, Global};
 
@@ -52,102 +53,56 @@ fn positive_fraction(s: &str) -> Result<f64, String> {
     }
 }
 
-#[derive(serde::Serialize)]
-struct Summary<'a> {
-    scene: &'a Path,
-    output: &'a Path,
-    grids: Vec<GridReport>,
-    without_grid: Vec<(String, NoGrid)>,
-    load_s: f64,
-    light_s: f64,
-    write_s: f64,
+/// The progress bar of the grid being computed (none before the first).
+struct Bars {
+    quiet: bool,
+    bar: Mutex<ProgressBar>,
+}
+
+impl GridProgress for Bars {
+    fn begin(&self, object: &str, vertices: u64) {
+        let bar =
+            super::progress::count_bar(vertices, self.quiet, &format!("grid {object}"), "vertices");
+        *self.bar.lock().unwrap_or_else(|e| e.into_inner()) = bar;
+    }
+    fn advance(&self, vertices: u64) {
+        self.bar
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .inc(vertices);
+    }
+    fn end(&self) {
+        self.bar
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .finish_and_clear();
+    }
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
-    let _inputs = ivga::pipeline::inputs::Session::begin([&a.scene]);
-    if a.output.exists() && !a.force {
-        bail!("{} exists; pass --force to replace it", a.output.display());
-    }
-    let scene = Scene::load(&a.scene)?;
-    let dir = match a.scene.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    if let (Ok(out), Ok(dir)) = (std::fs::canonicalize(&a.output), std::fs::canonicalize(dir)) {
-        if out == dir {
-            bail!(
-                "{}: is the scene's own folder; refusing to replace it",
-                a.output.display()
-            );
-        }
-    }
-    let render = a.trace.apply(scene.render);
-    let params = GridParams {
+    let options = LightOptions {
+        scene: a.scene,
+        output: a.output,
         samples: a.samples,
         target_error: a.target_error,
         budget_bytes: a.grid_budget << 20,
-        render,
+        trace: a.trace.overrides(),
         dilate: !a.no_dilate,
+        force: a.force,
     };
-    let t = Instant::now();
-    let world = World::load(&scene)?;
-    let load_s = t.elapsed().as_secs_f64();
-    // Every grid is planned (and refused beyond the budget) before any
-    // is computed.
-    let plans = precompute::plan(&world, &scene, &params)?;
-    let quiet = g.quiet || g.json;
-    let t = Instant::now();
-    let mut grids = vec![None; scene.objects.len()];
-    let mut reports = Vec::new();
-    let mut without = Vec::new();
-    for (i, p) in plans.iter().enumerate() {
-        match p {
-            Err(why) => without.push((scene.objects[i].name.clone(), why.clone())),
-            Ok(plan) => {
-                let bar = super::progress::count_bar(
-                    plan.frame.vertex_count() as u64,
-                    quiet,
-                    &format!("grid {}", scene.objects[i].name),
-                    "vertices",
-                );
-                let (grid, report) =
-                    precompute::compute(&world, &scene, plan, &params, i as u32, &|k| bar.inc(k))?;
-                bar.finish_and_clear();
-                if precompute::is_dark(&grid) {
-                    without.push((scene.objects[i].name.clone(), NoGrid::Dark));
-                } else {
-                    grids[i] = Some(grid);
-                    reports.push(report);
-                }
-            }
-        }
-    }
-    let light_s = t.elapsed().as_secs_f64();
-    let t = Instant::now();
-    let record = serde_json::json!({
-        "scene": a.scene.display().to_string(),
-        "samples": params.samples,
-        "target_error": params.target_error,
-        "max_bounces": render.max_bounces,
-        "seed": render.seed,
-        "sampler": render.sampler,
-        "dilate": params.dilate,
-    });
-    lit::write(&a.output, &scene, &world, &grids, record, a.force)?;
-    let write_s = t.elapsed().as_secs_f64();
-    let summary = Summary {
-        scene: &a.scene,
-        output: &a.output,
-        grids: reports,
-        without_grid: without,
-        load_s,
-        light_s,
-        write_s,
+    let bars = Bars {
+        quiet: g.quiet || g.json,
+        bar: Mutex::new(ProgressBar::hidden()),
     };
+    let summary = lit::light_scene(&options, &bars)?;
     if g.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else if !g.quiet {
-        println!("light {} -> {}", a.scene.display(), a.output.display());
+        println!(
+            "light {} -> {}",
+            summary.scene.display(),
+            summary.output.display()
+        );
         for r in &summary.grids {
             println!(
                 "  {:<12} {} grid {} x {} x {}: {} vertices, {} computed, {} skipped (far from the surface), \
@@ -179,7 +134,10 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             };
             println!("  {name:<12} no grid ({why})");
         }
-        println!("  time        load {load_s:.2} s, grids {light_s:.2} s, write {write_s:.2} s");
+        println!(
+            "  time        load {:.2} s, grids {:.2} s, write {:.2} s",
+            summary.load_s, summary.light_s, summary.write_s
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -74,21 +74,21 @@ pub struct TraceArgs {
 }
 
 impl TraceArgs {
+    /// The overrides as the library takes them.
+    pub fn overrides(&self) -> ivga::light::scene::RenderOverrides {
+        ivga::light::scene::RenderOverrides {
+            max_bounces: self.max_bounces,
+            seed: self.seed,
+            sampler: self.sampler,
+        }
+    }
+
     /// The scene's settings with the given ones in their place.
     pub fn apply(
         &self,
-        mut s: ivga::light::scene::RenderSettings,
+        s: ivga::light::scene::RenderSettings,
     ) -> ivga::light::scene::RenderSettings {
-        if let Some(n) = self.max_bounces {
-            s.max_bounces = n;
-        }
-        if let Some(seed) = self.seed {
-            s.seed = seed;
-        }
-        if let Some(k) = self.sampler {
-            s.sampler = k;
-        }
-        s
+        self.overrides().apply(s)
     }
 }
 

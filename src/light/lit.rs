@@ -16,8 +16,14 @@
 //! relative to the asset's origin, spacings divide by `s`, and vectors
 //! (directions with an irradiance magnitude) rotate by `R^T`. Memory: one
 //! object's mesh and tiles at a time, plus the grids.
+//!
+//! [`light_scene`] is the whole of `ivga light` as a library call: a scene
+//! file in, every grid planned, computed ([`crate::light::precompute`],
+//! rayon over each grid's vertices, one grid at a time) and written as the
+//! lit folder, and a typed [`LightReport`] out.
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
 use glam::{DMat3, DVec3, Vec3};
 
@@ -27,7 +33,8 @@ use crate::format::{
     Precision, TileAddress, WriteOptions,
 };
 use crate::light::grid::{Frame, Grid, Vectors};
-use crate::light::scene::{GridKind, LightSpec, ObjectSpec, Scene, Source};
+use crate::light::precompute::{self, GridParams, GridReport, NoGrid};
+use crate::light::scene::{GridKind, LightSpec, ObjectSpec, RenderOverrides, Scene, Source};
 use crate::light::world::World;
 
 /// The scene file inside a lit folder.
@@ -227,6 +234,144 @@ pub fn load_grids(scene: &Scene) -> Result<Vec<Option<Grid>>> {
         out.push(grid);
     }
     Ok(out)
+}
+
+/// What [`light_scene`] takes: `ivga light`'s arguments.
+#[derive(Debug, Clone)]
+pub struct LightOptions {
+    /// The scene file (TOML; see docs/scene.md).
+    pub scene: PathBuf,
+    /// The lit folder to write.
+    pub output: PathBuf,
+    /// Paths per grid vertex (with `target_error`: the most a vertex takes).
+    pub samples: u32,
+    /// Stop each vertex once its relative standard error is this small.
+    pub target_error: Option<f64>,
+    /// The most memory one grid may take, bytes.
+    pub budget_bytes: u64,
+    /// The path tracer's settings in place of the scene's.
+    pub trace: RenderOverrides,
+    /// Fill invalid vertices from their valid neighbours (see
+    /// [`GridParams::dilate`]).
+    pub dilate: bool,
+    /// Replace an existing output folder.
+    pub force: bool,
+}
+
+/// Told of each grid's progress while [`light_scene`] computes it; the
+/// vertex counts come from rayon's workers, hence `Sync`.
+pub trait GridProgress: Sync {
+    /// Object `object`'s grid of `vertices` vertices begins.
+    fn begin(&self, _object: &str, _vertices: u64) {}
+    /// `vertices` more vertices are done.
+    fn advance(&self, vertices: u64);
+    /// The grid begun last is done (also when it failed).
+    fn end(&self) {}
+}
+
+impl GridProgress for crate::pipeline::NoProgress {
+    fn advance(&self, _: u64) {}
+}
+
+/// What [`light_scene`] did: the grids' reports, the objects left without
+/// one and why, and the time of each phase.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LightReport {
+    pub scene: PathBuf,
+    pub output: PathBuf,
+    pub grids: Vec<GridReport>,
+    pub without_grid: Vec<(String, NoGrid)>,
+    pub load_s: f64,
+    pub light_s: f64,
+    pub write_s: f64,
+}
+
+/// Precomputes every object's irradiance grid on the scene as given (the
+/// simplified meshes with their normal maps) and writes the lit folder
+/// `o.output` (see the module documentation). Fails before any work when
+/// the output exists without `force` or is the scene's own folder, and
+/// before any grid is computed when one is over the budget.
+pub fn light_scene(o: &LightOptions, progress: &dyn GridProgress) -> Result<LightReport> {
+    let _inputs = crate::pipeline::inputs::Session::begin([&o.scene]);
+    if o.output.exists() && !o.force {
+        return Err(Error::Invalid(format!(
+            "{} exists; pass --force to replace it",
+            o.output.display()
+        )));
+    }
+    let scene = Scene::load(&o.scene)?;
+    let dir = match o.scene.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if let (Ok(out), Ok(dir)) = (std::fs::canonicalize(&o.output), std::fs::canonicalize(dir)) {
+        if out == dir {
+            return Err(Error::Invalid(format!(
+                "{}: is the scene's own folder; refusing to replace it",
+                o.output.display()
+            )));
+        }
+    }
+    let render = o.trace.apply(scene.render);
+    let params = GridParams {
+        samples: o.samples,
+        target_error: o.target_error,
+        budget_bytes: o.budget_bytes,
+        render,
+        dilate: o.dilate,
+    };
+    let t = Instant::now();
+    let world = World::load(&scene)?;
+    let load_s = t.elapsed().as_secs_f64();
+    // Every grid is planned (and refused beyond the budget) before any
+    // is computed.
+    let plans = precompute::plan(&world, &scene, &params)?;
+    let t = Instant::now();
+    let mut grids = vec![None; scene.objects.len()];
+    let mut reports = Vec::new();
+    let mut without = Vec::new();
+    for (i, p) in plans.iter().enumerate() {
+        let name = &scene.objects[i].name;
+        match p {
+            Err(why) => without.push((name.clone(), why.clone())),
+            Ok(plan) => {
+                progress.begin(name, plan.frame.vertex_count() as u64);
+                let done = precompute::compute(&world, &scene, plan, &params, i as u32, &|k| {
+                    progress.advance(k)
+                });
+                progress.end();
+                let (grid, report) = done?;
+                if precompute::is_dark(&grid) {
+                    without.push((name.clone(), NoGrid::Dark));
+                } else {
+                    grids[i] = Some(grid);
+                    reports.push(report);
+                }
+            }
+        }
+    }
+    let light_s = t.elapsed().as_secs_f64();
+    let t = Instant::now();
+    let record = serde_json::json!({
+        "scene": o.scene.display().to_string(),
+        "samples": params.samples,
+        "target_error": params.target_error,
+        "max_bounces": render.max_bounces,
+        "seed": render.seed,
+        "sampler": render.sampler,
+        "dilate": params.dilate,
+    });
+    write(&o.output, &scene, &world, &grids, record, o.force)?;
+    let write_s = t.elapsed().as_secs_f64();
+    Ok(LightReport {
+        scene: o.scene.clone(),
+        output: o.output.clone(),
+        grids: reports,
+        without_grid: without,
+        load_s,
+        light_s,
+        write_s,
+    })
 }
 
 /// The scene file of a lit folder, or the file itself.

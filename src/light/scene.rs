@@ -207,6 +207,31 @@ pub struct RenderSettings {
     pub sampler: SamplerKind,
 }
 
+/// The path tracer's settings a caller may put in place of the scene's
+/// (`--max-bounces`, `--seed`, `--sampler`); `None` keeps the scene's.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RenderOverrides {
+    pub max_bounces: Option<u32>,
+    pub seed: Option<u32>,
+    pub sampler: Option<SamplerKind>,
+}
+
+impl RenderOverrides {
+    /// The scene's settings with the given ones in their place.
+    pub fn apply(&self, mut s: RenderSettings) -> RenderSettings {
+        if let Some(n) = self.max_bounces {
+            s.max_bounces = n;
+        }
+        if let Some(seed) = self.seed {
+            s.seed = seed;
+        }
+        if let Some(k) = self.sampler {
+            s.sampler = k;
+        }
+        s
+    }
+}
+
 impl Default for RenderSettings {
     fn default() -> Self {
         RenderSettings {
