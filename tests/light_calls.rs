@@ -6,9 +6,11 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 
+use ivga::light::grid::Lookup;
 use ivga::light::lit::{self, GridProgress, LightOptions};
+use ivga::light::query::LitScene;
 use ivga::light::scene::RenderOverrides;
-use ivga::light::Scene;
+use ivga::light::{QueryPoint, Scene};
 
 fn room() -> PathBuf {
     PathBuf::from(concat!(
@@ -83,4 +85,41 @@ fn light_scene_reports_the_grids_it_wrote() {
     let e = lit::light_scene(&options(out.clone()), &ivga::pipeline::NoProgress).unwrap_err();
     assert!(e.to_string().contains("pass --force"), "{e}");
     assert!(lit::scene_path(&out).is_file());
+}
+
+#[test]
+fn lit_scene_answers_named_and_nearest_objects_from_their_grids() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("lit");
+    let o = LightOptions {
+        samples: 8,
+        ..options(out.clone())
+    };
+    lit::light_scene(&o, &ivga::pipeline::NoProgress).unwrap();
+    let lit = LitScene::open(&out).unwrap();
+    assert_eq!(lit.path, out.join(lit::SCENE_FILE));
+    let index = |name: &str| lit.scene.objects.iter().position(|o| o.name == name);
+    let floor = QueryPoint {
+        position: [0.2, 0.2, 0.0],
+        normal: [0.0, 0.0, 1.0],
+    };
+    let e = lit.irradiance(Some("floor"), &floor, Lookup::default());
+    assert_eq!(e.object, index("floor"));
+    assert_eq!(e.kind, Some("2d"));
+    // The floor sees the lit walls and ceiling: indirect light reaches it.
+    assert!(
+        e.irradiance.iter().all(|x| x.is_finite() && *x > 0.0),
+        "{e:?}"
+    );
+    // Without a name the nearest surface decides: the back wall at y = 1.
+    let back = QueryPoint {
+        position: [0.5, 0.999, 0.5],
+        normal: [0.0, -1.0, 0.0],
+    };
+    let e = lit.irradiance(None, &back, Lookup::default());
+    assert_eq!(e.object, index("back"));
+    assert_eq!(e.kind, Some("2d"));
+    // A name that is no object's has no grid to answer.
+    let e = lit.irradiance(Some("nothing"), &floor, Lookup::default());
+    assert_eq!((e.object, e.kind, e.irradiance), (None, None, [0.0; 3]));
 }

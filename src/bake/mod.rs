@@ -12,6 +12,8 @@
 //!   OCT16 encoding;
 //! - [`accuracy`]: baked normals against the points' own, streamed;
 //! - [`build`]: the streamed bake that `ivga build` runs;
+//! - [`query`]: the baked normal at any point's projection onto an asset's
+//!   mesh, which `ivga query --normals` answers;
 //! - `pass2`: the bake's pass over the points (routing, location,
 //!   splatting), which [`build`] calls.
 //!
@@ -33,6 +35,7 @@ pub(crate) mod lanes;
 pub mod layout;
 pub mod locate;
 mod pass2;
+pub mod query;
 pub mod route;
 pub mod tiles;
 

@@ -17,9 +17,9 @@
 //! on every run.
 
 use crate::error::Result;
-use crate::scan::{Batch, Rejects, ScanSource};
 use crate::pipeline::pass::{stream_with, Pass};
 use crate::pipeline::Progress;
+use crate::scan::{Batch, Rejects, ScanSource};
 
 use super::build::SplatStats;
 use super::locate::{Locator, Miss, PointGroup, Targets};

@@ -3,6 +3,9 @@
 //! onto the asset's low-resolution mesh (its nearest point, at any
 //! distance), the triangle, its tile coordinates and the baked normal there,
 //! as CSV, so that anyone can check the bake against their own reference.
+//! The answers are library calls ([`ivga::bake::query`] for `--normals`,
+//! [`ivga::light::query`] for `--irradiance`); this file reads the rows
+//! and writes them out.
 //!
 //! Input rows: three numbers separated by commas (spaces or tabs also do);
 //! blank lines, `#` comments and one header line without digits are
@@ -19,9 +22,10 @@ use std::process::ExitCode;
 use anyhow::{bail, Context};
 use serde_json::json;
 
-use ivga::format;
-use ivga::format::tiles::sample::TileSampler;
-use ivga::geom::bvh::Bvh;
+use ivga::bake::query::{BakedNormals, Projector};
+use ivga::light::grid::{Lookup, Validity};
+use ivga::light::query::LitScene;
+use ivga::light::{lit, Scene};
 
 use super::{CmdResult, Global};
 
@@ -72,24 +76,8 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     }
     let points = (a.points.as_os_str() != "-").then_some(&a.points);
     let _inputs = ivga::pipeline::inputs::Session::begin(std::iter::once(&a.asset).chain(points));
-    let asset = format::open_file(&a.asset)?;
-    if !asset.has_mesh() {
-        bail!("{}: the asset holds no mesh to query", a.asset.display());
-    }
-    // Chunk errors name the asset, as opening it does.
-    let named = |source: format::FormatError| ivga::Error::Format {
-        path: a.asset.clone(),
-        source,
-    };
-    let meta = asset.metadata().map_err(named)?;
-    let mesh = asset.mesh().map_err(named)?;
-    let pages = asset
-        .tile_pages()
-        .into_iter()
-        .map(|id| asset.tile_page(id).map_err(named))
-        .collect::<Result<Vec<_>, _>>()?;
-    let tree = Bvh::build(&mesh.positions, &mesh.triangles)?;
-    let sampler = TileSampler::new(&mesh, &pages);
+    let baked = BakedNormals::open(&a.asset)?;
+    let projector = baked.projector();
 
     let input: Box<dyn BufRead> = if a.points.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())
@@ -112,7 +100,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         Some(f) => Box::new(f.out()?),
         None => Box::new(std::io::stdout().lock()),
     };
-    answer(&a, g.json, input, out, &meta, &tree, &sampler)?;
+    answer(&a, g.json, input, out, &projector)?;
     if let Some(f) = file {
         f.commit()?;
     }
@@ -125,9 +113,7 @@ fn answer(
     json: bool,
     input: Box<dyn BufRead>,
     out: Box<dyn Write + '_>,
-    meta: &format::Metadata,
-    tree: &Bvh,
-    sampler: &TileSampler,
+    projector: &Projector,
 ) -> anyhow::Result<()> {
     const COLUMNS: [&str; 13] = [
         "x", "y", "z", "px", "py", "pz", "distance", "triangle", "u", "v", "nx", "ny", "nz",
@@ -137,7 +123,6 @@ fn answer(
     if !json {
         writeln!(out, "{}", COLUMNS.join(","))?;
     }
-    let o = meta.origin;
     let mut seen_row = false;
     for (i, line) in input.lines().enumerate() {
         let line =
@@ -168,26 +153,14 @@ fn answer(
                 text
             ),
         };
-        let q = [
-            (p[0] - o[0]) as f32,
-            (p[1] - o[1]) as f32,
-            (p[2] - o[2]) as f32,
-        ];
-        let Some(hit) = tree.nearest(q, f32::INFINITY) else {
+        let Some(hit) = projector.project(p) else {
             bail!(
                 "{}: the mesh has no triangle to project onto",
                 a.asset.display()
             );
         };
-        let (u, v) = (hit.bary[1], hit.bary[2]);
-        let n = sampler
-            .normal(hit.tri as usize, u, v)
-            .unwrap_or([0.0, 0.0, 1.0]);
-        let proj = [
-            o[0] + f64::from(hit.point[0]),
-            o[1] + f64::from(hit.point[1]),
-            o[2] + f64::from(hit.point[2]),
-        ];
+        let (proj, n) = (hit.point, hit.normal);
+        let (u, v) = (hit.u, hit.v);
         if json {
             let values = [
                 json!(p[0]),
@@ -196,8 +169,8 @@ fn answer(
                 json!(proj[0]),
                 json!(proj[1]),
                 json!(proj[2]),
-                json!(f64::from(hit.dist2).sqrt()),
-                json!(hit.tri),
+                json!(hit.distance),
+                json!(hit.triangle),
                 json!(u),
                 json!(v),
                 json!(n[0]),
@@ -218,8 +191,8 @@ fn answer(
             proj[0],
             proj[1],
             proj[2],
-            f64::from(hit.dist2).sqrt(),
-            hit.tri,
+            hit.distance,
+            hit.triangle,
             u,
             v,
             n[0],
@@ -240,7 +213,6 @@ fn answer(
 /// `kind` (3d, 2d or none), `all_valid` (every corner of the cell valid)
 /// and `E_r,E_g,E_b` (W/m^2, the last three columns).
 fn irradiance(a: Args, g: &Global) -> CmdResult {
-    use ivga::light::{lit, Scene, World};
     let scene_path = lit::scene_path(&a.asset);
     let points = (a.points.as_os_str() != "-").then_some(&a.points);
     let _inputs =
@@ -250,14 +222,16 @@ fn irradiance(a: Args, g: &Global) -> CmdResult {
     }
     let scene = Scene::load(&scene_path)?;
     let rows = super::points::read(&a.points, &scene)?;
-    let world = World::load(&scene)?;
-    let grids = lit::load_grids(&scene)?;
-    if grids.iter().all(|g| g.is_none()) {
-        bail!(
-            "{}: no object of the scene has an irradiance grid; run `ivga light` on it first",
-            scene_path.display()
-        );
-    }
+    let lit = LitScene::from_scene(scene_path, scene)?;
+    let lookup = Lookup {
+        validity: if a.ignore_validity {
+            Validity::Ignore
+        } else {
+            Validity::Respect
+        },
+        reconstruction: a.reconstruction,
+        interpolation: a.interpolation,
+    };
     let named = rows.iter().any(|r| r.object.is_some());
     let mut s = String::new();
     if named {
@@ -265,46 +239,18 @@ fn irradiance(a: Args, g: &Global) -> CmdResult {
     }
     s.push_str("x,y,z,nx,ny,nz,object,kind,all_valid,E_r,E_g,E_b\n");
     for r in &rows {
-        let q = &r.query;
-        let object = match &r.object {
-            Some(name) => scene.objects.iter().position(|o| &o.name == name),
-            None => world
-                .nearest(world.to_local(q.position), f32::INFINITY)
-                .map(|(o, _)| o as usize),
-        };
+        let e = lit.irradiance(r.object.as_deref(), &r.query, lookup);
         s.push_str(&r.columns(named));
-        let grid = object.and_then(|o| grids.get(o).and_then(|g| g.as_ref()).map(|g| (o, g)));
-        match grid {
-            Some((o, grid)) => {
-                let validity = if a.ignore_validity {
-                    ivga::light::grid::Validity::Ignore
-                } else {
-                    ivga::light::grid::Validity::Respect
-                };
-                let lookup = ivga::light::grid::Lookup {
-                    validity,
-                    reconstruction: a.reconstruction,
-                    interpolation: a.interpolation,
-                };
-                let e = grid.irradiance_with(
-                    glam::DVec3::from(q.position),
-                    glam::DVec3::from(q.normal).normalize(),
-                    lookup,
-                );
-                let kind = if grid.frame.is_planar() { "2d" } else { "3d" };
-                s.push_str(&format!(
-                    ",{},{kind},{},{:.9e},{:.9e},{:.9e}\n",
-                    scene.objects[o].name,
-                    e.all_valid,
-                    e.irradiance[0],
-                    e.irradiance[1],
-                    e.irradiance[2]
-                ));
-            }
-            None => {
-                let name = object.map(|o| scene.objects[o].name.as_str()).unwrap_or("");
-                s.push_str(&format!(",{name},none,false,0,0,0\n"));
-            }
+        let name = e
+            .object
+            .map(|o| lit.scene.objects[o].name.as_str())
+            .unwrap_or("");
+        match e.kind {
+            Some(kind) => s.push_str(&format!(
+                ",{name},{kind},{},{:.9e},{:.9e},{:.9e}\n",
+                e.all_valid, e.irradiance[0], e.irradiance[1], e.irradiance[2]
+            )),
+            None => s.push_str(&format!(",{name},none,false,0,0,0\n")),
         }
     }
     // With --json the rows are JSON objects keyed by the columns' names,

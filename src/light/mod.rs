@@ -18,6 +18,7 @@ pub mod integrator;
 pub mod lights;
 pub mod lit;
 pub mod precompute;
+pub mod query;
 pub mod sampler;
 pub mod scene;
 pub mod world;

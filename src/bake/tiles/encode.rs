@@ -4,8 +4,8 @@
 //! (the same bits as the scalar path). Memory: the page's texels, 4 bytes
 //! each, written in place; one rayon task per tile.
 
-use crate::format::tiles::sample::normalize_or;
 use crate::format::oct;
+use crate::format::tiles::sample::normalize_or;
 
 use super::Tiles;
 

@@ -7,8 +7,8 @@
 
 use glam::Vec3;
 
-use crate::format::tiles::sample::normalize_or;
 use crate::format::oct;
+use crate::format::tiles::sample::normalize_or;
 
 use super::{split_tiles, Tiles};
 

@@ -7,8 +7,8 @@ use super::encode::encode_texels;
 use super::fill::pull_push;
 use super::stitch::{edge_texels, stitch_plan};
 use super::*;
-use crate::format::tiles::sample::normalize_or;
 use crate::format::oct;
+use crate::format::tiles::sample::normalize_or;
 use glam::Vec3;
 
 fn plan_of(r: usize, adj: &[u32], stitch: impl Fn(u32) -> bool) -> Vec<(u32, u32)> {
