@@ -106,6 +106,16 @@ pub enum Error {
     #[error("{}: changed while it was being read: {what}", path.display())]
     Changed { path: PathBuf, what: String },
 
+    /// One step of writing an output failed (`creating DIR`, `encoding
+    /// FILE.png`): the step, then its cause as the source, so that a chain
+    /// printer shows both.
+    #[error("{what}")]
+    Step {
+        what: String,
+        #[source]
+        source: Box<dyn std::error::Error + Send + Sync>,
+    },
+
     /// The caller asked for something inconsistent (bad option values, an
     /// output that exists without `--force`, ...).
     #[error("{0}")]
@@ -113,6 +123,17 @@ pub enum Error {
 }
 
 impl Error {
+    /// [`Error::Step`]: `what` failed because of `source`.
+    pub fn step(
+        what: impl Into<String>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync>>,
+    ) -> Self {
+        Error::Step {
+            what: what.into(),
+            source: source.into(),
+        }
+    }
+
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Error::Io {
             path: path.into(),

@@ -9,7 +9,8 @@
 //! [`RangeSource`] ([`Asset`]) with two reads and fetches each chunk with
 //! one more; [`tiles`] reads the decoded tile pages (sampling, atlases).
 //! [`params`] types the build parameters that the metadata records.
-//! [`example`] builds deterministic synthetic assets (golden
+//! [`info`] says what an asset holds and whether it is intact; [`extract`]
+//! writes its parts as files other tools read (PLY, PNG, EXR). [`example`] builds deterministic synthetic assets (golden
 //! bytes, tests, benchmarks, fuzz seeds) until the real stages fill them.
 //!
 //! Memory and threads: see each submodule; nothing here holds more than
@@ -19,6 +20,8 @@
 pub mod crc32c;
 pub mod error;
 pub mod example;
+pub mod extract;
+pub mod info;
 pub mod oct;
 pub mod params;
 pub mod raw;
