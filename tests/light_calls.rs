@@ -12,6 +12,15 @@ use ivga::light::query::LitScene;
 use ivga::light::scene::RenderOverrides;
 use ivga::light::{QueryPoint, Scene};
 
+/// The library's input session is process-wide (a run notes every file
+/// it opens and refuses one that changes under it), so the tests that make
+/// runs go one at a time.
+static RUNS: Mutex<()> = Mutex::new(());
+
+fn one_at_a_time() -> std::sync::MutexGuard<'static, ()> {
+    RUNS.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 fn room() -> PathBuf {
     PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -56,6 +65,7 @@ impl GridProgress for Counted {
 
 #[test]
 fn light_scene_reports_the_grids_it_wrote() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("lit");
     let progress = Counted::default();
@@ -89,6 +99,7 @@ fn light_scene_reports_the_grids_it_wrote() {
 
 #[test]
 fn lit_scene_answers_named_and_nearest_objects_from_their_grids() {
+    let _one = one_at_a_time();
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("lit");
     let o = LightOptions {

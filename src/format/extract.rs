@@ -10,7 +10,9 @@
 //! with what was asked for and not there. Memory: one chunk and its decoded
 //! form at a time (the mesh, or one tile page and its atlas, at most
 //! [`MAX_ATLAS_TEXELS`] texels, or one grid) plus one encoded image.
-//! Threads: the caller's only.
+//! Threads: the caller's only. The asset is noted as the run's input
+//! ([`inputs::Session`]), which is process-wide: runs in one process go
+//! one at a time.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};

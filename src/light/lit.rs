@@ -20,7 +20,9 @@
 //! [`light_scene`] is the whole of `ivga light` as a library call: a scene
 //! file in, every grid planned, computed ([`crate::light::precompute`],
 //! rayon over each grid's vertices, one grid at a time) and written as the
-//! lit folder, and a typed [`LightReport`] out.
+//! lit folder, and a typed [`LightReport`] out. It notes the scene as the
+//! run's input ([`crate::pipeline::inputs::Session`], process-wide): runs
+//! in one process go one at a time.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
