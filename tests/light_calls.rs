@@ -133,4 +133,11 @@ fn lit_scene_answers_named_and_nearest_objects_from_their_grids() {
     // A name that is no object's has no grid to answer.
     let e = lit.irradiance(Some("nothing"), &floor, Lookup::default());
     assert_eq!((e.object, e.kind, e.irradiance), (None, None, [0.0; 3]));
+    // Another scene's objects take the grids of the same name: the room
+    // as given gets every one of its objects' grids back, in its order.
+    let by_name = lit::grids_by_name(&out, &Scene::load(&room()).unwrap()).unwrap();
+    assert_eq!(by_name.len(), lit.scene.objects.len());
+    let grids = lit::load_grids(&lit.scene).unwrap();
+    assert!(by_name.iter().all(|g| g.is_some()));
+    assert_eq!(by_name, grids);
 }

@@ -159,7 +159,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         }
         (None, Some(cam)) => {
             let grids = match &a.grids {
-                Some(lit_dir) => Some(grids_by_name(lit_dir, &scene)?),
+                Some(lit_dir) => Some(ivga::light::lit::grids_by_name(lit_dir, &scene)?),
                 None => None,
             };
             let bar = super::progress::count_bar(u64::from(cam.height), quiet, "tracing", "rows");
@@ -247,27 +247,6 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         }
     }
     Ok(ExitCode::SUCCESS)
-}
-
-/// The grids of the lit folder `lit_dir`, one per object of `scene` of
-/// the same name (none where the lit scene has no such object or grid).
-fn grids_by_name(
-    lit_dir: &Path,
-    scene: &Scene,
-) -> anyhow::Result<Vec<Option<ivga::light::grid::Grid>>> {
-    let lit_scene = Scene::load(&ivga::light::lit::scene_path(lit_dir))?;
-    let mut grids = ivga::light::lit::load_grids(&lit_scene)?;
-    Ok(scene
-        .objects
-        .iter()
-        .map(|o| {
-            lit_scene
-                .objects
-                .iter()
-                .position(|l| l.name == o.name)
-                .and_then(|i| grids.get_mut(i).and_then(Option::take))
-        })
-        .collect())
 }
 
 #[derive(Clone, Copy, PartialEq)]

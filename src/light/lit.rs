@@ -376,6 +376,26 @@ pub fn light_scene(o: &LightOptions, progress: &dyn GridProgress) -> Result<Ligh
     })
 }
 
+/// The grids of the lit folder `lit_dir`, one per object of `scene` of
+/// the same name (none where the lit scene has no such object or grid).
+/// (`ivga reference --grids`: another scene's objects shaded from a lit
+/// folder's grids.)
+pub fn grids_by_name(lit_dir: &Path, scene: &Scene) -> Result<Vec<Option<Grid>>> {
+    let lit_scene = Scene::load(&scene_path(lit_dir))?;
+    let mut grids = load_grids(&lit_scene)?;
+    Ok(scene
+        .objects
+        .iter()
+        .map(|o| {
+            lit_scene
+                .objects
+                .iter()
+                .position(|l| l.name == o.name)
+                .and_then(|i| grids.get_mut(i).and_then(Option::take))
+        })
+        .collect())
+}
+
 /// The scene file of a lit folder, or the file itself.
 pub fn scene_path(out: &Path) -> PathBuf {
     if out.is_dir() {
