@@ -1,17 +1,17 @@
-//! `ivga inspect FILE...`: reads every input through the streaming pipeline
-//! and reports what it holds, how fast it was read and the peak memory.
+//! `ivga inspect FILE...`: parses the arguments, calls
+//! [`ivga::scan::inspect::inspect`] (every input read through the streaming
+//! pipeline) with a progress bar, and prints what each input holds, how
+//! fast it was read and the peak memory.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
-use serde::Serialize;
-
-use ivga::pipeline::{self, memory::peak_rss_bytes};
+use ivga::pipeline::{self, pass::Inputs};
+use ivga::scan::inspect::{self, InspectReport};
 use ivga::scan::stats::ScanStats;
-use ivga::scan::{self, OpenOptions, ScanInfo};
+use ivga::scan::OpenOptions;
 
-use super::progress::Bar;
+use super::progress::Bars;
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
@@ -59,89 +59,15 @@ impl PipelineArgs {
     }
 }
 
-#[derive(Serialize)]
-struct InputReport {
-    info: ScanInfo,
-    stats: ScanStats,
-    seconds: f64,
-    data_bytes: u64,
-}
-
-#[derive(Serialize)]
-struct Report {
-    inputs: Vec<InputReport>,
-    total: ScanStats,
-    seconds: f64,
-    file_bytes: u64,
-    mb_per_s: f64,
-    mpoints_per_s: f64,
-    peak_rss_bytes: Option<u64>,
-    threads: usize,
-    chunk_bytes: usize,
-    window: usize,
-}
-
 pub fn run(a: Args, g: &Global) -> CmdResult {
-    // Notes each scan's version: one rewritten between reads is reported.
-    let _inputs = ivga::pipeline::inputs::Session::begin(&a.inputs);
-    let opts = OpenOptions {
-        columns: a.columns.clone(),
+    let inputs = Inputs {
+        paths: a.inputs.clone(),
+        options: OpenOptions {
+            columns: a.columns.clone(),
+        },
     };
-    let cfg = a.tuning.config();
-    let start = Instant::now();
-
-    let sources = a
-        .inputs
-        .iter()
-        .map(|p| scan::open(p, &opts))
-        .collect::<Result<Vec<_>, _>>()?;
-    let member_bytes = ivga::pipeline::pass::member_bytes(&sources);
-    let bar = Bar::new(&member_bytes, g.quiet || g.json, "inspect");
-
-    let mut inputs = Vec::with_capacity(sources.len());
-    let mut total = ScanStats::default();
-    let mut member_index = 0;
-    for source in &sources {
-        let t0 = Instant::now();
-        let mut stats = ScanStats::default();
-        let progress = bar.for_input(member_index);
-        let run = pipeline::run(source.as_ref(), &cfg, &progress, |_, batch| {
-            stats.add(&batch);
-            Ok(())
-        });
-        let run = match run {
-            Ok(r) => r,
-            Err(e) => {
-                bar.finish();
-                return Err(e.into());
-            }
-        };
-        bar.add_points(stats.points);
-        member_index += source.info().members.len().max(1);
-        total.merge(&stats);
-        inputs.push(InputReport {
-            info: source.info().clone(),
-            stats,
-            seconds: t0.elapsed().as_secs_f64(),
-            data_bytes: run.data_bytes,
-        });
-    }
-    bar.finish();
-
-    let seconds = start.elapsed().as_secs_f64();
-    let file_bytes: u64 = member_bytes.iter().sum();
-    let report = Report {
-        inputs,
-        mb_per_s: file_bytes as f64 / 1e6 / seconds.max(1e-9),
-        mpoints_per_s: total.points as f64 / 1e6 / seconds.max(1e-9),
-        total,
-        seconds,
-        file_bytes,
-        peak_rss_bytes: peak_rss_bytes(),
-        threads: rayon::current_num_threads(),
-        chunk_bytes: cfg.chunk_bytes,
-        window: cfg.window,
-    };
+    let bars = Bars::new(&inputs, g.quiet || g.json);
+    let report = inspect::inspect(&inputs, &a.tuning.config(), &bars)?;
     if g.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else if !g.quiet {
@@ -150,7 +76,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     Ok(ExitCode::SUCCESS)
 }
 
-fn print_report(r: &Report) {
+fn print_report(r: &InspectReport) {
     for input in &r.inputs {
         let i = &input.info;
         println!("{}", i.path.display());

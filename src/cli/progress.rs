@@ -1,6 +1,5 @@
 //! The progress bar on stderr (indicatif): bytes/s, points/s, ETA.
 
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Mutex, OnceLock};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -16,7 +15,6 @@ pub struct Bar {
     bar: Option<ProgressBar>,
     /// Bytes of the members before the current one.
     base: Vec<u64>,
-    points_before: AtomicU64,
 }
 
 impl Bar {
@@ -42,16 +40,7 @@ impl Bar {
             bar.set_prefix(label.to_string());
             bar
         });
-        Bar {
-            bar,
-            base,
-            points_before: AtomicU64::new(0),
-        }
-    }
-
-    /// Adds points delivered by an earlier run (multi-file inputs).
-    pub fn add_points(&self, n: u64) {
-        self.points_before.fetch_add(n, Ordering::Relaxed);
+        Bar { bar, base }
     }
 
     pub fn finish(&self) {
@@ -80,7 +69,8 @@ impl Progress for InputProgress<'_> {
         let i = (self.index + member).min(self.bar.base.len().saturating_sub(1));
         let pos = self.bar.base.get(i).copied().unwrap_or(0) + bytes;
         b.set_position(pos);
-        let pts = self.bar.points_before.load(Ordering::Relaxed) + points;
+        // Cumulative over a pass's inputs already (see Progress::update).
+        let pts = points;
         let secs = b.elapsed().as_secs_f64().max(1e-3);
         b.set_message(format!(
             "{:.1} Mpts {:.1} Mpts/s",

@@ -53,6 +53,8 @@ impl Inputs {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Pass {
+    /// `ivga inspect`: every point read and counted.
+    Inspect,
     /// Drawing the sample for a triangle-count target.
     Sample,
     /// Pass 1: clustering.
@@ -73,6 +75,7 @@ impl Pass {
     /// The label of the pass's progress bar.
     pub fn label(self) -> &'static str {
         match self {
+            Pass::Inspect => "inspect",
             Pass::Sample => "sample",
             Pass::Cluster => "pass 1",
             Pass::Quality => "pass 2",

@@ -17,6 +17,7 @@
 pub mod conf;
 pub mod convert;
 pub mod fixed;
+pub mod inspect;
 pub mod ply;
 pub mod stats;
 pub mod write;
