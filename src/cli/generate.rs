@@ -1,13 +1,8 @@
-//! `ivga generate`: write a procedural scan ([`ivga::synth`]) of any size.
-//!
-//! Input: the shape, the point count, the seed, the noise and sampling
-//! options. Output: one PLY or XYZ file, written atomically. Chunks of
-//! samples are generated and encoded on the rayon pool and streamed to the
-//! writer in order ([`ivga::synth::write_scan`]), so memory is at most
-//! `(2 x window + 1) x chunk x (45 + record)` bytes whatever `--points` is:
-//! `window` = 2 x threads chunks of `chunk` = 32768 points, 45 bytes per
-//! point of batch and `record` bytes of encoded output (36 for binary with
-//! normals). That bounds 2 threads to 23 MiB and 16 to 165 MiB.
+//! `ivga generate`: parses the arguments, calls
+//! [`ivga::synth::generate::generate`] (a procedural scan of any size,
+//! [`ivga::synth`], written as one PLY or XYZ file, atomically, in memory
+//! bounded whatever `--points` is: see there) with a progress bar, and
+//! prints its report.
 //!
 //! Normals written to the file are the exact normals of the noise-free
 //! surface, tilted by `--normal-noise` (default 0, i.e. exact to f32
@@ -16,17 +11,9 @@
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::time::Instant;
 
-use anyhow::Context;
-use serde::Serialize;
-
-use ivga::scan::write::{
-    Counts, PlyEncoding, PlyLayout, PlyWriter, PositionType, ScanWriter, XyzLayout, XyzPrecision,
-    XyzWriter,
-};
-use ivga::scan::Origin;
-use ivga::synth::{self, Generator, Noise, Options, Sampling, ShapeKind, WritePlan};
+use ivga::synth::generate::{self, Format, GenerateOptions};
+use ivga::synth::{Noise, Options, Sampling, ShapeKind};
 
 use super::progress::Bar;
 use super::{CmdResult, Global};
@@ -104,16 +91,6 @@ pub struct Args {
     chunk_points: u64,
 }
 
-#[derive(Serialize)]
-struct Summary {
-    output: PathBuf,
-    points: u64,
-    file_bytes: u64,
-    seconds: f64,
-    mb_per_s: f64,
-    points_per_s: f64,
-}
-
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let exts: &[&str] = match a.format {
         FormatArg::Xyz => &["xyz", "pts", "txt", "csv"],
@@ -137,96 +114,37 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             holes: a.holes,
         },
     };
-    let generator = Generator::new(opts)?;
-    let normals = !a.no_normals;
-    let shape = match a.shape {
-        ShapeArg::Statue => "statue",
-        ShapeArg::BasRelief => "bas-relief",
-    };
-    let writer = match a.format {
-        FormatArg::Xyz => ScanWriter::Xyz(XyzWriter::create(
-            &a.output,
-            XyzLayout {
-                normals,
-                colors: a.colors,
-                precision: XyzPrecision::RoundTrip,
-            },
-            a.force,
-        )?),
-        f => {
-            let encoding = match f {
-                FormatArg::PlyBinaryBe => PlyEncoding::BinaryBigEndian,
-                FormatArg::PlyAscii => PlyEncoding::Ascii,
-                _ => PlyEncoding::BinaryLittleEndian,
-            };
-            let layout = PlyLayout {
-                normals,
-                colors: a.colors,
-                comments: vec![format!(
-                    "ivga generate --shape {shape} --points {} --seed {} --noise {:?} --tangential-noise {:?} \
-                     --normal-noise {:?} --stripes {:?} --stripe-period {:?} --holes {}",
-                    a.points,
-                    a.seed,
-                    opts.noise.sigma_normal,
-                    opts.noise.sigma_tangent,
-                    opts.noise.normal_angle,
-                    a.stripes,
-                    a.stripe_period,
-                    a.holes
-                )],
-                ..PlyLayout::positions_only(encoding)
-            };
-            let layout = if a.float {
-                PlyLayout {
-                    position: PositionType::Float,
-                    origin: Some(Origin::default()),
-                    ..layout
-                }
-            } else {
-                layout
-            };
-            let counts = Counts {
-                vertices: Some(a.points),
-                faces: None,
-            };
-            ScanWriter::Ply(PlyWriter::create(&a.output, layout, counts, a.force)?)
-        }
-    };
-
-    let plan = WritePlan {
+    let options = GenerateOptions {
+        options: opts,
         points: a.points,
-        normals,
+        format: match a.format {
+            FormatArg::PlyBinaryLe => Format::PlyBinaryLe,
+            FormatArg::PlyBinaryBe => Format::PlyBinaryBe,
+            FormatArg::PlyAscii => Format::PlyAscii,
+            FormatArg::Xyz => Format::Xyz,
+        },
+        normals: !a.no_normals,
         colors: a.colors,
-        chunk_points: a.chunk_points.max(1),
-        window: 2 * rayon::current_num_threads().max(1),
+        float: a.float,
+        output: a.output.clone(),
+        force: a.force,
+        chunk_points: a.chunk_points,
     };
-    let start = Instant::now();
     // The bar's total is in bytes; text rows vary in length, so it is
     // estimated from the first chunk and fixed thereafter.
     let mut bar: Option<Bar> = None;
-    let stats = synth::write_scan(&generator, &plan, writer, &mut |points, bytes| {
+    let generated = generate::generate(&options, &mut |points, bytes| {
         let b = bar.get_or_insert_with(|| {
             let total = (bytes as f64 / points.max(1) as f64 * a.points as f64) as u64;
             Bar::new(&[total], g.quiet || g.json, "generate")
         });
         ivga::pipeline::Progress::update(&b.for_input(0), 0, bytes, points);
-    })
-    .with_context(|| format!("generating {}", a.output.display()))?;
+    });
     if let Some(b) = &bar {
         b.finish();
     }
-    let seconds = start.elapsed().as_secs_f64();
-    let file_bytes = std::fs::metadata(&a.output)
-        .map(|m| m.len())
-        .unwrap_or(stats.data_bytes);
-    let summary = Summary {
-        output: a.output.clone(),
-        points: stats.points,
-        file_bytes,
-        seconds,
-        mb_per_s: file_bytes as f64 / 1e6 / seconds.max(1e-9),
-        points_per_s: stats.points as f64 / seconds.max(1e-9),
-    };
+    let summary = generated?;
+    let (file_bytes, seconds) = (summary.file_bytes, summary.seconds);
     if g.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else if !g.quiet {

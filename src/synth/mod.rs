@@ -49,6 +49,7 @@
 //!
 //! A procedural marble albedo of the exact position, see [`albedo`].
 
+pub mod generate;
 pub mod relief;
 pub mod statue;
 pub mod trig;
