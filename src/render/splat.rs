@@ -311,12 +311,10 @@ impl NormalPass {
     }
 }
 
-/// Projects every point of `batch` that has a normal; returns how many
-/// had one and how many did not. `visit(pixel x, y, depth; normal)` gets
-/// points in front of the near plane (others count as outside through
-/// `footprint`'s `false`, so they are passed with an off-image position).
-fn for_each_projected(
-    camera: &Camera,
+/// Every point of `batch` that has a normal, in the origin's local frame,
+/// to `visit(position, normal)`; returns how many had a normal and how
+/// many did not (the splatter and the view planner's density pass).
+pub(crate) fn for_each_with_normal(
     origin: &Origin,
     batch: &PointBatch,
     mut visit: impl FnMut([f32; 3], [f32; 3]),
@@ -336,11 +334,25 @@ fn for_each_projected(
             continue;
         }
         fed += 1;
-        let local = origin.to_local(*p);
-        let projected = camera.project(local).unwrap_or([-1.0, -1.0, f32::INFINITY]);
-        visit(projected, *n);
+        visit(origin.to_local(*p), *n);
     }
     (fed, without)
+}
+
+/// Projects every point of `batch` that has a normal; returns how many
+/// had one and how many did not. `visit(pixel x, y, depth; normal)` gets
+/// points in front of the near plane (others count as outside through
+/// `footprint`'s `false`, so they are passed with an off-image position).
+fn for_each_projected(
+    camera: &Camera,
+    origin: &Origin,
+    batch: &PointBatch,
+    mut visit: impl FnMut([f32; 3], [f32; 3]),
+) -> (u64, u64) {
+    for_each_with_normal(origin, batch, |local, n| {
+        let projected = camera.project(local).unwrap_or([-1.0, -1.0, f32::INFINITY]);
+        visit(projected, n);
+    })
 }
 
 /// Splats every point of `sources`: streams them all through the depth

@@ -42,14 +42,14 @@ use serde::Serialize;
 
 use super::camera::{default_up, unit, Camera};
 use super::raster::{rasterize, Fragments};
-use super::splat::each_batch;
+use super::splat::{each_batch, for_each_with_normal};
 use crate::error::{Error, Result};
 use crate::format::tiles::sample::TileSampler;
 use crate::format::{Mesh, Metadata, TileAddress};
 use crate::pipeline::pass::Pass;
 use crate::pipeline::Config;
 use crate::pipeline::Progress;
-use crate::scan::{NormalSource, Origin, PointBatch, ScanSource};
+use crate::scan::{Origin, PointBatch, ScanSource};
 
 /// Close-ups planned unless told otherwise.
 pub const DEFAULT_CLOSEUPS: usize = 4;
@@ -321,51 +321,41 @@ impl DensityGrid {
 
     /// Bins the batch's points that have a normal.
     pub fn add(&mut self, batch: &PointBatch, origin: &Origin) {
-        if !batch.has_normals() {
-            self.without_normals += batch.len() as u64;
+        let (_, without) = for_each_with_normal(origin, batch, |local, n| self.bin(local, n));
+        self.without_normals += without;
+    }
+
+    /// Bins one point (origin-local position, unit normal).
+    fn bin(&mut self, local: [f32; 3], n: [f32; 3]) {
+        let mut cell = [0u32; 3];
+        let mut frac = [0f64; 3];
+        let mut inside = true;
+        for k in 0..3 {
+            let q = f64::from(local[k] - self.min[k]) / f64::from(self.cell);
+            // A point on the upper bound belongs to the last cell.
+            if !(q >= 0.0 && q <= f64::from(self.dims[k])) {
+                inside = false;
+                break;
+            }
+            cell[k] = (q as u32).min(self.dims[k] - 1);
+            frac[k] = q - f64::from(cell[k]);
+        }
+        if !inside {
+            self.outside += 1;
             return;
         }
-        for ((p, n), s) in batch
-            .positions
-            .iter()
-            .zip(&batch.normals)
-            .zip(&batch.normal_source)
-        {
-            if *s == NormalSource::None {
-                self.without_normals += 1;
-                continue;
-            }
-            let local = origin.to_local(*p);
-            let mut cell = [0u32; 3];
-            let mut frac = [0f64; 3];
-            let mut inside = true;
+        let axis = (0..3)
+            .max_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
+            .unwrap_or(0);
+        let orientation = 2 * axis + usize::from(n[axis] < 0.0);
+        let i = self.index(cell) * 6 + orientation;
+        if let Some(bin) = self.bins.get_mut(i) {
+            bin.count += 1;
             for k in 0..3 {
-                let q = f64::from(local[k] - self.min[k]) / f64::from(self.cell);
-                // A point on the upper bound belongs to the last cell.
-                if !(q >= 0.0 && q <= f64::from(self.dims[k])) {
-                    inside = false;
-                    break;
-                }
-                cell[k] = (q as u32).min(self.dims[k] - 1);
-                frac[k] = q - f64::from(cell[k]);
+                bin.position[k] += (frac[k] * FIXED).round() as i64;
+                bin.normal[k] += (f64::from(n[k]) * FIXED).round() as i64;
             }
-            if !inside {
-                self.outside += 1;
-                continue;
-            }
-            let axis = (0..3)
-                .max_by(|&a, &b| n[a].abs().total_cmp(&n[b].abs()))
-                .unwrap_or(0);
-            let orientation = 2 * axis + usize::from(n[axis] < 0.0);
-            let i = self.index(cell) * 6 + orientation;
-            if let Some(bin) = self.bins.get_mut(i) {
-                bin.count += 1;
-                for k in 0..3 {
-                    bin.position[k] += (frac[k] * FIXED).round() as i64;
-                    bin.normal[k] += (f64::from(n[k]) * FIXED).round() as i64;
-                }
-                self.points += 1;
-            }
+            self.points += 1;
         }
     }
 

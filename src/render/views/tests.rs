@@ -3,6 +3,7 @@
 //! grid's exactness.
 
 use super::*;
+use crate::scan::NormalSource;
 use crate::synth::SplitMix64;
 
 /// A UV sphere of radius `r` at the origin, counter-clockwise seen
