@@ -132,5 +132,56 @@ fn main() -> anyhow::Result<()> {
             mt / median(&mut decode_s[c]),
         );
     }
+    // Mip levels for streaming (a renderer fetches the coarse ones first):
+    // each level halves R (rounding up) by a 2x2 box of the normals,
+    // renormalised, down to 1 texel; each level of each page is encoded and
+    // compressed on its own, as a chunk would be. Reported: the levels'
+    // bytes over level 0's, per codec.
+    for &codec in &TexelCodec::ALL {
+        let (mut base, mut extra) = (0usize, 0usize);
+        for p in &pages {
+            base += zstd::bulk::compress(
+                &texels::encode_page(codec, p.resolution, &p.frames, &p.normals),
+                level,
+            )?
+            .len();
+            let (mut r, mut normals) = (usize::from(p.resolution), p.normals.clone());
+            while r > 1 {
+                let h = r.div_ceil(2);
+                normals = halve(&normals, p.frames.len(), r, h);
+                r = h;
+                let bytes = texels::encode_page(codec, r as u16, &p.frames, &normals);
+                extra += zstd::bulk::compress(&bytes, level)?.len();
+            }
+        }
+        println!(
+            "{{\"codec\":\"{}\",\"mips\":true,\"level0_zstd_bytes\":{base},\"mip_zstd_bytes\":{extra},\"mip_over_level0\":{:.4}}}",
+            codec.name(),
+            extra as f64 / base.max(1) as f64
+        );
+    }
     Ok(())
+}
+
+/// One mip step of `tiles` tiles of `r x r` normals to `h x h`
+/// (`h = ceil(r / 2)`): texel `(s, t)` averages texels `2s..2s+1` by
+/// `2t..2t+1` that exist, renormalised.
+fn halve(normals: &[[f32; 3]], tiles: usize, r: usize, h: usize) -> Vec<[f32; 3]> {
+    let mut out = Vec::with_capacity(tiles * h * h);
+    for k in 0..tiles {
+        let tile = &normals[k * r * r..(k + 1) * r * r];
+        for t in 0..h {
+            for s in 0..h {
+                let mut sum = glam::Vec3::ZERO;
+                for (ds, dt) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let (x, y) = (2 * s + ds, 2 * t + dt);
+                    if x < r && y < r {
+                        sum += glam::Vec3::from(tile[y * r + x]);
+                    }
+                }
+                out.push(sum.normalize_or(glam::Vec3::Z).to_array());
+            }
+        }
+    }
+    out
 }
