@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use ivga::format::example::{self, ExampleParams};
-use ivga::format::extract::{self, ExtractOptions};
+use ivga::format::extract::{self, ExtractOptions, MeshCoordinates};
 use ivga::format::info;
 use ivga::format::{AssetWriter, ChunkKind, WriteOptions};
 
@@ -87,6 +87,7 @@ fn extract_lists_what_it_wrote_and_what_was_missing() {
     let o = ExtractOptions {
         file: a.clone(),
         mesh: Some(d.join("out/m.ply")),
+        coordinates: MeshCoordinates::Scan,
         tiles: Some(d.join("tiles")),
         gutter: 1,
         grid: Some(d.join("grid")),

@@ -102,8 +102,11 @@ fn extract_writes_ply_png_and_exr() {
         text.contains("element vertex 9") && text.contains("element face 8"),
         "{text}"
     );
-    // 9 vertices x (24 + 4) bytes, 8 faces x (1 + 12 + 8) bytes.
-    assert_eq!(p.len() - end, 9 * 28 + 8 * 21);
+    // The example's origin is in map coordinates (6.9e6 m, where f32
+    // values lie half a metre apart): positions are double. 9 vertices x
+    // (24 + 12 + 4) bytes, 8 faces x (1 + 12 + 8) bytes.
+    assert!(text.contains("property double x"), "{text}");
+    assert_eq!(p.len() - end, 9 * 40 + 8 * 21);
     // Page 0 holds 4 tiles of 4 x 4, each with a one-texel gutter: a 2 x 2
     // atlas of 6 x 6 cells.
     let img = image::open(tiles.join("page-00000.png")).unwrap();

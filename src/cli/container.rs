@@ -10,7 +10,7 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use ivga::format::extract::{ExtractOptions, Extracted};
+use ivga::format::extract::{ExtractOptions, Extracted, MeshCoordinates};
 use ivga::format::{self, FormatError};
 
 use super::{CmdResult, Global};
@@ -31,11 +31,19 @@ pub struct VerifyArgs {
 pub struct ExtractArgs {
     /// The .ivga asset.
     pub file: PathBuf,
-    /// Write the low-resolution mesh as binary PLY (positions relative to
-    /// the asset origin, which a comment line records). Like --tiles and
-    /// --grid, creates the folders it writes into.
+    /// Write the low-resolution mesh as binary PLY, in the scan's own
+    /// coordinates (asset origin + position, in f64) so that MeshLab or
+    /// CloudCompare shows it on top of the scan. Positions are `float`
+    /// where f32's rounding at the largest coordinate (half its spacing
+    /// there) stays within 1/100 of the mesh's resolution (the clustering
+    /// cell, or lacking one the mean edge length), `double` otherwise (map
+    /// coordinates with cm cells). Like --tiles and --grid, creates the folders it writes into.
     #[arg(long)]
     pub mesh: Option<PathBuf>,
+    /// With --mesh: write positions relative to the asset origin, as
+    /// stored (`float`), with a comment line recording the origin.
+    #[arg(long, requires = "mesh")]
+    pub relative: bool,
     /// Write each tile page as an atlas: 16-bit PNG (normal * 0.5 + 0.5)
     /// and float EXR (the unit normal). An atlas has at most 2^26 texels
     /// (8192 x 8192), a limit of this tool; a page of no tiles is skipped,
@@ -205,6 +213,11 @@ pub fn extract(a: ExtractArgs, g: &Global) -> CmdResult {
     let Extracted { written, warnings } = format::extract::extract(&ExtractOptions {
         file: a.file,
         mesh: a.mesh,
+        coordinates: if a.relative {
+            MeshCoordinates::Relative
+        } else {
+            MeshCoordinates::Scan
+        },
         tiles: a.tiles,
         gutter: a.gutter,
         grid: a.grid,

@@ -1,5 +1,5 @@
-//! `ivga extract` as a library call: an asset's mesh as binary PLY, its
-//! tile pages as atlases (16-bit PNG and float EXR), its grids' slices as
+//! `ivga extract` as a library call: an asset's mesh as binary PLY (in the
+//! scan's coordinates, or relative to the asset origin), its tile pages as atlases (16-bit PNG and float EXR), its grids' slices as
 //! EXR and PNG, for inspection in other tools.
 //!
 //! Input: an `.ivga` asset (opened through the range-read reader: the
@@ -29,9 +29,10 @@ use crate::pipeline::output::{check_target, OutputFile};
 pub struct ExtractOptions {
     /// The asset.
     pub file: PathBuf,
-    /// The mesh as binary PLY (positions relative to the asset origin,
-    /// which a comment line records).
+    /// The mesh as binary PLY, its positions as [`ExtractOptions::coordinates`] says.
     pub mesh: Option<PathBuf>,
+    /// Where the mesh's positions are measured from.
+    pub coordinates: MeshCoordinates,
     /// The folder for the tile pages' atlases (`page-NNNNN.png`, `.exr`).
     pub tiles: Option<PathBuf>,
     /// Texels of clamp-to-edge gutter around each tile in the atlases.
@@ -41,6 +42,26 @@ pub struct ExtractOptions {
     /// Replace existing output files.
     pub force: bool,
 }
+
+/// Where an extracted mesh's positions are measured from.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum MeshCoordinates {
+    /// The scan's own coordinates, `origin + position` computed in f64, so
+    /// that another tool shows the mesh on top of the scan. Stored as PLY
+    /// `float` where f32 loses nothing that matters, `double` otherwise
+    /// (the rule: [`needs_double`]).
+    #[default]
+    Scan,
+    /// Relative to the asset origin, as stored (`float`), with a comment
+    /// line recording the origin: the form of earlier builds, byte for byte.
+    Relative,
+}
+
+/// f32 may hold absolute positions while its rounding stays within this
+/// fraction of the mesh's resolution: a hundredth of a cell moves a vertex
+/// far less than the simplification did, and keeps the form small and
+/// readable by every tool where it is enough.
+pub const F32_ROUNDING_OF_RESOLUTION: f64 = 0.01;
 
 /// What [`extract`] wrote, and what was asked for and not there (said
 /// rather than passed over).
@@ -72,7 +93,28 @@ pub fn extract(o: &ExtractOptions) -> Result<Extracted> {
             notes.push(format!("{}: the asset holds no mesh", o.file.display()));
         } else {
             let m = asset.mesh().map_err(named)?;
-            let origin = asset.metadata().map_err(named)?.origin;
+            let meta = asset.metadata().map_err(named)?;
+            let origin = meta.origin;
+            let positions = match o.coordinates {
+                MeshCoordinates::Relative => Positions::Relative,
+                MeshCoordinates::Scan => {
+                    // An asset whose params do not read as this build's (a
+                    // foreign writer's) still has a mesh to measure.
+                    let cell = meta
+                        .build_params(&o.file.display().to_string())
+                        .ok()
+                        .and_then(|p| p.simplify)
+                        .map(|s| s.report.cell);
+                    let resolution = match cell {
+                        Some(c) => Resolution::Cell(c),
+                        None => Resolution::MeanEdge(mean_edge_length(&m)),
+                    };
+                    Positions::Scan {
+                        double: needs_double(origin, &m.positions, resolution.length()),
+                        resolution,
+                    }
+                }
+            };
             // One rule for every output: extract creates the folders it
             // writes into (--tiles and --grid name a folder, --mesh a file
             // in one).
@@ -81,7 +123,7 @@ pub fn extract(o: &ExtractOptions) -> Result<Extracted> {
             }
             let mut f = OutputFile::create(path, o.force, 1 << 20)?;
             let tmp = f.temp_path().to_path_buf();
-            write_ply(f.out()?, &m, origin)
+            write_ply(f.out()?, &m, origin, positions)
                 .map_err(|e| Error::step(format!("writing {}", tmp.display()), e))?;
             f.commit()?;
             written.push(path.clone());
@@ -186,17 +228,126 @@ fn publish(path: &Path, force: bool, bytes: &[u8]) -> Result<()> {
     f.commit()
 }
 
+/// The length an extracted mesh's f32 rounding is judged against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Resolution {
+    /// `params.simplify.report.cell`: the clustering cell.
+    Cell(f64),
+    /// The mean edge length, for an asset that records no cell.
+    MeanEdge(f64),
+}
+
+impl Resolution {
+    fn length(self) -> f64 {
+        match self {
+            Resolution::Cell(l) | Resolution::MeanEdge(l) => l,
+        }
+    }
+}
+
+/// How [`write_ply`] stores positions.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Positions {
+    Relative,
+    Scan {
+        double: bool,
+        resolution: Resolution,
+    },
+}
+
+/// Whether absolute positions `origin + p` need PLY `double`: true when
+/// half the spacing of f32 values at the largest absolute coordinate (the
+/// worst rounding f32 can make of any of them) passes
+/// [`F32_ROUNDING_OF_RESOLUTION`] of `resolution`, and when `resolution`
+/// is not a positive length (nothing to judge against: keep every digit).
+/// Map coordinates (1e5..1e7 m, where f32 values lie 1/128..1 m apart)
+/// with centimetre cells need double; an object modelled near its origin
+/// does not.
+pub fn needs_double(origin: [f64; 3], positions: &[[f32; 3]], resolution: f64) -> bool {
+    if !(resolution.is_finite() && resolution > 0.0) {
+        return true;
+    }
+    let largest = positions
+        .iter()
+        .flat_map(|p| (0..3).map(move |a| (origin[a] + f64::from(p[a])).abs()))
+        .fold(0f64, f64::max);
+    let x = largest as f32;
+    if !x.is_finite() {
+        return true;
+    }
+    // The next f32 up from `x` (positive and finite): its bits plus one.
+    let spacing = f64::from(f32::from_bits(x.to_bits() + 1)) - f64::from(x);
+    spacing / 2.0 > F32_ROUNDING_OF_RESOLUTION * resolution
+}
+
+/// The mean length of the triangles' edges (each edge counted once per
+/// triangle that has it), in f64; 0 for a mesh without triangles.
+fn mean_edge_length(m: &Mesh) -> f64 {
+    let at = |i: u32| m.positions.get(i as usize).map(|p| p.map(f64::from));
+    let (mut sum, mut n) = (0.0, 0u64);
+    for t in &m.triangles {
+        for (a, b) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+            if let (Some(a), Some(b)) = (at(a), at(b)) {
+                sum +=
+                    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+                n += 1;
+            }
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        sum / n as f64
+    }
+}
+
 /// Binary little-endian PLY: vertices with normals (and colours), faces
-/// with their tile page and slot.
-fn write_ply(f: &mut BufWriter<File>, m: &Mesh, origin: [f64; 3]) -> std::io::Result<()> {
+/// with their tile page and slot; positions as `positions` says, the rest
+/// as stored.
+fn write_ply(
+    f: &mut BufWriter<File>,
+    m: &Mesh,
+    origin: [f64; 3],
+    positions: Positions,
+) -> std::io::Result<()> {
     writeln!(f, "ply\nformat binary_little_endian 1.0")?;
-    writeln!(
-        f,
-        "comment ivga origin {} {} {} (positions are relative to it)",
-        origin[0], origin[1], origin[2]
-    )?;
+    let position_type = match positions {
+        Positions::Relative => {
+            writeln!(
+                f,
+                "comment ivga origin {} {} {} (positions are relative to it)",
+                origin[0], origin[1], origin[2]
+            )?;
+            "float"
+        }
+        Positions::Scan { double, resolution } => {
+            let (kind, r) = match resolution {
+                Resolution::Cell(r) => ("cell", r),
+                Resolution::MeanEdge(r) => ("mean edge", r),
+            };
+            writeln!(
+                f,
+                "comment ivga positions in the scan's coordinates (asset origin {} {} {} added in f64)",
+                origin[0], origin[1], origin[2]
+            )?;
+            writeln!(
+                f,
+                "comment ivga positions as {}: f32 rounding {} 1/100 of the {kind} {r}",
+                if double { "double" } else { "float" },
+                if double { "would pass" } else { "stays within" },
+            )?;
+            if double {
+                "double"
+            } else {
+                "float"
+            }
+        }
+    };
     writeln!(f, "element vertex {}", m.positions.len())?;
-    for p in ["x", "y", "z", "nx", "ny", "nz"] {
+    for p in ["x", "y", "z"] {
+        writeln!(f, "property {position_type} {p}")?;
+    }
+    for p in ["nx", "ny", "nz"] {
         writeln!(f, "property float {p}")?;
     }
     if m.colours.is_some() {
@@ -207,7 +358,24 @@ fn write_ply(f: &mut BufWriter<File>, m: &Mesh, origin: [f64; 3]) -> std::io::Re
     writeln!(f, "element face {}", m.triangles.len())?;
     writeln!(f, "property list uchar uint vertex_indices\nproperty uint tile_page\nproperty uint tile_slot\nend_header")?;
     for (i, (p, n)) in m.positions.iter().zip(&m.normals).enumerate() {
-        for x in p.iter().chain(n) {
+        match positions {
+            Positions::Relative => {
+                for x in p {
+                    f.write_all(&x.to_le_bytes())?;
+                }
+            }
+            Positions::Scan { double, .. } => {
+                for (o, &x) in origin.iter().zip(p) {
+                    let a = o + f64::from(x);
+                    if double {
+                        f.write_all(&a.to_le_bytes())?;
+                    } else {
+                        f.write_all(&(a as f32).to_le_bytes())?;
+                    }
+                }
+            }
+        }
+        for x in n {
             f.write_all(&x.to_le_bytes())?;
         }
         if let Some(c) = m.colours.as_ref().and_then(|c| c.get(i)) {
@@ -381,4 +549,35 @@ fn write_grid_slice(
         .collect();
     save_png16(&png, w, h, px, force)?;
     Ok(vec![exr, png])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Between 2^22 and 2^23 f32 values lie 0.5 apart, so a coordinate of
+    /// 5e6 rounds by up to 0.25: float passes 1/100 of a cell from 25 up.
+    #[test]
+    fn double_exactly_when_half_the_f32_spacing_passes_a_hundredth_of_the_cell() {
+        let origin = [5.0e6, 0.0, 0.0];
+        let p = [[0.0f32, 1.0, 2.0]];
+        assert!(needs_double(origin, &p, 24.9));
+        assert!(!needs_double(origin, &p, 25.1));
+        // A metre-sized object near its origin: 2^-24 m spacing at 1 m.
+        assert!(!needs_double([0.0; 3], &[[0.7, -1.0, 0.2]], 0.001));
+        // Nothing to judge against: every digit is kept.
+        assert!(needs_double([0.0; 3], &p, 0.0));
+        assert!(needs_double([0.0; 3], &p, f64::NAN));
+    }
+
+    #[test]
+    fn mean_edge_length_counts_each_triangles_edges() {
+        let m = Mesh {
+            positions: vec![[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [0.0, 4.0, 0.0]],
+            triangles: vec![[0, 1, 2]],
+            ..Mesh::default()
+        };
+        assert_eq!(mean_edge_length(&m), (3.0 + 4.0 + 5.0) / 3.0);
+        assert_eq!(mean_edge_length(&Mesh::default()), 0.0);
+    }
 }
