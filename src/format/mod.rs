@@ -8,6 +8,7 @@
 //! asset to disk ([`AssetWriter`]); [`reader`] opens one over any
 //! [`RangeSource`] ([`Asset`]) with two reads and fetches each chunk with
 //! one more; [`tiles`] reads the decoded tile pages (sampling, atlases).
+//! [`mesh_codec`] encodes and decodes the compact mesh (`MSHC`).
 //! [`params`] types the build parameters that the metadata records.
 //! [`info`] says what an asset holds and whether it is intact; [`extract`]
 //! writes its parts as files other tools read (PLY, PNG, EXR). [`example`] builds deterministic synthetic assets (golden
@@ -22,6 +23,7 @@ pub mod error;
 pub mod example;
 pub mod extract;
 pub mod info;
+pub mod mesh_codec;
 pub mod oct;
 pub mod params;
 pub mod raw;
@@ -40,7 +42,7 @@ pub use types::{
     Bounds, CompactVector, GridData, IrradianceGrid2, IrradianceGrid3, Mesh, Metadata, Precision,
     Preview, SourceFile, TileAddress, TilePage, TilePageHeader,
 };
-pub use writer::{AssetWriter, WriteOptions};
+pub use writer::{AssetWriter, MeshCodec, WriteOptions};
 
 use crate::error::Error;
 

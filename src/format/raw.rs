@@ -28,6 +28,10 @@ pub const VERSION_MAJOR: u16 = 1;
 /// 1.1 (issue 22) adds to 1.0 only guarantees a reader may use: `bounds`
 /// holds the mesh (spec change log).
 pub const VERSION_MINOR: u16 = 1;
+/// Minor version of a file with a compact mesh (`MSHC`, issue 24); a
+/// writer sets it only when the file has one, so that readers of 1.1 keep
+/// reading float-mesh assets (the lowest version whose features a file uses).
+pub const VERSION_MINOR_COMPACT_MESH: u16 = 2;
 /// Size of the fixed header at offset 0.
 pub const HEADER_SIZE: usize = 64;
 /// Size of one table-of-contents entry.
@@ -51,6 +55,7 @@ pub const CODEC_ZSTD: u8 = 1;
 /// Chunk type codes: four ASCII bytes, read as a little-endian `u32`.
 pub const KIND_META: [u8; 4] = *b"META";
 pub const KIND_MESH: [u8; 4] = *b"MESH";
+pub const KIND_MSHC: [u8; 4] = *b"MSHC";
 pub const KIND_TILE: [u8; 4] = *b"TILE";
 pub const KIND_GRD3: [u8; 4] = *b"GRD3";
 pub const KIND_GRD2: [u8; 4] = *b"GRD2";
@@ -238,6 +243,21 @@ pub fn kind_name(kind: [u8; 4]) -> String {
 pub const MESH_HEADER_SIZE: usize = 16;
 /// Mesh flag bit 0: per-vertex RGBA8 colours follow the normals.
 pub const MESH_FLAG_COLOURS: u32 = 1;
+/// Compact mesh (`MSHC`, section 7.7): header size, flags, codecs.
+pub const MSHC_HEADER_SIZE: usize = 48;
+/// Compact mesh flag bit 0: a colour stream follows the vertex stream.
+pub const MSHC_FLAG_COLOURS: u32 = 1;
+/// Compact mesh flag bit 1: the tile stream holds pages only, slots implied.
+pub const MSHC_FLAG_IMPLIED_SLOTS: u32 = 2;
+/// meshoptimizer vertex codec version written and read: 0, the bitstream
+/// that EXT_meshopt_compression specifies.
+pub const MSHC_VERTEX_CODEC_VERSION: i32 = 0;
+/// First byte of a version-0 vertex stream.
+pub const MSHC_VERTEX_HEADER: u8 = 0xa0;
+/// First byte of a version-1 index stream (EXT_meshopt_compression).
+pub const MSHC_INDEX_HEADER: u8 = 0xe1;
+/// Longest varint of the tile stream: `3 x zigzag(delta) + 2 < 2^35`.
+pub const MSHC_VARINT_MAX_BYTES: usize = 5;
 pub const TILE_HEADER_SIZE: usize = 16;
 /// Texel format 1: octahedral unit normal, two `u16` per texel.
 pub const TEXEL_OCT16: u16 = 1;

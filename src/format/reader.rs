@@ -65,6 +65,8 @@ impl Default for ReadLimits {
 pub enum ChunkKind {
     Metadata,
     Mesh,
+    /// The compact mesh (`MSHC`, format 1.2).
+    CompactMesh,
     TilePage,
     Grid3,
     Grid2,
@@ -77,6 +79,7 @@ impl ChunkKind {
         match code {
             KIND_META => ChunkKind::Metadata,
             KIND_MESH => ChunkKind::Mesh,
+            KIND_MSHC => ChunkKind::CompactMesh,
             KIND_TILE => ChunkKind::TilePage,
             KIND_GRD3 => ChunkKind::Grid3,
             KIND_GRD2 => ChunkKind::Grid2,
@@ -89,6 +92,7 @@ impl ChunkKind {
         match self {
             ChunkKind::Metadata => KIND_META,
             ChunkKind::Mesh => KIND_MESH,
+            ChunkKind::CompactMesh => KIND_MSHC,
             ChunkKind::TilePage => KIND_TILE,
             ChunkKind::Grid3 => KIND_GRD3,
             ChunkKind::Grid2 => KIND_GRD2,
@@ -102,6 +106,7 @@ impl ChunkKind {
         match self {
             ChunkKind::Metadata => "metadata",
             ChunkKind::Mesh => "mesh",
+            ChunkKind::CompactMesh => "compact mesh",
             ChunkKind::TilePage => "normal-map tiles",
             ChunkKind::Grid3 => "3D irradiance grids",
             ChunkKind::Grid2 => "2D irradiance grids",
@@ -355,10 +360,22 @@ impl<S: RangeSource> Asset<S> {
 
     pub fn has_mesh(&self) -> bool {
         self.find(ChunkKind::Mesh, None).is_some()
+            || self.find(ChunkKind::CompactMesh, None).is_some()
     }
 
+    /// The mesh, from whichever of `MESH` and `MSHC` the file has (at most
+    /// one, open checked).
     pub fn mesh(&self) -> Result<Mesh, FormatError> {
-        self.typed(ChunkKind::Mesh, None, "mesh chunk", Mesh::decode)
+        match self.find(ChunkKind::CompactMesh, None) {
+            Some(e) => self.compact_mesh(e),
+            None => self.typed(ChunkKind::Mesh, None, "mesh chunk", Mesh::decode),
+        }
+    }
+
+    /// Decodes an `MSHC` chunk; its decoded arrays are capped by
+    /// [`ReadLimits::max_chunk_raw`], as a float mesh's payload is.
+    fn compact_mesh(&self, e: &TocEntry) -> Result<Mesh, FormatError> {
+        super::mesh_codec::decode(e.chunk_ref(), &self.payload(e)?, self.limits.max_chunk_raw)
     }
 
     /// Page ids of the tile pages, in file order.
@@ -475,7 +492,7 @@ impl<S: RangeSource> Asset<S> {
                         tile_counts.insert(h.page, h.tile_count as usize);
                     }),
                 // After every tile page, which its addresses name.
-                ChunkKind::Mesh => {
+                ChunkKind::Mesh | ChunkKind::CompactMesh => {
                     meshes.push(e);
                     Ok(())
                 }
@@ -508,17 +525,28 @@ impl<S: RangeSource> Asset<S> {
         for e in meshes {
             let c = e.chunk_ref();
             let mut first_bad = None;
-            let r = self.stream(e, |s| {
-                s.sections(MESH_HEADER_SIZE, Mesh::layout, &mut |t, a| {
-                    let bad = a != TileAddress::NONE
-                        && tile_counts
-                            .get(&a.page)
-                            .is_none_or(|&n| a.slot as usize >= n);
-                    if bad && first_bad.is_none() {
-                        first_bad = Some((t, a));
+            let mut address = |t: u64, a: TileAddress| {
+                let bad = a != TileAddress::NONE
+                    && tile_counts
+                        .get(&a.page)
+                        .is_none_or(|&n| a.slot as usize >= n);
+                if bad && first_bad.is_none() {
+                    first_bad = Some((t, a));
+                }
+            };
+            let r = if e.kind == ChunkKind::CompactMesh {
+                // Decoded whole: its streams are not sections of fixed
+                // size; the decoded size is capped as `mesh` caps it.
+                self.compact_mesh(e).map(|m| {
+                    for (t, &a) in m.tiles.iter().enumerate() {
+                        address(t as u64, a);
                     }
                 })
-            });
+            } else {
+                self.stream(e, |s| {
+                    s.sections(MESH_HEADER_SIZE, Mesh::layout, &mut address)
+                })
+            };
             match r {
                 Err(err) => faults.push((e.index, err)),
                 Ok(()) => bad_address = first_bad.map(|(t, a)| (c, t, a)),
@@ -616,9 +644,14 @@ fn check_layout(toc: &[TocEntry]) -> Result<(), FormatError> {
     for e in toc {
         let singleton = matches!(
             e.kind,
-            ChunkKind::Metadata | ChunkKind::Mesh | ChunkKind::Preview
+            ChunkKind::Metadata | ChunkKind::Mesh | ChunkKind::CompactMesh | ChunkKind::Preview
         );
-        let key = (e.kind, if singleton { 0 } else { e.raw.ident });
+        // `MESH` and `MSHC` count as one kind: an asset has one mesh.
+        let kind = match e.kind {
+            ChunkKind::CompactMesh => ChunkKind::Mesh,
+            k => k,
+        };
+        let key = (kind, if singleton { 0 } else { e.raw.ident });
         if !matches!(e.kind, ChunkKind::Unknown(_)) && !seen.insert(key) {
             return Err(FormatError::Duplicate {
                 chunk: e.chunk_ref(),

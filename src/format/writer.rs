@@ -52,6 +52,19 @@ impl Default for WriteOptions {
     }
 }
 
+/// How the writer stores the mesh.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum MeshCodec {
+    /// `MESH`: `f32` positions and normals (format 1.0), the default until
+    /// issue 24's sweep chooses.
+    #[default]
+    Float,
+    /// `MSHC` (format 1.2): positions on a grid of `step` file units (error
+    /// at most `step x sqrt(3) / 2` a vertex), OCT16 normals,
+    /// meshoptimizer's codecs; vertices reordered, triangles not.
+    Compact { step: f32 },
+}
+
 /// What one written chunk cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WrittenChunk {
@@ -69,6 +82,7 @@ pub struct AssetWriter {
     options: WriteOptions,
     toc: Vec<RawTocEntry>,
     offset: u64,
+    mesh_codec: MeshCodec,
 }
 
 impl AssetWriter {
@@ -80,6 +94,7 @@ impl AssetWriter {
             options,
             toc: Vec::new(),
             offset: 0,
+            mesh_codec: MeshCodec::Float,
         };
         w.put(&[0u8; HEADER_SIZE])?;
         Ok(w)
@@ -110,7 +125,14 @@ impl AssetWriter {
             options,
             toc: Vec::new(),
             offset: HEADER_SIZE as u64,
+            mesh_codec: MeshCodec::Float,
         }
+    }
+
+    /// Chooses how [`AssetWriter::write_mesh`] stores the mesh.
+    pub fn with_mesh_codec(mut self, codec: MeshCodec) -> Self {
+        self.mesh_codec = codec;
+        self
     }
 
     fn io_err(&self, e: std::io::Error) -> Error {
@@ -224,7 +246,13 @@ impl AssetWriter {
     }
 
     pub fn write_mesh(&mut self, m: &Mesh) -> Result<WrittenChunk, Error> {
-        self.typed(KIND_MESH, 0, true, m.encode())
+        match self.mesh_codec {
+            MeshCodec::Float => self.typed(KIND_MESH, 0, true, m.encode()),
+            // REQUIRED: a reader that cannot decode it has no mesh.
+            MeshCodec::Compact { step } => {
+                self.typed(KIND_MSHC, 0, true, super::mesh_codec::encode(m, step))
+            }
+        }
     }
 
     pub fn write_tile_page(&mut self, t: &TilePage) -> Result<WrittenChunk, Error> {
@@ -256,12 +284,14 @@ impl AssetWriter {
         let toc_offset = self.offset;
         let toc: Vec<u8> = self.toc.iter().flat_map(|e| e.to_bytes()).collect();
         self.put(&toc)?;
-        Ok(RawHeader::new(
-            self.offset,
-            toc_offset,
-            self.toc.len() as u32,
-            crc32c(&toc),
-        ))
+        let mut header =
+            RawHeader::new(self.offset, toc_offset, self.toc.len() as u32, crc32c(&toc));
+        // The lowest version whose features the file uses.
+        if self.toc.iter().any(|e| e.kind == KIND_MSHC) {
+            header.version_minor = VERSION_MINOR_COMPACT_MESH;
+            header.header_crc32c = header.computed_crc();
+        }
+        Ok(header)
     }
 
     /// Writes the table of contents and header, makes the file durable and
