@@ -28,6 +28,7 @@ fn output(path: PathBuf) -> Output {
         path,
         force: false,
         zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
+        mesh: Default::default(),
     }
 }
 

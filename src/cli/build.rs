@@ -57,6 +57,8 @@ pub struct RebakeArgs {
     pub tuning: PipelineArgs,
     #[command(flatten)]
     pub bake: BakeArgs,
+    #[command(flatten)]
+    pub mesh: MeshArgs,
 }
 
 /// The bake's own settings, shared by `build` and `bake`.
@@ -92,6 +94,56 @@ pub struct BakeArgs {
     /// zstd level of the asset's chunks (1..=22; 0 stores them raw).
     #[arg(long, default_value_t = asset::DEFAULT_ZSTD_LEVEL, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(0..=22))]
     pub zstd_level: i32,
+}
+
+/// How the asset stores its mesh, shared by `simplify`, `build` (through
+/// `simplify`'s arguments) and `bake`.
+#[derive(clap::Args, Debug)]
+pub struct MeshArgs {
+    /// `float` (MESH: f32 positions and normals) or `compact` (MSHC,
+    /// format 1.2: quantised positions, OCT16 normals, meshoptimizer's
+    /// codecs; vertices reordered, triangle order kept).
+    #[arg(long, value_enum, default_value = "float")]
+    pub mesh_codec: MeshCodecArg,
+    /// The compact mesh's grid step in cells, as a number or a fraction
+    /// (`1/256`); each vertex moves at most step x sqrt(3) / 2.
+    #[arg(long, default_value = "1/256", value_parser = parse_step_cells)]
+    pub mesh_step_cells: f64,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshCodecArg {
+    Float,
+    Compact,
+}
+
+impl MeshArgs {
+    pub fn choice(&self) -> asset::MeshChoice {
+        match self.mesh_codec {
+            MeshCodecArg::Float => asset::MeshChoice::Float,
+            MeshCodecArg::Compact => asset::MeshChoice::Compact {
+                step_cells: self.mesh_step_cells,
+            },
+        }
+    }
+}
+
+/// Parses a positive step in cells: `0.004` or `1/256`.
+fn parse_step_cells(s: &str) -> Result<f64, String> {
+    let bad = || format!("'{s}': expected a positive number of cells such as 1/256 or 0.004");
+    let v = match s.split_once('/') {
+        Some((n, d)) => {
+            let n: f64 = n.trim().parse().map_err(|_| bad())?;
+            let d: f64 = d.trim().parse().map_err(|_| bad())?;
+            n / d
+        }
+        None => s.trim().parse().map_err(|_| bad())?,
+    };
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(bad())
+    }
 }
 
 /// Parses `123`, `64K`, `512M`, `2G` (powers of 1024).
@@ -141,7 +193,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         inputs: super::simplify::inputs(s),
         simplify: sparams,
         bake: bake_options(&a.bake, &s.tuning)?,
-        output: output(&s.output, s.force, &a.bake),
+        output: output(&s.output, s.force, &a.bake, &s.mesh),
     };
     let bars = Bars::new(&options.inputs, g.quiet || g.json);
     report(&asset::build(&options, &bars)?, g)
@@ -159,17 +211,18 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
             },
         },
         bake: bake_options(&a.bake, &a.tuning)?,
-        output: output(&a.output, a.force, &a.bake),
+        output: output(&a.output, a.force, &a.bake, &a.mesh),
     };
     let bars = Bars::new(&options.scans, g.quiet || g.json);
     report(&asset::rebake(&options, &bars)?, g)
 }
 
-fn output(path: &Path, force: bool, a: &BakeArgs) -> Output {
+fn output(path: &Path, force: bool, a: &BakeArgs, mesh: &MeshArgs) -> Output {
     Output {
         path: path.to_path_buf(),
         force,
         zstd_level: (a.zstd_level > 0).then_some(a.zstd_level),
+        mesh: mesh.choice(),
     }
 }
 

@@ -51,6 +51,8 @@ pub struct Args {
     #[arg(long, default_value = "1048576", value_parser = parse_quality_sample)]
     pub quality_sample: QualitySample,
     #[command(flatten)]
+    pub mesh: super::build::MeshArgs,
+    #[command(flatten)]
     pub tuning: PipelineArgs,
 }
 
@@ -76,6 +78,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             path: a.output.clone(),
             force: a.force,
             zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
+            mesh: a.mesh.choice(),
         },
     };
     let bars = Bars::new(&options.inputs, g.quiet || g.json);

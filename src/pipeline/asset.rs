@@ -24,7 +24,7 @@ use crate::bake::build::{self as bake, BakeReport, Baked};
 use crate::bake::layout::Resolution as TileResolution;
 use crate::error::{Error, Result};
 use crate::format::params::{self, BakeParams, TilesParam};
-use crate::format::{self, AssetWriter, WriteOptions};
+use crate::format::{self, AssetWriter, MeshCodec, WriteOptions};
 use crate::pipeline::inputs;
 use crate::pipeline::memory::peak_rss_bytes;
 use crate::pipeline::pass::{self, Inputs, Pass};
@@ -48,6 +48,35 @@ pub struct Output {
     pub force: bool,
     /// zstd level of the chunks; `None` stores them raw.
     pub zstd_level: Option<i32>,
+    /// How the mesh is stored (`--mesh-codec`).
+    pub mesh: MeshChoice,
+}
+
+/// The mesh codec as the command line gives it: the compact mesh's step in
+/// cells, which becomes file units once the run knows its cell size.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum MeshChoice {
+    /// `MESH`, float positions and normals (today's default).
+    #[default]
+    Float,
+    /// `MSHC` on a grid of `step_cells x cell` (position error at most
+    /// `step x sqrt(3) / 2` a vertex).
+    Compact { step_cells: f64 },
+}
+
+/// The default compact step: a 256th of a cell.
+pub const DEFAULT_MESH_STEP_CELLS: f64 = 1.0 / 256.0;
+
+impl MeshChoice {
+    /// The writer's codec for a mesh of cell size `cell`.
+    pub fn codec(self, cell: f64) -> MeshCodec {
+        match self {
+            MeshChoice::Float => MeshCodec::Float,
+            MeshChoice::Compact { step_cells } => MeshCodec::Compact {
+                step: (step_cells * cell) as f32,
+            },
+        }
+    }
 }
 
 impl Output {
@@ -105,7 +134,8 @@ pub fn simplify(o: &SimplifyOptions, progress: &dyn Progress) -> Result<Simplify
     AssetWriter::check_target(&o.output.path, o.output.force)?;
     let result = simplify::simplify_scan(&o.inputs, &o.params, progress)?;
     let t = Instant::now();
-    result.write(&o.output.path, o.output.options())?;
+    let codec = o.output.mesh.codec(result.report.cell);
+    result.write(&o.output.path, o.output.options(), codec)?;
     let write_s = t.elapsed().as_secs_f64();
     Ok(SimplifyOutcome {
         written: Written::measure(&o.output.path, write_s, start),
@@ -301,7 +331,8 @@ fn bake_and_write(
     metadata.set_build_params(&record)?;
 
     let t = Instant::now();
-    let mut w = AssetWriter::create(&out.path, out.options())?;
+    let mut w = AssetWriter::create(&out.path, out.options())?
+        .with_mesh_codec(out.mesh.codec(baked.mesh.cell));
     w.write_metadata(&metadata)?;
     w.write_mesh(&asset_mesh)?;
     for p in &baked.pages {

@@ -154,8 +154,13 @@ impl SimplifyResult {
     }
 
     /// Writes the asset (metadata, then mesh) to `path`.
-    pub fn write(&self, path: &Path, options: format::WriteOptions) -> Result<()> {
-        let mut w = format::AssetWriter::create(path, options)?;
+    pub fn write(
+        &self,
+        path: &Path,
+        options: format::WriteOptions,
+        mesh: format::MeshCodec,
+    ) -> Result<()> {
+        let mut w = format::AssetWriter::create(path, options)?.with_mesh_codec(mesh);
         w.write_metadata(&self.metadata)?;
         w.write_mesh(&self.asset_mesh())?;
         w.finish()?;
