@@ -10,7 +10,9 @@ use std::path::Path;
 use std::process::Command;
 
 use ivga::format::example::{self, ExampleParams};
-use ivga::format::{oct, Asset, GridData, Precision};
+use ivga::format::{
+    oct, Asset, AssetWriter, ChunkKind, GridData, MeshCodec, Precision, WriteOptions,
+};
 use serde_json::Value;
 
 const READER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tools/ivga_read.py");
@@ -133,7 +135,17 @@ fn compare(bytes: &[u8], py: &Value) {
     let m = a.mesh().unwrap();
     let pm = &py["mesh"];
     assert_eq!(f32s(&pm["positions"]), m.positions.as_flattened());
-    assert_eq!(f32s(&pm["normals"]), m.normals.as_flattened());
+    if a.toc().iter().any(|e| e.kind == ChunkKind::CompactMesh) {
+        // OCT16 normals (section 7.7): the readers may differ by the f32
+        // rounding of the normalisation, a few ulp, as for texels.
+        let normals = f32s(&pm["normals"]);
+        assert_eq!(normals.len(), 3 * m.normals.len());
+        for (k, (p, r)) in normals.iter().zip(m.normals.as_flattened()).enumerate() {
+            assert!((p - r).abs() < 1e-6, "normal component {k}: {p} vs {r}");
+        }
+    } else {
+        assert_eq!(f32s(&pm["normals"]), m.normals.as_flattened());
+    }
     let idx: Vec<u64> = m
         .triangles
         .as_flattened()
@@ -238,6 +250,43 @@ fn python_reader_agrees_with_rust_reader() {
     ];
     for (name, p, level) in cases {
         let bytes = example::bytes(&p, level).unwrap();
+        let path = dir.path().join(format!("{name}.ivga"));
+        std::fs::write(&path, &bytes).unwrap();
+        let py = python_read(&path)
+            .unwrap_or_else(|e| panic!("{name}: ivga_read.py refused a valid file: {e}"));
+        compare(&bytes, &py);
+    }
+}
+
+/// The compact mesh (`MSHC`, 1.2): the Python reader decodes
+/// meshoptimizer's vertex and index codecs from their published bitstream
+/// and must give the Rust reader's mesh bit for bit (normals to a few ulp),
+/// with colours and implied slots and without either.
+#[test]
+fn python_reader_agrees_on_the_compact_mesh() {
+    require_python();
+    let dir = tempfile::tempdir().unwrap();
+    for (name, colours, reversed_slots, step) in [
+        ("compact-colours-implied", true, false, 1.0 / 256.0),
+        ("compact-plain-explicit", false, true, 1.0 / 16.0),
+    ] {
+        let p = ExampleParams::GOLDEN;
+        let mut m = example::mesh(&p);
+        if !colours {
+            m.colours = None;
+        }
+        if reversed_slots {
+            m.tiles.reverse();
+        }
+        let mut w = AssetWriter::in_memory(WriteOptions::default())
+            .with_mesh_codec(MeshCodec::Compact { step });
+        w.write_metadata(&example::metadata(&p)).unwrap();
+        w.write_mesh(&m).unwrap();
+        let pages = example::tile_pages(&p, &example::mesh(&p));
+        for page in &pages {
+            w.write_tile_page(page).unwrap();
+        }
+        let bytes = w.finish_to_vec().unwrap();
         let path = dir.path().join(format!("{name}.ivga"));
         std::fs::write(&path, &bytes).unwrap();
         let py = python_read(&path)

@@ -19,9 +19,9 @@ import numpy as np
 import zstandard
 
 MAGIC = bytes([0x89, 0x49, 0x56, 0x47, 0x41, 0x0D, 0x0A, 0x1A])  # section 4
-SUPPORTED_MAJOR, SUPPORTED_MINOR = 1, 1
+SUPPORTED_MAJOR, SUPPORTED_MINOR = 1, 2
 REQUIRED = 1  # section 5, flag bit 0
-KNOWN_TYPES = {b"META", b"MESH", b"TILE", b"GRD3", b"GRD2", b"PREV"}
+KNOWN_TYPES = {b"META", b"MESH", b"MSHC", b"TILE", b"GRD3", b"GRD2", b"PREV"}
 DIRECTIONS = 6
 MAX_CHUNK_RAW = 1 << 32  # this reader's limit (section 1 allows one)
 MAX_WINDOW = 1 << 31  # largest zstd window this reader decodes (section 9.2)
@@ -112,7 +112,9 @@ def read_toc(f, hdr):
     for e in toc:
         if e["kind"] not in KNOWN_TYPES:
             continue
-        key = (e["kind"], 0 if e["kind"] in (b"META", b"MESH", b"PREV") else e["ident"])
+        # MESH and MSHC are one kind: an asset has at most one mesh (7.7).
+        kind = b"MESH" if e["kind"] == b"MSHC" else e["kind"]
+        key = (kind, 0 if kind in (b"META", b"MESH", b"PREV") else e["ident"])
         if key in seen:
             raise Fault(f"chunk {e['index']}: duplicate {e['type']} {e['ident']}")
         seen.add(key)
@@ -206,6 +208,267 @@ def decode_mesh(e, p):
     if t and idx.max() >= v:
         raise Fault("mesh: vertex index out of range")
     tiles = np.frombuffer(p, "<u4", 2 * t, at).reshape(t, 2)
+    return dict(positions=pos, normals=nrm, colours=col, indices=idx, tiles=tiles)
+
+
+MAX_DECODED = 1 << 32  # this reader's cap on a compact mesh's decoded size (7.7)
+
+
+def _fault(e, msg):
+    return Fault(f"chunk {e['index']} ({e['type']}): {msg}")
+
+
+def meshopt_vertex_decode(e, data, count, size):
+    """meshoptimizer vertex codec, bitstream version 0, as the glTF extension
+    EXT_meshopt_compression specifies it (section 7.7 cites it): header 0xa0,
+    blocks of at most min(256, (8192 // size) & ~15) vertices, each byte of the
+    vertex coded on its own as groups of 16 bytes of 0, 2, 4 or 8 bits (a
+    2-bit header per group, all-ones values escaping to a literal byte), the
+    bytes being zigzag deltas from the previous vertex; the tail holds the
+    first vertex's predecessor, padded to 32 bytes."""
+    if len(data) < 1 or data[0] != 0xA0:
+        raise _fault(e, "vertex stream is not meshoptimizer vertex codec version 0")
+    tail = max(size, 32)
+    if len(data) - 1 < tail:
+        raise _fault(e, "vertex stream shorter than its tail")
+    last = bytearray(data[len(data) - size:])
+    end = len(data) - tail
+    block = min(256, (8192 // size) & ~15)
+    out = np.zeros((count, size), np.uint8)
+    pos = 1
+    bits_of = (0, 2, 4, 8)
+    for start in range(0, count, block):
+        n = min(block, count - start)
+        aligned = (n + 15) & ~15
+        for k in range(size):
+            groups = aligned // 16
+            hsize = (groups + 3) // 4
+            if len(data) - pos < hsize:
+                raise _fault(e, "vertex stream truncated")
+            header = data[pos:pos + hsize]
+            pos += hsize
+            vals = bytearray(aligned)
+            for g in range(groups):
+                if len(data) - pos < 24:  # the decoder's read limit per group
+                    raise _fault(e, "vertex stream truncated")
+                bits = bits_of[(header[g // 4] >> ((g % 4) * 2)) & 3]
+                if bits == 0:
+                    continue
+                if bits == 8:
+                    vals[16 * g:16 * g + 16] = data[pos:pos + 16]
+                    pos += 16
+                    continue
+                nbytes = 2 * bits  # 16 values of `bits` bits
+                packed = data[pos:pos + nbytes]
+                var = pos + nbytes
+                for i in range(16):
+                    b = packed[(i * bits) // 8]
+                    v = (b >> (8 - bits - (i * bits) % 8)) & ((1 << bits) - 1)
+                    if v == (1 << bits) - 1:
+                        v = data[var]
+                        var += 1
+                    vals[16 * g + i] = v
+                pos = var
+            d = np.frombuffer(bytes(vals[:n]), np.uint8).astype(np.int64)
+            delta = (d >> 1) ^ -(d & 1)  # unzigzag
+            col = (int(last[k]) + np.cumsum(delta)) & 0xFF
+            out[start:start + n, k] = col
+            last[k] = int(col[-1]) if n else last[k]
+    if pos != end:
+        raise _fault(e, "vertex stream has bytes left over")
+    return out
+
+
+def meshopt_index_decode(e, data, tri_count):
+    """meshoptimizer index codec, bitstream version 1 (header 0xe1), as
+    EXT_meshopt_compression specifies it: one code byte a triangle, then the
+    data bytes, then the 16-byte auxiliary table; an edge FIFO and a vertex
+    FIFO of 16 entries each; free indices as zigzag varint deltas."""
+    M = 0xFFFFFFFF
+    if len(data) < 1 + tri_count + 16:
+        raise _fault(e, "index stream shorter than one byte a triangle")
+    if data[0] != 0xE1:
+        raise _fault(e, "index stream is not meshoptimizer index codec version 1")
+    edges = [[M, M] for _ in range(16)]
+    verts = [M] * 16
+    eo = vo = 0
+    nxt = last = 0
+    code = 1
+    pos = 1 + tri_count
+    safe_end = len(data) - 16
+    aux = data[safe_end:]
+    out = np.zeros((tri_count, 3), np.uint32)
+
+    def vbyte():
+        nonlocal pos
+        if pos >= len(data):
+            raise _fault(e, "index stream truncated")
+        lead = data[pos]; pos += 1
+        if lead < 128:
+            v = lead
+        else:
+            v = lead & 127
+            shift = 7
+            for _ in range(4):
+                if pos >= len(data):
+                    raise _fault(e, "index stream truncated")
+                g = data[pos]; pos += 1
+                v |= (g & 127) << shift
+                shift += 7
+                if g < 128:
+                    break
+        v &= M
+        return (v >> 1) ^ (-(v & 1) & M)
+
+    for t in range(tri_count):
+        ct = data[code + t]
+        if ct < 0xF0:
+            fe = ct >> 4
+            a, b = edges[(eo - 1 - fe) & 15]
+            fec = ct & 15
+            if fec < 13:
+                c = nxt if fec == 0 else verts[(vo - 1 - fec) & 15]
+                verts[vo] = c
+                if fec == 0:
+                    nxt = (nxt + 1) & M
+                    vo = (vo + 1) & 15
+            else:
+                if pos > safe_end:
+                    raise _fault(e, "index stream truncated")
+                if fec != 15:
+                    c = (last + fec * 2 - 27) & M
+                else:
+                    c = (last + vbyte()) & M
+                last = c
+                verts[vo] = c; vo = (vo + 1) & 15
+            edges[eo] = [c, b]; eo = (eo + 1) & 15
+            edges[eo] = [a, c]; eo = (eo + 1) & 15
+        else:
+            if ct < 0xFE:
+                ca = aux[ct & 15]
+            else:
+                if pos > safe_end:
+                    raise _fault(e, "index stream truncated")
+                ca = data[pos]; pos += 1
+            feb, fec = ca >> 4, ca & 15
+            if ct < 0xFE:
+                a = nxt; nxt = (nxt + 1) & M
+                b = nxt if feb == 0 else verts[(vo - feb) & 15]
+                if feb == 0:
+                    nxt = (nxt + 1) & M
+                c = nxt if fec == 0 else verts[(vo - fec) & 15]
+                if fec == 0:
+                    nxt = (nxt + 1) & M
+                pb, pc = feb == 0, fec == 0
+            else:
+                fea = 0 if ct == 0xFE else 15
+                if ca == 0:
+                    nxt = 0
+                a = 0
+                if fea == 0:
+                    a = nxt; nxt = (nxt + 1) & M
+                if feb == 0:
+                    b = nxt; nxt = (nxt + 1) & M
+                else:
+                    b = verts[(vo - feb) & 15]
+                if fec == 0:
+                    c = nxt; nxt = (nxt + 1) & M
+                else:
+                    c = verts[(vo - fec) & 15]
+                if fea == 15:
+                    last = a = (last + vbyte()) & M
+                if feb == 15:
+                    last = b = (last + vbyte()) & M
+                if fec == 15:
+                    last = c = (last + vbyte()) & M
+                pb, pc = feb in (0, 15), fec in (0, 15)
+            out[t] = (a, b, c)
+            verts[vo] = a; vo = (vo + 1) & 15
+            verts[vo] = b; vo = (vo + int(pb)) & 15
+            verts[vo] = c; vo = (vo + int(pc)) & 15
+            edges[eo] = [b, a]; eo = (eo + 1) & 15
+            edges[eo] = [c, b]; eo = (eo + 1) & 15
+            edges[eo] = [a, c]; eo = (eo + 1) & 15
+            continue
+        out[t] = (a, b, c)
+    if pos != safe_end:
+        raise _fault(e, "index stream has bytes left over")
+    return out
+
+
+def decode_mshc(e, p):
+    """Section 7.7, the compact mesh."""
+    if len(p) < 48:
+        raise _fault(e, "compact mesh header truncated")
+    v, t, flags, reserved = struct.unpack_from("<IIII", p, 0)
+    mn = np.frombuffer(p, "<f4", 3, 16).astype(np.float32)
+    step = np.float32(struct.unpack_from("<f", p, 28)[0])
+    lens = struct.unpack_from("<IIII", p, 32)
+    if flags & ~3 or reserved:
+        raise _fault(e, "reserved bits set")
+    if not (np.all(np.isfinite(mn)) and np.isfinite(step) and step > 0):
+        raise _fault(e, "grid minimum or step not finite and positive")
+    colours = bool(flags & 1)
+    if not colours and lens[1]:
+        raise _fault(e, "colour stream without colours")
+    need_len(e, p, 48 + sum(lens))
+    if v * (16 + 28 + (8 if colours else 0)) + t * 32 > MAX_DECODED:
+        raise _fault(e, "decoded size beyond this reader's limit")
+    at = [48]
+    for n in lens:
+        at.append(at[-1] + n)
+    streams = [p[at[i]:at[i + 1]] for i in range(4)]
+    rec = meshopt_vertex_decode(e, streams[0], v, 16).view("<u4").reshape(v, 4)
+    col = meshopt_vertex_decode(e, streams[1], v, 4) if colours else None
+    tri = meshopt_index_decode(e, streams[2], t)
+    q = rec[:, :3].astype(np.float32)
+    pos = finite(e, (mn[None, :] + q * step).astype(np.float32))
+    nq = np.stack([rec[:, 3] & 0xFFFF, rec[:, 3] >> 16], axis=-1)
+    nrm = oct_decode(nq).astype(np.float32)
+    ts = streams[3]
+    i = 0
+
+    def varint():
+        nonlocal i
+        x = 0
+        for k in range(5):
+            if i >= len(ts):
+                raise _fault(e, "tile stream truncated")
+            b = ts[i]; i += 1
+            x |= (b & 127) << (7 * k)
+            if b < 128:
+                return x
+        raise _fault(e, "tile stream varint longer than 5 bytes")
+
+    def unzig(z):
+        return (z >> 1) ^ -(z & 1)
+
+    implied = bool(flags & 2)
+    tiles = np.zeros((t, 2), np.uint32)
+    idx = np.zeros((t, 3), np.uint32)
+    counters = {}
+    page = slot = 0
+    for k in range(t):
+        x = varint()
+        r = x % 3
+        page += unzig(x // 3)
+        if implied:
+            if page == 0xFFFFFFFF:
+                slot = 0xFFFFFFFF
+            else:
+                slot = counters.get(page, 0)
+                counters[page] = slot + 1
+        else:
+            slot += unzig(varint())
+        if not (0 <= page <= 0xFFFFFFFF and 0 <= slot <= 0xFFFFFFFF):
+            raise _fault(e, f"triangle {k}: page or slot outside 0..2^32")
+        tiles[k] = (page, slot)
+        d = tri[k]
+        idx[k] = (d[r], d[(r + 1) % 3], d[(r + 2) % 3])
+    if i != len(ts):
+        raise _fault(e, "tile stream has bytes left over")
+    if t and idx.max() >= v:
+        raise _fault(e, "vertex index out of range")
     return dict(positions=pos, normals=nrm, colours=col, indices=idx, tiles=tiles)
 
 
@@ -306,6 +569,8 @@ def read(path):
                 asset["metadata"] = decode_meta(e, p)
             elif k == b"MESH":
                 asset["mesh"] = decode_mesh(e, p)
+            elif k == b"MSHC":
+                asset["mesh"] = decode_mshc(e, p)
             elif k == b"TILE":
                 asset["tiles"][e["ident"]] = decode_tile(e, p)
             elif k == b"GRD3":
