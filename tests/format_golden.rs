@@ -23,6 +23,12 @@ const MINIMAL: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/fixtures/golden/v1.1-minimal.ivga"
 );
+/// The 1.2 file: the golden asset's metadata, mesh as `MSHC` and tile
+/// pages, stored raw (the spec's worked example, section 10.3).
+const GOLDEN_COMPACT: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/fixtures/golden/v1.2-compact-mesh.ivga"
+);
 /// The 1.0 files, kept: a 1.x reader reads every minor version.
 const GOLDEN_1_0: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0.ivga");
 const MINIMAL_1_0: &str = concat!(
@@ -231,4 +237,45 @@ fn write_fuzz_seeds() {
             std::fs::write(std::path::Path::new(&dir).join(name), &seed).unwrap();
         }
     }
+}
+
+/// The 1.2 golden file: written byte for byte again (every chunk raw; the
+/// MSHC streams are meshoptimizer's encoders' output, which the pinned
+/// crate version fixes), read back to the example mesh within the bound,
+/// and sound. Its header says 1.2; the float-mesh files stay 1.1.
+#[test]
+fn writer_reproduces_compact_mesh_golden_file() {
+    let made = example::compact_mesh_bytes(&ExampleParams::GOLDEN).unwrap();
+    if std::env::var_os("IVGA_BLESS").is_some() {
+        std::fs::write(GOLDEN_COMPACT, &made).unwrap();
+    }
+    let golden = std::fs::read(GOLDEN_COMPACT).unwrap_or_else(|e| {
+        panic!("{GOLDEN_COMPACT}: {e}; generate it with tools/dev/make-golden.sh")
+    });
+    assert_eq!(made, golden, "writer output differs from {GOLDEN_COMPACT}");
+    let a = Asset::open(golden.as_slice()).unwrap();
+    assert_eq!((a.header().version_major, a.header().version_minor), (1, 2));
+    assert!(a.verify().is_empty(), "{:?}", a.verify());
+    assert!(a.toc().iter().any(|e| e.kind == ChunkKind::CompactMesh));
+    let want = example::mesh(&ExampleParams::GOLDEN);
+    let got = a.mesh().unwrap();
+    assert_eq!(got.tiles, want.tiles);
+    let bound = ivga::format::mesh_codec::max_error(example::GOLDEN_MESH_STEP) * 1.0001;
+    for (t, (w, g)) in want.triangles.iter().zip(&got.triangles).enumerate() {
+        for k in 0..3 {
+            let (p, q) = (want.positions[w[k] as usize], got.positions[g[k] as usize]);
+            let e = (0..3).map(|c| (p[c] - q[c]).powi(2)).sum::<f32>().sqrt();
+            assert!(e <= bound, "triangle {t} corner {k}: {e} > {bound}");
+        }
+    }
+    // The float-mesh golden file is 1.1: a writer of 1.2 writes the lowest
+    // version a file's features need.
+    let float = example::bytes(&ExampleParams::GOLDEN, LEVEL).unwrap();
+    assert_eq!(
+        Asset::open(float.as_slice())
+            .unwrap()
+            .header()
+            .version_minor,
+        1
+    );
 }

@@ -11,7 +11,7 @@
 
 use super::oct;
 use super::types::*;
-use super::writer::{AssetWriter, WriteOptions};
+use super::writer::{AssetWriter, MeshCodec, WriteOptions};
 use crate::error::Error;
 
 /// Shape of a synthetic asset.
@@ -276,6 +276,29 @@ pub fn write(w: &mut AssetWriter, p: &ExampleParams) -> Result<(), Error> {
         })?;
     }
     Ok(())
+}
+
+/// Step of the golden compact mesh: a 256th of the example's extent.
+pub const GOLDEN_MESH_STEP: f32 = (EXTENT / 256.0) as f32;
+
+/// The golden 1.2 file: metadata, the mesh as `MSHC` on a grid of
+/// [`GOLDEN_MESH_STEP`], and its tile pages, every chunk stored raw so that
+/// its bytes are the spec's worked example (section 10.3).
+pub fn compact_mesh_bytes(p: &ExampleParams) -> Result<Vec<u8>, Error> {
+    let mut w = AssetWriter::in_memory(WriteOptions {
+        overwrite: false,
+        zstd_level: None,
+    })
+    .with_mesh_codec(MeshCodec::Compact {
+        step: GOLDEN_MESH_STEP,
+    });
+    w.write_metadata(&metadata(p))?;
+    let m = mesh(p);
+    w.write_mesh(&m)?;
+    for page in tile_pages(p, &m) {
+        w.write_tile_page(&page)?;
+    }
+    w.finish_to_vec()
 }
 
 /// An example asset as bytes.
