@@ -136,7 +136,7 @@ fn compare(bytes: &[u8], py: &Value) {
     let pm = &py["mesh"];
     assert_eq!(f32s(&pm["positions"]), m.positions.as_flattened());
     if a.toc().iter().any(|e| e.kind == ChunkKind::CompactMesh) {
-        // OCT16 normals (section 7.7): the readers may differ by the f32
+        // OCT16 normals (section 7.8): the readers may differ by the f32
         // rounding of the normalisation, a few ulp, as for texels.
         let normals = f32s(&pm["normals"]);
         assert_eq!(normals.len(), 3 * m.normals.len());

@@ -112,7 +112,7 @@ def read_toc(f, hdr):
     for e in toc:
         if e["kind"] not in KNOWN_TYPES:
             continue
-        # MESH and MSHC are one kind: an asset has at most one mesh (7.7).
+        # MESH and MSHC are one kind: an asset has at most one mesh (7.8).
         kind = b"MESH" if e["kind"] == b"MSHC" else e["kind"]
         key = (kind, 0 if kind in (b"META", b"MESH", b"PREV") else e["ident"])
         if key in seen:
@@ -211,7 +211,7 @@ def decode_mesh(e, p):
     return dict(positions=pos, normals=nrm, colours=col, indices=idx, tiles=tiles)
 
 
-MAX_DECODED = 1 << 32  # this reader's cap on a compact mesh's decoded size (7.7)
+MAX_DECODED = 1 << 32  # this reader's cap on a compact mesh's decoded size (7.8)
 
 
 def _fault(e, msg):
@@ -220,7 +220,7 @@ def _fault(e, msg):
 
 def meshopt_vertex_decode(e, data, count, size):
     """meshoptimizer vertex codec, bitstream version 0, as the glTF extension
-    EXT_meshopt_compression specifies it (section 7.7 cites it): header 0xa0,
+    EXT_meshopt_compression specifies it (section 7.8 cites it): header 0xa0,
     blocks of at most min(256, (8192 // size) & ~15) vertices, each byte of the
     vertex coded on its own as groups of 16 bytes of 0, 2, 4 or 8 bits (a
     2-bit header per group, all-ones values escaping to a literal byte), the
@@ -397,7 +397,7 @@ def meshopt_index_decode(e, data, tri_count):
 
 
 def decode_mshc(e, p):
-    """Section 7.7, the compact mesh."""
+    """Section 7.8, the compact mesh."""
     if len(p) < 48:
         raise _fault(e, "compact mesh header truncated")
     v, t, flags, reserved = struct.unpack_from("<IIII", p, 0)

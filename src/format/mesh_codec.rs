@@ -1,7 +1,7 @@
 //! The compact mesh (`MSHC`, format 1.2): a [`Mesh`] to and from
 //! quantised positions and OCT16 normals in one meshoptimizer vertex
 //! stream, meshoptimizer's index codec, and tile addresses as varints
-//! (spec section 7.7).
+//! (spec section 7.8).
 //!
 //! Input of [`encode`]: a checked mesh and the quantisation step (file
 //! units); output: the payload bytes. The vertices are permuted into the
@@ -24,7 +24,7 @@ use super::oct;
 use super::raw::*;
 use super::types::{Mesh, TileAddress};
 
-/// The header fields of an `MSHC` payload (spec table 7.7).
+/// The header fields of an `MSHC` payload (spec table 7.8).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CompactHeader {
     pub vertices: u32,

@@ -243,7 +243,7 @@ pub fn kind_name(kind: [u8; 4]) -> String {
 pub const MESH_HEADER_SIZE: usize = 16;
 /// Mesh flag bit 0: per-vertex RGBA8 colours follow the normals.
 pub const MESH_FLAG_COLOURS: u32 = 1;
-/// Compact mesh (`MSHC`, section 7.7): header size, flags, codecs.
+/// Compact mesh (`MSHC`, section 7.8): header size, flags, codecs.
 pub const MSHC_HEADER_SIZE: usize = 48;
 /// Compact mesh flag bit 0: a colour stream follows the vertex stream.
 pub const MSHC_FLAG_COLOURS: u32 = 1;
