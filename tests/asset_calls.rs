@@ -119,3 +119,69 @@ fn rebake_of_an_asset_without_a_simplification_says_what_is_missing() {
     .to_string();
     assert!(e.contains("params.simplify.report.cell"), "{e}");
 }
+
+/// `--mesh-codec compact`: simplify and re-bake write `MSHC` (format 1.2)
+/// on a grid of `step_cells x cell`; the mesh reads back with the float
+/// run's triangles in the same order, positions within the bound, and the
+/// re-bake of the compact asset verifies clean.
+#[test]
+fn compact_mesh_codec_through_simplify_and_rebake() {
+    use ivga::format::ChunkKind;
+    let dir = tempfile::tempdir().unwrap();
+    let cell = 0.05;
+    let run = |name: &str, mesh: asset::MeshChoice| {
+        let mut params = Params::new(Resolution::Cell(cell));
+        params.quality_sample = QualitySample::Points(400);
+        asset::simplify(
+            &SimplifyOptions {
+                inputs: statue(),
+                params,
+                output: Output {
+                    mesh,
+                    ..output(dir.path().join(name))
+                },
+            },
+            &NoProgress,
+        )
+        .unwrap();
+        ivga::format::open_file(&dir.path().join(name)).unwrap()
+    };
+    let step_cells = 1.0 / 256.0;
+    let float = run("f.ivga", asset::MeshChoice::Float);
+    let compact = run("c.ivga", asset::MeshChoice::Compact { step_cells });
+    assert_eq!(float.header().version_minor, 1);
+    assert_eq!(compact.header().version_minor, 2);
+    assert!(compact
+        .toc()
+        .iter()
+        .any(|e| e.kind == ChunkKind::CompactMesh));
+    let (f, c) = (float.mesh().unwrap(), compact.mesh().unwrap());
+    assert_eq!(f.triangles.len(), c.triangles.len());
+    let bound = ivga::format::mesh_codec::max_error((step_cells * cell) as f32) * 1.0001;
+    for (a, b) in f.triangles.iter().zip(&c.triangles) {
+        for k in 0..3 {
+            let (p, q) = (f.positions[a[k] as usize], c.positions[b[k] as usize]);
+            let e = (0..3).map(|i| (p[i] - q[i]).powi(2)).sum::<f32>().sqrt();
+            assert!(e <= bound, "{e} > {bound}");
+        }
+    }
+    asset::rebake(
+        &RebakeOptions {
+            asset: dir.path().join("c.ivga"),
+            scans: statue(),
+            bake: BakeOptions {
+                params: bake::Params::new(TileResolution::Auto(0)),
+                measure: false,
+            },
+            output: Output {
+                mesh: asset::MeshChoice::Compact { step_cells },
+                ..output(dir.path().join("cb.ivga"))
+            },
+        },
+        &NoProgress,
+    )
+    .unwrap();
+    let b = ivga::format::open_file(&dir.path().join("cb.ivga")).unwrap();
+    assert_eq!(b.header().version_minor, 2);
+    assert!(b.verify().is_empty(), "{:?}", b.verify());
+}

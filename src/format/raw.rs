@@ -24,9 +24,9 @@ use super::error::FormatError;
 pub const MAGIC: [u8; 8] = [0x89, b'I', b'V', b'G', b'A', 0x0D, 0x0A, 0x1A];
 /// Major version this code reads and writes; a reader refuses any other.
 pub const VERSION_MAJOR: u16 = 1;
-/// Minor version this code writes; a reader accepts any minor version.
-/// 1.1 (issue 22) adds to 1.0 only guarantees a reader may use: `bounds`
-/// holds the mesh (spec change log).
+/// Minor version this code writes in a file without a compact mesh; a
+/// reader accepts any minor version. 1.1 (issue 22) adds to 1.0 only
+/// guarantees a reader may use: `bounds` holds the mesh (spec change log).
 pub const VERSION_MINOR: u16 = 1;
 /// Minor version of a file with a compact mesh (`MSHC`, issue 24); a
 /// writer sets it only when the file has one, so that readers of 1.1 keep

@@ -64,9 +64,6 @@ pub enum MeshChoice {
     Compact { step_cells: f64 },
 }
 
-/// The default compact step: a 256th of a cell.
-pub const DEFAULT_MESH_STEP_CELLS: f64 = 1.0 / 256.0;
-
 impl MeshChoice {
     /// The writer's codec for a mesh of cell size `cell`.
     pub fn codec(self, cell: f64) -> MeshCodec {
