@@ -217,7 +217,7 @@ fn write_fuzz_seeds() {
         }
     }
     // Payload seeds for the fuzz target's direct-decoder mode: one byte
-    // choosing the decoder (0 mesh, 1 tile, 2 GRD3, 3 GRD2, 4 META), then
+    // choosing the decoder (0 mesh, 1 tile, 2 GRD3, 3 GRD2, 4 META, 5 MSHC), then
     // the golden file's payload of that type.
     let golden = example::bytes(&ExampleParams::GOLDEN, Some(19)).unwrap();
     let a = Asset::open(golden.as_slice()).unwrap();
@@ -235,6 +235,18 @@ fn write_fuzz_seeds() {
         if let Some(dir) = std::env::var_os("IVGA_SEEDS") {
             let name = format!("payload-{}.bin", ivga::format::raw::kind_name(e.raw.kind));
             std::fs::write(std::path::Path::new(&dir).join(name), &seed).unwrap();
+        }
+    }
+    // The compact mesh (decoder 5) and its golden file.
+    let compact = example::compact_mesh_bytes(&ExampleParams::GOLDEN).unwrap();
+    let a = Asset::open(compact.as_slice()).unwrap();
+    for e in a.toc().iter().filter(|e| e.kind == ChunkKind::CompactMesh) {
+        let mut seed = vec![5u8];
+        seed.extend(a.payload(e).unwrap());
+        if let Some(dir) = std::env::var_os("IVGA_SEEDS") {
+            let dir = std::path::Path::new(&dir);
+            std::fs::write(dir.join("payload-MSHC.bin"), &seed).unwrap();
+            std::fs::write(dir.join("compact-mesh.ivga"), &compact).unwrap();
         }
     }
 }

@@ -11,7 +11,8 @@
 #![no_main]
 
 use ivga::format::{
-    Asset, ChunkRef, IrradianceGrid2, IrradianceGrid3, Mesh, Metadata, ReadLimits, TilePage,
+    mesh_codec, Asset, ChunkRef, IrradianceGrid2, IrradianceGrid3, Mesh, Metadata, ReadLimits,
+    TilePage,
 };
 use libfuzzer_sys::fuzz_target;
 
@@ -22,12 +23,14 @@ fuzz_target!(|data: &[u8]| {
     // payload, and its TOC ident is 0 (the seeds' ident).
     if let Some((&pick, payload)) = data.split_first() {
         let c = ChunkRef { index: 0, kind: *b"FUZZ", ident: 0, offset: 64 };
-        match pick % 5 {
+        match pick % 6 {
             0 => drop(Mesh::decode(c, payload)),
             1 => drop(TilePage::decode(c, payload)),
             2 => drop(IrradianceGrid3::decode(c, payload)),
             3 => drop(IrradianceGrid2::decode(c, payload)),
-            _ => drop(Metadata::decode(c, payload)),
+            4 => drop(Metadata::decode(c, payload)),
+            // The compact mesh, its decoded size capped as the limits below.
+            _ => drop(mesh_codec::decode(c, payload, 64 << 20)),
         }
     }
     let limits = ReadLimits {
