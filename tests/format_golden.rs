@@ -23,6 +23,12 @@ const MINIMAL: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/fixtures/golden/v1.1-minimal.ivga"
 );
+/// The 1.2 file: the golden asset's metadata, mesh as `MSHC` and tile
+/// pages, stored raw (the spec's worked example, section 10.3).
+const GOLDEN_COMPACT: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/fixtures/golden/v1.2-compact-mesh.ivga"
+);
 /// The 1.0 files, kept: a 1.x reader reads every minor version.
 const GOLDEN_1_0: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0.ivga");
 const MINIMAL_1_0: &str = concat!(
@@ -211,7 +217,7 @@ fn write_fuzz_seeds() {
         }
     }
     // Payload seeds for the fuzz target's direct-decoder mode: one byte
-    // choosing the decoder (0 mesh, 1 tile, 2 GRD3, 3 GRD2, 4 META), then
+    // choosing the decoder (0 mesh, 1 tile, 2 GRD3, 3 GRD2, 4 META, 5 MSHC), then
     // the golden file's payload of that type.
     let golden = example::bytes(&ExampleParams::GOLDEN, Some(19)).unwrap();
     let a = Asset::open(golden.as_slice()).unwrap();
@@ -231,4 +237,57 @@ fn write_fuzz_seeds() {
             std::fs::write(std::path::Path::new(&dir).join(name), &seed).unwrap();
         }
     }
+    // The compact mesh (decoder 5) and its golden file.
+    let compact = example::compact_mesh_bytes(&ExampleParams::GOLDEN).unwrap();
+    let a = Asset::open(compact.as_slice()).unwrap();
+    for e in a.toc().iter().filter(|e| e.kind == ChunkKind::CompactMesh) {
+        let mut seed = vec![5u8];
+        seed.extend(a.payload(e).unwrap());
+        if let Some(dir) = std::env::var_os("IVGA_SEEDS") {
+            let dir = std::path::Path::new(&dir);
+            std::fs::write(dir.join("payload-MSHC.bin"), &seed).unwrap();
+            std::fs::write(dir.join("compact-mesh.ivga"), &compact).unwrap();
+        }
+    }
+}
+
+/// The 1.2 golden file: written byte for byte again (every chunk raw; the
+/// MSHC streams are meshoptimizer's encoders' output, which the pinned
+/// crate version fixes), read back to the example mesh within the bound,
+/// and sound. Its header says 1.2; the float-mesh files stay 1.1.
+#[test]
+fn writer_reproduces_compact_mesh_golden_file() {
+    let made = example::compact_mesh_bytes(&ExampleParams::GOLDEN).unwrap();
+    if std::env::var_os("IVGA_BLESS").is_some() {
+        std::fs::write(GOLDEN_COMPACT, &made).unwrap();
+    }
+    let golden = std::fs::read(GOLDEN_COMPACT).unwrap_or_else(|e| {
+        panic!("{GOLDEN_COMPACT}: {e}; generate it with tools/dev/make-golden.sh")
+    });
+    assert_eq!(made, golden, "writer output differs from {GOLDEN_COMPACT}");
+    let a = Asset::open(golden.as_slice()).unwrap();
+    assert_eq!((a.header().version_major, a.header().version_minor), (1, 2));
+    assert!(a.verify().is_empty(), "{:?}", a.verify());
+    assert!(a.toc().iter().any(|e| e.kind == ChunkKind::CompactMesh));
+    let want = example::mesh(&ExampleParams::GOLDEN);
+    let got = a.mesh().unwrap();
+    assert_eq!(got.tiles, want.tiles);
+    let bound = ivga::format::mesh_codec::max_error(example::GOLDEN_MESH_STEP) * 1.0001;
+    for (t, (w, g)) in want.triangles.iter().zip(&got.triangles).enumerate() {
+        for k in 0..3 {
+            let (p, q) = (want.positions[w[k] as usize], got.positions[g[k] as usize]);
+            let e = (0..3).map(|c| (p[c] - q[c]).powi(2)).sum::<f32>().sqrt();
+            assert!(e <= bound, "triangle {t} corner {k}: {e} > {bound}");
+        }
+    }
+    // The float-mesh golden file is 1.1: a writer of 1.2 writes the lowest
+    // version a file's features need.
+    let float = example::bytes(&ExampleParams::GOLDEN, LEVEL).unwrap();
+    assert_eq!(
+        Asset::open(float.as_slice())
+            .unwrap()
+            .header()
+            .version_minor,
+        1
+    );
 }
