@@ -131,6 +131,22 @@ pub enum FormatError {
 }
 
 impl FormatError {
+    /// A payload that breaks its layout: at byte `at` of `chunk`'s
+    /// payload, `expected` was expected and `found` found.
+    pub(crate) fn payload(
+        chunk: ChunkRef,
+        at: u64,
+        expected: impl Into<String>,
+        found: impl Into<String>,
+    ) -> FormatError {
+        FormatError::Payload {
+            chunk,
+            at,
+            expected: expected.into(),
+            found: found.into(),
+        }
+    }
+
     /// Whether this is a refusal by a limit of the reader rather than a
     /// fault of the file (spec section 1: such refusals MUST be reported
     /// as limits).

@@ -38,20 +38,6 @@ pub struct CompactHeader {
     pub lengths: [u32; 4],
 }
 
-fn payload_err(
-    chunk: ChunkRef,
-    at: u64,
-    expected: impl Into<String>,
-    found: impl Into<String>,
-) -> FormatError {
-    FormatError::Payload {
-        chunk,
-        at,
-        expected: expected.into(),
-        found: found.into(),
-    }
-}
-
 fn unwritable(why: impl Into<String>) -> FormatError {
     FormatError::Unwritable {
         what: "compact mesh".into(),
@@ -254,7 +240,7 @@ pub fn header(
     max_decoded: u64,
 ) -> Result<CompactHeader, FormatError> {
     if p.len() < MSHC_HEADER_SIZE {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             p.len() as u64,
             format!("a {MSHC_HEADER_SIZE}-byte payload header"),
@@ -270,7 +256,7 @@ pub fn header(
         lengths: [32, 36, 40, 44].map(|o| le_u32(p, o)),
     };
     if h.flags & !(MSHC_FLAG_COLOURS | MSHC_FLAG_IMPLIED_SLOTS) != 0 {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             8,
             "compact mesh flags with only bits 0 and 1 defined",
@@ -279,7 +265,7 @@ pub fn header(
     }
     let reserved = le_u32(p, 12);
     if reserved != 0 {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             12,
             "compact mesh reserved field = 0 (reserved)",
@@ -287,7 +273,7 @@ pub fn header(
         ));
     }
     if !h.minimum.iter().all(|x| x.is_finite()) {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             16,
             "a finite grid minimum",
@@ -295,7 +281,7 @@ pub fn header(
         ));
     }
     if !(h.step.is_finite() && h.step > 0.0) {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             28,
             "a positive finite grid step",
@@ -304,7 +290,7 @@ pub fn header(
     }
     let has_colours = h.flags & MSHC_FLAG_COLOURS != 0;
     if !has_colours && h.lengths[1] != 0 {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             36,
             "colour stream length 0 without colours",
@@ -313,7 +299,7 @@ pub fn header(
     }
     let expected = MSHC_HEADER_SIZE as u64 + h.lengths.iter().map(|&l| u64::from(l)).sum::<u64>();
     if expected != len {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             0,
             format!(
@@ -339,7 +325,7 @@ pub fn header(
     // triangle plus its 1-byte header and 16-byte table; a tile address is
     // at least one varint byte.
     if u64::from(h.lengths[2]) < 17 + t {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             40,
             format!(
@@ -350,7 +336,7 @@ pub fn header(
         ));
     }
     if u64::from(h.lengths[3]) < t {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             44,
             format!("a tile stream of at least {t} bytes for {t} triangles"),
@@ -376,7 +362,7 @@ pub fn decode(chunk: ChunkRef, p: &[u8], max_decoded: u64) -> Result<Mesh, Forma
     let codec = |k: usize, what: &'static str| {
         let s = starts[k] as u64;
         move |e: meshopt::Error| {
-            payload_err(
+            FormatError::payload(
                 chunk,
                 s,
                 format!("a {what} meshoptimizer can decode"),
@@ -387,7 +373,7 @@ pub fn decode(chunk: ChunkRef, p: &[u8], max_decoded: u64) -> Result<Mesh, Forma
     let vertex_header = |k: usize| -> Result<(), FormatError> {
         match stream(k).first() {
             Some(&b) if b == MSHC_VERTEX_HEADER => Ok(()),
-            b => Err(payload_err(
+            b => Err(FormatError::payload(
                 chunk,
                 starts[k] as u64,
                 format!("vertex codec version 0 (header byte 0x{MSHC_VERTEX_HEADER:02x})"),
@@ -408,7 +394,7 @@ pub fn decode(chunk: ChunkRef, p: &[u8], max_decoded: u64) -> Result<Mesh, Forma
         None
     };
     if stream(2).first() != Some(&MSHC_INDEX_HEADER) {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             starts[2] as u64,
             format!("index codec version 1 (header byte 0x{MSHC_INDEX_HEADER:02x})"),
@@ -422,7 +408,7 @@ pub fn decode(chunk: ChunkRef, p: &[u8], max_decoded: u64) -> Result<Mesh, Forma
     for (i, r) in records.iter().enumerate() {
         let pos: [f32; 3] = std::array::from_fn(|k| dequantise(h.minimum[k], r[k], h.step));
         if !pos.iter().all(|x| x.is_finite()) {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 starts[0] as u64,
                 format!("finite position (vertex {i})"),
@@ -459,7 +445,7 @@ pub fn decode(chunk: ChunkRef, p: &[u8], max_decoded: u64) -> Result<Mesh, Forma
             slot += unzigzag(varint(chunk, ts, tiles_at, &mut pos, "slot")?);
         }
         let (Ok(pg), Ok(sl)) = (u32::try_from(page), u32::try_from(slot)) else {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 at,
                 format!("triangle {k}'s page and slot in 0..2^32"),
@@ -468,7 +454,7 @@ pub fn decode(chunk: ChunkRef, p: &[u8], max_decoded: u64) -> Result<Mesh, Forma
         };
         let tr = [d[r], d[(r + 1) % 3], d[(r + 2) % 3]];
         if tr.iter().any(|&i| i >= h.vertices) {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 starts[2] as u64,
                 format!("vertex indices below {} (triangle {k})", h.vertices),
@@ -479,7 +465,7 @@ pub fn decode(chunk: ChunkRef, p: &[u8], max_decoded: u64) -> Result<Mesh, Forma
         tiles.push(TileAddress { page: pg, slot: sl });
     }
     if pos != ts.len() {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             (tiles_at + pos) as u64,
             format!("the tile stream to end after {t} triangles"),
@@ -507,7 +493,7 @@ fn varint(
     let mut x = 0u64;
     for k in 0..MSHC_VARINT_MAX_BYTES {
         let Some(&b) = ts.get(*pos) else {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 (base + *pos) as u64,
                 format!("a varint ({what})"),
@@ -520,7 +506,7 @@ fn varint(
             return Ok(x);
         }
     }
-    Err(payload_err(
+    Err(FormatError::payload(
         chunk,
         (base + *pos) as u64,
         format!("a varint of at most {MSHC_VARINT_MAX_BYTES} bytes ({what})"),

@@ -57,7 +57,7 @@ impl Section {
                 for (i, c) in b.chunks_exact(4).enumerate() {
                     let x = le_f32(c, 0);
                     if !x.is_finite() {
-                        return Err(payload_err(
+                        return Err(FormatError::payload(
                             chunk,
                             at + 4 * i as u64,
                             format!("finite {what}"),
@@ -70,7 +70,7 @@ impl Section {
                 for (i, c) in b.chunks_exact(2).enumerate() {
                     let x = f16::from_le_bytes([c[0], c[1]]).to_f32();
                     if !x.is_finite() {
-                        return Err(payload_err(
+                        return Err(FormatError::payload(
                             chunk,
                             at + 2 * i as u64,
                             "finite irradiance",
@@ -83,7 +83,7 @@ impl Section {
                 for (i, c) in b.chunks_exact(COMPACT_VECTOR_SIZE).enumerate() {
                     let colour = [0, 2, 4].map(|o| f16::from_le_bytes([c[o], c[o + 1]]).to_f32());
                     if colour.iter().any(|x| !x.is_finite()) {
-                        return Err(payload_err(
+                        return Err(FormatError::payload(
                             chunk,
                             at + (i * COMPACT_VECTOR_SIZE) as u64,
                             "finite compact colour",
@@ -97,7 +97,7 @@ impl Section {
                     let tr = [le_u32(c, 0), le_u32(c, 4), le_u32(c, 8)];
                     if tr.iter().any(|&v| v >= below) {
                         let k = first + i as u64;
-                        return Err(payload_err(
+                        return Err(FormatError::payload(
                             chunk,
                             at + 12 * i as u64,
                             format!("vertex indices below {below} (triangle {k})"),
@@ -118,7 +118,7 @@ impl Section {
             Section::Validity { n } => {
                 if let (true, Some(&byte)) = (last && !n.is_multiple_of(8), b.last()) {
                     if byte >> (n % 8) != 0 {
-                        return Err(payload_err(
+                        return Err(FormatError::payload(
                             chunk,
                             at + b.len() as u64 - 1,
                             "validity padding bits = 0",
@@ -153,20 +153,6 @@ impl Layout {
         if bytes > 0 {
             self.sections.push((s, bytes));
         }
-    }
-}
-
-fn payload_err(
-    chunk: ChunkRef,
-    at: u64,
-    expected: impl Into<String>,
-    found: impl Into<String>,
-) -> FormatError {
-    FormatError::Payload {
-        chunk,
-        at,
-        expected: expected.into(),
-        found: found.into(),
     }
 }
 
@@ -207,7 +193,7 @@ fn f32x3_at(b: &[u8], at: usize) -> [f32; 3] {
 /// Refuses a payload shorter than its fixed header.
 fn need_header(chunk: ChunkRef, p: &[u8], size: usize) -> Result<(), FormatError> {
     if p.len() < size {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             p.len() as u64,
             format!("a {size}-byte payload header"),
@@ -227,13 +213,13 @@ fn need_len_of(
 ) -> Result<(), FormatError> {
     match expected {
         Some(e) if e == len => Ok(()),
-        Some(e) => Err(payload_err(
+        Some(e) => Err(FormatError::payload(
             chunk,
             0,
             format!("{e} payload bytes for {counts}"),
             format!("{len} bytes"),
         )),
-        None => Err(payload_err(
+        None => Err(FormatError::payload(
             chunk,
             0,
             "counts whose sizes fit in 64 bits",
@@ -245,7 +231,7 @@ fn need_len_of(
 fn reserved_zero(chunk: ChunkRef, p: &[u8], at: usize, what: &str) -> Result<(), FormatError> {
     let v = le_u32(p, at);
     if v != 0 {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             at as u64,
             format!("{what} = 0 (reserved)"),
@@ -258,7 +244,7 @@ fn reserved_zero(chunk: ChunkRef, p: &[u8], at: usize, what: &str) -> Result<(),
 fn check_finite(chunk: ChunkRef, base: usize, v: &[f32], what: &str) -> Result<(), FormatError> {
     match v.iter().position(|x| !x.is_finite()) {
         None => Ok(()),
-        Some(i) => Err(payload_err(
+        Some(i) => Err(FormatError::payload(
             chunk,
             (base + 4 * i) as u64,
             format!("finite {what}"),
@@ -274,7 +260,7 @@ impl Metadata {
 
     pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
         serde_json::from_slice(p).map_err(|e| {
-            payload_err(
+            FormatError::payload(
                 chunk,
                 0,
                 "metadata JSON as in the spec",
@@ -293,7 +279,7 @@ impl Mesh {
         let nt = le_u32(p, 4);
         let flags = le_u32(p, 8);
         if flags & !MESH_FLAG_COLOURS != 0 {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 8,
                 "mesh flags with only bit 0 defined",
@@ -361,7 +347,7 @@ impl Mesh {
             .map(|c| [le_u32(c, 0), le_u32(c, 4), le_u32(c, 8)])
             .collect();
         if let Some(k) = triangles.iter().position(|tr| tr.iter().any(|&i| i >= nv)) {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 (idx_at + 12 * k) as u64,
                 format!("vertex indices below {nv} (triangle {k})"),
@@ -411,7 +397,7 @@ impl TilePageHeader {
         need_header(chunk, p, TILE_HEADER_SIZE)?;
         let page = le_u32(p, 0);
         if page != chunk.ident {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 0,
                 format!("page id {} (the TOC ident)", chunk.ident),
@@ -420,11 +406,11 @@ impl TilePageHeader {
         }
         let r = le_u16(p, 4);
         if r == 0 {
-            return Err(payload_err(chunk, 4, "tile resolution >= 1", "0"));
+            return Err(FormatError::payload(chunk, 4, "tile resolution >= 1", "0"));
         }
         let format = le_u16(p, 6);
         if format != TEXEL_OCT16 {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 6,
                 "texel format 1 (octahedral 2 x u16)",
@@ -473,7 +459,7 @@ fn decode_forms(chunk: ChunkRef, p: &[u8], at: usize) -> Result<u32, FormatError
         || forms == 0
         || forms & (FORM_FULL_F16 | FORM_FULL_F32) == (FORM_FULL_F16 | FORM_FULL_F32)
     {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             at as u64,
             "grid forms: bit 0 (f16) or bit 1 (f32), and/or bit 2 (compact), nothing else",
@@ -511,7 +497,7 @@ fn decode_grid_body(
     if !n.is_multiple_of(8) {
         let last = bits[vbytes - 1];
         if last >> (n % 8) != 0 {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 (at + vbytes - 1) as u64,
                 "validity padding bits = 0",
@@ -549,7 +535,7 @@ fn decode_grid_body(
             .iter()
             .position(|v| v.colour.iter().any(|x| !x.is_finite()))
         {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 (at + i * COMPACT_VECTOR_SIZE) as u64,
                 "finite compact colour",
@@ -570,7 +556,7 @@ fn decode_grid_body(
 fn check_finite_f16(chunk: ChunkRef, base: usize, v: &[f32]) -> Result<(), FormatError> {
     match v.iter().position(|x| !x.is_finite()) {
         None => Ok(()),
-        Some(i) => Err(payload_err(
+        Some(i) => Err(FormatError::payload(
             chunk,
             (base + 2 * i) as u64,
             "finite irradiance",
@@ -581,7 +567,7 @@ fn check_finite_f16(chunk: ChunkRef, base: usize, v: &[f32]) -> Result<(), Forma
 
 fn check_ident(chunk: ChunkRef, id: u32) -> Result<(), FormatError> {
     if id != chunk.ident {
-        return Err(payload_err(
+        return Err(FormatError::payload(
             chunk,
             0,
             format!("grid id {} (the TOC ident)", chunk.ident),
@@ -641,7 +627,7 @@ impl IrradianceGrid3 {
             .iter()
             .try_fold(1u64, |a, &d| a.checked_mul(u64::from(d)))
             .ok_or_else(|| {
-                payload_err(
+                FormatError::payload(
                     chunk,
                     4,
                     "grid dimensions whose vertex count fits in 64 bits",
@@ -730,7 +716,7 @@ impl IrradianceGrid2 {
 impl Preview {
     pub fn decode(chunk: ChunkRef, p: &[u8]) -> Result<Self, FormatError> {
         if !p.starts_with(&PNG_SIGNATURE) {
-            return Err(payload_err(
+            return Err(FormatError::payload(
                 chunk,
                 0,
                 "a PNG file (signature 89 50 4e 47 0d 0a 1a 0a)",
