@@ -267,10 +267,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         lighting: &result.lighting,
         seconds: start.elapsed().as_secs_f64(),
     };
-    let text = serde_json::to_string_pretty(&report)?;
-    let mut json = ivga::pipeline::output::OutputFile::create(&json_path, a.force, 1 << 16)?;
-    json.write_all(format!("{text}\n").as_bytes())?;
-    json.commit()?;
+    let text = write_json(&json_path, &report, a.force)?;
     if g.json {
         println!("{text}");
     } else if !g.quiet {
@@ -381,11 +378,7 @@ fn run_views(
         views: entries,
         seconds: start.elapsed().as_secs_f64(),
     };
-    let text = serde_json::to_string_pretty(&report)?;
-    let json_path = a.out.join("appearance.json");
-    let mut json = ivga::pipeline::output::OutputFile::create(&json_path, a.force, 1 << 16)?;
-    json.write_all(format!("{text}\n").as_bytes())?;
-    json.commit()?;
+    let text = write_json(&a.out.join("appearance.json"), &report, a.force)?;
     if g.json {
         println!("{text}");
     } else if !g.quiet {
@@ -552,4 +545,14 @@ fn print_report(r: &Report) {
         r.heat_full_scale
     );
     println!("  time        {:.3} s", r.seconds);
+}
+
+/// Writes `report` as pretty JSON to `path` (atomically, as every output)
+/// and returns the text, which `--json` also prints.
+fn write_json(path: &Path, report: &impl Serialize, force: bool) -> anyhow::Result<String> {
+    let text = serde_json::to_string_pretty(report)?;
+    let mut json = ivga::pipeline::output::OutputFile::create(path, force, 1 << 16)?;
+    json.write_all(format!("{text}\n").as_bytes())?;
+    json.commit()?;
+    Ok(text)
 }

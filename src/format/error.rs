@@ -131,6 +131,19 @@ pub enum FormatError {
 }
 
 impl FormatError {
+    /// Refuses a payload shorter than its fixed header of `size` bytes.
+    pub(crate) fn need_header(chunk: ChunkRef, p: &[u8], size: usize) -> Result<(), FormatError> {
+        if p.len() < size {
+            return Err(FormatError::payload(
+                chunk,
+                p.len() as u64,
+                format!("a {size}-byte payload header"),
+                format!("{} bytes", p.len()),
+            ));
+        }
+        Ok(())
+    }
+
     /// A payload that breaks its layout: at byte `at` of `chunk`'s
     /// payload, `expected` was expected and `found` found.
     pub(crate) fn payload(

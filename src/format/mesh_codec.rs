@@ -239,14 +239,7 @@ pub fn header(
     len: u64,
     max_decoded: u64,
 ) -> Result<CompactHeader, FormatError> {
-    if p.len() < MSHC_HEADER_SIZE {
-        return Err(FormatError::payload(
-            chunk,
-            p.len() as u64,
-            format!("a {MSHC_HEADER_SIZE}-byte payload header"),
-            format!("{} bytes", p.len()),
-        ));
-    }
+    FormatError::need_header(chunk, p, MSHC_HEADER_SIZE)?;
     let h = CompactHeader {
         vertices: le_u32(p, 0),
         triangles: le_u32(p, 4),

@@ -190,19 +190,6 @@ fn f32x3_at(b: &[u8], at: usize) -> [f32; 3] {
     v
 }
 
-/// Refuses a payload shorter than its fixed header.
-fn need_header(chunk: ChunkRef, p: &[u8], size: usize) -> Result<(), FormatError> {
-    if p.len() < size {
-        return Err(FormatError::payload(
-            chunk,
-            p.len() as u64,
-            format!("a {size}-byte payload header"),
-            format!("{} bytes", p.len()),
-        ));
-    }
-    Ok(())
-}
-
 /// Refuses a payload of `len` bytes (in memory or read as a stream) whose
 /// length differs from what its counts imply.
 fn need_len_of(
@@ -274,7 +261,7 @@ impl Mesh {
     /// Checks the 16-byte header at the start of `p` against a payload of
     /// `len` bytes: `(V, T, has colours)`.
     fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<(u32, u32, bool), FormatError> {
-        need_header(chunk, p, MESH_HEADER_SIZE)?;
+        FormatError::need_header(chunk, p, MESH_HEADER_SIZE)?;
         let nv = le_u32(p, 0);
         let nt = le_u32(p, 4);
         let flags = le_u32(p, 8);
@@ -394,7 +381,7 @@ impl TilePageHeader {
     /// declares: page id, resolution, texel format, reserved field, and
     /// `payload_len = 16 + 4 N R^2`.
     pub fn decode(chunk: ChunkRef, p: &[u8], payload_len: u64) -> Result<Self, FormatError> {
-        need_header(chunk, p, TILE_HEADER_SIZE)?;
+        FormatError::need_header(chunk, p, TILE_HEADER_SIZE)?;
         let page = le_u32(p, 0);
         if page != chunk.ident {
             return Err(FormatError::payload(
@@ -608,7 +595,7 @@ impl IrradianceGrid3 {
     /// Checks the 48-byte header against a payload of `len` bytes:
     /// `(dims, n, forms)`.
     fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<([u32; 3], u64, u32), FormatError> {
-        need_header(chunk, p, GRD3_HEADER_SIZE)?;
+        FormatError::need_header(chunk, p, GRD3_HEADER_SIZE)?;
         let id = le_u32(p, 0);
         check_ident(chunk, id)?;
         let dims = [le_u32(p, 4), le_u32(p, 8), le_u32(p, 12)];
@@ -684,7 +671,7 @@ impl IrradianceGrid2 {
     /// Checks the 72-byte header against a payload of `len` bytes:
     /// `(dims, n, forms)`.
     fn header(chunk: ChunkRef, p: &[u8], len: u64) -> Result<([u32; 2], u64, u32), FormatError> {
-        need_header(chunk, p, GRD2_HEADER_SIZE)?;
+        FormatError::need_header(chunk, p, GRD2_HEADER_SIZE)?;
         let id = le_u32(p, 0);
         check_ident(chunk, id)?;
         let dims = [le_u32(p, 4), le_u32(p, 8)];
