@@ -16,6 +16,8 @@
 //!   texel per pixel on the scans' densest regions);
 //! - [`appearance`]: all of it for an asset and its scans, one view or
 //!   the planned set.
+//! - [`gpu`]: the wgpu renderer (headless renders and the viewer), checked
+//!   against the CPU shading above and the path tracer.
 //!
 //! Both renderers produce a [`NormalImage`]; the same [`Lighting`] shades
 //! both, so the comparison isolates what the normals do.
@@ -24,6 +26,7 @@ pub mod appearance;
 pub mod camera;
 pub mod color;
 pub mod compare;
+pub mod gpu;
 pub mod raster;
 pub mod shade;
 pub mod splat;
