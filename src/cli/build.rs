@@ -32,6 +32,10 @@ pub struct Args {
     pub simplify: super::simplify::Args,
     #[command(flatten)]
     pub bake: BakeArgs,
+    /// Start over instead of resuming from the checkpoint an interrupted
+    /// run of the same build left in OUT.ivga.partial/ (which is removed).
+    #[arg(long)]
+    pub no_resume: bool,
 }
 
 /// `ivga bake ASSET --scan S... -o OUT`: the tiles of an asset that
@@ -180,6 +184,9 @@ struct Report<'a> {
     /// What the text report prints as warnings, so that `--json` carries
     /// them too.
     warnings: &'a [String],
+    /// The checkpoint this build resumed from (its simplification is then
+    /// in the asset's metadata, not in `simplify`).
+    resumed: Option<&'a Path>,
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
@@ -194,6 +201,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         simplify: sparams,
         bake: bake_options(&a.bake, &s.tuning)?,
         output: output(&s.output, s.force, &a.bake, &s.mesh),
+        resume: !a.no_resume,
     };
     let bars = Bars::new(&options.inputs, g.quiet || g.json);
     report(&asset::build(&options, &bars)?, g)
@@ -273,6 +281,7 @@ fn report(o: &BakeOutcome, g: &Global) -> CmdResult {
         accuracy: o.accuracy.as_ref(),
         measure_s: o.measure_s,
         warnings: &o.warnings,
+        resumed: o.resumed.as_deref(),
     };
     if g.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -280,6 +289,12 @@ fn report(o: &BakeOutcome, g: &Global) -> CmdResult {
         match &simplify {
             Some(s) => print_report(s),
             None => println!("{} ({} bytes)", w.output.display(), w.asset_bytes),
+        }
+        if let Some(c) = &o.resumed {
+            println!(
+                "resumed     from {} (the simplification of an interrupted run)",
+                c.display()
+            );
         }
         print_bake(&o.bake, &o.warnings, o.accuracy.as_ref(), o.measure_s);
         if simplify.is_none() {

@@ -25,6 +25,7 @@ use crate::bake::layout::Resolution as TileResolution;
 use crate::error::{Error, Result};
 use crate::format::params::{self, BakeParams, TilesParam};
 use crate::format::{self, AssetWriter, MeshCodec, WriteOptions};
+use crate::pipeline::checkpoint::{self, Checkpoint, Found};
 use crate::pipeline::inputs;
 use crate::pipeline::memory::peak_rss_bytes;
 use crate::pipeline::pass::{self, Inputs, Pass};
@@ -157,6 +158,21 @@ pub struct BuildOptions {
     pub simplify: simplify::Params,
     pub bake: BakeOptions,
     pub output: Output,
+    /// Resume from a valid checkpoint of the same build (`OUT.partial/`,
+    /// see [`checkpoint`]); `false` (`--no-resume`) removes it and starts
+    /// over. Checkpoints are written either way.
+    pub resume: bool,
+}
+
+impl BuildOptions {
+    /// Every parameter that shapes the asset, for the checkpoint's key
+    /// (the output's path and `--force` do not).
+    fn key_params(&self) -> String {
+        format!(
+            "{:?} {:?} {:?} zstd {:?} mesh {:?}",
+            self.inputs.options, self.simplify, self.bake, self.output.zstd_level, self.output.mesh
+        )
+    }
 }
 
 /// `ivga bake`: the tiles of an asset's mesh, from scans.
@@ -177,34 +193,125 @@ pub struct BakeOutcome {
     pub bake: BakeReport,
     pub accuracy: Option<AngleReport>,
     pub measure_s: Option<f64>,
-    /// What the report should warn of (see [`bake_warnings`]).
+    /// What the report should warn of (see [`bake_warnings`]; a
+    /// checkpoint ignored or not written).
     pub warnings: Vec<String>,
+    /// The checkpoint [`build`] resumed from, skipping the simplification
+    /// (whose report is then in the asset's metadata, not in `simplify`).
+    pub resumed: Option<PathBuf>,
     pub written: Written,
 }
 
-/// Simplifies the scans, bakes their tiles and writes both as one asset.
+/// Simplifies the scans, bakes their tiles and writes both as one asset;
+/// resumes from the simplification of an earlier run killed before it
+/// finished (see [`checkpoint`]).
 pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
     let start = Instant::now();
     let _session = inputs::Session::begin(&o.inputs.paths);
     AssetWriter::check_target(&o.output.path, o.output.force)?;
-    let result = simplify::simplify_scan(&o.inputs, &o.simplify, progress)?;
-    let c = &result.report.clustering;
-    let points = if c.points_with_normals > 0 {
-        c.points_with_normals
+    let ckpt = Checkpoint::new(
+        &o.output.path,
+        checkpoint::Key::new(&o.inputs.paths, o.key_params())?,
+    );
+    let mut warnings = Vec::new();
+    let found = if o.resume {
+        ckpt.find()
     } else {
-        c.points
+        ckpt.remove()?;
+        Found::None
     };
-    bake_and_write(
-        &o.inputs,
-        &result.mesh,
-        result.metadata.clone(),
-        Some(result.report),
-        points,
-        &o.bake,
-        &o.output,
-        start,
-        progress,
-    )
+    let resumed = match found {
+        Found::None => None,
+        Found::Ignored(why) => {
+            warnings.push(why);
+            None
+        }
+        Found::Simplified { asset, bake_points } => match load_simplified(&asset) {
+            Ok((mesh, metadata)) => Some((asset, mesh, metadata, bake_points)),
+            Err(e) => {
+                warnings.push(format!(
+                    "checkpoint {} does not read ({e}); ignoring it and starting over",
+                    asset.display()
+                ));
+                ckpt.remove()?;
+                None
+            }
+        },
+    };
+    let (mesh, metadata, report, points, resumed) = match resumed {
+        Some((asset, mesh, metadata, points)) => (mesh, metadata, None, points, Some(asset)),
+        None => {
+            let result = simplify::simplify_scan(&o.inputs, &o.simplify, progress)?;
+            let c = &result.report.clustering;
+            let points = if c.points_with_normals > 0 {
+                c.points_with_normals
+            } else {
+                c.points
+            };
+            // A checkpoint that cannot be written costs a resume, not the
+            // build: the output may still fit where the checkpoint did not.
+            if let Err(e) = save_simplified(&ckpt, &result, points) {
+                warnings.push(format!(
+                    "no checkpoint written ({e}); a build killed from here starts over"
+                ));
+            }
+            (
+                result.mesh,
+                result.metadata,
+                Some(result.report),
+                points,
+                None,
+            )
+        }
+    };
+    let mut outcome = bake_and_write(
+        &o.inputs, &mesh, metadata, report, points, &o.bake, &o.output, start, progress,
+    )?;
+    warnings.append(&mut outcome.warnings);
+    if let Err(e) = ckpt.remove() {
+        warnings.push(format!("the checkpoint was not removed: {e}"));
+    }
+    outcome.warnings = warnings;
+    outcome.resumed = resumed;
+    Ok(outcome)
+}
+
+/// Writes the simplification as the checkpoint's stage file (float mesh:
+/// exact; zstd level 1: the fastest), then the manifest that validates it.
+fn save_simplified(
+    ckpt: &Checkpoint,
+    result: &simplify::SimplifyResult,
+    bake_points: u64,
+) -> Result<()> {
+    ckpt.prepare()?;
+    let options = WriteOptions {
+        overwrite: true,
+        zstd_level: Some(1),
+    };
+    result.write(&ckpt.simplified_path(), options, MeshCodec::Float)?;
+    ckpt.record_simplified(bake_points)
+}
+
+/// The mesh and metadata of a checkpoint's simplified asset, as
+/// [`simplify::simplify_scan`] returned them.
+fn load_simplified(path: &Path) -> Result<(crate::simplify::Mesh, format::Metadata)> {
+    let in_asset = |source| Error::Format {
+        path: path.to_path_buf(),
+        source,
+    };
+    let asset = format::open_file(path)?;
+    let metadata = asset.metadata().map_err(in_asset)?;
+    let m = asset.mesh().map_err(in_asset)?;
+    let name = path.display().to_string();
+    let cell = metadata
+        .build_params(&name)?
+        .simplify
+        .map(|s| s.report.cell)
+        .ok_or_else(|| Error::Invalid(format!("{name}: no params.simplify.report.cell")))?;
+    Ok((
+        crate::simplify::Mesh::from_asset(m, metadata.origin, cell),
+        metadata,
+    ))
 }
 
 /// Bakes the mesh of `o.asset` from `o.scans` into a new asset.
@@ -343,6 +450,7 @@ fn bake_and_write(
         bake: baked.report,
         accuracy,
         measure_s,
+        resumed: None,
         written: Written::measure(&out.path, write_s, start),
     })
 }

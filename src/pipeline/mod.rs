@@ -49,6 +49,7 @@
 //! command's inputs, [`output`] writes every output atomically.
 
 pub mod asset;
+pub mod checkpoint;
 pub mod inputs;
 pub mod memory;
 pub mod mmap;
