@@ -157,16 +157,30 @@ fn sigkilled_builds_resume_to_identical_bytes() {
             attempts += 1;
             assert!(attempts < 20, "slice {slice}: never finished");
             match kill_after(spawn(&args), after) {
-                Some(done) => break done,
+                Some(done) => {
+                    assert!(
+                        done.status.success(),
+                        "slice {slice}: {}",
+                        String::from_utf8_lossy(&done.stderr)
+                    );
+                    break done;
+                }
                 None => kills += 1,
+            }
+            // Killed after it published the output (while it exited): the
+            // same command now refuses to replace it, which is what a
+            // user rerunning it should see; the asset is checked below.
+            if out.exists() && !partial(&out).exists() {
+                let again = Command::new(env!("CARGO_BIN_EXE_ivga"))
+                    .args(&args)
+                    .output()
+                    .unwrap();
+                assert_eq!(again.status.code(), Some(1));
+                assert!(String::from_utf8_lossy(&again.stderr).contains("already exists"));
+                break again;
             }
             after = full.mul_f64(rng.unit());
         };
-        assert!(
-            finished.status.success(),
-            "slice {slice}: {}",
-            String::from_utf8_lossy(&finished.stderr)
-        );
         if stdout(&finished).contains("resumed     from") {
             resumed += 1;
         }
