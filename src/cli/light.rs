@@ -2,7 +2,8 @@
 //! [`ivga::light::lit::light_scene`] (every object's irradiance grid
 //! precomputed on the scene as given and the lit folder `OUT` written: the
 //! scene and one asset per object) with a progress bar per grid, and prints
-//! its report.
+//! its report. The assets of `scan = ...` objects are built first, or
+//! reused when up to date ([`ivga::light::assets`]).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -10,8 +11,11 @@ use std::sync::Mutex;
 
 use indicatif::ProgressBar;
 
-use ivga::light::lit::{self, GridProgress, LightOptions};
+use ivga::light::assets::BuildProgress;
+use ivga::light::lit::{self, GridProgress, LightOptions, ScanAssets};
 use ivga::light::precompute::NoGrid;
+use ivga::pipeline::pass::Inputs;
+use ivga::pipeline::Progress;
 
 use super::{CmdResult, Global};
 
@@ -42,6 +46,25 @@ pub struct Args {
     /// Replace an existing output folder.
     #[arg(long)]
     pub force: bool,
+    /// Where the assets of `scan = ...` objects are built and reused, keyed
+    /// by their scans and parameters (docs/scene.md, "Objects from raw
+    /// scans"). Default: OUTPUT.assets beside the lit folder.
+    #[arg(long)]
+    pub asset_cache: Option<PathBuf>,
+}
+
+/// Each scan object's build: a line, then its passes' bars.
+struct BuildBars {
+    quiet: bool,
+}
+
+impl BuildProgress for BuildBars {
+    fn building(&self, object: &str, inputs: &Inputs) -> Box<dyn Progress + '_> {
+        if !self.quiet {
+            eprintln!("building the asset of {object} from {}", inputs.names());
+        }
+        Box::new(super::progress::Bars::new(inputs, self.quiet))
+    }
 }
 
 fn positive_fraction(s: &str) -> Result<f64, String> {
@@ -80,6 +103,10 @@ impl GridProgress for Bars {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    let cache = a
+        .asset_cache
+        .clone()
+        .unwrap_or_else(|| ivga::light::assets::default_cache(&a.output));
     let options = LightOptions {
         scene: a.scene,
         output: a.output,
@@ -94,7 +121,14 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         quiet: g.quiet || g.json,
         bar: Mutex::new(ProgressBar::hidden()),
     };
-    let summary = lit::light_scene(&options, &bars)?;
+    let builds = BuildBars {
+        quiet: g.quiet || g.json,
+    };
+    let scan_assets = ScanAssets {
+        cache: &cache,
+        progress: &builds,
+    };
+    let summary = lit::light_scene_with(&options, &bars, Some(scan_assets))?;
     if g.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else if !g.quiet {
@@ -103,6 +137,23 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             summary.scene.display(),
             summary.output.display()
         );
+        for b in &summary.scan_assets {
+            if b.built {
+                println!(
+                    "  {:<12} asset built {}{} in {:.2} s",
+                    b.object,
+                    b.asset.display(),
+                    if b.resumed { " (resumed)" } else { "" },
+                    b.build_s
+                );
+            } else {
+                println!(
+                    "  {:<12} asset up to date {} (reused)",
+                    b.object,
+                    b.asset.display()
+                );
+            }
+        }
         for r in &summary.grids {
             println!(
                 "  {:<12} {} grid {} x {} x {}: {} vertices, {} computed, {} skipped (far from the surface), \

@@ -34,6 +34,7 @@ use crate::format::{
     self, AssetWriter, Bounds, ChunkKind, GridData, IrradianceGrid2, IrradianceGrid3, Metadata,
     Precision, TileAddress, WriteOptions,
 };
+use crate::light::assets::{self, BuildProgress, ScanAsset};
 use crate::light::grid::{Frame, Grid, Vectors};
 use crate::light::precompute::{self, GridParams, GridReport, NoGrid};
 use crate::light::scene::{GridKind, LightSpec, ObjectSpec, RenderOverrides, Scene, Source};
@@ -260,6 +261,13 @@ pub struct LightOptions {
     pub force: bool,
 }
 
+/// Where [`light_scene_with`] builds and reuses the assets of `scan = ...`
+/// objects (see [`crate::light::assets`]), and who hears of the builds.
+pub struct ScanAssets<'a> {
+    pub cache: &'a Path,
+    pub progress: &'a dyn BuildProgress,
+}
+
 /// Told of each grid's progress while [`light_scene`] computes it; the
 /// vertex counts come from rayon's workers, hence `Sync`.
 pub trait GridProgress: Sync {
@@ -283,6 +291,8 @@ pub struct LightReport {
     pub output: PathBuf,
     pub grids: Vec<GridReport>,
     pub without_grid: Vec<(String, NoGrid)>,
+    /// The scan objects' assets, built or reused ([`light_scene_with`]).
+    pub scan_assets: Vec<ScanAsset>,
     pub load_s: f64,
     pub light_s: f64,
     pub write_s: f64,
@@ -294,14 +304,40 @@ pub struct LightReport {
 /// the output exists without `force` or is the scene's own folder, and
 /// before any grid is computed when one is over the budget.
 pub fn light_scene(o: &LightOptions, progress: &dyn GridProgress) -> Result<LightReport> {
-    let _inputs = crate::pipeline::inputs::Session::begin([&o.scene]);
+    light_scene_with(o, progress, None)
+}
+
+/// [`light_scene`], where `scan_assets` given, with the scan objects'
+/// assets built (or reused) first and lit with their normal maps; without
+/// it, their scans are simplified in memory on load.
+pub fn light_scene_with(
+    o: &LightOptions,
+    progress: &dyn GridProgress,
+    scan_assets: Option<ScanAssets>,
+) -> Result<LightReport> {
     if o.output.exists() && !o.force {
         return Err(Error::Invalid(format!(
             "{} exists; pass --force to replace it",
             o.output.display()
         )));
     }
-    let scene = Scene::load(&o.scene)?;
+    // The builds come first: each is a command of its own, with its own
+    // session of inputs (process-wide), before the lighting's.
+    let (built, scene) = match scan_assets {
+        Some(a) => {
+            let mut scene = Scene::load(&o.scene)?;
+            (
+                assets::prepare(&mut scene, a.cache, a.progress)?,
+                Some(scene),
+            )
+        }
+        None => (Vec::new(), None),
+    };
+    let _inputs = crate::pipeline::inputs::Session::begin([&o.scene]);
+    let scene = match scene {
+        Some(s) => s,
+        None => Scene::load(&o.scene)?,
+    };
     let dir = match o.scene.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -370,6 +406,7 @@ pub fn light_scene(o: &LightOptions, progress: &dyn GridProgress) -> Result<Ligh
         output: o.output.clone(),
         grids: reports,
         without_grid: without,
+        scan_assets: built,
         load_s,
         light_s,
         write_s,

@@ -13,6 +13,7 @@
 //! path's state per rayon worker. Threads: loading runs on the caller's
 //! thread, tracing on rayon's pool.
 
+pub mod assets;
 pub mod grid;
 pub mod integrator;
 pub mod lights;

@@ -167,7 +167,7 @@ pub struct BuildOptions {
 impl BuildOptions {
     /// Every parameter that shapes the asset, for the checkpoint's key
     /// (the output's path and `--force` do not).
-    fn key_params(&self) -> String {
+    pub fn key_params(&self) -> String {
         format!(
             "{:?} {:?} {:?} zstd {:?} mesh {:?}",
             self.inputs.options, self.simplify, self.bake, self.output.zstd_level, self.output.mesh
