@@ -137,7 +137,7 @@ impl AssetWriter {
 
     fn io_err(&self, e: std::io::Error) -> Error {
         match &self.target {
-            Some(Target::File(f)) => Error::io(f.temp_path(), e),
+            Some(Target::File(f)) => f.write_error(e),
             _ => Error::io("<memory>", e),
         }
     }

@@ -220,9 +220,24 @@ impl OutputFile {
         }
     }
 
+    /// A failed write, naming the output first (a full disk is reported
+    /// as `writing OUT (its temporary file .OUT.XXXXXXXX.tmp): No space
+    /// left on device`): the temporary name alone reads like someone
+    /// else's file.
+    pub fn write_error(&self, e: std::io::Error) -> Error {
+        Error::step(
+            format!(
+                "writing {} (its temporary file {})",
+                self.final_path.display(),
+                self.temp_name.display()
+            ),
+            e,
+        )
+    }
+
     pub fn write_all(&mut self, bytes: &[u8]) -> Result<()> {
-        let path = self.temp_name.clone();
-        self.out()?.write_all(bytes).map_err(|e| Error::io(path, e))
+        let r = self.out()?.write_all(bytes);
+        r.map_err(|e| self.write_error(e))
     }
 
     /// Overwrites `bytes.len()` bytes at `offset` (already written), then
@@ -242,13 +257,12 @@ impl OutputFile {
     /// Flushes and hands out the file (e.g. to read a spool back); the
     /// temporary file stays owned, and removed on drop.
     pub fn take_file(&mut self) -> Result<File> {
-        let path = self.temp_name.clone();
         let out = self
             .out
             .take()
             .ok_or_else(|| Error::Invalid("output file already closed".into()))?;
         out.into_inner()
-            .map_err(|e| Error::io(path, e.into_error()))
+            .map_err(|e| self.write_error(e.into_error()))
     }
 
     /// Flushes, `fsync`s, checks the target and the inputs again, and
@@ -256,7 +270,7 @@ impl OutputFile {
     pub fn commit(mut self) -> Result<()> {
         let file = self.take_file()?;
         let tmp = self.temp_name.clone();
-        file.sync_all().map_err(|e| Error::io(&tmp, e))?;
+        file.sync_all().map_err(|e| self.write_error(e))?;
         // `file` stays open until the name is published: its `flock` tells
         // other runs' sweeps that the temporary file is alive.
         // An input rewritten during the run makes the output a mix of two
