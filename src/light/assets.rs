@@ -41,6 +41,13 @@ pub fn default_cache(lit: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
+/// Where [`crate::light::lit::light_scene_with`] builds and reuses the
+/// assets of `scan = ...` objects, and who hears of the builds.
+pub struct ScanAssets<'a> {
+    pub cache: &'a Path,
+    pub progress: &'a dyn BuildProgress,
+}
+
 /// What was done for one scan object.
 #[derive(Debug, Clone, Serialize)]
 pub struct ScanAsset {

@@ -34,7 +34,8 @@ use crate::format::{
     self, AssetWriter, Bounds, ChunkKind, GridData, IrradianceGrid2, IrradianceGrid3, Metadata,
     Precision, TileAddress, WriteOptions,
 };
-use crate::light::assets::{self, BuildProgress, ScanAsset};
+pub use crate::light::assets::ScanAssets;
+use crate::light::assets::{self, ScanAsset};
 use crate::light::grid::{Frame, Grid, Vectors};
 use crate::light::precompute::{self, GridParams, GridReport, NoGrid};
 use crate::light::scene::{GridKind, LightSpec, ObjectSpec, RenderOverrides, Scene, Source};
@@ -261,13 +262,6 @@ pub struct LightOptions {
     pub force: bool,
 }
 
-/// Where [`light_scene_with`] builds and reuses the assets of `scan = ...`
-/// objects (see [`crate::light::assets`]), and who hears of the builds.
-pub struct ScanAssets<'a> {
-    pub cache: &'a Path,
-    pub progress: &'a dyn BuildProgress,
-}
-
 /// Told of each grid's progress while [`light_scene`] computes it; the
 /// vertex counts come from rayon's workers, hence `Sync`.
 pub trait GridProgress: Sync {
@@ -326,10 +320,8 @@ pub fn light_scene_with(
     let (built, scene) = match scan_assets {
         Some(a) => {
             let mut scene = Scene::load(&o.scene)?;
-            (
-                assets::prepare(&mut scene, a.cache, a.progress)?,
-                Some(scene),
-            )
+            let built = assets::prepare(&mut scene, a.cache, a.progress)?;
+            (built, Some(scene))
         }
         None => (Vec::new(), None),
     };

@@ -251,6 +251,9 @@ pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
             // A checkpoint that cannot be written costs a resume, not the
             // build: the output may still fit where the checkpoint did not.
             if let Err(e) = save_simplified(&ckpt, &result, points) {
+                // Nothing half-written stays: the folder would only be
+                // reported and ignored by the next run.
+                let _ = ckpt.remove();
                 warnings.push(format!(
                     "no checkpoint written ({e}); a build killed from here starts over"
                 ));
