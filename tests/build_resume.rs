@@ -133,6 +133,8 @@ fn sigkilled_builds_resume_to_identical_bytes() {
     let dir = tempfile::tempdir().unwrap();
     let scan = statue(dir.path(), 150_000);
     let s = scan.to_str().unwrap();
+    let scan_bytes = std::fs::read(&scan).unwrap();
+    let scan_mtime = std::fs::metadata(&scan).unwrap().modified().unwrap();
     let reference = dir.path().join("reference.ivga");
     let t = Instant::now();
     run(&build_args(s, reference.to_str().unwrap(), "2000"));
@@ -204,12 +206,18 @@ fn sigkilled_builds_resume_to_identical_bytes() {
         );
     }
     eprintln!("{kills} builds killed; {resumed} of {slices} slices ended in a resumed build");
-    assert!(kills >= slices, "only {kills} builds were killed");
+    // A build that ran faster than the reference may finish before its
+    // moment (the machine is shared): most must still have been killed.
+    assert!(kills * 2 >= slices, "only {kills} builds were killed");
     assert!(resumed > 0, "no build resumed from a checkpoint");
     // The input was read, never written.
+    assert!(
+        std::fs::read(&scan).unwrap() == scan_bytes,
+        "the scan changed"
+    );
     assert_eq!(
-        std::fs::read(&scan).unwrap().len() as u64,
-        std::fs::metadata(&scan).unwrap().len()
+        std::fs::metadata(&scan).unwrap().modified().unwrap(),
+        scan_mtime
     );
 }
 

@@ -223,7 +223,13 @@ fn sigterm_during_build_leaves_no_temp() {
     // The asset's temporary file exists from the write phase on.
     let status = interrupt_once_writing(child, dir.path(), libc::SIGTERM);
     assert_eq!(status.signal(), Some(libc::SIGTERM), "{status:?}");
-    assert_eq!(names(dir.path()), ["statue.ply"]);
+    // The checkpoint of the finished simplification stays, for the same
+    // command to resume from (tests/build_resume.rs); no temporary file.
+    assert_eq!(names(dir.path()), ["o.ivga.partial", "statue.ply"]);
+    assert_eq!(
+        names(&dir.path().join("o.ivga.partial")),
+        ["manifest.json", "simplified.ivga"]
+    );
 }
 
 /// After a run killed with SIGKILL (which nothing can catch), the next
