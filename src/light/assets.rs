@@ -8,7 +8,8 @@
 //! `triangles`, the bake's default texel size, zstd level 3, float mesh)
 //! and the scene with that object's source replaced by the asset; plus
 //! what was done for each ([`ScanAsset`]). An entry's name is the object's
-//! file name and a 64-bit xxh3 of its key: the scans' absolute paths,
+//! file name and a 64-bit xxh3 of its key: the scans' (and `.conf`
+//! members') absolute paths,
 //! sizes, modification times and CRC-32C of their first and last MiB, and
 //! every build parameter (the [`checkpoint::Key`] of the build). So an
 //! entry whose name exists and whose file opens as an asset is up to date
@@ -116,7 +117,7 @@ pub fn prepare(
             },
             resume: true,
         };
-        let key = Key::new(&options.inputs.paths, options.key_params())?;
+        let key = Key::of_inputs(&options.inputs, options.key_params())?;
         let json = serde_json::to_vec(&key)
             .map_err(|e| Error::Invalid(format!("the key of {}: {e}", object.name)))?;
         let hash = xxhash_rust::xxh3::xxh3_64(&json);

@@ -211,7 +211,7 @@ pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
     AssetWriter::check_target(&o.output.path, o.output.force)?;
     let ckpt = Checkpoint::new(
         &o.output.path,
-        checkpoint::Key::new(&o.inputs.paths, o.key_params())?,
+        checkpoint::Key::of_inputs(&o.inputs, o.key_params())?,
     );
     let mut warnings = Vec::new();
     let found = if o.resume {

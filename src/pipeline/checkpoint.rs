@@ -1,7 +1,8 @@
 //! Checkpoints of `ivga build`: what a build killed at any moment (SIGKILL
 //! included) leaves for the same command to resume from.
 //!
-//! Input: the build's inputs and its full parameters (the [`Key`]), and,
+//! Input: the build's inputs (`.conf` members included) and its full
+//! parameters (the [`Key`]), and,
 //! once the simplification is done, its result (the mesh and metadata, as
 //! an asset that `ivga simplify` would write: float mesh, every parameter
 //! and report in `META`). Output: the folder `OUT.ivga.partial/` beside the
@@ -37,6 +38,8 @@ use crate::error::{Error, Result};
 use crate::format::crc32c::crc32c;
 use crate::pipeline::inputs;
 use crate::pipeline::output::OutputFile;
+use crate::pipeline::pass::Inputs;
+use crate::scan::ScanInfo;
 
 /// The manifest's `format`, so that a stray `manifest.json` is not read
 /// as one of ours.
@@ -76,6 +79,23 @@ impl Key {
     pub fn new(paths: &[PathBuf], params: String) -> Result<Key> {
         let inputs = paths.iter().map(|p| input_key(p)).collect::<Result<_>>()?;
         Ok(Key { inputs, params })
+    }
+
+    /// The key of a build's inputs: every file named, and every member
+    /// of a `.conf` set (whose scans are what the set's points come from:
+    /// a member rewritten leaves the `.conf` file as it was).
+    pub fn of_inputs(inputs: &Inputs, params: String) -> Result<Key> {
+        fn push(info: &ScanInfo, out: &mut Vec<PathBuf>) {
+            out.push(info.path.clone());
+            for m in &info.members {
+                push(m, out);
+            }
+        }
+        let mut paths = Vec::new();
+        for s in inputs.open()? {
+            push(s.info(), &mut paths);
+        }
+        Key::new(&paths, params)
     }
 }
 
