@@ -286,3 +286,24 @@ fn damaged_foreign_and_refused_checkpoints_are_not_trusted() {
         ["out.ivga", "reference.ivga", "statue.ply"]
     );
 }
+
+/// A `.conf` set's checkpoint was keyed by the set file alone: a member
+/// rewritten since would have been resumed from its old simplification.
+#[test]
+fn a_conf_member_changed_since_makes_its_checkpoint_stale() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path(), 60_000);
+    let set = dir.path().join("set.conf");
+    std::fs::write(&set, "bmesh statue.ply 0 0 0 0 0 0 1\n").unwrap();
+    let out = dir.path().join("out.ivga");
+    let args = build_args(set.to_str().unwrap(), out.to_str().unwrap(), "1500");
+    kill_once_checkpointed(&args, &out);
+    let f = std::fs::File::options().write(true).open(&scan).unwrap();
+    f.set_modified(std::time::SystemTime::now() + Duration::from_secs(5))
+        .unwrap();
+    drop(f);
+    let done = stdout(&run(&args));
+    assert!(done.contains("statue.ply changed since"), "{done}");
+    assert!(!done.contains("resumed     from"), "{done}");
+    assert!(!partial(&out).exists());
+}
