@@ -14,9 +14,16 @@
 //! - [`device`]: adapter and device selection, limits and features, the
 //!   error a missing adapter gives;
 //! - [`shaders`]: every WGSL module of the renderer, composed from its
-//!   files, and their naga validation.
+//!   files, and their naga validation;
+//! - [`tiles`]: the GPU page pool of normal-map tiles and the tables
+//!   `shading_normal` (`shaders/normals.wgsl`) reads;
+//! - [`stream`]: tile pages loaded on a background thread by visibility
+//!   and screen size, uploaded within a per-frame budget, evicted when the
+//!   pool is full.
 
 pub mod device;
 pub mod shaders;
+pub mod stream;
+pub mod tiles;
 
 pub use device::{Gpu, GpuError};

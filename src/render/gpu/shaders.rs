@@ -20,8 +20,15 @@ impl Module {
     }
 }
 
+/// `shading_normal` and the tile pool's bindings at `@group(3)`
+/// ([`super::tiles`]): a part of every module that shades with normal maps.
+pub const NORMALS: &str = include_str!("shaders/normals.wgsl");
+
 /// Every module the renderer compiles. A pass adds its module here.
-pub const MODULES: &[Module] = &[];
+pub const MODULES: &[Module] = &[Module {
+    name: "normals",
+    parts: &[NORMALS],
+}];
 
 /// Parses and validates `module` with naga (every capability allowed that
 /// the renderer may request), returning naga's message on failure.
