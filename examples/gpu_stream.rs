@@ -104,7 +104,7 @@ fn main() -> anyhow::Result<()> {
         upload_bytes_per_frame: (a.upload_mib * 1048576.0) as u64,
         ..StreamParams::default()
     };
-    let mut streamer = Streamer::new(&gpu, Arc::clone(&asset), &mesh, budget, params)?;
+    let mut streamer = Streamer::new(&gpu, Arc::clone(&asset), &mesh, 0, budget, params)?;
     let streamer_s = start.elapsed().as_secs_f64();
     let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
     for &p in &mesh.positions {

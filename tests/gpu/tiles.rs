@@ -276,7 +276,13 @@ fn baked_statue(dir: &std::path::Path) -> std::path::PathBuf {
 /// triangle: resident pages within [`bound`], others (and triangles without
 /// a tile) the vertex normal within 16 eps (one normalisation: the sum of
 /// squares, its root and three divisions); `tile_residency` 2, 1 or 0.
-fn check_against_cpu(g: &Gpu, pool: &TilePool, mesh: &Mesh, pages: &[TilePage]) -> (usize, usize) {
+fn check_against_cpu(
+    g: &Gpu,
+    pool: &TilePool,
+    mesh: &Mesh,
+    first_triangle: u32,
+    pages: &[TilePage],
+) -> (usize, usize) {
     let resident: Vec<TilePage> = pages
         .iter()
         .enumerate()
@@ -290,7 +296,7 @@ fn check_against_cpu(g: &Gpu, pool: &TilePool, mesh: &Mesh, pages: &[TilePage]) 
         let r = all.resolution(tri).map_or(1, usize::from);
         for (u, v) in samples(r, tri as u32) {
             queries.push(Query {
-                tri: tri as u32,
+                tri: first_triangle + tri as u32,
                 u,
                 v,
                 pad: 0,
@@ -300,9 +306,9 @@ fn check_against_cpu(g: &Gpu, pool: &TilePool, mesh: &Mesh, pages: &[TilePage]) 
     }
     let got = evaluate(g, pool, &queries);
     let (mut tiled, mut vertex) = (0, 0);
-    let mut worst = 0.0f32;
+    let (mut worst, mut identical) = (0.0f32, 0usize);
     for (q, n) in queries.iter().zip(&got) {
-        let tri = q.tri as usize;
+        let tri = (q.tri - first_triangle) as usize;
         let want = sampler.normal(tri, q.u, q.v).expect("a triangle");
         let gpu_n = [n[0], n[1], n[2]];
         let err = angle(gpu_n, want);
@@ -323,6 +329,7 @@ fn check_against_cpu(g: &Gpu, pool: &TilePool, mesh: &Mesh, pages: &[TilePage]) 
                 );
                 assert_eq!(n[3], 2.0, "triangle {tri} resident");
                 worst = worst.max(err / b);
+                identical += usize::from(gpu_n == want);
                 tiled += 1;
             }
             None => {
@@ -341,7 +348,7 @@ fn check_against_cpu(g: &Gpu, pool: &TilePool, mesh: &Mesh, pages: &[TilePage]) 
         }
     }
     eprintln!(
-        "{tiled} tiled and {vertex} vertex-normal samples; worst error {worst:.3} of the bound"
+        "{tiled} tiled samples ({identical} bit-identical, worst {worst:e} of the bound), {vertex} vertex-normal"
     );
     (tiled, vertex)
 }
@@ -362,20 +369,20 @@ fn shading_normal_matches_the_cpu_sampler_on_a_baked_statue() {
         .map(|s| asset.tile_page(s.id).expect("a page"))
         .collect();
     let budget = 1 << 30;
-    let mut pool = TilePool::new(g, &mesh, &shapes, budget).expect("a pool");
+    let mut pool = TilePool::new(g, &mesh, 0, &shapes, budget).expect("a pool");
     for (i, p) in pages.iter().enumerate() {
         let atlas = Atlas::pack(p, GUTTER).expect("an atlas");
         pool.upload(&g.queue, i as u32, &atlas).expect("room");
     }
     pool.flush(&g.queue);
-    let (tiled, vertex) = check_against_cpu(g, &pool, &mesh, &pages);
+    let (tiled, vertex) = check_against_cpu(g, &pool, &mesh, 0, &pages);
     assert!(tiled > 1000 && vertex == 0, "{tiled} {vertex}");
     // Evicted, every triangle falls back to its vertex normal.
     for i in 0..pages.len() {
         pool.evict(i as u32);
     }
     pool.flush(&g.queue);
-    let (tiled, vertex) = check_against_cpu(g, &pool, &mesh, &pages);
+    let (tiled, vertex) = check_against_cpu(g, &pool, &mesh, 0, &pages);
     assert!(tiled == 0 && vertex > 1000, "{tiled} {vertex}");
 }
 
@@ -400,8 +407,10 @@ fn example_asset(dir: &std::path::Path, side: u32, per_page: u32) -> std::path::
 }
 
 /// Half the pages resident (every other one), with triangles whose address
-/// names a page the file lacks or a slot past its page: each triangle
-/// shades with its tile or its vertex normal exactly as the CPU does.
+/// names a page the file lacks or a slot past its page, and the mesh drawn
+/// after 40 triangles of another object: each triangle shades with its
+/// tile or its vertex normal exactly as the CPU does, and the ids before
+/// the mesh and past it have no tile.
 #[test]
 fn pages_not_resident_and_missing_tiles_give_the_vertex_normal() {
     let Some(g) = gpu() else { return };
@@ -420,14 +429,38 @@ fn pages_not_resident_and_missing_tiles_give_the_vertex_normal() {
         .iter()
         .map(|s| asset.tile_page(s.id).expect("page"))
         .collect();
-    let mut pool = TilePool::new(g, &mesh, &shapes, 1 << 30).expect("a pool");
+    let mut pool = TilePool::new(g, &mesh, 40, &shapes, 1 << 30).expect("a pool");
     for (i, p) in pages.iter().enumerate().filter(|(i, _)| i % 2 == 1) {
         pool.upload(&g.queue, i as u32, &Atlas::pack(p, GUTTER).expect("atlas"))
             .expect("room");
     }
     pool.flush(&g.queue);
-    let (tiled, vertex) = check_against_cpu(g, &pool, &mesh, &pages);
+    let (tiled, vertex) = check_against_cpu(g, &pool, &mesh, 40, &pages);
     assert!(tiled > 500 && vertex > 500, "{tiled} {vertex}");
+    let past = 40 + mesh.triangles.len() as u32;
+    let others: Vec<Query> = [0, 39, past, past + 1000]
+        .iter()
+        .map(|&tri| Query {
+            tri,
+            u: 0.25,
+            v: 0.25,
+            pad: 0,
+            n_vertex: [0.0, 3.0, 4.0, 0.0],
+        })
+        .collect();
+    for (q, n) in others.iter().zip(evaluate(g, &pool, &others)) {
+        let err = angle([n[0], n[1], n[2]], [0.0, 0.6, 0.8]);
+        assert!(
+            err <= 16.0 * EPS,
+            "triangle {} of another object: {n:?}",
+            q.tri
+        );
+        assert_eq!(
+            n[3], 0.0,
+            "triangle {} of another object has no tile",
+            q.tri
+        );
+    }
 }
 
 /// The shared structs of `normals.wgsl` have the Rust layout: naga's sizes
@@ -512,7 +545,7 @@ fn replay<S: format::RangeSource + Send + Sync + 'static>(
         max_in_flight: 4,
         workers: 2,
     };
-    let mut s = Streamer::new(g, Arc::clone(asset), mesh, budget, params).expect("a streamer");
+    let mut s = Streamer::new(g, Arc::clone(asset), mesh, 0, budget, params).expect("a streamer");
     let pages = s.pool().shapes().len() as u32;
     let frames = views
         .iter()
@@ -577,7 +610,7 @@ fn streaming_is_deterministic_within_budget_and_reaches_full_detail() {
         .iter()
         .map(|s| asset.tile_page(s.id).expect("page"))
         .collect();
-    let (tiled, vertex) = check_against_cpu(g, streamer.pool(), &mesh, &pages);
+    let (tiled, vertex) = check_against_cpu(g, streamer.pool(), &mesh, 0, &pages);
     assert!(tiled > 0 && vertex > 0, "{tiled} {vertex}");
 }
 

@@ -184,12 +184,14 @@ impl std::fmt::Debug for Streamer {
 
 impl Streamer {
     /// A streamer of `asset`'s pages for `mesh` (the asset's, already
-    /// loaded) within `budget` bytes of device memory for texels. Reads
-    /// the page headers; no page is resident yet.
+    /// loaded, its triangle `k` the draw's `first_triangle + k`: see
+    /// [`TilePool::new`]) within `budget` bytes of device memory for
+    /// texels. Reads the page headers; no page is resident yet.
     pub fn new<S>(
         gpu: &Gpu,
         asset: Arc<Asset<S>>,
         mesh: &Mesh,
+        first_triangle: u32,
         budget: u64,
         params: StreamParams,
     ) -> Result<Self, TileError>
@@ -214,7 +216,7 @@ impl Streamer {
                 })
             })
             .collect();
-        let pool = TilePool::new(gpu, mesh, &shapes, budget)?;
+        let pool = TilePool::new(gpu, mesh, first_triangle, &shapes, budget)?;
         let index: HashMap<u32, usize> =
             shapes.iter().enumerate().map(|(i, s)| (s.id, i)).collect();
         let mut pages = vec![

@@ -191,11 +191,15 @@ impl TilePool {
     }
 
     /// A pool for `mesh`'s tiles, whose pages are `shapes`, within
-    /// `budget` bytes of texels. No page is resident yet: every triangle
-    /// shades with its vertex normal until [`TilePool::upload`].
+    /// `budget` bytes of texels; the mesh's triangle `k` is the draw's
+    /// triangle `first_triangle + k` (a scene numbers its objects'
+    /// triangles one after the other; the ids before it, and past it, have
+    /// no tile). No page is resident yet: every triangle shades with its
+    /// vertex normal until [`TilePool::upload`].
     pub fn new(
         gpu: &Gpu,
         mesh: &Mesh,
+        first_triangle: u32,
         shapes: &[PageShape],
         budget: u64,
     ) -> Result<Self, TileError> {
@@ -235,9 +239,10 @@ impl TilePool {
         // Both fit in `u32`: checked against the texture edge above.
         let (width, height) = (width as u32, height as u32);
         let limit_tris = u64::from(u32::MAX);
-        if mesh.tiles.len() as u64 > limit_tris {
+        let triangles = u64::from(first_triangle) + mesh.tiles.len() as u64;
+        if triangles > limit_tris {
             return Err(TileError::TooManyTriangles {
-                triangles: mesh.tiles.len(),
+                triangles: triangles as usize,
                 limit: limit_tris,
             });
         }
@@ -246,24 +251,20 @@ impl TilePool {
             .enumerate()
             .map(|(i, s)| (s.id, i as u32))
             .collect();
-        let mut tris: Vec<TileTri> = mesh
-            .tiles
-            .iter()
-            .map(|a| match index.get(&a.page) {
+        let none = TileTri {
+            page: TILE_NONE,
+            slot: TILE_NONE,
+        };
+        let mut tris: Vec<TileTri> = std::iter::repeat_n(none, first_triangle as usize)
+            .chain(mesh.tiles.iter().map(|a| match index.get(&a.page) {
                 Some(&page) => TileTri { page, slot: a.slot },
-                None => TileTri {
-                    page: TILE_NONE,
-                    slot: TILE_NONE,
-                },
-            })
+                None => none,
+            }))
             .collect();
         // wgpu binds no empty buffer: a mesh without triangles gets one
         // entry that no draw reads.
         if tris.is_empty() {
-            tris.push(TileTri {
-                page: TILE_NONE,
-                slot: TILE_NONE,
-            });
+            tris.push(none);
         }
         let entries: Vec<TilePageEntry> = shapes
             .iter()
