@@ -26,6 +26,18 @@ pub enum GpuError {
         #[source]
         source: wgpu::RequestDeviceError,
     },
+    /// A scene or asset could not be loaded.
+    #[error(transparent)]
+    Load(#[from] crate::error::Error),
+    /// The device cannot hold what was asked of it.
+    #[error("{what} exceeds the device's limit of {limit}")]
+    TooLarge { what: String, limit: String },
+    /// wgpu refused a resource, a shader or a command.
+    #[error("the GPU refused {doing}: {message}")]
+    Wgpu { doing: String, message: String },
+    /// Reading an image back from the device failed.
+    #[error("reading the image back from the GPU: {0}")]
+    Readback(String),
 }
 
 /// An opened adapter, device and queue.

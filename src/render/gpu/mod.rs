@@ -14,9 +14,18 @@
 //! - [`device`]: adapter and device selection, limits and features, the
 //!   error a missing adapter gives;
 //! - [`shaders`]: every WGSL module of the renderer, composed from its
-//!   files, and their naga validation.
+//!   files, and their naga validation;
+//! - [`scene`]: a scene file or a bare asset loaded into GPU buffers
+//!   (de-indexed triangles, per-object uniforms, lights), and its camera;
+//! - [`forward`]: the forward pass (radiance of direct and indirect light
+//!   into an f32 target, read back), with the indirect light and the
+//!   shading normal plugged in as WGSL functions and bind groups.
 
 pub mod device;
+pub mod forward;
+pub mod scene;
 pub mod shaders;
 
 pub use device::{Gpu, GpuError};
+pub use forward::{FrameOptions, LightMode};
+pub use scene::{GpuScene, SceneData};

@@ -20,8 +20,29 @@ impl Module {
     }
 }
 
+/// Declarations shared by every pass (uniform structs, flags, kinds).
+pub const COMMON: &str = include_str!("shaders/common.wgsl");
+/// The forward pass's own part.
+pub const FORWARD: &str = include_str!("shaders/forward.wgsl");
+/// No indirect light (`fn indirect_irradiance`, empty `@group(2)`).
+pub const INDIRECT_NONE: &str = include_str!("shaders/indirect_none.wgsl");
+/// Vertex normals (`fn shading_normal`, empty `@group(3)`).
+pub const NORMALS_VERTEX: &str = include_str!("shaders/normals_vertex.wgsl");
+
+/// The forward module's source with the given indirect-light and
+/// shading-normal parts (see `forward.rs`).
+pub fn forward_source(indirect: &str, normals: &str) -> String {
+    [COMMON, indirect, normals, FORWARD].concat()
+}
+
+/// The forward pass with the stand-ins.
+pub const FORWARD_STAND_INS: Module = Module {
+    name: "forward (indirect_none, normals_vertex)",
+    parts: &[COMMON, INDIRECT_NONE, NORMALS_VERTEX, FORWARD],
+};
+
 /// Every module the renderer compiles. A pass adds its module here.
-pub const MODULES: &[Module] = &[];
+pub const MODULES: &[Module] = &[FORWARD_STAND_INS];
 
 /// Parses and validates `module` with naga (every capability allowed that
 /// the renderer may request), returning naga's message on failure.
@@ -37,4 +58,50 @@ pub fn validate(module: &Module) -> Result<naga::Module, String> {
         .validate(&parsed)
         .map_err(|e| format!("{}: {}", module.name, e.emit_to_string(&source)))?;
     Ok(parsed)
+}
+
+/// How naga lays out a WGSL struct: its size, alignment and each member's
+/// byte offset, as a uniform or storage buffer holds it. The
+/// `#[repr(C)]` twins of the shaders' structs are checked against this.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StructLayout {
+    pub size: u32,
+    pub alignment: u32,
+    pub members: Vec<(String, u32)>,
+}
+
+impl StructLayout {
+    /// The offset of member `name`.
+    pub fn offset(&self, name: &str) -> Option<u32> {
+        self.members
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|&(_, o)| o)
+    }
+}
+
+/// The layout of struct `name` in `module` (validated), from
+/// [`naga::proc::Layouter`].
+pub fn struct_layout(module: &naga::Module, name: &str) -> Result<StructLayout, String> {
+    let mut layouter = naga::proc::Layouter::default();
+    layouter
+        .update(module.to_ctx())
+        .map_err(|e| format!("laying out the module's types: {e}"))?;
+    let (handle, ty) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .ok_or_else(|| format!("no type named {name:?}"))?;
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+        return Err(format!("{name:?} is not a struct"));
+    };
+    let layout = layouter[handle];
+    Ok(StructLayout {
+        size: layout.size,
+        alignment: layout.alignment.round_up(1),
+        members: members
+            .iter()
+            .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+            .collect(),
+    })
 }
