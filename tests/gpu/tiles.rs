@@ -15,7 +15,9 @@ use ivga::format::{self, example, oct, Asset, AssetWriter, Mesh, TilePage, Write
 use ivga::render::camera::Camera;
 use ivga::render::gpu::shaders::{validate, Module, NORMALS};
 use ivga::render::gpu::stream::{FrameView, StreamCounters, StreamParams, Streamer};
-use ivga::render::gpu::tiles::{page_shapes, TilePageEntry, TilePool, TileTri, GUTTER, TILE_NONE};
+use ivga::render::gpu::tiles::{
+    page_shapes, TileObject, TilePageEntry, TilePool, TileTri, GUTTER, TILE_NONE,
+};
 use ivga::render::gpu::Gpu;
 use wgpu::util::DeviceExt;
 
@@ -496,6 +498,11 @@ fn tile_tables_match_the_shader_layout() {
     };
     check("TileTri", std::mem::size_of::<TileTri>(), &["page", "slot"]);
     check(
+        "TileObject",
+        std::mem::size_of::<TileObject>(),
+        &["rotation"],
+    );
+    check(
         "TilePageEntry",
         std::mem::size_of::<TilePageEntry>(),
         &["layer", "resolution", "cols", "tiles"],
@@ -667,4 +674,72 @@ fn a_corrupt_page_is_reported_and_keeps_its_vertex_normals() {
         .position(|p| p.id == 3)
         .expect("page 3") as u32;
     assert!(!s.is_resident(p3));
+}
+
+/// The forward pass composed with `normals.wgsl` and the pool's bind group
+/// renders the baked statue: with its pages resident the image differs from
+/// the vertex-normal stand-in's where the surface is (the baked normals
+/// are not the vertex normals), and with none resident it is the
+/// stand-in's image to rounding (the fallback renormalises a unit vector:
+/// a few ULP, scaled by radiances of order 1).
+#[test]
+fn the_forward_pass_shades_with_the_resident_tiles() {
+    use ivga::render::gpu::forward::{ForwardPass, FrameOptions, StandIns};
+    use ivga::render::gpu::scene::{GpuScene, SceneData};
+    let Some(g) = gpu() else { return };
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let path = baked_statue(dir.path());
+    let data = SceneData::from_asset(&path, 96, 96).expect("the scene");
+    let camera = data.default_camera.expect("a framing camera");
+    let scene = GpuScene::upload(&g.device, &g.queue, data);
+    let asset = format::open_file(&path).expect("opens");
+    let mesh = asset.mesh().expect("a mesh");
+    let shapes: Vec<_> = page_shapes(&asset)
+        .into_iter()
+        .collect::<Result<_, _>>()
+        .expect("headers");
+    let mut pool = TilePool::new(g, &mesh, 0, &shapes, 1 << 30).expect("a pool");
+    let stand_ins = StandIns::new(&g.device);
+    let opts = FrameOptions::default();
+    let draw = |normals: &ivga::render::gpu::forward::Plugin| {
+        let pass = ForwardPass::new(g, &scene, &stand_ins.indirect(), normals).expect("compiles");
+        pass.render(g, &scene, &camera, &opts, &stand_ins.indirect(), normals)
+            .expect("renders")
+    };
+    let vertex = draw(&stand_ins.normals());
+    let none_resident = draw(&pool.plugin());
+    for (i, s) in shapes.iter().enumerate() {
+        let page = asset.tile_page(s.id).expect("a page");
+        pool.upload(
+            &g.queue,
+            i as u32,
+            &Atlas::pack(&page, GUTTER).expect("atlas"),
+        )
+        .expect("room");
+    }
+    pool.flush(&g.queue);
+    let tiled = draw(&pool.plugin());
+    assert!(
+        vertex.covered() > 500,
+        "{} pixels covered",
+        vertex.covered()
+    );
+    let diff = |a: &[f32; 4], b: &[f32; 4]| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f32::max);
+    let same = vertex
+        .pixels
+        .iter()
+        .zip(&none_resident.pixels)
+        .all(|(a, b)| diff(a, b) <= 1e-5 * (1.0 + a[0].max(a[1]).max(a[2])));
+    assert!(same, "no page resident: the vertex normals' image");
+    let changed = vertex
+        .pixels
+        .iter()
+        .zip(&tiled.pixels)
+        .filter(|(a, b)| diff(a, b) > 1e-3)
+        .count();
+    assert!(
+        changed > vertex.covered() / 4,
+        "{changed} of {} pixels shaded differently",
+        vertex.covered()
+    );
 }

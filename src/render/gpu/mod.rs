@@ -15,6 +15,11 @@
 //!   error a missing adapter gives;
 //! - [`shaders`]: every WGSL module of the renderer, composed from its
 //!   files, and their naga validation;
+//! - [`scene`]: a scene file or a bare asset loaded into GPU buffers
+//!   (de-indexed triangles, per-object uniforms, lights), and its camera;
+//! - [`forward`]: the forward pass (radiance of direct and indirect light
+//!   into an f32 target, read back), with the indirect light and the
+//!   shading normal plugged in as WGSL functions and bind groups;
 //! - [`tiles`]: the GPU page pool of normal-map tiles and the tables
 //!   `shading_normal` (`shaders/normals.wgsl`) reads;
 //! - [`stream`]: tile pages loaded on a background thread by visibility
@@ -22,8 +27,12 @@
 //!   pool is full.
 
 pub mod device;
+pub mod forward;
+pub mod scene;
 pub mod shaders;
 pub mod stream;
 pub mod tiles;
 
 pub use device::{Gpu, GpuError};
+pub use forward::{FrameOptions, LightMode};
+pub use scene::{GpuScene, SceneData};

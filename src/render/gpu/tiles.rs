@@ -13,7 +13,8 @@
 //! map a triangle to its tile: `tris` (one [`TileTri`] per triangle, its
 //! page's index in the pool's page list and its slot, written once) and
 //! `pages` (one [`TilePageEntry`] per page: its layer, or [`TILE_NONE`]
-//! while it is not resident, and the atlas shape). Making a page resident
+//! while it is not resident, and the atlas shape), beside a uniform
+//! [`TileObject`] turning the mesh frame into the world frame. Making a page resident
 //! or evicting it rewrites one entry of `pages`, not the triangles of the
 //! page. Input: the mesh's tile addresses and each page's shape (from its
 //! 16-byte header), then atlases as they are decoded. Output: the bind
@@ -32,6 +33,7 @@
 use std::collections::HashMap;
 
 use bytemuck::{Pod, Zeroable};
+use glam::Mat3;
 
 use crate::format::tiles::atlas::Atlas;
 use crate::format::{FormatError, Mesh};
@@ -77,6 +79,25 @@ pub struct TilePageEntry {
     pub cols: u32,
     /// Tiles in the page; a slot past them has no tile.
     pub tiles: u32,
+}
+
+/// The asset's frame in the world. Needs to be kept in sync with
+/// `TileObject` in `shaders/normals.wgsl`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct TileObject {
+    /// Mesh frame to world frame, three columns (WGSL pads each to 16
+    /// bytes).
+    pub rotation: [[f32; 4]; 3],
+}
+
+impl TileObject {
+    pub fn new(rotation: Mat3) -> Self {
+        let c = |v: glam::Vec3| [v.x, v.y, v.z, 0.0];
+        TileObject {
+            rotation: [c(rotation.x_axis), c(rotation.y_axis), c(rotation.z_axis)],
+        }
+    }
 }
 
 /// A page as its header declares it: what sizes its atlas.
@@ -152,6 +173,9 @@ pub struct TilePool {
     layers: u32,
     texture: wgpu::Texture,
     pages: wgpu::Buffer,
+    object: wgpu::Buffer,
+    /// Device bytes of the triangle and page tables.
+    table_bytes: u64,
     layout: wgpu::BindGroupLayout,
     bind_group: wgpu::BindGroup,
     dirty: bool,
@@ -176,6 +200,16 @@ impl TilePool {
             entries: &[
                 storage(0),
                 storage(1),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
                 wgpu::BindGroupLayoutEntry {
                     binding: 2,
                     visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
@@ -323,6 +357,14 @@ impl TilePool {
             contents: bytemuck::cast_slice(page_rows),
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
         });
+        let object = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("tile object"),
+            contents: bytemuck::bytes_of(&TileObject::new(Mat3::IDENTITY)),
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        });
+        let table_bytes = (tris.len() * std::mem::size_of::<TileTri>()
+            + page_rows.len() * std::mem::size_of::<TilePageEntry>())
+            as u64;
         let layout = Self::bind_group_layout_for(device);
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("tile pool"),
@@ -340,6 +382,10 @@ impl TilePool {
                     binding: 2,
                     resource: wgpu::BindingResource::TextureView(&view),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: object.as_entire_binding(),
+                },
             ],
         });
         let free = if shapes.is_empty() {
@@ -356,6 +402,8 @@ impl TilePool {
             layers,
             texture,
             pages,
+            object,
+            table_bytes,
             layout,
             bind_group,
             dirty: false,
@@ -370,6 +418,27 @@ impl TilePool {
     /// The bind group `normals.wgsl` reads at `@group(3)`.
     pub fn bind_group(&self) -> &wgpu::BindGroup {
         &self.bind_group
+    }
+
+    /// The forward pass's shading-normal plugin: `normals.wgsl` with this
+    /// pool's bind group.
+    pub fn plugin(&self) -> super::forward::Plugin<'_> {
+        super::forward::Plugin {
+            wgsl: super::shaders::NORMALS,
+            layout: &self.layout,
+            group: &self.bind_group,
+            bytes: self.pool_bytes() + self.table_bytes,
+        }
+    }
+
+    /// Sets the rotation from the asset's mesh frame to the world frame
+    /// (a scene object's `rotate_deg`; identity by default).
+    pub fn set_rotation(&self, queue: &wgpu::Queue, rotation: Mat3) {
+        queue.write_buffer(
+            &self.object,
+            0,
+            bytemuck::bytes_of(&TileObject::new(rotation)),
+        );
     }
 
     /// The pages the pool knows, by index.

@@ -10,12 +10,18 @@
 //   `TILE_NONE` while it is not resident, and the atlas' shape (tile
 //   resolution, tiles per atlas row, tile count);
 // - `tile_texels`: the pool, one OCT16 atlas (`format::tiles::atlas`, one
-//   texel of clamp gutter) per layer, as `Rg16Uint`.
+//   texel of clamp gutter) per layer, as `Rg16Uint`;
+// - `tile_object.rotation`: the asset's mesh frame to the world frame the
+//   forward pass shades in (a scene object's rotation; identity alone).
 // Residency changes rewrite one `tile_pages` entry, never the per-triangle
-// table. `TileTri` and `TilePageEntry` are kept in sync with the
+// table. `TileTri`, `TilePageEntry` and `TileObject` are kept in sync with the
 // `#[repr(C)]` structs of the same names in tiles.rs (checked by a test).
 
 const TILE_NONE: u32 = 0xffffffffu;
+
+struct TileObject {
+    rotation: mat3x3<f32>,
+}
 
 struct TileTri {
     page: u32,
@@ -35,6 +41,7 @@ const TILE_GUTTER: u32 = 1u;
 @group(3) @binding(0) var<storage, read> tile_tris: array<TileTri>;
 @group(3) @binding(1) var<storage, read> tile_pages: array<TilePageEntry>;
 @group(3) @binding(2) var tile_texels: texture_2d_array<u32>;
+@group(3) @binding(3) var<uniform> tile_object: TileObject;
 
 // `format::oct::decode`, operation for operation (the same order, so that
 // a GPU whose division and square root are correctly rounded reproduces
@@ -128,11 +135,12 @@ fn tile_residency(tri: u32) -> u32 {
     return 2u;
 }
 
-// The object-space shading normal of triangle `tri` at barycentric weights
-// `bary` of its three vertices, `n_vertex` the interpolated (not yet
-// normalised) vertex normal: the baked normal where the triangle's page is
-// resident, else `n_vertex` normalised (+Z if it vanishes), as
-// `TileSampler::normal` falls back.
+// The world-frame shading normal of triangle `tri` at barycentric weights
+// `bary` of its three vertices, `n_vertex` the interpolated vertex normal
+// (world frame): the baked normal where the triangle's page is resident,
+// turned by `tile_object.rotation` (a rotation keeps it unit to rounding),
+// else `n_vertex` normalised (+Z if it vanishes), as `TileSampler::normal`
+// falls back.
 fn shading_normal(tri: u32, bary: vec3<f32>, n_vertex: vec3<f32>) -> vec3<f32> {
     let vertex = tile_normalize_or(n_vertex, vec3<f32>(0.0, 0.0, 1.0));
     if tile_residency(tri) != 2u {
@@ -140,5 +148,5 @@ fn shading_normal(tri: u32, bary: vec3<f32>, n_vertex: vec3<f32>) -> vec3<f32> {
     }
     let a = tile_tris[tri];
     let e = tile_pages[a.page];
-    return tile_bilinear(e, a.slot, bary.y, bary.z);
+    return tile_object.rotation * tile_bilinear(e, a.slot, bary.y, bary.z);
 }
