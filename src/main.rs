@@ -44,6 +44,8 @@ enum Command {
     Reference(cli::reference::Args),
     /// Precompute the scene's irradiance grids into a lit folder.
     Light(cli::light::Args),
+    /// Render a scene or an asset on the GPU, headless, to PNG or EXR.
+    Render(cli::gpu_render::Args),
     /// Describe an .ivga asset: version, chunks, sizes.
     Info(cli::container::InfoArgs),
     /// Check an .ivga asset's structure and every checksum.
@@ -85,6 +87,7 @@ fn main() -> ExitCode {
         Command::Appearance(a) => cli::render::run(a, g),
         Command::Reference(a) => cli::reference::run(a, g),
         Command::Light(a) => cli::light::run(a, g),
+        Command::Render(a) => cli::gpu_render::run(a, g),
         Command::Info(a) => cli::container::info(a, g),
         Command::Verify(a) => cli::container::verify(a, g),
         Command::Extract(a) => cli::container::extract(a, g),

@@ -4,6 +4,7 @@ pub mod build;
 pub mod container;
 pub mod convert;
 pub mod generate;
+pub mod gpu_render;
 pub mod inspect;
 pub mod light;
 pub mod points;

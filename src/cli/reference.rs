@@ -250,12 +250,12 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 }
 
 #[derive(Clone, Copy, PartialEq)]
-enum ImageKind {
+pub(super) enum ImageKind {
     Exr,
     Png,
 }
 
-fn image_kind(p: &Path) -> Option<ImageKind> {
+pub(super) fn image_kind(p: &Path) -> Option<ImageKind> {
     match p.extension()?.to_str()?.to_ascii_lowercase().as_str() {
         "exr" => Some(ImageKind::Exr),
         "png" => Some(ImageKind::Png),
@@ -263,7 +263,7 @@ fn image_kind(p: &Path) -> Option<ImageKind> {
     }
 }
 
-fn encode_image(img: &integrator::Image, out: &Path) -> anyhow::Result<Vec<u8>> {
+pub(super) fn encode_image(img: &integrator::Image, out: &Path) -> anyhow::Result<Vec<u8>> {
     let (w, h) = (img.width as usize, img.height as usize);
     let mut bytes = std::io::Cursor::new(Vec::new());
     match image_kind(out) {

@@ -7,6 +7,7 @@
 //! where a missing adapter fails them. Shader validation needs no device.
 
 mod layout;
+mod render;
 mod shaders;
 
 use std::sync::OnceLock;

@@ -19,10 +19,12 @@
 //!   (de-indexed triangles, per-object uniforms, lights), and its camera;
 //! - [`forward`]: the forward pass (radiance of direct and indirect light
 //!   into an f32 target, read back), with the indirect light and the
-//!   shading normal plugged in as WGSL functions and bind groups.
+//!   shading normal plugged in as WGSL functions and bind groups;
+//! - [`render`]: one headless render of a file, as `ivga render` does it.
 
 pub mod device;
 pub mod forward;
+pub mod render;
 pub mod scene;
 pub mod shaders;
 
