@@ -20,6 +20,7 @@
 //! - [`forward`]: the forward pass (radiance of direct and indirect light
 //!   into an f32 target, read back), with the indirect light and the
 //!   shading normal plugged in as WGSL functions and bind groups;
+//! - [`render`]: one headless render of a file, as `ivga render` does it;
 //! - [`tiles`]: the GPU page pool of normal-map tiles and the tables
 //!   `shading_normal` (`shaders/normals.wgsl`) reads;
 //! - [`stream`]: tile pages loaded on a background thread by visibility
@@ -28,6 +29,7 @@
 
 pub mod device;
 pub mod forward;
+pub mod render;
 pub mod scene;
 pub mod shaders;
 pub mod stream;

@@ -25,6 +25,9 @@
 //! while a worker reads them; on the device, the pool's budget. Threads:
 //! the caller's (render) thread and `workers` decoders.
 //!
+//! [`scene_tiles`] is the headless render's use: the first tiled asset of
+//! a scene streamed for one camera until full detail.
+//!
 //! Determinism: every decision is a function of the cameras given and of
 //! which decoded pages have arrived. With `wait` set, each update first
 //! waits for all the pages it has requested, so that the same sequence of
@@ -37,12 +40,16 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use crossbeam_channel::{Receiver, Sender};
-use glam::{Mat4, Vec3};
+use glam::{DMat4, DVec3, Mat4, Vec3};
 use serde::Serialize;
 
+use crate::error::Error;
 use crate::format::tiles::atlas::Atlas;
 use crate::format::{Asset, Mesh, RangeSource};
+use crate::light::scene::{Scene, Transform};
 use crate::render::camera::Camera;
+
+use super::scene::SceneData;
 
 use super::tiles::{page_shapes, PageShape, TileError, TilePool, GUTTER};
 use super::Gpu;
@@ -616,6 +623,113 @@ pub fn screen_priority(lo: Vec3, hi: Vec3, view: &FrameView) -> f32 {
         * 0.5
         * view.height as f32;
     1.0 + area
+}
+
+/// A scene object's tiles streamed for one headless frame.
+#[derive(Debug)]
+pub struct SceneTiles {
+    pub streamer: Streamer,
+    /// The object (index into [`SceneData::objects`]).
+    pub object: usize,
+    /// Frames the streamer took to reach full detail for the camera.
+    pub frames: u64,
+    /// Opening the asset, reading its page headers and streaming.
+    pub stream_s: f64,
+}
+
+/// What [`scene_tiles`] did, for reports.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct TileStreamReport {
+    pub object: usize,
+    pub frames: u64,
+    pub stream_s: f64,
+    pub counters: StreamCounters,
+}
+
+impl TileStreamReport {
+    pub fn of(t: &SceneTiles) -> Self {
+        TileStreamReport {
+            object: t.object,
+            frames: t.frames,
+            stream_s: t.stream_s,
+            counters: t.streamer.counters(),
+        }
+    }
+}
+
+/// Streams the tiles of the first object of `data` that comes from an
+/// asset with tile pages, for `camera`, until full detail (a headless
+/// render draws one frame, so it waits for its pages; a viewer calls
+/// [`Streamer::update`] each frame without waiting instead). `None` when
+/// no object has tiles. Errors name the asset.
+pub fn scene_tiles(
+    gpu: &Gpu,
+    data: &SceneData,
+    camera: &Camera,
+    budget: u64,
+) -> Result<Option<SceneTiles>, Error> {
+    let t = std::time::Instant::now();
+    for (i, o) in data.objects.iter().enumerate() {
+        let Some(path) = &o.asset else { continue };
+        let asset = crate::format::open_file(path)?;
+        if asset.tile_pages().is_empty() {
+            continue;
+        }
+        let fail = |e: TileError| Error::Invalid(format!("{}: {e}", path.display()));
+        let mesh = asset.mesh().map_err(|source| Error::Format {
+            path: path.clone(),
+            source,
+        })?;
+        let meta = asset.metadata().map_err(|source| Error::Format {
+            path: path.clone(),
+            source,
+        })?;
+        // The object's transform (a scene file's; an asset alone has none).
+        let transform = match data.path.extension().and_then(|e| e.to_str()) {
+            Some(e) if e.eq_ignore_ascii_case("toml") => Scene::load(&data.path)?
+                .objects
+                .get(i)
+                .map(|s| s.transform)
+                .unwrap_or_default(),
+            _ => Transform::default(),
+        };
+        // Mesh frame -> world frame: the asset's origin, the object's
+        // transform, the world's origin, in f64 then rounded once.
+        let r = transform.rotation();
+        let model =
+            DMat4::from_translation(DVec3::from(transform.translate) - DVec3::from(data.origin))
+                * DMat4::from_mat3(r * transform.scale)
+                * DMat4::from_translation(DVec3::from(meta.origin));
+        let mut streamer = Streamer::new(
+            gpu,
+            Arc::new(asset),
+            &mesh,
+            o.uniform.first_triangle,
+            budget,
+            StreamParams::default(),
+        )
+        .map_err(fail)?;
+        streamer.pool.set_rotation(&gpu.queue, r.as_mat3());
+        let view = FrameView::new(camera, model.as_mat4());
+        // Every update uploads at least one page: the pages this camera
+        // can need bound the frames.
+        let most = 2 * streamer.pages.len() as u64 + 2;
+        let mut frames = 0;
+        while frames < most {
+            frames += 1;
+            let c = streamer.update(gpu, &view, true).map_err(fail)?;
+            if c.full_detail && c.pages_in_flight == 0 {
+                break;
+            }
+        }
+        return Ok(Some(SceneTiles {
+            streamer,
+            object: i,
+            frames,
+            stream_s: t.elapsed().as_secs_f64(),
+        }));
+    }
+    Ok(None)
 }
 
 #[cfg(test)]
