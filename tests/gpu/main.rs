@@ -9,6 +9,7 @@
 mod layout;
 mod render;
 mod shaders;
+mod stream;
 mod tiles;
 
 use std::sync::OnceLock;

@@ -1,20 +1,16 @@
-//! The tile pool and `shading_normal` against the CPU's `TileSampler`, and
-//! the streamer's residency decisions.
+//! The tile pool and `shading_normal` against the CPU's `TileSampler`
+//! (the helpers are shared with `stream.rs`).
 //!
 //! A compute pass evaluates `shading_normal` (the forward pass's function,
 //! composed from `normals.wgsl` as the forward module is) at many triangles
 //! and barycentric coordinates; the test compares each result with
 //! `TileSampler::normal` within the angular bound derived below.
 
-use std::sync::Arc;
-
-use glam::{Mat4, Vec3};
+use glam::Vec3;
 use ivga::format::tiles::atlas::Atlas;
 use ivga::format::tiles::sample::{taps, TileSampler};
-use ivga::format::{self, example, oct, Asset, AssetWriter, Mesh, TilePage, WriteOptions};
-use ivga::render::camera::Camera;
+use ivga::format::{self, example, oct, AssetWriter, Mesh, TilePage, WriteOptions};
 use ivga::render::gpu::shaders::{validate, Module, NORMALS};
-use ivga::render::gpu::stream::{FrameView, StreamCounters, StreamParams, Streamer};
 use ivga::render::gpu::tiles::{
     page_shapes, TileObject, TilePageEntry, TilePool, TileTri, GUTTER, TILE_NONE,
 };
@@ -27,7 +23,7 @@ use super::gpu;
 /// `tile_residency` written back. `Query` is kept in sync with the
 /// struct of the same name below.
 const EVAL: &str = r#"
-struct Query {
+pub(super) struct Query {
     tri: u32,
     u: f32,
     v: f32,
@@ -56,16 +52,16 @@ const EVAL_MODULE: Module = Module {
 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Query {
-    tri: u32,
-    u: f32,
-    v: f32,
-    pad: u32,
-    n_vertex: [f32; 4],
+pub(super) struct Query {
+    pub tri: u32,
+    pub u: f32,
+    pub v: f32,
+    pub pad: u32,
+    pub n_vertex: [f32; 4],
 }
 
 /// `shading_normal` and `tile_residency` of every query, on the device.
-fn evaluate(g: &Gpu, pool: &TilePool, queries: &[Query]) -> Vec<[f32; 4]> {
+pub(super) fn evaluate(g: &Gpu, pool: &TilePool, queries: &[Query]) -> Vec<[f32; 4]> {
     let d = &g.device;
     let source = EVAL_MODULE.source();
     let module = d.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -165,7 +161,7 @@ fn evaluate(g: &Gpu, pool: &TilePool, queries: &[Query]) -> Vec<[f32; 4]> {
 }
 
 /// Unit roundoff of binary32.
-const EPS: f32 = f32::EPSILON / 2.0;
+pub(super) const EPS: f32 = f32::EPSILON / 2.0;
 
 /// The bound on the angle between the GPU's and the CPU's filtered normal,
 /// from the arithmetic (WGSL's accuracy: `+ - *` correctly rounded, `/`
@@ -206,8 +202,8 @@ fn vertex_sum(mesh: &Mesh, tri: usize, u: f32, v: f32) -> [f32; 4] {
     let w = [1.0 - u - v, u, v];
     let mut n = [0.0f32; 4];
     for (k, &i) in mesh.triangles[tri].iter().enumerate() {
-        for a in 0..3 {
-            n[a] += w[k] * mesh.normals[i as usize][a];
+        for (a, c) in n.iter_mut().zip(mesh.normals[i as usize]) {
+            *a += w[k] * c;
         }
     }
     n
@@ -244,13 +240,13 @@ fn samples(r: usize, seed: u32) -> Vec<(f32, f32)> {
     s
 }
 
-fn angle(a: [f32; 3], b: [f32; 3]) -> f32 {
+pub(super) fn angle(a: [f32; 3], b: [f32; 3]) -> f32 {
     let (a, b) = (Vec3::from(a), Vec3::from(b));
     a.cross(b).length().atan2(a.dot(b))
 }
 
 /// Builds the 1k-point statue fixture into an asset with 8x8 tiles.
-fn baked_statue(dir: &std::path::Path) -> std::path::PathBuf {
+pub(super) fn baked_statue(dir: &std::path::Path) -> std::path::PathBuf {
     let out = dir.join("statue.ivga");
     let fixture = concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -278,7 +274,7 @@ fn baked_statue(dir: &std::path::Path) -> std::path::PathBuf {
 /// triangle: resident pages within [`bound`], others (and triangles without
 /// a tile) the vertex normal within 16 eps (one normalisation: the sum of
 /// squares, its root and three divisions); `tile_residency` 2, 1 or 0.
-fn check_against_cpu(
+pub(super) fn check_against_cpu(
     g: &Gpu,
     pool: &TilePool,
     mesh: &Mesh,
@@ -390,7 +386,7 @@ fn shading_normal_matches_the_cpu_sampler_on_a_baked_statue() {
 
 /// The synthetic height field, 2 (n - 1)^2 triangles in pages of
 /// `per_page` tiles of 4 x 4, written to `dir`.
-fn example_asset(dir: &std::path::Path, side: u32, per_page: u32) -> std::path::PathBuf {
+pub(super) fn example_asset(dir: &std::path::Path, side: u32, per_page: u32) -> std::path::PathBuf {
     let p = example::ExampleParams {
         mesh_side: side,
         tile_resolution: 4,
@@ -513,233 +509,4 @@ fn tile_tables_match_the_shader_layout() {
         .iter()
         .any(|(_, c)| c.name.as_deref() == Some("TILE_NONE")));
     assert_eq!(TILE_NONE, u32::MAX);
-}
-
-/// A camera at angle `theta` on a circle of `radius` at `height` over the
-/// example's centre `(1, 1, 0)`, looking at it: close enough that only part
-/// of the height field is in view.
-fn orbit(theta: f32, radius: f32, height: f32) -> FrameView {
-    let c = [1.0, 1.0, 0.0];
-    let eye = [
-        1.0 + radius * theta.cos(),
-        1.0 + radius * theta.sin(),
-        height,
-    ];
-    let cam = Camera::look_at(
-        eye,
-        c,
-        [0.0, 0.0, 1.0],
-        50f32.to_radians(),
-        96,
-        64,
-        0.01,
-        10.0,
-    )
-    .expect("a camera");
-    FrameView::new(&cam, Mat4::IDENTITY)
-}
-
-/// Every frame's counters and residency (by pool index) for `views`.
-fn replay<S: format::RangeSource + Send + Sync + 'static>(
-    g: &Gpu,
-    asset: &Arc<Asset<S>>,
-    mesh: &Mesh,
-    budget: u64,
-    views: &[FrameView],
-) -> (Streamer, Vec<(StreamCounters, Vec<bool>)>) {
-    let params = StreamParams {
-        upload_bytes_per_frame: 3 * 36 * 36 * 4,
-        max_in_flight: 4,
-        workers: 2,
-    };
-    let mut s = Streamer::new(g, Arc::clone(asset), mesh, 0, budget, params).expect("a streamer");
-    let pages = s.pool().shapes().len() as u32;
-    let frames = views
-        .iter()
-        .map(|v| {
-            let c = s.update(g, v, true).expect("an update");
-            (c, (0..pages).map(|i| s.is_resident(i)).collect())
-        })
-        .collect();
-    (s, frames)
-}
-
-/// On the height field in 64 pages of 32 tiles (36 x 36 atlases), with a
-/// pool of 12 layers: a camera that stops reaches full detail, the pool
-/// never passes its budget, an orbit evicts, the same cameras give the
-/// same residency frame by frame with two decoding threads, and what the
-/// streamer made resident shades as the CPU sampler does.
-#[test]
-fn streaming_is_deterministic_within_budget_and_reaches_full_detail() {
-    let Some(g) = gpu() else { return };
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let asset = Arc::new(format::open_file(&example_asset(dir.path(), 33, 32)).expect("opens"));
-    let mesh = asset.mesh().expect("a mesh");
-    let layer = 36 * 36 * 4;
-    let budget = 12 * layer + layer / 2;
-    let mut views: Vec<FrameView> = vec![orbit(0.0, 0.5, 0.3); 12];
-    views.extend((0..40).map(|k| orbit(k as f32 * 0.15, 0.5, 0.3)));
-    let (streamer, a) = replay(g, &asset, &mesh, budget, &views);
-    let (_, b) = replay(g, &asset, &mesh, budget, &views);
-    assert_eq!(a, b, "the same cameras, the same residency");
-    for (c, resident) in &a {
-        assert_eq!(c.pages_capacity, 12);
-        assert!(
-            c.pool_bytes <= budget && c.resident_bytes <= c.pool_bytes,
-            "{c:?}"
-        );
-        assert!(
-            c.pages_resident <= 12
-                && resident.iter().filter(|&&r| r).count() == c.pages_resident as usize
-        );
-        assert!(
-            c.pages_visible > 0 && c.pages_visible < 64,
-            "a close-up sees part: {c:?}"
-        );
-    }
-    let still = &a[11].0;
-    assert!(
-        still.full_detail,
-        "a camera that stops gets full detail: {still:?}"
-    );
-    assert_eq!(still.pages_evicted, 0, "{still:?}");
-    let last = &a.last().expect("frames").0;
-    assert!(
-        last.pages_evicted > 0 && last.pages_requested > 12,
-        "{last:?}"
-    );
-    let uploaded = last.pages_requested - last.pages_dropped - u64::from(last.pages_in_flight);
-    assert_eq!(last.bytes_uploaded, uploaded * layer, "{last:?}");
-    assert!(streamer.failures().is_empty());
-    let pages: Vec<TilePage> = streamer
-        .pool()
-        .shapes()
-        .iter()
-        .map(|s| asset.tile_page(s.id).expect("page"))
-        .collect();
-    let (tiled, vertex) = check_against_cpu(g, streamer.pool(), &mesh, 0, &pages);
-    assert!(tiled > 0 && vertex > 0, "{tiled} {vertex}");
-}
-
-/// A page whose stored bytes fail their CRC is reported (naming the page)
-/// and never requested again; its triangles keep their vertex normals and
-/// the others stream on.
-#[test]
-fn a_corrupt_page_is_reported_and_keeps_its_vertex_normals() {
-    let Some(g) = gpu() else { return };
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let mut bytes = std::fs::read(example_asset(dir.path(), 9, 10)).expect("the file");
-    let offset = {
-        let a = Asset::open(bytes.as_slice()).expect("opens");
-        let e = a
-            .toc()
-            .iter()
-            .find(|e| e.kind == format::ChunkKind::TilePage && e.raw.ident == 3)
-            .expect("page 3");
-        e.raw.offset as usize + 20
-    };
-    bytes[offset] ^= 0x55;
-    let asset = Arc::new(Asset::open(bytes).expect("opens"));
-    let mesh = asset.mesh().expect("a mesh");
-    let whole = {
-        let cam = Camera::look_at(
-            [1.0, 1.0, 4.0],
-            [1.0, 1.0, 0.0],
-            [0.0, 1.0, 0.0],
-            60f32.to_radians(),
-            64,
-            64,
-            0.1,
-            10.0,
-        )
-        .expect("a camera");
-        FrameView::new(&cam, Mat4::IDENTITY)
-    };
-    let (s, frames) = replay(g, &asset, &mesh, 1 << 20, &vec![whole; 8]);
-    let last = frames.last().expect("frames").0;
-    assert_eq!(last.pages_failed, 1, "{last:?}");
-    assert!(
-        last.full_detail && last.pages_visible_resident == last.pages_visible,
-        "{last:?}"
-    );
-    let message = s.failures()[0].to_string();
-    assert!(
-        message.contains("tile page 3") && message.contains("CRC-32C"),
-        "{message}"
-    );
-    let p3 = s
-        .pool()
-        .shapes()
-        .iter()
-        .position(|p| p.id == 3)
-        .expect("page 3") as u32;
-    assert!(!s.is_resident(p3));
-}
-
-/// The forward pass composed with `normals.wgsl` and the pool's bind group
-/// renders the baked statue: with its pages resident the image differs from
-/// the vertex-normal stand-in's where the surface is (the baked normals
-/// are not the vertex normals), and with none resident it is the
-/// stand-in's image to rounding (the fallback renormalises a unit vector:
-/// a few ULP, scaled by radiances of order 1).
-#[test]
-fn the_forward_pass_shades_with_the_resident_tiles() {
-    use ivga::render::gpu::forward::{ForwardPass, FrameOptions, StandIns};
-    use ivga::render::gpu::scene::{GpuScene, SceneData};
-    let Some(g) = gpu() else { return };
-    let dir = tempfile::tempdir().expect("a temp dir");
-    let path = baked_statue(dir.path());
-    let data = SceneData::from_asset(&path, 96, 96).expect("the scene");
-    let camera = data.default_camera.expect("a framing camera");
-    let scene = GpuScene::upload(&g.device, &g.queue, data);
-    let asset = format::open_file(&path).expect("opens");
-    let mesh = asset.mesh().expect("a mesh");
-    let shapes: Vec<_> = page_shapes(&asset)
-        .into_iter()
-        .collect::<Result<_, _>>()
-        .expect("headers");
-    let mut pool = TilePool::new(g, &mesh, 0, &shapes, 1 << 30).expect("a pool");
-    let stand_ins = StandIns::new(&g.device);
-    let opts = FrameOptions::default();
-    let draw = |normals: &ivga::render::gpu::forward::Plugin| {
-        let pass = ForwardPass::new(g, &scene, &stand_ins.indirect(), normals).expect("compiles");
-        pass.render(g, &scene, &camera, &opts, &stand_ins.indirect(), normals)
-            .expect("renders")
-    };
-    let vertex = draw(&stand_ins.normals());
-    let none_resident = draw(&pool.plugin());
-    for (i, s) in shapes.iter().enumerate() {
-        let page = asset.tile_page(s.id).expect("a page");
-        pool.upload(
-            &g.queue,
-            i as u32,
-            &Atlas::pack(&page, GUTTER).expect("atlas"),
-        )
-        .expect("room");
-    }
-    pool.flush(&g.queue);
-    let tiled = draw(&pool.plugin());
-    assert!(
-        vertex.covered() > 500,
-        "{} pixels covered",
-        vertex.covered()
-    );
-    let diff = |a: &[f32; 4], b: &[f32; 4]| (0..3).map(|k| (a[k] - b[k]).abs()).fold(0.0, f32::max);
-    let same = vertex
-        .pixels
-        .iter()
-        .zip(&none_resident.pixels)
-        .all(|(a, b)| diff(a, b) <= 1e-5 * (1.0 + a[0].max(a[1]).max(a[2])));
-    assert!(same, "no page resident: the vertex normals' image");
-    let changed = vertex
-        .pixels
-        .iter()
-        .zip(&tiled.pixels)
-        .filter(|(a, b)| diff(a, b) > 1e-3)
-        .count();
-    assert!(
-        changed > vertex.covered() / 4,
-        "{changed} of {} pixels shaded differently",
-        vertex.covered()
-    );
 }

@@ -362,9 +362,8 @@ impl TilePool {
             contents: bytemuck::bytes_of(&TileObject::new(Mat3::IDENTITY)),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
-        let table_bytes = (tris.len() * std::mem::size_of::<TileTri>()
-            + page_rows.len() * std::mem::size_of::<TilePageEntry>())
-            as u64;
+        let table_bytes =
+            (std::mem::size_of_val(tris.as_slice()) + std::mem::size_of_val(page_rows)) as u64;
         let layout = Self::bind_group_layout_for(device);
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("tile pool"),
@@ -576,7 +575,7 @@ impl TilePool {
                 self.free.push(e.layer);
                 // The lowest free layer is taken first, whatever the
                 // eviction order: placements depend on residency alone.
-                self.free.sort_unstable_by(|a, b| b.cmp(a));
+                self.free.sort_unstable_by_key(|&l| std::cmp::Reverse(l));
                 e.layer = TILE_NONE;
                 self.dirty = true;
             }
