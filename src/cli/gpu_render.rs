@@ -165,12 +165,18 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             );
         }
         eprintln!(
-            "  drawn     {} x {}, {} pixels covered, compiled in {:.3} s, drawn and read back in {:.3} s",
-            report.width, report.height, report.covered_pixels, report.compile_s, report.render_s
+            "  drawn     {} x {}, {} pixels covered, compiled in {:.3} s, shadow maps in {:.3} s, drawn and read back in {:.3} s",
+            report.width,
+            report.height,
+            report.covered_pixels,
+            report.compile_s,
+            report.shadow_s,
+            report.render_s
         );
         eprintln!(
-            "  gpu       meshes {:.2} MiB, grids {:.2} MiB, tiles {:.2} MiB, targets {:.2} MiB",
+            "  gpu       meshes {:.2} MiB, shadow maps {:.2} MiB, grids {:.2} MiB, tiles {:.2} MiB, targets {:.2} MiB",
             mib(m.meshes),
+            mib(m.shadows),
             mib(m.grids),
             mib(m.tiles),
             mib(m.targets)

@@ -52,6 +52,18 @@ fn shared_structs_match_the_shaders_layout() {
         &m,
         "Light",
         LightUniform,
-        [kind, shadow, position, cos_inner, direction, cos_outer, color, radius, e1, e2]
+        [
+            kind,
+            shadow,
+            shadow_extent,
+            position,
+            cos_inner,
+            direction,
+            cos_outer,
+            color,
+            radius,
+            e1,
+            e2
+        ]
     );
 }

@@ -6,6 +6,7 @@
 //! unless `IVGA_REQUIRE_GPU=1` (set by `.ci/run`, which installs lavapipe),
 //! where a missing adapter fails them. Shader validation needs no device.
 
+mod direct;
 mod layout;
 mod render;
 mod shaders;

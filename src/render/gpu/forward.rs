@@ -23,8 +23,9 @@
 //! clipped to the horizon, exact for an unoccluded uniform Lambertian
 //! emitter; disks as the regular 16-gon of the same area (its error
 //! against the disk, largest beside the rim and close to its plane, is
-//! measured in docs/gpu-render.md). No light is shadowed by this pass
-//! alone.
+//! measured in docs/gpu-render.md), each times its visibility from the
+//! shadow maps ([`super::shadow`], which states the approximation this
+//! makes for rectangles and disks).
 //!
 //! Memory on the device: the target (`16 W H` bytes), its depth (`4 W
 //! H`), the readback copy (`16 W H`, rows padded to 256 bytes) and 112
@@ -35,6 +36,7 @@ use crate::light::integrator::Image;
 use crate::render::gpu::device::{Gpu, GpuError};
 use crate::render::gpu::scene::{GpuScene, Vertex};
 use crate::render::gpu::shaders;
+use crate::render::gpu::shadow::{ShadowMaps, BIAS_TEXELS};
 use crate::render::Camera;
 
 /// The colour target's format: linear radiance at full precision, so that
@@ -239,6 +241,32 @@ impl ForwardPass {
                     },
                     count: None,
                 },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Storage { read_only: true },
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Depth,
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 4,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                    count: None,
+                },
             ],
         });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -303,11 +331,14 @@ impl ForwardPass {
         })
     }
 
-    /// Draws `scene` from `camera` and reads the image back.
+    /// Draws `scene` from `camera`, its lights shadowed by `shadows`, and
+    /// reads the image back.
+    #[allow(clippy::too_many_arguments)]
     pub fn render(
         &self,
         gpu: &Gpu,
         scene: &GpuScene,
+        shadows: &ShadowMaps,
         camera: &Camera,
         opts: &FrameOptions,
         indirect: &Plugin,
@@ -330,9 +361,9 @@ impl ForwardPass {
             light_count: data.lights.len() as u32,
             ambient: data.ambient,
             flags: opts.flags(),
-            shadow_texel: 0.0,
-            shadow_bias: 0.0,
-            shadow_count: 0,
+            shadow_texel: 1.0 / shadows.size as f32,
+            shadow_bias: BIAS_TEXELS,
+            shadow_count: shadows.layers,
             _pad: 0,
         };
         gpu.queue
@@ -348,6 +379,18 @@ impl ForwardPass {
                 wgpu::BindGroupEntry {
                     binding: 1,
                     resource: scene.lights.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: shadows.views.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::TextureView(&shadows.view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::Sampler(&shadows.sampler),
                 },
             ],
         });

@@ -20,6 +20,8 @@
 //! - [`forward`]: the forward pass (radiance of direct and indirect light
 //!   into an f32 target, read back), with the indirect light and the
 //!   shading normal plugged in as WGSL functions and bind groups;
+//! - [`shadow`]: the lights' shadow maps (cube faces, orthographic views)
+//!   and the visibility approximation of area lights;
 //! - [`render`]: one headless render of a file, as `ivga render` does it.
 
 pub mod device;
@@ -27,6 +29,7 @@ pub mod forward;
 pub mod render;
 pub mod scene;
 pub mod shaders;
+pub mod shadow;
 
 pub use device::{Gpu, GpuError};
 pub use forward::{FrameOptions, LightMode};

@@ -17,6 +17,7 @@ use crate::light::Scene;
 use crate::render::gpu::device::{Gpu, GpuError};
 use crate::render::gpu::forward::{ForwardPass, FrameOptions, Rendered, StandIns};
 use crate::render::gpu::scene::{GpuScene, SceneData, ASSET_FOV_DEG};
+use crate::render::gpu::shadow::{self, ShadowMaps};
 use crate::render::Camera;
 
 /// Where the camera stands.
@@ -50,6 +51,8 @@ pub struct RenderOptions {
 pub struct GpuMemory {
     /// Vertices, object uniforms and lights.
     pub meshes: u64,
+    /// The lights' shadow maps and their matrices.
+    pub shadows: u64,
     /// The irradiance grid atlas.
     pub grids: u64,
     /// Resident normal-map tile pages.
@@ -75,6 +78,8 @@ pub struct RenderReport {
     pub load_s: f64,
     pub upload_s: f64,
     pub compile_s: f64,
+    /// Drawing the shadow maps.
+    pub shadow_s: f64,
     /// Drawing and reading the image back.
     pub render_s: f64,
     pub gpu_memory: GpuMemory,
@@ -128,7 +133,11 @@ pub fn draw(
     let compile_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let image = pass.render(gpu, &scene, &camera, frame, &indirect, &normals)?;
+    let shadows = ShadowMaps::render(gpu, &scene, shadow::DEFAULT_SIZE)?;
+    let shadow_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let image = pass.render(gpu, &scene, &shadows, &camera, frame, &indirect, &normals)?;
     let render_s = t.elapsed().as_secs_f64();
 
     let (w, h) = (u64::from(camera.width()), u64::from(camera.height()));
@@ -146,9 +155,11 @@ pub fn draw(
         load_s,
         upload_s,
         compile_s,
+        shadow_s,
         render_s,
         gpu_memory: GpuMemory {
             meshes: scene.bytes(),
+            shadows: shadows.bytes(),
             grids: indirect.bytes,
             tiles: normals.bytes,
             // Colour and depth (16 + 4 bytes a pixel) and the readback

@@ -20,7 +20,7 @@
 //! Output: [`SceneData`] on the CPU, then [`GpuScene`] on the device.
 //! Memory: while loading, the world (see [`World`]) plus `32 x 3 T` bytes
 //! of vertices for `T` triangles; on the device the same vertices, 256
-//! bytes an object and 96 a light. Loading runs on the calling thread
+//! bytes an object and 96 a light (their shadow maps: [`super::shadow`]). Loading runs on the calling thread
 //! (scan objects are simplified on rayon's pool).
 
 use std::path::{Path, PathBuf};
@@ -91,7 +91,9 @@ pub struct LightUniform {
     pub kind: u32,
     /// First shadow-map layer, [`NONE`] for none.
     pub shadow: u32,
-    pub _pad0: [u32; 2],
+    /// A directional light's shadow map: its side in world units.
+    pub shadow_extent: f32,
+    pub _pad0: u32,
     pub position: [f32; 3],
     pub cos_inner: f32,
     pub direction: [f32; 3],
@@ -121,6 +123,8 @@ pub struct ObjectInfo {
     /// The asset it comes from (for the tile pages), if any.
     pub asset: Option<PathBuf>,
     pub uniform: ObjectUniform,
+    /// Whether it is drawn into the shadow maps (light shapes are not).
+    pub casts_shadow: bool,
     /// Its triangles, `first_triangle ..` in the global numbering; its
     /// vertices are `3 x` those in the vertex buffer.
     pub triangles: u32,
@@ -154,6 +158,9 @@ pub struct SceneData {
     pub path: PathBuf,
     /// For a bare asset: the camera framing it, in the world frame.
     pub default_camera: Option<Camera>,
+    /// World-to-clip matrix of each shadow-map layer (set on upload by
+    /// [`super::shadow::plan`], which gives each light its layers).
+    pub shadow_views: Vec<Mat4>,
 }
 
 /// The field of view and view direction of a bare asset's camera (those
@@ -312,6 +319,7 @@ impl SceneData {
                     two_sided: u32::from(o.two_sided),
                     _pad: [0; 3],
                 },
+                casts_shadow: true,
                 triangles: o.triangles,
             });
         }
@@ -360,6 +368,7 @@ impl SceneData {
                         two_sided: 0,
                         _pad: [0; 3],
                     },
+                    casts_shadow: false,
                     triangles: count,
                 });
                 next_triangle += count;
@@ -378,6 +387,7 @@ impl SceneData {
             cameras: scene.cameras.clone(),
             path: scene.path.clone(),
             default_camera: None,
+            shadow_views: Vec::new(),
         })
     }
 
@@ -503,7 +513,8 @@ fn light_uniform(l: &Light) -> Result<LightUniform> {
     let mut u = LightUniform {
         kind: 0,
         shadow: NONE,
-        _pad0: [0; 2],
+        shadow_extent: 0.0,
+        _pad0: 0,
         position: [0.0; 3],
         cos_inner: 0.0,
         direction: [0.0; 3],
@@ -661,8 +672,14 @@ pub struct GpuScene {
 }
 
 impl GpuScene {
-    /// Uploads `data` to `device`.
-    pub fn upload(device: &wgpu::Device, queue: &wgpu::Queue, data: SceneData) -> GpuScene {
+    /// Uploads `data` to `device`, its lights given their shadow-map
+    /// layers first.
+    pub fn upload(device: &wgpu::Device, queue: &wgpu::Queue, mut data: SceneData) -> GpuScene {
+        data.shadow_views = super::shadow::plan(
+            &mut data.lights,
+            data.bounds,
+            device.limits().max_texture_array_layers,
+        );
         let align = u64::from(device.limits().min_uniform_buffer_offset_alignment);
         let size = std::mem::size_of::<ObjectUniform>() as u64;
         let stride = size.div_ceil(align) * align;

@@ -41,8 +41,17 @@ pub const FORWARD_STAND_INS: Module = Module {
     parts: &[COMMON, INDIRECT_NONE, NORMALS_VERTEX, FORWARD],
 };
 
+/// The shadow pass's own part.
+pub const SHADOW_PASS: &str = include_str!("shaders/shadow.wgsl");
+
+/// The shadow pass (depth only, from the lights).
+pub const SHADOW: Module = Module {
+    name: "shadow",
+    parts: &[COMMON, SHADOW_PASS],
+};
+
 /// Every module the renderer compiles. A pass adds its module here.
-pub const MODULES: &[Module] = &[FORWARD_STAND_INS];
+pub const MODULES: &[Module] = &[FORWARD_STAND_INS, SHADOW];
 
 /// Parses and validates `module` with naga (every capability allowed that
 /// the renderer may request), returning naga's message on failure.

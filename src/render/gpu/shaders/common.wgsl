@@ -70,7 +70,8 @@ struct Light {
     // First of the light's shadow-map layers (6 for a point light, 1
     // otherwise), NONE for an unshadowed light.
     shadow: u32,
-    _pad0: u32,
+    // A directional light's map: its side in world units.
+    shadow_extent: f32,
     _pad1: u32,
     position: vec3<f32>,
     cos_inner: f32,

@@ -1,7 +1,8 @@
 // The forward pass: every object's de-indexed triangles, depth-tested, to
 // linear radiance (W/(m^2 sr)) in an f32 target. Composed after
 // common.wgsl, indirect_*.wgsl (fn indirect_irradiance, @group(2)),
-// normals_*.wgsl (fn shading_normal, @group(3)).
+// normals_*.wgsl (fn shading_normal, @group(3)); the shadow maps come
+// from the shadow pass (shadow.wgsl) in @group(0).
 //
 // Radiance = emission (with FLAG_EMITTED) + albedo / pi x (direct +
 // indirect irradiance), as the path tracer's camera paths estimate it
@@ -10,6 +11,11 @@
 
 @group(0) @binding(0) var<uniform> frame: Frame;
 @group(0) @binding(1) var<storage, read> lights: array<Light>;
+// Per shadow-map layer its world-to-clip matrix, the maps, and a
+// comparison sampler (linear: each tap is a 2x2 bilinear PCF).
+@group(0) @binding(2) var<storage, read> shadow_views: array<mat4x4<f32>>;
+@group(0) @binding(3) var shadow_maps: texture_depth_2d_array;
+@group(0) @binding(4) var shadow_sampler: sampler_comparison;
 @group(1) @binding(0) var<uniform> object: Object;
 
 struct VertexIn {
@@ -94,7 +100,8 @@ fn clip_to_horizon(
 const DISK_SIDES: u32 = 16u;
 
 // Irradiance (W/m^2) from light l at point x with shading normal n and
-// geometric normal ng (both facing the eye), unshadowed. As in the path
+// geometric normal ng (both facing the eye), unshadowed (shadow_visibility
+// below says how much of it arrives). As in the path
 // tracer, light arriving below either normal's horizon counts for nothing.
 fn light_irradiance(l: Light, x: vec3<f32>, n: vec3<f32>, ng: vec3<f32>) -> vec3<f32> {
     switch l.kind {
@@ -158,6 +165,60 @@ fn light_irradiance(l: Light, x: vec3<f32>, n: vec3<f32>, ng: vec3<f32>) -> vec3
     }
 }
 
+// Where a light's shadow maps are seen from: its position, a rectangle's
+// or disk's centre (shadow.rs's shadow_centre).
+fn shadow_centre(l: Light) -> vec3<f32> {
+    if l.kind == LIGHT_RECT {
+        return l.position + 0.5 * (l.e1 + l.e2);
+    }
+    return l.position;
+}
+
+// The cube face (+x, -x, +y, -y, +z, -z) whose 90 degree frustum holds v.
+fn cube_face(v: vec3<f32>) -> u32 {
+    let a = abs(v);
+    if a.x >= a.y && a.x >= a.z {
+        return select(1u, 0u, v.x > 0.0);
+    }
+    if a.y >= a.z {
+        return select(3u, 2u, v.y > 0.0);
+    }
+    return select(5u, 4u, v.z > 0.0);
+}
+
+// The fraction of light l reaching x (geometric normal ng, facing the
+// eye and, where the light counts at all, the light): 3x3 taps of 2x2
+// bilinear PCF in l's shadow map, at x moved off its surface along ng by
+// frame.shadow_bias texels of the map at x's distance (normal-offset
+// bias), so that a lit surface does not shadow itself.
+fn shadow_visibility(l: Light, x: vec3<f32>, ng: vec3<f32>) -> f32 {
+    if l.shadow == NONE {
+        return 1.0;
+    }
+    var layer = l.shadow;
+    var texel = l.shadow_extent * frame.shadow_texel;
+    if l.kind != LIGHT_DIRECTIONAL {
+        let v = x - shadow_centre(l);
+        layer += cube_face(v);
+        // A face spans 90 degrees: 2 d across at distance d on its axis.
+        texel = 2.0 * max(abs(v.x), max(abs(v.y), abs(v.z))) * frame.shadow_texel;
+    }
+    let clip = shadow_views[layer] * vec4<f32>(x + ng * (frame.shadow_bias * texel), 1.0);
+    let ndc = clip.xyz / clip.w;
+    let uv = vec2<f32>(0.5 + 0.5 * ndc.x, 0.5 - 0.5 * ndc.y);
+    if clip.w <= 0.0 || ndc.z > 1.0 {
+        return 1.0;
+    }
+    var lit = 0.0;
+    for (var dy = -1; dy <= 1; dy++) {
+        for (var dx = -1; dx <= 1; dx++) {
+            let at = uv + vec2<f32>(f32(dx), f32(dy)) * frame.shadow_texel;
+            lit += textureSampleCompareLevel(shadow_maps, shadow_sampler, at, i32(layer), ndc.z);
+        }
+    }
+    return lit / 9.0;
+}
+
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     // Everything that needs derivatives or samples textures comes first,
@@ -191,7 +252,8 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) ve
     if (frame.flags & FLAG_DIRECT) != 0u {
         e += frame.ambient;
         for (var i = 0u; i < frame.light_count; i++) {
-            e += light_irradiance(lights[i], in.pos, n, ng);
+            let l = lights[i];
+            e += light_irradiance(l, in.pos, n, ng) * shadow_visibility(l, in.pos, ng);
         }
     }
     if (frame.flags & FLAG_INDIRECT) != 0u && object.grid != NONE {

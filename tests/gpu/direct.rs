@@ -1,0 +1,109 @@
+//! The GPU's direct light against the path tracer's, on the room fixture
+//! (`fixtures/scenes/room.toml`) with its camera: point and spot lights,
+//! shadowed by the box and the walls.
+
+use std::path::{Path, PathBuf};
+
+use ivga::light::integrator::{self, Image, Quantity};
+use ivga::light::{Scene, World};
+use ivga::render::compare::{compare, DiffStats};
+use ivga::render::gpu::render::{render_file, RenderOptions, View};
+use ivga::render::gpu::{FrameOptions, LightMode};
+use ivga::render::RgbImage;
+
+use super::gpu;
+
+/// The room's objects and camera with `lights` (TOML `[[light]]` tables)
+/// in place of its rectangle light, written to `dir`.
+fn room_with(dir: &Path, lights: &str) -> PathBuf {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes");
+    let text = std::fs::read_to_string(fixtures.join("room.toml")).unwrap();
+    let objects = &text[..text.find("[[light]]").unwrap()];
+    let camera = &text[text.find("[[camera]]").unwrap()..];
+    let objects = objects.replace("mesh = \"", &format!("mesh = \"{}/", fixtures.display()));
+    let path = dir.join("room.toml");
+    std::fs::write(&path, format!("{objects}\n{lights}\n{camera}")).unwrap();
+    path
+}
+
+fn all_covered(img: &Image) -> RgbImage {
+    RgbImage {
+        width: img.width,
+        height: img.height,
+        pixels: img.pixels.iter().map(|&p| Some(p)).collect(),
+    }
+}
+
+/// Mean ΔE 1976 of the GPU's `--light direct` image of `scene`'s camera
+/// `main` against the path tracer's `--quantity direct` at `samples` paths
+/// a pixel.
+pub fn direct_delta_e(scene: &Path, samples: u32) -> Option<DiffStats> {
+    let g = gpu()?;
+    let opts = RenderOptions {
+        input: scene.to_path_buf(),
+        view: View::Named("main".into()),
+        width: None,
+        height: None,
+        fov_deg: None,
+        frame: FrameOptions {
+            light: LightMode::Direct,
+            normal_maps: false,
+        },
+    };
+    let (gpu_image, _) = render_file(g, &opts).unwrap();
+    let s = Scene::load(scene).unwrap();
+    let world = World::load(&s).unwrap();
+    let mut settings = s.render;
+    settings.samples = samples;
+    let cam = s.camera("main").unwrap();
+    let (reference, _) = integrator::render(&world, cam, Quantity::Direct, &settings, &|_| {});
+    let diff = compare(
+        &all_covered(&gpu_image.to_image()),
+        &all_covered(&reference),
+    )
+    .unwrap();
+    Some(diff.stats)
+}
+
+/// Point and spot lights have no area: the path tracer's direct light is
+/// then exact at each of its samples (one shadow ray to the light, no
+/// noise), and the GPU's equally exact in the interior of surfaces, so the
+/// images differ only where a pixel holds an edge. There the tracer
+/// averages the pixel (its samples are jittered over it; 16 of them put
+/// an edge pixel within a few ΔE of its area average) while the GPU
+/// samples the pixel's centre, and the shadow maps blur a shadow's edge
+/// over the 3x3 PCF footprint (a few millimetres at the room's scale,
+/// under a pixel of this camera). Edges are a few percent of the pixels
+/// with ΔE up to some tens, so the mean stays well below 1, the issue's
+/// bound; a wrong falloff, cone or missing shadow moves it above (a shadow
+/// missing alone covers hundreds of pixels at ΔE above 10).
+#[test]
+fn point_and_spot_lights_match_the_path_tracer() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = room_with(
+        dir.path(),
+        r#"
+[[light]]
+type = "point"
+position = [0.25, 0.55, 0.8]
+intensity = [0.3, 0.28, 0.25]
+
+[[light]]
+type = "spot"
+position = [0.8, 0.35, 0.95]
+direction = [-0.4, 0.4, -1]
+intensity = [0.9, 0.9, 1.0]
+inner = 20
+outer = 35
+"#,
+    );
+    let Some(stats) = direct_delta_e(&scene, 16) else {
+        return;
+    };
+    eprintln!("point + spot, room camera: {stats:?}");
+    assert!(
+        stats.mean < 1.0,
+        "mean ΔE {} against the path tracer: {stats:?}",
+        stats.mean
+    );
+}
