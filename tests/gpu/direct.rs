@@ -107,3 +107,63 @@ outer = 35
         stats.mean
     );
 }
+
+/// The room without its ceiling, for light from the sky.
+fn open_room_with(dir: &Path, lights: &str) -> PathBuf {
+    let path = room_with(dir, lights);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let kept: Vec<&str> = text
+        .split("[[object]]")
+        .filter(|block| !block.contains("name = \"ceiling\""))
+        .collect();
+    std::fs::write(&path, kept.join("[[object]]")).unwrap();
+    path
+}
+
+/// A directional light through the open top of the room: its shadow map
+/// is one orthographic view of the whole scene, so the box's and the
+/// walls' shadows are those of parallel rays. Exact in the interior as
+/// point lights are, the same edges differ; the same bound holds.
+#[test]
+fn a_directional_light_matches_the_path_tracer() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = open_room_with(
+        dir.path(),
+        r#"
+[[light]]
+type = "directional"
+direction = [0.35, 0.25, -1]
+irradiance = [1.2, 1.15, 1.1]
+"#,
+    );
+    let Some(stats) = direct_delta_e(&scene, 16) else {
+        return;
+    };
+    eprintln!("directional, open room, room camera: {stats:?}");
+    assert!(
+        stats.mean < 1.0,
+        "mean ΔE {} against the path tracer: {stats:?}",
+        stats.mean
+    );
+}
+
+/// The room's rectangle light as the fixture has it: the closed form is
+/// exact where the light is wholly visible or hidden, and the visibility
+/// of its centre makes the box's penumbra a hard edge (see `shadow.rs`).
+/// The bound is the issue's for images, below the just-noticeable
+/// difference (2.3): the reference's own noise at 64 samples is a few
+/// hundredths of a ΔE on the walls (their median), the rest is edges and
+/// the penumbra.
+#[test]
+fn the_rooms_rect_light_is_within_the_noticeable_difference() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/room.toml");
+    let Some(stats) = direct_delta_e(&scene, 64) else {
+        return;
+    };
+    eprintln!("rect light, room camera, 64 samples: {stats:?}");
+    assert!(
+        stats.mean < 2.0,
+        "mean ΔE {} against the path tracer: {stats:?}",
+        stats.mean
+    );
+}
