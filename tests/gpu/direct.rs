@@ -167,3 +167,31 @@ fn the_rooms_rect_light_is_within_the_noticeable_difference() {
         stats.mean
     );
 }
+
+/// A disk light in place of the rectangle: the 16-gon of equal area's
+/// closed form is within 0.02% of the disk's beyond half a radius from its
+/// plane (docs/gpu-render.md), so the images differ as the rectangle's do.
+#[test]
+fn a_disk_light_is_within_the_noticeable_difference() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = room_with(
+        dir.path(),
+        r#"
+[[light]]
+type = "disk"
+centre = [0.5, 0.5, 0.99]
+normal = [0, 0, -1]
+radius = 0.14
+radiance = [20, 20, 20]
+"#,
+    );
+    let Some(stats) = direct_delta_e(&scene, 64) else {
+        return;
+    };
+    eprintln!("disk light, room camera, 64 samples: {stats:?}");
+    assert!(
+        stats.mean < 2.0,
+        "mean ΔE {} against the path tracer: {stats:?}",
+        stats.mean
+    );
+}

@@ -96,6 +96,7 @@ fn a_bare_asset_matches_the_cpu_appearance_shading() {
 
     let diff = compare(&to_rgb(&gpu_image), &cpu_image).unwrap();
     let s = &diff.stats;
+    eprintln!("bare asset against the CPU appearance shading: {s:?}");
     let pixels = u64::from(w * h);
     assert!(s.both > pixels / 8, "the asset covers too little: {s:?}");
     assert_eq!(report.covered_pixels as u64, s.mesh_covered);
