@@ -126,13 +126,12 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             light,
             normal_maps: !a.no_normal_maps,
         },
-        gpu_budget: a.gpu_budget << 20,
     };
     // The scene and the camera first: a bad file or camera is refused
     // even where no device could be opened.
     let prepared = prepare(&opts)?;
     let gpu = Gpu::new()?;
-    let (image, report) = draw_within(&gpu, prepared, &opts.frame, opts.gpu_budget)?;
+    let (image, report) = draw_within(&gpu, prepared, &opts.frame, a.gpu_budget << 20)?;
 
     let t = Instant::now();
     let bytes = super::reference::encode_image(&image.to_image(), &a.output)?;
@@ -170,12 +169,18 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             );
         }
         eprintln!(
-            "  drawn     {} x {}, {} pixels covered, compiled in {:.3} s, drawn and read back in {:.3} s",
-            report.width, report.height, report.covered_pixels, report.compile_s, report.render_s
+            "  drawn     {} x {}, {} pixels covered, compiled in {:.3} s, shadow maps in {:.3} s, drawn and read back in {:.3} s",
+            report.width,
+            report.height,
+            report.covered_pixels,
+            report.compile_s,
+            report.shadow_s,
+            report.render_s
         );
         eprintln!(
-            "  gpu       meshes {:.2} MiB, grids {:.2} MiB, tiles {:.2} MiB, targets {:.2} MiB",
+            "  gpu       meshes {:.2} MiB, shadow maps {:.2} MiB, grids {:.2} MiB, tiles {:.2} MiB, targets {:.2} MiB",
             mib(m.meshes),
+            mib(m.shadows),
             mib(m.grids),
             mib(m.tiles),
             mib(m.targets)

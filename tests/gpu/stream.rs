@@ -185,6 +185,7 @@ fn a_corrupt_page_is_reported_and_keeps_its_vertex_normals() {
 fn the_forward_pass_shades_with_the_resident_tiles() {
     use ivga::render::gpu::forward::{ForwardPass, FrameOptions, StandIns};
     use ivga::render::gpu::scene::{GpuScene, SceneData};
+    use ivga::render::gpu::shadow::ShadowMaps;
     let Some(g) = gpu() else { return };
     let dir = tempfile::tempdir().expect("a temp dir");
     let path = baked_statue(dir.path());
@@ -200,10 +201,19 @@ fn the_forward_pass_shades_with_the_resident_tiles() {
     let mut pool = TilePool::new(g, &mesh, 0, &shapes, 1 << 30).expect("a pool");
     let stand_ins = StandIns::new(&g.device);
     let opts = FrameOptions::default();
+    let shadows = ShadowMaps::render(g, &scene, 256).expect("shadow maps");
     let draw = |normals: &ivga::render::gpu::forward::Plugin| {
         let pass = ForwardPass::new(g, &scene, &stand_ins.indirect(), normals).expect("compiles");
-        pass.render(g, &scene, &camera, &opts, &stand_ins.indirect(), normals)
-            .expect("renders")
+        pass.render(
+            g,
+            &scene,
+            &shadows,
+            &camera,
+            &opts,
+            &stand_ins.indirect(),
+            normals,
+        )
+        .expect("renders")
     };
     let vertex = draw(&stand_ins.normals());
     let none_resident = draw(&pool.plugin());

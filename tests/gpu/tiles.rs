@@ -23,7 +23,7 @@ use super::gpu;
 /// `tile_residency` written back. `Query` is kept in sync with the
 /// struct of the same name below.
 const EVAL: &str = r#"
-pub(super) struct Query {
+struct Query {
     tri: u32,
     u: f32,
     v: f32,

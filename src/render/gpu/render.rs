@@ -17,6 +17,7 @@ use crate::light::Scene;
 use crate::render::gpu::device::{Gpu, GpuError};
 use crate::render::gpu::forward::{ForwardPass, FrameOptions, Rendered, StandIns};
 use crate::render::gpu::scene::{GpuScene, SceneData, ASSET_FOV_DEG};
+use crate::render::gpu::shadow::{self, ShadowMaps};
 use crate::render::gpu::stream::{scene_tiles, TileStreamReport};
 use crate::render::Camera;
 
@@ -44,8 +45,6 @@ pub struct RenderOptions {
     /// the scene's first camera's, else 30 (an asset's).
     pub fov_deg: Option<f32>,
     pub frame: FrameOptions,
-    /// Device bytes for resident tile pages (`--gpu-budget`).
-    pub gpu_budget: u64,
 }
 
 /// `--gpu-budget`'s default: 512 MiB of tile pages.
@@ -56,6 +55,8 @@ pub const DEFAULT_GPU_BUDGET: u64 = 512 << 20;
 pub struct GpuMemory {
     /// Vertices, object uniforms and lights.
     pub meshes: u64,
+    /// The lights' shadow maps and their matrices.
+    pub shadows: u64,
     /// The irradiance grid atlas.
     pub grids: u64,
     /// Resident normal-map tile pages.
@@ -81,6 +82,8 @@ pub struct RenderReport {
     pub load_s: f64,
     pub upload_s: f64,
     pub compile_s: f64,
+    /// Drawing the shadow maps.
+    pub shadow_s: f64,
     /// Drawing and reading the image back.
     pub render_s: f64,
     pub gpu_memory: GpuMemory,
@@ -157,7 +160,11 @@ pub fn draw_within(
     let compile_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let image = pass.render(gpu, &scene, &camera, frame, &indirect, &normals)?;
+    let shadows = ShadowMaps::render(gpu, &scene, shadow::DEFAULT_SIZE)?;
+    let shadow_s = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let image = pass.render(gpu, &scene, &shadows, &camera, frame, &indirect, &normals)?;
     let render_s = t.elapsed().as_secs_f64();
 
     let (w, h) = (u64::from(camera.width()), u64::from(camera.height()));
@@ -175,9 +182,11 @@ pub fn draw_within(
         load_s,
         upload_s,
         compile_s,
+        shadow_s,
         render_s,
         gpu_memory: GpuMemory {
             meshes: scene.bytes(),
+            shadows: shadows.bytes(),
             grids: indirect.bytes,
             tiles: normals.bytes,
             // Colour and depth (16 + 4 bytes a pixel) and the readback
@@ -191,7 +200,7 @@ pub fn draw_within(
 
 /// [`prepare`], then [`draw`] on `gpu`.
 pub fn render_file(gpu: &Gpu, o: &RenderOptions) -> Result<(Rendered, RenderReport), GpuError> {
-    draw_within(gpu, prepare(o)?, &o.frame, o.gpu_budget)
+    draw(gpu, prepare(o)?, &o.frame)
 }
 
 fn is_scene(path: &Path) -> bool {
