@@ -186,6 +186,21 @@ fn render_refuses_bad_requests_with_clear_errors() {
     assert!(err.contains("an asset has no cameras"), "{err}");
     assert!(!png.exists());
 
+    // No adapter of that name: the device's error, after the scene was
+    // found good.
+    let out = ivga()
+        .env("IVGA_ADAPTER", "no-such-adapter-anywhere")
+        .args([&os("render"), &room, &os("-o"), png.as_os_str()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && !err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("no GPU adapter found matching IVGA_ADAPTER=\"no-such-adapter-anywhere\""),
+        "{err}"
+    );
+    assert!(!png.exists());
+
     std::fs::write(&png, b"keep me").unwrap();
     let err = fails(&[&os("render"), &room, &os("-o"), png.as_os_str()]);
     assert!(err.contains("--force"), "{err}");

@@ -20,7 +20,8 @@
 //! Output: [`SceneData`] on the CPU, then [`GpuScene`] on the device.
 //! Memory: while loading, the world (see [`World`]) plus `32 x 3 T` bytes
 //! of vertices for `T` triangles; on the device the same vertices, 256
-//! bytes an object and 96 a light (their shadow maps: [`super::shadow`]). Loading runs on the calling thread
+//! bytes an object and 96 a light (their shadow maps: [`super::shadow`]);
+//! the host's copy of the vertices is freed once uploaded. Loading runs on the calling thread
 //! (scan objects are simplified on rayon's pool).
 
 use std::path::{Path, PathBuf};
@@ -135,6 +136,7 @@ pub struct ObjectInfo {
 pub struct SceneData {
     /// Scene coordinates of the world frame's origin.
     pub origin: [f64; 3],
+    /// The de-indexed triangles' corners, emptied by [`GpuScene::upload`].
     pub vertices: Vec<Vertex>,
     pub objects: Vec<ObjectInfo>,
     pub lights: Vec<LightUniform>,
@@ -471,8 +473,10 @@ impl SceneData {
         (self.vertices.len() * std::mem::size_of::<Vertex>()) as u64
     }
 
+    /// Triangles drawn, light shapes included (counted from the objects:
+    /// the vertices leave the host on upload).
     pub fn triangle_count(&self) -> u64 {
-        (self.vertices.len() / 3) as u64
+        self.objects.iter().map(|o| u64::from(o.triangles)).sum()
     }
 }
 
@@ -693,6 +697,9 @@ impl GpuScene {
         if !data.vertices.is_empty() {
             queue.write_buffer(&vertices, 0, bytemuck::cast_slice(&data.vertices));
         }
+        // The queue holds its own copy now: free the host's (96 bytes a
+        // triangle, the largest part of a scene).
+        data.vertices = Vec::new();
         let objects = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("ivga objects"),
             size: stride * data.objects.len().max(1) as u64,
