@@ -14,9 +14,30 @@
 //! - [`device`]: adapter and device selection, limits and features, the
 //!   error a missing adapter gives;
 //! - [`shaders`]: every WGSL module of the renderer, composed from its
-//!   files, and their naga validation.
+//!   files, and their naga validation;
+//! - [`scene`]: a scene file or a bare asset loaded into GPU buffers
+//!   (de-indexed triangles, per-object uniforms, lights), and its camera;
+//! - [`forward`]: the forward pass (radiance of direct and indirect light
+//!   into an f32 target, read back), with the indirect light and the
+//!   shading normal plugged in as WGSL functions and bind groups;
+//! - [`shadow`]: the lights' shadow maps (cube faces, orthographic views)
+//!   and the visibility approximation of area lights;
+//! - [`render`]: one headless render of a file, as `ivga render` does it;
+//! - [`tiles`]: the GPU page pool of normal-map tiles and the tables
+//!   `shading_normal` (`shaders/normals.wgsl`) reads;
+//! - [`stream`]: tile pages loaded on a background thread by visibility
+//!   and screen size, uploaded within a per-frame budget, evicted when the
+//!   pool is full.
 
 pub mod device;
+pub mod forward;
+pub mod render;
+pub mod scene;
 pub mod shaders;
+pub mod shadow;
+pub mod stream;
+pub mod tiles;
 
 pub use device::{Gpu, GpuError};
+pub use forward::{FrameOptions, LightMode};
+pub use scene::{GpuScene, SceneData};
