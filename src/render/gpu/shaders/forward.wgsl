@@ -227,7 +227,13 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) ve
     // every fragment, with grid == NONE where the object has no grid).
     let to_eye = frame.eye - in.pos;
     var ng = cross(dpdx(in.pos), dpdy(in.pos));
-    let n_vertex = normalize(in.normal);
+    // A degenerate triangle's zero normal would make the pixel NaN: look
+    // back at the eye instead.
+    let n_vertex = select(
+        normalize(to_eye),
+        normalize(in.normal),
+        dot(in.normal, in.normal) > 1e-30,
+    );
     let n_mapped = shading_normal(in.triangle, in.bary, n_vertex);
     var n = select(n_vertex, n_mapped, (frame.flags & FLAG_NORMAL_MAPS) != 0u);
     if !front {
