@@ -42,7 +42,7 @@ pub use types::{
     Bounds, CompactVector, GridData, IrradianceGrid2, IrradianceGrid3, Mesh, Metadata, Precision,
     Preview, SourceFile, TileAddress, TilePage, TilePageHeader,
 };
-pub use writer::{AssetWriter, MeshCodec, WriteOptions};
+pub use writer::{AssetWriter, MeshCodec, TileEncoding, WriteOptions};
 
 use crate::error::Error;
 

@@ -32,6 +32,9 @@ pub const VERSION_MINOR: u16 = 1;
 /// writer sets it only when the file has one, so that readers of 1.1 keep
 /// reading float-mesh assets (the lowest version whose features a file uses).
 pub const VERSION_MINOR_COMPACT_MESH: u16 = 2;
+/// Minor version of a file with a compact tile page (`TILC`, issue 24),
+/// set only when the file has one, as 1.2 is.
+pub const VERSION_MINOR_COMPACT_TILES: u16 = 3;
 /// Size of the fixed header at offset 0.
 pub const HEADER_SIZE: usize = 64;
 /// Size of one table-of-contents entry.
@@ -57,6 +60,7 @@ pub const KIND_META: [u8; 4] = *b"META";
 pub const KIND_MESH: [u8; 4] = *b"MESH";
 pub const KIND_MSHC: [u8; 4] = *b"MSHC";
 pub const KIND_TILE: [u8; 4] = *b"TILE";
+pub const KIND_TILC: [u8; 4] = *b"TILC";
 pub const KIND_GRD3: [u8; 4] = *b"GRD3";
 pub const KIND_GRD2: [u8; 4] = *b"GRD2";
 pub const KIND_PREV: [u8; 4] = *b"PREV";
@@ -259,6 +263,8 @@ pub const MSHC_INDEX_HEADER: u8 = 0xe1;
 /// Longest varint of the tile stream: `3 x zigzag(delta) + 2 < 2^35`.
 pub const MSHC_VARINT_MAX_BYTES: usize = 5;
 pub const TILE_HEADER_SIZE: usize = 16;
+/// Compact tile page (`TILC`, section 7.9): header size.
+pub const TILC_HEADER_SIZE: usize = 16;
 /// Texel format 1: octahedral unit normal, two `u16` per texel.
 pub const TEXEL_OCT16: u16 = 1;
 pub const GRD3_HEADER_SIZE: usize = 48;

@@ -22,10 +22,12 @@
 //! chunks can be decoded from several threads at once.
 
 use std::io::Read;
+use std::sync::OnceLock;
 
 use super::error::{ChunkRef, FormatError};
 use super::raw::*;
 use super::source::RangeSource;
+use super::tiles::compact::{self, CompactPageHeader, LevelImage, TileIndex};
 use super::types::*;
 
 mod stream;
@@ -68,6 +70,8 @@ pub enum ChunkKind {
     /// The compact mesh (`MSHC`, format 1.2).
     CompactMesh,
     TilePage,
+    /// The compact tile page (`TILC`, format 1.3).
+    CompactTilePage,
     Grid3,
     Grid2,
     Preview,
@@ -81,6 +85,7 @@ impl ChunkKind {
             KIND_MESH => ChunkKind::Mesh,
             KIND_MSHC => ChunkKind::CompactMesh,
             KIND_TILE => ChunkKind::TilePage,
+            KIND_TILC => ChunkKind::CompactTilePage,
             KIND_GRD3 => ChunkKind::Grid3,
             KIND_GRD2 => ChunkKind::Grid2,
             KIND_PREV => ChunkKind::Preview,
@@ -94,6 +99,7 @@ impl ChunkKind {
             ChunkKind::Mesh => KIND_MESH,
             ChunkKind::CompactMesh => KIND_MSHC,
             ChunkKind::TilePage => KIND_TILE,
+            ChunkKind::CompactTilePage => KIND_TILC,
             ChunkKind::Grid3 => KIND_GRD3,
             ChunkKind::Grid2 => KIND_GRD2,
             ChunkKind::Preview => KIND_PREV,
@@ -108,6 +114,7 @@ impl ChunkKind {
             ChunkKind::Mesh => "mesh",
             ChunkKind::CompactMesh => "compact mesh",
             ChunkKind::TilePage => "normal-map tiles",
+            ChunkKind::CompactTilePage => "compact normal-map tiles",
             ChunkKind::Grid3 => "3D irradiance grids",
             ChunkKind::Grid2 => "2D irradiance grids",
             ChunkKind::Preview => "preview",
@@ -142,6 +149,9 @@ pub struct Asset<S> {
     header: RawHeader,
     toc: Vec<TocEntry>,
     limits: ReadLimits,
+    /// The mesh's slots, built on the first decode of a `TILC` page whose
+    /// codec needs the tiles' frames.
+    tile_index: OnceLock<TileIndex>,
 }
 
 fn read(source: &impl RangeSource, offset: u64, len: u64) -> Result<Vec<u8>, FormatError> {
@@ -245,6 +255,7 @@ impl<S: RangeSource> Asset<S> {
             header,
             toc,
             limits,
+            tile_index: OnceLock::new(),
         })
     }
 
@@ -303,8 +314,29 @@ impl<S: RangeSource> Asset<S> {
     /// first 16 bytes: what a caller needs to size anything it will build
     /// from the page before it pays for the texels.
     pub fn tile_page_header(&self, page: u32) -> Result<TilePageHeader, FormatError> {
+        if let Some(e) = self.find(ChunkKind::CompactTilePage, Some(page)) {
+            let h = self.compact_header(e)?;
+            return Ok(TilePageHeader {
+                page: h.page,
+                resolution: h.resolution,
+                tile_count: h.tile_count,
+            });
+        }
         let e = self.entry(ChunkKind::TilePage, Some(page), "tile page")?;
         self.stream(e, |s| s.tile_header())
+    }
+
+    /// The header of a `TILC` page, having decoded its first 16 bytes.
+    fn compact_header(&self, e: &TocEntry) -> Result<CompactPageHeader, FormatError> {
+        self.stream(e, |s| s.compact_tile_header())
+    }
+
+    /// The codec and levels of compact tile page `page`; `None` when the
+    /// page is a `TILE` (OCT16, level 0 only) or absent.
+    pub fn compact_tile_header(&self, page: u32) -> Result<Option<CompactPageHeader>, FormatError> {
+        self.find(ChunkKind::CompactTilePage, Some(page))
+            .map(|e| self.compact_header(e))
+            .transpose()
     }
 
     /// The chunk of `kind` (and `ident`), among those this reader can
@@ -378,15 +410,85 @@ impl<S: RangeSource> Asset<S> {
         super::mesh_codec::decode(e.chunk_ref(), &self.payload(e)?, self.limits.max_chunk_raw)
     }
 
-    /// Page ids of the tile pages, in file order.
+    /// Page ids of the tile pages (`TILE` and `TILC`), in file order.
     pub fn tile_pages(&self) -> Vec<u32> {
-        self.idents(ChunkKind::TilePage)
+        self.toc
+            .iter()
+            .filter(|e| {
+                matches!(e.kind, ChunkKind::TilePage | ChunkKind::CompactTilePage)
+                    && codec_known(e.raw.codec)
+            })
+            .map(|e| e.raw.ident)
+            .collect()
+    }
+
+    /// The slots of the mesh, for the codecs that decode against it.
+    fn tile_index(&self) -> Result<&TileIndex, FormatError> {
+        if let Some(i) = self.tile_index.get() {
+            return Ok(i);
+        }
+        let index = TileIndex::new(self.mesh()?);
+        Ok(self.tile_index.get_or_init(|| index))
+    }
+
+    /// The payload of `TILC` chunk `e`, its header checked, and the frames
+    /// of its slots (empty for the codecs that need none).
+    fn compact_page(
+        &self,
+        e: &TocEntry,
+    ) -> Result<
+        (
+            CompactPageHeader,
+            Vec<u8>,
+            Vec<super::tiles::codec::TileFrame>,
+        ),
+        FormatError,
+    > {
+        // The header first: a page that cannot be decoded costs no mesh.
+        let h = self.compact_header(e)?;
+        let p = self.payload(e)?;
+        let frames = if h.codec.needs_frames() {
+            self.tile_index()?.frames(h.page, h.tile_count as usize)
+        } else {
+            Vec::new()
+        };
+        Ok((h, p, frames))
+    }
+
+    /// Level `level` of tile page `page` as an image a GPU uploads: a BC5
+    /// page's blocks as stored, any other page decoded to OCT16 texels in
+    /// the same grid of cells (see [`LevelImage`]). A `TILE` page has
+    /// level 0 only.
+    pub fn tile_level_image(&self, page: u32, level: u8) -> Result<LevelImage, FormatError> {
+        if let Some(e) = self.find(ChunkKind::CompactTilePage, Some(page)) {
+            let (h, p, frames) = self.compact_page(e)?;
+            return compact::level_image(e.chunk_ref(), &h, &p, level, &frames);
+        }
+        let e = self.entry(ChunkKind::TilePage, Some(page), "tile page")?;
+        let t = self.tile_page(page)?;
+        let h = CompactPageHeader {
+            page,
+            resolution: t.resolution,
+            codec: super::tiles::codec::TexelCodec::Oct16,
+            levels: 1,
+            tile_count: t.tile_count() as u32,
+        };
+        let p = compact::encode(&t, h.codec, 0, &[]);
+        compact::level_image(e.chunk_ref(), &h, &p, level, &[])
     }
 
     /// One tile page: exactly one read of the file, decoded as a stream
     /// into the texels (memory: the stored bytes and the texels, not the
     /// payload besides).
+    ///
+    /// A compact page (`TILC`) decodes its level 0 into OCT16 texels
+    /// (adding OCT16's rounding, at most 1e-4 rad, to the codec's error);
+    /// the local codecs first read the mesh, once per `Asset`.
     pub fn tile_page(&self, page: u32) -> Result<TilePage, FormatError> {
+        if let Some(e) = self.find(ChunkKind::CompactTilePage, Some(page)) {
+            let (_, p, frames) = self.compact_page(e)?;
+            return compact::decode_page(e.chunk_ref(), &p, &frames);
+        }
         let e = self.entry(ChunkKind::TilePage, Some(page), "tile page")?;
         self.stream(e, |s| {
             let h = s.tile_header()?;
@@ -485,6 +587,18 @@ impl<S: RangeSource> Asset<S> {
                 ChunkKind::TilePage => self
                     .stream(e, |s| {
                         let h = s.tile_header()?;
+                        s.finish()?;
+                        Ok(h)
+                    })
+                    .map(|h| {
+                        tile_counts.insert(h.page, h.tile_count as usize);
+                    }),
+                // Any bytes are texels of every codec (BC5 blocks
+                // included): the header and the length it implies are the
+                // rule.
+                ChunkKind::CompactTilePage => self
+                    .stream(e, |s| {
+                        let h = s.compact_tile_header()?;
                         s.finish()?;
                         Ok(h)
                     })
@@ -646,9 +760,11 @@ fn check_layout(toc: &[TocEntry]) -> Result<(), FormatError> {
             e.kind,
             ChunkKind::Metadata | ChunkKind::Mesh | ChunkKind::CompactMesh | ChunkKind::Preview
         );
-        // `MESH` and `MSHC` count as one kind: an asset has one mesh.
+        // `MESH` and `MSHC` count as one kind: an asset has one mesh;
+        // `TILE` and `TILC` share the page ids.
         let kind = match e.kind {
             ChunkKind::CompactMesh => ChunkKind::Mesh,
+            ChunkKind::CompactTilePage => ChunkKind::TilePage,
             k => k,
         };
         let key = (kind, if singleton { 0 } else { e.raw.ident });

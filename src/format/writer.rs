@@ -18,7 +18,9 @@
 //! removes its temporary file.
 //!
 //! Memory: one chunk's payload plus its compressed form at a time, plus 40
-//! bytes per chunk for the table of contents. Threads: zstd runs on the
+//! bytes per chunk for the table of contents; with a local tile codec
+//! ([`TileEncoding`]), a copy of the mesh and 12 bytes a triangle
+//! ([`TileIndex`]), and the page's normals and mips while one encodes. Threads: zstd runs on the
 //! calling thread.
 
 use std::io::{Cursor, Write};
@@ -27,6 +29,8 @@ use std::path::{Path, PathBuf};
 use super::crc32c::crc32c;
 use super::error::FormatError;
 use super::raw::*;
+use super::tiles::codec::TexelCodec;
+use super::tiles::compact::{self, TileIndex};
 use super::types::*;
 use crate::error::Error;
 use crate::pipeline::output::OutputFile;
@@ -65,6 +69,28 @@ pub enum MeshCodec {
     Compact { step: f32 },
 }
 
+/// How the writer stores tile pages.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TileEncoding {
+    pub codec: TexelCodec,
+    /// Mip levels below level 0 (clamped per page to what its R allows).
+    pub mips: u8,
+}
+
+impl TileEncoding {
+    /// `TILE`, OCT16 without mips: format 1.0's page.
+    pub const PLAIN: TileEncoding = TileEncoding {
+        codec: TexelCodec::Oct16,
+        mips: 0,
+    };
+}
+
+impl Default for TileEncoding {
+    fn default() -> Self {
+        TileEncoding::PLAIN
+    }
+}
+
 /// What one written chunk cost.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct WrittenChunk {
@@ -83,6 +109,9 @@ pub struct AssetWriter {
     toc: Vec<RawTocEntry>,
     offset: u64,
     mesh_codec: MeshCodec,
+    tiles: TileEncoding,
+    /// The written mesh's slots, for the codecs that encode against it.
+    tile_index: Option<TileIndex>,
 }
 
 impl AssetWriter {
@@ -95,6 +124,8 @@ impl AssetWriter {
             toc: Vec::new(),
             offset: 0,
             mesh_codec: MeshCodec::Float,
+            tiles: TileEncoding::PLAIN,
+            tile_index: None,
         };
         w.put(&[0u8; HEADER_SIZE])?;
         Ok(w)
@@ -126,12 +157,22 @@ impl AssetWriter {
             toc: Vec::new(),
             offset: HEADER_SIZE as u64,
             mesh_codec: MeshCodec::Float,
+            tiles: TileEncoding::PLAIN,
+            tile_index: None,
         }
     }
 
     /// Chooses how [`AssetWriter::write_mesh`] stores the mesh.
     pub fn with_mesh_codec(mut self, codec: MeshCodec) -> Self {
         self.mesh_codec = codec;
+        self
+    }
+
+    /// Chooses how [`AssetWriter::write_tile_page`] stores pages: anything
+    /// but [`TileEncoding::PLAIN`] writes `TILC` (format 1.3). The local
+    /// codecs encode against the mesh, which must be written first.
+    pub fn with_tile_encoding(mut self, tiles: TileEncoding) -> Self {
+        self.tiles = tiles;
         self
     }
 
@@ -246,17 +287,65 @@ impl AssetWriter {
     }
 
     pub fn write_mesh(&mut self, m: &Mesh) -> Result<WrittenChunk, Error> {
+        let local = self.tiles.codec.needs_frames();
         match self.mesh_codec {
-            MeshCodec::Float => self.typed(KIND_MESH, 0, true, m.encode()),
+            MeshCodec::Float => {
+                if local {
+                    self.tile_index = Some(TileIndex::new(m.clone()));
+                }
+                self.typed(KIND_MESH, 0, true, m.encode())
+            }
             // REQUIRED: a reader that cannot decode it has no mesh.
             MeshCodec::Compact { step } => {
-                self.typed(KIND_MSHC, 0, true, super::mesh_codec::encode(m, step))
+                let p = super::mesh_codec::encode(m, step);
+                if local {
+                    // The frames are those of the mesh as a reader
+                    // decodes it: quantised, its vertices reordered.
+                    if let Ok(p) = &p {
+                        let chunk = super::ChunkRef {
+                            index: self.toc.len() as u32,
+                            kind: KIND_MSHC,
+                            ident: 0,
+                            offset: self.offset,
+                        };
+                        let stored = super::mesh_codec::decode(chunk, p, u64::MAX)
+                            .map_err(|e| self.format_err(e))?;
+                        self.tile_index = Some(TileIndex::new(stored));
+                    }
+                }
+                self.typed(KIND_MSHC, 0, true, p)
             }
         }
     }
 
+    /// Writes a page as `TILE`, or as `TILC` in the codec and with the mips
+    /// of [`AssetWriter::with_tile_encoding`].
     pub fn write_tile_page(&mut self, t: &TilePage) -> Result<WrittenChunk, Error> {
-        self.typed(KIND_TILE, t.page, true, t.encode())
+        if self.tiles == TileEncoding::PLAIN {
+            return self.typed(KIND_TILE, t.page, true, t.encode());
+        }
+        if u32::try_from(t.tile_count()).is_err() || t.resolution == 0 {
+            return Err(Error::Invalid(format!(
+                "tile page {}: {} tiles of {}x{} do not fit a TILC header",
+                t.page,
+                t.tile_count(),
+                t.resolution,
+                t.resolution
+            )));
+        }
+        let frames = match (&self.tile_index, self.tiles.codec.needs_frames()) {
+            (_, false) => Vec::new(),
+            (Some(index), true) => index.frames(t.page, t.tile_count()),
+            (None, true) => {
+                return Err(Error::Invalid(format!(
+                    "tile page {}: the {} codec encodes against the mesh, which must be written before the tile pages",
+                    t.page,
+                    self.tiles.codec.name()
+                )))
+            }
+        };
+        let p = compact::encode(t, self.tiles.codec, self.tiles.mips, &frames);
+        self.add_chunk(KIND_TILC, t.page, true, &p)
     }
 
     pub fn write_grid3(&mut self, g: &IrradianceGrid3) -> Result<WrittenChunk, Error> {
@@ -287,10 +376,12 @@ impl AssetWriter {
         let mut header =
             RawHeader::new(self.offset, toc_offset, self.toc.len() as u32, crc32c(&toc));
         // The lowest version whose features the file uses.
-        if self.toc.iter().any(|e| e.kind == KIND_MSHC) {
+        if self.toc.iter().any(|e| e.kind == KIND_TILC) {
+            header.version_minor = VERSION_MINOR_COMPACT_TILES;
+        } else if self.toc.iter().any(|e| e.kind == KIND_MSHC) {
             header.version_minor = VERSION_MINOR_COMPACT_MESH;
-            header.header_crc32c = header.computed_crc();
         }
+        header.header_crc32c = header.computed_crc();
         Ok(header)
     }
 

@@ -168,6 +168,15 @@ impl<'a> PayloadStream<'a> {
         self.read_exact(&mut h[..n])?;
         TilePageHeader::decode(self.chunk, &h[..n], self.raw_size)
     }
+
+    /// The first 16 bytes, as a compact tile page header checked against
+    /// the payload's declared length.
+    pub(super) fn compact_tile_header(&mut self) -> Result<CompactPageHeader, FormatError> {
+        let n = (TILC_HEADER_SIZE as u64).min(self.raw_size) as usize;
+        let mut h = [0u8; TILC_HEADER_SIZE];
+        self.read_exact(&mut h[..n])?;
+        CompactPageHeader::decode(self.chunk, &h[..n], self.raw_size)
+    }
 }
 
 /// The zstd decoder over one chunk's stored bytes, after the checks that

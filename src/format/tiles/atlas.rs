@@ -34,7 +34,7 @@ pub struct Atlas {
 pub const MAX_ATLAS_TEXELS: u64 = 1 << 26;
 
 /// Tiles per atlas row for `count` tiles: `ceil(sqrt(count))`.
-fn columns(count: u64) -> u64 {
+pub(crate) fn columns(count: u64) -> u64 {
     let mut c = (count as f64).sqrt().ceil() as u64;
     // `sqrt` of a large `u64` rounds; step to the exact ceiling.
     while c > 1 && (c - 1).saturating_mul(c - 1) >= count {

@@ -25,10 +25,15 @@
 //!   channels) 4x4-block texture, one byte a texel, what a GPU samples
 //!   without decoding; `z = sqrt(1 - x^2 - y^2)` is rebuilt, so a normal
 //!   more than 90 degrees from its prediction is folded onto the equator.
-//!   Tiles whose `R` is not a multiple of 4 are padded to the next multiple
-//!   by repeating their last row and column: the padding is counted in the
-//!   bytes. The encoder is the `texpresso` crate's (squish's BC4 fit, both
-//!   interpolation modes tried per block).
+//!   The page is one BC5 image, as a GPU uploads it: tiles in cells of
+//!   `C = 4 ceil(R / 4)` texels, `ceil(sqrt(N))` cells a row (the grid of
+//!   [`super::atlas`], without gutters and without its row flip: tile row
+//!   `t` is cell row `t`), blocks stored row by row across the whole
+//!   image. Tiles whose `R` is not a multiple of 4 are padded to `C` by
+//!   repeating their last row and column; cells past the last tile hold
+//!   the flat normal. Both are counted in the bytes. The encoder is the
+//!   `texpresso` crate's (squish's BC4 fit, both interpolation modes tried
+//!   per block).
 //!
 //! The local frame: `N` the normalised interpolated vertex normal at the
 //! texel centre `(u, v)` (padding texels, `u + v > 1`, extrapolate the same
@@ -69,18 +74,65 @@ impl TexelCodec {
     }
 
     /// Bytes this codec stores for one page of `tiles` tiles of `R x R`,
-    /// before zstd.
+    /// before zstd (`usize::MAX` past it: [`TexelCodec::encoded_len_u64`]
+    /// is the checked form).
     pub fn encoded_len(self, resolution: u16, tiles: usize) -> usize {
-        let r = usize::from(resolution);
+        self.encoded_len_u64(resolution, tiles as u64)
+            .and_then(|n| usize::try_from(n).ok())
+            .unwrap_or(usize::MAX)
+    }
+
+    /// [`TexelCodec::encoded_len`] in 64 bits, `None` on overflow (a page
+    /// header is untrusted: `N < 2^32` and `R < 2^16` can pass `2^64`).
+    pub fn encoded_len_u64(self, resolution: u16, tiles: u64) -> Option<u64> {
+        let r = u64::from(resolution);
+        let texels = tiles.checked_mul(r * r)?;
         match self {
-            Self::Oct16 | Self::LocalOct16 => 4 * tiles * r * r,
-            Self::Oct8 | Self::LocalOct8 => 2 * tiles * r * r,
+            Self::Oct16 | Self::LocalOct16 => texels.checked_mul(4),
+            Self::Oct8 | Self::LocalOct8 => texels.checked_mul(2),
             Self::Bc5 => {
-                let blocks = r.div_ceil(4);
-                16 * tiles * blocks * blocks
+                let (cols, rows) = bc5_grid(tiles);
+                let b = r.div_ceil(4);
+                16u64
+                    .checked_mul(cols.checked_mul(b)?)?
+                    .checked_mul(rows.checked_mul(b)?)
             }
         }
     }
+
+    /// Whether decoding needs the tiles' [`TileFrame`]s (the local codecs).
+    pub fn needs_frames(self) -> bool {
+        matches!(self, Self::LocalOct16 | Self::LocalOct8 | Self::Bc5)
+    }
+
+    /// The `codec` byte of a compact tile page (`TILC`, format-spec 7.9).
+    pub fn code(self) -> u8 {
+        match self {
+            Self::Oct16 => 1,
+            Self::Oct8 => 2,
+            Self::LocalOct16 => 3,
+            Self::LocalOct8 => 4,
+            Self::Bc5 => 5,
+        }
+    }
+
+    pub fn from_code(code: u8) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.code() == code)
+    }
+
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
+/// Cells a row and rows of a BC5 page of `tiles` tiles: the atlas grid,
+/// `ceil(sqrt(N))` columns.
+pub fn bc5_grid(tiles: u64) -> (u64, u64) {
+    if tiles == 0 {
+        return (0, 0);
+    }
+    let cols = super::atlas::columns(tiles);
+    (cols, tiles.div_ceil(cols))
 }
 
 /// What the local frame of a tile's texels is built from.
@@ -95,6 +147,13 @@ pub struct TileFrame {
 }
 
 impl TileFrame {
+    /// The frame of a slot that no triangle names (format-spec 7.9).
+    pub const FLAT: TileFrame = TileFrame {
+        normals: [Vec3::Z; 3],
+        edge: Vec3::X,
+        face: Vec3::Z,
+    };
+
     /// The frame of triangle `t` of `mesh`; `None` if an index is out of range.
     pub fn of_triangle(mesh: &Mesh, t: usize) -> Option<Self> {
         let tri = mesh.triangles.get(t)?;
@@ -123,7 +182,7 @@ impl TileFrame {
     }
 
     /// The frames of a page's texels, `R^2` per tile, in texel order.
-    fn bases(&self, r: usize) -> impl Iterator<Item = [Vec3; 3]> + '_ {
+    pub fn bases(&self, r: usize) -> impl Iterator<Item = [Vec3; 3]> + '_ {
         let inv = 1.0 / r as f32;
         (0..r * r).map(move |i| {
             let (s, t) = (i % r, i / r);
@@ -207,47 +266,40 @@ pub fn encode_page(
             }
         }
         TexelCodec::Bc5 => {
-            let blocks = r.div_ceil(4);
+            let mut local = vec![[0u8; 2]; frames.len() * r2];
             for (k, f) in frames.iter().enumerate() {
-                let local: Vec<[u8; 2]> = f
-                    .bases(r)
-                    .enumerate()
-                    .map(|(i, [t, b, _])| {
-                        let w = texel(k, i);
-                        let w = if w.is_finite() {
-                            w
-                        } else {
-                            f.basis(0.0, 0.0)[2]
-                        };
-                        let (x, y) = (w.dot(t), w.dot(b));
-                        // Folded onto the equator when below it: see the module notes.
-                        let (x, y) = match (x * x + y * y).sqrt() {
-                            l if l > 1.0 => (x / l, y / l),
-                            _ => (x, y),
-                        };
-                        [unorm8(x), unorm8(y)]
-                    })
-                    .collect();
-                for by in 0..blocks {
-                    for bx in 0..blocks {
-                        let mut rgba = [[0u8; 4]; 16];
-                        for (p, px) in rgba.iter_mut().enumerate() {
-                            let s = (4 * bx + p % 4).min(r - 1);
-                            let t = (4 * by + p / 4).min(r - 1);
-                            let [x, y] = local[t * r + s];
-                            *px = [x, y, 0, 255];
-                        }
-                        let mut block = [0u8; 16];
-                        texpresso::Format::Bc5.compress_block_masked(
-                            rgba,
-                            u32::MAX,
-                            texpresso::Params::default(),
-                            &mut block,
-                        );
-                        out.extend_from_slice(&block);
-                    }
+                for (i, [t, b, _]) in f.bases(r).enumerate() {
+                    let w = texel(k, i);
+                    let w = if w.is_finite() {
+                        w
+                    } else {
+                        f.basis(0.0, 0.0)[2]
+                    };
+                    let (x, y) = (w.dot(t), w.dot(b));
+                    // Folded onto the equator when below it: see the module notes.
+                    let (x, y) = match (x * x + y * y).sqrt() {
+                        l if l > 1.0 => (x / l, y / l),
+                        _ => (x, y),
+                    };
+                    local[k * r2 + i] = [unorm8(x), unorm8(y)];
                 }
             }
+            let flat = [unorm8(0.0); 2];
+            for_each_bc5_block(r, frames.len(), |_, texel| {
+                let mut rgba = [[0u8; 4]; 16];
+                for (p, px) in rgba.iter_mut().enumerate() {
+                    let [x, y] = texel(p).map_or(flat, |(k, i, _)| local[k * r2 + i]);
+                    *px = [x, y, 0, 255];
+                }
+                let mut block = [0u8; 16];
+                texpresso::Format::Bc5.compress_block_masked(
+                    rgba,
+                    u32::MAX,
+                    texpresso::Params::default(),
+                    &mut block,
+                );
+                out.extend_from_slice(&block);
+            });
         }
     }
     out
@@ -318,21 +370,20 @@ pub fn decode_page(
             }
         }
         TexelCodec::Bc5 => {
-            let blocks = r.div_ceil(4);
-            let per_tile = 16 * blocks * blocks;
-            for (k, f) in frames.iter().enumerate() {
-                let tile = &bytes[k * per_tile..(k + 1) * per_tile];
-                let mut local = vec![[0u8; 2]; blocks * blocks * 16];
-                for (bi, block) in tile.chunks_exact(16).enumerate() {
-                    let px = texpresso::Format::Bc5.decompress_block(block);
-                    let (bx, by) = (bi % blocks, bi / blocks);
-                    for (p, c) in px.iter().enumerate() {
-                        let (s, t) = (4 * bx + p % 4, 4 * by + p / 4);
-                        local[t * 4 * blocks + s] = [c[0], c[1]];
+            let mut local = vec![[0u8; 2]; n];
+            for_each_bc5_block(r, frames.len(), |b, texel| {
+                let px = texpresso::Format::Bc5.decompress_block(&bytes[16 * b..16 * b + 16]);
+                for (p, c) in px.iter().enumerate() {
+                    // Padding repeats a tile's edge texels: only each
+                    // texel's own position is read back.
+                    if let Some((k, i, true)) = texel(p) {
+                        local[k * r2 + i] = [c[0], c[1]];
                     }
                 }
+            });
+            for (k, f) in frames.iter().enumerate() {
                 for (i, [t, b, nn]) in f.bases(r).enumerate() {
-                    let [qx, qy] = local[(i / r) * 4 * blocks + i % r];
+                    let [qx, qy] = local[k * r2 + i];
                     let (x, y) = (from_unorm8(qx), from_unorm8(qy));
                     let z = (1.0 - x * x - y * y).max(0.0).sqrt();
                     out.push((x * t + y * b + z * nn).normalize_or(nn).to_array());
@@ -341,6 +392,33 @@ pub fn decode_page(
         }
     }
     Ok(out)
+}
+
+/// Calls `f(b, texel)` for every block `b` of a BC5 page of `tiles` tiles
+/// of `r x r`, in stored order (block rows of the whole image, top to
+/// bottom); `texel(p)` says which texel pixel `p` (row-major in the 4 x 4
+/// block) shows: `(tile, index in the tile, whether it is the texel's own
+/// position rather than padding)`, or `None` past the last tile.
+fn for_each_bc5_block(
+    r: usize,
+    tiles: usize,
+    mut f: impl FnMut(usize, &dyn Fn(usize) -> Option<(usize, usize, bool)>),
+) {
+    let (cols, rows) = bc5_grid(tiles as u64);
+    let (cols, rows) = (cols as usize, rows as usize);
+    let per_cell = r.div_ceil(4);
+    let (wide, high) = (cols * per_cell, rows * per_cell);
+    for by in 0..high {
+        for bx in 0..wide {
+            let k = (by / per_cell) * cols + bx / per_cell;
+            let (s0, t0) = (4 * (bx % per_cell), 4 * (by % per_cell));
+            let texel = |p: usize| {
+                let (s, t) = (s0 + p % 4, t0 + p / 4);
+                (k < tiles).then(|| (k, t.min(r - 1) * r + s.min(r - 1), s < r && t < r))
+            };
+            f(by * wide + bx, &texel);
+        }
+    }
 }
 
 /// Octahedral map into two bytes: format 7.3's OCT16 with 255 levels.
