@@ -29,6 +29,7 @@ fn output(path: PathBuf) -> Output {
         force: false,
         zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
         mesh: Default::default(),
+        tiles: Default::default(),
     }
 }
 

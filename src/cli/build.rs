@@ -16,6 +16,7 @@ use ivga::bake::accuracy::AngleReport;
 use ivga::bake::build::{self as bake, BakeReport};
 use ivga::bake::layout::Resolution as TileResolution;
 use ivga::bake::tiles::Channel;
+use ivga::format::tiles::codec::TexelCodec;
 use ivga::pipeline::asset::{self, BakeOptions, BakeOutcome, BuildOptions, Output, RebakeOptions};
 use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, SimplifyReport};
@@ -91,6 +92,18 @@ pub struct BakeArgs {
     /// Measure the baked normals against the points' normals (one more pass).
     #[arg(long)]
     pub measure: bool,
+    /// Tile texel codec: oct16 (two u16 a texel), oct8 (two u8), local-oct16
+    /// and local-oct8 (the same in the frame of the interpolated vertex
+    /// normal, which compresses), bc5 (4x4 blocks a GPU samples, 1 byte a
+    /// texel). Anything but oct16 without mips writes TILC pages, format
+    /// 1.3. Default: oct16 for `build`, the asset's own for `bake`.
+    #[arg(long, value_parser = parse_tile_codec)]
+    pub tile_codec: Option<TexelCodec>,
+    /// Mip levels below full resolution in each tile page, coarsest stored
+    /// first: a number, or `all` (down to 1x1). Default: 0 for `build`,
+    /// the asset's own for `bake`.
+    #[arg(long, value_parser = parse_tile_mips)]
+    pub tile_mips: Option<u8>,
     /// zstd level of the asset's chunks (1..=22; 0 stores them raw).
     #[arg(long, default_value_t = asset::DEFAULT_ZSTD_LEVEL, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(0..=22))]
     pub zstd_level: i32,
@@ -223,7 +236,29 @@ fn output(path: &Path, force: bool, a: &BakeArgs, mesh: &MeshArgs) -> Output {
         force,
         zstd_level: (a.zstd_level > 0).then_some(a.zstd_level),
         mesh: mesh.choice(),
+        tiles: asset::TileChoice {
+            codec: a.tile_codec,
+            mips: a.tile_mips,
+        },
     }
+}
+
+fn parse_tile_codec(s: &str) -> Result<TexelCodec, String> {
+    TexelCodec::from_name(s).ok_or_else(|| {
+        let names: Vec<&str> = TexelCodec::ALL.iter().map(|c| c.name()).collect();
+        format!("'{s}': expected one of {}", names.join(", "))
+    })
+}
+
+/// A mip count below 255 (which stands for `all`), or `all`.
+fn parse_tile_mips(s: &str) -> Result<u8, String> {
+    if s == "all" {
+        return Ok(u8::MAX);
+    }
+    s.parse::<u8>()
+        .ok()
+        .filter(|&n| n < u8::MAX)
+        .ok_or_else(|| format!("'{s}': expected a number of mip levels (0 to 254) or 'all'"))
 }
 
 fn bake_options(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<BakeOptions> {

@@ -79,6 +79,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             force: a.force,
             zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
             mesh: a.mesh.choice(),
+            tiles: Default::default(),
         },
     };
     let bars = Bars::new(&options.inputs, g.quiet || g.json);

@@ -17,18 +17,22 @@
 //! for people and tools reading the asset, and no stage reads them back.
 //! Version history: 0 (no `version` key): written before the quality pass
 //! sampled; 1: adds `version`, `simplify.quality_sample` and the sampling
-//! figures in `simplify.report.quality`. A reader takes any version up to
+//! figures in `simplify.report.quality`; 2: adds `bake.tile_codec` and
+//! `bake.tile_mips` (absent: OCT16 `TILE` pages without mips, all that
+//! versions 0 and 1 wrote). A reader takes any version up to
 //! [`PARAMS_VERSION`]; keys it does not know are kept in
 //! [`BuildParams::other`] and written back unchanged.
 
 use serde::{Deserialize, Serialize};
 use serde_json::{Map, Value};
 
+use super::tiles::codec::TexelCodec;
 use super::types::Metadata;
+use super::writer::TileEncoding;
 use crate::error::{Error, Result};
 
 /// The layout of [`BuildParams`] this build writes.
-pub const PARAMS_VERSION: u32 = 1;
+pub const PARAMS_VERSION: u32 = 2;
 
 /// `META.params`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -149,6 +153,55 @@ pub struct BakeParams {
     pub report: StageReport,
     /// The measuring pass's report (`--measure`), `null` without it.
     pub accuracy: Option<StageReport>,
+    /// The tile codec's name (`--tile-codec`, [`TexelCodec::name`]);
+    /// absent before version 2 (`oct16`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tile_codec: Option<String>,
+    /// Mip levels below level 0 (`--tile-mips`); absent before version 2 (0).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tile_mips: Option<MipsParam>,
+}
+
+/// `params.bake.tile_mips`: a count, or `"all"` (down to 1 x 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum MipsParam {
+    Count(u8),
+    All(AllTag),
+}
+
+impl MipsParam {
+    /// The writer's mip count: `all` is the most a `u8` holds, which the
+    /// writer clamps to each page's levels.
+    pub fn levels_below_zero(self) -> u8 {
+        match self {
+            MipsParam::Count(n) => n,
+            MipsParam::All(_) => u8::MAX,
+        }
+    }
+
+    pub fn from_levels_below_zero(n: u8) -> Self {
+        if n == u8::MAX {
+            MipsParam::All(AllTag::All)
+        } else {
+            MipsParam::Count(n)
+        }
+    }
+}
+
+impl BakeParams {
+    /// The tile encoding this bake recorded; `None` where it names a codec
+    /// this build does not know.
+    pub fn tile_encoding(&self) -> Option<TileEncoding> {
+        let codec = match &self.tile_codec {
+            None => TexelCodec::Oct16,
+            Some(name) => TexelCodec::from_name(name)?,
+        };
+        Some(TileEncoding {
+            codec,
+            mips: self.tile_mips.map_or(0, MipsParam::levels_below_zero),
+        })
+    }
 }
 
 /// `params.bake.tiles`: how the tile resolution was chosen.
@@ -278,7 +331,7 @@ mod tests {
             s.quality_sample = Some(QualitySampleParam::All(AllTag::All));
         }
         m.set_build_params(&p).unwrap();
-        assert_eq!(m.params["version"], 1);
+        assert_eq!(m.params["version"], PARAMS_VERSION);
         assert_eq!(m.params["simplify"]["quality_sample"], "all");
         let back = m.build_params("test").unwrap();
         assert_eq!(back.simplify, p.simplify);
@@ -286,6 +339,36 @@ mod tests {
         let j = serde_json::to_value(n).unwrap();
         assert_eq!(j, 1048576);
         assert_eq!(serde_json::from_value::<QualitySampleParam>(j).unwrap(), n);
+    }
+
+    /// Version 2's tile codec and mips: absent in older assets (OCT16, no
+    /// mips), a count or `"all"` otherwise.
+    #[test]
+    fn version_2_records_the_tile_codec_and_mips() {
+        let v: Value = serde_json::from_str(V0).unwrap();
+        let mut p = BuildParams::from_value(&v).unwrap();
+        let b = p.bake.as_mut().unwrap();
+        assert_eq!((b.tile_codec.as_ref(), b.tile_mips), (None, None));
+        assert_eq!(b.tile_encoding(), Some(TileEncoding::PLAIN));
+        b.tile_codec = Some("local-oct8".into());
+        b.tile_mips = Some(MipsParam::from_levels_below_zero(u8::MAX));
+        let j = p.to_value().unwrap();
+        assert_eq!(j["bake"]["tile_mips"], "all");
+        let back = BuildParams::from_value(&j).unwrap().bake.unwrap();
+        assert_eq!(
+            back.tile_encoding(),
+            Some(TileEncoding {
+                codec: TexelCodec::LocalOct8,
+                mips: u8::MAX
+            })
+        );
+        let mut unknown = back.clone();
+        unknown.tile_codec = Some("astc".into());
+        assert_eq!(unknown.tile_encoding(), None);
+        assert_eq!(
+            serde_json::to_value(MipsParam::Count(3)).unwrap(),
+            serde_json::json!(3)
+        );
     }
 
     #[test]

@@ -23,8 +23,10 @@ use crate::bake::accuracy::{AccuracyMeter, AngleReport};
 use crate::bake::build::{self as bake, BakeReport, Baked};
 use crate::bake::layout::Resolution as TileResolution;
 use crate::error::{Error, Result};
+use crate::format::params::MipsParam;
 use crate::format::params::{self, BakeParams, TilesParam};
-use crate::format::{self, AssetWriter, MeshCodec, WriteOptions};
+use crate::format::tiles::codec::TexelCodec;
+use crate::format::{self, AssetWriter, MeshCodec, TileEncoding, WriteOptions};
 use crate::pipeline::inputs;
 use crate::pipeline::memory::peak_rss_bytes;
 use crate::pipeline::pass::{self, Inputs, Pass};
@@ -40,6 +42,11 @@ use crate::simplify::build::{self as simplify, SimplifyReport};
 /// docs/bench/simplify.md).
 pub const DEFAULT_ZSTD_LEVEL: i32 = 3;
 
+/// The tile codec of `ivga build` and of `ivga bake` on an asset that
+/// records none: OCT16 `TILE` pages without mips (format 1.0), until issue
+/// 24's sweep picks a default from its measurements.
+pub const DEFAULT_TILE_ENCODING: TileEncoding = TileEncoding::PLAIN;
+
 /// Where the asset goes and how.
 #[derive(Debug, Clone)]
 pub struct Output {
@@ -50,6 +57,28 @@ pub struct Output {
     pub zstd_level: Option<i32>,
     /// How the mesh is stored (`--mesh-codec`).
     pub mesh: MeshChoice,
+    /// How the tile pages are stored (`--tile-codec`, `--tile-mips`); what
+    /// is `None` is [`DEFAULT_TILE_ENCODING`]'s for `build` and the
+    /// source asset's for `rebake`.
+    pub tiles: TileChoice,
+}
+
+/// The tile codec and mips as the command line gives them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TileChoice {
+    pub codec: Option<TexelCodec>,
+    /// Levels below level 0; `u8::MAX` for all of them.
+    pub mips: Option<u8>,
+}
+
+impl TileChoice {
+    /// The encoding, with what is not given taken from `inherited`.
+    pub fn resolve(self, inherited: TileEncoding) -> TileEncoding {
+        TileEncoding {
+            codec: self.codec.unwrap_or(inherited.codec),
+            mips: self.mips.unwrap_or(inherited.mips),
+        }
+    }
 }
 
 /// The mesh codec as the command line gives it: the compact mesh's step in
@@ -202,6 +231,7 @@ pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
         points,
         &o.bake,
         &o.output,
+        o.output.tiles.resolve(DEFAULT_TILE_ENCODING),
         start,
         progress,
     )
@@ -226,7 +256,9 @@ pub fn rebake(o: &RebakeOptions, progress: &dyn Progress) -> Result<BakeOutcome>
     };
     let metadata = asset.metadata().map_err(in_asset)?;
     let m = asset.mesh().map_err(in_asset)?;
-    let record = metadata.build_params(&name)?.simplify.map(|s| s.report);
+    let params = metadata.build_params(&name)?;
+    let tiles = o.output.tiles.resolve(had_tiles(&asset, &params, &name)?);
+    let record = params.simplify.map(|s| s.report);
     let cell = record.as_ref().map(|r| r.cell).ok_or_else(|| {
         Error::Invalid(format!(
             "{name}: its metadata has no params.simplify.report.cell (the clustering cell size), \
@@ -248,8 +280,34 @@ pub fn rebake(o: &RebakeOptions, progress: &dyn Progress) -> Result<BakeOutcome>
     };
     let mesh = crate::simplify::Mesh::from_asset(m, metadata.origin, cell);
     bake_and_write(
-        &o.scans, &mesh, metadata, None, points, &o.bake, &o.output, start, progress,
+        &o.scans, &mesh, metadata, None, points, &o.bake, &o.output, tiles, start, progress,
     )
+}
+
+/// The tile encoding an asset had: the one its bake recorded, else that of
+/// its first compact page, else [`DEFAULT_TILE_ENCODING`].
+fn had_tiles<S: format::RangeSource>(
+    asset: &format::Asset<S>,
+    params: &params::BuildParams,
+    name: &str,
+) -> Result<TileEncoding> {
+    if let Some(b) = &params.bake {
+        return b.tile_encoding().ok_or_else(|| {
+            Error::Invalid(format!(
+                "{name}: its metadata's params.bake.tile_codec {:?} is not a codec this build knows; give --tile-codec",
+                b.tile_codec
+            ))
+        });
+    }
+    for page in asset.tile_pages() {
+        if let Ok(Some(h)) = asset.compact_tile_header(page) {
+            return Ok(TileEncoding {
+                codec: h.codec,
+                mips: h.levels - 1,
+            });
+        }
+    }
+    Ok(DEFAULT_TILE_ENCODING)
 }
 
 /// The bake's warnings, for the text report and the JSON one alike.
@@ -282,6 +340,7 @@ fn bake_and_write(
     points: u64,
     o: &BakeOptions,
     out: &Output,
+    tiles: TileEncoding,
     start: Instant,
     progress: &dyn Progress,
 ) -> Result<BakeOutcome> {
@@ -324,12 +383,15 @@ fn bake_and_write(
         stitch: bparams.stitch,
         report: params::stage_report(&baked.report)?,
         accuracy: accuracy.as_ref().map(params::stage_report).transpose()?,
+        tile_codec: Some(tiles.codec.name().to_string()),
+        tile_mips: Some(MipsParam::from_levels_below_zero(tiles.mips)),
     });
     metadata.set_build_params(&record)?;
 
     let t = Instant::now();
     let mut w = AssetWriter::create(&out.path, out.options())?
-        .with_mesh_codec(out.mesh.codec(baked.mesh.cell));
+        .with_mesh_codec(out.mesh.codec(baked.mesh.cell))
+        .with_tile_encoding(tiles);
     w.write_metadata(&metadata)?;
     w.write_mesh(&asset_mesh)?;
     for p in &baked.pages {

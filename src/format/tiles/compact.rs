@@ -211,10 +211,12 @@ pub fn encode(page: &TilePage, codec: TexelCodec, mips: u8, frames: &[TileFrame]
     };
     let normals = page.texels.iter().map(|&q| oct::decode(q)).collect();
     let chain = mip_chain(r, tiles, normals, levels);
+    // The codecs count tiles by frames, also those that do not read them.
+    let frames = slot_frames(&h, frames);
     let mut out = h.to_bytes().to_vec();
     for (l, level) in chain.iter().enumerate().rev() {
         let rl = level_resolution(r, l as u8);
-        out.extend(codec::encode_page(codec, rl, frames, level));
+        out.extend(codec::encode_page(codec, rl, &frames, level));
     }
     out
 }

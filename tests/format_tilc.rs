@@ -1,0 +1,232 @@
+//! Compact tile pages (`TILC`, format 1.3) through the library: `ivga
+//! build`'s tile codecs and mips written, read back by every tile reader
+//! within each codec's error bound, verified, inherited by `ivga bake`,
+//! and the appearance of a local-oct8 asset against an OCT16 one within
+//! what the codec's angular error predicts.
+
+use std::path::{Path, PathBuf};
+
+use ivga::bake::build as bake;
+use ivga::bake::layout::Resolution as TileResolution;
+use ivga::format::params::MipsParam;
+use ivga::format::tiles::codec::{angle, TexelCodec};
+use ivga::format::tiles::compact::{level_resolution, LevelFormat};
+use ivga::format::{oct, ChunkKind};
+use ivga::pipeline::asset::{self, BakeOptions, BuildOptions, Output, RebakeOptions, TileChoice};
+use ivga::pipeline::pass::Inputs;
+use ivga::pipeline::NoProgress;
+use ivga::simplify::build::{Params, Resolution};
+use ivga::simplify::quality::QualitySample;
+
+const SCAN: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/fixtures/statue-1k-binary-le.ply"
+);
+
+fn statue() -> Inputs {
+    Inputs {
+        paths: vec![PathBuf::from(SCAN)],
+        options: Default::default(),
+    }
+}
+
+fn bake_options() -> BakeOptions {
+    BakeOptions {
+        params: bake::Params::new(TileResolution::Fixed(6)),
+        measure: false,
+    }
+}
+
+fn output(path: PathBuf, tiles: TileChoice, mesh: asset::MeshChoice) -> Output {
+    Output {
+        path,
+        force: false,
+        zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
+        mesh,
+        tiles,
+    }
+}
+
+/// `ivga build` of the fixture statue with `codec` and `mips`.
+fn build(path: &Path, codec: Option<TexelCodec>, mips: Option<u8>, mesh: asset::MeshChoice) {
+    let mut simplify = Params::new(Resolution::Cell(0.05));
+    simplify.quality_sample = QualitySample::Points(200);
+    asset::build(
+        &BuildOptions {
+            inputs: statue(),
+            simplify,
+            bake: bake_options(),
+            output: output(path.to_path_buf(), TileChoice { codec, mips }, mesh),
+        },
+        &NoProgress,
+    )
+    .unwrap();
+}
+
+/// The largest angle between the level-0 normals of two assets' pages.
+fn worst_angle(a: &Path, b: &Path) -> f32 {
+    let (a, b) = (
+        ivga::format::open_file(a).unwrap(),
+        ivga::format::open_file(b).unwrap(),
+    );
+    assert_eq!(a.tile_pages(), b.tile_pages());
+    let mut worst = 0f32;
+    for id in a.tile_pages() {
+        let (p, q) = (a.tile_page(id).unwrap(), b.tile_page(id).unwrap());
+        assert_eq!(
+            (p.resolution, p.texels.len()),
+            (q.resolution, q.texels.len())
+        );
+        for (x, y) in p.texels.iter().zip(&q.texels) {
+            worst = worst.max(angle(oct::decode(*x), oct::decode(*y)));
+        }
+    }
+    worst
+}
+
+/// The codecs' bounds (module `format::tiles::codec`'s tests): OCT16's
+/// 1e-4 rad, one step of 2/255 on the octahedron for 8 bits (at most
+/// `3 sqrt(2) / 255` = 0.0166 rad); BC5 fits 8 levels between two
+/// endpoints per 4x4 block and channel, so each of the local `x`, `y` is
+/// within half a level, at most `1/14` of the channel's range of 2: an
+/// angle of at most `sqrt(2) / 7` for a normal near its prediction. Each
+/// plus OCT16's rounding of the decoded page (1e-4).
+fn bound(codec: TexelCodec) -> f32 {
+    match codec {
+        TexelCodec::Oct16 | TexelCodec::LocalOct16 => 3e-4,
+        TexelCodec::Oct8 | TexelCodec::LocalOct8 => 3.0 * 2f32.sqrt() / 255.0 + 2e-4,
+        TexelCodec::Bc5 => 2f32.sqrt() / 7.0 + 2e-4,
+    }
+}
+
+#[test]
+fn every_codec_writes_1_3_and_reads_back_within_its_bound() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("plain.ivga");
+    build(&plain, None, None, asset::MeshChoice::Float);
+    let a = ivga::format::open_file(&plain).unwrap();
+    assert_eq!(
+        a.header().version_minor,
+        1,
+        "the default stays format 1.0's TILE"
+    );
+    assert!(a.toc().iter().all(|e| e.kind != ChunkKind::CompactTilePage));
+    for codec in TexelCodec::ALL {
+        let path = dir.path().join(format!("{}.ivga", codec.name()));
+        build(&path, Some(codec), Some(2), asset::MeshChoice::Float);
+        let a = ivga::format::open_file(&path).unwrap();
+        assert_eq!(a.header().version_minor, 3);
+        let kinds: Vec<ChunkKind> = a.toc().iter().map(|e| e.kind).collect();
+        assert!(!kinds.contains(&ChunkKind::TilePage));
+        assert!(kinds.contains(&ChunkKind::CompactTilePage));
+        assert!(a.verify().is_empty(), "{:?}", a.verify());
+        let e = worst_angle(&plain, &path);
+        assert!(e < bound(codec), "{}: {e}", codec.name());
+        let b = a
+            .metadata()
+            .unwrap()
+            .build_params("t")
+            .unwrap()
+            .bake
+            .unwrap();
+        assert_eq!(b.tile_codec.as_deref(), Some(codec.name()));
+        assert_eq!(b.tile_mips, Some(MipsParam::Count(2)));
+        // Levels 6, 3, 2 and each level's image.
+        for id in a.tile_pages() {
+            let h = a.compact_tile_header(id).unwrap().unwrap();
+            assert_eq!((h.codec, h.levels, h.resolution), (codec, 3, 6));
+            for l in 0..3 {
+                let img = a.tile_level_image(id, l).unwrap();
+                assert_eq!(img.resolution, level_resolution(6, l));
+                let per_texel = match img.format {
+                    LevelFormat::Bc5Local => 1,
+                    LevelFormat::Oct16 => 4,
+                };
+                assert_eq!(img.bytes.len() as u32, per_texel * img.width * img.height);
+                assert_eq!(
+                    img.format == LevelFormat::Bc5Local,
+                    codec == TexelCodec::Bc5
+                );
+            }
+            assert!(a.tile_level_image(id, 3).is_err());
+        }
+    }
+}
+
+/// The local codecs encode against the mesh a reader decodes: with a
+/// compact mesh, its quantised positions and OCT16 normals.
+#[test]
+fn local_codecs_over_a_compact_mesh_and_all_mips() {
+    let dir = tempfile::tempdir().unwrap();
+    let compact = asset::MeshChoice::Compact {
+        step_cells: 1.0 / 256.0,
+    };
+    let (plain, local) = (dir.path().join("p.ivga"), dir.path().join("l.ivga"));
+    build(&plain, None, None, compact);
+    build(&local, Some(TexelCodec::LocalOct8), Some(u8::MAX), compact);
+    let e = worst_angle(&plain, &local);
+    assert!(e < bound(TexelCodec::LocalOct8), "{e}");
+    let a = ivga::format::open_file(&local).unwrap();
+    let id = a.tile_pages()[0];
+    // 6, 3, 2, 1.
+    assert_eq!(a.compact_tile_header(id).unwrap().unwrap().levels, 4);
+    let b = a
+        .metadata()
+        .unwrap()
+        .build_params("t")
+        .unwrap()
+        .bake
+        .unwrap();
+    assert_eq!(
+        b.tile_mips,
+        Some(MipsParam::All(ivga::format::params::AllTag::All))
+    );
+}
+
+/// `ivga bake` without --tile-codec writes the codec and mips the asset
+/// had; with one, the one given.
+#[test]
+fn rebake_keeps_the_asset_codec() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path().join("s.ivga");
+    build(
+        &src,
+        Some(TexelCodec::Bc5),
+        Some(1),
+        asset::MeshChoice::Float,
+    );
+    let rebake = |name: &str, tiles: TileChoice| {
+        let out = dir.path().join(name);
+        asset::rebake(
+            &RebakeOptions {
+                asset: src.clone(),
+                scans: statue(),
+                bake: bake_options(),
+                output: output(out.clone(), tiles, asset::MeshChoice::Float),
+            },
+            &NoProgress,
+        )
+        .unwrap();
+        let a = ivga::format::open_file(&out).unwrap();
+        a.compact_tile_header(a.tile_pages()[0]).unwrap()
+    };
+    let h = rebake("kept.ivga", TileChoice::default()).unwrap();
+    assert_eq!((h.codec, h.levels), (TexelCodec::Bc5, 2));
+    let h = rebake(
+        "oct8.ivga",
+        TileChoice {
+            codec: Some(TexelCodec::Oct8),
+            mips: None,
+        },
+    )
+    .unwrap();
+    assert_eq!((h.codec, h.levels), (TexelCodec::Oct8, 2));
+    let plain = TileChoice {
+        codec: Some(TexelCodec::Oct16),
+        mips: Some(0),
+    };
+    assert!(
+        rebake("plain.ivga", plain).is_none(),
+        "oct16 without mips is TILE"
+    );
+}
