@@ -230,3 +230,91 @@ fn rebake_keeps_the_asset_codec() {
         "oct16 without mips is TILE"
     );
 }
+
+/// The appearance of a local-oct8 asset against the OCT16 asset of the
+/// same build, pixel by pixel, within what local-oct8's angular error
+/// predicts. Shading is Lambertian (`render::shade`): channel `k` of a
+/// pixel is `rho_k / pi x sum_i E_ik max(0, n . l_i)` plus ambient, so a
+/// normal moved by `d` radians moves it by at most `rho_k / pi x sum_i
+/// E_ik x d` (the chord is shorter than the arc, `max(0, .)` is
+/// 1-Lipschitz, the `l_i` are unit). The renderer's normal is the bilinear
+/// blend `b` of four texels each within the codec's bound `e`,
+/// renormalised: it moves by at most `2 e / |b|`, and `|b| >= 1/2` when
+/// the four texels are within 120 degrees of each other, so `d <= 4 e`.
+/// The pixel's ΔE 1976 is then at most the largest ΔE from its colour to
+/// a corner of that box of colours (Lab is smooth at this scale; 5% for
+/// its curvature).
+#[test]
+fn appearance_of_local_oct8_is_within_its_angular_error() {
+    use ivga::render::appearance::{appearance, AppearanceOptions};
+    use ivga::render::color::{delta_e76, linear_to_lab};
+    use ivga::render::compare::{compare, PixelDiff};
+
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, local) = (dir.path().join("p.ivga"), dir.path().join("l.ivga"));
+    build(&plain, None, None, asset::MeshChoice::Float);
+    build(
+        &local,
+        Some(TexelCodec::LocalOct8),
+        None,
+        asset::MeshChoice::Float,
+    );
+    let opts = AppearanceOptions {
+        width: 160,
+        height: 160,
+        ..Default::default()
+    };
+    let scan = ivga::scan::open(Path::new(SCAN), &Default::default()).unwrap();
+    let render = |p: &Path| appearance(p, &[&*scan], &opts, &NoProgress).unwrap();
+    let (a, b) = (render(&plain), render(&local));
+    assert_eq!(a.camera, b.camera);
+    let diff = compare(&a.mesh_image, &b.mesh_image).unwrap();
+
+    let d = 4.0 * bound(TexelCodec::LocalOct8);
+    let l = &a.lighting;
+    let step: [f32; 3] = std::array::from_fn(|k| {
+        let e: f32 = l.lights.iter().map(|x| x.irradiance[k]).sum();
+        l.albedo[k] / std::f32::consts::PI * e * d
+    });
+    let (mut n, mut moved, mut sum, mut sum_bound) = (0, 0, 0.0, 0.0);
+    for (p, c) in diff.pixels.iter().zip(&a.mesh_image.pixels) {
+        let (PixelDiff::Both(de), Some(c)) = (p, c) else {
+            continue;
+        };
+        let lab = linear_to_lab(*c);
+        let predicted = (0..8)
+            .map(|corner| {
+                let q: [f32; 3] = std::array::from_fn(|k| {
+                    let sign = if corner >> k & 1 == 1 { 1.0 } else { -1.0 };
+                    (c[k] + sign * step[k]).max(0.0)
+                });
+                delta_e76(lab, linear_to_lab(q))
+            })
+            .fold(0.0, f64::max)
+            * 1.05;
+        assert!(
+            f64::from(*de) <= predicted,
+            "ΔE {de} > {predicted} at {c:?}"
+        );
+        n += 1;
+        moved += usize::from(*de > 0.0);
+        sum += f64::from(*de);
+        sum_bound += predicted;
+    }
+    eprintln!(
+        "{n} pixels: mean ΔE {:.4} (bound {:.4}), {moved} changed",
+        sum / n as f64,
+        sum_bound / n as f64
+    );
+    assert!(n > 1000, "{n} pixels compared");
+    assert!(
+        moved > 0,
+        "the codec changed no pixel: the test would prove nothing"
+    );
+    assert!(
+        sum <= sum_bound,
+        "mean ΔE {} > {}",
+        sum / n as f64,
+        sum_bound / n as f64
+    );
+}
