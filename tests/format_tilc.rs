@@ -318,3 +318,107 @@ fn appearance_of_local_oct8_is_within_its_angular_error() {
         sum_bound / n as f64
     );
 }
+
+mod common;
+use common::ivga;
+
+/// The command line end to end on a local-oct8 asset with mips: `build`
+/// writes it, `info` names the chunks, `verify` passes it and finds a
+/// flipped byte, `extract --tiles` reads its pages, and `light` copies
+/// them as they were stored.
+#[test]
+fn the_commands_read_compact_pages() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let asset = path("a.ivga");
+    let ok = |args: &[&str]| {
+        let r = ivga(args);
+        assert!(
+            r.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&r.stderr)
+        );
+        String::from_utf8_lossy(&r.stdout).to_string()
+    };
+    ok(&[
+        "-q",
+        "build",
+        SCAN,
+        "--cell",
+        "0.05",
+        "--tile-res",
+        "6",
+        "--tile-codec",
+        "local-oct8",
+        "--tile-mips",
+        "1",
+        "-o",
+        &asset,
+    ]);
+    assert!(ok(&["info", &asset]).contains("compact normal-map tiles"));
+    ok(&["verify", &asset]);
+    ok(&["-q", "extract", &asset, "--tiles", &path("tiles")]);
+    let pngs = std::fs::read_dir(path("tiles")).unwrap().count();
+    assert!(pngs > 0);
+
+    let scene = path("scene.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "[[object]]\nname = \"statue\"\nasset = \"{asset}\"\n\
+             [[light]]\ntype = \"sky\"\nradiance = [1, 1, 1]\n"
+        ),
+    )
+    .unwrap();
+    ok(&["-q", "light", &scene, "-o", &path("lit"), "--samples", "2"]);
+    let before = ivga::format::open_file(Path::new(&asset)).unwrap();
+    let after = ivga::format::open_file(&dir.path().join("lit/statue.ivga")).unwrap();
+    assert_eq!(after.header().version_minor, 3);
+    let stored = |a: &ivga::format::Asset<ivga::format::FileSource>| {
+        a.toc()
+            .iter()
+            .filter(|e| e.kind == ChunkKind::CompactTilePage)
+            .map(|e| a.stored_bytes(e).unwrap())
+            .collect::<Vec<_>>()
+    };
+    assert!(!stored(&before).is_empty());
+    assert_eq!(stored(&before), stored(&after));
+    assert!(after.verify().is_empty());
+
+    // One byte of the first page's stored bytes flipped: verify names it.
+    let e = before
+        .toc()
+        .iter()
+        .find(|e| e.kind == ChunkKind::CompactTilePage)
+        .unwrap()
+        .raw;
+    let mut bytes = std::fs::read(&asset).unwrap();
+    bytes[e.offset as usize + 3] ^= 0x10;
+    let bad = path("bad.ivga");
+    std::fs::write(&bad, &bytes).unwrap();
+    let r = ivga(&["verify", &bad]);
+    assert!(!r.status.success());
+    let msg = String::from_utf8_lossy(&r.stdout).to_string() + &String::from_utf8_lossy(&r.stderr);
+    assert!(msg.contains("TILC"), "{msg}");
+}
+
+/// A `TILE` and a `TILC` of one page id are a duplicate (spec 7.9).
+#[test]
+fn tile_and_tilc_of_one_page_are_refused() {
+    use ivga::format::tiles::compact;
+    use ivga::format::{AssetWriter, WriteOptions};
+    let m = ivga::format::example::metadata(&ivga::format::example::ExampleParams::GOLDEN);
+    let page = ivga::format::TilePage {
+        page: 0,
+        resolution: 2,
+        texels: vec![[32768, 32768]; 8],
+    };
+    let mut w = AssetWriter::in_memory(WriteOptions::default());
+    w.write_metadata(&m).unwrap();
+    w.write_tile_page(&page).unwrap();
+    let p = compact::encode(&page, TexelCodec::Oct8, 0, &[]);
+    w.add_chunk(*b"TILC", 0, true, &p).unwrap();
+    let bytes = w.finish_to_vec().unwrap();
+    let e = ivga::format::Asset::open(bytes.as_slice()).unwrap_err();
+    assert!(e.to_string().contains("ident 0"), "{e}");
+}
