@@ -29,6 +29,13 @@ const GOLDEN_COMPACT: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
     "/fixtures/golden/v1.2-compact-mesh.ivga"
 );
+/// The 1.3 file: the golden asset's metadata, float mesh and tile pages
+/// as `TILC` (LOCAL8 with every level, BC5 with one), stored raw (the
+/// spec's worked example, section 10.4).
+const GOLDEN_TILES: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/fixtures/golden/v1.3-compact-tiles.ivga"
+);
 /// The 1.0 files, kept: a 1.x reader reads every minor version.
 const GOLDEN_1_0: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/golden/v1.0.ivga");
 const MINIMAL_1_0: &str = concat!(
@@ -290,4 +297,43 @@ fn writer_reproduces_compact_mesh_golden_file() {
             .version_minor,
         1
     );
+}
+
+/// The 1.3 golden file: written byte for byte again (every chunk raw; the
+/// BC5 blocks are the pinned texpresso's), sound, its header 1.3, and each
+/// page's level 0 within its codec's bound of the example's OCT16 pages
+/// (LOCAL8 one code step, `3 sqrt(2) / 255` rad; BC5 half of one of the 7
+/// steps between a block's endpoints in each channel, `sqrt(2) / 7`; each
+/// plus 2e-4 for OCT16's rounding on both sides).
+#[test]
+fn writer_reproduces_compact_tiles_golden_file() {
+    use ivga::format::tiles::codec::{angle, TexelCodec};
+    let made = example::compact_tiles_bytes(&ExampleParams::GOLDEN).unwrap();
+    if std::env::var_os("IVGA_BLESS").is_some() {
+        std::fs::write(GOLDEN_TILES, &made).unwrap();
+    }
+    let golden = std::fs::read(GOLDEN_TILES).unwrap_or_else(|e| {
+        panic!("{GOLDEN_TILES}: {e}; generate it with tools/dev/make-golden.sh")
+    });
+    assert_eq!(made, golden, "writer output differs from {GOLDEN_TILES}");
+    let a = Asset::open(golden.as_slice()).unwrap();
+    assert_eq!((a.header().version_major, a.header().version_minor), (1, 3));
+    assert!(a.verify().is_empty(), "{:?}", a.verify());
+    let mesh = example::mesh(&ExampleParams::GOLDEN);
+    let want = example::tile_pages(&ExampleParams::GOLDEN, &mesh);
+    assert_eq!(a.tile_pages(), vec![0, 1]);
+    for (page, codec) in want.iter().zip([TexelCodec::LocalOct8, TexelCodec::Bc5]) {
+        let h = a.compact_tile_header(page.page).unwrap().unwrap();
+        assert_eq!(h.codec, codec);
+        let bound = match codec {
+            TexelCodec::Bc5 => 2f32.sqrt() / 7.0,
+            _ => 3.0 * 2f32.sqrt() / 255.0,
+        } + 2e-4;
+        let got = a.tile_page(page.page).unwrap();
+        assert_eq!(got.texels.len(), page.texels.len());
+        for (x, y) in page.texels.iter().zip(&got.texels) {
+            let e = angle(ivga::format::oct::decode(*x), ivga::format::oct::decode(*y));
+            assert!(e <= bound, "page {}: {e} > {bound}", page.page);
+        }
+    }
 }

@@ -10,6 +10,9 @@
 //! the zstd version pinned in `Cargo.lock`.
 
 use super::oct;
+use super::raw::KIND_TILC;
+use super::tiles::codec::TexelCodec;
+use super::tiles::compact::{self, TileIndex};
 use super::types::*;
 use super::writer::{AssetWriter, MeshCodec, WriteOptions};
 use crate::error::Error;
@@ -297,6 +300,29 @@ pub fn compact_mesh_bytes(p: &ExampleParams) -> Result<Vec<u8>, Error> {
     w.write_mesh(&m)?;
     for page in tile_pages(p, &m) {
         w.write_tile_page(&page)?;
+    }
+    w.finish_to_vec()
+}
+
+/// The golden 1.3 file: metadata, the float mesh, and its tile pages as
+/// `TILC`, page 0 in LOCAL8 with every mip level, page 1 in BC5 with one
+/// (any further page in OCT8 without), every chunk stored raw so that its
+/// bytes are the spec's worked example (section 10.4).
+pub fn compact_tiles_bytes(p: &ExampleParams) -> Result<Vec<u8>, Error> {
+    let mut w = AssetWriter::in_memory(WriteOptions {
+        overwrite: false,
+        zstd_level: None,
+    });
+    w.write_metadata(&metadata(p))?;
+    let m = mesh(p);
+    w.write_mesh(&m)?;
+    let index = TileIndex::new(m.clone());
+    let codecs = [(TexelCodec::LocalOct8, u8::MAX), (TexelCodec::Bc5, 1)];
+    for (i, page) in tile_pages(p, &m).iter().enumerate() {
+        let (codec, mips) = codecs.get(i).copied().unwrap_or((TexelCodec::Oct8, 0));
+        let frames = index.frames(page.page, page.tile_count());
+        let payload = compact::encode(page, codec, mips, &frames);
+        w.add_chunk(KIND_TILC, page.page, true, &payload)?;
     }
     w.finish_to_vec()
 }
