@@ -10,8 +10,10 @@ use std::path::Path;
 use std::process::Command;
 
 use ivga::format::example::{self, ExampleParams};
+use ivga::format::tiles::codec::{angle, TexelCodec};
 use ivga::format::{
-    oct, Asset, AssetWriter, ChunkKind, GridData, MeshCodec, Precision, WriteOptions,
+    oct, Asset, AssetWriter, ChunkKind, GridData, MeshCodec, Precision, TileEncoding, TilePage,
+    WriteOptions,
 };
 use serde_json::Value;
 
@@ -107,6 +109,29 @@ fn compare_grid(py: &Value, g: &GridData, what: &str) {
 }
 
 /// Everything the Rust reader sees, compared with the Python reader's JSON.
+/// A `TILC` page: Python's level-0 normals (float64, its own frames)
+/// against Rust's page (f32 frames, then OCT16): within OCT16's rounding
+/// (1e-4 rad) and the frames' f32 rounding, and for BC5 one unit of 255 in
+/// each channel more, the rounding of a BC4 palette entry that decoders
+/// may do differently (the spec leaves it to them), `2 sqrt(2) / 255`.
+fn compare_compact(id: u32, codec: TexelCodec, t: &TilePage, pt: &Value) {
+    let normals = f32s(&pt["normals"]);
+    assert_eq!(normals.len(), 3 * t.texels.len(), "page {id}");
+    let bound = match codec {
+        TexelCodec::Bc5 => 2.0 * 2f32.sqrt() / 255.0 + 3e-4,
+        _ => 3e-4,
+    };
+    for (k, q) in t.texels.iter().enumerate() {
+        let n = [normals[3 * k], normals[3 * k + 1], normals[3 * k + 2]];
+        let e = angle(n, oct::decode(*q));
+        assert!(
+            e <= bound,
+            "page {id} ({}) texel {k}: {e} > {bound}",
+            codec.name()
+        );
+    }
+}
+
 fn compare(bytes: &[u8], py: &Value) {
     let a = Asset::open(bytes).unwrap();
     let h = a.header();
@@ -173,6 +198,10 @@ fn compare(bytes: &[u8], py: &Value) {
         let t = a.tile_page(id).unwrap();
         let pt = &py["tiles"][id.to_string()];
         assert_eq!(pt["resolution"], t.resolution);
+        if let Some(h) = a.compact_tile_header(id).unwrap() {
+            compare_compact(id, h.codec, &t, pt);
+            continue;
+        }
         let texels: Vec<u64> = t.texels.iter().flat_map(|q| q.map(u64::from)).collect();
         assert_eq!(u64s(&pt["texels"]), texels, "page {id} texels");
         // Both decode OCT16 in f32 by the spec's formula; they may differ
@@ -292,6 +321,42 @@ fn python_reader_agrees_on_the_compact_mesh() {
         let py = python_read(&path)
             .unwrap_or_else(|e| panic!("{name}: ivga_read.py refused a valid file: {e}"));
         compare(&bytes, &py);
+    }
+}
+
+/// The compact tile pages (`TILC`, 1.3): the Python reader decodes every
+/// codec, BC5 blocks included, against frames it builds from the mesh
+/// itself, and gives the Rust reader's normals; the golden file too.
+#[test]
+fn python_reader_agrees_on_compact_tiles() {
+    require_python();
+    let dir = tempfile::tempdir().unwrap();
+    let golden = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/fixtures/golden/v1.3-compact-tiles.ivga"
+    );
+    let py = python_read(Path::new(golden)).unwrap();
+    compare(&std::fs::read(golden).unwrap(), &py);
+    for codec in TexelCodec::ALL {
+        for mesh in [MeshCodec::Float, MeshCodec::Compact { step: 1.0 / 64.0 }] {
+            let p = ExampleParams::GOLDEN;
+            let m = example::mesh(&p);
+            let mut w = AssetWriter::in_memory(WriteOptions::default())
+                .with_mesh_codec(mesh)
+                .with_tile_encoding(TileEncoding { codec, mips: 1 });
+            w.write_metadata(&example::metadata(&p)).unwrap();
+            w.write_mesh(&m).unwrap();
+            for page in &example::tile_pages(&p, &m) {
+                w.write_tile_page(page).unwrap();
+            }
+            let bytes = w.finish_to_vec().unwrap();
+            let path = dir.path().join(format!("{}.ivga", codec.name()));
+            std::fs::write(&path, &bytes).unwrap();
+            let py = python_read(&path).unwrap_or_else(|e| {
+                panic!("{}: ivga_read.py refused a valid file: {e}", codec.name())
+            });
+            compare(&bytes, &py);
+        }
     }
 }
 

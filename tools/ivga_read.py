@@ -19,9 +19,9 @@ import numpy as np
 import zstandard
 
 MAGIC = bytes([0x89, 0x49, 0x56, 0x47, 0x41, 0x0D, 0x0A, 0x1A])  # section 4
-SUPPORTED_MAJOR, SUPPORTED_MINOR = 1, 2
+SUPPORTED_MAJOR, SUPPORTED_MINOR = 1, 3
 REQUIRED = 1  # section 5, flag bit 0
-KNOWN_TYPES = {b"META", b"MESH", b"MSHC", b"TILE", b"GRD3", b"GRD2", b"PREV"}
+KNOWN_TYPES = {b"META", b"MESH", b"MSHC", b"TILE", b"TILC", b"GRD3", b"GRD2", b"PREV"}
 DIRECTIONS = 6
 MAX_CHUNK_RAW = 1 << 32  # this reader's limit (section 1 allows one)
 MAX_WINDOW = 1 << 31  # largest zstd window this reader decodes (section 9.2)
@@ -113,7 +113,7 @@ def read_toc(f, hdr):
         if e["kind"] not in KNOWN_TYPES:
             continue
         # MESH and MSHC are one kind: an asset has at most one mesh (7.8).
-        kind = b"MESH" if e["kind"] == b"MSHC" else e["kind"]
+        kind = {b"MSHC": b"MESH", b"TILC": b"TILE"}.get(e["kind"], e["kind"])
         key = (kind, 0 if kind in (b"META", b"MESH", b"PREV") else e["ident"])
         if key in seen:
             raise Fault(f"chunk {e['index']}: duplicate {e['type']} {e['ident']}")
@@ -497,6 +497,167 @@ def decode_tile(e, p):
     return dict(page=page, resolution=r, tile_count=n, texels=texels)
 
 
+TILC_CODECS = {1: "oct16", 2: "oct8", 3: "local16", 4: "local8", 5: "bc5"}
+
+
+def tilc_levels(r):
+    """Section 7.9: R_0 = R, R_(l+1) = ceil(R_l / 2), down to 1."""
+    out = [r]
+    while out[-1] > 1:
+        out.append((out[-1] + 1) // 2)
+    return out
+
+
+def tilc_grid(n):
+    """Section 7.9: cols = ceil(sqrt(N)) exactly, rows = ceil(N / cols)."""
+    if n == 0:
+        return 0, 0
+    c = 1
+    while c * c < n:
+        c += 1
+    return c, -(-n // c)
+
+
+def tilc_level_bytes(codec, r, n):
+    if codec in (1, 3):
+        return 4 * n * r * r
+    if codec in (2, 4):
+        return 2 * n * r * r
+    cols, rows = tilc_grid(n)
+    b = -(-r // 4)
+    return 16 * cols * b * rows * b
+
+
+def decode_tilc(e, p):
+    """Section 7.9: the header and each level's bytes (decoded later, with the mesh)."""
+    if len(p) < 16:
+        raise Fault("compact tile header truncated")
+    page, r, codec, levels, n, reserved = struct.unpack_from("<IHBBII", p, 0)
+    if page != e["ident"] or r == 0 or codec not in TILC_CODECS or reserved:
+        raise Fault(f"compact tile page {e['ident']}: bad header")
+    sizes = tilc_levels(r)
+    if not 1 <= levels <= len(sizes):
+        raise Fault(f"compact tile page {page}: {levels} levels for R {r}")
+    lens = [tilc_level_bytes(codec, sizes[l], n) for l in range(levels)]
+    need_len(e, p, 16 + sum(lens))
+    at, raw = 16, {}
+    for l in reversed(range(levels)):  # coarsest first
+        raw[l] = p[at : at + lens[l]]
+        at += lens[l]
+    return dict(page=page, resolution=r, tile_count=n, codec=TILC_CODECS[codec], levels=levels, raw=raw)
+
+
+def _unorm8(q):
+    return q.astype(np.float64) / 255.0 * 2.0 - 1.0
+
+
+def _zigzag_back(z, centre):
+    z = z.astype(np.int64)
+    return np.where(z % 2 == 0, z // 2, -(z + 1) // 2) + centre
+
+
+def _oct_decode_any(px, py):
+    """The octahedral map of section 7.3 from p in [-1, 1], in float64."""
+    z = 1.0 - np.abs(px) - np.abs(py)
+    sx = np.where(px >= 0, 1.0, -1.0)
+    sy = np.where(py >= 0, 1.0, -1.0)
+    x = np.where(z < 0, (1.0 - np.abs(py)) * sx, px)
+    y = np.where(z < 0, (1.0 - np.abs(px)) * sy, py)
+    v = np.stack([x, y, z], axis=-1)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _normalize_or(v, fallback):
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    ok = n > 1e-20
+    return np.where(ok, v / np.where(ok, n, 1.0), fallback)
+
+
+def tilc_frames(mesh, page, n, r):
+    """Section 7.9, the local frame: [T, B, N] per texel centre, shape (n, r, r, 3, 3)."""
+    tri = np.full(n, -1, np.int64)
+    if mesh is not None:
+        for t, (pg, slot) in enumerate(mesh["tiles"].tolist()):
+            if pg == page and slot < n and tri[slot] < 0:
+                tri[slot] = t
+    nrm = np.tile(np.array([0.0, 0.0, 1.0]), (n, 3, 1))
+    edge = np.tile(np.array([1.0, 0.0, 0.0]), (n, 1))
+    face = np.tile(np.array([0.0, 0.0, 1.0]), (n, 1))
+    has = tri >= 0
+    if has.any():
+        idx = mesh["indices"].reshape(-1, 3)[tri[has]]
+        pos = mesh["positions"].astype(np.float64)[idx]
+        nrm[has] = mesh["normals"].astype(np.float64)[idx]
+        edge[has] = pos[:, 1] - pos[:, 0]
+        face[has] = _normalize_or(np.cross(pos[:, 1] - pos[:, 0], pos[:, 2] - pos[:, 0]), np.array([0.0, 0.0, 1.0]))
+    c = (np.arange(r) + 0.5) / r
+    u = c[None, None, :, None]  # s along columns
+    v = c[None, :, None, None]  # t along rows
+    n0, n1, n2 = (nrm[:, k][:, None, None, :] for k in range(3))
+    nn = _normalize_or(n0 + u * (n1 - n0) + v * (n2 - n0), face[:, None, None, :])
+    e = edge[:, None, None, :]
+    t = e - np.sum(e * nn, axis=-1, keepdims=True) * nn
+    # Where e is along N any orthonormal vector will do (section 7.9); +X or +Y off N.
+    alt = np.where(np.abs(nn[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    alt = alt - np.sum(alt * nn, axis=-1, keepdims=True) * nn
+    t = _normalize_or(t, _normalize_or(alt, np.array([1.0, 0.0, 0.0])))
+    b = np.cross(nn, t)
+    return t, b, nn
+
+
+def bc4_decode(block):
+    """One BC4 channel block (8 bytes) to 16 unorm8 values, row-major."""
+    r0, r1 = int(block[0]), int(block[1])
+    if r0 > r1:
+        pal = [r0, r1] + [((7 - i) * r0 + i * r1) / 7.0 for i in range(1, 7)]
+    else:
+        pal = [r0, r1] + [((5 - i) * r0 + i * r1) / 5.0 for i in range(1, 5)] + [0, 255]
+    bits = int.from_bytes(bytes(block[2:8]), "little")
+    return np.array([pal[(bits >> (3 * i)) & 7] for i in range(16)], np.float64)
+
+
+def decode_tilc_level(tp, mesh, level):
+    """Section 7.9: level `level` of a compact page as unit normals, shape (n, r, r, 3)."""
+    n, codec = tp["tile_count"], tp["codec"]
+    r = tilc_levels(tp["resolution"])[level]
+    raw = tp["raw"][level]
+    m = n * r * r
+    if codec == "oct16":
+        q = np.frombuffer(raw, "<u2").reshape(n, r, r, 2)
+        return oct_decode(q).astype(np.float64)
+    if codec == "oct8":
+        q = np.frombuffer(raw, "u1").reshape(n, r, r, 2)
+        return _oct_decode_any(_unorm8(q[..., 0]), _unorm8(q[..., 1]))
+    t, b, nn = tilc_frames(mesh, tp["page"], n, r)
+    if codec == "local16":
+        a = np.frombuffer(raw, "u1").astype(np.int64)
+        hi, lo = a[: 2 * m].reshape(2, n, r, r), a[2 * m :].reshape(2, n, r, r)
+        q = _zigzag_back(hi * 256 + lo, 32768)
+        loc = _oct_decode_any(q[0] / 65535.0 * 2.0 - 1.0, q[1] / 65535.0 * 2.0 - 1.0)
+    elif codec == "local8":
+        q = _zigzag_back(np.frombuffer(raw, "u1").reshape(2, n, r, r), 128)
+        loc = _oct_decode_any(q[0] / 255.0 * 2.0 - 1.0, q[1] / 255.0 * 2.0 - 1.0)
+    else:
+        cols, rows = tilc_grid(n)
+        cell = 4 * (-(-r // 4))
+        w, h = cols * cell, rows * cell
+        img = np.zeros((h, w, 2))
+        blocks = np.frombuffer(raw, "u1").reshape(h // 4, w // 4, 16)
+        for by in range(h // 4):
+            for bx in range(w // 4):
+                for c in range(2):
+                    img[4 * by : 4 * by + 4, 4 * bx : 4 * bx + 4, c] = bc4_decode(blocks[by, bx, 8 * c : 8 * c + 8]).reshape(4, 4)
+        xy = np.zeros((n, r, r, 2))
+        for k in range(n):
+            ox, oy = (k % cols) * cell, (k // cols) * cell
+            xy[k] = img[oy : oy + r, ox : ox + r]
+        x, y = xy[..., 0] / 255.0 * 2.0 - 1.0, xy[..., 1] / 255.0 * 2.0 - 1.0
+        z = np.sqrt(np.maximum(0.0, 1.0 - x * x - y * y))
+        loc = np.stack([x, y, z], axis=-1)
+    out = loc[..., :1] * t + loc[..., 1:2] * b + loc[..., 2:3] * nn
+    return _normalize_or(out, nn)
+
+
 def decode_body(e, p, at, n, forms):
     """Section 7.4."""
     if forms & ~7 or forms == 0 or forms & 3 == 3:
@@ -573,6 +734,8 @@ def read(path):
                 asset["mesh"] = decode_mshc(e, p)
             elif k == b"TILE":
                 asset["tiles"][e["ident"]] = decode_tile(e, p)
+            elif k == b"TILC":
+                asset["tiles"][e["ident"]] = decode_tilc(e, p)
             elif k == b"GRD3":
                 asset["grids3"][e["ident"]] = decode_grid3(e, p)
             elif k == b"GRD2":
@@ -616,7 +779,11 @@ def main(argv):
         return 1
     if "--json" in argv:
         for t in asset["tiles"].values():
-            t["normals"] = oct_decode(t["texels"])
+            if "raw" in t:  # TILC: level 0 against the mesh's frames
+                t["normals"] = decode_tilc_level(t, asset["mesh"], 0)
+                t["raw"] = {}
+            else:
+                t["normals"] = oct_decode(t["texels"])
         json.dump(to_json(asset), sys.stdout)
     else:
         h = asset["header"]
