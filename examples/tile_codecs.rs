@@ -5,20 +5,23 @@
 //! adds against the asset's OCT16 normals (median, p95, max, over texels
 //! whose centre lies on the triangle, `u + v <= 1`), and encode and decode
 //! speed (Mtexels/s on one thread, zstd excluded, the codecs alternated in
-//! each of ROUNDS rounds and the median round kept).
+//! each of ROUNDS rounds and the median round kept); then per codec what
+//! the mip levels down to 1 x 1 add to a page's TILC chunk (format 1.3).
 //!
 //! Usage: `cargo run --release --example tile_codecs -- ASSET [ROUNDS]
 //! [ZSTD_LEVEL]` (defaults 3 and 19, the writer's level). Prints one JSON
-//! object per codec, one a line. Memory: the asset's tiles decoded (12
-//! bytes a texel) plus one page's encodings. Threads: one.
+//! object per codec, one a line. Memory: the asset's tiles (4 bytes a
+//! texel) and their normals (12) plus one page's encodings. Threads: one.
 
 use std::fs::File;
 use std::time::Instant;
 
 use ivga::format::tiles::codec::{self as texels, TexelCodec, TileFrame};
+use ivga::format::tiles::compact::{self, TileIndex};
 use ivga::format::{Asset, FileSource};
 
 struct Page {
+    page: ivga::format::TilePage,
     resolution: u16,
     frames: Vec<TileFrame>,
     normals: Vec<[f32; 3]>,
@@ -34,29 +37,13 @@ fn main() -> anyhow::Result<()> {
     let asset = Asset::open(FileSource::new(File::open(&path)?)?)?;
     let mesh = asset.mesh()?;
 
-    // Which triangle sits in each slot of each page.
-    let mut slots: std::collections::HashMap<u32, Vec<(u32, usize)>> = Default::default();
-    for (t, a) in mesh.tiles.iter().enumerate() {
-        if a.page != u32::MAX {
-            slots.entry(a.page).or_default().push((a.slot, t));
-        }
-    }
+    // Each slot's frame as format-spec 7.9 defines it (a slot no triangle
+    // names keeps the flat frame: it is measured too).
+    let index = TileIndex::new(mesh.clone());
     let mut pages = Vec::new();
     for id in asset.tile_pages() {
         let page = asset.tile_page(id)?;
-        let mut by_slot = vec![None; page.tile_count()];
-        for &(slot, t) in slots.get(&id).map(Vec::as_slice).unwrap_or(&[]) {
-            if let Some(s) = by_slot.get_mut(slot as usize) {
-                *s = TileFrame::of_triangle(&mesh, t);
-            }
-        }
-        // A slot no triangle names keeps a flat frame: it is measured too.
-        let flat = TileFrame {
-            normals: [glam::Vec3::Z; 3],
-            edge: glam::Vec3::X,
-            face: glam::Vec3::Z,
-        };
-        let frames = by_slot.into_iter().map(|f| f.unwrap_or(flat)).collect();
+        let frames: Vec<TileFrame> = index.frames(id, page.tile_count());
         let normals = page
             .texels
             .iter()
@@ -64,6 +51,7 @@ fn main() -> anyhow::Result<()> {
             .collect();
         pages.push(Page {
             resolution: page.resolution,
+            page,
             frames,
             normals,
         });
@@ -133,27 +121,17 @@ fn main() -> anyhow::Result<()> {
         );
     }
     // Mip levels for streaming (a renderer fetches the coarse ones first):
-    // each level halves R (rounding up) by a 2x2 box of the normals,
-    // renormalised, down to 1 texel; each level of each page is encoded and
-    // compressed on its own, as a chunk would be. Reported: the levels'
-    // bytes over level 0's, per codec.
+    // each page as the TILC chunk stores it (format-spec 7.9), level 0
+    // alone and with every level down to 1 x 1, compressed as one chunk.
+    // Reported: the levels' bytes over level 0's, per codec.
     for &codec in &TexelCodec::ALL {
-        let (mut base, mut extra) = (0usize, 0usize);
+        let (mut base, mut all) = (0usize, 0usize);
         for p in &pages {
-            base += zstd::bulk::compress(
-                &texels::encode_page(codec, p.resolution, &p.frames, &p.normals),
-                level,
-            )?
-            .len();
-            let (mut r, mut normals) = (usize::from(p.resolution), p.normals.clone());
-            while r > 1 {
-                let h = r.div_ceil(2);
-                normals = halve(&normals, p.frames.len(), r, h);
-                r = h;
-                let bytes = texels::encode_page(codec, r as u16, &p.frames, &normals);
-                extra += zstd::bulk::compress(&bytes, level)?.len();
-            }
+            let chunk = |mips| compact::encode(&p.page, codec, mips, &p.frames);
+            base += zstd::bulk::compress(&chunk(0), level)?.len();
+            all += zstd::bulk::compress(&chunk(u8::MAX), level)?.len();
         }
+        let extra = all.saturating_sub(base);
         println!(
             "{{\"codec\":\"{}\",\"mips\":true,\"level0_zstd_bytes\":{base},\"mip_zstd_bytes\":{extra},\"mip_over_level0\":{:.4}}}",
             codec.name(),
@@ -161,27 +139,4 @@ fn main() -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// One mip step of `tiles` tiles of `r x r` normals to `h x h`
-/// (`h = ceil(r / 2)`): texel `(s, t)` averages texels `2s..2s+1` by
-/// `2t..2t+1` that exist, renormalised.
-fn halve(normals: &[[f32; 3]], tiles: usize, r: usize, h: usize) -> Vec<[f32; 3]> {
-    let mut out = Vec::with_capacity(tiles * h * h);
-    for k in 0..tiles {
-        let tile = &normals[k * r * r..(k + 1) * r * r];
-        for t in 0..h {
-            for s in 0..h {
-                let mut sum = glam::Vec3::ZERO;
-                for (ds, dt) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
-                    let (x, y) = (2 * s + ds, 2 * t + dt);
-                    if x < r && y < r {
-                        sum += glam::Vec3::from(tile[y * r + x]);
-                    }
-                }
-                out.push(sum.normalize_or(glam::Vec3::Z).to_array());
-            }
-        }
-    }
-    out
 }
