@@ -422,3 +422,31 @@ fn tile_and_tilc_of_one_page_are_refused() {
     let e = ivga::format::Asset::open(bytes.as_slice()).unwrap_err();
     assert!(e.to_string().contains("ident 0"), "{e}");
 }
+
+/// A local-codec page in a file without a mesh decodes against flat
+/// frames: no triangle names its slots (spec 7.9).
+#[test]
+fn a_local_page_without_a_mesh_uses_flat_frames() {
+    use ivga::format::tiles::codec::TileFrame;
+    use ivga::format::tiles::compact;
+    use ivga::format::{AssetWriter, WriteOptions};
+    let m = ivga::format::example::metadata(&ivga::format::example::ExampleParams::GOLDEN);
+    let n = [0.3f32, -0.2, 0.93];
+    let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+    let page = ivga::format::TilePage {
+        page: 5,
+        resolution: 3,
+        texels: vec![oct::encode(n.map(|x| x / l)); 18],
+    };
+    let mut w = AssetWriter::in_memory(WriteOptions::default());
+    w.write_metadata(&m).unwrap();
+    let frames = vec![TileFrame::FLAT; 2];
+    let p = compact::encode(&page, TexelCodec::LocalOct8, 0, &frames);
+    w.add_chunk(*b"TILC", 5, true, &p).unwrap();
+    let bytes = w.finish_to_vec().unwrap();
+    let a = ivga::format::Asset::open(bytes.as_slice()).unwrap();
+    let back = a.tile_page(5).unwrap();
+    for (x, y) in page.texels.iter().zip(&back.texels) {
+        assert!(angle(oct::decode(*x), oct::decode(*y)) < bound(TexelCodec::LocalOct8));
+    }
+}

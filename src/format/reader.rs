@@ -427,7 +427,20 @@ impl<S: RangeSource> Asset<S> {
         if let Some(i) = self.tile_index.get() {
             return Ok(i);
         }
-        let index = TileIndex::new(self.mesh()?);
+        // Without a mesh no triangle names a slot: every frame is flat
+        // (format-spec 7.9).
+        let mesh = if self.has_mesh() {
+            self.mesh()?
+        } else {
+            Mesh {
+                positions: Vec::new(),
+                normals: Vec::new(),
+                colours: None,
+                triangles: Vec::new(),
+                tiles: Vec::new(),
+            }
+        };
+        let index = TileIndex::new(mesh);
         Ok(self.tile_index.get_or_init(|| index))
     }
 
