@@ -114,6 +114,7 @@ pub fn prepare(
                 force: false,
                 zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
                 mesh: asset::MeshChoice::Float,
+                tiles: asset::TileChoice::default(),
             },
             resume: true,
         };
