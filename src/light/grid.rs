@@ -173,6 +173,15 @@ pub enum Reconstruction {
     /// are 24% off with the same vectors (docs/light.md).
     #[default]
     Harmonics,
+    /// The paper's weights on the compact form (format-spec 7.4: per
+    /// direction one RGB colour and one unit direction the channels
+    /// share), colours and directions interpolated each on its own and the
+    /// direction renormalised: what the GPU's `paper` reconstruction
+    /// computes from its textures (`render::gpu::indirect`), so that a
+    /// CPU image can be compared with it like for like. Equal to `Paper`
+    /// where the channels' vectors are parallel and every corner's
+    /// direction is the same.
+    PaperCompact,
 }
 
 /// How a point's value is gathered from the vertices around it.
@@ -212,8 +221,9 @@ impl std::str::FromStr for Reconstruction {
             "paper" => Ok(Reconstruction::Paper),
             "balanced" => Ok(Reconstruction::Balanced),
             "harmonics" => Ok(Reconstruction::Harmonics),
+            "paper-compact" => Ok(Reconstruction::PaperCompact),
             _ => Err(format!(
-                "expected paper, balanced or harmonics, found {s:?}"
+                "expected paper, balanced, harmonics or paper-compact, found {s:?}"
             )),
         }
     }
@@ -228,31 +238,52 @@ impl Grid {
 
     /// [`Grid::irradiance`] with the given lookup options.
     pub fn irradiance_with(&self, p: DVec3, n: DVec3, lookup: Lookup) -> Interpolated {
+        let nl = self.frame.to_local(n).normalize_or_zero();
+        if lookup.reconstruction == Reconstruction::PaperCompact {
+            // Colours and directions are what the GPU filters: each
+            // corner's compact form is interpolated, not its full vectors.
+            let corner = |i: usize| self.vectors.get(i).map(compact_as_vectors);
+            let (v, all_valid, any_valid) = self.interpolate(p, lookup, &corner);
+            return Interpolated {
+                irradiance: reconstruct_compact(&v, nl),
+                all_valid,
+                any_valid,
+            };
+        }
+        let corner = |i: usize| self.vectors.get(i).copied();
+        let (v, all_valid, any_valid) = self.interpolate(p, lookup, &corner);
+        Interpolated {
+            irradiance: reconstruct(&v, nl, lookup.reconstruction),
+            all_valid,
+            any_valid,
+        }
+    }
+
+    /// The vectors `corner(i)` gives for vertex `i`, interpolated at `p`
+    /// with the validity rule, whether every weighted corner was valid and
+    /// whether any was.
+    fn interpolate(
+        &self,
+        p: DVec3,
+        lookup: Lookup,
+        corner: &dyn Fn(usize) -> Option<Vectors>,
+    ) -> (Vectors, bool, bool) {
         let (taps, count) = self.taps(p, lookup.interpolation);
         let least = match lookup.interpolation {
             Interpolation::Trilinear => 0.0,
             Interpolation::Tricubic => 0.25,
         };
-        let interpolated = self.blend(&taps[..count], lookup.validity, least);
+        let interpolated = self.blend(&taps[..count], lookup.validity, least, corner);
         // Tricubic weights have negative lobes: where the invalid corners
         // take most of the positive weight, renormalising over the rest
         // is ill-conditioned, and the trilinear cell decides instead.
-        let (v, all_valid, any_valid) = match interpolated {
+        match interpolated {
             Some(r) => r,
             None => {
                 let (taps, count) = self.taps(p, Interpolation::Trilinear);
-                self.blend(&taps[..count], lookup.validity, 0.0).unwrap_or((
-                    [[Vec3::ZERO; 3]; 6],
-                    false,
-                    false,
-                ))
+                self.blend(&taps[..count], lookup.validity, 0.0, corner)
+                    .unwrap_or(([[Vec3::ZERO; 3]; 6], false, false))
             }
-        };
-        let nl = self.frame.to_local(n).normalize_or_zero();
-        Interpolated {
-            irradiance: reconstruct(&v, nl, lookup.reconstruction),
-            all_valid,
-            any_valid,
         }
     }
 
@@ -321,6 +352,7 @@ impl Grid {
         taps: &[(usize, f64)],
         validity: Validity,
         least: f64,
+        corner: &dyn Fn(usize) -> Option<Vectors>,
     ) -> Option<(Vectors, bool, bool)> {
         let respect = validity == Validity::Respect;
         let valid = |i: usize| self.valid.get(i).copied().unwrap_or(false);
@@ -351,10 +383,10 @@ impl Grid {
             if w == 0.0 {
                 continue;
             }
-            let Some(corner) = self.vectors.get(i) else {
+            let Some(corner) = corner(i) else {
                 continue;
             };
-            for (vd, cd) in v.iter_mut().zip(corner) {
+            for (vd, cd) in v.iter_mut().zip(&corner) {
                 for (vc, cc) in vd.iter_mut().zip(cd) {
                     *vc += *cc * w as f32;
                 }
@@ -388,6 +420,7 @@ pub fn reconstruct(v: &Vectors, n: DVec3, reconstruction: Reconstruction) -> [f3
             }
             e.map(|ec| nf.dot(ec).max(0.0))
         }
+        Reconstruction::PaperCompact => reconstruct_compact(&compact_as_vectors(v), n),
         Reconstruction::Harmonics => {
             let fit = sh_fit();
             let y = sh_basis(n);
@@ -409,6 +442,65 @@ pub fn reconstruct(v: &Vectors, n: DVec3, reconstruction: Reconstruction) -> [f3
             out
         }
     }
+}
+
+/// A vertex's six directions in the compact form (format-spec 7.4, as
+/// [`crate::format::CompactVector`] derives it: colours exact in `f16`,
+/// the direction octahedral), as `[direction] = [colour, unit direction,
+/// 0]` so that the interpolation of full vectors serves it unchanged.
+pub fn compact_as_vectors(v: &Vectors) -> Vectors {
+    v.map(|d| {
+        let c = crate::format::CompactVector::from_rgb_vectors(d.map(|c| c.to_array()));
+        [
+            Vec3::from(c.colour),
+            Vec3::from(crate::format::oct::decode(c.direction)),
+            Vec3::ZERO,
+        ]
+    })
+}
+
+/// The paper's reconstruction from interpolated compact vectors `v` (see
+/// [`compact_as_vectors`]; the direction is renormalised, interpolation
+/// having shortened it): `E_c = Σ_i n_i² colour_{d_i, c} u_{d_i}`,
+/// irradiance `max(0, n · E_c)`, `d_i` the direction the sign of `n_i`
+/// picks.
+fn reconstruct_compact(v: &Vectors, n: DVec3) -> [f32; 3] {
+    let nf = n.as_vec3();
+    let mut e = [0.0f32; 3];
+    for a in 0..3 {
+        let d = if n[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
+        let w = (n[a] * n[a]) as f32;
+        let along = nf.dot(v[d][1].normalize_or_zero());
+        for (ec, c) in e.iter_mut().zip(v[d][0].to_array()) {
+            *ec += w * c * along;
+        }
+    }
+    e.map(|x| x.max(0.0))
+}
+
+/// The irradiance coefficients of a vertex for the `harmonics`
+/// reconstruction, `[k][channel]`: the least-squares band-0..2 radiance
+/// coefficients of its 18 moments a channel times the clamped cosine's
+/// band scale, so that the irradiance at unit `n` (frame axes) is
+/// `max(0, Σ_k Y_k(n) c_k)`. The map is linear, so interpolating these
+/// equals fitting the interpolated vectors: what the GPU stores and
+/// filters in place of the 54 scalars.
+pub fn harmonic_coefficients(v: &Vectors) -> [[f32; 3]; 9] {
+    let fit = sh_fit();
+    let mut out = [[0.0f32; 3]; 9];
+    for c in 0..3 {
+        let mut m = [0.0f64; 18];
+        for d in 0..6 {
+            for j in 0..3 {
+                m[d * 3 + j] = f64::from(v[d][c][j]);
+            }
+        }
+        for (k, o) in out.iter_mut().enumerate() {
+            let coeff: f64 = (0..18).map(|i| fit[k][i] * m[i]).sum();
+            o[c] = (SH_BAND_SCALE[sh_band(k)] * coeff) as f32;
+        }
+    }
+    out
 }
 
 /// The nine real spherical harmonics of bands 0 to 2 at unit `d`.
@@ -655,6 +747,65 @@ mod tests {
             assert!(
                 (got - want).abs() < 2e-4 * want,
                 "{n}: {got} against {want}"
+            );
+        }
+    }
+
+    #[test]
+    fn paper_compact_equals_paper_where_the_channels_are_parallel() {
+        // Per direction one tilted unit direction shared by the channels
+        // and every vertex, magnitudes linear in position and per channel:
+        // the compact form loses only its f16 colours (2^-11 relative) and
+        // octahedral directions (under 1e-4 rad, format::oct).
+        let dirs: [Vec3; 6] = std::array::from_fn(|d| {
+            (direction(d) + Vec3::new(0.2, -0.1, 0.15) * (d as f32 + 1.0) / 6.0).normalize()
+        });
+        let field = |p: DVec3| -> Vectors {
+            let s = (0.3 * p.x - 0.2 * p.y + 0.4 * p.z + 2.0) as f32;
+            std::array::from_fn(|d| [dirs[d] * s, dirs[d] * (1.5 * s), dirs[d] * (0.25 * s)])
+        };
+        let g = grid_of(frame([3, 4, 3]), field);
+        let with = |r| Lookup {
+            reconstruction: r,
+            ..Lookup::default()
+        };
+        for (p, n) in [
+            (DVec3::new(1.3, 2.4, 3.7), DVec3::new(1.0, 1.0, 1.0)),
+            (DVec3::new(1.9, 2.1, 4.2), DVec3::new(-0.3, 0.8, -0.5)),
+            (DVec3::new(1.0, 2.0, 3.0), DVec3::new(0.1, -0.2, 0.97)),
+        ] {
+            let n = n.normalize();
+            let paper = g.irradiance_with(p, n, with(Reconstruction::Paper));
+            let compact = g.irradiance_with(p, n, with(Reconstruction::PaperCompact));
+            let v = field(p);
+            for c in 0..3 {
+                // |n · E| ≤ Σ n_i² |v_{d_i}|: the scale both errors apply to.
+                let scale: f32 = (0..3)
+                    .map(|a| {
+                        let d = if n[a] >= 0.0 { 2 * a } else { 2 * a + 1 };
+                        (n[a] * n[a]) as f32 * v[d][c].length()
+                    })
+                    .sum();
+                let tol = scale * (2f32.powi(-11) + 1e-4) + 1e-6;
+                let (a, b) = (paper.irradiance[c], compact.irradiance[c]);
+                assert!((a - b).abs() <= tol, "{p} {n} channel {c}: {a} against {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn harmonic_coefficients_give_the_harmonics_reconstruction() {
+        let f = |w: DVec3| 1.0 + 0.5 * w.x - 0.3 * w.z + 0.4 * w.x * w.y;
+        let (v, _) = moments_and_irradiance(f, DVec3::Z);
+        let c = harmonic_coefficients(&v);
+        for n in [DVec3::Z, DVec3::new(0.6, -0.64, 0.48), -DVec3::X] {
+            let y = sh_basis(n);
+            let got: f64 = (0..9).map(|k| y[k] * f64::from(c[k][0])).sum();
+            let want = f64::from(reconstruct(&v, n, Reconstruction::Harmonics)[0]);
+            // f32 coefficients: a few ulps of the largest term.
+            assert!(
+                (got.max(0.0) - want).abs() < 1e-5 * want.abs().max(1.0),
+                "{n}: {got} {want}"
             );
         }
     }
