@@ -6,6 +6,7 @@
 //! unless `IVGA_REQUIRE_GPU=1` (set by `.ci/run`, which installs lavapipe),
 //! where a missing adapter fails them. Shader validation needs no device.
 
+mod indirect;
 mod shaders;
 
 use std::sync::OnceLock;

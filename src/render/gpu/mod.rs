@@ -13,10 +13,13 @@
 //!
 //! - [`device`]: adapter and device selection, limits and features, the
 //!   error a missing adapter gives;
+//! - [`indirect`]: the irradiance grids in one 3D texture atlas and the
+//!   WGSL function the forward pass calls for indirect light;
 //! - [`shaders`]: every WGSL module of the renderer, composed from its
 //!   files, and their naga validation.
 
 pub mod device;
+pub mod indirect;
 pub mod shaders;
 
 pub use device::{Gpu, GpuError};

@@ -21,7 +21,16 @@ impl Module {
 }
 
 /// Every module the renderer compiles. A pass adds its module here.
-pub const MODULES: &[Module] = &[];
+pub const MODULES: &[Module] = &[
+    Module {
+        name: "indirect",
+        parts: &[super::indirect::WGSL],
+    },
+    Module {
+        name: "indirect_probe",
+        parts: &[super::indirect::WGSL, super::indirect::PROBE_WGSL],
+    },
+];
 
 /// Parses and validates `module` with naga (every capability allowed that
 /// the renderer may request), returning naga's message on failure.
