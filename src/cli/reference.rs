@@ -53,6 +53,12 @@ pub struct Args {
     /// reference of the renderer's shading, direct light still traced.
     #[arg(long, requires = "camera")]
     pub grids: Option<PathBuf>,
+    /// With --grids: how the grids give the irradiance at a normal:
+    /// harmonics (the default), paper, balanced, or paper-compact (the
+    /// paper's weights on the compact form, as `ivga render
+    /// --reconstruction paper` computes it on the GPU). See docs/light.md.
+    #[arg(long, requires = "grids", default_value = "harmonics")]
+    pub reconstruction: ivga::light::grid::Reconstruction,
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
@@ -169,6 +175,10 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
                 a.quantity,
                 &settings,
                 grids.as_deref(),
+                ivga::light::grid::Lookup {
+                    reconstruction: a.reconstruction,
+                    ..Default::default()
+                },
                 &|k| bar.inc(k),
             );
             bar.finish_and_clear();
@@ -250,12 +260,12 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 }
 
 #[derive(Clone, Copy, PartialEq)]
-enum ImageKind {
+pub(super) enum ImageKind {
     Exr,
     Png,
 }
 
-fn image_kind(p: &Path) -> Option<ImageKind> {
+pub(super) fn image_kind(p: &Path) -> Option<ImageKind> {
     match p.extension()?.to_str()?.to_ascii_lowercase().as_str() {
         "exr" => Some(ImageKind::Exr),
         "png" => Some(ImageKind::Png),
@@ -263,7 +273,7 @@ fn image_kind(p: &Path) -> Option<ImageKind> {
     }
 }
 
-fn encode_image(img: &integrator::Image, out: &Path) -> anyhow::Result<Vec<u8>> {
+pub(super) fn encode_image(img: &integrator::Image, out: &Path) -> anyhow::Result<Vec<u8>> {
     let (w, h) = (img.width as usize, img.height as usize);
     let mut bytes = std::io::Cursor::new(Vec::new());
     match image_kind(out) {

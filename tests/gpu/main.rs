@@ -7,6 +7,8 @@
 //! where a missing adapter fails them. Shader validation needs no device.
 
 mod indirect;
+mod layout;
+mod render;
 mod shaders;
 
 use std::sync::OnceLock;

@@ -306,9 +306,12 @@ fn vertex_values(v: &grid::Vectors, r: IndirectReconstruction) -> Vec<f32> {
 }
 
 /// The atlas texels (RGBA16F bits, x fastest, then y, then z over every
-/// slab) and the grids' frames, for grids `grids` at `layout`.
+/// slab) and the grids' frames, for grids `grids` at `layout`;
+/// `origin` is subtracted from the grids' positions (the forward pass's
+/// world frame is the scene's minus the world's origin), in `f64`.
 pub fn pack(
     grids: &[&Grid],
+    origin: DVec3,
     layout: &Layout,
     options: IndirectOptions,
 ) -> Result<(Vec<u16>, Vec<GpuGrid>), IndirectError> {
@@ -373,7 +376,7 @@ pub fn pack(
             let u = f.axes[a].as_vec3();
             [u.x, u.y, u.z, inv as f32]
         };
-        let o = f.origin.as_vec3();
+        let o = (f.origin - origin).as_vec3();
         frames.push(GpuGrid {
             origin: [o.x, o.y, o.z, 0.0],
             axes: [axis(0), axis(1), axis(2)],
@@ -447,7 +450,7 @@ impl Indirect {
     }
 
     /// Uploads `grids` (one per object of the scene, `None` where an
-    /// object has none).
+    /// object has none), in scene coordinates.
     pub fn upload(
         gpu: &Gpu,
         grids: &[Option<Grid>],
@@ -465,6 +468,30 @@ impl Indirect {
                 None => NO_GRID,
             })
             .collect();
+        Self::build(gpu, &present, DVec3::ZERO, options, grid_of_object)
+    }
+
+    /// Uploads `grids` (grid `i` is index `i` in the shader), looked up at
+    /// positions relative to `origin` (the forward pass's world frame:
+    /// scene coordinates minus the world's origin).
+    pub fn from_grids(
+        gpu: &Gpu,
+        grids: &[Grid],
+        origin: DVec3,
+        options: IndirectOptions,
+    ) -> Result<Indirect, IndirectError> {
+        let present: Vec<&Grid> = grids.iter().collect();
+        let index = (0..grids.len() as u32).collect();
+        Self::build(gpu, &present, origin, options, index)
+    }
+
+    fn build(
+        gpu: &Gpu,
+        present: &[&Grid],
+        origin: DVec3,
+        options: IndirectOptions,
+        grid_of_object: Vec<u32>,
+    ) -> Result<Indirect, IndirectError> {
         let limit = gpu.device.limits().max_texture_dimension_3d;
         let slabs = options.reconstruction.slabs();
         let dims: Vec<[u32; 3]> = present.iter().map(|g| extent(&g.frame)).collect();
@@ -487,7 +514,7 @@ impl Indirect {
                 what: format!("epsilon {} outside (0, 1]", options.epsilon),
             });
         }
-        let (texels, mut frames) = pack(&present, &atlas, options)?;
+        let (texels, mut frames) = pack(present, origin, &atlas, options)?;
         let size = wgpu::Extent3d {
             width: atlas.size[0],
             height: atlas.size[1],
@@ -588,6 +615,17 @@ impl Indirect {
     /// or `--light direct`).
     pub fn none(gpu: &Gpu) -> Result<Indirect, IndirectError> {
         Self::upload(gpu, &[], IndirectOptions::default())
+    }
+
+    /// The forward pass's indirect-light part: this module's WGSL with its
+    /// bind group.
+    pub fn plugin(&self) -> super::forward::Plugin<'_> {
+        super::forward::Plugin {
+            wgsl: WGSL,
+            layout: &self.layout,
+            group: &self.bind_group,
+            bytes: self.bytes(),
+        }
     }
 
     /// Device memory of the grids: the atlas and the frames, bytes.
