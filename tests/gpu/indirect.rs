@@ -24,8 +24,8 @@ use ivga::render::gpu::Gpu;
 use crate::gpu;
 
 /// The room fixture lit at 4 paths a vertex (the values need not be
-/// accurate, only the same on both sides), its grids in scene order. Built
-/// once for the binary.
+/// accurate, only the same on both sides), its grids in scene order.
+/// Built once for the binary.
 pub fn lit_room() -> &'static (tempfile::TempDir, Vec<Option<Grid>>) {
     static ROOM: OnceLock<(tempfile::TempDir, Vec<Option<Grid>>)> = OnceLock::new();
     ROOM.get_or_init(|| {
@@ -44,6 +44,7 @@ pub fn lit_room() -> &'static (tempfile::TempDir, Vec<Option<Grid>>) {
             dilate: true,
             force: false,
         };
+        let _one = ROOM_RUNS.lock().unwrap_or_else(|e| e.into_inner());
         lit::light_scene(&o, &ivga::pipeline::NoProgress).unwrap();
         let scene = Scene::load(&lit::scene_path(&out)).unwrap();
         let grids = lit::load_grids(&scene).unwrap();
@@ -493,5 +494,140 @@ fn invalid_corners_are_renormalised_within_epsilon() {
                 percentile(&mut out.mixed, 1.0),
             );
         }
+    }
+}
+
+/// The room fixture without its box, lit at 64 paths a vertex: walls
+/// only, whose vertex normals are their geometric normals, so that the
+/// GPU's shading normals (the mesh's vertex normals) and the CPU's (the
+/// geometric normal of a mesh without tiles) agree. The box's are smoothed
+/// across its edges on the GPU, which is the forward pass's choice and
+/// shows as a difference that is not the grids'.
+fn lit_walls() -> &'static (tempfile::TempDir, PathBuf) {
+    static WALLS: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    WALLS.get_or_init(|| {
+        let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/scenes");
+        let room = std::fs::read_to_string(format!("{fixtures}/room.toml")).unwrap();
+        // Every object but the box (the last), meshes by absolute path.
+        let start = room.find("name = \"box\"").unwrap();
+        let cut = room[..start].rfind("[[object]]").unwrap();
+        let light = room.find("[[light]]").unwrap();
+        let walls = format!("{}{}", &room[..cut], &room[light..])
+            .replace("mesh = \"", &format!("mesh = \"{fixtures}/"));
+        let dir = tempfile::tempdir().unwrap();
+        let scene = dir.path().join("walls.toml");
+        std::fs::write(&scene, walls).unwrap();
+        let out = dir.path().join("lit");
+        let o = LightOptions {
+            scene,
+            output: out.clone(),
+            samples: 64,
+            target_error: None,
+            budget_bytes: 256 << 20,
+            trace: RenderOverrides::default(),
+            dilate: true,
+            force: false,
+        };
+        let _one = ROOM_RUNS.lock().unwrap_or_else(|e| e.into_inner());
+        lit::light_scene(&o, &ivga::pipeline::NoProgress).unwrap();
+        (dir, lit::scene_path(&out))
+    })
+}
+
+/// `light_scene` runs go one at a time in a process (its input session is
+/// process-wide).
+static ROOM_RUNS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+/// Mean CIE ΔE 1976 between two linear images, both scaled by the exposure
+/// that puts the reference's 99th-percentile luminance at white (as
+/// `tools/bench/image_delta_e.py` does), over the pixels either covers.
+fn mean_delta_e(reference: &[[f32; 3]], test: &[[f32; 3]]) -> f64 {
+    use ivga::render::color::{delta_e76, linear_to_lab};
+    let mut y: Vec<f32> = reference
+        .iter()
+        .map(|p| 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2])
+        .collect();
+    y.sort_by(f32::total_cmp);
+    let k = 1.0 / y[(y.len() - 1) * 99 / 100].max(1e-12);
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (a, b) in reference.iter().zip(test) {
+        if a.iter().chain(b).all(|c| *c == 0.0) {
+            continue;
+        }
+        sum += delta_e76(
+            linear_to_lab(a.map(|c| c * k)),
+            linear_to_lab(b.map(|c| c * k)),
+        );
+        n += 1;
+    }
+    sum / n.max(1) as f64
+}
+
+/// The GPU's image of the lit room's walls with the grids' light alone (`ivga
+/// render --light indirect`) against the CPU's shading of the same camera
+/// from the same grids (`ivga reference --camera main --quantity grid
+/// --grids LIT`, the same reconstruction): the per-point agreement above
+/// leaves them differing where the CPU averages jittered samples over a
+/// pixel and the GPU takes its centre (edges, and the per-vertex noise of
+/// a grid lit at 64 paths); the gate is a mean ΔE of 1. (With the
+/// box, the GPU's smoothed vertex normals on it differ from the CPU's face
+/// normals; see [`lit_walls`].)
+#[test]
+fn the_lit_walls_indirect_image_matches_the_cpu_grid_shading() {
+    use ivga::light::integrator::{self, Quantity};
+    use ivga::render::gpu::forward::{FrameOptions, LightMode};
+    use ivga::render::gpu::render::{draw_with, prepare, RenderOptions, View};
+    let Some(g) = gpu() else { return };
+    let (_dir, scene_path) = lit_walls();
+    let scene = Scene::load(&scene_path).unwrap();
+    let world = ivga::light::World::load(&scene).unwrap();
+    let grids = lit::load_grids(&scene).unwrap();
+    let camera = scene.camera("main").unwrap();
+    let settings = ivga::light::scene::RenderSettings {
+        samples: 4,
+        ..scene.render
+    };
+    for r in [
+        IndirectReconstruction::Harmonics,
+        IndirectReconstruction::Paper,
+    ] {
+        let lookup = Lookup {
+            reconstruction: r.cpu(),
+            ..Lookup::default()
+        };
+        let (cpu, _) = integrator::render_with(
+            &world,
+            camera,
+            Quantity::Grid,
+            &settings,
+            Some(&grids),
+            lookup,
+            &|_| {},
+        );
+        let o = RenderOptions {
+            input: scene_path.clone(),
+            view: View::Named("main".into()),
+            width: None,
+            height: None,
+            fov_deg: None,
+            frame: FrameOptions {
+                light: LightMode::Indirect,
+                normal_maps: false,
+            },
+        };
+        let options = IndirectOptions {
+            reconstruction: r,
+            ..IndirectOptions::default()
+        };
+        let (image, _) = draw_with(g, prepare(&o).unwrap(), &o.frame, options).unwrap();
+        let gpu_pixels = image.to_image().pixels;
+        assert_eq!(gpu_pixels.len(), cpu.pixels.len());
+        let de = mean_delta_e(&cpu.pixels, &gpu_pixels);
+
+        eprintln!("lit walls, indirect only, {r:?}: mean ΔE {de:.3} against the CPU");
+        assert!(
+            de <= 1.0,
+            "{r:?}: mean ΔE {de} against the CPU grid shading"
+        );
     }
 }
