@@ -778,7 +778,8 @@ mod tests {
             let paper = g.irradiance_with(p, n, with(Reconstruction::Paper));
             let compact = g.irradiance_with(p, n, with(Reconstruction::PaperCompact));
             let v = field(p);
-            for c in 0..3 {
+            let pairs = paper.irradiance.iter().zip(&compact.irradiance);
+            for (c, (&a, &b)) in pairs.enumerate() {
                 // |n · E| ≤ Σ n_i² |v_{d_i}|: the scale both errors apply to.
                 let scale: f32 = (0..3)
                     .map(|a| {
@@ -787,7 +788,6 @@ mod tests {
                     })
                     .sum();
                 let tol = scale * (2f32.powi(-11) + 1e-4) + 1e-6;
-                let (a, b) = (paper.irradiance[c], compact.irradiance[c]);
                 assert!((a - b).abs() <= tol, "{p} {n} channel {c}: {a} against {b}");
             }
         }

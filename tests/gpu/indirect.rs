@@ -9,7 +9,7 @@
 use std::path::PathBuf;
 use std::sync::OnceLock;
 
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use ivga::light::grid::{self, Frame, Grid, Lookup, Vectors};
 use ivga::light::lit::{self, LightOptions};
 use ivga::light::scene::RenderOverrides;
@@ -441,7 +441,7 @@ fn poisoned_grids() -> Vec<Option<Grid>> {
                     std::array::from_fn(|_| {
                         let v = (grid::direction(d).as_dvec3() + 0.4 * rng.unit())
                             * (s * (1.0 + 4.0 * rng.next()));
-                        Vec3::from(v.as_vec3())
+                        v.as_vec3()
                     })
                 })
             })
@@ -579,7 +579,7 @@ fn the_lit_walls_indirect_image_matches_the_cpu_grid_shading() {
     use ivga::render::gpu::render::{draw_with, prepare, RenderOptions, View};
     let Some(g) = gpu() else { return };
     let (_dir, scene_path) = lit_walls();
-    let scene = Scene::load(&scene_path).unwrap();
+    let scene = Scene::load(scene_path).unwrap();
     let world = ivga::light::World::load(&scene).unwrap();
     let grids = lit::load_grids(&scene).unwrap();
     let camera = scene.camera("main").unwrap();
