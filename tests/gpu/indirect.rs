@@ -631,3 +631,81 @@ fn the_lit_walls_indirect_image_matches_the_cpu_grid_shading() {
         );
     }
 }
+
+/// The linear RGB pixels of an EXR, row-major.
+fn read_exr(path: &std::path::Path) -> Vec<[f32; 3]> {
+    let image = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |res, _| (res.0, vec![[0.0f32; 3]; res.0 * res.1]),
+        |px: &mut (usize, Vec<[f32; 3]>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+            let w = px.0;
+            px.1[pos.1 * w + pos.0] = [r, g, b];
+        },
+    )
+    .unwrap();
+    image.layer_data.channel_data.pixels.1
+}
+
+/// The same check through the commands: `ivga render --light indirect
+/// --reconstruction paper` against `ivga reference --quantity grid --grids
+/// LIT --reconstruction paper-compact`, and the two reconstructions
+/// differing from each other (the option reaches the shading on both
+/// sides).
+#[test]
+fn ivga_render_and_reference_take_the_same_reconstruction() {
+    let Some(_) = gpu() else { return };
+    let (_dir, scene) = lit_walls();
+    let lit = scene.parent().unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let run = |args: &[&std::ffi::OsStr]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_ivga"))
+            .arg("--quiet")
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    let mut images = Vec::new();
+    for (gpu_r, cpu_r) in [("paper", "paper-compact"), ("harmonics", "harmonics")] {
+        let g = out.path().join(format!("gpu-{gpu_r}.exr"));
+        let c = out.path().join(format!("cpu-{cpu_r}.exr"));
+        run(&[
+            "render".as_ref(),
+            scene.as_os_str(),
+            "--camera".as_ref(),
+            "main".as_ref(),
+            "--light".as_ref(),
+            "indirect".as_ref(),
+            "--reconstruction".as_ref(),
+            gpu_r.as_ref(),
+            "-o".as_ref(),
+            g.as_os_str(),
+        ]);
+        run(&[
+            "reference".as_ref(),
+            scene.as_os_str(),
+            "--camera".as_ref(),
+            "main".as_ref(),
+            "--quantity".as_ref(),
+            "grid".as_ref(),
+            "--grids".as_ref(),
+            lit.as_os_str(),
+            "--reconstruction".as_ref(),
+            cpu_r.as_ref(),
+            "--samples".as_ref(),
+            "4".as_ref(),
+            "-o".as_ref(),
+            c.as_os_str(),
+        ]);
+        let (gi, ci) = (read_exr(&g), read_exr(&c));
+        let de = mean_delta_e(&ci, &gi);
+        assert!(de <= 1.0, "{gpu_r}: mean ΔE {de} between the commands");
+        images.push(gi);
+    }
+    // Paper and harmonics differ by far more than the GPU and CPU do.
+    let apart = mean_delta_e(&images[1], &images[0]);
+    assert!(
+        apart > 1.0,
+        "the reconstructions differ by a mean ΔE of only {apart}"
+    );
+}
