@@ -19,6 +19,7 @@ use ivga::render::gpu::forward::{ForwardPass, FrameOptions, LightMode, StandIns}
 use ivga::render::gpu::indirect::{Indirect, IndirectOptions};
 use ivga::render::gpu::render::{prepare, RenderOptions, View};
 use ivga::render::gpu::scene::GpuScene;
+use ivga::render::gpu::shadow::{self, ShadowMaps};
 use ivga::render::gpu::Gpu;
 
 fn main() -> anyhow::Result<()> {
@@ -53,12 +54,15 @@ fn main() -> anyhow::Result<()> {
     let (with, without, normals) = (grids.plugin(), stand_ins.indirect(), stand_ins.normals());
     let pass_with = ForwardPass::new(&gpu, &scene, &with, &normals)?;
     let pass_without = ForwardPass::new(&gpu, &scene, &without, &normals)?;
+    let shadows = ShadowMaps::render(&gpu, &scene, shadow::DEFAULT_SIZE)?;
     let frame = |indirect: bool| -> anyhow::Result<f64> {
         let t = Instant::now();
         if indirect {
-            pass_with.render(&gpu, &scene, &camera, &o.frame, &with, &normals)?;
+            pass_with.render(&gpu, &scene, &shadows, &camera, &o.frame, &with, &normals)?;
         } else {
-            pass_without.render(&gpu, &scene, &camera, &o.frame, &without, &normals)?;
+            pass_without.render(
+                &gpu, &scene, &shadows, &camera, &o.frame, &without, &normals,
+            )?;
         }
         Ok(t.elapsed().as_secs_f64())
     };

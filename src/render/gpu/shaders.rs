@@ -47,10 +47,20 @@ pub const FORWARD_GRIDS: Module = Module {
     parts: &[COMMON, super::indirect::WGSL, NORMALS_VERTEX, FORWARD],
 };
 
+/// The shadow pass's own part.
+pub const SHADOW_PASS: &str = include_str!("shaders/shadow.wgsl");
+
+/// The shadow pass (depth only, from the lights).
+pub const SHADOW: Module = Module {
+    name: "shadow",
+    parts: &[COMMON, SHADOW_PASS],
+};
+
 /// Every module the renderer compiles. A pass adds its module here.
 pub const MODULES: &[Module] = &[
     FORWARD_STAND_INS,
     FORWARD_GRIDS,
+    SHADOW,
     Module {
         name: "indirect",
         parts: &[super::indirect::WGSL],
