@@ -12,7 +12,8 @@
 # Env: POINTS (statue scan points, 100000), TRIANGLES (its asset, 20000),
 #   GRID_SAMPLES (ivga light paths a vertex, 256), SAMPLES (reference paths
 #   a pixel, 1024), PROFILE (cargo profile, dev), RECONSTRUCTION
-#   (harmonics|paper).
+#   (harmonics|paper), KEEP=1 (reuse WORK_DIR's scan, asset, lit folder and
+#   path-traced image where present: only the GPU images are redone).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 cd "$root"
@@ -26,8 +27,9 @@ mkdir -p "$work" docs/render
 fixtures="$root/fixtures/scenes"
 r=${RECONSTRUCTION:-harmonics}
 
-"$ivga" --quiet generate --shape statue --points "${POINTS:-100000}" --seed 1 --float -o "$work/statue.ply" --force
-"$ivga" --quiet build "$work/statue.ply" --triangles "${TRIANGLES:-20000}" -o "$work/statue.ivga" --force
+have() { [ -n "${KEEP:-}" ] && [ -e "$1" ]; }
+have "$work/statue.ply" || "$ivga" --quiet generate --shape statue --points "${POINTS:-100000}" --seed 1 --float -o "$work/statue.ply" --force
+have "$work/statue.ivga" || "$ivga" --quiet build "$work/statue.ply" --triangles "${TRIANGLES:-20000}" -o "$work/statue.ivga" --force
 
 # The fixture room scaled to 3 m, the statue on its floor (docs/scene.md,
 # "A room with a scanned statue").
@@ -62,8 +64,8 @@ height = 160
 TOML
 } > "$work/scene.toml"
 
-"$ivga" --quiet light "$work/scene.toml" -o "$work/lit" --samples "${GRID_SAMPLES:-256}" --force
-"$ivga" --quiet reference "$work/scene.toml" --camera main --quantity total \
+have "$work/lit" || "$ivga" --quiet light "$work/scene.toml" -o "$work/lit" --samples "${GRID_SAMPLES:-256}" --force
+have "$work/path-traced.exr" || "$ivga" --quiet reference "$work/scene.toml" --camera main --quantity total \
   --samples "${SAMPLES:-1024}" -o "$work/path-traced.exr" --force
 for light in both direct; do
   "$ivga" --quiet render "$work/lit/scene.toml" --camera main --light "$light" \
