@@ -16,7 +16,7 @@ use std::time::Instant;
 use anyhow::bail;
 
 use ivga::pipeline::output::{check_target, OutputFile};
-use ivga::render::gpu::render::{draw_within, prepare, RenderOptions, View};
+use ivga::render::gpu::render::{draw_with, prepare, DrawOptions, RenderOptions, View};
 use ivga::render::gpu::{FrameOptions, Gpu, LightMode};
 
 use super::{CmdResult, Global};
@@ -26,7 +26,7 @@ pub struct Args {
     /// A scene file (.toml, e.g. a lit folder's scene.toml) or an .ivga asset.
     pub input: PathBuf,
     /// The scene's camera of this name (default: its first camera; an
-    /// asset is framed by the default camera, see docs/gpu-render.md).
+    /// asset is framed by the default camera, see docs/render.md).
     #[arg(long, conflicts_with_all = ["look_from", "look_at"])]
     pub camera: Option<String>,
     /// Eye position x,y,z (scene or asset coordinates); needs --look-at.
@@ -59,6 +59,11 @@ pub struct Args {
     /// it are streamed by priority (see docs/render.md).
     #[arg(long, value_name = "MIB", default_value_t = 512, value_parser = clap::value_parser!(u64).range(1..=1 << 20))]
     pub gpu_budget: u64,
+    /// How the grids give the irradiance at a normal: harmonics (the
+    /// default, as `ivga reference --grids`) or paper (the compact form
+    /// with the paper's weights, as `--reconstruction paper-compact` there).
+    #[arg(long, default_value = "harmonics")]
+    pub reconstruction: ivga::render::gpu::indirect::IndirectReconstruction,
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
@@ -131,7 +136,14 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     // even where no device could be opened.
     let prepared = prepare(&opts)?;
     let gpu = Gpu::new()?;
-    let (image, report) = draw_within(&gpu, prepared, &opts.frame, a.gpu_budget << 20)?;
+    let draw = DrawOptions {
+        indirect: ivga::render::gpu::indirect::IndirectOptions {
+            reconstruction: a.reconstruction,
+            ..Default::default()
+        },
+        gpu_budget: a.gpu_budget << 20,
+    };
+    let (image, report) = draw_with(&gpu, prepared, &opts.frame, draw)?;
 
     let t = Instant::now();
     let bytes = super::reference::encode_image(&image.to_image(), &a.output)?;
@@ -164,7 +176,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         );
         if !report.unshaded_lights.is_empty() {
             eprintln!(
-                "  not shaded directly: {} (see docs/gpu-render.md)",
+                "  not shaded directly: {} (see docs/render.md)",
                 report.unshaded_lights.join(", ")
             );
         }

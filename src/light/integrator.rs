@@ -44,7 +44,7 @@ use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::light::grid::Grid;
+use crate::light::grid::{Grid, Lookup};
 use crate::light::lights::{Class, Light};
 use crate::light::sampler::{hash2, Sampler};
 use crate::light::scene::{CameraSpec, RenderSettings};
@@ -177,6 +177,7 @@ pub fn irradiance(
         s,
         want: quantity.want(),
         grids: None,
+        lookup: Lookup::default(),
     };
     let results: Vec<(Estimate, u64)> = points
         .par_iter()
@@ -214,7 +215,7 @@ pub fn render(
     s: &RenderSettings,
     tick: &(dyn Fn(u64) + Sync),
 ) -> (Image, Work) {
-    render_with(world, camera, quantity, s, None, tick)
+    render_with(world, camera, quantity, s, None, Lookup::default(), tick)
 }
 
 /// [`render`], with the light the grids hold (`sky + indirect`) taken from
@@ -222,12 +223,15 @@ pub fn render(
 /// visible point with its shading normal, [`Grid::irradiance`]) instead of
 /// traced, when `grids` is given: the shading the renderer will do, with
 /// its direct light path-traced. Objects without a grid get no such light.
+/// `lookup` says how the grids are read ([`Grid::irradiance_with`]; the
+/// GPU's `paper` reconstruction is `PaperCompact` here).
 pub fn render_with(
     world: &World,
     camera: &CameraSpec,
     quantity: Quantity,
     s: &RenderSettings,
     grids: Option<&[Option<Grid>]>,
+    lookup: Lookup,
     tick: &(dyn Fn(u64) + Sync),
 ) -> (Image, Work) {
     let tracer = Tracer {
@@ -235,6 +239,7 @@ pub fn render_with(
         s,
         want: quantity.want(),
         grids,
+        lookup,
     };
     let eye = world.to_local(camera.position);
     let forward = (DVec3::from(camera.target) - DVec3::from(camera.position)).normalize();
@@ -291,6 +296,8 @@ struct Tracer<'a> {
     /// Per object its irradiance grid, when images shade the light the
     /// grids hold from them instead of tracing it.
     grids: Option<&'a [Option<Grid>]>,
+    /// How the grids are read.
+    lookup: Lookup,
 }
 
 /// One camera path's reflected radiance.
@@ -352,7 +359,10 @@ fn pixel_sample(
                         if t.want.sky || t.want.indirect {
                             if let Some(g) = grids.get(h.object as usize).and_then(|g| g.as_ref()) {
                                 let p = DVec3::from(world.origin) + h.point.as_dvec3();
-                                e += Vec3::from(g.irradiance(p, h.shading.as_dvec3()).irradiance);
+                                e += Vec3::from(
+                                    g.irradiance_with(p, h.shading.as_dvec3(), t.lookup)
+                                        .irradiance,
+                                );
                             }
                         }
                         l += o.albedo / PI * e;
@@ -666,6 +676,7 @@ pub(crate) fn grid_radiance(
         s,
         want: Quantity::Total.want(),
         grids: None,
+        lookup: Lookup::default(),
     };
     *rays += 1;
     match world.intersect(origin, dir, f32::INFINITY) {

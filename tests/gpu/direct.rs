@@ -170,7 +170,7 @@ fn the_rooms_rect_light_is_within_the_noticeable_difference() {
 
 /// A disk light in place of the rectangle: the 16-gon of equal area's
 /// closed form is within 0.02% of the disk's beyond half a radius from its
-/// plane (docs/gpu-render.md), so the images differ as the rectangle's do.
+/// plane (docs/render.md), so the images differ as the rectangle's do.
 #[test]
 fn a_disk_light_is_within_the_noticeable_difference() {
     let dir = tempfile::tempdir().unwrap();

@@ -7,6 +7,7 @@
 //! where a missing adapter fails them. Shader validation needs no device.
 
 mod direct;
+mod indirect;
 mod layout;
 mod render;
 mod shaders;

@@ -35,6 +35,9 @@ pub enum GpuError {
     /// wgpu refused a resource, a shader or a command.
     #[error("the GPU refused {doing}: {message}")]
     Wgpu { doing: String, message: String },
+    /// The grids could not be packed into the atlas.
+    #[error(transparent)]
+    Grids(#[from] super::indirect::IndirectError),
     /// Reading an image back from the device failed.
     #[error("reading the image back from the GPU: {0}")]
     Readback(String),

@@ -23,7 +23,7 @@
 //! clipped to the horizon, exact for an unoccluded uniform Lambertian
 //! emitter; disks as the regular 16-gon of the same area (its error
 //! against the disk, largest beside the rim and close to its plane, is
-//! measured in docs/gpu-render.md), each times its visibility from the
+//! measured in docs/render.md), each times its visibility from the
 //! shadow maps ([`super::shadow`], which states the approximation this
 //! makes for rectangles and disks).
 //!

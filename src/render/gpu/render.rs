@@ -16,6 +16,7 @@ use crate::error::Error;
 use crate::light::Scene;
 use crate::render::gpu::device::{Gpu, GpuError};
 use crate::render::gpu::forward::{ForwardPass, FrameOptions, Rendered, StandIns};
+use crate::render::gpu::indirect::{Indirect, IndirectOptions};
 use crate::render::gpu::scene::{GpuScene, SceneData, ASSET_FOV_DEG};
 use crate::render::gpu::shadow::{self, ShadowMaps};
 use crate::render::gpu::stream::{scene_tiles, TileStreamReport};
@@ -124,16 +125,34 @@ pub fn draw(
     p: Prepared,
     frame: &FrameOptions,
 ) -> Result<(Rendered, RenderReport), GpuError> {
-    draw_within(gpu, p, frame, DEFAULT_GPU_BUDGET)
+    draw_with(gpu, p, frame, DrawOptions::default())
 }
 
-/// [`draw`] with `gpu_budget` bytes for the tile pages, streamed for the
-/// camera until full detail before the frame is drawn.
-pub fn draw_within(
+/// How [`draw_with`] packs the grids and streams the tiles.
+#[derive(Debug, Clone, Copy)]
+pub struct DrawOptions {
+    /// The grids' reconstruction and invalid vertices' weight.
+    pub indirect: IndirectOptions,
+    /// Device bytes for the tile pages, streamed for the camera until full
+    /// detail before the frame is drawn.
+    pub gpu_budget: u64,
+}
+
+impl Default for DrawOptions {
+    fn default() -> Self {
+        DrawOptions {
+            indirect: IndirectOptions::default(),
+            gpu_budget: DEFAULT_GPU_BUDGET,
+        }
+    }
+}
+
+/// [`draw`] with the grids packed and the tiles streamed as `o` says.
+pub fn draw_with(
     gpu: &Gpu,
     p: Prepared,
     frame: &FrameOptions,
-    gpu_budget: u64,
+    o: DrawOptions,
 ) -> Result<(Rendered, RenderReport), GpuError> {
     let Prepared {
         data,
@@ -146,12 +165,18 @@ pub fn draw_within(
     let upload_s = t.elapsed().as_secs_f64();
 
     let tiles = match frame.normal_maps {
-        true => scene_tiles(gpu, &scene.data, &camera, gpu_budget)?,
+        true => scene_tiles(gpu, &scene.data, &camera, o.gpu_budget)?,
         false => None,
     };
     let t = Instant::now();
     let stand_ins = StandIns::new(&gpu.device);
-    let indirect = stand_ins.indirect();
+    let grids = Indirect::from_grids(
+        gpu,
+        &scene.data.grids,
+        glam::DVec3::from(scene.data.origin),
+        o.indirect,
+    )?;
+    let indirect = grids.plugin();
     let normals = match &tiles {
         Some(t) => t.streamer.pool().plugin(),
         None => stand_ins.normals(),

@@ -51,6 +51,18 @@ pub const FORWARD_TILES: Module = Module {
     parts: &[COMMON, INDIRECT_NONE, NORMALS, FORWARD],
 };
 
+/// The forward pass with the grid atlas (`indirect.rs`).
+pub const FORWARD_GRIDS: Module = Module {
+    name: "forward (indirect, normals_vertex)",
+    parts: &[COMMON, super::indirect::WGSL, NORMALS_VERTEX, FORWARD],
+};
+
+/// The forward pass with both: the grid atlas and the tile pool.
+pub const FORWARD_FULL: Module = Module {
+    name: "forward (indirect, normals)",
+    parts: &[COMMON, super::indirect::WGSL, NORMALS, FORWARD],
+};
+
 /// The shadow pass's own part.
 pub const SHADOW_PASS: &str = include_str!("shaders/shadow.wgsl");
 
@@ -61,7 +73,21 @@ pub const SHADOW: Module = Module {
 };
 
 /// Every module the renderer compiles. A pass adds its module here.
-pub const MODULES: &[Module] = &[FORWARD_STAND_INS, FORWARD_TILES, SHADOW];
+pub const MODULES: &[Module] = &[
+    FORWARD_STAND_INS,
+    FORWARD_TILES,
+    FORWARD_GRIDS,
+    FORWARD_FULL,
+    SHADOW,
+    Module {
+        name: "indirect",
+        parts: &[super::indirect::WGSL],
+    },
+    Module {
+        name: "indirect_probe",
+        parts: &[super::indirect::WGSL, super::indirect::PROBE_WGSL],
+    },
+];
 
 /// Parses and validates `module` with naga (every capability allowed that
 /// the renderer may request), returning naga's message on failure.

@@ -20,7 +20,7 @@
 //! light's centre: right where the whole light is visible or hidden, and a
 //! hard shadow edge (blurred over the filter's few texels) in place of the
 //! penumbra, whose width grows with the light's size over its distance. Its
-//! error against the path tracer is measured in docs/gpu-render.md. Light
+//! error against the path tracer is measured in docs/render.md. Light
 //! shapes cast no shadow (the path tracer lets them occlude one another).
 
 use glam::{Mat4, Vec3};
