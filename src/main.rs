@@ -50,6 +50,8 @@ enum Command {
     Verify(cli::container::VerifyArgs),
     /// Extract the parts of an .ivga asset as PLY, PNG and EXR files.
     Extract(cli::container::ExtractArgs),
+    /// Open a window onto a scene: orbit and fly cameras, light toggles, probe view.
+    View(cli::view::Args),
 }
 
 /// Lets a closed stdout end the process quietly, as it ends `cat`.
@@ -88,6 +90,7 @@ fn main() -> ExitCode {
         Command::Info(a) => cli::container::info(a, g),
         Command::Verify(a) => cli::container::verify(a, g),
         Command::Extract(a) => cli::container::extract(a, g),
+        Command::View(a) => cli::view::run(a, g),
     };
     match result {
         Ok(code) => code,

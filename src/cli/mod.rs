@@ -12,6 +12,7 @@ pub mod query;
 pub mod reference;
 pub mod render;
 pub mod simplify;
+pub mod view;
 
 /// Flags shared by every subcommand.
 #[derive(clap::Args, Clone, Debug)]

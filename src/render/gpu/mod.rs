@@ -16,7 +16,12 @@
 //! - [`shaders`]: every WGSL module of the renderer, composed from its
 //!   files, and their naga validation.
 
+pub mod controls;
 pub mod device;
+pub mod font;
+pub mod overlay;
+pub mod probe;
 pub mod shaders;
+pub mod view;
 
 pub use device::{Gpu, GpuError};

@@ -20,8 +20,20 @@ impl Module {
     }
 }
 
+/// The viewer's text overlay (`overlay.rs`).
+pub const OVERLAY: Module = Module {
+    name: "overlay",
+    parts: &[include_str!("shaders/overlay.wgsl")],
+};
+
+/// The viewer's probe view (`probe.rs`).
+pub const PROBE: Module = Module {
+    name: "probe",
+    parts: &[include_str!("shaders/probe.wgsl")],
+};
+
 /// Every module the renderer compiles. A pass adds its module here.
-pub const MODULES: &[Module] = &[];
+pub const MODULES: &[Module] = &[OVERLAY, PROBE];
 
 /// Parses and validates `module` with naga (every capability allowed that
 /// the renderer may request), returning naga's message on failure.

@@ -1,0 +1,750 @@
+//! `ivga view`: a window onto a scene or an asset, drawn by the GPU
+//! renderer's passes every frame, with orbit and fly cameras, keys that
+//! toggle what is drawn, and the frame time on screen.
+//!
+//! Input: a scene file (or a lit folder's `scene.toml`) and the window's
+//! size; then the window's events (keys, mouse, resizes). Output: frames
+//! presented to an sRGB swapchain until Esc or the window closes; nothing
+//! is written to disk. Memory: the scene's GPU upload (mesh, grids, one
+//! [`super::probe::Probe`] of 32 bytes a grid vertex), the swapchain and one
+//! depth target of `4 W H` bytes, the overlay's fixed buffers. One thread
+//! (the main one, as winit requires) handles events, records and submits.
+//!
+//! Without a display (no `DISPLAY` nor `WAYLAND_DISPLAY`, or a server that
+//! refuses the connection) or without an adapter, [`run`] returns a
+//! [`ViewError`] saying so; it does not panic.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use glam::{DVec3, Vec3};
+use winit::application::ApplicationHandler;
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::window::{Window, WindowId};
+
+use super::controls::{Bounds, Controls, Input, Mode};
+use super::device::{Gpu, GpuError};
+use super::overlay::{self, Overlay};
+use super::probe::{self, ProbePass};
+use crate::light::lit::load_grids;
+use crate::light::scene::Scene;
+use crate::light::world::World;
+
+/// The keys, as `--help` prints them and `H` shows them on screen.
+pub const KEYS: &[(&str, &str)] = &[
+    ("1 / 2 / 3", "direct / indirect / both lights"),
+    ("N", "normal maps on / off"),
+    ("P", "probe view (invalid vertices magenta)"),
+    ("T", "tile-residency overlay"),
+    ("O / F", "orbit / fly camera"),
+    ("drag", "turn (orbit) / look (fly)"),
+    ("wheel", "orbit: closer / farther"),
+    ("W A S D", "fly: forward, left, back, right"),
+    ("E / Q", "fly: up / down (Shift: faster)"),
+    ("H", "this help on / off"),
+    ("Esc", "quit"),
+];
+
+/// [`KEYS`] as lines of text, for `ivga view --help`.
+pub fn keys_help() -> String {
+    let mut s = String::from("Keys:\n");
+    for (k, what) in KEYS {
+        s.push_str(&format!("  {k:<10} {what}\n"));
+    }
+    s
+}
+
+/// Why the viewer could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    #[error(
+        "no display to open a window on: {0} (set DISPLAY or WAYLAND_DISPLAY; on a machine \
+         without one, run it under Xvfb, or render to a file with `ivga render`)"
+    )]
+    NoDisplay(String),
+    #[error("could not open a window: {0}")]
+    Window(String),
+    #[error("could not draw into the window: {0}")]
+    Surface(String),
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    #[error(transparent)]
+    Scene(#[from] crate::error::Error),
+}
+
+/// What `ivga view` opens.
+#[derive(Debug, Clone)]
+pub struct ViewOptions {
+    /// A scene file (or a lit folder's `scene.toml`).
+    pub input: PathBuf,
+    /// The window's inner size, pixels.
+    pub width: u32,
+    pub height: u32,
+    /// The scene camera to start from (default: the scene's first, or a
+    /// view framing the scene where it has none).
+    pub camera: Option<String>,
+}
+
+/// What a session did, for the CLI's report.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ViewReport {
+    pub adapter: String,
+    pub frames: u64,
+    /// From the window's creation to the first frame presented.
+    pub first_frame: Option<Duration>,
+    /// The last smoothed frame time.
+    pub frame_ms: f32,
+}
+
+/// Which light the scene pass adds up.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LightMode {
+    Direct,
+    Indirect,
+    #[default]
+    Both,
+}
+
+impl LightMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            LightMode::Direct => "direct",
+            LightMode::Indirect => "indirect",
+            LightMode::Both => "both",
+        }
+    }
+}
+
+/// What a key press asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    Light(LightMode),
+    NormalMaps,
+    Probes,
+    Residency,
+    Orbit,
+    Fly,
+    Help,
+    Quit,
+}
+
+/// The action of key `code`, if it has one ([`KEYS`]).
+pub fn action(code: KeyCode) -> Option<Action> {
+    Some(match code {
+        KeyCode::Digit1 | KeyCode::Numpad1 => Action::Light(LightMode::Direct),
+        KeyCode::Digit2 | KeyCode::Numpad2 => Action::Light(LightMode::Indirect),
+        KeyCode::Digit3 | KeyCode::Numpad3 => Action::Light(LightMode::Both),
+        KeyCode::KeyN => Action::NormalMaps,
+        KeyCode::KeyP => Action::Probes,
+        KeyCode::KeyT => Action::Residency,
+        KeyCode::KeyO => Action::Orbit,
+        KeyCode::KeyF => Action::Fly,
+        KeyCode::KeyH => Action::Help,
+        KeyCode::Escape => Action::Quit,
+        _ => return None,
+    })
+}
+
+/// What the frame shows, as the keys set it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Toggles {
+    pub light: LightMode,
+    pub normal_maps: bool,
+    pub probes: bool,
+    pub residency: bool,
+    pub help: bool,
+}
+
+impl Default for Toggles {
+    fn default() -> Toggles {
+        Toggles {
+            light: LightMode::Both,
+            normal_maps: true,
+            probes: false,
+            residency: false,
+            help: false,
+        }
+    }
+}
+
+impl Toggles {
+    /// Applies `a` (camera switches and quitting are the caller's).
+    pub fn apply(&mut self, a: Action) {
+        match a {
+            Action::Light(m) => self.light = m,
+            Action::NormalMaps => self.normal_maps = !self.normal_maps,
+            Action::Probes => self.probes = !self.probes,
+            Action::Residency => self.residency = !self.residency,
+            Action::Help => self.help = !self.help,
+            Action::Orbit | Action::Fly | Action::Quit => {}
+        }
+    }
+}
+
+/// The frame timer: the time between presents, smoothed exponentially
+/// over about [`FrameTimer::SPAN`] frames so that the figure on screen can
+/// be read.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameTimer {
+    last: Option<Instant>,
+    /// Smoothed frame time, milliseconds (0 before the second frame).
+    pub ms: f32,
+    pub frames: u64,
+}
+
+impl Default for FrameTimer {
+    fn default() -> FrameTimer {
+        FrameTimer::new()
+    }
+}
+
+impl FrameTimer {
+    /// Frames the smoothing spans (its weight is `1 / SPAN`).
+    pub const SPAN: f32 = 20.0;
+
+    pub fn new() -> FrameTimer {
+        FrameTimer {
+            last: None,
+            ms: 0.0,
+            frames: 0,
+        }
+    }
+
+    /// Records a frame at `now`; returns the seconds since the previous
+    /// one (0 for the first), for the camera's motion.
+    pub fn tick(&mut self, now: Instant) -> f32 {
+        self.frames += 1;
+        let Some(last) = self.last.replace(now) else {
+            return 0.0;
+        };
+        let dt = now.saturating_duration_since(last).as_secs_f32();
+        let ms = 1e3 * dt;
+        self.ms = if self.frames == 2 {
+            ms
+        } else {
+            self.ms + (ms - self.ms) / Self::SPAN
+        };
+        dt
+    }
+
+    /// Frames a second at the smoothed frame time (0 before it is known).
+    pub fn fps(&self) -> f32 {
+        if self.ms > 0.0 {
+            1e3 / self.ms
+        } else {
+            0.0
+        }
+    }
+}
+
+/// The overlay's lines: frame time always, then the state, and the keys
+/// when `toggles.help` is set.
+pub fn status_lines(
+    timer: &FrameTimer,
+    toggles: &Toggles,
+    mode: &Mode,
+    probes: (u32, u32),
+) -> Vec<String> {
+    let mut lines = vec![format!("{:.1} ms  {:.0} fps", timer.ms, timer.fps())];
+    let camera = match mode {
+        Mode::Orbit(_) => "orbit",
+        Mode::Fly(_) => "fly",
+    };
+    lines.push(format!(
+        "light {}  normal maps {}  camera {}",
+        toggles.light.name(),
+        if toggles.normal_maps { "on" } else { "off" },
+        camera
+    ));
+    if toggles.probes {
+        lines.push(format!("probes {} ({} invalid)", probes.0, probes.1));
+    }
+    if toggles.residency {
+        lines.push("tiles: resident / pending / vertex normals".to_string());
+    }
+    if toggles.help {
+        lines.extend(KEYS.iter().map(|(k, what)| format!("{k:>9}  {what}")));
+    } else {
+        lines.push("H: keys".to_string());
+    }
+    lines
+}
+
+/// The scene as the viewer holds it before any window exists.
+struct Loaded {
+    bounds: Bounds,
+    start: Start,
+    probes: Vec<probe::Probe>,
+    invalid: u32,
+}
+
+/// The first view: a scene camera, or one framing the bounds.
+enum Start {
+    Camera {
+        eye: Vec3,
+        target: Vec3,
+        up: Vec3,
+        fov_y: f32,
+    },
+    Framing,
+}
+
+fn load(options: &ViewOptions) -> Result<Loaded, ViewError> {
+    let scene = Scene::load(&options.input)?;
+    let world = World::load(&scene)?;
+    let origin = DVec3::from(world.origin);
+    let bounds = Bounds {
+        min: world.bounds.0,
+        max: world.bounds.1,
+    };
+    let to_pass = |p: [f64; 3]| (DVec3::from(p) - origin).as_vec3();
+    let start = match (&options.camera, scene.cameras.first()) {
+        (Some(name), _) => Some(scene.camera(name)?),
+        (None, first) => first,
+    }
+    .map_or(Start::Framing, |c| Start::Camera {
+        eye: to_pass(c.position),
+        target: to_pass(c.target),
+        up: Vec3::from(c.up.map(|x| x as f32)),
+        fov_y: (c.fov_deg as f32).to_radians(),
+    });
+    let grids = load_grids(&scene)?;
+    let grids: Vec<_> = grids.iter().flatten().collect();
+    let probes = probe::probes(&grids, origin);
+    let invalid = probes.iter().filter(|p| p.valid == 0).count() as u32;
+    Ok(Loaded {
+        bounds,
+        start,
+        probes,
+        invalid,
+    })
+}
+
+/// Opens the window and runs until the user quits. Errors: no display, no
+/// adapter, a scene that does not load (before any window opens).
+pub fn run(options: ViewOptions) -> Result<ViewReport, ViewError> {
+    let loaded = load(&options)?;
+    let event_loop = EventLoop::new().map_err(|e| ViewError::NoDisplay(e.to_string()))?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let aspect = options.width as f32 / options.height.max(1) as f32;
+    let controls = match loaded.start {
+        Start::Camera {
+            eye,
+            target,
+            up,
+            fov_y,
+        } => Controls::from_camera(eye, target, up, fov_y, loaded.bounds),
+        Start::Framing => Controls::framing(loaded.bounds, Vec3::Z, 50f32.to_radians(), aspect),
+    };
+    let mut app = App {
+        options,
+        loaded,
+        controls,
+        toggles: Toggles::default(),
+        input: Input::default(),
+        dragging: false,
+        cursor: None,
+        timer: FrameTimer::new(),
+        opened: None,
+        report: ViewReport::default(),
+        running: None,
+        error: None,
+    };
+    event_loop
+        .run_app(&mut app)
+        .map_err(|e| ViewError::Window(e.to_string()))?;
+    match app.error {
+        Some(e) => Err(e),
+        None => Ok(app.report),
+    }
+}
+
+/// The window and what draws into it.
+struct Running {
+    window: Arc<Window>,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    gpu: Gpu,
+    depth: wgpu::TextureView,
+    overlay: Overlay,
+    probes: ProbePass,
+    /// The device's first uncaptured error (wgpu would panic on it by
+    /// default); the next frame returns it.
+    errors: Arc<Mutex<Option<String>>>,
+}
+
+/// The depth target's format; the probe pass tests against it.
+pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Background of the frame where nothing is drawn (linear RGB).
+const BACKGROUND: wgpu::Color = wgpu::Color {
+    r: 0.02,
+    g: 0.02,
+    b: 0.03,
+    a: 1.0,
+};
+
+struct App {
+    options: ViewOptions,
+    loaded: Loaded,
+    controls: Controls,
+    toggles: Toggles,
+    input: Input,
+    dragging: bool,
+    cursor: Option<[f64; 2]>,
+    timer: FrameTimer,
+    opened: Option<Instant>,
+    report: ViewReport,
+    running: Option<Running>,
+    error: Option<ViewError>,
+}
+
+/// The adapter `IVGA_ADAPTER` names (as [`Gpu::new`] chooses), else the
+/// best one that can present to `surface`.
+fn adapter_for(
+    instance: &wgpu::Instance,
+    surface: &wgpu::Surface<'_>,
+) -> Result<wgpu::Adapter, GpuError> {
+    let wanted = std::env::var("IVGA_ADAPTER").ok().filter(|w| !w.is_empty());
+    if let Some(w) = &wanted {
+        let needle = w.to_lowercase();
+        let adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::all()));
+        let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+        return adapters
+            .into_iter()
+            .find(|a| a.get_info().name.to_lowercase().contains(&needle))
+            .ok_or_else(|| GpuError::NoAdapter {
+                wanted: wanted.clone(),
+                detail: format!("adapters present: {names:?}"),
+            });
+    }
+    pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: Some(surface),
+        apply_limit_buckets: false,
+    }))
+    .map_err(|e| GpuError::NoAdapter {
+        wanted: None,
+        detail: e.to_string(),
+    })
+}
+
+/// A render pass into `target` (and `depth`), cleared when `clear`, else
+/// drawing over what the previous pass left.
+fn begin<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    target: &wgpu::TextureView,
+    depth: Option<&wgpu::TextureView>,
+    clear: bool,
+) -> wgpu::RenderPass<'e> {
+    let (colour_load, depth_load) = if clear {
+        (wgpu::LoadOp::Clear(BACKGROUND), wgpu::LoadOp::Clear(1.0))
+    } else {
+        (wgpu::LoadOp::Load, wgpu::LoadOp::Load)
+    };
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some("view"),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: target,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load: colour_load,
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: depth.map(|view| wgpu::RenderPassDepthStencilAttachment {
+            view,
+            depth_ops: Some(wgpu::Operations {
+                load: depth_load,
+                store: wgpu::StoreOp::Store,
+            }),
+            stencil_ops: None,
+        }),
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    })
+}
+
+fn depth_target(device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
+    device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("view depth"),
+            size: wgpu::Extent3d {
+                width,
+                height,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            texture_binding_view_dimension: None,
+            view_formats: &[],
+        })
+        .create_view(&wgpu::TextureViewDescriptor::default())
+}
+
+impl App {
+    fn open(&mut self, event_loop: &ActiveEventLoop) -> Result<Running, ViewError> {
+        let attributes = Window::default_attributes()
+            .with_title(format!("ivga view {}", self.options.input.display()))
+            .with_inner_size(winit::dpi::PhysicalSize::new(
+                self.options.width,
+                self.options.height,
+            ));
+        let window = Arc::new(
+            event_loop
+                .create_window(attributes)
+                .map_err(|e| ViewError::Window(e.to_string()))?,
+        );
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle().with_env());
+        let surface = instance
+            .create_surface(window.clone())
+            .map_err(|e| ViewError::Surface(e.to_string()))?;
+        let gpu = Gpu::from_adapter(adapter_for(&instance, &surface)?)?;
+        let errors = Arc::new(Mutex::new(None));
+        let sink = errors.clone();
+        gpu.device
+            .on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                if let Ok(mut slot) = sink.lock() {
+                    slot.get_or_insert_with(|| e.to_string());
+                }
+            }));
+        let caps = surface.get_capabilities(&gpu.adapter);
+        // Shaders write linear values; an sRGB swapchain encodes them.
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(|f| f.remove_srgb_suffix() != *f)
+            .or_else(|| caps.formats.first().copied())
+            .ok_or_else(|| {
+                ViewError::Surface(format!(
+                    "the adapter {} cannot present to this window",
+                    gpu.info.name
+                ))
+            })?;
+        let size = window.inner_size();
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            color_space: Default::default(),
+            width: size.width.max(1),
+            height: size.height.max(1),
+            present_mode: wgpu::PresentMode::AutoVsync,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: wgpu::CompositeAlphaMode::Auto,
+            view_formats: vec![],
+        };
+        surface.configure(&gpu.device, &config);
+        let depth = depth_target(&gpu.device, config.width, config.height);
+        let overlay = Overlay::new(&gpu.device, format);
+        let probes = ProbePass::new(&gpu.device, format, Some(DEPTH_FORMAT), &self.loaded.probes);
+        self.report.adapter = gpu.describe();
+        Ok(Running {
+            window,
+            surface,
+            config,
+            gpu,
+            depth,
+            overlay,
+            probes,
+            errors,
+        })
+    }
+
+    fn resize(&mut self, width: u32, height: u32) {
+        let Some(r) = &mut self.running else { return };
+        if width == 0 || height == 0 {
+            return;
+        }
+        r.config.width = width;
+        r.config.height = height;
+        r.surface.configure(&r.gpu.device, &r.config);
+        r.depth = depth_target(&r.gpu.device, width, height);
+    }
+
+    /// Draws and presents one frame. `Ok(false)` when the swapchain gave
+    /// no image this time (occluded, timed out, reconfigured).
+    fn frame(&mut self) -> Result<bool, ViewError> {
+        let Some(r) = &mut self.running else {
+            return Ok(false);
+        };
+        let texture = match r.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
+                return Ok(false)
+            }
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                r.surface.configure(&r.gpu.device, &r.config);
+                return Ok(false);
+            }
+            wgpu::CurrentSurfaceTexture::Validation => {
+                return Err(ViewError::Surface(
+                    "the swapchain refused to give an image (validation error)".into(),
+                ))
+            }
+        };
+        let dt = self.timer.tick(Instant::now());
+        self.controls.update(&self.input, dt);
+        self.input.drag = [0.0; 2];
+        self.input.wheel = 0.0;
+        let (width, height) = (r.config.width, r.config.height);
+        let camera = self.controls.camera(width, height)?;
+        let target = texture
+            .texture
+            .create_view(&wgpu::TextureViewDescriptor::default());
+        let lines = status_lines(
+            &self.timer,
+            &self.toggles,
+            &self.controls.mode,
+            (r.probes.count(), self.loaded.invalid),
+        );
+        let glyphs = overlay::layout(&lines, [8.0, 8.0], 2.0);
+        r.overlay.prepare(&r.gpu.queue, &glyphs, width, height);
+        if self.toggles.probes {
+            r.probes.prepare(
+                &r.gpu.queue,
+                camera.view_projection(),
+                Vec3::from(camera.eye()),
+                self.loaded.bounds.radius(),
+                width,
+                height,
+            );
+        }
+        let mut encoder = r
+            .gpu
+            .device
+            .create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("view frame"),
+            });
+        {
+            // The scene's pass: clears colour and depth.
+            let mut pass = begin(&mut encoder, &target, Some(&r.depth), true);
+            if self.toggles.probes {
+                r.probes.draw(&mut pass);
+            }
+        }
+        {
+            // The overlay draws over everything, with no depth.
+            let mut pass = begin(&mut encoder, &target, None, false);
+            r.overlay.draw(&mut pass);
+        }
+        r.gpu.queue.submit([encoder.finish()]);
+        if let Some(e) = r.errors.lock().ok().and_then(|mut e| e.take()) {
+            return Err(ViewError::Surface(format!(
+                "the GPU reported an error: {e}"
+            )));
+        }
+        r.window.pre_present_notify();
+        r.gpu.queue.present(texture);
+        self.report.frames += 1;
+        self.report.frame_ms = self.timer.ms;
+        if self.report.first_frame.is_none() {
+            let since = self.opened.map(|t| t.elapsed()).unwrap_or_default();
+            self.report.first_frame = Some(since);
+            // The smoke script (tools/dev/view-smoke.sh) waits for this line.
+            eprintln!(
+                "ivga view: first frame after {:.0} ms on {}",
+                since.as_secs_f64() * 1e3,
+                self.report.adapter
+            );
+        }
+        Ok(true)
+    }
+
+    fn key(&mut self, event_loop: &ActiveEventLoop, code: KeyCode, pressed: bool, repeat: bool) {
+        match code {
+            KeyCode::KeyW => self.input.forward = pressed,
+            KeyCode::KeyS => self.input.back = pressed,
+            KeyCode::KeyA => self.input.left = pressed,
+            KeyCode::KeyD => self.input.right = pressed,
+            KeyCode::KeyE | KeyCode::Space => self.input.up = pressed,
+            KeyCode::KeyQ | KeyCode::ControlLeft => self.input.down = pressed,
+            KeyCode::ShiftLeft | KeyCode::ShiftRight => self.input.fast = pressed,
+            _ => {}
+        }
+        if !pressed || repeat {
+            return;
+        }
+        match action(code) {
+            Some(Action::Quit) => event_loop.exit(),
+            Some(Action::Orbit) => self.controls.to_orbit(),
+            Some(Action::Fly) => self.controls.to_fly(),
+            Some(a) => self.toggles.apply(a),
+            None => {}
+        }
+    }
+
+    fn fail(&mut self, event_loop: &ActiveEventLoop, e: ViewError) {
+        self.error.get_or_insert(e);
+        event_loop.exit();
+    }
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.running.is_some() {
+            return;
+        }
+        self.opened = Some(Instant::now());
+        match self.open(event_loop) {
+            Ok(r) => self.running = Some(r),
+            Err(e) => self.fail(event_loop, e),
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) => self.resize(size.width, size.height),
+            WindowEvent::RedrawRequested => {
+                if let Err(e) = self.frame() {
+                    self.fail(event_loop, e);
+                }
+            }
+            WindowEvent::KeyboardInput { event, .. } => {
+                if let PhysicalKey::Code(code) = event.physical_key {
+                    let pressed = event.state == ElementState::Pressed;
+                    self.key(event_loop, code, pressed, event.repeat);
+                }
+            }
+            WindowEvent::MouseInput { state, button, .. } => {
+                if matches!(button, MouseButton::Left | MouseButton::Right) {
+                    self.dragging = state == ElementState::Pressed;
+                }
+            }
+            WindowEvent::CursorMoved { position, .. } => {
+                let now = [position.x, position.y];
+                if let (true, Some(last)) = (self.dragging, self.cursor) {
+                    self.input.drag[0] += (now[0] - last[0]) as f32;
+                    self.input.drag[1] += (now[1] - last[1]) as f32;
+                }
+                self.cursor = Some(now);
+            }
+            WindowEvent::MouseWheel { delta, .. } => {
+                self.input.wheel += match delta {
+                    MouseScrollDelta::LineDelta(_, y) => y,
+                    // About one line a 40 pixels, as browsers scroll.
+                    MouseScrollDelta::PixelDelta(p) => (p.y / 40.0) as f32,
+                };
+            }
+            _ => {}
+        }
+    }
+
+    fn about_to_wait(&mut self, _event_loop: &ActiveEventLoop) {
+        if let Some(r) = &self.running {
+            r.window.request_redraw();
+        }
+    }
+}
