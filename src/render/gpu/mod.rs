@@ -23,5 +23,6 @@ pub mod overlay;
 pub mod probe;
 pub mod shaders;
 pub mod view;
+pub mod view_state;
 
 pub use device::{Gpu, GpuError};
