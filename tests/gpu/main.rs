@@ -7,6 +7,7 @@
 //! where a missing adapter fails them. Shader validation needs no device.
 
 mod shaders;
+mod view;
 
 use std::sync::OnceLock;
 
