@@ -346,9 +346,19 @@ fn wgsl_layout(module: &shaders::Module, name: &str) -> (u32, Vec<(String, u32)>
 }
 
 #[test]
-fn overlay_and_probe_structs_match_their_shaders() {
+fn the_viewer_passes_structs_match_their_shaders() {
+    use ivga::render::gpu::residency::ResidencyView;
     use std::mem::{offset_of, size_of};
-    let checks: [(&shaders::Module, &str, usize, Vec<(&str, usize)>); 3] = [
+    let checks: [(&shaders::Module, &str, usize, Vec<(&str, usize)>); 4] = [
+        (
+            &shaders::RESIDENCY,
+            "ResidencyView",
+            size_of::<ResidencyView>(),
+            vec![(
+                "view_projection",
+                offset_of!(ResidencyView, view_projection),
+            )],
+        ),
         (
             &shaders::OVERLAY,
             "Glyph",
@@ -405,7 +415,39 @@ fn draw_and_read(
     clear: [f64; 3],
     draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
 ) -> Vec<[u8; 4]> {
+    draw_and_read_with_depth(gpu, width, height, clear, false, draw)
+}
+
+/// [`draw_and_read`], with a `Depth32Float` target cleared to 1 when
+/// `depth`.
+fn draw_and_read_with_depth(
+    gpu: &ivga::render::gpu::Gpu,
+    width: u32,
+    height: u32,
+    clear: [f64; 3],
+    depth: bool,
+    draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+) -> Vec<[u8; 4]> {
     let device = &gpu.device;
+    let depth_view = depth.then(|| {
+        device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("view test depth"),
+                size: wgpu::Extent3d {
+                    width,
+                    height,
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: wgpu::TextureFormat::Depth32Float,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+                texture_binding_view_dimension: None,
+                view_formats: &[],
+            })
+            .create_view(&wgpu::TextureViewDescriptor::default())
+    });
     let texture = device.create_texture(&wgpu::TextureDescriptor {
         label: Some("view test target"),
         size: wgpu::Extent3d {
@@ -448,7 +490,16 @@ fn draw_and_read(
                     store: wgpu::StoreOp::Store,
                 },
             })],
-            depth_stencil_attachment: None,
+            depth_stencil_attachment: depth_view.as_ref().map(|view| {
+                wgpu::RenderPassDepthStencilAttachment {
+                    view,
+                    depth_ops: Some(wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(1.0),
+                        store: wgpu::StoreOp::Discard,
+                    }),
+                    stencil_ops: None,
+                }
+            }),
             timestamp_writes: None,
             occlusion_query_set: None,
             multiview_mask: None,
@@ -640,4 +691,90 @@ fn the_probe_pass_draws_valid_probes_in_their_colour_and_invalid_ones_as_crosses
     let touched = pixels.iter().filter(|p| !near(**p, grey)).count();
     let most = 2 * (probe::PROBE_PIXELS.ceil() as usize + 1).pow(2);
     assert!(touched > 0 && touched <= most, "{touched} pixels touched");
+}
+
+/// The forward pass's vertex (position, normal, corner, triangle id), as
+/// the residency overlay reads it.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct SceneVertex {
+    position: [f32; 3],
+    normal: [f32; 3],
+    corner: u32,
+    triangle: u32,
+}
+
+#[test]
+fn the_residency_overlay_tints_each_triangle_by_its_state() {
+    use ivga::render::gpu::residency::{ResidencyPass, TileState};
+    use wgpu::util::DeviceExt;
+    let Some(gpu) = super::gpu() else { return };
+    let (w, h) = (32u32, 16u32);
+    // Two triangles given in clip space (identity view-projection): the
+    // left one covers x < -0.2, the right one x > 0.2, both mid-depth.
+    let v = |x: f32, y: f32, corner: u32, triangle: u32| SceneVertex {
+        position: [x, y, 0.5],
+        normal: [0.0, 0.0, 1.0],
+        corner,
+        triangle,
+    };
+    let vertices = [
+        v(-1.0, -1.0, 0, 0),
+        v(-0.2, -1.0, 1, 0),
+        v(-1.0, 1.0, 2, 0),
+        v(0.2, -1.0, 0, 1),
+        v(1.0, -1.0, 1, 1),
+        v(1.0, 1.0, 2, 1),
+    ];
+    let buffer = gpu
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("residency test vertices"),
+            contents: bytemuck::cast_slice(&vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+    let attributes =
+        wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Uint32, 3 => Uint32];
+    let layout = wgpu::VertexBufferLayout {
+        array_stride: std::mem::size_of::<SceneVertex>() as u64,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &attributes,
+    };
+    let pass = ResidencyPass::new(
+        &gpu.device,
+        TARGET,
+        wgpu::TextureFormat::Depth32Float,
+        layout,
+        &[TileState::Resident, TileState::VertexNormals],
+    );
+    pass.prepare(&gpu.queue, glam::Mat4::IDENTITY);
+    let pixels = draw_and_read_with_depth(gpu, w, h, [0.5; 3], true, |p| pass.draw(p, &buffer, 6));
+    // ALPHA_BLENDING of the shader's tints (alpha 0.45) over grey 0.5.
+    let tint = |c: [f32; 3]| {
+        let a = 0.45;
+        [
+            unorm(c[0] * a + 0.5 * (1.0 - a)),
+            unorm(c[1] * a + 0.5 * (1.0 - a)),
+            unorm(c[2] * a + 0.5 * (1.0 - a)),
+            255,
+        ]
+    };
+    // Pixel (1, 8) is deep inside the left triangle, (30, 8) in the right.
+    let left = pixels[(8 * w + 1) as usize];
+    let right = pixels[(8 * w + 30) as usize];
+    let middle = pixels[(8 * w + 16) as usize];
+    assert!(near(left, tint([0.1, 0.8, 0.1])), "resident {left:?}");
+    assert!(
+        near(right, tint([0.95, 0.35, 0.0])),
+        "vertex normals {right:?}"
+    );
+    assert!(
+        near(middle, [unorm(0.5), unorm(0.5), unorm(0.5), 255]),
+        "between {middle:?}"
+    );
+    // Updating the second triangle to pending turns it yellow.
+    pass.update(&gpu.queue, 1, &[TileState::Pending]);
+    let pixels = draw_and_read_with_depth(gpu, w, h, [0.5; 3], true, |p| pass.draw(p, &buffer, 6));
+    let right = pixels[(8 * w + 30) as usize];
+    assert!(near(right, tint([0.9, 0.8, 0.05])), "pending {right:?}");
 }

@@ -21,6 +21,7 @@ pub mod device;
 pub mod font;
 pub mod overlay;
 pub mod probe;
+pub mod residency;
 pub mod shaders;
 pub mod view;
 pub mod view_state;

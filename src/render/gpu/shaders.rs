@@ -32,8 +32,14 @@ pub const PROBE: Module = Module {
     parts: &[include_str!("shaders/probe.wgsl")],
 };
 
+/// The viewer's tile-residency overlay (`residency.rs`).
+pub const RESIDENCY: Module = Module {
+    name: "residency",
+    parts: &[include_str!("shaders/residency.wgsl")],
+};
+
 /// Every module the renderer compiles. A pass adds its module here.
-pub const MODULES: &[Module] = &[OVERLAY, PROBE];
+pub const MODULES: &[Module] = &[OVERLAY, PROBE, RESIDENCY];
 
 /// Parses and validates `module` with naga (every capability allowed that
 /// the renderer may request), returning naga's message on failure.
