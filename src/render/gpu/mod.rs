@@ -14,16 +14,32 @@
 //! - [`device`]: adapter and device selection, limits and features, the
 //!   error a missing adapter gives;
 //! - [`shaders`]: every WGSL module of the renderer, composed from its
-//!   files, and their naga validation.
+//!   files, and their naga validation;
+//! - [`scene`]: a scene file or a bare asset loaded into GPU buffers
+//!   (de-indexed triangles, per-object uniforms, lights), and its camera;
+//! - [`forward`]: the forward pass (radiance of direct and indirect light
+//!   into an f32 target, read back), with the indirect light and the
+//!   shading normal plugged in as WGSL functions and bind groups;
+//! - [`render`]: one headless render of a file, as `ivga render` does it;
+//! - [`view`]: `ivga view`, the window (with [`view_state`]: keys,
+//!   toggles, frame timer), the camera [`controls`] (orbit, fly), and its
+//!   own passes: the text [`overlay`] in the built-in [`font`], the
+//!   [`probe`] view of the grids' vertices and the tile [`residency`]
+//!   overlay.
 
 pub mod controls;
 pub mod device;
 pub mod font;
+pub mod forward;
 pub mod overlay;
 pub mod probe;
+pub mod render;
 pub mod residency;
+pub mod scene;
 pub mod shaders;
 pub mod view;
 pub mod view_state;
 
 pub use device::{Gpu, GpuError};
+pub use forward::{FrameOptions, LightMode};
+pub use scene::{GpuScene, SceneData};
