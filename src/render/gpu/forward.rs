@@ -323,34 +323,6 @@ impl ForwardPass {
             });
         }
         let scope = ErrorScopes::push(device);
-        let data = &scene.data;
-        let frame = FrameUniform {
-            view_proj: camera.view_projection().to_cols_array_2d(),
-            eye: camera.eye(),
-            light_count: data.lights.len() as u32,
-            ambient: data.ambient,
-            flags: opts.flags(),
-            shadow_texel: 0.0,
-            shadow_bias: 0.0,
-            shadow_count: 0,
-            _pad: 0,
-        };
-        gpu.queue
-            .write_buffer(&self.frame, 0, bytemuck::bytes_of(&frame));
-        let frame_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("ivga frame"),
-            layout: &self.frame_layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: self.frame.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: scene.lights.as_entire_binding(),
-                },
-            ],
-        });
         let size = wgpu::Extent3d {
             width,
             height,
@@ -380,16 +352,83 @@ impl ForwardPass {
         });
         let target_view = target.create_view(&Default::default());
         let depth_view = depth.create_view(&Default::default());
+        let mut encoder = device.create_command_encoder(&Default::default());
+        self.record(
+            gpu,
+            &mut encoder,
+            scene,
+            camera,
+            opts,
+            indirect,
+            normals,
+            &target_view,
+            &depth_view,
+        );
+        let pixels = read_back(gpu, encoder, &target, width, height)?;
+        scope.pop("drawing the forward pass")?;
+        Ok(Rendered {
+            width,
+            height,
+            pixels,
+        })
+    }
+
+    /// Records in `encoder` the pass that draws `scene` from `camera` into
+    /// `target` (a [`TARGET_FORMAT`] view the camera's size) and `depth`
+    /// (a [`DEPTH_FORMAT`] one, left for passes drawn over it), both
+    /// cleared first: what [`ForwardPass::render`] submits once and `ivga
+    /// view` every frame.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        scene: &GpuScene,
+        camera: &Camera,
+        opts: &FrameOptions,
+        indirect: &Plugin,
+        normals: &Plugin,
+        target: &wgpu::TextureView,
+        depth: &wgpu::TextureView,
+    ) {
+        let device = &gpu.device;
+        let data = &scene.data;
+        let frame = FrameUniform {
+            view_proj: camera.view_projection().to_cols_array_2d(),
+            eye: camera.eye(),
+            light_count: data.lights.len() as u32,
+            ambient: data.ambient,
+            flags: opts.flags(),
+            shadow_texel: 0.0,
+            shadow_bias: 0.0,
+            shadow_count: 0,
+            _pad: 0,
+        };
+        gpu.queue
+            .write_buffer(&self.frame, 0, bytemuck::bytes_of(&frame));
+        let frame_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("ivga frame"),
+            layout: &self.frame_layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: self.frame.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: scene.lights.as_entire_binding(),
+                },
+            ],
+        });
         let background = match opts.light {
             LightMode::Both => data.background,
             LightMode::Direct | LightMode::Indirect => [0.0; 3],
         };
-        let mut encoder = device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("ivga forward"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &target_view,
+                    view: target,
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
@@ -403,10 +442,11 @@ impl ForwardPass {
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &depth_view,
+                    view: depth,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
+                        // Kept for the passes a viewer draws over it.
+                        store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
                 }),
@@ -429,13 +469,6 @@ impl ForwardPass {
                 first += count;
             }
         }
-        let pixels = read_back(gpu, encoder, &target, width, height)?;
-        scope.pop("drawing the forward pass")?;
-        Ok(Rendered {
-            width,
-            height,
-            pixels,
-        })
     }
 }
 
