@@ -1,4 +1,4 @@
-//! `ivga view SCENE`: parses the arguments, opens the interactive viewer
+//! `ivga view SCENE_OR_ASSET`: parses the arguments, opens the interactive viewer
 //! ([`ivga::render::gpu::view::run`]) and reports how many frames it drew.
 //! No display or no adapter is an error (exit 1) with the reason, never a
 //! panic.
@@ -13,11 +13,13 @@ use super::{CmdResult, Global};
 #[derive(clap::Args, Debug)]
 #[command(after_help = view::keys_help())]
 pub struct Args {
-    /// The scene file (TOML; see docs/scene.md), or a lit folder's
-    /// scene.toml from `ivga light` (its grids feed the probe view).
+    /// The scene file (TOML; see docs/scene.md; a lit folder's scene.toml
+    /// from `ivga light` has the grids the probe view draws), or a bare
+    /// .ivga asset (lit and framed as `ivga render` does).
+    #[arg(value_name = "SCENE_OR_ASSET")]
     pub scene: PathBuf,
-    /// The scene camera to start from (default: the scene's first, or a
-    /// view framing the whole scene).
+    /// The scene camera to start from (default: the scene's first; an
+    /// asset's is the one `ivga render` frames it with).
     #[arg(long)]
     pub camera: Option<String>,
     /// Window width, pixels.

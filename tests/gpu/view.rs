@@ -16,7 +16,8 @@ use ivga::render::gpu::font::{self, GLYPH_H, GLYPH_W, ROWS};
 use ivga::render::gpu::overlay::{self, Glyph, Overlay, ADVANCE, LINE, PANEL};
 use ivga::render::gpu::probe::{self, Probe, ProbePass, ProbeView};
 use ivga::render::gpu::shaders::{self, validate};
-use ivga::render::gpu::view::{action, status_lines, Action, FrameTimer, LightMode, Toggles};
+use ivga::render::gpu::view::{action, status_lines, Action, FrameTimer, Toggles};
+use ivga::render::gpu::LightMode;
 
 fn room() -> Bounds {
     Bounds {

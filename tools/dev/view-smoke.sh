@@ -34,6 +34,10 @@ py=$(tools/setup/python.sh)
 rm -rf "$out"
 mkdir -p "$out"
 start=$(date +%s.%N)
+# winit and Mesa's window-system code want a runtime directory; a private
+# one keeps them quiet.
+XDG_RUNTIME_DIR=$(mktemp -d)
+export XDG_RUNTIME_DIR
 
 # Few paths a vertex: the probe colours and the indirect light need only be
 # the same in the window and in `ivga render`, not converged.
@@ -48,14 +52,12 @@ view_pid=
 cleanup() {
     [ -n "$view_pid" ] && kill "$view_pid" 2>/dev/null || true
     [ -n "$xvfb_pid" ] && kill "$xvfb_pid" 2>/dev/null || true
+    rm -rf "$XDG_RUNTIME_DIR"
 }
 trap cleanup EXIT
 Xvfb "$display" -screen 0 1024x768x24 -nolisten tcp >"$out/xvfb.log" 2>&1 &
 xvfb_pid=$!
 export DISPLAY=$display
-# winit and Mesa want a runtime directory; a private one keeps the log quiet.
-XDG_RUNTIME_DIR=$(mktemp -d)
-export XDG_RUNTIME_DIR
 for _ in $(seq 100); do
     xdotool getdisplaygeometry >/dev/null 2>&1 && break
     sleep 0.1

@@ -22,8 +22,12 @@ The bounds, and why:
   lands far above (tens).
 - the keys acted: probe view differs from the plain frame on at least 1%
   of the pixels (ΔE > 2; thousands of probes are drawn) and shows magenta
-  (the box's grid has invalid vertices); direct differs from both (the
-  light's own shape is drawn only with both lights); the residency overlay
+  (the box's grid has invalid vertices); indirect light alone differs from
+  both lights on at least 1% of the pixels (the direct light is most of
+  the room's light; without the grid atlas the indirect frame is black);
+  and each of direct, indirect and both matches `ivga render --light` of
+  its own mode (above), which a key that did nothing would fail; the
+  residency overlay
   and the help text each differ from the plain frame on at least 1% of the
   pixels below the status lines.
 """
@@ -35,9 +39,9 @@ from pathlib import Path
 import numpy as np
 
 # Rows the overlay's panel covers at the top of the window without the help
-# (up to 5 lines of the 5 x 7 font at scale 2 on an 18-pixel line, from
+# (up to 6 lines of the 5 x 7 font at scale 2 on an 18-pixel line, from
 # y = 8, with its margin), with room.
-OVERLAY_ROWS = 100
+OVERLAY_ROWS = 120
 
 
 def read(path):
@@ -110,8 +114,8 @@ def main(folder):
     p = shots["probes"].astype(int)
     magenta = ((p[..., 0] > 200) & (p[..., 1] < 60) & (p[..., 2] > 200)).sum()
     check(magenta > 0, f"probes: {magenta} magenta pixels (invalid vertices marked)")
-    changed = (delta_e(shots["direct"][below], both[below]) > 2).mean()
-    check(changed > 0, f"direct: {100 * changed:.1f}% of pixels differ from both lights")
+    changed = (delta_e(shots["indirect"][below], both[below]) > 2).mean()
+    check(changed >= 0.01, f"indirect: {100 * changed:.1f}% of pixels differ from both lights (>= 1%)")
     changed = (delta_e(shots["residency"][below], both[below]) > 2).mean()
     check(changed >= 0.01, f"residency: {100 * changed:.1f}% of pixels differ from the plain frame (>= 1%)")
     changed = (delta_e(shots["help"][below], both[below]) > 2).mean()

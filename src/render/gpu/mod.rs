@@ -23,7 +23,8 @@
 //! - [`render`]: one headless render of a file, as `ivga render` does it;
 //! - [`view`]: `ivga view`, the window (with [`view_state`]: keys,
 //!   toggles, frame timer), the camera [`controls`] (orbit, fly), and its
-//!   own passes: the text [`overlay`] in the built-in [`font`], the
+//!   own passes: the [`present`] copy of the radiance into the window,
+//!   the text [`overlay`] in the built-in [`font`], the
 //!   [`probe`] view of the grids' vertices and the tile [`residency`]
 //!   overlay.
 
@@ -32,6 +33,7 @@ pub mod device;
 pub mod font;
 pub mod forward;
 pub mod overlay;
+pub mod present;
 pub mod probe;
 pub mod render;
 pub mod residency;

@@ -42,12 +42,18 @@ pub const FORWARD_STAND_INS: Module = Module {
 };
 
 /// Every module the renderer compiles. A pass adds its module here.
-pub const MODULES: &[Module] = &[FORWARD_STAND_INS, OVERLAY, PROBE, RESIDENCY];
+pub const MODULES: &[Module] = &[FORWARD_STAND_INS, OVERLAY, PRESENT, PROBE, RESIDENCY];
 
 /// The viewer's text overlay (`overlay.rs`).
 pub const OVERLAY: Module = Module {
     name: "overlay",
     parts: &[include_str!("shaders/overlay.wgsl")],
+};
+
+/// The viewer's copy of the radiance into the swapchain (`present.rs`).
+pub const PRESENT: Module = Module {
+    name: "present",
+    parts: &[include_str!("shaders/present.wgsl")],
 };
 
 /// The viewer's probe view (`probe.rs`).

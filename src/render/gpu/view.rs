@@ -2,13 +2,19 @@
 //! renderer's passes every frame, with orbit and fly cameras, keys that
 //! toggle what is drawn, and the frame time on screen.
 //!
-//! Input: a scene file (or a lit folder's `scene.toml`) and the window's
-//! size; then the window's events (keys, mouse, resizes). Output: frames
-//! presented to an sRGB swapchain until Esc or the window closes; nothing
-//! is written to disk. Memory: the scene's GPU upload (mesh, grids, one
-//! [`super::probe::Probe`] of 32 bytes a grid vertex), the swapchain and one
-//! depth target of `4 W H` bytes, the overlay's fixed buffers. One thread
-//! (the main one, as winit requires) handles events, records and submits.
+//! Input: a scene file (or a lit folder's `scene.toml`) or a bare asset,
+//! loaded as `ivga render` loads it ([`SceneData::load`]), and the
+//! window's size; then the window's events (keys, mouse, resizes).
+//! Output: frames presented to an sRGB swapchain until Esc or the window
+//! closes; nothing is written to disk. Each frame: the forward pass into a
+//! radiance target ([`ForwardPass::record`]), the [`PresentPass`] copy into
+//! the swapchain, the probe and residency passes over it (tested against
+//! the forward pass's depth) when toggled, the text overlay last. Memory:
+//! the scene's GPU upload ([`GpuScene`]), one [`super::probe::Probe`] of 32
+//! bytes a grid vertex and 4 bytes of tile state a triangle, the radiance
+//! and depth targets (`20 W H` bytes) and the swapchain, the overlay's
+//! fixed buffers. One thread (the main one, as winit requires) handles
+//! events, records and submits.
 //!
 //! Without a display (no `DISPLAY` nor `WAYLAND_DISPLAY`, or a server that
 //! refuses the connection) or without an adapter, [`run`] returns a
@@ -27,14 +33,14 @@ use winit::window::{Window, WindowId};
 
 use super::controls::{Bounds, Controls, Input};
 use super::device::{Gpu, GpuError};
+use super::forward::{self, ForwardPass, FrameOptions, StandIns};
 use super::overlay::{self, Overlay};
+use super::present::PresentPass;
 use super::probe::{self, ProbePass};
-pub use super::view_state::{
-    action, keys_help, status_lines, Action, FrameTimer, LightMode, Toggles, KEYS,
-};
-use crate::light::lit::load_grids;
-use crate::light::scene::Scene;
-use crate::light::world::World;
+use super::residency::{self, ResidencyPass, TileState};
+use super::scene::{GpuScene, SceneData, Vertex};
+pub use super::view_state::{action, keys_help, status_lines, Action, FrameTimer, Toggles, KEYS};
+use crate::light::grid::Grid;
 
 /// Why the viewer could not run.
 #[derive(Debug, thiserror::Error)]
@@ -80,13 +86,18 @@ pub struct ViewReport {
 
 /// The scene as the viewer holds it before any window exists.
 struct Loaded {
+    /// Until the window opens and it is uploaded.
+    data: Option<SceneData>,
     bounds: Bounds,
     start: Start,
     probes: Vec<probe::Probe>,
     invalid: u32,
+    /// Per triangle (global id), for the residency overlay.
+    tiles: Vec<TileState>,
 }
 
-/// The first view: a scene camera, or one framing the bounds.
+/// The first view: a camera (the scene's or the asset's default), or one
+/// framing the bounds.
 enum Start {
     Camera {
         eye: Vec3,
@@ -97,34 +108,52 @@ enum Start {
     Framing,
 }
 
+/// Loads the scene or asset as `ivga render` does ([`SceneData::load`]),
+/// its probes and the triangles' tile states.
 fn load(options: &ViewOptions) -> Result<Loaded, ViewError> {
-    let scene = Scene::load(&options.input)?;
-    let world = World::load(&scene)?;
-    let origin = DVec3::from(world.origin);
+    let data = SceneData::load(&options.input, options.width, options.height)?;
     let bounds = Bounds {
-        min: world.bounds.0,
-        max: world.bounds.1,
+        min: data.bounds.0,
+        max: data.bounds.1,
     };
-    let to_pass = |p: [f64; 3]| (DVec3::from(p) - origin).as_vec3();
-    let start = match (&options.camera, scene.cameras.first()) {
-        (Some(name), _) => Some(scene.camera(name)?),
-        (None, first) => first,
-    }
-    .map_or(Start::Framing, |c| Start::Camera {
-        eye: to_pass(c.position),
-        target: to_pass(c.target),
-        up: Vec3::from(c.up.map(|x| x as f32)),
-        fov_y: (c.fov_deg as f32).to_radians(),
+    let spec = match &options.camera {
+        Some(name) => Some(data.named_camera(name, None)?),
+        None => match data.cameras.first() {
+            Some(c) => Some(data.named_camera(&c.name, None)?),
+            None => data.default_camera,
+        },
+    };
+    let start = spec.map_or(Start::Framing, |c| Start::Camera {
+        eye: Vec3::from(c.eye()),
+        target: Vec3::from(c.target()),
+        up: Vec3::from(c.up_hint()),
+        fov_y: c.fov_y(),
     });
-    let grids = load_grids(&scene)?;
-    let grids: Vec<_> = grids.iter().flatten().collect();
-    let probes = probe::probes(&grids, origin);
+    let grids: Vec<&Grid> = data.grids.iter().collect();
+    let probes = probe::probes(&grids, DVec3::from(data.origin));
     let invalid = probes.iter().filter(|p| p.valid == 0).count() as u32;
+    let mut tiles = Vec::new();
+    for o in &data.objects {
+        let n = o.triangles as usize;
+        let mut states = match &o.asset {
+            Some(path) => residency::asset_states(path)?,
+            None => Vec::new(),
+        };
+        // An object whose asset numbers its triangles otherwise than the
+        // scene loaded them (none should) is shown without tiles rather
+        // than with another triangle's state.
+        if states.len() != n {
+            states = vec![TileState::VertexNormals; n];
+        }
+        tiles.extend(states);
+    }
     Ok(Loaded {
+        data: Some(data),
         bounds,
         start,
         probes,
         invalid,
+        tiles,
     })
 }
 
@@ -187,16 +216,51 @@ struct Running {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     gpu: Gpu,
-    depth: wgpu::TextureView,
+    scene: GpuScene,
+    stand_ins: StandIns,
+    forward: ForwardPass,
+    present: PresentPass,
+    targets: Targets,
     overlay: Overlay,
     probes: ProbePass,
+    residency: ResidencyPass,
     /// The device's first uncaptured error (wgpu would panic on it by
     /// default); the next frame returns it.
     errors: Arc<Mutex<Option<String>>>,
 }
 
-/// The depth target's format; the probe pass tests against it.
-pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+/// The window-sized targets the forward pass draws into: its radiance
+/// (copied into the swapchain by the present pass) and its depth (which
+/// the probes and the residency tint are tested against).
+struct Targets {
+    radiance: wgpu::TextureView,
+    depth: wgpu::TextureView,
+    present: wgpu::BindGroup,
+}
+
+impl Targets {
+    fn new(device: &wgpu::Device, present: &PresentPass, width: u32, height: u32) -> Targets {
+        let radiance = texture(
+            device,
+            width,
+            height,
+            forward::TARGET_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
+        let depth = texture(
+            device,
+            width,
+            height,
+            forward::DEPTH_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+        );
+        Targets {
+            present: present.bind(device, &radiance),
+            radiance,
+            depth,
+        }
+    }
+}
 
 /// Background of the frame where nothing is drawn (linear RGB).
 const BACKGROUND: wgpu::Color = wgpu::Color {
@@ -290,10 +354,16 @@ fn begin<'e>(
     })
 }
 
-fn depth_target(device: &wgpu::Device, width: u32, height: u32) -> wgpu::TextureView {
+fn texture(
+    device: &wgpu::Device,
+    width: u32,
+    height: u32,
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::TextureView {
     device
         .create_texture(&wgpu::TextureDescriptor {
-            label: Some("view depth"),
+            label: Some("view target"),
             size: wgpu::Extent3d {
                 width,
                 height,
@@ -302,8 +372,8 @@ fn depth_target(device: &wgpu::Device, width: u32, height: u32) -> wgpu::Texture
             mip_level_count: 1,
             sample_count: 1,
             dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            usage,
             texture_binding_view_dimension: None,
             view_formats: &[],
         })
@@ -367,18 +437,39 @@ impl App {
             view_formats: vec![],
         };
         surface.configure(&gpu.device, &config);
-        let depth = depth_target(&gpu.device, config.width, config.height);
-        let overlay = Overlay::new(&gpu.device, format);
-        let probes = ProbePass::new(&gpu.device, format, Some(DEPTH_FORMAT), &self.loaded.probes);
+        let data = self.loaded.data.take().ok_or_else(|| {
+            ViewError::Window("the window was opened twice; the scene is already on the GPU".into())
+        })?;
+        let device = &gpu.device;
+        let scene = GpuScene::upload(device, &gpu.queue, data);
+        let stand_ins = StandIns::new(device);
+        let forward = ForwardPass::new(&gpu, &scene, &stand_ins.indirect(), &stand_ins.normals())?;
+        let present = PresentPass::new(device, format);
+        let targets = Targets::new(device, &present, config.width, config.height);
+        let overlay = Overlay::new(device, format);
+        let depth = Some(forward::DEPTH_FORMAT);
+        let probes = ProbePass::new(device, format, depth, &self.loaded.probes);
+        let residency = ResidencyPass::new(
+            device,
+            format,
+            forward::DEPTH_FORMAT,
+            Vertex::layout(),
+            &self.loaded.tiles,
+        );
         self.report.adapter = gpu.describe();
         Ok(Running {
             window,
             surface,
             config,
             gpu,
-            depth,
+            scene,
+            stand_ins,
+            forward,
+            present,
+            targets,
             overlay,
             probes,
+            residency,
             errors,
         })
     }
@@ -391,7 +482,7 @@ impl App {
         r.config.width = width;
         r.config.height = height;
         r.surface.configure(&r.gpu.device, &r.config);
-        r.depth = depth_target(&r.gpu.device, width, height);
+        r.targets = Targets::new(&r.gpu.device, &r.present, width, height);
     }
 
     /// Draws and presents one frame. `Ok(false)` when the swapchain gave
@@ -443,15 +534,42 @@ impl App {
                 height,
             );
         }
+        if self.toggles.residency {
+            r.residency.prepare(&r.gpu.queue, camera.view_projection());
+        }
         let mut encoder = r
             .gpu
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {
                 label: Some("view frame"),
             });
+        let frame = FrameOptions {
+            light: self.toggles.light,
+            normal_maps: self.toggles.normal_maps,
+        };
+        r.forward.record(
+            &r.gpu,
+            &mut encoder,
+            &r.scene,
+            &camera,
+            &frame,
+            &r.stand_ins.indirect(),
+            &r.stand_ins.normals(),
+            &r.targets.radiance,
+            &r.targets.depth,
+        );
         {
-            // The scene's pass: clears colour and depth.
-            let mut pass = begin(&mut encoder, &target, Some(&r.depth), true);
+            let mut pass = begin(&mut encoder, &target, None, true);
+            r.present.draw(&mut pass, &r.targets.present);
+        }
+        if self.toggles.probes || self.toggles.residency {
+            // Over the shaded frame, against its depth.
+            let mut pass = begin(&mut encoder, &target, Some(&r.targets.depth), false);
+            if self.toggles.residency {
+                let vertices = (3 * r.scene.data.triangle_count()).min(u64::from(u32::MAX));
+                r.residency
+                    .draw(&mut pass, &r.scene.vertices, vertices as u32);
+            }
             if self.toggles.probes {
                 r.probes.draw(&mut pass);
             }

@@ -11,19 +11,20 @@ use std::time::Instant;
 use winit::keyboard::KeyCode;
 
 use super::controls::Mode;
+use super::forward::LightMode;
 
 /// The keys, as `--help` prints them and `H` shows them on screen.
 pub const KEYS: &[(&str, &str)] = &[
-    ("1 / 2 / 3", "direct / indirect / both lights"),
+    ("1/2/3", "direct / indirect / both"),
     ("N", "normal maps on / off"),
-    ("P", "probe view (invalid vertices magenta)"),
-    ("T", "tile-residency overlay"),
-    ("O / F", "orbit / fly camera"),
-    ("drag", "turn (orbit) / look (fly)"),
-    ("wheel", "orbit: closer / farther"),
-    ("W A S D", "fly: forward, left, back, right"),
-    ("E / Q", "fly: up / down (Shift: faster)"),
-    ("H", "this help on / off"),
+    ("P", "probes (invalid: magenta)"),
+    ("T", "tile residency"),
+    ("O/F", "orbit / fly camera"),
+    ("drag", "turn (orbit), look (fly)"),
+    ("wheel", "closer / farther (orbit)"),
+    ("WASD", "fly: move (Shift: faster)"),
+    ("E/Q", "fly: up / down"),
+    ("H", "this help"),
     ("Esc", "quit"),
 ];
 
@@ -36,22 +37,12 @@ pub fn keys_help() -> String {
     s
 }
 
-/// Which light the scene pass adds up.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum LightMode {
-    Direct,
-    Indirect,
-    #[default]
-    Both,
-}
-
-impl LightMode {
-    pub fn name(self) -> &'static str {
-        match self {
-            LightMode::Direct => "direct",
-            LightMode::Indirect => "indirect",
-            LightMode::Both => "both",
-        }
+/// The name the overlay gives a light mode.
+pub fn light_name(m: LightMode) -> &'static str {
+    match m {
+        LightMode::Direct => "direct",
+        LightMode::Indirect => "indirect",
+        LightMode::Both => "both",
     }
 }
 
@@ -191,8 +182,8 @@ pub fn status_lines(
         Mode::Fly(_) => "fly",
     };
     lines.push(format!(
-        "light {}  normal maps {}  camera {}",
-        toggles.light.name(),
+        "{} light  maps {}  {}",
+        light_name(toggles.light),
         if toggles.normal_maps { "on" } else { "off" },
         camera
     ));
@@ -200,10 +191,11 @@ pub fn status_lines(
         lines.push(format!("probes {} ({} invalid)", probes.0, probes.1));
     }
     if toggles.residency {
-        lines.push("tiles: resident / pending / vertex normals".to_string());
+        lines.push("tiles green resident, yellow pending".to_string());
+        lines.push("orange vertex normals".to_string());
     }
     if toggles.help {
-        lines.extend(KEYS.iter().map(|(k, what)| format!("{k:>9}  {what}")));
+        lines.extend(KEYS.iter().map(|(k, what)| format!("{k:>5}  {what}")));
     } else {
         lines.push("H: keys".to_string());
     }
