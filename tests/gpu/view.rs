@@ -416,13 +416,27 @@ fn draw_and_read(
     clear: [f64; 3],
     draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
 ) -> Vec<[u8; 4]> {
-    draw_and_read_with_depth(gpu, width, height, clear, false, draw)
+    draw_and_read_into(gpu, TARGET, width, height, clear, false, draw)
 }
 
 /// [`draw_and_read`], with a `Depth32Float` target cleared to 1 when
 /// `depth`.
 fn draw_and_read_with_depth(
     gpu: &ivga::render::gpu::Gpu,
+    width: u32,
+    height: u32,
+    clear: [f64; 3],
+    depth: bool,
+    draw: impl FnOnce(&mut wgpu::RenderPass<'_>),
+) -> Vec<[u8; 4]> {
+    draw_and_read_into(gpu, TARGET, width, height, clear, depth, draw)
+}
+
+/// [`draw_and_read_with_depth`] into a target of `format` (8 bits a
+/// channel).
+fn draw_and_read_into(
+    gpu: &ivga::render::gpu::Gpu,
+    format: wgpu::TextureFormat,
     width: u32,
     height: u32,
     clear: [f64; 3],
@@ -459,7 +473,7 @@ fn draw_and_read_with_depth(
         mip_level_count: 1,
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
-        format: TARGET,
+        format,
         usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
         texture_binding_view_dimension: None,
         view_formats: &[],
@@ -778,4 +792,93 @@ fn the_residency_overlay_tints_each_triangle_by_its_state() {
     let pixels = draw_and_read_with_depth(gpu, w, h, [0.5; 3], true, |p| pass.draw(p, &buffer, 6));
     let right = pixels[(8 * w + 30) as usize];
     assert!(near(right, tint([0.9, 0.8, 0.05])), "pending {right:?}");
+}
+
+#[test]
+fn the_present_pass_encodes_radiance_as_ivga_render_writes_its_png() {
+    use ivga::render::gpu::forward::TARGET_FORMAT;
+    use ivga::render::gpu::present::PresentPass;
+    let Some(gpu) = super::gpu() else { return };
+    let (w, h) = (16u32, 4u32);
+    // A ramp of radiance from 0 to 1.5 (over 1 is clamped), a colour per
+    // row, as the forward pass would leave it.
+    let radiance: Vec<[f32; 4]> = (0..h)
+        .flat_map(|y| {
+            (0..w).map(move |x| {
+                let v = 1.5 * x as f32 / (w - 1) as f32;
+                let tint = [
+                    [1.0, 1.0, 1.0],
+                    [1.0, 0.5, 0.25],
+                    [0.1, 1.0, 0.3],
+                    [0.02, 0.05, 1.0],
+                ];
+                let t = tint[y as usize];
+                [v * t[0], v * t[1], v * t[2], 1.0]
+            })
+        })
+        .collect();
+    let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("present test radiance"),
+        size: wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: TARGET_FORMAT,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        texture_binding_view_dimension: None,
+        view_formats: &[],
+    });
+    gpu.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture: &texture,
+            mip_level: 0,
+            origin: wgpu::Origin3d::ZERO,
+            aspect: wgpu::TextureAspect::All,
+        },
+        bytemuck::cast_slice(&radiance),
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(16 * w),
+            rows_per_image: None,
+        },
+        wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        },
+    );
+    let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
+    let format = wgpu::TextureFormat::Rgba8UnormSrgb;
+    let pass = PresentPass::new(&gpu.device, format);
+    let group = pass.bind(&gpu.device, &view);
+    let pixels = draw_and_read_into(gpu, format, w, h, [0.0; 3], false, |p| pass.draw(p, &group));
+    for (i, (got, want)) in pixels.iter().zip(&radiance).enumerate() {
+        let png = ivga::render::color::linear_to_srgb8([want[0], want[1], want[2]]);
+        // The hardware's sRGB encode and linear_to_srgb8's may round the
+        // same value to neighbouring levels.
+        assert!(
+            got[..3].iter().zip(&png).all(|(a, b)| a.abs_diff(*b) <= 1),
+            "pixel {i}: {got:?}, the PNG has {png:?}"
+        );
+    }
+}
+
+#[test]
+fn ivga_view_without_a_display_is_an_error_not_a_panic() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_ivga"))
+        .args(["view", "fixtures/scenes/room.toml"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("WAYLAND_SOCKET")
+        .output()
+        .expect("run ivga");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("no display to open a window on"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
 }
