@@ -96,6 +96,7 @@ fn a_bare_asset_matches_the_cpu_appearance_shading() {
 
     let diff = compare(&to_rgb(&gpu_image), &cpu_image).unwrap();
     let s = &diff.stats;
+    eprintln!("bare asset against the CPU appearance shading: {s:?}");
     let pixels = u64::from(w * h);
     assert!(s.both > pixels / 8, "the asset covers too little: {s:?}");
     assert_eq!(report.covered_pixels as u64, s.mesh_covered);
@@ -183,6 +184,21 @@ fn render_refuses_bad_requests_with_clear_errors() {
         png.as_os_str(),
     ]);
     assert!(err.contains("an asset has no cameras"), "{err}");
+    assert!(!png.exists());
+
+    // No adapter of that name: the device's error, after the scene was
+    // found good.
+    let out = ivga()
+        .env("IVGA_ADAPTER", "no-such-adapter-anywhere")
+        .args([&os("render"), &room, &os("-o"), png.as_os_str()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && !err.contains("panicked"), "{err}");
+    assert!(
+        err.contains("no GPU adapter found matching IVGA_ADAPTER=\"no-such-adapter-anywhere\""),
+        "{err}"
+    );
     assert!(!png.exists());
 
     std::fs::write(&png, b"keep me").unwrap();

@@ -20,6 +20,8 @@
 //! - [`forward`]: the forward pass (radiance of direct and indirect light
 //!   into an f32 target, read back), with the indirect light and the
 //!   shading normal plugged in as WGSL functions and bind groups;
+//! - [`shadow`]: the lights' shadow maps (cube faces, orthographic views)
+//!   and the visibility approximation of area lights;
 //! - [`render`]: one headless render of a file, as `ivga render` does it;
 //! - [`view`]: `ivga view`, the window (with [`view_state`]: keys,
 //!   toggles, frame timer), the camera [`controls`] (orbit, fly), and its
@@ -39,6 +41,7 @@ pub mod render;
 pub mod residency;
 pub mod scene;
 pub mod shaders;
+pub mod shadow;
 pub mod view;
 pub mod view_state;
 

@@ -39,6 +39,7 @@ use super::present::PresentPass;
 use super::probe::{self, ProbePass};
 use super::residency::{self, ResidencyPass, TileState};
 use super::scene::{GpuScene, SceneData, Vertex};
+use super::shadow::{self, ShadowMaps};
 pub use super::view_state::{action, keys_help, status_lines, Action, FrameTimer, Toggles, KEYS};
 use crate::light::grid::Grid;
 
@@ -217,6 +218,8 @@ struct Running {
     config: wgpu::SurfaceConfiguration,
     gpu: Gpu,
     scene: GpuScene,
+    /// The lights' shadow maps, drawn once: the scene does not move.
+    shadows: ShadowMaps,
     stand_ins: StandIns,
     forward: ForwardPass,
     present: PresentPass,
@@ -442,6 +445,7 @@ impl App {
         })?;
         let device = &gpu.device;
         let scene = GpuScene::upload(device, &gpu.queue, data);
+        let shadows = ShadowMaps::render(&gpu, &scene, shadow::DEFAULT_SIZE)?;
         let stand_ins = StandIns::new(device);
         let forward = ForwardPass::new(&gpu, &scene, &stand_ins.indirect(), &stand_ins.normals())?;
         let present = PresentPass::new(device, format);
@@ -463,6 +467,7 @@ impl App {
             config,
             gpu,
             scene,
+            shadows,
             stand_ins,
             forward,
             present,
@@ -551,6 +556,7 @@ impl App {
             &r.gpu,
             &mut encoder,
             &r.scene,
+            &r.shadows,
             &camera,
             &frame,
             &r.stand_ins.indirect(),
