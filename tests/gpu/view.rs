@@ -346,11 +346,15 @@ fn wgsl_layout(module: &shaders::Module, name: &str) -> (u32, Vec<(String, u32)>
     }
 }
 
+/// A struct to check: its shader module and WGSL name, its Rust size,
+/// and each member's name and Rust offset.
+type Check<'a> = (&'a shaders::Module, &'a str, usize, Vec<(&'a str, usize)>);
+
 #[test]
 fn the_viewer_passes_structs_match_their_shaders() {
     use ivga::render::gpu::residency::ResidencyView;
     use std::mem::{offset_of, size_of};
-    let checks: [(&shaders::Module, &str, usize, Vec<(&str, usize)>); 4] = [
+    let checks: [Check; 4] = [
         (
             &shaders::RESIDENCY,
             "ResidencyView",
