@@ -16,7 +16,7 @@ use std::time::Instant;
 use anyhow::bail;
 
 use ivga::pipeline::output::{check_target, OutputFile};
-use ivga::render::gpu::render::{draw, prepare, RenderOptions, View};
+use ivga::render::gpu::render::{draw_with, prepare, RenderOptions, View};
 use ivga::render::gpu::{FrameOptions, Gpu, LightMode};
 
 use super::{CmdResult, Global};
@@ -55,6 +55,11 @@ pub struct Args {
     /// Shade with vertex normals instead of the normal-map tiles.
     #[arg(long)]
     pub no_normal_maps: bool,
+    /// How the grids give the irradiance at a normal: harmonics (the
+    /// default, as `ivga reference --grids`) or paper (the compact form
+    /// with the paper's weights, as `--reconstruction paper-compact` there).
+    #[arg(long, default_value = "harmonics")]
+    pub reconstruction: ivga::render::gpu::indirect::IndirectReconstruction,
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
@@ -127,7 +132,11 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     // even where no device could be opened.
     let prepared = prepare(&opts)?;
     let gpu = Gpu::new()?;
-    let (image, report) = draw(&gpu, prepared, &opts.frame)?;
+    let indirect = ivga::render::gpu::indirect::IndirectOptions {
+        reconstruction: a.reconstruction,
+        ..Default::default()
+    };
+    let (image, report) = draw_with(&gpu, prepared, &opts.frame, indirect)?;
 
     let t = Instant::now();
     let bytes = super::reference::encode_image(&image.to_image(), &a.output)?;

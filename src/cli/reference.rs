@@ -53,6 +53,12 @@ pub struct Args {
     /// reference of the renderer's shading, direct light still traced.
     #[arg(long, requires = "camera")]
     pub grids: Option<PathBuf>,
+    /// With --grids: how the grids give the irradiance at a normal:
+    /// harmonics (the default), paper, balanced, or paper-compact (the
+    /// paper's weights on the compact form, as `ivga render
+    /// --reconstruction paper` computes it on the GPU). See docs/light.md.
+    #[arg(long, requires = "grids", default_value = "harmonics")]
+    pub reconstruction: ivga::light::grid::Reconstruction,
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
@@ -169,6 +175,10 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
                 a.quantity,
                 &settings,
                 grids.as_deref(),
+                ivga::light::grid::Lookup {
+                    reconstruction: a.reconstruction,
+                    ..Default::default()
+                },
                 &|k| bar.inc(k),
             );
             bar.finish_and_clear();

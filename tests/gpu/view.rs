@@ -883,6 +883,9 @@ fn ivga_view_without_a_display_is_an_error_not_a_panic() {
         .expect("run ivga");
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
-    assert!(stderr.contains("no display to open a window on"), "{stderr}");
+    assert!(
+        stderr.contains("no display to open a window on"),
+        "{stderr}"
+    );
     assert!(!stderr.contains("panicked"), "{stderr}");
 }

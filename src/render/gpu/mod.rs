@@ -13,6 +13,8 @@
 //!
 //! - [`device`]: adapter and device selection, limits and features, the
 //!   error a missing adapter gives;
+//! - [`indirect`]: the irradiance grids in one 3D texture atlas and the
+//!   WGSL function the forward pass calls for indirect light;
 //! - [`shaders`]: every WGSL module of the renderer, composed from its
 //!   files, and their naga validation;
 //! - [`scene`]: a scene file or a bare asset loaded into GPU buffers
@@ -34,6 +36,7 @@ pub mod controls;
 pub mod device;
 pub mod font;
 pub mod forward;
+pub mod indirect;
 pub mod overlay;
 pub mod present;
 pub mod probe;

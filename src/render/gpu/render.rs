@@ -16,6 +16,7 @@ use crate::error::Error;
 use crate::light::Scene;
 use crate::render::gpu::device::{Gpu, GpuError};
 use crate::render::gpu::forward::{ForwardPass, FrameOptions, Rendered, StandIns};
+use crate::render::gpu::indirect::{Indirect, IndirectOptions};
 use crate::render::gpu::scene::{GpuScene, SceneData, ASSET_FOV_DEG};
 use crate::render::gpu::shadow::{self, ShadowMaps};
 use crate::render::Camera;
@@ -116,6 +117,17 @@ pub fn draw(
     p: Prepared,
     frame: &FrameOptions,
 ) -> Result<(Rendered, RenderReport), GpuError> {
+    draw_with(gpu, p, frame, IndirectOptions::default())
+}
+
+/// [`draw`] with the grids packed as `indirect` says (reconstruction,
+/// invalid vertices' weight).
+pub fn draw_with(
+    gpu: &Gpu,
+    p: Prepared,
+    frame: &FrameOptions,
+    indirect: IndirectOptions,
+) -> Result<(Rendered, RenderReport), GpuError> {
     let Prepared {
         data,
         camera,
@@ -128,7 +140,13 @@ pub fn draw(
 
     let t = Instant::now();
     let stand_ins = StandIns::new(&gpu.device);
-    let (indirect, normals) = (stand_ins.indirect(), stand_ins.normals());
+    let grids = Indirect::from_grids(
+        gpu,
+        &scene.data.grids,
+        glam::DVec3::from(scene.data.origin),
+        indirect,
+    )?;
+    let (indirect, normals) = (grids.plugin(), stand_ins.normals());
     let pass = ForwardPass::new(gpu, &scene, &indirect, &normals)?;
     let compile_s = t.elapsed().as_secs_f64();
 

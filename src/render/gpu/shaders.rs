@@ -50,6 +50,12 @@ pub const SHADOW: Module = Module {
     parts: &[COMMON, SHADOW_PASS],
 };
 
+/// The forward pass with the grid atlas (`indirect.rs`).
+pub const FORWARD_GRIDS: Module = Module {
+    name: "forward (indirect, normals_vertex)",
+    parts: &[COMMON, super::indirect::WGSL, NORMALS_VERTEX, FORWARD],
+};
+
 /// Every module the renderer compiles. A pass adds its module here.
 pub const MODULES: &[Module] = &[
     FORWARD_STAND_INS,
@@ -58,6 +64,15 @@ pub const MODULES: &[Module] = &[
     PRESENT,
     PROBE,
     RESIDENCY,
+    FORWARD_GRIDS,
+    Module {
+        name: "indirect",
+        parts: &[super::indirect::WGSL],
+    },
+    Module {
+        name: "indirect_probe",
+        parts: &[super::indirect::WGSL, super::indirect::PROBE_WGSL],
+    },
 ];
 
 /// The viewer's text overlay (`overlay.rs`).

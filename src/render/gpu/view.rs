@@ -34,6 +34,7 @@ use winit::window::{Window, WindowId};
 use super::controls::{Bounds, Controls, Input};
 use super::device::{Gpu, GpuError};
 use super::forward::{self, ForwardPass, FrameOptions, StandIns};
+use super::indirect::{Indirect, IndirectOptions};
 use super::overlay::{self, Overlay};
 use super::present::PresentPass;
 use super::probe::{self, ProbePass};
@@ -220,6 +221,8 @@ struct Running {
     scene: GpuScene,
     /// The lights' shadow maps, drawn once: the scene does not move.
     shadows: ShadowMaps,
+    /// The grids' atlas (indirect light) and the vertex-normal stand-in.
+    grids: Indirect,
     stand_ins: StandIns,
     forward: ForwardPass,
     present: PresentPass,
@@ -446,8 +449,15 @@ impl App {
         let device = &gpu.device;
         let scene = GpuScene::upload(device, &gpu.queue, data);
         let shadows = ShadowMaps::render(&gpu, &scene, shadow::DEFAULT_SIZE)?;
+        let grids = Indirect::from_grids(
+            &gpu,
+            &scene.data.grids,
+            DVec3::from(scene.data.origin),
+            IndirectOptions::default(),
+        )
+        .map_err(GpuError::from)?;
         let stand_ins = StandIns::new(device);
-        let forward = ForwardPass::new(&gpu, &scene, &stand_ins.indirect(), &stand_ins.normals())?;
+        let forward = ForwardPass::new(&gpu, &scene, &grids.plugin(), &stand_ins.normals())?;
         let present = PresentPass::new(device, format);
         let targets = Targets::new(device, &present, config.width, config.height);
         let overlay = Overlay::new(device, format);
@@ -468,6 +478,7 @@ impl App {
             gpu,
             scene,
             shadows,
+            grids,
             stand_ins,
             forward,
             present,
@@ -559,7 +570,7 @@ impl App {
             &r.shadows,
             &camera,
             &frame,
-            &r.stand_ins.indirect(),
+            &r.grids.plugin(),
             &r.stand_ins.normals(),
             &r.targets.radiance,
             &r.targets.depth,
