@@ -19,6 +19,7 @@ use ivga::render::gpu::forward::{ForwardPass, FrameOptions, LightMode, StandIns}
 use ivga::render::gpu::indirect::{Indirect, IndirectOptions};
 use ivga::render::gpu::render::{prepare, RenderOptions, View};
 use ivga::render::gpu::scene::GpuScene;
+use ivga::render::gpu::shadow::{self, ShadowMaps};
 use ivga::render::gpu::Gpu;
 
 fn main() -> anyhow::Result<()> {
@@ -49,6 +50,8 @@ fn main() -> anyhow::Result<()> {
         glam::DVec3::from(scene.data.origin),
         IndirectOptions::default(),
     )?;
+    // Both passes shade with the same shadow maps, drawn once.
+    let shadows = ShadowMaps::render(&gpu, &scene, shadow::DEFAULT_SIZE)?;
     let stand_ins = StandIns::new(&gpu.device);
     let (with, without, normals) = (grids.plugin(), stand_ins.indirect(), stand_ins.normals());
     let pass_with = ForwardPass::new(&gpu, &scene, &with, &normals)?;
@@ -56,9 +59,11 @@ fn main() -> anyhow::Result<()> {
     let frame = |indirect: bool| -> anyhow::Result<f64> {
         let t = Instant::now();
         if indirect {
-            pass_with.render(&gpu, &scene, &camera, &o.frame, &with, &normals)?;
+            pass_with.render(&gpu, &scene, &shadows, &camera, &o.frame, &with, &normals)?;
         } else {
-            pass_without.render(&gpu, &scene, &camera, &o.frame, &without, &normals)?;
+            pass_without.render(
+                &gpu, &scene, &shadows, &camera, &o.frame, &without, &normals,
+            )?;
         }
         Ok(t.elapsed().as_secs_f64())
     };
