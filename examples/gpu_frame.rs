@@ -50,6 +50,8 @@ fn main() -> anyhow::Result<()> {
         glam::DVec3::from(scene.data.origin),
         IndirectOptions::default(),
     )?;
+    // Both passes shade with the same shadow maps, drawn once.
+    let shadows = ShadowMaps::render(&gpu, &scene, shadow::DEFAULT_SIZE)?;
     let stand_ins = StandIns::new(&gpu.device);
     let (with, without, normals) = (grids.plugin(), stand_ins.indirect(), stand_ins.normals());
     let pass_with = ForwardPass::new(&gpu, &scene, &with, &normals)?;

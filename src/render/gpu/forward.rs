@@ -354,6 +354,78 @@ impl ForwardPass {
             });
         }
         let scope = ErrorScopes::push(device);
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        };
+        let target = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("ivga radiance"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: TARGET_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+            texture_binding_view_dimension: None,
+        });
+        let depth = device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("ivga depth"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            view_formats: &[],
+            texture_binding_view_dimension: None,
+        });
+        let target_view = target.create_view(&Default::default());
+        let depth_view = depth.create_view(&Default::default());
+        let mut encoder = device.create_command_encoder(&Default::default());
+        self.record(
+            gpu,
+            &mut encoder,
+            scene,
+            shadows,
+            camera,
+            opts,
+            indirect,
+            normals,
+            &target_view,
+            &depth_view,
+        );
+        let pixels = read_back(gpu, encoder, &target, width, height)?;
+        scope.pop("drawing the forward pass")?;
+        Ok(Rendered {
+            width,
+            height,
+            pixels,
+        })
+    }
+
+    /// Records in `encoder` the pass that draws `scene` from `camera`, its
+    /// lights shadowed by `shadows`, into
+    /// `target` (a [`TARGET_FORMAT`] view the camera's size) and `depth`
+    /// (a [`DEPTH_FORMAT`] one, left for passes drawn over it), both
+    /// cleared first: what [`ForwardPass::render`] submits once and `ivga
+    /// view` every frame.
+    #[allow(clippy::too_many_arguments)]
+    pub fn record(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        scene: &GpuScene,
+        shadows: &ShadowMaps,
+        camera: &Camera,
+        opts: &FrameOptions,
+        indirect: &Plugin,
+        normals: &Plugin,
+        target: &wgpu::TextureView,
+        depth: &wgpu::TextureView,
+    ) {
+        let device = &gpu.device;
         let data = &scene.data;
         let frame = FrameUniform {
             view_proj: camera.view_projection().to_cols_array_2d(),
@@ -394,45 +466,15 @@ impl ForwardPass {
                 },
             ],
         });
-        let size = wgpu::Extent3d {
-            width,
-            height,
-            depth_or_array_layers: 1,
-        };
-        let target = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("ivga radiance"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: TARGET_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-            texture_binding_view_dimension: None,
-        });
-        let depth = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("ivga depth"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-            texture_binding_view_dimension: None,
-        });
-        let target_view = target.create_view(&Default::default());
-        let depth_view = depth.create_view(&Default::default());
         let background = match opts.light {
             LightMode::Both => data.background,
             LightMode::Direct | LightMode::Indirect => [0.0; 3],
         };
-        let mut encoder = device.create_command_encoder(&Default::default());
         {
             let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("ivga forward"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &target_view,
+                    view: target,
                     depth_slice: None,
                     resolve_target: None,
                     ops: wgpu::Operations {
@@ -446,10 +488,11 @@ impl ForwardPass {
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &depth_view,
+                    view: depth,
                     depth_ops: Some(wgpu::Operations {
                         load: wgpu::LoadOp::Clear(1.0),
-                        store: wgpu::StoreOp::Discard,
+                        // Kept for the passes a viewer draws over it.
+                        store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
                 }),
@@ -472,13 +515,6 @@ impl ForwardPass {
                 first += count;
             }
         }
-        let pixels = read_back(gpu, encoder, &target, width, height)?;
-        scope.pop("drawing the forward pass")?;
-        Ok(Rendered {
-            width,
-            height,
-            pixels,
-        })
     }
 }
 

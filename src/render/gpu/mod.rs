@@ -30,16 +30,30 @@
 //! - [`stream`]: tile pages loaded on a background thread by visibility
 //!   and screen size, uploaded within a per-frame budget, evicted when the
 //!   pool is full.
+//! - [`view`]: `ivga view`, the window (with [`view_state`]: keys,
+//!   toggles, frame timer), the camera [`controls`] (orbit, fly), and its
+//!   own passes: the [`present`] copy of the radiance into the window,
+//!   the text [`overlay`] in the built-in [`font`], the
+//!   [`probe`] view of the grids' vertices and the tile [`residency`]
+//!   overlay.
 
+pub mod controls;
 pub mod device;
+pub mod font;
 pub mod forward;
 pub mod indirect;
+pub mod overlay;
+pub mod present;
+pub mod probe;
 pub mod render;
+pub mod residency;
 pub mod scene;
 pub mod shaders;
 pub mod shadow;
 pub mod stream;
 pub mod tiles;
+pub mod view;
+pub mod view_state;
 
 pub use device::{Gpu, GpuError};
 pub use forward::{FrameOptions, LightMode};

@@ -76,6 +76,10 @@ pub const SHADOW: Module = Module {
 pub const MODULES: &[Module] = &[
     FORWARD_STAND_INS,
     FORWARD_TILES,
+    OVERLAY,
+    PRESENT,
+    PROBE,
+    RESIDENCY,
     FORWARD_GRIDS,
     FORWARD_FULL,
     SHADOW,
@@ -88,6 +92,30 @@ pub const MODULES: &[Module] = &[
         parts: &[super::indirect::WGSL, super::indirect::PROBE_WGSL],
     },
 ];
+
+/// The viewer's text overlay (`overlay.rs`).
+pub const OVERLAY: Module = Module {
+    name: "overlay",
+    parts: &[include_str!("shaders/overlay.wgsl")],
+};
+
+/// The viewer's copy of the radiance into the swapchain (`present.rs`).
+pub const PRESENT: Module = Module {
+    name: "present",
+    parts: &[include_str!("shaders/present.wgsl")],
+};
+
+/// The viewer's probe view (`probe.rs`).
+pub const PROBE: Module = Module {
+    name: "probe",
+    parts: &[include_str!("shaders/probe.wgsl")],
+};
+
+/// The viewer's tile-residency overlay (`residency.rs`).
+pub const RESIDENCY: Module = Module {
+    name: "residency",
+    parts: &[include_str!("shaders/residency.wgsl")],
+};
 
 /// Parses and validates `module` with naga (every capability allowed that
 /// the renderer may request), returning naga's message on failure.
