@@ -21,7 +21,7 @@ use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, SimplifyReport};
 
 use super::inspect::PipelineArgs;
-use super::progress::Bars;
+use super::progress::{Mode, Plan, Stages};
 use super::simplify::{print_report, Report as SimplifyPrint};
 use super::{CmdResult, Global};
 
@@ -185,7 +185,12 @@ struct Report<'a> {
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let s = &a.simplify;
     super::check_output_extension(&s.output, &["ivga"], "build")?;
-    let mut sparams = build::Params::new(super::simplify::resolution(s)?);
+    let resolution = super::simplify::resolution(s)?;
+    let plan = Plan::build(
+        matches!(resolution, build::Resolution::Triangles(_)),
+        a.bake.measure,
+    );
+    let mut sparams = build::Params::new(resolution);
     sparams.pipeline = s.tuning.config();
     sparams.units = s.units.clone();
     sparams.quality_sample = s.quality_sample;
@@ -195,7 +200,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         bake: bake_options(&a.bake, &s.tuning)?,
         output: output(&s.output, s.force, &a.bake, &s.mesh),
     };
-    let bars = Bars::new(&options.inputs, g.quiet || g.json);
+    let bars = Stages::new(&options.inputs, plan, Mode::detect(g.quiet, g.json));
     report(&asset::build(&options, &bars)?, g)
 }
 
@@ -213,7 +218,11 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
         bake: bake_options(&a.bake, &a.tuning)?,
         output: output(&a.output, a.force, &a.bake, &a.mesh),
     };
-    let bars = Bars::new(&options.scans, g.quiet || g.json);
+    let bars = Stages::new(
+        &options.scans,
+        Plan::rebake(a.bake.measure),
+        Mode::detect(g.quiet, g.json),
+    );
     report(&asset::rebake(&options, &bars)?, g)
 }
 

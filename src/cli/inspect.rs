@@ -11,7 +11,7 @@ use ivga::scan::inspect::{self, InspectReport};
 use ivga::scan::stats::ScanStats;
 use ivga::scan::OpenOptions;
 
-use super::progress::Bars;
+use super::progress::{Mode, Plan, Stages};
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
@@ -66,7 +66,11 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             columns: a.columns.clone(),
         },
     };
-    let bars = Bars::new(&inputs, g.quiet || g.json);
+    let bars = Stages::new(
+        &inputs,
+        Plan::new(vec![ivga::pipeline::pass::Pass::Inspect]),
+        Mode::detect(g.quiet, g.json),
+    );
     let report = inspect::inspect(&inputs, &a.tuning.config(), &bars)?;
     if g.json {
         println!("{}", serde_json::to_string_pretty(&report)?);

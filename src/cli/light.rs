@@ -1,18 +1,16 @@
 //! `ivga light SCENE.toml -o OUT`: parses the arguments, calls
 //! [`ivga::light::lit::light_scene`] (every object's irradiance grid
 //! precomputed on the scene as given and the lit folder `OUT` written: the
-//! scene and one asset per object) with a progress bar per grid, and prints
-//! its report.
+//! scene and one asset per object) with the one progress display (a stage
+//! per grid: [`super::progress::Grids`]), and prints its report.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
 
-use indicatif::ProgressBar;
-
-use ivga::light::lit::{self, GridProgress, LightOptions};
+use ivga::light::lit::{self, LightOptions};
 use ivga::light::precompute::NoGrid;
 
+use super::progress::{Grids, Mode};
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
@@ -53,32 +51,6 @@ fn positive_fraction(s: &str) -> Result<f64, String> {
     }
 }
 
-/// The progress bar of the grid being computed (none before the first).
-struct Bars {
-    quiet: bool,
-    bar: Mutex<ProgressBar>,
-}
-
-impl GridProgress for Bars {
-    fn begin(&self, object: &str, vertices: u64) {
-        let bar =
-            super::progress::count_bar(vertices, self.quiet, &format!("grid {object}"), "vertices");
-        *self.bar.lock().unwrap_or_else(|e| e.into_inner()) = bar;
-    }
-    fn advance(&self, vertices: u64) {
-        self.bar
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .inc(vertices);
-    }
-    fn end(&self) {
-        self.bar
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .finish_and_clear();
-    }
-}
-
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let options = LightOptions {
         scene: a.scene,
@@ -90,10 +62,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         dilate: !a.no_dilate,
         force: a.force,
     };
-    let bars = Bars {
-        quiet: g.quiet || g.json,
-        bar: Mutex::new(ProgressBar::hidden()),
-    };
+    let bars = Grids::new(Mode::detect(g.quiet, g.json));
     let summary = lit::light_scene(&options, &bars)?;
     if g.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);

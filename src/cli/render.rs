@@ -28,7 +28,7 @@ use ivga::render::{Camera, Lighting, RgbImage};
 use ivga::scan::{self, OpenOptions};
 
 use super::inspect::PipelineArgs;
-use super::progress::Bars;
+use super::progress::{Mode, Plan, Stages};
 use super::{CmdResult, Global};
 
 /// Background of the two renderings (a dark grey, apart from black shadows).
@@ -235,7 +235,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         depth_tolerance: a.depth_tolerance,
         pipeline: a.tuning.config(),
     };
-    let bars = Bars::with_sizes(member_bytes, g.quiet || g.json);
+    let bars = Stages::with_sizes(member_bytes, Plan::open(), Mode::detect(g.quiet, g.json));
     if !single {
         let options = ViewsOptions {
             render: options,
@@ -338,7 +338,7 @@ fn run_views(
     start: Instant,
     scans: &[&dyn scan::ScanSource],
     options: &ViewsOptions,
-    bars: &Bars,
+    bars: &Stages,
 ) -> CmdResult {
     let mut entries = Vec::new();
     let mut sink = |v: ViewAppearance| -> ivga::Result<()> {

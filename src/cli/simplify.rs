@@ -16,7 +16,7 @@ use ivga::simplify::build::{self, Resolution, SimplifyReport};
 use ivga::simplify::quality::QualitySample;
 
 use super::inspect::PipelineArgs;
-use super::progress::Bars;
+use super::progress::{Mode, Plan, Stages};
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
@@ -81,7 +81,11 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             mesh: a.mesh.choice(),
         },
     };
-    let bars = Bars::new(&options.inputs, g.quiet || g.json);
+    let bars = Stages::new(
+        &options.inputs,
+        Plan::simplify(matches!(resolution, Resolution::Triangles(_))),
+        Mode::detect(g.quiet, g.json),
+    );
     let done = asset::simplify(&options, &bars)?;
     let report = Report {
         written: &done.written,

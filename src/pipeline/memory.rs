@@ -1,6 +1,7 @@
 //! The process's memory and CPU accounting, and the allocator settings
 //! that keep the pipeline's memory bound honest: peak resident set
-//! (`VmHWM`), CPU time (`getrusage`), glibc's `mallopt` thresholds and
+//! (`VmHWM`), bytes read from storage (`/proc/self/io`), CPU time
+//! (`getrusage`), glibc's `mallopt` thresholds and
 //! `malloc_trim` between phases.
 //!
 //! Input: the process itself (`/proc/self/status`, `getrusage`). Output:
@@ -13,6 +14,15 @@ pub fn peak_rss_bytes() -> Option<u64> {
     let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+/// Bytes this process has caused to be read from storage so far
+/// (`read_bytes` of `/proc/self/io`: page faults on the mapped scans
+/// included, pages already in the page cache not), if known.
+pub fn storage_read_bytes() -> Option<u64> {
+    let io = std::fs::read_to_string("/proc/self/io").ok()?;
+    let line = io.lines().find(|l| l.starts_with("read_bytes:"))?;
+    line.split_whitespace().nth(1)?.parse().ok()
 }
 
 /// CPU time this process has used so far (user + system, every thread),
