@@ -121,7 +121,7 @@ for n in "${sizes[@]}"; do
     # shellcheck disable=SC2086
     /usr/bin/time -v -o "$tmp/build.time" "$ivga" --json build "$scan" -o "$tmp/statue.ivga" \
         $build_args --force >"$tmp/build.json" 2>"$tmp/build.err"
-    build_cpu=$(python3 -c "print($(time_field "$tmp/build.time" "User time") + $(time_field "$tmp/build.time" "System time"))")
+    build_cpu=$(python3 -c "print('%.2f' % ($(time_field "$tmp/build.time" "User time") + $(time_field "$tmp/build.time" "System time")))")
     light_s=- light_rss=-
     if [ "${LIGHT:-1}" != 0 ]; then
         echo "scale.sh: lighting ($(load))" >&2
