@@ -1,22 +1,21 @@
 //! `ivga light SCENE.toml -o OUT`: parses the arguments, calls
 //! [`ivga::light::lit::light_scene`] (every object's irradiance grid
 //! precomputed on the scene as given and the lit folder `OUT` written: the
-//! scene and one asset per object) with a progress bar per grid, and prints
-//! its report. The assets of `scan = ...` objects are built first, or
-//! reused when up to date ([`ivga::light::assets`]).
+//! scene and one asset per object) with the one progress display (a stage
+//! per grid: [`super::progress::Grids`]), and prints its report. The assets
+//! of `scan = ...` objects are built first, or reused when up to date
+//! ([`ivga::light::assets`]), each build with its own stages.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Mutex;
-
-use indicatif::ProgressBar;
 
 use ivga::light::assets::BuildProgress;
-use ivga::light::lit::{self, GridProgress, LightOptions, ScanAssets};
+use ivga::light::lit::{self, LightOptions, ScanAssets};
 use ivga::light::precompute::NoGrid;
 use ivga::pipeline::pass::Inputs;
 use ivga::pipeline::Progress;
 
+use super::progress::{Grids, Mode, Plan, Stages};
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
@@ -55,15 +54,17 @@ pub struct Args {
 
 /// Each scan object's build: a line, then its passes' bars.
 struct BuildBars {
-    quiet: bool,
+    mode: Mode,
 }
 
 impl BuildProgress for BuildBars {
     fn building(&self, object: &str, inputs: &Inputs) -> Box<dyn Progress + '_> {
-        if !self.quiet {
+        if self.mode != Mode::Hidden {
             eprintln!("building the asset of {object} from {}", inputs.names());
         }
-        Box::new(super::progress::Bars::new(inputs, self.quiet))
+        // The build's passes: simplify, then the bake (a sampling pass,
+        // where the resolution asks for one, is inserted as it begins).
+        Box::new(Stages::new(inputs, Plan::build(false, false), self.mode))
     }
 }
 
@@ -73,32 +74,6 @@ fn positive_fraction(s: &str) -> Result<f64, String> {
         _ => Err(format!(
             "expected a relative error between 0 and 1, found {s:?}"
         )),
-    }
-}
-
-/// The progress bar of the grid being computed (none before the first).
-struct Bars {
-    quiet: bool,
-    bar: Mutex<ProgressBar>,
-}
-
-impl GridProgress for Bars {
-    fn begin(&self, object: &str, vertices: u64) {
-        let bar =
-            super::progress::count_bar(vertices, self.quiet, &format!("grid {object}"), "vertices");
-        *self.bar.lock().unwrap_or_else(|e| e.into_inner()) = bar;
-    }
-    fn advance(&self, vertices: u64) {
-        self.bar
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .inc(vertices);
-    }
-    fn end(&self) {
-        self.bar
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .finish_and_clear();
     }
 }
 
@@ -117,13 +92,9 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         dilate: !a.no_dilate,
         force: a.force,
     };
-    let bars = Bars {
-        quiet: g.quiet || g.json,
-        bar: Mutex::new(ProgressBar::hidden()),
-    };
-    let builds = BuildBars {
-        quiet: g.quiet || g.json,
-    };
+    let mode = Mode::detect(g.quiet, g.json);
+    let bars = Grids::new(mode);
+    let builds = BuildBars { mode };
     let scan_assets = ScanAssets {
         cache: &cache,
         progress: &builds,
