@@ -659,9 +659,10 @@ impl TileStreamReport {
 
 /// Streams the tiles of the first object of `data` that comes from an
 /// asset with tile pages, for `camera`, until full detail (a headless
-/// render draws one frame, so it waits for its pages; a viewer calls
-/// [`Streamer::update`] each frame without waiting instead). `None` when
-/// no object has tiles. Errors name the asset.
+/// render draws one frame, so it waits for its pages; a viewer opens the
+/// streamer with [`scene_streamer`] and calls [`Streamer::update`] each
+/// frame without waiting instead). `None` when no object has tiles.
+/// Errors name the asset.
 pub fn scene_tiles(
     gpu: &Gpu,
     data: &SceneData,
@@ -669,6 +670,57 @@ pub fn scene_tiles(
     budget: u64,
 ) -> Result<Option<SceneTiles>, Error> {
     let t = std::time::Instant::now();
+    let Some(SceneStreamer {
+        mut streamer,
+        object,
+        model,
+        path,
+    }) = scene_streamer(gpu, data, budget)?
+    else {
+        return Ok(None);
+    };
+    let fail = |e: TileError| Error::Invalid(format!("{}: {e}", path.display()));
+    let view = FrameView::new(camera, model);
+    // Every update uploads at least one page: the pages this camera can
+    // need bound the frames.
+    let most = 2 * streamer.pages.len() as u64 + 2;
+    let mut frames = 0;
+    while frames < most {
+        frames += 1;
+        let c = streamer.update(gpu, &view, true).map_err(fail)?;
+        if c.full_detail && c.pages_in_flight == 0 {
+            break;
+        }
+    }
+    Ok(Some(SceneTiles {
+        streamer,
+        object,
+        frames,
+        stream_s: t.elapsed().as_secs_f64(),
+    }))
+}
+
+/// A streamer over one scene object's tile pages, with what a caller needs
+/// to give it each frame's view.
+#[derive(Debug)]
+pub struct SceneStreamer {
+    pub streamer: Streamer,
+    /// The object (index into [`SceneData::objects`]).
+    pub object: usize,
+    /// The asset's mesh frame to the world frame ([`FrameView::new`]).
+    pub model: Mat4,
+    /// The asset, for messages.
+    pub path: std::path::PathBuf,
+}
+
+/// Opens a streamer over the tile pages of the first object of `data`
+/// that comes from an asset with tile pages, with nothing resident yet.
+/// `None` when no object has tiles. Errors name the asset.
+pub fn scene_streamer(
+    gpu: &Gpu,
+    data: &SceneData,
+    budget: u64,
+) -> Result<Option<SceneStreamer>, Error> {
     for (i, o) in data.objects.iter().enumerate() {
         let Some(path) = &o.asset else { continue };
         let asset = crate::format::open_file(path)?;
@@ -700,7 +752,7 @@ pub fn scene_tiles(
             DMat4::from_translation(DVec3::from(transform.translate) - DVec3::from(data.origin))
                 * DMat4::from_mat3(r * transform.scale)
                 * DMat4::from_translation(DVec3::from(meta.origin));
-        let mut streamer = Streamer::new(
+        let streamer = Streamer::new(
             gpu,
             Arc::new(asset),
             &mesh,
@@ -710,23 +762,11 @@ pub fn scene_tiles(
         )
         .map_err(fail)?;
         streamer.pool.set_rotation(&gpu.queue, r.as_mat3());
-        let view = FrameView::new(camera, model.as_mat4());
-        // Every update uploads at least one page: the pages this camera
-        // can need bound the frames.
-        let most = 2 * streamer.pages.len() as u64 + 2;
-        let mut frames = 0;
-        while frames < most {
-            frames += 1;
-            let c = streamer.update(gpu, &view, true).map_err(fail)?;
-            if c.full_detail && c.pages_in_flight == 0 {
-                break;
-            }
-        }
-        return Ok(Some(SceneTiles {
+        return Ok(Some(SceneStreamer {
             streamer,
             object: i,
-            frames,
-            stream_s: t.elapsed().as_secs_f64(),
+            model: model.as_mat4(),
+            path: path.clone(),
         }));
     }
     Ok(None)

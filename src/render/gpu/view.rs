@@ -38,9 +38,11 @@ use super::indirect::{Indirect, IndirectOptions};
 use super::overlay::{self, Overlay};
 use super::present::PresentPass;
 use super::probe::{self, ProbePass};
+use super::render::DEFAULT_GPU_BUDGET;
 use super::residency::{self, ResidencyPass, TileState};
 use super::scene::{GpuScene, SceneData, Vertex};
 use super::shadow::{self, ShadowMaps};
+use super::stream::{scene_streamer, FrameView, SceneStreamer};
 pub use super::view_state::{action, keys_help, status_lines, Action, FrameTimer, Toggles, KEYS};
 use crate::light::grid::Grid;
 
@@ -224,6 +226,9 @@ struct Running {
     /// The grids' atlas (indirect light) and the vertex-normal stand-in.
     grids: Indirect,
     stand_ins: StandIns,
+    /// The tile pages of the scene's tiled asset, streamed each frame for
+    /// the camera without waiting (vertex normals until a page arrives).
+    tiles: Option<SceneStreamer>,
     forward: ForwardPass,
     present: PresentPass,
     targets: Targets,
@@ -457,7 +462,12 @@ impl App {
         )
         .map_err(GpuError::from)?;
         let stand_ins = StandIns::new(device);
-        let forward = ForwardPass::new(&gpu, &scene, &grids.plugin(), &stand_ins.normals())?;
+        let tiles = scene_streamer(&gpu, &scene.data, DEFAULT_GPU_BUDGET)?;
+        let normals = match &tiles {
+            Some(t) => t.streamer.pool().plugin(),
+            None => stand_ins.normals(),
+        };
+        let forward = ForwardPass::new(&gpu, &scene, &grids.plugin(), &normals)?;
         let present = PresentPass::new(device, format);
         let targets = Targets::new(device, &present, config.width, config.height);
         let overlay = Overlay::new(device, format);
@@ -480,6 +490,7 @@ impl App {
             shadows,
             grids,
             stand_ins,
+            tiles,
             forward,
             present,
             targets,
@@ -563,6 +574,16 @@ impl App {
             light: self.toggles.light,
             normal_maps: self.toggles.normal_maps,
         };
+        if let Some(t) = &mut r.tiles {
+            let view = FrameView::new(&camera, t.model);
+            t.streamer
+                .update(&r.gpu, &view, false)
+                .map_err(|e| crate::error::Error::Invalid(format!("{}: {e}", t.path.display())))?;
+        }
+        let normals = match &r.tiles {
+            Some(t) => t.streamer.pool().plugin(),
+            None => r.stand_ins.normals(),
+        };
         r.forward.record(
             &r.gpu,
             &mut encoder,
@@ -571,7 +592,7 @@ impl App {
             &camera,
             &frame,
             &r.grids.plugin(),
-            &r.stand_ins.normals(),
+            &normals,
             &r.targets.radiance,
             &r.targets.depth,
         );
