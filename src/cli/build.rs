@@ -1,6 +1,7 @@
-//! `ivga build IN... -o OUT.ivga (--cell SIZE | --triangles N)
-//! [--tile-res R | --texel-size S]` and `ivga bake ASSET --scan S... -o
-//! OUT`: parse the arguments, call [`ivga::pipeline::asset::build`] or
+//! `ivga build IN... -o OUT.ivga [--preset draft|default|high] [--cell SIZE
+//! | --triangles N] [--tile-res R | --texel-size S] [--mesh-codec C]` and
+//! `ivga bake ASSET --scan S... -o OUT`: parse the arguments (the preset,
+//! `default` unless given, fills every knob not given on its own), call [`ivga::pipeline::asset::build`] or
 //! [`ivga::pipeline::asset::rebake`] (simplification then the normal-map
 //! bake, or the bake alone, written as one asset: metadata, mesh with tile
 //! addresses, tile pages) with a progress bar per pass, and print both
@@ -17,6 +18,7 @@ use ivga::bake::build::{self as bake, BakeReport};
 use ivga::bake::layout::Resolution as TileResolution;
 use ivga::bake::tiles::Channel;
 use ivga::pipeline::asset::{self, BakeOptions, BakeOutcome, BuildOptions, Output, RebakeOptions};
+use ivga::pipeline::preset::{self, Preset};
 use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, SimplifyReport};
 
@@ -32,6 +34,28 @@ pub struct Args {
     pub simplify: super::simplify::Args,
     #[command(flatten)]
     pub bake: BakeArgs,
+    /// The knobs not given on their own: draft (quick look), default (at
+    /// most 10% of the binary scan, close-up mean ΔE at most 1) or high
+    /// (near-lossless, for archiving); see docs/presets.md.
+    #[arg(long, value_enum, default_value = "default")]
+    pub preset: PresetArg,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PresetArg {
+    Draft,
+    Default,
+    High,
+}
+
+impl PresetArg {
+    pub fn preset(self) -> Preset {
+        match self {
+            PresetArg::Draft => Preset::Draft,
+            PresetArg::Default => Preset::Default,
+            PresetArg::High => Preset::High,
+        }
+    }
 }
 
 /// `ivga bake ASSET --scan S... -o OUT`: the tiles of an asset that
@@ -102,9 +126,10 @@ pub struct BakeArgs {
 pub struct MeshArgs {
     /// `float` (MESH: f32 positions and normals) or `compact` (MSHC,
     /// format 1.2: quantised positions, OCT16 normals, meshoptimizer's
-    /// codecs; vertices reordered, triangle order kept).
-    #[arg(long, value_enum, default_value = "float")]
-    pub mesh_codec: MeshCodecArg,
+    /// codecs; vertices reordered, triangle order kept). Default: float for
+    /// `simplify` and `bake`, the preset's (compact) for `build`.
+    #[arg(long, value_enum)]
+    pub mesh_codec: Option<MeshCodecArg>,
     /// The compact mesh's grid step in cells, as a number or a fraction
     /// (`1/256`); each vertex moves at most step x sqrt(3) / 2.
     #[arg(long, default_value = "1/256", value_parser = parse_step_cells)]
@@ -118,8 +143,13 @@ pub enum MeshCodecArg {
 }
 
 impl MeshArgs {
-    pub fn choice(&self) -> asset::MeshChoice {
-        match self.mesh_codec {
+    /// The codec given, or `default`'s codec (with the step given).
+    pub fn choice(&self, default: asset::MeshChoice) -> asset::MeshChoice {
+        let codec = self.mesh_codec.unwrap_or(match default {
+            asset::MeshChoice::Float => MeshCodecArg::Float,
+            asset::MeshChoice::Compact { .. } => MeshCodecArg::Compact,
+        });
+        match codec {
             MeshCodecArg::Float => asset::MeshChoice::Float,
             MeshCodecArg::Compact => asset::MeshChoice::Compact {
                 step_cells: self.mesh_step_cells,
@@ -185,18 +215,47 @@ struct Report<'a> {
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let s = &a.simplify;
     super::check_output_extension(&s.output, &["ivga"], "build")?;
-    let mut sparams = build::Params::new(super::simplify::resolution(s)?);
+    let options = build_options(&a)?;
+    let bars = Bars::new(&options.inputs, g.quiet || g.json);
+    report(&asset::build(&options, &bars)?, g)
+}
+
+/// What `ivga build` runs: the preset's knobs, each overridden by the one
+/// given on its own.
+pub fn build_options(a: &Args) -> anyhow::Result<BuildOptions> {
+    let s = &a.simplify;
+    let preset = a.preset.preset();
+    let knobs = preset.knobs();
+    let mut overridden = Vec::new();
+    let given = super::simplify::given_resolution(s);
+    if given.is_some() {
+        overridden.push(if s.cell.is_some() {
+            "cell"
+        } else {
+            "triangles"
+        });
+    }
+    let mut sparams = build::Params::new(given.unwrap_or(preset.resolution()));
     sparams.pipeline = s.tuning.config();
     sparams.units = s.units.clone();
     sparams.quality_sample = s.quality_sample;
-    let options = BuildOptions {
+    let bake = bake_options(&a.bake, &s.tuning, knobs.tiles)?;
+    if a.bake.tile_res.is_some() {
+        overridden.push("tile_res");
+    }
+    if a.bake.texel_size.is_some() {
+        overridden.push("texel_size");
+    }
+    if s.mesh.mesh_codec.is_some() {
+        overridden.push("mesh_codec");
+    }
+    Ok(BuildOptions {
         inputs: super::simplify::inputs(s),
         simplify: sparams,
-        bake: bake_options(&a.bake, &s.tuning)?,
-        output: output(&s.output, s.force, &a.bake, &s.mesh),
-    };
-    let bars = Bars::new(&options.inputs, g.quiet || g.json);
-    report(&asset::build(&options, &bars)?, g)
+        bake,
+        output: output(&s.output, s.force, &a.bake, &s.mesh, knobs.mesh),
+        preset: Some(preset::Record::new(preset, overridden)),
+    })
 }
 
 /// `ivga bake`: re-bakes the mesh of an asset.
@@ -210,27 +269,45 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
                 columns: a.columns.clone(),
             },
         },
-        bake: bake_options(&a.bake, &a.tuning)?,
-        output: output(&a.output, a.force, &a.bake, &a.mesh),
+        bake: bake_options(&a.bake, &a.tuning, TileResolution::Auto(0))?,
+        output: output(
+            &a.output,
+            a.force,
+            &a.bake,
+            &a.mesh,
+            asset::MeshChoice::Float,
+        ),
     };
     let bars = Bars::new(&options.scans, g.quiet || g.json);
     report(&asset::rebake(&options, &bars)?, g)
 }
 
-fn output(path: &Path, force: bool, a: &BakeArgs, mesh: &MeshArgs) -> Output {
+fn output(
+    path: &Path,
+    force: bool,
+    a: &BakeArgs,
+    mesh: &MeshArgs,
+    default_mesh: asset::MeshChoice,
+) -> Output {
     Output {
         path: path.to_path_buf(),
         force,
         zstd_level: (a.zstd_level > 0).then_some(a.zstd_level),
-        mesh: mesh.choice(),
+        mesh: mesh.choice(default_mesh),
     }
 }
 
-fn bake_options(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<BakeOptions> {
+/// The bake's parameters; `default_tiles` where neither --tile-res nor
+/// --texel-size is given.
+fn bake_options(
+    a: &BakeArgs,
+    tuning: &PipelineArgs,
+    default_tiles: TileResolution,
+) -> anyhow::Result<BakeOptions> {
     let tiles = match (a.tile_res, a.texel_size) {
         (_, Some(t)) => TileResolution::TexelSize(t),
         (Some(r), None) => TileResolution::Fixed(r),
-        (None, None) => TileResolution::Auto(0),
+        (None, None) => default_tiles,
     };
     // The locator lists each triangle in every cell within the reach: its
     // memory grows with the cube of the reach in cells.

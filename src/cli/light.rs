@@ -22,16 +22,23 @@ pub struct Args {
     /// The lit folder to write (the scene and one asset per object).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Paths per grid vertex (with --target-error: the most a vertex takes).
-    #[arg(long, default_value_t = 1024, value_parser = clap::value_parser!(u32).range(1..))]
-    pub samples: u32,
+    /// Paths per grid vertex (with --target-error: the most a vertex
+    /// takes). Default: the preset's (1024 for `default`).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..))]
+    pub samples: Option<u32>,
     /// Stop each vertex once its relative standard error is this small
     /// (e.g. 0.02), checked every 64 paths.
     #[arg(long, value_parser = positive_fraction)]
     pub target_error: Option<f64>,
     /// The most memory one grid may take, MiB (217 bytes a vertex).
-    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u64).range(1..))]
-    pub grid_budget: u64,
+    /// Default: the preset's (256 for `default`).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+    pub grid_budget: Option<u64>,
+    /// Paths and grid memory as `ivga build --preset` implies them:
+    /// draft (256 paths, 64 MiB), default (1024, 256) or high (4096,
+    /// 1024); --samples and --grid-budget override.
+    #[arg(long, value_enum, default_value = "default")]
+    pub preset: super::build::PresetArg,
     #[command(flatten)]
     pub trace: super::reference::TraceArgs,
     /// Keep what invalid vertices' samples gave instead of filling them
@@ -80,12 +87,13 @@ impl GridProgress for Bars {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    let light = a.preset.preset().knobs().light;
     let options = LightOptions {
         scene: a.scene,
         output: a.output,
-        samples: a.samples,
+        samples: a.samples.unwrap_or(light.samples),
         target_error: a.target_error,
-        budget_bytes: a.grid_budget << 20,
+        budget_bytes: a.grid_budget.unwrap_or(light.grid_budget_mib) << 20,
         trace: a.trace.overrides(),
         dilate: !a.no_dilate,
         force: a.force,

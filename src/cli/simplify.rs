@@ -20,7 +20,9 @@ use super::progress::Bars;
 use super::{CmdResult, Global};
 
 #[derive(clap::Args, Debug)]
-#[command(group(clap::ArgGroup::new("resolution").required(true).args(["cell", "triangles"])))]
+// Not required: `ivga build` falls back on its preset, `ivga simplify`
+// asks for one of them (see `resolution`).
+#[command(group(clap::ArgGroup::new("resolution").args(["cell", "triangles"])))]
 pub struct Args {
     /// Scans to simplify: .ply, .xyz/.pts/.txt/.csv, or a Stanford .conf
     /// set. A mesh (a PLY with faces) is simplified on its own.
@@ -78,7 +80,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             path: a.output.clone(),
             force: a.force,
             zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
-            mesh: a.mesh.choice(),
+            mesh: a.mesh.choice(asset::MeshChoice::Float),
         },
     };
     let bars = Bars::new(&options.inputs, g.quiet || g.json);
@@ -95,13 +97,23 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     Ok(ExitCode::SUCCESS)
 }
 
-/// `--cell` or `--triangles` (clap's group makes one of them required).
+/// `--cell` or `--triangles` (clap's group allows one of them at most).
 pub(super) fn resolution(a: &Args) -> anyhow::Result<Resolution> {
-    Ok(match (a.cell, a.triangles) {
-        (Some(h), _) => Resolution::Cell(h),
-        (None, Some(n)) => Resolution::Triangles(n),
-        (None, None) => anyhow::bail!("give --cell SIZE or --triangles N"),
-    })
+    match given_resolution(a) {
+        Some(r) => Ok(r),
+        None => anyhow::bail!(
+            "give --cell SIZE or --triangles N (or use `ivga build`, whose --preset picks them)"
+        ),
+    }
+}
+
+/// `--cell` or `--triangles`, if either was given.
+pub(super) fn given_resolution(a: &Args) -> Option<Resolution> {
+    match (a.cell, a.triangles) {
+        (Some(h), _) => Some(Resolution::Cell(h)),
+        (None, Some(n)) => Some(Resolution::Triangles(n)),
+        (None, None) => None,
+    }
 }
 
 pub(super) fn inputs(a: &Args) -> Inputs {

@@ -28,6 +28,7 @@ use crate::format::{self, AssetWriter, MeshCodec, WriteOptions};
 use crate::pipeline::inputs;
 use crate::pipeline::memory::peak_rss_bytes;
 use crate::pipeline::pass::{self, Inputs, Pass};
+use crate::pipeline::preset;
 use crate::pipeline::Progress;
 use crate::scan::Batch;
 use crate::simplify::build::{self as simplify, SimplifyReport};
@@ -157,6 +158,8 @@ pub struct BuildOptions {
     pub simplify: simplify::Params,
     pub bake: BakeOptions,
     pub output: Output,
+    /// The preset the knobs came from, recorded as `META.params.preset`.
+    pub preset: Option<preset::Record>,
 }
 
 /// `ivga bake`: the tiles of an asset's mesh, from scans.
@@ -188,6 +191,14 @@ pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
     let _session = inputs::Session::begin(&o.inputs.paths);
     AssetWriter::check_target(&o.output.path, o.output.force)?;
     let result = simplify::simplify_scan(&o.inputs, &o.simplify, progress)?;
+    let mut metadata = result.metadata.clone();
+    if let Some(p) = &o.preset {
+        let mut record = metadata.build_params(&o.output.path.display().to_string())?;
+        let value = serde_json::to_value(p)
+            .map_err(|e| Error::Invalid(format!("the preset record: {e}")))?;
+        record.other.insert("preset".into(), value);
+        metadata.set_build_params(&record)?;
+    }
     let c = &result.report.clustering;
     let points = if c.points_with_normals > 0 {
         c.points_with_normals
@@ -197,7 +208,7 @@ pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
     bake_and_write(
         &o.inputs,
         &result.mesh,
-        result.metadata.clone(),
+        metadata,
         Some(result.report),
         points,
         &o.bake,

@@ -46,7 +46,8 @@
 //! Beside the pipeline: [`pass`] drives every file of a build through it,
 //! one pass at a time; [`mmap`] maps files, [`memory`] accounts
 //! for the process's memory and CPU time and tunes the allocator, [`inputs`] opens and tracks a
-//! command's inputs, [`output`] writes every output atomically.
+//! command's inputs, [`output`] writes every output atomically, [`preset`]
+//! names the build's knobs.
 
 pub mod asset;
 pub mod inputs;
@@ -54,6 +55,7 @@ pub mod memory;
 pub mod mmap;
 pub mod output;
 pub mod pass;
+pub mod preset;
 
 use pass::Pass;
 

@@ -10,7 +10,8 @@
 //! [`Mesh`], the [`format::Metadata`] that describes it, and a
 //! [`SimplifyReport`] (counts, quality, timings of each phase).
 //!
-//! Phases, each timed: (0, only for [`Resolution::Triangles`]) a streaming
+//! Phases, each timed: (0, only for [`Resolution::Triangles`] and
+//! [`Resolution::Density`], which the point count it finds resolves) a streaming
 //! pass that keeps every `k`-th point, `k` doubling whenever the sample
 //! reaches `2 x` [`Params::sample_points`], so the sample is spread evenly
 //! over the whole scan whatever its length; [`cluster::cell_for_triangles`]
@@ -63,6 +64,32 @@ pub enum Resolution {
     Cell(f64),
     /// About this many triangles (the cell size is estimated from a sample).
     Triangles(u64),
+    /// About one triangle per so many points of the scan, counted by the
+    /// sampling pass: then as [`Resolution::Triangles`].
+    Density(Density),
+}
+
+/// A triangle count relative to the scan's point count (the presets',
+/// [`crate::pipeline::preset`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Density {
+    pub points_per_triangle: f64,
+    pub min_triangles: u64,
+    pub max_triangles: u64,
+}
+
+impl Density {
+    /// The triangle count for a scan of `points` points.
+    pub fn triangles(&self, points: u64) -> u64 {
+        let n = (points as f64 / self.points_per_triangle.max(1e-9)).round() as u64;
+        // At most one triangle a point: a scan smaller than the floor
+        // gets a mesh as fine as it supports, not a refusal.
+        n.clamp(
+            self.min_triangles,
+            self.max_triangles.max(self.min_triangles),
+        )
+        .min(points.max(1))
+    }
 }
 
 /// Every parameter of a build; all of them are recorded in the metadata.
@@ -178,21 +205,12 @@ pub fn simplify_scan(
     let kind = input_kind(sources)?;
     let mut timings = Timings::default();
 
-    let (cell, origin, sample) = match params.resolution {
-        Resolution::Cell(h) => (h, None, None),
-        Resolution::Triangles(n) => {
-            let t = Instant::now();
-            let (pts, stride) = draw_sample(sources, params, progress)?;
-            let h = cluster::cell_for_triangles(&pts, n).map_err(|e| naming(sources, e))?;
-            // Fail before the passes when the request is plainly beyond
-            // the scan (the sample holds every `stride`-th point).
-            let estimate = pts.len() as u64 * stride;
-            if n > TRIANGLES_PER_POINT * estimate {
-                return Err(too_many_triangles(sources, n, estimate, stride == 1, None));
-            }
-            timings.sample_s = Some(t.elapsed().as_secs_f64());
-            (h, sample_centre(&pts), Some((pts.len() as u64, stride)))
-        }
+    let (cell, origin, sample, target) = match params.resolution {
+        Resolution::Cell(h) => (h, None, None, None),
+        Resolution::Triangles(n) => sampled_cell(sources, params, progress, &mut timings, |_| n)?,
+        Resolution::Density(d) => sampled_cell(sources, params, progress, &mut timings, |seen| {
+            d.triangles(seen)
+        })?,
     };
 
     let t = Instant::now();
@@ -210,7 +228,7 @@ pub fn simplify_scan(
     }
 
     let points = clustering.stats.points;
-    if let Resolution::Triangles(n) = params.resolution {
+    if let Some(n) = target {
         if n > TRIANGLES_PER_POINT * points {
             return Err(too_many_triangles(sources, n, points, true, None));
         }
@@ -223,13 +241,11 @@ pub fn simplify_scan(
             Err(Error::Invalid(m)) => {
                 let cells = clustering.stats.cells;
                 let what = format!("{cells} representatives, which span no surface");
-                return Err(match params.resolution {
+                return Err(match (target, params.resolution) {
                     // A handful of cells makes no surface however good
                     // the scan: the request is what is too small.
-                    Resolution::Triangles(n) if n < FEW_TRIANGLES => {
-                        too_few_triangles(sources, n, cell, &what)
-                    }
-                    Resolution::Cell(h) if cells < FEW_CELLS => Error::Invalid(format!(
+                    (Some(n), _) if n < FEW_TRIANGLES => too_few_triangles(sources, n, cell, &what),
+                    (None, Resolution::Cell(h)) if cells < FEW_CELLS => Error::Invalid(format!(
                         "{}: --cell {} is too coarse for this scan: its {points} points fall \
                          into {what}; give a smaller --cell, or --triangles N",
                         source_names(sources),
@@ -256,7 +272,7 @@ pub fn simplify_scan(
             }
         )));
     }
-    if let Resolution::Triangles(n) = params.resolution {
+    if let Some(n) = target {
         // The estimate of the cell size is good to a factor of about 2
         // (tests/simplify_cli.rs); a mesh four times short of the request
         // is not what was asked for. Beyond the points' spacing the cells
@@ -298,10 +314,7 @@ pub fn simplify_scan(
             InputKind::Mesh => "mesh",
         },
         cell,
-        target_triangles: match params.resolution {
-            Resolution::Triangles(n) => Some(n),
-            Resolution::Cell(_) => None,
-        },
+        target_triangles: target,
         sample,
         cells,
         bytes_per_cell: cluster::BYTES_PER_CELL,
@@ -337,15 +350,19 @@ pub fn simplify_scan(
 /// Every build parameter and the report, as the metadata records them.
 fn build_params(p: &Params, report: &SimplifyReport) -> Result<params::SimplifyParams> {
     let t = &p.triangulation;
+    // A density is recorded as the triangle count it resolved to:
+    // `--triangles N` with that count gives the same cell size.
+    let resolution = match (p.resolution, report.target_triangles) {
+        (Resolution::Cell(h), _) => params::ResolutionParam::Cell { cell: h },
+        (_, Some(n)) => params::ResolutionParam::Triangles { triangles: n },
+        (_, None) => params::ResolutionParam::Cell { cell: report.cell },
+    };
     let mut report = params::stage_report(report)?;
     let mut take = |key: &str| report.remove(key).unwrap_or(serde_json::Value::Null);
     let (cell, clustering) = (take("cell"), take("clustering"));
     let invalid = |e: serde_json::Error| Error::Invalid(format!("the build report: {e}"));
     Ok(params::SimplifyParams {
-        resolution: match p.resolution {
-            Resolution::Cell(h) => params::ResolutionParam::Cell { cell: h },
-            Resolution::Triangles(n) => params::ResolutionParam::Triangles { triangles: n },
-        },
+        resolution,
         chunk_bytes: p.pipeline.chunk_bytes,
         max_cells: p.max_cells,
         sample_points: p.sample_points,
@@ -465,15 +482,47 @@ fn input_kind(sources: &[Box<dyn ScanSource>]) -> Result<InputKind> {
     }
 }
 
+/// Phase 0: the cell size for `triangles(points the scan holds)`
+/// triangles, from an even sample; with the grid origin at the sample's
+/// centre, the sample's size and stride, and the triangle count.
+type Sampled = (f64, Option<[f64; 3]>, Option<(u64, u64)>, Option<u64>);
+
+fn sampled_cell(
+    sources: &[Box<dyn ScanSource>],
+    params: &Params,
+    progress: &dyn Progress,
+    timings: &mut Timings,
+    triangles: impl Fn(u64) -> u64,
+) -> Result<Sampled> {
+    let t = Instant::now();
+    let (pts, stride, seen) = draw_sample(sources, params, progress)?;
+    let n = triangles(seen);
+    let h = cluster::cell_for_triangles(&pts, n).map_err(|e| naming(sources, e))?;
+    // Fail before the passes when the request is plainly beyond
+    // the scan (the sample holds every `stride`-th point).
+    let estimate = pts.len() as u64 * stride;
+    if n > TRIANGLES_PER_POINT * estimate {
+        return Err(too_many_triangles(sources, n, estimate, stride == 1, None));
+    }
+    timings.sample_s = Some(t.elapsed().as_secs_f64());
+    Ok((
+        h,
+        sample_centre(&pts),
+        Some((pts.len() as u64, stride)),
+        Some(n),
+    ))
+}
+
 /// Every `stride`-th point of the scan, the stride starting at
 /// `declared / sample_points` and doubling (every other kept point
 /// dropped) whenever the sample reaches twice its target, so that the
-/// sample stays evenly spread however many points the scan really holds.
+/// sample stays evenly spread however many points the scan really holds;
+/// and the number of points it holds.
 fn draw_sample(
     sources: &[Box<dyn ScanSource>],
     params: &Params,
     progress: &dyn Progress,
-) -> Result<(Vec<[f64; 3]>, u64)> {
+) -> Result<(Vec<[f64; 3]>, u64, u64)> {
     let target = params.sample_points.max(1024) as u64;
     let declared: u64 = sources
         .iter()
@@ -509,7 +558,7 @@ fn draw_sample(
         }
         Ok(())
     })?;
-    Ok((sample, stride))
+    Ok((sample, stride, seen))
 }
 
 /// The centre of the sample's bounding box (the grid origin: positions

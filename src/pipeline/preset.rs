@@ -1,0 +1,173 @@
+//! `--preset draft|default|high`: one name for every knob of a build
+//! (mesh resolution, texel size, mesh codec) and of its lighting (paths a
+//! grid vertex, grid memory), chosen from the measured size/appearance
+//! curve (docs/bench/curve.md, `tools/bench/asset_curve.sh`).
+//!
+//! Input: a [`Preset`]; output: its [`Knobs`], plain values that the CLI
+//! turns into the stages' parameters wherever the user gave no knob of
+//! their own, and a [`Record`] stored in the asset's `META.params.preset`
+//! so that a later stage (and a person) can tell what the asset was built
+//! as. No I/O, no threads, a few bytes.
+//!
+//! The mesh resolution is a number of points a triangle rather than a cell
+//! size or a triangle count, so that a preset means the same on a
+//! 100 000-point bunny and on a billion-point statue: the sampling pass
+//! that resolves `--triangles` counts the scan's points and turns
+//! `points / points_per_triangle` (clamped) into a cell size from the
+//! scan's own extent ([`crate::simplify::build::Resolution::Density`]).
+//! Tiles are a fixed `R x R` a triangle for the same reason: texels a point
+//! are then `R^2 / points_per_triangle` whatever the scan's size, and so is
+//! the asset's size relative to the scan's.
+
+use serde::Serialize;
+
+use crate::bake::layout::Resolution as TileResolution;
+use crate::pipeline::asset::MeshChoice;
+use crate::simplify::build::{Density, Resolution};
+
+/// A named set of knobs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preset {
+    /// A quick look: a quarter of the default's triangles, 2 x 2 tiles,
+    /// a quarter of its light paths.
+    Draft,
+    /// The curve's pick: at most 10% of the binary scan's size with a
+    /// close-up mean ΔE at most 1 (docs/bench/curve.md).
+    #[default]
+    Default,
+    /// Near-lossless, for archiving: texels at the scan's point spacing.
+    High,
+}
+
+/// The compact mesh's grid step, in cells: each vertex moves at most
+/// `step x sqrt(3) / 2`, 0.34% of a cell, far below the clustering's own
+/// error (docs/format-sizes.md); every preset uses it.
+pub const COMPACT_STEP_CELLS: f64 = 1.0 / 256.0;
+
+/// What a preset sets.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Knobs {
+    /// The mesh resolution (see the module documentation).
+    pub density: Density,
+    /// How the bake sizes the tiles.
+    pub tiles: TileResolution,
+    /// How the asset stores its mesh.
+    pub mesh: MeshChoice,
+    /// `ivga light`'s settings for an asset of this preset.
+    pub light: LightKnobs,
+}
+
+/// The lighting a preset implies: `ivga light --preset` takes these where
+/// `--samples` and `--grid-budget` are not given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct LightKnobs {
+    /// Paths a grid vertex (`--samples`).
+    pub samples: u32,
+    /// The most memory one grid may take, MiB (`--grid-budget`): the grid's
+    /// resolution follows the object's size, capped by this.
+    pub grid_budget_mib: u64,
+}
+
+impl Preset {
+    pub const ALL: [Preset; 3] = [Preset::Draft, Preset::Default, Preset::High];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Draft => "draft",
+            Preset::Default => "default",
+            Preset::High => "high",
+        }
+    }
+
+    /// The knobs; every value comes from docs/bench/curve.md (mesh and
+    /// tiles) or docs/light.md (paths and grids).
+    pub fn knobs(self) -> Knobs {
+        let compact = MeshChoice::Compact {
+            step_cells: COMPACT_STEP_CELLS,
+        };
+        // The floor keeps small scans above the simplification's "too
+        // few triangles to make a surface" refusal; the ceiling keeps the
+        // clustering's cell table (192 bytes a cell, about one cell for
+        // two triangles) under 1 GiB on a billion-point scan.
+        let density = |points_per_triangle| Density {
+            points_per_triangle,
+            min_triangles: 2_000,
+            max_triangles: 10_000_000,
+        };
+        match self {
+            Preset::Draft => Knobs {
+                density: density(160.0),
+                tiles: TileResolution::Fixed(2),
+                mesh: compact,
+                light: LightKnobs {
+                    samples: 256,
+                    grid_budget_mib: 64,
+                },
+            },
+            Preset::Default => Knobs {
+                density: density(40.0),
+                tiles: TileResolution::Fixed(4),
+                mesh: compact,
+                light: LightKnobs {
+                    samples: 1024,
+                    grid_budget_mib: 256,
+                },
+            },
+            Preset::High => Knobs {
+                density: density(10.0),
+                // Texels at 0.7 of the point spacing: every point has a
+                // texel of its own (docs/bake.md).
+                tiles: TileResolution::Auto(0),
+                mesh: compact,
+                light: LightKnobs {
+                    samples: 4096,
+                    grid_budget_mib: 1024,
+                },
+            },
+        }
+    }
+
+    /// The mesh resolution of the knobs as the simplification takes it.
+    pub fn resolution(self) -> Resolution {
+        Resolution::Density(self.knobs().density)
+    }
+}
+
+/// `META.params.preset`: the preset an asset was built with and the
+/// lighting it implies. Knobs the user overrode are listed by name; the
+/// values actually used are in `params.simplify` and `params.bake`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Record {
+    pub name: Preset,
+    pub overridden: Vec<&'static str>,
+    pub light: LightKnobs,
+}
+
+impl Record {
+    pub fn new(preset: Preset, overridden: Vec<&'static str>) -> Record {
+        Record {
+            name: preset,
+            overridden,
+            light: preset.knobs().light,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn presets_order_size_and_lighting() {
+        // Finer meshes, more texels a point and more paths, preset by
+        // preset: a higher preset never costs less.
+        let k: Vec<Knobs> = Preset::ALL.iter().map(|p| p.knobs()).collect();
+        for w in k.windows(2) {
+            assert!(w[0].density.points_per_triangle > w[1].density.points_per_triangle);
+            assert!(w[0].light.samples < w[1].light.samples);
+            assert!(w[0].light.grid_budget_mib < w[1].light.grid_budget_mib);
+        }
+        assert_eq!(Preset::default(), Preset::Default);
+    }
+}
