@@ -158,10 +158,60 @@ impl Record {
 mod tests {
     use super::*;
 
+    /// docs/presets.md's table says what each preset sets: its row must
+    /// carry the knobs' values.
     #[test]
-    fn presets_order_size_and_lighting() {
-        // Finer meshes, more texels a point and more paths, preset by
-        // preset: a higher preset never costs less.
+    fn the_documented_table_is_the_knobs() {
+        let doc = include_str!("../../docs/presets.md");
+        for p in Preset::ALL {
+            let k = p.knobs();
+            let row = doc
+                .lines()
+                .find(|l| l.starts_with(&format!("| {} |", p.name())))
+                .unwrap_or_else(|| panic!("docs/presets.md has no row for {}", p.name()));
+            let d = k.density;
+            let tiles = match k.tiles {
+                TileResolution::Fixed(r) => format!("| {r} x {r} |"),
+                TileResolution::Auto(_) => "(`auto`)".to_string(),
+                TileResolution::TexelSize(t) => format!("{t}"),
+            };
+            let words = |n: u64| {
+                // 10000000 as the table writes it: 10 000 000.
+                let s = n.to_string();
+                let mut out = String::new();
+                for (i, c) in s.chars().enumerate() {
+                    if i > 0 && (s.len() - i) % 3 == 0 {
+                        out.push(' ');
+                    }
+                    out.push(c);
+                }
+                out
+            };
+            let want = [
+                format!(
+                    "| {} ({}, {}) |",
+                    d.points_per_triangle,
+                    words(d.min_triangles),
+                    words(d.max_triangles)
+                ),
+                tiles,
+                format!("| {}, {} MiB |", k.light.samples, k.light.grid_budget_mib),
+            ];
+            for w in want {
+                assert!(row.contains(&w), "{}: {w:?} not in {row:?}", p.name());
+            }
+            assert_eq!(
+                k.mesh,
+                MeshChoice::Compact {
+                    step_cells: COMPACT_STEP_CELLS
+                }
+            );
+            assert!(row.contains("| compact (1/256 cell) |"), "{row}");
+        }
+    }
+
+    #[test]
+    fn a_higher_preset_never_costs_less() {
         let k: Vec<Knobs> = Preset::ALL.iter().map(|p| p.knobs()).collect();
         for w in k.windows(2) {
             assert!(w[0].density.points_per_triangle > w[1].density.points_per_triangle);
@@ -169,5 +219,16 @@ mod tests {
             assert!(w[0].light.grid_budget_mib < w[1].light.grid_budget_mib);
         }
         assert_eq!(Preset::default(), Preset::Default);
+    }
+
+    /// Triangles follow the point count between the floor and the
+    /// ceiling, and never exceed one a point.
+    #[test]
+    fn density_resolves_from_the_point_count() {
+        let d = Preset::Default.knobs().density;
+        assert_eq!(d.triangles(2_000_000), 50_000);
+        assert_eq!(d.triangles(40_000), 2_000);
+        assert_eq!(d.triangles(1_000), 1_000);
+        assert_eq!(d.triangles(1_000_000_000), 10_000_000);
     }
 }
