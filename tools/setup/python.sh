@@ -12,21 +12,37 @@
 #
 # IVGA_PYTHON set to a python that already imports numpy and zstandard is
 # used as it is (offline machines).
+#
+# `--plot` adds matplotlib, which only the benchmark plots need
+# (tools/bench/asset_curve.py): the tests' venv stays small without it.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
+mods="numpy, zstandard"
+pkgs="numpy zstandard"
+if [ "${1:-}" = --plot ]; then
+    mods="$mods, matplotlib"
+    pkgs="$pkgs matplotlib"
+fi
 
 if [ -n "${IVGA_PYTHON:-}" ]; then
-    if "$IVGA_PYTHON" -c 'import numpy, zstandard' 2>/dev/null; then
+    if "$IVGA_PYTHON" -c "import $mods" 2>/dev/null; then
         echo "$IVGA_PYTHON"
         exit 0
     fi
-    echo "setup-python: IVGA_PYTHON=$IVGA_PYTHON cannot import numpy and zstandard" >&2
+    echo "setup-python: IVGA_PYTHON=$IVGA_PYTHON cannot import $mods" >&2
     exit 1
 fi
 
 venv=target/py-venv
 py="$PWD/$venv/bin/python"
+if [ -x "$py" ] && "$py" -c "import $mods" 2>/dev/null; then
+    echo "$py"
+    exit 0
+fi
+# A venv that has the tests' modules gets matplotlib added, not remade.
 if [ -x "$py" ] && "$py" -c 'import numpy, zstandard' 2>/dev/null; then
+    "$py" -m pip install --quiet --disable-pip-version-check $pkgs >&2
+    "$py" -c "import $mods" >&2
     echo "$py"
     exit 0
 fi
@@ -54,10 +70,10 @@ if ! python3 -m venv "$venv" >&2; then
         exit 1
     fi
 fi
-if ! "$py" -m pip install --quiet --disable-pip-version-check numpy zstandard >&2; then
-    echo "setup-python: pip could not install numpy and zstandard into $venv" \
+if ! "$py" -m pip install --quiet --disable-pip-version-check $pkgs >&2; then
+    echo "setup-python: pip could not install $pkgs into $venv" \
         "(PyPI unreachable?); set IVGA_PYTHON to a python that has them" >&2
     exit 1
 fi
-"$py" -c 'import numpy, zstandard' >&2
+"$py" -c "import $mods" >&2
 echo "$py"
