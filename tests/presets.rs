@@ -71,7 +71,7 @@ fn presets_resolve_to_the_documented_knobs() {
     // docs/presets.md: points a triangle (floor 2 000), tiles, lighting.
     let documented = [
         ("draft", 160.0, Some(2u16), 256, 64),
-        ("default", 40.0, Some(4), 1024, 256),
+        ("default", 40.0, Some(3), 1024, 256),
         ("high", 10.0, None, 4096, 1024),
     ];
     for (name, ppt, tile_res, samples, budget) in documented {
@@ -144,7 +144,7 @@ fn knobs_given_override_the_preset() {
     let c = build(&scan, &dir.path().join("c.ivga"), &["--cell", "0.05"]);
     assert_eq!(c.resolution, ResolutionParam::Cell { cell: 0.05 });
     assert_eq!(c.preset["overridden"], serde_json::json!(["cell"]));
-    assert_eq!(c.tiles, TilesParam::Fixed { tile_res: 4 });
+    assert_eq!(c.tiles, TilesParam::Fixed { tile_res: 3 });
 }
 
 /// The fixture of the repository, with no flag but the output: the

@@ -107,7 +107,7 @@ impl Preset {
             },
             Preset::Default => Knobs {
                 density: density(40.0),
-                tiles: TileResolution::Fixed(4),
+                tiles: TileResolution::Fixed(3),
                 mesh: compact,
                 light: LightKnobs {
                     samples: 1024,

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The size/appearance curve of issue 24 and the presets' figures of issue 28.
 #
-# Input: the demo scan (`ivga generate --shape statue --points 2000000
-# --seed 1`, made here if missing) and the Stanford bunny's range scans
+# Input: the demo scan (tools/demo.sh's `ivga generate --shape statue --points 2000000
+# --seed 1 --noise 0.0005 --float`, 48 MB, made here if missing) and the Stanford bunny's range scans
 # (../shared/data/scans/bunny-range/bun.conf). Output, in RUN (default
 # docs/bench/runs/2026-12-24-curve): curve.csv (one row per asset),
 # presets.csv (`ivga build --preset` on both scans), curve.png, and
@@ -53,18 +53,22 @@ fi
 [ -f "$BUNNY_CONF" ] || { echo "asset_curve: $BUNNY_CONF missing (../shared/data)" >&2; exit 1; }
 mkdir -p "$RUN" "$WORK"
 
+# machine.txt: made afresh by the sweep, added to by a presets-only run.
+[ "$PHASE" = presets ] || : > "$RUN/machine.txt"
 {
-    echo "date: $(date -u +%FT%TZ)"
+    echo "phase $PHASE, date: $(date -u +%FT%TZ)"
     echo "ivga: $("$IVGA" --version) ($(git -C "$ROOT" rev-parse --short HEAD))"
     echo "cpu: $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'), $(nproc) cores"
     echo "load before: $(cut -d' ' -f1-3 /proc/loadavg)"
     echo "grid: statue $STATUE_GRID; bunny $BUNNY_GRID; codecs $CODECS at tiles $CODEC_TILES"
-} > "$RUN/machine.txt"
+} >> "$RUN/machine.txt"
 
 # The scans and the size of each as a binary PLY (the statue is one; the
 # bunny's ASCII range scans are converted, float positions and normals).
 statue="$WORK/statue-2000000.ply"
-[ -f "$statue" ] || [ "$SCANS" = bunny ] || "$IVGA" -q generate --shape statue --points 2000000 --seed 1 -o "$statue"
+[ -f "$statue" ] || [ "$SCANS" = bunny ] ||
+    "$IVGA" -q generate --shape statue --points 2000000 --seed 1 --noise 0.0005 --float \
+        --format ply-binary-le -o "$statue"
 bunny_bin="$WORK/bunny.ply"
 [ -f "$bunny_bin" ] || "$IVGA" -q convert --f32 "$BUNNY_CONF" -o "$bunny_bin"
 size() { stat -c %s "$1"; }
@@ -137,5 +141,5 @@ if [ "$PHASE" = all ] || [ "$PHASE" = presets ]; then
     done
 fi
 
-echo "load after: $(cut -d' ' -f1-3 /proc/loadavg)" >> "$RUN/machine.txt"
+echo "load after ($PHASE): $(cut -d' ' -f1-3 /proc/loadavg)" >> "$RUN/machine.txt"
 [ "${KEEP:-0}" = 1 ] || rm -rf "$WORK"
