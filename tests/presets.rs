@@ -43,6 +43,7 @@ struct Built {
     resolution: ResolutionParam,
     triangles: u64,
     tiles: TilesParam,
+    tile_codec: Option<String>,
     compact_mesh: bool,
     preset: serde_json::Value,
 }
@@ -58,7 +59,8 @@ fn build(scan: &str, out: &Path, extra: &[&str]) -> Built {
     Built {
         resolution: s.resolution,
         triangles: report["simplify"]["quality"]["triangles"].as_u64().unwrap(),
-        tiles: params.bake.unwrap().tiles,
+        tiles: params.bake.as_ref().unwrap().tiles,
+        tile_codec: params.bake.unwrap().tile_codec,
         compact_mesh: asset.toc().iter().any(|e| e.raw.kind == KIND_MSHC),
         preset: params.other["preset"].clone(),
     }
@@ -70,11 +72,11 @@ fn presets_resolve_to_the_documented_knobs() {
     let scan = statue(dir.path());
     // docs/presets.md: points a triangle (floor 2 000), tiles, lighting.
     let documented = [
-        ("draft", 160.0, Some(2u16), 256, 64),
-        ("default", 40.0, Some(3), 1024, 256),
-        ("high", 10.0, None, 4096, 1024),
+        ("draft", 160.0, Some(2u16), "local-oct8", 256, 64),
+        ("default", 40.0, Some(8), "local-oct8", 1024, 256),
+        ("high", 10.0, None, "local-oct16", 4096, 1024),
     ];
-    for (name, ppt, tile_res, samples, budget) in documented {
+    for (name, ppt, tile_res, codec, samples, budget) in documented {
         let b = build(
             &scan,
             &dir.path().join(format!("{name}.ivga")),
@@ -102,6 +104,7 @@ fn presets_resolve_to_the_documented_knobs() {
             b.compact_mesh,
             "{name}: every preset stores the compact mesh"
         );
+        assert_eq!(b.tile_codec.as_deref(), Some(codec), "{name}");
         assert_eq!(b.preset["name"], name);
         assert_eq!(b.preset["light"]["samples"], samples, "{name}");
         assert_eq!(b.preset["light"]["grid_budget_mib"], budget, "{name}");
@@ -125,15 +128,18 @@ fn knobs_given_override_the_preset() {
             "3",
             "--mesh-codec",
             "float",
+            "--tile-codec",
+            "oct16",
         ],
     );
     assert_eq!(b.resolution, ResolutionParam::Triangles { triangles: 3000 });
     assert_eq!(b.tiles, TilesParam::Fixed { tile_res: 3 });
     assert!(!b.compact_mesh);
+    assert_eq!(b.tile_codec.as_deref(), Some("oct16"));
     assert_eq!(b.preset["name"], "high");
     assert_eq!(
         b.preset["overridden"],
-        serde_json::json!(["triangles", "tile_res", "mesh_codec"])
+        serde_json::json!(["triangles", "tile_res", "mesh_codec", "tile_codec"])
     );
     // The lighting not overridden stays the preset's.
     assert_eq!(
@@ -144,7 +150,7 @@ fn knobs_given_override_the_preset() {
     let c = build(&scan, &dir.path().join("c.ivga"), &["--cell", "0.05"]);
     assert_eq!(c.resolution, ResolutionParam::Cell { cell: 0.05 });
     assert_eq!(c.preset["overridden"], serde_json::json!(["cell"]));
-    assert_eq!(c.tiles, TilesParam::Fixed { tile_res: 3 });
+    assert_eq!(c.tiles, TilesParam::Fixed { tile_res: 8 });
 }
 
 /// The fixture of the repository, with no flag but the output: the

@@ -120,7 +120,8 @@ pub struct BakeArgs {
     /// and local-oct8 (the same in the frame of the interpolated vertex
     /// normal, which compresses), bc5 (4x4 blocks a GPU samples, 1 byte a
     /// texel). Anything but oct16 without mips writes TILC pages, format
-    /// 1.3. Default: oct16 for `build`, the asset's own for `bake`.
+    /// 1.3. Default: the preset's for `build` (docs/presets.md), the
+    /// asset's own for `bake`.
     #[arg(long, value_parser = parse_tile_codec)]
     pub tile_codec: Option<TexelCodec>,
     /// Mip levels below full resolution in each tile page, coarsest stored
@@ -262,11 +263,16 @@ pub fn build_options(a: &Args) -> anyhow::Result<BuildOptions> {
     if s.mesh.mesh_codec.is_some() {
         overridden.push("mesh_codec");
     }
+    let mut out = output(&s.output, s.force, &a.bake, &s.mesh, knobs.mesh);
+    match out.tiles.codec {
+        Some(_) => overridden.push("tile_codec"),
+        None => out.tiles.codec = Some(knobs.tile_codec),
+    }
     Ok(BuildOptions {
         inputs: super::simplify::inputs(s),
         simplify: sparams,
         bake,
-        output: output(&s.output, s.force, &a.bake, &s.mesh, knobs.mesh),
+        output: out,
         preset: Some(preset::Record::new(preset, overridden)),
     })
 }

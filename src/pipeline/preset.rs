@@ -22,6 +22,7 @@
 use serde::Serialize;
 
 use crate::bake::layout::Resolution as TileResolution;
+use crate::format::tiles::codec::TexelCodec;
 use crate::pipeline::asset::MeshChoice;
 use crate::simplify::build::{Density, Resolution};
 
@@ -45,6 +46,9 @@ pub enum Preset {
 /// error (docs/format-sizes.md); every preset uses it.
 pub const COMPACT_STEP_CELLS: f64 = 1.0 / 256.0;
 
+/// The default preset's tile edge, texels.
+pub const DEFAULT_TILE_RES: u16 = 8;
+
 /// What a preset sets.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Knobs {
@@ -52,6 +56,8 @@ pub struct Knobs {
     pub density: Density,
     /// How the bake sizes the tiles.
     pub tiles: TileResolution,
+    /// How the tile pages store their texels.
+    pub tile_codec: TexelCodec,
     /// How the asset stores its mesh.
     pub mesh: MeshChoice,
     /// `ivga light`'s settings for an asset of this preset.
@@ -99,6 +105,7 @@ impl Preset {
             Preset::Draft => Knobs {
                 density: density(160.0),
                 tiles: TileResolution::Fixed(2),
+                tile_codec: TexelCodec::LocalOct8,
                 mesh: compact,
                 light: LightKnobs {
                     samples: 256,
@@ -107,7 +114,11 @@ impl Preset {
             },
             Preset::Default => Knobs {
                 density: density(40.0),
-                tiles: TileResolution::Fixed(3),
+                tiles: TileResolution::Fixed(DEFAULT_TILE_RES),
+                // In the interpolated vertex normal's frame, 8 bits: a
+                // fraction of OCT16's bytes at the same close-up ΔE
+                // (docs/bench/curve.md).
+                tile_codec: TexelCodec::LocalOct8,
                 mesh: compact,
                 light: LightKnobs {
                     samples: 1024,
@@ -119,6 +130,8 @@ impl Preset {
                 // Texels at 0.7 of the point spacing: every point has a
                 // texel of its own (docs/bake.md).
                 tiles: TileResolution::Auto(0),
+                // OCT16's precision, in the local frame that zstd shrinks.
+                tile_codec: TexelCodec::LocalOct16,
                 mesh: compact,
                 light: LightKnobs {
                     samples: 4096,
@@ -195,6 +208,7 @@ mod tests {
                     words(d.max_triangles)
                 ),
                 tiles,
+                format!("| {} |", k.tile_codec.name()),
                 format!("| {}, {} MiB |", k.light.samples, k.light.grid_budget_mib),
             ];
             for w in want {

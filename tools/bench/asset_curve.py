@@ -89,8 +89,8 @@ def row(args):
         "ratio": f"{asset_bytes / scan_bytes:.4f}",
         "texels": b["bake"]["texels"],
         "build_s": f"{build_s:.2f}",
-        "baked_median_deg": acc.get("median_deg", ""),
-        "baked_p95_deg": acc.get("p95_deg", ""),
+        "baked_median_deg": fmt(acc.get("median_deg", "")),
+        "baked_p95_deg": fmt(acc.get("p95_deg", "")),
         "full_mean": fmt(de("full-studio", "mean")),
         "full_p95": fmt(de("full-studio", "p95")),
         "full_grazing_mean": fmt(de("full-grazing", "mean")),
@@ -108,6 +108,14 @@ def row(args):
 
 def fmt(x):
     return f"{x:.3f}" if isinstance(x, float) else x
+
+
+def num(x):
+    """A CSV number as the table shows it (two decimals), or as found."""
+    try:
+        return f"{float(x):.2f}"
+    except ValueError:
+        return x
 
 
 def read(path):
@@ -142,7 +150,7 @@ def table(args):
         mb = int(r["asset_bytes"]) / 1e6
         print(f"| {r['scan']} | {r['triangles']} | {r['tiles']} | {r['tile_codec']} | "
               f"{r['mesh_codec']} | {mb:.2f} | {100 * float(r['ratio']):.1f} | {r['build_s']} | "
-              f"{r['baked_median_deg']}/{r['baked_p95_deg']} | {r['full_mean']}/{r['full_p95']} | "
+              f"{num(r['baked_median_deg'])}/{num(r['baked_p95_deg'])} | {r['full_mean']}/{r['full_p95']} | "
               f"{r['closeup_mean']}/{r['closeup_p95']} ({r['closeup_worst_mean']})"
               f"{'' if r['closeup_from'] == 'closeups' else ' full'} | "
               f"{'*' if id(r) in front else ''} |")

@@ -30,6 +30,8 @@ IVGA="${IVGA:-$ROOT/target/release/ivga}"
 RUN="${RUN:-$ROOT/docs/bench/runs/2026-12-24-curve}"
 WORK="${WORK:-$ROOT/target/curve}"
 PHASE="${PHASE:-all}"
+# The sweep's table and plot: RUN/CURVE.csv, RUN/CURVE.png.
+CURVE="${CURVE:-curve}"
 PY="${IVGA_PYTHON:-$ROOT/target/py-venv/bin/python}"
 HELPER="$ROOT/tools/bench/asset_curve.py"
 BUNNY_CONF="${BUNNY_CONF:-$ROOT/../shared/data/scans/bunny-range/bun.conf}"
@@ -40,10 +42,12 @@ SCANS="${SCANS:-statue bunny}"
 # machine runs in about 40 minutes).
 STATUE_GRID="${STATUE_GRID:-50000:2,3,4,5,6,8,auto 25000:2,4,8 100000:2,4,8}"
 BUNNY_GRID="${BUNNY_GRID:-2800:2,4,8,auto 10000:2,4}"
-FLOAT_TILES="${FLOAT_TILES:-4}"
-if "$IVGA" bake --help | grep -q -- '--tile-codec'; then
-    CODECS="${CODECS:-oct16 oct8 local-oct8 bc5}"
-    CODEC_TILES="${CODEC_TILES:-4 8}"
+FLOAT_TILES="${FLOAT_TILES-4}"
+# (grep -q on a pipe would end `ivga bake --help` early: a failed pipeline
+# under pipefail.)
+if grep -q -- '--tile-codec' <<< "$("$IVGA" bake --help)"; then
+    CODECS="${CODECS:-oct16 oct8 local-oct16 local-oct8 bc5}"
+    CODEC_TILES="${CODEC_TILES:-3 4}"
 else
     CODECS=oct16
     CODEC_TILES=""
@@ -54,7 +58,7 @@ fi
 mkdir -p "$RUN" "$WORK"
 
 # machine.txt: made afresh by the sweep, added to by a presets-only run.
-[ "$PHASE" = presets ] || : > "$RUN/machine.txt"
+[ "$PHASE" = presets ] || [ "$CURVE" != curve ] || : > "$RUN/machine.txt"
 {
     echo "phase $PHASE, date: $(date -u +%FT%TZ)"
     echo "ivga: $("$IVGA" --version) ($(git -C "$ROOT" rev-parse --short HEAD))"
@@ -90,12 +94,12 @@ measure() {
     "$PY" "$HELPER" row scan="$scan" scan_bytes="${SCAN_BYTES[$scan]}" label="$label" \
         tiles="$tiles" tile_codec="$codec" mesh_codec="$mesh" \
         --simplify "$WORK/simplify.json" --build "$WORK/bake.json" \
-        --appearance "$WORK/app.json" >> "$RUN/curve.csv"
-    tail -1 "$RUN/curve.csv" >&2
+        --appearance "$WORK/app.json" >> "$RUN/$CURVE.csv"
+    tail -1 "$RUN/$CURVE.csv" >&2
 }
 
 if [ "$PHASE" = all ] || [ "$PHASE" = sweep ]; then
-    "$PY" "$HELPER" header > "$RUN/curve.csv"
+    "$PY" "$HELPER" header > "$RUN/$CURVE.csv"
     for scan in $SCANS; do
         if [ "$scan" = statue ]; then grid="$STATUE_GRID"; else grid="$BUNNY_GRID"; fi
         for entry in $grid; do
@@ -119,7 +123,7 @@ if [ "$PHASE" = all ] || [ "$PHASE" = sweep ]; then
             done
         done
     done
-    "$PY" "$HELPER" plot "$RUN/curve.csv" "$RUN/curve.png"
+    "$PY" "$HELPER" plot "$RUN/$CURVE.csv" "$RUN/$CURVE.png"
 fi
 
 if [ "$PHASE" = all ] || [ "$PHASE" = presets ]; then
