@@ -143,12 +143,12 @@ def table(args):
     if "--scan" in args:
         rows = [r for r in rows if r["scan"] == args[args.index("--scan") + 1]]
     front = {id(r) for r in pareto(rows)}
-    print("| scan | triangles | tiles | tile codec | mesh | MB | % of scan | build s | "
+    print("| scan | run | triangles | tiles | tile codec | mesh | MB | % of scan | build s | "
           "baked median/p95 deg | full ΔE mean/p95 | close-up ΔE mean/p95 (worst) | Pareto |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         mb = int(r["asset_bytes"]) / 1e6
-        print(f"| {r['scan']} | {r['triangles']} | {r['tiles']} | {r['tile_codec']} | "
+        print(f"| {r['scan']} | {r['label']} | {r['triangles']} | {r['tiles']} | {r['tile_codec']} | "
               f"{r['mesh_codec']} | {mb:.2f} | {100 * float(r['ratio']):.1f} | {r['build_s']} | "
               f"{num(r['baked_median_deg'])}/{num(r['baked_p95_deg'])} | {r['full_mean']}/{r['full_p95']} | "
               f"{r['closeup_mean']}/{r['closeup_p95']} ({r['closeup_worst_mean']})"
