@@ -1,8 +1,9 @@
 //! `ivga build --preset`: each preset resolves to the knobs docs/presets.md
 //! documents (triangles from the scan's point count, tile size, mesh
 //! codec, the lighting recorded in `META.params.preset`), a knob given on
-//! its own overrides the preset's, and a build with no resolution flag
-//! works (the `default` preset).
+//! its own overrides the preset's, a build with no resolution flag works
+//! (the `default` preset), and one with a resolution but no preset builds
+//! as before presets.
 
 mod common;
 
@@ -62,7 +63,11 @@ fn build(scan: &str, out: &Path, extra: &[&str]) -> Built {
         tiles: params.bake.as_ref().unwrap().tiles,
         tile_codec: params.bake.unwrap().tile_codec,
         compact_mesh: asset.toc().iter().any(|e| e.raw.kind == KIND_MSHC),
-        preset: params.other["preset"].clone(),
+        preset: params
+            .other
+            .get("preset")
+            .cloned()
+            .unwrap_or(serde_json::Value::Null),
     }
 }
 
@@ -147,10 +152,28 @@ fn knobs_given_override_the_preset() {
         Preset::High.knobs().light.samples
     );
 
-    let c = build(&scan, &dir.path().join("c.ivga"), &["--cell", "0.05"]);
+    let c = build(
+        &scan,
+        &dir.path().join("c.ivga"),
+        &["--preset", "default", "--cell", "0.05"],
+    );
     assert_eq!(c.resolution, ResolutionParam::Cell { cell: 0.05 });
     assert_eq!(c.preset["overridden"], serde_json::json!(["cell"]));
     assert_eq!(c.tiles, TilesParam::Fixed { tile_res: 8 });
+}
+
+/// `--cell` or `--triangles` without `--preset` builds as before presets:
+/// texels at the point spacing, OCT16, the float mesh, no preset recorded.
+#[test]
+fn a_resolution_without_preset_keeps_the_stage_defaults() {
+    let dir = tempfile::tempdir().unwrap();
+    let scan = statue(dir.path());
+    let b = build(&scan, &dir.path().join("p.ivga"), &["--cell", "0.05"]);
+    assert_eq!(b.resolution, ResolutionParam::Cell { cell: 0.05 });
+    assert!(matches!(b.tiles, TilesParam::Auto { .. }), "{:?}", b.tiles);
+    assert!(!b.compact_mesh);
+    assert_eq!(b.tile_codec.as_deref(), Some("oct16"));
+    assert!(b.preset.is_null());
 }
 
 /// The fixture of the repository, with no flag but the output: the

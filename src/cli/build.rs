@@ -37,9 +37,11 @@ pub struct Args {
     pub bake: BakeArgs,
     /// The knobs not given on their own: draft (quick look), default (at
     /// most 10% of the binary scan, close-up mean ΔE at most 1) or high
-    /// (near-lossless, for archiving); see docs/presets.md.
-    #[arg(long, value_enum, default_value = "default")]
-    pub preset: PresetArg,
+    /// (near-lossless, for archiving); see docs/presets.md. Default:
+    /// `default` when neither --cell nor --triangles is given; with one of
+    /// them and no --preset, the stages' own defaults.
+    #[arg(long, value_enum)]
+    pub preset: Option<PresetArg>,
 }
 
 #[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
@@ -238,10 +240,16 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 /// given on its own.
 pub fn build_options(a: &Args) -> anyhow::Result<BuildOptions> {
     let s = &a.simplify;
-    let preset = a.preset.preset();
+    let given = super::simplify::given_resolution(s);
+    let preset = match (a.preset, given) {
+        (Some(p), _) => p.preset(),
+        (None, None) => Preset::Default,
+        // `--cell` or `--triangles` without `--preset`: every other knob
+        // at its stage's own default, as builds made before presets were.
+        (None, Some(r)) => return plain_build_options(a, r),
+    };
     let knobs = preset.knobs();
     let mut overridden = Vec::new();
-    let given = super::simplify::given_resolution(s);
     if given.is_some() {
         overridden.push(if s.cell.is_some() {
             "cell"
@@ -274,6 +282,29 @@ pub fn build_options(a: &Args) -> anyhow::Result<BuildOptions> {
         bake,
         output: out,
         preset: Some(preset::Record::new(preset, overridden)),
+    })
+}
+
+/// A build without a preset: the resolution given, the stages' defaults
+/// (texels at 0.7 of the point spacing, OCT16, the float mesh).
+fn plain_build_options(a: &Args, resolution: build::Resolution) -> anyhow::Result<BuildOptions> {
+    let s = &a.simplify;
+    let mut sparams = build::Params::new(resolution);
+    sparams.pipeline = s.tuning.config();
+    sparams.units = s.units.clone();
+    sparams.quality_sample = s.quality_sample;
+    Ok(BuildOptions {
+        inputs: super::simplify::inputs(s),
+        simplify: sparams,
+        bake: bake_options(&a.bake, &s.tuning, TileResolution::Auto(0))?,
+        output: output(
+            &s.output,
+            s.force,
+            &a.bake,
+            &s.mesh,
+            asset::MeshChoice::Float,
+        ),
+        preset: None,
     })
 }
 
