@@ -57,6 +57,7 @@ fn build(path: &Path, codec: Option<TexelCodec>, mips: Option<u8>, mesh: asset::
             simplify,
             bake: bake_options(),
             output: output(path.to_path_buf(), TileChoice { codec, mips }, mesh),
+            preset: None,
         },
         &NoProgress,
     )
