@@ -102,9 +102,12 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
 pub(super) fn resolution(a: &Args) -> anyhow::Result<Resolution> {
     match given_resolution(a) {
         Some(r) => Ok(r),
-        None => anyhow::bail!(
+        // A usage error (exit 2), as clap's own for a missing argument.
+        None => Err(super::Usage(
             "give --cell SIZE or --triangles N (or use `ivga build`, whose --preset picks them)"
-        ),
+                .into(),
+        )
+        .into()),
     }
 }
 
