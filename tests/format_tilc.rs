@@ -58,6 +58,7 @@ fn build(path: &Path, codec: Option<TexelCodec>, mips: Option<u8>, mesh: asset::
             bake: bake_options(),
             output: output(path.to_path_buf(), TileChoice { codec, mips }, mesh),
             resume: false,
+            preset: None,
         },
         &NoProgress,
     )

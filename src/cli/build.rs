@@ -1,6 +1,7 @@
-//! `ivga build IN... -o OUT.ivga (--cell SIZE | --triangles N)
-//! [--tile-res R | --texel-size S]` and `ivga bake ASSET --scan S... -o
-//! OUT`: parse the arguments, call [`ivga::pipeline::asset::build`] or
+//! `ivga build IN... -o OUT.ivga [--preset draft|default|high] [--cell SIZE
+//! | --triangles N] [--tile-res R | --texel-size S] [--mesh-codec C]` and
+//! `ivga bake ASSET --scan S... -o OUT`: parse the arguments (the preset,
+//! `default` unless given, fills every knob not given on its own), call [`ivga::pipeline::asset::build`] or
 //! [`ivga::pipeline::asset::rebake`] (simplification then the normal-map
 //! bake, or the bake alone, written as one asset: metadata, mesh with tile
 //! addresses, tile pages) with a progress bar per pass, and print both
@@ -18,6 +19,7 @@ use ivga::bake::layout::Resolution as TileResolution;
 use ivga::bake::tiles::Channel;
 use ivga::format::tiles::codec::TexelCodec;
 use ivga::pipeline::asset::{self, BakeOptions, BakeOutcome, BuildOptions, Output, RebakeOptions};
+use ivga::pipeline::preset::{self, Preset};
 use ivga::scan::OpenOptions;
 use ivga::simplify::build::{self, SimplifyReport};
 
@@ -37,6 +39,30 @@ pub struct Args {
     /// run of the same build left in OUT.ivga.partial/ (which is removed).
     #[arg(long)]
     pub no_resume: bool,
+    /// The knobs not given on their own: draft (quick look), default (at
+    /// most 10% of the binary scan, close-up mean ΔE at most 1) or high
+    /// (near-lossless, for archiving); see docs/presets.md. Default:
+    /// `default` when neither --cell nor --triangles is given; with one of
+    /// them and no --preset, the stages' own defaults.
+    #[arg(long, value_enum)]
+    pub preset: Option<PresetArg>,
+}
+
+#[derive(clap::ValueEnum, Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PresetArg {
+    Draft,
+    Default,
+    High,
+}
+
+impl PresetArg {
+    pub fn preset(self) -> Preset {
+        match self {
+            PresetArg::Draft => Preset::Draft,
+            PresetArg::Default => Preset::Default,
+            PresetArg::High => Preset::High,
+        }
+    }
 }
 
 /// `ivga bake ASSET --scan S... -o OUT`: the tiles of an asset that
@@ -100,7 +126,8 @@ pub struct BakeArgs {
     /// and local-oct8 (the same in the frame of the interpolated vertex
     /// normal, which compresses), bc5 (4x4 blocks a GPU samples, 1 byte a
     /// texel). Anything but oct16 without mips writes TILC pages, format
-    /// 1.3. Default: oct16 for `build`, the asset's own for `bake`.
+    /// 1.3. Default: the preset's for `build` (docs/presets.md), the
+    /// asset's own for `bake`.
     #[arg(long, value_parser = parse_tile_codec)]
     pub tile_codec: Option<TexelCodec>,
     /// Mip levels below full resolution in each tile page, coarsest stored
@@ -119,9 +146,10 @@ pub struct BakeArgs {
 pub struct MeshArgs {
     /// `float` (MESH: f32 positions and normals) or `compact` (MSHC,
     /// format 1.2: quantised positions, OCT16 normals, meshoptimizer's
-    /// codecs; vertices reordered, triangle order kept).
-    #[arg(long, value_enum, default_value = "float")]
-    pub mesh_codec: MeshCodecArg,
+    /// codecs; vertices reordered, triangle order kept). Default: float for
+    /// `simplify` and `bake`, the preset's (compact) for `build`.
+    #[arg(long, value_enum)]
+    pub mesh_codec: Option<MeshCodecArg>,
     /// The compact mesh's grid step in cells, as a number or a fraction
     /// (`1/256`); each vertex moves at most step x sqrt(3) / 2.
     #[arg(long, default_value = "1/256", value_parser = parse_step_cells)]
@@ -135,8 +163,13 @@ pub enum MeshCodecArg {
 }
 
 impl MeshArgs {
-    pub fn choice(&self) -> asset::MeshChoice {
-        match self.mesh_codec {
+    /// The codec given, or `default`'s codec (with the step given).
+    pub fn choice(&self, default: asset::MeshChoice) -> asset::MeshChoice {
+        let codec = self.mesh_codec.unwrap_or(match default {
+            asset::MeshChoice::Float => MeshCodecArg::Float,
+            asset::MeshChoice::Compact { .. } => MeshCodecArg::Compact,
+        });
+        match codec {
             MeshCodecArg::Float => asset::MeshChoice::Float,
             MeshCodecArg::Compact => asset::MeshChoice::Compact {
                 step_cells: self.mesh_step_cells,
@@ -205,24 +238,88 @@ struct Report<'a> {
 pub fn run(a: Args, g: &Global) -> CmdResult {
     let s = &a.simplify;
     super::check_output_extension(&s.output, &["ivga"], "build")?;
-    let resolution = super::simplify::resolution(s)?;
+    let options = build_options(&a)?;
+    // Any resolution but a cell size asks the sampling pass first.
     let plan = Plan::build(
-        matches!(resolution, build::Resolution::Triangles(_)),
+        !matches!(options.simplify.resolution, build::Resolution::Cell(_)),
         a.bake.measure,
     );
+    let bars = Stages::new(&options.inputs, plan, Mode::detect(g.quiet, g.json));
+    report(&asset::build(&options, &bars)?, g)
+}
+
+/// What `ivga build` runs: the preset's knobs, each overridden by the one
+/// given on its own.
+pub fn build_options(a: &Args) -> anyhow::Result<BuildOptions> {
+    let s = &a.simplify;
+    let given = super::simplify::given_resolution(s);
+    let preset = match (a.preset, given) {
+        (Some(p), _) => p.preset(),
+        (None, None) => Preset::Default,
+        // `--cell` or `--triangles` without `--preset`: every other knob
+        // at its stage's own default, as builds made before presets were.
+        (None, Some(r)) => return plain_build_options(a, r),
+    };
+    let knobs = preset.knobs();
+    let mut overridden = Vec::new();
+    if given.is_some() {
+        overridden.push(if s.cell.is_some() {
+            "cell"
+        } else {
+            "triangles"
+        });
+    }
+    let mut sparams = build::Params::new(given.unwrap_or(preset.resolution()));
+    sparams.pipeline = s.tuning.config();
+    sparams.units = s.units.clone();
+    sparams.quality_sample = s.quality_sample;
+    let bake = bake_options(&a.bake, &s.tuning, knobs.tiles)?;
+    if a.bake.tile_res.is_some() {
+        overridden.push("tile_res");
+    }
+    if a.bake.texel_size.is_some() {
+        overridden.push("texel_size");
+    }
+    if s.mesh.mesh_codec.is_some() {
+        overridden.push("mesh_codec");
+    }
+    let mut out = output(&s.output, s.force, &a.bake, &s.mesh, knobs.mesh);
+    match out.tiles.codec {
+        Some(_) => overridden.push("tile_codec"),
+        None => out.tiles.codec = Some(knobs.tile_codec),
+    }
+    Ok(BuildOptions {
+        inputs: super::simplify::inputs(s),
+        simplify: sparams,
+        bake,
+        output: out,
+        preset: Some(preset::Record::new(preset, overridden)),
+        resume: !a.no_resume,
+    })
+}
+
+/// A build without a preset: the resolution given, the stages' defaults
+/// (texels at 0.7 of the point spacing, OCT16, the float mesh).
+fn plain_build_options(a: &Args, resolution: build::Resolution) -> anyhow::Result<BuildOptions> {
+    let s = &a.simplify;
     let mut sparams = build::Params::new(resolution);
     sparams.pipeline = s.tuning.config();
     sparams.units = s.units.clone();
     sparams.quality_sample = s.quality_sample;
-    let options = BuildOptions {
+    Ok(BuildOptions {
         inputs: super::simplify::inputs(s),
         simplify: sparams,
-        bake: bake_options(&a.bake, &s.tuning)?,
-        output: output(&s.output, s.force, &a.bake, &s.mesh),
+        bake: bake_options(&a.bake, &s.tuning, TileResolution::Auto(0))?,
+        output: output(
+            &s.output,
+            s.force,
+            &a.bake,
+            &s.mesh,
+            asset::MeshChoice::Float,
+        ),
+        preset: None,
         resume: !a.no_resume,
-    };
-    let bars = Stages::new(&options.inputs, plan, Mode::detect(g.quiet, g.json));
-    report(&asset::build(&options, &bars)?, g)
+    })
 }
 
 /// `ivga bake`: re-bakes the mesh of an asset.
@@ -236,8 +333,14 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
                 columns: a.columns.clone(),
             },
         },
-        bake: bake_options(&a.bake, &a.tuning)?,
-        output: output(&a.output, a.force, &a.bake, &a.mesh),
+        bake: bake_options(&a.bake, &a.tuning, TileResolution::Auto(0))?,
+        output: output(
+            &a.output,
+            a.force,
+            &a.bake,
+            &a.mesh,
+            asset::MeshChoice::Float,
+        ),
     };
     let bars = Stages::new(
         &options.scans,
@@ -247,12 +350,18 @@ pub fn rebake(a: RebakeArgs, g: &Global) -> CmdResult {
     report(&asset::rebake(&options, &bars)?, g)
 }
 
-fn output(path: &Path, force: bool, a: &BakeArgs, mesh: &MeshArgs) -> Output {
+fn output(
+    path: &Path,
+    force: bool,
+    a: &BakeArgs,
+    mesh: &MeshArgs,
+    default_mesh: asset::MeshChoice,
+) -> Output {
     Output {
         path: path.to_path_buf(),
         force,
         zstd_level: (a.zstd_level > 0).then_some(a.zstd_level),
-        mesh: mesh.choice(),
+        mesh: mesh.choice(default_mesh),
         tiles: asset::TileChoice {
             codec: a.tile_codec,
             mips: a.tile_mips,
@@ -278,11 +387,17 @@ fn parse_tile_mips(s: &str) -> Result<u8, String> {
         .ok_or_else(|| format!("'{s}': expected a number of mip levels (0 to 254) or 'all'"))
 }
 
-fn bake_options(a: &BakeArgs, tuning: &PipelineArgs) -> anyhow::Result<BakeOptions> {
+/// The bake's parameters; `default_tiles` where neither --tile-res nor
+/// --texel-size is given.
+fn bake_options(
+    a: &BakeArgs,
+    tuning: &PipelineArgs,
+    default_tiles: TileResolution,
+) -> anyhow::Result<BakeOptions> {
     let tiles = match (a.tile_res, a.texel_size) {
         (_, Some(t)) => TileResolution::TexelSize(t),
         (Some(r), None) => TileResolution::Fixed(r),
-        (None, None) => TileResolution::Auto(0),
+        (None, None) => default_tiles,
     };
     // The locator lists each triangle in every cell within the reach: its
     // memory grows with the cube of the reach in cells.

@@ -116,6 +116,7 @@ pub fn prepare(
                 mesh: asset::MeshChoice::Float,
                 tiles: asset::TileChoice::default(),
             },
+            preset: None,
             resume: true,
         };
         let key = Key::of_inputs(&options.inputs, options.key_params())?;

@@ -31,6 +31,7 @@ use crate::pipeline::checkpoint::{self, Checkpoint, Found};
 use crate::pipeline::inputs;
 use crate::pipeline::memory::peak_rss_bytes;
 use crate::pipeline::pass::{self, Inputs, Pass};
+use crate::pipeline::preset;
 use crate::pipeline::Progress;
 use crate::scan::Batch;
 use crate::simplify::build::{self as simplify, SimplifyReport};
@@ -191,6 +192,8 @@ pub struct BuildOptions {
     /// see [`checkpoint`]); `false` (`--no-resume`) removes it and starts
     /// over. Checkpoints are written either way.
     pub resume: bool,
+    /// The preset the knobs came from, recorded as `META.params.preset`.
+    pub preset: Option<preset::Record>,
 }
 
 impl BuildOptions {
@@ -296,6 +299,14 @@ pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
             )
         }
     };
+    let mut metadata = metadata;
+    if let Some(p) = &o.preset {
+        let mut record = metadata.build_params(&o.output.path.display().to_string())?;
+        let value = serde_json::to_value(p)
+            .map_err(|e| Error::Invalid(format!("the preset record: {e}")))?;
+        record.other.insert("preset".into(), value);
+        metadata.set_build_params(&record)?;
+    }
     let mut outcome = bake_and_write(
         &o.inputs,
         &mesh,
