@@ -56,7 +56,6 @@ fn main() -> anyhow::Result<()> {
     let (with, without, normals) = (grids.plugin(), stand_ins.indirect(), stand_ins.normals());
     let pass_with = ForwardPass::new(&gpu, &scene, &with, &normals)?;
     let pass_without = ForwardPass::new(&gpu, &scene, &without, &normals)?;
-    let shadows = ShadowMaps::render(&gpu, &scene, shadow::DEFAULT_SIZE)?;
     let frame = |indirect: bool| -> anyhow::Result<f64> {
         let t = Instant::now();
         if indirect {
