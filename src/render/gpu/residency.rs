@@ -6,9 +6,10 @@
 //! vertex carrying its triangle's global id), one [`TileState`] per
 //! triangle, and the frame's view-projection. Output: a translucent tint
 //! per triangle, depth-tested (equal depths pass) against the forward
-//! pass's depth, so only the visible surface is tinted. Until tiles stream,
-//! a triangle's state is whether its asset gives it a tile at all:
-//! [`TileState::Resident`] if so, [`TileState::VertexNormals`] if not.
+//! pass's depth, so only the visible surface is tinted. The viewer sets
+//! the streamed object's states each frame from its tile streamer
+//! ([`ResidencyPass::update`]); other triangles keep their first state,
+//! whether their asset gives them a tile at all ([`asset_states`]).
 //! Memory: 4 bytes a triangle on the host and the device, a uniform of 64
 //! bytes. One thread records.
 

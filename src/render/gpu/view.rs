@@ -223,12 +223,18 @@ struct Running {
     scene: GpuScene,
     /// The lights' shadow maps, drawn once: the scene does not move.
     shadows: ShadowMaps,
-    /// The grids' atlas (indirect light) and the vertex-normal stand-in.
+    /// The grids' atlas (indirect light) and the vertex-normal stand-in
+    /// (the normals of a scene without tiles).
     grids: Indirect,
     stand_ins: StandIns,
     /// The tile pages of the scene's tiled asset, streamed each frame for
     /// the camera without waiting (vertex normals until a page arrives).
     tiles: Option<SceneStreamer>,
+    /// Per triangle of the streamed object, its page's index in the pool
+    /// (`u32::MAX`: no tile), for the residency overlay's live states.
+    tile_pages: Vec<u32>,
+    /// The streamed object's first global triangle id.
+    tile_first: u32,
     forward: ForwardPass,
     present: PresentPass,
     targets: Targets,
@@ -463,6 +469,13 @@ impl App {
         .map_err(GpuError::from)?;
         let stand_ins = StandIns::new(device);
         let tiles = scene_streamer(&gpu, &scene.data, DEFAULT_GPU_BUDGET)?;
+        let (tile_pages, tile_first) = match &tiles {
+            Some(t) => (
+                page_indices(t)?,
+                scene.data.objects[t.object].uniform.first_triangle,
+            ),
+            None => (Vec::new(), 0),
+        };
         let normals = match &tiles {
             Some(t) => t.streamer.pool().plugin(),
             None => stand_ins.normals(),
@@ -491,6 +504,8 @@ impl App {
             grids,
             stand_ins,
             tiles,
+            tile_pages,
+            tile_first,
             forward,
             present,
             targets,
@@ -584,6 +599,20 @@ impl App {
             Some(t) => t.streamer.pool().plugin(),
             None => r.stand_ins.normals(),
         };
+        if let (true, Some(t)) = (self.toggles.residency, &r.tiles) {
+            // The streamed object's live states: resident, requested but
+            // not yet resident, or no tile at all.
+            let states: Vec<TileState> = r
+                .tile_pages
+                .iter()
+                .map(|&page| match page {
+                    u32::MAX => TileState::VertexNormals,
+                    p if t.streamer.is_resident(p) => TileState::Resident,
+                    _ => TileState::Pending,
+                })
+                .collect();
+            r.residency.update(&r.gpu.queue, r.tile_first, &states);
+        }
         r.forward.record(
             &r.gpu,
             &mut encoder,
@@ -725,4 +754,27 @@ impl ApplicationHandler for App {
             r.window.request_redraw();
         }
     }
+}
+
+/// Per triangle of `t`'s asset, its page's index in the pool's page list
+/// (`u32::MAX` where the triangle has no tile).
+fn page_indices(t: &SceneStreamer) -> Result<Vec<u32>, ViewError> {
+    let asset = crate::format::open_file(&t.path)?;
+    let mesh = asset.mesh().map_err(|source| crate::error::Error::Format {
+        path: t.path.clone(),
+        source,
+    })?;
+    let index: std::collections::HashMap<u32, u32> = t
+        .streamer
+        .pool()
+        .shapes()
+        .iter()
+        .enumerate()
+        .map(|(i, s)| (s.id, i as u32))
+        .collect();
+    Ok(mesh
+        .tiles
+        .iter()
+        .map(|a| index.get(&a.page).copied().unwrap_or(u32::MAX))
+        .collect())
 }
