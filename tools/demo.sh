@@ -12,19 +12,21 @@
 # statue stands in the fixture room (fixtures/scenes/, scaled to 3 m, a
 # rectangle light under the ceiling), `light` precomputes every object's
 # irradiance grid, and `reference --grids` renders target/demo/lit.png with
-# direct light traced and indirect light from the grids.
+# direct light traced and indirect light from the grids, and `render` the same
+# camera with the wgpu renderer into target/demo/lit-gpu.png.
 #
 #   tools/demo.sh [POINTS]        default 2000000; output in target/demo/
 set -euo pipefail
 cd "$(dirname "$0")/.."
 n=${1:-2000000}
 cargo build --release --quiet
+SECONDS=0
 ivga=target/release/ivga
 mkdir -p target/demo
 scan=target/demo/statue-$n.ply
 [ -f "$scan" ] || $ivga generate --shape statue --points "$n" --seed 1 --noise 0.0005 --float --format ply-binary-le -o "$scan"
 $ivga inspect "$scan"
-$ivga build "$scan" --triangles 50000 -o target/demo/statue.ivga --measure --force
+$ivga build "$scan" -o target/demo/statue.ivga --measure --force   # the default preset
 $ivga info target/demo/statue.ivga
 $ivga verify target/demo/statue.ivga
 $ivga appearance target/demo/statue.ivga --scan "$scan" --out target/demo/appearance --force
@@ -45,4 +47,11 @@ scene=target/demo/room-statue.toml
 } > "$scene"
 $ivga light "$scene" -o target/demo/lit --samples 256 --force
 $ivga reference "$scene" --camera main --grids target/demo/lit --samples 16 -o target/demo/lit.png --force
-echo "demo outputs: target/demo/statue.ivga, target/demo/appearance/, target/demo/lit/ (grids), target/demo/lit.png"
+# The same camera with the wgpu renderer: shadow maps, the grids on the GPU.
+gpu_png="target/demo/lit-gpu.png"
+if ! $ivga render target/demo/lit/scene.toml --camera main -o "$gpu_png" --force; then
+  echo "ivga render: no usable GPU adapter (install mesa-vulkan-drivers for lavapipe); skipped" >&2
+  gpu_png="(skipped)"
+fi
+echo "demo outputs: target/demo/statue.ivga, target/demo/appearance/, target/demo/lit/ (grids), target/demo/lit.png (CPU), $gpu_png (GPU)"
+echo "demo took $SECONDS s (after the release build)"
