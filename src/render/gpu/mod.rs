@@ -36,6 +36,7 @@
 //!   the text [`overlay`] in the built-in [`font`], the
 //!   [`probe`] view of the grids' vertices and the tile [`residency`]
 //!   overlay.
+//! - [`pipeline`]: the one pipeline builder those small passes share.
 
 pub mod controls;
 pub mod device;
@@ -43,6 +44,7 @@ pub mod font;
 pub mod forward;
 pub mod indirect;
 pub mod overlay;
+pub mod pipeline;
 pub mod present;
 pub mod probe;
 pub mod render;

@@ -14,6 +14,7 @@ use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
 use super::font::{self, GLYPH_H, GLYPH_W};
+use super::pipeline::{blended, screen_pipeline, ScreenPass};
 
 /// One quad of the overlay: a character, or the panel behind the text
 /// when `glyph` is [`PANEL`]. Kept in sync with `struct Glyph` in
@@ -172,36 +173,17 @@ impl Overlay {
                 },
             ],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("overlay"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("overlay"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
+        let pipeline = screen_pipeline(
+            device,
+            ScreenPass {
+                label: "overlay",
                 module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
+                layout: &layout,
                 buffers: &[],
+                depth: None,
+                target: blended(format),
             },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        );
         Overlay {
             pipeline,
             bind_group,

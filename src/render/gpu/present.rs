@@ -8,6 +8,8 @@
 //! that a screenshot can be compared with it. Memory: one bind group; the
 //! target itself is the viewer's (`16 W H` bytes). One thread records.
 
+use super::pipeline::{screen_pipeline, ScreenPass};
+
 /// The present pass's pipeline and its source's bind group layout.
 pub struct PresentPass {
     pipeline: wgpu::RenderPipeline,
@@ -34,32 +36,17 @@ impl PresentPass {
                 count: None,
             }],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("present"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("present"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
+        let pipeline = screen_pipeline(
+            device,
+            ScreenPass {
+                label: "present",
                 module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
+                layout: &layout,
                 buffers: &[],
+                depth: None,
+                target: format.into(),
             },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(format.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        );
         PresentPass { pipeline, layout }
     }
 

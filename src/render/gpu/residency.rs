@@ -19,6 +19,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::Mat4;
 use wgpu::util::DeviceExt;
 
+use super::pipeline::{blended, screen_pipeline, ScreenPass};
 use crate::error::{Error, Result};
 use crate::format;
 
@@ -136,49 +137,30 @@ impl ResidencyPass {
                 },
             ],
         });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("residency"),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
-        });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("residency"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
+        let pipeline = screen_pipeline(
+            device,
+            ScreenPass {
+                label: "residency",
                 module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
+                layout: &layout,
                 buffers: &[Some(vertex_layout)],
+                depth: Some(wgpu::DepthStencilState {
+                    format: depth_format,
+                    depth_write_enabled: Some(false),
+                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
+                    stencil: Default::default(),
+                    // The same triangles through the same matrix, but another
+                    // pipeline: nothing makes their depths bit-equal, so pull
+                    // them a little towards the eye.
+                    bias: wgpu::DepthBiasState {
+                        constant: -8,
+                        slope_scale: -1.0,
+                        clamp: 0.0,
+                    },
+                }),
+                target: blended(format),
             },
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: depth_format,
-                depth_write_enabled: Some(false),
-                depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                stencil: Default::default(),
-                // The same triangles through the same matrix, but another
-                // pipeline: nothing makes their depths bit-equal, so pull
-                // them a little towards the eye.
-                bias: wgpu::DepthBiasState {
-                    constant: -8,
-                    slope_scale: -1.0,
-                    clamp: 0.0,
-                },
-            }),
-            multisample: wgpu::MultisampleState::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(wgpu::ColorTargetState {
-                    format,
-                    blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-                    write_mask: wgpu::ColorWrites::ALL,
-                })],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        );
         ResidencyPass {
             pipeline,
             bind_group,
