@@ -169,10 +169,12 @@ fn sigkilled_builds_resume_to_identical_bytes() {
                 }
                 None => kills += 1,
             }
-            // Killed after it published the output (while it exited): the
-            // same command now refuses to replace it, which is what a
-            // user rerunning it should see; the asset is checked below.
-            if out.exists() && !partial(&out).exists() {
+            // Killed after it published the output (while it exited, or
+            // in the moment before it removed its checkpoint, which then
+            // stays beside the whole output): the same command now
+            // refuses to replace it, which is what a user rerunning it
+            // should see; the asset is checked below.
+            if out.exists() {
                 let again = Command::new(env!("CARGO_BIN_EXE_ivga"))
                     .args(&args)
                     .output()

@@ -240,11 +240,22 @@ pub struct BakeOutcome {
 pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
     let start = Instant::now();
     let _session = inputs::Session::begin(&o.inputs.paths);
-    AssetWriter::check_target(&o.output.path, o.output.force)?;
     let ckpt = Checkpoint::new(
         &o.output.path,
         checkpoint::Key::of_inputs(&o.inputs, o.key_params())?,
     );
+    if let Err(e) = AssetWriter::check_target(&o.output.path, o.output.force) {
+        // A run killed between publishing its output and removing its
+        // checkpoint leaves both: the output is whole and the checkpoint
+        // of the same inputs and parameters spent, so it goes; the
+        // output is still not replaced without `--force`.
+        if o.output.path.exists() {
+            if let Found::Simplified { .. } = ckpt.find() {
+                let _ = ckpt.remove();
+            }
+        }
+        return Err(e);
+    }
     let mut warnings = Vec::new();
     let found = if o.resume {
         ckpt.find()
