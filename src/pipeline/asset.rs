@@ -240,22 +240,27 @@ pub struct BakeOutcome {
 pub fn build(o: &BuildOptions, progress: &dyn Progress) -> Result<BakeOutcome> {
     let start = Instant::now();
     let _session = inputs::Session::begin(&o.inputs.paths);
-    let ckpt = Checkpoint::new(
-        &o.output.path,
-        checkpoint::Key::of_inputs(&o.inputs, o.key_params())?,
-    );
     if let Err(e) = AssetWriter::check_target(&o.output.path, o.output.force) {
         // A run killed between publishing its output and removing its
         // checkpoint leaves both: the output is whole and the checkpoint
         // of the same inputs and parameters spent, so it goes; the
-        // output is still not replaced without `--force`.
+        // output is still not replaced without `--force`. (The output is
+        // checked before the inputs are read, so that an unwritable one
+        // fails first.)
         if o.output.path.exists() {
-            if let Found::Simplified { .. } = ckpt.find() {
-                let _ = ckpt.remove();
+            if let Ok(key) = checkpoint::Key::of_inputs(&o.inputs, o.key_params()) {
+                let spent = Checkpoint::new(&o.output.path, key);
+                if let Found::Simplified { .. } = spent.find() {
+                    let _ = spent.remove();
+                }
             }
         }
         return Err(e);
     }
+    let ckpt = Checkpoint::new(
+        &o.output.path,
+        checkpoint::Key::of_inputs(&o.inputs, o.key_params())?,
+    );
     let mut warnings = Vec::new();
     let found = if o.resume {
         ckpt.find()
