@@ -17,32 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{ivga, ok_text};
-
-fn statue(dir: &Path, points: u32) -> PathBuf {
-    let p = dir.join("statue.ply");
-    ok_text(&ivga(&[
-        "-q",
-        "generate",
-        "--points",
-        &points.to_string(),
-        "--normals",
-        "--format",
-        "ply-binary-le",
-        "-o",
-        p.to_str().unwrap(),
-    ]));
-    p
-}
-
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
+use common::{generated_statue as statue, ivga, sorted_names as names};
 
 /// A mounted tmpfs, unmounted when dropped.
 struct Tmpfs(PathBuf);

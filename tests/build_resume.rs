@@ -17,23 +17,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{ivga, ok_text};
-
-fn statue(dir: &Path, points: u32) -> PathBuf {
-    let p = dir.join("statue.ply");
-    ok_text(&ivga(&[
-        "-q",
-        "generate",
-        "--points",
-        &points.to_string(),
-        "--normals",
-        "--format",
-        "ply-binary-le",
-        "-o",
-        p.to_str().unwrap(),
-    ]));
-    p
-}
+use common::{generated_statue as statue, sorted_names as names};
 
 fn build_args<'a>(scan: &'a str, out: &'a str, triangles: &'a str) -> Vec<&'a str> {
     vec!["build", scan, "--triangles", triangles, "-o", out]
@@ -82,15 +66,6 @@ fn stdout(out: &Output) -> String {
 }
 
 /// Every name in `dir`, sorted.
-fn names(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 /// Starts `args` and SIGKILLs it once its checkpoint manifest exists: a
 /// build interrupted during the bake, deterministically.
 fn kill_once_checkpointed(args: &[&str], out: &Path) {

@@ -2,7 +2,7 @@
 //! finding the real scans of `../shared/data`, which are read in place.
 #![allow(dead_code)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// Runs the `ivga` binary built for these tests.
@@ -73,4 +73,32 @@ pub fn damage_record(
     data[at + 4 * field..at + 4 * field + 4].copy_from_slice(&value.to_le_bytes());
     std::fs::write(ply, &data).expect("write the PLY");
     at
+}
+
+/// `ivga generate`s a statue of `points` points with normals into
+/// `dir/statue.ply` (binary PLY).
+pub fn generated_statue(dir: &Path, points: u32) -> PathBuf {
+    let p = dir.join("statue.ply");
+    ok_text(&ivga(&[
+        "-q",
+        "generate",
+        "--points",
+        &points.to_string(),
+        "--normals",
+        "--format",
+        "ply-binary-le",
+        "-o",
+        p.to_str().unwrap(),
+    ]));
+    p
+}
+
+/// The names in `dir`, sorted.
+pub fn sorted_names(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
 }
