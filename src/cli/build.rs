@@ -269,11 +269,17 @@ pub fn build_options(a: &Args) -> anyhow::Result<BuildOptions> {
             "triangles"
         });
     }
-    let mut sparams = build::Params::new(given.unwrap_or(preset.resolution()));
+    let bake = bake_options(&a.bake, &s.tuning, knobs.tiles)?;
+    let resolution = match (given, a.bake.tile_res, a.bake.texel_size) {
+        (Some(r), _, _) => r,
+        // The preset's own tiles: its ceiling fits them in the budget.
+        (None, None, None) => preset.resolution_within(bake.params.memory_budget),
+        (None, _, _) => preset.resolution(),
+    };
+    let mut sparams = build::Params::new(resolution);
     sparams.pipeline = s.tuning.config();
     sparams.units = s.units.clone();
     sparams.quality_sample = s.quality_sample;
-    let bake = bake_options(&a.bake, &s.tuning, knobs.tiles)?;
     if a.bake.tile_res.is_some() {
         overridden.push("tile_res");
     }

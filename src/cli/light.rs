@@ -106,6 +106,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     let scan_assets = ScanAssets {
         cache: &cache,
         progress: &builds,
+        preset: a.preset.preset(),
     };
     let summary = lit::light_scene_with(&options, &bars, Some(scan_assets))?;
     if g.json {

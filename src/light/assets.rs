@@ -5,7 +5,8 @@
 //! Input: a checked [`Scene`] and a cache folder. Output: for each object
 //! whose source is [`Source::Scan`], an asset in the cache built by
 //! [`pipeline::asset::build`] (simplification at the object's `cell` or
-//! `triangles`, the bake's default texel size, zstd level 3, float mesh)
+//! `triangles`, tiles, codecs and mesh encoding from the preset given,
+//! zstd level 3)
 //! and the scene with that object's source replaced by the asset; plus
 //! what was done for each ([`ScanAsset`]). An entry's name is the object's
 //! file name and a 64-bit xxh3 of its key: the scans' (and `.conf`
@@ -30,6 +31,8 @@ use crate::light::scene::{Scene, Source};
 use crate::pipeline::asset::{self, BakeOptions, BuildOptions, Output};
 use crate::pipeline::checkpoint::Key;
 use crate::pipeline::pass::Inputs;
+use crate::pipeline::preset::{self, Preset};
+use crate::simplify::build::Resolution;
 use crate::pipeline::Progress;
 use crate::scan::OpenOptions;
 
@@ -47,6 +50,10 @@ pub fn default_cache(lit: &Path) -> PathBuf {
 pub struct ScanAssets<'a> {
     pub cache: &'a Path,
     pub progress: &'a dyn BuildProgress,
+    /// The tiles, codecs and mesh encoding the assets are built with (the
+    /// object's `cell` or `triangles` gives the mesh's resolution), as
+    /// `ivga build --preset P --cell C` builds them.
+    pub preset: Preset,
 }
 
 /// What was done for one scan object.
@@ -78,11 +85,9 @@ impl BuildProgress for crate::pipeline::NoProgress {
 
 /// Builds the missing or stale assets of `scene`'s scan objects into
 /// `cache`, and points those objects at them (see the module comment).
-pub fn prepare(
-    scene: &mut Scene,
-    cache: &Path,
-    progress: &dyn BuildProgress,
-) -> Result<Vec<ScanAsset>> {
+pub fn prepare(scene: &mut Scene, a: &ScanAssets) -> Result<Vec<ScanAsset>> {
+    let (cache, progress) = (a.cache, a.progress);
+    let knobs = a.preset.knobs();
     let mut done = Vec::new();
     let mut taken = Vec::new();
     for object in &mut scene.objects {
@@ -106,17 +111,20 @@ pub fn prepare(
             inputs,
             simplify: crate::simplify::build::Params::new(*resolution),
             bake: BakeOptions {
-                params: crate::bake::build::Params::new(crate::bake::layout::Resolution::Auto(0)),
+                params: crate::bake::build::Params::new(knobs.tiles),
                 measure: false,
             },
             output: Output {
                 path: PathBuf::new(),
                 force: false,
                 zstd_level: Some(asset::DEFAULT_ZSTD_LEVEL),
-                mesh: asset::MeshChoice::Float,
-                tiles: asset::TileChoice::default(),
+                mesh: knobs.mesh,
+                tiles: asset::TileChoice {
+                    codec: Some(knobs.tile_codec),
+                    mips: None,
+                },
             },
-            preset: None,
+            preset: Some(preset::Record::new(a.preset, vec![resolution_knob(resolution)])),
             resume: true,
         };
         let key = Key::of_inputs(&options.inputs, options.key_params())?;
@@ -206,4 +214,12 @@ fn remove_stale(cache: &Path, stem: &str, keep: &Path) -> usize {
         }
     }
     removed
+}
+
+/// The knob the scene's resolution overrides in the preset's record.
+fn resolution_knob(r: &Resolution) -> &'static str {
+    match r {
+        Resolution::Cell(_) => "cell",
+        _ => "triangles",
+    }
 }

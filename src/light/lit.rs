@@ -320,7 +320,7 @@ pub fn light_scene_with(
     let (built, scene) = match scan_assets {
         Some(a) => {
             let mut scene = Scene::load(&o.scene)?;
-            let built = assets::prepare(&mut scene, a.cache, a.progress)?;
+            let built = assets::prepare(&mut scene, &a)?;
             (built, Some(scene))
         }
         None => (Vec::new(), None),

@@ -21,7 +21,7 @@
 
 use serde::Serialize;
 
-use crate::bake::layout::Resolution as TileResolution;
+use crate::bake::layout::{Resolution as TileResolution, ACCUMULATOR_BYTES};
 use crate::format::tiles::codec::TexelCodec;
 use crate::pipeline::asset::MeshChoice;
 use crate::simplify::build::{Density, Resolution};
@@ -145,6 +145,25 @@ impl Preset {
     pub fn resolution(self) -> Resolution {
         Resolution::Density(self.knobs().density)
     }
+
+    /// [`Preset::resolution`] with its triangle ceiling lowered so that the
+    /// preset's fixed-size tiles fit the bake's memory budget (`budget`
+    /// bytes, [`ACCUMULATOR_BYTES`] a texel) on any scan: without it, a
+    /// billion points at 40 a triangle ask for 10 million 8 x 8 tiles,
+    /// 12.8 GB of accumulators, and the bake refuses. The ceiling keeps a
+    /// quarter of the budget in hand, since the triangle count that the
+    /// sampling pass aims for is an estimate (the statue at 50 000 aimed
+    /// got 45 864). Presets with automatic texels fit the budget by
+    /// coarsening the texels instead and keep their ceiling.
+    pub fn resolution_within(self, budget: u64) -> Resolution {
+        let mut d = self.knobs().density;
+        if let TileResolution::Fixed(r) = self.knobs().tiles {
+            let texels_a_triangle = u64::from(r) * u64::from(r);
+            let fit = budget / 4 * 3 / (texels_a_triangle * ACCUMULATOR_BYTES);
+            d.max_triangles = d.max_triangles.min(fit.max(d.min_triangles));
+        }
+        Resolution::Density(d)
+    }
 }
 
 /// `META.params.preset`: the preset an asset was built with and the
@@ -170,6 +189,39 @@ impl Record {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// At every scan size the default preset's tiles fit the default
+    /// 2 GiB bake budget, and below the ceiling the budget changes nothing.
+    #[test]
+    fn fixed_tiles_fit_the_budget_at_any_size() {
+        let budget = 2u64 << 30;
+        for p in Preset::ALL {
+            let Resolution::Density(d) = p.resolution_within(budget) else {
+                unreachable!()
+            };
+            if let TileResolution::Fixed(r) = p.knobs().tiles {
+                let texels = d.triangles(u64::MAX) * u64::from(r) * u64::from(r);
+                assert!(texels * ACCUMULATOR_BYTES <= budget / 4 * 3, "{}", p.name());
+            }
+            // 2 million points: far below any ceiling.
+            assert_eq!(
+                d.triangles(2_000_000),
+                p.knobs().density.triangles(2_000_000),
+                "{}",
+                p.name()
+            );
+        }
+        let Resolution::Density(d) = Preset::Default.resolution_within(budget) else {
+            unreachable!()
+        };
+        assert_eq!(d.triangles(1_000_000_000), 1_258_291);
+        // A budget too small for the floor keeps the floor (the bake then
+        // refuses with the resolution that would fit).
+        let Resolution::Density(d) = Preset::Default.resolution_within(1 << 20) else {
+            unreachable!()
+        };
+        assert_eq!(d.max_triangles, d.min_triangles);
+    }
 
     /// docs/presets.md's table says what each preset sets: its row must
     /// carry the knobs' values.
