@@ -150,16 +150,19 @@ impl Preset {
     /// preset's fixed-size tiles fit the bake's memory budget (`budget`
     /// bytes, [`ACCUMULATOR_BYTES`] a texel) on any scan: without it, a
     /// billion points at 40 a triangle ask for 10 million 8 x 8 tiles,
-    /// 12.8 GB of accumulators, and the bake refuses. The ceiling keeps a
-    /// quarter of the budget in hand, since the triangle count that the
-    /// sampling pass aims for is an estimate (the statue at 50 000 aimed
-    /// got 45 864). Presets with automatic texels fit the budget by
-    /// coarsening the texels instead and keep their ceiling.
+    /// 12.8 GB of accumulators, and the bake refuses. The ceiling fills
+    /// half the budget with tiles: the other half covers the sampling
+    /// pass's estimate of the triangle count, which overshoots on detailed
+    /// surfaces at large counts, and the bake's per-triangle structures
+    /// (the mesh, the locator, the tree), so that the whole bake stays
+    /// near the budget (docs/bench/scale.md). Presets with automatic
+    /// texels fit the budget by coarsening the texels instead and keep
+    /// their ceiling.
     pub fn resolution_within(self, budget: u64) -> Resolution {
         let mut d = self.knobs().density;
         if let TileResolution::Fixed(r) = self.knobs().tiles {
             let texels_a_triangle = u64::from(r) * u64::from(r);
-            let fit = budget / 4 * 3 / (texels_a_triangle * ACCUMULATOR_BYTES);
+            let fit = budget / 2 / (texels_a_triangle * ACCUMULATOR_BYTES);
             d.max_triangles = d.max_triangles.min(fit.max(d.min_triangles));
         }
         Resolution::Density(d)
@@ -201,7 +204,7 @@ mod tests {
             };
             if let TileResolution::Fixed(r) = p.knobs().tiles {
                 let texels = d.triangles(u64::MAX) * u64::from(r) * u64::from(r);
-                assert!(texels * ACCUMULATOR_BYTES <= budget / 4 * 3, "{}", p.name());
+                assert!(texels * ACCUMULATOR_BYTES <= budget / 2, "{}", p.name());
             }
             // 2 million points: far below any ceiling.
             assert_eq!(
@@ -214,7 +217,7 @@ mod tests {
         let Resolution::Density(d) = Preset::Default.resolution_within(budget) else {
             unreachable!()
         };
-        assert_eq!(d.triangles(1_000_000_000), 1_258_291);
+        assert_eq!(d.triangles(1_000_000_000), 838_860);
         // A budget too small for the floor keeps the floor (the bake then
         // refuses with the resolution that would fit).
         let Resolution::Density(d) = Preset::Default.resolution_within(1 << 20) else {
