@@ -64,6 +64,16 @@ pub struct Args {
     /// with the paper's weights, as `--reconstruction paper-compact` there).
     #[arg(long, default_value = "harmonics")]
     pub reconstruction: ivga::render::gpu::indirect::IndirectReconstruction,
+    /// Sub-patches of each rectangle or disk light, each shadowed from its
+    /// centre: a square (1, 4, 9, 16, ...); fewer where the shadow maps'
+    /// layers do not fit the device (see docs/render.md).
+    #[arg(long, default_value_t = ivga::render::gpu::shadow::DEFAULT_AREA_SAMPLES)]
+    pub area_shadow_samples: u32,
+    /// Antialiasing: K x K samples a pixel (the image drawn K times larger
+    /// and box-filtered down); 1 samples the pixel's centre.
+    #[arg(long, value_name = "K", default_value_t = ivga::render::gpu::render::DEFAULT_SUPERSAMPLE,
+          value_parser = clap::value_parser!(u32).range(1..=i64::from(ivga::render::gpu::render::MAX_SUPERSAMPLE)))]
+    pub supersample: u32,
     /// Replace an existing output.
     #[arg(long)]
     pub force: bool,
@@ -142,8 +152,27 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             ..Default::default()
         },
         gpu_budget: a.gpu_budget << 20,
+        area_shadow_samples: a.area_shadow_samples,
+        supersample: a.supersample,
     };
     let (image, report) = draw_with(&gpu, prepared, &opts.frame, draw)?;
+    if report.area_shadow_samples < report.area_shadow_samples_asked && !g.quiet {
+        eprintln!(
+            "note: --area-shadow-samples {} lowered to {}: the lights' shadow maps need more than the device's {} layers",
+            report.area_shadow_samples_asked,
+            report.area_shadow_samples,
+            gpu.device.limits().max_texture_array_layers
+        );
+    }
+    if report.shadow_size < ivga::render::gpu::shadow::DEFAULT_SIZE && !g.quiet {
+        eprintln!(
+            "note: the {} shadow maps are {} texels a side, not {}, to stay within {} MiB",
+            report.shadow_layers,
+            report.shadow_size,
+            ivga::render::gpu::shadow::DEFAULT_SIZE,
+            ivga::render::gpu::shadow::MAX_SHADOW_BYTES >> 20
+        );
+    }
 
     let t = Instant::now();
     let bytes = super::reference::encode_image(&image.to_image(), &a.output)?;
@@ -188,6 +217,15 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
             report.compile_s,
             report.shadow_s,
             report.render_s
+        );
+        eprintln!(
+            "  shadows   {} maps of {} x {}, {} sub-patches an area light, {} x {} samples a pixel",
+            report.shadow_layers,
+            report.shadow_size,
+            report.shadow_size,
+            report.area_shadow_samples,
+            report.supersample,
+            report.supersample
         );
         eprintln!(
             "  gpu       meshes {:.2} MiB, shadow maps {:.2} MiB, grids {:.2} MiB, tiles {:.2} MiB, targets {:.2} MiB",

@@ -28,6 +28,10 @@ pub struct Args {
     /// Window height, pixels.
     #[arg(long, default_value_t = 768, value_parser = clap::value_parser!(u32).range(16..=16384))]
     pub height: u32,
+    /// Sub-patches of each rectangle or disk light, each shadowed from its
+    /// centre: a square (1, 4, 9, 16, ...; see docs/render.md).
+    #[arg(long, default_value_t = ivga::render::gpu::shadow::DEFAULT_AREA_SAMPLES)]
+    pub area_shadow_samples: u32,
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
@@ -36,6 +40,7 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         width: a.width,
         height: a.height,
         camera: a.camera,
+        area_shadow_samples: a.area_shadow_samples,
     })?;
     if g.json {
         let first_ms = report.first_frame.map(|d| d.as_secs_f64() * 1e3);

@@ -7,8 +7,8 @@ use std::path::{Path, PathBuf};
 use ivga::light::integrator::{self, Image, Quantity};
 use ivga::light::{Scene, World};
 use ivga::render::compare::{compare, DiffStats};
-use ivga::render::gpu::render::{render_file, RenderOptions, View};
-use ivga::render::gpu::{FrameOptions, LightMode};
+use ivga::render::gpu::render::{draw_with, prepare, DrawOptions, RenderOptions, View};
+use ivga::render::gpu::{FrameOptions, Gpu, LightMode};
 use ivga::render::RgbImage;
 
 use super::gpu;
@@ -34,11 +34,20 @@ fn all_covered(img: &Image) -> RgbImage {
     }
 }
 
+/// The path tracer's `--quantity direct` image of `scene`'s camera `main`
+/// at `samples` paths a pixel.
+fn reference(scene: &Path, samples: u32) -> Image {
+    let s = Scene::load(scene).unwrap();
+    let world = World::load(&s).unwrap();
+    let mut settings = s.render;
+    settings.samples = samples;
+    let cam = s.camera("main").unwrap();
+    integrator::render(&world, cam, Quantity::Direct, &settings, &|_| {}).0
+}
+
 /// Mean ΔE 1976 of the GPU's `--light direct` image of `scene`'s camera
-/// `main` against the path tracer's `--quantity direct` at `samples` paths
-/// a pixel.
-pub fn direct_delta_e(scene: &Path, samples: u32) -> Option<DiffStats> {
-    let g = gpu()?;
+/// `main`, drawn as `draw` says, against `reference`.
+fn gpu_delta_e(g: &Gpu, scene: &Path, draw: DrawOptions, reference: &Image) -> DiffStats {
     let opts = RenderOptions {
         input: scene.to_path_buf(),
         view: View::Named("main".into()),
@@ -50,20 +59,82 @@ pub fn direct_delta_e(scene: &Path, samples: u32) -> Option<DiffStats> {
             normal_maps: false,
         },
     };
-    let (gpu_image, _) = render_file(g, &opts).unwrap();
-    let s = Scene::load(scene).unwrap();
-    let world = World::load(&s).unwrap();
-    let mut settings = s.render;
-    settings.samples = samples;
-    let cam = s.camera("main").unwrap();
-    let (reference, _) = integrator::render(&world, cam, Quantity::Direct, &settings, &|_| {});
-    let diff = compare(
-        &all_covered(&gpu_image.to_image()),
-        &all_covered(&reference),
-    )
-    .unwrap();
-    Some(diff.stats)
+    let (gpu_image, _) = draw_with(g, prepare(&opts).unwrap(), &opts.frame, draw).unwrap();
+    let diff = compare(&all_covered(&gpu_image.to_image()), &all_covered(reference)).unwrap();
+    diff.stats
 }
+
+/// Mean ΔE 1976 of the GPU's `--light direct` image of `scene`'s camera
+/// `main` (the default draw options) against the path tracer's
+/// `--quantity direct` at `samples` paths a pixel.
+pub fn direct_delta_e(scene: &Path, samples: u32) -> Option<DiffStats> {
+    let g = gpu()?;
+    Some(gpu_delta_e(
+        g,
+        scene,
+        DrawOptions::default(),
+        &reference(scene, samples),
+    ))
+}
+
+/// An area light's shadow converges with its split: the sub-patches
+/// partition the light, so unoccluded points get the same closed form at
+/// every count, and in a penumbra the sum of each sub-patch's irradiance
+/// times its centre's visibility is a Riemann sum of the visible part of
+/// the light, whose error shrinks as the sub-patches do. Against the same
+/// reference, each finer split must then be no farther from it than the
+/// coarser one where the penumbra dominates the difference (all else,
+/// edges and the closed form, is the same in every image), and the
+/// default's mean well below the single centre's.
+fn converges(scene: &Path, what: &str) {
+    let Some(g) = gpu() else { return };
+    let r = reference(scene, 64);
+    let means: Vec<(u32, f64)> = [1, 4, 16]
+        .into_iter()
+        .map(|n| {
+            let draw = DrawOptions {
+                area_shadow_samples: n,
+                ..DrawOptions::default()
+            };
+            let stats = gpu_delta_e(g, scene, draw, &r);
+            eprintln!("{what}, {n} area samples: {stats:?}");
+            (n, stats.mean)
+        })
+        .collect();
+    for w in means.windows(2) {
+        assert!(
+            w[1].1 <= w[0].1,
+            "{what}: mean ΔE {} with {} area samples, {} with {}",
+            w[1].1,
+            w[1].0,
+            w[0].1,
+            w[0].0
+        );
+    }
+}
+
+#[test]
+fn the_rooms_rect_light_penumbra_converges_with_its_samples() {
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes/room.toml");
+    converges(&scene, "rect light");
+}
+
+#[test]
+fn a_disk_lights_penumbra_converges_with_its_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = room_with(dir.path(), DISK);
+    converges(&scene, "disk light");
+}
+
+/// A disk light in place of the room's rectangle.
+const DISK: &str = r#"
+[[light]]
+type = "disk"
+centre = [0.5, 0.5, 0.99]
+normal = [0, 0, -1]
+radius = 0.14
+radiance = [20, 20, 20]
+"#;
 
 /// Point and spot lights have no area: the path tracer's direct light is
 /// then exact at each of its samples (one shadow ray to the light, no
@@ -148,8 +219,9 @@ irradiance = [1.2, 1.15, 1.1]
 }
 
 /// The room's rectangle light as the fixture has it: the closed form is
-/// exact where the light is wholly visible or hidden, and the visibility
-/// of its centre makes the box's penumbra a hard edge (see `shadow.rs`).
+/// exact where the light is wholly visible or hidden, and the box's
+/// penumbra is the sum over the default 4 x 4 sub-patches (see
+/// `shadow.rs`; its convergence is tested above).
 /// The bound is the issue's for images, below the just-noticeable
 /// difference (2.3): the reference's own noise at 64 samples is a few
 /// hundredths of a ΔE on the walls (their median), the rest is edges and
@@ -174,17 +246,7 @@ fn the_rooms_rect_light_is_within_the_noticeable_difference() {
 #[test]
 fn a_disk_light_is_within_the_noticeable_difference() {
     let dir = tempfile::tempdir().unwrap();
-    let scene = room_with(
-        dir.path(),
-        r#"
-[[light]]
-type = "disk"
-centre = [0.5, 0.5, 0.99]
-normal = [0, 0, -1]
-radius = 0.14
-radiance = [20, 20, 20]
-"#,
-    );
+    let scene = room_with(dir.path(), DISK);
     let Some(stats) = direct_delta_e(&scene, 64) else {
         return;
     };

@@ -56,6 +56,7 @@ fn shared_structs_match_the_shaders_layout() {
             kind,
             shadow,
             shadow_extent,
+            shadow_samples,
             position,
             cos_inner,
             direction,

@@ -23,13 +23,18 @@
 //! clipped to the horizon, exact for an unoccluded uniform Lambertian
 //! emitter; disks as the regular 16-gon of the same area (its error
 //! against the disk, largest beside the rim and close to its plane, is
-//! measured in docs/render.md), each times its visibility from the
-//! shadow maps ([`super::shadow`], which states the approximation this
-//! makes for rectangles and disks).
+//! measured in docs/render.md); point, spot and directional lights times
+//! their visibility in the shadow maps, rectangles and disks as the sum of
+//! their sub-patches' closed forms, each times its own visibility
+//! ([`super::shadow`], which states the approximation this makes).
+//! Antialiasing is by supersampling: [`ForwardPass::render`] draws the
+//! camera at `k` times its size and [`Rendered::downsample`] averages each
+//! `k x k` block, as the tracer averages its jittered samples over a pixel.
 //!
 //! Memory on the device: the target (`16 W H` bytes), its depth (`4 W
 //! H`), the readback copy (`16 W H`, rows padded to 256 bytes) and 112
-//! bytes of frame uniforms; on the host the read-back pixels. One thread
+//! bytes of frame uniforms, `W H` the drawn size (`k^2` times the image's
+//! when supersampled); on the host the read-back pixels. One thread
 //! records, submits and waits.
 
 use crate::light::integrator::Image;
@@ -187,9 +192,44 @@ impl Rendered {
         }
     }
 
-    /// Pixels a surface covers.
+    /// Pixels a surface covers (more than half of a pixel's samples, once
+    /// downsampled).
     pub fn covered(&self) -> usize {
         self.pixels.iter().filter(|p| p[3] > 0.5).count()
+    }
+
+    /// The image `k` times smaller a side, each pixel the mean of its
+    /// `k x k` block (a box filter: with the supersampled camera each
+    /// block's samples are the centres of a `k x k` stratification of the
+    /// pixel). The size must be a multiple of `k`; `k <= 1` returns it as
+    /// it is.
+    pub fn downsample(self, k: u32) -> Rendered {
+        if k <= 1 {
+            return self;
+        }
+        let (w, h) = (self.width / k, self.height / k);
+        let k = k as usize;
+        let scale = 1.0 / (k * k) as f32;
+        let mut pixels = Vec::with_capacity(w as usize * h as usize);
+        for y in 0..h as usize {
+            for x in 0..w as usize {
+                let mut sum = [0.0f32; 4];
+                for dy in 0..k {
+                    let row = (y * k + dy) * self.width as usize;
+                    for p in &self.pixels[row + x * k..row + x * k + k] {
+                        for (s, v) in sum.iter_mut().zip(p) {
+                            *s += v;
+                        }
+                    }
+                }
+                pixels.push(sum.map(|s| s * scale));
+            }
+        }
+        Rendered {
+            width: w,
+            height: h,
+            pixels,
+        }
     }
 }
 

@@ -1,12 +1,16 @@
 //! One headless render of a scene file or a bare asset: `ivga render` as a
 //! library call.
 //!
-//! Input: [`RenderOptions`] (the file, the view, the size, what to shade)
-//! and an opened [`Gpu`]. Output: the [`Rendered`] image and a
-//! [`RenderReport`] (adapter, size, timings, device memory by kind).
+//! Input: [`RenderOptions`] (the file, the view, the size, what to shade),
+//! [`DrawOptions`] (grids, tile budget, area-light shadow samples,
+//! supersampling) and an opened [`Gpu`]. Output: the [`Rendered`] image
+//! and a [`RenderReport`] (adapter, size, the options as applied, timings,
+//! device memory by kind).
 //! Everything that can be refused (an unknown camera, a view the file
 //! cannot have) is refused before the objects are loaded. Memory: the
-//! scene's (see [`super::scene`]) plus the forward pass's targets. Runs on
+//! scene's (see [`super::scene`]), the shadow maps' (see
+//! [`super::shadow`]) and the forward pass's targets at the supersampled
+//! size (`k^2` times the image's). Runs on
 //! the calling thread.
 
 use std::path::{Path, PathBuf};
@@ -80,6 +84,16 @@ pub struct RenderReport {
     pub unshaded_lights: Vec<&'static str>,
     pub grids: usize,
     pub covered_pixels: usize,
+    /// `--area-shadow-samples` as asked, and as the device's layer limit
+    /// let it be (the same but where the layers did not fit).
+    pub area_shadow_samples_asked: u32,
+    pub area_shadow_samples: u32,
+    /// The shadow maps' side (lowered to fit `shadow::MAX_SHADOW_BYTES`)
+    /// and layers.
+    pub shadow_size: u32,
+    pub shadow_layers: u32,
+    /// Samples a pixel side.
+    pub supersample: u32,
     pub load_s: f64,
     pub upload_s: f64,
     pub compile_s: f64,
@@ -128,7 +142,14 @@ pub fn draw(
     draw_with(gpu, p, frame, DrawOptions::default())
 }
 
-/// How [`draw_with`] packs the grids and streams the tiles.
+/// `--supersample`'s default: 3 x 3 samples a pixel (docs/render.md
+/// measures the statue scene's ΔE and frame time against the factor).
+pub const DEFAULT_SUPERSAMPLE: u32 = 3;
+/// The largest `--supersample` factor.
+pub const MAX_SUPERSAMPLE: u32 = 8;
+
+/// How [`draw_with`] packs the grids, streams the tiles, shadows area
+/// lights and antialiases.
 #[derive(Debug, Clone, Copy)]
 pub struct DrawOptions {
     /// The grids' reconstruction and invalid vertices' weight.
@@ -136,6 +157,12 @@ pub struct DrawOptions {
     /// Device bytes for the tile pages, streamed for the camera until full
     /// detail before the frame is drawn.
     pub gpu_budget: u64,
+    /// Sub-patches of each rectangle or disk light, each shadowed from its
+    /// centre (a square: [`shadow::samples_side`]).
+    pub area_shadow_samples: u32,
+    /// Samples a pixel side: the image is drawn `k` times larger and each
+    /// `k x k` block averaged (1: the pixel's centre alone).
+    pub supersample: u32,
 }
 
 impl Default for DrawOptions {
@@ -143,8 +170,40 @@ impl Default for DrawOptions {
         DrawOptions {
             indirect: IndirectOptions::default(),
             gpu_budget: DEFAULT_GPU_BUDGET,
+            area_shadow_samples: shadow::DEFAULT_AREA_SAMPLES,
+            supersample: DEFAULT_SUPERSAMPLE,
         }
     }
+}
+
+/// `camera` drawn `k` times larger a side: pixel `(x, y)` of the image is
+/// the block `k x .. k x + k` of the drawn one, whose centres stratify it.
+fn supersampled(camera: &Camera, k: u32) -> Result<Camera, GpuError> {
+    if k == 0 || k > MAX_SUPERSAMPLE {
+        return Err(Error::Invalid(format!(
+            "--supersample {k}: expected 1 to {MAX_SUPERSAMPLE} samples a pixel side"
+        ))
+        .into());
+    }
+    if k == 1 {
+        return Ok(*camera);
+    }
+    let (w, h) = (camera.width(), camera.height());
+    Ok(Camera::look_at(
+        camera.eye(),
+        camera.target(),
+        camera.up_hint(),
+        camera.fov_y(),
+        w * k,
+        h * k,
+        camera.near(),
+        camera.far(),
+    )
+    .map_err(|e| {
+        Error::Invalid(format!(
+            "--supersample {k} of a {w} x {h} image: {e}; lower --supersample or the size"
+        ))
+    })?)
 }
 
 /// [`draw`] with the grids packed and the tiles streamed as `o` says.
@@ -159,9 +218,12 @@ pub fn draw_with(
         camera,
         load_s,
     } = p;
+    shadow::samples_side(o.area_shadow_samples)?;
+    let drawn = supersampled(&camera, o.supersample)?;
     let input = data.path.clone();
     let t = Instant::now();
-    let scene = GpuScene::upload(&gpu.device, &gpu.queue, data);
+    let mut scene = GpuScene::upload(&gpu.device, &gpu.queue, data);
+    let area_shadow_samples = shadow::replan(gpu, &mut scene, o.area_shadow_samples)?;
     let upload_s = t.elapsed().as_secs_f64();
 
     let tiles = match frame.normal_maps {
@@ -189,10 +251,12 @@ pub fn draw_with(
     let shadow_s = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
-    let image = pass.render(gpu, &scene, &shadows, &camera, frame, &indirect, &normals)?;
+    let image = pass
+        .render(gpu, &scene, &shadows, &drawn, frame, &indirect, &normals)?
+        .downsample(o.supersample);
     let render_s = t.elapsed().as_secs_f64();
 
-    let (w, h) = (u64::from(camera.width()), u64::from(camera.height()));
+    let (w, h) = (u64::from(drawn.width()), u64::from(drawn.height()));
     let report = RenderReport {
         input,
         adapter: gpu.describe(),
@@ -204,6 +268,11 @@ pub fn draw_with(
         unshaded_lights: scene.data.unshaded_lights.clone(),
         grids: scene.data.grids.len(),
         covered_pixels: image.covered(),
+        area_shadow_samples_asked: o.area_shadow_samples,
+        area_shadow_samples,
+        shadow_size: shadows.size,
+        shadow_layers: shadows.layers,
+        supersample: o.supersample,
         load_s,
         upload_s,
         compile_s,
@@ -214,8 +283,8 @@ pub fn draw_with(
             shadows: shadows.bytes(),
             grids: indirect.bytes,
             tiles: normals.bytes,
-            // Colour and depth (16 + 4 bytes a pixel) and the readback
-            // copy, its rows padded to 256 bytes.
+            // Colour and depth (16 + 4 bytes a drawn pixel) and the
+            // readback copy, its rows padded to 256 bytes.
             targets: w * h * 20 + (w * 16).div_ceil(256) * 256 * h,
         },
         tiles: tiles.as_ref().map(TileStreamReport::of),

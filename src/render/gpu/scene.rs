@@ -94,7 +94,9 @@ pub struct LightUniform {
     pub shadow: u32,
     /// A directional light's shadow map: its side in world units.
     pub shadow_extent: f32,
-    pub _pad0: u32,
+    /// A rectangle's or disk's split for its shadows: sub-patches a side
+    /// ([`super::shadow::plan`]), 0 for other lights.
+    pub shadow_samples: u32,
     pub position: [f32; 3],
     pub cos_inner: f32,
     pub direction: [f32; 3],
@@ -518,7 +520,7 @@ fn light_uniform(l: &Light) -> Result<LightUniform> {
         kind: 0,
         shadow: NONE,
         shadow_extent: 0.0,
-        _pad0: 0,
+        shadow_samples: 0,
         position: [0.0; 3],
         cos_inner: 0.0,
         direction: [0.0; 3],
@@ -683,7 +685,9 @@ impl GpuScene {
             &mut data.lights,
             data.bounds,
             device.limits().max_texture_array_layers,
-        );
+            super::shadow::DEFAULT_AREA_SAMPLES.isqrt(),
+        )
+        .views;
         let align = u64::from(device.limits().min_uniform_buffer_offset_alignment);
         let size = std::mem::size_of::<ObjectUniform>() as u64;
         let stride = size.div_ceil(align) * align;

@@ -1,30 +1,38 @@
 //! Shadow maps: the scene's depth seen from each light, for the forward
 //! pass's visibility (`shadow.wgsl` draws them, `forward.wgsl`'s
-//! `shadow_visibility` reads them).
+//! `shadow_visibility` and `area_irradiance` read them).
 //!
 //! Input: a [`GpuScene`] whose lights [`plan`] gave layers (done by
-//! [`GpuScene::upload`]): six cube faces (90 degree perspective views) for
-//! a point or spot light and for a rectangle or disk light seen from its
-//! centre, one orthographic view along a directional light covering the
-//! scene's bounding sphere. Output: [`ShadowMaps`], a `Depth32Float`
-//! array of `S x S` layers, its views and a comparison sampler. Memory on
-//! the device: `4 S^2` bytes a layer plus 320 bytes a layer of matrices.
-//! One thread records and submits.
+//! [`GpuScene::upload`], again by [`replan`] for another split): six cube
+//! faces (90 degree perspective views) for a point or spot light; for a
+//! rectangle or disk light split into `n x n` sub-patches
+//! (`--area-shadow-samples`, [`DEFAULT_AREA_SAMPLES`]), six faces from each
+//! sub-patch's centre; one orthographic view along a directional light
+//! covering the scene's bounding sphere. The split is lowered until the
+//! layers fit the device's array limit (256 layers in wgpu's default
+//! limits: at most a 6 x 6 split for one area light). Output:
+//! [`ShadowMaps`], a `Depth32Float` array of `S x S` layers, its views and
+//! a comparison sampler. Memory on the device: `4 S^2` bytes a layer plus
+//! 64 bytes a layer of matrices (and as much again of uniforms while
+//! drawing), `S` halved from the size asked for until the array is within
+//! [`MAX_SHADOW_BYTES`]. One thread records and submits.
 //!
 //! Visibility is 3x3 taps of 2x2 bilinear percentage-closer filtering at
 //! the point moved off its surface along the geometric normal by
 //! [`BIAS_TEXELS`] texels of the map (normal-offset bias), plus a
-//! slope-scaled depth bias while drawing. The approximation for area
-//! lights: the irradiance is the closed form of the unoccluded rectangle or
-//! disk (exact), times the fraction of the filter footprint that sees the
-//! light's centre: right where the whole light is visible or hidden, and a
-//! hard shadow edge (blurred over the filter's few texels) in place of the
-//! penumbra, whose width grows with the light's size over its distance. Its
+//! slope-scaled depth bias while drawing. An area light's irradiance is
+//! the sum over its sub-patches of each one's closed-form unoccluded
+//! irradiance (exact: the sub-patches partition the light) times the
+//! visibility of that sub-patch's centre: exact where the light is wholly
+//! visible or hidden, and in a penumbra a Riemann sum of the visible part
+//! of the light weighted by its irradiance, converging to the penumbra as
+//! `n` grows (with `n = 1`, the light's centre alone, a hard edge). Its
 //! error against the path tracer is measured in docs/render.md. Light
 //! shapes cast no shadow (the path tracer lets them occlude one another).
 
 use glam::{Mat4, Vec3};
 
+use crate::error::Error;
 use crate::render::gpu::device::{Gpu, GpuError};
 use crate::render::gpu::forward::ErrorScopes;
 use crate::render::gpu::scene::{kind, GpuScene, LightUniform, Vertex, NONE};
@@ -47,28 +55,107 @@ const FACES: [(Vec3, Vec3); 6] = [
     (Vec3::NEG_Z, Vec3::Y),
 ];
 
-/// Where a light's maps are seen from (`forward.wgsl`'s `shadow_centre`).
-pub fn shadow_centre(l: &LightUniform) -> Vec3 {
+/// `--area-shadow-samples`' default: 16 sub-patches (4 x 4) a rectangle
+/// or disk light, each with its own cube of shadow maps.
+pub const DEFAULT_AREA_SAMPLES: u32 = 16;
+/// The most device bytes the shadow maps may take: past it the side is
+/// halved until they fit (the penumbra of an area light is the average of
+/// its sub-patches' shadows, so it needs fewer texels a map).
+pub const MAX_SHADOW_BYTES: u64 = 256 << 20;
+/// The smallest side the maps are lowered to.
+pub const MIN_SIZE: u32 = 128;
+
+/// Sub-patches a side of the area-light grid that `samples` asks for:
+/// `samples` must be a square (1, 4, 9, 16, ...).
+pub fn samples_side(samples: u32) -> Result<u32, GpuError> {
+    let side = (f64::from(samples).sqrt().round()) as u32;
+    if samples == 0 || side * side != samples {
+        return Err(Error::Invalid(format!(
+            "--area-shadow-samples {samples}: expected a square (1, 4, 9, 16, 25, 36)"
+        ))
+        .into());
+    }
+    Ok(side)
+}
+
+/// Where sub-patch `(i, j)` of an `n x n` split of area light `l` sees its
+/// maps from (`forward.wgsl`'s `patch_centre`): the centre of the
+/// sub-rectangle `[i/n, (i+1)/n] x [j/n, (j+1)/n]` of a rectangle; for a
+/// disk, sector `i` of `n` (angles `2 pi i/n ..`) and ring `j` of `n`
+/// of equal area (radii `R sqrt(j/n) .. R sqrt((j+1)/n)`), at the mean
+/// angle and the radius halving the ring's area. `n == 1` is the light's
+/// centre.
+pub fn patch_centre(l: &LightUniform, n: u32, i: u32, j: u32) -> Vec3 {
     let p = Vec3::from(l.position);
+    let (e1, e2) = (Vec3::from(l.e1), Vec3::from(l.e2));
+    let n = n.max(1) as f32;
+    let (i, j) = (i as f32, j as f32);
     if l.kind == kind::RECT {
-        p + 0.5 * (Vec3::from(l.e1) + Vec3::from(l.e2))
-    } else {
+        p + (i + 0.5) / n * e1 + (j + 0.5) / n * e2
+    } else if n <= 1.0 {
         p
+    } else {
+        let a = std::f32::consts::TAU * (i + 0.5) / n;
+        let r = l.radius * ((j + 0.5) / n).sqrt();
+        p + r * (a.cos() * e1 + a.sin() * e2)
     }
 }
 
-/// Gives each light its first layer (`shadow`) and a directional light
-/// its map's extent, and returns every layer's world-to-clip matrix, for
-/// a scene within `bounds` (world frame). Lights past `max_layers` stay
-/// unshadowed (`shadow == NONE`).
-pub fn plan(lights: &mut [LightUniform], bounds: (Vec3, Vec3), max_layers: u32) -> Vec<Mat4> {
+/// Where a light's maps are seen from, for lights with one set of maps:
+/// its position, or an area light's centre.
+pub fn shadow_centre(l: &LightUniform) -> Vec3 {
+    if l.kind == kind::RECT || l.kind == kind::DISK {
+        patch_centre(l, 1, 0, 0)
+    } else {
+        Vec3::from(l.position)
+    }
+}
+
+/// What [`plan`] gave the lights.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Every layer's world-to-clip matrix.
+    pub views: Vec<Mat4>,
+    /// Sub-patches a side of each area light's split, as asked or lowered
+    /// so that the layers fit.
+    pub area_side: u32,
+}
+
+/// Layers a light of kind `k` takes with area lights split `side x side`.
+fn layers_of(k: u32, side: u32) -> usize {
+    match k {
+        kind::DIRECTIONAL => 1,
+        kind::RECT | kind::DISK => 6 * (side * side) as usize,
+        _ => 6,
+    }
+}
+
+/// Gives each light its first layer (`shadow`), an area light its split
+/// (`shadow_samples`, sub-patches a side, each with six cube faces from
+/// its centre) and a directional light its map's extent, and returns every
+/// layer's world-to-clip matrix, for a scene within `bounds` (world
+/// frame). The split is lowered from `area_side` until every light's
+/// layers fit in `max_layers`; lights past that (more lights than layers
+/// even unsplit) stay unshadowed (`shadow == NONE`).
+pub fn plan(
+    lights: &mut [LightUniform],
+    bounds: (Vec3, Vec3),
+    max_layers: u32,
+    area_side: u32,
+) -> Plan {
+    let mut side = area_side.max(1);
+    let need = |side: u32| -> usize { lights.iter().map(|l| layers_of(l.kind, side)).sum() };
+    while side > 1 && need(side) > max_layers as usize {
+        side -= 1;
+    }
     let (lo, hi) = bounds;
     let centre = 0.5 * (lo + hi);
     let radius = (0.5 * (hi - lo).length()).max(1e-6);
     let mut views = Vec::new();
     for l in lights.iter_mut() {
-        let faces = if l.kind == kind::DIRECTIONAL { 1 } else { 6 };
-        if views.len() + faces > max_layers as usize {
+        let area = l.kind == kind::RECT || l.kind == kind::DISK;
+        l.shadow_samples = if area { side } else { 0 };
+        if views.len() + layers_of(l.kind, side) > max_layers as usize {
             l.shadow = NONE;
             continue;
         }
@@ -86,32 +173,80 @@ pub fn plan(lights: &mut [LightUniform], bounds: (Vec3, Vec3), max_layers: u32) 
                 Mat4::orthographic_rh(-radius, radius, -radius, radius, radius, 3.0 * radius);
             l.shadow_extent = 2.0 * radius;
             views.push(proj * view);
+            continue;
+        }
+        let centres: Vec<Vec3> = if area {
+            (0..side)
+                .flat_map(|i| (0..side).map(move |j| (i, j)))
+                .map(|(i, j)| patch_centre(l, side, i, j))
+                .collect()
         } else {
-            let c = shadow_centre(l);
-            // Everything lies within the farthest corner of the bounds.
-            let far = (0..8)
-                .map(|k| {
-                    let corner = Vec3::new(
-                        if k & 1 == 0 { lo.x } else { hi.x },
-                        if k & 2 == 0 { lo.y } else { hi.y },
-                        if k & 4 == 0 { lo.z } else { hi.z },
-                    );
-                    (corner - c).length()
-                })
-                .fold(0.0f32, f32::max)
-                .max(1e-6)
-                * 1.01;
-            let proj = Mat4::perspective_rh(std::f32::consts::FRAC_PI_2, 1.0, far * 1e-3, far);
-            for (dir, up) in FACES {
-                views.push(proj * Mat4::look_to_rh(c, dir, up));
-            }
+            vec![Vec3::from(l.position)]
+        };
+        for c in centres {
+            views.extend(cube_views(c, bounds));
         }
     }
-    views
+    Plan {
+        views,
+        area_side: side,
+    }
+}
+
+/// The six 90 degree views from `c` (in `FACES`' order) reaching the
+/// farthest corner of `bounds`.
+fn cube_views(c: Vec3, (lo, hi): (Vec3, Vec3)) -> [Mat4; 6] {
+    let far = (0..8)
+        .map(|k| {
+            let corner = Vec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            (corner - c).length()
+        })
+        .fold(0.0f32, f32::max)
+        .max(1e-6)
+        * 1.01;
+    let proj = Mat4::perspective_rh(std::f32::consts::FRAC_PI_2, 1.0, far * 1e-3, far);
+    FACES.map(|(dir, up)| proj * Mat4::look_to_rh(c, dir, up))
+}
+
+/// The side of `layers` maps: `size`, halved while they would take more
+/// than [`MAX_SHADOW_BYTES`] (down to [`MIN_SIZE`]).
+pub fn fit_size(size: u32, layers: u32) -> u32 {
+    let mut s = size;
+    while s > MIN_SIZE && u64::from(s) * u64::from(s) * 4 * u64::from(layers) > MAX_SHADOW_BYTES {
+        s /= 2;
+    }
+    s
+}
+
+/// Gives `scene`'s lights their layers for area lights split into
+/// `samples` sub-patches (a square), and writes the lights again: what
+/// [`GpuScene::upload`] did with [`DEFAULT_AREA_SAMPLES`], for another
+/// count. Returns the sub-patches a light got (fewer where the layers do
+/// not fit the device's limit).
+pub fn replan(gpu: &Gpu, scene: &mut GpuScene, samples: u32) -> Result<u32, GpuError> {
+    let side = samples_side(samples)?;
+    let data = &mut scene.data;
+    let p = plan(
+        &mut data.lights,
+        data.bounds,
+        gpu.device.limits().max_texture_array_layers,
+        side,
+    );
+    data.shadow_views = p.views;
+    if !data.lights.is_empty() {
+        gpu.queue
+            .write_buffer(&scene.lights, 0, bytemuck::cast_slice(&data.lights));
+    }
+    Ok(p.area_side * p.area_side)
 }
 
 /// The scene's shadow maps, drawn.
 pub struct ShadowMaps {
+    /// Texels a side (the size asked for, or lowered by [`fit_size`]).
     pub size: u32,
     pub layers: u32,
     pub texture: wgpu::Texture,
@@ -124,10 +259,11 @@ pub struct ShadowMaps {
 
 impl ShadowMaps {
     /// Draws every layer [`plan`] gave `scene`'s lights, `size` texels a
-    /// side.
+    /// side or fewer ([`fit_size`]: [`ShadowMaps::size`] says).
     pub fn render(gpu: &Gpu, scene: &GpuScene, size: u32) -> Result<ShadowMaps, GpuError> {
         let device = &gpu.device;
         let views = &scene.data.shadow_views;
+        let size = fit_size(size, views.len() as u32);
         let max = device.limits().max_texture_dimension_2d;
         if size > max {
             return Err(GpuError::TooLarge {

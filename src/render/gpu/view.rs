@@ -75,6 +75,9 @@ pub struct ViewOptions {
     /// The scene camera to start from (default: the scene's first, or a
     /// view framing the scene where it has none).
     pub camera: Option<String>,
+    /// Sub-patches of each rectangle or disk light, each shadowed from its
+    /// centre (a square; `ivga render --area-shadow-samples`).
+    pub area_shadow_samples: u32,
 }
 
 /// What a session did, for the CLI's report.
@@ -458,7 +461,8 @@ impl App {
             ViewError::Window("the window was opened twice; the scene is already on the GPU".into())
         })?;
         let device = &gpu.device;
-        let scene = GpuScene::upload(device, &gpu.queue, data);
+        let mut scene = GpuScene::upload(device, &gpu.queue, data);
+        shadow::replan(&gpu, &mut scene, self.options.area_shadow_samples)?;
         let shadows = ShadowMaps::render(&gpu, &scene, shadow::DEFAULT_SIZE)?;
         let grids = Indirect::from_grids(
             &gpu,

@@ -67,12 +67,16 @@ struct Object {
 //       radius, color = radiance (W/(m^2 sr)).
 struct Light {
     kind: u32,
-    // First of the light's shadow-map layers (6 for a point light, 1
-    // otherwise), NONE for an unshadowed light.
+    // First of the light's shadow-map layers (6 for a point or spot
+    // light, 6 n^2 for an area light, 1 for a directional one), NONE for
+    // an unshadowed light.
     shadow: u32,
     // A directional light's map: its side in world units.
     shadow_extent: f32,
-    _pad1: u32,
+    // A rectangle's or disk's split for its shadows: n sub-patches a side
+    // (n x n in all, six cube faces each from its centre: shadow.rs's
+    // plan), 0 for other lights.
+    shadow_samples: u32,
     position: vec3<f32>,
     cos_inner: f32,
     direction: vec3<f32>,

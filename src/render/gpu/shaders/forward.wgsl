@@ -49,13 +49,21 @@ fn vs_main(v: VertexIn) -> VertexOut {
     return out;
 }
 
+// Room for a light polygon's corners: a disk's ring sector has at most
+// 2 (ceil(16 / n) + 1) = 18 for n >= 2 sectors (16 for the whole 16-gon),
+// and clipping a non-convex one to the horizon adds at most one corner a
+// crossing of it (four for a sector of at most half the disk).
+const MAX_CORNERS: u32 = 24u;
+
 // Irradiance of a polygon of unit radiance at a point with unit normal n,
 // the polygon's corners q[0..count] relative to the point and already
 // clipped to the hemisphere n.q >= 0: Lambert's formula
 // E = 1/2 |sum_i angle(q_i, q_i+1) n . unit(q_i x q_i+1)| (Lambert 1760;
 // Arvo, "Applications of irradiance tensors", SIGGRAPH 1995, eq. 2). The
 // angle as atan2(|a x b|, a . b) keeps the precision of small, far lights.
-fn polygon_irradiance(q: ptr<function, array<vec3<f32>, 20>>, count: u32, n: vec3<f32>) -> f32 {
+// A contour integral: it holds for non-convex polygons too, and edges that
+// a clip doubles back along the horizon cancel.
+fn polygon_irradiance(q: ptr<function, array<vec3<f32>, MAX_CORNERS>>, count: u32, n: vec3<f32>) -> f32 {
     var sum = 0.0;
     for (var i = 0u; i < count; i++) {
         let a = (*q)[i];
@@ -69,13 +77,13 @@ fn polygon_irradiance(q: ptr<function, array<vec3<f32>, 20>>, count: u32, n: vec
     return 0.5 * abs(sum);
 }
 
-// Clips the convex polygon p[0..count] (relative to the shading point) to
-// the half space n.q >= 0 (Sutherland-Hodgman), into q; returns q's count.
+// Clips the polygon p[0..count] (relative to the shading point) to the
+// half space n.q >= 0 (Sutherland-Hodgman), into q; returns q's count.
 fn clip_to_horizon(
-    p: ptr<function, array<vec3<f32>, 20>>,
+    p: ptr<function, array<vec3<f32>, MAX_CORNERS>>,
     count: u32,
     n: vec3<f32>,
-    q: ptr<function, array<vec3<f32>, 20>>,
+    q: ptr<function, array<vec3<f32>, MAX_CORNERS>>,
 ) -> u32 {
     var m = 0u;
     for (var i = 0u; i < count; i++) {
@@ -83,11 +91,11 @@ fn clip_to_horizon(
         let b = (*p)[(i + 1u) % count];
         let da = dot(n, a);
         let db = dot(n, b);
-        if da >= 0.0 {
+        if da >= 0.0 && m < MAX_CORNERS {
             (*q)[m] = a;
             m++;
         }
-        if (da >= 0.0) != (db >= 0.0) {
+        if (da >= 0.0) != (db >= 0.0) && m < MAX_CORNERS {
             (*q)[m] = a + (b - a) * (da / (da - db));
             m++;
         }
@@ -96,12 +104,126 @@ fn clip_to_horizon(
 }
 
 // Sides of the regular polygon standing in for a disk light (its radius
-// enlarged so that the areas agree: see forward.rs's module docs).
+// enlarged so that the areas agree: see forward.rs's module docs), at
+// least 16 and a multiple of the split's sectors, so that each sector's
+// edges fall on corners.
 const DISK_SIDES: u32 = 16u;
+fn disk_sides(side: u32) -> u32 {
+    return side * ((DISK_SIDES + side - 1u) / side);
+}
+
+// Sub-patch (i, j) of area light l split side x side (shadow.rs's
+// patch_centre says which): its corners relative to x, counter-clockwise
+// seen from its emitting side, into p; returns their count. Rectangles:
+// the sub-rectangle [i/n, (i+1)/n] x [j/n, (j+1)/n] of its edges. Disks:
+// sector i of the polygon (its sides i s/n .. (i+1) s/n) between the
+// polygon scaled by sqrt(j/n) and by sqrt((j+1)/n), rings of equal area.
+// The sub-patches partition the light's polygon, so their irradiances sum
+// to the whole light's.
+fn patch_polygon(
+    l: Light,
+    x: vec3<f32>,
+    side: u32,
+    i: u32,
+    j: u32,
+    p: ptr<function, array<vec3<f32>, MAX_CORNERS>>,
+) -> u32 {
+    let c = l.position - x;
+    let f = 1.0 / f32(side);
+    if l.kind == LIGHT_RECT {
+        let a = l.e1 * f;
+        let b = l.e2 * f;
+        let o = c + f32(i) * a + f32(j) * b;
+        (*p)[0] = o;
+        (*p)[1] = o + a;
+        (*p)[2] = o + a + b;
+        (*p)[3] = o + b;
+        return 4u;
+    }
+    let sides = disk_sides(side);
+    // 2 pi / N, and the circumradius of the equal-area N-gon.
+    let step = 2.0 * PI / f32(sides);
+    let r = l.radius * sqrt(step / sin(step));
+    if side == 1u {
+        for (var k = 0u; k < sides; k++) {
+            let t = step * f32(k);
+            (*p)[k] = c + r * (cos(t) * l.e1 + sin(t) * l.e2);
+        }
+        return sides;
+    }
+    let per = sides / side;
+    let outer = r * sqrt(f32(j + 1u) * f);
+    let inner = r * sqrt(f32(j) * f);
+    var m = 0u;
+    for (var k = 0u; k <= per; k++) {
+        let t = step * f32(i * per + k);
+        (*p)[m] = c + outer * (cos(t) * l.e1 + sin(t) * l.e2);
+        m++;
+    }
+    if j == 0u {
+        (*p)[m] = c;
+        return m + 1u;
+    }
+    for (var k = 0u; k <= per; k++) {
+        let t = step * f32(i * per + per - k);
+        (*p)[m] = c + inner * (cos(t) * l.e1 + sin(t) * l.e2);
+        m++;
+    }
+    return m;
+}
+
+// Where sub-patch (i, j) of light l's side x side split sees its shadow
+// maps from (shadow.rs's patch_centre): a sub-rectangle's centre; a disk
+// sector's mean angle at the radius halving its ring's area.
+fn patch_centre(l: Light, side: u32, i: u32, j: u32) -> vec3<f32> {
+    let f = 1.0 / f32(side);
+    if l.kind == LIGHT_RECT {
+        return l.position + (f32(i) + 0.5) * f * l.e1 + (f32(j) + 0.5) * f * l.e2;
+    }
+    if side == 1u {
+        return l.position;
+    }
+    let t = 2.0 * PI * (f32(i) + 0.5) * f;
+    let r = l.radius * sqrt((f32(j) + 0.5) * f);
+    return l.position + r * (cos(t) * l.e1 + sin(t) * l.e2);
+}
+
+// Irradiance (W/m^2) from rectangle or disk light l at point x with
+// shading normal n and geometric normal ng (facing the eye): the sum over
+// its sub-patches of each one's closed-form irradiance, clipped to n's
+// horizon (Lambert's formula: exact without occlusion), times the
+// visibility of the sub-patch's centre in its cube of shadow maps. An
+// unshadowed light is one patch, fully visible.
+fn area_irradiance(l: Light, x: vec3<f32>, n: vec3<f32>, ng: vec3<f32>) -> vec3<f32> {
+    // One-sided: only the side the normal points to is lit.
+    if dot(x - l.position, l.direction) <= 0.0 {
+        return vec3<f32>(0.0);
+    }
+    let side = select(1u, max(l.shadow_samples, 1u), l.shadow != NONE);
+    var e = 0.0;
+    for (var i = 0u; i < side; i++) {
+        for (var j = 0u; j < side; j++) {
+            var p: array<vec3<f32>, MAX_CORNERS>;
+            let count = patch_polygon(l, x, side, i, j, &p);
+            var q: array<vec3<f32>, MAX_CORNERS>;
+            let m = clip_to_horizon(&p, count, n, &q);
+            if m < 3u {
+                continue;
+            }
+            let part = polygon_irradiance(&q, m, n);
+            if part > 0.0 && l.shadow != NONE {
+                let layer = l.shadow + 6u * (i * side + j);
+                e += part * cube_visibility(layer, patch_centre(l, side, i, j), x, ng);
+            } else {
+                e += part;
+            }
+        }
+    }
+    return l.color * e;
+}
 
 // Irradiance (W/m^2) from light l at point x with shading normal n and
-// geometric normal ng (both facing the eye), unshadowed (shadow_visibility
-// below says how much of it arrives). As in the path
+// geometric normal ng (both facing the eye), shadowed. As in the path
 // tracer, light arriving below either normal's horizon counts for nothing.
 fn light_irradiance(l: Light, x: vec3<f32>, n: vec3<f32>, ng: vec3<f32>) -> vec3<f32> {
     switch l.kind {
@@ -121,57 +243,30 @@ fn light_irradiance(l: Light, x: vec3<f32>, n: vec3<f32>, ng: vec3<f32>) -> vec3
                     falloff = select(0.0, 1.0, c >= l.cos_inner);
                 }
             }
-            return l.color * (falloff * max(dot(n, wi), 0.0) / dist2);
+            var v = 1.0;
+            if l.shadow != NONE {
+                v = cube_visibility(l.shadow, l.position, x, ng);
+            }
+            return l.color * (v * falloff * max(dot(n, wi), 0.0) / dist2);
         }
         case LIGHT_DIRECTIONAL: {
             if dot(ng, l.direction) <= 0.0 {
                 return vec3<f32>(0.0);
             }
-            return l.color * max(dot(n, l.direction), 0.0);
+            var v = 1.0;
+            if l.shadow != NONE {
+                let texel = l.shadow_extent * frame.shadow_texel;
+                v = map_visibility(l.shadow, x, ng, texel);
+            }
+            return l.color * (v * max(dot(n, l.direction), 0.0));
         }
         case LIGHT_RECT, LIGHT_DISK: {
-            // One-sided: only the side the normal points to is lit.
-            if dot(x - l.position, l.direction) <= 0.0 {
-                return vec3<f32>(0.0);
-            }
-            var p: array<vec3<f32>, 20>;
-            var count = 4u;
-            if l.kind == LIGHT_RECT {
-                let c = l.position - x;
-                p[0] = c;
-                p[1] = c + l.e1;
-                p[2] = c + l.e1 + l.e2;
-                p[3] = c + l.e2;
-            } else {
-                // 2 pi / N, and the circumradius of the equal-area N-gon.
-                let step = 2.0 * PI / f32(DISK_SIDES);
-                let r = l.radius * sqrt(step / sin(step));
-                count = DISK_SIDES;
-                for (var k = 0u; k < DISK_SIDES; k++) {
-                    let a = step * f32(k);
-                    p[k] = l.position - x + r * (cos(a) * l.e1 + sin(a) * l.e2);
-                }
-            }
-            var q: array<vec3<f32>, 20>;
-            let m = clip_to_horizon(&p, count, n, &q);
-            if m < 3u {
-                return vec3<f32>(0.0);
-            }
-            return l.color * polygon_irradiance(&q, m, n);
+            return area_irradiance(l, x, n, ng);
         }
         default: {
             return vec3<f32>(0.0);
         }
     }
-}
-
-// Where a light's shadow maps are seen from: its position, a rectangle's
-// or disk's centre (shadow.rs's shadow_centre).
-fn shadow_centre(l: Light) -> vec3<f32> {
-    if l.kind == LIGHT_RECT {
-        return l.position + 0.5 * (l.e1 + l.e2);
-    }
-    return l.position;
 }
 
 // The cube face (+x, -x, +y, -y, +z, -z) whose 90 degree frustum holds v.
@@ -186,23 +281,21 @@ fn cube_face(v: vec3<f32>) -> u32 {
     return select(5u, 4u, v.z > 0.0);
 }
 
-// The fraction of light l reaching x (geometric normal ng, facing the
-// eye and, where the light counts at all, the light): 3x3 taps of 2x2
-// bilinear PCF in l's shadow map, at x moved off its surface along ng by
-// frame.shadow_bias texels of the map at x's distance (normal-offset
-// bias), so that a lit surface does not shadow itself.
-fn shadow_visibility(l: Light, x: vec3<f32>, ng: vec3<f32>) -> f32 {
-    if l.shadow == NONE {
-        return 1.0;
-    }
-    var layer = l.shadow;
-    var texel = l.shadow_extent * frame.shadow_texel;
-    if l.kind != LIGHT_DIRECTIONAL {
-        let v = x - shadow_centre(l);
-        layer += cube_face(v);
-        // A face spans 90 degrees: 2 d across at distance d on its axis.
-        texel = 2.0 * max(abs(v.x), max(abs(v.y), abs(v.z))) * frame.shadow_texel;
-    }
+// The visibility of x (geometric normal ng) in the cube of six maps from
+// `centre` whose first layer is `first`.
+fn cube_visibility(first: u32, centre: vec3<f32>, x: vec3<f32>, ng: vec3<f32>) -> f32 {
+    let v = x - centre;
+    // A face spans 90 degrees: 2 d across at distance d on its axis.
+    let texel = 2.0 * max(abs(v.x), max(abs(v.y), abs(v.z))) * frame.shadow_texel;
+    return map_visibility(first + cube_face(v), x, ng, texel);
+}
+
+// The fraction of shadow-map layer `layer` that x (geometric normal ng,
+// facing the eye and, where the light counts at all, the light) sees lit:
+// 3x3 taps of 2x2 bilinear PCF, at x moved off its surface along ng by
+// frame.shadow_bias texels of the map (`texel` world units at x: the
+// normal-offset bias), so that a lit surface does not shadow itself.
+fn map_visibility(layer: u32, x: vec3<f32>, ng: vec3<f32>, texel: f32) -> f32 {
     let clip = shadow_views[layer] * vec4<f32>(x + ng * (frame.shadow_bias * texel), 1.0);
     let ndc = clip.xyz / clip.w;
     let uv = vec2<f32>(0.5 + 0.5 * ndc.x, 0.5 - 0.5 * ndc.y);
@@ -259,7 +352,7 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) ve
         e += frame.ambient;
         for (var i = 0u; i < frame.light_count; i++) {
             let l = lights[i];
-            e += light_irradiance(l, in.pos, n, ng) * shadow_visibility(l, in.pos, ng);
+            e += light_irradiance(l, in.pos, n, ng);
         }
     }
     if (frame.flags & FLAG_INDIRECT) != 0u && object.grid != NONE {
