@@ -536,7 +536,7 @@ fn lit_walls() -> &'static (tempfile::TempDir, PathBuf) {
 
 /// `light_scene` runs go one at a time in a process (its input session is
 /// process-wide).
-static ROOM_RUNS: std::sync::Mutex<()> = std::sync::Mutex::new(());
+pub static ROOM_RUNS: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 /// Mean CIE ΔE 1976 between two linear images, both scaled by the exposure
 /// that puts the reference's 99th-percentile luminance at white (as

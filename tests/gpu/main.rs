@@ -13,6 +13,7 @@ mod render;
 mod shaders;
 mod stream;
 mod tiles;
+mod total;
 mod view;
 
 use std::sync::OnceLock;

@@ -1,0 +1,126 @@
+//! The GPU's whole image (`ivga render --light both`: direct light, the
+//! grids' indirect light, emitters seen directly) against the CPU
+//! reference of the same total (`ivga reference --camera main --quantity
+//! total --grids LIT`: direct light path traced, the rest from the same
+//! grids), on the room fixture with a floating panel lit by `ivga light`.
+
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use ivga::light::grid::Lookup;
+use ivga::light::integrator::{self, Image, Quantity};
+use ivga::light::lit::{self, LightOptions};
+use ivga::light::scene::RenderOverrides;
+use ivga::light::{Scene, World};
+use ivga::render::compare::compare;
+use ivga::render::gpu::render::{draw_with, prepare, DrawOptions, RenderOptions, View};
+use ivga::render::gpu::{FrameOptions, LightMode};
+use ivga::render::RgbImage;
+
+use super::gpu;
+use super::indirect::ROOM_RUNS;
+
+/// The room fixture's walls and rectangle light with a square panel (the
+/// floor's mesh, 0.3 m) floating at 0.45 m in place of the box, lit at 16
+/// paths a vertex: it casts a penumbra on the floor, and its normals, like
+/// the walls', are its geometric normal on both sides. (The box, turned
+/// into an asset by `ivga light`, would be shaded with its mesh's vertex
+/// normals, smoothed across its edges, where the path tracer takes the
+/// geometric normal of an object without tiles: a difference in the
+/// normals, not in the light.) Returns the lit scene.
+fn lit_panel_room() -> &'static (tempfile::TempDir, PathBuf) {
+    static ROOM: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    ROOM.get_or_init(|| {
+        let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/scenes");
+        let room = std::fs::read_to_string(format!("{fixtures}/room.toml")).unwrap();
+        let start = room.find("name = \"box\"").unwrap();
+        let cut = room[..start].rfind("[[object]]").unwrap();
+        let light = room.find("[[light]]").unwrap();
+        let panel = "[[object]]\nname = \"panel\"\nmesh = \"floor.ply\"\nscale = 0.3\n\
+                     translate = [0.35, 0.4, 0.45]\nalbedo = [0.7, 0.7, 0.7]\ntwo_sided = true\n\n";
+        let text = format!("{}{panel}{}", &room[..cut], &room[light..])
+            .replace("mesh = \"", &format!("mesh = \"{fixtures}/"));
+        let dir = tempfile::tempdir().unwrap();
+        let scene = dir.path().join("panel.toml");
+        std::fs::write(&scene, text).unwrap();
+        let out = dir.path().join("lit");
+        let o = LightOptions {
+            scene,
+            output: out.clone(),
+            samples: 16,
+            target_error: None,
+            budget_bytes: 256 << 20,
+            trace: RenderOverrides::default(),
+            dilate: true,
+            force: false,
+        };
+        let _one = ROOM_RUNS.lock().unwrap_or_else(|e| e.into_inner());
+        lit::light_scene(&o, &ivga::pipeline::NoProgress).unwrap();
+        (dir, lit::scene_path(&out))
+    })
+}
+
+fn all_covered(img: &Image) -> RgbImage {
+    RgbImage {
+        width: img.width,
+        height: img.height,
+        pixels: img.pixels.iter().map(|&p| Some(p)).collect(),
+    }
+}
+
+/// The issue's gate for the renderer against its CPU reference: mean ΔE
+/// 1976 at most 1. The two halves are tested apart (tests/gpu/direct.rs:
+/// the direct light against the path tracer's; tests/gpu/indirect.rs: the
+/// grids' light against the CPU's lookups, within f16 and filter
+/// rounding); in the sum a pixel's relative error is at most the larger of
+/// its halves', so the total stays within what each half is held to.
+/// Both sides read the same grids ([`lit_panel_room`]: their noise is
+/// common); the reference traces the direct light at 64 paths a pixel (its
+/// noise a few hundredths of a ΔE on the walls, tests/gpu/direct.rs) and
+/// averages jittered samples over each pixel, as the GPU's default 3 x 3
+/// supersampling does; the panel's penumbra is the default 16 sub-patches'.
+#[test]
+fn the_lit_rooms_whole_image_matches_the_cpu_reference_within_one_delta_e() {
+    let Some(g) = gpu() else { return };
+    let (_dir, path) = lit_panel_room();
+    let scene = Scene::load(path).unwrap();
+    let world = World::load(&scene).unwrap();
+    let grids = lit::load_grids(&scene).unwrap();
+    let mut settings = scene.render;
+    settings.samples = 64;
+    let camera = scene.camera("main").unwrap();
+    let (cpu, _) = integrator::render_with(
+        &world,
+        camera,
+        Quantity::Total,
+        &settings,
+        Some(&grids),
+        Lookup::default(),
+        &|_| {},
+    );
+    let o = RenderOptions {
+        input: path.clone(),
+        view: View::Named("main".into()),
+        width: None,
+        height: None,
+        fov_deg: None,
+        frame: FrameOptions {
+            light: LightMode::Both,
+            normal_maps: false,
+        },
+    };
+    let (image, report) =
+        draw_with(g, prepare(&o).unwrap(), &o.frame, DrawOptions::default()).unwrap();
+    let stats = compare(&all_covered(&image.to_image()), &all_covered(&cpu))
+        .unwrap()
+        .stats;
+    eprintln!(
+        "lit panel room, --light both against --quantity total --grids, {} area samples, {}x{} supersampling: {stats:?}",
+        report.area_shadow_samples, report.supersample, report.supersample
+    );
+    assert!(
+        stats.mean <= 1.0,
+        "mean ΔE {} against the CPU reference: {stats:?}",
+        stats.mean
+    );
+}
