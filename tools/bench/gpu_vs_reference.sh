@@ -12,7 +12,9 @@
 # Env: POINTS (statue scan points, 100000), TRIANGLES (its asset, 20000),
 #   GRID_SAMPLES (ivga light paths a vertex, 256), SAMPLES (reference paths
 #   a pixel, 1024), PROFILE (cargo profile, dev), RECONSTRUCTION
-#   (harmonics|paper), KEEP=1 (reuse WORK_DIR's scan, asset, lit folder and
+#   (harmonics|paper), AREA_SAMPLES (ivga render --area-shadow-samples,
+#   its default), SUPERSAMPLE (ivga render --supersample, its default),
+#   KEEP=1 (reuse WORK_DIR's scan, asset, lit folder and
 #   path-traced image where present: only the GPU images are redone).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -67,9 +69,12 @@ TOML
 have "$work/lit" || "$ivga" --quiet light "$work/scene.toml" -o "$work/lit" --samples "${GRID_SAMPLES:-256}" --force
 have "$work/path-traced.exr" || "$ivga" --quiet reference "$work/scene.toml" --camera main --quantity total \
   --samples "${SAMPLES:-1024}" -o "$work/path-traced.exr" --force
+gpu_opts=()
+[ -n "${AREA_SAMPLES:-}" ] && gpu_opts+=(--area-shadow-samples "$AREA_SAMPLES")
+[ -n "${SUPERSAMPLE:-}" ] && gpu_opts+=(--supersample "$SUPERSAMPLE")
 for light in both direct; do
   "$ivga" --quiet render "$work/lit/scene.toml" --camera main --light "$light" \
-    --reconstruction "$r" -o "$work/gpu-$light.exr" --force
+    --reconstruction "$r" "${gpu_opts[@]}" -o "$work/gpu-$light.exr" --force
 done
 echo "machine: $(nproc) CPUs, load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo -n "GPU with indirect against path traced: "
