@@ -468,3 +468,96 @@ fn draw_layers(
     gpu.queue.submit(Some(encoder.finish()));
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect() -> LightUniform {
+        LightUniform {
+            kind: kind::RECT,
+            shadow: NONE,
+            shadow_extent: 0.0,
+            shadow_samples: 0,
+            position: [0.0, 0.0, 1.0],
+            cos_inner: 0.0,
+            direction: [0.0, 0.0, -1.0],
+            cos_outer: 0.0,
+            color: [1.0; 3],
+            radius: 0.0,
+            e1: [0.5, 0.0, 0.0],
+            _pad1: 0.0,
+            e2: [0.0, 0.5, 0.0],
+            _pad2: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_sample_count_must_be_a_square() {
+        assert_eq!(samples_side(1).unwrap(), 1);
+        assert_eq!(samples_side(16).unwrap(), 4);
+        for bad in [0, 2, 8, 15] {
+            let e = samples_side(bad).unwrap_err().to_string();
+            assert!(e.contains("expected a square"), "{bad}: {e}");
+        }
+    }
+
+    /// 6 n^2 layers an area light: a 7 x 7 split (294) does not fit in 256,
+    /// a 6 x 6 one (216) does; a point light's 6 come on top.
+    #[test]
+    fn the_split_is_lowered_until_the_layers_fit() {
+        let bounds = (Vec3::ZERO, Vec3::ONE);
+        let mut lights = vec![rect()];
+        let p = plan(&mut lights, bounds, 256, 7);
+        assert_eq!((p.area_side, p.views.len()), (6, 216));
+        assert_eq!((lights[0].shadow, lights[0].shadow_samples), (0, 6));
+
+        let mut point = rect();
+        point.kind = kind::POINT;
+        let mut lights = vec![point, rect()];
+        let p = plan(&mut lights, bounds, 256, 7);
+        assert_eq!((p.area_side, p.views.len()), (6, 222));
+        assert_eq!(lights[1].shadow, 6);
+        assert_eq!(lights[0].shadow_samples, 0);
+    }
+
+    /// The sub-patches' centres are the sub-rectangles' and cover the light
+    /// symmetrically: their mean is the light's centre.
+    #[test]
+    fn patch_centres_average_to_the_lights_centre() {
+        for l in [
+            rect(),
+            LightUniform {
+                kind: kind::DISK,
+                radius: 0.3,
+                e1: [1.0, 0.0, 0.0],
+                e2: [0.0, 1.0, 0.0],
+                ..rect()
+            },
+        ] {
+            let n = 4;
+            let sum: Vec3 = (0..n)
+                .flat_map(|i| (0..n).map(move |j| (i, j)))
+                .map(|(i, j)| patch_centre(&l, n, i, j))
+                .sum();
+            let mean = sum / (n * n) as f32;
+            assert!(
+                (mean - shadow_centre(&l)).length() < 1e-6,
+                "{mean} for kind {}",
+                l.kind
+            );
+        }
+        assert_eq!(patch_centre(&rect(), 2, 1, 0), Vec3::new(0.375, 0.125, 1.0));
+    }
+
+    /// 4 S^2 bytes a layer within MAX_SHADOW_BYTES (256 MiB): 96 layers of
+    /// 1024^2 take 384 MiB, of 512^2 96 MiB.
+    #[test]
+    fn the_maps_side_is_halved_to_fit_the_memory_bound() {
+        assert_eq!(fit_size(1024, 6), 1024);
+        assert_eq!(fit_size(1024, 64), 1024);
+        assert_eq!(fit_size(1024, 96), 512);
+        assert_eq!(fit_size(1024, 216), 512);
+        assert_eq!(fit_size(256, 100_000), MIN_SIZE);
+    }
+}
