@@ -8,7 +8,7 @@ use std::process::Command;
 use ivga::format::example::{self, ExampleParams};
 use ivga::render::compare::compare;
 use ivga::render::gpu::forward::Rendered;
-use ivga::render::gpu::render::{draw, Prepared};
+use ivga::render::gpu::render::{draw_with, DrawOptions, Prepared};
 use ivga::render::gpu::{FrameOptions, LightMode, SceneData};
 use ivga::render::raster::rasterize;
 use ivga::render::{Camera, CameraRig, RgbImage};
@@ -52,7 +52,8 @@ fn to_rgb(r: &Rendered) -> RgbImage {
 /// far above the rounding and far below what any error of frame, normal
 /// or radiometry would give (a light's direction off by one degree alone
 /// moves the mean by more than 0.3). Coverage may differ only on the
-/// silhouette, where the two rasterisers' tie rules differ.
+/// silhouette, where the two rasterisers' tie rules differ. Both sample
+/// pixel centres (the GPU's `--supersample 1`).
 #[test]
 fn a_bare_asset_matches_the_cpu_appearance_shading() {
     let Some(g) = gpu() else { return };
@@ -72,7 +73,13 @@ fn a_bare_asset_matches_the_cpu_appearance_shading() {
         camera,
         load_s: 0.0,
     };
-    let (gpu_image, report) = draw(g, prepared, &frame).unwrap();
+    // The CPU rasteriser samples each pixel's centre: so does the GPU
+    // here, without supersampling.
+    let one = DrawOptions {
+        supersample: 1,
+        ..DrawOptions::default()
+    };
+    let (gpu_image, report) = draw_with(g, prepared, &frame, one).unwrap();
 
     let asset = ivga::format::open_file(&path).unwrap();
     let meta = asset.metadata().unwrap();
