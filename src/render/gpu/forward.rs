@@ -27,9 +27,10 @@
 //! their visibility in the shadow maps, rectangles and disks as the sum of
 //! their sub-patches' closed forms, each times its own visibility
 //! ([`super::shadow`], which states the approximation this makes).
-//! Antialiasing is by supersampling: [`ForwardPass::render`] draws the
-//! camera at `k` times its size and [`Rendered::downsample`] averages each
-//! `k x k` block, as the tracer averages its jittered samples over a pixel.
+//! Antialiasing is by supersampling: `render::draw_with` has this pass
+//! draw the camera at `k` times its size, and [`Rendered::downsample`]
+//! averages each `k x k` block, as the tracer averages its jittered
+//! samples over a pixel.
 //!
 //! Memory on the device: the target (`16 W H` bytes), its depth (`4 W
 //! H`), the readback copy (`16 W H`, rows padded to 256 bytes) and 112
