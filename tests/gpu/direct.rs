@@ -89,7 +89,7 @@ pub fn direct_delta_e(scene: &Path, samples: u32) -> Option<DiffStats> {
 fn converges(scene: &Path, what: &str) {
     let Some(g) = gpu() else { return };
     let r = reference(scene, 64);
-    let means: Vec<(u32, f64)> = [1, 4, 16]
+    let means: Vec<(u32, f64)> = [1, 4, 9, 16]
         .into_iter()
         .map(|n| {
             let draw = DrawOptions {
@@ -220,7 +220,7 @@ irradiance = [1.2, 1.15, 1.1]
 
 /// The room's rectangle light as the fixture has it: the closed form is
 /// exact where the light is wholly visible or hidden, and the box's
-/// penumbra is the sum over the default 4 x 4 sub-patches (see
+/// penumbra is the sum over the default 3 x 3 sub-patches (see
 /// `shadow.rs`; its convergence is tested above).
 /// The bound is the for images, below the just-noticeable
 /// difference (2.3): the reference's own noise at 64 samples is a few

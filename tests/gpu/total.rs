@@ -77,8 +77,8 @@ fn all_covered(img: &Image) -> RgbImage {
 /// Both sides read the same grids ([`lit_panel_room`]: their noise is
 /// common); the reference traces the direct light at 64 paths a pixel (its
 /// noise a few hundredths of a ΔE on the walls, tests/gpu/direct.rs) and
-/// averages jittered samples over each pixel, as the GPU's default 3 x 3
-/// supersampling does; the panel's penumbra is the default 16 sub-patches'.
+/// averages jittered samples over each pixel, as the GPU's default 2 x 2
+/// supersampling does; the panel's penumbra is the default 9 sub-patches'.
 #[test]
 fn the_lit_rooms_whole_image_matches_the_cpu_reference_within_one_delta_e() {
     let Some(g) = gpu() else { return };

@@ -142,9 +142,9 @@ pub fn draw(
     draw_with(gpu, p, frame, DrawOptions::default())
 }
 
-/// `--supersample`'s default: 3 x 3 samples a pixel (docs/render.md
+/// `--supersample`'s default: 2 x 2 samples a pixel (docs/render.md
 /// measures the statue scene's ΔE and frame time against the factor).
-pub const DEFAULT_SUPERSAMPLE: u32 = 3;
+pub const DEFAULT_SUPERSAMPLE: u32 = 2;
 /// The largest `--supersample` factor.
 pub const MAX_SUPERSAMPLE: u32 = 8;
 

@@ -55,9 +55,10 @@ const FACES: [(Vec3, Vec3); 6] = [
     (Vec3::NEG_Z, Vec3::Y),
 ];
 
-/// `--area-shadow-samples`' default: 16 sub-patches (4 x 4) a rectangle
-/// or disk light, each with its own cube of shadow maps.
-pub const DEFAULT_AREA_SAMPLES: u32 = 16;
+/// `--area-shadow-samples`' default: 9 sub-patches (3 x 3) a rectangle
+/// or disk light, each with its own cube of shadow maps (docs/render.md
+/// measures ΔE and time against the count).
+pub const DEFAULT_AREA_SAMPLES: u32 = 9;
 /// The most device bytes the shadow maps may take: past it the side is
 /// halved until they fit (the penumbra of an area light is the average of
 /// its sub-patches' shadows, so it needs fewer texels a map).
