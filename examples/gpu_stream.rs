@@ -22,6 +22,7 @@ use anyhow::{bail, Context};
 use glam::{Mat4, Vec3};
 use ivga::format;
 use ivga::render::camera::Camera;
+use ivga::render::gpu::pages::TileUpload;
 use ivga::render::gpu::stream::{FrameView, StreamParams, Streamer};
 use ivga::render::gpu::Gpu;
 
@@ -102,6 +103,7 @@ fn main() -> anyhow::Result<()> {
     let budget = (a.budget_mib * 1048576.0) as u64;
     let params = StreamParams {
         upload_bytes_per_frame: (a.upload_mib * 1048576.0) as u64,
+        upload: TileUpload::from_env(),
         ..StreamParams::default()
     };
     let mut streamer = Streamer::new(&gpu, Arc::clone(&asset), &mesh, 0, budget, params)?;
@@ -114,9 +116,23 @@ fn main() -> anyhow::Result<()> {
     let tiles_bytes: u64 = asset
         .toc()
         .iter()
-        .filter(|e| e.kind == format::ChunkKind::TilePage)
+        .filter(|e| {
+            matches!(
+                e.kind,
+                format::ChunkKind::TilePage | format::ChunkKind::CompactTilePage
+            )
+        })
         .map(|e| e.raw.raw_size.saturating_sub(16))
         .sum();
+    // The page that sizes a layer: layer bytes over its texels are the
+    // resident bytes a tile texel costs.
+    let largest_page_texels = streamer
+        .pool()
+        .shapes()
+        .iter()
+        .map(|s| u64::from(s.tiles) * u64::from(s.resolution).pow(2))
+        .max()
+        .unwrap_or(0);
     let (mut first_frame_s, mut full_detail_s) = (None, None);
     let mut peak = 0u64;
     let mut theta = 0.0f32;
@@ -167,6 +183,8 @@ fn main() -> anyhow::Result<()> {
         serde_json::json!({ "summary": {
             "asset": a.asset, "adapter": gpu.describe(), "triangles": mesh.triangles.len(),
             "pages": streamer.pool().shapes().len(), "tiles_bytes": tiles_bytes,
+            "pool_format": format!("{:?}", streamer.pool().format()),
+            "largest_page_texels": largest_page_texels,
             "budget_bytes": budget, "pool_bytes": c.pool_bytes, "layer_bytes": streamer.pool().layer_bytes(),
             "pages_capacity": c.pages_capacity, "width": a.width, "height": a.height,
             "device_s": device_s, "mesh_loaded_s": mesh_s, "streamer_ready_s": streamer_s,

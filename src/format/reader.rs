@@ -143,6 +143,16 @@ impl TocEntry {
 }
 
 /// An open `.ivga` asset.
+/// Level 0 of a compact tile page as stored: [`Asset::compact_tile_level0`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoredTileLevel {
+    pub header: CompactPageHeader,
+    /// The level's bytes in `header.codec` (format-spec 7.9).
+    pub bytes: Vec<u8>,
+    /// One frame per slot for the local codecs and BC5, else empty.
+    pub frames: Vec<super::tiles::codec::TileFrame>,
+}
+
 #[derive(Debug)]
 pub struct Asset<S> {
     source: S,
@@ -466,6 +476,36 @@ impl<S: RangeSource> Asset<S> {
             Vec::new()
         };
         Ok((h, p, frames))
+    }
+
+    /// Level 0 of `TILC` page `page` as the file stores it, undecoded:
+    /// its checked header, the level's bytes in the page's codec, and the
+    /// frames of its slots (empty for the codecs that need none), what a
+    /// GPU that samples the codec uploads. `None` for a `TILE` page (OCT16
+    /// as [`Asset::tile_page`] reads it).
+    pub fn compact_tile_level0(&self, page: u32) -> Result<Option<StoredTileLevel>, FormatError> {
+        let Some(e) = self.find(ChunkKind::CompactTilePage, Some(page)) else {
+            return Ok(None);
+        };
+        let (header, mut p, frames) = self.compact_page(e)?;
+        let range = header.level_range(0).ok_or_else(|| {
+            FormatError::payload(e.chunk_ref(), 7, "a level 0", header.levels.to_string())
+        })?;
+        if range.end > p.len() {
+            return Err(FormatError::payload(
+                e.chunk_ref(),
+                range.start as u64,
+                format!("level 0 at bytes {}..{}", range.start, range.end),
+                format!("{} bytes", p.len()),
+            ));
+        }
+        p.truncate(range.end);
+        let bytes = p.split_off(range.start);
+        Ok(Some(StoredTileLevel {
+            header,
+            bytes,
+            frames,
+        }))
     }
 
     /// Level `level` of tile page `page` as an image a GPU uploads: a BC5

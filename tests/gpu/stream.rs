@@ -7,6 +7,7 @@ use glam::Mat4;
 use ivga::format::tiles::atlas::Atlas;
 use ivga::format::{self, Asset, Mesh, TilePage};
 use ivga::render::camera::Camera;
+use ivga::render::gpu::pages::{PageImage, TileUpload};
 use ivga::render::gpu::stream::{FrameView, StreamCounters, StreamParams, Streamer};
 use ivga::render::gpu::tiles::{page_shapes, TilePool, GUTTER};
 use ivga::render::gpu::Gpu;
@@ -50,6 +51,7 @@ fn replay<S: format::RangeSource + Send + Sync + 'static>(
         upload_bytes_per_frame: 3 * 36 * 36 * 4,
         max_in_flight: 4,
         workers: 2,
+        upload: TileUpload::AsStored,
     };
     let mut s = Streamer::new(g, Arc::clone(asset), mesh, 0, budget, params).expect("a streamer");
     let pages = s.pool().shapes().len() as u32;
@@ -198,7 +200,8 @@ fn the_forward_pass_shades_with_the_resident_tiles() {
         .into_iter()
         .collect::<Result<_, _>>()
         .expect("headers");
-    let mut pool = TilePool::new(g, &mesh, 0, &shapes, 1 << 30).expect("a pool");
+    let mut pool =
+        TilePool::new(g, &mesh, 0, &shapes, 1 << 30, TileUpload::Decoded).expect("a pool");
     let stand_ins = StandIns::new(&g.device);
     let opts = FrameOptions::default();
     let shadows = ShadowMaps::render(g, &scene, 256).expect("shadow maps");
@@ -222,7 +225,7 @@ fn the_forward_pass_shades_with_the_resident_tiles() {
         pool.upload(
             &g.queue,
             i as u32,
-            &Atlas::pack(&page, GUTTER).expect("atlas"),
+            &PageImage::oct16(&Atlas::pack(&page, GUTTER).expect("atlas"), s.tiles),
         )
         .expect("room");
     }

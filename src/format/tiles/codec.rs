@@ -472,13 +472,15 @@ fn zigzag8(q: u8) -> u8 {
     (if d >= 0 { 2 * d } else { -2 * d - 1 }) as u8
 }
 
-fn unzigzag8(z: u8) -> u8 {
+/// The inverse of the 8-bit zigzag (also for a GPU pool's repacking).
+pub(crate) fn unzigzag8(z: u8) -> u8 {
     let z = i16::from(z);
     let d = if z % 2 == 0 { z / 2 } else { -(z + 1) / 2 };
     (d + 128) as u8
 }
 
-fn unzigzag(z: u16) -> u16 {
+/// The inverse of [`zigzag`] (also for a GPU pool's repacking).
+pub(crate) fn unzigzag(z: u16) -> u16 {
     let z = i32::from(z);
     let d = if z % 2 == 0 { z / 2 } else { -(z + 1) / 2 };
     (d + 32768) as u16

@@ -26,7 +26,8 @@
 //!   and the visibility approximation of area lights;
 //! - [`render`]: one headless render of a file, as `ivga render` does it;
 //! - [`tiles`]: the GPU page pool of normal-map tiles and the tables
-//!   `shading_normal` (`shaders/normals.wgsl`) reads;
+//!   `shading_normal` (`shaders/normals.wgsl`) reads, with [`pages`]: a
+//!   stored page laid out in the codec the pool samples;
 //! - [`stream`]: tile pages loaded on a background thread by visibility
 //!   and screen size, uploaded within a per-frame budget, evicted when the
 //!   pool is full.
@@ -44,6 +45,7 @@ pub mod font;
 pub mod forward;
 pub mod indirect;
 pub mod overlay;
+pub mod pages;
 pub mod pipeline;
 pub mod present;
 pub mod probe;

@@ -16,12 +16,13 @@
 //! it requests the visible pages that are not resident, highest priority
 //! first, while fewer than `max_in_flight` are on their way and the pool
 //! has (or can evict for) room. The workers read a page's chunk through
-//! [`crate::format::reader`] (one read, CRC and zstd), pack its atlas and
-//! send it back over a crossbeam channel: no decoding on the render
+//! [`crate::format::reader`] (one read, CRC and zstd), lay its level 0 out
+//! in the codec the pool planned for it ([`super::pages::read_page`]: the
+//! stored codes, or OCT16 decoded on the CPU) and send it back over a crossbeam channel: no decoding on the render
 //! thread. Input: an asset, its mesh, a byte budget and one camera a frame.
 //! Output: the pool (whose bind group the forward pass binds) and
 //! [`StreamCounters`]. Memory on the host: at most `max_in_flight` decoded
-//! atlases (each at most the pool's layer size) plus their stored bytes
+//! page images (each at most the pool's layer size) plus their stored bytes
 //! while a worker reads them; on the device, the pool's budget. Threads:
 //! the caller's (render) thread and `workers` decoders.
 //!
@@ -44,26 +45,29 @@ use glam::{DMat4, DVec3, Mat4, Vec3};
 use serde::Serialize;
 
 use crate::error::Error;
-use crate::format::tiles::atlas::Atlas;
+use crate::format::tiles::codec::TexelCodec;
 use crate::format::{Asset, Mesh, RangeSource};
 use crate::light::scene::{Scene, Transform};
 use crate::render::camera::Camera;
 
 use super::scene::SceneData;
 
-use super::tiles::{page_shapes, PageShape, TileError, TilePool, GUTTER};
+use super::pages::{read_page, GpuCodec, PageImage, PoolFormat, TileUpload};
+use super::tiles::{page_shapes, PageShape, TileError, TilePool, FRAME_BYTES};
 use super::Gpu;
 
 /// How the streamer paces itself.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StreamParams {
-    /// Atlas bytes uploaded in one frame at most (at least one page a
+    /// Image bytes (texels and frames) uploaded in one frame at most (at least one page a
     /// frame is uploaded whatever its size, so that streaming progresses).
     pub upload_bytes_per_frame: u64,
     /// Pages requested or decoded and not yet uploaded, at most.
     pub max_in_flight: usize,
     /// Decoding threads (at least one).
     pub workers: usize,
+    /// The stored codecs where the device samples them, or all decoded.
+    pub upload: TileUpload,
 }
 
 impl Default for StreamParams {
@@ -72,6 +76,7 @@ impl Default for StreamParams {
             upload_bytes_per_frame: 16 << 20,
             max_in_flight: 8,
             workers: 1,
+            upload: TileUpload::AsStored,
         }
     }
 }
@@ -118,7 +123,7 @@ pub struct StreamCounters {
     pub pages_dropped: u64,
     /// Pages whose reading failed (never requested again).
     pub pages_failed: u32,
-    /// Atlas bytes uploaded, cumulative.
+    /// Image bytes (texels and frames) uploaded, cumulative.
     pub bytes_uploaded: u64,
     /// Pages in the frustum this frame, and how many of them are resident.
     pub pages_visible: u32,
@@ -155,12 +160,14 @@ struct Request {
     seq: u64,
     index: u32,
     shape: PageShape,
+    codec: GpuCodec,
+    format: PoolFormat,
 }
 
 struct Arrival {
     seq: u64,
     index: u32,
-    result: Result<Atlas, TileError>,
+    result: Result<PageImage, TileError>,
 }
 
 /// Streams an asset's tile pages into a [`TilePool`].
@@ -171,7 +178,7 @@ pub struct Streamer {
     arrivals: Receiver<Arrival>,
     workers: Vec<JoinHandle<()>>,
     /// Decoded pages waiting for upload, by request order.
-    ready: BTreeMap<u64, (u32, Atlas)>,
+    ready: BTreeMap<u64, (u32, PageImage)>,
     seq: u64,
     in_flight: usize,
     params: StreamParams,
@@ -219,11 +226,12 @@ impl Streamer {
                         id,
                         resolution: 1,
                         tiles: 0,
+                        codec: TexelCodec::Oct16,
                     }
                 })
             })
             .collect();
-        let pool = TilePool::new(gpu, mesh, first_triangle, &shapes, budget)?;
+        let pool = TilePool::new(gpu, mesh, first_triangle, &shapes, budget, params.upload)?;
         let index: HashMap<u32, usize> =
             shapes.iter().enumerate().map(|(i, s)| (s.id, i)).collect();
         let mut pages = vec![
@@ -264,7 +272,7 @@ impl Streamer {
                 .name(format!("ivga-tiles-{k}"))
                 .spawn(move || {
                     for r in inbox {
-                        let result = decode(&asset, r.shape);
+                        let result = read_page(&asset, r.shape, r.codec, r.format);
                         let arrival = Arrival {
                             seq: r.seq,
                             index: r.index,
@@ -372,11 +380,11 @@ impl Streamer {
             };
             match a
                 .result
-                .and_then(|atlas| self.pool.check(a.index, &atlas).map(|()| atlas))
+                .and_then(|image| self.pool.check(a.index, &image).map(|()| image))
             {
-                Ok(atlas) => {
+                Ok(image) => {
                     page.state = State::Ready;
-                    self.ready.insert(a.seq, (a.index, atlas));
+                    self.ready.insert(a.seq, (a.index, image));
                 }
                 Err(e) => {
                     page.state = State::Failed;
@@ -391,11 +399,11 @@ impl Streamer {
         let mut left = self.params.upload_bytes_per_frame;
         let mut any = false;
         while let Some(entry) = self.ready.first_entry() {
-            let bytes = atlas_bytes(&entry.get().1);
+            let bytes = image_bytes(&entry.get().1);
             if any && bytes > left {
                 break;
             }
-            let (index, atlas) = entry.remove();
+            let (index, image) = entry.remove();
             let i = index as usize;
             let priority = self.pages.get(i).map_or(0.0, |p| p.priority);
             if !self.pool.has_free_layer() {
@@ -419,7 +427,7 @@ impl Streamer {
             let Some(p) = self.pages.get_mut(i) else {
                 continue;
             };
-            match self.pool.upload(queue, index, &atlas) {
+            match self.pool.upload(queue, index, &image) {
                 Ok(_) => {
                     p.state = State::Resident;
                     p.last_used = frame;
@@ -477,6 +485,7 @@ impl Streamer {
         let mut committed = self.pool.resident() as usize + self.in_flight + self.ready.len();
         let capacity = self.pool.capacity() as usize;
         let shapes = self.pool.shapes();
+        let format = self.pool.format();
         let mut sent = Vec::new();
         for i in wanted {
             if self.in_flight + self.ready.len() + sent.len() >= self.params.max_in_flight {
@@ -493,7 +502,7 @@ impl Streamer {
             } else {
                 break;
             }
-            let Some(&shape) = shapes.get(i) else {
+            let (Some(&shape), Some(codec)) = (shapes.get(i), self.pool.codec_of(i as u32)) else {
                 continue;
             };
             self.seq += 1;
@@ -501,6 +510,8 @@ impl Streamer {
                 seq: self.seq,
                 index: i as u32,
                 shape,
+                codec,
+                format,
             };
             if tx.send(r).is_err() {
                 break;
@@ -552,33 +563,9 @@ impl Drop for Streamer {
     }
 }
 
-/// A worker's job: read page `shape.id` and pack its atlas.
-fn decode<S: RangeSource>(asset: &Asset<S>, shape: PageShape) -> Result<Atlas, TileError> {
-    let page = asset
-        .tile_page(shape.id)
-        .map_err(|source| TileError::Read {
-            page: shape.id,
-            source,
-        })?;
-    if page.resolution != shape.resolution || page.tile_count() != shape.tiles as usize {
-        return Err(TileError::ShapeMismatch {
-            page: shape.id,
-            expected_r: shape.resolution,
-            expected_tiles: shape.tiles,
-            found_r: usize::from(page.resolution),
-            found_tiles: page.tile_count(),
-        });
-    }
-    Atlas::pack(&page, GUTTER).ok_or(TileError::PageTooLarge {
-        page: shape.id,
-        width: u64::MAX,
-        height: u64::MAX,
-        limit: 0,
-    })
-}
-
-fn atlas_bytes(a: &Atlas) -> u64 {
-    4 * a.width as u64 * a.height as u64
+/// Device bytes an upload writes: the image's texels and its frames.
+fn image_bytes(image: &PageImage) -> u64 {
+    image.texel_bytes() + FRAME_BYTES * image.frames.len() as u64
 }
 
 /// A page's priority for `view`: 0 outside the frustum, else `1 +` the
@@ -758,7 +745,10 @@ pub fn scene_streamer(
             &mesh,
             o.uniform.first_triangle,
             budget,
-            StreamParams::default(),
+            StreamParams {
+                upload: TileUpload::from_env(),
+                ..StreamParams::default()
+            },
         )
         .map_err(fail)?;
         streamer.pool.set_rotation(&gpu.queue, r.as_mat3());

@@ -1,48 +1,53 @@
 //! The GPU page pool of normal-map tiles, which `shaders/normals.wgsl`'s
 //! `shading_normal` reads.
 //!
-//! How it works: the pool is one `Rg16Uint` 2D texture array of
-//! `layers` layers of `width x height` texels, `width x height` the
-//! largest atlas ([`Atlas::pack`] with a [`GUTTER`] of one texel) among the
-//! asset's pages, and `layers = min(budget / (4 width height), pages,
-//! adapter limit)`. One layer holds one page's atlas, its OCT16 codes as
-//! the file stores them (the shader decodes them as [`crate::format::oct`]
-//! does and filters the decoded vectors by hand, four loads, as
-//! [`crate::format::tiles::sample`] does: hardware filtering of the codes
-//! would blend octahedral coordinates, not normals). Two storage buffers
-//! map a triangle to its tile: `tris` (one [`TileTri`] per triangle, its
-//! page's index in the pool's page list and its slot, written once) and
-//! `pages` (one [`TilePageEntry`] per page: its layer, or [`TILE_NONE`]
-//! while it is not resident, and the atlas shape), beside a uniform
-//! [`TileObject`] turning the mesh frame into the world frame. Making a page resident
-//! or evicting it rewrites one entry of `pages`, not the triangles of the
-//! page. Input: the mesh's tile addresses and each page's shape (from its
-//! 16-byte header), then atlases as they are decoded. Output: the bind
-//! group at `@group(3)` and residency counts. Memory on the device: `4
-//! width height layers` bytes of texels (at most the budget) plus `8
-//! triangles + 16 pages` bytes of tables; on the host the same tables.
-//! Called from the render thread only (the decoding happens elsewhere,
-//! see [`super::stream`]).
-//!
-//! Other codecs: a page that the asset stores in another texel codec is
-//! decoded on the CPU into normals and re-encoded as OCT16 into the same
-//! [`Atlas`] (exact to OCT16's rounding, below 1e-4 rad); a GPU-native one
-//! (BC5 where [`Gpu::bc`]) would get its own `Bc5RgUnorm` array beside this
-//! one and a codec field in [`TilePageEntry`], once the format stores it.
+//! How it works: the pool is one 2D texture array of `layers` layers of
+//! `width x height` texels in one [`PoolFormat`], the codec the asset
+//! stores where the device samples it ([`pages::plan`]): `Bc5RgUnorm` for
+//! BC5 pages where [`Gpu::bc`] (the blocks as stored, cells of `4
+//! ceil(R / 4)` texels without gutter), `Rg8Uint` for OCT8 and
+//! local-OCT8 pages, `Rg16Uint` for OCT16 and local-OCT16 ones (atlases
+//! with a [`GUTTER`] of one texel, [`atlas::Atlas::pack`]'s layout); a pool of
+//! mixed codecs is `Rg16Uint` with the 8-bit codes widened and BC5
+//! decoded on the CPU, as is every page with [`TileUpload::Decoded`].
+//! `width x height` is the largest page's image, `layers = min(budget /
+//! layer bytes, pages, adapter limits)`. The shader decodes each page's
+//! codes as the CPU does (the local codecs and BC5 in the tangent frame of
+//! [`TileFrame::basis`], rebuilt from the slot's frame in the `frames`
+//! buffer, 60 bytes a slot of a resident page) and filters the decoded
+//! vectors by hand, four loads, as [`crate::format::tiles::sample`] does:
+//! hardware filtering of the codes would blend codes, not normals. Two
+//! storage buffers map a triangle to its tile: `tris` (one [`TileTri`] per
+//! triangle, its page's index in the pool's page list and its slot,
+//! written once) and `pages` (one [`TilePageEntry`] per page: its layer,
+//! or [`TILE_NONE`] while it is not resident, its codec and layout),
+//! beside a uniform [`TileObject`] turning the mesh frame into the world
+//! frame. Making a page resident or evicting it rewrites one entry of
+//! `pages`, not the triangles of the page. Input: the mesh's tile
+//! addresses and each page's shape (from its 16-byte header), then
+//! [`PageImage`]s as they are read. Output: the bind group at `@group(3)`
+//! and residency counts. Memory on the device: `layers x (texel bytes of
+//! a layer + 60 x the most tiles of a locally coded page)` (at most the
+//! budget) plus `8 triangles + 32 pages` bytes of tables; on the host the
+//! same tables. Called from the render thread only (the reading happens
+//! elsewhere, see [`super::stream`]).
 
 use std::collections::HashMap;
 
 use bytemuck::{Pod, Zeroable};
 use glam::Mat3;
 
-use crate::format::tiles::atlas::Atlas;
+use crate::format::tiles::atlas;
+use crate::format::tiles::codec::{TexelCodec, TileFrame};
 use crate::format::{FormatError, Mesh};
 
+use super::pages::{self, GpuCodec, PageImage, PoolFormat, TileUpload};
 use super::Gpu;
 
-/// The clamp gutter around every tile of a pool layer, in texels: one is
-/// what bilinear filtering inside the texel centres can reach. Kept in
-/// sync with `TILE_GUTTER` in `shaders/normals.wgsl`.
+/// The clamp gutter around every tile of an atlas layer, in texels: one
+/// is what bilinear filtering inside the texel centres can reach (the
+/// shader's own filter reads inside the centres only; the gutter keeps
+/// the layout [`atlas::Atlas::pack`]'s). The shader reads it from the page entry.
 pub const GUTTER: usize = 1;
 
 /// "No page" in [`TileTri::page`] and "not resident" in
@@ -50,11 +55,13 @@ pub const GUTTER: usize = 1;
 /// `shaders/normals.wgsl`.
 pub const TILE_NONE: u32 = u32::MAX;
 
-/// The texel format of the pool: OCT16's two codes, unfiltered.
-pub const TEXEL_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg16Uint;
+/// Floats of one slot's frame in the `frames` buffer: the three vertex
+/// normals, the edge and the face normal ([`TileFrame`]'s fields in
+/// order). Kept in sync with `TILE_FRAME_FLOATS` in `shaders/normals.wgsl`.
+pub const FRAME_FLOATS: usize = 15;
 
-/// Bytes of one OCT16 texel in the pool.
-const TEXEL_BYTES: u64 = 4;
+/// Device bytes of one slot's frame.
+pub const FRAME_BYTES: u64 = 4 * FRAME_FLOATS as u64;
 
 /// One triangle's tile. Needs to be kept in sync with `TileTri` in
 /// `shaders/normals.wgsl`.
@@ -79,6 +86,16 @@ pub struct TilePageEntry {
     pub cols: u32,
     /// Tiles in the page; a slot past them has no tile.
     pub tiles: u32,
+    /// How the shader decodes the texels: a [`GpuCodec`] discriminant.
+    pub codec: u32,
+    /// Edge of a tile's cell in the layer, in texels.
+    pub cell: u32,
+    /// The clamp gutter inside a cell ([`GUTTER`], 0 for BC5, whose rows
+    /// are not flipped either).
+    pub gutter: u32,
+    /// The first slot's frame in the `frames` buffer while the page is
+    /// resident and needs frames, else [`TILE_NONE`].
+    pub frames: u32,
 }
 
 /// The asset's frame in the world. Needs to be kept in sync with
@@ -107,6 +124,8 @@ pub struct PageShape {
     pub id: u32,
     pub resolution: u16,
     pub tiles: u32,
+    /// The codec the asset stores it in.
+    pub codec: TexelCodec,
 }
 
 /// Why a pool could not be made or a page not placed.
@@ -114,12 +133,13 @@ pub struct PageShape {
 pub enum TileError {
     #[error(
         "--gpu-budget of {budget} bytes holds no tile page: one pool layer of {width} x {height} \
-         OCT16 texels (the largest page's atlas) takes {layer_bytes} bytes"
+         {format:?} texels (the largest page's image) takes {layer_bytes} bytes"
     )]
     BudgetTooSmall {
         budget: u64,
         width: u64,
         height: u64,
+        format: PoolFormat,
         layer_bytes: u64,
     },
     #[error(
@@ -143,6 +163,32 @@ pub enum TileError {
         found_r: usize,
         found_tiles: usize,
     },
+    #[error("tile page {page}: an atlas of {texels} texels exceeds the reader's limit of {limit}")]
+    AtlasTooLarge { page: u32, texels: u64, limit: u64 },
+    #[error("tile page {page}: planned as {planned}, the page stores {found}")]
+    CodecMismatch {
+        page: u32,
+        planned: &'static str,
+        found: &'static str,
+    },
+    #[error("tile page {page}: level 0 holds {found} bytes, its header gives {expected}")]
+    LevelLength {
+        page: u32,
+        expected: usize,
+        found: usize,
+    },
+    #[error(
+        "tile page {page}: an image of {width} x {height} {format:?} texels as {codec:?} with \
+         {frames} frames does not fit its pool entry"
+    )]
+    ImageMismatch {
+        page: u32,
+        width: u32,
+        height: u32,
+        format: PoolFormat,
+        codec: GpuCodec,
+        frames: usize,
+    },
     #[error("tile page {page}: a resolution of 0 texels")]
     ZeroResolution { page: u32 },
     #[error("the mesh has {triangles} triangles; the GPU tile table holds at most {limit}")]
@@ -165,13 +211,21 @@ pub enum TileError {
 #[derive(Debug)]
 pub struct TilePool {
     shapes: Vec<PageShape>,
+    /// How each page reaches the pool ([`pages::plan`]).
+    codecs: Vec<GpuCodec>,
+    format: PoolFormat,
     entries: Vec<TilePageEntry>,
     /// Free layers, the lowest last (taken first).
     free: Vec<u32>,
     width: u32,
     height: u32,
     layers: u32,
+    /// Frames a layer has room for: the most tiles of a page that needs
+    /// frames, 0 where none does.
+    frames_per_layer: u32,
+    /// The texture holding the pages (of `format`).
     texture: wgpu::Texture,
+    frames: wgpu::Buffer,
     pages: wgpu::Buffer,
     object: wgpu::Buffer,
     /// Device bytes of the triangle and page tables.
@@ -181,17 +235,55 @@ pub struct TilePool {
     dirty: bool,
 }
 
+fn array_texture(
+    device: &wgpu::Device,
+    label: &str,
+    format: wgpu::TextureFormat,
+    (width, height, layers): (u32, u32, u32),
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: layers,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+        // An array even of one layer (compatibility mode infers `D2`).
+        texture_binding_view_dimension: Some(wgpu::TextureViewDimension::D2Array),
+    })
+}
+
 impl TilePool {
     /// The layout of the pool's bind group (`@group(3)` of
-    /// `normals.wgsl`), for pipelines made before the pool.
+    /// `normals.wgsl`), for pipelines made before the pool: whatever the
+    /// pool's format, binding 2 is an unsigned-integer texture array (the
+    /// `Rg16Uint` or `Rg8Uint` pool, or a 1-texel stand-in) and binding 4
+    /// a float one (the `Bc5RgUnorm` pool, or a stand-in).
     pub fn bind_group_layout_for(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+        let visibility = wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE;
         let storage = |binding| wgpu::BindGroupLayoutEntry {
             binding,
-            visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
+            visibility,
             ty: wgpu::BindingType::Buffer {
                 ty: wgpu::BufferBindingType::Storage { read_only: true },
                 has_dynamic_offset: false,
                 min_binding_size: None,
+            },
+            count: None,
+        };
+        let texture = |binding, sample_type| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility,
+            ty: wgpu::BindingType::Texture {
+                sample_type,
+                view_dimension: wgpu::TextureViewDimension::D2Array,
+                multisampled: false,
             },
             count: None,
         };
@@ -200,9 +292,10 @@ impl TilePool {
             entries: &[
                 storage(0),
                 storage(1),
+                texture(2, wgpu::TextureSampleType::Uint),
                 wgpu::BindGroupLayoutEntry {
                     binding: 3,
-                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
+                    visibility,
                     ty: wgpu::BindingType::Buffer {
                         ty: wgpu::BufferBindingType::Uniform,
                         has_dynamic_offset: false,
@@ -210,41 +303,38 @@ impl TilePool {
                     },
                     count: None,
                 },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT | wgpu::ShaderStages::COMPUTE,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Uint,
-                        view_dimension: wgpu::TextureViewDimension::D2Array,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
+                // Loaded, never filtered: a filterable BC5 texture binds
+                // to an unfilterable slot.
+                texture(4, wgpu::TextureSampleType::Float { filterable: false }),
+                storage(5),
             ],
         })
     }
 
     /// A pool for `mesh`'s tiles, whose pages are `shapes`, within
-    /// `budget` bytes of texels; the mesh's triangle `k` is the draw's
-    /// triangle `first_triangle + k` (a scene numbers its objects'
+    /// `budget` bytes of texels and frames; the mesh's triangle `k` is the
+    /// draw's triangle `first_triangle + k` (a scene numbers its objects'
     /// triangles one after the other; the ids before it, and past it, have
-    /// no tile). No page is resident yet: every triangle shades with its
-    /// vertex normal until [`TilePool::upload`].
+    /// no tile). `upload` chooses between the stored codecs and the CPU
+    /// decode ([`pages::plan`]). No page is resident yet: every triangle
+    /// shades with its vertex normal until [`TilePool::upload`].
     pub fn new(
         gpu: &Gpu,
         mesh: &Mesh,
         first_triangle: u32,
         shapes: &[PageShape],
         budget: u64,
+        upload: TileUpload,
     ) -> Result<Self, TileError> {
         let limit = gpu.device.limits();
+        let (format, codecs) = pages::plan(shapes, upload, gpu.bc);
         let (mut width, mut height) = (1u64, 1u64);
-        for s in shapes {
+        let mut frames_per_layer = 0u32;
+        for (s, &codec) in shapes.iter().zip(&codecs) {
             if s.resolution == 0 {
                 return Err(TileError::ZeroResolution { page: s.id });
             }
-            let (w, h) =
-                Atlas::size_for(u64::from(s.tiles), s.resolution, GUTTER).unwrap_or((u64::MAX, 0));
+            let (w, h) = format.page_size(s, codec).unwrap_or((u64::MAX, 0));
             let edge = u64::from(limit.max_texture_dimension_2d);
             if w > edge || h > edge {
                 return Err(TileError::PageTooLarge {
@@ -255,20 +345,33 @@ impl TilePool {
                 });
             }
             (width, height) = (width.max(w), height.max(h));
+            if codec.needs_frames() {
+                frames_per_layer = frames_per_layer.max(s.tiles);
+            }
         }
-        let layer_bytes = TEXEL_BYTES * width * height;
+        if format == PoolFormat::Bc5 {
+            // Whole blocks (every BC5 page is, a pool of none is 1 x 1).
+            (width, height) = (width.next_multiple_of(4), height.next_multiple_of(4));
+        }
+        let frame_layer_bytes = FRAME_BYTES * u64::from(frames_per_layer);
+        let layer_bytes = format.bytes(width, height) + frame_layer_bytes;
         let fit = budget / layer_bytes;
         if fit == 0 && !shapes.is_empty() {
             return Err(TileError::BudgetTooSmall {
                 budget,
                 width,
                 height,
+                format,
                 layer_bytes,
             });
         }
+        let frame_fit = u64::from(limit.max_storage_buffer_binding_size)
+            .checked_div(frame_layer_bytes)
+            .unwrap_or(u64::MAX);
         let layers = fit
             .min(shapes.len() as u64)
             .min(u64::from(limit.max_texture_array_layers))
+            .min(frame_fit)
             .max(1) as u32;
         // Both fit in `u32`: checked against the texture edge above.
         let (width, height) = (width as u32, height as u32);
@@ -302,40 +405,48 @@ impl TilePool {
         }
         let entries: Vec<TilePageEntry> = shapes
             .iter()
-            .map(|s| {
-                let cols = Atlas::size_for(u64::from(s.tiles), s.resolution, GUTTER)
-                    .map_or(1, |(w, _)| {
-                        w / (u64::from(s.resolution) + 2 * GUTTER as u64)
-                    });
+            .zip(&codecs)
+            .map(|(s, &codec)| {
+                let r = u32::from(s.resolution);
+                let (cell, gutter) = match codec {
+                    GpuCodec::Bc5 => (4 * r.div_ceil(4), 0),
+                    _ => (r + 2 * GUTTER as u32, GUTTER as u32),
+                };
                 TilePageEntry {
                     layer: TILE_NONE,
-                    resolution: u32::from(s.resolution),
-                    cols: cols as u32,
+                    resolution: r,
+                    cols: atlas::columns(u64::from(s.tiles)).max(1) as u32,
                     tiles: s.tiles,
+                    codec: codec as u32,
+                    cell,
+                    gutter,
+                    frames: TILE_NONE,
                 }
             })
             .collect();
         let device = &gpu.device;
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("tile pool"),
-            size: wgpu::Extent3d {
-                width,
-                height,
-                depth_or_array_layers: layers,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: TEXEL_FORMAT,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-            // An array even of one layer (compatibility mode infers `D2`).
-            texture_binding_view_dimension: Some(wgpu::TextureViewDimension::D2Array),
-        });
-        let view = texture.create_view(&wgpu::TextureViewDescriptor {
-            dimension: Some(wgpu::TextureViewDimension::D2Array),
-            ..Default::default()
-        });
+        let texture = array_texture(
+            device,
+            "tile pool",
+            format.texture_format(),
+            (width, height, layers),
+        );
+        // The binding the pool's format does not fill gets one texel.
+        let stand_in_format = match format {
+            PoolFormat::Bc5 => wgpu::TextureFormat::Rg16Uint,
+            _ => wgpu::TextureFormat::Rg8Unorm,
+        };
+        let stand_in = array_texture(device, "tile pool stand-in", stand_in_format, (1, 1, 1));
+        let view = |t: &wgpu::Texture| {
+            t.create_view(&wgpu::TextureViewDescriptor {
+                dimension: Some(wgpu::TextureViewDimension::D2Array),
+                ..Default::default()
+            })
+        };
+        let (uint_view, float_view) = match format {
+            PoolFormat::Bc5 => (view(&stand_in), view(&texture)),
+            _ => (view(&texture), view(&stand_in)),
+        };
         use wgpu::util::DeviceExt;
         let tris_buf = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("tile triangles"),
@@ -348,6 +459,10 @@ impl TilePool {
                 resolution: 1,
                 cols: 1,
                 tiles: 0,
+                codec: 0,
+                cell: 1,
+                gutter: 0,
+                frames: TILE_NONE,
             }]
         } else {
             &entries
@@ -356,6 +471,13 @@ impl TilePool {
             label: Some("tile pages"),
             contents: bytemuck::cast_slice(page_rows),
             usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+        });
+        let frames = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("tile frames"),
+            // wgpu binds no empty buffer: one frame that no lookup reads.
+            size: (frame_layer_bytes * u64::from(layers)).max(FRAME_BYTES),
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
         });
         let object = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("tile object"),
@@ -379,11 +501,19 @@ impl TilePool {
                 },
                 wgpu::BindGroupEntry {
                     binding: 2,
-                    resource: wgpu::BindingResource::TextureView(&view),
+                    resource: wgpu::BindingResource::TextureView(&uint_view),
                 },
                 wgpu::BindGroupEntry {
                     binding: 3,
                     resource: object.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: wgpu::BindingResource::TextureView(&float_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 5,
+                    resource: frames.as_entire_binding(),
                 },
             ],
         });
@@ -394,12 +524,16 @@ impl TilePool {
         };
         Ok(TilePool {
             shapes: shapes.to_vec(),
+            codecs,
+            format,
             entries,
             free,
             width,
             height,
             layers,
+            frames_per_layer,
             texture,
+            frames,
             pages,
             object,
             table_bytes,
@@ -445,6 +579,16 @@ impl TilePool {
         &self.shapes
     }
 
+    /// The pool's texel format.
+    pub fn format(&self) -> PoolFormat {
+        self.format
+    }
+
+    /// How page `index` is uploaded (what [`pages::read_page`] makes).
+    pub fn codec_of(&self, index: u32) -> Option<GpuCodec> {
+        self.codecs.get(index as usize).copied()
+    }
+
     /// How many pages fit at once.
     pub fn capacity(&self) -> u32 {
         if self.shapes.is_empty() {
@@ -454,12 +598,18 @@ impl TilePool {
         }
     }
 
-    /// Device bytes of one layer.
-    pub fn layer_bytes(&self) -> u64 {
-        TEXEL_BYTES * u64::from(self.width) * u64::from(self.height)
+    /// Device bytes of one layer's texels.
+    pub fn layer_texel_bytes(&self) -> u64 {
+        self.format
+            .bytes(u64::from(self.width), u64::from(self.height))
     }
 
-    /// Device bytes of the whole texel array.
+    /// Device bytes of one layer: its texels and its slots' frames.
+    pub fn layer_bytes(&self) -> u64 {
+        self.layer_texel_bytes() + FRAME_BYTES * u64::from(self.frames_per_layer)
+    }
+
+    /// Device bytes of the whole texel array and frame buffer.
     pub fn pool_bytes(&self) -> u64 {
         self.layer_bytes() * u64::from(self.capacity())
     }
@@ -490,44 +640,60 @@ impl TilePool {
             })
     }
 
-    /// Checks that `atlas` is page `index`'s as its header declared it.
-    pub fn check(&self, index: u32, atlas: &Atlas) -> Result<(), TileError> {
+    /// Checks that `image` is page `index`'s as its header declared it and
+    /// as the pool planned it: shape, codec, format, size and frames.
+    pub fn check(&self, index: u32, image: &PageImage) -> Result<(), TileError> {
         let s = self.shape(index)?;
-        let cols = self
-            .entries
-            .get(index as usize)
-            .map_or(0, |e| e.cols as usize);
-        let cell = atlas.resolution + 2 * atlas.gutter;
-        let found_tiles = (atlas.width / cell.max(1)) * (atlas.height / cell.max(1));
-        let fits = atlas.resolution == usize::from(s.resolution)
-            && atlas.gutter == GUTTER
-            && (atlas.cols == cols || s.tiles == 0)
-            && found_tiles >= s.tiles as usize
-            && atlas.width <= self.width as usize
-            && atlas.height <= self.height as usize;
-        if fits {
-            Ok(())
-        } else {
-            Err(TileError::ShapeMismatch {
+        if image.resolution != s.resolution || image.tiles != s.tiles {
+            return Err(TileError::ShapeMismatch {
                 page: s.id,
                 expected_r: s.resolution,
                 expected_tiles: s.tiles,
-                found_r: atlas.resolution,
-                found_tiles,
+                found_r: usize::from(image.resolution),
+                found_tiles: image.tiles as usize,
+            });
+        }
+        let cols = self.entries.get(index as usize).map_or(0, |e| e.cols);
+        let frames = if image.codec.needs_frames() {
+            s.tiles as usize
+        } else {
+            0
+        };
+        let fits = self.codec_of(index) == Some(image.codec)
+            && image.format == self.format
+            && (image.cols == cols || s.tiles == 0)
+            && image.width <= self.width
+            && image.height <= self.height
+            && image.frames.len() == frames
+            && image.texel_bytes()
+                == self
+                    .format
+                    .bytes(u64::from(image.width), u64::from(image.height));
+        if fits {
+            Ok(())
+        } else {
+            Err(TileError::ImageMismatch {
+                page: s.id,
+                width: image.width,
+                height: image.height,
+                format: image.format,
+                codec: image.codec,
+                frames: image.frames.len(),
             })
         }
     }
 
-    /// Uploads page `index`'s atlas into a free layer (a page already
-    /// resident keeps its layer and is rewritten); the page entry reaches
-    /// the device at the next [`TilePool::flush`]. Returns the layer.
+    /// Uploads page `index`'s image into a free layer (a page already
+    /// resident keeps its layer and is rewritten), and its frames beside
+    /// it; the page entry reaches the device at the next
+    /// [`TilePool::flush`]. Returns the layer.
     pub fn upload(
         &mut self,
         queue: &wgpu::Queue,
         index: u32,
-        atlas: &Atlas,
+        image: &PageImage,
     ) -> Result<u32, TileError> {
-        self.check(index, atlas)?;
+        self.check(index, image)?;
         let layer = match self.layer_of(index) {
             Some(l) => l,
             None => self.free.pop().ok_or(TileError::PoolFull {
@@ -535,7 +701,8 @@ impl TilePool {
                 layers: self.layers,
             })?,
         };
-        if atlas.width > 0 && atlas.height > 0 {
+        if image.width > 0 && image.height > 0 {
+            let (row_bytes, rows) = self.format.copy_rows(image.width, image.height);
             queue.write_texture(
                 wgpu::TexelCopyTextureInfo {
                     texture: &self.texture,
@@ -547,21 +714,35 @@ impl TilePool {
                     },
                     aspect: wgpu::TextureAspect::All,
                 },
-                bytemuck::cast_slice(&atlas.texels),
+                &image.bytes,
                 wgpu::TexelCopyBufferLayout {
                     offset: 0,
-                    bytes_per_row: Some(atlas.width as u32 * TEXEL_BYTES as u32),
-                    rows_per_image: Some(atlas.height as u32),
+                    bytes_per_row: Some(row_bytes),
+                    rows_per_image: Some(rows),
                 },
                 wgpu::Extent3d {
-                    width: atlas.width as u32,
-                    height: atlas.height as u32,
+                    width: image.width,
+                    height: image.height,
                     depth_or_array_layers: 1,
                 },
             );
         }
+        let first_frame = layer * self.frames_per_layer;
+        if !image.frames.is_empty() {
+            let floats: Vec<f32> = image.frames.iter().flat_map(frame_floats).collect();
+            queue.write_buffer(
+                &self.frames,
+                u64::from(first_frame) * FRAME_BYTES,
+                bytemuck::cast_slice(&floats),
+            );
+        }
         if let Some(e) = self.entries.get_mut(index as usize) {
             e.layer = layer;
+            e.frames = if image.codec.needs_frames() {
+                first_frame
+            } else {
+                TILE_NONE
+            };
         }
         self.dirty = true;
         Ok(layer)
@@ -577,6 +758,7 @@ impl TilePool {
                 // eviction order: placements depend on residency alone.
                 self.free.sort_unstable_by_key(|&l| std::cmp::Reverse(l));
                 e.layer = TILE_NONE;
+                e.frames = TILE_NONE;
                 self.dirty = true;
             }
         }
@@ -592,6 +774,16 @@ impl TilePool {
     }
 }
 
+/// A frame as the shader reads it: [`FRAME_FLOATS`] floats.
+fn frame_floats(f: &TileFrame) -> [f32; FRAME_FLOATS] {
+    let mut out = [0.0; FRAME_FLOATS];
+    let vectors = [f.normals[0], f.normals[1], f.normals[2], f.edge, f.face];
+    for (k, v) in vectors.iter().enumerate() {
+        out[3 * k..3 * k + 3].copy_from_slice(&v.to_array());
+    }
+    out
+}
+
 /// The pages of an asset as their headers declare them, in file order;
 /// a page whose chunk cannot be read (the header check reads and checks
 /// the whole stored chunk) is its error, so that a caller can go on
@@ -603,13 +795,21 @@ pub fn page_shapes<S: crate::format::RangeSource>(
         .tile_pages()
         .into_iter()
         .map(|id| {
-            let h = asset
-                .tile_page_header(id)
-                .map_err(|source| TileError::Read { page: id, source })?;
+            let read = |source| TileError::Read { page: id, source };
+            if let Some(h) = asset.compact_tile_header(id).map_err(read)? {
+                return Ok(PageShape {
+                    id,
+                    resolution: h.resolution,
+                    tiles: h.tile_count,
+                    codec: h.codec,
+                });
+            }
+            let h = asset.tile_page_header(id).map_err(read)?;
             Ok(PageShape {
                 id,
                 resolution: h.resolution,
                 tiles: h.tile_count,
+                codec: TexelCodec::Oct16,
             })
         })
         .collect()
