@@ -683,7 +683,121 @@ fn upload_all_and_check(
     };
     let (tiled, vertex) = check_against_cpu_with(g, &pool, &mesh, 0, &pages, &texel);
     assert_eq!(vertex, 0, "every page is resident");
+    check_against_stored_decode(g, &pool, &asset, &mesh, &shapes);
     (pool.format(), tiled)
+}
+
+/// The device's lookups against the CPU's bilinear filter of the stored
+/// codes decoded by `codec::decode_page` in f32, without the OCT16
+/// re-encoding `Asset::tile_page` adds: within the arithmetic's [`bound`]
+/// plus, per texel, [`frame_bound`] for the local codecs and the block
+/// decode's step for BC5 (as [`codec_bound`], without OCT16's term).
+fn check_against_stored_decode<S: format::RangeSource>(
+    g: &Gpu,
+    pool: &TilePool,
+    asset: &format::Asset<S>,
+    mesh: &Mesh,
+    shapes: &[ivga::render::gpu::tiles::PageShape],
+) {
+    let decoded: Vec<(Vec<[f32; 3]>, Vec<TileFrame>)> = shapes
+        .iter()
+        .map(|s| match asset.compact_tile_level0(s.id).expect("a page") {
+            Some(l) => {
+                // The codecs count tiles by frames, also those that read none.
+                let mut frames = l.frames.clone();
+                frames.resize(l.header.tile_count as usize, TileFrame::FLAT);
+                let n = ivga::format::tiles::codec::decode_page(
+                    l.header.codec,
+                    l.header.resolution,
+                    &frames,
+                    &l.bytes,
+                )
+                .expect("decodes");
+                (n, l.frames)
+            }
+            None => {
+                let p = asset.tile_page(s.id).expect("a page");
+                (
+                    p.texels.iter().map(|&q| oct::decode(q)).collect(),
+                    Vec::new(),
+                )
+            }
+        })
+        .collect();
+    let mut queries = Vec::new();
+    let mut wanted = Vec::new();
+    for (tri, a) in mesh.tiles.iter().enumerate() {
+        let Some(i) = shapes.iter().position(|p| p.id == a.page) else {
+            continue;
+        };
+        let codec = pool.codec_of(i as u32).expect("a planned codec");
+        if codec == GpuCodec::Oct16 && shapes[i].codec != TexelCodec::Oct16 {
+            // Decoded on the CPU: `check_against_cpu` covers it.
+            continue;
+        }
+        let r = usize::from(shapes[i].resolution);
+        let (normals, frames) = &decoded[i];
+        let slot = a.slot as usize;
+        let at = |s: usize, t: usize| normals[(slot * r + t) * r + s];
+        for (u, v) in samples(r, tri as u32) {
+            let (s0, s1, fs) = taps(u, r);
+            let (t0, t1, ft) = taps(v, r);
+            let extra = [(s0, t0), (s1, t0), (s0, t1), (s1, t1)]
+                .iter()
+                .map(|&(s, t)| match codec {
+                    GpuCodec::Oct16 | GpuCodec::Oct8 => 0.0,
+                    _ => {
+                        let f = &frames[slot];
+                        let frame = frame_bound(f, r, s, t);
+                        let n = Vec3::from(at(s, t));
+                        let (cu, cv) = ((s as f32 + 0.5) / r as f32, (t as f32 + 0.5) / r as f32);
+                        let z = n.dot(f.basis(cu, cv)[2]) - frame;
+                        let step = if codec == GpuCodec::Bc5 {
+                            2.0 * 2f32.sqrt() / 255.0 / z.max(EPS)
+                        } else {
+                            0.0
+                        };
+                        frame + step
+                    }
+                })
+                .fold(0.0, f32::max);
+            let c = |s, t| Vec3::from(at(s, t));
+            let bottom = c(s0, t0) + (c(s1, t0) - c(s0, t0)) * fs;
+            let top = c(s0, t1) + (c(s1, t1) - c(s0, t1)) * fs;
+            let len = (bottom + (top - bottom) * ft).length();
+            let want = ivga::format::tiles::sample::bilinear_with(r, u, v, at);
+            wanted.push((tri, want, bound(r, len, extra)));
+            queries.push(Query {
+                tri: tri as u32,
+                u,
+                v,
+                pad: 0,
+                n_vertex: vertex_sum(mesh, tri, u, v),
+            });
+        }
+    }
+    if queries.is_empty() {
+        // Every page decoded on the CPU.
+        return;
+    }
+    let got = evaluate(g, pool, &queries);
+    let (mut identical, mut worst) = (0usize, 0.0f32);
+    for ((q, n), (tri, want, b)) in queries.iter().zip(&got).zip(&wanted) {
+        let n = [n[0], n[1], n[2]];
+        let err = angle(n, *want);
+        assert!(
+            err <= *b,
+            "triangle {tri} at ({}, {}): {err:e} rad > {b:e} against the stored codes",
+            q.u,
+            q.v
+        );
+        identical += usize::from(n == *want);
+        worst = worst.max(err / b);
+    }
+    eprintln!(
+        "against the stored codes: {} samples ({identical} bit-identical, worst {worst:e} of the bound)",
+        queries.len()
+    );
 }
 
 /// For every codec the file stores, on both paths (as stored where the
