@@ -365,7 +365,8 @@ impl TilePool {
                 layer_bytes,
             });
         }
-        let frame_fit = u64::from(limit.max_storage_buffer_binding_size)
+        let frame_fit = limit
+            .max_storage_buffer_binding_size
             .checked_div(frame_layer_bytes)
             .unwrap_or(u64::MAX);
         let layers = fit
