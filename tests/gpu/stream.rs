@@ -316,3 +316,107 @@ fn ivga_render_reports_the_streamed_tiles() {
     );
     assert!(dir.path().join("statue.png").is_file());
 }
+
+/// Two tiled assets in one scene (the height field twice, the second
+/// moved and turned 90 degrees about `z`; page ids repeat) share one pool
+/// and one budget: both objects' pages are streamed, the first object's
+/// lookups are the CPU sampler's as for an asset alone, and the second's
+/// are the CPU's turned by its own rotation.
+#[test]
+fn every_tiled_object_of_a_scene_shares_one_pool() {
+    use ivga::format::tiles::sample::TileSampler;
+    use ivga::render::gpu::scene::SceneData;
+    use ivga::render::gpu::stream::scene_streamer;
+    let Some(g) = gpu() else { return };
+    let dir = tempfile::tempdir().expect("a temp dir");
+    let asset_path = example_asset(dir.path(), 9, 10);
+    let scene = dir.path().join("two.toml");
+    let a = asset_path.display();
+    // The asset sits at its origin `m` (geo-referenced): the second copy,
+    // `t + R (p + m)`, lands 4 m beside the first where `t = m - R m + (4,
+    // 0, 0)`, `R (x, y, z) = (-y, x, z)`.
+    let [mx, my, _] = format::open_file(&asset_path)
+        .expect("opens")
+        .metadata()
+        .expect("metadata")
+        .origin;
+    let t = [mx + my + 4.0, my - mx, 0.0];
+    std::fs::write(
+        &scene,
+        format!(
+            "[[object]]\nname = \"a\"\nasset = \"{a}\"\n\
+             [[object]]\nname = \"b\"\nasset = \"{a}\"\ntranslate = {t:?}\nrotate = [0, 0, 90]\n"
+        ),
+    )
+    .expect("the scene");
+    let data = SceneData::load(&scene, 64, 64).expect("the scene loads");
+    let mut s = scene_streamer(g, &data, 1 << 30)
+        .expect("a streamer")
+        .expect("tiles");
+    assert_eq!(s.objects, vec![0, 1]);
+    let asset = format::open_file(&asset_path).expect("opens");
+    let mesh = asset.mesh().expect("a mesh");
+    let pages: Vec<TilePage> = asset
+        .tile_pages()
+        .iter()
+        .map(|&id| asset.tile_page(id).expect("a page"))
+        .collect();
+    assert_eq!(s.streamer.pool().shapes().len(), 2 * pages.len());
+    // From high above the middle of both (the world's bounds), every page
+    // is in view.
+    let (lo, hi) = data.bounds;
+    let mid = 0.5 * (lo + hi);
+    let cam = Camera::look_at(
+        (mid + glam::Vec3::Z * 20.0).to_array(),
+        mid.to_array(),
+        [0.0, 1.0, 0.0],
+        60f32.to_radians(),
+        64,
+        64,
+        0.1,
+        100.0,
+    )
+    .expect("a camera");
+    let view = FrameView::new(&cam, s.model);
+    let mut c = StreamCounters::default();
+    for _ in 0..4 * pages.len() {
+        c = s.streamer.update(g, &view, true).expect("an update");
+        if c.full_detail && c.pages_in_flight == 0 {
+            break;
+        }
+    }
+    assert_eq!(c.pages_resident as usize, 2 * pages.len(), "{c:?}");
+    let first = |k: usize| data.objects[k].uniform.first_triangle;
+    let pool = s.streamer.pool();
+    let (tiled, _) = check_against_cpu(g, pool, &mesh, first(0), &pages);
+    assert!(tiled > 1000, "{tiled}");
+    // The second object: texel centres of every triangle, against the
+    // CPU's normal turned by 90 degrees about z, `(x, y, z) -> (-y, x, z)`,
+    // within the lookup's bound (the rotation's three products and two
+    // sums a component add 5 eps).
+    let sampler = TileSampler::new(&mesh, &pages);
+    let r = 4usize;
+    let queries: Vec<super::tiles::Query> = (0..mesh.triangles.len())
+        .map(|tri| super::tiles::Query {
+            tri: first(1) + tri as u32,
+            u: 0.5 / r as f32,
+            v: 1.5 / r as f32,
+            pad: 0,
+            n_vertex: [0.0, 0.0, 1.0, 0.0],
+        })
+        .collect();
+    let got = super::tiles::evaluate(g, pool, &queries);
+    for (q, n) in queries.iter().zip(&got) {
+        let tri = (q.tri - first(1)) as usize;
+        let m = sampler.normal(tri, q.u, q.v).expect("a normal");
+        let want = [-m[1], m[0], m[2]];
+        let a = mesh.tiles[tri];
+        let page = pages.iter().find(|p| p.page == a.page).expect("its page");
+        let tile = page.tile(a.slot as usize).expect("its slot");
+        let b = super::tiles::bound(r, super::tiles::blend_len(tile, r, q.u, q.v), 0.0)
+            + 5.0 * super::tiles::EPS;
+        let err = super::tiles::angle([n[0], n[1], n[2]], want);
+        assert!(err <= b, "object b, triangle {tri}: {err:e} rad > {b:e}");
+        assert_eq!(n[3], 2.0, "object b, triangle {tri} resident");
+    }
+}

@@ -15,7 +15,7 @@ use ivga::format::{self, example, oct, AssetWriter, Mesh, TileEncoding, TilePage
 use ivga::render::gpu::pages::{read_page, GpuCodec, PageImage, PoolFormat, TileUpload};
 use ivga::render::gpu::shaders::{validate, Module, NORMALS};
 use ivga::render::gpu::tiles::{
-    page_shapes, TileObject, TilePageEntry, TilePool, TileTri, GUTTER, TILE_NONE,
+    page_shapes, TileObject, TilePageEntry, TilePool, TileTri, GUTTER, MAX_OBJECTS, TILE_NONE,
 };
 use ivga::render::gpu::Gpu;
 use wgpu::util::DeviceExt;
@@ -189,13 +189,13 @@ pub(super) const EPS: f32 = f32::EPSILON / 2.0;
 /// CPU's beyond that arithmetic (a codec decoded on the device against the
 /// CPU's decode and OCT16 re-encoding): the blend is a convex combination
 /// of the texels, so it moves by at most the largest of the four.
-fn bound(r: usize, blend_len: f32, texel: f32) -> f32 {
+pub(super) fn bound(r: usize, blend_len: f32, texel: f32) -> f32 {
     let d = 3f32.sqrt() * (230.0 + 4.0 * r as f32 + 9.0) * EPS + texel;
     std::f32::consts::FRAC_PI_2 * d / blend_len + 8.0 * EPS
 }
 
 /// Length of the CPU's bilinear blend before renormalisation.
-fn blend_len(tile: &[[u16; 2]], r: usize, u: f32, v: f32) -> f32 {
+pub(super) fn blend_len(tile: &[[u16; 2]], r: usize, u: f32, v: f32) -> f32 {
     let (s0, s1, fs) = taps(u, r);
     let (t0, t1, ft) = taps(v, r);
     let at = |s: usize, t: usize| Vec3::from(oct::decode(tile[t * r + s]));
@@ -530,6 +530,17 @@ fn tile_tables_match_the_shader_layout() {
         std::mem::size_of::<TileObject>(),
         &["rotation"],
     );
+    // The uniform array of objects: `MAX_OBJECTS` of them, 48 bytes each.
+    let objects = module
+        .global_variables
+        .iter()
+        .find(|(_, v)| v.name.as_deref() == Some("tile_objects"))
+        .map(|(_, v)| v.ty)
+        .expect("tile_objects in the shader");
+    assert_eq!(
+        layouter[objects].size as usize,
+        MAX_OBJECTS * std::mem::size_of::<TileObject>()
+    );
     check(
         "TilePageEntry",
         std::mem::size_of::<TilePageEntry>(),
@@ -542,6 +553,7 @@ fn tile_tables_match_the_shader_layout() {
             "cell",
             "gutter",
             "frames",
+            "object",
         ],
     );
     assert_eq!(std::mem::size_of::<Query>(), 32);

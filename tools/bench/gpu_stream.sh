@@ -8,7 +8,10 @@
 #   tools/bench/gpu_stream.sh [OUT_DIR]
 #
 # Environment: BUDGET_MIB (default 12), PROFILE (release, or dev to reuse
-# a debug build), IVGA_ADAPTER (default: the best adapter; lavapipe here).
+# a debug build), IVGA_ADAPTER (default: the best adapter; lavapipe here),
+# CODEC (a --tile-codec for the build, e.g. bc5 or local-oct8; default
+# none: format 1.0 OCT16 pages), IVGA_TILE_UPLOAD=decoded (decode every
+# page on the CPU instead of uploading it as stored).
 # Needs: python3 with venv (matplotlib is installed in target/venv-plot).
 # Disk: about 125 MB under target/gpu-stream.
 set -euo pipefail
@@ -26,9 +29,11 @@ else
     bin=target/debug
 fi
 scan="$work/statue-2000000.ply"
-asset="$work/statue-r16.ivga"
+codec="${CODEC:-}"
+asset="$work/statue-r16${codec:+-$codec}.ivga"
 [ -f "$scan" ] || "$bin/ivga" -q generate --shape statue --points 2000000 --seed 1 --normals -o "$scan"
-[ -f "$asset" ] || "$bin/ivga" -q build "$scan" --triangles 50000 --tile-res 16 -o "$asset"
+[ -f "$asset" ] || "$bin/ivga" -q build "$scan" --triangles 50000 --tile-res 16 \
+    ${codec:+--tile-codec "$codec"} -o "$asset"
 "$bin/examples/gpu_stream" "$asset" --gpu-budget "$budget" >"$out/frames.jsonl"
 venv=target/venv-plot
 if ! "$venv/bin/python" -c 'import matplotlib' 2>/dev/null; then

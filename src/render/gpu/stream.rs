@@ -26,8 +26,8 @@
 //! while a worker reads them; on the device, the pool's budget. Threads:
 //! the caller's (render) thread and `workers` decoders.
 //!
-//! [`scene_tiles`] is the headless render's use: the first tiled asset of
-//! a scene streamed for one camera until full detail.
+//! [`scene_tiles`] is the headless render's use: every tiled asset of a
+//! scene streamed into one pool for one camera until full detail.
 //!
 //! Determinism: every decision is a function of the cameras given and of
 //! which decoded pages have arrived. With `wait` set, each update first
@@ -53,7 +53,7 @@ use crate::render::camera::Camera;
 use super::scene::SceneData;
 
 use super::pages::{read_page, GpuCodec, PageImage, PoolFormat, TileUpload};
-use super::tiles::{page_shapes, PageShape, TileError, TilePool, FRAME_BYTES};
+use super::tiles::{page_shapes, PageShape, PoolObject, TileError, TilePool, FRAME_BYTES};
 use super::Gpu;
 
 /// How the streamer paces itself.
@@ -170,7 +170,16 @@ struct Arrival {
     result: Result<PageImage, TileError>,
 }
 
-/// Streams an asset's tile pages into a [`TilePool`].
+/// One asset whose tiles a [`Streamer`] streams: its mesh (loaded), the
+/// draw's id of its first triangle, and its mesh frame to the world frame.
+pub struct StreamSource<'a, S> {
+    pub asset: Arc<Asset<S>>,
+    pub mesh: &'a Mesh,
+    pub first_triangle: u32,
+    pub model: Mat4,
+}
+
+/// Streams the tile pages of one asset, or of a scene's, into a [`TilePool`].
 pub struct Streamer {
     pool: TilePool,
     pages: Vec<Page>,
@@ -212,15 +221,44 @@ impl Streamer {
     where
         S: RangeSource + Send + Sync + 'static,
     {
+        let source = StreamSource {
+            asset,
+            mesh,
+            first_triangle,
+            model: Mat4::IDENTITY,
+        };
+        Self::for_sources(gpu, vec![source], budget, params)
+    }
+
+    /// A streamer of several assets' pages into one pool within one
+    /// `budget` (a scene's tiled objects): each page's bounds are placed in
+    /// the world by its source's `model`, so that [`Streamer::update`]'s
+    /// views carry the camera alone (`FrameView::new(camera,
+    /// Mat4::IDENTITY)`); the pool's object `k` is `sources[k]`.
+    pub fn for_sources<S>(
+        gpu: &Gpu,
+        sources: Vec<StreamSource<'_, S>>,
+        budget: u64,
+        params: StreamParams,
+    ) -> Result<Self, TileError>
+    where
+        S: RangeSource + Send + Sync + 'static,
+    {
         // A page whose header cannot be read stays out (no tiles: its
         // triangles shade with vertex normals), reported in `failures`.
         let mut failures = Vec::new();
-        let shapes: Vec<PageShape> = asset
-            .tile_pages()
-            .into_iter()
-            .zip(page_shapes(&asset))
-            .map(|(id, s)| {
-                s.unwrap_or_else(|e| {
+        let mut shapes: Vec<PageShape> = Vec::new();
+        let mut owner: Vec<usize> = Vec::new();
+        let mut objects = Vec::new();
+        for (k, src) in sources.iter().enumerate() {
+            let before = shapes.len();
+            for (id, s) in src
+                .asset
+                .tile_pages()
+                .into_iter()
+                .zip(page_shapes(&src.asset))
+            {
+                shapes.push(s.unwrap_or_else(|e| {
                     failures.push(e);
                     PageShape {
                         id,
@@ -228,12 +266,16 @@ impl Streamer {
                         tiles: 0,
                         codec: TexelCodec::Oct16,
                     }
-                })
-            })
-            .collect();
-        let pool = TilePool::new(gpu, mesh, first_triangle, &shapes, budget, params.upload)?;
-        let index: HashMap<u32, usize> =
-            shapes.iter().enumerate().map(|(i, s)| (s.id, i)).collect();
+                }));
+                owner.push(k);
+            }
+            objects.push(PoolObject {
+                mesh: src.mesh,
+                first_triangle: src.first_triangle,
+                pages: shapes.len() - before,
+            });
+        }
+        let pool = TilePool::for_objects(gpu, &objects, &shapes, budget, params.upload)?;
         let mut pages = vec![
             Page {
                 lo: Vec3::splat(f32::INFINITY),
@@ -250,29 +292,46 @@ impl Streamer {
                 p.state = State::Failed;
             }
         }
-        for (tri, a) in mesh.triangles.iter().zip(&mesh.tiles) {
-            let Some(p) = index.get(&a.page).and_then(|&i| pages.get_mut(i)) else {
-                continue;
-            };
-            for &v in tri {
-                if let Some(&q) = mesh.positions.get(v as usize) {
-                    let q = Vec3::from(q);
-                    p.lo = p.lo.min(q);
-                    p.hi = p.hi.max(q);
-                    p.used = true;
+        for (k, src) in sources.iter().enumerate() {
+            let index: HashMap<u32, usize> = (0..shapes.len())
+                .filter(|&i| owner[i] == k)
+                .map(|i| (shapes[i].id, i))
+                .collect();
+            let mesh = src.mesh;
+            for (tri, a) in mesh.triangles.iter().zip(&mesh.tiles) {
+                let Some(p) = index.get(&a.page).and_then(|&i| pages.get_mut(i)) else {
+                    continue;
+                };
+                for &v in tri {
+                    if let Some(&q) = mesh.positions.get(v as usize) {
+                        let q = src.model.transform_point3(Vec3::from(q));
+                        p.lo = p.lo.min(q);
+                        p.hi = p.hi.max(q);
+                        p.used = true;
+                    }
                 }
             }
         }
+        let assets: Vec<Arc<Asset<S>>> = sources.iter().map(|s| Arc::clone(&s.asset)).collect();
+        let owner = Arc::new(owner);
         let (requests, inbox) = crossbeam_channel::unbounded::<Request>();
         let (outbox, arrivals) = crossbeam_channel::unbounded::<Arrival>();
         let mut workers = Vec::new();
         for k in 0..params.workers.max(1) {
-            let (inbox, outbox, asset) = (inbox.clone(), outbox.clone(), Arc::clone(&asset));
+            let (inbox, outbox) = (inbox.clone(), outbox.clone());
+            let (assets, owner) = (assets.clone(), Arc::clone(&owner));
             let spawned = std::thread::Builder::new()
                 .name(format!("ivga-tiles-{k}"))
                 .spawn(move || {
                     for r in inbox {
-                        let result = read_page(&asset, r.shape, r.codec, r.format);
+                        let result = match owner.get(r.index as usize).and_then(|&k| assets.get(k))
+                        {
+                            Some(asset) => read_page(asset, r.shape, r.codec, r.format),
+                            None => Err(TileError::UnknownPage {
+                                index: r.index,
+                                pages: owner.len(),
+                            }),
+                        };
                         let arrival = Arrival {
                             seq: r.seq,
                             index: r.index,
@@ -612,12 +671,14 @@ pub fn screen_priority(lo: Vec3, hi: Vec3, view: &FrameView) -> f32 {
     1.0 + area
 }
 
-/// A scene object's tiles streamed for one headless frame.
+/// A scene's tiled objects streamed for one headless frame.
 #[derive(Debug)]
 pub struct SceneTiles {
     pub streamer: Streamer,
-    /// The object (index into [`SceneData::objects`]).
+    /// The first tiled object (index into [`SceneData::objects`]).
     pub object: usize,
+    /// Every tiled object.
+    pub objects: Vec<usize>,
     /// Frames the streamer took to reach full detail for the camera.
     pub frames: u64,
     /// Opening the asset, reading its page headers and streaming.
@@ -625,9 +686,10 @@ pub struct SceneTiles {
 }
 
 /// What [`scene_tiles`] did, for reports.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct TileStreamReport {
     pub object: usize,
+    pub objects: Vec<usize>,
     pub frames: u64,
     pub stream_s: f64,
     pub counters: StreamCounters,
@@ -637,6 +699,7 @@ impl TileStreamReport {
     pub fn of(t: &SceneTiles) -> Self {
         TileStreamReport {
             object: t.object,
+            objects: t.objects.clone(),
             frames: t.frames,
             stream_s: t.stream_s,
             counters: t.streamer.counters(),
@@ -644,8 +707,8 @@ impl TileStreamReport {
     }
 }
 
-/// Streams the tiles of the first object of `data` that comes from an
-/// asset with tile pages, for `camera`, until full detail (a headless
+/// Streams the tiles of every object of `data` that comes from an asset
+/// with tile pages ([`scene_streamer`]), for `camera`, until full detail (a headless
 /// render draws one frame, so it waits for its pages; a viewer opens the
 /// streamer with [`scene_streamer`] and calls [`Streamer::update`] each
 /// frame without waiting instead). `None` when no object has tiles.
@@ -660,6 +723,7 @@ pub fn scene_tiles(
     let Some(SceneStreamer {
         mut streamer,
         object,
+        objects,
         model,
         path,
     }) = scene_streamer(gpu, data, budget)?
@@ -682,56 +746,64 @@ pub fn scene_tiles(
     Ok(Some(SceneTiles {
         streamer,
         object,
+        objects,
         frames,
         stream_s: t.elapsed().as_secs_f64(),
     }))
 }
 
-/// A streamer over one scene object's tile pages, with what a caller needs
-/// to give it each frame's view.
+/// A streamer over a scene's tiled objects' pages (one pool, one budget),
+/// with what a caller needs to give it each frame's view.
 #[derive(Debug)]
 pub struct SceneStreamer {
     pub streamer: Streamer,
-    /// The object (index into [`SceneData::objects`]).
+    /// The first tiled object (index into [`SceneData::objects`]).
     pub object: usize,
-    /// The asset's mesh frame to the world frame ([`FrameView::new`]).
+    /// Every tiled object, the pool's objects in order.
+    pub objects: Vec<usize>,
+    /// What [`FrameView::new`] takes with the camera: the page bounds are
+    /// in the world already, so the identity.
     pub model: Mat4,
-    /// The asset, for messages.
+    /// The first tiled object's asset, for messages.
     pub path: std::path::PathBuf,
 }
 
-/// Opens a streamer over the tile pages of the first object of `data`
-/// that comes from an asset with tile pages, with nothing resident yet.
-/// `None` when no object has tiles. Errors name the asset.
+/// Opens a streamer over the tile pages of every object of `data` that
+/// comes from an asset with tile pages (the first
+/// [`super::tiles::MAX_OBJECTS`]; any further one shades with vertex
+/// normals), with nothing resident yet. `None` when no object has tiles.
+/// Errors name the asset.
 pub fn scene_streamer(
     gpu: &Gpu,
     data: &SceneData,
     budget: u64,
 ) -> Result<Option<SceneStreamer>, Error> {
+    // The objects' transforms (a scene file's; an asset alone has none).
+    let scene = match data.path.extension().and_then(|e| e.to_str()) {
+        Some(e) if e.eq_ignore_ascii_case("toml") => Some(Scene::load(&data.path)?),
+        _ => None,
+    };
+    let mut tiled = Vec::new();
     for (i, o) in data.objects.iter().enumerate() {
+        if tiled.len() == super::tiles::MAX_OBJECTS {
+            break;
+        }
         let Some(path) = &o.asset else { continue };
         let asset = crate::format::open_file(path)?;
         if asset.tile_pages().is_empty() {
             continue;
         }
-        let fail = |e: TileError| Error::Invalid(format!("{}: {e}", path.display()));
-        let mesh = asset.mesh().map_err(|source| Error::Format {
+        let format = |source| Error::Format {
             path: path.clone(),
             source,
-        })?;
-        let meta = asset.metadata().map_err(|source| Error::Format {
-            path: path.clone(),
-            source,
-        })?;
-        // The object's transform (a scene file's; an asset alone has none).
-        let transform = match data.path.extension().and_then(|e| e.to_str()) {
-            Some(e) if e.eq_ignore_ascii_case("toml") => Scene::load(&data.path)?
-                .objects
-                .get(i)
-                .map(|s| s.transform)
-                .unwrap_or_default(),
-            _ => Transform::default(),
         };
+        let mesh = asset.mesh().map_err(format)?;
+        let meta = asset.metadata().map_err(format)?;
+        let transform = scene
+            .as_ref()
+            .and_then(|s| s.objects.get(i))
+            .map(|s| s.transform)
+            .unwrap_or_else(Transform::default);
         // Mesh frame -> world frame: the asset's origin, the object's
         // transform, the world's origin, in f64 then rounded once.
         let r = transform.rotation();
@@ -739,27 +811,40 @@ pub fn scene_streamer(
             DMat4::from_translation(DVec3::from(transform.translate) - DVec3::from(data.origin))
                 * DMat4::from_mat3(r * transform.scale)
                 * DMat4::from_translation(DVec3::from(meta.origin));
-        let streamer = Streamer::new(
-            gpu,
-            Arc::new(asset),
-            &mesh,
-            o.uniform.first_triangle,
-            budget,
-            StreamParams {
-                upload: TileUpload::from_env(),
-                ..StreamParams::default()
-            },
-        )
-        .map_err(fail)?;
-        streamer.pool.set_rotation(&gpu.queue, r.as_mat3());
-        return Ok(Some(SceneStreamer {
-            streamer,
-            object: i,
-            model: model.as_mat4(),
-            path: path.clone(),
-        }));
+        tiled.push((i, path.clone(), Arc::new(asset), mesh, model.as_mat4(), r));
     }
-    Ok(None)
+    let Some((first, first_path, ..)) = tiled.first() else {
+        return Ok(None);
+    };
+    let (first, path) = (*first, first_path.clone());
+    let paths: Vec<String> = tiled.iter().map(|t| t.1.display().to_string()).collect();
+    let fail = |e: TileError| Error::Invalid(format!("{}: {e}", paths.join(", ")));
+    let sources = tiled
+        .iter()
+        .map(|(i, _, asset, mesh, model, _)| StreamSource {
+            asset: Arc::clone(asset),
+            mesh,
+            first_triangle: data.objects[*i].uniform.first_triangle,
+            model: *model,
+        })
+        .collect();
+    let params = StreamParams {
+        upload: TileUpload::from_env(),
+        ..StreamParams::default()
+    };
+    let streamer = Streamer::for_sources(gpu, sources, budget, params).map_err(fail)?;
+    for (k, t) in tiled.iter().enumerate() {
+        streamer
+            .pool
+            .set_object_rotation(&gpu.queue, k, t.5.as_mat3());
+    }
+    Ok(Some(SceneStreamer {
+        streamer,
+        object: first,
+        objects: tiled.iter().map(|t| t.0).collect(),
+        model: Mat4::IDENTITY,
+        path,
+    }))
 }
 
 #[cfg(test)]

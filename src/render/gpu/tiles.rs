@@ -21,15 +21,17 @@
 //! triangle, its page's index in the pool's page list and its slot,
 //! written once) and `pages` (one [`TilePageEntry`] per page: its layer,
 //! or [`TILE_NONE`] while it is not resident, its codec and layout),
-//! beside a uniform [`TileObject`] turning the mesh frame into the world
-//! frame. Making a page resident or evicting it rewrites one entry of
+//! beside a uniform array of [`TileObject`]s turning each object's mesh
+//! frame into the world frame (a pool holds the tiles of up to
+//! [`MAX_OBJECTS`] scene objects, [`TilePool::for_objects`]; a page's
+//! entry names its object). Making a page resident or evicting it rewrites one entry of
 //! `pages`, not the triangles of the page. Input: the mesh's tile
 //! addresses and each page's shape (from its 16-byte header), then
 //! [`PageImage`]s as they are read. Output: the bind group at `@group(3)`
 //! and residency counts. Memory on the device: `layers x (texel bytes of
 //! a layer + 60 x the most tiles of a locally coded page)` (at most the
-//! budget) plus `8 triangles + 32 pages` bytes of tables; on the host the
-//! same tables. Called from the render thread only (the reading happens
+//! budget) plus `8 triangles + 36 pages + 48 x 64` bytes of tables; on the
+//! host the page table and 4 bytes a triangle (its page). Called from the render thread only (the reading happens
 //! elsewhere, see [`super::stream`]).
 
 use std::collections::HashMap;
@@ -96,6 +98,9 @@ pub struct TilePageEntry {
     /// The first slot's frame in the `frames` buffer while the page is
     /// resident and needs frames, else [`TILE_NONE`].
     pub frames: u32,
+    /// The scene object whose asset holds the page (its rotation in the
+    /// `objects` uniform).
+    pub object: u32,
 }
 
 /// The asset's frame in the world. Needs to be kept in sync with
@@ -115,6 +120,21 @@ impl TileObject {
             rotation: [c(rotation.x_axis), c(rotation.y_axis), c(rotation.z_axis)],
         }
     }
+}
+
+/// Scene objects whose tiles one pool holds at most: the size of the
+/// `objects` uniform. Kept in sync with `TILE_OBJECTS` in
+/// `shaders/normals.wgsl`.
+pub const MAX_OBJECTS: usize = 64;
+
+/// One asset's part of a pool: its mesh (the file's, whose triangle `k`
+/// is the draw's `first_triangle + k`) and how many of the pool's pages,
+/// in order after the previous object's, are its.
+#[derive(Debug, Clone, Copy)]
+pub struct PoolObject<'a> {
+    pub mesh: &'a Mesh,
+    pub first_triangle: u32,
+    pub pages: usize,
 }
 
 /// A page as its header declares it: what sizes its atlas.
@@ -191,6 +211,8 @@ pub enum TileError {
     },
     #[error("tile page {page}: a resolution of 0 texels")]
     ZeroResolution { page: u32 },
+    #[error("{objects} tiled objects; one tile pool holds at most {limit}")]
+    TooManyObjects { objects: usize, limit: usize },
     #[error("the mesh has {triangles} triangles; the GPU tile table holds at most {limit}")]
     TooManyTriangles { triangles: usize, limit: u64 },
     #[error("tile page index {index} is not one of the pool's {pages} pages")]
@@ -230,6 +252,8 @@ pub struct TilePool {
     object: wgpu::Buffer,
     /// Device bytes of the triangle and page tables.
     table_bytes: u64,
+    /// Per draw triangle, its page's index, or [`TILE_NONE`].
+    triangle_pages: Vec<u32>,
     layout: wgpu::BindGroupLayout,
     bind_group: wgpu::BindGroup,
     dirty: bool,
@@ -326,6 +350,31 @@ impl TilePool {
         budget: u64,
         upload: TileUpload,
     ) -> Result<Self, TileError> {
+        let object = PoolObject {
+            mesh,
+            first_triangle,
+            pages: shapes.len(),
+        };
+        Self::for_objects(gpu, &[object], shapes, budget, upload)
+    }
+
+    /// A pool shared by several assets' tiles (a scene's), within one
+    /// budget: `shapes` holds every object's pages, the first
+    /// `objects[0].pages` of them the first object's, and so on. Each
+    /// object's rotation is [`TilePool::set_object_rotation`]'s.
+    pub fn for_objects(
+        gpu: &Gpu,
+        objects: &[PoolObject<'_>],
+        shapes: &[PageShape],
+        budget: u64,
+        upload: TileUpload,
+    ) -> Result<Self, TileError> {
+        if objects.len() > MAX_OBJECTS {
+            return Err(TileError::TooManyObjects {
+                objects: objects.len(),
+                limit: MAX_OBJECTS,
+            });
+        }
         let limit = gpu.device.limits();
         let (format, codecs) = pages::plan(shapes, upload, gpu.bc);
         let (mut width, mut height) = (1u64, 1u64);
@@ -377,28 +426,44 @@ impl TilePool {
         // Both fit in `u32`: checked against the texture edge above.
         let (width, height) = (width as u32, height as u32);
         let limit_tris = u64::from(u32::MAX);
-        let triangles = u64::from(first_triangle) + mesh.tiles.len() as u64;
+        let triangles = objects
+            .iter()
+            .map(|o| u64::from(o.first_triangle) + o.mesh.tiles.len() as u64)
+            .max()
+            .unwrap_or(0);
         if triangles > limit_tris {
             return Err(TileError::TooManyTriangles {
                 triangles: triangles as usize,
                 limit: limit_tris,
             });
         }
-        let index: HashMap<u32, u32> = shapes
-            .iter()
-            .enumerate()
-            .map(|(i, s)| (s.id, i as u32))
-            .collect();
         let none = TileTri {
             page: TILE_NONE,
             slot: TILE_NONE,
         };
-        let mut tris: Vec<TileTri> = std::iter::repeat_n(none, first_triangle as usize)
-            .chain(mesh.tiles.iter().map(|a| match index.get(&a.page) {
-                Some(&page) => TileTri { page, slot: a.slot },
-                None => none,
-            }))
-            .collect();
+        let mut tris = vec![none; triangles as usize];
+        let mut owner = vec![0u32; shapes.len()];
+        let mut first_page = 0usize;
+        for (k, o) in objects.iter().enumerate() {
+            let end = (first_page + o.pages).min(shapes.len());
+            // Page ids are the asset's own: an object finds its pages
+            // among its range of the pool's list.
+            let index: HashMap<u32, u32> = (first_page..end)
+                .map(|i| (shapes[i].id, i as u32))
+                .collect();
+            owner[first_page..end].fill(k as u32);
+            let at = o.first_triangle as usize;
+            for (t, a) in tris[at..at + o.mesh.tiles.len()]
+                .iter_mut()
+                .zip(&o.mesh.tiles)
+            {
+                if let Some(&page) = index.get(&a.page) {
+                    *t = TileTri { page, slot: a.slot };
+                }
+            }
+            first_page = end;
+        }
+        let triangle_pages: Vec<u32> = tris.iter().map(|t| t.page).collect();
         // wgpu binds no empty buffer: a mesh without triangles gets one
         // entry that no draw reads.
         if tris.is_empty() {
@@ -407,7 +472,8 @@ impl TilePool {
         let entries: Vec<TilePageEntry> = shapes
             .iter()
             .zip(&codecs)
-            .map(|(s, &codec)| {
+            .zip(&owner)
+            .map(|((s, &codec), &object)| {
                 let r = u32::from(s.resolution);
                 let (cell, gutter) = match codec {
                     GpuCodec::Bc5 => (4 * r.div_ceil(4), 0),
@@ -422,6 +488,7 @@ impl TilePool {
                     cell,
                     gutter,
                     frames: TILE_NONE,
+                    object,
                 }
             })
             .collect();
@@ -464,6 +531,7 @@ impl TilePool {
                 cell: 1,
                 gutter: 0,
                 frames: TILE_NONE,
+                object: 0,
             }]
         } else {
             &entries
@@ -482,7 +550,7 @@ impl TilePool {
         });
         let object = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("tile object"),
-            contents: bytemuck::bytes_of(&TileObject::new(Mat3::IDENTITY)),
+            contents: bytemuck::cast_slice(&[TileObject::new(Mat3::IDENTITY); MAX_OBJECTS]),
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         });
         let table_bytes =
@@ -538,6 +606,7 @@ impl TilePool {
             pages,
             object,
             table_bytes,
+            triangle_pages,
             layout,
             bind_group,
             dirty: false,
@@ -566,13 +635,29 @@ impl TilePool {
     }
 
     /// Sets the rotation from the asset's mesh frame to the world frame
-    /// (a scene object's `rotate_deg`; identity by default).
+    /// (a scene object's `rotate_deg`; identity by default) of the pool's
+    /// only (or first) object.
     pub fn set_rotation(&self, queue: &wgpu::Queue, rotation: Mat3) {
-        queue.write_buffer(
-            &self.object,
-            0,
-            bytemuck::bytes_of(&TileObject::new(rotation)),
-        );
+        self.set_object_rotation(queue, 0, rotation);
+    }
+
+    /// [`TilePool::set_rotation`] of object `object` (as
+    /// [`TilePool::for_objects`] numbers them); one past them is ignored.
+    pub fn set_object_rotation(&self, queue: &wgpu::Queue, object: usize, rotation: Mat3) {
+        if object < MAX_OBJECTS {
+            queue.write_buffer(
+                &self.object,
+                (object * std::mem::size_of::<TileObject>()) as u64,
+                bytemuck::bytes_of(&TileObject::new(rotation)),
+            );
+        }
+    }
+
+    /// Per draw triangle (from 0 to the last tiled object's end), its
+    /// page's index in [`TilePool::shapes`], or [`TILE_NONE`]: what the
+    /// viewer's residency overlay colours by.
+    pub fn triangle_pages(&self) -> &[u32] {
+        &self.triangle_pages
     }
 
     /// The pages the pool knows, by index.

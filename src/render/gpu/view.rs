@@ -469,11 +469,9 @@ impl App {
         .map_err(GpuError::from)?;
         let stand_ins = StandIns::new(device);
         let tiles = scene_streamer(&gpu, &scene.data, DEFAULT_GPU_BUDGET)?;
+        // Every tiled object's triangles, from the draw's triangle 0.
         let (tile_pages, tile_first) = match &tiles {
-            Some(t) => (
-                page_indices(t)?,
-                scene.data.objects[t.object].uniform.first_triangle,
-            ),
+            Some(t) => (t.streamer.pool().triangle_pages().to_vec(), 0),
             None => (Vec::new(), 0),
         };
         let normals = match &tiles {
@@ -600,7 +598,7 @@ impl App {
             None => r.stand_ins.normals(),
         };
         if let (true, Some(t)) = (self.toggles.residency, &r.tiles) {
-            // The streamed object's live states: resident, requested but
+            // The streamed objects' live states: resident, requested but
             // not yet resident, or no tile at all.
             let states: Vec<TileState> = r
                 .tile_pages
@@ -754,27 +752,4 @@ impl ApplicationHandler for App {
             r.window.request_redraw();
         }
     }
-}
-
-/// Per triangle of `t`'s asset, its page's index in the pool's page list
-/// (`u32::MAX` where the triangle has no tile).
-fn page_indices(t: &SceneStreamer) -> Result<Vec<u32>, ViewError> {
-    let asset = crate::format::open_file(&t.path)?;
-    let mesh = asset.mesh().map_err(|source| crate::error::Error::Format {
-        path: t.path.clone(),
-        source,
-    })?;
-    let index: std::collections::HashMap<u32, u32> = t
-        .streamer
-        .pool()
-        .shapes()
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (s.id, i as u32))
-        .collect();
-    Ok(mesh
-        .tiles
-        .iter()
-        .map(|a| index.get(&a.page).copied().unwrap_or(u32::MAX))
-        .collect())
 }

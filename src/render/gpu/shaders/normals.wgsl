@@ -19,8 +19,9 @@
 // - `tile_frames`: per slot of a resident page that needs it, its
 //   `TileFrame` (three vertex normals, first edge, face normal), from
 //   which the local codecs and BC5 rebuild the baker's tangent frame;
-// - `tile_object.rotation`: the asset's mesh frame to the world frame the
-//   forward pass shades in (a scene object's rotation; identity alone).
+// - `tile_objects[object].rotation`: the page's asset's mesh frame to the
+//   world frame the forward pass shades in (its scene object's rotation;
+//   identity alone).
 // Residency changes rewrite one `tile_pages` entry, never the per-triangle
 // table. `TileTri`, `TilePageEntry` and `TileObject` are kept in sync with the
 // `#[repr(C)]` structs of the same names in tiles.rs (checked by a test).
@@ -45,6 +46,7 @@ struct TilePageEntry {
     cell: u32,
     gutter: u32,
     frames: u32,
+    object: u32,
 }
 
 // `pages::GpuCodec`'s discriminants.
@@ -60,7 +62,10 @@ const TILE_FRAME_FLOATS: u32 = 15u;
 @group(3) @binding(0) var<storage, read> tile_tris: array<TileTri>;
 @group(3) @binding(1) var<storage, read> tile_pages: array<TilePageEntry>;
 @group(3) @binding(2) var tile_texels: texture_2d_array<u32>;
-@group(3) @binding(3) var<uniform> tile_object: TileObject;
+// `tiles::MAX_OBJECTS`.
+const TILE_OBJECTS: u32 = 64u;
+
+@group(3) @binding(3) var<uniform> tile_objects: array<TileObject, TILE_OBJECTS>;
 @group(3) @binding(4) var tile_blocks: texture_2d_array<f32>;
 @group(3) @binding(5) var<storage, read> tile_frames: array<f32>;
 
@@ -254,7 +259,7 @@ fn tile_residency(tri: u32) -> u32 {
 // The world-frame shading normal of triangle `tri` at barycentric weights
 // `bary` of its three vertices, `n_vertex` the interpolated vertex normal
 // (world frame): the baked normal where the triangle's page is resident,
-// turned by `tile_object.rotation` (a rotation keeps it unit to rounding),
+// turned by its object's rotation (a rotation keeps it unit to rounding),
 // else `n_vertex` normalised (+Z if it vanishes), as `TileSampler::normal`
 // falls back.
 fn shading_normal(tri: u32, bary: vec3<f32>, n_vertex: vec3<f32>) -> vec3<f32> {
@@ -264,5 +269,6 @@ fn shading_normal(tri: u32, bary: vec3<f32>, n_vertex: vec3<f32>) -> vec3<f32> {
     }
     let a = tile_tris[tri];
     let e = tile_pages[a.page];
-    return tile_object.rotation * tile_bilinear(e, a.slot, bary.y, bary.z);
+    return tile_objects[min(e.object, TILE_OBJECTS - 1u)].rotation
+        * tile_bilinear(e, a.slot, bary.y, bary.z);
 }
