@@ -12,6 +12,7 @@ mod layout;
 mod render;
 mod shaders;
 mod stream;
+mod tile_codecs;
 mod tiles;
 mod view;
 

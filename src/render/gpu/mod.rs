@@ -30,7 +30,8 @@
 //!   stored page laid out in the codec the pool samples;
 //! - [`stream`]: tile pages loaded on a background thread by visibility
 //!   and screen size, uploaded within a per-frame budget, evicted when the
-//!   pool is full.
+//!   pool is full; [`scene_stream`]: every tiled object of a scene in one
+//!   pool.
 //! - [`view`]: `ivga view`, the window (with [`view_state`]: keys,
 //!   toggles, frame timer), the camera [`controls`] (orbit, fly), and its
 //!   own passes: the [`present`] copy of the radiance into the window,
@@ -52,6 +53,7 @@ pub mod probe;
 pub mod render;
 pub mod residency;
 pub mod scene;
+pub mod scene_stream;
 pub mod shaders;
 pub mod shadow;
 pub mod stream;

@@ -13,13 +13,15 @@
 //! image already, `format::tiles::codec`'s grid of cells). Memory: the
 //! stored level and the image, at most [`Atlas::pack`]'s limit of texels
 //! at 4 bytes, plus 60 bytes a tile of frames. Runs on the streamer's
-//! decoding threads; nothing here touches the device.
+//! decoding threads; nothing here touches the device. Also here: what
+//! each page's header declares ([`page_shapes`], read before the pool is
+//! made) and the errors of the pool and the streamer ([`TileError`]).
 
 use crate::format::tiles::atlas::{Atlas, MAX_ATLAS_TEXELS};
 use crate::format::tiles::codec::{self, TexelCodec, TileFrame};
-use crate::format::{Asset, RangeSource, TilePage};
+use crate::format::{Asset, FormatError, RangeSource, TilePage};
 
-use super::tiles::{PageShape, TileError, GUTTER};
+use super::tiles::{PageShape, GUTTER};
 
 /// How the shader reads a page's texels. The discriminants are the
 /// `CODEC_*` constants of `shaders/normals.wgsl` (kept in sync).
@@ -339,4 +341,114 @@ fn pack(page: &TilePage, shape: PageShape) -> Result<Atlas, TileError> {
         texels: Atlas::texels_for(u64::from(shape.tiles), shape.resolution, GUTTER),
         limit: MAX_ATLAS_TEXELS,
     })
+}
+
+/// Why a pool could not be made or a page not placed.
+#[derive(Debug, thiserror::Error)]
+pub enum TileError {
+    #[error(
+        "--gpu-budget of {budget} bytes holds no tile page: one pool layer of {width} x {height} \
+         {format:?} texels (the largest page's image) takes {layer_bytes} bytes"
+    )]
+    BudgetTooSmall {
+        budget: u64,
+        width: u64,
+        height: u64,
+        format: PoolFormat,
+        layer_bytes: u64,
+    },
+    #[error(
+        "tile page {page}: its atlas of {width} x {height} texels exceeds the adapter's \
+         {limit}-texel 2D texture edge"
+    )]
+    PageTooLarge {
+        page: u32,
+        width: u64,
+        height: u64,
+        limit: u32,
+    },
+    #[error(
+        "tile page {page}: its header declared {expected_tiles} tiles of {expected_r}x{expected_r}, \
+         its texels are {found_tiles} tiles of {found_r}x{found_r}"
+    )]
+    ShapeMismatch {
+        page: u32,
+        expected_r: u16,
+        expected_tiles: u32,
+        found_r: usize,
+        found_tiles: usize,
+    },
+    #[error("tile page {page}: an atlas of {texels} texels exceeds the reader's limit of {limit}")]
+    AtlasTooLarge { page: u32, texels: u64, limit: u64 },
+    #[error("tile page {page}: planned as {planned}, the page stores {found}")]
+    CodecMismatch {
+        page: u32,
+        planned: &'static str,
+        found: &'static str,
+    },
+    #[error("tile page {page}: level 0 holds {found} bytes, its header gives {expected}")]
+    LevelLength {
+        page: u32,
+        expected: usize,
+        found: usize,
+    },
+    #[error(
+        "tile page {page}: an image of {width} x {height} {format:?} texels as {codec:?} with \
+         {frames} frames does not fit its pool entry"
+    )]
+    ImageMismatch {
+        page: u32,
+        width: u32,
+        height: u32,
+        format: PoolFormat,
+        codec: GpuCodec,
+        frames: usize,
+    },
+    #[error("tile page {page}: a resolution of 0 texels")]
+    ZeroResolution { page: u32 },
+    #[error("{objects} tiled objects; one tile pool holds at most {limit}")]
+    TooManyObjects { objects: usize, limit: usize },
+    #[error("the mesh has {triangles} triangles; the GPU tile table holds at most {limit}")]
+    TooManyTriangles { triangles: usize, limit: u64 },
+    #[error("tile page index {index} is not one of the pool's {pages} pages")]
+    UnknownPage { index: u32, pages: usize },
+    #[error("the tile pool is full: page {page} needs a layer, all {layers} are taken")]
+    PoolFull { page: u32, layers: u32 },
+    #[error("reading tile page {page}: {source}")]
+    Read {
+        page: u32,
+        #[source]
+        source: FormatError,
+    },
+    #[error("the tile decoding thread stopped")]
+    WorkerStopped,
+}
+
+/// The pages of an asset as their headers declare them, in file order;
+/// a page whose chunk cannot be read (the header check reads and checks
+/// the whole stored chunk) is its error, so that a caller can go on
+/// without it.
+pub fn page_shapes<S: RangeSource>(asset: &Asset<S>) -> Vec<Result<PageShape, TileError>> {
+    asset
+        .tile_pages()
+        .into_iter()
+        .map(|id| {
+            let read = |source| TileError::Read { page: id, source };
+            if let Some(h) = asset.compact_tile_header(id).map_err(read)? {
+                return Ok(PageShape {
+                    id,
+                    resolution: h.resolution,
+                    tiles: h.tile_count,
+                    codec: h.codec,
+                });
+            }
+            let h = asset.tile_page_header(id).map_err(read)?;
+            Ok(PageShape {
+                id,
+                resolution: h.resolution,
+                tiles: h.tile_count,
+                codec: TexelCodec::Oct16,
+            })
+        })
+        .collect()
 }

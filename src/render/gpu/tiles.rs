@@ -41,9 +41,10 @@ use glam::Mat3;
 
 use crate::format::tiles::atlas;
 use crate::format::tiles::codec::{TexelCodec, TileFrame};
-use crate::format::{FormatError, Mesh};
+use crate::format::Mesh;
 
 use super::pages::{self, GpuCodec, PageImage, PoolFormat, TileUpload};
+pub use super::pages::{page_shapes, TileError};
 use super::Gpu;
 
 /// The clamp gutter around every tile of an atlas layer, in texels: one
@@ -146,87 +147,6 @@ pub struct PageShape {
     pub tiles: u32,
     /// The codec the asset stores it in.
     pub codec: TexelCodec,
-}
-
-/// Why a pool could not be made or a page not placed.
-#[derive(Debug, thiserror::Error)]
-pub enum TileError {
-    #[error(
-        "--gpu-budget of {budget} bytes holds no tile page: one pool layer of {width} x {height} \
-         {format:?} texels (the largest page's image) takes {layer_bytes} bytes"
-    )]
-    BudgetTooSmall {
-        budget: u64,
-        width: u64,
-        height: u64,
-        format: PoolFormat,
-        layer_bytes: u64,
-    },
-    #[error(
-        "tile page {page}: its atlas of {width} x {height} texels exceeds the adapter's \
-         {limit}-texel 2D texture edge"
-    )]
-    PageTooLarge {
-        page: u32,
-        width: u64,
-        height: u64,
-        limit: u32,
-    },
-    #[error(
-        "tile page {page}: its header declared {expected_tiles} tiles of {expected_r}x{expected_r}, \
-         its texels are {found_tiles} tiles of {found_r}x{found_r}"
-    )]
-    ShapeMismatch {
-        page: u32,
-        expected_r: u16,
-        expected_tiles: u32,
-        found_r: usize,
-        found_tiles: usize,
-    },
-    #[error("tile page {page}: an atlas of {texels} texels exceeds the reader's limit of {limit}")]
-    AtlasTooLarge { page: u32, texels: u64, limit: u64 },
-    #[error("tile page {page}: planned as {planned}, the page stores {found}")]
-    CodecMismatch {
-        page: u32,
-        planned: &'static str,
-        found: &'static str,
-    },
-    #[error("tile page {page}: level 0 holds {found} bytes, its header gives {expected}")]
-    LevelLength {
-        page: u32,
-        expected: usize,
-        found: usize,
-    },
-    #[error(
-        "tile page {page}: an image of {width} x {height} {format:?} texels as {codec:?} with \
-         {frames} frames does not fit its pool entry"
-    )]
-    ImageMismatch {
-        page: u32,
-        width: u32,
-        height: u32,
-        format: PoolFormat,
-        codec: GpuCodec,
-        frames: usize,
-    },
-    #[error("tile page {page}: a resolution of 0 texels")]
-    ZeroResolution { page: u32 },
-    #[error("{objects} tiled objects; one tile pool holds at most {limit}")]
-    TooManyObjects { objects: usize, limit: usize },
-    #[error("the mesh has {triangles} triangles; the GPU tile table holds at most {limit}")]
-    TooManyTriangles { triangles: usize, limit: u64 },
-    #[error("tile page index {index} is not one of the pool's {pages} pages")]
-    UnknownPage { index: u32, pages: usize },
-    #[error("the tile pool is full: page {page} needs a layer, all {layers} are taken")]
-    PoolFull { page: u32, layers: u32 },
-    #[error("reading tile page {page}: {source}")]
-    Read {
-        page: u32,
-        #[source]
-        source: FormatError,
-    },
-    #[error("the tile decoding thread stopped")]
-    WorkerStopped,
 }
 
 /// The resident tile pages on the device and the tables that find them.
@@ -868,35 +788,4 @@ fn frame_floats(f: &TileFrame) -> [f32; FRAME_FLOATS] {
         out[3 * k..3 * k + 3].copy_from_slice(&v.to_array());
     }
     out
-}
-
-/// The pages of an asset as their headers declare them, in file order;
-/// a page whose chunk cannot be read (the header check reads and checks
-/// the whole stored chunk) is its error, so that a caller can go on
-/// without it.
-pub fn page_shapes<S: crate::format::RangeSource>(
-    asset: &crate::format::Asset<S>,
-) -> Vec<Result<PageShape, TileError>> {
-    asset
-        .tile_pages()
-        .into_iter()
-        .map(|id| {
-            let read = |source| TileError::Read { page: id, source };
-            if let Some(h) = asset.compact_tile_header(id).map_err(read)? {
-                return Ok(PageShape {
-                    id,
-                    resolution: h.resolution,
-                    tiles: h.tile_count,
-                    codec: h.codec,
-                });
-            }
-            let h = asset.tile_page_header(id).map_err(read)?;
-            Ok(PageShape {
-                id,
-                resolution: h.resolution,
-                tiles: h.tile_count,
-                codec: TexelCodec::Oct16,
-            })
-        })
-        .collect()
 }
