@@ -39,7 +39,7 @@ def main():
     a.plot(t, resident, label="resident tile pages")
     a.plot(t, uploaded, label="uploaded so far", color="tab:purple", lw=1)
     a.axhline(summary["budget_bytes"] / mib, color="r", ls="--", label="--gpu-budget")
-    a.axhline(summary["tiles_bytes"] / mib, color="k", ls=":", label="all tiles (raw OCT16)")
+    a.axhline(summary["tiles_bytes"] / mib, color="k", ls=":", label="all tiles (raw, as stored)")
     for ax in (a, b):
         if summary.get("full_detail_s"):
             ax.axvline(summary["full_detail_s"], color="g", ls="-.", lw=1)
