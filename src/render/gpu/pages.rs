@@ -45,7 +45,7 @@ impl GpuCodec {
         matches!(self, Self::LocalOct16 | Self::LocalOct8 | Self::Bc5)
     }
 
-    /// The stored codec this reads as it is, if any.
+    /// How the shader reads `codec`'s stored codes as they are.
     fn native(codec: TexelCodec) -> Self {
         match codec {
             TexelCodec::Oct16 => Self::Oct16,

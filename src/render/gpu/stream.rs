@@ -18,9 +18,10 @@
 //! has (or can evict for) room. The workers read a page's chunk through
 //! [`crate::format::reader`] (one read, CRC and zstd), lay its level 0 out
 //! in the codec the pool planned for it ([`super::pages::read_page`]: the
-//! stored codes, or OCT16 decoded on the CPU) and send it back over a crossbeam channel: no decoding on the render
-//! thread. Input: an asset, its mesh, a byte budget and one camera a frame.
-//! Output: the pool (whose bind group the forward pass binds) and
+//! stored codes, or OCT16 decoded on the CPU) and send it back over a
+//! crossbeam channel: nothing is read or laid out on the render thread.
+//! Input: assets (one, or a scene's: [`Streamer::for_sources`]), their
+//! meshes, a byte budget and one camera a frame. Output: the pool (whose bind group the forward pass binds) and
 //! [`StreamCounters`]. Memory on the host: at most `max_in_flight` decoded
 //! page images (each at most the pool's layer size) plus their stored bytes
 //! while a worker reads them; on the device, the pool's budget. Threads:

@@ -7,8 +7,8 @@
 //! BC5 pages where [`Gpu::bc`] (the blocks as stored, cells of `4
 //! ceil(R / 4)` texels without gutter), `Rg8Uint` for OCT8 and
 //! local-OCT8 pages, `Rg16Uint` for OCT16 and local-OCT16 ones (atlases
-//! with a [`GUTTER`] of one texel, [`atlas::Atlas::pack`]'s layout); a pool of
-//! mixed codecs is `Rg16Uint` with the 8-bit codes widened and BC5
+//! with a [`GUTTER`] of one texel, [`atlas::Atlas::pack`]'s layout); a
+//! pool of mixed codecs is `Rg16Uint` with the 8-bit codes widened and BC5
 //! decoded on the CPU, as is every page with [`TileUpload::Decoded`].
 //! `width x height` is the largest page's image, `layers = min(budget /
 //! layer bytes, pages, adapter limits)`. The shader decodes each page's
@@ -24,14 +24,15 @@
 //! beside a uniform array of [`TileObject`]s turning each object's mesh
 //! frame into the world frame (a pool holds the tiles of up to
 //! [`MAX_OBJECTS`] scene objects, [`TilePool::for_objects`]; a page's
-//! entry names its object). Making a page resident or evicting it rewrites one entry of
-//! `pages`, not the triangles of the page. Input: the mesh's tile
-//! addresses and each page's shape (from its 16-byte header), then
-//! [`PageImage`]s as they are read. Output: the bind group at `@group(3)`
-//! and residency counts. Memory on the device: `layers x (texel bytes of
-//! a layer + 60 x the most tiles of a locally coded page)` (at most the
-//! budget) plus `8 triangles + 36 pages + 48 x 64` bytes of tables; on the
-//! host the page table and 4 bytes a triangle (its page). Called from the render thread only (the reading happens
+//! entry names its object). Making a page resident or evicting it
+//! rewrites one entry of `pages`, not the triangles of the page. Input:
+//! the meshes' tile addresses and each page's shape (from its 16-byte
+//! header), then [`PageImage`]s as they are read. Output: the bind group
+//! at `@group(3)` and residency counts. Memory on the device: `layers x
+//! (texel bytes of a layer + 60 x the most tiles of a locally coded
+//! page)` (at most the budget) plus `8 triangles + 36 pages + 48 x 64`
+//! bytes of tables; on the host the page table and 4 bytes a triangle
+//! (its page). Called from the render thread only (the reading happens
 //! elsewhere, see [`super::stream`]).
 
 use std::collections::HashMap;
