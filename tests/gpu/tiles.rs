@@ -10,9 +10,10 @@ use glam::Vec3;
 use ivga::format::tiles::atlas::Atlas;
 use ivga::format::tiles::sample::{taps, TileSampler};
 use ivga::format::{self, example, oct, AssetWriter, Mesh, TilePage, WriteOptions};
+use ivga::render::gpu::pages::{PageImage, TileUpload};
 use ivga::render::gpu::shaders::{validate, Module, NORMALS};
 use ivga::render::gpu::tiles::{
-    page_shapes, TileObject, TilePageEntry, TilePool, TileTri, GUTTER, TILE_NONE,
+    page_shapes, TileObject, TilePageEntry, TilePool, TileTri, GUTTER, MAX_OBJECTS, TILE_NONE,
 };
 use ivga::render::gpu::Gpu;
 use wgpu::util::DeviceExt;
@@ -181,13 +182,18 @@ pub(super) const EPS: f32 = f32::EPSILON / 2.0;
 /// - renormalisation: the direction of a vector of length `l` moved by `d`
 ///   turns by at most `asin(d / l) <= pi/2 d / l`, plus 8 eps for the
 ///   division's rounding.
-fn bound(r: usize, blend_len: f32) -> f32 {
-    let d = 3f32.sqrt() * (230.0 + 4.0 * r as f32 + 9.0) * EPS;
+///
+/// `texel` adds a bound on how far each decoded texel may be from the
+/// CPU's beyond that arithmetic (a codec decoded on the device against the
+/// CPU's decode and OCT16 re-encoding): the blend is a convex combination
+/// of the texels, so it moves by at most the largest of the four.
+pub(super) fn bound(r: usize, blend_len: f32, texel: f32) -> f32 {
+    let d = 3f32.sqrt() * (230.0 + 4.0 * r as f32 + 9.0) * EPS + texel;
     std::f32::consts::FRAC_PI_2 * d / blend_len + 8.0 * EPS
 }
 
 /// Length of the CPU's bilinear blend before renormalisation.
-fn blend_len(tile: &[[u16; 2]], r: usize, u: f32, v: f32) -> f32 {
+pub(super) fn blend_len(tile: &[[u16; 2]], r: usize, u: f32, v: f32) -> f32 {
     let (s0, s1, fs) = taps(u, r);
     let (t0, t1, ft) = taps(v, r);
     let at = |s: usize, t: usize| Vec3::from(oct::decode(tile[t * r + s]));
@@ -198,7 +204,7 @@ fn blend_len(tile: &[[u16; 2]], r: usize, u: f32, v: f32) -> f32 {
 }
 
 /// The interpolated, unnormalised vertex normal (as `vertex_normal` sums).
-fn vertex_sum(mesh: &Mesh, tri: usize, u: f32, v: f32) -> [f32; 4] {
+pub(super) fn vertex_sum(mesh: &Mesh, tri: usize, u: f32, v: f32) -> [f32; 4] {
     let w = [1.0 - u - v, u, v];
     let mut n = [0.0f32; 4];
     for (k, &i) in mesh.triangles[tri].iter().enumerate() {
@@ -211,7 +217,7 @@ fn vertex_sum(mesh: &Mesh, tri: usize, u: f32, v: f32) -> [f32; 4] {
 
 /// Barycentric samples of a tile of `R`: texel centres, their midpoints,
 /// the edges and corners, and points outside the tile that clamp.
-fn samples(r: usize, seed: u32) -> Vec<(f32, f32)> {
+pub(super) fn samples(r: usize, seed: u32) -> Vec<(f32, f32)> {
     let mut s = vec![
         (0.0, 0.0),
         (1.0, 0.0),
@@ -281,6 +287,20 @@ pub(super) fn check_against_cpu(
     first_triangle: u32,
     pages: &[TilePage],
 ) -> (usize, usize) {
+    check_against_cpu_with(g, pool, mesh, first_triangle, pages, &|_, _, _| 0.0)
+}
+
+/// [`check_against_cpu`] where texel `(s, t)` of triangle `tri`'s tile may
+/// differ from the CPU's by `texel(tri, s, t)` more than the arithmetic
+/// allows (see [`bound`]).
+pub(super) fn check_against_cpu_with(
+    g: &Gpu,
+    pool: &TilePool,
+    mesh: &Mesh,
+    first_triangle: u32,
+    pages: &[TilePage],
+    texel: &dyn Fn(usize, usize, usize) -> f32,
+) -> (usize, usize) {
     let resident: Vec<TilePage> = pages
         .iter()
         .enumerate()
@@ -318,7 +338,14 @@ pub(super) fn check_against_cpu(
                     .find(|p| p.page == address.page)
                     .expect("resident");
                 let tile = page.tile(address.slot as usize).expect("the slot");
-                let b = bound(usize::from(r), blend_len(tile, usize::from(r), q.u, q.v));
+                let r = usize::from(r);
+                let (s0, s1, _) = taps(q.u, r);
+                let (t0, t1, _) = taps(q.v, r);
+                let extra = [(s0, t0), (s1, t0), (s0, t1), (s1, t1)]
+                    .iter()
+                    .map(|&(s, t)| texel(tri, s, t))
+                    .fold(0.0, f32::max);
+                let b = bound(r, blend_len(tile, r, q.u, q.v), extra);
                 assert!(
                     err <= b,
                     "triangle {tri} at ({}, {}): {err:e} rad > {b:e}",
@@ -367,10 +394,12 @@ fn shading_normal_matches_the_cpu_sampler_on_a_baked_statue() {
         .map(|s| asset.tile_page(s.id).expect("a page"))
         .collect();
     let budget = 1 << 30;
-    let mut pool = TilePool::new(g, &mesh, 0, &shapes, budget).expect("a pool");
+    let mut pool =
+        TilePool::new(g, &mesh, 0, &shapes, budget, TileUpload::Decoded).expect("a pool");
     for (i, p) in pages.iter().enumerate() {
         let atlas = Atlas::pack(p, GUTTER).expect("an atlas");
-        pool.upload(&g.queue, i as u32, &atlas).expect("room");
+        let image = PageImage::oct16(&atlas, shapes[i].tiles);
+        pool.upload(&g.queue, i as u32, &image).expect("room");
     }
     pool.flush(&g.queue);
     let (tiled, vertex) = check_against_cpu(g, &pool, &mesh, 0, &pages);
@@ -427,10 +456,11 @@ fn pages_not_resident_and_missing_tiles_give_the_vertex_normal() {
         .iter()
         .map(|s| asset.tile_page(s.id).expect("page"))
         .collect();
-    let mut pool = TilePool::new(g, &mesh, 40, &shapes, 1 << 30).expect("a pool");
+    let mut pool =
+        TilePool::new(g, &mesh, 40, &shapes, 1 << 30, TileUpload::Decoded).expect("a pool");
     for (i, p) in pages.iter().enumerate().filter(|(i, _)| i % 2 == 1) {
-        pool.upload(&g.queue, i as u32, &Atlas::pack(p, GUTTER).expect("atlas"))
-            .expect("room");
+        let image = PageImage::oct16(&Atlas::pack(p, GUTTER).expect("atlas"), shapes[i].tiles);
+        pool.upload(&g.queue, i as u32, &image).expect("room");
     }
     pool.flush(&g.queue);
     let (tiled, vertex) = check_against_cpu(g, &pool, &mesh, 40, &pages);
@@ -498,10 +528,31 @@ fn tile_tables_match_the_shader_layout() {
         std::mem::size_of::<TileObject>(),
         &["rotation"],
     );
+    // The uniform array of objects: `MAX_OBJECTS` of them, 48 bytes each.
+    let objects = module
+        .global_variables
+        .iter()
+        .find(|(_, v)| v.name.as_deref() == Some("tile_objects"))
+        .map(|(_, v)| v.ty)
+        .expect("tile_objects in the shader");
+    assert_eq!(
+        layouter[objects].size as usize,
+        MAX_OBJECTS * std::mem::size_of::<TileObject>()
+    );
     check(
         "TilePageEntry",
         std::mem::size_of::<TilePageEntry>(),
-        &["layer", "resolution", "cols", "tiles"],
+        &[
+            "layer",
+            "resolution",
+            "cols",
+            "tiles",
+            "codec",
+            "cell",
+            "gutter",
+            "frames",
+            "object",
+        ],
     );
     assert_eq!(std::mem::size_of::<Query>(), 32);
     assert!(module

@@ -26,10 +26,12 @@
 //!   and the visibility approximation of area lights;
 //! - [`render`]: one headless render of a file, as `ivga render` does it;
 //! - [`tiles`]: the GPU page pool of normal-map tiles and the tables
-//!   `shading_normal` (`shaders/normals.wgsl`) reads;
+//!   `shading_normal` (`shaders/normals.wgsl`) reads, with [`pages`]: a
+//!   stored page laid out in the codec the pool samples;
 //! - [`stream`]: tile pages loaded on a background thread by visibility
 //!   and screen size, uploaded within a per-frame budget, evicted when the
-//!   pool is full.
+//!   pool is full; [`scene_stream`]: every tiled object of a scene in one
+//!   pool.
 //! - [`view`]: `ivga view`, the window (with [`view_state`]: keys,
 //!   toggles, frame timer), the camera [`controls`] (orbit, fly), and its
 //!   own passes: the [`present`] copy of the radiance into the window,
@@ -44,12 +46,14 @@ pub mod font;
 pub mod forward;
 pub mod indirect;
 pub mod overlay;
+pub mod pages;
 pub mod pipeline;
 pub mod present;
 pub mod probe;
 pub mod render;
 pub mod residency;
 pub mod scene;
+pub mod scene_stream;
 pub mod shaders;
 pub mod shadow;
 pub mod stream;

@@ -16,17 +16,20 @@
 //! it requests the visible pages that are not resident, highest priority
 //! first, while fewer than `max_in_flight` are on their way and the pool
 //! has (or can evict for) room. The workers read a page's chunk through
-//! [`crate::format::reader`] (one read, CRC and zstd), pack its atlas and
-//! send it back over a crossbeam channel: no decoding on the render
-//! thread. Input: an asset, its mesh, a byte budget and one camera a frame.
-//! Output: the pool (whose bind group the forward pass binds) and
+//! [`crate::format::reader`] (one read, CRC and zstd), lay its level 0 out
+//! in the codec the pool planned for it ([`super::pages::read_page`]: the
+//! stored codes, or OCT16 decoded on the CPU) and send it back over a
+//! crossbeam channel: nothing is read or laid out on the render thread.
+//! Input: assets (one, or a scene's: [`Streamer::for_sources`]), their
+//! meshes, a byte budget and one camera a frame. Output: the pool (whose bind group the forward pass binds) and
 //! [`StreamCounters`]. Memory on the host: at most `max_in_flight` decoded
-//! atlases (each at most the pool's layer size) plus their stored bytes
+//! page images (each at most the pool's layer size) plus their stored bytes
 //! while a worker reads them; on the device, the pool's budget. Threads:
 //! the caller's (render) thread and `workers` decoders.
 //!
-//! [`scene_tiles`] is the headless render's use: the first tiled asset of
-//! a scene streamed for one camera until full detail.
+//! [`scene_tiles`] (in [`super::scene_stream`]) is the headless render's
+//! use: every tiled asset of a scene streamed into one pool for one camera
+//! until full detail.
 //!
 //! Determinism: every decision is a function of the cameras given and of
 //! which decoded pages have arrived. With `wait` set, each update first
@@ -40,30 +43,33 @@ use std::sync::Arc;
 use std::thread::JoinHandle;
 
 use crossbeam_channel::{Receiver, Sender};
-use glam::{DMat4, DVec3, Mat4, Vec3};
+use glam::{Mat4, Vec3};
 use serde::Serialize;
 
-use crate::error::Error;
-use crate::format::tiles::atlas::Atlas;
+use crate::format::tiles::codec::TexelCodec;
 use crate::format::{Asset, Mesh, RangeSource};
-use crate::light::scene::{Scene, Transform};
 use crate::render::camera::Camera;
 
-use super::scene::SceneData;
+pub use super::scene_stream::{
+    scene_streamer, scene_tiles, SceneStreamer, SceneTiles, TileStreamReport,
+};
 
-use super::tiles::{page_shapes, PageShape, TileError, TilePool, GUTTER};
+use super::pages::{read_page, GpuCodec, PageImage, PoolFormat, TileUpload};
+use super::tiles::{page_shapes, PageShape, PoolObject, TileError, TilePool, FRAME_BYTES};
 use super::Gpu;
 
 /// How the streamer paces itself.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StreamParams {
-    /// Atlas bytes uploaded in one frame at most (at least one page a
+    /// Image bytes (texels and frames) uploaded in one frame at most (at least one page a
     /// frame is uploaded whatever its size, so that streaming progresses).
     pub upload_bytes_per_frame: u64,
     /// Pages requested or decoded and not yet uploaded, at most.
     pub max_in_flight: usize,
     /// Decoding threads (at least one).
     pub workers: usize,
+    /// The stored codecs where the device samples them, or all decoded.
+    pub upload: TileUpload,
 }
 
 impl Default for StreamParams {
@@ -72,6 +78,7 @@ impl Default for StreamParams {
             upload_bytes_per_frame: 16 << 20,
             max_in_flight: 8,
             workers: 1,
+            upload: TileUpload::AsStored,
         }
     }
 }
@@ -118,7 +125,7 @@ pub struct StreamCounters {
     pub pages_dropped: u64,
     /// Pages whose reading failed (never requested again).
     pub pages_failed: u32,
-    /// Atlas bytes uploaded, cumulative.
+    /// Image bytes (texels and frames) uploaded, cumulative.
     pub bytes_uploaded: u64,
     /// Pages in the frustum this frame, and how many of them are resident.
     pub pages_visible: u32,
@@ -155,15 +162,26 @@ struct Request {
     seq: u64,
     index: u32,
     shape: PageShape,
+    codec: GpuCodec,
+    format: PoolFormat,
 }
 
 struct Arrival {
     seq: u64,
     index: u32,
-    result: Result<Atlas, TileError>,
+    result: Result<PageImage, TileError>,
 }
 
-/// Streams an asset's tile pages into a [`TilePool`].
+/// One asset whose tiles a [`Streamer`] streams: its mesh (loaded), the
+/// draw's id of its first triangle, and its mesh frame to the world frame.
+pub struct StreamSource<'a, S> {
+    pub asset: Arc<Asset<S>>,
+    pub mesh: &'a Mesh,
+    pub first_triangle: u32,
+    pub model: Mat4,
+}
+
+/// Streams the tile pages of one asset, or of a scene's, into a [`TilePool`].
 pub struct Streamer {
     pool: TilePool,
     pages: Vec<Page>,
@@ -171,7 +189,7 @@ pub struct Streamer {
     arrivals: Receiver<Arrival>,
     workers: Vec<JoinHandle<()>>,
     /// Decoded pages waiting for upload, by request order.
-    ready: BTreeMap<u64, (u32, Atlas)>,
+    ready: BTreeMap<u64, (u32, PageImage)>,
     seq: u64,
     in_flight: usize,
     params: StreamParams,
@@ -205,27 +223,61 @@ impl Streamer {
     where
         S: RangeSource + Send + Sync + 'static,
     {
+        let source = StreamSource {
+            asset,
+            mesh,
+            first_triangle,
+            model: Mat4::IDENTITY,
+        };
+        Self::for_sources(gpu, vec![source], budget, params)
+    }
+
+    /// A streamer of several assets' pages into one pool within one
+    /// `budget` (a scene's tiled objects): each page's bounds are placed in
+    /// the world by its source's `model`, so that [`Streamer::update`]'s
+    /// views carry the camera alone (`FrameView::new(camera,
+    /// Mat4::IDENTITY)`); the pool's object `k` is `sources[k]`.
+    pub fn for_sources<S>(
+        gpu: &Gpu,
+        sources: Vec<StreamSource<'_, S>>,
+        budget: u64,
+        params: StreamParams,
+    ) -> Result<Self, TileError>
+    where
+        S: RangeSource + Send + Sync + 'static,
+    {
         // A page whose header cannot be read stays out (no tiles: its
         // triangles shade with vertex normals), reported in `failures`.
         let mut failures = Vec::new();
-        let shapes: Vec<PageShape> = asset
-            .tile_pages()
-            .into_iter()
-            .zip(page_shapes(&asset))
-            .map(|(id, s)| {
-                s.unwrap_or_else(|e| {
+        let mut shapes: Vec<PageShape> = Vec::new();
+        let mut owner: Vec<usize> = Vec::new();
+        let mut objects = Vec::new();
+        for (k, src) in sources.iter().enumerate() {
+            let before = shapes.len();
+            for (id, s) in src
+                .asset
+                .tile_pages()
+                .into_iter()
+                .zip(page_shapes(&src.asset))
+            {
+                shapes.push(s.unwrap_or_else(|e| {
                     failures.push(e);
                     PageShape {
                         id,
                         resolution: 1,
                         tiles: 0,
+                        codec: TexelCodec::Oct16,
                     }
-                })
-            })
-            .collect();
-        let pool = TilePool::new(gpu, mesh, first_triangle, &shapes, budget)?;
-        let index: HashMap<u32, usize> =
-            shapes.iter().enumerate().map(|(i, s)| (s.id, i)).collect();
+                }));
+                owner.push(k);
+            }
+            objects.push(PoolObject {
+                mesh: src.mesh,
+                first_triangle: src.first_triangle,
+                pages: shapes.len() - before,
+            });
+        }
+        let pool = TilePool::for_objects(gpu, &objects, &shapes, budget, params.upload)?;
         let mut pages = vec![
             Page {
                 lo: Vec3::splat(f32::INFINITY),
@@ -242,29 +294,46 @@ impl Streamer {
                 p.state = State::Failed;
             }
         }
-        for (tri, a) in mesh.triangles.iter().zip(&mesh.tiles) {
-            let Some(p) = index.get(&a.page).and_then(|&i| pages.get_mut(i)) else {
-                continue;
-            };
-            for &v in tri {
-                if let Some(&q) = mesh.positions.get(v as usize) {
-                    let q = Vec3::from(q);
-                    p.lo = p.lo.min(q);
-                    p.hi = p.hi.max(q);
-                    p.used = true;
+        for (k, src) in sources.iter().enumerate() {
+            let index: HashMap<u32, usize> = (0..shapes.len())
+                .filter(|&i| owner[i] == k)
+                .map(|i| (shapes[i].id, i))
+                .collect();
+            let mesh = src.mesh;
+            for (tri, a) in mesh.triangles.iter().zip(&mesh.tiles) {
+                let Some(p) = index.get(&a.page).and_then(|&i| pages.get_mut(i)) else {
+                    continue;
+                };
+                for &v in tri {
+                    if let Some(&q) = mesh.positions.get(v as usize) {
+                        let q = src.model.transform_point3(Vec3::from(q));
+                        p.lo = p.lo.min(q);
+                        p.hi = p.hi.max(q);
+                        p.used = true;
+                    }
                 }
             }
         }
+        let assets: Vec<Arc<Asset<S>>> = sources.iter().map(|s| Arc::clone(&s.asset)).collect();
+        let owner = Arc::new(owner);
         let (requests, inbox) = crossbeam_channel::unbounded::<Request>();
         let (outbox, arrivals) = crossbeam_channel::unbounded::<Arrival>();
         let mut workers = Vec::new();
         for k in 0..params.workers.max(1) {
-            let (inbox, outbox, asset) = (inbox.clone(), outbox.clone(), Arc::clone(&asset));
+            let (inbox, outbox) = (inbox.clone(), outbox.clone());
+            let (assets, owner) = (assets.clone(), Arc::clone(&owner));
             let spawned = std::thread::Builder::new()
                 .name(format!("ivga-tiles-{k}"))
                 .spawn(move || {
                     for r in inbox {
-                        let result = decode(&asset, r.shape);
+                        let result = match owner.get(r.index as usize).and_then(|&k| assets.get(k))
+                        {
+                            Some(asset) => read_page(asset, r.shape, r.codec, r.format),
+                            None => Err(TileError::UnknownPage {
+                                index: r.index,
+                                pages: owner.len(),
+                            }),
+                        };
                         let arrival = Arrival {
                             seq: r.seq,
                             index: r.index,
@@ -372,11 +441,11 @@ impl Streamer {
             };
             match a
                 .result
-                .and_then(|atlas| self.pool.check(a.index, &atlas).map(|()| atlas))
+                .and_then(|image| self.pool.check(a.index, &image).map(|()| image))
             {
-                Ok(atlas) => {
+                Ok(image) => {
                     page.state = State::Ready;
-                    self.ready.insert(a.seq, (a.index, atlas));
+                    self.ready.insert(a.seq, (a.index, image));
                 }
                 Err(e) => {
                     page.state = State::Failed;
@@ -391,11 +460,11 @@ impl Streamer {
         let mut left = self.params.upload_bytes_per_frame;
         let mut any = false;
         while let Some(entry) = self.ready.first_entry() {
-            let bytes = atlas_bytes(&entry.get().1);
+            let bytes = image_bytes(&entry.get().1);
             if any && bytes > left {
                 break;
             }
-            let (index, atlas) = entry.remove();
+            let (index, image) = entry.remove();
             let i = index as usize;
             let priority = self.pages.get(i).map_or(0.0, |p| p.priority);
             if !self.pool.has_free_layer() {
@@ -419,7 +488,7 @@ impl Streamer {
             let Some(p) = self.pages.get_mut(i) else {
                 continue;
             };
-            match self.pool.upload(queue, index, &atlas) {
+            match self.pool.upload(queue, index, &image) {
                 Ok(_) => {
                     p.state = State::Resident;
                     p.last_used = frame;
@@ -477,6 +546,7 @@ impl Streamer {
         let mut committed = self.pool.resident() as usize + self.in_flight + self.ready.len();
         let capacity = self.pool.capacity() as usize;
         let shapes = self.pool.shapes();
+        let format = self.pool.format();
         let mut sent = Vec::new();
         for i in wanted {
             if self.in_flight + self.ready.len() + sent.len() >= self.params.max_in_flight {
@@ -493,7 +563,7 @@ impl Streamer {
             } else {
                 break;
             }
-            let Some(&shape) = shapes.get(i) else {
+            let (Some(&shape), Some(codec)) = (shapes.get(i), self.pool.codec_of(i as u32)) else {
                 continue;
             };
             self.seq += 1;
@@ -501,6 +571,8 @@ impl Streamer {
                 seq: self.seq,
                 index: i as u32,
                 shape,
+                codec,
+                format,
             };
             if tx.send(r).is_err() {
                 break;
@@ -552,33 +624,9 @@ impl Drop for Streamer {
     }
 }
 
-/// A worker's job: read page `shape.id` and pack its atlas.
-fn decode<S: RangeSource>(asset: &Asset<S>, shape: PageShape) -> Result<Atlas, TileError> {
-    let page = asset
-        .tile_page(shape.id)
-        .map_err(|source| TileError::Read {
-            page: shape.id,
-            source,
-        })?;
-    if page.resolution != shape.resolution || page.tile_count() != shape.tiles as usize {
-        return Err(TileError::ShapeMismatch {
-            page: shape.id,
-            expected_r: shape.resolution,
-            expected_tiles: shape.tiles,
-            found_r: usize::from(page.resolution),
-            found_tiles: page.tile_count(),
-        });
-    }
-    Atlas::pack(&page, GUTTER).ok_or(TileError::PageTooLarge {
-        page: shape.id,
-        width: u64::MAX,
-        height: u64::MAX,
-        limit: 0,
-    })
-}
-
-fn atlas_bytes(a: &Atlas) -> u64 {
-    4 * a.width as u64 * a.height as u64
+/// Device bytes an upload writes: the image's texels and its frames.
+fn image_bytes(image: &PageImage) -> u64 {
+    image.texel_bytes() + FRAME_BYTES * image.frames.len() as u64
 }
 
 /// A page's priority for `view`: 0 outside the frustum, else `1 +` the
@@ -623,153 +671,6 @@ pub fn screen_priority(lo: Vec3, hi: Vec3, view: &FrameView) -> f32 {
         * 0.5
         * view.height as f32;
     1.0 + area
-}
-
-/// A scene object's tiles streamed for one headless frame.
-#[derive(Debug)]
-pub struct SceneTiles {
-    pub streamer: Streamer,
-    /// The object (index into [`SceneData::objects`]).
-    pub object: usize,
-    /// Frames the streamer took to reach full detail for the camera.
-    pub frames: u64,
-    /// Opening the asset, reading its page headers and streaming.
-    pub stream_s: f64,
-}
-
-/// What [`scene_tiles`] did, for reports.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct TileStreamReport {
-    pub object: usize,
-    pub frames: u64,
-    pub stream_s: f64,
-    pub counters: StreamCounters,
-}
-
-impl TileStreamReport {
-    pub fn of(t: &SceneTiles) -> Self {
-        TileStreamReport {
-            object: t.object,
-            frames: t.frames,
-            stream_s: t.stream_s,
-            counters: t.streamer.counters(),
-        }
-    }
-}
-
-/// Streams the tiles of the first object of `data` that comes from an
-/// asset with tile pages, for `camera`, until full detail (a headless
-/// render draws one frame, so it waits for its pages; a viewer opens the
-/// streamer with [`scene_streamer`] and calls [`Streamer::update`] each
-/// frame without waiting instead). `None` when no object has tiles.
-/// Errors name the asset.
-pub fn scene_tiles(
-    gpu: &Gpu,
-    data: &SceneData,
-    camera: &Camera,
-    budget: u64,
-) -> Result<Option<SceneTiles>, Error> {
-    let t = std::time::Instant::now();
-    let Some(SceneStreamer {
-        mut streamer,
-        object,
-        model,
-        path,
-    }) = scene_streamer(gpu, data, budget)?
-    else {
-        return Ok(None);
-    };
-    let fail = |e: TileError| Error::Invalid(format!("{}: {e}", path.display()));
-    let view = FrameView::new(camera, model);
-    // Every update uploads at least one page: the pages this camera can
-    // need bound the frames.
-    let most = 2 * streamer.pages.len() as u64 + 2;
-    let mut frames = 0;
-    while frames < most {
-        frames += 1;
-        let c = streamer.update(gpu, &view, true).map_err(fail)?;
-        if c.full_detail && c.pages_in_flight == 0 {
-            break;
-        }
-    }
-    Ok(Some(SceneTiles {
-        streamer,
-        object,
-        frames,
-        stream_s: t.elapsed().as_secs_f64(),
-    }))
-}
-
-/// A streamer over one scene object's tile pages, with what a caller needs
-/// to give it each frame's view.
-#[derive(Debug)]
-pub struct SceneStreamer {
-    pub streamer: Streamer,
-    /// The object (index into [`SceneData::objects`]).
-    pub object: usize,
-    /// The asset's mesh frame to the world frame ([`FrameView::new`]).
-    pub model: Mat4,
-    /// The asset, for messages.
-    pub path: std::path::PathBuf,
-}
-
-/// Opens a streamer over the tile pages of the first object of `data`
-/// that comes from an asset with tile pages, with nothing resident yet.
-/// `None` when no object has tiles. Errors name the asset.
-pub fn scene_streamer(
-    gpu: &Gpu,
-    data: &SceneData,
-    budget: u64,
-) -> Result<Option<SceneStreamer>, Error> {
-    for (i, o) in data.objects.iter().enumerate() {
-        let Some(path) = &o.asset else { continue };
-        let asset = crate::format::open_file(path)?;
-        if asset.tile_pages().is_empty() {
-            continue;
-        }
-        let fail = |e: TileError| Error::Invalid(format!("{}: {e}", path.display()));
-        let mesh = asset.mesh().map_err(|source| Error::Format {
-            path: path.clone(),
-            source,
-        })?;
-        let meta = asset.metadata().map_err(|source| Error::Format {
-            path: path.clone(),
-            source,
-        })?;
-        // The object's transform (a scene file's; an asset alone has none).
-        let transform = match data.path.extension().and_then(|e| e.to_str()) {
-            Some(e) if e.eq_ignore_ascii_case("toml") => Scene::load(&data.path)?
-                .objects
-                .get(i)
-                .map(|s| s.transform)
-                .unwrap_or_default(),
-            _ => Transform::default(),
-        };
-        // Mesh frame -> world frame: the asset's origin, the object's
-        // transform, the world's origin, in f64 then rounded once.
-        let r = transform.rotation();
-        let model =
-            DMat4::from_translation(DVec3::from(transform.translate) - DVec3::from(data.origin))
-                * DMat4::from_mat3(r * transform.scale)
-                * DMat4::from_translation(DVec3::from(meta.origin));
-        let streamer = Streamer::new(
-            gpu,
-            Arc::new(asset),
-            &mesh,
-            o.uniform.first_triangle,
-            budget,
-            StreamParams::default(),
-        )
-        .map_err(fail)?;
-        streamer.pool.set_rotation(&gpu.queue, r.as_mat3());
-        return Ok(Some(SceneStreamer {
-            streamer,
-            object: i,
-            model: model.as_mat4(),
-            path: path.clone(),
-        }));
-    }
-    Ok(None)
 }
 
 #[cfg(test)]
