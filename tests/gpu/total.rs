@@ -2,7 +2,7 @@
 //! grids' indirect light, emitters seen directly) against the CPU
 //! reference of the same total (`ivga reference --camera main --quantity
 //! total --grids LIT`: direct light path traced, the rest from the same
-//! grids), on the room fixture with a floating panel lit by `ivga light`.
+//! grids), on the room fixture with a floating panel, lit by `ivga light`.
 
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -20,25 +20,22 @@ use ivga::render::RgbImage;
 use super::gpu;
 use super::indirect::ROOM_RUNS;
 
-/// The room fixture's walls and rectangle light with a square panel (the
-/// floor's mesh, 0.3 m) floating at 0.45 m in place of the box, lit at 16
-/// paths a vertex: it casts a penumbra on the floor, and its normals, like
-/// the walls', are its geometric normal on both sides. (The box, turned
-/// into an asset by `ivga light`, would be shaded with its mesh's vertex
-/// normals, smoothed across its edges, where the path tracer takes the
-/// geometric normal of an object without tiles: a difference in the
-/// normals, not in the light.) Returns the lit scene.
+/// The room fixture (walls, the box, the rectangle light) with a square
+/// panel (the floor's mesh, 0.3 m) floating at 0.45 m above the box, lit
+/// at 16 paths a vertex: the panel casts a penumbra on the box and the
+/// floor. The box, a mesh turned into an asset by `ivga light`, has vertex
+/// normals smoothed across its edges but no tiles: the GPU shades it with
+/// its geometric normals, as the path tracer does (src/render/gpu/scene.rs).
+/// Returns the lit scene.
 fn lit_panel_room() -> &'static (tempfile::TempDir, PathBuf) {
     static ROOM: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     ROOM.get_or_init(|| {
         let fixtures = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/scenes");
         let room = std::fs::read_to_string(format!("{fixtures}/room.toml")).unwrap();
-        let start = room.find("name = \"box\"").unwrap();
-        let cut = room[..start].rfind("[[object]]").unwrap();
         let light = room.find("[[light]]").unwrap();
         let panel = "[[object]]\nname = \"panel\"\nmesh = \"floor.ply\"\nscale = 0.3\n\
                      translate = [0.35, 0.4, 0.45]\nalbedo = [0.7, 0.7, 0.7]\ntwo_sided = true\n\n";
-        let text = format!("{}{panel}{}", &room[..cut], &room[light..])
+        let text = format!("{}{panel}{}", &room[..light], &room[light..])
             .replace("mesh = \"", &format!("mesh = \"{fixtures}/"));
         let dir = tempfile::tempdir().unwrap();
         let scene = dir.path().join("panel.toml");

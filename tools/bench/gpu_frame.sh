@@ -1,16 +1,18 @@
 #!/usr/bin/env bash
 # Frame time of the forward pass with and without the grids' indirect
-# light at 1920x1080, as a ratio in one run: examples/gpu_frame.rs
+# light at 1920x1080, as ratios in one run: examples/gpu_frame.rs
 # alternates the two pipelines (with indirect.wgsl, with
 # indirect_none.wgsl) over one uploaded scene, so that the machine's load
-# falls on both alike (issue 27).
+# falls on both alike, and times each frame drawn alone and drawn and read
+# back (issue 27).
 #
 # Usage: tools/bench/gpu_frame.sh [LIT_DIR] [PAIRS]
 #   LIT_DIR: a lit folder (`ivga light`'s output); default: the room
 #   fixture lit at 16 paths a vertex into a temporary folder.
 #   PAIRS: alternations (default 10).
 # Env: PROFILE (cargo profile of the example, default dev), WIDTH/HEIGHT
-#   (default 1920x1080), IVGA_ADAPTER (the adapter).
+#   (default 1920x1080), AREA (sub-patches of each area light's shadow,
+#   default ivga render's), IVGA_ADAPTER (the adapter).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 PROFILE=${PROFILE:-dev}
@@ -27,4 +29,4 @@ else
   lit=$tmp/lit
   "target/$dir/ivga" --quiet light fixtures/scenes/room.toml -o "$lit" --samples 16
 fi
-"target/$dir/examples/gpu_frame" "$lit/scene.toml" "$W" "$H" "$PAIRS"
+"target/$dir/examples/gpu_frame" "$lit/scene.toml" "$W" "$H" "$PAIRS" ${AREA:+"$AREA"}

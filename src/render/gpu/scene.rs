@@ -7,8 +7,11 @@
 //! [`World::load`] (scene coordinates minus the world's origin, `f32`, the
 //! frame the path tracer traces in); their grids by
 //! [`crate::light::lit::load_grids`]; an asset's vertex normals from its
-//! mesh (meshes and scans, which store none, get each triangle's geometric
-//! normal: the path tracer shades them so). Rectangle and disk lights are
+//! mesh on the triangles that have a tile (the normal until its page is
+//! resident), each triangle's geometric normal elsewhere and on meshes and
+//! scans, which store none: the path tracer shades them so. A bare asset,
+//! checked against the appearance renderer, keeps its vertex normals on
+//! every triangle, as that renderer shades them. Rectangle and disk lights are
 //! drawn as emitting geometry too, so that they hide what is behind them
 //! as in the path tracer. A bare asset gets [`CameraRig::studio`] (the
 //! CPU appearance renderer's default set: directional key, fill and rim
@@ -29,6 +32,7 @@ use std::path::{Path, PathBuf};
 use glam::{Mat3, Mat4, Vec3};
 
 use crate::error::{Error, Result};
+use crate::format::TileAddress;
 use crate::light::grid::Grid;
 use crate::light::lights::Light;
 use crate::light::scene::{CameraSpec, GridKind, GridSpec, ObjectSpec, Scene, Source, Transform};
@@ -191,7 +195,7 @@ impl SceneData {
     pub fn from_scene(scene: &Scene) -> Result<SceneData> {
         let world = World::load(scene)?;
         let grids = crate::light::lit::load_grids(scene)?;
-        SceneData::assemble(scene, &world, grids)
+        SceneData::assemble(scene, &world, grids, Untiled::Geometric)
     }
 
     /// Loads the asset at `path` alone, lit by the studio rig for the
@@ -241,7 +245,7 @@ impl SceneData {
         };
         let world = World::load(&scene)?;
         let grids = crate::light::lit::load_grids(&scene)?;
-        let mut data = SceneData::assemble(&scene, &world, grids)?;
+        let mut data = SceneData::assemble(&scene, &world, grids, Untiled::Vertex)?;
         // Frame the bounds the asset declares, as `ivga appearance` does.
         let meta = crate::format::open_file(path)?
             .metadata()
@@ -270,7 +274,12 @@ impl SceneData {
         Ok(data)
     }
 
-    fn assemble(scene: &Scene, world: &World, grids: Vec<Option<Grid>>) -> Result<SceneData> {
+    fn assemble(
+        scene: &Scene,
+        world: &World,
+        grids: Vec<Option<Grid>>,
+        untiled: Untiled,
+    ) -> Result<SceneData> {
         let mut vertices = Vec::with_capacity(world.triangle_count() * 3);
         let mut objects = Vec::with_capacity(world.objects.len());
         let mut atlas = Vec::new();
@@ -284,6 +293,16 @@ impl SceneData {
                 Some(p) => Some(asset_normals(p, &spec.transform, o.vertices)?),
                 None => None,
             };
+            // A triangle without a tile: flat where the reference is the
+            // path tracer (`SurfaceHit::shading` is then the geometric
+            // normal), its vertex normals where it is the appearance
+            // renderer. A triangle with a tile keeps its vertex normals
+            // for the frames its page is not resident.
+            let tiled = |k: usize| match (&normals, untiled) {
+                (Some(n), _) if n.tiles.get(k).is_some_and(|a| *a != TileAddress::NONE) => true,
+                (Some(_), Untiled::Vertex) => true,
+                _ => false,
+            };
             let (positions, triangles) = world.object_mesh(i);
             for (k, t) in triangles.iter().enumerate() {
                 let corners = t.map(|v| Vec3::from(positions[v as usize]));
@@ -291,10 +310,11 @@ impl SceneData {
                     .cross(corners[2] - corners[0])
                     .normalize_or_zero();
                 let id = o.first_triangle + k as u32;
+                let smooth = tiled(k);
                 for (c, &v) in t.iter().enumerate() {
                     let normal = match &normals {
-                        Some(n) => n[v as usize],
-                        None => flat,
+                        Some(n) if smooth => n.normals[v as usize],
+                        _ => flat,
                     };
                     vertices.push(Vertex {
                         position: corners[c].to_array(),
@@ -490,9 +510,26 @@ fn asset_name(path: &Path) -> String {
         .to_string()
 }
 
+/// How [`SceneData::assemble`] shades an asset's triangles that have no
+/// tile, after the CPU renderer the image is checked against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Untiled {
+    /// The path tracer's way: the triangle's geometric normal.
+    Geometric,
+    /// The appearance renderer's way: the interpolated vertex normals.
+    Vertex,
+}
+
+/// An asset's vertex normals in the scene and its triangles' tiles.
+struct AssetNormals {
+    normals: Vec<Vec3>,
+    tiles: Vec<TileAddress>,
+}
+
 /// The asset's stored vertex normals, rotated into the scene by the
-/// object's transform (rotations and a uniform scale keep normals normal).
-fn asset_normals(path: &Path, transform: &Transform, vertices: u32) -> Result<Vec<Vec3>> {
+/// object's transform (rotations and a uniform scale keep normals normal),
+/// and its triangles' tile addresses.
+fn asset_normals(path: &Path, transform: &Transform, vertices: u32) -> Result<AssetNormals> {
     let fmt = |source| Error::Format {
         path: path.to_path_buf(),
         source,
@@ -507,11 +544,14 @@ fn asset_normals(path: &Path, transform: &Transform, vertices: u32) -> Result<Ve
     }
     let r = transform.rotation();
     let r = Mat3::from_cols(r.x_axis.as_vec3(), r.y_axis.as_vec3(), r.z_axis.as_vec3());
-    Ok(mesh
-        .normals
-        .iter()
-        .map(|n| (r * Vec3::from(*n)).normalize_or_zero())
-        .collect())
+    Ok(AssetNormals {
+        normals: mesh
+            .normals
+            .iter()
+            .map(|n| (r * Vec3::from(*n)).normalize_or_zero())
+            .collect(),
+        tiles: mesh.tiles,
+    })
 }
 
 /// The uniform of a light the forward pass shades.
