@@ -111,16 +111,32 @@ struct Report<'a> {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
-    let _inputs = ivga::pipeline::inputs::Session::begin(std::iter::once(&a.input));
-    // Refused before any work: an output that exists (without --force),
-    // is an input or a device, or names no image format.
-    check_target(&a.output, a.force)?;
-    if super::reference::image_kind(&a.output).is_none() {
+    let report = render(a, g)?;
+    if g.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Refused before any work: an output that exists (without --force), is
+/// an input or a device, or names no image format.
+pub fn check_image_target(output: &std::path::Path, force: bool) -> anyhow::Result<()> {
+    check_target(output, force)?;
+    if super::reference::image_kind(output).is_none() {
         bail!(
             "{}: expected an image name ending in .exr or .png",
-            a.output.display()
+            output.display()
         );
     }
+    Ok(())
+}
+
+/// The render `run` does: the image written, the report printed on stderr
+/// (unless quiet or `--json`) and returned as JSON (what `--json` prints;
+/// `ivga light --render` puts it in its own report).
+pub fn render(a: Args, g: &Global) -> anyhow::Result<serde_json::Value> {
+    let _inputs = ivga::pipeline::inputs::Session::begin(std::iter::once(&a.input));
+    check_image_target(&a.output, a.force)?;
     let view = match (&a.camera, a.look_from, a.look_at) {
         (Some(name), _, _) => View::Named(name.clone()),
         (None, Some(from), Some(at)) => View::LookAt { from, at },
@@ -181,16 +197,14 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
     f.commit()?;
     let write_s = t.elapsed().as_secs_f64();
 
-    if g.json {
-        let r = Report {
-            render: &report,
-            light,
-            normal_maps: opts.frame.normal_maps,
-            output: &a.output,
-            write_s,
-        };
-        println!("{}", serde_json::to_string_pretty(&r)?);
-    } else if !g.quiet {
+    let json = serde_json::to_value(Report {
+        render: &report,
+        light,
+        normal_maps: opts.frame.normal_maps,
+        output: &a.output,
+        write_s,
+    })?;
+    if !g.json && !g.quiet {
         let mib = |b: u64| b as f64 / f64::from(1 << 20);
         let m = report.gpu_memory;
         eprintln!("render: {} on {}", a.input.display(), report.adapter);
@@ -244,5 +258,5 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         }
         eprintln!("  wrote     {}", a.output.display());
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(json)
 }

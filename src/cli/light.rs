@@ -52,6 +52,15 @@ pub struct Args {
     /// Replace an existing output folder.
     #[arg(long)]
     pub force: bool,
+    /// Then render the lit scene with the GPU renderer into this image
+    /// (.png or .exr), as `ivga render OUTPUT/scene.toml -o IMG` does at its
+    /// defaults (direct and indirect light, normal maps): scans in, a lit
+    /// image out, one command. Checked before any work.
+    #[arg(long, value_name = "IMG")]
+    pub render: Option<PathBuf>,
+    /// With --render: the scene's camera of this name (default: its first).
+    #[arg(long, requires = "render")]
+    pub camera: Option<String>,
     /// Where the assets of `scan = ...` objects are built and reused, keyed
     /// by their scans and parameters (docs/scene.md, "Objects from raw
     /// scans"). Default: OUTPUT.assets beside the lit folder.
@@ -85,6 +94,10 @@ fn positive_fraction(s: &str) -> Result<f64, String> {
 }
 
 pub fn run(a: Args, g: &Global) -> CmdResult {
+    if let Some(img) = &a.render {
+        super::gpu_render::check_image_target(img, a.force)?;
+    }
+    let render = a.render.clone().map(|output| (output, a.camera.clone()));
     let cache = a
         .asset_cache
         .clone()
@@ -109,33 +122,67 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
         preset: a.preset.preset(),
     };
     let summary = lit::light_scene_with(&options, &bars, Some(scan_assets))?;
+    if !g.json && !g.quiet {
+        print_summary(&summary);
+    }
+    let rendered = match render {
+        Some((output, camera)) => Some(super::gpu_render::render(
+            super::gpu_render::Args {
+                input: lit::scene_path(&summary.output),
+                camera,
+                look_from: None,
+                look_at: None,
+                fov: None,
+                output,
+                width: None,
+                height: None,
+                light: super::gpu_render::Light::Both,
+                no_normal_maps: false,
+                gpu_budget: ivga::render::gpu::render::DEFAULT_GPU_BUDGET >> 20,
+                reconstruction: Default::default(),
+                area_shadow_samples: ivga::render::gpu::shadow::DEFAULT_AREA_SAMPLES,
+                supersample: ivga::render::gpu::render::DEFAULT_SUPERSAMPLE,
+                force: a.force,
+            },
+            g,
+        )?),
+        None => None,
+    };
     if g.json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
-    } else if !g.quiet {
-        println!(
-            "light {} -> {}",
-            summary.scene.display(),
-            summary.output.display()
-        );
-        for b in &summary.scan_assets {
-            if b.built {
-                println!(
-                    "  {:<12} asset built {}{} in {:.2} s",
-                    b.object,
-                    b.asset.display(),
-                    if b.resumed { " (resumed)" } else { "" },
-                    b.build_s
-                );
-            } else {
-                println!(
-                    "  {:<12} asset up to date {} (reused)",
-                    b.object,
-                    b.asset.display()
-                );
-            }
+        let mut json = serde_json::to_value(&summary)?;
+        if let (Some(r), Some(m)) = (rendered, json.as_object_mut()) {
+            m.insert("render".into(), r);
         }
-        for r in &summary.grids {
+        println!("{}", serde_json::to_string_pretty(&json)?);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_summary(summary: &lit::LightReport) {
+    println!(
+        "light {} -> {}",
+        summary.scene.display(),
+        summary.output.display()
+    );
+    for b in &summary.scan_assets {
+        if b.built {
             println!(
+                "  {:<12} asset built {}{} in {:.2} s",
+                b.object,
+                b.asset.display(),
+                if b.resumed { " (resumed)" } else { "" },
+                b.build_s
+            );
+        } else {
+            println!(
+                "  {:<12} asset up to date {} (reused)",
+                b.object,
+                b.asset.display()
+            );
+        }
+    }
+    for r in &summary.grids {
+        println!(
                 "  {:<12} {} grid {} x {} x {}: {} vertices, {} computed, {} skipped (far from the surface), \
                  {} invalid (inside), {} filled; error median {:.2}%, p95 {:.2}%, max {:.2}%; \
                  compact form p95 {:.2}%; {:.2} s",
@@ -155,20 +202,18 @@ pub fn run(a: Args, g: &Global) -> CmdResult {
                 100.0 * r.compact_error[1],
                 r.seconds
             );
-        }
-        for (name, why) in &summary.without_grid {
-            let why = match why {
-                NoGrid::Disabled => "grid kind none",
-                NoGrid::Black => "albedo 0: nothing to reflect",
-                NoGrid::Unlit => "the scene has no light",
-                NoGrid::Dark => "no light reaches it indirectly",
-            };
-            println!("  {name:<12} no grid ({why})");
-        }
-        println!(
-            "  time        load {:.2} s, grids {:.2} s, write {:.2} s",
-            summary.load_s, summary.light_s, summary.write_s
-        );
     }
-    Ok(ExitCode::SUCCESS)
+    for (name, why) in &summary.without_grid {
+        let why = match why {
+            NoGrid::Disabled => "grid kind none",
+            NoGrid::Black => "albedo 0: nothing to reflect",
+            NoGrid::Unlit => "the scene has no light",
+            NoGrid::Dark => "no light reaches it indirectly",
+        };
+        println!("  {name:<12} no grid ({why})");
+    }
+    println!(
+        "  time        load {:.2} s, grids {:.2} s, write {:.2} s",
+        summary.load_s, summary.light_s, summary.write_s
+    );
 }

@@ -265,3 +265,62 @@ fn render_writes_png_and_exr_of_a_scene() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(image::open(&png).unwrap().to_rgb8().dimensions(), (40, 30));
 }
+
+/// `ivga light SCENE -o LIT --render IMG`: the lighting, then the lit
+/// scene rendered as `ivga render LIT/scene.toml -o IMG` renders it (the
+/// same pixels), the render's report inside the light's JSON; an image
+/// name that cannot be written is refused before any lighting.
+#[test]
+fn light_renders_what_it_lit_in_one_command() {
+    if gpu().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let lit = dir.path().join("lit");
+    let png = dir.path().join("lit.png");
+    let o = ivga()
+        .arg("light")
+        .arg(room())
+        .arg("-o")
+        .arg(&lit)
+        .args(["--samples", "4", "--json", "--camera", "main", "--render"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(report["grids"].as_array().is_some_and(|g| !g.is_empty()));
+    assert_eq!(report["render"]["light"], "both");
+    assert_eq!(report["render"]["width"], 160);
+    let again = dir.path().join("again.png");
+    let o = ivga()
+        .arg("render")
+        .arg(lit.join("scene.toml"))
+        .args(["--camera", "main", "-q", "-o"])
+        .arg(&again)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (a, b) = (
+        image::open(&png).unwrap().to_rgb8(),
+        image::open(&again).unwrap().to_rgb8(),
+    );
+    assert_eq!(a.dimensions(), (160, 160));
+    assert!(a.as_raw().iter().any(|&v| v > 16), "a black image");
+    assert_eq!(a.as_raw(), b.as_raw());
+
+    let lit2 = dir.path().join("lit2");
+    let out = ivga()
+        .arg("light")
+        .arg(room())
+        .arg("-o")
+        .arg(&lit2)
+        .args(["--samples", "4", "--render"])
+        .arg(dir.path().join("lit.txt"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("expected an image name ending in .exr or .png"), "{err}");
+    assert!(!lit2.exists(), "lit before the image name was checked");
+}
