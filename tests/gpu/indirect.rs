@@ -514,24 +514,31 @@ fn lit_walls() -> &'static (tempfile::TempDir, PathBuf) {
         let light = room.find("[[light]]").unwrap();
         let walls = format!("{}{}", &room[..cut], &room[light..])
             .replace("mesh = \"", &format!("mesh = \"{fixtures}/"));
-        let dir = tempfile::tempdir().unwrap();
-        let scene = dir.path().join("walls.toml");
-        std::fs::write(&scene, walls).unwrap();
-        let out = dir.path().join("lit");
-        let o = LightOptions {
-            scene,
-            output: out.clone(),
-            samples: 64,
-            target_error: None,
-            budget_bytes: 256 << 20,
-            trace: RenderOverrides::default(),
-            dilate: true,
-            force: false,
-        };
-        let _one = ROOM_RUNS.lock().unwrap_or_else(|e| e.into_inner());
-        lit::light_scene(&o, &ivga::pipeline::NoProgress).unwrap();
-        (dir, lit::scene_path(&out))
+        light_variant("walls", walls, 64)
     })
+}
+
+/// `text`, a variant of the room fixture, written as `NAME.toml` in a
+/// temporary folder and lit there by `ivga light` at `samples` paths a
+/// vertex; returns the folder and the lit scene.
+pub fn light_variant(name: &str, text: String, samples: u32) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join(format!("{name}.toml"));
+    std::fs::write(&scene, text).unwrap();
+    let out = dir.path().join("lit");
+    let o = LightOptions {
+        scene,
+        output: out.clone(),
+        samples,
+        target_error: None,
+        budget_bytes: 256 << 20,
+        trace: RenderOverrides::default(),
+        dilate: true,
+        force: false,
+    };
+    let _one = ROOM_RUNS.lock().unwrap_or_else(|e| e.into_inner());
+    lit::light_scene(&o, &ivga::pipeline::NoProgress).unwrap();
+    (dir, lit::scene_path(&out))
 }
 
 /// `light_scene` runs go one at a time in a process (its input session is

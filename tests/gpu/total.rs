@@ -9,8 +9,7 @@ use std::sync::OnceLock;
 
 use ivga::light::grid::Lookup;
 use ivga::light::integrator::{self, Image, Quantity};
-use ivga::light::lit::{self, LightOptions};
-use ivga::light::scene::RenderOverrides;
+use ivga::light::lit;
 use ivga::light::{Scene, World};
 use ivga::render::compare::compare;
 use ivga::render::gpu::render::{draw_with, prepare, DrawOptions, RenderOptions, View};
@@ -18,7 +17,7 @@ use ivga::render::gpu::{FrameOptions, LightMode};
 use ivga::render::RgbImage;
 
 use super::gpu;
-use super::indirect::ROOM_RUNS;
+use super::indirect::light_variant;
 
 /// The room fixture (walls, the box, the rectangle light) with a square
 /// panel (the floor's mesh, 0.3 m) floating at 0.45 m above the box, lit
@@ -37,23 +36,7 @@ fn lit_panel_room() -> &'static (tempfile::TempDir, PathBuf) {
                      translate = [0.35, 0.4, 0.45]\nalbedo = [0.7, 0.7, 0.7]\ntwo_sided = true\n\n";
         let text = format!("{}{panel}{}", &room[..light], &room[light..])
             .replace("mesh = \"", &format!("mesh = \"{fixtures}/"));
-        let dir = tempfile::tempdir().unwrap();
-        let scene = dir.path().join("panel.toml");
-        std::fs::write(&scene, text).unwrap();
-        let out = dir.path().join("lit");
-        let o = LightOptions {
-            scene,
-            output: out.clone(),
-            samples: 16,
-            target_error: None,
-            budget_bytes: 256 << 20,
-            trace: RenderOverrides::default(),
-            dilate: true,
-            force: false,
-        };
-        let _one = ROOM_RUNS.lock().unwrap_or_else(|e| e.into_inner());
-        lit::light_scene(&o, &ivga::pipeline::NoProgress).unwrap();
-        (dir, lit::scene_path(&out))
+        light_variant("panel", text, 16)
     })
 }
 

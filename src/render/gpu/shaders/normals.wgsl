@@ -74,8 +74,14 @@ const TILE_OBJECTS: u32 = 64u;
 // the CPU's bits; WGSL allows 2.5 ULP for both, which the test's bound
 // covers).
 fn tile_oct_decode(q: vec2<u32>) -> vec3<f32> {
-    let px = f32(q.x) / 65535.0 * 2.0 - 1.0;
-    let py = f32(q.y) / 65535.0 * 2.0 - 1.0;
+    let v = tile_oct_unfold(f32(q.x) / 65535.0 * 2.0 - 1.0, f32(q.y) / 65535.0 * 2.0 - 1.0);
+    let len = sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+    return vec3<f32>(v.x / len, v.y / len, v.z / len);
+}
+
+// The octahedron's point for the square's `(px, py)` in [-1, 1]^2, not
+// normalised: the lower half folded over the diagonals.
+fn tile_oct_unfold(px: f32, py: f32) -> vec3<f32> {
     let z = 1.0 - abs(px) - abs(py);
     var x = px;
     var y = py;
@@ -83,8 +89,7 @@ fn tile_oct_decode(q: vec2<u32>) -> vec3<f32> {
         x = (1.0 - abs(py)) * select(-1.0, 1.0, px >= 0.0);
         y = (1.0 - abs(px)) * select(-1.0, 1.0, py >= 0.0);
     }
-    let len = sqrt(x * x + y * y + z * z);
-    return vec3<f32>(x / len, y / len, z / len);
+    return vec3<f32>(x, y, z);
 }
 
 // `sample::normalize_or`.
@@ -100,17 +105,9 @@ fn tile_normalize_or(n: vec3<f32>, fallback: vec3<f32>) -> vec3<f32> {
 // `codec::oct8_decode`: 255 levels, normalised by the reciprocal of the
 // length as glam's `normalize` does.
 fn tile_oct8_decode(q: vec2<u32>) -> vec3<f32> {
-    let px = f32(q.x) / 255.0 * 2.0 - 1.0;
-    let py = f32(q.y) / 255.0 * 2.0 - 1.0;
-    let z = 1.0 - abs(px) - abs(py);
-    var x = px;
-    var y = py;
-    if z < 0.0 {
-        x = (1.0 - abs(py)) * select(-1.0, 1.0, px >= 0.0);
-        y = (1.0 - abs(px)) * select(-1.0, 1.0, py >= 0.0);
-    }
-    let rcp = 1.0 / sqrt(x * x + y * y + z * z);
-    return vec3<f32>(x * rcp, y * rcp, z * rcp);
+    let v = tile_oct_unfold(f32(q.x) / 255.0 * 2.0 - 1.0, f32(q.y) / 255.0 * 2.0 - 1.0);
+    let rcp = 1.0 / sqrt(v.x * v.x + v.y * v.y + v.z * v.z);
+    return vec3<f32>(v.x * rcp, v.y * rcp, v.z * rcp);
 }
 
 fn tile_dot(a: vec3<f32>, b: vec3<f32>) -> f32 {
