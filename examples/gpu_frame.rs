@@ -15,7 +15,7 @@
 //! alternate in every round. Memory: the scene, the atlas, the shadow maps
 //! and two frames' targets. One thread.
 //!
-//! Usage: gpu_frame LIT/scene.toml [WIDTH HEIGHT [PAIRS [AREA_SAMPLES]]]
+//! Usage: gpu_frame LIT/scene.toml [WIDTH HEIGHT [PAIRS [AREA_SAMPLES [harmonics|paper]]]]
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -32,11 +32,17 @@ use ivga::render::gpu::Gpu;
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let Some(scene) = args.first() else {
-        anyhow::bail!("usage: gpu_frame LIT/scene.toml [WIDTH HEIGHT [PAIRS [AREA_SAMPLES]]]");
+        anyhow::bail!(
+            "usage: gpu_frame LIT/scene.toml [WIDTH HEIGHT [PAIRS [AREA_SAMPLES [harmonics|paper]]]]"
+        );
     };
     let num = |i: usize, d: u32| args.get(i).map_or(Ok(d), |s| s.parse::<u32>());
     let (w, h, pairs) = (num(1, 1920)?, num(2, 1080)?, num(3, 10)?.max(1));
     let area = num(4, shadow::DEFAULT_AREA_SAMPLES)?;
+    let reconstruction = match args.get(5) {
+        Some(r) => r.parse().map_err(|e| anyhow::anyhow!("{e}"))?,
+        None => Default::default(),
+    };
     let o = RenderOptions {
         input: PathBuf::from(scene),
         view: View::Named("main".into()),
@@ -57,7 +63,10 @@ fn main() -> anyhow::Result<()> {
         &gpu,
         &scene.data.grids,
         glam::DVec3::from(scene.data.origin),
-        IndirectOptions::default(),
+        IndirectOptions {
+            reconstruction,
+            ..Default::default()
+        },
     )?;
     // Both passes shade with the same shadow maps, drawn once.
     let shadows = ShadowMaps::render(&gpu, &scene, shadow::DEFAULT_SIZE)?;

@@ -12,7 +12,8 @@
 #   PAIRS: alternations (default 10).
 # Env: PROFILE (cargo profile of the example, default dev), WIDTH/HEIGHT
 #   (default 1920x1080), AREA (sub-patches of each area light's shadow,
-#   default ivga render's), IVGA_ADAPTER (the adapter).
+#   default ivga render's), RECONSTRUCTION (harmonics, 7 fetches a
+#   fragment, or paper, 12), IVGA_ADAPTER (the adapter).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 PROFILE=${PROFILE:-dev}
@@ -29,4 +30,4 @@ else
   lit=$tmp/lit
   "target/$dir/ivga" --quiet light fixtures/scenes/room.toml -o "$lit" --samples 16
 fi
-"target/$dir/examples/gpu_frame" "$lit/scene.toml" "$W" "$H" "$PAIRS" ${AREA:+"$AREA"}
+"target/$dir/examples/gpu_frame" "$lit/scene.toml" "$W" "$H" "$PAIRS" "${AREA:-9}" "${RECONSTRUCTION:-harmonics}"
