@@ -158,12 +158,7 @@ fn interrupt_once_writing(mut child: Child, dir: &Path, sig: libc::c_int) -> Exi
     });
     assert!(writing, "the command ended before it wrote anything");
     signal(&child, sig);
-    // Generous: a process whose thread is inside a filesystem call (the
-    // signal thread unlinking a file with pages under writeback, a write
-    // throttled by the page cache) dies when that call returns, and on a
-    // loaded CI machine that once took longer than 30 s. A real hang (the
-    // listener not acting) never ends.
-    let out = wait_at_most(child, Duration::from_secs(120));
+    let out = wait_at_most(child, Duration::from_secs(30));
     out.status
 }
 
