@@ -66,12 +66,23 @@ fn statue(dir: &Path, points: u32) -> PathBuf {
 }
 
 fn spawn(args: &[&str]) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_ivga"))
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn ivga")
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ivga"));
+    c.args(args).stdout(Stdio::null()).stderr(Stdio::piped());
+    // A signal ignored by whoever started the tests (`nohup` ignores
+    // SIGHUP, a shell's background job SIGINT) is ignored by ivga too, by
+    // design (src/pipeline/output.rs); the tests send them and expect their
+    // default action, so the child starts with it.
+    // SAFETY: `signal` is async-signal-safe, and the closure touches
+    // nothing else between fork and exec.
+    unsafe {
+        c.pre_exec(|| {
+            for s in [libc::SIGINT, libc::SIGHUP, libc::SIGTERM] {
+                libc::signal(s, libc::SIG_DFL);
+            }
+            Ok(())
+        });
+    }
+    c.spawn().expect("spawn ivga")
 }
 
 /// Waits at most `limit` for the child; kills it and fails on a hang.
