@@ -32,9 +32,9 @@ use crate::pipeline::asset::{self, BakeOptions, BuildOptions, Output};
 use crate::pipeline::checkpoint::Key;
 use crate::pipeline::pass::Inputs;
 use crate::pipeline::preset::{self, Preset};
-use crate::simplify::build::Resolution;
 use crate::pipeline::Progress;
 use crate::scan::OpenOptions;
+use crate::simplify::build::Resolution;
 
 /// The cache a lit folder's scan assets go to when none is given:
 /// `LIT.assets` beside the lit folder `LIT` (outside it, so that
@@ -124,7 +124,10 @@ pub fn prepare(scene: &mut Scene, a: &ScanAssets) -> Result<Vec<ScanAsset>> {
                     mips: None,
                 },
             },
-            preset: Some(preset::Record::new(a.preset, vec![resolution_knob(resolution)])),
+            preset: Some(preset::Record::new(
+                a.preset,
+                vec![resolution_knob(resolution)],
+            )),
             resume: true,
         };
         let key = Key::of_inputs(&options.inputs, options.key_params())?;

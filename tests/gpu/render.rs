@@ -321,6 +321,9 @@ fn light_renders_what_it_lit_in_one_command() {
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
-    assert!(err.contains("expected an image name ending in .exr or .png"), "{err}");
+    assert!(
+        err.contains("expected an image name ending in .exr or .png"),
+        "{err}"
+    );
     assert!(!lit2.exists(), "lit before the image name was checked");
 }
